@@ -1,0 +1,13 @@
+//! sphlab: a 2D weakly compressible SPH laboratory (Monaghan 1994).
+//!
+//! - [`scene`]: scene files, validation, and the built-in scenes' references.
+//! - [`sim`]: the CPU solver, one module per pass; no wgpu, winit or egui.
+//! - [`probe`]: probes and errors against the references, shared by all backends.
+//! - [`run`]: headless runs writing `probes.csv`, `summary.json` and VTK snapshots.
+
+pub mod cli;
+pub mod probe;
+pub mod run;
+pub mod scene;
+pub mod sim;
+pub mod vtk;

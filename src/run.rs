@@ -1,0 +1,330 @@
+//! Headless runs: step a scene to an end time (or a step count), write a probe row at
+//! every output time, and summarise the run's errors against its reference.
+//!
+//! Outputs (the command-line contract, see README): `DIR/probes.csv` (header
+//! `t,<probe>,...`, one row per output time, flushed row by row), `DIR/summary.json`
+//! (written to a temporary file and renamed, so it is never half written) and, with
+//! snapshots on, `DIR/snapshots.pvd` + `DIR/snapshots/*.vtu`.
+
+use crate::probe::{ParticleView, Probes};
+use crate::scene::Scene;
+use crate::sim::{SimError, Solver};
+use crate::vtk::{SnapshotData, SnapshotSeries};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Which solver runs a scene.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Backend {
+    /// The CPU solver (rayon).
+    #[default]
+    Cpu,
+}
+
+impl Backend {
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Cpu => "cpu",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    pub backend: Backend,
+    /// Stop at this simulated time, s (default: the scene's `time.end`, unless `steps` is given).
+    pub end_secs: Option<f64>,
+    /// Stop after this many steps.
+    pub steps: Option<u64>,
+    /// Interval between probe rows, s (default: the scene's `time.output_every`).
+    pub every_secs: Option<f64>,
+    /// Where to write outputs; None runs in memory only (tests).
+    pub out_dir: Option<PathBuf>,
+    /// Replace the outputs of an earlier run in `out_dir`.
+    pub force: bool,
+    /// Interval between VTK snapshots, s; None writes none.
+    pub snapshot_every_secs: Option<f64>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error(transparent)]
+    Scene(#[from] crate::scene::SceneError),
+    #[error("{path} already holds a run (probes.csv or summary.json); pass --force to replace it or choose another --out")]
+    OutputExists { path: String },
+    #[error("{option} = {value}: must be a finite number > 0")]
+    BadOption { option: &'static str, value: f64 },
+    #[error("writing {path}: {source}")]
+    Io { path: String, source: std::io::Error },
+}
+
+/// The settings a run used, as resolved (derived values included).
+#[derive(Debug, Clone, Serialize)]
+pub struct Settings {
+    pub kernel: &'static str,
+    pub dx: f32,
+    pub h: f32,
+    pub c0: f32,
+    pub b: f32,
+    pub density_mode: crate::scene::DensityMode,
+    pub density_diffusion: f32,
+    pub alpha: f32,
+    pub beta: f32,
+    pub xsph_eps: f32,
+    pub time_step: crate::scene::TimeStepMode,
+    pub fixed_dt: Option<f64>,
+    pub courant: f32,
+    pub integrator: crate::scene::Integrator,
+    pub gravity: bool,
+    pub walls: bool,
+}
+
+#[derive(Debug, Clone, Serialize)]
+pub struct Summary {
+    pub scene: String,
+    pub backend: Backend,
+    /// Fluid particles.
+    pub particles: usize,
+    pub wall_particles: usize,
+    pub steps: u64,
+    /// Simulated time reached, s.
+    pub sim_time: f64,
+    /// Wall-clock time of the whole run, outputs included, s.
+    pub wall_secs: f64,
+    /// Fluid particles x steps / seconds spent stepping (outputs excluded).
+    pub particle_steps_per_sec: f64,
+    /// Smallest and largest step taken, s.
+    pub dt_min: f64,
+    pub dt_max: f64,
+    /// Errors against the scene's reference, by name (see README).
+    pub errors: BTreeMap<String, f64>,
+    /// The last probe row, by name.
+    pub final_probes: BTreeMap<String, f64>,
+    /// Why the run stopped early, if it did.
+    pub stopped_early: Option<String>,
+    pub settings: Settings,
+}
+
+#[derive(Debug)]
+pub struct RunResult {
+    pub summary: Summary,
+    /// `t` then the probes.
+    pub columns: Vec<String>,
+    pub rows: Vec<Vec<f64>>,
+    pub error: Option<SimError>,
+}
+
+impl RunResult {
+    /// The value of `column` in the row at time `t_secs` (within 1e-9 s).
+    pub fn value_at(&self, column: &str, t_secs: f64) -> Option<f64> {
+        let c = self.columns.iter().position(|n| n == column)?;
+        self.rows.iter().find(|r| (r[0] - t_secs).abs() < 1e-9).map(|r| r[c])
+    }
+    pub fn column(&self, column: &str) -> Vec<f64> {
+        let Some(c) = self.columns.iter().position(|n| n == column) else { return Vec::new() };
+        self.rows.iter().map(|r| r[c]).collect()
+    }
+}
+
+fn io_err(path: &Path) -> impl FnOnce(std::io::Error) -> RunError + '_ {
+    move |source| RunError::Io { path: path.display().to_string(), source }
+}
+
+/// Writes `contents` to `path` via a temporary file and a rename.
+pub fn write_atomic(path: &Path, contents: &[u8]) -> Result<(), RunError> {
+    let tmp = path.with_extension("json.tmp");
+    std::fs::write(&tmp, contents).map_err(io_err(&tmp))?;
+    std::fs::rename(&tmp, path).map_err(io_err(path))
+}
+
+struct Outputs {
+    dir: PathBuf,
+    csv: std::io::BufWriter<std::fs::File>,
+    snapshots: Option<SnapshotSeries>,
+}
+
+impl Outputs {
+    fn open(dir: &Path, force: bool, columns: &[String], snapshots: bool) -> Result<Self, RunError> {
+        std::fs::create_dir_all(dir).map_err(io_err(dir))?;
+        let csv_path = dir.join("probes.csv");
+        if !force && (csv_path.exists() || dir.join("summary.json").exists()) {
+            return Err(RunError::OutputExists { path: dir.display().to_string() });
+        }
+        let file = std::fs::File::create(&csv_path).map_err(io_err(&csv_path))?;
+        let mut csv = std::io::BufWriter::new(file);
+        writeln!(csv, "{}", columns.join(",")).and_then(|_| csv.flush()).map_err(io_err(&csv_path))?;
+        let snapshots = if snapshots { Some(SnapshotSeries::new(dir).map_err(io_err(dir))?) } else { None };
+        Ok(Self { dir: dir.to_path_buf(), csv, snapshots })
+    }
+
+    fn row(&mut self, row: &[f64]) -> Result<(), RunError> {
+        let line: Vec<String> = row.iter().map(|v| v.to_string()).collect();
+        let path = self.dir.join("probes.csv");
+        // Flushed per row: an interrupted run leaves every finished row on disk.
+        writeln!(self.csv, "{}", line.join(",")).and_then(|_| self.csv.flush()).map_err(io_err(&path))
+    }
+}
+
+fn check_option(option: &'static str, value: Option<f64>) -> Result<(), RunError> {
+    match value {
+        Some(v) if !(v.is_finite() && v > 0.0) => Err(RunError::BadOption { option, value: v }),
+        _ => Ok(()),
+    }
+}
+
+fn view(solver: &Solver) -> ParticleView<'_> {
+    let f = &solver.fluid;
+    ParticleView { pos: &f.pos, vel: &f.vel, rho: &f.rho, mass: &f.mass }
+}
+
+fn snapshot(series: &mut SnapshotSeries, solver: &Solver, dir: &Path) -> Result<(), RunError> {
+    let f = &solver.fluid;
+    let eos = solver.params.eos;
+    let pressure: Vec<f32> = f.rho.iter().map(|&r| eos.pressure(r)).collect();
+    let walls = solver.walls.as_ref().map_or(&[][..], |w| &w.pos[..]);
+    let data = SnapshotData {
+        fluid_pos: &f.pos,
+        fluid_vel: &f.vel,
+        fluid_rho: &f.rho,
+        fluid_pressure: &pressure,
+        wall_pos: walls,
+        rest_density: eos.rest_density,
+    };
+    series.write(solver.time_secs(), &data).map_err(io_err(dir))
+}
+
+/// Runs `scene` headless. A solver failure (blow-up) is not an `Err`: the run stops,
+/// outputs up to the last good state are written, and `RunResult::error` says why.
+pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
+    let started = Instant::now();
+    check_option("--end", opts.end_secs)?;
+    check_option("--every", opts.every_secs)?;
+    check_option("--snapshots", opts.snapshot_every_secs)?;
+    let mut solver = Solver::new(scene)?;
+    let probes = Probes::new(scene, &solver.params);
+    let columns: Vec<String> = std::iter::once("t").chain(probes.names()).map(String::from).collect();
+    let end = match (opts.end_secs, opts.steps) {
+        (Some(e), _) => e,
+        (None, Some(_)) => f64::INFINITY,
+        (None, None) => scene.time.end,
+    };
+    let max_steps = opts.steps.unwrap_or(u64::MAX);
+    let every = opts.every_secs.unwrap_or(scene.time.output_every);
+    let mut outputs = match &opts.out_dir {
+        Some(dir) => Some(Outputs::open(dir, opts.force, &columns, opts.snapshot_every_secs.is_some())?),
+        None => None,
+    };
+
+    let mut rows = Vec::new();
+    let record = |solver: &Solver, outputs: &mut Option<Outputs>, rows: &mut Vec<Vec<f64>>| -> Result<(), RunError> {
+        let mut row = vec![solver.time_secs()];
+        row.extend(probes.measure(solver.time_secs(), view(solver)));
+        if let Some(o) = outputs.as_mut() {
+            o.row(&row)?;
+        }
+        rows.push(row);
+        Ok(())
+    };
+    record(&solver, &mut outputs, &mut rows)?;
+    let snap_every = opts.snapshot_every_secs;
+    let mut next_snap = f64::INFINITY;
+    if let (Some(every), Some(o)) = (snap_every, outputs.as_mut()) {
+        if let Some(series) = o.snapshots.as_mut() {
+            snapshot(series, &solver, &o.dir)?;
+        }
+        next_snap = every;
+    }
+
+    let mut next_row = every;
+    let mut step_secs = 0.0f64;
+    let (mut dt_min, mut dt_max) = (f64::INFINITY, 0.0f64);
+    let mut error = None;
+    // Two times closer than this are the same output time (dt is clamped to land on them).
+    let tol = 1e-9 * every.min(snap_every.unwrap_or(every));
+    while solver.steps() < max_steps && solver.time_secs() < end - tol {
+        let t = solver.time_secs();
+        let max_dt = next_row.min(next_snap).min(end) - t;
+        let step_started = Instant::now();
+        let result = solver.step(Some(max_dt));
+        step_secs += step_started.elapsed().as_secs_f64();
+        match result {
+            Ok(info) => {
+                dt_min = dt_min.min(info.dt_secs);
+                dt_max = dt_max.max(info.dt_secs);
+            }
+            Err(e) => {
+                error = Some(e);
+                break;
+            }
+        }
+        let t = solver.time_secs();
+        if t >= next_row - tol {
+            record(&solver, &mut outputs, &mut rows)?;
+            while next_row <= t + tol {
+                next_row += every;
+            }
+        }
+        if t >= next_snap - tol {
+            if let (Some(o), Some(every)) = (outputs.as_mut(), snap_every) {
+                if let Some(series) = o.snapshots.as_mut() {
+                    snapshot(series, &solver, &o.dir)?;
+                }
+                while next_snap <= t + tol {
+                    next_snap += every;
+                }
+            }
+        }
+    }
+    // The final state always gets a row (a --steps run rarely ends on an output time).
+    if rows.last().is_some_and(|r| (r[0] - solver.time_secs()).abs() > tol) {
+        record(&solver, &mut outputs, &mut rows)?;
+    }
+
+    let p = &solver.params;
+    let settings = Settings {
+        kernel: p.kernel.name(),
+        dx: p.dx,
+        h: p.h,
+        c0: p.eos.c0,
+        b: p.eos.stiffness_b(),
+        density_mode: p.density_mode,
+        density_diffusion: p.density_diffusion,
+        alpha: p.alpha,
+        beta: p.beta,
+        xsph_eps: p.xsph_eps,
+        time_step: p.time_step,
+        fixed_dt: p.fixed_dt,
+        courant: p.courant,
+        integrator: p.integrator,
+        gravity: p.gravity.is_some(),
+        walls: solver.walls.is_some(),
+    };
+    let last = rows.last().expect("the initial row is always recorded");
+    let final_probes = columns.iter().skip(1).cloned().zip(last[1..].iter().copied()).collect();
+    let steps = solver.steps();
+    let summary = Summary {
+        scene: scene.name.clone(),
+        backend: opts.backend,
+        particles: solver.num_fluid(),
+        wall_particles: solver.num_walls(),
+        steps,
+        sim_time: solver.time_secs(),
+        wall_secs: started.elapsed().as_secs_f64(),
+        particle_steps_per_sec: if step_secs > 0.0 { solver.num_fluid() as f64 * steps as f64 / step_secs } else { 0.0 },
+        dt_min: if steps > 0 { dt_min } else { 0.0 },
+        dt_max,
+        errors: probes.errors(&rows),
+        final_probes,
+        stopped_early: error.as_ref().map(|e| e.to_string()),
+        settings,
+    };
+    if let Some(o) = &outputs {
+        let json = serde_json::to_vec_pretty(&summary).expect("summary serialises");
+        write_atomic(&o.dir.join("summary.json"), &json)?;
+    }
+    Ok(RunResult { summary, columns, rows, error })
+}

@@ -1,0 +1,103 @@
+//! Equations of state (PHYSICS.md, "Equation of state"; seed eq 35-37 and 48).
+
+use serde::{Deserialize, Serialize};
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum EosKind {
+    /// Tait: P = B ((rho/rho0)^gamma - 1), B = rho0 c0^2 / gamma (eq 35, eq 48).
+    #[default]
+    Tait,
+    /// Linear: P = c0^2 (rho - rho0) (eq 36).
+    Linear,
+}
+
+/// An equation of state with its constants resolved.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Eos {
+    pub kind: EosKind,
+    /// Rest density rho0, kg/m^2 (2D).
+    pub rest_density: f32,
+    /// Reference sound speed c0, m/s.
+    pub c0: f32,
+    /// Tait exponent gamma (7 for water).
+    pub gamma: f32,
+}
+
+impl Eos {
+    /// Tait stiffness B = rho0 c0^2 / gamma, Pa (eq 48). For the linear EOS this is
+    /// the equivalent bulk modulus rho0 c0^2.
+    pub fn stiffness_b(&self) -> f32 {
+        match self.kind {
+            EosKind::Tait => self.rest_density * self.c0 * self.c0 / self.gamma,
+            EosKind::Linear => self.rest_density * self.c0 * self.c0,
+        }
+    }
+
+    /// c0 from a given Tait stiffness B (eq 48 inverted), m/s.
+    pub fn c0_from_b(kind: EosKind, b: f32, rest_density: f32, gamma: f32) -> f32 {
+        match kind {
+            EosKind::Tait => (b * gamma / rest_density).sqrt(),
+            EosKind::Linear => (b / rest_density).sqrt(),
+        }
+    }
+
+    /// Pressure P(rho), Pa.
+    #[inline(always)]
+    pub fn pressure(&self, rho: f32) -> f32 {
+        match self.kind {
+            EosKind::Tait => {
+                let b = self.rest_density * self.c0 * self.c0 / self.gamma;
+                b * ((rho / self.rest_density).powf(self.gamma) - 1.0)
+            }
+            EosKind::Linear => self.c0 * self.c0 * (rho - self.rest_density),
+        }
+    }
+
+    /// Local sound speed c = sqrt(dP/drho), m/s. Tait: c0 (rho/rho0)^((gamma-1)/2).
+    #[inline(always)]
+    pub fn sound_speed(&self, rho: f32) -> f32 {
+        match self.kind {
+            EosKind::Tait => self.c0 * (rho / self.rest_density).max(0.0).powf(0.5 * (self.gamma - 1.0)),
+            EosKind::Linear => self.c0,
+        }
+    }
+
+    /// Density that gives pressure `p` (the inverse EOS), kg/m^2; used to start a
+    /// scene pre-pressurised (hydrostatic start, the drop's initial pressure).
+    pub fn density_for_pressure(&self, p: f32) -> f32 {
+        match self.kind {
+            EosKind::Tait => {
+                let b = self.stiffness_b();
+                self.rest_density * (1.0 + p / b).max(0.0).powf(1.0 / self.gamma)
+            }
+            EosKind::Linear => self.rest_density + p / (self.c0 * self.c0),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn inverse_eos_round_trips() {
+        for kind in [EosKind::Tait, EosKind::Linear] {
+            let eos = Eos { kind, rest_density: 1000.0, c0: 88.6, gamma: 7.0 };
+            for p in [0.0f32, 1.0e3, 3.9e4, -5.0e3] {
+                let rho = eos.density_for_pressure(p);
+                let back = eos.pressure(rho);
+                assert!((back - p).abs() < 1e-3 * eos.stiffness_b() * 1e-3 + 1.0, "{kind:?} p={p} back={back}");
+            }
+        }
+    }
+
+    #[test]
+    fn b_and_c0_are_linked_by_eq_48() {
+        let eos = Eos { kind: EosKind::Tait, rest_density: 1000.0, c0: 280.0, gamma: 7.0 };
+        let b = eos.stiffness_b();
+        assert!((b - 1000.0 * 280.0 * 280.0 / 7.0).abs() < 1.0);
+        let c0 = Eos::c0_from_b(EosKind::Tait, b, 1000.0, 7.0);
+        assert!((c0 - 280.0).abs() < 1e-3);
+    }
+}

@@ -1,0 +1,384 @@
+//! The CPU solver: weakly compressible SPH after Monaghan (1994), one file per pass.
+//! Knows nothing of windows, wgpu or egui.
+//!
+//! One derivative evaluation ("eval") reads like the algorithm:
+//! bin (counting sort, data reordered by cell) -> density (rate or summation) ->
+//! pressure (EOS) -> forces (+ walls, gravity) -> XSPH; then `time_step` picks dt
+//! and `integrate` advances. Passes a scene does not need are not run: no wall
+//! pass without a tank, no gravity without g, no XSPH pass when eps = 0.
+
+pub mod bin;
+pub mod boundary;
+pub mod density_rate;
+pub mod eos;
+pub mod forces;
+pub mod integrate;
+pub mod kernel;
+pub mod params;
+pub mod setup;
+pub mod time_step;
+pub mod xsph;
+
+use crate::scene::{DensityMode, Integrator, Scene, SceneError, TimeStepMode};
+use crate::with_kernel;
+use bin::{reorder, CellGrid, PAR_MIN_LEN};
+use boundary::WallSet;
+use glam::Vec2;
+pub use params::SimParams;
+use rayon::prelude::*;
+pub use time_step::{CflLimit, DtLimit};
+
+/// What a neighbour loop reads of particle b, packed into 32 bytes (two per cache
+/// line) so each pass streams one array instead of six.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[repr(C)]
+pub struct NeighbourData {
+    /// m
+    pub pos: Vec2,
+    /// m/s
+    pub vel: Vec2,
+    /// kg/m^2
+    pub rho: f32,
+    /// P / rho^2, m^4/(kg s^2) (precomputed: the momentum equation's per-particle term)
+    pub p_over_rho2: f32,
+    /// kg/m
+    pub mass: f32,
+    /// local sound speed, m/s
+    pub sound_speed: f32,
+}
+
+/// Why a run stopped early. Each names the step and the simulated time.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    #[error("non-finite {field} of particle {particle} at step {step}, t = {time_secs:.6} s: the solution diverged (try a smaller or adaptive time step, or a larger B / c0); the last good state is kept")]
+    NonFinite { field: &'static str, particle: u32, step: u64, time_secs: f64 },
+    #[error(
+        "the time step collapsed to {dt_secs:.3e} s at step {step}, t = {time_secs:.6} s (limit {limit:?}); the last good state is kept"
+    )]
+    DtCollapsed { dt_secs: f64, limit: DtLimit, step: u64, time_secs: f64 },
+}
+
+/// How an evaluation treats the state it reads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Eval {
+    /// The state as it is.
+    Plain,
+    /// The passes see v + secs a and rho + secs drho of the stored derivatives (the
+    /// leapfrog predictor); the state is not changed.
+    Predict(f32),
+    /// After the density rate, commit rho += secs drho and let the forces see it
+    /// (the symplectic Euler step).
+    AdvanceDensity(f32),
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepInfo {
+    /// The step taken, s.
+    pub dt_secs: f64,
+    /// The CFL limit C min(dt_f, dt_cv) at this step, s.
+    pub cfl: CflLimit,
+}
+
+/// Fluid particle state, structure of arrays, in cell order after each bin.
+#[derive(Debug, Clone, Default)]
+pub struct Fluid {
+    /// m
+    pub pos: Vec<Vec2>,
+    /// m/s
+    pub vel: Vec<Vec2>,
+    /// kg/m^2
+    pub rho: Vec<f32>,
+    /// kg/m
+    pub mass: Vec<f32>,
+    /// Index at generation, so outputs can be matched across reorders.
+    pub id: Vec<u32>,
+    /// Derivatives of the last eval: m/s^2, kg/(m^2 s), m/s.
+    pub acc: Vec<Vec2>,
+    pub drho: Vec<f32>,
+    pub xsph: Vec<Vec2>,
+    /// max_b |mu_ab| of the last eval, m/s.
+    pub mu_max: Vec<f32>,
+}
+
+impl Fluid {
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+    /// Total mass, kg/m.
+    pub fn total_mass(&self) -> f64 {
+        self.mass.iter().map(|&m| m as f64).sum()
+    }
+    /// Total momentum, kg m/s per m.
+    pub fn momentum(&self) -> glam::DVec2 {
+        self.mass.iter().zip(&self.vel).map(|(&m, v)| v.as_dvec2() * m as f64).sum()
+    }
+}
+
+pub struct Solver {
+    pub params: SimParams,
+    pub fluid: Fluid,
+    pub walls: Option<WallSet>,
+    grid: CellGrid,
+    pack: Vec<NeighbourData>,
+    scratch_vec2: Vec<Vec2>,
+    scratch_f32: Vec<f32>,
+    scratch_u32: Vec<u32>,
+    time_secs: f64,
+    steps: u64,
+    /// The stored derivatives belong to the current state (leapfrog reuses them).
+    derivs_current: bool,
+    last_cfl: Option<CflLimit>,
+}
+
+impl Solver {
+    pub fn new(scene: &Scene) -> Result<Self, SceneError> {
+        let params = SimParams::from_scene(scene)?;
+        let init = setup::fluid_particles(scene, &params);
+        let wall_pos = setup::wall_particles(scene, &params);
+        Ok(Self::from_parts(params, init.pos, init.vel, init.rho, init.mass, wall_pos))
+    }
+
+    /// A solver from explicit particle arrays (tests and tools build states by hand).
+    pub fn from_parts(params: SimParams, pos: Vec<Vec2>, vel: Vec<Vec2>, rho: Vec<f32>, mass: Vec<f32>, wall_pos: Vec<Vec2>) -> Self {
+        let n = pos.len();
+        assert!(vel.len() == n && rho.len() == n && mass.len() == n, "particle arrays differ in length");
+        let grid = CellGrid::new(params.region_min, params.region_max, params.support());
+        let walls = (params.walls.is_some() && !wall_pos.is_empty()).then(|| WallSet::new(wall_pos, &grid));
+        let fluid = Fluid {
+            pos,
+            vel,
+            rho,
+            mass,
+            id: (0..n as u32).collect(),
+            acc: vec![Vec2::ZERO; n],
+            drho: vec![0.0; n],
+            xsph: Vec::new(),
+            mu_max: vec![0.0; n],
+        };
+        Self {
+            params,
+            fluid,
+            walls,
+            grid,
+            pack: Vec::new(),
+            scratch_vec2: Vec::new(),
+            scratch_f32: Vec::new(),
+            scratch_u32: Vec::new(),
+            time_secs: 0.0,
+            steps: 0,
+            derivs_current: false,
+            last_cfl: None,
+        }
+    }
+
+    pub fn time_secs(&self) -> f64 {
+        self.time_secs
+    }
+    pub fn steps(&self) -> u64 {
+        self.steps
+    }
+    pub fn num_fluid(&self) -> usize {
+        self.fluid.len()
+    }
+    pub fn num_walls(&self) -> usize {
+        self.walls.as_ref().map_or(0, |w| w.pos.len())
+    }
+    pub fn grid(&self) -> &CellGrid {
+        &self.grid
+    }
+    /// The CFL limit at the last step (None before the first).
+    pub fn last_cfl(&self) -> Option<CflLimit> {
+        self.last_cfl
+    }
+
+    /// Bin: counting sort by cell, then reorder every per-particle array.
+    pub fn bin(&mut self) {
+        self.grid.sort(&self.fluid.pos);
+        let perm = &self.grid.perm;
+        let f = &mut self.fluid;
+        reorder(&mut f.pos, perm, &mut self.scratch_vec2);
+        reorder(&mut f.vel, perm, &mut self.scratch_vec2);
+        reorder(&mut f.acc, perm, &mut self.scratch_vec2);
+        reorder(&mut f.rho, perm, &mut self.scratch_f32);
+        reorder(&mut f.mass, perm, &mut self.scratch_f32);
+        reorder(&mut f.drho, perm, &mut self.scratch_f32);
+        reorder(&mut f.id, perm, &mut self.scratch_u32);
+    }
+
+    /// One derivative evaluation at the current positions; see [`Eval`].
+    pub fn eval(&mut self, mode: Eval) {
+        let predict_secs = match mode {
+            Eval::Predict(secs) => secs,
+            _ => 0.0,
+        };
+        self.bin();
+        let p = &self.params;
+        let f = &mut self.fluid;
+        let n = f.len();
+        let eos = p.eos;
+        let continuity = p.density_mode == DensityMode::Continuity;
+        // Pack what neighbours read.
+        self.pack.resize(n, NeighbourData::default());
+        self.pack.par_iter_mut().enumerate().with_min_len(PAR_MIN_LEN).for_each(|(i, d)| {
+            let rho = if continuity { f.rho[i] + predict_secs * f.drho[i] } else { f.rho[i] };
+            *d = NeighbourData {
+                pos: f.pos[i],
+                vel: f.vel[i] + f.acc[i] * predict_secs,
+                rho,
+                p_over_rho2: 0.0,
+                mass: f.mass[i],
+                sound_speed: 0.0,
+            };
+        });
+        let grid = &self.grid;
+        let pack = &mut self.pack;
+        with_kernel!(p.kernel, p.h, |k| {
+            match p.density_mode {
+                DensityMode::Continuity => {
+                    // delta h c0 (Molteni & Colagrossi 2009)
+                    let diffusion = p.density_diffusion * p.h * eos.c0;
+                    density_rate::continuity(k, grid, pack, diffusion, p.eta2, &mut f.drho);
+                    if let Eval::AdvanceDensity(dt) = mode {
+                        // rho^{n+1} = rho^n + dt drho^n before the forces see it: with the
+                        // velocity kick after, (rho, v) step as a symplectic Euler pair.
+                        pack.par_iter_mut().zip(f.rho.par_iter_mut()).zip(f.drho.par_iter()).with_min_len(PAR_MIN_LEN).for_each(
+                            |((d, r), dr)| {
+                                *r += dt * dr;
+                                d.rho = *r;
+                            },
+                        );
+                    }
+                }
+                DensityMode::Summation => {
+                    density_rate::summation(k, grid, pack, &mut f.rho);
+                    f.drho.iter_mut().for_each(|d| *d = 0.0);
+                    pack.par_iter_mut().zip(f.rho.par_iter()).with_min_len(PAR_MIN_LEN).for_each(|(d, &r)| d.rho = r);
+                }
+            }
+            // Pressure from the EOS (eq 35/36), stored as P / rho^2 for eq 32.
+            pack.par_iter_mut().with_min_len(PAR_MIN_LEN).for_each(|d| {
+                d.p_over_rho2 = eos.pressure(d.rho) / (d.rho * d.rho);
+                d.sound_speed = eos.sound_speed(d.rho);
+            });
+            let fp = forces::ForceParams { alpha: p.alpha, beta: p.beta, h: p.h, eta2: p.eta2, gravity: p.gravity.unwrap_or(Vec2::ZERO) };
+            let walls = match (&self.walls, &p.walls) {
+                (Some(w), Some(lj)) => Some((w, lj)),
+                _ => None,
+            };
+            f.mu_max.resize(n, 0.0);
+            forces::forces(k, grid, pack, fp, walls, &mut f.acc, &mut f.mu_max);
+            if p.xsph_eps > 0.0 {
+                f.xsph.resize(n, Vec2::ZERO);
+                xsph::xsph(k, grid, pack, p.xsph_eps, &mut f.xsph);
+            } else {
+                f.xsph.clear();
+            }
+        });
+        self.derivs_current = true;
+    }
+
+    /// The CFL limit of the stored derivatives (and the first non-finite one).
+    fn cfl_now(&self) -> CflLimit {
+        let p = &self.params;
+        let f = &self.fluid;
+        time_step::cfl_limit(&f.acc, &f.drho, &f.mu_max, p.h, p.eos.c0, p.courant)
+    }
+
+    fn non_finite(&self, i: usize) -> SimError {
+        let f = &self.fluid;
+        let field = if !f.acc[i].is_finite() {
+            "acceleration"
+        } else if !f.drho[i].is_finite() {
+            "density rate"
+        } else {
+            "viscous rate"
+        };
+        SimError::NonFinite { field, particle: f.id[i], step: self.steps, time_secs: self.time_secs }
+    }
+
+    /// Picks dt from the CFL limit of the stored derivatives (fixed mode: the fixed dt).
+    fn choose_dt(&mut self, max_dt_secs: Option<f64>) -> Result<StepInfo, SimError> {
+        let cfl = match (self.params.integrator, self.last_cfl) {
+            (Integrator::SymplecticEuler, Some(cfl)) => cfl,
+            _ => self.cfl_now(),
+        };
+        self.last_cfl = Some(cfl);
+        if let Some(i) = cfl.non_finite {
+            return Err(self.non_finite(i));
+        }
+        let p = &self.params;
+        let mut dt = match p.time_step {
+            TimeStepMode::Adaptive => cfl.dt,
+            TimeStepMode::Fixed => p.fixed_dt.expect("validated: fixed mode has dt"),
+        };
+        if let Some(max) = max_dt_secs {
+            dt = dt.min(max);
+        }
+        // A CFL step below 1e-6 of its start-of-run scale h / c0 means the flow has blown up.
+        let floor = 1e-6 * (p.h / p.eos.c0) as f64;
+        if p.time_step == TimeStepMode::Adaptive && cfl.dt < floor {
+            return Err(SimError::DtCollapsed { dt_secs: cfl.dt, limit: cfl.limit, step: self.steps, time_secs: self.time_secs });
+        }
+        Ok(StepInfo { dt_secs: dt, cfl })
+    }
+
+    /// Advances one step, never past `max_dt_secs` when given (so output times are hit
+    /// exactly). On error the state is the last good one.
+    pub fn step(&mut self, max_dt_secs: Option<f64>) -> Result<StepInfo, SimError> {
+        let info = match self.params.integrator {
+            Integrator::SymplecticEuler => {
+                // dt comes from the CFL limit of the previous step's forces (the first
+                // step evaluates once to get it), because the density is advanced inside
+                // the evaluation, before the forces that set the limit are known.
+                if self.last_cfl.is_none() {
+                    self.eval(Eval::Plain);
+                }
+                let info = self.choose_dt(max_dt_secs)?;
+                let dt = info.dt_secs as f32;
+                self.eval(Eval::AdvanceDensity(dt));
+                let cfl = self.cfl_now();
+                if let Some(i) = cfl.non_finite {
+                    return Err(self.non_finite(i));
+                }
+                self.last_cfl = Some(cfl);
+                let f = &mut self.fluid;
+                integrate::kick(&mut f.vel, &mut f.rho, &f.acc, &[], dt);
+                integrate::drift(&mut f.pos, &f.vel, &f.xsph, dt);
+                self.derivs_current = false;
+                info
+            }
+            Integrator::Leapfrog => {
+                if !self.derivs_current {
+                    self.eval(Eval::Plain);
+                }
+                let info = self.choose_dt(max_dt_secs)?;
+                let dt = info.dt_secs as f32;
+                let half = 0.5 * dt;
+                let continuity = self.params.density_mode == DensityMode::Continuity;
+                {
+                    let f = &mut self.fluid;
+                    let drho: &[f32] = if continuity { &f.drho } else { &[] };
+                    integrate::kick(&mut f.vel, &mut f.rho, &f.acc, drho, half);
+                    integrate::drift(&mut f.pos, &f.vel, &f.xsph, dt);
+                }
+                // vel and rho hold the half-step values; the passes see v^n + dt a^n.
+                self.eval(Eval::Predict(half));
+                let cfl = self.cfl_now();
+                if let Some(i) = cfl.non_finite {
+                    return Err(self.non_finite(i));
+                }
+                let f = &mut self.fluid;
+                let drho: &[f32] = if continuity { &f.drho } else { &[] };
+                integrate::kick(&mut f.vel, &mut f.rho, &f.acc, drho, half);
+                info
+            }
+        };
+        self.time_secs += info.dt_secs;
+        self.steps += 1;
+        Ok(info)
+    }
+}

@@ -1,0 +1,130 @@
+//! Solver parameters resolved from a scene: derived constants (h, c0, B, D) computed
+//! once, so the passes read plain numbers.
+
+use super::eos::Eos;
+use super::kernel::KernelKind;
+use crate::scene::{DensityMode, Integrator, Scene, SceneError, Side, TimeStepMode};
+use glam::Vec2;
+
+/// Monaghan's repulsive boundary force (eq 41): f = D ((r0/r)^p1 - (r0/r)^p2) r_vec / r^2
+/// per unit mass for r < r0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LennardJones {
+    /// D, m^2/s^2.
+    pub strength: f32,
+    /// r0, m.
+    pub r0: f32,
+    pub p1: f32,
+    pub p2: f32,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimParams {
+    /// Initial particle spacing, m.
+    pub dx: f32,
+    /// Smoothing length, m.
+    pub h: f32,
+    pub kernel: KernelKind,
+    pub rest_density: f32,
+    /// None when the scene has no gravity: the pass adds nothing and is skipped.
+    pub gravity: Option<Vec2>,
+    pub density_mode: DensityMode,
+    /// delta-SPH coefficient; 0 = off.
+    pub density_diffusion: f32,
+    pub eos: Eos,
+    pub alpha: f32,
+    pub beta: f32,
+    /// eta^2 = 0.01 h^2, m^2 (keeps mu_ab finite at r -> 0).
+    pub eta2: f32,
+    /// XSPH epsilon; 0 = the pass is skipped.
+    pub xsph_eps: f32,
+    pub time_step: TimeStepMode,
+    pub fixed_dt: Option<f64>,
+    pub courant: f32,
+    pub integrator: Integrator,
+    /// None when the scene has no walls: no wall pass.
+    pub walls: Option<LennardJones>,
+    /// A fluid particle outside [min, max] has escaped, m.
+    pub region_min: Vec2,
+    pub region_max: Vec2,
+}
+
+impl SimParams {
+    pub fn from_scene(scene: &Scene) -> Result<Self, SceneError> {
+        let dx = scene.dx;
+        let h = scene.h_over_dx * dx;
+        let v_max = scene.expected_max_speed();
+        let gamma = scene.eos.gamma;
+        let c0 = match (scene.eos.c0, scene.eos.b) {
+            (Some(c0), _) => c0,
+            (None, Some(b)) => Eos::c0_from_b(scene.eos.kind, b, scene.rest_density, gamma),
+            // eq 37: c0 ~ 10 v_max keeps the density variation near 1 % (Mach 0.1).
+            (None, None) if v_max > 0.0 => 10.0 * v_max,
+            (None, None) => {
+                return Err(SceneError::Invalid {
+                    field: "eos.c0".into(),
+                    value: "missing".into(),
+                    allowed: "cannot be derived as 10 v_max: the scene has no gravity and no initial motion; set eos.c0 (m/s, > 0)".into(),
+                })
+            }
+        };
+        let eos = Eos { kind: scene.eos.kind, rest_density: scene.rest_density, c0, gamma };
+        let g = Vec2::from(scene.gravity);
+        let r0 = scene.boundary.r0_over_dx * dx;
+        let walls = scene.tank.as_ref().map(|_| LennardJones {
+            // 2.5 v_max^2 = 5 g H for a column of depth H, the seed's D (Monaghan 1994).
+            strength: scene.boundary.strength.unwrap_or(2.5 * v_max * v_max).max(f32::MIN_POSITIVE),
+            r0,
+            p1: scene.boundary.p1,
+            p2: scene.boundary.p2,
+        });
+        let (region_min, region_max) = match &scene.tank {
+            Some(t) => {
+                let off = wall_offset(dx, r0);
+                (Vec2::from(t.min) - Vec2::splat(off), Vec2::from(t.max) + Vec2::splat(off))
+            }
+            None => {
+                let d = scene.domain.as_ref().expect("validated: a scene without a tank has a domain");
+                (Vec2::from(d.min), Vec2::from(d.max))
+            }
+        };
+        Ok(Self {
+            dx,
+            h,
+            kernel: scene.kernel,
+            rest_density: scene.rest_density,
+            gravity: (g != Vec2::ZERO).then_some(g),
+            density_mode: scene.density.mode,
+            density_diffusion: scene.density.diffusion,
+            eos,
+            alpha: scene.viscosity.alpha,
+            beta: scene.viscosity.beta,
+            eta2: 0.01 * h * h,
+            xsph_eps: scene.xsph.eps,
+            time_step: scene.time.mode,
+            fixed_dt: scene.time.dt,
+            courant: scene.time.courant,
+            integrator: scene.time.integrator,
+            walls,
+            region_min,
+            region_max,
+        })
+    }
+
+    /// Kernel support kappa h, m: the neighbour radius and the grid cell size.
+    pub fn support(&self) -> f32 {
+        self.kernel.support_over_h() * self.h
+    }
+}
+
+/// Distance of the wall particle line outside the tank's inner edge, m. The fluid
+/// lattice starts dx/2 inside the edge, so its first layer sits at r0 from the wall
+/// line, where the LJ force (eq 41) vanishes: the start is in equilibrium with the wall.
+pub fn wall_offset(dx: f32, r0: f32) -> f32 {
+    (r0 - 0.5 * dx).max(0.0)
+}
+
+/// Which sides a tank has, for the generators.
+pub fn has_side(walls: &[Side], side: Side) -> bool {
+    walls.contains(&side)
+}

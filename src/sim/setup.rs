@@ -1,0 +1,118 @@
+//! Initial particles of a scene: fluid lattices and wall lines.
+
+use super::params::{has_side, wall_offset, SimParams};
+use crate::scene::{FluidBlock, Initial, Scene, Side};
+use glam::Vec2;
+
+/// Fluid particles as generated (unsorted), SoA.
+#[derive(Debug, Clone, Default)]
+pub struct FluidInit {
+    pub pos: Vec<Vec2>,
+    pub vel: Vec<Vec2>,
+    /// kg/m^2
+    pub rho: Vec<f32>,
+    /// kg/m (2D mass per unit depth)
+    pub mass: Vec<f32>,
+}
+
+/// Generates the fluid of every block. Mass = rho0 x the area the particle stands for,
+/// so the total mass equals rho0 x the fluid area exactly.
+pub fn fluid_particles(scene: &Scene, params: &SimParams) -> FluidInit {
+    let mut out = FluidInit::default();
+    let dx = scene.dx;
+    let rho0 = scene.rest_density;
+    let g = params.gravity.map_or(0.0, |g| g.length());
+    for block in &scene.fluid {
+        let start = out.pos.len();
+        match block {
+            FluidBlock::Box { min, max, .. } => {
+                let (w, ht) = (max[0] - min[0], max[1] - min[1]);
+                let nx = ((w / dx).round() as usize).max(1);
+                let ny = ((ht / dx).round() as usize).max(1);
+                let (sx, sy) = (w / nx as f32, ht / ny as f32);
+                for j in 0..ny {
+                    for i in 0..nx {
+                        out.pos.push(Vec2::new(min[0] + (i as f32 + 0.5) * sx, min[1] + (j as f32 + 0.5) * sy));
+                        out.mass.push(rho0 * sx * sy);
+                    }
+                }
+            }
+            FluidBlock::Circle { centre, radius, .. } => {
+                // Concentric rings: a smooth circular free surface, unlike a square lattice.
+                let rings = ((radius / dx).round() as usize).max(1);
+                let dr = radius / rings as f32;
+                for k in 0..rings {
+                    let r = (k as f32 + 0.5) * dr;
+                    let n = ((2.0 * std::f32::consts::PI * r / dr).round() as usize).max(1);
+                    let ring_area = std::f32::consts::PI * ((r + 0.5 * dr).powi(2) - (r - 0.5 * dr).powi(2));
+                    let phase = if k % 2 == 0 { 0.0 } else { 0.5 };
+                    for i in 0..n {
+                        let theta = 2.0 * std::f32::consts::PI * (i as f32 + phase) / n as f32;
+                        out.pos.push(Vec2::new(centre[0] + r * theta.cos(), centre[1] + r * theta.sin()));
+                        out.mass.push(rho0 * ring_area / n as f32);
+                    }
+                }
+            }
+        }
+        let (lo, hi) = block.bounds();
+        let top = hi[1];
+        let _ = lo;
+        for p in &out.pos[start..] {
+            let (vel, pressure) = match (block, block.initial()) {
+                (_, Initial::Rest) => (Vec2::ZERO, 0.0),
+                // P = rho0 g depth below the block's top, through the inverse EOS.
+                (_, Initial::Hydrostatic) => (Vec2::ZERO, rho0 * g * (top - p.y)),
+                (_, Initial::Uniform { velocity }) => (Vec2::from(*velocity), 0.0),
+                (FluidBlock::Circle { centre, radius, .. }, Initial::EllipticDrop { a0 }) => {
+                    let d = *p - Vec2::from(*centre);
+                    // Monaghan (1994): v = (-A0 x, A0 y), P = 0.5 rho0 A0^2 (R^2 - r^2).
+                    (Vec2::new(-a0 * d.x, a0 * d.y), 0.5 * rho0 * a0 * a0 * (radius * radius - d.length_squared()))
+                }
+                (FluidBlock::Box { min, max, .. }, Initial::EllipticDrop { a0 }) => {
+                    let c = 0.5 * (Vec2::from(*min) + Vec2::from(*max));
+                    let d = *p - c;
+                    (Vec2::new(-a0 * d.x, a0 * d.y), 0.0)
+                }
+            };
+            out.vel.push(vel);
+            out.rho.push(params.eos.density_for_pressure(pressure));
+        }
+    }
+    out
+}
+
+/// Wall particles of a scene's tank: a line per side at `wall_offset` outside the
+/// tank's edge, spaced `spacing_over_dx * dx`, corners shared (no doubled particle).
+pub fn wall_particles(scene: &Scene, params: &SimParams) -> Vec<Vec2> {
+    let Some(tank) = &scene.tank else { return Vec::new() };
+    let Some(lj) = params.walls else { return Vec::new() };
+    let off = wall_offset(scene.dx, lj.r0);
+    let lo = Vec2::from(tank.min) - Vec2::splat(off);
+    let hi = Vec2::from(tank.max) + Vec2::splat(off);
+    let spacing = scene.boundary.spacing_over_dx * scene.dx;
+    let mut out = Vec::new();
+    let mut line = |a: Vec2, b: Vec2, skip_first: bool, skip_last: bool| {
+        let n = (((b - a).length() / spacing).ceil() as usize).max(1);
+        for i in 0..=n {
+            if (i == 0 && skip_first) || (i == n && skip_last) {
+                continue;
+            }
+            out.push(a + (b - a) * (i as f32 / n as f32));
+        }
+    };
+    let walls = &tank.walls;
+    let (bottom, top) = (has_side(walls, Side::Bottom), has_side(walls, Side::Top));
+    if bottom {
+        line(lo, Vec2::new(hi.x, lo.y), false, false);
+    }
+    if top {
+        line(Vec2::new(lo.x, hi.y), hi, false, false);
+    }
+    if has_side(walls, Side::Left) {
+        line(lo, Vec2::new(lo.x, hi.y), bottom, top);
+    }
+    if has_side(walls, Side::Right) {
+        line(Vec2::new(hi.x, lo.y), hi, bottom, top);
+    }
+    out
+}
