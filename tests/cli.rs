@@ -1,0 +1,98 @@
+//! The command-line contract: `sphlab run SCENE ...` writes probes.csv and summary.json
+//! with the documented columns and keys; bad input exits non-zero naming the key.
+
+use std::path::Path;
+use std::process::Command;
+
+fn sphlab(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_sphlab")).args(args).output().expect("run sphlab")
+}
+
+fn read_summary(dir: &Path) -> serde_json::Value {
+    serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn run_writes_probes_and_summary() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("drop");
+    let o = sphlab(&["run", "drop", "--end", "0.0008", "--every", "0.0002", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();
+    let mut lines = csv.lines();
+    let header = lines.next().unwrap();
+    assert!(header.starts_with("t,kinetic_energy,max_speed,max_density_error,escaped,semi_major,semi_minor,centre_pressure"), "{header}");
+    let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
+    assert_eq!(rows.len(), 5, "rows at 0, 0.2, 0.4, 0.6, 0.8 ms");
+    assert!((rows[4][0] - 0.0008).abs() < 1e-12);
+    assert!(rows.iter().flatten().all(|v| v.is_finite()));
+    let s = read_summary(&out);
+    for key in ["scene", "backend", "particles", "steps", "sim_time", "wall_secs", "particle_steps_per_sec", "errors"] {
+        assert!(s.get(key).is_some(), "summary.json lacks `{key}`: {s}");
+    }
+    assert_eq!(s["scene"], "drop");
+    assert_eq!(s["backend"], "cpu");
+    assert!(s["errors"]["semi_major_max_rel_err"].as_f64().unwrap() < 0.01);
+
+    // An existing run is not overwritten without --force.
+    let again = sphlab(&["run", "drop", "--end", "0.0002", "--out", out.to_str().unwrap()]);
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("--force"));
+    let forced = sphlab(&["run", "drop", "--end", "0.0002", "--out", out.to_str().unwrap(), "--force"]);
+    assert!(forced.status.success(), "{}", String::from_utf8_lossy(&forced.stderr));
+}
+
+#[test]
+fn steps_set_and_snapshots() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("db");
+    let o = sphlab(&[
+        "run", "dam-break", "--steps", "7", "--set", "dx=1.0", "--set", "viscosity.alpha=0.2", "--snapshots", "0.001", "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read_summary(&out);
+    assert_eq!(s["steps"], 7);
+    assert_eq!(s["particles"], 800, "dx = 1 m: 20 x 40 particles");
+    assert_eq!(s["settings"]["alpha"].as_f64().unwrap() as f32, 0.2);
+    let header = std::fs::read_to_string(out.join("probes.csv")).unwrap();
+    assert!(header.lines().next().unwrap().ends_with("front,column_height,T,front_over_width"));
+    let pvd = std::fs::read_to_string(out.join("snapshots.pvd")).unwrap();
+    assert!(pvd.matches("<DataSet").count() >= 2, "{pvd}");
+}
+
+#[test]
+fn bad_set_key_exits_non_zero_naming_the_key() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("x");
+    let o = sphlab(&["run", "hydrostatic", "--set", "viscosity.alhpa=0.3", "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("alhpa") && err.contains("alpha"), "{err}");
+    let o = sphlab(&["run", "hydrostatic", "--set", "dx=-1", "--out", out.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("dx"));
+    let o = sphlab(&["run", "nowhere.toml"]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("nowhere.toml"));
+}
+
+#[test]
+fn hydrostatic_probe_header_and_user_scene_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let scene_path = dir.path().join("pool.toml");
+    std::fs::write(
+        &scene_path,
+        "name = \"pool\"\ndx = 0.1\ngravity = [0.0, -9.81]\ntime = { end = 0.01, output_every = 0.005 }\n\
+         [tank]\nmin = [0.0, 0.0]\nmax = [2.0, 2.0]\nwalls = [\"left\", \"right\", \"bottom\", \"top\"]\n\
+         [[fluid]]\nshape = \"box\"\nmin = [0.0, 0.0]\nmax = [1.0, 1.0]\n\
+         [[fluid]]\nshape = \"circle\"\ncentre = [1.5, 1.5]\nradius = 0.3\ninitial = { kind = \"uniform\", velocity = [0.0, -1.0] }\n",
+    )
+    .unwrap();
+    let out = dir.path().join("pool-out");
+    let o = sphlab(&["run", scene_path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let header = std::fs::read_to_string(out.join("probes.csv")).unwrap();
+    assert_eq!(header.lines().next().unwrap(), "t,kinetic_energy,max_speed,max_density_error,escaped");
+    assert_eq!(read_summary(&out)["scene"], "pool");
+}
