@@ -47,7 +47,17 @@ fn steps_set_and_snapshots() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("db");
     let o = sphlab(&[
-        "run", "dam-break", "--steps", "7", "--set", "dx=1.0", "--set", "viscosity.alpha=0.2", "--snapshots", "0.001", "--out",
+        "run",
+        "dam-break",
+        "--steps",
+        "7",
+        "--set",
+        "dx=1.0",
+        "--set",
+        "viscosity.alpha=0.2",
+        "--snapshots",
+        "0.001",
+        "--out",
         out.to_str().unwrap(),
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));

@@ -21,7 +21,8 @@ shape = "box"
 min = [0.0, 0.0]
 max = [2.0, 1.0]
 "#,
-        region = if with_tank { "[tank]\nmin = [0.0, 0.0]\nmax = [2.0, 1.0]\n" } else { "[domain]\nmin = [-1.0, -1.0]\nmax = [3.0, 2.0]\n" }
+        region =
+            if with_tank { "[tank]\nmin = [0.0, 0.0]\nmax = [2.0, 1.0]\n" } else { "[domain]\nmin = [-1.0, -1.0]\nmax = [3.0, 2.0]\n" }
     );
     scene::from_toml("rest", &text, &[]).expect("valid scene")
 }

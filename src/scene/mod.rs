@@ -96,9 +96,12 @@ pub enum Integrator {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
 pub enum BoundaryModel {
-    /// Monaghan (1994) repulsive boundary particles, eq 41.
+    /// Monaghan (1994) repulsive boundary particles, eq 41: one line per wall.
     #[default]
     LennardJones,
+    /// Dynamic boundary particles (Crespo et al. 2007): fixed layers, as thick as the
+    /// kernel support, that evolve density by eq 25 and push back by their pressure.
+    Dynamic,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

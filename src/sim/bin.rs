@@ -1,7 +1,10 @@
-//! Cell binning: a uniform grid of square cells of side kappa h and a counting sort
-//! (count, exclusive prefix sum, scatter) so the particles of a cell are contiguous
-//! (PHYSICS.md, "Particles and neighbours"). A particle's neighbours then lie in three
-//! contiguous index ranges: the rows cy-1, cy, cy+1, each spanning cells cx-1..=cx+1.
+//! Cell binning: a uniform grid of square cells of side kappa h / reach and a counting
+//! sort (count, exclusive prefix sum, scatter) so the particles of a cell are contiguous
+//! (PHYSICS.md, "Particles and neighbours"). A particle's neighbours then lie in
+//! 2 reach + 1 contiguous index ranges: the rows cy-reach..=cy+reach, each spanning
+//! cells cx-reach..=cx+reach. The solver uses reach 2 (cells of h, a 5x5 scan): the
+//! scanned area is 25 h^2 instead of 36 h^2 with cells of 2h, so about 30 % fewer
+//! candidates are tested per neighbour found.
 
 use glam::Vec2;
 use rayon::prelude::*;
@@ -14,8 +17,10 @@ pub const PAR_MIN_LEN: usize = 512;
 pub struct CellGrid {
     /// Lower-left corner of cell (0, 0), m.
     pub origin: Vec2,
-    /// Cell side, m (>= the kernel support).
+    /// Cell side, m (>= the kernel support / `reach`).
     pub cell_size: f32,
+    /// Cells scanned on each side of a particle's cell.
+    pub reach: u32,
     inv_cell: f32,
     pub nx: u32,
     pub ny: u32,
@@ -30,15 +35,26 @@ pub struct CellGrid {
 }
 
 impl CellGrid {
-    /// A grid covering [min, max] plus one cell of margin on every side.
-    pub fn new(min: Vec2, max: Vec2, cell_size: f32) -> Self {
-        let origin = min - Vec2::splat(cell_size);
-        let extent = max - min + Vec2::splat(2.0 * cell_size);
+    /// A grid of cells of side `support` covering [min, max] plus one cell of margin
+    /// on every side: the neighbours within `support` are in the 3x3 cells around.
+    pub fn new(min: Vec2, max: Vec2, support: f32) -> Self {
+        Self::with_reach(min, max, support, 1)
+    }
+
+    /// A grid of cells of side `support / reach` covering [min, max] plus a margin of
+    /// `support` on every side: the neighbours within `support` are in the
+    /// (2 reach + 1)^2 cells around.
+    pub fn with_reach(min: Vec2, max: Vec2, support: f32, reach: u32) -> Self {
+        let reach = reach.max(1);
+        let cell_size = support / reach as f32;
+        let origin = min - Vec2::splat(support);
+        let extent = max - min + Vec2::splat(2.0 * support);
         let nx = ((extent.x / cell_size).ceil() as u32).max(1);
         let ny = ((extent.y / cell_size).ceil() as u32).max(1);
         Self {
             origin,
             cell_size,
+            reach,
             inv_cell: 1.0 / cell_size,
             nx,
             ny,
@@ -103,15 +119,15 @@ impl CellGrid {
         self.unsorted_cell = unsorted;
     }
 
-    /// The (up to) three contiguous index ranges holding the neighbours of cell `cell`.
+    /// The (up to) 2 reach + 1 contiguous index ranges holding the neighbours of cell `cell`.
     #[inline(always)]
     pub fn neighbour_ranges(&self, cell: u32) -> impl Iterator<Item = Range<usize>> + '_ {
         let cx = cell % self.nx;
         let cy = cell / self.nx;
-        let x0 = cx.saturating_sub(1);
-        let x1 = (cx + 1).min(self.nx - 1);
-        let y0 = cy.saturating_sub(1);
-        let y1 = (cy + 1).min(self.ny - 1);
+        let x0 = cx.saturating_sub(self.reach);
+        let x1 = (cx + self.reach).min(self.nx - 1);
+        let y0 = cy.saturating_sub(self.reach);
+        let y1 = (cy + self.reach).min(self.ny - 1);
         (y0..=y1).map(move |y| {
             let row = y * self.nx;
             self.cell_start[(row + x0) as usize] as usize..self.cell_start[(row + x1 + 1) as usize] as usize
@@ -123,6 +139,154 @@ impl CellGrid {
     pub fn ranges_around(&self, p: Vec2) -> impl Iterator<Item = Range<usize>> + '_ {
         self.neighbour_ranges(self.cell_index(p))
     }
+}
+
+/// Capacity of one particle's neighbour list. A 2D lattice at h = 1.3 dx has about
+/// 21 neighbours inside the support 2h; a particle with more than this many (a
+/// clump) is marked as overflowed and its neighbours are found from the grid again.
+pub const NEIGHBOUR_CAP: usize = 44;
+/// Stride of the list storage: the capacity plus the slots that absorb the
+/// branch-free writes of non-neighbours once a list is full (up to four at a time).
+pub const NEIGHBOUR_STRIDE: usize = NEIGHBOUR_CAP + 4;
+
+/// Per-particle neighbour lists (indices b with |r_ab| < support, self included),
+/// built once per evaluation by the density pass and reused by the force pass: the
+/// positions do not change between the two, so both see the same pairs, and the
+/// 3x3-cell candidate scan (about three candidates per neighbour) runs once.
+/// Fixed stride [`NEIGHBOUR_STRIDE`]; `count[a] > NEIGHBOUR_CAP` means "overflowed".
+#[derive(Debug, Clone, Default)]
+pub struct NeighbourList {
+    pub count: Vec<u32>,
+    pub idx: Vec<u32>,
+}
+
+impl NeighbourList {
+    pub fn resize(&mut self, n: usize) {
+        self.count.resize(n, 0);
+        self.idx.resize(n * NEIGHBOUR_STRIDE, 0);
+    }
+
+    /// The neighbours of sorted particle `a`.
+    #[inline(always)]
+    pub fn of<'a>(&'a self, a: usize, grid: &'a CellGrid, pos: &'a [Vec2], support2: f32) -> Neighbours<'a> {
+        let list = &self.idx[a * NEIGHBOUR_STRIDE..(a + 1) * NEIGHBOUR_STRIDE];
+        Neighbours { list, count: self.count[a] as usize, grid, a, pos, support2 }
+    }
+}
+
+/// The neighbours of one particle: its list, or the grid when the list overflowed.
+#[derive(Clone, Copy)]
+pub struct Neighbours<'a> {
+    pub list: &'a [u32],
+    /// Entries in `list`; more than [`NEIGHBOUR_CAP`]: overflowed, use the grid.
+    pub count: usize,
+    pub grid: &'a CellGrid,
+    pub a: usize,
+    pub pos: &'a [Vec2],
+    pub support2: f32,
+}
+
+impl Neighbours<'_> {
+    /// Calls `f(b)` for every neighbour b of particle a (|r_ab|^2 < support2, a itself
+    /// included): from the list, or, when it overflowed, from the grid (same test,
+    /// same order of candidates, so the same pairs in the same order).
+    #[inline(always)]
+    pub fn for_each(self, mut f: impl FnMut(usize)) {
+        if self.count <= NEIGHBOUR_CAP {
+            for &b in &self.list[..self.count] {
+                f(b as usize);
+            }
+        } else {
+            let pa = self.pos[self.a];
+            for range in self.grid.neighbour_ranges(self.grid.cell_of[self.a]) {
+                let start = range.start;
+                for (i, pb) in self.pos[range].iter().enumerate() {
+                    if (pa - *pb).length_squared() < self.support2 {
+                        f(start + i);
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Scans the cells around sorted particle `a` and writes the indices b with
+/// |r_ab|^2 < support2 into `out` (branch-free: every candidate is written, the
+/// count advances only for neighbours), in candidate order. `out` is one list,
+/// [`NEIGHBOUR_STRIDE`] long. Returns the true count, which exceeds
+/// [`NEIGHBOUR_CAP`] when the list overflowed (its contents are then not to be used).
+#[inline(always)]
+pub fn build_neighbours(grid: &CellGrid, a: usize, pos: &[Vec2], support2: f32, out: &mut [u32]) -> usize {
+    let out: &mut [u32; NEIGHBOUR_STRIDE] = out.try_into().expect("list stride");
+    #[cfg(target_arch = "x86_64")]
+    if pos.len() >= 4 {
+        // SAFETY: SSE2 is part of x86_64; pos holds at least four points.
+        return unsafe { build_neighbours_sse2(grid, a, pos, support2, out) };
+    }
+    build_neighbours_scalar(grid, a, pos, support2, out)
+}
+
+#[inline(always)]
+fn build_neighbours_scalar(grid: &CellGrid, a: usize, pos: &[Vec2], support2: f32, out: &mut [u32; NEIGHBOUR_STRIDE]) -> usize {
+    let pa = pos[a];
+    let mut n = 0usize;
+    for range in grid.neighbour_ranges(grid.cell_of[a]) {
+        let start = range.start;
+        for (i, pb) in pos[range].iter().enumerate() {
+            let r2 = (pa - *pb).length_squared();
+            out[n.min(NEIGHBOUR_CAP)] = (start + i) as u32;
+            n += (r2 < support2) as usize;
+        }
+    }
+    n
+}
+
+/// [`build_neighbours_scalar`] four candidates at a time: the same r2 (x^2 + y^2 of
+/// pa - pb, each rounded as in the scalar code), the same test, the same order, so
+/// the same lists. The last group of a row is moved back to end at the row's end,
+/// its lanes outside the row masked off.
+///
+/// # Safety
+/// `pos.len() >= 4` (every group of four loaded lies inside `pos`).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn build_neighbours_sse2(grid: &CellGrid, a: usize, pos: &[Vec2], support2: f32, out: &mut [u32; NEIGHBOUR_STRIDE]) -> usize {
+    use std::arch::x86_64::*;
+    debug_assert!(pos.len() >= 4);
+    let pa = pos[a];
+    let pav = _mm_setr_ps(pa.x, pa.y, pa.x, pa.y);
+    let s2 = _mm_set1_ps(support2);
+    let xy = pos.as_ptr() as *const f32;
+    let mut n = 0usize;
+    for range in grid.neighbour_ranges(grid.cell_of[a]) {
+        let (mut i, end) = (range.start, range.end);
+        while i < end {
+            let base = if i + 4 <= end { i } else { end.max(4) - 4 };
+            let (lo, hi) = (i - base, (end - base).min(4));
+            let lanes = ((1u32 << hi) - 1) & !((1u32 << lo) - 1);
+            // SAFETY: base + 4 <= max(end, 4) <= pos.len().
+            let (v0, v1) = unsafe { (_mm_loadu_ps(xy.add(2 * base)), _mm_loadu_ps(xy.add(2 * base + 4))) };
+            let (d0, d1) = (_mm_sub_ps(pav, v0), _mm_sub_ps(pav, v1));
+            let (q0, q1) = (_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1));
+            let r2 = _mm_add_ps(_mm_shuffle_ps::<0b10_00_10_00>(q0, q1), _mm_shuffle_ps::<0b11_01_11_01>(q0, q1));
+            let m = (_mm_movemask_ps(_mm_cmplt_ps(r2, s2)) as u32 & lanes) as usize;
+            let j = base as u32;
+            let w0 = n.min(NEIGHBOUR_CAP);
+            let w1 = w0 + (m & 1);
+            let w2 = w1 + ((m >> 1) & 1);
+            let w3 = w2 + ((m >> 2) & 1);
+            // SAFETY: w0 <= NEIGHBOUR_CAP, so w3 <= NEIGHBOUR_CAP + 3 < NEIGHBOUR_STRIDE.
+            unsafe {
+                *out.get_unchecked_mut(w0) = j;
+                *out.get_unchecked_mut(w1) = j + 1;
+                *out.get_unchecked_mut(w2) = j + 2;
+                *out.get_unchecked_mut(w3) = j + 3;
+            }
+            n += w3 + ((m >> 3) & 1) - w0;
+            i = base + 4;
+        }
+    }
+    n
 }
 
 /// Gathers `data` into sorted order: `data[new] = old_data[perm[new]]`.
@@ -139,7 +303,69 @@ mod tests {
 
     #[test]
     fn counting_sort_groups_particles_by_cell_and_finds_all_neighbours() {
-        let mut grid = CellGrid::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.1);
+        check_grid(CellGrid::new(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.1));
+        check_grid(CellGrid::with_reach(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.1, 2));
+        check_grid(CellGrid::with_reach(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.1, 3));
+    }
+
+    #[test]
+    fn neighbour_lists_hold_exactly_the_pairs_within_the_support() {
+        let mut grid = CellGrid::with_reach(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.1, 2);
+        let pos: Vec<Vec2> = (0..3000)
+            .map(|i| {
+                let x = ((i * 7919) % 1013) as f32 / 1013.0;
+                let y = ((i * 104_729) % 997) as f32 / 997.0;
+                Vec2::new(x, y)
+            })
+            .collect();
+        grid.sort(&pos);
+        let sorted: Vec<Vec2> = grid.perm.iter().map(|&o| pos[o as usize]).collect();
+        let support2 = 0.1f32 * 0.1;
+        let mut list = NeighbourList::default();
+        list.resize(sorted.len());
+        let mut overflowed = 0;
+        for a in 0..sorted.len() {
+            let n = build_neighbours(&grid, a, &sorted, support2, &mut list.idx[a * NEIGHBOUR_STRIDE..(a + 1) * NEIGHBOUR_STRIDE]);
+            list.count[a] = n as u32;
+            overflowed += (n > NEIGHBOUR_CAP) as usize;
+        }
+        assert!(overflowed > 0 && overflowed < sorted.len(), "the test should exercise both paths ({overflowed})");
+        for a in 0..sorted.len() {
+            let mut found = Vec::new();
+            list.of(a, &grid, &sorted, support2).for_each(|b| found.push(b));
+            let brute: Vec<usize> = (0..sorted.len()).filter(|&b| (sorted[a] - sorted[b]).length_squared() < support2).collect();
+            found.sort_unstable();
+            assert_eq!(found, brute, "particle {a}");
+        }
+    }
+
+    #[test]
+    fn sse2_and_scalar_lists_agree() {
+        let mut grid = CellGrid::with_reach(Vec2::ZERO, Vec2::new(1.0, 1.0), 0.1, 2);
+        let pos: Vec<Vec2> = (0..1500)
+            .map(|i| {
+                let x = ((i * 7919) % 1013) as f32 / 1013.0 * 1.2 - 0.1;
+                let y = ((i * 104_729) % 997) as f32 / 997.0 * 1.2 - 0.1;
+                Vec2::new(x, y)
+            })
+            .collect();
+        grid.sort(&pos);
+        let sorted: Vec<Vec2> = grid.perm.iter().map(|&o| pos[o as usize]).collect();
+        for support in [0.02f32, 0.05, 0.1] {
+            let support2 = support * support;
+            for a in 0..sorted.len() {
+                let (mut l1, mut l2) = ([0u32; NEIGHBOUR_STRIDE], [0u32; NEIGHBOUR_STRIDE]);
+                let n1 = build_neighbours_scalar(&grid, a, &sorted, support2, &mut l1);
+                let n2 = build_neighbours(&grid, a, &sorted, support2, &mut l2);
+                assert_eq!(n1, n2, "particle {a}");
+                if n1 <= NEIGHBOUR_CAP {
+                    assert_eq!(l1[..n1], l2[..n2], "particle {a}");
+                }
+            }
+        }
+    }
+
+    fn check_grid(mut grid: CellGrid) {
         // A deterministic scatter of points, some outside the grid.
         let pos: Vec<Vec2> = (0..2000)
             .map(|i| {
@@ -166,7 +392,7 @@ mod tests {
                 found += sorted[r].iter().filter(|pb| pb.distance(*pa) < 0.1).count();
             }
             let brute = sorted.iter().filter(|pb| pb.distance(*pa) < 0.1).count();
-            assert_eq!(found, brute, "particle {a} at {pa}");
+            assert_eq!(found, brute, "particle {a} at {pa}, reach {}", grid.reach);
         }
     }
 }

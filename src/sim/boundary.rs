@@ -13,6 +13,9 @@ use glam::Vec2;
 pub struct WallSet {
     pub pos: Vec<Vec2>,
     pub grid: CellGrid,
+    /// Per cell: whether any wall particle lies in the cells its scan covers. Most
+    /// fluid particles are far from every wall and skip the scan on this one lookup.
+    near: Vec<bool>,
 }
 
 impl WallSet {
@@ -20,23 +23,45 @@ impl WallSet {
         let mut grid = grid_template.clone();
         grid.sort(&pos);
         let sorted = grid.perm.iter().map(|&o| pos[o as usize]).collect();
-        Self { pos: sorted, grid }
+        let near = (0..grid.num_cells() as u32).map(|c| grid.neighbour_ranges(c).any(|r| !r.is_empty())).collect();
+        Self { pos: sorted, grid, near }
     }
 
     /// Sum of eq 41 over the wall particles near `p`, m/s^2:
     /// f = D ((r0/r)^p1 - (r0/r)^p2) r_vec / r^2 for r < r0.
     #[inline]
     pub fn lennard_jones(&self, p: Vec2, lj: &LennardJones) -> Vec2 {
+        let cell = self.grid.cell_index(p);
+        if !self.near[cell as usize] {
+            return Vec2::ZERO;
+        }
         let r0_2 = lj.r0 * lj.r0;
+        // Even whole exponents (the default p1 = 4, p2 = 2): (r0/r)^p = ((r0/r)^2)^(p/2),
+        // a few multiplies and no square root or powf per wall pair.
+        let even = |e: f32| (2.0..=32.0).contains(&e) && (0.5 * e).fract() == 0.0;
+        let halves = (even(lj.p1) && even(lj.p2)).then_some(((0.5 * lj.p1) as i32, (0.5 * lj.p2) as i32));
         let mut f = Vec2::ZERO;
-        for range in self.grid.ranges_around(p) {
+        for range in self.grid.neighbour_ranges(cell) {
             for w in &self.pos[range] {
                 let r_vec = p - *w;
                 let r2 = r_vec.length_squared();
                 // r2 > 0 guard: a particle exactly on a wall particle has no direction.
                 if r2 < r0_2 && r2 > 1e-12 * r0_2 {
-                    let ratio = lj.r0 / r2.sqrt();
-                    f += r_vec * (lj.strength * (ratio.powf(lj.p1) - ratio.powf(lj.p2)) / r2);
+                    let repulsion = match halves {
+                        Some((2, 1)) => {
+                            let ratio2 = r0_2 / r2;
+                            ratio2 * ratio2 - ratio2
+                        }
+                        Some((n1, n2)) => {
+                            let ratio2 = r0_2 / r2;
+                            ratio2.powi(n1) - ratio2.powi(n2)
+                        }
+                        None => {
+                            let ratio = lj.r0 / r2.sqrt();
+                            ratio.powf(lj.p1) - ratio.powf(lj.p2)
+                        }
+                    };
+                    f += r_vec * (lj.strength * repulsion / r2);
                 }
             }
         }

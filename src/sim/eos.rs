@@ -48,7 +48,7 @@ impl Eos {
         match self.kind {
             EosKind::Tait => {
                 let b = self.rest_density * self.c0 * self.c0 / self.gamma;
-                b * ((rho / self.rest_density).powf(self.gamma) - 1.0)
+                b * (pow_exponent(rho / self.rest_density, self.gamma) - 1.0)
             }
             EosKind::Linear => self.c0 * self.c0 * (rho - self.rest_density),
         }
@@ -58,7 +58,7 @@ impl Eos {
     #[inline(always)]
     pub fn sound_speed(&self, rho: f32) -> f32 {
         match self.kind {
-            EosKind::Tait => self.c0 * (rho / self.rest_density).max(0.0).powf(0.5 * (self.gamma - 1.0)),
+            EosKind::Tait => self.c0 * pow_exponent((rho / self.rest_density).max(0.0), 0.5 * (self.gamma - 1.0)),
             EosKind::Linear => self.c0,
         }
     }
@@ -76,6 +76,22 @@ impl Eos {
     }
 }
 
+/// x^e, by multiplication when e is a small whole number (gamma = 7 gives x^7 in P
+/// and x^3 in c: a few multiplies instead of a powf per particle), powf otherwise.
+#[inline(always)]
+fn pow_exponent(x: f32, e: f32) -> f32 {
+    if e == 7.0 {
+        let x2 = x * x;
+        x2 * x2 * x2 * x
+    } else if e == 3.0 {
+        x * x * x
+    } else if e.fract() == 0.0 && e.abs() <= 16.0 {
+        x.powi(e as i32)
+    } else {
+        x.powf(e)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -88,6 +104,16 @@ mod tests {
                 let rho = eos.density_for_pressure(p);
                 let back = eos.pressure(rho);
                 assert!((back - p).abs() < 1e-3 * eos.stiffness_b() * 1e-3 + 1.0, "{kind:?} p={p} back={back}");
+            }
+        }
+    }
+
+    #[test]
+    fn whole_exponents_match_powf() {
+        for e in [1.0f32, 2.0, 3.0, 4.0, 7.0, 2.5, 0.5] {
+            for x in [0.0f32, 0.5, 0.97, 1.0, 1.013, 1.2, 2.0] {
+                let (fast, slow) = (pow_exponent(x, e), x.powf(e));
+                assert!((fast - slow).abs() <= 4.0 * f32::EPSILON * slow.abs(), "{x}^{e}: {fast} vs {slow}");
             }
         }
     }

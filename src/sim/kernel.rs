@@ -49,6 +49,11 @@ pub trait Kernel: Copy + Send + Sync {
     fn w(&self, r: f32) -> f32;
     /// (dW/dr) / r in 1/m^4; finite at r = 0.
     fn grad_factor(&self, r: f32) -> f32;
+    /// (W(r), (dW/dr) / r) together, for loops that need both (they share q).
+    #[inline(always)]
+    fn w_and_grad_factor(&self, r: f32) -> (f32, f32) {
+        (self.w(r), self.grad_factor(r))
+    }
 }
 
 /// Seed Gaussian (eq 17, PHYSICS.md): W = (exp(-q^2) - exp(-9)) / (pi h^2 (1 - 10 exp(-9))), q < 3.
@@ -180,6 +185,16 @@ impl Kernel for WendlandC2 {
         // dW/dq = -5 sigma q (1 - q/2)^3, so (dW/dr)/r = -5 sigma (1 - q/2)^3 / h^2
         let t = 1.0 - 0.5 * q;
         self.grad_coeff * t * t * t
+    }
+    #[inline(always)]
+    fn w_and_grad_factor(&self, r: f32) -> (f32, f32) {
+        let q = r * self.inv_h;
+        if q >= 2.0 {
+            return (0.0, 0.0);
+        }
+        let t = 1.0 - 0.5 * q;
+        let t2 = t * t;
+        (self.sigma * t2 * t2 * (2.0 * q + 1.0), self.grad_coeff * t * t * t)
     }
 }
 

@@ -2,14 +2,16 @@
 //! Knows nothing of windows, wgpu or egui.
 //!
 //! One derivative evaluation ("eval") reads like the algorithm:
-//! bin (counting sort, data reordered by cell) -> density (rate or summation) ->
-//! pressure (EOS) -> forces (+ walls, gravity) -> XSPH; then `time_step` picks dt
-//! and `integrate` advances. Passes a scene does not need are not run: no wall
-//! pass without a tank, no gravity without g, no XSPH pass when eps = 0.
+//! bin (counting sort, data reordered by cell) -> density pass (neighbour lists, eq 25
+//! or eq 8, then the EOS) -> force pass (eq 32-34, walls, gravity, and XSPH fused in
+//! because it reads the same neighbours); then `time_step` picks dt and `integrate`
+//! advances. Passes a scene does not need are not run: no wall pass without a tank,
+//! no gravity without g, no XSPH term when eps = 0.
 
 pub mod bin;
 pub mod boundary;
 pub mod density_rate;
+pub mod dynamic_boundary;
 pub mod eos;
 pub mod forces;
 pub mod integrate;
@@ -21,12 +23,15 @@ pub mod xsph;
 
 use crate::scene::{DensityMode, Integrator, Scene, SceneError, TimeStepMode};
 use crate::with_kernel;
-use bin::{reorder, CellGrid, PAR_MIN_LEN};
+use bin::{reorder, CellGrid, NeighbourList, PAR_MIN_LEN};
 use boundary::WallSet;
 use glam::Vec2;
 pub use params::SimParams;
 use rayon::prelude::*;
 pub use time_step::{CflLimit, DtLimit};
+
+/// Cells scanned on each side of a particle's cell (cells of support / GRID_REACH).
+const GRID_REACH: u32 = 2;
 
 /// What a neighbour loop reads of particle b, packed into 32 bytes (two per cache
 /// line) so each pass streams one array instead of six.
@@ -122,8 +127,16 @@ pub struct Solver {
     pub params: SimParams,
     pub fluid: Fluid,
     pub walls: Option<WallSet>,
+    /// Dynamic boundary particles, when the scene's walls are of that model.
+    pub dynamic_walls: Option<dynamic_boundary::DynamicWalls>,
+    /// Their part of each fluid particle's density sum (scratch).
+    wall_terms: Vec<f32>,
     grid: CellGrid,
+    /// What the density pass reads of each particle.
     pack: Vec<NeighbourData>,
+    /// What the force pass reads: `pack` with the density it sees and the EOS terms.
+    pack_forces: Vec<NeighbourData>,
+    neighbours: NeighbourList,
     scratch_vec2: Vec<Vec2>,
     scratch_f32: Vec<f32>,
     scratch_u32: Vec<u32>,
@@ -139,14 +152,21 @@ impl Solver {
         let params = SimParams::from_scene(scene)?;
         let init = setup::fluid_particles(scene, &params);
         let wall_pos = setup::wall_particles(scene, &params);
-        Ok(Self::from_parts(params, init.pos, init.vel, init.rho, init.mass, wall_pos))
+        let mut solver = Self::from_parts(params, init.pos, init.vel, init.rho, init.mass, wall_pos);
+        let (pos, mass, rho) = setup::dynamic_wall_particles(scene, &solver.params);
+        if !pos.is_empty() {
+            // The layers reach at most the support past the region: inside the grid's margin.
+            solver.dynamic_walls = Some(dynamic_boundary::DynamicWalls::new(pos, mass, rho, &solver.grid));
+        }
+        Ok(solver)
     }
 
     /// A solver from explicit particle arrays (tests and tools build states by hand).
     pub fn from_parts(params: SimParams, pos: Vec<Vec2>, vel: Vec<Vec2>, rho: Vec<f32>, mass: Vec<f32>, wall_pos: Vec<Vec2>) -> Self {
         let n = pos.len();
         assert!(vel.len() == n && rho.len() == n && mass.len() == n, "particle arrays differ in length");
-        let grid = CellGrid::new(params.region_min, params.region_max, params.support());
+        // Cells of half the support, a 5x5 scan (see bin.rs): fewer candidates per neighbour.
+        let grid = CellGrid::with_reach(params.region_min, params.region_max, params.support(), GRID_REACH);
         let walls = (params.walls.is_some() && !wall_pos.is_empty()).then(|| WallSet::new(wall_pos, &grid));
         let fluid = Fluid {
             pos,
@@ -163,8 +183,12 @@ impl Solver {
             params,
             fluid,
             walls,
+            dynamic_walls: None,
+            wall_terms: Vec::new(),
             grid,
             pack: Vec::new(),
+            pack_forces: Vec::new(),
+            neighbours: NeighbourList::default(),
             scratch_vec2: Vec::new(),
             scratch_f32: Vec::new(),
             scratch_u32: Vec::new(),
@@ -185,7 +209,7 @@ impl Solver {
         self.fluid.len()
     }
     pub fn num_walls(&self) -> usize {
-        self.walls.as_ref().map_or(0, |w| w.pos.len())
+        self.walls.as_ref().map_or(0, |w| w.pos.len()) + self.dynamic_walls.as_ref().map_or(0, |w| w.len())
     }
     pub fn grid(&self) -> &CellGrid {
         &self.grid
@@ -210,6 +234,10 @@ impl Solver {
     }
 
     /// One derivative evaluation at the current positions; see [`Eval`].
+    ///
+    /// Two neighbour passes: the density pass (which also builds the neighbour
+    /// lists, commits the symplectic-Euler density and evaluates the EOS) and the
+    /// force pass (momentum equation with walls and gravity, XSPH fused in).
     pub fn eval(&mut self, mode: Eval) {
         let predict_secs = match mode {
             Eval::Predict(secs) => secs,
@@ -219,7 +247,6 @@ impl Solver {
         let p = &self.params;
         let f = &mut self.fluid;
         let n = f.len();
-        let eos = p.eos;
         let continuity = p.density_mode == DensityMode::Continuity;
         // Pack what neighbours read.
         self.pack.resize(n, NeighbourData::default());
@@ -235,47 +262,72 @@ impl Solver {
             };
         });
         let grid = &self.grid;
-        let pack = &mut self.pack;
+        let dp = density_rate::DensityParams {
+            summation: !continuity,
+            // delta h c0 (Molteni & Colagrossi 2009)
+            diffusion: p.density_diffusion * p.h * p.eos.c0,
+            eta2: p.eta2,
+            advance_dt: match mode {
+                Eval::AdvanceDensity(dt) if continuity => Some(dt),
+                _ => None,
+            },
+            eos: p.eos,
+        };
+        self.pack_forces.resize(n, NeighbourData::default());
         with_kernel!(p.kernel, p.h, |k| {
-            match p.density_mode {
-                DensityMode::Continuity => {
-                    // delta h c0 (Molteni & Colagrossi 2009)
-                    let diffusion = p.density_diffusion * p.h * eos.c0;
-                    density_rate::continuity(k, grid, pack, diffusion, p.eta2, &mut f.drho);
+            // Dynamic walls: their density (eq 25 from the fluid near them, or eq 8),
+            // advanced like the fluid's, and their part of the fluid's density sum.
+            self.wall_terms.clear();
+            if let Some(w) = self.dynamic_walls.as_mut() {
+                w.pack(&p.eos, predict_secs);
+                w.fluid_terms(k, &self.pack, !continuity, &mut self.wall_terms);
+                if continuity {
+                    w.density_rate(k, grid, &self.pack);
                     if let Eval::AdvanceDensity(dt) = mode {
-                        // rho^{n+1} = rho^n + dt drho^n before the forces see it: with the
-                        // velocity kick after, (rho, v) step as a symplectic Euler pair.
-                        pack.par_iter_mut().zip(f.rho.par_iter_mut()).zip(f.drho.par_iter()).with_min_len(PAR_MIN_LEN).for_each(
-                            |((d, r), dr)| {
-                                *r += dt * dr;
-                                d.rho = *r;
-                            },
-                        );
+                        w.advance_density(&p.eos, dt);
                     }
-                }
-                DensityMode::Summation => {
-                    density_rate::summation(k, grid, pack, &mut f.rho);
-                    f.drho.iter_mut().for_each(|d| *d = 0.0);
-                    pack.par_iter_mut().zip(f.rho.par_iter()).with_min_len(PAR_MIN_LEN).for_each(|(d, &r)| d.rho = r);
+                } else {
+                    w.summation(k, grid, &self.pack, &p.eos);
                 }
             }
-            // Pressure from the EOS (eq 35/36), stored as P / rho^2 for eq 32.
-            pack.par_iter_mut().with_min_len(PAR_MIN_LEN).for_each(|d| {
-                d.p_over_rho2 = eos.pressure(d.rho) / (d.rho * d.rho);
-                d.sound_speed = eos.sound_speed(d.rho);
-            });
+            density_rate::density_pass(
+                k,
+                grid,
+                &f.pos,
+                &self.pack,
+                dp,
+                &mut self.neighbours,
+                &mut f.rho,
+                &mut f.drho,
+                &self.wall_terms,
+                &mut self.pack_forces,
+            );
             let fp = forces::ForceParams { alpha: p.alpha, beta: p.beta, h: p.h, eta2: p.eta2, gravity: p.gravity.unwrap_or(Vec2::ZERO) };
             let walls = match (&self.walls, &p.walls) {
                 (Some(w), Some(lj)) => Some((w, lj)),
                 _ => None,
             };
             f.mu_max.resize(n, 0.0);
-            forces::forces(k, grid, pack, fp, walls, &mut f.acc, &mut f.mu_max);
             if p.xsph_eps > 0.0 {
                 f.xsph.resize(n, Vec2::ZERO);
-                xsph::xsph(k, grid, pack, p.xsph_eps, &mut f.xsph);
             } else {
                 f.xsph.clear();
+            }
+            forces::forces(
+                k,
+                grid,
+                &self.neighbours,
+                &f.pos,
+                &self.pack_forces,
+                fp,
+                walls,
+                &mut f.acc,
+                &mut f.mu_max,
+                p.xsph_eps,
+                &mut f.xsph,
+            );
+            if let Some(w) = self.dynamic_walls.as_ref() {
+                w.add_forces(k, &self.pack_forces, fp, &mut f.acc, &mut f.mu_max);
             }
         });
         self.derivs_current = true;
@@ -363,6 +415,9 @@ impl Solver {
                     let f = &mut self.fluid;
                     let drho: &[f32] = if continuity { &f.drho } else { &[] };
                     integrate::kick(&mut f.vel, &mut f.rho, &f.acc, drho, half);
+                    if let (Some(w), true) = (self.dynamic_walls.as_mut(), continuity) {
+                        w.kick_density(half);
+                    }
                     integrate::drift(&mut f.pos, &f.vel, &f.xsph, dt);
                 }
                 // vel and rho hold the half-step values; the passes see v^n + dt a^n.
@@ -374,6 +429,9 @@ impl Solver {
                 let f = &mut self.fluid;
                 let drho: &[f32] = if continuity { &f.drho } else { &[] };
                 integrate::kick(&mut f.vel, &mut f.rho, &f.acc, drho, half);
+                if let (Some(w), true) = (self.dynamic_walls.as_mut(), continuity) {
+                    w.kick_density(half);
+                }
                 info
             }
         };

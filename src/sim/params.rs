@@ -3,7 +3,7 @@
 
 use super::eos::Eos;
 use super::kernel::KernelKind;
-use crate::scene::{DensityMode, Integrator, Scene, SceneError, Side, TimeStepMode};
+use crate::scene::{BoundaryModel, DensityMode, Integrator, Scene, SceneError, Side, TimeStepMode};
 use glam::Vec2;
 
 /// Monaghan's repulsive boundary force (eq 41): f = D ((r0/r)^p1 - (r0/r)^p2) r_vec / r^2
@@ -42,8 +42,10 @@ pub struct SimParams {
     pub fixed_dt: Option<f64>,
     pub courant: f32,
     pub integrator: Integrator,
-    /// None when the scene has no walls: no wall pass.
+    /// Repulsive (eq 41) walls; None when the scene has none or uses another model.
     pub walls: Option<LennardJones>,
+    /// The scene's walls are dynamic boundary particles.
+    pub dynamic_walls: bool,
     /// A fluid particle outside [min, max] has escaped, m.
     pub region_min: Vec2,
     pub region_max: Vec2,
@@ -71,7 +73,8 @@ impl SimParams {
         let eos = Eos { kind: scene.eos.kind, rest_density: scene.rest_density, c0, gamma };
         let g = Vec2::from(scene.gravity);
         let r0 = scene.boundary.r0_over_dx * dx;
-        let walls = scene.tank.as_ref().map(|_| LennardJones {
+        let dynamic_walls = scene.tank.is_some() && scene.boundary.model == BoundaryModel::Dynamic;
+        let walls = scene.tank.as_ref().filter(|_| !dynamic_walls).map(|_| LennardJones {
             // 2.5 v_max^2 = 5 g H for a column of depth H, the seed's D (Monaghan 1994).
             strength: scene.boundary.strength.unwrap_or(2.5 * v_max * v_max).max(f32::MIN_POSITIVE),
             r0,
@@ -80,7 +83,8 @@ impl SimParams {
         });
         let (region_min, region_max) = match &scene.tank {
             Some(t) => {
-                let off = wall_offset(dx, r0);
+                // Dynamic walls continue the fluid lattice: their first layer is dx/2 out.
+                let off = if dynamic_walls { 0.5 * dx } else { wall_offset(dx, r0) };
                 (Vec2::from(t.min) - Vec2::splat(off), Vec2::from(t.max) + Vec2::splat(off))
             }
             None => {
@@ -106,6 +110,7 @@ impl SimParams {
             courant: scene.time.courant,
             integrator: scene.time.integrator,
             walls,
+            dynamic_walls,
             region_min,
             region_max,
         })

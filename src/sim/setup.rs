@@ -116,3 +116,53 @@ pub fn wall_particles(scene: &Scene, params: &SimParams) -> Vec<Vec2> {
     }
     out
 }
+
+/// Dynamic wall particles: the fluid lattice continued outward for ceil(support/dx)
+/// layers behind every wall the tank has (corners filled where both walls exist).
+/// Mass rho0 dx^2; density rho0, or for a pre-pressurised (hydrostatic) fluid the
+/// hydrostatic density at the particle's depth below the highest such block's top.
+pub fn dynamic_wall_particles(scene: &Scene, params: &SimParams) -> (Vec<Vec2>, Vec<f32>, Vec<f32>) {
+    let (mut pos, mut mass, mut rho) = (Vec::new(), Vec::new(), Vec::new());
+    let Some(tank) = &scene.tank else { return (pos, mass, rho) };
+    if !params.dynamic_walls {
+        return (pos, mass, rho);
+    }
+    let dx = scene.dx;
+    let layers = (params.support() / dx).ceil() as i64;
+    let (lo, hi) = (Vec2::from(tank.min), Vec2::from(tank.max));
+    let nx = ((hi.x - lo.x) / dx).round() as i64;
+    let ny = ((hi.y - lo.y) / dx).round() as i64;
+    let (sx, sy) = ((hi.x - lo.x) / nx.max(1) as f32, (hi.y - lo.y) / ny.max(1) as f32);
+    let g = params.gravity.map_or(0.0, |g| g.length());
+    let surface = scene
+        .fluid
+        .iter()
+        .filter(|b| matches!(b.initial(), Initial::Hydrostatic))
+        .map(|b| b.bounds().1[1])
+        .fold(f32::NEG_INFINITY, f32::max);
+    let walls = &tank.walls;
+    for j in -layers..ny + layers {
+        for i in -layers..nx + layers {
+            let p = Vec2::new(lo.x + (i as f32 + 0.5) * sx, lo.y + (j as f32 + 0.5) * sy);
+            let left = i < 0;
+            let right = i >= nx;
+            let bottom = j < 0;
+            let top = j >= ny;
+            if !(left || right || bottom || top) {
+                continue; // inside the tank
+            }
+            let keep = (!left || has_side(walls, Side::Left))
+                && (!right || has_side(walls, Side::Right))
+                && (!bottom || has_side(walls, Side::Bottom))
+                && (!top || has_side(walls, Side::Top));
+            if !keep {
+                continue;
+            }
+            let pressure = if surface.is_finite() { scene.rest_density * g * (surface - p.y).max(0.0) } else { 0.0 };
+            pos.push(p);
+            mass.push(scene.rest_density * sx * sy);
+            rho.push(params.eos.density_for_pressure(pressure));
+        }
+    }
+    (pos, mass, rho)
+}

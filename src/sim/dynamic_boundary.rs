@@ -1,0 +1,192 @@
+//! Dynamic boundary particles (Crespo, Gomez-Gesteira & Dalrymple 2007; the
+//! DualSPHysics default), the second wall model beside Monaghan's repulsive particles
+//! (PHYSICS.md "Boundaries"). Wall particles fill layers as thick as the kernel
+//! support, stay fixed, and evolve their density by the continuity equation (eq 25)
+//! from the fluid moving near them; their EOS pressure then pushes the fluid back
+//! through the ordinary momentum equation (eq 32). Unlike the repulsive line, they
+//! complete the kernel support of fluid near a wall, so pressures there are not
+//! biased by a truncated kernel.
+
+use super::bin::{CellGrid, PAR_MIN_LEN};
+use super::eos::Eos;
+use super::forces::ForceParams;
+use super::kernel::Kernel;
+use super::NeighbourData;
+use glam::Vec2;
+use rayon::prelude::*;
+
+#[derive(Debug, Clone)]
+pub struct DynamicWalls {
+    /// Fixed positions, sorted by cell of `grid`, m.
+    pub pos: Vec<Vec2>,
+    /// kg/m
+    pub mass: Vec<f32>,
+    /// kg/m^2, evolved by eq 25.
+    pub rho: Vec<f32>,
+    /// kg/(m^2 s)
+    pub drho: Vec<f32>,
+    pub grid: CellGrid,
+    /// What fluid particles read of walls (velocity 0).
+    pub pack: Vec<NeighbourData>,
+}
+
+impl DynamicWalls {
+    pub fn new(pos: Vec<Vec2>, mass: Vec<f32>, rho: Vec<f32>, grid_template: &CellGrid) -> Self {
+        let mut grid = grid_template.clone();
+        grid.sort(&pos);
+        let perm = grid.perm.clone();
+        let pos: Vec<Vec2> = perm.iter().map(|&o| pos[o as usize]).collect();
+        let mass = perm.iter().map(|&o| mass[o as usize]).collect();
+        let rho: Vec<f32> = perm.iter().map(|&o| rho[o as usize]).collect();
+        let n = pos.len();
+        Self { pos, mass, rho, drho: vec![0.0; n], grid, pack: Vec::new() }
+    }
+
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Fills `pack` from the walls' state; `predict_secs` as in `Eval::Predict`.
+    /// Wall pressure is floored at 0: a wall particle never pulls fluid onto itself
+    /// (DualSPHysics floors the wall density at rho0 for the same reason).
+    pub fn pack(&mut self, eos: &Eos, predict_secs: f32) {
+        let n = self.len();
+        self.pack.resize(n, NeighbourData::default());
+        let (pos, mass, rho, drho) = (&self.pos, &self.mass, &self.rho, &self.drho);
+        self.pack.par_iter_mut().enumerate().with_min_len(PAR_MIN_LEN).for_each(|(i, d)| {
+            let r = rho[i] + predict_secs * drho[i];
+            let p = eos.pressure(r).max(0.0);
+            *d = NeighbourData {
+                pos: pos[i],
+                vel: Vec2::ZERO,
+                rho: r,
+                p_over_rho2: p / (r * r),
+                mass: mass[i],
+                sound_speed: eos.sound_speed(r),
+            };
+        });
+    }
+
+    /// rho += dt drho (a leapfrog half kick).
+    pub fn kick_density(&mut self, dt: f32) {
+        self.rho.iter_mut().zip(&self.drho).for_each(|(r, d)| *r += dt * d);
+    }
+
+    /// rho += dt drho, then repacks (the symplectic Euler density advance).
+    pub fn advance_density(&mut self, eos: &Eos, dt: f32) {
+        self.rho.iter_mut().zip(&self.drho).for_each(|(r, d)| *r += dt * d);
+        self.pack(eos, 0.0);
+    }
+
+    /// The walls' part of the fluid's density, per fluid particle: of eq 25,
+    /// sum_w m_w (v_a - 0) . grad_a W_aw (kg/(m^2 s)); or with `summation`, of eq 8,
+    /// sum_w m_w W_aw (kg/m^2). The density pass adds it to the fluid's own sum.
+    pub fn fluid_terms<K: Kernel>(&self, k: K, fluid: &[NeighbourData], summation: bool, out: &mut Vec<f32>) {
+        let support2 = k.support() * k.support();
+        out.resize(fluid.len(), 0.0);
+        out.par_iter_mut().enumerate().with_min_len(PAR_MIN_LEN).for_each(|(a, out)| {
+            let pa = fluid[a];
+            let mut sum = 0.0f32;
+            for range in self.grid.ranges_around(pa.pos) {
+                for w in &self.pack[range] {
+                    let r_aw = pa.pos - w.pos;
+                    let r2 = r_aw.length_squared();
+                    if r2 < support2 {
+                        sum += if summation { w.mass * k.w(r2.sqrt()) } else { w.mass * pa.vel.dot(r_aw * k.grad_factor(r2.sqrt())) };
+                    }
+                }
+            }
+            *out = sum;
+        });
+    }
+
+    /// The walls' own eq 25: d rho_w/dt = sum_b m_b (0 - v_b) . grad_w W_wb over fluid b.
+    pub fn density_rate<K: Kernel>(&mut self, k: K, fluid_grid: &CellGrid, fluid: &[NeighbourData]) {
+        let support2 = k.support() * k.support();
+        let pos = &self.pos;
+        self.drho.par_iter_mut().enumerate().with_min_len(PAR_MIN_LEN).for_each(|(w, out)| {
+            let pw = pos[w];
+            let mut sum = 0.0f32;
+            for range in fluid_grid.ranges_around(pw) {
+                for b in &fluid[range] {
+                    let r_wb = pw - b.pos;
+                    let r2 = r_wb.length_squared();
+                    if r2 < support2 {
+                        sum -= b.mass * b.vel.dot(r_wb * k.grad_factor(r2.sqrt()));
+                    }
+                }
+            }
+            *out = sum;
+        });
+    }
+
+    /// Summation density (eq 8) for walls: sum over fluid and walls of m W.
+    pub fn summation<K: Kernel>(&mut self, k: K, fluid_grid: &CellGrid, fluid: &[NeighbourData], eos: &Eos) {
+        let support2 = k.support() * k.support();
+        let (pos, grid, pack) = (&self.pos, &self.grid, &self.pack);
+        let rho: Vec<f32> = (0..self.len())
+            .into_par_iter()
+            .with_min_len(PAR_MIN_LEN)
+            .map(|w| {
+                let pw = pos[w];
+                let mut sum = 0.0f32;
+                for range in fluid_grid.ranges_around(pw) {
+                    for b in &fluid[range] {
+                        let r2 = (pw - b.pos).length_squared();
+                        if r2 < support2 {
+                            sum += b.mass * k.w(r2.sqrt());
+                        }
+                    }
+                }
+                for range in grid.ranges_around(pw) {
+                    for b in &pack[range] {
+                        let r2 = (pw - b.pos).length_squared();
+                        if r2 < support2 {
+                            sum += b.mass * k.w(r2.sqrt());
+                        }
+                    }
+                }
+                sum
+            })
+            .collect();
+        self.rho = rho;
+        self.drho.iter_mut().for_each(|d| *d = 0.0);
+        self.pack(eos, 0.0);
+    }
+
+    /// Adds the walls' part of eq 32-34 to fluid accelerations (pressure and
+    /// artificial viscosity against particles at rest) and to max |mu|.
+    pub fn add_forces<K: Kernel>(&self, k: K, fluid: &[NeighbourData], fp: ForceParams, acc: &mut [Vec2], mu_max: &mut [f32]) {
+        let support2 = k.support() * k.support();
+        acc.par_iter_mut().zip(mu_max.par_iter_mut()).enumerate().with_min_len(PAR_MIN_LEN).for_each(|(a, (acc_a, mu_a))| {
+            let pa = fluid[a];
+            let mut sum = Vec2::ZERO;
+            for range in self.grid.ranges_around(pa.pos) {
+                for w in &self.pack[range] {
+                    let r_aw = pa.pos - w.pos;
+                    let r2 = r_aw.length_squared();
+                    if r2 >= support2 {
+                        continue;
+                    }
+                    let grad = r_aw * k.grad_factor(r2.sqrt());
+                    let vr = pa.vel.dot(r_aw);
+                    let mu = fp.h * vr / (r2 + fp.eta2);
+                    *mu_a = mu_a.max(mu.abs());
+                    let pi = if vr < 0.0 {
+                        let c_bar = 0.5 * (pa.sound_speed + w.sound_speed);
+                        let rho_bar = 0.5 * (pa.rho + w.rho);
+                        (-fp.alpha * c_bar * mu + fp.beta * mu * mu) / rho_bar
+                    } else {
+                        0.0
+                    };
+                    sum -= grad * (w.mass * (pa.p_over_rho2 + w.p_over_rho2 + pi));
+                }
+            }
+            *acc_a += sum;
+        });
+    }
+}
