@@ -4,8 +4,8 @@
 use sphlab::scene;
 use sphlab::sim::Solver;
 
-/// A box of water at rest, no gravity, with or without a tank.
-fn resting_box(kernel: &str, with_tank: bool) -> scene::Scene {
+/// A box of water at rest, no gravity, with a tank of the given wall model or none.
+fn resting_box(kernel: &str, walls: Option<&str>) -> scene::Scene {
     let text = format!(
         r#"
 name = "rest"
@@ -21,8 +21,10 @@ shape = "box"
 min = [0.0, 0.0]
 max = [2.0, 1.0]
 "#,
-        region =
-            if with_tank { "[tank]\nmin = [0.0, 0.0]\nmax = [2.0, 1.0]\n" } else { "[domain]\nmin = [-1.0, -1.0]\nmax = [3.0, 2.0]\n" }
+        region = match walls {
+            Some(model) => format!("[boundary]\nmodel = \"{model}\"\n[tank]\nmin = [0.0, 0.0]\nmax = [2.0, 1.0]\n"),
+            None => "[domain]\nmin = [-1.0, -1.0]\nmax = [3.0, 2.0]\n".to_string(),
+        }
     );
     scene::from_toml("rest", &text, &[]).expect("valid scene")
 }
@@ -30,9 +32,9 @@ max = [2.0, 1.0]
 #[test]
 fn lattice_at_rest_stays_at_rest_without_gravity() {
     for kernel in ["gaussian", "cubic-spline", "wendland-c2"] {
-        for with_tank in [false, true] {
+        for walls in [None, Some("lennard-jones"), Some("dynamic")] {
             for integrator in ["symplectic-euler", "leapfrog"] {
-                let mut s = resting_box(kernel, with_tank);
+                let mut s = resting_box(kernel, walls);
                 s.time.integrator = toml::Value::String(integrator.into()).try_into().unwrap();
                 let mut solver = Solver::new(&s).unwrap();
                 let start = solver.fluid.pos.clone();
@@ -49,7 +51,7 @@ fn lattice_at_rest_stays_at_rest_without_gravity() {
                 let max_drho = solver.fluid.rho.iter().map(|r| (r / 1000.0 - 1.0).abs()).fold(0.0f32, f32::max);
                 assert!(
                     max_speed < 1e-6 && max_shift < 1e-7 && max_drho < 1e-6,
-                    "{kernel}, tank {with_tank}, {integrator}: speed {max_speed}, shift {max_shift}, density error {max_drho}"
+                    "{kernel}, walls {walls:?}, {integrator}: speed {max_speed}, shift {max_shift}, density error {max_drho}"
                 );
             }
         }

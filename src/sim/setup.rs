@@ -166,3 +166,41 @@ pub fn dynamic_wall_particles(scene: &Scene, params: &SimParams) -> (Vec<Vec2>, 
     }
     (pos, mass, rho)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene;
+
+    #[test]
+    fn dynamic_walls_fill_the_support_behind_each_wall_and_leave_the_top_open() {
+        let s = scene::load("hydrostatic", &["dx=0.1".into()]).unwrap();
+        let p = SimParams::from_scene(&s).unwrap();
+        assert!(p.dynamic_walls && p.walls.is_none());
+        let (pos, mass, rho) = dynamic_wall_particles(&s, &p);
+        let layers = (p.support() / s.dx).ceil() as usize; // 3 at h = 1.5 dx
+        assert_eq!(layers, 3);
+        // Bottom: (20 + 2 * 3) x 3; left and right: 50 x 3 each (open top).
+        assert_eq!(pos.len(), 26 * 3 + 2 * 50 * 3);
+        assert!(pos.iter().all(|q| q.x < 0.0 || q.x > 2.0 || q.y < 0.0), "a wall particle inside the tank");
+        assert!(pos.iter().all(|q| q.y < 5.0), "the open top has no wall");
+        let deepest = pos.iter().map(|q| q.y).fold(f32::MAX, f32::min);
+        assert!((deepest + 2.5 * 0.1).abs() < 1e-5, "layers continue the lattice: {deepest}");
+        assert!(mass.iter().all(|&m| (m - 1000.0 * 0.01).abs() < 1e-3));
+        assert!(rho.iter().all(|&r| r == 1000.0), "the seed's start: walls at rest density");
+    }
+
+    #[test]
+    fn lennard_jones_walls_sit_at_r0_from_the_first_fluid_layer() {
+        let s = scene::load("dam-break", &[]).unwrap();
+        let p = SimParams::from_scene(&s).unwrap();
+        let walls = wall_particles(&s, &p);
+        let fluid = fluid_particles(&s, &p);
+        let nearest = fluid.pos.iter().flat_map(|f| walls.iter().map(move |w| f.distance(*w))).fold(f32::MAX, f32::min);
+        assert!((nearest - p.walls.unwrap().r0).abs() < 1e-4, "nearest wall particle at {nearest}, r0 = {}", p.walls.unwrap().r0);
+        // Corners are not doubled.
+        for (i, a) in walls.iter().enumerate() {
+            assert!(walls[i + 1..].iter().all(|b| a.distance(*b) > 1e-4), "duplicate wall particle at {a}");
+        }
+    }
+}
