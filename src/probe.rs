@@ -200,6 +200,12 @@ impl Probes {
                 let pc0 = pce[0].abs().max(f64::MIN_POSITIVE);
                 let rms = (pc.iter().zip(&pce).map(|(x, y)| (x - y).powi(2)).sum::<f64>() / pc.len() as f64).sqrt();
                 e.insert("centre_pressure_rms_rel_err".into(), rms / pc0);
+                // The seed's check points (Monaghan 1994's quoted b), when a row lands on them.
+                for (label, t_check) in [("0.8ms", 0.0008), ("3.8ms", 0.0038)] {
+                    if let Some(i) = rows.iter().position(|r| (r[0] - t_check).abs() < 1e-9) {
+                        e.insert(format!("semi_major_rel_err_at_{label}"), ((b[i] - be[i]) / be[i]).abs());
+                    }
+                }
                 e.insert("semi_major_final_rel_err".into(), ((b[b.len() - 1] - be[be.len() - 1]) / be[be.len() - 1]).abs());
             }
             Case::Hydrostatic => {
@@ -212,6 +218,8 @@ impl Probes {
                     let mean = tail.iter().sum::<f64>() / tail.len() as f64;
                     let var = tail.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / tail.len() as f64;
                     e.insert("band_pressure_osc_rel".into(), var.sqrt() / r[last]);
+                    // The mean over the same quarter: the level the oscillation rings about.
+                    e.insert("band_pressure_tail_mean_rel_err".into(), ((mean - r[last]) / r[last]).abs());
                 }
             }
             Case::DamBreak => {

@@ -37,7 +37,7 @@ fn drop_semi_major_axis_follows_the_exact_ode() {
     // useful" pressure fails.
     let rms = result.summary.errors["centre_pressure_rms_rel_err"];
     println!("centre pressure rms error / p_c(0) = {:.1} %", rms * 100.0);
-    assert!(rms < 0.25, "centre pressure rms error {:.1} % of p_c(0)", rms * 100.0);
+    assert!(rms < 0.06, "centre pressure rms error {:.1} % of p_c(0)", rms * 100.0);
 }
 
 #[test]
