@@ -96,6 +96,7 @@ fn run_command(args: RunArgs) -> anyhow::Result<()> {
         out_dir: Some(out.clone()),
         force: args.force,
         snapshot_every_secs: args.snapshots,
+        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
     };
     let result = run(&scene, &opts)?;
     let s = &result.summary;

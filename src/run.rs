@@ -48,6 +48,8 @@ pub struct RunOptions {
     pub force: bool,
     /// Interval between VTK snapshots, s; None writes none.
     pub snapshot_every_secs: Option<f64>,
+    /// Print a progress line to stderr about once a second.
+    pub progress: bool,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -241,6 +243,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
 
     let mut next_row = every;
     let mut step_secs = 0.0f64;
+    let mut last_progress = Instant::now();
     let (mut dt_min, mut dt_max) = (f64::INFINITY, 0.0f64);
     let mut error = None;
     // Two times closer than this are the same output time (dt is clamped to land on them).
@@ -251,6 +254,12 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
         let step_started = Instant::now();
         let result = solver.step(Some(max_dt));
         step_secs += step_started.elapsed().as_secs_f64();
+        if opts.progress && last_progress.elapsed().as_secs_f64() >= 1.0 {
+            last_progress = Instant::now();
+            let rate = solver.num_fluid() as f64 * solver.steps() as f64 / step_secs.max(1e-9);
+            let of = if end.is_finite() { format!(" of {end:.4}") } else { String::new() };
+            eprint!("\r  t = {:.4}{of} s, {} steps, {:.2} M particle-steps/s   ", solver.time_secs(), solver.steps(), rate / 1e6);
+        }
         match result {
             Ok(info) => {
                 dt_min = dt_min.min(info.dt_secs);
@@ -278,6 +287,9 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
                 }
             }
         }
+    }
+    if opts.progress && started.elapsed().as_secs_f64() >= 1.0 {
+        eprintln!();
     }
     // The final state always gets a row (a --steps run rarely ends on an output time).
     if rows.last().is_some_and(|r| (r[0] - solver.time_secs()).abs() > tol) {
