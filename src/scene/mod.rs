@@ -265,10 +265,11 @@ impl Default for BoundarySection {
 }
 
 /// How a fluid block starts.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Initial {
     /// At rest, at rest density, no pressure (the seed's start).
+    #[default]
     Rest,
     /// At rest with the hydrostatic density rho(P = rho0 |g| depth): pre-pressurised.
     Hydrostatic,
@@ -277,12 +278,6 @@ pub enum Initial {
     /// Monaghan's elliptical drop: v = (-a0 x, a0 y) about the centre,
     /// P = 0.5 rho0 a0^2 (R^2 - r^2). a0 in 1/s.
     EllipticDrop { a0: f32 },
-}
-
-impl Default for Initial {
-    fn default() -> Self {
-        Initial::Rest
-    }
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -546,8 +541,8 @@ impl Scene {
         if let Some(b) = self.eos.b {
             check_positive("eos.b", b as f64)?;
         }
-        if self.eos.c0.is_some() && self.eos.b.is_some() {
-            return Err(invalid("eos.b", self.eos.b.unwrap(), "give eos.c0 or eos.b, not both (they are linked by B = rho0 c0^2 / gamma)"));
+        if let (Some(_), Some(b)) = (self.eos.c0, self.eos.b) {
+            return Err(invalid("eos.b", b, "give eos.c0 or eos.b, not both (they are linked by B = rho0 c0^2 / gamma)"));
         }
         check_range("viscosity.alpha", self.viscosity.alpha as f64, 0.0, 100.0)?;
         check_range("viscosity.beta", self.viscosity.beta as f64, 0.0, 100.0)?;
@@ -621,10 +616,8 @@ impl Scene {
             }
             match block.initial() {
                 Initial::Uniform { velocity } => check_finite2(&format!("{field}.initial.velocity"), *velocity)?,
-                Initial::EllipticDrop { a0 } => {
-                    if !a0.is_finite() {
-                        return Err(invalid(format!("{field}.initial.a0"), a0, "must be a finite number (1/s)"));
-                    }
+                Initial::EllipticDrop { a0 } if !a0.is_finite() => {
+                    return Err(invalid(format!("{field}.initial.a0"), a0, "must be a finite number (1/s)"));
                 }
                 _ => {}
             }
