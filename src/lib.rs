@@ -6,6 +6,8 @@
 //! - [`run`]: headless runs writing `probes.csv`, `summary.json` and VTK snapshots.
 
 pub mod cli;
+#[cfg(feature = "gpu")]
+pub mod gpu;
 pub mod probe;
 pub mod run;
 pub mod scene;

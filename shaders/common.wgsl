@@ -1,0 +1,247 @@
+// Shared by every pass: prepended to each pass's source by `gpu::shader::compose`
+// (no preprocessor). Structs, kernels and the equation of state of the CPU solver
+// (src/sim/kernel.rs, src/sim/eos.rs), written with the same f32 expressions so the
+// GPU passes agree with their CPU twins to within the rounding of exp/pow.
+
+// Threads per workgroup of the per-particle and per-cell passes (Rust:
+// `gpu::WORKGROUP_SIZE`).
+const WG_SIZE: u32 = 256u;
+
+// `SimParams::kernel_kind` (Rust: `gpu::params::KERNEL_*`).
+const KERNEL_GAUSSIAN: u32 = 0u;
+const KERNEL_CUBIC_SPLINE: u32 = 1u;
+const KERNEL_WENDLAND_C2: u32 = 2u;
+
+// `SimParams::eos_kind` (Rust: `gpu::params::EOS_*`).
+const EOS_TAIT: u32 = 0u;
+const EOS_LINEAR: u32 = 1u;
+
+// `SimParams::density_mode` (Rust: `gpu::params::DENSITY_*`).
+const DENSITY_CONTINUITY: u32 = 0u;
+const DENSITY_SUMMATION: u32 = 1u;
+
+// `SimParams::flags` bits (Rust: `gpu::params::FLAG_*`).
+const FLAG_GRAVITY: u32 = 1u;
+const FLAG_LJ_WALLS: u32 = 2u;
+const FLAG_DYNAMIC_WALLS: u32 = 4u;
+
+// exp(-9) in f32, the Gaussian's truncation (seed eq 17); the CPU computes
+// (-9.0f32).exp(), which rounds to this value.
+const EXP_MINUS_9: f32 = 1.2340980e-4;
+
+// Kept in sync with `src/gpu/params.rs` (`GpuSimParams`): same fields, same order;
+// `tests/shader_validation.rs` compares naga's layout of this struct with the Rust
+// offsets. Uniform layout: vec2 aligns to 8, the struct to 16 (its size is 160).
+struct SimParams {
+    // Particles and the cell grid (src/sim/bin.rs `CellGrid`).
+    n_particles: u32,
+    num_cells: u32,
+    grid_dims: vec2<u32>,     // (nx, ny)
+    grid_origin: vec2<f32>,   // m, lower-left corner of cell (0, 0)
+    cell_size: f32,           // m
+    inv_cell: f32,            // 1/m, 1 / cell_size as the CPU computes it
+    grid_reach: u32,          // cells scanned on each side of a particle's cell
+    // Kernel (src/sim/kernel.rs): constants precomputed on the host as the CPU does.
+    kernel_kind: u32,
+    h: f32,                   // m
+    support: f32,             // m, kappa h
+    inv_h: f32,               // 1/m
+    inv_h2: f32,              // 1/m^2
+    w_coeff: f32,             // 1/m^2: Gaussian norm, cubic/Wendland sigma
+    grad_coeff: f32,          // 1/m^4: Gaussian grad_norm, cubic sigma/h^2, Wendland -5 sigma/h^2
+    eta2: f32,                // m^2, 0.01 h^2
+    // Equation of state (src/sim/eos.rs).
+    eos_kind: u32,
+    rest_density: f32,        // kg/m^2
+    c0: f32,                  // m/s
+    gamma: f32,
+    eos_b: f32,               // Pa, Tait B = rho0 c0^2 / gamma (eq 48)
+    // Density (eq 25 or eq 8) and delta-SPH.
+    density_mode: u32,
+    density_diffusion: f32,
+    // Artificial viscosity (eq 34), XSPH (eq 40), time step.
+    alpha: f32,
+    beta: f32,
+    xsph_eps: f32,
+    dt: f32,                  // s
+    gravity: vec2<f32>,       // m/s^2 (zero when FLAG_GRAVITY is clear)
+    region_min: vec2<f32>,    // m, a fluid particle outside has escaped
+    region_max: vec2<f32>,    // m
+    // Repulsive walls (eq 41).
+    lj_strength: f32,         // D, m^2/s^2
+    lj_r0: f32,               // m
+    lj_p1: f32,
+    lj_p2: f32,
+    flags: u32,
+    courant: f32,
+}
+
+// Kept in sync with `src/gpu/prefix_sum.rs` (`ScanParams`).
+struct ScanParams {
+    len: u32,       // elements of this level
+    _pad0: u32,
+    _pad1: u32,
+    _pad2: u32,
+}
+
+// A linear invocation index from a (possibly 2D) dispatch: the host splits counts
+// above the 65535 workgroups a dimension allows into rows (`gpu::dispatch_size`).
+fn linear_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {
+    return (wid.y * nwg.x + wid.x) * WG_SIZE + lid;
+}
+
+fn is_nan(x: f32) -> bool {
+    // By bits: a compiler may fold x != x away.
+    return (bitcast<u32>(x) & 0x7fffffffu) > 0x7f800000u;
+}
+
+// One cell coordinate, as `CellGrid::cell_coords`: floor, then clamp to the grid
+// (an escaped particle is binned at the edge; `as` maps NaN to 0 on the CPU).
+fn cell_coord(c: f32, n: u32) -> u32 {
+    if is_nan(c) {
+        return 0u;
+    }
+    return u32(clamp(floor(c), 0.0, f32(n - 1u)));
+}
+
+// `CellGrid::cell_index`: the same f32 operations ((p - origin) * inv_cell).
+fn cell_index(p: vec2<f32>, params: SimParams) -> u32 {
+    let c = (p - params.grid_origin) * params.inv_cell;
+    let cx = cell_coord(c.x, params.grid_dims.x);
+    let cy = cell_coord(c.y, params.grid_dims.y);
+    return cy * params.grid_dims.x + cx;
+}
+
+// Kernels (PHYSICS.md "Kernels"). `kernel_w(r)` is W in 1/m^2; `kernel_grad_factor(r)`
+// is (dW/dr) / r in 1/m^4, finite at r = 0, so grad_a W_ab = factor * r_ab.
+
+// Seed Gaussian (eq 17, eq 46), support 3h.
+fn gaussian_w(r: f32, params: SimParams) -> f32 {
+    if r >= params.support {
+        return 0.0;
+    }
+    let q2 = r * r * params.inv_h2;
+    return (exp(-q2) - EXP_MINUS_9) * params.w_coeff;
+}
+
+fn gaussian_grad_factor(r: f32, params: SimParams) -> f32 {
+    if r >= params.support {
+        return 0.0;
+    }
+    let q2 = r * r * params.inv_h2;
+    return params.grad_coeff * exp(-q2);
+}
+
+// Cubic spline (Monaghan & Lattanzio 1985), support 2h.
+fn cubic_spline_w(r: f32, params: SimParams) -> f32 {
+    let q = r * params.inv_h;
+    if q < 1.0 {
+        return params.w_coeff * (1.0 - 1.5 * q * q + 0.75 * q * q * q);
+    } else if q < 2.0 {
+        let t = 2.0 - q;
+        return params.w_coeff * 0.25 * t * t * t;
+    }
+    return 0.0;
+}
+
+fn cubic_spline_grad_factor(r: f32, params: SimParams) -> f32 {
+    let q = r * params.inv_h;
+    if q < 1.0 {
+        // dW/dq = sigma (-3 q + 2.25 q^2); divided by r = q h: sigma (-3 + 2.25 q) / h^2
+        return params.grad_coeff * (-3.0 + 2.25 * q);
+    } else if q < 2.0 {
+        let t = 2.0 - q;
+        // dW/dq = -0.75 sigma (2 - q)^2; q >= 1 here, so dividing by q is safe
+        return -0.75 * params.grad_coeff * t * t / q;
+    }
+    return 0.0;
+}
+
+// Wendland C2 (Wendland 1995), support 2h.
+fn wendland_c2_w(r: f32, params: SimParams) -> f32 {
+    let q = r * params.inv_h;
+    if q >= 2.0 {
+        return 0.0;
+    }
+    let t = 1.0 - 0.5 * q;
+    let t2 = t * t;
+    return params.w_coeff * t2 * t2 * (2.0 * q + 1.0);
+}
+
+fn wendland_c2_grad_factor(r: f32, params: SimParams) -> f32 {
+    let q = r * params.inv_h;
+    if q >= 2.0 {
+        return 0.0;
+    }
+    // dW/dq = -5 sigma q (1 - q/2)^3, so (dW/dr)/r = -5 sigma (1 - q/2)^3 / h^2
+    let t = 1.0 - 0.5 * q;
+    return params.grad_coeff * t * t * t;
+}
+
+// The scene's kernel. The branch is uniform (one kind per dispatch), so it costs
+// no divergence.
+fn kernel_w(r: f32, params: SimParams) -> f32 {
+    switch params.kernel_kind {
+        case KERNEL_GAUSSIAN: {
+            return gaussian_w(r, params);
+        }
+        case KERNEL_CUBIC_SPLINE: {
+            return cubic_spline_w(r, params);
+        }
+        default: {
+            return wendland_c2_w(r, params);
+        }
+    }
+}
+
+fn kernel_grad_factor(r: f32, params: SimParams) -> f32 {
+    switch params.kernel_kind {
+        case KERNEL_GAUSSIAN: {
+            return gaussian_grad_factor(r, params);
+        }
+        case KERNEL_CUBIC_SPLINE: {
+            return cubic_spline_grad_factor(r, params);
+        }
+        default: {
+            return wendland_c2_grad_factor(r, params);
+        }
+    }
+}
+
+// x^e as src/sim/eos.rs `pow_exponent`: by multiplication for gamma = 7 (x^7 in P)
+// and 3 (x^3 in c) and other small whole exponents, pow otherwise.
+fn pow_exponent(x: f32, e: f32) -> f32 {
+    if e == 7.0 {
+        let x2 = x * x;
+        return x2 * x2 * x2 * x;
+    } else if e == 3.0 {
+        return x * x * x;
+    } else if fract(e) == 0.0 && abs(e) <= 16.0 {
+        var acc = 1.0;
+        let k = i32(abs(e));
+        for (var i = 0; i < k; i++) {
+            acc *= x;
+        }
+        if e < 0.0 {
+            return 1.0 / acc;
+        }
+        return acc;
+    }
+    return pow(x, e);
+}
+
+// Pressure P(rho), Pa: Tait (eq 35) or linear (eq 36).
+fn eos_pressure(rho: f32, params: SimParams) -> f32 {
+    if params.eos_kind == EOS_TAIT {
+        return params.eos_b * (pow_exponent(rho / params.rest_density, params.gamma) - 1.0);
+    }
+    return params.c0 * params.c0 * (rho - params.rest_density);
+}
+
+// Local sound speed c = sqrt(dP/drho), m/s. Tait: c0 (rho/rho0)^((gamma-1)/2).
+fn eos_sound_speed(rho: f32, params: SimParams) -> f32 {
+    if params.eos_kind == EOS_TAIT {
+        return params.c0 * pow_exponent(max(rho / params.rest_density, 0.0), 0.5 * (params.gamma - 1.0));
+    }
+    return params.c0;
+}

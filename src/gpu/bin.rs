@@ -1,0 +1,242 @@
+//! Cell binning on the GPU: the Rust twin of `shaders/bin_count.wgsl` and
+//! `shaders/scatter.wgsl` (with [`super::prefix_sum`] between them), and of the CPU's
+//! `CellGrid::sort` + `reorder` (src/sim/bin.rs). A counting sort (PHYSICS.md
+//! "Particles and neighbours"):
+//!
+//! 1. `sph.bin_count`: each particle's cell (as `CellGrid::cell_index`, same f32
+//!    operations and clamping) and its rank in the cell from an atomicAdd on the count;
+//! 2. `sph.prefix_sum`: the exclusive scan of the num_cells + 1 counts: `cell_start`;
+//! 3. `sph.scatter`: particle i to slot cell_start[cell] + rank, writing `perm_atomic`
+//!    and the sorted cells `cell_of`;
+//! 4. `sph.sort_cells`: the atomics' order within a cell is arbitrary; each slot's
+//!    final place is the count of its cell's particles with a smaller index, which
+//!    makes the sort stable: `perm` equals the CPU's exactly and runs are deterministic
+//!    (one thread per slot, O(k) for a cell of k particles, out of place);
+//! 5. `sph.gather`: every registered array reordered, dst[slot] = src[perm[slot]].
+
+use super::buffers::{GpuVec, Uniform};
+use super::params::GpuSimParams;
+use super::prefix_sum::{PrefixSum, ScanPlan};
+use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
+use bytemuck::Pod;
+
+pub const BIN_COUNT_WGSL: ShaderFile = ShaderFile {
+    file: "bin_count.wgsl",
+    source: include_str!("../../shaders/bin_count.wgsl"),
+    entry_points: &[("bin_count", [WORKGROUP_SIZE, 1, 1])],
+};
+
+pub const SCATTER_WGSL: ShaderFile = ShaderFile {
+    file: "scatter.wgsl",
+    source: include_str!("../../shaders/scatter.wgsl"),
+    entry_points: &[
+        ("scatter", [WORKGROUP_SIZE, 1, 1]),
+        ("sort_cells", [WORKGROUP_SIZE, 1, 1]),
+        ("gather_b32", [WORKGROUP_SIZE, 1, 1]),
+        ("gather_b64", [WORKGROUP_SIZE, 1, 1]),
+    ],
+};
+
+/// The binning pipelines, built once.
+#[derive(Debug)]
+pub struct GpuBin {
+    bin_count: wgpu::ComputePipeline,
+    scatter: wgpu::ComputePipeline,
+    sort_cells: wgpu::ComputePipeline,
+    gather_b32: wgpu::ComputePipeline,
+    gather_b64: wgpu::ComputePipeline,
+    pub prefix_sum: PrefixSum,
+    max_workgroups_per_dim: u32,
+}
+
+/// What one binning writes, for `n` particles on a grid of `num_cells` cells; the
+/// counterparts of `CellGrid`'s fields.
+#[derive(Debug)]
+pub struct BinBuffers {
+    pub n: u32,
+    pub num_cells: u32,
+    /// Cell of each particle, in the input order.
+    pub cell_unsorted: GpuVec<u32>,
+    /// Each particle's slot within its cell, as the atomics handed them out.
+    pub rank: GpuVec<u32>,
+    /// num_cells + 1 entries: the counts after `sph.bin_count`, then (scanned in place)
+    /// `cell_start[c]..cell_start[c + 1]`, the sorted slots of cell c.
+    pub cell_start: GpuVec<u32>,
+    /// The permutation as the scatter wrote it: cells in order, the particles within
+    /// a cell in the atomics' order.
+    pub perm_atomic: GpuVec<u32>,
+    /// `perm[slot] = old index`, the sort's (stable) permutation.
+    pub perm: GpuVec<u32>,
+    /// Cell of each slot, in sorted order.
+    pub cell_of: GpuVec<u32>,
+    scan: ScanPlan,
+    count_group: wgpu::BindGroup,
+    scatter_group: wgpu::BindGroup,
+    sort_group: wgpu::BindGroup,
+    gathers: Vec<Gather>,
+}
+
+#[derive(Debug)]
+struct Gather {
+    wide: bool,
+    group: wgpu::BindGroup,
+}
+
+impl BinBuffers {
+    /// Buffers for binning the positions `pos` with the grid and count in `params`
+    /// (`num_cells` must be its nx * ny).
+    pub fn new(
+        ctx: &GpuContext,
+        bin: &GpuBin,
+        params: &Uniform<GpuSimParams>,
+        pos: &GpuVec<[f32; 2]>,
+        num_cells: u32,
+    ) -> Result<Self, GpuError> {
+        let n = pos.len();
+        let cell_unsorted = GpuVec::zeroed(ctx, "sph.bin.cell_unsorted", n)?;
+        let rank = GpuVec::zeroed(ctx, "sph.bin.rank", n)?;
+        let cell_start = GpuVec::zeroed(ctx, "sph.bin.cell_start", num_cells as usize + 1)?;
+        let perm_atomic = GpuVec::zeroed(ctx, "sph.bin.perm_atomic", n)?;
+        let perm = GpuVec::zeroed(ctx, "sph.bin.perm", n)?;
+        let cell_of = GpuVec::zeroed(ctx, "sph.bin.cell_of", n)?;
+        let scan = ScanPlan::new(ctx, &bin.prefix_sum, &cell_start, num_cells + 1)?;
+        let group = |label: &str, pipeline: &wgpu::ComputePipeline, entries: &[(u32, wgpu::BindingResource<'_>)]| {
+            let entries: Vec<_> =
+                entries.iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() }).collect();
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            })
+        };
+        let count_group = group(
+            "sph.bin_count",
+            &bin.bin_count,
+            &[(0, params.binding()), (1, pos.binding()), (2, cell_unsorted.binding()), (3, rank.binding()), (4, cell_start.binding())],
+        );
+        let scatter_group = group(
+            "sph.scatter",
+            &bin.scatter,
+            &[
+                (0, params.binding()),
+                (1, cell_unsorted.binding()),
+                (2, rank.binding()),
+                (3, cell_start.binding()),
+                (5, cell_of.binding()),
+                (10, perm_atomic.binding()),
+            ],
+        );
+        let sort_group = group(
+            "sph.sort_cells",
+            &bin.sort_cells,
+            &[(0, params.binding()), (3, cell_start.binding()), (4, perm.binding()), (5, cell_of.binding()), (10, perm_atomic.binding())],
+        );
+        Ok(Self {
+            n: n as u32,
+            num_cells,
+            cell_unsorted,
+            rank,
+            cell_start,
+            perm,
+            cell_of,
+            perm_atomic,
+            scan,
+            count_group,
+            scatter_group,
+            sort_group,
+            gathers: Vec::new(),
+        })
+    }
+
+    /// Registers an array to reorder into sorted order at every binning:
+    /// dst[slot] = src[perm[slot]], copied as bits. `T` must be 4 or 8 bytes (f32, u32,
+    /// `[f32; 2]`); both arrays hold one value per particle.
+    pub fn add_gather<T: Pod>(&mut self, ctx: &GpuContext, bin: &GpuBin, params: &Uniform<GpuSimParams>, src: &GpuVec<T>, dst: &GpuVec<T>) {
+        let size = std::mem::size_of::<T>();
+        assert!(size == 4 || size == 8, "gather of `{}`: elements of {size} bytes (only 4 or 8 are supported)", src.label());
+        assert!(
+            src.len() == self.n as usize && dst.len() == self.n as usize,
+            "gather `{}` -> `{}`: {} and {} values for {} particles",
+            src.label(),
+            dst.label(),
+            src.len(),
+            dst.len(),
+            self.n
+        );
+        let wide = size == 8;
+        let (pipeline, src_binding) = if wide { (&bin.gather_b64, 8) } else { (&bin.gather_b32, 6) };
+        let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(&format!("sph.gather.{}", dst.label())),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &[
+                wgpu::BindGroupEntry { binding: 0, resource: params.binding() },
+                wgpu::BindGroupEntry { binding: 4, resource: self.perm.binding() },
+                wgpu::BindGroupEntry { binding: src_binding, resource: src.binding() },
+                wgpu::BindGroupEntry { binding: src_binding + 1, resource: dst.binding() },
+            ],
+        });
+        self.gathers.push(Gather { wide, group });
+    }
+}
+
+impl GpuBin {
+    pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
+        let count_module = ctx.shader_module(&BIN_COUNT_WGSL)?;
+        let scatter_module = ctx.shader_module(&SCATTER_WGSL)?;
+        Ok(Self {
+            bin_count: ctx.compute_pipeline("sph.bin_count", &count_module, "bin_count")?,
+            scatter: ctx.compute_pipeline("sph.scatter", &scatter_module, "scatter")?,
+            sort_cells: ctx.compute_pipeline("sph.sort_cells", &scatter_module, "sort_cells")?,
+            gather_b32: ctx.compute_pipeline("sph.gather_b32", &scatter_module, "gather_b32")?,
+            gather_b64: ctx.compute_pipeline("sph.gather_b64", &scatter_module, "gather_b64")?,
+            prefix_sum: PrefixSum::new(ctx)?,
+            max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
+        })
+    }
+
+    fn begin<'e>(encoder: &'e mut wgpu::CommandEncoder, label: &str) -> wgpu::ComputePass<'e> {
+        encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: None })
+    }
+
+    fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, items: u32) {
+        let (x, y) = dispatch_size(items, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+        pass.dispatch_workgroups(x, y, 1);
+    }
+
+    /// Encodes the sph.sort_cells pass alone.
+    fn record_sort_cells(&self, encoder: &mut wgpu::CommandEncoder, buffers: &BinBuffers) {
+        let mut pass = Self::begin(encoder, "sph.sort_cells");
+        pass.set_pipeline(&self.sort_cells);
+        pass.set_bind_group(0, &buffers.sort_group, &[]);
+        self.dispatch(&mut pass, buffers.n);
+    }
+
+    /// Encodes one binning of `buffers`: the labelled passes sph.bin_count,
+    /// sph.prefix_sum, sph.scatter, sph.sort_cells and sph.gather.
+    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, buffers: &BinBuffers) {
+        // The counts accumulate with atomics: they start from zero every binning.
+        encoder.clear_buffer(buffers.cell_start.buffer(), 0, None);
+        {
+            let mut pass = Self::begin(encoder, "sph.bin_count");
+            pass.set_pipeline(&self.bin_count);
+            pass.set_bind_group(0, &buffers.count_group, &[]);
+            self.dispatch(&mut pass, buffers.n);
+        }
+        self.prefix_sum.record(encoder, &buffers.scan);
+        {
+            let mut pass = Self::begin(encoder, "sph.scatter");
+            pass.set_pipeline(&self.scatter);
+            pass.set_bind_group(0, &buffers.scatter_group, &[]);
+            self.dispatch(&mut pass, buffers.n);
+        }
+        self.record_sort_cells(encoder, buffers);
+        if !buffers.gathers.is_empty() {
+            let mut pass = Self::begin(encoder, "sph.gather");
+            for g in &buffers.gathers {
+                pass.set_pipeline(if g.wide { &self.gather_b64 } else { &self.gather_b32 });
+                pass.set_bind_group(0, &g.group, &[]);
+                self.dispatch(&mut pass, buffers.n);
+            }
+        }
+    }
+}

@@ -1,0 +1,259 @@
+//! The GPU solver's foundation (issue 3): a wgpu context, typed buffers, the
+//! parameters shared with WGSL, and the counting sort by cell as compute passes.
+//!
+//! One WGSL file per pass in `shaders/`, each with a Rust twin here of the same name
+//! (`bin_count.wgsl` and `scatter.wgsl`: [`bin`]; `prefix_sum.wgsl`: [`prefix_sum`]);
+//! `shaders/common.wgsl` (structs, kernels, EOS) is prepended to each by [`compose`].
+//! Pipelines are immutable and built once; the buffers they act on live apart
+//! ([`bin::BinBuffers`]), so one set of pipelines serves any number of states.
+
+pub mod bin;
+pub mod buffers;
+pub mod params;
+pub mod prefix_sum;
+
+pub use buffers::{GpuVec, Uniform};
+pub use params::GpuSimParams;
+/// The wgpu this module is built on, for callers that encode their own passes.
+pub use wgpu;
+
+use std::borrow::Cow;
+use std::time::Duration;
+
+/// Threads per workgroup of the per-particle and per-cell passes
+/// (`WG_SIZE` in `shaders/common.wgsl`).
+pub const WORKGROUP_SIZE: u32 = 256;
+
+/// How long a wait for the GPU may take before it is reported as an error. Generous:
+/// lavapipe runs the shaders on the CPU, and a test machine may be busy.
+pub const POLL_TIMEOUT: Duration = Duration::from_secs(300);
+
+/// `shaders/common.wgsl`, prepended to every pass.
+pub const COMMON_WGSL: &str = include_str!("../../shaders/common.wgsl");
+
+/// A pass's WGSL file and the entry points (with workgroup sizes) its Rust twin
+/// creates pipelines for; `tests/shader_validation.rs` checks both with naga.
+#[derive(Debug, Clone, Copy)]
+pub struct ShaderFile {
+    /// File name under `shaders/`.
+    pub file: &'static str,
+    /// The pass's own source (without the common part).
+    pub source: &'static str,
+    pub entry_points: &'static [(&'static str, [u32; 3])],
+}
+
+impl ShaderFile {
+    /// The full module source: common part first, as the runtime compiles it.
+    pub fn composed(&self) -> String {
+        compose(self.source)
+    }
+}
+
+/// Every pass's shader.
+pub const SHADERS: &[ShaderFile] = &[bin::BIN_COUNT_WGSL, prefix_sum::PREFIX_SUM_WGSL, bin::SCATTER_WGSL];
+
+/// A pass's module source: `shaders/common.wgsl` followed by the pass.
+pub fn compose(pass_source: &str) -> String {
+    let mut out = String::with_capacity(COMMON_WGSL.len() + pass_source.len() + 1);
+    out.push_str(COMMON_WGSL);
+    out.push('\n');
+    out.push_str(pass_source);
+    out
+}
+
+/// Workgroups for `items` invocations of `workgroup_size` threads, as (x, y): a count
+/// above the per-dimension limit is split into rows (the shaders rebuild the linear
+/// index from `workgroup_id` and `num_workgroups`; surplus invocations are guarded).
+pub fn dispatch_size(items: u32, workgroup_size: u32, max_per_dim: u32) -> (u32, u32) {
+    let groups = items.div_ceil(workgroup_size).max(1);
+    if groups <= max_per_dim {
+        (groups, 1)
+    } else {
+        let y = groups.div_ceil(max_per_dim);
+        (groups.div_ceil(y), y)
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum GpuError {
+    #[error("no {prefer:?} graphics adapter found (wgpu saw: {seen})")]
+    NoAdapter { prefer: AdapterPreference, seen: String },
+    #[error("the adapter `{adapter}` refused a device: {source}")]
+    RequestDevice {
+        adapter: String,
+        #[source]
+        source: wgpu::RequestDeviceError,
+    },
+    #[error("waiting for the GPU failed: {0}")]
+    Poll(#[from] wgpu::PollError),
+    #[error("reading back GPU buffer `{label}` failed: {message}")]
+    Readback { label: String, message: String },
+    #[error("GPU buffer `{label}` needs {bytes} bytes, above the device's limit of {limit} bytes ({what})")]
+    TooLarge { label: String, bytes: u64, limit: u64, what: &'static str },
+    #[error("creating the GPU pipeline `{label}` failed: {message}")]
+    Pipeline { label: String, message: String },
+}
+
+/// Which adapter [`GpuContext::new`] prefers when several exist.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AdapterPreference {
+    /// A discrete GPU, else an integrated one, else anything.
+    HighPerformance,
+    /// A CPU implementation (lavapipe, WARP, SwiftShader), else anything: tests use
+    /// it so their results do not depend on the machine's GPU.
+    Cpu,
+}
+
+/// A device and queue with the adapter they came from.
+#[derive(Debug, Clone)]
+pub struct GpuContext {
+    pub device: wgpu::Device,
+    pub queue: wgpu::Queue,
+    pub adapter_info: wgpu::AdapterInfo,
+    /// The limits the device was created with (the adapter's own storage buffer sizes).
+    pub limits: wgpu::Limits,
+}
+
+impl GpuContext {
+    /// Enumerates the adapters, picks one by `prefer`, and requests a device with the
+    /// default (WebGPU) limits, raised to the adapter's own maximum buffer and storage
+    /// binding sizes (millions of particles need more than the default 128 MiB). The
+    /// other limits stay at the defaults, among them 8 storage buffers per shader
+    /// stage, which every pass is designed within.
+    pub fn new(prefer: AdapterPreference) -> Result<Self, GpuError> {
+        let desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+        let backends = desc.backends;
+        let instance = wgpu::Instance::new(desc);
+        let adapters = pollster::block_on(instance.enumerate_adapters(backends));
+        let seen = if adapters.is_empty() {
+            "no adapters".to_string()
+        } else {
+            adapters.iter().map(|a| describe(&a.get_info())).collect::<Vec<_>>().join("; ")
+        };
+        let adapter = adapters
+            .into_iter()
+            .filter(|a| a.get_downlevel_capabilities().flags.contains(wgpu::DownlevelFlags::COMPUTE_SHADERS))
+            .max_by_key(|a| rank(&a.get_info(), prefer))
+            .ok_or(GpuError::NoAdapter { prefer, seen })?;
+        let adapter_info = adapter.get_info();
+        let supported = adapter.limits();
+        let mut limits =
+            if wgpu::Limits::defaults().check_limits(&supported) { wgpu::Limits::defaults() } else { wgpu::Limits::downlevel_defaults() };
+        limits.max_storage_buffer_binding_size = limits.max_storage_buffer_binding_size.max(supported.max_storage_buffer_binding_size);
+        limits.max_buffer_size = limits.max_buffer_size.max(supported.max_buffer_size);
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("sph.device"),
+            required_limits: limits.clone(),
+            ..Default::default()
+        }))
+        .map_err(|source| GpuError::RequestDevice { adapter: describe(&adapter_info), source })?;
+        Ok(Self { device, queue, adapter_info, limits })
+    }
+
+    /// "name (backend, device type)".
+    pub fn describe(&self) -> String {
+        describe(&self.adapter_info)
+    }
+
+    /// Blocks until `submission` (or, with None, everything submitted) has finished.
+    pub fn wait(&self, submission: Option<wgpu::SubmissionIndex>) -> Result<(), GpuError> {
+        self.device.poll(wgpu::PollType::Wait { submission_index: submission, timeout: Some(POLL_TIMEOUT) })?;
+        Ok(())
+    }
+
+    /// A shader module from a pass's WGSL, common part prepended.
+    pub fn shader_module(&self, shader: &ShaderFile) -> Result<wgpu::ShaderModule, GpuError> {
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(shader.file),
+            source: wgpu::ShaderSource::Wgsl(Cow::Owned(shader.composed())),
+        });
+        match pollster::block_on(scope.pop()) {
+            None => Ok(module),
+            Some(e) => Err(GpuError::Pipeline { label: shader.file.to_string(), message: e.to_string() }),
+        }
+    }
+
+    /// A compute pipeline with the layout wgpu derives from the shader, labelled
+    /// `label` (e.g. "sph.bin_count").
+    pub fn compute_pipeline(&self, label: &str, module: &wgpu::ShaderModule, entry_point: &str) -> Result<wgpu::ComputePipeline, GpuError> {
+        let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some(label),
+            layout: None,
+            module,
+            entry_point: Some(entry_point),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        match pollster::block_on(scope.pop()) {
+            None => Ok(pipeline),
+            Some(e) => Err(GpuError::Pipeline { label: label.to_string(), message: e.to_string() }),
+        }
+    }
+
+    /// Workgroups (x, y) for `items` invocations of [`WORKGROUP_SIZE`] threads.
+    pub fn dispatch_size(&self, items: u32) -> (u32, u32) {
+        dispatch_size(items, WORKGROUP_SIZE, self.limits.max_compute_workgroups_per_dimension)
+    }
+}
+
+fn describe(info: &wgpu::AdapterInfo) -> String {
+    format!("{} ({:?}, {:?})", info.name, info.backend, info.device_type)
+}
+
+/// Higher is preferred; native backends over GL at equal device type.
+fn rank(info: &wgpu::AdapterInfo, prefer: AdapterPreference) -> (u8, u8) {
+    use wgpu::DeviceType as D;
+    let kind = match (prefer, info.device_type) {
+        (AdapterPreference::Cpu, D::Cpu) => 5,
+        (_, D::DiscreteGpu) => 4,
+        (_, D::IntegratedGpu) => 3,
+        (_, D::VirtualGpu) => 2,
+        (_, D::Cpu) => 1,
+        (_, D::Other) => 0,
+    };
+    let backend = match info.backend {
+        wgpu::Backend::Vulkan | wgpu::Backend::Metal | wgpu::Backend::Dx12 => 2,
+        wgpu::Backend::Gl => 1,
+        _ => 0,
+    };
+    (kind, backend)
+}
+
+/// The context GPU tests run on: a CPU adapter (lavapipe) where one exists, so results
+/// do not depend on the machine's GPU. Where no adapter exists, prints why and returns
+/// None (the test then passes without running), unless `SPHLAB_REQUIRE_GPU=1`, where
+/// it panics: CI sets it so the real shaders always run there.
+pub fn gpu_for_tests() -> Option<GpuContext> {
+    let required = std::env::var("SPHLAB_REQUIRE_GPU").is_ok_and(|v| v == "1");
+    match GpuContext::new(AdapterPreference::Cpu) {
+        Ok(ctx) => {
+            eprintln!("GPU test on {}", ctx.describe());
+            Some(ctx)
+        }
+        Err(e) if required => panic!("SPHLAB_REQUIRE_GPU=1 but no GPU context could be created: {e}"),
+        Err(e) => {
+            println!("skipping GPU test: no adapter ({e})");
+            None
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dispatch_splits_above_the_per_dimension_limit() {
+        assert_eq!(dispatch_size(0, 256, 65535), (1, 1));
+        assert_eq!(dispatch_size(1, 256, 65535), (1, 1));
+        assert_eq!(dispatch_size(257, 256, 65535), (2, 1));
+        let (x, y) = dispatch_size(20_000_000, 256, 65535);
+        assert!(x <= 65535 && y > 1 && x as u64 * y as u64 * 256 >= 20_000_000);
+        let (x, y) = dispatch_size(u32::MAX, WORKGROUP_SIZE, 65535);
+        assert!(x <= 65535 && y <= 65535 && x as u64 * y as u64 * WORKGROUP_SIZE as u64 >= u32::MAX as u64);
+        let (x, y) = dispatch_size(65535 * 65535, 1, 65535);
+        assert_eq!((x, y), (65535, 65535));
+    }
+}

@@ -1,0 +1,198 @@
+//! The solver parameters as the shaders read them: [`GpuSimParams`], the Rust twin of
+//! `SimParams` in `shaders/common.wgsl`.
+
+use crate::scene::DensityMode;
+use crate::sim::bin::CellGrid;
+use crate::sim::eos::EosKind;
+use crate::sim::kernel::KernelKind;
+use crate::sim::SimParams;
+use bytemuck::{Pod, Zeroable};
+use std::f32::consts::PI;
+
+// `SimParams::kernel_kind`, `eos_kind`, `density_mode` and `flags` values; kept in
+// sync with the constants of `shaders/common.wgsl`.
+pub const KERNEL_GAUSSIAN: u32 = 0;
+pub const KERNEL_CUBIC_SPLINE: u32 = 1;
+pub const KERNEL_WENDLAND_C2: u32 = 2;
+pub const EOS_TAIT: u32 = 0;
+pub const EOS_LINEAR: u32 = 1;
+pub const DENSITY_CONTINUITY: u32 = 0;
+pub const DENSITY_SUMMATION: u32 = 1;
+pub const FLAG_GRAVITY: u32 = 1;
+pub const FLAG_LJ_WALLS: u32 = 2;
+pub const FLAG_DYNAMIC_WALLS: u32 = 4;
+
+/// Kept in sync with `SimParams` in `shaders/common.wgsl` (a uniform): same fields in
+/// the same order; `tests/shader_validation.rs` checks every offset against naga.
+/// Vectors are `[f32; 2]` placed at multiples of 8 bytes, because WGSL's `vec2<f32>`
+/// aligns to 8 where glam's `Vec2` aligns to 4; the field order needs no padding, and
+/// the size (160) is a multiple of 16 as a uniform struct's must be.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct GpuSimParams {
+    pub n_particles: u32,
+    pub num_cells: u32,
+    /// (nx, ny)
+    pub grid_dims: [u32; 2],
+    /// m, lower-left corner of cell (0, 0)
+    pub grid_origin: [f32; 2],
+    /// m
+    pub cell_size: f32,
+    /// 1/m, 1 / cell_size exactly as `CellGrid` computes it
+    pub inv_cell: f32,
+    pub grid_reach: u32,
+    /// `KERNEL_*`
+    pub kernel_kind: u32,
+    /// m
+    pub h: f32,
+    /// m, kappa h
+    pub support: f32,
+    /// 1/m
+    pub inv_h: f32,
+    /// 1/m^2
+    pub inv_h2: f32,
+    /// 1/m^2: the Gaussian's norm, the cubic spline's and Wendland's sigma
+    pub w_coeff: f32,
+    /// 1/m^4: the Gaussian's grad_norm, cubic sigma/h^2, Wendland -5 sigma/h^2
+    pub grad_coeff: f32,
+    /// m^2, 0.01 h^2
+    pub eta2: f32,
+    /// `EOS_*`
+    pub eos_kind: u32,
+    /// kg/m^2
+    pub rest_density: f32,
+    /// m/s
+    pub c0: f32,
+    pub gamma: f32,
+    /// Pa, Tait B = rho0 c0^2 / gamma (eq 48)
+    pub eos_b: f32,
+    /// `DENSITY_*`
+    pub density_mode: u32,
+    pub density_diffusion: f32,
+    pub alpha: f32,
+    pub beta: f32,
+    pub xsph_eps: f32,
+    /// s; the fixed step, 0 when adaptive (the solver writes each step's own)
+    pub dt: f32,
+    /// m/s^2, zero without gravity
+    pub gravity: [f32; 2],
+    /// m
+    pub region_min: [f32; 2],
+    /// m
+    pub region_max: [f32; 2],
+    /// D, m^2/s^2 (eq 41)
+    pub lj_strength: f32,
+    /// m
+    pub lj_r0: f32,
+    pub lj_p1: f32,
+    pub lj_p2: f32,
+    /// `FLAG_*`
+    pub flags: u32,
+    pub courant: f32,
+}
+
+const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 160);
+
+/// Kernel constants, computed with the expressions of src/sim/kernel.rs (whose fields
+/// are private), so the GPU kernels use the CPU's very numbers.
+struct KernelConsts {
+    inv_h: f32,
+    inv_h2: f32,
+    w_coeff: f32,
+    grad_coeff: f32,
+    support: f32,
+}
+
+fn kernel_consts(kind: KernelKind, h: f32) -> KernelConsts {
+    let (inv_h, inv_h2) = (1.0 / h, 1.0 / (h * h));
+    match kind {
+        KernelKind::Gaussian => {
+            // `Gaussian::new`
+            let e9 = (-9.0f32).exp();
+            let denom = PI * h * h * (1.0 - 10.0 * e9);
+            KernelConsts { inv_h, inv_h2, w_coeff: 1.0 / denom, grad_coeff: -2.0 / (denom * h * h), support: 3.0 * h }
+        }
+        KernelKind::CubicSpline => {
+            // `CubicSpline::new`
+            let sigma = 10.0 / (7.0 * PI * h * h);
+            KernelConsts { inv_h, inv_h2, w_coeff: sigma, grad_coeff: sigma / (h * h), support: 2.0 * h }
+        }
+        KernelKind::WendlandC2 => {
+            // `WendlandC2::new`
+            let sigma = 7.0 / (4.0 * PI * h * h);
+            KernelConsts { inv_h, inv_h2, w_coeff: sigma, grad_coeff: -5.0 * sigma / (h * h), support: 2.0 * h }
+        }
+    }
+}
+
+impl GpuSimParams {
+    /// The parameters of `params` on the grid `grid` with `n` fluid particles.
+    pub fn from_params(params: &SimParams, grid: &CellGrid, n: u32) -> Self {
+        let k = kernel_consts(params.kernel, params.h);
+        let eos = &params.eos;
+        let (kernel_kind, eos_kind) = (
+            match params.kernel {
+                KernelKind::Gaussian => KERNEL_GAUSSIAN,
+                KernelKind::CubicSpline => KERNEL_CUBIC_SPLINE,
+                KernelKind::WendlandC2 => KERNEL_WENDLAND_C2,
+            },
+            match eos.kind {
+                EosKind::Tait => EOS_TAIT,
+                EosKind::Linear => EOS_LINEAR,
+            },
+        );
+        let mut flags = 0;
+        if params.gravity.is_some() {
+            flags |= FLAG_GRAVITY;
+        }
+        if params.walls.is_some() {
+            flags |= FLAG_LJ_WALLS;
+        }
+        if params.dynamic_walls {
+            flags |= FLAG_DYNAMIC_WALLS;
+        }
+        let walls = params.walls.unwrap_or(crate::sim::params::LennardJones { strength: 0.0, r0: 0.0, p1: 0.0, p2: 0.0 });
+        Self {
+            n_particles: n,
+            num_cells: grid.nx * grid.ny,
+            grid_dims: [grid.nx, grid.ny],
+            grid_origin: grid.origin.to_array(),
+            cell_size: grid.cell_size,
+            // `CellGrid::with_reach` stores 1.0 / cell_size.
+            inv_cell: 1.0 / grid.cell_size,
+            grid_reach: grid.reach,
+            kernel_kind,
+            h: params.h,
+            support: k.support,
+            inv_h: k.inv_h,
+            inv_h2: k.inv_h2,
+            w_coeff: k.w_coeff,
+            grad_coeff: k.grad_coeff,
+            eta2: params.eta2,
+            eos_kind,
+            rest_density: eos.rest_density,
+            c0: eos.c0,
+            gamma: eos.gamma,
+            // As `Eos::pressure` computes it for Tait (the linear EOS reads c0 only).
+            eos_b: eos.rest_density * eos.c0 * eos.c0 / eos.gamma,
+            density_mode: match params.density_mode {
+                DensityMode::Continuity => DENSITY_CONTINUITY,
+                DensityMode::Summation => DENSITY_SUMMATION,
+            },
+            density_diffusion: params.density_diffusion,
+            alpha: params.alpha,
+            beta: params.beta,
+            xsph_eps: params.xsph_eps,
+            dt: params.fixed_dt.unwrap_or(0.0) as f32,
+            gravity: params.gravity.map_or([0.0; 2], |g| g.to_array()),
+            region_min: params.region_min.to_array(),
+            region_max: params.region_max.to_array(),
+            lj_strength: walls.strength,
+            lj_r0: walls.r0,
+            lj_p1: walls.p1,
+            lj_p2: walls.p2,
+            flags,
+            courant: params.courant,
+        }
+    }
+}

@@ -1,0 +1,216 @@
+//! Every shader parses and validates with naga, as the runtime composes it (common
+//! part prepended), without a GPU; the entry points and workgroup sizes the Rust side
+//! creates pipelines for exist; and the structs shared with Rust have the same layout
+//! on both sides (STYLE.md "Shaders", "Host and GPU data").
+#![cfg(feature = "gpu")]
+
+use naga::proc::Layouter;
+use naga::valid::{Capabilities, ValidationFlags, Validator};
+use sphlab::gpu::params::{self as gp, GpuSimParams};
+use sphlab::gpu::prefix_sum::{ScanParams, SCAN_BLOCK};
+use sphlab::gpu::{compose, ShaderFile, COMMON_WGSL, SHADERS, WORKGROUP_SIZE};
+use std::mem::{offset_of, size_of};
+use std::path::Path;
+
+fn parse_and_validate_with_info(name: &str, source: &str) -> (naga::Module, naga::valid::ModuleInfo) {
+    let module = naga::front::wgsl::parse_str(source).unwrap_or_else(|e| panic!("{name} does not parse:\n{}", e.emit_to_string(source)));
+    let info = Validator::new(ValidationFlags::all(), Capabilities::default())
+        .validate(&module)
+        .unwrap_or_else(|e| panic!("{name} does not validate:\n{}", e.emit_to_string(source)));
+    (module, info)
+}
+
+fn parse_and_validate(name: &str, source: &str) -> naga::Module {
+    parse_and_validate_with_info(name, source).0
+}
+
+/// wgpu's default `max_storage_buffers_per_shader_stage`, which every pass stays within
+/// (the device is requested with the default limits there).
+const MAX_STORAGE_BUFFERS: usize = 8;
+
+#[test]
+fn every_entry_point_uses_at_most_the_default_storage_buffers() {
+    for shader in SHADERS {
+        let (module, info) = parse_and_validate_with_info(shader.file, &shader.composed());
+        for (i, ep) in module.entry_points.iter().enumerate() {
+            let ep_info = info.get_entry_point(i);
+            let used = module
+                .global_variables
+                .iter()
+                .filter(|(h, var)| matches!(var.space, naga::AddressSpace::Storage { .. }) && !ep_info[*h].is_empty())
+                .count();
+            assert!(
+                used <= MAX_STORAGE_BUFFERS,
+                "{}::{} binds {used} storage buffers, above wgpu's default {MAX_STORAGE_BUFFERS}",
+                shader.file,
+                ep.name
+            );
+        }
+    }
+}
+
+#[test]
+fn every_shader_parses_and_validates_as_composed() {
+    parse_and_validate("common.wgsl", COMMON_WGSL);
+    for shader in SHADERS {
+        parse_and_validate(shader.file, &shader.composed());
+    }
+}
+
+#[test]
+fn every_wgsl_file_is_a_pass_the_runtime_knows() {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .expect("shaders/")
+        .map(|e| e.expect("dir entry").file_name().to_string_lossy().into_owned())
+        .filter(|f| f.ends_with(".wgsl"))
+        .collect();
+    files.sort();
+    for file in &files {
+        let text = std::fs::read_to_string(dir.join(file)).expect("read shader");
+        if file == "common.wgsl" {
+            assert_eq!(text, COMMON_WGSL);
+            continue;
+        }
+        let shader = SHADERS.iter().find(|s| s.file == file).unwrap_or_else(|| panic!("shaders/{file} is not in gpu::SHADERS"));
+        assert_eq!(shader.source, text, "{file}: the compiled-in source differs from the file");
+    }
+    for shader in SHADERS {
+        assert!(files.iter().any(|f| f == shader.file), "gpu::SHADERS names {} but shaders/ has no such file", shader.file);
+    }
+}
+
+#[test]
+fn entry_points_and_workgroup_sizes_match_the_rust_side() {
+    for ShaderFile { file, source, entry_points } in SHADERS {
+        let module = parse_and_validate(file, &compose(source));
+        for (name, size) in *entry_points {
+            let ep = module.entry_points.iter().find(|ep| ep.name == *name).unwrap_or_else(|| {
+                let have: Vec<_> = module.entry_points.iter().map(|ep| ep.name.as_str()).collect();
+                panic!("{file}: no entry point `{name}` (has {have:?})")
+            });
+            assert_eq!(ep.stage, naga::ShaderStage::Compute, "{file}::{name} is not a compute shader");
+            assert_eq!(ep.workgroup_size, *size, "{file}::{name}: workgroup size");
+        }
+        assert_eq!(module.entry_points.len(), entry_points.len(), "{file}: entry points the Rust side does not know");
+    }
+}
+
+/// The value of a `const NAME: u32` of common.wgsl.
+fn wgsl_u32_const(module: &naga::Module, name: &str) -> u32 {
+    let (_, c) =
+        module.constants.iter().find(|(_, c)| c.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("common.wgsl has no const {name}"));
+    match module.global_expressions[c.init] {
+        naga::Expression::Literal(naga::Literal::U32(v)) => v,
+        ref e => panic!("const {name} is not a u32 literal: {e:?}"),
+    }
+}
+
+#[test]
+fn constants_match_the_rust_side() {
+    let common = parse_and_validate("common.wgsl", COMMON_WGSL);
+    for (name, rust) in [
+        ("WG_SIZE", WORKGROUP_SIZE),
+        ("KERNEL_GAUSSIAN", gp::KERNEL_GAUSSIAN),
+        ("KERNEL_CUBIC_SPLINE", gp::KERNEL_CUBIC_SPLINE),
+        ("KERNEL_WENDLAND_C2", gp::KERNEL_WENDLAND_C2),
+        ("EOS_TAIT", gp::EOS_TAIT),
+        ("EOS_LINEAR", gp::EOS_LINEAR),
+        ("DENSITY_CONTINUITY", gp::DENSITY_CONTINUITY),
+        ("DENSITY_SUMMATION", gp::DENSITY_SUMMATION),
+        ("FLAG_GRAVITY", gp::FLAG_GRAVITY),
+        ("FLAG_LJ_WALLS", gp::FLAG_LJ_WALLS),
+        ("FLAG_DYNAMIC_WALLS", gp::FLAG_DYNAMIC_WALLS),
+    ] {
+        assert_eq!(wgsl_u32_const(&common, name), rust, "common.wgsl {name} vs Rust");
+    }
+    let scan = parse_and_validate("prefix_sum.wgsl", &sphlab::gpu::prefix_sum::PREFIX_SUM_WGSL.composed());
+    assert_eq!(wgsl_u32_const(&scan, "SCAN_BLOCK"), SCAN_BLOCK);
+    assert_eq!(wgsl_u32_const(&scan, "SCAN_BLOCK"), wgsl_u32_const(&scan, "WG_SIZE") * wgsl_u32_const(&scan, "SCAN_PER_THREAD"));
+    // The Gaussian's truncation constant is the f32 the CPU computes.
+    let (_, e9) = common.constants.iter().find(|(_, c)| c.name.as_deref() == Some("EXP_MINUS_9")).expect("EXP_MINUS_9");
+    match common.global_expressions[e9.init] {
+        naga::Expression::Literal(naga::Literal::F32(v)) => assert_eq!(v.to_bits(), (-9.0f32).exp().to_bits(), "EXP_MINUS_9 = {v}"),
+        ref e => panic!("EXP_MINUS_9 is not an f32 literal: {e:?}"),
+    }
+}
+
+/// (field, offset, size) of a Rust struct, in declaration order.
+macro_rules! rust_layout {
+    ($t:ty { $($field:ident),* $(,)? }) => {{
+        let zero: $t = bytemuck::Zeroable::zeroed();
+        let _ = &zero;
+        vec![$((stringify!($field), offset_of!($t, $field), std::mem::size_of_val(&zero.$field))),*]
+    }};
+}
+
+/// Naga's layout of WGSL struct `name` against the Rust one: same size, and the same
+/// members in the same order at the same offsets with the same sizes.
+fn assert_same_layout(module: &naga::Module, name: &str, rust_size: usize, rust: &[(&str, usize, usize)]) {
+    let mut layouter = Layouter::default();
+    layouter.update(module.to_ctx()).expect("layout");
+    let (handle, ty) =
+        module.types.iter().find(|(_, t)| t.name.as_deref() == Some(name)).unwrap_or_else(|| panic!("no WGSL struct {name}"));
+    let naga::TypeInner::Struct { members, span } = &ty.inner else { panic!("{name} is not a struct") };
+    assert_eq!(layouter[handle].size, *span);
+    assert_eq!(*span as usize, rust_size, "{name}: WGSL size {span} vs Rust size_of {rust_size}");
+    let wgsl: Vec<(String, usize, usize)> =
+        members.iter().map(|m| (m.name.clone().unwrap_or_default(), m.offset as usize, layouter[m.ty].size as usize)).collect();
+    for (i, w) in wgsl.iter().enumerate() {
+        let Some(r) = rust.get(i) else { panic!("{name}: WGSL member {w:?} has no Rust field") };
+        assert_eq!((w.0.as_str(), w.1, w.2), *r, "{name}: member {i} (WGSL name, offset, size) vs Rust");
+    }
+    assert_eq!(wgsl.len(), rust.len(), "{name}: the Rust struct has fields the WGSL one lacks: {:?}", &rust[wgsl.len().min(rust.len())..]);
+}
+
+#[test]
+fn sim_params_layout_matches_naga() {
+    let module = parse_and_validate("common.wgsl", COMMON_WGSL);
+    let rust = rust_layout!(GpuSimParams {
+        n_particles,
+        num_cells,
+        grid_dims,
+        grid_origin,
+        cell_size,
+        inv_cell,
+        grid_reach,
+        kernel_kind,
+        h,
+        support,
+        inv_h,
+        inv_h2,
+        w_coeff,
+        grad_coeff,
+        eta2,
+        eos_kind,
+        rest_density,
+        c0,
+        gamma,
+        eos_b,
+        density_mode,
+        density_diffusion,
+        alpha,
+        beta,
+        xsph_eps,
+        dt,
+        gravity,
+        region_min,
+        region_max,
+        lj_strength,
+        lj_r0,
+        lj_p1,
+        lj_p2,
+        flags,
+        courant,
+    });
+    assert_same_layout(&module, "SimParams", size_of::<GpuSimParams>(), &rust);
+    // A uniform struct's size is a multiple of 16 (WGSL alignment of uniform structs).
+    assert_eq!(size_of::<GpuSimParams>() % 16, 0);
+}
+
+#[test]
+fn scan_params_layout_matches_naga() {
+    let module = parse_and_validate("common.wgsl", COMMON_WGSL);
+    let rust = rust_layout!(ScanParams { len, _pad0, _pad1, _pad2 });
+    assert_same_layout(&module, "ScanParams", size_of::<ScanParams>(), &rust);
+}
