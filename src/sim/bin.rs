@@ -6,6 +6,8 @@
 //! scanned area is 25 h^2 instead of 36 h^2 with cells of 2h, so about 30 % fewer
 //! candidates are tested per neighbour found.
 
+use super::kernel::x4::{F4, M4};
+use super::NeighbourData;
 use glam::Vec2;
 use rayon::prelude::*;
 use std::ops::Range;
@@ -210,6 +212,84 @@ impl Neighbours<'_> {
     }
 }
 
+/// Four neighbours' [`NeighbourData`], one lane vector per field (structure of
+/// arrays), for the pair loops that take four pairs at a time.
+#[derive(Clone, Copy)]
+pub struct Pack4 {
+    pub pos_x: F4,
+    pub pos_y: F4,
+    pub vel_x: F4,
+    pub vel_y: F4,
+    pub rho: F4,
+    pub p_over_rho2: F4,
+    pub mass: F4,
+    pub sound_speed: F4,
+    /// The lanes that hold a neighbour; the others (the last group's padding) hold
+    /// particle a itself and must be masked off (or contribute exactly zero).
+    pub valid: M4,
+}
+
+// `NeighbourData` is read as two rows of four f32 (see `Pack4::gather`).
+const _: () = {
+    assert!(std::mem::size_of::<NeighbourData>() == 32);
+    assert!(std::mem::align_of::<NeighbourData>() == 4);
+    assert!(std::mem::offset_of!(NeighbourData, vel) == 8);
+    assert!(std::mem::offset_of!(NeighbourData, rho) == 16);
+    assert!(std::mem::offset_of!(NeighbourData, p_over_rho2) == 20);
+    assert!(std::mem::offset_of!(NeighbourData, mass) == 24);
+    assert!(std::mem::offset_of!(NeighbourData, sound_speed) == 28);
+};
+
+impl Pack4 {
+    /// `pack[b]` for the four indices, transposed into lanes (two 4x4 transposes).
+    #[inline(always)]
+    pub fn gather(pack: &[NeighbourData], b: [usize; 4], valid: M4) -> Self {
+        #[inline(always)]
+        fn rows(d: &NeighbourData) -> (&[f32; 4], &[f32; 4]) {
+            // SAFETY: NeighbourData is repr(C), 32 bytes of eight f32 (pos.x, pos.y,
+            // vel.x, vel.y, rho, p_over_rho2, mass, sound_speed; asserted above), so
+            // it is readable as [f32; 8] with the same lifetime.
+            let all = unsafe { &*(d as *const NeighbourData as *const [f32; 8]) };
+            let (lo, hi) = all.split_at(4);
+            (lo.try_into().unwrap(), hi.try_into().unwrap())
+        }
+        let (a0, b0) = rows(&pack[b[0]]);
+        let (a1, b1) = rows(&pack[b[1]]);
+        let (a2, b2) = rows(&pack[b[2]]);
+        let (a3, b3) = rows(&pack[b[3]]);
+        let [pos_x, pos_y, vel_x, vel_y] = F4::transpose(a0, a1, a2, a3);
+        let [rho, p_over_rho2, mass, sound_speed] = F4::transpose(b0, b1, b2, b3);
+        Self { pos_x, pos_y, vel_x, vel_y, rho, p_over_rho2, mass, sound_speed, valid }
+    }
+}
+
+impl Neighbours<'_> {
+    /// Whether the neighbours come from the list (else the list overflowed and they
+    /// are found from the grid, one at a time, by [`Neighbours::for_each`]).
+    #[inline(always)]
+    pub fn is_list(&self) -> bool {
+        self.count <= NEIGHBOUR_CAP
+    }
+
+    /// Calls `f` with the list's neighbours four at a time, in list order, gathered
+    /// from `pack`; the last group is padded with particle a (lanes not `valid`).
+    /// Only for a list that did not overflow ([`Neighbours::is_list`]).
+    #[inline(always)]
+    pub fn for_each4(self, pack: &[NeighbourData], mut f: impl FnMut(Pack4)) {
+        debug_assert!(self.is_list());
+        let list = &self.list[..self.count.min(NEIGHBOUR_CAP)];
+        let mut groups = list.chunks_exact(4);
+        for g in &mut groups {
+            f(Pack4::gather(pack, [g[0] as usize, g[1] as usize, g[2] as usize, g[3] as usize], M4::first(4)));
+        }
+        let rest = groups.remainder();
+        if !rest.is_empty() {
+            let at = |i: usize| rest.get(i).map_or(self.a, |&b| b as usize);
+            f(Pack4::gather(pack, [at(0), at(1), at(2), at(3)], M4::first(rest.len())));
+        }
+    }
+}
+
 /// Scans the cells around sorted particle `a` and writes the indices b with
 /// |r_ab|^2 < support2 into `out` (branch-free: every candidate is written, the
 /// count advances only for neighbours), in candidate order. `out` is one list,
@@ -258,32 +338,40 @@ unsafe fn build_neighbours_sse2(grid: &CellGrid, a: usize, pos: &[Vec2], support
     let s2 = _mm_set1_ps(support2);
     let xy = pos.as_ptr() as *const f32;
     let mut n = 0usize;
+    // One group of four candidates base..base + 4, the lanes outside `lanes` masked off.
+    let mut group = |base: usize, lanes: u32| {
+        // SAFETY: base + 4 <= pos.len() (the callers below).
+        let (v0, v1) = unsafe { (_mm_loadu_ps(xy.add(2 * base)), _mm_loadu_ps(xy.add(2 * base + 4))) };
+        let (d0, d1) = (_mm_sub_ps(pav, v0), _mm_sub_ps(pav, v1));
+        let (q0, q1) = (_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1));
+        let r2 = _mm_add_ps(_mm_shuffle_ps::<0b10_00_10_00>(q0, q1), _mm_shuffle_ps::<0b11_01_11_01>(q0, q1));
+        let m = (_mm_movemask_ps(_mm_cmplt_ps(r2, s2)) as u32 & lanes) as usize;
+        let j = base as u32;
+        let w0 = n.min(NEIGHBOUR_CAP);
+        let w1 = w0 + (m & 1);
+        let w2 = w1 + ((m >> 1) & 1);
+        let w3 = w2 + ((m >> 2) & 1);
+        // SAFETY: w0 <= NEIGHBOUR_CAP, so w3 <= NEIGHBOUR_CAP + 3 < NEIGHBOUR_STRIDE.
+        unsafe {
+            *out.get_unchecked_mut(w0) = j;
+            *out.get_unchecked_mut(w1) = j + 1;
+            *out.get_unchecked_mut(w2) = j + 2;
+            *out.get_unchecked_mut(w3) = j + 3;
+        }
+        n += w3 + ((m >> 3) & 1) - w0;
+    };
     for range in grid.neighbour_ranges(grid.cell_of[a]) {
         let (mut i, end) = (range.start, range.end);
-        while i < end {
-            let base = if i + 4 <= end { i } else { end.max(4) - 4 };
-            let (lo, hi) = (i - base, (end - base).min(4));
-            let lanes = ((1u32 << hi) - 1) & !((1u32 << lo) - 1);
-            // SAFETY: base + 4 <= max(end, 4) <= pos.len().
-            let (v0, v1) = unsafe { (_mm_loadu_ps(xy.add(2 * base)), _mm_loadu_ps(xy.add(2 * base + 4))) };
-            let (d0, d1) = (_mm_sub_ps(pav, v0), _mm_sub_ps(pav, v1));
-            let (q0, q1) = (_mm_mul_ps(d0, d0), _mm_mul_ps(d1, d1));
-            let r2 = _mm_add_ps(_mm_shuffle_ps::<0b10_00_10_00>(q0, q1), _mm_shuffle_ps::<0b11_01_11_01>(q0, q1));
-            let m = (_mm_movemask_ps(_mm_cmplt_ps(r2, s2)) as u32 & lanes) as usize;
-            let j = base as u32;
-            let w0 = n.min(NEIGHBOUR_CAP);
-            let w1 = w0 + (m & 1);
-            let w2 = w1 + ((m >> 1) & 1);
-            let w3 = w2 + ((m >> 2) & 1);
-            // SAFETY: w0 <= NEIGHBOUR_CAP, so w3 <= NEIGHBOUR_CAP + 3 < NEIGHBOUR_STRIDE.
-            unsafe {
-                *out.get_unchecked_mut(w0) = j;
-                *out.get_unchecked_mut(w1) = j + 1;
-                *out.get_unchecked_mut(w2) = j + 2;
-                *out.get_unchecked_mut(w3) = j + 3;
-            }
-            n += w3 + ((m >> 3) & 1) - w0;
-            i = base + 4;
+        // Whole groups first (no lane mask to compute), then the row's last partial group.
+        while i + 4 <= end {
+            group(i, 0b1111);
+            i += 4;
+        }
+        if i < end {
+            // end - 4 <= i < end; with end < 4 the group starts at 0 (pos.len() >= 4).
+            let base = end.max(4) - 4;
+            let (lo, hi) = (i - base, end - base);
+            group(base, ((1u32 << hi) - 1) & !((1u32 << lo) - 1));
         }
     }
     n
@@ -295,6 +383,53 @@ pub fn reorder<T: Copy + Send + Sync>(data: &mut Vec<T>, perm: &[u32], scratch: 
     scratch.clear();
     scratch.par_extend(perm.par_iter().with_min_len(PAR_MIN_LEN).map(|&old| data[old as usize]));
     std::mem::swap(data, scratch);
+}
+
+/// A jittered lattice with varied velocities and densities, binned, with its
+/// neighbour lists: the input of the tests that hold the four-lane pair loops
+/// against the scalar ones.
+#[cfg(test)]
+pub(crate) fn test_state(support: f32) -> (CellGrid, Vec<Vec2>, Vec<NeighbourData>, NeighbourList) {
+    let dx = support / 2.6;
+    let mut pos = Vec::new();
+    for j in 0..40 {
+        for i in 0..40 {
+            let s = ((i * 7919 + j * 104_729) % 1013) as f32 / 1013.0 - 0.5;
+            let t = ((i * 104_729 + j * 7919) % 997) as f32 / 997.0 - 0.5;
+            pos.push(Vec2::new((i as f32 + 0.3 * s) * dx, (j as f32 + 0.3 * t) * dx));
+        }
+    }
+    // A clump, so some lists overflow.
+    for i in 0..40 {
+        pos.push(Vec2::new(20.0 * dx, 20.0 * dx) + 0.01 * dx * Vec2::new((i % 7) as f32, (i / 7) as f32));
+    }
+    let mut grid = CellGrid::with_reach(Vec2::ZERO, Vec2::splat(40.0 * dx), support, 2);
+    grid.sort(&pos);
+    let pos: Vec<Vec2> = grid.perm.iter().map(|&o| pos[o as usize]).collect();
+    let pack: Vec<NeighbourData> = pos
+        .iter()
+        .enumerate()
+        .map(|(i, &p)| {
+            let u = ((i * 7919) % 101) as f32 / 101.0 - 0.5;
+            let v = ((i * 104_729) % 103) as f32 / 103.0 - 0.5;
+            let rho = 1000.0 * (1.0 + 0.01 * u);
+            NeighbourData {
+                pos: p,
+                vel: Vec2::new(u, v),
+                rho,
+                p_over_rho2: 3.0 * u / (rho * rho) + 1e-4,
+                mass: dx * dx * 1000.0,
+                sound_speed: 20.0 + v,
+            }
+        })
+        .collect();
+    let mut list = NeighbourList::default();
+    list.resize(pos.len());
+    for a in 0..pos.len() {
+        let n = build_neighbours(&grid, a, &pos, support * support, &mut list.idx[a * NEIGHBOUR_STRIDE..(a + 1) * NEIGHBOUR_STRIDE]);
+        list.count[a] = n as u32;
+    }
+    (grid, pos, pack, list)
 }
 
 #[cfg(test)]

@@ -10,6 +10,7 @@
 
 use super::bin::{build_neighbours, CellGrid, NeighbourList, Neighbours, NEIGHBOUR_STRIDE, PAR_MIN_LEN};
 use super::eos::Eos;
+use super::kernel::x4::F4;
 use super::kernel::Kernel;
 use super::NeighbourData;
 use glam::Vec2;
@@ -33,8 +34,27 @@ pub struct DensityParams {
 ///              + delta h c0 sum_b psi_ab . grad_a W_ab m_b / rho_b,       (delta-SPH)
 /// psi_ab = 2 (rho_a - rho_b) r_ab / (|r_ab|^2 + eta^2). Units kg/(m^2 s).
 /// `diffusion` is delta h c0 (m^2/s), 0 to switch the term off.
+/// Four pairs at a time from the list ([`continuity_rate_x4`]), one at a time when
+/// the list overflowed ([`continuity_rate_scalar`]).
 #[inline(always)]
 fn continuity_rate<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourData], diffusion: f32, eta2: f32, neighbours: Neighbours) -> f32 {
+    if neighbours.is_list() {
+        continuity_rate_x4(k, pa, pack, diffusion, eta2, neighbours)
+    } else {
+        continuity_rate_scalar(k, pa, pack, diffusion, eta2, neighbours)
+    }
+}
+
+/// The continuity rate (eq 25, with the delta-SPH term), one pair at a time.
+#[inline(always)]
+fn continuity_rate_scalar<K: Kernel>(
+    k: K,
+    pa: &NeighbourData,
+    pack: &[NeighbourData],
+    diffusion: f32,
+    eta2: f32,
+    neighbours: Neighbours,
+) -> f32 {
     let mut sum = 0.0f32;
     let mut diff = 0.0f32;
     neighbours.for_each(|b| {
@@ -51,9 +71,57 @@ fn continuity_rate<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourData], 
     sum + diffusion * diff
 }
 
-/// rho_a = sum_b m_b W_ab, self included (eq 8). Units kg/m^2.
+/// The continuity rate (eq 25, with the delta-SPH term) four neighbours b at a
+/// time: lane i evaluates the scalar pair terms m_b v_ab . grad_a W_ab and
+/// psi_ab . grad_a W_ab m_b / rho_b with the same f32 operations in the same order
+/// (so bit for bit), summed per lane; the four lane sums are added at the end.
+/// The padding lanes of the last group are masked off.
+#[inline(always)]
+fn continuity_rate_x4<K: Kernel>(
+    k: K,
+    pa: &NeighbourData,
+    pack: &[NeighbourData],
+    diffusion: f32,
+    eta2: f32,
+    neighbours: Neighbours,
+) -> f32 {
+    let (pax, pay) = (F4::splat(pa.pos.x), F4::splat(pa.pos.y));
+    let (vax, vay) = (F4::splat(pa.vel.x), F4::splat(pa.vel.y));
+    let (rho_a, eta2) = (F4::splat(pa.rho), F4::splat(eta2));
+    let mut sum = F4::zero();
+    let mut diff = F4::zero();
+    neighbours.for_each4(pack, |pb| {
+        // r_ab, |r_ab|^2 and grad_a W_ab = r_ab (dW/dr)/r.
+        let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
+        let r2 = rx * rx + ry * ry;
+        let gf = k.grad_factor_x4(r2.sqrt());
+        let (gx, gy) = (rx * gf, ry * gf);
+        // m_b v_ab . grad_a W_ab (eq 25).
+        let v_dot_grad = (vax - pb.vel_x) * gx + (vay - pb.vel_y) * gy;
+        sum = sum + pb.valid.keep(pb.mass * v_dot_grad);
+        if diffusion > 0.0 {
+            // psi_ab . grad_a W_ab m_b / rho_b (delta-SPH).
+            let psi_dot_grad = F4::splat(2.0) * (rho_a - pb.rho) * (rx * gx + ry * gy) / (r2 + eta2);
+            diff = diff + pb.valid.keep(psi_dot_grad * pb.mass / pb.rho);
+        }
+    });
+    sum.sum() + diffusion * diff.sum()
+}
+
+/// rho_a = sum_b m_b W_ab, self included (eq 8). Units kg/m^2. Four pairs at a
+/// time from the list, one at a time when it overflowed.
 #[inline(always)]
 fn summation_density<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourData], neighbours: Neighbours) -> f32 {
+    if neighbours.is_list() {
+        summation_density_x4(k, pa, pack, neighbours)
+    } else {
+        summation_density_scalar(k, pa, pack, neighbours)
+    }
+}
+
+/// The summation density (eq 8), one pair at a time.
+#[inline(always)]
+fn summation_density_scalar<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourData], neighbours: Neighbours) -> f32 {
     let mut sum = 0.0f32;
     neighbours.for_each(|b| {
         let pb = &pack[b];
@@ -61,6 +129,21 @@ fn summation_density<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourData]
         sum += pb.mass * k.w(r2.sqrt());
     });
     sum
+}
+
+/// The summation density (eq 8) four neighbours b at a time: lane i is the scalar
+/// m_b W_ab bit for bit, summed per lane, the lane sums added at the end. The padding
+/// lanes (particle a itself, W(0) != 0) are masked off.
+#[inline(always)]
+fn summation_density_x4<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourData], neighbours: Neighbours) -> f32 {
+    let (pax, pay) = (F4::splat(pa.pos.x), F4::splat(pa.pos.y));
+    let mut sum = F4::zero();
+    neighbours.for_each4(pack, |pb| {
+        let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
+        let r2 = rx * rx + ry * ry;
+        sum = sum + pb.valid.keep(pb.mass * k.w_x4(r2.sqrt()));
+    });
+    sum.sum()
 }
 
 /// The density pass. For each particle a: builds its neighbour list (into `list`),
@@ -125,4 +208,53 @@ pub fn density_pass<K: Kernel>(
                 sound_speed: dp.eos.sound_speed(rho_seen),
             };
         });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::bin::{test_state, NEIGHBOUR_CAP};
+    use crate::sim::kernel::{CubicSpline, Gaussian, WendlandC2};
+
+    /// The four-lane loops give the scalar loops' sums up to the summation order:
+    /// within a few f32 roundings of the sum of the terms' magnitudes.
+    fn check<K: Kernel>(k: K) {
+        let (grid, pos, pack, list) = test_state(k.support());
+        let support2 = k.support() * k.support();
+        let (mut lists, mut overflowed) = (0, 0);
+        for a in 0..pack.len() {
+            let nb = list.of(a, &grid, &pos, support2);
+            if !nb.is_list() {
+                overflowed += 1;
+                continue;
+            }
+            lists += 1;
+            let tol = |scale: f32| 8.0 * f32::EPSILON * scale * NEIGHBOUR_CAP as f32;
+            for diffusion in [0.0f32, 0.3] {
+                let s = continuity_rate_scalar(k, &pack[a], &pack, diffusion, 1e-4, nb);
+                let v = continuity_rate_x4(k, &pack[a], &pack, diffusion, 1e-4, nb);
+                // The scale: the same sum of absolute pair terms.
+                let mut scale = 0.0f32;
+                nb.for_each(|b| {
+                    let pb = &pack[b];
+                    let r = pack[a].pos - pb.pos;
+                    let g = r * k.grad_factor(r.length());
+                    scale += (pb.mass * (pack[a].vel - pb.vel).dot(g)).abs();
+                    scale += diffusion * (2.0 * (pack[a].rho - pb.rho) * r.dot(g) / (r.length_squared() + 1e-4) * pb.mass / pb.rho).abs();
+                });
+                assert!((s - v).abs() <= tol(scale) + f32::MIN_POSITIVE, "particle {a}, diffusion {diffusion}: scalar {s}, x4 {v}");
+            }
+            let s = summation_density_scalar(k, &pack[a], &pack, nb);
+            let v = summation_density_x4(k, &pack[a], &pack, nb);
+            assert!((s - v).abs() <= tol(s), "particle {a}: scalar {s}, x4 {v}");
+        }
+        assert!(lists > 1000 && overflowed > 0, "{lists} lists, {overflowed} overflowed");
+    }
+
+    #[test]
+    fn four_lane_and_scalar_density_loops_agree() {
+        check(WendlandC2::new(0.1));
+        check(CubicSpline::new(0.1));
+        check(Gaussian::new(0.1));
+    }
 }

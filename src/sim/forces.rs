@@ -5,8 +5,9 @@
 //! The XSPH sum (eq 40, `xsph.rs`) is fused into this loop when it is on: it reads
 //! the same neighbours and the same pack, so one pass over the pairs serves both.
 
-use super::bin::{CellGrid, NeighbourList, PAR_MIN_LEN};
+use super::bin::{CellGrid, NeighbourList, Neighbours, PAR_MIN_LEN};
 use super::boundary::WallSet;
+use super::kernel::x4::F4;
 use super::kernel::Kernel;
 use super::params::LennardJones;
 use super::xsph;
@@ -34,7 +35,9 @@ struct Derivs {
     xsph: Vec2,
 }
 
-/// The momentum equation (and, with `XSPH`, the XSPH sum) of particle a.
+/// The momentum equation (and, with `XSPH`, the XSPH sum) of particle a: four
+/// pairs at a time from the list ([`pair_sums_x4`]), one at a time when the list
+/// overflowed ([`pair_sums_scalar`]); then gravity and the walls.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn derivs_at<K: Kernel, const XSPH: bool>(
@@ -50,10 +53,42 @@ fn derivs_at<K: Kernel, const XSPH: bool>(
 ) -> Derivs {
     let support2 = k.support() * k.support();
     let pa = pack[a];
+    let neighbours = list.of(a, grid, pos, support2);
+    let PairSums { mut acc, mu_abs_max, xsph_sum } = if neighbours.is_list() {
+        pair_sums_x4::<K, XSPH>(k, &pa, pack, fp, neighbours)
+    } else {
+        pair_sums_scalar::<K, XSPH>(k, &pa, pack, fp, neighbours)
+    };
+    acc += fp.gravity;
+    if let Some((walls, lj)) = walls {
+        acc += walls.lennard_jones(pa.pos, lj);
+    }
+    Derivs { acc, mu_max: mu_abs_max, xsph: xsph::correction(xsph_sum, xsph_eps) }
+}
+
+/// The sums over the neighbours b of particle a.
+struct PairSums {
+    /// - sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab (eq 32), m/s^2.
+    acc: Vec2,
+    /// max_b |mu_ab| (eq 34), m/s.
+    mu_abs_max: f32,
+    /// sum_b (m_b / rhobar_ab) (v_b - v_a) W_ab (eq 40, without eps), m/s; zero without `XSPH`.
+    xsph_sum: Vec2,
+}
+
+/// The pair sums one pair at a time.
+#[inline(always)]
+fn pair_sums_scalar<K: Kernel, const XSPH: bool>(
+    k: K,
+    pa: &NeighbourData,
+    pack: &[NeighbourData],
+    fp: ForceParams,
+    neighbours: Neighbours,
+) -> PairSums {
     let mut sum = Vec2::ZERO;
     let mut xsph_sum = Vec2::ZERO;
     let mut mu_abs_max = 0.0f32;
-    list.of(a, grid, pos, support2).for_each(|b| {
+    neighbours.for_each(|b| {
         let pb = &pack[b];
         let r_ab = pa.pos - pb.pos;
         let r2 = r_ab.length_squared();
@@ -73,14 +108,65 @@ fn derivs_at<K: Kernel, const XSPH: bool>(
         let pi = if vr < 0.0 { pi_approach } else { 0.0 };
         sum -= grad * (pb.mass * (pa.p_over_rho2 + pb.p_over_rho2 + pi));
         if XSPH {
-            xsph_sum += xsph::pair_term(&pa, pb, w);
+            xsph_sum += xsph::pair_term(pa, pb, w);
         }
     });
-    sum += fp.gravity;
-    if let Some((walls, lj)) = walls {
-        sum += walls.lennard_jones(pa.pos, lj);
+    PairSums { acc: sum, mu_abs_max, xsph_sum }
+}
+
+/// The pair sums four neighbours b at a time. Lane i evaluates the scalar pair terms
+/// with the same f32 operations in the same order (exact sqrt and division), so bit
+/// for bit: grad_a W_ab, mu_ab (eq 34), Pi_ab (eq 33, approaching pairs selected),
+/// the momentum term m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab (eq 32) and
+/// the XSPH term (m_b / rhobar_ab) (v_b - v_a) W_ab (eq 40). They are summed per
+/// lane and the four lane sums added at the end (only the summation order differs
+/// from the scalar loop). The padding lanes of the last group are masked off.
+#[inline(always)]
+fn pair_sums_x4<K: Kernel, const XSPH: bool>(
+    k: K,
+    pa: &NeighbourData,
+    pack: &[NeighbourData],
+    fp: ForceParams,
+    neighbours: Neighbours,
+) -> PairSums {
+    let (pax, pay) = (F4::splat(pa.pos.x), F4::splat(pa.pos.y));
+    let (vax, vay) = (F4::splat(pa.vel.x), F4::splat(pa.vel.y));
+    let (rho_a, c_a, p_a) = (F4::splat(pa.rho), F4::splat(pa.sound_speed), F4::splat(pa.p_over_rho2));
+    let (h, eta2, neg_alpha, beta, half) = (F4::splat(fp.h), F4::splat(fp.eta2), F4::splat(-fp.alpha), F4::splat(fp.beta), F4::splat(0.5));
+    let (mut sum_x, mut sum_y) = (F4::zero(), F4::zero());
+    let (mut xsph_x, mut xsph_y) = (F4::zero(), F4::zero());
+    let mut mu_abs_max = F4::zero();
+    neighbours.for_each4(pack, |pb| {
+        let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
+        let r2 = rx * rx + ry * ry;
+        let (w, grad_factor) = if XSPH { k.w_and_grad_factor_x4(r2.sqrt()) } else { (F4::zero(), k.grad_factor_x4(r2.sqrt())) };
+        let (gx, gy) = (rx * grad_factor, ry * grad_factor);
+        let (vx, vy) = (vax - pb.vel_x, vay - pb.vel_y);
+        let vr = vx * rx + vy * ry;
+        // mu_ab = h v_ab . r_ab / (|r_ab|^2 + eta^2)                      (eq 34)
+        let mu = h * vr / (r2 + eta2);
+        mu_abs_max = pb.valid.keep(mu.abs()).max_into(mu_abs_max);
+        // Pi_ab = (-alpha cbar mu + beta mu^2) / rhobar for v_ab . r_ab < 0, else 0 (eq 33).
+        let c_bar = half * (c_a + pb.sound_speed);
+        let rho_bar = half * (rho_a + pb.rho);
+        let pi_approach = (neg_alpha * c_bar * mu + beta * mu * mu) / rho_bar;
+        let pi = vr.lt(F4::zero()).keep(pi_approach);
+        // - m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab           (eq 32)
+        let s = pb.valid.keep(pb.mass * (p_a + pb.p_over_rho2 + pi));
+        sum_x = sum_x - gx * s;
+        sum_y = sum_y - gy * s;
+        if XSPH {
+            // (m_b / rhobar_ab) (v_b - v_a) W_ab, as xsph::pair_term         (eq 40)
+            let f = pb.valid.keep(pb.mass / rho_bar * w);
+            xsph_x = xsph_x + (pb.vel_x - vax) * f;
+            xsph_y = xsph_y + (pb.vel_y - vay) * f;
+        }
+    });
+    PairSums {
+        acc: Vec2::new(sum_x.sum(), sum_y.sum()),
+        mu_abs_max: mu_abs_max.max_lane(),
+        xsph_sum: if XSPH { Vec2::new(xsph_x.sum(), xsph_y.sum()) } else { Vec2::ZERO },
     }
-    Derivs { acc: sum, mu_max: mu_abs_max, xsph: xsph::correction(xsph_sum, xsph_eps) }
 }
 
 /// Writes each particle's acceleration (m/s^2) and max_b |mu_ab| (m/s), the latter
@@ -116,5 +202,53 @@ pub fn forces<K: Kernel>(
                 *xsph_a = d.xsph;
             },
         );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::bin::{test_state, NEIGHBOUR_CAP};
+    use crate::sim::kernel::{CubicSpline, Gaussian, WendlandC2};
+
+    /// The four-lane loop gives the scalar loop's sums up to the summation order
+    /// (within a few f32 roundings of the sum of the terms' magnitudes), and the same
+    /// max |mu_ab| exactly (the lanes' mu are the scalar mu bit for bit).
+    fn check<K: Kernel, const XSPH: bool>(k: K) {
+        let (grid, pos, pack, list) = test_state(k.support());
+        let support2 = k.support() * k.support();
+        let fp = ForceParams { alpha: 0.1, beta: 0.2, h: k.support() / 2.0, eta2: 1e-4, gravity: Vec2::ZERO };
+        let mut lists = 0;
+        for a in 0..pack.len() {
+            let nb = list.of(a, &grid, &pos, support2);
+            if !nb.is_list() {
+                continue;
+            }
+            lists += 1;
+            let s = pair_sums_scalar::<K, XSPH>(k, &pack[a], &pack, fp, nb);
+            let v = pair_sums_x4::<K, XSPH>(k, &pack[a], &pack, fp, nb);
+            // Scales: the sums of the pair terms' magnitudes (the terms themselves, as
+            // one-pair scalar sums).
+            let (mut acc_scale, mut xsph_scale) = (0.0f32, 0.0f32);
+            nb.for_each(|b| {
+                let one = Neighbours { list: &[b as u32], count: 1, ..nb };
+                let t = pair_sums_scalar::<K, XSPH>(k, &pack[a], &pack, fp, one);
+                acc_scale += t.acc.abs().max_element();
+                xsph_scale += t.xsph_sum.abs().max_element();
+            });
+            let tol = |scale: f32| 8.0 * f32::EPSILON * scale * NEIGHBOUR_CAP as f32 + f32::MIN_POSITIVE;
+            assert!((s.acc - v.acc).abs().max_element() <= tol(acc_scale), "particle {a}: scalar {}, x4 {}", s.acc, v.acc);
+            assert!((s.xsph_sum - v.xsph_sum).abs().max_element() <= tol(xsph_scale), "particle {a}: {} vs {}", s.xsph_sum, v.xsph_sum);
+            assert_eq!(s.mu_abs_max, v.mu_abs_max, "particle {a}");
+        }
+        assert!(lists > 1000, "{lists} lists");
+    }
+
+    #[test]
+    fn four_lane_and_scalar_force_loops_agree() {
+        check::<_, true>(WendlandC2::new(0.1));
+        check::<_, false>(WendlandC2::new(0.1));
+        check::<_, true>(CubicSpline::new(0.1));
+        check::<_, false>(Gaussian::new(0.1));
     }
 }
