@@ -9,7 +9,7 @@
 
 use super::bin::{CellGrid, PAR_MIN_LEN};
 use super::eos::Eos;
-use super::forces::ForceParams;
+use super::forces::{momentum_pair, ForceParams};
 use super::kernel::Kernel;
 use super::NeighbourData;
 use glam::Vec2;
@@ -172,18 +172,10 @@ impl DynamicWalls {
                     if r2 >= support2 {
                         continue;
                     }
-                    let grad = r_aw * k.grad_factor(r2.sqrt());
-                    let vr = pa.vel.dot(r_aw);
-                    let mu = fp.h * vr / (r2 + fp.eta2);
-                    *mu_a = mu_a.max(mu.abs());
-                    let pi = if vr < 0.0 {
-                        let c_bar = 0.5 * (pa.sound_speed + w.sound_speed);
-                        let rho_bar = 0.5 * (pa.rho + w.rho);
-                        (-fp.alpha * c_bar * mu + fp.beta * mu * mu) / rho_bar
-                    } else {
-                        0.0
-                    };
-                    sum -= grad * (w.mass * (pa.p_over_rho2 + w.p_over_rho2 + pi));
+                    // Walls are at rest: v_aw = v_a. The same pair term as fluid pairs.
+                    let (acc_aw, mu_abs) = momentum_pair(&pa, w, r_aw, r2, k.grad_factor(r2.sqrt()), &fp);
+                    sum += acc_aw;
+                    *mu_a = mu_a.max(mu_abs);
                 }
             }
             *acc_a += sum;

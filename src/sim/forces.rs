@@ -76,6 +76,34 @@ struct PairSums {
     xsph_sum: Vec2,
 }
 
+/// One pair's part of the momentum equation (eq 32, with Pi_ab of eq 33 and mu_ab of
+/// eq 34): returns (-m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab, |mu_ab|), in
+/// m/s^2 and m/s. `grad_factor` is (dW/dr)/r at r = sqrt(r2). Shared by the scalar
+/// fluid loop and the dynamic walls; the four-lane loop does the same operations.
+#[inline(always)]
+pub(crate) fn momentum_pair(
+    pa: &NeighbourData,
+    pb: &NeighbourData,
+    r_ab: Vec2,
+    r2: f32,
+    grad_factor: f32,
+    fp: &ForceParams,
+) -> (Vec2, f32) {
+    let grad = r_ab * grad_factor;
+    let v_ab = pa.vel - pb.vel;
+    let vr = v_ab.dot(r_ab);
+    // mu_ab = h v_ab . r_ab / (|r_ab|^2 + eta^2)                      (eq 34)
+    let mu = fp.h * vr / (r2 + fp.eta2);
+    // Pi_ab = (-alpha cbar mu + beta mu^2) / rhobar, approaching pairs only (eq 33).
+    // Evaluated for every pair and selected, so the loop has no branch on the sign of
+    // v_ab . r_ab (which is close to random, and a mispredicted branch per other pair).
+    let c_bar = 0.5 * (pa.sound_speed + pb.sound_speed);
+    let rho_bar = 0.5 * (pa.rho + pb.rho);
+    let pi_approach = (-fp.alpha * c_bar * mu + fp.beta * mu * mu) / rho_bar;
+    let pi = if vr < 0.0 { pi_approach } else { 0.0 };
+    (-(grad * (pb.mass * (pa.p_over_rho2 + pb.p_over_rho2 + pi))), mu.abs())
+}
+
 /// The pair sums one pair at a time.
 #[inline(always)]
 fn pair_sums_scalar<K: Kernel, const XSPH: bool>(
@@ -93,20 +121,9 @@ fn pair_sums_scalar<K: Kernel, const XSPH: bool>(
         let r_ab = pa.pos - pb.pos;
         let r2 = r_ab.length_squared();
         let (w, grad_factor) = if XSPH { k.w_and_grad_factor(r2.sqrt()) } else { (0.0, k.grad_factor(r2.sqrt())) };
-        let grad = r_ab * grad_factor;
-        let v_ab = pa.vel - pb.vel;
-        let vr = v_ab.dot(r_ab);
-        // mu_ab = h v_ab . r_ab / (|r_ab|^2 + eta^2)                      (eq 34)
-        let mu = fp.h * vr / (r2 + fp.eta2);
-        mu_abs_max = mu_abs_max.max(mu.abs());
-        // Pi_ab = (-alpha cbar mu + beta mu^2) / rhobar, approaching pairs only (eq 33).
-        // Evaluated for every pair and selected, so the loop has no branch on the sign of
-        // v_ab . r_ab (which is close to random, and a mispredicted branch per other pair).
-        let c_bar = 0.5 * (pa.sound_speed + pb.sound_speed);
-        let rho_bar = 0.5 * (pa.rho + pb.rho);
-        let pi_approach = (-fp.alpha * c_bar * mu + fp.beta * mu * mu) / rho_bar;
-        let pi = if vr < 0.0 { pi_approach } else { 0.0 };
-        sum -= grad * (pb.mass * (pa.p_over_rho2 + pb.p_over_rho2 + pi));
+        let (acc_ab, mu_abs) = momentum_pair(pa, pb, r_ab, r2, grad_factor, &fp);
+        sum += acc_ab;
+        mu_abs_max = mu_abs_max.max(mu_abs);
         if XSPH {
             xsph_sum += xsph::pair_term(pa, pb, w);
         }
