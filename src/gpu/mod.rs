@@ -2,13 +2,16 @@
 //! parameters shared with WGSL, and the counting sort by cell as compute passes.
 //!
 //! One WGSL file per pass in `shaders/`, each with a Rust twin here of the same name
-//! (`bin_count.wgsl` and `scatter.wgsl`: [`bin`]; `prefix_sum.wgsl`: [`prefix_sum`]);
+//! (`bin_count.wgsl` and `scatter.wgsl`: [`bin`]; `prefix_sum.wgsl`: [`prefix_sum`];
+//! `density_rate.wgsl`: [`density_rate`]; `forces.wgsl`: [`forces`]);
 //! `shaders/common.wgsl` (structs, kernels, EOS) is prepended to each by [`compose`].
 //! Pipelines are immutable and built once; the buffers they act on live apart
 //! ([`bin::BinBuffers`]), so one set of pipelines serves any number of states.
 
 pub mod bin;
 pub mod buffers;
+pub mod density_rate;
+pub mod forces;
 pub mod params;
 pub mod prefix_sum;
 
@@ -50,7 +53,8 @@ impl ShaderFile {
 }
 
 /// Every pass's shader.
-pub const SHADERS: &[ShaderFile] = &[bin::BIN_COUNT_WGSL, prefix_sum::PREFIX_SUM_WGSL, bin::SCATTER_WGSL];
+pub const SHADERS: &[ShaderFile] =
+    &[bin::BIN_COUNT_WGSL, prefix_sum::PREFIX_SUM_WGSL, bin::SCATTER_WGSL, density_rate::DENSITY_RATE_WGSL, forces::FORCES_WGSL];
 
 /// A pass's module source: `shaders/common.wgsl` followed by the pass.
 pub fn compose(pass_source: &str) -> String {

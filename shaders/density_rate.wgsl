@@ -1,0 +1,80 @@
+// Density pass (PHYSICS.md "Density"; CPU twin: `density_pass` in
+// src/sim/density_rate.rs; Rust twin: src/gpu/density_rate.rs). One thread per
+// particle a, on data sorted by cell; the neighbours b are the particles within the
+// support found in the (2 reach + 1)^2 cells around a's cell (`cell_start`), self
+// included, as the CPU's lists hold them. By `params.density_mode`:
+// - continuity (eq 25): drho_a = sum_b m_b v_ab . grad_a W_ab
+//   + delta h c0 sum_b psi_ab . grad_a W_ab m_b / rho_b (delta-SPH, when delta > 0),
+//   psi_ab = 2 (rho_a - rho_b) r_ab / (|r_ab|^2 + eta^2); rho_out is not written;
+// - summation (eq 8): rho_out_a = sum_b m_b W_ab, drho_a = 0.
+// The same f32 pair terms as the CPU's scalar loops; only the summation order differs.
+
+@group(0) @binding(0) var<uniform> params: SimParams;
+// pos.xy (m), vel.xy (m/s) of each sorted particle.
+@group(0) @binding(1) var<storage, read> pos_vel: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read> rho: array<f32>;     // kg/m^2
+@group(0) @binding(3) var<storage, read> mass: array<f32>;    // kg/m
+@group(0) @binding(4) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(5) var<storage, read_write> drho: array<f32>;     // kg/(m^2 s)
+@group(0) @binding(6) var<storage, read_write> rho_out: array<f32>;  // kg/m^2
+
+@compute @workgroup_size(WG_SIZE)
+fn density_rate(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let a = linear_index(wid, nwg, lid);
+    if a >= params.n_particles {
+        return;
+    }
+    let pva = pos_vel[a];
+    let pa = pva.xy;
+    let va = pva.zw;
+    let rho_a = rho[a];
+    let support2 = params.support * params.support;
+    let summation = params.density_mode == DENSITY_SUMMATION;
+    // delta h c0, as the CPU's `DensityParams::diffusion`.
+    let diffusion = params.density_diffusion * params.h * params.c0;
+    let cell = cell_index(pa, params);
+    let cx = cell % params.grid_dims.x;
+    let cy = cell / params.grid_dims.x;
+    let x0 = cx - min(cx, params.grid_reach);
+    let x1 = min(cx + params.grid_reach, params.grid_dims.x - 1u);
+    let y0 = cy - min(cy, params.grid_reach);
+    let y1 = min(cy + params.grid_reach, params.grid_dims.y - 1u);
+    var sum = 0.0;
+    var diff = 0.0;
+    for (var y = y0; y <= y1; y++) {
+        let row = y * params.grid_dims.x;
+        let end = cell_start[row + x1 + 1u];
+        for (var b = cell_start[row + x0]; b < end; b++) {
+            let pvb = pos_vel[b];
+            let r_ab = pa - pvb.xy;
+            let r2 = r_ab.x * r_ab.x + r_ab.y * r_ab.y;
+            if r2 >= support2 {
+                continue;
+            }
+            let m_b = mass[b];
+            let r = sqrt(r2);
+            if summation {
+                sum += m_b * kernel_w(r, params);
+            } else {
+                let grad = r_ab * kernel_grad_factor(r, params);
+                let v_ab = va - pvb.zw;
+                sum += m_b * (v_ab.x * grad.x + v_ab.y * grad.y);
+                if diffusion > 0.0 {
+                    let rho_b = rho[b];
+                    let psi_dot_grad = 2.0 * (rho_a - rho_b) * (r_ab.x * grad.x + r_ab.y * grad.y) / (r2 + params.eta2);
+                    diff += psi_dot_grad * m_b / rho_b;
+                }
+            }
+        }
+    }
+    if summation {
+        rho_out[a] = sum;
+        drho[a] = 0.0;
+    } else {
+        drho[a] = sum + diffusion * diff;
+    }
+}

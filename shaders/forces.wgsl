@@ -1,0 +1,156 @@
+// Force pass (PHYSICS.md "Momentum"; CPU twin: `forces` in src/sim/forces.rs and
+// `WallSet::lennard_jones` in src/sim/boundary.rs; Rust twin: src/gpu/forces.rs).
+// - `eos`: per particle, props = (rho, P/rho^2, m, c) from the EOS of common.wgsl
+//   (eq 35/36), the CPU's force pack, read by the neighbour loop below.
+// - `forces` / `forces_lj`: one thread per particle a on data sorted by cell, the
+//   neighbours b within the support in the (2 reach + 1)^2 cells around (self
+//   included, as the CPU's lists):
+//   acc_a = - sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab + g  (eq 32)
+//   Pi_ab = (-alpha cbar mu + beta mu^2) / rhobar for v_ab . r_ab < 0, else 0 (eq 33,
+//   evaluated for every pair and selected, as the CPU does), mu_ab = h v_ab . r_ab /
+//   (|r_ab|^2 + eta^2) (eq 34), and mu_max_a = max_b |mu_ab|. `forces_lj` adds the
+//   Lennard-Jones wall force (eq 41) from the wall particles, sorted into their own
+//   cell_start on the same grid; only it binds the wall buffers, so a scene without
+//   LJ walls records `forces` and binds none.
+
+@group(0) @binding(0) var<uniform> params: SimParams;
+// pos.xy (m), vel.xy (m/s) of each sorted particle.
+@group(0) @binding(1) var<storage, read> pos_vel: array<vec4<f32>>;
+// (rho kg/m^2, P/rho^2 m^4/(kg s^2), m kg/m, c m/s), written by `eos`.
+@group(0) @binding(2) var<storage, read> props: array<vec4<f32>>;
+@group(0) @binding(3) var<storage, read> cell_start: array<u32>;
+@group(0) @binding(4) var<storage, read_write> acc: array<vec2<f32>>;  // m/s^2
+@group(0) @binding(5) var<storage, read_write> mu_max: array<f32>;     // m/s
+// Wall particles (m), sorted by cell on the fluid's grid, and their cell starts.
+@group(0) @binding(6) var<storage, read> wall_pos: array<vec2<f32>>;
+@group(0) @binding(7) var<storage, read> wall_cell_start: array<u32>;
+// `eos` only: the density the forces see and the (constant) mass.
+@group(0) @binding(8) var<storage, read> eos_rho: array<f32>;
+@group(0) @binding(9) var<storage, read> eos_mass: array<f32>;
+@group(0) @binding(10) var<storage, read_write> props_out: array<vec4<f32>>;
+
+@compute @workgroup_size(WG_SIZE)
+fn eos(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid);
+    if i >= params.n_particles {
+        return;
+    }
+    let r = eos_rho[i];
+    props_out[i] = vec4<f32>(r, eos_pressure(r, params) / (r * r), eos_mass[i], eos_sound_speed(r, params));
+}
+
+// The scan bounds (x0, x1, y0, y1) of the cells around `cell`, clamped to the grid.
+fn scan_box(cell: u32) -> vec4<u32> {
+    let cx = cell % params.grid_dims.x;
+    let cy = cell / params.grid_dims.x;
+    return vec4<u32>(
+        cx - min(cx, params.grid_reach),
+        min(cx + params.grid_reach, params.grid_dims.x - 1u),
+        cy - min(cy, params.grid_reach),
+        min(cy + params.grid_reach, params.grid_dims.y - 1u),
+    );
+}
+
+// (acc, mu_max) of particle a from the fluid pairs, with gravity.
+fn fluid_forces(a: u32, cell: u32) -> vec3<f32> {
+    let pva = pos_vel[a];
+    let pa = pva.xy;
+    let va = pva.zw;
+    let qa = props[a];
+    let support2 = params.support * params.support;
+    let bx = scan_box(cell);
+    var sum = vec2<f32>(0.0);
+    var mu_abs_max = 0.0;
+    for (var y = bx.z; y <= bx.w; y++) {
+        let row = y * params.grid_dims.x;
+        let end = cell_start[row + bx.y + 1u];
+        for (var b = cell_start[row + bx.x]; b < end; b++) {
+            let pvb = pos_vel[b];
+            let r_ab = pa - pvb.xy;
+            let r2 = r_ab.x * r_ab.x + r_ab.y * r_ab.y;
+            if r2 >= support2 {
+                continue;
+            }
+            let qb = props[b];
+            let grad = r_ab * kernel_grad_factor(sqrt(r2), params);
+            let v_ab = va - pvb.zw;
+            let vr = v_ab.x * r_ab.x + v_ab.y * r_ab.y;
+            let mu = params.h * vr / (r2 + params.eta2);
+            let c_bar = 0.5 * (qa.w + qb.w);
+            let rho_bar = 0.5 * (qa.x + qb.x);
+            let pi_approach = (-params.alpha * c_bar * mu + params.beta * mu * mu) / rho_bar;
+            let pi = select(0.0, pi_approach, vr < 0.0);
+            sum -= grad * (qb.z * (qa.y + qb.y + pi));
+            mu_abs_max = max(mu_abs_max, abs(mu));
+        }
+    }
+    return vec3<f32>(sum + params.gravity, mu_abs_max);
+}
+
+// Eq 41 summed over the wall particles near p:
+// f = D ((r0/r)^p1 - (r0/r)^p2) r_vec / r^2 for r < r0.
+fn wall_force(p: vec2<f32>, cell: u32) -> vec2<f32> {
+    let r0_2 = params.lj_r0 * params.lj_r0;
+    let p1 = params.lj_p1;
+    let p2 = params.lj_p2;
+    // Even whole exponents: (r0/r)^p = ((r0/r)^2)^(p/2), no square root (as the CPU).
+    let even = p1 >= 2.0 && p1 <= 32.0 && fract(0.5 * p1) == 0.0 && p2 >= 2.0 && p2 <= 32.0 && fract(0.5 * p2) == 0.0;
+    let bx = scan_box(cell);
+    var f = vec2<f32>(0.0);
+    for (var y = bx.z; y <= bx.w; y++) {
+        let row = y * params.grid_dims.x;
+        let end = wall_cell_start[row + bx.y + 1u];
+        for (var w = wall_cell_start[row + bx.x]; w < end; w++) {
+            let r_vec = p - wall_pos[w];
+            let r2 = r_vec.x * r_vec.x + r_vec.y * r_vec.y;
+            if r2 < r0_2 && r2 > 1e-12 * r0_2 {
+                var repulsion: f32;
+                if even {
+                    let ratio2 = r0_2 / r2;
+                    repulsion = pow_exponent(ratio2, 0.5 * p1) - pow_exponent(ratio2, 0.5 * p2);
+                } else {
+                    let ratio = params.lj_r0 / sqrt(r2);
+                    repulsion = pow(ratio, p1) - pow(ratio, p2);
+                }
+                f += r_vec * (params.lj_strength * repulsion / r2);
+            }
+        }
+    }
+    return f;
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn forces(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let a = linear_index(wid, nwg, lid);
+    if a >= params.n_particles {
+        return;
+    }
+    let d = fluid_forces(a, cell_index(pos_vel[a].xy, params));
+    acc[a] = d.xy;
+    mu_max[a] = d.z;
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn forces_lj(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let a = linear_index(wid, nwg, lid);
+    if a >= params.n_particles {
+        return;
+    }
+    let pa = pos_vel[a].xy;
+    let cell = cell_index(pa, params);
+    let d = fluid_forces(a, cell);
+    acc[a] = d.xy + wall_force(pa, cell);
+    mu_max[a] = d.z;
+}

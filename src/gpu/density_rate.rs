@@ -1,0 +1,98 @@
+//! The density pass on the GPU: the Rust twin of `shaders/density_rate.wgsl`, and of
+//! the CPU's `density_pass` (src/sim/density_rate.rs) without its neighbour lists:
+//! the continuity rate (eq 25, with the delta-SPH term when the scene's delta > 0)
+//! into `drho`, or the summation density (eq 8) into `rho_out` (and `drho` = 0), by
+//! the params' density mode. Reads particle data sorted by cell (after a binning) and
+//! the grid's `cell_start`; one labelled pass, "sph.density_rate".
+
+use super::buffers::{GpuVec, Uniform};
+use super::params::GpuSimParams;
+use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
+
+pub const DENSITY_RATE_WGSL: ShaderFile = ShaderFile {
+    file: "density_rate.wgsl",
+    source: include_str!("../../shaders/density_rate.wgsl"),
+    entry_points: &[("density_rate", [WORKGROUP_SIZE, 1, 1])],
+};
+
+/// The buffers one density pass reads and writes, all in sorted (cell) order, one
+/// value per particle except `cell_start` (num_cells + 1).
+#[derive(Debug, Clone, Copy)]
+pub struct DensityRateBindings<'a> {
+    /// (pos.x, pos.y, vel.x, vel.y), m and m/s.
+    pub pos_vel: &'a GpuVec<[f32; 4]>,
+    /// kg/m^2
+    pub rho: &'a GpuVec<f32>,
+    /// kg/m
+    pub mass: &'a GpuVec<f32>,
+    pub cell_start: &'a GpuVec<u32>,
+    /// kg/(m^2 s): the continuity rate, or 0 in summation mode.
+    pub drho: &'a GpuVec<f32>,
+    /// kg/m^2: the summation density (written in summation mode only; must not be `rho`).
+    pub rho_out: &'a GpuVec<f32>,
+}
+
+/// A bound density pass for `n` particles.
+#[derive(Debug)]
+pub struct DensityRateGroup {
+    pub n: u32,
+    group: wgpu::BindGroup,
+}
+
+/// The density pipeline, built once.
+#[derive(Debug)]
+pub struct GpuDensityRate {
+    pipeline: wgpu::ComputePipeline,
+    max_workgroups_per_dim: u32,
+}
+
+impl GpuDensityRate {
+    pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
+        let module = ctx.shader_module(&DENSITY_RATE_WGSL)?;
+        Ok(Self {
+            pipeline: ctx.compute_pipeline("sph.density_rate", &module, "density_rate")?,
+            max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
+        })
+    }
+
+    /// Binds `b` with `params` (whose `n_particles` must be the arrays' length).
+    ///
+    /// # Panics
+    /// If the per-particle arrays differ in length.
+    pub fn bind(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: DensityRateBindings<'_>) -> DensityRateGroup {
+        let n = b.pos_vel.len();
+        for (label, len) in [
+            (b.rho.label(), b.rho.len()),
+            (b.mass.label(), b.mass.len()),
+            (b.drho.label(), b.drho.len()),
+            (b.rho_out.label(), b.rho_out.len()),
+        ] {
+            assert_eq!(len, n, "density pass: `{label}` holds {len} values for {n} particles");
+        }
+        let entries = [
+            (0, params.binding()),
+            (1, b.pos_vel.binding()),
+            (2, b.rho.binding()),
+            (3, b.mass.binding()),
+            (4, b.cell_start.binding()),
+            (5, b.drho.binding()),
+            (6, b.rho_out.binding()),
+        ];
+        let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource }).collect();
+        let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("sph.density_rate"),
+            layout: &self.pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        });
+        DensityRateGroup { n: n as u32, group }
+    }
+
+    /// Encodes the labelled pass "sph.density_rate".
+    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &DensityRateGroup) {
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.density_rate"), timestamp_writes: None });
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &group.group, &[]);
+        let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+        pass.dispatch_workgroups(x, y, 1);
+    }
+}

@@ -1,0 +1,144 @@
+//! The force pass on the GPU: the Rust twin of `shaders/forces.wgsl`, and of the CPU's
+//! `forces` (src/sim/forces.rs, without XSPH) and `WallSet::lennard_jones`
+//! (src/sim/boundary.rs). Two labelled passes:
+//!
+//! 1. "sph.eos": props = (rho, P/rho^2, m, c) per particle from the EOS (eq 35/36),
+//!    the CPU's force pack;
+//! 2. "sph.forces": the acceleration (eq 32-34 with gravity) and max_b |mu_ab| per
+//!    particle, plus the Lennard-Jones wall force (eq 41) when walls are bound (the
+//!    `forces_lj` entry point; without walls `forces` runs and the wall loop is not
+//!    recorded at all).
+//!
+//! Reads particle data sorted by cell (after a binning) and the grid's `cell_start`;
+//! the wall particles are sorted into their own `cell_start` on the same grid
+//! (`WallSet::grid`), once: they never move.
+
+use super::buffers::{GpuVec, Uniform};
+use super::params::GpuSimParams;
+use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
+
+pub const FORCES_WGSL: ShaderFile = ShaderFile {
+    file: "forces.wgsl",
+    source: include_str!("../../shaders/forces.wgsl"),
+    entry_points: &[("eos", [WORKGROUP_SIZE, 1, 1]), ("forces", [WORKGROUP_SIZE, 1, 1]), ("forces_lj", [WORKGROUP_SIZE, 1, 1])],
+};
+
+/// Static wall particles on the GPU: positions sorted by cell and their cell starts
+/// (num_cells + 1) on the fluid's grid.
+#[derive(Debug, Clone, Copy)]
+pub struct WallBindings<'a> {
+    /// m
+    pub pos: &'a GpuVec<[f32; 2]>,
+    pub cell_start: &'a GpuVec<u32>,
+}
+
+/// The buffers one force pass reads and writes, in sorted (cell) order, one value
+/// per particle except the cell starts.
+#[derive(Debug, Clone, Copy)]
+pub struct ForcesBindings<'a> {
+    /// (pos.x, pos.y, vel.x, vel.y), m and m/s.
+    pub pos_vel: &'a GpuVec<[f32; 4]>,
+    /// The density the forces see, kg/m^2.
+    pub rho: &'a GpuVec<f32>,
+    /// kg/m
+    pub mass: &'a GpuVec<f32>,
+    /// Scratch written by "sph.eos": (rho, P/rho^2, m, c).
+    pub props: &'a GpuVec<[f32; 4]>,
+    pub cell_start: &'a GpuVec<u32>,
+    /// m/s^2
+    pub acc: &'a GpuVec<[f32; 2]>,
+    /// m/s
+    pub mu_max: &'a GpuVec<f32>,
+    /// The LJ walls, when the scene has them.
+    pub walls: Option<WallBindings<'a>>,
+}
+
+/// A bound force pass for `n` particles.
+#[derive(Debug)]
+pub struct ForcesGroup {
+    pub n: u32,
+    with_walls: bool,
+    eos: wgpu::BindGroup,
+    forces: wgpu::BindGroup,
+}
+
+/// The force pipelines, built once.
+#[derive(Debug)]
+pub struct GpuForces {
+    eos: wgpu::ComputePipeline,
+    forces: wgpu::ComputePipeline,
+    forces_lj: wgpu::ComputePipeline,
+    max_workgroups_per_dim: u32,
+}
+
+impl GpuForces {
+    pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
+        let module = ctx.shader_module(&FORCES_WGSL)?;
+        Ok(Self {
+            eos: ctx.compute_pipeline("sph.eos", &module, "eos")?,
+            forces: ctx.compute_pipeline("sph.forces", &module, "forces")?,
+            forces_lj: ctx.compute_pipeline("sph.forces_lj", &module, "forces_lj")?,
+            max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
+        })
+    }
+
+    /// Binds `b` with `params` (whose `n_particles` must be the arrays' length).
+    ///
+    /// # Panics
+    /// If the per-particle arrays differ in length.
+    pub fn bind(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: ForcesBindings<'_>) -> ForcesGroup {
+        let n = b.pos_vel.len();
+        for (label, len) in [
+            (b.rho.label(), b.rho.len()),
+            (b.mass.label(), b.mass.len()),
+            (b.props.label(), b.props.len()),
+            (b.acc.label(), b.acc.len()),
+            (b.mu_max.label(), b.mu_max.len()),
+        ] {
+            assert_eq!(len, n, "force pass: `{label}` holds {len} values for {n} particles");
+        }
+        let group = |label: &str, pipeline: &wgpu::ComputePipeline, entries: Vec<(u32, wgpu::BindingResource<'_>)>| {
+            let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource }).collect();
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            })
+        };
+        let eos =
+            group("sph.eos", &self.eos, vec![(0, params.binding()), (8, b.rho.binding()), (9, b.mass.binding()), (10, b.props.binding())]);
+        let mut entries = vec![
+            (0, params.binding()),
+            (1, b.pos_vel.binding()),
+            (2, b.props.binding()),
+            (3, b.cell_start.binding()),
+            (4, b.acc.binding()),
+            (5, b.mu_max.binding()),
+        ];
+        let pipeline = match b.walls {
+            Some(w) => {
+                entries.push((6, w.pos.binding()));
+                entries.push((7, w.cell_start.binding()));
+                &self.forces_lj
+            }
+            None => &self.forces,
+        };
+        let forces = group("sph.forces", pipeline, entries);
+        ForcesGroup { n: n as u32, with_walls: b.walls.is_some(), eos, forces }
+    }
+
+    /// Encodes the labelled passes "sph.eos" and "sph.forces".
+    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &ForcesGroup) {
+        let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.eos"), timestamp_writes: None });
+            pass.set_pipeline(&self.eos);
+            pass.set_bind_group(0, &group.eos, &[]);
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.forces"), timestamp_writes: None });
+        pass.set_pipeline(if group.with_walls { &self.forces_lj } else { &self.forces });
+        pass.set_bind_group(0, &group.forces, &[]);
+        pass.dispatch_workgroups(x, y, 1);
+    }
+}
