@@ -200,7 +200,8 @@ fn snapshot(series: &mut SnapshotSeries, solver: &Solver, dir: &Path) -> Result<
 }
 
 /// Runs `scene` headless. A solver failure (blow-up) is not an `Err`: the run stops,
-/// outputs up to the last good state are written, and `RunResult::error` says why.
+/// the rows of every output time before the failure are written (no row of the failed
+/// state), and `RunResult::error` says why.
 pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     let started = Instant::now();
     check_option("--end", opts.end_secs)?;
@@ -291,8 +292,9 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     if opts.progress && started.elapsed().as_secs_f64() >= 1.0 {
         eprintln!();
     }
-    // The final state always gets a row (a --steps run rarely ends on an output time).
-    if rows.last().is_some_and(|r| (r[0] - solver.time_secs()).abs() > tol) {
+    // The final state gets a row (a --steps run rarely ends on an output time), unless
+    // the run failed: then the last row written is the last good output.
+    if error.is_none() && rows.last().is_some_and(|r| (r[0] - solver.time_secs()).abs() > tol) {
         record(&solver, &mut outputs, &mut rows)?;
     }
 

@@ -55,11 +55,9 @@ pub struct NeighbourData {
 /// Why a run stopped early. Each names the step and the simulated time.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
-    #[error("non-finite {field} of particle {particle} at step {step}, t = {time_secs:.6} s: the solution diverged (try a smaller or adaptive time step, or a larger B / c0); the last good state is kept")]
+    #[error("non-finite {field} of particle {particle} at step {step}, t = {time_secs:.6} s: the solution diverged (try a smaller or adaptive time step, or a larger B / c0)")]
     NonFinite { field: &'static str, particle: u32, step: u64, time_secs: f64 },
-    #[error(
-        "the time step collapsed to {dt_secs:.3e} s at step {step}, t = {time_secs:.6} s (limit {limit:?}); the last good state is kept"
-    )]
+    #[error("the time step collapsed to {dt_secs:.3e} s at step {step}, t = {time_secs:.6} s (limit {limit:?})")]
     DtCollapsed { dt_secs: f64, limit: DtLimit, step: u64, time_secs: f64 },
 }
 
