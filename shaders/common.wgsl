@@ -84,6 +84,22 @@ struct ScanParams {
     _pad2: u32,
 }
 
+const NO_INDEX: u32 = 0xffffffffu;
+
+// The step written by `time_step.wgsl` and read by `integrate.wgsl`. Kept in sync with
+// `src/gpu/time_step.rs` (`GpuStep`); `tests/shader_validation.rs` checks the layout.
+// `non_finite` is NO_INDEX when every derivative is finite.
+struct Step {
+    dt: f32,            // s: the step the integrator uses
+    cfl_dt: f32,        // s: C min(dt_f, dt_cv)
+    max_acc2: f32,      // m^2/s^4
+    max_mu: f32,        // m/s
+    non_finite: u32,    // first particle with a non-finite derivative, or NO_INDEX
+    limit: u32,         // 0: force (dt_f), 1: acoustic (dt_cv)
+    _pad0: u32,
+    _pad1: u32,
+}
+
 // A linear invocation index from a (possibly 2D) dispatch: the host splits counts
 // above the 65535 workgroups a dimension allows into rows (`gpu::dispatch_size`).
 fn linear_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {

@@ -1,4 +1,5 @@
-//! The GPU density and force passes (`shaders/density_rate.wgsl`, `shaders/forces.wgsl`)
+//! The GPU density, force and XSPH passes (`shaders/density_rate.wgsl`,
+//! `shaders/forces.wgsl`, `shaders/xsph.wgsl`)
 //! against the CPU's `Solver::eval` from the same particle state, particle by particle,
 //! on a real adapter (lavapipe where present; skipped with a printed reason where no
 //! adapter exists, failing instead under `SPHLAB_REQUIRE_GPU=1`).
@@ -19,6 +20,7 @@
 use glam::Vec2;
 use sphlab::gpu::density_rate::{DensityRateBindings, GpuDensityRate};
 use sphlab::gpu::forces::{ForcesBindings, GpuForces, WallBindings};
+use sphlab::gpu::xsph::{GpuXsph, XsphBindings};
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene::{self, DensityMode};
 use sphlab::sim::{Eval, Solver};
@@ -32,6 +34,8 @@ struct GpuOut {
     rho: Vec<f32>,
     acc: Vec<[f32; 2]>,
     mu_max: Vec<f32>,
+    /// Empty when eps = 0 (the pass is not recorded).
+    xsph: Vec<[f32; 2]>,
 }
 
 fn solver_after(name: &str, sets: &[&str], steps: usize) -> Solver {
@@ -66,6 +70,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, rho_in: &[f32]) -> GpuOut {
     let props = GpuVec::<[f32; 4]>::zeroed(ctx, "props", n).unwrap();
     let acc = GpuVec::<[f32; 2]>::zeroed(ctx, "acc", n).unwrap();
     let mu_max = GpuVec::<f32>::zeroed(ctx, "mu_max", n).unwrap();
+    let xsph = GpuVec::<[f32; 2]>::zeroed(ctx, "xsph", n).unwrap();
     let wall_bufs = solver.walls.as_ref().map(|w| {
         let pos: Vec<[f32; 2]> = w.pos.iter().map(|p| p.to_array()).collect();
         (GpuVec::from_slice(ctx, "wall_pos", &pos).unwrap(), GpuVec::from_slice(ctx, "wall_cell_start", &w.grid.cell_start).unwrap())
@@ -92,9 +97,14 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, rho_in: &[f32]) -> GpuOut {
             walls: wall_bufs.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
         },
     );
+    let xsph_pass = GpuXsph::new(ctx).expect("xsph pipeline");
+    let xgroup =
+        xsph_pass.bind(ctx, &uniform, &params, XsphBindings { pos_vel: &pos_vel, props: &props, cell_start: &cell_start, xsph: &xsph });
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     density.record(&mut encoder, &dgroup);
     forces.record(&mut encoder, &fgroup);
+    // After sph.eos (inside forces.record), whose props it reads.
+    xsph_pass.record(&mut encoder, &xgroup);
     let submission = ctx.queue.submit([encoder.finish()]);
     ctx.wait(Some(submission)).unwrap();
     GpuOut {
@@ -102,6 +112,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, rho_in: &[f32]) -> GpuOut {
         rho: rho_out.read_to_vec(ctx).unwrap(),
         acc: acc.read_to_vec(ctx).unwrap(),
         mu_max: mu_max.read_to_vec(ctx).unwrap(),
+        xsph: if xgroup.enabled { xsph.read_to_vec(ctx).unwrap() } else { Vec::new() },
     }
 }
 
@@ -150,6 +161,14 @@ fn check(what: &str, solver: &Solver, expect_walls: bool) {
     compare(what, "sph.forces", "acc.y", &split(&f.acc, 1), &split_gpu(&gpu.acc, 1));
     assert!(f.mu_max.iter().any(|&m| m > 0.0), "{what}: the CPU mu_max is all zero: a trivial state");
     compare(what, "sph.forces", "mu_max", &f.mu_max, &gpu.mu_max);
+    if solver.params.xsph_eps > 0.0 {
+        assert_eq!(f.xsph.len(), f.len(), "{what}: the CPU computed no XSPH correction with eps > 0");
+        assert!(f.xsph.iter().any(|c| *c != Vec2::ZERO), "{what}: the CPU xsph is all zero: a trivial state");
+        compare(what, "sph.xsph", "xsph.x", &split(&f.xsph, 0), &split_gpu(&gpu.xsph, 0));
+        compare(what, "sph.xsph", "xsph.y", &split(&f.xsph, 1), &split_gpu(&gpu.xsph, 1));
+    } else {
+        assert!(gpu.xsph.is_empty(), "{what}: pass sph.xsph recorded with eps = 0");
+    }
 }
 
 #[test]
@@ -157,6 +176,19 @@ fn dam_break_passes_match_the_cpu() {
     // Continuity, no delta-SPH; gravity and LJ walls. 300 steps (about 0.1 s): the
     // column has started to fall, so velocities, densities and wall forces are not trivial.
     check("dam-break", &solver_after("dam-break", &[], 300), true);
+}
+
+#[test]
+fn dam_break_xsph_matches_the_cpu() {
+    // eps = 0.5 (the scene's own, set here so the test does not depend on the default).
+    let solver = solver_after("dam-break", &["xsph.eps=0.5"], 300);
+    assert_eq!(solver.params.xsph_eps, 0.5);
+    check("dam-break xsph", &solver, true);
+}
+
+#[test]
+fn drop_without_xsph_records_no_xsph_pass() {
+    check("drop eps=0", &solver_after("drop", &["xsph.eps=0"], 20), false);
 }
 
 #[test]

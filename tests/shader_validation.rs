@@ -214,3 +214,12 @@ fn scan_params_layout_matches_naga() {
     let rust = rust_layout!(ScanParams { len, _pad0, _pad1, _pad2 });
     assert_same_layout(&module, "ScanParams", size_of::<ScanParams>(), &rust);
 }
+
+#[test]
+fn step_layout_matches_naga() {
+    use sphlab::gpu::time_step::GpuStep;
+    let module = parse_and_validate("common.wgsl", COMMON_WGSL);
+    let rust = rust_layout!(GpuStep { dt, cfl_dt, max_acc2, max_mu, non_finite, limit, _pad0, _pad1 });
+    assert_same_layout(&module, "Step", size_of::<GpuStep>(), &rust);
+    assert_eq!(wgsl_u32_const(&module, "NO_INDEX"), sphlab::gpu::time_step::NO_INDEX);
+}

@@ -3,7 +3,8 @@
 //!
 //! One WGSL file per pass in `shaders/`, each with a Rust twin here of the same name
 //! (`bin_count.wgsl` and `scatter.wgsl`: [`bin`]; `prefix_sum.wgsl`: [`prefix_sum`];
-//! `density_rate.wgsl`: [`density_rate`]; `forces.wgsl`: [`forces`]);
+//! `density_rate.wgsl`: [`density_rate`]; `forces.wgsl`: [`forces`]; `xsph.wgsl`: [`xsph`];
+//! `time_step.wgsl`: [`time_step`]; `integrate.wgsl`: [`integrate`]);
 //! `shaders/common.wgsl` (structs, kernels, EOS) is prepended to each by [`compose`].
 //! Pipelines are immutable and built once; the buffers they act on live apart
 //! ([`bin::BinBuffers`]), so one set of pipelines serves any number of states.
@@ -12,8 +13,11 @@ pub mod bin;
 pub mod buffers;
 pub mod density_rate;
 pub mod forces;
+pub mod integrate;
 pub mod params;
 pub mod prefix_sum;
+pub mod time_step;
+pub mod xsph;
 
 pub use buffers::{GpuVec, Uniform};
 pub use params::GpuSimParams;
@@ -53,8 +57,16 @@ impl ShaderFile {
 }
 
 /// Every pass's shader.
-pub const SHADERS: &[ShaderFile] =
-    &[bin::BIN_COUNT_WGSL, prefix_sum::PREFIX_SUM_WGSL, bin::SCATTER_WGSL, density_rate::DENSITY_RATE_WGSL, forces::FORCES_WGSL];
+pub const SHADERS: &[ShaderFile] = &[
+    bin::BIN_COUNT_WGSL,
+    prefix_sum::PREFIX_SUM_WGSL,
+    bin::SCATTER_WGSL,
+    density_rate::DENSITY_RATE_WGSL,
+    forces::FORCES_WGSL,
+    xsph::XSPH_WGSL,
+    time_step::TIME_STEP_WGSL,
+    integrate::INTEGRATE_WGSL,
+];
 
 /// A pass's module source: `shaders/common.wgsl` followed by the pass.
 pub fn compose(pass_source: &str) -> String {

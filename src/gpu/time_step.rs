@@ -1,0 +1,141 @@
+//! The time step on the GPU: the Rust twin of `shaders/time_step.wgsl`, and of the
+//! CPU's `cfl_limit` (src/sim/time_step.rs):
+//! dt = C min(sqrt(h / max_a |acc_a|), h / (c0 + max_a mu_max_a)), or the fixed dt
+//! when the params carry one, with the same non-finite check (acc, drho, mu_max).
+//! Two labelled passes, "sph.time_step_reduce" (one partial per workgroup) and
+//! "sph.time_step" (one workgroup folds them and writes [`GpuStep`] into a small
+//! storage buffer), so the integrator reads dt on the GPU with no round trip.
+
+use super::buffers::{GpuVec, Uniform};
+use super::params::GpuSimParams;
+use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
+use bytemuck::{Pod, Zeroable};
+
+pub const TIME_STEP_WGSL: ShaderFile = ShaderFile {
+    file: "time_step.wgsl",
+    source: include_str!("../../shaders/time_step.wgsl"),
+    entry_points: &[("cfl_reduce", [WORKGROUP_SIZE, 1, 1]), ("cfl_finish", [WORKGROUP_SIZE, 1, 1])],
+};
+
+/// `GpuStep::non_finite` when every derivative is finite.
+pub const NO_INDEX: u32 = u32::MAX;
+/// `GpuStep::limit` values.
+pub const LIMIT_FORCE: u32 = 0;
+pub const LIMIT_ACOUSTIC: u32 = 1;
+
+/// Kept in sync with `Step` in `shaders/common.wgsl` (checked by `tests/shader_validation.rs`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct GpuStep {
+    /// s: the step the integrator uses (the fixed dt, else `cfl_dt`)
+    pub dt: f32,
+    /// s: C min(dt_f, dt_cv)
+    pub cfl_dt: f32,
+    /// m^2/s^4
+    pub max_acc2: f32,
+    /// m/s
+    pub max_mu: f32,
+    /// The first (sorted) particle with a non-finite derivative, or [`NO_INDEX`].
+    pub non_finite: u32,
+    /// [`LIMIT_FORCE`] or [`LIMIT_ACOUSTIC`]
+    pub limit: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<GpuStep>() == 32);
+
+/// The buffers one time-step reduction reads and writes, one value per particle
+/// except `step`.
+#[derive(Debug, Clone, Copy)]
+pub struct TimeStepBindings<'a> {
+    /// m/s^2
+    pub acc: &'a GpuVec<[f32; 2]>,
+    /// kg/(m^2 s) (zeros in summation mode)
+    pub drho: &'a GpuVec<f32>,
+    /// m/s
+    pub mu_max: &'a GpuVec<f32>,
+    /// One [`GpuStep`], written by "sph.time_step".
+    pub step: &'a GpuVec<GpuStep>,
+}
+
+/// A bound time-step reduction for `n` particles, with its partials scratch.
+#[derive(Debug)]
+pub struct TimeStepGroup {
+    pub n: u32,
+    _partials: GpuVec<[u32; 4]>,
+    reduce: wgpu::BindGroup,
+    finish: wgpu::BindGroup,
+}
+
+/// The time-step pipelines, built once.
+#[derive(Debug)]
+pub struct GpuTimeStep {
+    reduce: wgpu::ComputePipeline,
+    finish: wgpu::ComputePipeline,
+    max_workgroups_per_dim: u32,
+}
+
+impl GpuTimeStep {
+    pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
+        let module = ctx.shader_module(&TIME_STEP_WGSL)?;
+        Ok(Self {
+            reduce: ctx.compute_pipeline("sph.time_step_reduce", &module, "cfl_reduce")?,
+            finish: ctx.compute_pipeline("sph.time_step", &module, "cfl_finish")?,
+            max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
+        })
+    }
+
+    /// Binds `b` with `params` (whose `n_particles` must be the arrays' length).
+    ///
+    /// # Panics
+    /// If the per-particle arrays differ in length or `step` does not hold one value.
+    pub fn bind(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: TimeStepBindings<'_>) -> Result<TimeStepGroup, GpuError> {
+        let n = b.acc.len();
+        for (label, len) in [(b.drho.label(), b.drho.len()), (b.mu_max.label(), b.mu_max.len())] {
+            assert_eq!(len, n, "time step: `{label}` holds {len} values for {n} particles");
+        }
+        assert_eq!(b.step.len(), 1, "time step: `{}` must hold one value", b.step.label());
+        let groups = (n as u32).div_ceil(WORKGROUP_SIZE).max(1) as usize;
+        let partials = GpuVec::<[u32; 4]>::zeroed(ctx, "sph.time_step.partials", groups)?;
+        let entries = [
+            (0, params.binding()),
+            (1, b.acc.binding()),
+            (2, b.drho.binding()),
+            (3, b.mu_max.binding()),
+            (4, partials.binding()),
+            (5, b.step.binding()),
+        ];
+        let make = |pipeline: &wgpu::ComputePipeline, which: &[u32]| {
+            let entries: Vec<_> = entries
+                .iter()
+                .filter(|(binding, _)| which.contains(binding))
+                .map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() })
+                .collect();
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("sph.time_step"),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            })
+        };
+        let reduce = make(&self.reduce, &[0, 1, 2, 3, 4]);
+        let finish = make(&self.finish, &[0, 4, 5]);
+        Ok(TimeStepGroup { n: n as u32, _partials: partials, reduce, finish })
+    }
+
+    /// Encodes the labelled passes "sph.time_step_reduce" and "sph.time_step".
+    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &TimeStepGroup) {
+        {
+            let mut pass =
+                encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.time_step_reduce"), timestamp_writes: None });
+            pass.set_pipeline(&self.reduce);
+            pass.set_bind_group(0, &group.reduce, &[]);
+            let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+            pass.dispatch_workgroups(x, y, 1);
+        }
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.time_step"), timestamp_writes: None });
+        pass.set_pipeline(&self.finish);
+        pass.set_bind_group(0, &group.finish, &[]);
+        pass.dispatch_workgroups(1, 1, 1);
+    }
+}

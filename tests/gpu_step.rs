@@ -1,0 +1,201 @@
+//! The GPU time step (`shaders/time_step.wgsl`) against the CPU's `cfl_limit`, and
+//! the GPU integration (`shaders/integrate.wgsl`) against `integrate::kick` and
+//! `integrate::drift`, on the same arrays, on a real adapter (lavapipe where present;
+//! skipped with a printed reason where no adapter exists, failing instead under
+//! `SPHLAB_REQUIRE_GPU=1`).
+//!
+//! Tolerances: the reduction is a max (exact in any order), so max |acc|^2 and max mu
+//! match exactly; dt is computed in f32 on the GPU and in f64 on the CPU (relative
+//! 1e-5). The integration is the same f32 operations, which a GPU compiler may fuse
+//! into multiply-adds: within 1e-6 of the field's largest magnitude.
+
+#![cfg(feature = "gpu")]
+
+use glam::Vec2;
+use sphlab::gpu::integrate::{AdvanceDensityBindings, GpuIntegrate, KickDriftBindings};
+use sphlab::gpu::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, LIMIT_ACOUSTIC, LIMIT_FORCE, NO_INDEX};
+use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
+use sphlab::scene;
+use sphlab::sim::time_step::{cfl_limit, DtLimit};
+use sphlab::sim::{integrate, Eval, Solver};
+
+fn dam_break_after(steps: usize) -> Solver {
+    let scene = scene::load("dam-break", &["xsph.eps=0.5".to_string()]).expect("scene");
+    let mut solver = Solver::new(&scene).expect("solver");
+    for _ in 0..steps {
+        solver.step(None).expect("step");
+    }
+    solver.eval(Eval::Plain);
+    solver
+}
+
+fn v2(v: &[Vec2]) -> Vec<[f32; 2]> {
+    v.iter().map(|a| a.to_array()).collect()
+}
+
+/// Runs sph.time_step_reduce and sph.time_step on the arrays.
+fn gpu_step(ctx: &GpuContext, params: &GpuSimParams, acc: &[Vec2], drho: &[f32], mu_max: &[f32]) -> GpuStep {
+    let uniform = Uniform::new(ctx, "sph.params", params);
+    let acc = GpuVec::from_slice(ctx, "acc", &v2(acc)).unwrap();
+    let drho = GpuVec::from_slice(ctx, "drho", drho).unwrap();
+    let mu_max = GpuVec::from_slice(ctx, "mu_max", mu_max).unwrap();
+    let step = GpuVec::<GpuStep>::zeroed(ctx, "step", 1).unwrap();
+    let ts = GpuTimeStep::new(ctx).expect("time-step pipelines");
+    let group = ts.bind(ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, step: &step }).unwrap();
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    ts.record(&mut encoder, &group);
+    let submission = ctx.queue.submit([encoder.finish()]);
+    ctx.wait(Some(submission)).unwrap();
+    step.read_to_vec(ctx).unwrap()[0]
+}
+
+fn assert_rel(what: &str, field: &str, cpu: f64, gpu: f64, tol: f64) {
+    let rel = (cpu - gpu).abs() / cpu.abs().max(f64::MIN_POSITIVE);
+    assert!(rel <= tol, "{what}: pass sph.time_step: {field} CPU {cpu:e}, GPU {gpu:e} (relative {rel:e} > {tol:e})");
+    println!("{what}: sph.time_step {field}: CPU {cpu:e}, GPU {gpu:e}, relative diff {rel:e}");
+}
+
+/// `hcc`: (h, c0, courant) as `cfl_limit` takes them.
+fn check_step(what: &str, ctx: &GpuContext, params: &GpuSimParams, hcc: (f32, f32, f32), acc: &[Vec2], drho: &[f32], mu: &[f32]) {
+    let (h, c0, courant) = hcc;
+    let cpu = cfl_limit(acc, drho, mu, h, c0, courant);
+    let gpu = gpu_step(ctx, params, acc, drho, mu);
+    let max_acc2 = acc.iter().fold(0.0f32, |m, a| m.max(a.length_squared()));
+    let max_mu = mu.iter().fold(0.0f32, |m, v| m.max(*v));
+    assert_eq!(gpu.max_acc2, max_acc2, "{what}: pass sph.time_step: max |acc|^2");
+    assert_eq!(gpu.max_mu, max_mu, "{what}: pass sph.time_step: max mu_max");
+    assert_eq!(gpu.non_finite, cpu.non_finite.map_or(NO_INDEX, |i| i as u32), "{what}: pass sph.time_step: non-finite index");
+    if cpu.non_finite.is_none() {
+        assert_rel(what, "cfl dt", cpu.dt, gpu.cfl_dt as f64, 1e-5);
+        let limit = match cpu.limit {
+            DtLimit::Force => LIMIT_FORCE,
+            DtLimit::Acoustic => LIMIT_ACOUSTIC,
+        };
+        assert_eq!(gpu.limit, limit, "{what}: pass sph.time_step: limit");
+        if params.dt > 0.0 {
+            assert_eq!(gpu.dt, params.dt, "{what}: pass sph.time_step: the fixed dt");
+        } else {
+            assert_eq!(gpu.dt, gpu.cfl_dt, "{what}: pass sph.time_step: adaptive dt");
+        }
+    }
+}
+
+#[test]
+fn dam_break_time_step_matches_cfl_limit() {
+    let Some(ctx) = gpu_for_tests() else { return };
+    let solver = dam_break_after(300);
+    let (f, p) = (&solver.fluid, &solver.params);
+    assert!(f.len() > 4 * 256, "{} particles: fewer than a few workgroups", f.len());
+    let mut params = GpuSimParams::from_params(p, solver.grid(), f.len() as u32);
+    params.dt = 0.0;
+    check_step("dam-break", &ctx, &params, (p.h, p.eos.c0, p.courant), &f.acc, &f.drho, &f.mu_max);
+    // A fixed step is passed through, the CFL values still computed.
+    params.dt = 1.25e-5;
+    check_step("dam-break fixed dt", &ctx, &params, (p.h, p.eos.c0, p.courant), &f.acc, &f.drho, &f.mu_max);
+    // Non-finite derivatives: the first bad particle is reported, whichever array.
+    params.dt = 0.0;
+    let (mut acc, mut drho, mut mu) = (f.acc.clone(), f.drho.clone(), f.mu_max.clone());
+    let n = f.len();
+    drho[n - 3] = f32::INFINITY;
+    mu[n / 2] = f32::NAN;
+    check_step("dam-break NaN mu", &ctx, &params, (p.h, p.eos.c0, p.courant), &acc, &drho, &mu);
+    acc[777] = Vec2::new(f32::NAN, 0.0);
+    check_step("dam-break NaN acc", &ctx, &params, (p.h, p.eos.c0, p.courant), &acc, &drho, &mu);
+}
+
+#[test]
+fn large_time_step_reduction_matches_cfl_limit() {
+    // More workgroups (1172) than the finishing workgroup has threads (256), at two
+    // acceleration scales.
+    let Some(ctx) = gpu_for_tests() else { return };
+    let solver = dam_break_after(0);
+    let n = 300_001usize;
+    let mut params = GpuSimParams::from_params(&solver.params, solver.grid(), n as u32);
+    params.dt = 0.0;
+    let (h, c0, courant) = (solver.params.h, solver.params.eos.c0, solver.params.courant);
+    for scale in [1.0f32, 1e6] {
+        let acc: Vec<Vec2> =
+            (0..n).map(|i| Vec2::new((i as f32 * 0.37).sin(), (i as f32 * 0.11).cos()) * scale * (1 + i % 1013) as f32).collect();
+        let drho: Vec<f32> = (0..n).map(|i| (i as f32).cos()).collect();
+        let mu: Vec<f32> = (0..n).map(|i| ((i * 7919) % 100_003) as f32 * 1e-4).collect();
+        check_step(&format!("synthetic x{scale:e}"), &ctx, &params, (h, c0, courant), &acc, &drho, &mu);
+    }
+}
+
+fn compare(what: &str, pass: &str, field: &str, cpu: &[f32], gpu: &[f32], rel_tol: f32) {
+    assert_eq!(cpu.len(), gpu.len(), "{what}: {field} lengths");
+    let scale = cpu.iter().fold(0.0f32, |m, v| m.max(v.abs()));
+    let tol = rel_tol * scale + f32::MIN_POSITIVE;
+    let mut worst = 0.0f32;
+    for (i, (c, g)) in cpu.iter().zip(gpu).enumerate() {
+        let d = (c - g).abs();
+        assert!(d <= tol, "{what}: pass {pass} differs first at particle {i}: {field} CPU {c}, GPU {g} (|diff| {d:e} > {tol:e})");
+        worst = worst.max(d);
+    }
+    println!("{what}: {pass} {field}: max |diff| {worst:e} = {:e} of max |{field}| {scale:e}", worst / scale.max(f32::MIN_POSITIVE));
+}
+
+#[test]
+fn dam_break_integrate_matches_kick_and_drift() {
+    let Some(ctx) = gpu_for_tests() else { return };
+    let solver = dam_break_after(300);
+    let (f, p) = (&solver.fluid, &solver.params);
+    let n = f.len();
+    assert_eq!(f.xsph.len(), n, "XSPH is on");
+    let mut params = GpuSimParams::from_params(p, solver.grid(), n as u32);
+    params.dt = 0.0;
+    let uniform = Uniform::new(&ctx, "sph.params", &params);
+    let pos_vel: Vec<[f32; 4]> = f.pos.iter().zip(&f.vel).map(|(p, v)| [p.x, p.y, v.x, v.y]).collect();
+    let pos_vel = GpuVec::from_slice(&ctx, "pos_vel", &pos_vel).unwrap();
+    let acc = GpuVec::from_slice(&ctx, "acc", &v2(&f.acc)).unwrap();
+    let xsph = GpuVec::from_slice(&ctx, "xsph", &v2(&f.xsph)).unwrap();
+    let rho = GpuVec::from_slice(&ctx, "rho", &f.rho).unwrap();
+    let drho = GpuVec::from_slice(&ctx, "drho", &f.drho).unwrap();
+    let mu_max = GpuVec::from_slice(&ctx, "mu_max", &f.mu_max).unwrap();
+    let step = GpuVec::<GpuStep>::zeroed(&ctx, "step", 1).unwrap();
+    let ts = GpuTimeStep::new(&ctx).expect("time-step pipelines");
+    let integ = GpuIntegrate::new(&ctx).expect("integrate pipelines");
+    let tgroup = ts.bind(&ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, step: &step }).unwrap();
+    let dgroup = integ.bind_advance_density(&ctx, &uniform, AdvanceDensityBindings { step: &step, rho: &rho, drho: &drho });
+    let kgroup = integ.bind_kick_drift(&ctx, &uniform, KickDriftBindings { step: &step, pos_vel: &pos_vel, acc: &acc, xsph: Some(&xsph) });
+    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    ts.record(&mut encoder, &tgroup);
+    integ.record(&mut encoder, &dgroup);
+    integ.record(&mut encoder, &kgroup);
+    let submission = ctx.queue.submit([encoder.finish()]);
+    ctx.wait(Some(submission)).unwrap();
+    let gstep = step.read_to_vec(&ctx).unwrap()[0];
+    let cpu_cfl = cfl_limit(&f.acc, &f.drho, &f.mu_max, p.h, p.eos.c0, p.courant);
+    assert_rel("dam-break integrate", "dt", cpu_cfl.dt, gstep.dt as f64, 1e-5);
+    // The CPU step with the GPU's very dt.
+    let dt = gstep.dt;
+    let (mut pos, mut vel, mut rho_cpu) = (f.pos.clone(), f.vel.clone(), f.rho.clone());
+    integrate::kick(&mut vel, &mut rho_cpu, &f.acc, &f.drho, dt);
+    integrate::drift(&mut pos, &vel, &f.xsph, dt);
+    let pv = pos_vel.read_to_vec(&ctx).unwrap();
+    let rho_gpu = rho.read_to_vec(&ctx).unwrap();
+    let what = "dam-break integrate";
+    for (c, field) in [(0, "pos.x"), (1, "pos.y")] {
+        compare(
+            what,
+            "sph.integrate",
+            field,
+            &pos.iter().map(|p| p[c]).collect::<Vec<_>>(),
+            &pv.iter().map(|q| q[c]).collect::<Vec<_>>(),
+            1e-6,
+        );
+    }
+    for (c, field) in [(0, "vel.x"), (1, "vel.y")] {
+        compare(
+            what,
+            "sph.integrate",
+            field,
+            &vel.iter().map(|v| v[c]).collect::<Vec<_>>(),
+            &pv.iter().map(|q| q[2 + c]).collect::<Vec<_>>(),
+            1e-6,
+        );
+    }
+    compare(what, "sph.advance_density", "rho", &rho_cpu, &rho_gpu, 1e-6);
+    // The step moved something: not a trivial comparison.
+    assert!(pos.iter().zip(&f.pos).any(|(a, b)| a != b), "{what}: the CPU drift moved nothing");
+}
