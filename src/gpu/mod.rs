@@ -4,7 +4,8 @@
 //! One WGSL file per pass in `shaders/`, each with a Rust twin here of the same name
 //! (`bin_count.wgsl` and `scatter.wgsl`: [`bin`]; `prefix_sum.wgsl`: [`prefix_sum`];
 //! `density_rate.wgsl`: [`density_rate`]; `forces.wgsl`: [`forces`]; `xsph.wgsl`: [`xsph`];
-//! `time_step.wgsl`: [`time_step`]; `integrate.wgsl`: [`integrate`]);
+//! `time_step.wgsl`: [`time_step`]; `integrate.wgsl`: [`integrate`]; `solver.wgsl`, the
+//! glue that chains them into whole steps: [`solver`]);
 //! `shaders/common.wgsl` (structs, kernels, EOS) is prepended to each by [`compose`].
 //! Pipelines are immutable and built once; the buffers they act on live apart
 //! ([`bin::BinBuffers`]), so one set of pipelines serves any number of states.
@@ -16,6 +17,7 @@ pub mod forces;
 pub mod integrate;
 pub mod params;
 pub mod prefix_sum;
+pub mod solver;
 pub mod time_step;
 pub mod xsph;
 
@@ -66,6 +68,7 @@ pub const SHADERS: &[ShaderFile] = &[
     xsph::XSPH_WGSL,
     time_step::TIME_STEP_WGSL,
     integrate::INTEGRATE_WGSL,
+    solver::SOLVER_WGSL,
 ];
 
 /// A pass's module source: `shaders/common.wgsl` followed by the pass.
@@ -108,6 +111,10 @@ pub enum GpuError {
     TooLarge { label: String, bytes: u64, limit: u64, what: &'static str },
     #[error("creating the GPU pipeline `{label}` failed: {message}")]
     Pipeline { label: String, message: String },
+    #[error("{what}: not on the GPU yet")]
+    Unsupported { what: String },
+    #[error("non-finite derivative at (sorted) particle {particle} in the GPU steps ending at step {step}")]
+    NonFinite { particle: u32, step: u64 },
 }
 
 /// Which adapter [`GpuContext::new`] prefers when several exist.
