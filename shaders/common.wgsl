@@ -128,6 +128,19 @@ fn cell_index(p: vec2<f32>, params: SimParams) -> u32 {
     return cy * params.grid_dims.x + cx;
 }
 
+// The scan bounds (x0, x1, y0, y1) of the (2 reach + 1)^2 cells around `cell`,
+// clamped to the grid, as the CPU's `CellGrid::neighbour_ranges`.
+fn scan_box(cell: u32, params: SimParams) -> vec4<u32> {
+    let cx = cell % params.grid_dims.x;
+    let cy = cell / params.grid_dims.x;
+    return vec4<u32>(
+        cx - min(cx, params.grid_reach),
+        min(cx + params.grid_reach, params.grid_dims.x - 1u),
+        cy - min(cy, params.grid_reach),
+        min(cy + params.grid_reach, params.grid_dims.y - 1u),
+    );
+}
+
 // Kernels (PHYSICS.md "Kernels"). `kernel_w(r)` is W in 1/m^2; `kernel_grad_factor(r)`
 // is (dW/dr) / r in 1/m^4, finite at r = 0, so grad_a W_ab = factor * r_ab.
 

@@ -43,18 +43,6 @@ fn eos(
     props_out[i] = vec4<f32>(r, eos_pressure(r, params) / (r * r), eos_mass[i], eos_sound_speed(r, params));
 }
 
-// The scan bounds (x0, x1, y0, y1) of the cells around `cell`, clamped to the grid.
-fn scan_box(cell: u32) -> vec4<u32> {
-    let cx = cell % params.grid_dims.x;
-    let cy = cell / params.grid_dims.x;
-    return vec4<u32>(
-        cx - min(cx, params.grid_reach),
-        min(cx + params.grid_reach, params.grid_dims.x - 1u),
-        cy - min(cy, params.grid_reach),
-        min(cy + params.grid_reach, params.grid_dims.y - 1u),
-    );
-}
-
 // (acc, mu_max) of particle a from the fluid pairs, with gravity.
 fn fluid_forces(a: u32, cell: u32) -> vec3<f32> {
     let pva = pos_vel[a];
@@ -62,7 +50,7 @@ fn fluid_forces(a: u32, cell: u32) -> vec3<f32> {
     let va = pva.zw;
     let qa = props[a];
     let support2 = params.support * params.support;
-    let bx = scan_box(cell);
+    let bx = scan_box(cell, params);
     var sum = vec2<f32>(0.0);
     var mu_abs_max = 0.0;
     for (var y = bx.z; y <= bx.w; y++) {
@@ -99,7 +87,7 @@ fn wall_force(p: vec2<f32>, cell: u32) -> vec2<f32> {
     let p2 = params.lj_p2;
     // Even whole exponents: (r0/r)^p = ((r0/r)^2)^(p/2), no square root (as the CPU).
     let even = p1 >= 2.0 && p1 <= 32.0 && fract(0.5 * p1) == 0.0 && p2 >= 2.0 && p2 <= 32.0 && fract(0.5 * p2) == 0.0;
-    let bx = scan_box(cell);
+    let bx = scan_box(cell, params);
     var f = vec2<f32>(0.0);
     for (var y = bx.z; y <= bx.w; y++) {
         let row = y * params.grid_dims.x;

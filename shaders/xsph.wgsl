@@ -30,12 +30,11 @@ fn xsph_correction(
     let rho_a = props[a].x;
     let support2 = params.support * params.support;
     let cell = cell_index(pa, params);
-    let cx = cell % params.grid_dims.x;
-    let cy = cell / params.grid_dims.x;
-    let x0 = cx - min(cx, params.grid_reach);
-    let x1 = min(cx + params.grid_reach, params.grid_dims.x - 1u);
-    let y0 = cy - min(cy, params.grid_reach);
-    let y1 = min(cy + params.grid_reach, params.grid_dims.y - 1u);
+    let scan = scan_box(cell, params);
+    let x0 = scan.x;
+    let x1 = scan.y;
+    let y0 = scan.z;
+    let y1 = scan.w;
     var sum = vec2<f32>(0.0);
     for (var y = y0; y <= y1; y++) {
         let row = y * params.grid_dims.x;
