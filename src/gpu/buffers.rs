@@ -17,7 +17,8 @@ fn padded_size<T>(len: usize) -> u64 {
 }
 
 /// A storage buffer holding `len` values of `T`, labelled for GPU captures and errors.
-/// Usable as a storage binding and as a copy source and destination.
+/// Usable as a storage binding, a copy source and destination, and a vertex buffer
+/// (the render pass may draw the solver's arrays as instance data).
 #[derive(Debug)]
 pub struct GpuVec<T: Pod> {
     buffer: wgpu::Buffer,
@@ -28,7 +29,7 @@ pub struct GpuVec<T: Pod> {
 
 impl<T: Pod> GpuVec<T> {
     pub const USAGE: wgpu::BufferUsages =
-        wgpu::BufferUsages::STORAGE.union(wgpu::BufferUsages::COPY_SRC).union(wgpu::BufferUsages::COPY_DST);
+        wgpu::BufferUsages::STORAGE.union(wgpu::BufferUsages::COPY_SRC).union(wgpu::BufferUsages::COPY_DST).union(wgpu::BufferUsages::VERTEX);
 
     /// `len` zeroed values (wgpu zero-initialises every buffer).
     pub fn zeroed(ctx: &GpuContext, label: &str, len: usize) -> Result<Self, GpuError> {

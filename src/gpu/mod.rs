@@ -159,11 +159,7 @@ impl GpuContext {
             .max_by_key(|a| rank(&a.get_info(), prefer))
             .ok_or(GpuError::NoAdapter { prefer, seen })?;
         let adapter_info = adapter.get_info();
-        let supported = adapter.limits();
-        let mut limits =
-            if wgpu::Limits::defaults().check_limits(&supported) { wgpu::Limits::defaults() } else { wgpu::Limits::downlevel_defaults() };
-        limits.max_storage_buffer_binding_size = limits.max_storage_buffer_binding_size.max(supported.max_storage_buffer_binding_size);
-        limits.max_buffer_size = limits.max_buffer_size.max(supported.max_buffer_size);
+        let limits = Self::limits_for(&adapter);
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("sph.device"),
             required_limits: limits.clone(),
@@ -171,6 +167,25 @@ impl GpuContext {
         }))
         .map_err(|source| GpuError::RequestDevice { adapter: describe(&adapter_info), source })?;
         Ok(Self { device, queue, adapter_info, limits })
+    }
+
+    /// A context around a device created elsewhere (the app creates its device for
+    /// the window's surface). `limits` must be the limits the device was created with.
+    pub fn from_device(device: wgpu::Device, queue: wgpu::Queue, adapter_info: wgpu::AdapterInfo) -> Self {
+        let limits = device.limits();
+        Self { device, queue, adapter_info, limits }
+    }
+
+    /// The limits [`GpuContext::new`] requests from `adapter`: the defaults (or the
+    /// downlevel defaults where the adapter cannot meet them), with the adapter's own
+    /// maximum buffer and storage-binding sizes. The app requests the same.
+    pub fn limits_for(adapter: &wgpu::Adapter) -> wgpu::Limits {
+        let supported = adapter.limits();
+        let mut limits =
+            if wgpu::Limits::defaults().check_limits(&supported) { wgpu::Limits::defaults() } else { wgpu::Limits::downlevel_defaults() };
+        limits.max_storage_buffer_binding_size = limits.max_storage_buffer_binding_size.max(supported.max_storage_buffer_binding_size);
+        limits.max_buffer_size = limits.max_buffer_size.max(supported.max_buffer_size);
+        limits
     }
 
     /// "name (backend, device type)".

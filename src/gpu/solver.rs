@@ -24,13 +24,14 @@ use super::buffers::{GpuVec, Uniform};
 use super::density_rate::{DensityRateBindings, DensityRateGroup, GpuDensityRate};
 use super::forces::{ForcesBindings, ForcesGroup, GpuForces, WallBindings};
 use super::integrate::{AdvanceDensityBindings, GpuIntegrate, IntegrateGroup, KickDriftBindings};
-use super::params::GpuSimParams;
+use super::params::{GpuSimParams, FLAG_GRAVITY};
 use super::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, TimeStepGroup, NO_INDEX};
 use super::xsph::{GpuXsph, XsphBindings, XsphGroup};
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use crate::gpu::bin::{BinBuffers, GpuBin};
 use crate::scene::{DensityMode, Integrator, TimeStepMode};
-use crate::sim::Solver;
+use crate::sim::bin::CellGrid;
+use crate::sim::{SimParams, Solver};
 use glam::Vec2;
 
 pub const SOLVER_WGSL: ShaderFile = ShaderFile {
@@ -54,7 +55,9 @@ pub struct GpuSolver {
     pack_pipeline: wgpu::ComputePipeline,
     unpack_pipeline: wgpu::ComputePipeline,
     time_pipeline: wgpu::ComputePipeline,
-    _params: Uniform<GpuSimParams>,
+    params: Uniform<GpuSimParams>,
+    host_params: GpuSimParams,
+    grid: CellGrid,
     // The state, in the order of the previous step's sort.
     pos: GpuVec<[f32; 2]>,
     vel: GpuVec<[f32; 2]>,
@@ -241,7 +244,9 @@ impl GpuSolver {
             pack_pipeline,
             unpack_pipeline,
             time_pipeline,
-            _params: params,
+            params,
+            host_params: host,
+            grid: grid.clone(),
             pos,
             vel,
             rho,
@@ -364,6 +369,60 @@ impl GpuSolver {
 
     pub fn num_fluid(&self) -> usize {
         self.n as usize
+    }
+
+    /// Fluid positions (m), `[f32; 2]` per particle in the last sort's order: what a
+    /// render pass draws from (bind as a read-only storage buffer or a vertex buffer).
+    pub fn pos_buffer(&self) -> &GpuVec<[f32; 2]> {
+        &self.pos
+    }
+
+    /// Fluid velocities (m/s), in the order of [`GpuSolver::pos_buffer`].
+    pub fn vel_buffer(&self) -> &GpuVec<[f32; 2]> {
+        &self.vel
+    }
+
+    /// Fluid densities (kg/m^2), in the order of [`GpuSolver::pos_buffer`].
+    pub fn rho_buffer(&self) -> &GpuVec<f32> {
+        &self.rho
+    }
+
+    /// The parameters the shaders read now.
+    pub fn params(&self) -> &GpuSimParams {
+        &self.host_params
+    }
+
+    /// Changes the parameters live (B or c0, alpha, beta, XSPH eps, delta-SPH, the
+    /// fixed dt or the Courant number, gravity, the kernel at the same support): the
+    /// next step uses them. A change that alters what is recorded or allocated (the
+    /// support and so the grid, density mode, time-step mode, XSPH on/off, the wall
+    /// model, integrator) is refused with [`GpuError::Unsupported`]: rebuild the
+    /// solver from [`GpuSolver::read_fluid`]'s state instead.
+    pub fn set_params(&mut self, ctx: &GpuContext, params: &SimParams) -> Result<(), GpuError> {
+        let mut next = GpuSimParams::from_params(params, &self.grid, self.n);
+        next.dt = match params.time_step {
+            TimeStepMode::Fixed => params.fixed_dt.unwrap_or(0.0) as f32,
+            TimeStepMode::Adaptive => 0.0,
+        };
+        let old = &self.host_params;
+        let structural = [
+            ("the support (and so the grid)", next.support != old.support || next.num_cells != old.num_cells),
+            ("the density mode", next.density_mode != old.density_mode),
+            ("the time-step mode", (next.dt > 0.0) != (old.dt > 0.0)),
+            ("XSPH on/off", (next.xsph_eps > 0.0) != (old.xsph_eps > 0.0)),
+            ("the wall model", (next.flags & !FLAG_GRAVITY) != (old.flags & !FLAG_GRAVITY)),
+            ("the integrator", params.integrator != Integrator::SymplecticEuler),
+        ];
+        if let Some((what, _)) = structural.iter().find(|(_, changed)| *changed) {
+            return Err(GpuError::Unsupported { what: format!("changing {what} on a running GPU solver (rebuild it)") });
+        }
+        self.fixed_dt = match params.time_step {
+            TimeStepMode::Fixed => params.fixed_dt,
+            TimeStepMode::Adaptive => None,
+        };
+        self.params.write(ctx, &next);
+        self.host_params = next;
+        Ok(())
     }
 
     /// The fluid state (pos m, vel m/s, rho kg/m^2, mass kg/m), in the last sort's order.
