@@ -96,9 +96,31 @@ struct Step {
     max_mu: f32,        // m/s
     non_finite: u32,    // first particle with a non-finite derivative, or NO_INDEX
     limit: u32,         // 0: force (dt_f), 1: acoustic (dt_cv)
+    max_density_error: f32,  // max |rho / rho0 - 1| of the density the forces saw
     _pad0: u32,
-    _pad1: u32,
 }
+
+// The clock of a batch of GPU steps (`solver.wgsl`; Rust twin `GpuClock` in
+// src/gpu/solver.rs): lands the last step of a batch on the host's target time and
+// stops a batch at its first failure, so the host reads it once per batch.
+struct Clock {
+    remaining: f32,     // s to the target time: each dt is clamped to it
+    elapsed: f32,       // s since the batch began (compensated sum)
+    compensation: f32,  // s, the Kahan sum's running error
+    steps: u32,         // steps taken (dt > 0) before a failure
+    dt_min: f32,        // s
+    dt_max: f32,        // s
+    dt_floor: f32,      // s: an adaptive CFL step below this is a collapse
+    failure: u32,       // CLOCK_OK, CLOCK_NON_FINITE or CLOCK_DT_COLLAPSED
+    failed_step: u32,   // index in the batch of the step that failed, or NO_INDEX
+    failed_particle: u32,  // sorted index of the first non-finite particle
+    index: u32,         // steps recorded so far in the batch (taken or not)
+    failed_dt: f32,     // s: the collapsed CFL step
+}
+
+const CLOCK_OK: u32 = 0u;
+const CLOCK_NON_FINITE: u32 = 1u;
+const CLOCK_DT_COLLAPSED: u32 = 2u;
 
 // A linear invocation index from a (possibly 2D) dispatch: the host splits counts
 // above the 65535 workgroups a dimension allows into rows (`gpu::dispatch_size`).

@@ -1,18 +1,28 @@
 // The glue between the passes of one GPU step (Rust twin: src/gpu/solver.rs), one
-// thread per particle except `accumulate_time`:
+// thread per particle except the clock's two single-thread entry points:
 // - `pack`: the gathered (sorted) pos and vel into the pos_vel the neighbour passes read;
 // - `unpack`: pos_vel after "sph.integrate" back into pos and vel, the arrays the next
 //   binning sorts;
-// - `accumulate_time`: adds the step's dt to a compensated (Kahan) f32 sum, so the
-//   simulated time needs no read-back between steps.
+// - `begin_step` (before the density advance reads `step.dt`): the dt-collapse check
+//   (an adaptive CFL step below `clock.dt_floor`, 1e-6 h / c0 as on the CPU), then
+//   dt = min(dt, remaining time to the target), the GPU twin of `Solver::step`'s
+//   `max_dt`, so a batch lands on an output time exactly; after a failure, or once
+//   the target is reached, dt = 0 (the rest of the batch changes nothing);
+// - `end_step` (after "sph.time_step" checked this step's derivatives into
+//   `step_next`): a non-finite derivative marks the batch failed at this step
+//   (which is then not taken); else the step's dt joins the compensated (Kahan) f32
+//   sum of the batch's time, its min/max, and the count of steps taken.
+// The host reads the clock once per batch; on a failure it restores the batch's
+// starting state and replays `failed_step` steps (the passes are deterministic), so
+// the state it keeps is the last good one.
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 @group(0) @binding(1) var<storage, read_write> pos: array<vec2<f32>>;      // m
 @group(0) @binding(2) var<storage, read_write> vel: array<vec2<f32>>;      // m/s
 @group(0) @binding(3) var<storage, read_write> pos_vel: array<vec4<f32>>;  // m, m/s
-@group(0) @binding(4) var<storage, read> step: Step;
-// (sum, compensation) in s.
-@group(0) @binding(5) var<storage, read_write> time_acc: array<f32>;
+@group(0) @binding(4) var<storage, read_write> step: Step;        // the dt this step takes
+@group(0) @binding(5) var<storage, read_write> clock: Clock;
+@group(0) @binding(6) var<storage, read> step_next: Step;        // this step's derivatives' check
 
 @compute @workgroup_size(WG_SIZE)
 fn pack(
@@ -43,9 +53,42 @@ fn unpack(
 }
 
 @compute @workgroup_size(1)
-fn accumulate_time() {
-    let y = step.dt - time_acc[1];
-    let t = time_acc[0] + y;
-    time_acc[1] = (t - time_acc[0]) - y;
-    time_acc[0] = t;
+fn begin_step() {
+    var dt = step.dt;
+    let adaptive = params.dt <= 0.0;
+    if clock.failure == CLOCK_OK && adaptive && step.cfl_dt < clock.dt_floor {
+        clock.failure = CLOCK_DT_COLLAPSED;
+        clock.failed_step = clock.index;
+        clock.failed_dt = step.cfl_dt;
+    }
+    if clock.failure != CLOCK_OK {
+        dt = 0.0;
+    }
+    step.dt = min(dt, clock.remaining);
+}
+
+@compute @workgroup_size(1)
+fn end_step() {
+    if clock.failure == CLOCK_OK && step_next.non_finite != NO_INDEX {
+        clock.failure = CLOCK_NON_FINITE;
+        clock.failed_step = clock.index;
+        clock.failed_particle = step_next.non_finite;
+    }
+    if clock.failure != CLOCK_OK {
+        step.dt = 0.0;
+    }
+    let dt = step.dt;
+    if dt > 0.0 {
+        // Kahan: elapsed + dt with the running error carried.
+        let y = dt - clock.compensation;
+        let t = clock.elapsed + y;
+        clock.compensation = (t - clock.elapsed) - y;
+        clock.elapsed = t;
+        // Exact when dt was clamped to it: the target is then reached at 0.
+        clock.remaining = clock.remaining - dt;
+        clock.steps = clock.steps + 1u;
+        clock.dt_min = min(clock.dt_min, dt);
+        clock.dt_max = max(clock.dt_max, dt);
+    }
+    clock.index = clock.index + 1u;
 }

@@ -23,12 +23,15 @@ pub enum Backend {
     /// The CPU solver (rayon).
     #[default]
     Cpu,
+    /// The GPU solver (wgpu compute passes, src/gpu): the fastest adapter found.
+    Gpu,
 }
 
 impl Backend {
     pub fn name(self) -> &'static str {
         match self {
             Backend::Cpu => "cpu",
+            Backend::Gpu => "gpu",
         }
     }
 }
@@ -62,6 +65,8 @@ pub enum RunError {
     BadOption { option: &'static str, value: f64 },
     #[error("writing {path}: {source}")]
     Io { path: String, source: std::io::Error },
+    #[error("the GPU backend: {0}")]
+    Gpu(String),
 }
 
 /// The settings a run used, as resolved (derived values included).
@@ -178,12 +183,134 @@ fn check_option(option: &'static str, value: Option<f64>) -> Result<(), RunError
     }
 }
 
+/// The solver a run steps: the CPU's, or the GPU's beside the CPU solver it was built
+/// from (which keeps the parameters and the wall particles; its fluid arrays receive
+/// the GPU state at output times, the only read-backs of a GPU run).
+enum Engine {
+    Cpu(Solver),
+    #[cfg(feature = "gpu")]
+    Gpu {
+        host: Box<Solver>,
+        gpu: Box<crate::gpu::solver::GpuSolver>,
+        ctx: crate::gpu::GpuContext,
+        fresh: bool,
+    },
+}
+
+impl Engine {
+    fn new(scene: &Scene, backend: Backend) -> Result<Self, RunError> {
+        let solver = Solver::new(scene)?;
+        match backend {
+            Backend::Cpu => Ok(Engine::Cpu(solver)),
+            #[cfg(feature = "gpu")]
+            Backend::Gpu => {
+                use crate::gpu::{solver::GpuSolver, AdapterPreference, GpuContext};
+                let gpu_err = |e: crate::gpu::GpuError| RunError::Gpu(e.to_string());
+                let ctx = GpuContext::new(AdapterPreference::HighPerformance).map_err(gpu_err)?;
+                let gpu = GpuSolver::new(&ctx, &solver).map_err(gpu_err)?;
+                Ok(Engine::Gpu { host: Box::new(solver), gpu: Box::new(gpu), ctx, fresh: true })
+            }
+            #[cfg(not(feature = "gpu"))]
+            Backend::Gpu => Err(RunError::Gpu("this build has no GPU solver (built without the `gpu` feature)".into())),
+        }
+    }
+
+    /// The CPU solver, or the GPU run's host copy (parameters, walls, the fluid as
+    /// last read back).
+    fn solver(&self) -> &Solver {
+        match self {
+            Engine::Cpu(s) => s,
+            #[cfg(feature = "gpu")]
+            Engine::Gpu { host, .. } => host,
+        }
+    }
+
+    fn time_secs(&self) -> f64 {
+        match self {
+            Engine::Cpu(s) => s.time_secs(),
+            #[cfg(feature = "gpu")]
+            Engine::Gpu { gpu, .. } => gpu.time_secs(),
+        }
+    }
+
+    fn steps(&self) -> u64 {
+        match self {
+            Engine::Cpu(s) => s.steps(),
+            #[cfg(feature = "gpu")]
+            Engine::Gpu { gpu, .. } => gpu.steps(),
+        }
+    }
+
+    /// Steps to `target` s (landing on it) or until `max_steps` steps in all; returns
+    /// the smallest and largest dt taken. A solver failure is the `Ok(Err)`.
+    fn advance(&mut self, target: f64, tol: f64, max_steps: u64, dt_range: &mut (f64, f64)) -> Result<Result<(), SimError>, RunError> {
+        match self {
+            Engine::Cpu(solver) => {
+                while solver.steps() < max_steps && solver.time_secs() < target - tol {
+                    match solver.step(Some(target - solver.time_secs())) {
+                        Ok(info) => {
+                            dt_range.0 = dt_range.0.min(info.dt_secs);
+                            dt_range.1 = dt_range.1.max(info.dt_secs);
+                        }
+                        Err(e) => return Ok(Err(e)),
+                    }
+                }
+                Ok(Ok(()))
+            }
+            #[cfg(feature = "gpu")]
+            Engine::Gpu { host, gpu, ctx, fresh } => {
+                use crate::gpu::GpuError;
+                *fresh = false;
+                let left = max_steps.saturating_sub(gpu.steps());
+                match gpu.advance(ctx, Some(target), left) {
+                    Ok(a) => {
+                        if a.steps > 0 {
+                            dt_range.0 = dt_range.0.min(a.dt_min);
+                            dt_range.1 = dt_range.1.max(a.dt_max);
+                        }
+                        Ok(Ok(()))
+                    }
+                    Err(GpuError::NonFinite { particle, step, time_secs }) => {
+                        Ok(Err(SimError::NonFinite { field: "derivative (GPU; particle in sorted order)", particle, step, time_secs }))
+                    }
+                    Err(GpuError::DtCollapsed { dt_secs, step, time_secs }) => {
+                        let limit = match gpu.last_step().limit {
+                            crate::gpu::time_step::LIMIT_FORCE => crate::sim::DtLimit::Force,
+                            _ => crate::sim::DtLimit::Acoustic,
+                        };
+                        let _ = host;
+                        Ok(Err(SimError::DtCollapsed { dt_secs, limit, step, time_secs }))
+                    }
+                    Err(e) => Err(RunError::Gpu(e.to_string())),
+                }
+            }
+        }
+    }
+
+    /// The fluid state now, for probes and snapshots (a GPU run reads it back here).
+    fn sync(&mut self) -> Result<&Solver, RunError> {
+        match self {
+            Engine::Cpu(s) => Ok(s),
+            #[cfg(feature = "gpu")]
+            Engine::Gpu { host, gpu, ctx, fresh } => {
+                if !*fresh {
+                    let (pos, vel, rho, mass) = gpu.read_fluid(ctx).map_err(|e| RunError::Gpu(e.to_string()))?;
+                    let f = &mut host.fluid;
+                    (f.pos, f.vel, f.rho, f.mass) = (pos, vel, rho, mass);
+                    *fresh = true;
+                }
+                Ok(host)
+            }
+        }
+    }
+}
+
 fn view(solver: &Solver) -> ParticleView<'_> {
     let f = &solver.fluid;
     ParticleView { pos: &f.pos, vel: &f.vel, rho: &f.rho, mass: &f.mass }
 }
 
-fn snapshot(series: &mut SnapshotSeries, solver: &Solver, dir: &Path) -> Result<(), RunError> {
+fn snapshot(series: &mut SnapshotSeries, solver: &Solver, time_secs: f64, dir: &Path) -> Result<(), RunError> {
     let f = &solver.fluid;
     let eos = solver.params.eos;
     let pressure: Vec<f32> = f.rho.iter().map(|&r| eos.pressure(r)).collect();
@@ -196,7 +323,12 @@ fn snapshot(series: &mut SnapshotSeries, solver: &Solver, dir: &Path) -> Result<
         wall_pos: walls,
         rest_density: eos.rest_density,
     };
-    series.write(solver.time_secs(), &data).map_err(io_err(dir))
+    series.write(time_secs, &data).map_err(io_err(dir))
+}
+
+/// Steps per progress piece: about a second of work at a modest rate.
+fn progress_steps(particles: usize) -> u64 {
+    (5_000_000 / particles.max(1) as u64).max(1)
 }
 
 /// Runs `scene` headless. A solver failure (blow-up) is not an `Err`: the run stops,
@@ -207,8 +339,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     check_option("--end", opts.end_secs)?;
     check_option("--every", opts.every_secs)?;
     check_option("--snapshots", opts.snapshot_every_secs)?;
-    let mut solver = Solver::new(scene)?;
-    let probes = Probes::new(scene, &solver.params);
+    let mut engine = Engine::new(scene, opts.backend)?;
+    let probes = Probes::new(scene, &engine.solver().params);
     let columns: Vec<String> = std::iter::once("t").chain(probes.names()).map(String::from).collect();
     let end = match (opts.end_secs, opts.steps) {
         (Some(e), _) => e,
@@ -223,21 +355,23 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     };
 
     let mut rows = Vec::new();
-    let record = |solver: &Solver, outputs: &mut Option<Outputs>, rows: &mut Vec<Vec<f64>>| -> Result<(), RunError> {
-        let mut row = vec![solver.time_secs()];
-        row.extend(probes.measure(solver.time_secs(), view(solver)));
+    let record = |engine: &mut Engine, outputs: &mut Option<Outputs>, rows: &mut Vec<Vec<f64>>| -> Result<(), RunError> {
+        let t = engine.time_secs();
+        let mut row = vec![t];
+        row.extend(probes.measure(t, view(engine.sync()?)));
         if let Some(o) = outputs.as_mut() {
             o.row(&row)?;
         }
         rows.push(row);
         Ok(())
     };
-    record(&solver, &mut outputs, &mut rows)?;
+    record(&mut engine, &mut outputs, &mut rows)?;
     let snap_every = opts.snapshot_every_secs;
     let mut next_snap = f64::INFINITY;
     if let (Some(every), Some(o)) = (snap_every, outputs.as_mut()) {
         if let Some(series) = o.snapshots.as_mut() {
-            snapshot(series, &solver, &o.dir)?;
+            let t = engine.time_secs();
+            snapshot(series, engine.sync()?, t, &o.dir)?;
         }
         next_snap = every;
     }
@@ -245,35 +379,35 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     let mut next_row = every;
     let mut step_secs = 0.0f64;
     let mut last_progress = Instant::now();
-    let (mut dt_min, mut dt_max) = (f64::INFINITY, 0.0f64);
+    let mut dt_range = (f64::INFINITY, 0.0f64);
     let mut error = None;
+    let n_fluid = engine.solver().num_fluid();
     // Two times closer than this are the same output time (dt is clamped to land on them).
     let tol = 1e-9 * every.min(snap_every.unwrap_or(every));
-    while solver.steps() < max_steps && solver.time_secs() < end - tol {
-        let t = solver.time_secs();
-        let max_dt = next_row.min(next_snap).min(end) - t;
+    while engine.steps() < max_steps && engine.time_secs() < end - tol {
+        // Up to the next output time, in pieces short enough for a progress line about
+        // once a second (and never past an output time: dt is clamped to land on it).
+        let target = next_row.min(next_snap).min(end);
+        let piece_steps = match opts.progress {
+            true => max_steps.min(engine.steps().saturating_add(progress_steps(n_fluid))),
+            false => max_steps,
+        };
         let step_started = Instant::now();
-        let result = solver.step(Some(max_dt));
+        let result = engine.advance(target, tol, piece_steps, &mut dt_range)?;
         step_secs += step_started.elapsed().as_secs_f64();
         if opts.progress && last_progress.elapsed().as_secs_f64() >= 1.0 {
             last_progress = Instant::now();
-            let rate = solver.num_fluid() as f64 * solver.steps() as f64 / step_secs.max(1e-9);
+            let rate = n_fluid as f64 * engine.steps() as f64 / step_secs.max(1e-9);
             let of = if end.is_finite() { format!(" of {end:.4}") } else { String::new() };
-            eprint!("\r  t = {:.4}{of} s, {} steps, {:.2} M particle-steps/s   ", solver.time_secs(), solver.steps(), rate / 1e6);
+            eprint!("\r  t = {:.4}{of} s, {} steps, {:.2} M particle-steps/s   ", engine.time_secs(), engine.steps(), rate / 1e6);
         }
-        match result {
-            Ok(info) => {
-                dt_min = dt_min.min(info.dt_secs);
-                dt_max = dt_max.max(info.dt_secs);
-            }
-            Err(e) => {
-                error = Some(e);
-                break;
-            }
+        if let Err(e) = result {
+            error = Some(e);
+            break;
         }
-        let t = solver.time_secs();
+        let t = engine.time_secs();
         if t >= next_row - tol {
-            record(&solver, &mut outputs, &mut rows)?;
+            record(&mut engine, &mut outputs, &mut rows)?;
             while next_row <= t + tol {
                 next_row += every;
             }
@@ -281,7 +415,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
         if t >= next_snap - tol {
             if let (Some(o), Some(every)) = (outputs.as_mut(), snap_every) {
                 if let Some(series) = o.snapshots.as_mut() {
-                    snapshot(series, &solver, &o.dir)?;
+                    snapshot(series, engine.sync()?, t, &o.dir)?;
                 }
                 while next_snap <= t + tol {
                     next_snap += every;
@@ -294,10 +428,13 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     }
     // The final state gets a row (a --steps run rarely ends on an output time), unless
     // the run failed: then the last row written is the last good output.
-    if error.is_none() && rows.last().is_some_and(|r| (r[0] - solver.time_secs()).abs() > tol) {
-        record(&solver, &mut outputs, &mut rows)?;
+    if error.is_none() && rows.last().is_some_and(|r| (r[0] - engine.time_secs()).abs() > tol) {
+        record(&mut engine, &mut outputs, &mut rows)?;
     }
-
+    let (dt_min, dt_max) = dt_range;
+    let time_secs = engine.time_secs();
+    let steps = engine.steps();
+    let solver = engine.solver();
     let p = &solver.params;
     let settings = Settings {
         kernel: p.kernel.name(),
@@ -319,14 +456,13 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     };
     let last = rows.last().expect("the initial row is always recorded");
     let final_probes = columns.iter().skip(1).cloned().zip(last[1..].iter().copied()).collect();
-    let steps = solver.steps();
     let summary = Summary {
         scene: scene.name.clone(),
         backend: opts.backend,
         particles: solver.num_fluid(),
         wall_particles: solver.num_walls(),
         steps,
-        sim_time: solver.time_secs(),
+        sim_time: time_secs,
         wall_secs: started.elapsed().as_secs_f64(),
         particle_steps_per_sec: if step_secs > 0.0 { solver.num_fluid() as f64 * steps as f64 / step_secs } else { 0.0 },
         dt_min: if steps > 0 { dt_min } else { 0.0 },

@@ -34,14 +34,15 @@ fn v2(v: &[Vec2]) -> Vec<[f32; 2]> {
 }
 
 /// Runs sph.time_step_reduce and sph.time_step on the arrays.
-fn gpu_step(ctx: &GpuContext, params: &GpuSimParams, acc: &[Vec2], drho: &[f32], mu_max: &[f32]) -> GpuStep {
+fn gpu_step(ctx: &GpuContext, params: &GpuSimParams, acc: &[Vec2], drho: &[f32], mu_max: &[f32], rho: &[f32]) -> GpuStep {
     let uniform = Uniform::new(ctx, "sph.params", params);
     let acc = GpuVec::from_slice(ctx, "acc", &v2(acc)).unwrap();
     let drho = GpuVec::from_slice(ctx, "drho", drho).unwrap();
     let mu_max = GpuVec::from_slice(ctx, "mu_max", mu_max).unwrap();
+    let rho = GpuVec::from_slice(ctx, "rho", rho).unwrap();
     let step = GpuVec::<GpuStep>::zeroed(ctx, "step", 1).unwrap();
     let ts = GpuTimeStep::new(ctx).expect("time-step pipelines");
-    let group = ts.bind(ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, step: &step }).unwrap();
+    let group = ts.bind(ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: &rho, step: &step }).unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     ts.record(&mut encoder, &group);
     let submission = ctx.queue.submit([encoder.finish()]);
@@ -56,10 +57,27 @@ fn assert_rel(what: &str, field: &str, cpu: f64, gpu: f64, tol: f64) {
 }
 
 /// `hcc`: (h, c0, courant) as `cfl_limit` takes them.
-fn check_step(what: &str, ctx: &GpuContext, params: &GpuSimParams, hcc: (f32, f32, f32), acc: &[Vec2], drho: &[f32], mu: &[f32]) {
+#[allow(clippy::too_many_arguments)]
+fn check_step(
+    what: &str,
+    ctx: &GpuContext,
+    params: &GpuSimParams,
+    hcc: (f32, f32, f32),
+    acc: &[Vec2],
+    drho: &[f32],
+    mu: &[f32],
+    rho: &[f32],
+) {
     let (h, c0, courant) = hcc;
     let cpu = cfl_limit(acc, drho, mu, h, c0, courant);
-    let gpu = gpu_step(ctx, params, acc, drho, mu);
+    let gpu = gpu_step(ctx, params, acc, drho, mu, rho);
+    let rho0 = params.rest_density;
+    let max_rho_err = rho.iter().fold(0.0f32, |m, r| m.max((r / rho0 - 1.0).abs()));
+    assert!(
+        (gpu.max_density_error - max_rho_err).abs() <= 1e-6 * max_rho_err.max(1e-6),
+        "{what}: pass sph.time_step: max density error CPU {max_rho_err}, GPU {}",
+        gpu.max_density_error
+    );
     let max_acc2 = acc.iter().fold(0.0f32, |m, a| m.max(a.length_squared()));
     let max_mu = mu.iter().fold(0.0f32, |m, v| m.max(*v));
     assert_eq!(gpu.max_acc2, max_acc2, "{what}: pass sph.time_step: max |acc|^2");
@@ -88,19 +106,19 @@ fn dam_break_time_step_matches_cfl_limit() {
     assert!(f.len() > 4 * 256, "{} particles: fewer than a few workgroups", f.len());
     let mut params = GpuSimParams::from_params(p, solver.grid(), f.len() as u32);
     params.dt = 0.0;
-    check_step("dam-break", &ctx, &params, (p.h, p.eos.c0, p.courant), &f.acc, &f.drho, &f.mu_max);
+    check_step("dam-break", &ctx, &params, (p.h, p.eos.c0, p.courant), &f.acc, &f.drho, &f.mu_max, &f.rho);
     // A fixed step is passed through, the CFL values still computed.
     params.dt = 1.25e-5;
-    check_step("dam-break fixed dt", &ctx, &params, (p.h, p.eos.c0, p.courant), &f.acc, &f.drho, &f.mu_max);
+    check_step("dam-break fixed dt", &ctx, &params, (p.h, p.eos.c0, p.courant), &f.acc, &f.drho, &f.mu_max, &f.rho);
     // Non-finite derivatives: the first bad particle is reported, whichever array.
     params.dt = 0.0;
     let (mut acc, mut drho, mut mu) = (f.acc.clone(), f.drho.clone(), f.mu_max.clone());
     let n = f.len();
     drho[n - 3] = f32::INFINITY;
     mu[n / 2] = f32::NAN;
-    check_step("dam-break NaN mu", &ctx, &params, (p.h, p.eos.c0, p.courant), &acc, &drho, &mu);
+    check_step("dam-break NaN mu", &ctx, &params, (p.h, p.eos.c0, p.courant), &acc, &drho, &mu, &f.rho);
     acc[777] = Vec2::new(f32::NAN, 0.0);
-    check_step("dam-break NaN acc", &ctx, &params, (p.h, p.eos.c0, p.courant), &acc, &drho, &mu);
+    check_step("dam-break NaN acc", &ctx, &params, (p.h, p.eos.c0, p.courant), &acc, &drho, &mu, &f.rho);
 }
 
 #[test]
@@ -118,7 +136,8 @@ fn large_time_step_reduction_matches_cfl_limit() {
             (0..n).map(|i| Vec2::new((i as f32 * 0.37).sin(), (i as f32 * 0.11).cos()) * scale * (1 + i % 1013) as f32).collect();
         let drho: Vec<f32> = (0..n).map(|i| (i as f32).cos()).collect();
         let mu: Vec<f32> = (0..n).map(|i| ((i * 7919) % 100_003) as f32 * 1e-4).collect();
-        check_step(&format!("synthetic x{scale:e}"), &ctx, &params, (h, c0, courant), &acc, &drho, &mu);
+        let rho: Vec<f32> = (0..n).map(|i| params.rest_density * (1.0 + 0.02 * (i as f32 * 0.013).sin())).collect();
+        check_step(&format!("synthetic x{scale:e}"), &ctx, &params, (h, c0, courant), &acc, &drho, &mu, &rho);
     }
 }
 
@@ -155,7 +174,7 @@ fn dam_break_integrate_matches_kick_and_drift() {
     let step = GpuVec::<GpuStep>::zeroed(&ctx, "step", 1).unwrap();
     let ts = GpuTimeStep::new(&ctx).expect("time-step pipelines");
     let integ = GpuIntegrate::new(&ctx).expect("integrate pipelines");
-    let tgroup = ts.bind(&ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, step: &step }).unwrap();
+    let tgroup = ts.bind(&ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: &rho, step: &step }).unwrap();
     let dgroup = integ.bind_advance_density(&ctx, &uniform, AdvanceDensityBindings { step: &step, rho: &rho, drho: &drho });
     let kgroup = integ.bind_kick_drift(&ctx, &uniform, KickDriftBindings { step: &step, pos_vel: &pos_vel, acc: &acc, xsph: Some(&xsph) });
     let mut encoder = ctx.device.create_command_encoder(&Default::default());

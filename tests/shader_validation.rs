@@ -219,7 +219,31 @@ fn scan_params_layout_matches_naga() {
 fn step_layout_matches_naga() {
     use sphlab::gpu::time_step::GpuStep;
     let module = parse_and_validate("common.wgsl", COMMON_WGSL);
-    let rust = rust_layout!(GpuStep { dt, cfl_dt, max_acc2, max_mu, non_finite, limit, _pad0, _pad1 });
+    let rust = rust_layout!(GpuStep { dt, cfl_dt, max_acc2, max_mu, non_finite, limit, max_density_error, _pad0 });
     assert_same_layout(&module, "Step", size_of::<GpuStep>(), &rust);
     assert_eq!(wgsl_u32_const(&module, "NO_INDEX"), sphlab::gpu::time_step::NO_INDEX);
+}
+
+#[test]
+fn clock_layout_matches_naga() {
+    use sphlab::gpu::solver::{GpuClock, CLOCK_DT_COLLAPSED, CLOCK_NON_FINITE, CLOCK_OK};
+    let module = parse_and_validate("common.wgsl", COMMON_WGSL);
+    let rust = rust_layout!(GpuClock {
+        remaining,
+        elapsed,
+        compensation,
+        steps,
+        dt_min,
+        dt_max,
+        dt_floor,
+        failure,
+        failed_step,
+        failed_particle,
+        index,
+        failed_dt,
+    });
+    assert_same_layout(&module, "Clock", size_of::<GpuClock>(), &rust);
+    assert_eq!(wgsl_u32_const(&module, "CLOCK_OK"), CLOCK_OK);
+    assert_eq!(wgsl_u32_const(&module, "CLOCK_NON_FINITE"), CLOCK_NON_FINITE);
+    assert_eq!(wgsl_u32_const(&module, "CLOCK_DT_COLLAPSED"), CLOCK_DT_COLLAPSED);
 }

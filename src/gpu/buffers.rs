@@ -28,8 +28,10 @@ pub struct GpuVec<T: Pod> {
 }
 
 impl<T: Pod> GpuVec<T> {
-    pub const USAGE: wgpu::BufferUsages =
-        wgpu::BufferUsages::STORAGE.union(wgpu::BufferUsages::COPY_SRC).union(wgpu::BufferUsages::COPY_DST).union(wgpu::BufferUsages::VERTEX);
+    pub const USAGE: wgpu::BufferUsages = wgpu::BufferUsages::STORAGE
+        .union(wgpu::BufferUsages::COPY_SRC)
+        .union(wgpu::BufferUsages::COPY_DST)
+        .union(wgpu::BufferUsages::VERTEX);
 
     /// `len` zeroed values (wgpu zero-initialises every buffer).
     pub fn zeroed(ctx: &GpuContext, label: &str, len: usize) -> Result<Self, GpuError> {

@@ -111,10 +111,14 @@ pub enum GpuError {
     TooLarge { label: String, bytes: u64, limit: u64, what: &'static str },
     #[error("creating the GPU pipeline `{label}` failed: {message}")]
     Pipeline { label: String, message: String },
+    #[error("the scene has {particles} fluid particles; this GPU holds at most {max_particles} ({limit} = {limit_bytes} bytes, 16 bytes per particle in the widest array): use a larger dx or the CPU backend")]
+    TooManyParticles { particles: u64, max_particles: u64, limit: &'static str, limit_bytes: u64 },
     #[error("{what}: not on the GPU yet")]
     Unsupported { what: String },
-    #[error("non-finite derivative at (sorted) particle {particle} in the GPU steps ending at step {step}")]
-    NonFinite { particle: u32, step: u64 },
+    #[error("non-finite derivative of (sorted) particle {particle} at step {step}, t = {time_secs:.6} s: the solution diverged (try a smaller or adaptive time step, or a larger B / c0)")]
+    NonFinite { particle: u32, step: u64, time_secs: f64 },
+    #[error("the time step collapsed to {dt_secs:.3e} s at step {step}, t = {time_secs:.6} s")]
+    DtCollapsed { dt_secs: f64, step: u64, time_secs: f64 },
 }
 
 /// Which adapter [`GpuContext::new`] prefers when several exist.

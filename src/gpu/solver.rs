@@ -2,23 +2,32 @@
 //! buffers and the pipelines of every pass and chains them as `Solver::step` does
 //! (src/sim/mod.rs), with no value coming back to the host between steps:
 //!
+//! 0. "sph.begin_step": the dt-collapse check, then dt = min(dt, time left to the
+//!    target) (the CPU's `max_dt`, so a batch lands on an output time exactly);
 //! 1. "sph.bin_count" .. "sph.gather": sort the state (`pos`, `vel`, `rho`, `mass`)
 //!    by cell into the sorted copies;
 //! 2. "sph.pack": the sorted pos and vel into `pos_vel`;
 //! 3. "sph.density_rate", then "sph.advance_density" (continuity: rho += dt drho with
 //!    the previous step's dt, before the forces see it);
 //! 4. "sph.eos", "sph.forces" (with the LJ walls and gravity), "sph.xsph" (eps > 0);
-//! 5. "sph.time_step": the new CFL limit into `step_next`;
-//! 6. "sph.integrate" with the previous step's dt (`step_prev`): v += dt a,
-//!    x += dt (v + xsph); "sph.accumulate_time" adds that dt to the simulated time;
-//! 7. "sph.unpack" and buffer copies: the sorted, advanced arrays become the state
+//! 5. "sph.time_step": the new CFL limit (and the non-finite check, the max density
+//!    error) into `step_next`;
+//! 6. "sph.end_step": a non-finite derivative fails the batch at this step; else the
+//!    dt joins the batch's clock (time, steps, dt range);
+//! 7. "sph.integrate" with the previous step's dt (`step_prev`): v += dt a,
+//!    x += dt (v + xsph);
+//! 8. "sph.unpack" and buffer copies: the sorted, advanced arrays become the state
 //!    the next binning sorts, and `step_next` becomes `step_prev`.
 //!
 //! As on the CPU, the first dt comes from one plain evaluation at the initial state
-//! (recorded once by [`GpuSolver::new`]). With a fixed dt (`time.mode=fixed`) the
-//! step sequence is the CPU's exactly, and the time is counted on the host in f64.
-//! With an adaptive dt the simulated time is a compensated f32 sum on the GPU, read
-//! back (with the last step's non-finite check) once per [`GpuSolver::step`].
+//! (recorded once by [`GpuSolver::new`]). [`GpuSolver::advance`] runs batches of
+//! steps, one submission each, and reads back the clock and the CFL check once per
+//! batch. Each batch begins by copying the state aside on the GPU; after a failure
+//! the batch is replayed from that copy up to the failed step (every pass is
+//! deterministic: the sort's in-cell order is stable, the reductions are trees), so
+//! the state kept is the last good one, as the CPU's. With a fixed dt the time is
+//! counted on the host in f64 (steps x dt) as the CPU counts it; with an adaptive dt
+//! it is the batch's compensated f32 sum added to an f64.
 
 use super::buffers::{GpuVec, Uniform};
 use super::density_rate::{DensityRateBindings, DensityRateGroup, GpuDensityRate};
@@ -32,12 +41,18 @@ use crate::gpu::bin::{BinBuffers, GpuBin};
 use crate::scene::{DensityMode, Integrator, TimeStepMode};
 use crate::sim::bin::CellGrid;
 use crate::sim::{SimParams, Solver};
+use bytemuck::Zeroable;
 use glam::Vec2;
 
 pub const SOLVER_WGSL: ShaderFile = ShaderFile {
     file: "solver.wgsl",
     source: include_str!("../../shaders/solver.wgsl"),
-    entry_points: &[("pack", [WORKGROUP_SIZE, 1, 1]), ("unpack", [WORKGROUP_SIZE, 1, 1]), ("accumulate_time", [1, 1, 1])],
+    entry_points: &[
+        ("pack", [WORKGROUP_SIZE, 1, 1]),
+        ("unpack", [WORKGROUP_SIZE, 1, 1]),
+        ("begin_step", [1, 1, 1]),
+        ("end_step", [1, 1, 1]),
+    ],
 };
 
 /// A GPU simulation of one scene: buffers, pipelines and bound passes.
@@ -54,7 +69,8 @@ pub struct GpuSolver {
     integrate: GpuIntegrate,
     pack_pipeline: wgpu::ComputePipeline,
     unpack_pipeline: wgpu::ComputePipeline,
-    time_pipeline: wgpu::ComputePipeline,
+    begin_pipeline: wgpu::ComputePipeline,
+    end_pipeline: wgpu::ComputePipeline,
     params: Uniform<GpuSimParams>,
     host_params: GpuSimParams,
     grid: CellGrid,
@@ -69,7 +85,9 @@ pub struct GpuSolver {
     rho_out: GpuVec<f32>,
     step_prev: GpuVec<GpuStep>,
     step_next: GpuVec<GpuStep>,
-    time_acc: GpuVec<f32>,
+    clock: GpuVec<GpuClock>,
+    /// The state at the start of the batch in flight: restored on a failure.
+    backup: Backup,
     // Bound to the passes, never read by the host.
     _scratch: Scratch,
     bin_buffers: BinBuffers,
@@ -81,12 +99,97 @@ pub struct GpuSolver {
     kick_group: IntegrateGroup,
     pack_group: wgpu::BindGroup,
     unpack_group: wgpu::BindGroup,
-    time_acc_group: wgpu::BindGroup,
-    /// The fixed dt (s), when the scene has one: the time is then counted on the host
-    /// in f64, as the CPU does.
+    clock_group: wgpu::BindGroup,
+    end_group: wgpu::BindGroup,
+    /// s: 1e-6 h / c0, below which an adaptive step has collapsed (as on the CPU).
+    dt_floor: f32,
+    /// The most steps one submission holds (bounds a submission's length).
+    max_batch: u32,
+    /// The last step's dt, s, to size the next batch.
+    last_dt: f32,
+    last_step: GpuStep,
+    /// The fixed dt in f64, s (None when adaptive): a batch of whole fixed steps
+    /// advances the time by steps x dt in f64, as the CPU counts it.
     fixed_dt: Option<f64>,
     time_secs: f64,
     steps: u64,
+}
+
+/// Kept in sync with `Clock` in `shaders/common.wgsl` (checked by
+/// `tests/shader_validation.rs`): the clock of one batch of steps (see `solver.wgsl`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, bytemuck::Pod, bytemuck::Zeroable)]
+pub struct GpuClock {
+    /// s to the target time; each dt is clamped to it
+    pub remaining: f32,
+    /// s since the batch began (compensated sum)
+    pub elapsed: f32,
+    pub compensation: f32,
+    /// steps taken (dt > 0) before a failure
+    pub steps: u32,
+    /// s
+    pub dt_min: f32,
+    /// s
+    pub dt_max: f32,
+    /// s: an adaptive CFL step below this has collapsed
+    pub dt_floor: f32,
+    /// [`CLOCK_OK`], [`CLOCK_NON_FINITE`] or [`CLOCK_DT_COLLAPSED`]
+    pub failure: u32,
+    /// index in the batch of the step that failed, or [`NO_INDEX`]
+    pub failed_step: u32,
+    /// sorted index of the first non-finite particle
+    pub failed_particle: u32,
+    /// steps recorded so far in the batch
+    pub index: u32,
+    /// s: the collapsed CFL step
+    pub failed_dt: f32,
+}
+
+const _: () = assert!(std::mem::size_of::<GpuClock>() == 48);
+
+pub const CLOCK_OK: u32 = 0;
+pub const CLOCK_NON_FINITE: u32 = 1;
+pub const CLOCK_DT_COLLAPSED: u32 = 2;
+
+impl GpuClock {
+    fn start(remaining: f32, dt_floor: f32) -> Self {
+        Self {
+            remaining,
+            elapsed: 0.0,
+            compensation: 0.0,
+            steps: 0,
+            dt_min: f32::MAX,
+            dt_max: 0.0,
+            dt_floor,
+            failure: CLOCK_OK,
+            failed_step: NO_INDEX,
+            failed_particle: NO_INDEX,
+            index: 0,
+            failed_dt: 0.0,
+        }
+    }
+}
+
+/// What [`GpuSolver::advance`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Advance {
+    /// Steps taken.
+    pub steps: u64,
+    /// Smallest and largest step taken, s (0 when none).
+    pub dt_min: f64,
+    pub dt_max: f64,
+    /// The CFL check of the last state reached: its limit, the dt the next step
+    /// takes, max |rho / rho0 - 1|.
+    pub last: GpuStep,
+}
+
+#[derive(Debug)]
+struct Backup {
+    pos: GpuVec<[f32; 2]>,
+    vel: GpuVec<[f32; 2]>,
+    rho: GpuVec<f32>,
+    mass: GpuVec<f32>,
+    step_prev: GpuVec<GpuStep>,
 }
 
 #[derive(Debug)]
@@ -106,6 +209,25 @@ fn v2(v: &[Vec2]) -> Vec<[f32; 2]> {
     v.iter().map(|a| a.to_array()).collect()
 }
 
+/// GPU memory per fluid particle, bytes: the state (24), its sorted copies (24),
+/// pos_vel (16), drho and the summation density (8), the EOS terms (16), acc, mu_max
+/// and XSPH (20), the batch backup (24) and the sort's five index arrays (20).
+pub const BYTES_PER_PARTICLE: u64 = 152;
+/// The widest per-particle array (pos_vel, props: `vec4<f32>`), bytes per particle.
+pub const WIDEST_ARRAY_BYTES: u64 = 16;
+
+/// The most fluid particles `limits` allow: the widest per-particle array must fit one
+/// storage binding and one buffer. Returns the count and the limit that sets it.
+pub fn max_particles(limits: &wgpu::Limits) -> (u64, &'static str, u64) {
+    let binding = limits.max_storage_buffer_binding_size as u64;
+    let buffer = limits.max_buffer_size;
+    if binding <= buffer {
+        (binding / WIDEST_ARRAY_BYTES, "max_storage_buffer_binding_size", binding)
+    } else {
+        (buffer / WIDEST_ARRAY_BYTES, "max_buffer_size", buffer)
+    }
+}
+
 impl GpuSolver {
     /// Uploads `solver`'s particles, parameters, grid and LJ walls. Dynamic walls and the
     /// leapfrog integrator are refused ([`GpuError::Unsupported`]).
@@ -119,6 +241,20 @@ impl GpuSolver {
         let f = &solver.fluid;
         let n = f.len();
         let grid = solver.grid();
+        // Refuse before allocating anything: the particle count against the device.
+        let (max, limit, limit_bytes) = max_particles(&ctx.limits);
+        if n as u64 > max {
+            return Err(GpuError::TooManyParticles { particles: n as u64, max_particles: max, limit, limit_bytes });
+        }
+        let cells = grid.nx as u64 * grid.ny as u64 + 1;
+        if cells * 4 > limit_bytes.min(ctx.limits.max_storage_buffer_binding_size as u64) {
+            return Err(GpuError::TooLarge {
+                label: "sph.bin.cell_start".into(),
+                bytes: cells * 4,
+                limit: ctx.limits.max_storage_buffer_binding_size as u64,
+                what: "the cell grid: a smaller domain or a larger h",
+            });
+        }
         let mut host = GpuSimParams::from_params(&solver.params, grid, n as u32);
         host.dt = match solver.params.time_step {
             TimeStepMode::Fixed => solver.params.fixed_dt.unwrap_or(0.0) as f32,
@@ -136,7 +272,8 @@ impl GpuSolver {
         let module = ctx.shader_module(&SOLVER_WGSL)?;
         let pack_pipeline = ctx.compute_pipeline("sph.pack", &module, "pack")?;
         let unpack_pipeline = ctx.compute_pipeline("sph.unpack", &module, "unpack")?;
-        let time_pipeline = ctx.compute_pipeline("sph.accumulate_time", &module, "accumulate_time")?;
+        let begin_pipeline = ctx.compute_pipeline("sph.begin_step", &module, "begin_step")?;
+        let end_pipeline = ctx.compute_pipeline("sph.end_step", &module, "end_step")?;
 
         let pos = GpuVec::from_slice(ctx, "sph.pos", &v2(&f.pos))?;
         let vel = GpuVec::from_slice(ctx, "sph.vel", &v2(&f.vel))?;
@@ -155,7 +292,15 @@ impl GpuSolver {
         let xsph = GpuVec::<[f32; 2]>::zeroed(ctx, "sph.xsph", n)?;
         let step_prev = GpuVec::<GpuStep>::zeroed(ctx, "sph.step_prev", 1)?;
         let step_next = GpuVec::<GpuStep>::zeroed(ctx, "sph.step_next", 1)?;
-        let time_acc = GpuVec::<f32>::zeroed(ctx, "sph.time_acc", 2)?;
+        let dt_floor = 1e-6 * solver.params.h / solver.params.eos.c0;
+        let clock = GpuVec::from_slice(ctx, "sph.clock", &[GpuClock::start(f32::MAX, dt_floor)])?;
+        let backup = Backup {
+            pos: GpuVec::zeroed(ctx, "sph.backup.pos", n)?,
+            vel: GpuVec::zeroed(ctx, "sph.backup.vel", n)?,
+            rho: GpuVec::zeroed(ctx, "sph.backup.rho", n)?,
+            mass: GpuVec::zeroed(ctx, "sph.backup.mass", n)?,
+            step_prev: GpuVec::zeroed(ctx, "sph.backup.step_prev", 1)?,
+        };
         let walls = match solver.walls.as_ref() {
             Some(w) => Some((
                 GpuVec::from_slice(ctx, "sph.wall_pos", &v2(&w.pos))?,
@@ -194,7 +339,11 @@ impl GpuSolver {
             },
         );
         let xsph_group = xsph_p.bind(ctx, &params, &host, XsphBindings { pos_vel: &pos_vel, props: &props, cell_start, xsph: &xsph });
-        let time_group = time_step.bind(ctx, &params, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, step: &step_next })?;
+        let time_group = time_step.bind(
+            ctx,
+            &params,
+            TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: rho_forces, step: &step_next },
+        )?;
         let kick_group = integrate.bind_kick_drift(
             ctx,
             &params,
@@ -218,7 +367,12 @@ impl GpuSolver {
             "sph.unpack",
             vec![(0, params.binding()), (1, pos.binding()), (2, vel.binding()), (3, pos_vel.binding())],
         );
-        let time_acc_group = group(&time_pipeline, "sph.accumulate_time", vec![(4, step_prev.binding()), (5, time_acc.binding())]);
+        // begin_step reads params, step_prev and the clock; end_step also step_next:
+        // one layout would not fit both, so each entry point gets its own group.
+        let begin_group =
+            group(&begin_pipeline, "sph.begin_step", vec![(0, params.binding()), (4, step_prev.binding()), (5, clock.binding())]);
+        let end_group =
+            group(&end_pipeline, "sph.end_step", vec![(4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())]);
 
         let scratch = Scratch {
             _pos_s: pos_s,
@@ -243,7 +397,8 @@ impl GpuSolver {
             integrate,
             pack_pipeline,
             unpack_pipeline,
-            time_pipeline,
+            begin_pipeline,
+            end_pipeline,
             params,
             host_params: host,
             grid: grid.clone(),
@@ -256,7 +411,8 @@ impl GpuSolver {
             rho_out,
             step_prev,
             step_next,
-            time_acc,
+            clock,
+            backup,
             _scratch: scratch,
             bin_buffers,
             density_group,
@@ -267,7 +423,12 @@ impl GpuSolver {
             kick_group,
             pack_group,
             unpack_group,
-            time_acc_group,
+            clock_group: begin_group,
+            end_group,
+            dt_floor,
+            max_batch: (20_000_000 / n.max(1) as u64).clamp(8, 500) as u32,
+            last_dt: 0.0,
+            last_step: GpuStep::zeroed(),
             fixed_dt: match solver.params.time_step {
                 TimeStepMode::Fixed => solver.params.fixed_dt,
                 TimeStepMode::Adaptive => None,
@@ -277,12 +438,17 @@ impl GpuSolver {
         };
         // The first dt: one plain evaluation at the initial state (the state itself
         // is left as it is; the next binning sorts it the same way).
+        let mut s = s;
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.first_eval") });
         s.record_eval(&mut encoder, false);
         encoder.copy_buffer_to_buffer(s.step_next.buffer(), 0, s.step_prev.buffer(), 0, s.step_next.size_bytes());
         let submission = ctx.queue.submit([encoder.finish()]);
         ctx.wait(Some(submission))?;
-        s.check_step(ctx)?;
+        s.last_step = s.step_prev.read_to_vec(ctx)?[0];
+        if s.last_step.non_finite != NO_INDEX {
+            return Err(GpuError::NonFinite { particle: s.last_step.non_finite, step: 0, time_secs: 0.0 });
+        }
+        s.last_dt = s.last_step.dt;
         Ok(s)
     }
 
@@ -309,19 +475,22 @@ impl GpuSolver {
         self.time_step.record(encoder, &self.time_group);
     }
 
-    /// Encodes `n` whole steps (no host round trip between them).
+    fn single(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: None });
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, group, &[]);
+        pass.dispatch_workgroups(1, 1, 1);
+    }
+
+    /// Encodes `n` whole steps (no host round trip between them), each clamped by and
+    /// counted on the clock (see `solver.wgsl`).
     pub fn record_steps(&self, encoder: &mut wgpu::CommandEncoder, n: u32) {
         let rho_forces = if self.summation { &self.rho_out } else { &self.rho_s };
         for _ in 0..n {
+            self.single(encoder, "sph.begin_step", &self.begin_pipeline, &self.clock_group);
             self.record_eval(encoder, true);
+            self.single(encoder, "sph.end_step", &self.end_pipeline, &self.end_group);
             self.integrate.record(encoder, &self.kick_group);
-            {
-                let mut pass =
-                    encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.accumulate_time"), timestamp_writes: None });
-                pass.set_pipeline(&self.time_pipeline);
-                pass.set_bind_group(0, &self.time_acc_group, &[]);
-                pass.dispatch_workgroups(1, 1, 1);
-            }
             self.per_particle(encoder, "sph.unpack", &self.unpack_pipeline, &self.unpack_group);
             encoder.copy_buffer_to_buffer(rho_forces.buffer(), 0, self.rho.buffer(), 0, self.rho.size_bytes());
             encoder.copy_buffer_to_buffer(self.mass_s.buffer(), 0, self.mass.buffer(), 0, self.mass.size_bytes());
@@ -329,32 +498,120 @@ impl GpuSolver {
         }
     }
 
-    /// Runs `n` steps in one submission, then reads back the simulated time and the
-    /// last CFL limit's non-finite check.
-    pub fn step(&mut self, ctx: &GpuContext, n: u32) -> Result<(), GpuError> {
+    fn copy_state(&self, encoder: &mut wgpu::CommandEncoder, to_backup: bool) {
+        let b = &self.backup;
+        let pairs: [(&wgpu::Buffer, &wgpu::Buffer, u64); 5] = [
+            (self.pos.buffer(), b.pos.buffer(), self.pos.size_bytes()),
+            (self.vel.buffer(), b.vel.buffer(), self.vel.size_bytes()),
+            (self.rho.buffer(), b.rho.buffer(), self.rho.size_bytes()),
+            (self.mass.buffer(), b.mass.buffer(), self.mass.size_bytes()),
+            (self.step_prev.buffer(), b.step_prev.buffer(), self.step_prev.size_bytes()),
+        ];
+        for (state, backup, size) in pairs {
+            if to_backup {
+                encoder.copy_buffer_to_buffer(state, 0, backup, 0, size);
+            } else {
+                encoder.copy_buffer_to_buffer(backup, 0, state, 0, size);
+            }
+        }
+    }
+
+    /// One submission: (backup or restore), `n` steps from a fresh clock; returns the clock.
+    fn run_batch(&self, ctx: &GpuContext, remaining: f32, n: u32, restore_first: bool) -> Result<GpuClock, GpuError> {
+        self.clock.write(ctx, &[GpuClock::start(remaining, self.dt_floor)]);
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.steps") });
-        encoder.clear_buffer(self.time_acc.buffer(), 0, None);
+        self.copy_state(&mut encoder, !restore_first);
         self.record_steps(&mut encoder, n);
         let submission = ctx.queue.submit([encoder.finish()]);
         ctx.wait(Some(submission))?;
-        self.steps += n as u64;
-        match self.fixed_dt {
-            Some(dt) => self.time_secs += n as f64 * dt,
-            None => {
-                let t = self.time_acc.read_to_vec(ctx)?;
-                self.time_secs += t[0] as f64 - t[1] as f64;
-            }
-        }
-        self.check_step(ctx)
+        Ok(self.clock.read_to_vec(ctx)?[0])
     }
 
-    /// The non-finite check of the last CFL limit.
-    fn check_step(&self, ctx: &GpuContext) -> Result<(), GpuError> {
-        let s = self.step_prev.read_to_vec(ctx)?[0];
-        if s.non_finite != NO_INDEX {
-            return Err(GpuError::NonFinite { particle: s.non_finite, step: self.steps });
+    /// Steps until the simulated time reaches `until_secs` (landing on it exactly: the
+    /// last dt is clamped, as `Solver::step`'s `max_dt`) or `max_steps` steps are
+    /// taken, whichever comes first, in batches of many steps per submission. The host
+    /// reads two small buffers per batch (the clock and the CFL check), nothing per step.
+    ///
+    /// On a failure (a non-finite derivative, or an adaptive dt below 1e-6 h / c0) the
+    /// state is the last good one: the batch is replayed from its start up to the
+    /// step that failed, and the error names that step and its time.
+    pub fn advance(&mut self, ctx: &GpuContext, until_secs: Option<f64>, max_steps: u64) -> Result<Advance, GpuError> {
+        let mut done = Advance { steps: 0, dt_min: f64::INFINITY, dt_max: 0.0, last: self.last_step };
+        let tol = until_secs.map_or(0.0, |t| 1e-12 * t.abs().max(1.0));
+        while done.steps < max_steps {
+            let remaining = match until_secs {
+                Some(t) if t - self.time_secs <= tol => break,
+                Some(t) => (t - self.time_secs) as f32,
+                None => f32::MAX,
+            };
+            let left = (max_steps - done.steps).min(self.max_batch as u64) as u32;
+            // Enough steps to reach the target at the last dt, a few spare (any left
+            // over once it is reached take dt = 0 and change nothing).
+            let wanted = if remaining < f32::MAX && self.last_dt > 0.0 {
+                ((remaining / self.last_dt).ceil() as u64 + 2).min(u32::MAX as u64) as u32
+            } else {
+                left
+            };
+            let n = wanted.clamp(1, left);
+            let clock = self.run_batch(ctx, remaining, n, false)?;
+            let clock = if clock.failure != CLOCK_OK {
+                // Replay from the batch's start to just before the failed step.
+                let replay = self.run_batch(ctx, remaining, clock.failed_step, true)?;
+                self.absorb(&replay, until_secs, &mut done, ctx)?;
+                clock
+            } else {
+                self.absorb(&clock, until_secs, &mut done, ctx)?;
+                clock
+            };
+            match clock.failure {
+                CLOCK_NON_FINITE => {
+                    return Err(GpuError::NonFinite { particle: clock.failed_particle, step: self.steps, time_secs: self.time_secs })
+                }
+                CLOCK_DT_COLLAPSED => {
+                    return Err(GpuError::DtCollapsed { dt_secs: clock.failed_dt as f64, step: self.steps, time_secs: self.time_secs })
+                }
+                _ => {}
+            }
+            if clock.steps < n {
+                break; // the target was reached inside the batch
+            }
         }
+        if done.steps == 0 {
+            done.dt_min = 0.0;
+        }
+        Ok(done)
+    }
+
+    /// Adds a finished batch's clock to the solver's time and step count.
+    fn absorb(&mut self, clock: &GpuClock, until: Option<f64>, done: &mut Advance, ctx: &GpuContext) -> Result<(), GpuError> {
+        self.steps += clock.steps as u64;
+        done.steps += clock.steps as u64;
+        match until {
+            // The last dt was clamped to the remaining time: the target exactly.
+            Some(t) if clock.remaining == 0.0 && clock.steps > 0 => self.time_secs = t,
+            _ => match self.fixed_dt {
+                Some(dt) => self.time_secs += clock.steps as f64 * dt,
+                None => self.time_secs += clock.elapsed as f64 - clock.compensation as f64,
+            },
+        }
+        if clock.steps > 0 {
+            done.dt_min = done.dt_min.min(clock.dt_min as f64);
+            done.dt_max = done.dt_max.max(clock.dt_max as f64);
+            self.last_dt = clock.dt_max;
+        }
+        self.last_step = self.step_prev.read_to_vec(ctx)?[0];
+        done.last = self.last_step;
         Ok(())
+    }
+
+    /// Runs `n` steps (in as few submissions as the batch size allows).
+    pub fn step(&mut self, ctx: &GpuContext, n: u32) -> Result<Advance, GpuError> {
+        self.advance(ctx, None, n as u64)
+    }
+
+    /// The CFL check of the current state (limit, the next dt, max density error).
+    pub fn last_step(&self) -> GpuStep {
+        self.last_step
     }
 
     /// Simulated seconds after the steps run so far.

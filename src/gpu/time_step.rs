@@ -39,8 +39,9 @@ pub struct GpuStep {
     pub non_finite: u32,
     /// [`LIMIT_FORCE`] or [`LIMIT_ACOUSTIC`]
     pub limit: u32,
+    /// max |rho / rho0 - 1| of the density the forces saw
+    pub max_density_error: f32,
     pub _pad0: u32,
-    pub _pad1: u32,
 }
 
 const _: () = assert!(std::mem::size_of::<GpuStep>() == 32);
@@ -55,6 +56,8 @@ pub struct TimeStepBindings<'a> {
     pub drho: &'a GpuVec<f32>,
     /// m/s
     pub mu_max: &'a GpuVec<f32>,
+    /// kg/m^2, the density the forces saw (for the density-error readout)
+    pub rho: &'a GpuVec<f32>,
     /// One [`GpuStep`], written by "sph.time_step".
     pub step: &'a GpuVec<GpuStep>,
 }
@@ -92,7 +95,7 @@ impl GpuTimeStep {
     /// If the per-particle arrays differ in length or `step` does not hold one value.
     pub fn bind(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: TimeStepBindings<'_>) -> Result<TimeStepGroup, GpuError> {
         let n = b.acc.len();
-        for (label, len) in [(b.drho.label(), b.drho.len()), (b.mu_max.label(), b.mu_max.len())] {
+        for (label, len) in [(b.drho.label(), b.drho.len()), (b.mu_max.label(), b.mu_max.len()), (b.rho.label(), b.rho.len())] {
             assert_eq!(len, n, "time step: `{label}` holds {len} values for {n} particles");
         }
         assert_eq!(b.step.len(), 1, "time step: `{}` must hold one value", b.step.label());
@@ -105,6 +108,7 @@ impl GpuTimeStep {
             (3, b.mu_max.binding()),
             (4, partials.binding()),
             (5, b.step.binding()),
+            (6, b.rho.binding()),
         ];
         let make = |pipeline: &wgpu::ComputePipeline, which: &[u32]| {
             let entries: Vec<_> = entries
@@ -118,7 +122,7 @@ impl GpuTimeStep {
                 entries: &entries,
             })
         };
-        let reduce = make(&self.reduce, &[0, 1, 2, 3, 4]);
+        let reduce = make(&self.reduce, &[0, 1, 2, 3, 4, 6]);
         let finish = make(&self.finish, &[0, 4, 5]);
         Ok(TimeStepGroup { n: n as u32, _partials: partials, reduce, finish })
     }
