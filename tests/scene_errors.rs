@@ -72,3 +72,166 @@ fn a_scene_with_no_motion_needs_c0() {
     let e = sphlab::sim::Solver::new(&s).err().expect("c0 cannot be derived");
     assert_names(&e.to_string(), &["eos.c0", "10 v_max"]);
 }
+
+// Regression cases for what tests/scene_fuzz.rs found (issue 6, "Bad input").
+
+fn file_err(text: &str) -> String {
+    match scene::from_toml("test.toml", text, &[]) {
+        Ok(_) => panic!("{text:?} was accepted"),
+        Err(e) => e.to_string(),
+    }
+}
+
+const BOX_SCENE: &str = "name = \"pool\"\ndx = 0.1\ngravity = [0.0, -9.81]\n[time]\nend = 1.0\noutput_every = 0.1\n[tank]\nmin = [0.0, 0.0]\nmax = [2.0, 2.0]\n[[fluid]]\nshape = \"box\"\nmin = [0.0, 0.0]\nmax = [1.0, 1.0]\n";
+
+#[test]
+fn the_box_scene_used_below_is_valid() {
+    scene::from_toml("pool", BOX_SCENE, &[]).unwrap();
+}
+
+#[test]
+fn arrays_of_the_wrong_length_are_refused_not_truncated() {
+    // serde's [f32; 2] took the first two numbers of [0.0, -9.81, 5.0] and dropped the rest.
+    assert_names(&err(&["gravity=[0.0, -9.81, 5.0]"]), &["gravity", "invalid length 3", "2 numbers"]);
+    assert_names(&err(&["fluid.0.max=[20.0]"]), &["fluid.0.max", "invalid length 1"]);
+    let text = BOX_SCENE.replace("max = [1.0, 1.0]", "max = [1.0, 1.0, 1.0]");
+    assert_names(&file_err(&text), &["`fluid.0.max`", "line 13", "invalid length 3"]);
+}
+
+#[test]
+fn sections_written_as_arrays_are_refused_not_defaulted() {
+    // A derived struct also deserialises from a sequence: `xsph = []` gave the default section.
+    assert_names(&err(&["xsph=[]"]), &["xsph", "expected a table"]);
+    assert_names(&err(&["viscosity=[0.5, 0.0]"]), &["viscosity", "expected a table"]);
+    assert_names(&err(&["fluid.0.initial=[]"]), &["fluid.0.initial", "expected a table"]);
+    let text = BOX_SCENE.replace("dx = 0.1\n", "dx = 0.1\nxsph = []\n");
+    assert_names(&file_err(&text), &["`xsph`", "expected a table"]);
+}
+
+#[test]
+fn keys_of_another_kind_or_shape_are_refused_not_dropped() {
+    // serde ignores deny_unknown_fields for the unit variants of an internally tagged enum.
+    assert_names(&err(&["fluid.0.initial={ kind = \"rest\", velocity = [1.0, 0.0] }"]), &["fluid.0.initial", "velocity", "uniform"]);
+    assert_names(&err(&["fluid.0.initial.colour=1"]), &["fluid.0.initial.colour", "unknown field"]);
+    assert_names(&err(&["fluid.0.initial={ kind = \"hydrostatic\", a0 = 3.0 }"]), &["a0", "elliptic-drop"]);
+    assert_names(&err(&["fluid.0.radius=3.0"]), &["fluid.0", "radius", "circle"]);
+    assert_names(&err(&["fluid.0.initial={ kind = \"uniform\" }"]), &["fluid.0.initial", "needs `velocity`"]);
+    let text = BOX_SCENE.replace("shape = \"box\"", "shape = \"circle\"");
+    assert_names(&file_err(&text), &["`fluid.0`", "`min` and `max` belong to shape = \"box\""]);
+}
+
+#[test]
+fn parse_errors_name_the_key_path_and_the_line() {
+    let text = BOX_SCENE.replace("min = [0.0, 0.0]\nmax = [1.0, 1.0]", "min = \"x\"\nmax = [1.0, 1.0]");
+    let m = file_err(&text);
+    assert_names(&m, &["`fluid.0.min`", "line 12, column 7", "invalid type: string \"x\"", "min = \"x\""]);
+    let text = BOX_SCENE.replace("end = 1.0\n", "");
+    assert_names(&file_err(&text), &["`time`", "missing field `end`"]);
+    assert_names(&file_err(&BOX_SCENE.replace("dx = 0.1\n", "dx = 0.1\ndx = 0.2\n")), &["`dx`", "line 3", "duplicate key"]);
+    assert_names(&file_err(&BOX_SCENE.replace("dx = 0.1", "dx = 1979-05-27")), &["`dx`", "date-time"]);
+    assert_names(&file_err(""), &["empty", "`name`", "`dx`", "[time]", "[[fluid]]"]);
+    assert_names(&file_err("# nothing\n"), &["the top level", "missing field `name`"]);
+    assert_names(&err(&["kernel=3"]), &["kernel", "gaussian", "wendland-c2"]);
+}
+
+#[test]
+fn an_override_error_blames_the_one_assignment_and_names_its_path() {
+    let sets = vec!["dx=0.4".to_string(), "fluid.0.min=\"x\"".to_string(), "viscosity.alpha=0.2".to_string()];
+    match scene::load("dam-break", &sets) {
+        Err(SceneError::BadOverride { assignment, message }) => {
+            assert_eq!(assignment, "fluid.0.min=\"x\"");
+            assert_names(&message, &["`fluid.0.min`", "expected an array of 2 numbers"]);
+        }
+        r => panic!("{r:?}"),
+    }
+    // A mistake in the file itself is reported against the file, not against --set.
+    let text = BOX_SCENE.replace("dx = 0.1", "dx = \"wide\"");
+    match scene::from_toml("pool.toml", &text, &["viscosity.alpha=0.2".to_string()]) {
+        Err(SceneError::Parse { message, .. }) => assert_names(&message, &["`dx`", "line 2"]),
+        r => panic!("{r:?}"),
+    }
+}
+
+#[test]
+fn malformed_overrides_say_what_is_wrong() {
+    assert_names(&err(&["a..b=1"]), &["a..b", "empty segment"]);
+    assert_names(&err(&["=1"]), &["empty key"]);
+    assert_names(&err(&["fluid.0.initial.velocity.0=1.0"]), &["fluid.0.initial.velocity", "not in the scene"]);
+    assert_names(&err(&["dx=99999999999999999999"]), &["99999999999999999999", "64 bits"]);
+    assert_names(&err(&["dx=1e"]), &["`1e`", "not a number"]);
+    // 10 000 segments built tables nested deep enough to overflow the stack (an abort).
+    let deep = format!("{}=1", vec!["a"; 10_000].join("."));
+    assert_names(&err(&[&deep]), &["10000 segments", "at most 5"]);
+}
+
+#[test]
+fn sizes_are_counted_as_the_solver_allocates_them() {
+    // The grid has cells of half the support, four times the old estimate: this tank was
+    // accepted with 3.8e7 estimated cells while the solver would allocate 1.5e8.
+    assert_names(&err(&["tank.max=[8000.0, 8000.0]"]), &["tank", "grid cells", "limit"]);
+    // A block thinner than dx still gets a column of particles (the old area / dx^2 said 0.16).
+    let s = scene::load("dam-break", &["fluid.0.max=[1e-3, 40.0]".into()]).unwrap();
+    let solver = sphlab::sim::Solver::new(&s).unwrap();
+    assert_eq!(s.sizes().fluid_particles, solver.num_fluid() as f64);
+    for (name, _) in scene::BUILTIN_SCENES {
+        let s = scene::load(name, &[]).unwrap();
+        let solver = sphlab::sim::Solver::new(&s).unwrap();
+        let sizes = s.sizes();
+        // Dynamic walls were estimated as LJ lines (700 for the hydrostatic tank, not 918).
+        assert_eq!((sizes.fluid_particles, sizes.wall_particles), (solver.num_fluid() as f64, solver.num_walls() as f64), "{name}");
+        assert_eq!(sizes.grid_cells, solver.grid().num_cells() as f64, "{name}");
+    }
+}
+
+#[test]
+fn magnitudes_that_overflow_f32_downstream_are_refused_with_the_range() {
+    // Each was finite, so accepted, and gave an infinite c0, B, h^2 or a zero mass.
+    assert_names(&err(&["gravity=[0.0, -1e30]"]), &["gravity", "1e5"]);
+    assert_names(&err(&["eos.c0=1e30"]), &["eos.c0", "[1e-3, 1e7]"]);
+    assert_names(&err(&["eos.c0=1e-30"]), &["eos.c0", "[1e-3, 1e7]"]);
+    assert_names(&err(&["eos.b=1e38"]), &["eos.b", "c0 =", "Pa"]);
+    assert_names(&err(&["rest_density=1e-30"]), &["rest_density", "[1e-3, 1e6]"]);
+    assert_names(&err(&["dx=1e-9"]), &["dx", "at least 1e-6"]);
+    assert_names(&err(&["dx=1e30"]), &["dx", "at most the tank's smaller side, 80"]);
+    assert_names(&err(&["tank.max=[1e9, 1e9]"]), &["tank.max", "1e6"]);
+    let drop = |sets: &[&str]| scene::load("drop", &sets.iter().map(|s| s.to_string()).collect::<Vec<_>>()).unwrap_err().to_string();
+    assert_names(&drop(&["fluid.0.initial.a0=1e30"]), &["fluid.0.initial.a0", "1e6"]);
+    assert_names(&drop(&["fluid.0.initial.a0=1e6", "fluid.0.radius=3.9"]), &["eos.c0", "derived", "[1e-3, 1e7]"]);
+    let m = err(&["fluid.0.initial={ kind = \"uniform\", velocity = [1e30, 0.0] }"]);
+    assert_names(&m, &["fluid.0.initial.velocity", "1e6"]);
+    // The bound is compared in f32, so 1e-6 as written meets it (and the count refuses it).
+    let small = BOX_SCENE.replace("[2.0, 2.0]", "[0.05, 0.05]").replace("[1.0, 1.0]", "[0.05, 0.05]");
+    let m = scene::from_toml("small", &small, &["dx=1e-6".to_string()]).unwrap_err().to_string();
+    assert_names(&m, &["dx", "particles", "limit"]);
+}
+
+#[test]
+fn a_lattice_f32_cannot_resolve_is_refused() {
+    // At x = 1e5 an f32 step is 0.008 m: a 0.025 m lattice would put particles on top of each other.
+    let sets: Vec<String> = ["domain.min=[99996.0, -4.0]", "domain.max=[100004.0, 4.0]", "fluid.0.centre=[100000.0, 0.0]"]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+    let m = scene::load("drop", &sets).unwrap_err().to_string();
+    assert_names(&m, &["dx", "1e-5 x the largest coordinate", "f32"]);
+}
+
+#[test]
+fn output_rows_and_names_are_bounded() {
+    // 1e12 rows: the run kept them all in memory (and next_row += every stopped moving).
+    assert_names(&err(&["time.output_every=3e-12"]), &["time.output_every", "rows", "limit", "at least"]);
+    // The name is the output folder out/<name>: no paths, no empty name.
+    assert_names(&err(&["name=\"../../etc\""]), &["name", "a-z"]);
+    assert_names(&err(&["name=\"/tmp/x\""]), &["name"]);
+    assert_names(&err(&["name=\"\""]), &["name"]);
+}
+
+#[test]
+fn refusals_state_the_allowed_range() {
+    assert_names(&err(&["fluid=[]"]), &["fluid", "at least 1"]);
+    assert_names(&err(&["fluid.0.max=[20.0, inf]"]), &["fluid.0.max", "finite", "1e6"]);
+    assert_names(&err(&["probes.band_depth=[nan, 1.0]"]), &["probes.band_depth", "0 <= top < bottom"]);
+    assert_names(&err(&["dx=-0.3"]), &["`dx` = -0.3:"]);
+    let no_region = BOX_SCENE.replace("[tank]\nmin = [0.0, 0.0]\nmax = [2.0, 2.0]\n", "");
+    assert_names(&file_err(&no_region), &["domain", "`min`", "`max`"]);
+}

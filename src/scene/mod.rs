@@ -1,7 +1,15 @@
 //! Scene files: the TOML schema, `--set` overrides, and validation whose errors
 //! name the field and the allowed range. The README documents every key.
 
+mod de;
+mod locate;
 pub mod reference;
+mod validate;
+
+pub use validate::{
+    SceneSizes, DX_PRECISION, MAX_COORD, MAX_GRAVITY, MAX_INITIAL_SPEED, MAX_OUTPUT_ROWS, MAX_STRENGTH, MIN_DX, REST_DENSITY_RANGE,
+    SOUND_SPEED_RANGE,
+};
 
 use crate::sim::eos::EosKind;
 use crate::sim::kernel::KernelKind;
@@ -207,7 +215,9 @@ fn default_courant() -> f32 {
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct Rect {
+    #[serde(deserialize_with = "de::pair")]
     pub min: [f32; 2],
+    #[serde(deserialize_with = "de::pair")]
     pub max: [f32; 2],
 }
 
@@ -215,7 +225,9 @@ pub struct Rect {
 #[serde(deny_unknown_fields)]
 pub struct Tank {
     /// The inside of the tank (the water may fill up to these lines), m.
+    #[serde(deserialize_with = "de::pair")]
     pub min: [f32; 2],
+    #[serde(deserialize_with = "de::pair")]
     pub max: [f32; 2],
     #[serde(default = "all_sides")]
     pub walls: Vec<Side>,
@@ -264,9 +276,10 @@ impl Default for BoundarySection {
     }
 }
 
-/// How a fluid block starts.
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq, Default)]
-#[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+/// How a fluid block starts. Deserialised strictly (`de.rs`): a key of another kind is
+/// an error, not silently dropped.
+#[derive(Debug, Clone, Serialize, PartialEq, Default)]
+#[serde(tag = "kind", rename_all = "kebab-case")]
 pub enum Initial {
     /// At rest, at rest density, no pressure (the seed's start).
     #[default]
@@ -280,8 +293,9 @@ pub enum Initial {
     EllipticDrop { a0: f32 },
 }
 
-#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
-#[serde(tag = "shape", rename_all = "kebab-case", deny_unknown_fields)]
+/// A block of fluid. Deserialised strictly (`de.rs`): a key of the other shape is an error.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+#[serde(tag = "shape", rename_all = "kebab-case")]
 pub enum FluidBlock {
     /// Particles on a square lattice of spacing dx filling [min, max].
     Box {
@@ -328,7 +342,7 @@ impl FluidBlock {
 #[serde(deny_unknown_fields)]
 pub struct ProbeSection {
     /// Depth range (m below the initial free surface) of the hydrostatic band probe.
-    #[serde(default = "default_band")]
+    #[serde(default = "default_band", deserialize_with = "de::pair")]
     pub band_depth: [f32; 2],
 }
 
@@ -360,28 +374,29 @@ pub struct Scene {
     #[serde(default = "default_rest_density")]
     pub rest_density: f32,
     /// Body acceleration, m/s^2. [0, 0] means the scene has no gravity pass.
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de::pair")]
     pub gravity: [f32; 2],
     #[serde(default)]
     pub kernel: KernelKind,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de::table")]
     pub density: DensitySection,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de::table")]
     pub eos: EosSection,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de::table")]
     pub viscosity: ViscositySection,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de::table")]
     pub xsph: XsphSection,
+    #[serde(deserialize_with = "de::table")]
     pub time: TimeSection,
     /// Walls; absent means the scene has none (and no wall pass).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "de::opt_table")]
     pub tank: Option<Tank>,
     /// Region outside which a particle counts as escaped (required without a tank).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none", deserialize_with = "de::opt_table")]
     pub domain: Option<Rect>,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de::table")]
     pub boundary: BoundarySection,
-    #[serde(default)]
+    #[serde(default, deserialize_with = "de::table")]
     pub probes: ProbeSection,
     pub fluid: Vec<FluidBlock>,
 }
@@ -410,7 +425,7 @@ pub fn load(name_or_path: &str, overrides: &[String]) -> Result<Scene, SceneErro
 
 /// Parses scene text, applies overrides and validates.
 pub fn from_toml(origin: &str, text: &str, overrides: &[String]) -> Result<Scene, SceneError> {
-    let parse_err = |e: toml::de::Error| SceneError::Parse { origin: origin.to_string(), message: e.to_string() };
+    let parse_err = |e: toml::de::Error| SceneError::Parse { origin: origin.to_string(), message: locate::describe(text, &e) };
     let scene: Scene = if overrides.is_empty() {
         toml::from_str(text).map_err(parse_err)?
     } else {
@@ -418,12 +433,50 @@ pub fn from_toml(origin: &str, text: &str, overrides: &[String]) -> Result<Scene
         for assignment in overrides {
             apply_override(&mut table, assignment)?;
         }
-        // Re-deserialise through text so errors keep toml's key names and context.
-        let text = toml::to_string(&table).map_err(|e| SceneError::Parse { origin: origin.to_string(), message: e.to_string() })?;
-        toml::from_str(&text).map_err(|e| SceneError::BadOverride { assignment: overrides.join(" "), message: e.to_string() })?
+        // Re-deserialise through text so errors keep toml's spans, mapped back to key paths.
+        let generated = toml::to_string(&table).map_err(|e| SceneError::BadOverride {
+            assignment: overrides.join(" "),
+            message: format!("cannot write the result as TOML: {e}"),
+        })?;
+        match toml::from_str(&generated) {
+            Ok(scene) => scene,
+            Err(e) => {
+                let (path, message) = locate::describe_generated(&generated, &e);
+                return Err(match blame(overrides, path.as_deref()) {
+                    Some(assignment) => SceneError::BadOverride { assignment: assignment.to_string(), message },
+                    // No override touched the key: the file itself is wrong; say where in it.
+                    None => match toml::from_str::<Scene>(text) {
+                        Err(e) => parse_err(e),
+                        Ok(_) => SceneError::BadOverride { assignment: overrides.join(" "), message },
+                    },
+                });
+            }
+        }
     };
     scene.validate()?;
     Ok(scene)
+}
+
+/// The last override whose key is, or is inside or above, the dotted `path`.
+fn blame<'a>(overrides: &'a [String], path: Option<&str>) -> Option<&'a str> {
+    let path = path?;
+    let within = |a: &str, b: &str| a == b || a.starts_with(&format!("{b}."));
+    overrides
+        .iter()
+        .rev()
+        .find(|o| {
+            let key = o.split_once('=').map_or(o.as_str(), |(k, _)| k).trim();
+            within(path, key) || within(key, path)
+        })
+        .map(String::as_str)
+}
+
+/// The most dot-separated segments an override key may have.
+const MAX_KEY_SEGMENTS: usize = 8;
+
+/// Whether `raw` looks like a number (so a failed TOML parse is an error, not a string).
+fn looks_numeric(raw: &str) -> bool {
+    raw.chars().any(|c| c.is_ascii_digit()) && raw.chars().all(|c| c.is_ascii_hexdigit() || "+-._xXoO".contains(c))
 }
 
 /// Applies one `KEY=VALUE` (dotted key; numeric segments index arrays) to a TOML table.
@@ -433,14 +486,31 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), S
     let key = key.trim();
     let raw = raw.trim();
     if key.is_empty() {
-        return Err(bad("empty key".into()));
+        return Err(bad("empty key: expected KEY=VALUE, e.g. dx=0.05".into()));
+    }
+    let segments: Vec<&str> = key.split('.').map(str::trim).collect();
+    // The deepest scene key is fluid.0.initial.velocity.0; a key thousands of segments
+    // deep would build tables nested deep enough to overflow the stack when written.
+    if segments.len() > MAX_KEY_SEGMENTS {
+        return Err(bad(format!("the key has {} segments; scene keys have at most 5 (e.g. fluid.0.initial.velocity.0)", segments.len())));
+    }
+    if segments.iter().any(|s| s.is_empty()) {
+        return Err(bad(format!("`{key}` has an empty segment: expected a dotted key such as viscosity.alpha or fluid.0.max")));
     }
     // A TOML literal when it parses as one (numbers, booleans, arrays, nan, inf), else a bare string.
     let value: toml::Value = match toml::from_str::<toml::Table>(&format!("v = {raw}")) {
-        Ok(mut t) => t.remove("v").expect("parsed table has key v"),
+        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(raw.to_string())),
+        Err(_) if looks_numeric(raw) => {
+            let digits = raw.trim_start_matches(['+', '-']);
+            let hint = if !digits.is_empty() && digits.chars().all(|c| c.is_ascii_digit()) {
+                "integers must fit in 64 bits; write a large number as a float, e.g. 1.5e27"
+            } else {
+                "write e.g. 0.05, 1e-3, 20, -inf or nan"
+            };
+            return Err(bad(format!("`{raw}` is not a number TOML can read: {hint}")));
+        }
         Err(_) => toml::Value::String(raw.to_string()),
     };
-    let segments: Vec<&str> = key.split('.').collect();
     let mut node = TomlNode::Table(table);
     for (i, seg) in segments.iter().enumerate() {
         let last = i + 1 == segments.len();
@@ -450,6 +520,12 @@ pub fn apply_override(table: &mut toml::Table, assignment: &str) -> Result<(), S
                 if last {
                     t.insert(seg.to_string(), value);
                     return Ok(());
+                }
+                if !t.contains_key(*seg) && segments[i + 1].parse::<usize>().is_ok() {
+                    return Err(bad(format!(
+                        "`{path}` is not in the scene, so it has no element {}: set it whole, e.g. {path}=[0.0, 0.0]",
+                        segments[i + 1]
+                    )));
                 }
                 let entry = t.entry(seg.to_string()).or_insert_with(|| toml::Value::Table(toml::Table::new()));
                 TomlNode::from_value(entry).ok_or_else(|| bad(format!("`{path}` is a value, not a section")))?
@@ -484,200 +560,7 @@ impl<'a> TomlNode<'a> {
     }
 }
 
-fn check_positive(field: &str, v: f64) -> Result<(), SceneError> {
-    if !v.is_finite() || v <= 0.0 {
-        return Err(invalid(field, fmt_num(v), "must be a finite number > 0"));
-    }
-    Ok(())
-}
-
-fn check_range(field: &str, v: f64, lo: f64, hi: f64) -> Result<(), SceneError> {
-    if !v.is_finite() || v < lo || v > hi {
-        return Err(invalid(field, fmt_num(v), format!("must be a finite number in [{lo}, {hi}]")));
-    }
-    Ok(())
-}
-
-fn check_finite2(field: &str, v: [f32; 2]) -> Result<(), SceneError> {
-    if !v[0].is_finite() || !v[1].is_finite() {
-        return Err(invalid(field, format!("{v:?}"), "must be two finite numbers"));
-    }
-    Ok(())
-}
-
-fn check_rect(field: &str, min: [f32; 2], max: [f32; 2]) -> Result<(), SceneError> {
-    check_finite2(&format!("{field}.min"), min)?;
-    check_finite2(&format!("{field}.max"), max)?;
-    if max[0] <= min[0] || max[1] <= min[1] {
-        return Err(invalid(
-            format!("{field}.max"),
-            format!("{max:?}"),
-            format!("must exceed {field}.min = {min:?} in x and y (a length must be > 0)"),
-        ));
-    }
-    Ok(())
-}
-
-fn fmt_num(v: f64) -> String {
-    if v.is_nan() {
-        "NaN".into()
-    } else {
-        format!("{v}")
-    }
-}
-
 impl Scene {
-    /// Checks every field against its allowed range; the error names the first bad field.
-    pub fn validate(&self) -> Result<(), SceneError> {
-        check_positive("dx", self.dx as f64)?;
-        check_range("h_over_dx", self.h_over_dx as f64, 0.5, 4.0)?;
-        check_positive("rest_density", self.rest_density as f64)?;
-        check_finite2("gravity", self.gravity)?;
-        check_range("density.diffusion", self.density.diffusion as f64, 0.0, 1.0)?;
-        check_range("eos.gamma", self.eos.gamma as f64, 1.0, 10.0)?;
-        if let Some(c0) = self.eos.c0 {
-            check_positive("eos.c0", c0 as f64)?;
-        }
-        if let Some(b) = self.eos.b {
-            check_positive("eos.b", b as f64)?;
-        }
-        if let (Some(_), Some(b)) = (self.eos.c0, self.eos.b) {
-            return Err(invalid("eos.b", b, "give eos.c0 or eos.b, not both (they are linked by B = rho0 c0^2 / gamma)"));
-        }
-        check_range("viscosity.alpha", self.viscosity.alpha as f64, 0.0, 100.0)?;
-        check_range("viscosity.beta", self.viscosity.beta as f64, 0.0, 100.0)?;
-        check_range("xsph.eps", self.xsph.eps as f64, 0.0, 1.0)?;
-        check_range("time.courant", self.time.courant as f64, 1e-3, 2.0)?;
-        check_positive("time.end", self.time.end)?;
-        check_positive("time.output_every", self.time.output_every)?;
-        match (self.time.mode, self.time.dt) {
-            (TimeStepMode::Fixed, None) => return Err(invalid("time.dt", "missing", "required when time.mode = \"fixed\" (seconds, > 0)")),
-            (_, Some(dt)) => check_positive("time.dt", dt)?,
-            _ => {}
-        }
-        let b = &self.boundary;
-        check_range("boundary.spacing_over_dx", b.spacing_over_dx as f64, 0.05, 2.0)?;
-        let support_over_dx = self.kernel.support_over_h() * self.h_over_dx;
-        check_range("boundary.r0_over_dx", b.r0_over_dx as f64, 0.1, support_over_dx as f64)?;
-        if let Some(d) = b.strength {
-            check_positive("boundary.strength", d as f64)?;
-        }
-        check_range("boundary.p1", b.p1 as f64, 1.0, 24.0)?;
-        check_range("boundary.p2", b.p2 as f64, 0.0, 24.0)?;
-        if b.p2 >= b.p1 {
-            return Err(invalid("boundary.p2", b.p2, format!("must be below boundary.p1 = {} (else the force attracts)", b.p1)));
-        }
-        let band = self.probes.band_depth;
-        check_finite2("probes.band_depth", band)?;
-        if band[0] < 0.0 || band[1] <= band[0] {
-            return Err(invalid("probes.band_depth", format!("{band:?}"), "must be [top, bottom] depths with 0 <= top < bottom"));
-        }
-
-        let region = match (&self.tank, &self.domain) {
-            (Some(t), _) => {
-                check_rect("tank", t.min, t.max)?;
-                if t.walls.is_empty() {
-                    return Err(invalid(
-                        "tank.walls",
-                        "[]",
-                        "list at least one of \"left\", \"right\", \"bottom\", \"top\" (or drop [tank] and give [domain])",
-                    ));
-                }
-                if let Some(d) = &self.domain {
-                    check_rect("domain", d.min, d.max)?;
-                }
-                (t.min, t.max)
-            }
-            (None, Some(d)) => {
-                check_rect("domain", d.min, d.max)?;
-                (d.min, d.max)
-            }
-            (None, None) => {
-                return Err(invalid(
-                    "domain",
-                    "missing",
-                    "a scene without [tank] needs [domain] with min and max (m), the region a particle must stay in",
-                ))
-            }
-        };
-
-        if self.fluid.is_empty() {
-            return Err(invalid("fluid", "[]", "needs at least one [[fluid]] block"));
-        }
-        let mut estimated = 0.0f64;
-        for (i, block) in self.fluid.iter().enumerate() {
-            let field = format!("fluid.{i}");
-            match block {
-                FluidBlock::Box { min, max, .. } => check_rect(&field, *min, *max)?,
-                FluidBlock::Circle { centre, radius, .. } => {
-                    check_finite2(&format!("{field}.centre"), *centre)?;
-                    check_positive(&format!("{field}.radius"), *radius as f64)?;
-                }
-            }
-            match block.initial() {
-                Initial::Uniform { velocity } => check_finite2(&format!("{field}.initial.velocity"), *velocity)?,
-                Initial::EllipticDrop { a0 } if !a0.is_finite() => {
-                    return Err(invalid(format!("{field}.initial.a0"), a0, "must be a finite number (1/s)"));
-                }
-                _ => {}
-            }
-            let (lo, hi) = block.bounds();
-            let eps = 1e-4 * self.dx;
-            if lo[0] < region.0[0] - eps || lo[1] < region.0[1] - eps || hi[0] > region.1[0] + eps || hi[1] > region.1[1] + eps {
-                let what = if self.tank.is_some() { "tank" } else { "domain" };
-                return Err(invalid(
-                    field,
-                    format!("spanning {lo:?}..{hi:?}"),
-                    format!("must lie inside the {what} {:?}..{:?}", region.0, region.1),
-                ));
-            }
-            estimated += block.area() / (self.dx as f64 * self.dx as f64);
-        }
-        if let Some(t) = &self.tank {
-            let perimeter = 2.0 * ((t.max[0] - t.min[0]) + (t.max[1] - t.min[1])) as f64;
-            estimated += perimeter / (self.dx as f64 * b.spacing_over_dx as f64);
-        }
-        if estimated > MAX_PARTICLES as f64 {
-            return Err(invalid("dx", self.dx, format!("gives about {estimated:.3e} particles; the limit is {MAX_PARTICLES} (raise dx)")));
-        }
-        let cell = (support_over_dx * self.dx) as f64;
-        let cells = ((region.1[0] - region.0[0]) as f64 / cell + 3.0) * ((region.1[1] - region.0[1]) as f64 / cell + 3.0);
-        if cells > MAX_GRID_CELLS as f64 {
-            return Err(invalid(
-                if self.tank.is_some() { "tank" } else { "domain" },
-                format!("{:?}..{:?}", region.0, region.1),
-                format!("needs {cells:.3e} grid cells of {cell} m; the limit is {MAX_GRID_CELLS} (shrink the region or raise dx)"),
-            ));
-        }
-
-        match self.case {
-            Case::Drop => {
-                let ok = self.fluid.len() == 1 && matches!(self.fluid[0], FluidBlock::Circle { initial: Initial::EllipticDrop { .. }, .. });
-                if !ok {
-                    return Err(invalid(
-                        "case",
-                        "\"drop\"",
-                        "needs exactly one [[fluid]] with shape = \"circle\" and initial.kind = \"elliptic-drop\"",
-                    ));
-                }
-            }
-            Case::Hydrostatic | Case::DamBreak => {
-                let ok = self.tank.as_ref().is_some_and(|t| t.walls.contains(&Side::Bottom) && t.walls.contains(&Side::Left))
-                    && self.fluid.len() == 1
-                    && matches!(self.fluid[0], FluidBlock::Box { .. });
-                if !ok {
-                    return Err(invalid(
-                        "case",
-                        format!("\"{}\"", self.case.name()),
-                        "needs a [tank] with left and bottom walls and exactly one [[fluid]] with shape = \"box\"",
-                    ));
-                }
-            }
-            Case::Custom => {}
-        }
-        Ok(())
-    }
-
     /// Height of the tallest fluid block, m (sets v_max = sqrt(2 g H)).
     pub fn fluid_height(&self) -> f32 {
         self.fluid

@@ -1,0 +1,473 @@
+//! [`Scene::validate`]: every field against its allowed range, then the sizes the solver
+//! will allocate against the limits, all before anything is allocated. Each error names
+//! the field (a dotted path, `fluid.0.max`) and what is allowed.
+//!
+//! The ranges keep every derived constant finite in `f32`: h, h^2, the kernel's 1/h^3,
+//! c0, B = rho0 c0^2 / gamma, the particle mass rho0 dx^2, the initial pressures, and
+//! positions fine enough to tell neighbouring particles apart.
+
+use super::{invalid, BoundaryModel, Case, FluidBlock, Initial, Scene, SceneError, Side, TimeStepMode, MAX_GRID_CELLS, MAX_PARTICLES};
+use crate::sim::eos::EosKind;
+
+/// Largest coordinate (tank, domain, fluid), m: f32 positions resolve 0.06 m out there.
+pub const MAX_COORD: f64 = 1e6;
+/// Smallest particle spacing, m: below it the kernel's 1/h^3 and the masses leave f32.
+pub const MIN_DX: f64 = 1e-6;
+/// dx must be at least this fraction of the largest coordinate, so that f32 positions
+/// resolve the lattice to about 1 % of a spacing (no two particles at one position).
+pub const DX_PRECISION: f64 = 1e-5;
+/// Range of the rest density, kg/m^2.
+pub const REST_DENSITY_RANGE: (f64, f64) = (1e-3, 1e6);
+/// Largest gravity component, m/s^2 (10 000 g).
+pub const MAX_GRAVITY: f64 = 1e5;
+/// Largest initial velocity component and drop rate a0 (m/s, 1/s).
+pub const MAX_INITIAL_SPEED: f64 = 1e6;
+/// Range of the sound speed c0, given or derived (m/s).
+pub const SOUND_SPEED_RANGE: (f64, f64) = (1e-3, 1e7);
+/// Largest Lennard-Jones strength D, m^2/s^2.
+pub const MAX_STRENGTH: f64 = 1e15;
+/// Most probe rows a run may write (time.end / time.output_every): the run keeps them.
+pub const MAX_OUTPUT_ROWS: f64 = 1e6;
+
+/// What a scene will allocate, counted exactly as `sim::setup` and the neighbour grid
+/// count them (f64: an invalid scene may ask for more than any integer holds).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SceneSizes {
+    pub fluid_particles: f64,
+    /// Lennard-Jones wall lines, or dynamic boundary layers.
+    pub wall_particles: f64,
+    /// Cells of the solver's neighbour grid (cells of half the kernel support).
+    pub grid_cells: f64,
+}
+
+impl SceneSizes {
+    pub fn particles(&self) -> f64 {
+        self.fluid_particles + self.wall_particles
+    }
+}
+
+/// A scene number: f32 fields are compared with the bounds rounded to f32 (so `dx = 1e-6`
+/// meets a bound of 1e-6) and shown as written (`0.1`, not `0.10000000149011612`).
+trait Num: Copy {
+    fn get(self) -> f64;
+    fn show(self) -> String;
+    fn bound(b: f64) -> f64;
+}
+
+impl Num for f32 {
+    fn get(self) -> f64 {
+        self as f64
+    }
+    fn show(self) -> String {
+        if self.is_nan() {
+            "NaN".into()
+        } else if self != 0.0 && self.is_finite() && !(1e-2..1e5).contains(&self.abs()) {
+            format!("{self:e}")
+        } else {
+            format!("{self}")
+        }
+    }
+    fn bound(b: f64) -> f64 {
+        b as f32 as f64
+    }
+}
+
+impl Num for f64 {
+    fn get(self) -> f64 {
+        self
+    }
+    fn show(self) -> String {
+        fmt_num(self)
+    }
+    fn bound(b: f64) -> f64 {
+        b
+    }
+}
+
+fn check_positive<T: Num>(field: &str, v: T) -> Result<(), SceneError> {
+    let x = v.get();
+    if !x.is_finite() || x <= 0.0 {
+        return Err(invalid(field, v.show(), "must be a finite number > 0"));
+    }
+    Ok(())
+}
+
+fn check_range<T: Num>(field: &str, v: T, lo: f64, hi: f64) -> Result<(), SceneError> {
+    let x = v.get();
+    if !x.is_finite() || x < T::bound(lo) || x > T::bound(hi) {
+        return Err(invalid(field, v.show(), format!("must be a finite number in [{}, {}]", fmt_num(lo), fmt_num(hi))));
+    }
+    Ok(())
+}
+
+/// Two finite numbers, each within +-`limit` (`what` names them and their unit).
+fn check_pair(field: &str, v: [f32; 2], limit: f64, what: &str) -> Result<(), SceneError> {
+    if v.iter().any(|c| !c.is_finite() || (*c as f64).abs() > limit) {
+        return Err(invalid(field, format!("{v:?}"), format!("must be {what}, two finite numbers within +-{}", fmt_num(limit))));
+    }
+    Ok(())
+}
+
+fn check_rect(field: &str, min: [f32; 2], max: [f32; 2]) -> Result<(), SceneError> {
+    check_pair(&format!("{field}.min"), min, MAX_COORD, "[x, y] in m")?;
+    check_pair(&format!("{field}.max"), max, MAX_COORD, "[x, y] in m")?;
+    if max[0] <= min[0] || max[1] <= min[1] {
+        return Err(invalid(
+            format!("{field}.max"),
+            format!("{max:?}"),
+            format!("must exceed {field}.min = {min:?} in x and y (a length must be > 0)"),
+        ));
+    }
+    Ok(())
+}
+
+/// A number for a message: NaN as `NaN`, large and small ones in e-notation.
+pub(crate) fn fmt_num(v: f64) -> String {
+    if v.is_nan() {
+        "NaN".into()
+    } else if v != 0.0 && v.is_finite() && !(1e-2..1e5).contains(&v.abs()) {
+        format!("{v:e}")
+    } else {
+        format!("{v}")
+    }
+}
+
+/// Fluid particles of one block, as `sim::setup::fluid_particles` makes them.
+fn block_particles(block: &FluidBlock, dx: f32) -> f64 {
+    match block {
+        FluidBlock::Box { min, max, .. } => {
+            let nx = (((max[0] - min[0]) / dx).round() as f64).max(1.0);
+            let ny = (((max[1] - min[1]) / dx).round() as f64).max(1.0);
+            nx * ny
+        }
+        FluidBlock::Circle { radius, .. } => {
+            // Rings k = 0..n of round(2 pi (k + 1/2)) particles, about pi n^2; counted one
+            // by one when that is within the limit (n < 3000), as sim::setup does in f32.
+            let rings = ((radius / dx).round() as f64).max(1.0);
+            let about = std::f64::consts::PI * rings * rings + rings;
+            if about > MAX_PARTICLES as f64 {
+                return about;
+            }
+            let n = rings as usize;
+            let dr = radius / n as f32;
+            (0..n)
+                .map(|k| {
+                    let r = (k as f32 + 0.5) * dr;
+                    ((2.0 * std::f32::consts::PI * r / dr).round() as f64).max(1.0)
+                })
+                .sum()
+        }
+    }
+}
+
+impl Scene {
+    /// The kernel support kappa h over dx.
+    fn support_over_dx(&self) -> f32 {
+        self.kernel.support_over_h() * self.h_over_dx
+    }
+
+    /// The region particles must stay in: the tank, else the domain.
+    fn region(&self) -> Option<([f32; 2], [f32; 2])> {
+        match (&self.tank, &self.domain) {
+            (Some(t), _) => Some((t.min, t.max)),
+            (None, Some(d)) => Some((d.min, d.max)),
+            (None, None) => None,
+        }
+    }
+
+    /// What the solver will allocate for this scene. Meaningful for a scene whose
+    /// fields passed their range checks; `validate` compares it with the limits.
+    pub fn sizes(&self) -> SceneSizes {
+        let dx = self.dx;
+        let fluid_particles = self.fluid.iter().map(|b| block_particles(b, dx)).sum();
+        let support = self.support_over_dx() * dx;
+        let dynamic = self.boundary.model == BoundaryModel::Dynamic;
+        let (mut lo, mut hi) = self.region().unwrap_or(([0.0; 2], [0.0; 2]));
+        let mut wall_particles = 0.0;
+        if let Some(t) = &self.tank {
+            // As sim::params: dynamic layers start dx/2 out, LJ lines at r0 - dx/2.
+            let off = if dynamic { 0.5 * dx } else { (self.boundary.r0_over_dx * dx - 0.5 * dx).max(0.0) };
+            for k in 0..2 {
+                lo[k] -= off;
+                hi[k] += off;
+            }
+            let has = |s: Side| t.walls.contains(&s) as u8 as f64;
+            if dynamic {
+                // sim::setup::dynamic_wall_particles: the lattice continued ceil(support/dx)
+                // layers out behind each wall (corners where two walls meet).
+                let layers = (support / dx).ceil() as f64;
+                let nx = (((t.max[0] - t.min[0]) / dx).round() as f64).max(0.0);
+                let ny = (((t.max[1] - t.min[1]) / dx).round() as f64).max(0.0);
+                let (l, r, b, tp) = (has(Side::Left), has(Side::Right), has(Side::Bottom), has(Side::Top));
+                let wide = nx + (l + r) * layers;
+                wall_particles = (b + tp) * layers * wide + (l + r) * layers * ny;
+            } else {
+                // sim::setup::wall_particles: one line per wall, corners shared.
+                let spacing = self.boundary.spacing_over_dx * dx;
+                let along = |len: f32| (((len / spacing).ceil() as f64).max(1.0)) + 1.0;
+                let (w, h) = (along(hi[0] - lo[0]), along(hi[1] - lo[1]));
+                let (bt, lr) = (has(Side::Bottom) + has(Side::Top), has(Side::Left) + has(Side::Right));
+                wall_particles = bt * w + lr * (h - bt);
+            }
+        }
+        // sim::bin::CellGrid::with_reach(region, support, 2): cells of support / 2 over
+        // the region and a margin of one support on each side.
+        let cell = support / 2.0;
+        let nx = (((hi[0] - lo[0] + 2.0 * support) / cell).ceil() as f64).max(1.0);
+        let ny = (((hi[1] - lo[1] + 2.0 * support) / cell).ceil() as f64).max(1.0);
+        SceneSizes { fluid_particles, wall_particles, grid_cells: nx * ny }
+    }
+
+    /// Checks every field against its allowed range; the error names the first bad field.
+    pub fn validate(&self) -> Result<(), SceneError> {
+        let name_ok = !self.name.is_empty()
+            && self.name.len() <= 64
+            && self.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
+            && !self.name.starts_with(['.', '-']);
+        if !name_ok {
+            return Err(invalid(
+                "name",
+                format!("{:?}", self.name),
+                "must be 1 to 64 of the characters a-z, A-Z, 0-9, `-`, `_` and `.`, not starting with `.` or `-` (it names the output folder out/<name>)",
+            ));
+        }
+        check_positive("dx", self.dx)?;
+        if self.dx < MIN_DX as f32 {
+            return Err(invalid("dx", self.dx.show(), format!("must be at least {} m", fmt_num(MIN_DX))));
+        }
+        check_range("h_over_dx", self.h_over_dx, 0.5, 4.0)?;
+        check_positive("rest_density", self.rest_density)?;
+        check_range("rest_density", self.rest_density, REST_DENSITY_RANGE.0, REST_DENSITY_RANGE.1)?;
+        check_pair("gravity", self.gravity, MAX_GRAVITY, "[gx, gy] in m/s^2")?;
+        check_range("density.diffusion", self.density.diffusion, 0.0, 1.0)?;
+        check_range("eos.gamma", self.eos.gamma, 1.0, 10.0)?;
+        let (c0_lo, c0_hi) = SOUND_SPEED_RANGE;
+        if let Some(c0) = self.eos.c0 {
+            check_positive("eos.c0", c0)?;
+            check_range("eos.c0", c0, c0_lo, c0_hi)?;
+        }
+        if let Some(b) = self.eos.b {
+            check_positive("eos.b", b)?;
+        }
+        if let (Some(_), Some(b)) = (self.eos.c0, self.eos.b) {
+            return Err(invalid("eos.b", b, "give eos.c0 or eos.b, not both (they are linked by B = rho0 c0^2 / gamma)"));
+        }
+        check_range("viscosity.alpha", self.viscosity.alpha, 0.0, 100.0)?;
+        check_range("viscosity.beta", self.viscosity.beta, 0.0, 100.0)?;
+        check_range("xsph.eps", self.xsph.eps, 0.0, 1.0)?;
+        check_range("time.courant", self.time.courant, 1e-3, 2.0)?;
+        check_positive("time.end", self.time.end)?;
+        check_positive("time.output_every", self.time.output_every)?;
+        let rows = self.time.end / self.time.output_every;
+        if rows.is_nan() || rows > MAX_OUTPUT_ROWS {
+            return Err(invalid(
+                "time.output_every",
+                fmt_num(self.time.output_every),
+                format!(
+                    "gives {} probe rows over time.end = {} s; the limit is {} rows (must be at least {} s)",
+                    fmt_num(rows.ceil()),
+                    fmt_num(self.time.end),
+                    fmt_num(MAX_OUTPUT_ROWS),
+                    fmt_num(self.time.end / MAX_OUTPUT_ROWS)
+                ),
+            ));
+        }
+        match (self.time.mode, self.time.dt) {
+            (TimeStepMode::Fixed, None) => return Err(invalid("time.dt", "missing", "required when time.mode = \"fixed\" (seconds, > 0)")),
+            (_, Some(dt)) => check_positive("time.dt", dt)?,
+            _ => {}
+        }
+        let b = &self.boundary;
+        check_range("boundary.spacing_over_dx", b.spacing_over_dx, 0.05, 2.0)?;
+        let support_over_dx = self.support_over_dx();
+        check_range("boundary.r0_over_dx", b.r0_over_dx, 0.1, support_over_dx as f64)?;
+        if let Some(d) = b.strength {
+            check_positive("boundary.strength", d)?;
+            check_range("boundary.strength", d, 0.0, MAX_STRENGTH)?;
+        }
+        check_range("boundary.p1", b.p1, 1.0, 24.0)?;
+        check_range("boundary.p2", b.p2, 0.0, 24.0)?;
+        if b.p2 >= b.p1 {
+            return Err(invalid("boundary.p2", b.p2, format!("must be below boundary.p1 = {} (else the force attracts)", b.p1)));
+        }
+        let band = self.probes.band_depth;
+        if !band.iter().all(|d| d.is_finite()) || band[0] < 0.0 || band[1] <= band[0] {
+            return Err(invalid(
+                "probes.band_depth",
+                format!("{band:?}"),
+                "must be [top, bottom] depths (m, finite) with 0 <= top < bottom",
+            ));
+        }
+
+        let region_name = if self.tank.is_some() { "tank" } else { "domain" };
+        let region = match (&self.tank, &self.domain) {
+            (Some(t), _) => {
+                check_rect("tank", t.min, t.max)?;
+                if t.walls.is_empty() {
+                    return Err(invalid(
+                        "tank.walls",
+                        "[]",
+                        "list at least one of \"left\", \"right\", \"bottom\", \"top\" (or drop [tank] and give [domain])",
+                    ));
+                }
+                if let Some(d) = &self.domain {
+                    check_rect("domain", d.min, d.max)?;
+                }
+                (t.min, t.max)
+            }
+            (None, Some(d)) => {
+                check_rect("domain", d.min, d.max)?;
+                (d.min, d.max)
+            }
+            (None, None) => return Err(invalid(
+                "domain",
+                "missing",
+                "a scene without [tank] needs a [domain] with `min` = [x, y] and `max` = [x, y] (m), the region a particle must stay in",
+            )),
+        };
+        let side = ((region.1[0] - region.0[0]) as f64).min((region.1[1] - region.0[1]) as f64);
+        if self.dx as f64 > side {
+            return Err(invalid("dx", self.dx.show(), format!("must be at most the {region_name}'s smaller side, {} m", fmt_num(side))));
+        }
+
+        if self.fluid.is_empty() {
+            return Err(invalid("fluid", "[]", "needs at least 1 [[fluid]] block (shape = \"box\" or \"circle\")"));
+        }
+        let mut largest_coord = region.0.iter().chain(&region.1).fold(0.0f64, |m, c| m.max((*c as f64).abs()));
+        for (i, block) in self.fluid.iter().enumerate() {
+            let field = format!("fluid.{i}");
+            match block {
+                FluidBlock::Box { min, max, .. } => check_rect(&field, *min, *max)?,
+                FluidBlock::Circle { centre, radius, .. } => {
+                    check_pair(&format!("{field}.centre"), *centre, MAX_COORD, "[x, y] in m")?;
+                    check_positive(&format!("{field}.radius"), *radius)?;
+                    check_range(&format!("{field}.radius"), *radius, 0.0, MAX_COORD)?;
+                }
+            }
+            match block.initial() {
+                Initial::Uniform { velocity } => {
+                    check_pair(&format!("{field}.initial.velocity"), *velocity, MAX_INITIAL_SPEED, "[vx, vy] in m/s")?
+                }
+                Initial::EllipticDrop { a0 } => check_range(&format!("{field}.initial.a0"), *a0, -MAX_INITIAL_SPEED, MAX_INITIAL_SPEED)?,
+                _ => {}
+            }
+            let (lo, hi) = block.bounds();
+            let eps = 1e-4 * self.dx;
+            if lo[0] < region.0[0] - eps || lo[1] < region.0[1] - eps || hi[0] > region.1[0] + eps || hi[1] > region.1[1] + eps {
+                return Err(invalid(
+                    field,
+                    format!("spanning {lo:?}..{hi:?}"),
+                    format!("must lie inside the {region_name} {:?}..{:?}", region.0, region.1),
+                ));
+            }
+            largest_coord = lo.iter().chain(&hi).fold(largest_coord, |m, c| m.max((*c as f64).abs()));
+        }
+        if self.dx < (DX_PRECISION * largest_coord) as f32 {
+            return Err(invalid(
+                "dx",
+                self.dx.show(),
+                format!(
+                    "must be at least {} x the largest coordinate {} m, i.e. {} m, for f32 positions to resolve the spacing (or move the scene nearer the origin)",
+                    fmt_num(DX_PRECISION),
+                    fmt_num(largest_coord),
+                    fmt_num(DX_PRECISION * largest_coord)
+                ),
+            ));
+        }
+        self.check_sound_speed()?;
+
+        let sizes = self.sizes();
+        if sizes.particles().is_nan() || sizes.particles() > MAX_PARTICLES as f64 {
+            return Err(invalid(
+                "dx",
+                self.dx.show(),
+                format!(
+                    "gives {} fluid and {} wall particles; the limit is {MAX_PARTICLES} (raise dx)",
+                    fmt_num(sizes.fluid_particles),
+                    fmt_num(sizes.wall_particles)
+                ),
+            ));
+        }
+        if sizes.grid_cells.is_nan() || sizes.grid_cells > MAX_GRID_CELLS as f64 {
+            return Err(invalid(
+                region_name,
+                format!("{:?}..{:?}", region.0, region.1),
+                format!(
+                    "needs {} neighbour-grid cells of {} m; the limit is {MAX_GRID_CELLS} (shrink the region or raise dx)",
+                    fmt_num(sizes.grid_cells),
+                    fmt_num(0.5 * (support_over_dx * self.dx) as f64)
+                ),
+            ));
+        }
+
+        match self.case {
+            Case::Drop => {
+                let ok = self.fluid.len() == 1 && matches!(self.fluid[0], FluidBlock::Circle { initial: Initial::EllipticDrop { .. }, .. });
+                if !ok {
+                    return Err(invalid(
+                        "case",
+                        "\"drop\"",
+                        "needs exactly one [[fluid]] with shape = \"circle\" and initial.kind = \"elliptic-drop\"",
+                    ));
+                }
+            }
+            Case::Hydrostatic | Case::DamBreak => {
+                let ok = self.tank.as_ref().is_some_and(|t| t.walls.contains(&Side::Bottom) && t.walls.contains(&Side::Left))
+                    && self.fluid.len() == 1
+                    && matches!(self.fluid[0], FluidBlock::Box { .. });
+                if !ok {
+                    return Err(invalid(
+                        "case",
+                        format!("\"{}\"", self.case.name()),
+                        "needs a [tank] with left and bottom walls and exactly one [[fluid]] with shape = \"box\"",
+                    ));
+                }
+            }
+            Case::Custom => {}
+        }
+        Ok(())
+    }
+
+    /// The sound speed the solver will use (eos.c0, from eos.b, or 10 v_max by eq 37)
+    /// must lie in [`SOUND_SPEED_RANGE`]. A scene with no motion and neither key is left
+    /// to `SimParams::from_scene`, which says what to set.
+    fn check_sound_speed(&self) -> Result<(), SceneError> {
+        let (lo, hi) = SOUND_SPEED_RANGE;
+        let range = format!("[{}, {}] m/s", fmt_num(lo), fmt_num(hi));
+        let rho0 = self.rest_density as f64;
+        let gamma = self.eos.gamma as f64;
+        let (c0, field, how) = match (self.eos.c0, self.eos.b) {
+            (Some(_), _) => return Ok(()), // range-checked above
+            (None, Some(b)) => {
+                let b = b as f64;
+                let c0 = match self.eos.kind {
+                    EosKind::Tait => (b * gamma / rho0).sqrt(),
+                    EosKind::Linear => (b / rho0).sqrt(),
+                };
+                let per = if self.eos.kind == EosKind::Tait { rho0 / gamma } else { rho0 };
+                let allowed = format!(
+                    "gives c0 = {} m/s, outside {range}: eos.b must be in [{}, {}] Pa here",
+                    fmt_num(c0),
+                    fmt_num(per * lo * lo),
+                    fmt_num(per * hi * hi)
+                );
+                if !(lo..=hi).contains(&c0) {
+                    return Err(invalid("eos.b", (b as f32).show(), allowed));
+                }
+                return Ok(());
+            }
+            (None, None) => (10.0 * self.expected_max_speed() as f64, "eos.c0", "10 v_max (eq 37)"),
+        };
+        if c0 == 0.0 || (lo..=hi).contains(&c0) {
+            return Ok(());
+        }
+        Err(invalid(
+            field,
+            format!("missing (derived as {how} = {} m/s)", fmt_num(c0)),
+            format!(
+                "the sound speed must be in {range}: set eos.c0, or bring gravity, the fluid's height and its initial speed (v_max = {} m/s) into range",
+                fmt_num(c0 / 10.0)
+            ),
+        ))
+    }
+}
