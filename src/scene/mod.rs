@@ -206,10 +206,19 @@ pub struct TimeSection {
     pub end: f64,
     /// Default interval between probe rows, s.
     pub output_every: f64,
+    /// The blow-up guard: a run stops (a typed error, the last good state kept) when
+    /// max |rho / rho0 - 1| passes this (in summation mode, compression only: an
+    /// isolated particle's summed density is legitimately far below rho0).
+    #[serde(default = "default_max_density_error")]
+    pub max_density_error: f32,
 }
 
 fn default_courant() -> f32 {
     0.25
+}
+
+fn default_max_density_error() -> f32 {
+    0.5
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]

@@ -256,6 +256,7 @@ impl Scene {
         check_range("viscosity.beta", self.viscosity.beta, 0.0, 100.0)?;
         check_range("xsph.eps", self.xsph.eps, 0.0, 1.0)?;
         check_range("time.courant", self.time.courant, 1e-3, 2.0)?;
+        check_range("time.max_density_error", self.time.max_density_error, 1e-4, 100.0)?;
         check_positive("time.end", self.time.end)?;
         check_positive("time.output_every", self.time.output_every)?;
         let rows = self.time.end / self.time.output_every;

@@ -59,6 +59,10 @@ pub enum SimError {
     NonFinite { field: &'static str, particle: u32, step: u64, time_secs: f64 },
     #[error("the time step collapsed to {dt_secs:.3e} s at step {step}, t = {time_secs:.6} s (limit {limit:?})")]
     DtCollapsed { dt_secs: f64, limit: DtLimit, step: u64, time_secs: f64 },
+    #[error("density {error:.3} from rest (|rho/rho0 - 1|) at particle {particle}, step {step}, t = {time_secs:.6} s, past the guard's {bound} (time.max_density_error): the flow is far more compressed than weakly compressible SPH allows (try a larger B / c0, a smaller or adaptive time step)")]
+    DensityOutOfBounds { error: f32, bound: f32, particle: u32, step: u64, time_secs: f64 },
+    #[error("{count} fluid particle(s) left the domain (first: particle {particle}) at step {step}, t = {time_secs:.6} s: through a wall, or the flow diverged (try a smaller or adaptive time step, a larger B / c0)")]
+    Escaped { count: usize, particle: u32, step: u64, time_secs: f64 },
 }
 
 /// How an evaluation treats the state it reads.
@@ -338,6 +342,30 @@ impl Solver {
         time_step::cfl_limit(&f.acc, &f.drho, &f.mu_max, p.h, p.eos.c0, p.courant)
     }
 
+    /// The blow-up guard on the current state: densities against
+    /// `max_density_error`, positions against the region.
+    fn guard(&self) -> Result<(), SimError> {
+        let p = &self.params;
+        let f = &self.fluid;
+        let compression_only = p.density_mode == DensityMode::Summation;
+        let scan =
+            time_step::guard_scan(&f.pos, &f.rho, p.eos.rest_density, compression_only, p.max_density_error, (p.region_min, p.region_max));
+        if let Some(i) = scan.over_bound {
+            let e = f.rho[i] / p.eos.rest_density - 1.0;
+            return Err(SimError::DensityOutOfBounds {
+                error: if compression_only { e } else { e.abs() },
+                bound: p.max_density_error,
+                particle: f.id[i],
+                step: self.steps,
+                time_secs: self.time_secs,
+            });
+        }
+        if let Some(i) = scan.first_escaped {
+            return Err(SimError::Escaped { count: scan.escaped, particle: f.id[i], step: self.steps, time_secs: self.time_secs });
+        }
+        Ok(())
+    }
+
     fn non_finite(&self, i: usize) -> SimError {
         let f = &self.fluid;
         let field = if !f.acc[i].is_finite() {
@@ -394,6 +422,7 @@ impl Solver {
                 if let Some(i) = cfl.non_finite {
                     return Err(self.non_finite(i));
                 }
+                self.guard()?;
                 self.last_cfl = Some(cfl);
                 let f = &mut self.fluid;
                 integrate::kick(&mut f.vel, &mut f.rho, &f.acc, &[], dt);
@@ -424,6 +453,7 @@ impl Solver {
                 if let Some(i) = cfl.non_finite {
                     return Err(self.non_finite(i));
                 }
+                self.guard()?;
                 let f = &mut self.fluid;
                 let drho: &[f32] = if continuity { &f.drho } else { &[] };
                 integrate::kick(&mut f.vel, &mut f.rho, &f.acc, drho, half);

@@ -46,6 +46,9 @@ pub struct SimParams {
     pub walls: Option<LennardJones>,
     /// The scene's walls are dynamic boundary particles.
     pub dynamic_walls: bool,
+    /// The blow-up guard's bound on max |rho / rho0 - 1| (compression only in
+    /// summation mode).
+    pub max_density_error: f32,
     /// A fluid particle outside [min, max] has escaped, m.
     pub region_min: Vec2,
     pub region_max: Vec2,
@@ -111,6 +114,7 @@ impl SimParams {
             integrator: scene.time.integrator,
             walls,
             dynamic_walls,
+            max_density_error: scene.time.max_density_error,
             region_min,
             region_max,
         })
