@@ -1,0 +1,70 @@
+//! Soak (issue 6): a headless dam break for 100 000 steps on the CPU. No non-finite
+//! value, no fluid particle outside the tank, the total mass unchanged, the energy
+//! (kinetic + potential) never above its start. Reports how many particles came
+//! closer to a wall particle than half a spacing. Runs in the default test command
+//! (about a minute in release mode on two cores), so CI runs it.
+
+use glam::Vec2;
+use sphlab::scene;
+use sphlab::sim::Solver;
+
+#[test]
+fn dam_break_100k_steps_stays_bounded() {
+    let sets: Vec<String> = ["dx=1.0"].iter().map(|s| s.to_string()).collect();
+    let scene = scene::load("dam-break", &sets).unwrap();
+    let tank = scene.tank.clone().expect("the dam break has a tank");
+    let mut solver = Solver::new(&scene).unwrap();
+    let g = solver.params.gravity.expect("gravity").length() as f64;
+    let floor = tank.min[1] as f64;
+    let energy = |s: &Solver| -> (f64, f64) {
+        let f = &s.fluid;
+        let ke: f64 = f.mass.iter().zip(&f.vel).map(|(&m, v)| 0.5 * m as f64 * v.length_squared() as f64).sum();
+        let pe: f64 = f.mass.iter().zip(&f.pos).map(|(&m, p)| m as f64 * g * (p.y as f64 - floor)).sum();
+        (ke, pe)
+    };
+    let mass0 = solver.fluid.total_mass();
+    let (ke0, pe0) = energy(&solver);
+    let e0 = ke0 + pe0;
+    let walls: Vec<Vec2> = solver.walls.as_ref().expect("LJ walls").pos.clone();
+    let half = 0.5 * solver.params.dx;
+    let (lo, hi) = (solver.params.region_min, solver.params.region_max);
+    let mut close_ever = std::collections::HashSet::new();
+    let mut max_e_rel = f64::MIN;
+    const STEPS: u64 = 100_000;
+    const CHECK_EVERY: u64 = 500;
+    for step in 1..=STEPS {
+        if let Err(e) = solver.step(None) {
+            panic!("step {step}: {e}");
+        }
+        if step % CHECK_EVERY == 0 || step == STEPS {
+            let f = &solver.fluid;
+            assert!(f.pos.iter().chain(&f.vel).all(|v| v.is_finite()) && f.rho.iter().all(|r| r.is_finite()), "non-finite at step {step}");
+            let outside = f.pos.iter().filter(|p| !(p.x >= lo.x && p.y >= lo.y && p.x <= hi.x && p.y <= hi.y)).count();
+            assert_eq!(outside, 0, "{outside} fluid particles outside the tank at step {step}");
+            let mass = f.total_mass();
+            assert!((mass - mass0).abs() <= 1e-9 * mass0, "mass {mass} vs {mass0} at step {step}");
+            let (ke, pe) = energy(&solver);
+            let rel = (ke + pe - e0) / e0;
+            max_e_rel = max_e_rel.max(rel);
+            // Viscosity only takes energy away; 0.5 % of slack for the elastic energy the
+            // weakly compressible fluid stores and gives back.
+            assert!(rel <= 5e-3, "energy grew by {:.3} % at step {step} (t = {:.2} s)", 100.0 * rel, solver.time_secs());
+            for (p, id) in f.pos.iter().zip(&f.id) {
+                if walls.iter().any(|w| w.distance(*p) < half) {
+                    close_ever.insert(*id);
+                }
+            }
+        }
+    }
+    let (ke, pe) = energy(&solver);
+    println!(
+        "soak: {} particles, {STEPS} steps to t = {:.1} s; energy {:.4} of its start (max excursion {:+.3} %), KE now {:.2e} of E0; \
+         {} particle(s) came closer than dx/2 to a wall particle at a check (every {CHECK_EVERY} steps)",
+        solver.num_fluid(),
+        solver.time_secs(),
+        (ke + pe) / e0,
+        100.0 * max_e_rel,
+        ke / e0,
+        close_ever.len()
+    );
+}
