@@ -8,10 +8,34 @@ use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
 
 #[derive(Debug, Parser)]
-#[command(name = "sphlab", version, about = "A 2D weakly compressible SPH laboratory (Monaghan 1994)", arg_required_else_help = true)]
+#[command(
+    name = "sphlab",
+    version,
+    about = "A 2D weakly compressible SPH laboratory (Monaghan 1994); without a subcommand it opens the desktop app",
+    args_conflicts_with_subcommands = true
+)]
 pub struct Cli {
     #[command(subcommand)]
-    pub command: Command,
+    pub command: Option<Command>,
+    #[command(flatten)]
+    pub app: AppArgs,
+}
+
+/// The desktop app's options (`sphlab` without a subcommand).
+#[derive(Debug, Args)]
+pub struct AppArgs {
+    /// The scene to open: a built-in name (drop, hydrostatic, dam-break) or a TOML file (default: dam-break).
+    #[arg(long, value_name = "NAME|FILE")]
+    pub scene: Option<String>,
+    /// Quit after N frames.
+    #[arg(long, value_name = "N")]
+    pub frames: Option<u64>,
+    /// Save the last frame (panel included) as a PNG.
+    #[arg(long, value_name = "FILE.png")]
+    pub screenshot: Option<PathBuf>,
+    /// Run exactly N steps per frame (default: as many as fit 12 ms of the frame).
+    #[arg(long, value_name = "N")]
+    pub steps_per_frame: Option<u32>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -27,6 +51,47 @@ pub enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// Run a scene headless and draw its final state to a PNG with the app's render pass.
+    #[cfg(feature = "app")]
+    Render(RenderArgs),
+}
+
+#[cfg(feature = "app")]
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// A built-in name (drop, hydrostatic, dam-break) or a path to a TOML scene file.
+    pub scene: String,
+    /// Simulated end time, s (default: the scene's time.end).
+    #[arg(long, value_name = "SECONDS")]
+    pub end: Option<f64>,
+    /// The PNG to write.
+    #[arg(long, value_name = "FILE.png")]
+    pub out: PathBuf,
+    /// Override any scene key by its dotted path, as for `run`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Image size, px.
+    #[arg(long, value_name = "WxH", default_value = "1280x720", value_parser = parse_size)]
+    pub size: (u32, u32),
+    /// The field the particles are coloured by.
+    #[arg(long, value_enum, default_value_t = ColorBy::Pressure)]
+    pub color: ColorBy,
+}
+
+/// `--color` of `sphlab render`.
+#[cfg(feature = "app")]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum ColorBy {
+    Pressure,
+    DensityError,
+    Speed,
+}
+
+#[cfg(feature = "app")]
+fn parse_size(text: &str) -> Result<(u32, u32), String> {
+    let (w, h) = text.split_once('x').ok_or_else(|| format!("`{text}`: expected WIDTHxHEIGHT, e.g. 1280x720"))?;
+    let parse = |v: &str| v.trim().parse::<u32>().map_err(|e| format!("`{text}`: {e}"));
+    Ok((parse(w)?, parse(h)?))
 }
 
 #[derive(Debug, Args)]
@@ -62,7 +127,8 @@ pub struct RunArgs {
 }
 
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
-    match cli.command {
+    let Some(command) = cli.command else { return open_app(cli.app) };
+    match command {
         Command::Scenes => {
             for (name, text) in scene::BUILTIN_SCENES {
                 let s = scene::from_toml(name, text, &[])?;
@@ -76,7 +142,52 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Run(args) => run_command(args),
+        #[cfg(feature = "app")]
+        Command::Render(args) => render_command(args),
     }
+}
+
+#[cfg(feature = "app")]
+fn open_app(args: AppArgs) -> anyhow::Result<()> {
+    if let Some(scene) = &args.scene {
+        // Fail before a window opens on a scene that does not load.
+        scene::load(scene, &[])?;
+    }
+    if args.steps_per_frame == Some(0) {
+        bail!("--steps-per-frame 0: must be at least 1");
+    }
+    crate::app::run(crate::app::AppOptions {
+        scene: args.scene,
+        frames: args.frames,
+        screenshot: args.screenshot,
+        steps_per_frame: args.steps_per_frame,
+    })
+}
+
+#[cfg(not(feature = "app"))]
+fn open_app(_args: AppArgs) -> anyhow::Result<()> {
+    bail!("this sphlab was built without the desktop app (cargo feature `app`); give a subcommand (see `sphlab --help`)")
+}
+
+#[cfg(feature = "app")]
+fn render_command(args: RenderArgs) -> anyhow::Result<()> {
+    use crate::render::ColorField;
+    let field = match args.color {
+        ColorBy::Pressure => ColorField::Pressure,
+        ColorBy::DensityError => ColorField::DensityError,
+        ColorBy::Speed => ColorField::Speed,
+    };
+    let options = crate::app::RenderOptions {
+        scene: args.scene,
+        set: args.set,
+        end_secs: args.end,
+        out: args.out,
+        width: args.size.0,
+        height: args.size.1,
+        field,
+    };
+    println!("{}", crate::app::render_scene(&options)?);
+    Ok(())
 }
 
 fn run_command(args: RunArgs) -> anyhow::Result<()> {

@@ -4,12 +4,19 @@
 //! - [`sim`]: the CPU solver, one module per pass; no wgpu, winit or egui.
 //! - [`probe`]: probes and errors against the references, shared by all backends.
 //! - [`run`]: headless runs writing `probes.csv`, `summary.json` and VTK snapshots.
+//! - [`render`], [`ui`], [`app`]: the desktop app's render pass, panel and window.
 
+#[cfg(feature = "app")]
+pub mod app;
 pub mod cli;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod probe;
+#[cfg(feature = "app")]
+pub mod render;
 pub mod run;
 pub mod scene;
 pub mod sim;
+#[cfg(feature = "app")]
+pub mod ui;
 pub mod vtk;

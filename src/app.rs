@@ -1,0 +1,618 @@
+//! The desktop app (issue 4): a winit 0.30 window, a wgpu 30 surface, egui for the
+//! panel, and the particle render pass drawing the solver's buffers.
+//!
+//! One frame: the [`lab::Lab`] runs the steps the controller allows; egui builds the
+//! panel from the lab's readouts and returns the panel's commands, which the lab
+//! applies; then the particles (straight from the GPU solver's buffers, or uploaded
+//! from the CPU solver) and the panel are drawn into the surface texture and
+//! presented. A resize reconfigures the surface; a minimised window draws nothing; a
+//! lost surface is recreated.
+
+mod headless;
+pub mod lab;
+
+pub use headless::{render_scene, RenderOptions};
+
+use crate::gpu::GpuContext;
+use crate::render::particles::ParticleStyle;
+use crate::render::{self, ColorField, ColorRange, HostParticles, OffscreenTarget, ParticleRenderer, ParticleUniforms, View};
+use crate::ui::color_bar::color_bar_ui;
+use crate::ui::plots::probe_plots_ui;
+use crate::ui::{Panel, RangeMode, Readouts, StepsPerFrame, UiCommand};
+use anyhow::{anyhow, Context as _};
+use glam::Vec2;
+use lab::Lab;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+use winit::application::ApplicationHandler;
+use winit::event::WindowEvent;
+use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
+use winit::window::{Window, WindowId};
+
+/// What `sphlab` without a subcommand was asked for.
+#[derive(Debug, Clone, Default)]
+pub struct AppOptions {
+    /// The scene to open: a built-in name or a path (default: the dam break).
+    pub scene: Option<String>,
+    /// Quit after this many frames.
+    pub frames: Option<u64>,
+    /// Save the last frame (panel included) as this PNG.
+    pub screenshot: Option<PathBuf>,
+    /// A fixed number of steps per frame instead of the frame budget.
+    pub steps_per_frame: Option<u32>,
+}
+
+/// The scene the app opens without `--scene`.
+pub const DEFAULT_SCENE: &str = "dam-break";
+
+/// Opens the window and runs until it is closed (or `--frames` frames are drawn).
+pub fn run(options: AppOptions) -> anyhow::Result<()> {
+    let event_loop = EventLoop::new().map_err(|e| {
+        anyhow!("cannot open a window: {e} (no display? the headless commands still work: `sphlab run SCENE`, `sphlab render SCENE`)")
+    })?;
+    event_loop.set_control_flow(ControlFlow::Poll);
+    let mut app = App { options, state: None, error: None };
+    event_loop.run_app(&mut app).context("the window's event loop failed")?;
+    match app.error {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+struct App {
+    options: AppOptions,
+    state: Option<WindowState>,
+    /// The error that closed the app.
+    error: Option<anyhow::Error>,
+}
+
+impl ApplicationHandler for App {
+    fn resumed(&mut self, event_loop: &ActiveEventLoop) {
+        if self.state.is_some() {
+            return;
+        }
+        match WindowState::new(event_loop, &self.options) {
+            Ok(s) => self.state = Some(s),
+            Err(e) => {
+                self.error = Some(e);
+                event_loop.exit();
+            }
+        }
+    }
+
+    fn window_event(&mut self, event_loop: &ActiveEventLoop, _id: WindowId, event: WindowEvent) {
+        let Some(state) = self.state.as_mut() else { return };
+        let response = state.egui_state.on_window_event(&state.window, &event);
+        match event {
+            WindowEvent::CloseRequested => {
+                if let (Some(path), None) = (self.options.screenshot.clone(), self.options.frames) {
+                    // The last frame is the one on screen now: draw it once more, offscreen.
+                    state.lab.paused = true;
+                    if let Err(e) = state.frame(false, Some(path)) {
+                        self.error = Some(e);
+                    }
+                }
+                event_loop.exit();
+            }
+            WindowEvent::Resized(size) => state.resize(size.width, size.height),
+            WindowEvent::Occluded(occluded) => state.occluded = occluded,
+            WindowEvent::RedrawRequested => {
+                let last_frame = self.options.frames.is_some_and(|n| state.frames + 1 >= n);
+                let screenshot = if last_frame { self.options.screenshot.clone() } else { state.screenshot_request.take() };
+                if let Err(e) = state.frame(true, screenshot) {
+                    self.error = Some(e);
+                    event_loop.exit();
+                    return;
+                }
+                if self.options.frames.is_some_and(|n| state.frames >= n) {
+                    event_loop.exit();
+                }
+            }
+            _ => {}
+        }
+        if response.repaint {
+            state.window.request_redraw();
+        }
+    }
+
+    fn about_to_wait(&mut self, event_loop: &ActiveEventLoop) {
+        if let Some(state) = self.state.as_ref() {
+            if state.drawable() {
+                event_loop.set_control_flow(ControlFlow::Poll);
+                state.window.request_redraw();
+            } else {
+                // Minimised: nothing to draw and nothing runs until it comes back.
+                event_loop.set_control_flow(ControlFlow::Wait);
+            }
+        }
+    }
+}
+
+/// Everything that lives as long as the window.
+struct WindowState {
+    window: Arc<Window>,
+    instance: wgpu::Instance,
+    surface: wgpu::Surface<'static>,
+    config: wgpu::SurfaceConfiguration,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    adapter_text: String,
+    particles: ParticleRenderer,
+    egui_ctx: egui::Context,
+    egui_state: egui_winit::State,
+    egui_renderer: egui_wgpu::Renderer,
+    host_fluid: HostParticles,
+    host_walls: HostParticles,
+    walls_generation: u64,
+    lab: Lab,
+    panel: Panel,
+    view: View,
+    /// The area the particles are drawn in: physical pixels (min x, min y, width, height).
+    viewport_px: [f32; 4],
+    frames: u64,
+    last_frame: Instant,
+    frame_millis: f32,
+    occluded: bool,
+    /// The surface said suboptimal: configure it after this frame is presented.
+    reconfigure: bool,
+    screenshot_request: Option<PathBuf>,
+    /// Validation errors wgpu reported outside an error scope (shown, not a crash).
+    gpu_errors: Arc<Mutex<Option<String>>>,
+}
+
+/// The surface format: an sRGB one where offered (the shaders write linear values).
+fn pick_format(caps: &wgpu::SurfaceCapabilities) -> Option<wgpu::TextureFormat> {
+    let readable = caps.formats.iter().copied().filter(|f| render::is_readable_format(*f));
+    readable.clone().find(|f| f.is_srgb()).or_else(|| readable.clone().next()).or_else(|| caps.formats.first().copied())
+}
+
+impl WindowState {
+    fn new(event_loop: &ActiveEventLoop, options: &AppOptions) -> anyhow::Result<Self> {
+        let attributes = Window::default_attributes()
+            .with_title("sphlab: a 2D SPH fluid lab")
+            .with_inner_size(winit::dpi::LogicalSize::new(1480.0, 860.0));
+        let window = Arc::new(event_loop.create_window(attributes).context("creating the window")?);
+        let instance =
+            wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(event_loop.owned_display_handle())));
+        let surface = instance.create_surface(window.clone()).context("creating a drawing surface for the window")?;
+        let adapter = pollster::block_on(instance.request_adapter(&wgpu::RequestAdapterOptions {
+            power_preference: wgpu::PowerPreference::HighPerformance,
+            force_fallback_adapter: false,
+            compatible_surface: Some(&surface),
+            ..Default::default()
+        }))
+        .map_err(|e| anyhow!("no graphics adapter can draw to this window ({e}); the headless commands still work: `sphlab run SCENE`"))?;
+        let adapter_info = adapter.get_info();
+        let computes = adapter.get_downlevel_capabilities().flags.contains(wgpu::DownlevelFlags::COMPUTE_SHADERS);
+        // The solver's limits (large storage buffers) where the adapter has compute; a
+        // drawing-only device otherwise.
+        let limits = if computes {
+            GpuContext::limits_for(&adapter)
+        } else {
+            wgpu::Limits::downlevel_webgl2_defaults().using_resolution(adapter.limits())
+        };
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("sphlab.device"),
+            required_limits: limits,
+            ..Default::default()
+        }))
+        .context("the adapter refused a device")?;
+        let gpu_errors = Arc::new(Mutex::new(None));
+        {
+            let errors = gpu_errors.clone();
+            device.on_uncaptured_error(Arc::new(move |e: wgpu::Error| {
+                eprintln!("wgpu error: {e}");
+                if let Ok(mut slot) = errors.lock() {
+                    *slot = Some(e.to_string());
+                }
+            }));
+        }
+        let caps = surface.get_capabilities(&adapter);
+        let format = pick_format(&caps).ok_or_else(|| anyhow!("the window's surface offers no texture format"))?;
+        let size = window.inner_size();
+        let config = wgpu::SurfaceConfiguration {
+            usage: wgpu::TextureUsages::RENDER_ATTACHMENT,
+            format,
+            width: size.width.max(1),
+            height: size.height.max(1),
+            present_mode: wgpu::PresentMode::AutoVsync,
+            desired_maximum_frame_latency: 2,
+            alpha_mode: caps.alpha_modes.first().copied().unwrap_or(wgpu::CompositeAlphaMode::Auto),
+            view_formats: vec![],
+            color_space: wgpu::SurfaceColorSpace::Auto,
+        };
+        surface.configure(&device, &config);
+
+        let ctx = computes.then(|| GpuContext::from_device(device.clone(), queue.clone(), adapter_info.clone()));
+        let source = options.scene.clone().unwrap_or_else(|| DEFAULT_SCENE.to_string());
+        let mut lab = Lab::new(&source, ctx)?;
+        if let Some(n) = options.steps_per_frame {
+            lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(n)));
+        }
+        let mut choices: Vec<String> = crate::scene::BUILTIN_SCENES.iter().map(|(n, _)| n.to_string()).collect();
+        if !choices.contains(&source) {
+            choices.push(source.clone());
+        }
+        let mut panel = Panel::new(choices, source, lab.scene(), lab.params());
+        panel.steps_per_frame = lab.controller.mode;
+        let view = scene_view(&lab);
+
+        let egui_ctx = egui::Context::default();
+        crate::ui::install_fonts(&egui_ctx);
+        let max_texture_side = device.limits().max_texture_dimension_2d as usize;
+        let egui_state = egui_winit::State::new(
+            egui_ctx.clone(),
+            egui::ViewportId::ROOT,
+            &window,
+            Some(window.scale_factor() as f32),
+            window.theme(),
+            Some(max_texture_side),
+        );
+        let egui_renderer = egui_wgpu::Renderer::new(&device, format, egui_wgpu::RendererOptions::default());
+        let particles = ParticleRenderer::new(&device, format);
+        let adapter_text = format!("{} ({:?}, {:?})", adapter_info.name, adapter_info.backend, adapter_info.device_type);
+        Ok(Self {
+            host_fluid: HostParticles::new(&device),
+            host_walls: HostParticles::new(&device),
+            walls_generation: u64::MAX,
+            window,
+            instance,
+            surface,
+            config,
+            device,
+            queue,
+            adapter_text,
+            particles,
+            egui_ctx,
+            egui_state,
+            egui_renderer,
+            lab,
+            panel,
+            view,
+            viewport_px: [0.0, 0.0, size.width as f32, size.height as f32],
+            frames: 0,
+            last_frame: Instant::now(),
+            frame_millis: 0.0,
+            occluded: false,
+            reconfigure: false,
+            screenshot_request: None,
+            gpu_errors,
+        })
+    }
+
+    fn drawable(&self) -> bool {
+        self.config.width > 0 && self.config.height > 0 && !self.occluded && self.window.is_minimized() != Some(true)
+    }
+
+    fn resize(&mut self, width: u32, height: u32) {
+        if width == 0 || height == 0 {
+            // Minimised (Windows reports 0 x 0): keep the old configuration until it returns.
+            return;
+        }
+        self.config.width = width;
+        self.config.height = height;
+        self.surface.configure(&self.device, &self.config);
+    }
+
+    /// The readouts the panel shows.
+    fn readouts(&mut self) -> Readouts {
+        let lab = &mut self.lab;
+        let n = lab.num_fluid();
+        let range = color_range(lab, &self.panel);
+        let gpu_error = self.gpu_errors.lock().ok().and_then(|e| e.clone());
+        Readouts {
+            scene_name: lab.source().to_string(),
+            case: lab.scene().case,
+            description: lab.scene().description.clone(),
+            backend: if lab.on_gpu() { "GPU".into() } else { "CPU".into() },
+            backend_note: lab.cpu_reason().map(str::to_string),
+            adapter: self.adapter_text.clone(),
+            particles: n,
+            wall_particles: lab.wall_positions().len(),
+            sim_time_secs: lab.time_secs(),
+            steps: lab.steps(),
+            steps_per_sec: lab.steps_per_sec(),
+            particle_steps_per_sec: lab.steps_per_sec() * n as f64,
+            frame_millis: self.frame_millis,
+            steps_last_frame: lab.steps_last_frame(),
+            time_step: lab.time_step(),
+            max_density_error: lab.max_density_error(),
+            paused: lab.paused,
+            blow_up: lab.blow_up.clone(),
+            message: gpu_error.map(|e| format!("GPU error: {e}")).or_else(|| lab.message.clone()),
+            color_range: range,
+            running_reset: Some(lab.reset_settings()),
+            eos: Some(lab.params().eos),
+            particles_at_dx: Some(lab.particles_at_dx()),
+        }
+    }
+
+    /// One frame: steps, panel, commands, drawing. With `to_surface` it is presented;
+    /// with `screenshot` the same frame is also drawn offscreen and saved as PNG.
+    fn frame(&mut self, to_surface: bool, screenshot: Option<PathBuf>) -> anyhow::Result<()> {
+        if to_surface && !self.drawable() {
+            return Ok(());
+        }
+        let now = Instant::now();
+        self.frame_millis = 0.9 * self.frame_millis + 0.1 * (now - self.last_frame).as_secs_f32() * 1e3;
+        self.last_frame = now;
+        self.lab.frame();
+
+        // The panel, from this frame's readouts.
+        let readouts = self.readouts();
+        let raw_input = self.egui_state.take_egui_input(&self.window);
+        let mut central_rect = egui::Rect::NOTHING;
+        let range = readouts.color_range;
+        let full_output = {
+            let (panel, lab, view) = (&mut self.panel, &self.lab, &mut self.view);
+            let viewport_px = self.viewport_px;
+            self.egui_ctx.run_ui(raw_input, |ui| {
+                egui::Panel::left("controls").resizable(true).default_size(340.0).show(ui, |ui| panel.ui(ui, &readouts));
+                egui::Panel::right("plots").resizable(true).default_size(400.0).show(ui, |ui| {
+                    ui.heading("Against the reference");
+                    egui::ScrollArea::vertical().show(ui, |ui| probe_plots_ui(ui, &lab.history));
+                });
+                egui::CentralPanel::no_frame().show(ui, |ui| {
+                    central_rect = ui.max_rect();
+                    scene_area_ui(ui, panel, lab, view, viewport_px, range);
+                });
+            })
+        };
+        self.egui_state.handle_platform_output(&self.window, full_output.platform_output);
+        let ppp = full_output.pixels_per_point;
+        if central_rect.is_positive() {
+            self.viewport_px =
+                [central_rect.min.x * ppp, central_rect.min.y * ppp, central_rect.width() * ppp, central_rect.height() * ppp];
+        }
+
+        // The panel's commands.
+        for command in self.panel.take_commands() {
+            match command {
+                UiCommand::Screenshot => self.screenshot_request = Some(screenshot_path(self.lab.source())),
+                UiCommand::FitView => self.view.reset(),
+                command => {
+                    if self.lab.apply(command) {
+                        self.panel.show_scene(self.lab.source(), self.lab.scene(), self.lab.params());
+                        self.view = scene_view(&self.lab);
+                    }
+                }
+            }
+        }
+
+        // The particles to draw.
+        if self.walls_generation != self.lab.generation {
+            self.host_walls.upload(&self.device, &self.queue, self.lab.wall_positions(), &[], &[]);
+            self.walls_generation = self.lab.generation;
+        }
+        if let Some((pos, vel, rho)) = self.lab.host_fluid() {
+            // The CPU solver's state: uploaded every frame (the GPU solver's never is).
+            self.host_fluid.upload(&self.device, &self.queue, pos, vel, rho);
+        }
+        let (fluid_radius, wall_radius) = self.lab.particle_radii();
+        let style = ParticleStyle {
+            field: self.panel.display.field,
+            range: color_range(&mut self.lab, &self.panel).unwrap_or(ColorRange { min: 0.0, max: 1.0 }),
+            eos: self.lab.params().eos,
+            fluid_radius,
+            wall_radius,
+        };
+        let [vx, vy, vw, vh] = self.viewport_px;
+        let uniforms = ParticleUniforms::new(&style, &self.view, [vw.max(1.0), vh.max(1.0)], self.config.format);
+        self.particles.prepare(&self.queue, &uniforms);
+
+        let screen = egui_wgpu::ScreenDescriptor { size_in_pixels: [self.config.width, self.config.height], pixels_per_point: ppp };
+        let primitives = self.egui_ctx.tessellate(full_output.shapes, ppp);
+        for (id, deltas) in &full_output.textures_delta.set {
+            for delta in deltas {
+                self.egui_renderer.update_texture(&self.device, &self.queue, *id, delta);
+            }
+        }
+        let mut encoder = self.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("app.frame") });
+        let extra = self.egui_renderer.update_buffers(&self.device, &self.queue, &mut encoder, &primitives, &screen);
+
+        let surface_texture = if to_surface { self.acquire() } else { None };
+        let offscreen =
+            screenshot.as_ref().map(|_| OffscreenTarget::new(&self.device, self.config.width, self.config.height, self.config.format));
+        let mut targets: Vec<&wgpu::TextureView> = Vec::new();
+        let surface_view = surface_texture.as_ref().map(|t| t.texture.create_view(&wgpu::TextureViewDescriptor::default()));
+        targets.extend(surface_view.as_ref());
+        targets.extend(offscreen.as_ref().map(|o| &o.view));
+        let fluid = self.lab.gpu_fluid().or_else(|| self.lab.host_fluid().map(|_| self.host_fluid.fluid()));
+        let walls = (!self.host_walls.is_empty()).then(|| self.host_walls.walls());
+        for target in targets {
+            let mut pass = encoder
+                .begin_render_pass(&wgpu::RenderPassDescriptor {
+                    label: Some("app.frame"),
+                    color_attachments: &[Some(wgpu::RenderPassColorAttachment {
+                        view: target,
+                        depth_slice: None,
+                        resolve_target: None,
+                        ops: wgpu::Operations {
+                            load: wgpu::LoadOp::Clear(render::clear_color(self.config.format)),
+                            store: wgpu::StoreOp::Store,
+                        },
+                    })],
+                    depth_stencil_attachment: None,
+                    timestamp_writes: None,
+                    occlusion_query_set: None,
+                    multiview_mask: None,
+                })
+                .forget_lifetime();
+            if vw >= 1.0 && vh >= 1.0 {
+                pass.set_viewport(vx, vy, vw, vh, 0.0, 1.0);
+                self.particles.draw(&mut pass, fluid, walls);
+            }
+            self.egui_renderer.render(&mut pass, &primitives, &screen);
+        }
+        self.queue.submit(extra.into_iter().chain([encoder.finish()]));
+        if let Some(t) = surface_texture {
+            self.window.pre_present_notify();
+            self.queue.present(t);
+        }
+        if std::mem::take(&mut self.reconfigure) {
+            self.surface.configure(&self.device, &self.config);
+        }
+        for id in &full_output.textures_delta.free {
+            self.egui_renderer.free_texture(id);
+        }
+        self.frames += 1;
+        if let (Some(path), Some(target)) = (screenshot, offscreen) {
+            let rgba = target.read_rgba(&self.device, &self.queue)?;
+            render::save_png(&path, target.width, target.height, &rgba)?;
+            println!("wrote {}", path.display());
+            self.lab.message = Some(format!("screenshot saved: {}", path.display()));
+        }
+        Ok(())
+    }
+
+    /// The surface's next texture; None (the frame is skipped) when it cannot be had
+    /// now. An outdated surface is reconfigured and a lost one recreated.
+    fn acquire(&mut self) -> Option<wgpu::SurfaceTexture> {
+        match self.surface.get_current_texture() {
+            wgpu::CurrentSurfaceTexture::Success(t) => Some(t),
+            wgpu::CurrentSurfaceTexture::Suboptimal(t) => {
+                // Draw this one; configure for the next, once it is presented.
+                self.reconfigure = true;
+                Some(t)
+            }
+            wgpu::CurrentSurfaceTexture::Timeout | wgpu::CurrentSurfaceTexture::Occluded => None,
+            wgpu::CurrentSurfaceTexture::Outdated => {
+                let size = self.window.inner_size();
+                self.resize(size.width, size.height);
+                None
+            }
+            wgpu::CurrentSurfaceTexture::Lost => {
+                match self.instance.create_surface(self.window.clone()) {
+                    Ok(surface) => {
+                        self.surface = surface;
+                        self.surface.configure(&self.device, &self.config);
+                    }
+                    Err(e) => eprintln!("the window's surface was lost and could not be recreated: {e}"),
+                }
+                None
+            }
+            wgpu::CurrentSurfaceTexture::Validation => None,
+        }
+    }
+}
+
+/// The colour range in use: the locked one, or the auto range of the latest data.
+fn color_range(lab: &mut Lab, panel: &Panel) -> Option<ColorRange> {
+    match panel.display.range {
+        RangeMode::Locked(r) => Some(r),
+        RangeMode::Auto => lab.auto_color_range(panel.display.field),
+    }
+}
+
+/// The view that fits the lab's scene.
+fn scene_view(lab: &Lab) -> View {
+    View::for_scene(lab.params(), lab.fluid_positions(), lab.wall_positions(), lab.scene().tank.is_some())
+}
+
+/// `sphlab-SCENE-SECONDS.png` in the current folder (F12 and the panel's button).
+fn screenshot_path(scene: &str) -> PathBuf {
+    let stem = std::path::Path::new(scene).file_stem().map_or_else(|| scene.to_string(), |s| s.to_string_lossy().into_owned());
+    let secs = std::time::SystemTime::now().duration_since(std::time::UNIX_EPOCH).map_or(0, |d| d.as_secs());
+    PathBuf::from(format!("sphlab-{stem}-{secs}.png"))
+}
+
+/// The scene area: mouse pan and zoom, keyboard shortcuts, the drop's exact ellipse
+/// and the colour bar over the particles (drawn beneath by the render pass).
+fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut View, viewport_px: [f32; 4], range: Option<ColorRange>) {
+    let rect = ui.max_rect();
+    let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
+    let ppp = ui.ctx().pixels_per_point();
+    let size_px = [viewport_px[2].max(1.0), viewport_px[3].max(1.0)];
+    if response.dragged() {
+        let d = response.drag_delta() * ppp;
+        view.pan_by_pixels(Vec2::new(d.x, d.y), size_px);
+    }
+    if let Some(hover) = response.hover_pos() {
+        let scroll = ui.input(|i| i.smooth_scroll_delta.y);
+        let zoom = ui.input(|i| i.zoom_delta());
+        let factor = (scroll * 0.0025).exp() * zoom;
+        if factor != 1.0 {
+            let cursor = (hover - rect.min) * ppp;
+            view.zoom_about(Vec2::new(cursor.x, cursor.y), factor, size_px);
+        }
+    }
+    if response.double_clicked() {
+        view.reset();
+    }
+    if !ui.ctx().egui_wants_keyboard_input() {
+        let pressed = |key| ui.input(|i| i.key_pressed(key));
+        if pressed(egui::Key::Space) {
+            panel.send(UiCommand::SetPaused(!lab.paused));
+        }
+        if pressed(egui::Key::S) {
+            panel.send(UiCommand::Step);
+        }
+        if pressed(egui::Key::R) {
+            panel.request_reset();
+        }
+        if pressed(egui::Key::F) {
+            panel.send(UiCommand::FitView);
+        }
+    }
+    if ui.input(|i| i.key_pressed(egui::Key::F12)) {
+        panel.send(UiCommand::Screenshot);
+    }
+    let to_points = |world: Vec2| {
+        let s = view.world_to_screen(world, size_px);
+        rect.min + egui::vec2(s.x, s.y) / ppp
+    };
+    if panel.display.exact_overlay {
+        if let Some((a, b, centre)) = lab.exact_ellipse() {
+            let points: Vec<egui::Pos2> = (0..=96)
+                .map(|i| {
+                    let th = i as f32 / 96.0 * std::f32::consts::TAU;
+                    to_points(centre + Vec2::new(a * th.cos(), b * th.sin()))
+                })
+                .collect();
+            ui.painter_at(rect).add(egui::Shape::line(points, egui::Stroke::new(1.5, egui::Color32::WHITE)));
+            ui.painter_at(rect).text(
+                to_points(centre + Vec2::new(0.0, b)) + egui::vec2(6.0, -6.0),
+                egui::Align2::LEFT_BOTTOM,
+                "exact ellipse",
+                egui::FontId::proportional(12.0),
+                egui::Color32::WHITE,
+            );
+        }
+    }
+    if let Some(range) = range {
+        let locked = matches!(panel.display.range, RangeMode::Locked(_));
+        let field: ColorField = panel.display.field;
+        egui::Area::new(egui::Id::unique("sphlab.color_bar"))
+            .fixed_pos(rect.left_top() + egui::vec2(12.0, 12.0))
+            .pivot(egui::Align2::LEFT_TOP)
+            .interactable(false)
+            .show(ui.ctx(), |ui| {
+                egui::Frame::popup(ui.style()).show(ui, |ui| {
+                    ui.set_width(300.0);
+                    color_bar_ui(ui, field, range, locked);
+                })
+            });
+    }
+    let status = match (&lab.blow_up, lab.paused) {
+        (Some(_), _) => Some(("paused by the blow-up guard (see the panel)", ui.visuals().error_fg_color)),
+        (None, true) => Some(("paused", ui.visuals().warn_fg_color)),
+        _ => None,
+    };
+    if let Some((text, color)) = status {
+        ui.painter_at(rect).text(
+            rect.center_top() + egui::vec2(0.0, 10.0),
+            egui::Align2::CENTER_TOP,
+            text,
+            egui::FontId::proportional(16.0),
+            color,
+        );
+    }
+    ui.painter_at(rect).text(
+        rect.right_top() + egui::vec2(-10.0, 10.0),
+        egui::Align2::RIGHT_TOP,
+        format!("t = {:.4} s", lab.time_secs()),
+        egui::FontId::monospace(14.0),
+        ui.visuals().text_color(),
+    );
+}

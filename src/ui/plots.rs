@@ -1,0 +1,225 @@
+//! Live plots of the scene's probes against their reference: the drop's
+//! semi-axes against the exact ODE with the running error, the hydrostatic band
+//! pressure against rho0 g depth, the dam-break front against Martin & Moyce (1952).
+//!
+//! The probes need the particle data on the host. The GPU solver's state stays on the
+//! GPU (it is drawn from there), so the app reads it back every few frames, not every
+//! frame, and appends one row here each time (see `app::lab::PROBE_EVERY_FRAMES`).
+
+use super::line_plot::{line_plot, Series, Style};
+use crate::scene::reference::{interpolate, MARTIN_MOYCE_N2_2};
+use crate::scene::Case;
+use egui::Color32;
+
+/// Probe rows recorded during a run: `[t, probes...]` in the order of `names`
+/// (`probe::Probes::names`).
+#[derive(Debug, Clone, Default)]
+pub struct ProbeHistory {
+    pub case: Case,
+    pub names: Vec<&'static str>,
+    pub rows: Vec<Vec<f64>>,
+}
+
+/// Colours of the simulated and the reference series.
+const SIM_COLOR: Color32 = Color32::from_rgb(90, 170, 255);
+const SIM_COLOR_2: Color32 = Color32::from_rgb(255, 170, 60);
+const REF_COLOR: Color32 = Color32::from_rgb(230, 230, 230);
+const WARN_COLOR: Color32 = Color32::from_rgb(220, 90, 90);
+
+impl ProbeHistory {
+    pub fn new(case: Case, names: Vec<&'static str>) -> Self {
+        Self { case, names, rows: Vec::new() }
+    }
+
+    /// Appends a row measured at `t_secs` (values in the order of `names`). A row at
+    /// or before the last one's time (after a restore) drops the rows it replaces.
+    pub fn push(&mut self, t_secs: f64, values: &[f64]) {
+        debug_assert_eq!(values.len(), self.names.len());
+        while self.rows.last().is_some_and(|r| r[0] >= t_secs) {
+            self.rows.pop();
+        }
+        let mut row = Vec::with_capacity(values.len() + 1);
+        row.push(t_secs);
+        row.extend_from_slice(values);
+        self.rows.push(row);
+    }
+
+    /// Keeps the rows up to `t_secs` (a restored state's time).
+    pub fn truncate_after(&mut self, t_secs: f64) {
+        self.rows.retain(|r| r[0] <= t_secs);
+    }
+
+    fn column(&self, name: &str) -> Option<usize> {
+        self.names.iter().position(|n| *n == name).map(|i| i + 1)
+    }
+
+    /// (x, y) pairs of two columns ("t" is the time), y scaled by `scale`.
+    pub fn pairs(&self, x: &str, y: &str, scale: f64) -> Vec<[f64; 2]> {
+        let xi = if x == "t" { Some(0) } else { self.column(x) };
+        match (xi, self.column(y)) {
+            (Some(xi), Some(yi)) => self.rows.iter().map(|r| [r[xi], r[yi] * scale]).collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// The latest value of a probe.
+    pub fn last(&self, name: &str) -> Option<f64> {
+        let c = self.column(name)?;
+        self.rows.last().map(|r| r[c])
+    }
+
+    /// The relative error (sim - ref) / ref of two columns at the last row and its
+    /// largest magnitude over all rows.
+    pub fn relative_error(&self, sim: &str, reference: &str) -> Option<(f64, f64)> {
+        let (s, r) = (self.column(sim)?, self.column(reference)?);
+        let rel = |row: &Vec<f64>| if row[r] != 0.0 { (row[s] - row[r]) / row[r] } else { 0.0 };
+        let last = rel(self.rows.last()?);
+        let max = self.rows.iter().map(|row| rel(row).abs()).fold(0.0, f64::max);
+        Some((last, max))
+    }
+
+    /// Dam break: rms of Z_sim - Z_exp over the Martin & Moyce points the run has
+    /// covered, and how many (the run's `front_rms_err`, so far).
+    pub fn dam_front_rms(&self) -> Option<(f64, usize)> {
+        let table: Vec<(f64, f64)> = self.pairs("T", "front_over_width", 1.0).into_iter().map(|[t, z]| (t, z)).collect();
+        let diffs: Vec<f64> = MARTIN_MOYCE_N2_2.iter().filter_map(|&(te, ze)| interpolate(&table, te).map(|zs| zs - ze)).collect();
+        (!diffs.is_empty()).then(|| ((diffs.iter().map(|d| d * d).sum::<f64>() / diffs.len() as f64).sqrt(), diffs.len()))
+    }
+}
+
+/// The plots for the scene's case, stacked.
+pub fn probe_plots_ui(ui: &mut egui::Ui, history: &ProbeHistory) {
+    let height = 190.0;
+    match history.case {
+        Case::Drop => drop_plots_ui(ui, history, height),
+        Case::Hydrostatic => hydrostatic_plot_ui(ui, history, height),
+        Case::DamBreak => dam_break_plot_ui(ui, history, height),
+        Case::Custom => {
+            ui.label("A custom scene has no reference answer: its common probes are below.");
+        }
+    }
+    ui.add_space(6.0);
+    ui.label("max |rho/rho0 - 1| against WCSPH's 1 % target");
+    let t_end = history.rows.last().map_or(1.0, |r| r[0]);
+    line_plot(
+        ui,
+        0.7 * height,
+        "t (s)",
+        "%",
+        &[
+            Series::new("max density error", history.pairs("t", "max_density_error", 100.0), SIM_COLOR, Style::Solid),
+            Series::new("1 %", vec![[0.0, 1.0], [t_end, 1.0]], WARN_COLOR, Style::Dashed),
+        ],
+    );
+}
+
+/// Times in ms, for the drop's millisecond run.
+fn in_ms(v: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
+    v.into_iter().map(|[t, y]| [t * 1e3, y]).collect()
+}
+
+fn drop_plots_ui(ui: &mut egui::Ui, h: &ProbeHistory, height: f32) {
+    ui.strong("Elliptical drop: semi-axes against the exact ODE");
+    if let (Some((b_now, b_max)), Some((a_now, a_max))) =
+        (h.relative_error("semi_major", "semi_major_exact"), h.relative_error("semi_minor", "semi_minor_exact"))
+    {
+        ui.label(format!(
+            "b error now {:+.3} % (max {:.3} %); a error now {:+.3} % (max {:.3} %)",
+            100.0 * b_now,
+            100.0 * b_max,
+            100.0 * a_now,
+            100.0 * a_max
+        ));
+    }
+    line_plot(
+        ui,
+        height,
+        "t (ms)",
+        "m",
+        &[
+            Series::new("b (SPH)", in_ms(h.pairs("t", "semi_major", 1.0)), SIM_COLOR, Style::Solid),
+            Series::new("a (SPH)", in_ms(h.pairs("t", "semi_minor", 1.0)), SIM_COLOR_2, Style::Solid),
+            Series::new("exact ODE", in_ms(h.pairs("t", "semi_major_exact", 1.0)), REF_COLOR, Style::Dashed),
+            Series::new("", in_ms(h.pairs("t", "semi_minor_exact", 1.0)), REF_COLOR, Style::Dashed),
+        ],
+    );
+    ui.label("centre pressure against the exact p_c");
+    line_plot(
+        ui,
+        0.7 * height,
+        "t (ms)",
+        "MPa",
+        &[
+            Series::new("p_c (SPH)", in_ms(h.pairs("t", "centre_pressure", 1e-6)), SIM_COLOR, Style::Solid),
+            Series::new("exact", in_ms(h.pairs("t", "centre_pressure_exact", 1e-6)), REF_COLOR, Style::Dashed),
+        ],
+    );
+}
+
+fn hydrostatic_plot_ui(ui: &mut egui::Ui, h: &ProbeHistory, height: f32) {
+    ui.strong("Hydrostatic column: band pressure against rho0 g depth");
+    if let Some((now, _)) = h.relative_error("band_pressure", "band_pressure_ref") {
+        ui.label(format!("band pressure error now {:+.2} %", 100.0 * now));
+    }
+    line_plot(
+        ui,
+        height,
+        "t (s)",
+        "kPa",
+        &[
+            Series::new("band pressure (SPH)", h.pairs("t", "band_pressure", 1e-3), SIM_COLOR, Style::Solid),
+            Series::new("rho0 g depth", h.pairs("t", "band_pressure_ref", 1e-3), REF_COLOR, Style::Dashed),
+        ],
+    );
+}
+
+fn dam_break_plot_ui(ui: &mut egui::Ui, h: &ProbeHistory, height: f32) {
+    ui.strong("Dam break: surge front against Martin & Moyce (1952)");
+    match h.dam_front_rms() {
+        Some((rms, n)) => ui.label(format!("rms(Z - Z_exp) = {rms:.3} over {n} of {} points", MARTIN_MOYCE_N2_2.len())),
+        None => ui.label("Z = x/a against T = t sqrt(2g/a); the first point is at T = 0.83"),
+    };
+    let experiment: Vec<[f64; 2]> = MARTIN_MOYCE_N2_2.iter().map(|&(t, z)| [t, z]).collect();
+    line_plot(
+        ui,
+        height,
+        "T = t sqrt(2g/a)",
+        "Z = front/a",
+        &[
+            Series::new("SPH", h.pairs("T", "front_over_width", 1.0), SIM_COLOR, Style::Solid),
+            Series::new("Martin & Moyce", experiment, REF_COLOR, Style::Markers(4.0)),
+        ],
+    );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn history_keeps_time_order_after_a_restore() {
+        let mut h = ProbeHistory::new(Case::Hydrostatic, vec!["band_pressure", "band_pressure_ref"]);
+        for i in 0..5 {
+            h.push(i as f64, &[100.0 + i as f64, 100.0]);
+        }
+        h.push(2.5, &[1.0, 100.0]);
+        let t: Vec<f64> = h.rows.iter().map(|r| r[0]).collect();
+        assert_eq!(t, vec![0.0, 1.0, 2.0, 2.5]);
+        let (now, max) = h.relative_error("band_pressure", "band_pressure_ref").expect("error");
+        assert!((now + 0.99).abs() < 1e-12 && (max - 0.99).abs() < 1e-12);
+    }
+
+    #[test]
+    fn dam_front_rms_compares_the_covered_points() {
+        let mut h = ProbeHistory::new(Case::DamBreak, vec!["T", "front_over_width"]);
+        assert!(h.dam_front_rms().is_none());
+        // The experiment plus 0.1 from T = 0.832 to 1.219: its first two points covered.
+        for t in [0.832, 1.0, 1.219] {
+            let z = interpolate(&MARTIN_MOYCE_N2_2, t).expect("inside the table") + 0.1;
+            h.push(t, &[t, z]);
+        }
+        let (rms, n) = h.dam_front_rms().expect("covered");
+        assert_eq!(n, 2);
+        assert!((rms - 0.1).abs() < 1e-9, "{rms}");
+    }
+}

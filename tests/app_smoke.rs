@@ -1,0 +1,131 @@
+//! The desktop app launches, draws 10 frames of the dam break and exits cleanly, and
+//! its screenshot shows water: the built binary runs under a display (Xvfb in CI:
+//! `.ci/run` runs the tests under `xvfb-run`). Without a display it prints why and
+//! skips, unless `SPHLAB_REQUIRE_GPU=1`, where it fails.
+#![cfg(feature = "app")]
+
+use std::process::{Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Lavapipe draws a frame in well under a second, but the first frames build the
+/// pipelines and a CI machine may be busy.
+const TIMEOUT: Duration = Duration::from_secs(300);
+
+fn display_or_skip() -> bool {
+    let has_display = ["DISPLAY", "WAYLAND_DISPLAY"].iter().any(|v| std::env::var_os(v).is_some_and(|d| !d.is_empty()));
+    if has_display {
+        return true;
+    }
+    if std::env::var("SPHLAB_REQUIRE_GPU").is_ok_and(|v| v == "1") {
+        panic!("SPHLAB_REQUIRE_GPU=1 but neither DISPLAY nor WAYLAND_DISPLAY is set: run the tests under `xvfb-run -a`");
+    }
+    println!("skipping the app smoke test: no display (DISPLAY and WAYLAND_DISPLAY are unset; try `xvfb-run -a cargo test`)");
+    false
+}
+
+/// Whether an sRGB pixel has a colour of the Turbo map (within a small distance of
+/// one of 256 samples of it), and is not a grey: a drawn fluid particle.
+fn is_colour_map_colour(px: &[u8], samples: &[[i32; 3]]) -> bool {
+    let max = *px[..3].iter().max().unwrap_or(&0) as i32;
+    let min = *px[..3].iter().min().unwrap_or(&0) as i32;
+    max - min >= 10 && samples.iter().any(|s| s.iter().zip(px).map(|(a, b)| (a - *b as i32).pow(2)).sum::<i32>() < 20 * 20)
+}
+
+#[test]
+fn the_app_draws_ten_frames_of_water_and_exits_cleanly() {
+    if !display_or_skip() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let shot = dir.path().join("shot.png");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .args(["--scene", "dam-break", "--frames", "10", "--screenshot"])
+        .arg(&shot)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start sphlab");
+    let started = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("wait for sphlab") {
+            break status;
+        }
+        if started.elapsed() > TIMEOUT {
+            let _ = child.kill();
+            let out = child.wait_with_output().expect("output");
+            panic!("sphlab did not exit within {TIMEOUT:?}; stderr:\n{}", String::from_utf8_lossy(&out.stderr));
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let out = child.wait_with_output().expect("output");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(status.success(), "sphlab exited with {status}; stdout:\n{}\nstderr:\n{stderr}", String::from_utf8_lossy(&out.stdout));
+    let img = image::open(&shot).unwrap_or_else(|e| panic!("no screenshot at {}: {e}; stderr:\n{stderr}", shot.display())).to_rgba8();
+    assert!(img.width() >= 400 && img.height() >= 300, "screenshot is {}x{}", img.width(), img.height());
+    // Water: pixels of the colour map's colours (egui's dark theme and the background
+    // are grey). The 3200-particle column covers about 4 % of the window at t = 0;
+    // the colour bar about 0.3 %. Ask for 1.5 %.
+    let samples: Vec<[i32; 3]> = (0..256).map(|i| sphlab::render::turbo(i as f32 / 255.0).map(|c| (c * 255.0).round() as i32)).collect();
+    let water = img.as_raw().chunks_exact(4).filter(|px| is_colour_map_colour(px, &samples)).count();
+    let fraction = water as f64 / (img.width() * img.height()) as f64;
+    assert!(fraction > 0.015, "only {:.2} % of the screenshot is colour-map coloured; stderr:\n{stderr}", 100.0 * fraction);
+    // The panel is drawn too: the left edge is not the scene's background.
+    let bg = sphlab::render::BACKGROUND_SRGB.map(|c| (c * 255.0).round() as i32);
+    let left_edge = (0..img.height()).map(|y| &img.as_raw()[4 * (y * img.width() + 10) as usize..][..3]);
+    assert!(left_edge.clone().any(|px| px.iter().zip(bg).any(|(c, b)| (*c as i32 - b).abs() > 4)), "no panel at the left edge");
+    println!("{:.2} % of the screenshot is water", 100.0 * fraction);
+}
+
+// The app's simulation driver (`app::lab::Lab`) on a real adapter, without a window.
+
+use sphlab::app::lab::{Lab, PROBE_EVERY_FRAMES};
+use sphlab::gpu::gpu_for_tests;
+use sphlab::ui::{StepsPerFrame, UiCommand};
+
+#[test]
+fn the_lab_steers_the_gpu_solver_live_and_rebuilds_it_for_structural_changes() {
+    let Some(ctx) = gpu_for_tests() else { return };
+    let mut lab = Lab::new("dam-break", Some(ctx)).expect("lab");
+    assert!(lab.on_gpu(), "the dam break runs on the GPU: {:?}", lab.cpu_reason());
+    lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(4)));
+    let rows = lab.history.rows.len();
+    for _ in 0..PROBE_EVERY_FRAMES {
+        lab.frame();
+    }
+    assert_eq!(lab.steps(), 4 * PROBE_EVERY_FRAMES as u64);
+    assert_eq!(lab.history.rows.len(), rows + 1, "one probe row per {PROBE_EVERY_FRAMES} frames");
+    let ts = lab.time_step().expect("a CFL readout");
+    assert!(ts.cfl_dt_secs > 0.0 && ts.dt_secs > 0.0, "{ts:?}");
+    let (t, steps) = (lab.time_secs(), lab.steps());
+
+    // alpha and c0 change live.
+    let mut live = lab.live_settings();
+    live.alpha = 0.3;
+    live.c0 = 300.0;
+    lab.apply(UiCommand::SetLive(live));
+    assert!(lab.on_gpu() && lab.message.is_none(), "{:?}", lab.message);
+    assert_eq!((lab.time_secs(), lab.steps()), (t, steps));
+    // XSPH off is structural: the GPU solver is rebuilt from its state, the run goes on.
+    live.xsph_eps = 0.0;
+    lab.apply(UiCommand::SetLive(live));
+    assert!(lab.on_gpu() && lab.message.is_none(), "{:?}", lab.message);
+    assert_eq!(lab.params().xsph_eps, 0.0);
+    assert!((lab.time_secs() - t).abs() < 1e-9 && lab.steps() == steps, "the rebuild keeps the time and the step count");
+    lab.apply(UiCommand::Step);
+    assert!(lab.paused && lab.steps() == steps + 1 && lab.time_secs() > t);
+    assert!(lab.blow_up.is_none(), "{:?}", lab.blow_up);
+}
+
+#[test]
+fn every_built_in_scene_runs_on_the_gpu_or_says_why_not() {
+    let Some(ctx) = gpu_for_tests() else { return };
+    for name in ["drop", "hydrostatic", "dam-break"] {
+        let mut lab = Lab::new(name, Some(ctx.clone())).expect("lab");
+        assert!(lab.on_gpu() || lab.cpu_reason().is_some_and(|r| !r.is_empty()), "{name}: on the CPU without a reason");
+        lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(2)));
+        lab.frame();
+        assert_eq!(lab.steps(), 2, "{name}");
+        assert!(lab.gpu_fluid().is_some() != lab.host_fluid().is_some(), "{name}: exactly one source of particles to draw");
+        println!("{name}: {}", if lab.on_gpu() { "GPU".to_string() } else { format!("CPU ({})", lab.cpu_reason().unwrap_or("")) });
+    }
+}
