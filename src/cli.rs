@@ -42,6 +42,8 @@ pub struct AppArgs {
 pub enum Command {
     /// Run a scene headless; writes DIR/probes.csv and DIR/summary.json.
     Run(RunArgs),
+    /// Particle-steps per second of a scene on each backend at several particle counts.
+    Bench(crate::bench::BenchArgs),
     /// List the built-in scenes.
     Scenes,
     /// Print a scene as resolved (after --set), as TOML.
@@ -142,6 +144,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             Ok(())
         }
         Command::Run(args) => run_command(args),
+        Command::Bench(args) => crate::bench::command(args),
         #[cfg(feature = "app")]
         Command::Render(args) => render_command(args),
     }

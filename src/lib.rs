@@ -8,6 +8,7 @@
 
 #[cfg(feature = "app")]
 pub mod app;
+pub mod bench;
 pub mod cli;
 #[cfg(feature = "gpu")]
 pub mod gpu;

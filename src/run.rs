@@ -65,6 +65,8 @@ pub enum RunError {
     BadOption { option: &'static str, value: f64 },
     #[error("writing {path}: {source}")]
     Io { path: String, source: std::io::Error },
+    #[error("--end {end} / --every {every} asks for more than {max_rows} probe rows: raise --every")]
+    TooManyRows { end: f64, every: f64, max_rows: f64 },
     #[error("the GPU backend: {0}")]
     Gpu(String),
 }
@@ -375,6 +377,12 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     };
     let max_steps = opts.steps.unwrap_or(u64::MAX);
     let every = opts.every_secs.unwrap_or(scene.time.output_every);
+    // Every row is kept in memory (the errors need the series): bound their number as
+    // the scene's own time.output_every is bounded.
+    let max_rows = crate::scene::validate::MAX_OUTPUT_ROWS;
+    if end.is_finite() && end / every > max_rows {
+        return Err(RunError::TooManyRows { end, every, max_rows });
+    }
     let mut outputs = match &opts.out_dir {
         Some(dir) => Some(Outputs::open(dir, opts.force, &columns, opts.snapshot_every_secs.is_some())?),
         None => None,

@@ -106,3 +106,28 @@ fn hydrostatic_probe_header_and_user_scene_file() {
     assert_eq!(header.lines().next().unwrap(), "t,kinetic_energy,max_speed,max_density_error,escaped");
     assert_eq!(read_summary(&out)["scene"], "pool");
 }
+
+#[test]
+fn bench_prints_a_row_per_backend_and_count() {
+    let dir = tempfile::tempdir().unwrap();
+    let json = dir.path().join("bench.json");
+    let o = sphlab(&["bench", "drop", "--backend", "cpu", "--particles", "300,1200", "--seconds", "0.1", "--json", json.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let rows: Vec<serde_json::Value> = serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    assert_eq!(rows.len(), 2, "{rows:?}");
+    for (row, target) in rows.iter().zip([300.0, 1200.0]) {
+        let n = row["particles"].as_f64().unwrap();
+        assert!((n - target).abs() < 0.1 * target, "{n} particles for a target of {target}");
+        assert!(row["particle_steps_per_sec"].as_f64().unwrap() > 0.0);
+    }
+    let bad = sphlab(&["bench", "drop", "--particles", "0"]);
+    assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--particles"));
+}
+
+#[test]
+fn too_many_probe_rows_are_refused_before_running() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = sphlab(&["run", "drop", "--every", "1e-20", "--out", dir.path().join("x").to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--every"), "{}", String::from_utf8_lossy(&o.stderr));
+}

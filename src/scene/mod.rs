@@ -4,7 +4,7 @@
 mod de;
 mod locate;
 pub mod reference;
-mod validate;
+pub mod validate;
 
 pub use validate::{
     SceneSizes, DX_PRECISION, MAX_COORD, MAX_GRAVITY, MAX_INITIAL_SPEED, MAX_OUTPUT_ROWS, MAX_STRENGTH, MIN_DX, REST_DENSITY_RANGE,

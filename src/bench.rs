@@ -1,0 +1,185 @@
+//! `sphlab bench`: a scene on a chosen backend at several particle counts, printing
+//! particle-steps per second for the whole step (and, where the GPU solver can time
+//! its passes, per pass). The figures the README quotes come from here.
+//!
+//! A particle count is reached by scaling dx: the fluid's area is fixed, so
+//! n ~ 1 / dx^2, and dx = dx_scene sqrt(n_scene / n). Each measurement warms up
+//! (the column starts to fall, so the neighbour lists are those of a flow), then times
+//! whole steps; a GPU timing ends with the device idle (each batch waits). A run that
+//! reaches the scene's end time starts again from the initial state, untimed.
+
+use crate::run::Backend;
+use crate::scene::{self, Scene};
+use crate::sim::Solver;
+use anyhow::{bail, Context};
+use serde::Serialize;
+use std::time::Instant;
+
+#[derive(Debug, Clone, clap::Args)]
+pub struct BenchArgs {
+    /// A built-in name or a scene file (default: the dam break).
+    #[arg(default_value = "dam-break")]
+    pub scene: String,
+    /// Backends to measure, comma separated.
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Backend::Cpu, Backend::Gpu])]
+    pub backend: Vec<Backend>,
+    /// Target fluid particle counts, comma separated (each is reached within a few %).
+    #[arg(long, value_delimiter = ',', default_values_t = [10_000u64, 100_000, 1_000_000])]
+    pub particles: Vec<u64>,
+    /// Wall-clock seconds to spend timing each point (at least `--min-steps` steps).
+    #[arg(long, default_value_t = 3.0)]
+    pub seconds: f64,
+    /// Fewest timed steps per point.
+    #[arg(long, default_value_t = 5)]
+    pub min_steps: u64,
+    /// Override any scene key, as for `run`.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Also write the rows as JSON to this file.
+    #[arg(long, value_name = "FILE")]
+    pub json: Option<std::path::PathBuf>,
+}
+
+/// One measurement.
+#[derive(Debug, Clone, Serialize)]
+pub struct BenchRow {
+    pub backend: Backend,
+    pub device: String,
+    pub particles: usize,
+    pub dx: f32,
+    pub steps: u64,
+    pub seconds: f64,
+    pub particle_steps_per_sec: f64,
+    /// Estimated GPU memory of the solver's buffers, bytes (GPU rows only).
+    pub gpu_bytes: Option<u64>,
+}
+
+fn scaled(scene_name: &str, sets: &[String], target: u64) -> anyhow::Result<Scene> {
+    let base = scene::load(scene_name, sets)?;
+    let n0 = Solver::new(&base)?.num_fluid() as f64;
+    let dx = base.dx as f64 * (n0 / target as f64).sqrt();
+    let mut sets = sets.to_vec();
+    sets.push(format!("dx={dx}"));
+    Ok(scene::load(scene_name, &sets)?)
+}
+
+fn time_cpu(scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<BenchRow> {
+    let mut solver = Solver::new(scene)?;
+    for _ in 0..20 {
+        solver.step(None).context("warm-up step")?;
+    }
+    let mut steps = 0;
+    let mut secs = 0.0;
+    while steps < min_steps || secs < seconds {
+        // Past the scene's end (a drop stretches out of its domain) start again,
+        // untimed.
+        if solver.time_secs() >= scene.time.end {
+            solver = Solver::new(scene)?;
+        }
+        let started = Instant::now();
+        solver.step(None).context("timed step")?;
+        secs += started.elapsed().as_secs_f64();
+        steps += 1;
+    }
+    let n = solver.num_fluid();
+    Ok(BenchRow {
+        backend: Backend::Cpu,
+        device: format!("CPU, {} threads", rayon::current_num_threads()),
+        particles: n,
+        dx: solver.params.dx,
+        steps,
+        seconds: secs,
+        particle_steps_per_sec: n as f64 * steps as f64 / secs,
+        gpu_bytes: None,
+    })
+}
+
+#[cfg(feature = "gpu")]
+fn time_gpu(ctx: &crate::gpu::GpuContext, scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<BenchRow> {
+    use crate::gpu::solver::{GpuSolver, BYTES_PER_PARTICLE};
+    let solver = Solver::new(scene)?;
+    let mut gpu = GpuSolver::new(ctx, &solver)?;
+    gpu.step(ctx, 20).context("warm-up steps")?;
+    // Size the timed batches from one short timing, so the clock is read rarely.
+    let probe = Instant::now();
+    gpu.step(ctx, 5).context("timed steps")?;
+    let per_step = probe.elapsed().as_secs_f64() / 5.0;
+    let chunk = ((0.25 * seconds / per_step.max(1e-9)) as u64).clamp(1, 10_000);
+    let mut steps = 0;
+    let mut secs = 0.0;
+    while steps < min_steps || secs < seconds {
+        if gpu.time_secs() >= scene.time.end {
+            gpu = GpuSolver::new(ctx, &solver)?;
+        }
+        let started = Instant::now();
+        steps += gpu.advance(ctx, Some(scene.time.end), chunk).context("timed steps")?.steps;
+        secs += started.elapsed().as_secs_f64();
+    }
+    let n = gpu.num_fluid();
+    Ok(BenchRow {
+        backend: Backend::Gpu,
+        device: ctx.describe(),
+        particles: n,
+        dx: solver.params.dx,
+        steps,
+        seconds: secs,
+        particle_steps_per_sec: n as f64 * steps as f64 / secs,
+        gpu_bytes: Some(n as u64 * BYTES_PER_PARTICLE),
+    })
+}
+
+/// Runs the measurements, printing a row as each finishes.
+pub fn command(args: BenchArgs) -> anyhow::Result<()> {
+    if !(args.seconds.is_finite() && args.seconds > 0.0) {
+        bail!("--seconds {}: must be a finite number > 0", args.seconds);
+    }
+    if let Some(p) = args.particles.iter().find(|&&p| p == 0) {
+        bail!("--particles {p}: each count must be at least 1");
+    }
+    #[cfg(feature = "gpu")]
+    let ctx = if args.backend.contains(&Backend::Gpu) {
+        Some(crate::gpu::GpuContext::new(crate::gpu::AdapterPreference::HighPerformance)?)
+    } else {
+        None
+    };
+    println!(
+        "{:<8} {:>10} {:>9} {:>7} {:>9} {:>16} {:>13}  device",
+        "backend", "particles", "dx (m)", "steps", "seconds", "particle-steps/s", "ns/particle"
+    );
+    let mut rows = Vec::new();
+    for &target in &args.particles {
+        let scene = scaled(&args.scene, &args.set, target)?;
+        for &backend in &args.backend {
+            let row = match backend {
+                Backend::Cpu => time_cpu(&scene, args.seconds, args.min_steps),
+                #[cfg(feature = "gpu")]
+                Backend::Gpu => time_gpu(ctx.as_ref().expect("created above"), &scene, args.seconds, args.min_steps),
+                #[cfg(not(feature = "gpu"))]
+                Backend::Gpu => bail!("this build has no GPU solver (built without the `gpu` feature)"),
+            };
+            match row {
+                Ok(r) => {
+                    println!(
+                        "{:<8} {:>10} {:>9.4} {:>7} {:>9.2} {:>16.3e} {:>13.2}  {}{}",
+                        r.backend.name(),
+                        r.particles,
+                        r.dx,
+                        r.steps,
+                        r.seconds,
+                        r.particle_steps_per_sec,
+                        1e9 / r.particle_steps_per_sec,
+                        r.device,
+                        r.gpu_bytes.map_or(String::new(), |b| format!(", ~{:.1} MB of buffers", b as f64 / 1e6)),
+                    );
+                    rows.push(r);
+                }
+                // A count the device cannot hold is a row of its own, not the end.
+                Err(e) => println!("{:<8} {:>10} {e:#}", backend.name(), target),
+            }
+        }
+    }
+    if let Some(path) = &args.json {
+        std::fs::write(path, serde_json::to_vec_pretty(&rows)?).with_context(|| format!("writing {}", path.display()))?;
+    }
+    Ok(())
+}
