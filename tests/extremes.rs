@@ -137,6 +137,7 @@ fn run_matrix(backend: Backend) {
                 // A divergence takes some steps to grow from round-off: 300 steps,
                 // whatever time they reach.
                 opts.end_secs = Some(1e3);
+                opts.every_secs = Some(1.0);
                 opts.steps = Some(300);
             }
             let r = match run(&scene, &opts) {
