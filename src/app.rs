@@ -98,6 +98,11 @@ impl ApplicationHandler for App {
             WindowEvent::Resized(size) => state.resize(size.width, size.height),
             WindowEvent::Occluded(occluded) => state.occluded = occluded,
             WindowEvent::RedrawRequested => {
+                if let Err(e) = state.check_device(event_loop) {
+                    self.error = Some(e);
+                    event_loop.exit();
+                    return;
+                }
                 let last_frame = self.options.frames.is_some_and(|n| state.frames + 1 >= n);
                 let screenshot = if last_frame { self.options.screenshot.clone() } else { state.screenshot_request.take() };
                 if let Err(e) = state.frame(true, screenshot) {
@@ -159,20 +164,29 @@ struct WindowState {
     screenshot_request: Option<PathBuf>,
     /// Validation errors wgpu reported outside an error scope (shown, not a crash).
     gpu_errors: Arc<Mutex<Option<String>>>,
+    /// Set by the device-lost callback: the next frame makes a new device.
+    device_lost: Arc<Mutex<Option<String>>>,
+    /// The frame at which to destroy the device (`SPHLAB_TEST_LOSE_DEVICE_AT_FRAME`), to
+    /// test the recovery.
+    lose_device_at: Option<u64>,
 }
 
-/// The surface format: an sRGB one where offered (the shaders write linear values).
-fn pick_format(caps: &wgpu::SurfaceCapabilities) -> Option<wgpu::TextureFormat> {
-    let readable = caps.formats.iter().copied().filter(|f| render::is_readable_format(*f));
-    readable.clone().find(|f| f.is_srgb()).or_else(|| readable.clone().next()).or_else(|| caps.formats.first().copied())
+/// The GPU objects of a window: made at start, and again after a lost device.
+struct Gpu {
+    instance: wgpu::Instance,
+    surface: wgpu::Surface<'static>,
+    adapter_info: wgpu::AdapterInfo,
+    /// The adapter runs compute shaders (the GPU solver can run).
+    computes: bool,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    config: wgpu::SurfaceConfiguration,
+    gpu_errors: Arc<Mutex<Option<String>>>,
+    device_lost: Arc<Mutex<Option<String>>>,
 }
 
-impl WindowState {
-    fn new(event_loop: &ActiveEventLoop, options: &AppOptions) -> anyhow::Result<Self> {
-        let attributes = Window::default_attributes()
-            .with_title("sphlab: a 2D SPH fluid lab")
-            .with_inner_size(winit::dpi::LogicalSize::new(1480.0, 860.0));
-        let window = Arc::new(event_loop.create_window(attributes).context("creating the window")?);
+impl Gpu {
+    fn new(event_loop: &ActiveEventLoop, window: &Arc<Window>) -> anyhow::Result<Self> {
         let instance =
             wgpu::Instance::new(wgpu::InstanceDescriptor::new_with_display_handle_from_env(Box::new(event_loop.owned_display_handle())));
         let surface = instance.create_surface(window.clone()).context("creating a drawing surface for the window")?;
@@ -208,6 +222,16 @@ impl WindowState {
                 }
             }));
         }
+        let device_lost = Arc::new(Mutex::new(None));
+        {
+            let lost = device_lost.clone();
+            device.set_device_lost_callback(move |reason, message| {
+                eprintln!("the GPU device was lost ({reason:?}): {message}");
+                if let Ok(mut slot) = lost.lock() {
+                    *slot = Some(format!("{reason:?}: {message}"));
+                }
+            });
+        }
         let caps = surface.get_capabilities(&adapter);
         let format = pick_format(&caps).ok_or_else(|| anyhow!("the window's surface offers no texture format"))?;
         let size = window.inner_size();
@@ -224,6 +248,26 @@ impl WindowState {
         };
         surface.configure(&device, &config);
 
+        Ok(Self { instance, surface, adapter_info, computes, device, queue, config, gpu_errors, device_lost })
+    }
+}
+
+/// The surface format: an sRGB one where offered (the shaders write linear values).
+fn pick_format(caps: &wgpu::SurfaceCapabilities) -> Option<wgpu::TextureFormat> {
+    let readable = caps.formats.iter().copied().filter(|f| render::is_readable_format(*f));
+    readable.clone().find(|f| f.is_srgb()).or_else(|| readable.clone().next()).or_else(|| caps.formats.first().copied())
+}
+
+impl WindowState {
+    fn new(event_loop: &ActiveEventLoop, options: &AppOptions) -> anyhow::Result<Self> {
+        let attributes = Window::default_attributes()
+            .with_title("sphlab: a 2D SPH fluid lab")
+            .with_inner_size(winit::dpi::LogicalSize::new(1480.0, 860.0));
+        let window = Arc::new(event_loop.create_window(attributes).context("creating the window")?);
+        let Gpu { instance, surface, adapter_info, computes, device, queue, config, gpu_errors, device_lost } =
+            Gpu::new(event_loop, &window)?;
+        let format = config.format;
+        let size = window.inner_size();
         let ctx = computes.then(|| GpuContext::from_device(device.clone(), queue.clone(), adapter_info.clone()));
         let source = options.scene.clone().unwrap_or_else(|| DEFAULT_SCENE.to_string());
         let mut lab = Lab::new(&source, ctx)?;
@@ -278,7 +322,59 @@ impl WindowState {
             reconfigure: false,
             screenshot_request: None,
             gpu_errors,
+            device_lost,
+            lose_device_at: std::env::var("SPHLAB_TEST_LOSE_DEVICE_AT_FRAME").ok().and_then(|v| v.parse().ok()),
         })
+    }
+
+    /// After a lost device: a new instance, surface, device and renderers; the lab
+    /// carries on from its last good state on the new device (or on the CPU).
+    fn recover_device(&mut self, event_loop: &ActiveEventLoop, why: String) -> anyhow::Result<()> {
+        let gpu = Gpu::new(event_loop, &self.window).context("making a new GPU device after the old one was lost")?;
+        let format = gpu.config.format;
+        self.particles = ParticleRenderer::new(&gpu.device, format);
+        self.egui_renderer = egui_wgpu::Renderer::new(&gpu.device, format, egui_wgpu::RendererOptions::default());
+        // A new egui context, so it sends its textures (the fonts) to the new renderer.
+        self.egui_ctx = egui::Context::default();
+        crate::ui::install_fonts(&self.egui_ctx);
+        self.egui_state = egui_winit::State::new(
+            self.egui_ctx.clone(),
+            egui::ViewportId::ROOT,
+            &self.window,
+            Some(self.window.scale_factor() as f32),
+            self.window.theme(),
+            Some(gpu.device.limits().max_texture_dimension_2d as usize),
+        );
+        self.host_fluid = HostParticles::new(&gpu.device);
+        self.host_walls = HostParticles::new(&gpu.device);
+        self.walls_generation = u64::MAX;
+        let ctx = gpu.computes.then(|| GpuContext::from_device(gpu.device.clone(), gpu.queue.clone(), gpu.adapter_info.clone()));
+        self.adapter_text = format!("{} ({:?}, {:?})", gpu.adapter_info.name, gpu.adapter_info.backend, gpu.adapter_info.device_type);
+        self.instance = gpu.instance;
+        self.surface = gpu.surface;
+        self.config = gpu.config;
+        self.device = gpu.device;
+        self.queue = gpu.queue;
+        self.gpu_errors = gpu.gpu_errors;
+        self.device_lost = gpu.device_lost;
+        self.lab.replace_gpu(ctx, format!("the GPU device was lost ({why}); a new one carries on from the last good state"))?;
+        println!("recovered from a lost GPU device ({why})");
+        Ok(())
+    }
+
+    /// Recovers from a lost device, and loses one when the test hook asks.
+    fn check_device(&mut self, event_loop: &ActiveEventLoop) -> anyhow::Result<()> {
+        if self.lose_device_at == Some(self.frames) {
+            self.lose_device_at = None;
+            self.device.destroy();
+            // The callback runs on a poll.
+            let _ = self.device.poll(wgpu::PollType::Poll);
+        }
+        let lost = self.device_lost.lock().ok().and_then(|mut slot| slot.take());
+        match lost {
+            Some(why) => self.recover_device(event_loop, why),
+            None => Ok(()),
+        }
     }
 
     fn drawable(&self) -> bool {

@@ -76,6 +76,45 @@ fn the_app_draws_ten_frames_of_water_and_exits_cleanly() {
     println!("{:.2} % of the screenshot is water", 100.0 * fraction);
 }
 
+#[test]
+fn the_app_survives_a_lost_gpu_device() {
+    // The test hook destroys the device at frame 4; the app makes a new one and carries
+    // on from the last good state, and still exits cleanly with water on screen.
+    if !display_or_skip() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let shot = dir.path().join("lost.png");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .args(["--scene", "dam-break", "--frames", "10", "--screenshot"])
+        .arg(&shot)
+        .env("SPHLAB_TEST_LOSE_DEVICE_AT_FRAME", "4")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start sphlab");
+    let started = Instant::now();
+    let status = loop {
+        if let Some(status) = child.try_wait().expect("wait for sphlab") {
+            break status;
+        }
+        if started.elapsed() > TIMEOUT {
+            let _ = child.kill();
+            panic!("sphlab did not exit within {TIMEOUT:?} after losing its device");
+        }
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let out = child.wait_with_output().expect("output");
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(status.success(), "sphlab exited with {status} after losing its device; stdout:\n{stdout}\nstderr:\n{stderr}");
+    assert!(stdout.contains("recovered from a lost GPU device"), "no recovery reported; stdout:\n{stdout}\nstderr:\n{stderr}");
+    let img = image::open(&shot).expect("screenshot after the recovery").to_rgba8();
+    let samples: Vec<[i32; 3]> = (0..256).map(|i| sphlab::render::turbo(i as f32 / 255.0).map(|c| (c * 255.0).round() as i32)).collect();
+    let water = img.as_raw().chunks_exact(4).filter(|px| is_colour_map_colour(px, &samples)).count();
+    let fraction = water as f64 / (img.width() * img.height()) as f64;
+    assert!(fraction > 0.015, "only {:.2} % water after the recovery", 100.0 * fraction);
+}
+
 // The app's simulation driver (`app::lab::Lab`) on a real adapter, without a window.
 
 use sphlab::app::lab::{Lab, PROBE_EVERY_FRAMES};

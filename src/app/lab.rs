@@ -727,6 +727,18 @@ impl Lab {
         self.blow_up = Some(format!("Paused on the last good state (t = {:.6} s): {problem}. {}", self.time_secs(), ADVICE));
     }
 
+    /// Moves the simulation to another GPU context (a new device after the old one was
+    /// lost; None: the CPU), from the last good state, saying why.
+    pub fn replace_gpu(&mut self, gpu: Option<GpuContext>, why: String) -> anyhow::Result<()> {
+        self.gpu = gpu;
+        let good = self.good.clone();
+        let scene = self.running_scene.clone();
+        self.build(scene, Some(good))?;
+        self.history.truncate_after(self.time_secs());
+        self.message = Some(why);
+        Ok(())
+    }
+
     /// Goes back to the last good snapshot and pauses, saying why.
     fn restore_good(&mut self, problem: String) {
         let good = self.good.clone();
