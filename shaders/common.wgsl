@@ -122,6 +122,17 @@ const CLOCK_OK: u32 = 0u;
 const CLOCK_NON_FINITE: u32 = 1u;
 const CLOCK_DT_COLLAPSED: u32 = 2u;
 
+// A dynamic boundary particle (src/sim/dynamic_boundary.rs; Rust twin `GpuWallParticle`
+// in src/gpu/dynamic_walls.rs; `tests/shader_validation.rs` checks the layout): its fixed
+// position, its density (evolved like the fluid's) and mass in one 16-byte element, so
+// the fluid's density pass reads the walls through one storage binding and stays within
+// wgpu's default 8 storage buffers per stage (pos, rho and mass apart would need 9).
+struct WallParticle {
+    pos: vec2<f32>,     // m, fixed
+    rho: f32,           // kg/m^2
+    mass: f32,          // kg/m
+}
+
 // A linear invocation index from a (possibly 2D) dispatch: the host splits counts
 // above the 65535 workgroups a dimension allows into rows (`gpu::dispatch_size`).
 fn linear_index(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) -> u32 {

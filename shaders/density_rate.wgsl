@@ -1,12 +1,18 @@
 // Density pass (PHYSICS.md "Density"; CPU twin: `density_pass` in
-// src/sim/density_rate.rs; Rust twin: src/gpu/density_rate.rs). One thread per
-// particle a, on data sorted by cell; the neighbours b are the particles within the
-// support found in the (2 reach + 1)^2 cells around a's cell (`cell_start`), self
-// included, as the CPU's lists hold them. By `params.density_mode`:
+// src/sim/density_rate.rs, with `DynamicWalls::fluid_terms` in
+// src/sim/dynamic_boundary.rs for the walls' part; Rust twin: src/gpu/density_rate.rs).
+// One thread per particle a, on data sorted by cell; the neighbours b are the particles
+// within the support found in the (2 reach + 1)^2 cells around a's cell (`cell_start`),
+// self included, as the CPU's lists hold them. By `params.density_mode`:
 // - continuity (eq 25): drho_a = sum_b m_b v_ab . grad_a W_ab
 //   + delta h c0 sum_b psi_ab . grad_a W_ab m_b / rho_b (delta-SPH, when delta > 0),
 //   psi_ab = 2 (rho_a - rho_b) r_ab / (|r_ab|^2 + eta^2); rho_out is not written;
 // - summation (eq 8): rho_out_a = sum_b m_b W_ab, drho_a = 0.
+// `density_rate_walls` adds the dynamic wall particles' part of the same sum (they are
+// at rest and take no part in the diffusion term), found in their own cell starts on
+// the same grid: sum_w m_w v_a . grad_a W_aw (eq 25) or sum_w m_w W_aw (eq 8). Its
+// eight storage bindings are wgpu's default limit: the walls come as one array of
+// `WallParticle` (pos, rho, mass), not three.
 // The same f32 pair terms as the CPU's scalar loops; only the summation order differs.
 
 @group(0) @binding(0) var<uniform> params: SimParams;
@@ -17,17 +23,13 @@
 @group(0) @binding(4) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(5) var<storage, read_write> drho: array<f32>;     // kg/(m^2 s)
 @group(0) @binding(6) var<storage, read_write> rho_out: array<f32>;  // kg/m^2
+// `density_rate_walls` only: the dynamic wall particles, sorted by cell, and their cell starts.
+@group(0) @binding(7) var<storage, read> walls: array<WallParticle>;
+@group(0) @binding(8) var<storage, read> wall_cell_start: array<u32>;
 
-@compute @workgroup_size(WG_SIZE)
-fn density_rate(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let a = linear_index(wid, nwg, lid);
-    if a >= params.n_particles {
-        return;
-    }
+// The fluid pairs' sum of particle a: eq 8 (summation) or eq 25 with the delta-SPH
+// term (continuity).
+fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
     let pva = pos_vel[a];
     let pa = pva.xy;
     let va = pva.zw;
@@ -36,8 +38,6 @@ fn density_rate(
     let summation = params.density_mode == DENSITY_SUMMATION;
     // delta h c0, as the CPU's `DensityParams::diffusion`.
     let diffusion = params.density_diffusion * params.h * params.c0;
-    let cell = cell_index(pa, params);
-    let scan = scan_box(cell, params);
     let x0 = scan.x;
     let x1 = scan.y;
     let y0 = scan.z;
@@ -71,9 +71,75 @@ fn density_rate(
         }
     }
     if summation {
-        rho_out[a] = sum;
+        return sum;
+    }
+    return sum + diffusion * diff;
+}
+
+// The dynamic walls' part of particle a's sum (`DynamicWalls::fluid_terms`):
+// sum_w m_w W_aw (eq 8) or sum_w m_w (v_a - 0) . grad_a W_aw (eq 25).
+fn wall_sum(a: u32, scan: vec4<u32>) -> f32 {
+    let pva = pos_vel[a];
+    let pa = pva.xy;
+    let va = pva.zw;
+    let support2 = params.support * params.support;
+    let summation = params.density_mode == DENSITY_SUMMATION;
+    var sum = 0.0;
+    for (var y = scan.z; y <= scan.w; y++) {
+        let row = y * params.grid_dims.x;
+        let end = wall_cell_start[row + scan.y + 1u];
+        for (var w = wall_cell_start[row + scan.x]; w < end; w++) {
+            let pw = walls[w];
+            let r_aw = pa - pw.pos;
+            let r2 = r_aw.x * r_aw.x + r_aw.y * r_aw.y;
+            if r2 < support2 {
+                let r = sqrt(r2);
+                if summation {
+                    sum += pw.mass * kernel_w(r, params);
+                } else {
+                    let grad = r_aw * kernel_grad_factor(r, params);
+                    sum += pw.mass * (va.x * grad.x + va.y * grad.y);
+                }
+            }
+        }
+    }
+    return sum;
+}
+
+fn store(a: u32, value: f32) {
+    if params.density_mode == DENSITY_SUMMATION {
+        rho_out[a] = value;
         drho[a] = 0.0;
     } else {
-        drho[a] = sum + diffusion * diff;
+        drho[a] = value;
     }
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn density_rate(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let a = linear_index(wid, nwg, lid);
+    if a >= params.n_particles {
+        return;
+    }
+    let scan = scan_box(cell_index(pos_vel[a].xy, params), params);
+    store(a, fluid_sum(a, scan));
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn density_rate_walls(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let a = linear_index(wid, nwg, lid);
+    if a >= params.n_particles {
+        return;
+    }
+    let scan = scan_box(cell_index(pos_vel[a].xy, params), params);
+    // The fluid's sum, then the walls' (`rate + wall_terms[a]` on the CPU).
+    store(a, fluid_sum(a, scan) + wall_sum(a, scan));
 }

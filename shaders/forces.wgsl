@@ -12,6 +12,13 @@
 //   Lennard-Jones wall force (eq 41) from the wall particles, sorted into their own
 //   cell_start on the same grid; only it binds the wall buffers, so a scene without
 //   LJ walls records `forces` and binds none.
+// - `forces_dynamic`: `forces` plus the dynamic wall particles' part of eq 32-34
+//   (CPU twin: `DynamicWalls::add_forces` in src/sim/dynamic_boundary.rs): the same
+//   pair term against particles at rest (v_aw = v_a), with the walls' (rho, P/rho^2,
+//   m, c) from dynamic_walls.wgsl; their max |mu_aw| joins mu_max. Summed apart and
+//   added after gravity, as the CPU does. It binds eight storage buffers, wgpu's
+//   default limit: the walls' positions come with their densities and masses in one
+//   `WallParticle` array, and their EOS terms in one vec4 array.
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 // pos.xy (m), vel.xy (m/s) of each sorted particle.
@@ -21,13 +28,18 @@
 @group(0) @binding(3) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(4) var<storage, read_write> acc: array<vec2<f32>>;  // m/s^2
 @group(0) @binding(5) var<storage, read_write> mu_max: array<f32>;     // m/s
-// Wall particles (m), sorted by cell on the fluid's grid, and their cell starts.
+// LJ wall particles (m), sorted by cell on the fluid's grid, and the cell starts of
+// the wall particles bound (LJ or, for `forces_dynamic`, dynamic).
 @group(0) @binding(6) var<storage, read> wall_pos: array<vec2<f32>>;
 @group(0) @binding(7) var<storage, read> wall_cell_start: array<u32>;
 // `eos` only: the density the forces see and the (constant) mass.
 @group(0) @binding(8) var<storage, read> eos_rho: array<f32>;
 @group(0) @binding(9) var<storage, read> eos_mass: array<f32>;
 @group(0) @binding(10) var<storage, read_write> props_out: array<vec4<f32>>;
+// `forces_dynamic` only (with `wall_cell_start` above): the dynamic wall particles
+// sorted by cell, and their (rho kg/m^2, P/rho^2, m kg/m, c m/s) from dynamic_walls.wgsl.
+@group(0) @binding(11) var<storage, read> walls: array<WallParticle>;
+@group(0) @binding(12) var<storage, read> wall_props: array<vec4<f32>>;
 
 @compute @workgroup_size(WG_SIZE)
 fn eos(
@@ -141,4 +153,57 @@ fn forces_lj(
     let d = fluid_forces(a, cell);
     acc[a] = d.xy + wall_force(pa, cell);
     mu_max[a] = d.z;
+}
+
+// (acc, mu_max) of particle a from the dynamic wall particles near it: eq 32-34 with
+// v_w = 0, the same operations as `fluid_forces` (`momentum_pair` on the CPU).
+fn dynamic_wall_forces(a: u32, cell: u32) -> vec3<f32> {
+    let pva = pos_vel[a];
+    let pa = pva.xy;
+    let va = pva.zw;
+    let qa = props[a];
+    let support2 = params.support * params.support;
+    let bx = scan_box(cell, params);
+    var sum = vec2<f32>(0.0);
+    var mu_abs_max = 0.0;
+    for (var y = bx.z; y <= bx.w; y++) {
+        let row = y * params.grid_dims.x;
+        let end = wall_cell_start[row + bx.y + 1u];
+        for (var w = wall_cell_start[row + bx.x]; w < end; w++) {
+            let r_aw = pa - walls[w].pos;
+            let r2 = r_aw.x * r_aw.x + r_aw.y * r_aw.y;
+            if r2 >= support2 {
+                continue;
+            }
+            let qw = wall_props[w];
+            let grad = r_aw * kernel_grad_factor(sqrt(r2), params);
+            // Walls are at rest: v_aw = v_a.
+            let vr = va.x * r_aw.x + va.y * r_aw.y;
+            let mu = params.h * vr / (r2 + params.eta2);
+            let c_bar = 0.5 * (qa.w + qw.w);
+            let rho_bar = 0.5 * (qa.x + qw.x);
+            let pi_approach = (-params.alpha * c_bar * mu + params.beta * mu * mu) / rho_bar;
+            let pi = select(0.0, pi_approach, vr < 0.0);
+            sum -= grad * (qw.z * (qa.y + qw.y + pi));
+            mu_abs_max = max(mu_abs_max, abs(mu));
+        }
+    }
+    return vec3<f32>(sum, mu_abs_max);
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn forces_dynamic(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let a = linear_index(wid, nwg, lid);
+    if a >= params.n_particles {
+        return;
+    }
+    let cell = cell_index(pos_vel[a].xy, params);
+    let d = fluid_forces(a, cell);
+    let w = dynamic_wall_forces(a, cell);
+    acc[a] = d.xy + w.xy;
+    mu_max[a] = max(d.z, w.z);
 }

@@ -1,6 +1,10 @@
-// The glue between the passes of one GPU step (Rust twin: src/gpu/solver.rs), one
-// thread per particle except the clock's two single-thread entry points:
+// The glue between the passes of one GPU step (Rust twin: src/gpu/solver.rs; CPU twin:
+// `Solver::step` and the pack of `Solver::eval` in src/sim/mod.rs), one thread per
+// particle except the clock's single-thread entry points:
 // - `pack`: the gathered (sorted) pos and vel into the pos_vel the neighbour passes read;
+// - `pack_predict` (the leapfrog's `Eval::Predict(dt/2)`): pos_vel = (pos, v + dt/2 a)
+//   from the sorted state and the sorted stored a; `predict_density` (continuity):
+//   rho_pred = rho + dt/2 drho, the density the passes see. The state is not changed;
 // - `unpack`: pos_vel after "sph.integrate" back into pos and vel, the arrays the next
 //   binning sorts;
 // - `begin_step` (before the density advance reads `step.dt`): the dt-collapse check
@@ -11,7 +15,11 @@
 // - `end_step` (after "sph.time_step" checked this step's derivatives into
 //   `step_next`): a non-finite derivative marks the batch failed at this step
 //   (which is then not taken); else the step's dt joins the compensated (Kahan) f32
-//   sum of the batch's time, its min/max, and the count of steps taken.
+//   sum of the batch's time, its min/max, and the count of steps taken;
+// - `commit_step` (last): a step taken (dt > 0) makes `step_next` the stored step, the
+//   CFL check the next step's dt comes from; a step not taken keeps the stored one
+//   (with its dt unclamped again), so steps recorded past the target change nothing
+//   the CPU would not have.
 // The host reads the clock once per batch; on a failure it restores the batch's
 // starting state and replays `failed_step` steps (the passes are deterministic), so
 // the state it keeps is the last good one.
@@ -23,6 +31,12 @@
 @group(0) @binding(4) var<storage, read_write> step: Step;        // the dt this step takes
 @group(0) @binding(5) var<storage, read_write> clock: Clock;
 @group(0) @binding(6) var<storage, read> step_next: Step;        // this step's derivatives' check
+// The leapfrog predictor's: the sorted stored acceleration (m/s^2), density (kg/m^2)
+// and density rate (kg/(m^2 s)), and the predicted density it writes.
+@group(0) @binding(7) var<storage, read> acc_sorted: array<vec2<f32>>;
+@group(0) @binding(8) var<storage, read> rho_sorted: array<f32>;
+@group(0) @binding(9) var<storage, read> drho_sorted: array<f32>;
+@group(0) @binding(10) var<storage, read_write> rho_pred: array<f32>;
 
 @compute @workgroup_size(WG_SIZE)
 fn pack(
@@ -35,6 +49,34 @@ fn pack(
         return;
     }
     pos_vel[i] = vec4<f32>(pos[i], vel[i]);
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn pack_predict(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid);
+    if i >= params.n_particles {
+        return;
+    }
+    let half = 0.5 * step.dt;
+    pos_vel[i] = vec4<f32>(pos[i], vel[i] + acc_sorted[i] * half);
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn predict_density(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid);
+    if i >= params.n_particles {
+        return;
+    }
+    let half = 0.5 * step.dt;
+    rho_pred[i] = rho_sorted[i] + half * drho_sorted[i];
 }
 
 @compute @workgroup_size(WG_SIZE)
@@ -91,4 +133,14 @@ fn end_step() {
         clock.dt_max = max(clock.dt_max, dt);
     }
     clock.index = clock.index + 1u;
+}
+
+@compute @workgroup_size(1)
+fn commit_step() {
+    if step.dt > 0.0 {
+        step = step_next;
+    } else {
+        // As "sph.time_step" wrote it: the fixed dt, else the CFL step.
+        step.dt = select(step.cfl_dt, params.dt, params.dt > 0.0);
+    }
 }

@@ -1,11 +1,16 @@
-//! The GPU density, force and XSPH passes (`shaders/density_rate.wgsl`,
-//! `shaders/forces.wgsl`, `shaders/xsph.wgsl`)
-//! against the CPU's `Solver::eval` from the same particle state, particle by particle,
-//! on a real adapter (lavapipe where present; skipped with a printed reason where no
-//! adapter exists, failing instead under `SPHLAB_REQUIRE_GPU=1`).
+//! The GPU evaluation passes (`shaders/density_rate.wgsl`, `shaders/dynamic_walls.wgsl`,
+//! `shaders/forces.wgsl`, `shaders/xsph.wgsl`, the predictor of `shaders/solver.wgsl`)
+//! against the CPU's `Solver::eval` from the same particle state, pass by pass and
+//! particle by particle, on a real adapter (lavapipe where present; skipped with a
+//! printed reason where no adapter exists, failing instead under `SPHLAB_REQUIRE_GPU=1`).
 //!
-//! The state is the solver's after an eval: already sorted by cell, with the CPU grid's
-//! `cell_start` for it. The GPU recomputes from the same pos, vel, rho and mass.
+//! The state is the solver's after a plain eval: already sorted by cell, with the CPU
+//! grid's `cell_start` for it (a second eval's binning leaves it as it is), its stored
+//! derivatives and its dynamic walls. The GPU runs the passes `GpuSolver` records for
+//! the same kind of evaluation (plain, the symplectic Euler density advance, the
+//! leapfrog predictor), each bound on its own here, and the CPU runs `Solver::eval`
+//! of that kind; the outputs are compared in the order the passes run, so a failure
+//! names the first pass that differs and the particle.
 //!
 //! Tolerance: the pair terms are the same f32 expressions, but the sums run in a
 //! different order (the CPU's four-lane loops add lane sums at the end; the GPU one
@@ -13,13 +18,20 @@
 //! sqrt/exp roundings. Each field's difference must stay within `REL_TOL` of that
 //! field's largest magnitude over all particles (the terms of a sum are of the order
 //! of the largest sums, so the rounding of a reordered sum scales with them, not with
-//! the possibly cancelled value of one particle).
+//! the possibly cancelled value of one particle). The per-particle passes without sums
+//! (the predictor, the density advance) are within `POINTWISE_TOL`: one or two f32
+//! roundings (a fused multiply-add rounds once where the CPU rounds twice).
 
 #![cfg(feature = "gpu")]
 
+use bytemuck::Zeroable;
 use glam::Vec2;
-use sphlab::gpu::density_rate::{DensityRateBindings, GpuDensityRate};
-use sphlab::gpu::forces::{ForcesBindings, GpuForces, WallBindings};
+use sphlab::gpu::density_rate::{DensityRateBindings, DensityWallBindings, GpuDensityRate};
+use sphlab::gpu::dynamic_walls::{DynamicWallBindings, GpuDynamicWalls, GpuWallParticle, WallPass};
+use sphlab::gpu::forces::{DynamicWallForceBindings, ForcesBindings, GpuForces, WallBindings};
+use sphlab::gpu::integrate::{AdvanceDensityBindings, GpuIntegrate};
+use sphlab::gpu::solver::SOLVER_WGSL;
+use sphlab::gpu::time_step::GpuStep;
 use sphlab::gpu::xsph::{GpuXsph, XsphBindings};
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene::{self, DensityMode};
@@ -27,16 +39,59 @@ use sphlab::sim::{Eval, Solver};
 
 /// Relative to the field's largest magnitude (see the module docs).
 const REL_TOL: f32 = 1e-4;
+/// The per-particle passes, relative to the field's largest magnitude: a few f32 ulps.
+const POINTWISE_TOL: f32 = 1e-6;
+
+/// The sorted state an evaluation starts from (the CPU's after a plain eval).
+struct Input {
+    pos: Vec<Vec2>,
+    vel: Vec<Vec2>,
+    rho: Vec<f32>,
+    mass: Vec<f32>,
+    /// The stored derivatives (the predictor reads them).
+    acc: Vec<Vec2>,
+    drho: Vec<f32>,
+    /// The dynamic walls: particles, their drho and cell starts.
+    walls: Option<(Vec<GpuWallParticle>, Vec<f32>, Vec<u32>)>,
+}
+
+impl Input {
+    fn of(solver: &Solver) -> Self {
+        let f = &solver.fluid;
+        let walls = solver.dynamic_walls.as_ref().map(|w| {
+            let particles = (0..w.len()).map(|i| GpuWallParticle { pos: w.pos[i].to_array(), rho: w.rho[i], mass: w.mass[i] }).collect();
+            (particles, w.drho.clone(), w.grid.cell_start.clone())
+        });
+        Self {
+            pos: f.pos.clone(),
+            vel: f.vel.clone(),
+            rho: f.rho.clone(),
+            mass: f.mass.clone(),
+            acc: f.acc.clone(),
+            drho: f.drho.clone(),
+            walls,
+        }
+    }
+}
 
 /// What the GPU passes wrote.
 struct GpuOut {
+    /// (pos, v + dt/2 a) the neighbour passes read, and the density they read.
+    pos_vel: Vec<[f32; 4]>,
+    rho_seen: Vec<f32>,
     drho: Vec<f32>,
-    rho: Vec<f32>,
+    rho_out: Vec<f32>,
+    /// The sorted state's density after the pass chain (advanced in `Eval::AdvanceDensity`).
+    rho_state: Vec<f32>,
     acc: Vec<[f32; 2]>,
     mu_max: Vec<f32>,
     /// Empty when eps = 0 (the pass is not recorded).
     xsph: Vec<[f32; 2]>,
+    walls: Option<WallsOut>,
 }
+
+/// What the wall passes wrote: the walls' density, density rate and EOS terms.
+type WallsOut = (Vec<f32>, Vec<f32>, Vec<[f32; 4]>);
 
 fn solver_after(name: &str, sets: &[&str], steps: usize) -> Solver {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -50,93 +105,256 @@ fn solver_after(name: &str, sets: &[&str], steps: usize) -> Solver {
     solver
 }
 
-/// Runs sph.density_rate, sph.eos and sph.forces on the solver's (sorted) state. The
-/// forces see the density the CPU's forces saw: the input rho (continuity) or the
-/// GPU's summation density.
-fn run_gpu(ctx: &GpuContext, solver: &Solver, rho_in: &[f32]) -> GpuOut {
-    let f = &solver.fluid;
-    let n = f.len();
+fn v2(v: &[Vec2]) -> Vec<[f32; 2]> {
+    v.iter().map(|a| a.to_array()).collect()
+}
+
+fn glue_pass(
+    ctx: &GpuContext,
+    encoder: &mut sphlab::gpu::wgpu::CommandEncoder,
+    module: &sphlab::gpu::wgpu::ShaderModule,
+    entry: &str,
+    entries: Vec<(u32, sphlab::gpu::wgpu::BindingResource<'_>)>,
+    n: u32,
+) {
+    let pipeline = ctx.compute_pipeline(&format!("sph.{entry}"), module, entry).expect("glue pipeline");
+    let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| sphlab::gpu::wgpu::BindGroupEntry { binding, resource }).collect();
+    let group = ctx.device.create_bind_group(&sphlab::gpu::wgpu::BindGroupDescriptor {
+        label: Some(entry),
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &entries,
+    });
+    let mut pass = encoder.begin_compute_pass(&Default::default());
+    pass.set_pipeline(&pipeline);
+    pass.set_bind_group(0, &group, &[]);
+    let (x, y) = ctx.dispatch_size(n);
+    pass.dispatch_workgroups(x, y, 1);
+}
+
+/// Records on `input` the passes `GpuSolver` records for an evaluation of kind `eval`
+/// (`record_eval`), each bound on its own, and reads every output back.
+fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuOut {
+    let n = input.pos.len();
     let grid = solver.grid();
     let params = GpuSimParams::from_params(&solver.params, grid, n as u32);
     let uniform = Uniform::new(ctx, "sph.params", &params);
-    let pos_vel: Vec<[f32; 4]> = f.pos.iter().zip(&f.vel).map(|(p, v)| [p.x, p.y, v.x, v.y]).collect();
-    let pos_vel = GpuVec::from_slice(ctx, "pos_vel", &pos_vel).unwrap();
-    let rho = GpuVec::from_slice(ctx, "rho", rho_in).unwrap();
-    let mass = GpuVec::from_slice(ctx, "mass", &f.mass).unwrap();
+    let summation = solver.params.density_mode == DensityMode::Summation;
+    let step_dt = match eval {
+        Eval::Plain => 0.0,
+        Eval::AdvanceDensity(dt) => dt,
+        Eval::Predict(half) => 2.0 * half,
+    };
+    let step = GpuVec::from_slice(ctx, "step", &[GpuStep { dt: step_dt, ..GpuStep::zeroed() }]).unwrap();
+    let pos_s = GpuVec::from_slice(ctx, "pos_sorted", &v2(&input.pos)).unwrap();
+    let vel_s = GpuVec::from_slice(ctx, "vel_sorted", &v2(&input.vel)).unwrap();
+    let rho_s = GpuVec::from_slice(ctx, "rho_sorted", &input.rho).unwrap();
+    let mass = GpuVec::from_slice(ctx, "mass", &input.mass).unwrap();
+    let acc_s = GpuVec::from_slice(ctx, "acc_sorted", &v2(&input.acc)).unwrap();
+    let drho_s = GpuVec::from_slice(ctx, "drho_sorted", &input.drho).unwrap();
+    let rho_pred = GpuVec::<f32>::zeroed(ctx, "rho_predicted", n).unwrap();
     assert_eq!(grid.cell_start.len(), grid.num_cells() + 1);
     let cell_start = GpuVec::from_slice(ctx, "cell_start", &grid.cell_start).unwrap();
+    let pos_vel = GpuVec::<[f32; 4]>::zeroed(ctx, "pos_vel", n).unwrap();
     let drho = GpuVec::<f32>::zeroed(ctx, "drho", n).unwrap();
     let rho_out = GpuVec::<f32>::zeroed(ctx, "rho_out", n).unwrap();
     let props = GpuVec::<[f32; 4]>::zeroed(ctx, "props", n).unwrap();
     let acc = GpuVec::<[f32; 2]>::zeroed(ctx, "acc", n).unwrap();
     let mu_max = GpuVec::<f32>::zeroed(ctx, "mu_max", n).unwrap();
     let xsph = GpuVec::<[f32; 2]>::zeroed(ctx, "xsph", n).unwrap();
-    let wall_bufs = solver.walls.as_ref().map(|w| {
-        let pos: Vec<[f32; 2]> = w.pos.iter().map(|p| p.to_array()).collect();
-        (GpuVec::from_slice(ctx, "wall_pos", &pos).unwrap(), GpuVec::from_slice(ctx, "wall_cell_start", &w.grid.cell_start).unwrap())
+    let lj = solver.walls.as_ref().map(|w| {
+        (GpuVec::from_slice(ctx, "wall_pos", &v2(&w.pos)).unwrap(), GpuVec::from_slice(ctx, "wall_cell_start", &w.grid.cell_start).unwrap())
     });
-    let summation = solver.params.density_mode == DensityMode::Summation;
+    let dynamic = input.walls.as_ref().map(|(particles, wdrho, wcells)| {
+        (
+            GpuVec::from_slice(ctx, "walls", particles).unwrap(),
+            GpuVec::from_slice(ctx, "walls.drho", wdrho).unwrap(),
+            GpuVec::<f32>::zeroed(ctx, "walls.drho_prev", particles.len()).unwrap(),
+            GpuVec::<[f32; 4]>::zeroed(ctx, "walls.props", particles.len()).unwrap(),
+            GpuVec::from_slice(ctx, "walls.cell_start", wcells).unwrap(),
+        )
+    });
+    // The density the passes see: the predicted one (leapfrog, continuity), else the state's.
+    let predicted = matches!(eval, Eval::Predict(_)) && !summation;
+    let rho_seen = if predicted { &rho_pred } else { &rho_s };
+    let rho_forces = if summation { &rho_out } else { rho_seen };
+
     let density = GpuDensityRate::new(ctx).expect("density pipeline");
     let forces = GpuForces::new(ctx).expect("force pipelines");
+    let xsph_pass = GpuXsph::new(ctx).expect("xsph pipeline");
+    let integrate = GpuIntegrate::new(ctx).expect("integrate pipelines");
+    let walls_pass = GpuDynamicWalls::new(ctx).expect("wall pipelines");
+    let glue = ctx.shader_module(&SOLVER_WGSL).expect("solver.wgsl");
+    let wgroup = dynamic.as_ref().map(|(w, wdrho, wprev, wprops, wcells)| {
+        walls_pass.bind(
+            ctx,
+            &uniform,
+            DynamicWallBindings {
+                walls: w,
+                wall_cell_start: wcells,
+                drho: wdrho,
+                drho_prev: wprev,
+                props: wprops,
+                pos_vel: &pos_vel,
+                mass: &mass,
+                cell_start: &cell_start,
+                step: &step,
+            },
+        )
+    });
     let dgroup = density.bind(
         ctx,
         &uniform,
-        DensityRateBindings { pos_vel: &pos_vel, rho: &rho, mass: &mass, cell_start: &cell_start, drho: &drho, rho_out: &rho_out },
+        DensityRateBindings {
+            pos_vel: &pos_vel,
+            rho: rho_seen,
+            mass: &mass,
+            cell_start: &cell_start,
+            drho: &drho,
+            rho_out: &rho_out,
+            walls: dynamic.as_ref().map(|(w, _, _, _, wcells)| DensityWallBindings { walls: w, cell_start: wcells }),
+        },
     );
+    let agroup = integrate.bind_advance_density(ctx, &uniform, AdvanceDensityBindings { step: &step, rho: &rho_s, drho: &drho });
     let fgroup = forces.bind(
         ctx,
         &uniform,
         ForcesBindings {
             pos_vel: &pos_vel,
-            rho: if summation { &rho_out } else { &rho },
+            rho: rho_forces,
             mass: &mass,
             props: &props,
             cell_start: &cell_start,
             acc: &acc,
             mu_max: &mu_max,
-            walls: wall_bufs.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
+            walls: lj.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
+            dynamic_walls: dynamic.as_ref().map(|(w, _, _, wprops, wcells)| DynamicWallForceBindings {
+                walls: w,
+                props: wprops,
+                cell_start: wcells,
+            }),
         },
     );
-    let xsph_pass = GpuXsph::new(ctx).expect("xsph pipeline");
     let xgroup =
         xsph_pass.bind(ctx, &uniform, &params, XsphBindings { pos_vel: &pos_vel, props: &props, cell_start: &cell_start, xsph: &xsph });
+
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    let nn = n as u32;
+    if let Eval::Predict(_) = eval {
+        glue_pass(
+            ctx,
+            &mut encoder,
+            &glue,
+            "pack_predict",
+            vec![
+                (0, uniform.binding()),
+                (1, pos_s.binding()),
+                (2, vel_s.binding()),
+                (3, pos_vel.binding()),
+                (4, step.binding()),
+                (7, acc_s.binding()),
+            ],
+            nn,
+        );
+        if predicted {
+            glue_pass(
+                ctx,
+                &mut encoder,
+                &glue,
+                "predict_density",
+                vec![(0, uniform.binding()), (4, step.binding()), (8, rho_s.binding()), (9, drho_s.binding()), (10, rho_pred.binding())],
+                nn,
+            );
+        }
+    } else {
+        glue_pass(
+            ctx,
+            &mut encoder,
+            &glue,
+            "pack",
+            vec![(0, uniform.binding()), (1, pos_s.binding()), (2, vel_s.binding()), (3, pos_vel.binding())],
+            nn,
+        );
+    }
+    let walls = |encoder: &mut sphlab::gpu::wgpu::CommandEncoder, which: WallPass| {
+        if let Some(g) = &wgroup {
+            walls_pass.record(encoder, g, which);
+        }
+    };
+    if summation {
+        walls(&mut encoder, WallPass::Summation);
+    } else {
+        match eval {
+            Eval::Plain => walls(&mut encoder, WallPass::Eos),
+            Eval::Predict(_) => walls(&mut encoder, WallPass::PredictEos),
+            Eval::AdvanceDensity(_) => {}
+        }
+        walls(&mut encoder, WallPass::DensityRate);
+    }
     density.record(&mut encoder, &dgroup);
+    if let (Eval::AdvanceDensity(_), false) = (eval, summation) {
+        integrate.record(&mut encoder, &agroup);
+        walls(&mut encoder, WallPass::AdvanceEos);
+    }
     forces.record(&mut encoder, &fgroup);
     // After sph.eos (inside forces.record), whose props it reads.
     xsph_pass.record(&mut encoder, &xgroup);
     let submission = ctx.queue.submit([encoder.finish()]);
     ctx.wait(Some(submission)).unwrap();
     GpuOut {
+        pos_vel: pos_vel.read_to_vec(ctx).unwrap(),
+        rho_seen: rho_seen.read_to_vec(ctx).unwrap(),
         drho: drho.read_to_vec(ctx).unwrap(),
-        rho: rho_out.read_to_vec(ctx).unwrap(),
+        rho_out: rho_out.read_to_vec(ctx).unwrap(),
+        rho_state: rho_s.read_to_vec(ctx).unwrap(),
         acc: acc.read_to_vec(ctx).unwrap(),
         mu_max: mu_max.read_to_vec(ctx).unwrap(),
         xsph: if xgroup.enabled { xsph.read_to_vec(ctx).unwrap() } else { Vec::new() },
+        walls: dynamic.as_ref().map(|(w, wdrho, _, wprops, _)| {
+            let rho = w.read_to_vec(ctx).unwrap().into_iter().map(|p| p.rho).collect();
+            (rho, wdrho.read_to_vec(ctx).unwrap(), wprops.read_to_vec(ctx).unwrap())
+        }),
     }
 }
 
-/// Asserts |gpu - cpu| <= REL_TOL max |cpu| per particle, naming the pass and the
+/// Asserts |gpu - cpu| <= rel_tol max |cpu| per particle, naming the pass and the
 /// first particle that differs; prints the largest difference seen.
-fn compare(what: &str, pass: &str, field: &str, cpu: &[f32], gpu: &[f32]) {
+fn compare(what: &str, pass: &str, field: &str, cpu: &[f32], gpu: &[f32], rel_tol: f32) {
     assert_eq!(cpu.len(), gpu.len(), "{what}: {field} lengths");
     let scale = cpu.iter().fold(0.0f32, |m, v| m.max(v.abs()));
     assert!(scale.is_finite(), "{what}: CPU {field} is not finite");
-    let tol = REL_TOL * scale + f32::MIN_POSITIVE;
+    let tol = rel_tol * scale + f32::MIN_POSITIVE;
     let mut worst = 0.0f32;
     for (i, (c, g)) in cpu.iter().zip(gpu).enumerate() {
         let d = (c - g).abs();
-        assert!(d <= tol, "{what}: pass {pass} differs first at particle {i}: {field} CPU {c}, GPU {g} (|diff| {d:e} > {tol:e} = {REL_TOL} x max |{field}| {scale:e})");
+        assert!(d <= tol, "{what}: pass {pass} differs first at particle {i}: {field} CPU {c}, GPU {g} (|diff| {d:e} > {tol:e} = {rel_tol} x max |{field}| {scale:e})");
         worst = worst.max(d);
     }
     println!("{what}: {pass} {field}: max |diff| {worst:e} = {:e} of max |{field}| {scale:e}", worst / scale.max(f32::MIN_POSITIVE));
 }
 
-fn check(what: &str, solver: &Solver, expect_walls: bool) {
+fn split(v: &[Vec2], c: usize) -> Vec<f32> {
+    v.iter().map(|a| a[c]).collect()
+}
+
+fn split_gpu<const N: usize>(v: &[[f32; N]], c: usize) -> Vec<f32> {
+    v.iter().map(|a| a[c]).collect()
+}
+
+/// Evaluates `solver` (already after a plain eval) once more with `eval` on the CPU
+/// and runs the same passes on the GPU from the state before, comparing every output.
+fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
     let Some(ctx) = gpu_for_tests() else { return };
+    let input = Input::of(&solver);
+    solver.eval(eval);
     let f = &solver.fluid;
-    assert!(f.len() > 1000, "{what}: {} particles", f.len());
-    assert_eq!(solver.walls.is_some(), expect_walls, "{what}: walls");
+    assert!(f.len() > 500, "{what}: {} particles", f.len());
+    match expect_walls {
+        "lj" => assert!(solver.walls.is_some() && solver.dynamic_walls.is_none(), "{what}: LJ walls"),
+        "dynamic" => assert!(solver.dynamic_walls.is_some() && solver.walls.is_none(), "{what}: dynamic walls"),
+        _ => assert!(solver.walls.is_none() && solver.dynamic_walls.is_none(), "{what}: no walls"),
+    }
+    // The second eval's binning must have left the sorted state as it was.
+    assert_eq!(f.pos, input.pos, "{what}: the state was not sorted");
     if let (Some(walls), Some(lj)) = (&solver.walls, &solver.params.walls) {
         // The wall loop must be exercised: some particles feel eq 41.
         let touching = f.pos.iter().filter(|p| walls.lennard_jones(**p, lj) != Vec2::ZERO).count();
@@ -144,38 +362,90 @@ fn check(what: &str, solver: &Solver, expect_walls: bool) {
         println!("{what}: {touching} particles feel the LJ walls");
     }
     let summation = solver.params.density_mode == DensityMode::Summation;
-    // Continuity: the input rho is the state's (a plain eval does not change it).
-    // Summation: the CPU overwrote rho with eq 8; the GPU recomputes it from mass and
-    // positions alone, and its forces read the GPU's own result.
-    let gpu = run_gpu(&ctx, solver, &f.rho);
+    let gpu = run_gpu(&ctx, &solver, &input, eval);
+
+    // The predictor: pos_vel and rho as `Solver::eval` packs them for Eval::Predict.
+    if let Eval::Predict(half) = eval {
+        let cpu_vel: Vec<Vec2> = input.vel.iter().zip(&input.acc).map(|(v, a)| *v + *a * half).collect();
+        assert!(cpu_vel.iter().zip(&input.vel).any(|(p, v)| p != v), "{what}: the predictor changes nothing");
+        compare(what, "sph.pack_predict", "vel.x", &split(&cpu_vel, 0), &split_gpu(&gpu.pos_vel, 2), POINTWISE_TOL);
+        compare(what, "sph.pack_predict", "vel.y", &split(&cpu_vel, 1), &split_gpu(&gpu.pos_vel, 3), POINTWISE_TOL);
+        if !summation {
+            let cpu_rho: Vec<f32> = input.rho.iter().zip(&input.drho).map(|(r, d)| r + half * d).collect();
+            compare(what, "sph.predict_density", "rho", &cpu_rho, &gpu.rho_seen, POINTWISE_TOL);
+        }
+    }
+    compare(what, "sph.pack", "pos.x", &split(&input.pos, 0), &split_gpu(&gpu.pos_vel, 0), 0.0);
+    compare(what, "sph.pack", "pos.y", &split(&input.pos, 1), &split_gpu(&gpu.pos_vel, 1), 0.0);
+
+    // The dynamic walls' density, then their EOS terms (`DynamicWalls::pack`).
+    if let (Some(w), Some((g_rho, g_drho, g_props))) = (&solver.dynamic_walls, &gpu.walls) {
+        if summation {
+            compare(what, "sph.wall_summation", "wall rho", &w.rho, g_rho, REL_TOL);
+        } else {
+            assert!(w.drho.iter().any(|&d| d != 0.0), "{what}: the CPU wall drho is all zero: a trivial state");
+            compare(what, "sph.wall_density_rate", "wall drho", &w.drho, g_drho, REL_TOL);
+            if let Eval::AdvanceDensity(_) = eval {
+                compare(what, "sph.wall_advance_eos", "wall rho", &w.rho, g_rho, POINTWISE_TOL);
+            }
+        }
+        let eos_pass = match (summation, eval) {
+            (true, _) => "sph.wall_summation",
+            (false, Eval::Plain) => "sph.wall_eos",
+            (false, Eval::Predict(_)) => "sph.wall_predict_eos",
+            (false, Eval::AdvanceDensity(_)) => "sph.wall_advance_eos",
+        };
+        assert!(w.pack.iter().any(|d| d.p_over_rho2 > 0.0), "{what}: no wall particle has a pressure: a trivial state");
+        let col = |c: usize| g_props.iter().map(|p| p[c]).collect::<Vec<f32>>();
+        compare(what, eos_pass, "wall rho seen", &w.pack.iter().map(|d| d.rho).collect::<Vec<_>>(), &col(0), REL_TOL);
+        compare(what, eos_pass, "wall P/rho^2", &w.pack.iter().map(|d| d.p_over_rho2).collect::<Vec<_>>(), &col(1), REL_TOL);
+        compare(what, eos_pass, "wall mass", &w.pack.iter().map(|d| d.mass).collect::<Vec<_>>(), &col(2), 0.0);
+        compare(what, eos_pass, "wall c", &w.pack.iter().map(|d| d.sound_speed).collect::<Vec<_>>(), &col(3), REL_TOL);
+    }
+
+    // The fluid's density: summation (eq 8) recomputed from mass and positions, or the
+    // continuity rate (eq 25), both with the walls' part.
     if summation {
-        compare(what, "sph.density_rate", "rho", &f.rho, &gpu.rho);
+        compare(what, "sph.density_rate", "rho", &f.rho, &gpu.rho_out, REL_TOL);
         assert!(gpu.drho.iter().all(|&d| d == 0.0), "{what}: pass sph.density_rate: drho not zeroed in summation mode");
     } else {
         assert!(f.drho.iter().any(|&d| d.abs() > 0.0), "{what}: the CPU drho is all zero: a trivial state");
-        compare(what, "sph.density_rate", "drho", &f.drho, &gpu.drho);
+        compare(what, "sph.density_rate", "drho", &f.drho, &gpu.drho, REL_TOL);
+        match eval {
+            Eval::AdvanceDensity(_) => compare(what, "sph.advance_density", "rho", &f.rho, &gpu.rho_state, POINTWISE_TOL),
+            _ => compare(what, "sph.density_rate", "rho (unchanged)", &input.rho, &gpu.rho_state, 0.0),
+        }
     }
-    let split = |v: &[Vec2], c: usize| v.iter().map(|a| a[c]).collect::<Vec<f32>>();
-    let split_gpu = |v: &[[f32; 2]], c: usize| v.iter().map(|a| a[c]).collect::<Vec<f32>>();
-    compare(what, "sph.forces", "acc.x", &split(&f.acc, 0), &split_gpu(&gpu.acc, 0));
-    compare(what, "sph.forces", "acc.y", &split(&f.acc, 1), &split_gpu(&gpu.acc, 1));
+    compare(what, "sph.forces", "acc.x", &split(&f.acc, 0), &split_gpu(&gpu.acc, 0), REL_TOL);
+    compare(what, "sph.forces", "acc.y", &split(&f.acc, 1), &split_gpu(&gpu.acc, 1), REL_TOL);
     assert!(f.mu_max.iter().any(|&m| m > 0.0), "{what}: the CPU mu_max is all zero: a trivial state");
-    compare(what, "sph.forces", "mu_max", &f.mu_max, &gpu.mu_max);
+    compare(what, "sph.forces", "mu_max", &f.mu_max, &gpu.mu_max, REL_TOL);
     if solver.params.xsph_eps > 0.0 {
         assert_eq!(f.xsph.len(), f.len(), "{what}: the CPU computed no XSPH correction with eps > 0");
         assert!(f.xsph.iter().any(|c| *c != Vec2::ZERO), "{what}: the CPU xsph is all zero: a trivial state");
-        compare(what, "sph.xsph", "xsph.x", &split(&f.xsph, 0), &split_gpu(&gpu.xsph, 0));
-        compare(what, "sph.xsph", "xsph.y", &split(&f.xsph, 1), &split_gpu(&gpu.xsph, 1));
+        compare(what, "sph.xsph", "xsph.x", &split(&f.xsph, 0), &split_gpu(&gpu.xsph, 0), REL_TOL);
+        compare(what, "sph.xsph", "xsph.y", &split(&f.xsph, 1), &split_gpu(&gpu.xsph, 1), REL_TOL);
     } else {
         assert!(gpu.xsph.is_empty(), "{what}: pass sph.xsph recorded with eps = 0");
     }
+}
+
+fn check(what: &str, solver: Solver, expect_walls: &str) {
+    check_eval(what, solver, Eval::Plain, expect_walls);
+}
+
+/// Half the CFL step of the solver's stored derivatives, s: the leapfrog's dt/2.
+fn half_step(solver: &Solver) -> f32 {
+    let p = &solver.params;
+    let f = &solver.fluid;
+    0.5 * sphlab::sim::time_step::cfl_limit(&f.acc, &f.drho, &f.mu_max, p.h, p.eos.c0, p.courant).dt as f32
 }
 
 #[test]
 fn dam_break_passes_match_the_cpu() {
     // Continuity, no delta-SPH; gravity and LJ walls. 300 steps (about 0.1 s): the
     // column has started to fall, so velocities, densities and wall forces are not trivial.
-    check("dam-break", &solver_after("dam-break", &[], 300), true);
+    check("dam-break", solver_after("dam-break", &[], 300), "lj");
 }
 
 #[test]
@@ -183,26 +453,82 @@ fn dam_break_xsph_matches_the_cpu() {
     // eps = 0.5 (the scene's own, set here so the test does not depend on the default).
     let solver = solver_after("dam-break", &["xsph.eps=0.5"], 300);
     assert_eq!(solver.params.xsph_eps, 0.5);
-    check("dam-break xsph", &solver, true);
+    check("dam-break xsph", solver, "lj");
 }
 
 #[test]
 fn drop_without_xsph_records_no_xsph_pass() {
-    check("drop eps=0", &solver_after("drop", &["xsph.eps=0"], 20), false);
+    check("drop eps=0", solver_after("drop", &["xsph.eps=0"], 20), "none");
 }
 
 #[test]
 fn dam_break_with_delta_sph_matches_the_cpu() {
-    check("dam-break delta-SPH", &solver_after("dam-break", &["density.diffusion=0.1"], 300), true);
+    check("dam-break delta-SPH", solver_after("dam-break", &["density.diffusion=0.1"], 300), "lj");
 }
 
 #[test]
 fn drop_passes_match_the_cpu() {
     // No walls, no gravity.
-    check("drop", &solver_after("drop", &[], 20), false);
+    check("drop", solver_after("drop", &[], 20), "none");
 }
 
 #[test]
 fn drop_with_summation_density_matches_the_cpu() {
-    check("drop summation", &solver_after("drop", &["density.mode=summation"], 20), false);
+    check("drop summation", solver_after("drop", &["density.mode=summation"], 20), "none");
+}
+
+// Dynamic walls (the hydrostatic scene's default): the seed's start at rest, 200 steps
+// in (about 0.03 s), so the column is falling onto the floor layers and their density
+// rises.
+
+#[test]
+fn hydrostatic_dynamic_walls_passes_match_the_cpu() {
+    check("hydrostatic dynamic walls", solver_after("hydrostatic", &[], 200), "dynamic");
+}
+
+#[test]
+fn hydrostatic_dynamic_walls_density_advance_matches_the_cpu() {
+    // The symplectic Euler step's evaluation: rho += dt drho for fluid and walls
+    // before the forces.
+    let solver = solver_after("hydrostatic", &[], 200);
+    let dt = 2.0 * half_step(&solver);
+    check_eval("hydrostatic dynamic walls advance", solver, Eval::AdvanceDensity(dt), "dynamic");
+}
+
+#[test]
+fn hydrostatic_dynamic_walls_summation_matches_the_cpu() {
+    check("hydrostatic dynamic walls summation", solver_after("hydrostatic", &["density.mode=summation"], 200), "dynamic");
+}
+
+#[test]
+fn hydrostatic_dynamic_walls_other_kernels_match_the_cpu() {
+    // Cubic spline (support 2h) and the seed's Gaussian (3h: four wall layers), with delta-SPH.
+    for (kernel, h) in [("cubic-spline", "1.3"), ("gaussian", "1.3")] {
+        let sets = [&format!("kernel={kernel}")[..], &format!("h_over_dx={h}")[..], "density.diffusion=0.1"];
+        check(&format!("hydrostatic dynamic walls {kernel}"), solver_after("hydrostatic", &sets, 150), "dynamic");
+    }
+}
+
+#[test]
+fn hydrostatic_leapfrog_predictor_matches_the_cpu() {
+    // The leapfrog's evaluation: the passes see v + dt/2 a and rho + dt/2 drho (fluid
+    // and walls); delta-SPH on, so the predicted density enters the diffusion term.
+    let solver = solver_after("hydrostatic", &["time.integrator=leapfrog", "density.diffusion=0.1"], 200);
+    let half = half_step(&solver);
+    check_eval("hydrostatic leapfrog predictor", solver, Eval::Predict(half), "dynamic");
+}
+
+#[test]
+fn hydrostatic_leapfrog_predictor_summation_matches_the_cpu() {
+    let solver = solver_after("hydrostatic", &["time.integrator=leapfrog", "density.mode=summation"], 200);
+    let half = half_step(&solver);
+    check_eval("hydrostatic leapfrog predictor summation", solver, Eval::Predict(half), "dynamic");
+}
+
+#[test]
+fn dam_break_leapfrog_predictor_matches_the_cpu() {
+    // LJ walls, XSPH with the predicted velocities.
+    let solver = solver_after("dam-break", &["time.integrator=leapfrog"], 300);
+    let half = half_step(&solver);
+    check_eval("dam-break leapfrog predictor", solver, Eval::Predict(half), "lj");
 }

@@ -74,10 +74,31 @@ fn dam_break_front_at_t_2_matches_the_cpu() {
 
 #[test]
 fn hydrostatic_band_pressure_matches_the_cpu() {
-    // LJ walls: the GPU has no dynamic boundary particles yet.
-    let scene = load("hydrostatic", &["dx=0.1", "boundary.model=lennard-jones", "fluid.0.initial.kind=hydrostatic"]);
+    // The scene's default dynamic boundary particles and its start at rest, at dx = 0.1:
+    // the column falls onto the floor layers and rings. Every output time on the way.
+    let scene = load("hydrostatic", &["dx=0.1"]);
+    assert_eq!(scene.boundary.model, sphlab::scene::BoundaryModel::Dynamic);
     let Some((cpu, gpu)) = both(&scene, 0.5, 0.1) else { return };
-    compare_at("hydrostatic", &cpu, &gpu, "band_pressure", 0.5, 1e-2);
+    for t in [0.1, 0.2, 0.3, 0.4, 0.5] {
+        compare_at("hydrostatic", &cpu, &gpu, "band_pressure", t, 1e-2);
+    }
+}
+
+#[test]
+fn leapfrog_hydrostatic_band_pressure_matches_the_cpu() {
+    // The leapfrog with dynamic walls, from the pre-pressurised start, through five
+    // output times (each the target of a batch that records steps past it).
+    let scene = load("hydrostatic", &["dx=0.1", "time.integrator=leapfrog", "fluid.0.initial.kind=hydrostatic"]);
+    let Some((cpu, gpu)) = both(&scene, 0.25, 0.05) else { return };
+    assert_eq!(gpu.summary.steps, cpu.summary.steps, "the same adaptive steps");
+    compare_at("hydrostatic leapfrog", &cpu, &gpu, "band_pressure", 0.25, 1e-2);
+}
+
+#[test]
+fn leapfrog_drop_semi_major_at_3_8_ms_matches_the_cpu() {
+    let scene = load("drop", &["dx=0.05", "time.integrator=leapfrog"]);
+    let Some((cpu, gpu)) = both(&scene, 0.0038, 0.0002) else { return };
+    compare_at("drop leapfrog", &cpu, &gpu, "semi_major", 0.0038, 5e-3);
 }
 
 #[test]

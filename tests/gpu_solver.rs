@@ -1,18 +1,24 @@
 //! The whole GPU step (`gpu::solver::GpuSolver`) against the CPU's `Solver::step`, on
 //! a real adapter (lavapipe where present; skipped with a printed reason where no
-//! adapter exists, failing instead under `SPHLAB_REQUIRE_GPU=1`).
+//! adapter exists, failing instead under `SPHLAB_REQUIRE_GPU=1`), for both integrators
+//! and both wall models.
 //!
 //! With `time.mode=fixed` both run the same steps, so the probes at the same step
 //! count compare directly; the differences are the passes' f32 roundings (summation
-//! order, fused multiply-adds), amplified by the run.
+//! order, fused multiply-adds), amplified by the run. Beside the probes, the states are
+//! compared particle by particle: each GPU particle with the CPU particle nearest to it
+//! (the two are sorted by cell of slightly different positions, so their orders may
+//! differ), and the dynamic walls' densities wall by wall (walls never reorder).
+//! Tolerances are a few times the differences measured on lavapipe (printed).
 
 #![cfg(feature = "gpu")]
 
+use glam::Vec2;
 use sphlab::gpu::solver::GpuSolver;
-use sphlab::gpu::{gpu_for_tests, GpuError};
+use sphlab::gpu::{gpu_for_tests, GpuContext, GpuError};
 use sphlab::probe::{ParticleView, Probes};
-use sphlab::scene::{self, Scene};
-use sphlab::sim::Solver;
+use sphlab::scene::{self, DensityMode, Integrator, Scene};
+use sphlab::sim::{SimParams, Solver};
 
 fn load(name: &str, sets: &[&str]) -> Scene {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -20,14 +26,47 @@ fn load(name: &str, sets: &[&str]) -> Scene {
 }
 
 /// Probe names, CPU row, GPU row, CPU time (s), GPU time (s).
-type Rows = (Vec<&'static str>, Vec<f64>, Vec<f64>, f64, f64);
+struct Rows {
+    names: Vec<&'static str>,
+    cpu: Vec<f64>,
+    gpu: Vec<f64>,
+    t_cpu: f64,
+    t_gpu: f64,
+    /// max over GPU particles of |x_gpu - x_cpu| (m), |v_gpu - v_cpu| / max |v_cpu|,
+    /// |rho_gpu - rho_cpu| / rho0, against the nearest CPU particle.
+    state: (f64, f64, f64),
+    /// max |rho_w gpu - rho_w cpu| / rho0 over the dynamic walls (0 without them).
+    walls: f64,
+}
 
-/// The probes of the CPU and the GPU run after `steps` steps (the GPU's in
-/// submissions of `per_submit`), with their names and times.
+/// The nearest-particle differences (see [`Rows::state`]).
+fn state_diff(cpu: &Solver, pos: &[Vec2], vel: &[Vec2], rho: &[f32]) -> (f64, f64, f64) {
+    let f = &cpu.fluid;
+    let v_scale = f.vel.iter().map(|v| v.length()).fold(0.0f32, f32::max).max(f32::MIN_POSITIVE) as f64;
+    let rho0 = cpu.params.rest_density as f64;
+    let (mut dx, mut dv, mut dr) = (0.0f64, 0.0f64, 0.0f64);
+    for (i, p) in pos.iter().enumerate() {
+        let (j, d2) =
+            f.pos
+                .iter()
+                .enumerate()
+                .map(|(j, q)| (j, (*p - *q).length_squared()))
+                .fold((0, f32::MAX), |a, b| if b.1 < a.1 { b } else { a });
+        dx = dx.max((d2 as f64).sqrt());
+        dv = dv.max((vel[i] - f.vel[j]).length() as f64 / v_scale);
+        dr = dr.max((rho[i] - f.rho[j]).abs() as f64 / rho0);
+    }
+    (dx, dv, dr)
+}
+
+/// The probes and state differences of the CPU and the GPU run after `steps` steps
+/// (the GPU's in submissions of `per_submit`).
 fn run_both(scene: &Scene, steps: u32, per_submit: u32) -> Option<Rows> {
     let ctx = gpu_for_tests()?;
     let mut cpu = Solver::new(scene).expect("solver");
     let mut gpu = GpuSolver::new(&ctx, &cpu).expect("GPU solver");
+    assert_eq!(gpu.integrator(), scene.time.integrator);
+    assert_eq!(gpu.num_walls(), cpu.dynamic_walls.as_ref().map_or(0, |w| w.len()));
     for _ in 0..steps {
         cpu.step(None).expect("CPU step");
     }
@@ -45,56 +84,308 @@ fn run_both(scene: &Scene, steps: u32, per_submit: u32) -> Option<Rows> {
     assert_eq!(pos.len(), f.len());
     assert!(pos.iter().chain(&vel).all(|v| v.is_finite()), "non-finite GPU state");
     let gpu_row = probes.measure(gpu.time_secs(), ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass });
-    Some((probes.names(), cpu_row, gpu_row, cpu.time_secs(), gpu.time_secs()))
+    let state = state_diff(&cpu, &pos, &vel, &rho);
+    let walls = match (gpu.read_walls(&ctx).expect("read walls"), &cpu.dynamic_walls) {
+        (Some((g_rho, _)), Some(w)) => {
+            assert_eq!(g_rho.len(), w.len());
+            let rho0 = cpu.params.rest_density as f64;
+            w.rho.iter().zip(&g_rho).map(|(c, g)| (c - g).abs() as f64 / rho0).fold(0.0, f64::max)
+        }
+        (None, None) => 0.0,
+        _ => panic!("the GPU and the CPU disagree on dynamic walls"),
+    };
+    Some(Rows { names: probes.names(), cpu: cpu_row, gpu: gpu_row, t_cpu: cpu.time_secs(), t_gpu: gpu.time_secs(), state, walls })
 }
 
-fn check(what: &str, names: &[&str], cpu: &[f64], gpu: &[f64], name: &str, tol: f64) {
-    let i = names.iter().position(|n| *n == name).unwrap_or_else(|| panic!("no probe `{name}` in {names:?}"));
-    let (c, g) = (cpu[i], gpu[i]);
+fn check(what: &str, r: &Rows, name: &str, tol: f64) {
+    let i = r.names.iter().position(|n| *n == name).unwrap_or_else(|| panic!("no probe `{name}` in {:?}", r.names));
+    let (c, g) = (r.cpu[i], r.gpu[i]);
     let rel = (c - g).abs() / c.abs().max(f64::MIN_POSITIVE);
     println!("{what}: {name}: CPU {c:.6e}, GPU {g:.6e}, relative diff {rel:.3e}");
     assert!(rel <= tol, "{what}: {name}: CPU {c}, GPU {g} (relative {rel:e} > {tol:e})");
 }
 
+/// The particle-by-particle differences within (m, relative speed, relative density)
+/// and the walls' density within `walls` (relative to rho0).
+fn check_state(what: &str, r: &Rows, tol: (f64, f64, f64), walls: f64) {
+    let (dx, dv, dr) = r.state;
+    println!(
+        "{what}: state: max |dx| {dx:.3e} m, max |dv|/max|v| {dv:.3e}, max |drho|/rho0 {dr:.3e}; walls max |drho|/rho0 {:.3e}",
+        r.walls
+    );
+    assert!(dx <= tol.0, "{what}: a GPU particle is {dx:e} m from every CPU particle (> {:e})", tol.0);
+    assert!(dv <= tol.1, "{what}: velocities differ by {dv:e} of max |v| (> {:e})", tol.1);
+    assert!(dr <= tol.2, "{what}: densities differ by {dr:e} of rho0 (> {:e})", tol.2);
+    assert!(r.walls <= walls, "{what}: wall densities differ by {:e} of rho0 (> {walls:e})", r.walls);
+}
+
+fn probe(r: &Rows, name: &str) -> f64 {
+    r.cpu[r.names.iter().position(|n| *n == name).unwrap()]
+}
+
 #[test]
 fn drop_matches_the_cpu_at_0_8_ms() {
     let scene = load("drop", &["dx=0.05", "time.mode=fixed", "time.dt=5e-6"]);
-    let Some((names, cpu, gpu, t_cpu, t_gpu)) = run_both(&scene, 160, 50) else { return };
-    assert!((t_cpu - 8e-4).abs() < 1e-9, "CPU time {t_cpu}");
-    assert!((t_gpu - t_cpu).abs() < 1e-9, "GPU time {t_gpu}, CPU {t_cpu}");
-    check("drop", &names, &cpu, &gpu, "semi_major", 5e-3);
-    check("drop", &names, &cpu, &gpu, "kinetic_energy", 1e-2);
+    let Some(r) = run_both(&scene, 160, 50) else { return };
+    assert!((r.t_cpu - 8e-4).abs() < 1e-9, "CPU time {}", r.t_cpu);
+    assert!((r.t_gpu - r.t_cpu).abs() < 1e-9, "GPU time {}, CPU {}", r.t_gpu, r.t_cpu);
+    check("drop", &r, "semi_major", 5e-3);
+    check("drop", &r, "kinetic_energy", 1e-2);
     // The drop moved: not a trivial comparison.
-    let i = names.iter().position(|n| *n == "kinetic_energy").unwrap();
-    assert!(cpu[i] > 0.0);
+    assert!(probe(&r, "kinetic_energy") > 0.0);
 }
 
 #[test]
 fn dam_break_matches_the_cpu_after_200_steps() {
     let scene = load("dam-break", &["dx=1.0", "time.mode=fixed", "time.dt=1e-3"]);
-    let Some((names, cpu, gpu, t_cpu, t_gpu)) = run_both(&scene, 200, 64) else { return };
-    assert!((t_gpu - t_cpu).abs() < 1e-7, "GPU time {t_gpu}, CPU {t_cpu}");
-    check("dam-break", &names, &cpu, &gpu, "front", 2e-2);
-    check("dam-break", &names, &cpu, &gpu, "kinetic_energy", 5e-2);
+    let Some(r) = run_both(&scene, 200, 64) else { return };
+    assert!((r.t_gpu - r.t_cpu).abs() < 1e-7, "GPU time {}, CPU {}", r.t_gpu, r.t_cpu);
+    check("dam-break", &r, "front", 2e-2);
+    check("dam-break", &r, "kinetic_energy", 5e-2);
 }
 
 #[test]
 fn dam_break_adaptive_time_matches_the_cpu() {
     // Adaptive dt: the step chosen from the previous step's CFL limit, on the GPU.
     let scene = load("dam-break", &["dx=1.0"]);
-    let Some((names, cpu, gpu, t_cpu, t_gpu)) = run_both(&scene, 100, 100) else { return };
-    let rel = (t_gpu - t_cpu).abs() / t_cpu;
-    println!("dam-break adaptive: time CPU {t_cpu:.6e} s, GPU {t_gpu:.6e} s, relative {rel:.2e}");
-    assert!(rel < 1e-3, "time after 100 adaptive steps: CPU {t_cpu}, GPU {t_gpu}");
-    check("dam-break adaptive", &names, &cpu, &gpu, "front", 2e-2);
+    let Some(r) = run_both(&scene, 100, 100) else { return };
+    let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
+    println!("dam-break adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
+    assert!(rel < 1e-3, "time after 100 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+    check("dam-break adaptive", &r, "front", 2e-2);
+}
+
+// Dynamic boundary particles (the hydrostatic scene's default), symplectic Euler.
+// dx = 0.1: 20 x 40 fluid particles on 3 wall layers; 150 fixed steps of 2e-4 s
+// (0.03 s: the seed's start at rest is falling onto the floor).
+
+#[test]
+fn hydrostatic_dynamic_walls_matches_the_cpu() {
+    let scene = load("hydrostatic", &["dx=0.1", "time.mode=fixed", "time.dt=2e-4"]);
+    let Some(r) = run_both(&scene, 150, 50) else { return };
+    assert!((r.t_gpu - r.t_cpu).abs() < 1e-9, "GPU time {}, CPU {}", r.t_gpu, r.t_cpu);
+    check("hydrostatic dynamic", &r, "band_pressure", 1e-4);
+    check("hydrostatic dynamic", &r, "kinetic_energy", 1e-4);
+    check("hydrostatic dynamic", &r, "max_density_error", 1e-3);
+    check_state("hydrostatic dynamic", &r, (1e-6, 1e-4, 1e-5), 1e-5);
+    assert!(probe(&r, "kinetic_energy") > 0.0);
 }
 
 #[test]
-fn unsupported_scenes_are_refused() {
+fn hydrostatic_dynamic_walls_summation_matches_the_cpu() {
+    let scene = load("hydrostatic", &["dx=0.1", "time.mode=fixed", "time.dt=2e-4", "density.mode=summation"]);
+    let Some(r) = run_both(&scene, 150, 50) else { return };
+    check("hydrostatic dynamic summation", &r, "band_pressure", 1e-4);
+    check("hydrostatic dynamic summation", &r, "kinetic_energy", 1e-4);
+    check_state("hydrostatic dynamic summation", &r, (1e-5, 1e-4, 1e-5), 1e-5);
+}
+
+#[test]
+fn hydrostatic_dynamic_walls_adaptive_matches_the_cpu() {
+    // Adaptive dt, the pre-pressurised start, delta-SPH and the cubic spline.
+    let scene = load(
+        "hydrostatic",
+        &["dx=0.1", "fluid.0.initial.kind=hydrostatic", "density.diffusion=0.1", "kernel=cubic-spline", "h_over_dx=1.3"],
+    );
+    let Some(r) = run_both(&scene, 150, 150) else { return };
+    let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
+    println!("hydrostatic dynamic adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
+    assert!(rel < 1e-5, "time after 150 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+    check("hydrostatic dynamic adaptive", &r, "band_pressure", 1e-4);
+    // Near rest (max |v| a few cm/s), the velocities are the pressure waves' noise:
+    // their differences are larger relative to max |v| than in a flow.
+    check_state("hydrostatic dynamic adaptive", &r, (1e-5, 2e-2, 1e-5), 1e-5);
+}
+
+// The leapfrog (kick-drift-kick).
+
+#[test]
+fn leapfrog_drop_matches_the_cpu() {
+    let scene = load("drop", &["dx=0.05", "time.mode=fixed", "time.dt=5e-6", "time.integrator=leapfrog"]);
+    let Some(r) = run_both(&scene, 160, 50) else { return };
+    assert!((r.t_gpu - r.t_cpu).abs() < 1e-9, "GPU time {}, CPU {}", r.t_gpu, r.t_cpu);
+    check("leapfrog drop", &r, "semi_major", 1e-5);
+    check("leapfrog drop", &r, "centre_pressure", 1e-3);
+    check("leapfrog drop", &r, "kinetic_energy", 1e-4);
+    check_state("leapfrog drop", &r, (1e-5, 1e-4, 1e-5), 0.0);
+}
+
+#[test]
+fn leapfrog_dam_break_matches_the_cpu() {
+    // LJ walls, XSPH, fixed dt.
+    let scene = load("dam-break", &["dx=1.0", "time.mode=fixed", "time.dt=1e-3", "time.integrator=leapfrog"]);
+    let Some(r) = run_both(&scene, 200, 64) else { return };
+    assert!((r.t_gpu - r.t_cpu).abs() < 1e-7, "GPU time {}, CPU {}", r.t_gpu, r.t_cpu);
+    check("leapfrog dam-break", &r, "front", 1e-4);
+    check("leapfrog dam-break", &r, "kinetic_energy", 1e-4);
+    check_state("leapfrog dam-break", &r, (1e-4, 1e-4, 1e-5), 0.0);
+}
+
+#[test]
+fn leapfrog_dam_break_adaptive_without_xsph_matches_the_cpu() {
+    // The leapfrog's dt from the CFL limit of the stored derivatives (no lag).
+    let scene = load("dam-break", &["dx=1.0", "time.integrator=leapfrog", "xsph.eps=0"]);
+    let Some(r) = run_both(&scene, 150, 150) else { return };
+    let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
+    println!("leapfrog dam-break adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
+    assert!(rel < 1e-5, "time after 150 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+    check("leapfrog dam-break adaptive", &r, "front", 1e-4);
+    check_state("leapfrog dam-break adaptive", &r, (1e-4, 1e-4, 1e-5), 0.0);
+}
+
+#[test]
+fn leapfrog_hydrostatic_dynamic_walls_matches_the_cpu() {
+    let scene = load("hydrostatic", &["dx=0.1", "time.mode=fixed", "time.dt=2e-4", "time.integrator=leapfrog"]);
+    let Some(r) = run_both(&scene, 150, 50) else { return };
+    check("leapfrog hydrostatic dynamic", &r, "band_pressure", 1e-4);
+    check("leapfrog hydrostatic dynamic", &r, "kinetic_energy", 1e-4);
+    check_state("leapfrog hydrostatic dynamic", &r, (1e-6, 1e-4, 1e-5), 1e-5);
+}
+
+#[test]
+fn leapfrog_hydrostatic_summation_adaptive_matches_the_cpu() {
+    let scene = load("hydrostatic", &["dx=0.1", "time.integrator=leapfrog", "density.mode=summation", "kernel=gaussian", "h_over_dx=1.3"]);
+    let Some(r) = run_both(&scene, 150, 150) else { return };
+    let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
+    println!("leapfrog hydrostatic summation adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
+    assert!(rel < 1e-5, "time after 150 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+    check("leapfrog hydrostatic summation", &r, "band_pressure", 1e-4);
+    check_state("leapfrog hydrostatic summation", &r, (1e-5, 1e-3, 1e-5), 1e-5);
+}
+
+/// Runs to `target` s in one `advance` capped at `cap` steps (u64::MAX: the batch then
+/// records steps past the target, which take dt = 0), then `more` steps; returns the
+/// steps taken to the target and the state after.
+#[allow(clippy::type_complexity)]
+fn run_to_target(
+    ctx: &GpuContext,
+    scene: &Scene,
+    target: f64,
+    cap: u64,
+    more: u32,
+) -> (u64, (Vec<Vec2>, Vec<Vec2>, Vec<f32>, Vec<f32>), Option<(Vec<f32>, Vec<f32>)>, u64, f64) {
+    let cpu = Solver::new(scene).expect("solver");
+    let mut gpu = GpuSolver::new(ctx, &cpu).expect("GPU solver");
+    let a = gpu.advance(ctx, Some(target), cap).expect("advance");
+    assert_eq!(gpu.time_secs(), target, "the target is reached");
+    gpu.step(ctx, more).expect("steps");
+    (a.steps, gpu.read_fluid(ctx).unwrap(), gpu.read_walls(ctx).unwrap(), gpu.steps(), gpu.time_secs())
+}
+
+#[test]
+fn steps_past_the_target_change_nothing() {
+    // A batch that reaches its target records a few more steps with dt = 0; their
+    // evaluations must leave no trace (the leapfrog's stored derivatives, the walls'
+    // drho, the stored CFL check and its dt), so the run is the same bit for bit as one
+    // whose batch ended on the target.
     let Some(ctx) = gpu_for_tests() else { return };
-    let scene = load("drop", &["dx=0.1", "time.integrator=leapfrog"]);
-    let solver = Solver::new(&scene).expect("solver");
-    let err = GpuSolver::new(&ctx, &solver).expect_err("leapfrog on the GPU");
-    assert!(matches!(err, GpuError::Unsupported { .. }), "{err}");
-    assert!(err.to_string().contains("not on the GPU yet"), "{err}");
+    for (integrator, dt) in [("leapfrog", Some(2e-4)), ("leapfrog", None), ("symplectic-euler", None)] {
+        let mut sets = vec!["dx=0.2".to_string(), format!("time.integrator={integrator}")];
+        if let Some(dt) = dt {
+            sets.extend(["time.mode=fixed".to_string(), format!("time.dt={dt}")]);
+        }
+        let sets: Vec<&str> = sets.iter().map(|s| s.as_str()).collect();
+        let scene = load("hydrostatic", &sets);
+        let what = format!("{integrator} {}", if dt.is_some() { "fixed dt" } else { "adaptive dt" });
+        let past = run_to_target(&ctx, &scene, 8e-3, u64::MAX, 30);
+        let exact = run_to_target(&ctx, &scene, 8e-3, past.0, 30);
+        println!("{what}: {} steps to the target, then 30", past.0);
+        assert_eq!(exact.0, past.0, "{what}: steps to the target");
+        assert_eq!((exact.3, exact.4), (past.3, past.4), "{what}: steps and time after");
+        assert!(exact.1 == past.1, "{what}: the steps past the target changed the fluid");
+        assert_eq!(exact.2, past.2, "{what}: the steps past the target changed the walls");
+    }
+}
+
+#[test]
+fn a_failed_leapfrog_batch_is_replayed_from_a_complete_backup() {
+    // A NaN density fails the next batch at its first step; the batch is restored from
+    // its backup. Written back, the good density must give exactly the run that never
+    // failed: the backup held everything the steps read (state, stored derivatives,
+    // wall densities and rates, the stored step).
+    let Some(ctx) = gpu_for_tests() else { return };
+    let scene = load("hydrostatic", &["dx=0.1", "time.integrator=leapfrog"]);
+    let cpu = Solver::new(&scene).unwrap();
+    let mut good = GpuSolver::new(&ctx, &cpu).unwrap();
+    let mut failed = GpuSolver::new(&ctx, &cpu).unwrap();
+    good.step(&ctx, 20).unwrap();
+    failed.step(&ctx, 20).unwrap();
+    let rho = failed.rho_buffer().read_to_vec(&ctx).unwrap();
+    let mut bad = rho.clone();
+    bad[rho.len() / 2] = f32::NAN;
+    failed.rho_buffer().write(&ctx, &bad);
+    let err = failed.step(&ctx, 10).expect_err("NaN density");
+    assert!(matches!(err, GpuError::NonFinite { step: 20, .. }), "{err}");
+    assert_eq!(failed.steps(), 20);
+    failed.rho_buffer().write(&ctx, &rho);
+    good.step(&ctx, 15).unwrap();
+    failed.step(&ctx, 15).unwrap();
+    assert_eq!((good.time_secs(), good.steps()), (failed.time_secs(), failed.steps()));
+    assert_eq!(good.read_fluid(&ctx).unwrap(), failed.read_fluid(&ctx).unwrap(), "the replayed run differs");
+    assert_eq!(good.read_walls(&ctx).unwrap(), failed.read_walls(&ctx).unwrap(), "the replayed walls differ");
+    assert_eq!(good.last_step(), failed.last_step());
+}
+
+#[test]
+fn every_scene_and_option_builds_on_the_gpu() {
+    // Nothing the CPU runs is refused: both integrators, both density modes, both wall
+    // models (and none), on each built-in scene.
+    let Some(ctx) = gpu_for_tests() else { return };
+    for (name, dx) in [("drop", "0.1"), ("hydrostatic", "0.2"), ("dam-break", "2.0")] {
+        for integrator in ["symplectic-euler", "leapfrog"] {
+            for density in ["continuity", "summation"] {
+                let mut sets = vec![format!("dx={dx}"), format!("time.integrator={integrator}"), format!("density.mode={density}")];
+                if name != "drop" {
+                    sets.push(format!("boundary.model={}", if name == "hydrostatic" { "lennard-jones" } else { "dynamic" }));
+                }
+                for with_model in [false, true] {
+                    let sets: Vec<&str> = sets.iter().map(|s| s.as_str()).filter(|s| with_model || !s.starts_with("boundary")).collect();
+                    let scene = load(name, &sets);
+                    let solver = Solver::new(&scene).unwrap();
+                    let mut gpu = GpuSolver::new(&ctx, &solver).unwrap_or_else(|e| panic!("{name} {sets:?}: {e}"));
+                    gpu.step(&ctx, 2).unwrap_or_else(|e| panic!("{name} {sets:?}: {e}"));
+                    if name == "drop" {
+                        break;
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn the_remaining_refusals_name_what_they_refuse() {
+    // What the GPU solver still refuses: changing, on a running solver, what is
+    // recorded or allocated. Each refusal names the change; live changes are taken.
+    let Some(ctx) = gpu_for_tests() else { return };
+    let scene = load("hydrostatic", &["dx=0.2"]);
+    let solver = Solver::new(&scene).unwrap();
+    let mut gpu = GpuSolver::new(&ctx, &solver).unwrap();
+    let base = solver.params.clone();
+    let mut live = base.clone();
+    live.alpha = 0.2;
+    live.eos.c0 *= 1.1;
+    live.xsph_eps = 0.3;
+    gpu.set_params(&ctx, &live).expect("live changes");
+    assert_eq!(gpu.params().alpha, 0.2);
+    type Change = fn(&mut SimParams);
+    let refusals: [(&str, Change); 5] = [
+        ("the integrator", |p| p.integrator = Integrator::Leapfrog),
+        ("the density mode", |p| p.density_mode = DensityMode::Summation),
+        ("the support", |p| p.h *= 1.5),
+        ("XSPH on/off", |p| p.xsph_eps = 0.0),
+        ("the wall model", |p| p.dynamic_walls = false),
+    ];
+    for (what, change) in refusals {
+        let mut p = base.clone();
+        change(&mut p);
+        let err = gpu.set_params(&ctx, &p).expect_err(what);
+        assert!(matches!(err, GpuError::Unsupported { .. }), "{what}: {err}");
+        let msg = err.to_string();
+        println!("{msg}");
+        assert!(msg.contains(what) && msg.contains("rebuilt from its state"), "{what}: {msg}");
+    }
+    // The refused changes left the solver running as before.
+    assert_eq!(gpu.params().alpha, 0.2);
+    gpu.step(&ctx, 3).expect("steps after the refusals");
 }

@@ -1,8 +1,9 @@
 //! The GPU time step (`shaders/time_step.wgsl`) against the CPU's `cfl_limit`, and
-//! the GPU integration (`shaders/integrate.wgsl`) against `integrate::kick` and
-//! `integrate::drift`, on the same arrays, on a real adapter (lavapipe where present;
-//! skipped with a printed reason where no adapter exists, failing instead under
-//! `SPHLAB_REQUIRE_GPU=1`).
+//! the GPU integration (`shaders/integrate.wgsl`, both integrators, and the dynamic
+//! walls' kicks of `shaders/dynamic_walls.wgsl`) against `integrate::kick`,
+//! `integrate::drift` and `DynamicWalls::kick_density`, on the same arrays, on a real
+//! adapter (lavapipe where present; skipped with a printed reason where no adapter
+//! exists, failing instead under `SPHLAB_REQUIRE_GPU=1`).
 //!
 //! Tolerances: the reduction is a max (exact in any order), so max |acc|^2 and max mu
 //! match exactly; dt is computed in f32 on the GPU and in f64 on the CPU (relative
@@ -11,8 +12,12 @@
 
 #![cfg(feature = "gpu")]
 
+use bytemuck::Zeroable;
 use glam::Vec2;
-use sphlab::gpu::integrate::{AdvanceDensityBindings, GpuIntegrate, KickDriftBindings};
+use sphlab::gpu::dynamic_walls::{DynamicWallBindings, GpuDynamicWalls, GpuWallParticle, WallPass};
+use sphlab::gpu::integrate::{
+    AdvanceDensityBindings, GpuIntegrate, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings, LeapfrogKickDriftBindings,
+};
 use sphlab::gpu::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, LIMIT_ACOUSTIC, LIMIT_FORCE, NO_INDEX};
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene;
@@ -217,4 +222,186 @@ fn dam_break_integrate_matches_kick_and_drift() {
     compare(what, "sph.advance_density", "rho", &rho_cpu, &rho_gpu, 1e-6);
     // The step moved something: not a trivial comparison.
     assert!(pos.iter().zip(&f.pos).any(|(a, b)| a != b), "{what}: the CPU drift moved nothing");
+}
+
+fn col(v: &[[f32; 2]], c: usize) -> Vec<f32> {
+    v.iter().map(|a| a[c]).collect()
+}
+
+fn col_cpu(v: &[Vec2], c: usize) -> Vec<f32> {
+    v.iter().map(|a| a[c]).collect()
+}
+
+#[test]
+fn leapfrog_kicks_match_kick_and_drift() {
+    // The leapfrog's passes on a dam-break state with XSPH, as `Solver::step` runs
+    // them: the first half kick and drift with the stored derivatives, the second half
+    // kick with new ones; and a step not taken (dt = 0), which restores the stored
+    // derivatives from their sorted copies.
+    let Some(ctx) = gpu_for_tests() else { return };
+    let solver = dam_break_after(300);
+    let (f, p) = (&solver.fluid, &solver.params);
+    let n = f.len();
+    assert_eq!(f.xsph.len(), n, "XSPH is on");
+    let params = GpuSimParams::from_params(p, solver.grid(), n as u32);
+    let uniform = Uniform::new(&ctx, "sph.params", &params);
+    let dt = cfl_limit(&f.acc, &f.drho, &f.mu_max, p.h, p.eos.c0, p.courant).dt as f32;
+    let integ = GpuIntegrate::new(&ctx).expect("integrate pipelines");
+    // "New" derivatives for the second kick: the stored ones, changed.
+    let acc_new: Vec<Vec2> = f.acc.iter().enumerate().map(|(i, a)| *a * 0.9 + Vec2::new(0.01 * (i % 7) as f32, -0.02)).collect();
+    let drho_new: Vec<f32> = f.drho.iter().map(|d| 1.1 * d - 0.5).collect();
+    let xsph_new: Vec<Vec2> = f.xsph.iter().map(|c| *c * 0.8).collect();
+    for with_xsph in [true, false] {
+        for taken in [true, false] {
+            let what = format!("leapfrog kicks (xsph {with_xsph}, step {})", if taken { "taken" } else { "not taken" });
+            let step_dt = if taken { dt } else { 0.0 };
+            let step = GpuVec::from_slice(&ctx, "step", &[GpuStep { dt: step_dt, ..GpuStep::zeroed() }]).unwrap();
+            let pos = GpuVec::from_slice(&ctx, "pos", &v2(&f.pos)).unwrap();
+            let vel = GpuVec::from_slice(&ctx, "vel", &v2(&f.vel)).unwrap();
+            let rho = GpuVec::from_slice(&ctx, "rho", &f.rho).unwrap();
+            let acc = GpuVec::from_slice(&ctx, "acc", &v2(&f.acc)).unwrap();
+            let drho = GpuVec::from_slice(&ctx, "drho", &f.drho).unwrap();
+            let xsph = GpuVec::from_slice(&ctx, "xsph", &v2(&f.xsph)).unwrap();
+            let first = integ.bind_leapfrog_kick_drift(
+                &ctx,
+                &uniform,
+                LeapfrogKickDriftBindings {
+                    step: &step,
+                    pos: &pos,
+                    vel: &vel,
+                    rho: &rho,
+                    acc: &acc,
+                    drho: &drho,
+                    xsph: with_xsph.then_some(&xsph),
+                },
+            );
+            // The first kick, on the CPU.
+            let (mut pos_c, mut vel_c, mut rho_c) = (f.pos.clone(), f.vel.clone(), f.rho.clone());
+            integrate::kick(&mut vel_c, &mut rho_c, &f.acc, &f.drho, 0.5 * step_dt);
+            integrate::drift(&mut pos_c, &vel_c, if with_xsph { &f.xsph } else { &[] }, step_dt);
+            let mut encoder = ctx.device.create_command_encoder(&Default::default());
+            integ.record(&mut encoder, &first);
+            ctx.wait(Some(ctx.queue.submit([encoder.finish()]))).unwrap();
+            let pass = "sph.leapfrog_kick_drift";
+            for (c, xy) in [(0, "x"), (1, "y")] {
+                compare(&what, pass, &format!("pos.{xy}"), &col_cpu(&pos_c, c), &col(&pos.read_to_vec(&ctx).unwrap(), c), 1e-6);
+                compare(&what, pass, &format!("vel.{xy}"), &col_cpu(&vel_c, c), &col(&vel.read_to_vec(&ctx).unwrap(), c), 1e-6);
+            }
+            compare(&what, pass, "rho", &rho_c, &rho.read_to_vec(&ctx).unwrap(), 1e-6);
+            if taken {
+                assert!(pos_c.iter().zip(&f.pos).any(|(a, b)| a != b), "{what}: the CPU drift moved nothing");
+            }
+            // The second kick, from the half-kicked (sorted) arrays into fresh state
+            // arrays, with the new derivatives; the stored ones as their sorted copies.
+            let vel_sorted = GpuVec::from_slice(&ctx, "vel_sorted", &v2(&vel_c)).unwrap();
+            let rho_sorted = GpuVec::from_slice(&ctx, "rho_sorted", &rho_c).unwrap();
+            let vel_out = GpuVec::<[f32; 2]>::zeroed(&ctx, "vel_out", n).unwrap();
+            let rho_out = GpuVec::<f32>::zeroed(&ctx, "rho_out", n).unwrap();
+            let acc_n = GpuVec::from_slice(&ctx, "acc_new", &v2(&acc_new)).unwrap();
+            let drho_n = GpuVec::from_slice(&ctx, "drho_new", &drho_new).unwrap();
+            let xsph_n = GpuVec::from_slice(&ctx, "xsph_new", &v2(&xsph_new)).unwrap();
+            let kick = integ.bind_leapfrog_kick(
+                &ctx,
+                &uniform,
+                LeapfrogKickBindings {
+                    step: &step,
+                    vel_sorted: &vel_sorted,
+                    vel: &vel_out,
+                    acc: &acc_n,
+                    acc_sorted: &acc,
+                    xsph: with_xsph.then_some((&xsph_n, &xsph)),
+                },
+            );
+            let kick_density = integ.bind_leapfrog_kick_density(
+                &ctx,
+                &uniform,
+                LeapfrogDensityBindings { step: &step, rho_sorted: &rho_sorted, rho: &rho_out, drho: &drho_n, drho_sorted: &drho },
+            );
+            let mut encoder = ctx.device.create_command_encoder(&Default::default());
+            integ.record(&mut encoder, &kick);
+            integ.record(&mut encoder, &kick_density);
+            ctx.wait(Some(ctx.queue.submit([encoder.finish()]))).unwrap();
+            let (mut vel2, mut rho2) = (vel_c.clone(), rho_c.clone());
+            integrate::kick(&mut vel2, &mut rho2, &acc_new, &drho_new, 0.5 * step_dt);
+            for (c, xy) in [(0, "x"), (1, "y")] {
+                let gpu_vel = col(&vel_out.read_to_vec(&ctx).unwrap(), c);
+                compare(&what, "sph.leapfrog_kick", &format!("vel.{xy}"), &col_cpu(&vel2, c), &gpu_vel, 1e-6);
+            }
+            compare(&what, "sph.leapfrog_kick_density", "rho", &rho2, &rho_out.read_to_vec(&ctx).unwrap(), 1e-6);
+            // A step taken keeps the new derivatives; one not taken restores the stored.
+            let (acc_kept, drho_kept, xsph_kept) = if taken { (&acc_new, &drho_new, &xsph_new) } else { (&f.acc, &f.drho, &f.xsph) };
+            let xsph_kept = if with_xsph { xsph_kept } else { &xsph_new };
+            assert!(acc_n.read_to_vec(&ctx).unwrap() == v2(acc_kept), "{what}: pass sph.leapfrog_kick: the acceleration kept");
+            assert!(drho_n.read_to_vec(&ctx).unwrap() == *drho_kept, "{what}: pass sph.leapfrog_kick_density: the density rate kept");
+            assert!(xsph_n.read_to_vec(&ctx).unwrap() == v2(xsph_kept), "{what}: pass sph.leapfrog_kick: the XSPH correction kept");
+        }
+    }
+}
+
+#[test]
+fn dynamic_wall_kicks_match_kick_density() {
+    // The walls' leapfrog half kicks (`DynamicWalls::kick_density`) on a hydrostatic
+    // state, and a step not taken restoring drho_w from the predictor's copy.
+    let Some(ctx) = gpu_for_tests() else { return };
+    let scene = scene::load("hydrostatic", &[]).expect("scene");
+    let mut solver = Solver::new(&scene).expect("solver");
+    for _ in 0..100 {
+        solver.step(None).expect("step");
+    }
+    solver.eval(Eval::Plain);
+    let w = solver.dynamic_walls.as_ref().expect("dynamic walls");
+    assert!(w.drho.iter().any(|&d| d != 0.0), "the wall drho is all zero: a trivial state");
+    let n = solver.fluid.len();
+    let params = GpuSimParams::from_params(&solver.params, solver.grid(), n as u32);
+    let uniform = Uniform::new(&ctx, "sph.params", &params);
+    let dt = 2e-4f32;
+    let passes = GpuDynamicWalls::new(&ctx).expect("wall pipelines");
+    let prev: Vec<f32> = w.drho.iter().map(|d| 0.5 * d + 1.0).collect();
+    for taken in [true, false] {
+        let what = format!("wall kicks (step {})", if taken { "taken" } else { "not taken" });
+        let step_dt = if taken { dt } else { 0.0 };
+        let particles: Vec<GpuWallParticle> =
+            (0..w.len()).map(|i| GpuWallParticle { pos: w.pos[i].to_array(), rho: w.rho[i], mass: w.mass[i] }).collect();
+        let walls = GpuVec::from_slice(&ctx, "walls", &particles).unwrap();
+        let drho = GpuVec::from_slice(&ctx, "walls.drho", &w.drho).unwrap();
+        let drho_prev = GpuVec::from_slice(&ctx, "walls.drho_prev", &prev).unwrap();
+        let props = GpuVec::<[f32; 4]>::zeroed(&ctx, "walls.props", w.len()).unwrap();
+        let wall_cells = GpuVec::from_slice(&ctx, "walls.cell_start", &w.grid.cell_start).unwrap();
+        let cells = GpuVec::from_slice(&ctx, "cell_start", &solver.grid().cell_start).unwrap();
+        let pos_vel = GpuVec::<[f32; 4]>::zeroed(&ctx, "pos_vel", n).unwrap();
+        let mass = GpuVec::from_slice(&ctx, "mass", &solver.fluid.mass).unwrap();
+        let step = GpuVec::from_slice(&ctx, "step", &[GpuStep { dt: step_dt, ..GpuStep::zeroed() }]).unwrap();
+        let group = passes.bind(
+            &ctx,
+            &uniform,
+            DynamicWallBindings {
+                walls: &walls,
+                wall_cell_start: &wall_cells,
+                drho: &drho,
+                drho_prev: &drho_prev,
+                props: &props,
+                pos_vel: &pos_vel,
+                mass: &mass,
+                cell_start: &cells,
+                step: &step,
+            },
+        );
+        // First kick, then the second with the same drho (taken), or the restore.
+        let mut encoder = ctx.device.create_command_encoder(&Default::default());
+        passes.record(&mut encoder, &group, WallPass::HalfKick);
+        passes.record(&mut encoder, &group, WallPass::LeapfrogKick);
+        ctx.wait(Some(ctx.queue.submit([encoder.finish()]))).unwrap();
+        let mut cpu = w.clone();
+        cpu.kick_density(0.5 * step_dt);
+        if taken {
+            cpu.kick_density(0.5 * step_dt);
+        }
+        let g_rho: Vec<f32> = walls.read_to_vec(&ctx).unwrap().into_iter().map(|p| p.rho).collect();
+        compare(&what, "sph.wall_half_kick + sph.wall_leapfrog_kick", "wall rho", &cpu.rho, &g_rho, 1e-6);
+        let kept = if taken { &w.drho } else { &prev };
+        assert!(drho.read_to_vec(&ctx).unwrap() == *kept, "{what}: pass sph.wall_leapfrog_kick: the wall drho kept");
+        if taken {
+            assert!(cpu.rho != w.rho, "{what}: the kicks changed nothing");
+        }
+    }
 }

@@ -247,3 +247,46 @@ fn clock_layout_matches_naga() {
     assert_eq!(wgsl_u32_const(&module, "CLOCK_NON_FINITE"), CLOCK_NON_FINITE);
     assert_eq!(wgsl_u32_const(&module, "CLOCK_DT_COLLAPSED"), CLOCK_DT_COLLAPSED);
 }
+
+#[test]
+fn wall_particle_layout_matches_naga() {
+    use sphlab::gpu::dynamic_walls::GpuWallParticle;
+    let module = parse_and_validate("common.wgsl", COMMON_WGSL);
+    let rust = rust_layout!(GpuWallParticle { pos, rho, mass });
+    assert_same_layout(&module, "WallParticle", size_of::<GpuWallParticle>(), &rust);
+    // 16 bytes: the array stride of `array<WallParticle>` equals the Rust element size.
+    assert_eq!(size_of::<GpuWallParticle>(), 16);
+}
+
+/// Storage buffers `entry` of `shader` uses.
+fn storage_buffers_used(shader: &ShaderFile, entry: &str) -> usize {
+    let (module, info) = parse_and_validate_with_info(shader.file, &shader.composed());
+    let i = module.entry_points.iter().position(|ep| ep.name == entry).unwrap_or_else(|| panic!("{}: no entry point {entry}", shader.file));
+    let ep_info = info.get_entry_point(i);
+    module
+        .global_variables
+        .iter()
+        .filter(|(h, var)| matches!(var.space, naga::AddressSpace::Storage { .. }) && !ep_info[*h].is_empty())
+        .count()
+}
+
+#[test]
+fn the_passes_reading_the_dynamic_walls_fit_the_default_limit() {
+    // The passes that read the walls beside the fluid are the ones at the limit: the
+    // walls' position, density and mass packed into one `WallParticle` array is what
+    // keeps the density pass within 8 (positions and masses apart would be 9); the
+    // force pass reads the walls' positions from it and their EOS terms (mass among
+    // them) from one vec4 array.
+    use sphlab::gpu::{density_rate::DENSITY_RATE_WGSL, dynamic_walls::DYNAMIC_WALLS_WGSL, forces::FORCES_WGSL};
+    for (shader, entry, expected) in [
+        (&DENSITY_RATE_WGSL, "density_rate_walls", 8),
+        (&FORCES_WGSL, "forces_dynamic", 8),
+        (&DYNAMIC_WALLS_WGSL, "wall_summation", 7),
+        (&DYNAMIC_WALLS_WGSL, "wall_density_rate", 5),
+    ] {
+        let used = storage_buffers_used(shader, entry);
+        println!("{}::{entry}: {used} storage buffers", shader.file);
+        assert_eq!(used, expected, "{}::{entry}", shader.file);
+        assert!(used <= MAX_STORAGE_BUFFERS);
+    }
+}

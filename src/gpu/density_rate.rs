@@ -6,14 +6,23 @@
 //! the grid's `cell_start`; one labelled pass, "sph.density_rate".
 
 use super::buffers::{GpuVec, Uniform};
+use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const DENSITY_RATE_WGSL: ShaderFile = ShaderFile {
     file: "density_rate.wgsl",
     source: include_str!("../../shaders/density_rate.wgsl"),
-    entry_points: &[("density_rate", [WORKGROUP_SIZE, 1, 1])],
+    entry_points: &[("density_rate", [WORKGROUP_SIZE, 1, 1]), ("density_rate_walls", [WORKGROUP_SIZE, 1, 1])],
 };
+
+/// Dynamic wall particles as the density pass reads them: sorted by cell of the
+/// fluid's grid, with their cell starts (num_cells + 1).
+#[derive(Debug, Clone, Copy)]
+pub struct DensityWallBindings<'a> {
+    pub walls: &'a GpuVec<GpuWallParticle>,
+    pub cell_start: &'a GpuVec<u32>,
+}
 
 /// The buffers one density pass reads and writes, all in sorted (cell) order, one
 /// value per particle except `cell_start` (num_cells + 1).
@@ -30,12 +39,15 @@ pub struct DensityRateBindings<'a> {
     pub drho: &'a GpuVec<f32>,
     /// kg/m^2: the summation density (written in summation mode only; must not be `rho`).
     pub rho_out: &'a GpuVec<f32>,
+    /// The dynamic wall particles, when the scene has them.
+    pub walls: Option<DensityWallBindings<'a>>,
 }
 
 /// A bound density pass for `n` particles.
 #[derive(Debug)]
 pub struct DensityRateGroup {
     pub n: u32,
+    with_walls: bool,
     group: wgpu::BindGroup,
 }
 
@@ -43,6 +55,7 @@ pub struct DensityRateGroup {
 #[derive(Debug)]
 pub struct GpuDensityRate {
     pipeline: wgpu::ComputePipeline,
+    walls_pipeline: wgpu::ComputePipeline,
     max_workgroups_per_dim: u32,
 }
 
@@ -51,6 +64,7 @@ impl GpuDensityRate {
         let module = ctx.shader_module(&DENSITY_RATE_WGSL)?;
         Ok(Self {
             pipeline: ctx.compute_pipeline("sph.density_rate", &module, "density_rate")?,
+            walls_pipeline: ctx.compute_pipeline("sph.density_rate_walls", &module, "density_rate_walls")?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
@@ -69,7 +83,7 @@ impl GpuDensityRate {
         ] {
             assert_eq!(len, n, "density pass: `{label}` holds {len} values for {n} particles");
         }
-        let entries = [
+        let mut entries = vec![
             (0, params.binding()),
             (1, b.pos_vel.binding()),
             (2, b.rho.binding()),
@@ -78,19 +92,28 @@ impl GpuDensityRate {
             (5, b.drho.binding()),
             (6, b.rho_out.binding()),
         ];
+        let pipeline = match b.walls {
+            Some(w) => {
+                assert_eq!(w.cell_start.len(), b.cell_start.len(), "density pass: the walls' cell starts are not on the fluid's grid");
+                entries.push((7, w.walls.binding()));
+                entries.push((8, w.cell_start.binding()));
+                &self.walls_pipeline
+            }
+            None => &self.pipeline,
+        };
         let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource }).collect();
         let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("sph.density_rate"),
-            layout: &self.pipeline.get_bind_group_layout(0),
+            layout: &pipeline.get_bind_group_layout(0),
             entries: &entries,
         });
-        DensityRateGroup { n: n as u32, group }
+        DensityRateGroup { n: n as u32, with_walls: b.walls.is_some(), group }
     }
 
     /// Encodes the labelled pass "sph.density_rate".
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &DensityRateGroup) {
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.density_rate"), timestamp_writes: None });
-        pass.set_pipeline(&self.pipeline);
+        pass.set_pipeline(if group.with_walls { &self.walls_pipeline } else { &self.pipeline });
         pass.set_bind_group(0, &group.group, &[]);
         let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
         pass.dispatch_workgroups(x, y, 1);

@@ -7,20 +7,29 @@
 //! 2. "sph.forces": the acceleration (eq 32-34 with gravity) and max_b |mu_ab| per
 //!    particle, plus the Lennard-Jones wall force (eq 41) when walls are bound (the
 //!    `forces_lj` entry point; without walls `forces` runs and the wall loop is not
-//!    recorded at all).
+//!    recorded at all), or with dynamic wall particles bound instead (`forces_dynamic`)
+//!    their part of eq 32-34 against particles at rest, as `DynamicWalls::add_forces`
+//!    (src/sim/dynamic_boundary.rs), with the walls' EOS terms from
+//!    [`super::dynamic_walls`].
 //!
 //! Reads particle data sorted by cell (after a binning) and the grid's `cell_start`;
 //! the wall particles are sorted into their own `cell_start` on the same grid
-//! (`WallSet::grid`), once: they never move.
+//! (`WallSet::grid`, `DynamicWalls::grid`), once: they never move.
 
 use super::buffers::{GpuVec, Uniform};
+use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const FORCES_WGSL: ShaderFile = ShaderFile {
     file: "forces.wgsl",
     source: include_str!("../../shaders/forces.wgsl"),
-    entry_points: &[("eos", [WORKGROUP_SIZE, 1, 1]), ("forces", [WORKGROUP_SIZE, 1, 1]), ("forces_lj", [WORKGROUP_SIZE, 1, 1])],
+    entry_points: &[
+        ("eos", [WORKGROUP_SIZE, 1, 1]),
+        ("forces", [WORKGROUP_SIZE, 1, 1]),
+        ("forces_lj", [WORKGROUP_SIZE, 1, 1]),
+        ("forces_dynamic", [WORKGROUP_SIZE, 1, 1]),
+    ],
 };
 
 /// Static wall particles on the GPU: positions sorted by cell and their cell starts
@@ -29,6 +38,15 @@ pub const FORCES_WGSL: ShaderFile = ShaderFile {
 pub struct WallBindings<'a> {
     /// m
     pub pos: &'a GpuVec<[f32; 2]>,
+    pub cell_start: &'a GpuVec<u32>,
+}
+
+/// Dynamic wall particles as the force pass reads them: sorted by cell (num_cells + 1
+/// cell starts on the fluid's grid), with their (rho, P/rho^2, m, c) per particle.
+#[derive(Debug, Clone, Copy)]
+pub struct DynamicWallForceBindings<'a> {
+    pub walls: &'a GpuVec<GpuWallParticle>,
+    pub props: &'a GpuVec<[f32; 4]>,
     pub cell_start: &'a GpuVec<u32>,
 }
 
@@ -51,15 +69,24 @@ pub struct ForcesBindings<'a> {
     pub mu_max: &'a GpuVec<f32>,
     /// The LJ walls, when the scene has them.
     pub walls: Option<WallBindings<'a>>,
+    /// The dynamic wall particles, when the scene has them (not with `walls`).
+    pub dynamic_walls: Option<DynamicWallForceBindings<'a>>,
 }
 
 /// A bound force pass for `n` particles.
 #[derive(Debug)]
 pub struct ForcesGroup {
     pub n: u32,
-    with_walls: bool,
+    walls: Walls,
     eos: wgpu::BindGroup,
     forces: wgpu::BindGroup,
+}
+
+#[derive(Debug, Clone, Copy)]
+enum Walls {
+    None,
+    LennardJones,
+    Dynamic,
 }
 
 /// The force pipelines, built once.
@@ -68,6 +95,7 @@ pub struct GpuForces {
     eos: wgpu::ComputePipeline,
     forces: wgpu::ComputePipeline,
     forces_lj: wgpu::ComputePipeline,
+    forces_dynamic: wgpu::ComputePipeline,
     max_workgroups_per_dim: u32,
 }
 
@@ -78,6 +106,7 @@ impl GpuForces {
             eos: ctx.compute_pipeline("sph.eos", &module, "eos")?,
             forces: ctx.compute_pipeline("sph.forces", &module, "forces")?,
             forces_lj: ctx.compute_pipeline("sph.forces_lj", &module, "forces_lj")?,
+            forces_dynamic: ctx.compute_pipeline("sph.forces_dynamic", &module, "forces_dynamic")?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
@@ -85,7 +114,7 @@ impl GpuForces {
     /// Binds `b` with `params` (whose `n_particles` must be the arrays' length).
     ///
     /// # Panics
-    /// If the per-particle arrays differ in length.
+    /// If the per-particle arrays differ in length, or both wall models are bound.
     pub fn bind(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: ForcesBindings<'_>) -> ForcesGroup {
         let n = b.pos_vel.len();
         for (label, len) in [
@@ -115,16 +144,39 @@ impl GpuForces {
             (4, b.acc.binding()),
             (5, b.mu_max.binding()),
         ];
-        let pipeline = match b.walls {
-            Some(w) => {
+        let walls = match (b.walls, b.dynamic_walls) {
+            (Some(w), None) => {
                 entries.push((6, w.pos.binding()));
                 entries.push((7, w.cell_start.binding()));
-                &self.forces_lj
+                Walls::LennardJones
             }
-            None => &self.forces,
+            (None, Some(w)) => {
+                assert_eq!(
+                    w.props.len(),
+                    w.walls.len(),
+                    "force pass: `{}` holds {} values for {} walls",
+                    w.props.label(),
+                    w.props.len(),
+                    w.walls.len()
+                );
+                entries.push((7, w.cell_start.binding()));
+                entries.push((11, w.walls.binding()));
+                entries.push((12, w.props.binding()));
+                Walls::Dynamic
+            }
+            (None, None) => Walls::None,
+            (Some(_), Some(_)) => panic!("force pass: LJ and dynamic walls bound together"),
         };
-        let forces = group("sph.forces", pipeline, entries);
-        ForcesGroup { n: n as u32, with_walls: b.walls.is_some(), eos, forces }
+        let forces = group("sph.forces", self.forces_pipeline(walls), entries);
+        ForcesGroup { n: n as u32, walls, eos, forces }
+    }
+
+    fn forces_pipeline(&self, walls: Walls) -> &wgpu::ComputePipeline {
+        match walls {
+            Walls::None => &self.forces,
+            Walls::LennardJones => &self.forces_lj,
+            Walls::Dynamic => &self.forces_dynamic,
+        }
     }
 
     /// Encodes the labelled passes "sph.eos" and "sph.forces".
@@ -137,7 +189,7 @@ impl GpuForces {
             pass.dispatch_workgroups(x, y, 1);
         }
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.forces"), timestamp_writes: None });
-        pass.set_pipeline(if group.with_walls { &self.forces_lj } else { &self.forces });
+        pass.set_pipeline(self.forces_pipeline(group.walls));
         pass.set_bind_group(0, &group.forces, &[]);
         pass.dispatch_workgroups(x, y, 1);
     }

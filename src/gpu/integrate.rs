@@ -1,10 +1,18 @@
 //! Time integration on the GPU: the Rust twin of `shaders/integrate.wgsl`, and of the
-//! CPU's `integrate::kick` and `integrate::drift` (src/sim/integrate.rs) for the
-//! symplectic Euler step (eq 49): v += dt a, x += dt (v + xsph) (labelled pass
-//! "sph.integrate"), and the continuity density advance rho += dt drho ("sph.advance_density"),
-//! both with the dt in the [`GpuStep`] that "sph.time_step" wrote, so no value
-//! comes back to the host between steps. As in `Solver::step`, the density advance
-//! is recorded before the forces that should see it, and the kick-drift after them.
+//! CPU's `integrate::kick` and `integrate::drift` (src/sim/integrate.rs) as
+//! `Solver::step` calls them, all with the dt in the [`GpuStep`] that "sph.time_step"
+//! wrote (and "sph.begin_step" clamped), so no value comes back to the host between steps:
+//!
+//! - the symplectic Euler step (eq 49): v += dt a, x += dt (v + xsph) (labelled pass
+//!   "sph.integrate"), and the continuity density advance rho += dt drho
+//!   ("sph.advance_density"). As in `Solver::step`, the density advance is recorded
+//!   before the forces that should see it, and the kick-drift after them;
+//! - the leapfrog (kick-drift-kick): "sph.leapfrog_kick_drift" (v += dt/2 a,
+//!   rho += dt/2 drho, x += dt (v + xsph), on the state with the stored derivatives,
+//!   before the binning), then after the evaluation "sph.leapfrog_kick" (v = v_sorted +
+//!   dt/2 a into the state) and "sph.leapfrog_kick_density" (rho likewise, continuity);
+//!   for a step not taken (dt = 0) these two restore the derivatives from their
+//!   sorted copies instead (see the shader).
 
 use super::buffers::{GpuVec, Uniform};
 use super::params::GpuSimParams;
@@ -18,6 +26,11 @@ pub const INTEGRATE_WGSL: ShaderFile = ShaderFile {
         ("kick_drift", [WORKGROUP_SIZE, 1, 1]),
         ("kick_drift_xsph", [WORKGROUP_SIZE, 1, 1]),
         ("advance_density", [WORKGROUP_SIZE, 1, 1]),
+        ("leapfrog_kick_drift", [WORKGROUP_SIZE, 1, 1]),
+        ("leapfrog_kick_drift_xsph", [WORKGROUP_SIZE, 1, 1]),
+        ("leapfrog_kick", [WORKGROUP_SIZE, 1, 1]),
+        ("leapfrog_kick_xsph", [WORKGROUP_SIZE, 1, 1]),
+        ("leapfrog_kick_density", [WORKGROUP_SIZE, 1, 1]),
     ],
 };
 
@@ -44,6 +57,53 @@ pub struct AdvanceDensityBindings<'a> {
     pub drho: &'a GpuVec<f32>,
 }
 
+/// The buffers of the leapfrog's first half kick and drift, on the state (in the last
+/// sort's order, as are the stored derivatives).
+#[derive(Debug, Clone, Copy)]
+pub struct LeapfrogKickDriftBindings<'a> {
+    pub step: &'a GpuVec<GpuStep>,
+    /// m, m/s, kg/m^2: updated in place.
+    pub pos: &'a GpuVec<[f32; 2]>,
+    pub vel: &'a GpuVec<[f32; 2]>,
+    pub rho: &'a GpuVec<f32>,
+    /// The stored derivatives: m/s^2, kg/(m^2 s) (continuity), m/s (None: XSPH off).
+    pub acc: &'a GpuVec<[f32; 2]>,
+    pub drho: &'a GpuVec<f32>,
+    pub xsph: Option<&'a GpuVec<[f32; 2]>>,
+}
+
+/// The buffers of the leapfrog's second half kick of v: from the sorted (half-kicked)
+/// velocity and the new acceleration into the state; the sorted copy of the stored
+/// acceleration (and XSPH) restores them for a step not taken.
+#[derive(Debug, Clone, Copy)]
+pub struct LeapfrogKickBindings<'a> {
+    pub step: &'a GpuVec<GpuStep>,
+    /// m/s: read.
+    pub vel_sorted: &'a GpuVec<[f32; 2]>,
+    /// m/s: the state's, written.
+    pub vel: &'a GpuVec<[f32; 2]>,
+    /// m/s^2: the evaluation's, and the stored one gathered before it.
+    pub acc: &'a GpuVec<[f32; 2]>,
+    pub acc_sorted: &'a GpuVec<[f32; 2]>,
+    /// m/s: (the evaluation's, the stored one gathered), when XSPH is on.
+    pub xsph: Option<XsphPair<'a>>,
+}
+
+/// The XSPH correction the evaluation wrote and the stored one's sorted copy, m/s.
+pub type XsphPair<'a> = (&'a GpuVec<[f32; 2]>, &'a GpuVec<[f32; 2]>);
+
+/// The buffers of the leapfrog's second half kick of rho (continuity).
+#[derive(Debug, Clone, Copy)]
+pub struct LeapfrogDensityBindings<'a> {
+    pub step: &'a GpuVec<GpuStep>,
+    /// kg/m^2: the sorted (half-kicked) density, read; the state's, written.
+    pub rho_sorted: &'a GpuVec<f32>,
+    pub rho: &'a GpuVec<f32>,
+    /// kg/(m^2 s): the evaluation's, and the stored one gathered before it.
+    pub drho: &'a GpuVec<f32>,
+    pub drho_sorted: &'a GpuVec<f32>,
+}
+
 /// A bound pass for `n` particles.
 #[derive(Debug)]
 pub struct IntegrateGroup {
@@ -57,6 +117,11 @@ enum Which {
     KickDrift,
     KickDriftXsph,
     AdvanceDensity,
+    LeapfrogKickDrift,
+    LeapfrogKickDriftXsph,
+    LeapfrogKick,
+    LeapfrogKickXsph,
+    LeapfrogKickDensity,
 }
 
 /// The integration pipelines, built once.
@@ -65,6 +130,11 @@ pub struct GpuIntegrate {
     kick_drift: wgpu::ComputePipeline,
     kick_drift_xsph: wgpu::ComputePipeline,
     advance_density: wgpu::ComputePipeline,
+    leapfrog_kick_drift: wgpu::ComputePipeline,
+    leapfrog_kick_drift_xsph: wgpu::ComputePipeline,
+    leapfrog_kick: wgpu::ComputePipeline,
+    leapfrog_kick_xsph: wgpu::ComputePipeline,
+    leapfrog_kick_density: wgpu::ComputePipeline,
     max_workgroups_per_dim: u32,
 }
 
@@ -75,6 +145,11 @@ impl GpuIntegrate {
             kick_drift: ctx.compute_pipeline("sph.integrate", &module, "kick_drift")?,
             kick_drift_xsph: ctx.compute_pipeline("sph.integrate_xsph", &module, "kick_drift_xsph")?,
             advance_density: ctx.compute_pipeline("sph.advance_density", &module, "advance_density")?,
+            leapfrog_kick_drift: ctx.compute_pipeline("sph.leapfrog_kick_drift", &module, "leapfrog_kick_drift")?,
+            leapfrog_kick_drift_xsph: ctx.compute_pipeline("sph.leapfrog_kick_drift_xsph", &module, "leapfrog_kick_drift_xsph")?,
+            leapfrog_kick: ctx.compute_pipeline("sph.leapfrog_kick", &module, "leapfrog_kick")?,
+            leapfrog_kick_xsph: ctx.compute_pipeline("sph.leapfrog_kick_xsph", &module, "leapfrog_kick_xsph")?,
+            leapfrog_kick_density: ctx.compute_pipeline("sph.leapfrog_kick_density", &module, "leapfrog_kick_density")?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
@@ -84,6 +159,11 @@ impl GpuIntegrate {
             Which::KickDrift => &self.kick_drift,
             Which::KickDriftXsph => &self.kick_drift_xsph,
             Which::AdvanceDensity => &self.advance_density,
+            Which::LeapfrogKickDrift => &self.leapfrog_kick_drift,
+            Which::LeapfrogKickDriftXsph => &self.leapfrog_kick_drift_xsph,
+            Which::LeapfrogKick => &self.leapfrog_kick,
+            Which::LeapfrogKickXsph => &self.leapfrog_kick_xsph,
+            Which::LeapfrogKickDensity => &self.leapfrog_kick_density,
         }
     }
 
@@ -129,11 +209,115 @@ impl GpuIntegrate {
         IntegrateGroup { n: n as u32, which, group: self.group(ctx, which, "sph.advance_density", entries) }
     }
 
-    /// Encodes the bound pass, labelled "sph.integrate" or "sph.advance_density".
+    /// Binds the leapfrog's first half kick and drift.
+    ///
+    /// # Panics
+    /// If the per-particle arrays differ in length or `step` does not hold one value.
+    pub fn bind_leapfrog_kick_drift(
+        &self,
+        ctx: &GpuContext,
+        params: &Uniform<GpuSimParams>,
+        b: LeapfrogKickDriftBindings<'_>,
+    ) -> IntegrateGroup {
+        let n = b.pos.len();
+        assert_eq!(b.step.len(), 1, "leapfrog: `{}` must hold one value", b.step.label());
+        let mut lens =
+            vec![(b.vel.label(), b.vel.len()), (b.rho.label(), b.rho.len()), (b.acc.label(), b.acc.len()), (b.drho.label(), b.drho.len())];
+        lens.extend(b.xsph.map(|x| (x.label(), x.len())));
+        for (label, len) in lens {
+            assert_eq!(len, n, "leapfrog: `{label}` holds {len} values for {n} particles");
+        }
+        let mut entries = vec![
+            (0, params.binding()),
+            (1, b.step.binding()),
+            (3, b.acc.binding()),
+            (5, b.rho.binding()),
+            (6, b.drho.binding()),
+            (7, b.pos.binding()),
+            (8, b.vel.binding()),
+        ];
+        let which = match b.xsph {
+            Some(x) => {
+                entries.push((4, x.binding()));
+                Which::LeapfrogKickDriftXsph
+            }
+            None => Which::LeapfrogKickDrift,
+        };
+        IntegrateGroup { n: n as u32, which, group: self.group(ctx, which, "sph.leapfrog_kick_drift", entries) }
+    }
+
+    /// Binds the leapfrog's second half kick of v.
+    ///
+    /// # Panics
+    /// If the per-particle arrays differ in length or `step` does not hold one value.
+    pub fn bind_leapfrog_kick(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: LeapfrogKickBindings<'_>) -> IntegrateGroup {
+        let n = b.vel.len();
+        assert_eq!(b.step.len(), 1, "leapfrog: `{}` must hold one value", b.step.label());
+        let mut lens =
+            vec![(b.vel_sorted.label(), b.vel_sorted.len()), (b.acc.label(), b.acc.len()), (b.acc_sorted.label(), b.acc_sorted.len())];
+        if let Some((x, xs)) = b.xsph {
+            lens.extend([(x.label(), x.len()), (xs.label(), xs.len())]);
+        }
+        for (label, len) in lens {
+            assert_eq!(len, n, "leapfrog: `{label}` holds {len} values for {n} particles");
+        }
+        let mut entries = vec![
+            (0, params.binding()),
+            (1, b.step.binding()),
+            (8, b.vel.binding()),
+            (9, b.vel_sorted.binding()),
+            (10, b.acc.binding()),
+            (11, b.acc_sorted.binding()),
+        ];
+        let which = match b.xsph {
+            Some((x, xs)) => {
+                entries.push((12, x.binding()));
+                entries.push((13, xs.binding()));
+                Which::LeapfrogKickXsph
+            }
+            None => Which::LeapfrogKick,
+        };
+        IntegrateGroup { n: n as u32, which, group: self.group(ctx, which, "sph.leapfrog_kick", entries) }
+    }
+
+    /// Binds the leapfrog's second half kick of rho (continuity).
+    ///
+    /// # Panics
+    /// If the per-particle arrays differ in length or `step` does not hold one value.
+    pub fn bind_leapfrog_kick_density(
+        &self,
+        ctx: &GpuContext,
+        params: &Uniform<GpuSimParams>,
+        b: LeapfrogDensityBindings<'_>,
+    ) -> IntegrateGroup {
+        let n = b.rho.len();
+        assert_eq!(b.step.len(), 1, "leapfrog: `{}` must hold one value", b.step.label());
+        for (label, len) in
+            [(b.rho_sorted.label(), b.rho_sorted.len()), (b.drho.label(), b.drho.len()), (b.drho_sorted.label(), b.drho_sorted.len())]
+        {
+            assert_eq!(len, n, "leapfrog: `{label}` holds {len} values for {n} particles");
+        }
+        let which = Which::LeapfrogKickDensity;
+        let entries = vec![
+            (0, params.binding()),
+            (1, b.step.binding()),
+            (5, b.rho.binding()),
+            (14, b.rho_sorted.binding()),
+            (15, b.drho.binding()),
+            (16, b.drho_sorted.binding()),
+        ];
+        IntegrateGroup { n: n as u32, which, group: self.group(ctx, which, "sph.leapfrog_kick_density", entries) }
+    }
+
+    /// Encodes the bound pass, labelled "sph.integrate", "sph.advance_density",
+    /// "sph.leapfrog_kick_drift", "sph.leapfrog_kick" or "sph.leapfrog_kick_density".
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &IntegrateGroup) {
         let label = match group.which {
+            Which::KickDrift | Which::KickDriftXsph => "sph.integrate",
             Which::AdvanceDensity => "sph.advance_density",
-            _ => "sph.integrate",
+            Which::LeapfrogKickDrift | Which::LeapfrogKickDriftXsph => "sph.leapfrog_kick_drift",
+            Which::LeapfrogKick | Which::LeapfrogKickXsph => "sph.leapfrog_kick",
+            Which::LeapfrogKickDensity => "sph.leapfrog_kick_density",
         };
         let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: None });
         pass.set_pipeline(self.pipeline(group.which));

@@ -3,9 +3,10 @@
 //!
 //! One WGSL file per pass in `shaders/`, each with a Rust twin here of the same name
 //! (`bin_count.wgsl` and `scatter.wgsl`: [`bin`]; `prefix_sum.wgsl`: [`prefix_sum`];
-//! `density_rate.wgsl`: [`density_rate`]; `forces.wgsl`: [`forces`]; `xsph.wgsl`: [`xsph`];
-//! `time_step.wgsl`: [`time_step`]; `integrate.wgsl`: [`integrate`]; `solver.wgsl`, the
-//! glue that chains them into whole steps: [`solver`]);
+//! `density_rate.wgsl`: [`density_rate`]; `dynamic_walls.wgsl`: [`dynamic_walls`];
+//! `forces.wgsl`: [`forces`]; `xsph.wgsl`: [`xsph`]; `time_step.wgsl`: [`time_step`];
+//! `integrate.wgsl`: [`integrate`]; `solver.wgsl`, the glue that chains them into whole
+//! steps of either integrator: [`solver`]);
 //! `shaders/common.wgsl` (structs, kernels, EOS) is prepended to each by [`compose`].
 //! Pipelines are immutable and built once; the buffers they act on live apart
 //! ([`bin::BinBuffers`]), so one set of pipelines serves any number of states.
@@ -13,6 +14,7 @@
 pub mod bin;
 pub mod buffers;
 pub mod density_rate;
+pub mod dynamic_walls;
 pub mod forces;
 pub mod integrate;
 pub mod params;
@@ -64,6 +66,7 @@ pub const SHADERS: &[ShaderFile] = &[
     prefix_sum::PREFIX_SUM_WGSL,
     bin::SCATTER_WGSL,
     density_rate::DENSITY_RATE_WGSL,
+    dynamic_walls::DYNAMIC_WALLS_WGSL,
     forces::FORCES_WGSL,
     xsph::XSPH_WGSL,
     time_step::TIME_STEP_WGSL,
@@ -113,7 +116,9 @@ pub enum GpuError {
     Pipeline { label: String, message: String },
     #[error("the scene has {particles} fluid particles; this GPU holds at most {max_particles} ({limit} = {limit_bytes} bytes, 16 bytes per particle in the widest array): use a larger dx or the CPU backend")]
     TooManyParticles { particles: u64, max_particles: u64, limit: &'static str, limit_bytes: u64 },
-    #[error("{what}: not on the GPU yet")]
+    /// What the GPU solver cannot do in place (today: a live parameter change that
+    /// alters what is recorded or allocated; see `GpuSolver::set_params`).
+    #[error("{what}")]
     Unsupported { what: String },
     #[error("non-finite derivative of (sorted) particle {particle} at step {step}, t = {time_secs:.6} s: the solution diverged (try a smaller or adaptive time step, or a larger B / c0)")]
     NonFinite { particle: u32, step: u64, time_secs: f64 },

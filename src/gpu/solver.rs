@@ -1,15 +1,20 @@
-//! The whole symplectic-Euler step on the GPU: [`GpuSolver`] owns the particle
-//! buffers and the pipelines of every pass and chains them as `Solver::step` does
-//! (src/sim/mod.rs), with no value coming back to the host between steps:
+//! The whole step on the GPU: [`GpuSolver`] owns the particle buffers and the pipelines
+//! of every pass and chains them as `Solver::step` does (src/sim/mod.rs), for both
+//! integrators, with no value coming back to the host between steps.
+//!
+//! The symplectic Euler step (eq 49):
 //!
 //! 0. "sph.begin_step": the dt-collapse check, then dt = min(dt, time left to the
 //!    target) (the CPU's `max_dt`, so a batch lands on an output time exactly);
 //! 1. "sph.bin_count" .. "sph.gather": sort the state (`pos`, `vel`, `rho`, `mass`)
 //!    by cell into the sorted copies;
 //! 2. "sph.pack": the sorted pos and vel into `pos_vel`;
-//! 3. "sph.density_rate", then "sph.advance_density" (continuity: rho += dt drho with
-//!    the previous step's dt, before the forces see it);
-//! 4. "sph.eos", "sph.forces" (with the LJ walls and gravity), "sph.xsph" (eps > 0);
+//! 3. the dynamic walls' density ("sph.wall_density_rate", or "sph.wall_summation"),
+//!    "sph.density_rate" (with the walls' part of the sum), then "sph.advance_density"
+//!    and "sph.wall_advance_eos" (continuity: rho += dt drho with the previous step's
+//!    dt, before the forces see it);
+//! 4. "sph.eos", "sph.forces" (with the LJ or dynamic walls and gravity), "sph.xsph"
+//!    (eps > 0);
 //! 5. "sph.time_step": the new CFL limit (and the non-finite check, the max density
 //!    error) into `step_next`;
 //! 6. "sph.end_step": a non-finite derivative fails the batch at this step; else the
@@ -17,22 +22,54 @@
 //! 7. "sph.integrate" with the previous step's dt (`step_prev`): v += dt a,
 //!    x += dt (v + xsph);
 //! 8. "sph.unpack" and buffer copies: the sorted, advanced arrays become the state
-//!    the next binning sorts, and `step_next` becomes `step_prev`.
+//!    the next binning sorts;
+//! 9. "sph.commit_step": `step_next` becomes `step_prev` (for a step taken).
 //!
-//! As on the CPU, the first dt comes from one plain evaluation at the initial state
-//! (recorded once by [`GpuSolver::new`]). [`GpuSolver::advance`] runs batches of
-//! steps, one submission each, and reads back the clock and the CFL check once per
-//! batch. Each batch begins by copying the state aside on the GPU; after a failure
-//! the batch is replayed from that copy up to the failed step (every pass is
-//! deterministic: the sort's in-cell order is stable, the reductions are trees), so
-//! the state kept is the last good one, as the CPU's. With a fixed dt the time is
-//! counted on the host in f64 (steps x dt) as the CPU counts it; with an adaptive dt
-//! it is the batch's compensated f32 sum added to an f64.
+//! The leapfrog (kick-drift-kick), whose dt comes from the CFL limit of the stored
+//! derivatives, those of the state (no lag):
+//!
+//! 0. "sph.begin_step" as above;
+//! 1. "sph.leapfrog_kick_drift" (and "sph.wall_half_kick"): v += dt/2 a,
+//!    rho += dt/2 drho (continuity), x += dt (v + xsph), on the state with the stored
+//!    derivatives; both are in the last sort's order;
+//! 2. the binning, which also gathers the stored acc, drho (and xsph) into sorted copies;
+//! 3. "sph.pack_predict" and "sph.predict_density": the passes see v + dt/2 a and
+//!    rho + dt/2 drho (`Eval::Predict`), the state is not changed;
+//!    "sph.wall_predict_eos" likewise for the walls;
+//! 4. the density, force, XSPH and time-step passes as above, writing the new
+//!    derivatives (in the new sort's order) and their CFL limit;
+//! 5. "sph.end_step";
+//! 6. "sph.leapfrog_kick", "sph.leapfrog_kick_density", "sph.wall_leapfrog_kick": the
+//!    second half kick from the sorted arrays into the state (positions and masses
+//!    copied), which is now in this sort's order, as the new derivatives are;
+//! 7. "sph.commit_step".
+//!
+//! A step recorded past the target time (or after a failure) has dt = 0: it moves
+//! nothing, and its evaluation's derivatives are dropped (the leapfrog kicks restore
+//! the stored ones, "sph.commit_step" keeps the stored CFL check), so the run does not
+//! depend on where the batches end, as the CPU's does not.
+//!
+//! As on the CPU, the first step's dt comes from one plain evaluation at the initial
+//! state (recorded once by [`GpuSolver::new`]; for the leapfrog this is the predictor
+//! evaluation with dt = 0, after which the state is stored in its sort's order so that
+//! the derivatives line up with it). [`GpuSolver::advance`] runs batches of steps, one
+//! submission each, and reads back the clock and the CFL check once per batch. Each
+//! batch begins by copying aside on the GPU everything a step reads from the step
+//! before (the state, the walls' densities, the stored step and, for the leapfrog,
+//! the stored derivatives); after a failure the batch is replayed from that copy up to
+//! the failed step (every pass is deterministic: the sort's in-cell order is stable,
+//! the reductions are trees), so the state kept is the last good one, as the CPU's.
+//! With a fixed dt the time is counted on the host in f64 (steps x dt) as the CPU
+//! counts it; with an adaptive dt it is the batch's compensated f32 sum added to an f64.
 
 use super::buffers::{GpuVec, Uniform};
-use super::density_rate::{DensityRateBindings, DensityRateGroup, GpuDensityRate};
-use super::forces::{ForcesBindings, ForcesGroup, GpuForces, WallBindings};
-use super::integrate::{AdvanceDensityBindings, GpuIntegrate, IntegrateGroup, KickDriftBindings};
+use super::density_rate::{DensityRateBindings, DensityRateGroup, DensityWallBindings, GpuDensityRate};
+use super::dynamic_walls::{DynamicWallBindings, DynamicWallGroup, GpuDynamicWalls, GpuWallParticle, WallPass};
+use super::forces::{DynamicWallForceBindings, ForcesBindings, ForcesGroup, GpuForces, WallBindings};
+use super::integrate::{
+    AdvanceDensityBindings, GpuIntegrate, IntegrateGroup, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings,
+    LeapfrogKickDriftBindings,
+};
 use super::params::{GpuSimParams, FLAG_GRAVITY};
 use super::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, TimeStepGroup, NO_INDEX};
 use super::xsph::{GpuXsph, XsphBindings, XsphGroup};
@@ -41,7 +78,7 @@ use crate::gpu::bin::{BinBuffers, GpuBin};
 use crate::scene::{DensityMode, Integrator, TimeStepMode};
 use crate::sim::bin::CellGrid;
 use crate::sim::{SimParams, Solver};
-use bytemuck::Zeroable;
+use bytemuck::{Pod, Zeroable};
 use glam::Vec2;
 
 pub const SOLVER_WGSL: ShaderFile = ShaderFile {
@@ -49,11 +86,26 @@ pub const SOLVER_WGSL: ShaderFile = ShaderFile {
     source: include_str!("../../shaders/solver.wgsl"),
     entry_points: &[
         ("pack", [WORKGROUP_SIZE, 1, 1]),
+        ("pack_predict", [WORKGROUP_SIZE, 1, 1]),
+        ("predict_density", [WORKGROUP_SIZE, 1, 1]),
         ("unpack", [WORKGROUP_SIZE, 1, 1]),
         ("begin_step", [1, 1, 1]),
         ("end_step", [1, 1, 1]),
+        ("commit_step", [1, 1, 1]),
     ],
 };
+
+/// How one recorded evaluation treats the state it reads (the CPU's `Eval`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum EvalKind {
+    /// The state as it is.
+    Plain,
+    /// The density advanced with `step_prev`'s dt before the forces (symplectic Euler).
+    Advance,
+    /// The passes see v + dt/2 a and rho + dt/2 drho of the stored derivatives, dt from
+    /// `step_prev` (the leapfrog predictor).
+    Predict,
+}
 
 /// A GPU simulation of one scene: buffers, pipelines and bound passes.
 #[derive(Debug)]
@@ -61,6 +113,7 @@ pub struct GpuSolver {
     n: u32,
     dispatch: (u32, u32),
     summation: bool,
+    integrator: Integrator,
     bin: GpuBin,
     density: GpuDensityRate,
     forces: GpuForces,
@@ -68,9 +121,12 @@ pub struct GpuSolver {
     time_step: GpuTimeStep,
     integrate: GpuIntegrate,
     pack_pipeline: wgpu::ComputePipeline,
+    pack_predict_pipeline: wgpu::ComputePipeline,
+    predict_density_pipeline: wgpu::ComputePipeline,
     unpack_pipeline: wgpu::ComputePipeline,
     begin_pipeline: wgpu::ComputePipeline,
     end_pipeline: wgpu::ComputePipeline,
+    commit_pipeline: wgpu::ComputePipeline,
     params: Uniform<GpuSimParams>,
     host_params: GpuSimParams,
     grid: CellGrid,
@@ -80,14 +136,21 @@ pub struct GpuSolver {
     rho: GpuVec<f32>,
     mass: GpuVec<f32>,
     // Sorted copies and derivatives.
+    pos_s: GpuVec<[f32; 2]>,
+    vel_s: GpuVec<[f32; 2]>,
     rho_s: GpuVec<f32>,
     mass_s: GpuVec<f32>,
     rho_out: GpuVec<f32>,
     step_prev: GpuVec<GpuStep>,
     step_next: GpuVec<GpuStep>,
     clock: GpuVec<GpuClock>,
-    /// The state at the start of the batch in flight: restored on a failure.
+    /// What a step reads from the step before, copied aside at the start of the batch
+    /// in flight: restored on a failure.
     backup: Backup,
+    /// The leapfrog's buffers and passes (None for symplectic Euler).
+    leapfrog: Option<Leapfrog>,
+    /// The dynamic boundary particles (None without them).
+    walls: Option<DynamicWalls>,
     // Bound to the passes, never read by the host.
     _scratch: Scratch,
     bin_buffers: BinBuffers,
@@ -101,6 +164,7 @@ pub struct GpuSolver {
     unpack_group: wgpu::BindGroup,
     clock_group: wgpu::BindGroup,
     end_group: wgpu::BindGroup,
+    commit_group: wgpu::BindGroup,
     /// s: 1e-6 h / c0, below which an adaptive step has collapsed (as on the CPU).
     dt_floor: f32,
     /// The most steps one submission holds (bounds a submission's length).
@@ -183,19 +247,56 @@ pub struct Advance {
     pub last: GpuStep,
 }
 
+/// Pairs (state, its copy, bytes) of every buffer a step reads from the step before:
+/// pos, vel, rho, mass, the stored step; the walls (their densities); for the leapfrog
+/// the stored derivatives acc, drho, xsph and the walls' drho.
 #[derive(Debug)]
 struct Backup {
-    pos: GpuVec<[f32; 2]>,
-    vel: GpuVec<[f32; 2]>,
-    rho: GpuVec<f32>,
-    mass: GpuVec<f32>,
-    step_prev: GpuVec<GpuStep>,
+    pairs: Vec<(wgpu::Buffer, wgpu::Buffer, u64)>,
+}
+
+impl Backup {
+    /// Adds a copy of `v` to the backup.
+    fn add<T: Pod>(&mut self, ctx: &GpuContext, v: &GpuVec<T>) -> Result<(), GpuError> {
+        let copy = GpuVec::<T>::zeroed(ctx, &format!("sph.backup.{}", v.label().trim_start_matches("sph.")), v.len())?;
+        self.pairs.push((v.buffer().clone(), copy.buffer().clone(), v.size_bytes()));
+        Ok(())
+    }
+}
+
+/// The leapfrog's own buffers and bound passes.
+#[derive(Debug)]
+struct Leapfrog {
+    /// The sorted copies of the stored derivatives (gathered by each binning), and
+    /// the predicted density (continuity).
+    _acc_s: GpuVec<[f32; 2]>,
+    _drho_s: GpuVec<f32>,
+    _xsph_s: Option<GpuVec<[f32; 2]>>,
+    _rho_pred: Option<GpuVec<f32>>,
+    kick_drift: IntegrateGroup,
+    kick: IntegrateGroup,
+    kick_density: Option<IntegrateGroup>,
+    pack_predict_group: wgpu::BindGroup,
+    predict_density_group: Option<wgpu::BindGroup>,
+}
+
+/// The dynamic boundary particles: fixed positions sorted by cell once, their state
+/// and their passes.
+#[derive(Debug)]
+struct DynamicWalls {
+    passes: GpuDynamicWalls,
+    group: DynamicWallGroup,
+    n: usize,
+    walls: GpuVec<GpuWallParticle>,
+    drho: GpuVec<f32>,
+    _drho_prev: GpuVec<f32>,
+    /// Bound to the density and force passes.
+    props: GpuVec<[f32; 4]>,
+    cell_start: GpuVec<u32>,
 }
 
 #[derive(Debug)]
 struct Scratch {
-    _pos_s: GpuVec<[f32; 2]>,
-    _vel_s: GpuVec<[f32; 2]>,
     _pos_vel: GpuVec<[f32; 4]>,
     _drho: GpuVec<f32>,
     _props: GpuVec<[f32; 4]>,
@@ -209,17 +310,25 @@ fn v2(v: &[Vec2]) -> Vec<[f32; 2]> {
     v.iter().map(|a| a.to_array()).collect()
 }
 
-/// GPU memory per fluid particle, bytes: the state (24), its sorted copies (24),
-/// pos_vel (16), drho and the summation density (8), the EOS terms (16), acc, mu_max
-/// and XSPH (20), the batch backup (24) and the sort's five index arrays (20).
+/// GPU memory per fluid particle with the symplectic Euler step, bytes: the state
+/// (24), its sorted copies (24), pos_vel (16), drho and the summation density (8), the
+/// EOS terms (16), acc, mu_max and XSPH (20), the batch backup (24) and the sort's five
+/// index arrays (20).
 pub const BYTES_PER_PARTICLE: u64 = 152;
+/// What the leapfrog adds per fluid particle, bytes: the sorted copies of the stored
+/// acc, drho and xsph (20), the predicted density (4) and their backup (20).
+pub const LEAPFROG_BYTES_PER_PARTICLE: u64 = 44;
+/// GPU memory per dynamic wall particle, bytes: pos/rho/mass (16), drho and its
+/// predictor copy (8), the EOS terms (16), and their backup (16, and 4 more for the
+/// leapfrog's stored drho).
+pub const BYTES_PER_WALL_PARTICLE: u64 = 60;
 /// The widest per-particle array (pos_vel, props: `vec4<f32>`), bytes per particle.
 pub const WIDEST_ARRAY_BYTES: u64 = 16;
 
 /// The most fluid particles `limits` allow: the widest per-particle array must fit one
 /// storage binding and one buffer. Returns the count and the limit that sets it.
 pub fn max_particles(limits: &wgpu::Limits) -> (u64, &'static str, u64) {
-    let binding = limits.max_storage_buffer_binding_size as u64;
+    let binding = limits.max_storage_buffer_binding_size;
     let buffer = limits.max_buffer_size;
     if binding <= buffer {
         (binding / WIDEST_ARRAY_BYTES, "max_storage_buffer_binding_size", binding)
@@ -228,16 +337,27 @@ pub fn max_particles(limits: &wgpu::Limits) -> (u64, &'static str, u64) {
     }
 }
 
+/// A bind group of `pipeline`'s derived layout with `entries`.
+fn bind_group(
+    ctx: &GpuContext,
+    pipeline: &wgpu::ComputePipeline,
+    label: &str,
+    entries: Vec<(u32, wgpu::BindingResource<'_>)>,
+) -> wgpu::BindGroup {
+    let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource }).collect();
+    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        label: Some(label),
+        layout: &pipeline.get_bind_group_layout(0),
+        entries: &entries,
+    })
+}
+
 impl GpuSolver {
-    /// Uploads `solver`'s particles, parameters, grid and LJ walls. Dynamic walls and the
-    /// leapfrog integrator are refused ([`GpuError::Unsupported`]).
+    /// Uploads `solver`'s particles, parameters, grid and walls (LJ or dynamic), for
+    /// either integrator and density mode. Fails only where the device cannot hold the
+    /// scene ([`GpuError::TooManyParticles`], [`GpuError::TooLarge`]), a pipeline does
+    /// not build, or the initial state has a non-finite derivative.
     pub fn new(ctx: &GpuContext, solver: &Solver) -> Result<Self, GpuError> {
-        if solver.dynamic_walls.is_some() {
-            return Err(GpuError::Unsupported { what: "dynamic walls".into() });
-        }
-        if solver.params.integrator != Integrator::SymplecticEuler {
-            return Err(GpuError::Unsupported { what: format!("the {:?} integrator", solver.params.integrator) });
-        }
         let f = &solver.fluid;
         let n = f.len();
         let grid = solver.grid();
@@ -247,11 +367,11 @@ impl GpuSolver {
             return Err(GpuError::TooManyParticles { particles: n as u64, max_particles: max, limit, limit_bytes });
         }
         let cells = grid.nx as u64 * grid.ny as u64 + 1;
-        if cells * 4 > limit_bytes.min(ctx.limits.max_storage_buffer_binding_size as u64) {
+        if cells * 4 > limit_bytes.min(ctx.limits.max_storage_buffer_binding_size) {
             return Err(GpuError::TooLarge {
                 label: "sph.bin.cell_start".into(),
                 bytes: cells * 4,
-                limit: ctx.limits.max_storage_buffer_binding_size as u64,
+                limit: ctx.limits.max_storage_buffer_binding_size,
                 what: "the cell grid: a smaller domain or a larger h",
             });
         }
@@ -262,6 +382,9 @@ impl GpuSolver {
         };
         let params = Uniform::new(ctx, "sph.params", &host);
         let summation = solver.params.density_mode == DensityMode::Summation;
+        let integrator = solver.params.integrator;
+        let leapfrog = integrator == Integrator::Leapfrog;
+        let xsph_on = host.xsph_eps > 0.0;
 
         let bin = GpuBin::new(ctx)?;
         let density = GpuDensityRate::new(ctx)?;
@@ -271,9 +394,12 @@ impl GpuSolver {
         let integrate = GpuIntegrate::new(ctx)?;
         let module = ctx.shader_module(&SOLVER_WGSL)?;
         let pack_pipeline = ctx.compute_pipeline("sph.pack", &module, "pack")?;
+        let pack_predict_pipeline = ctx.compute_pipeline("sph.pack_predict", &module, "pack_predict")?;
+        let predict_density_pipeline = ctx.compute_pipeline("sph.predict_density", &module, "predict_density")?;
         let unpack_pipeline = ctx.compute_pipeline("sph.unpack", &module, "unpack")?;
         let begin_pipeline = ctx.compute_pipeline("sph.begin_step", &module, "begin_step")?;
         let end_pipeline = ctx.compute_pipeline("sph.end_step", &module, "end_step")?;
+        let commit_pipeline = ctx.compute_pipeline("sph.commit_step", &module, "commit_step")?;
 
         let pos = GpuVec::from_slice(ctx, "sph.pos", &v2(&f.pos))?;
         let vel = GpuVec::from_slice(ctx, "sph.vel", &v2(&f.vel))?;
@@ -294,14 +420,7 @@ impl GpuSolver {
         let step_next = GpuVec::<GpuStep>::zeroed(ctx, "sph.step_next", 1)?;
         let dt_floor = 1e-6 * solver.params.h / solver.params.eos.c0;
         let clock = GpuVec::from_slice(ctx, "sph.clock", &[GpuClock::start(f32::MAX, dt_floor)])?;
-        let backup = Backup {
-            pos: GpuVec::zeroed(ctx, "sph.backup.pos", n)?,
-            vel: GpuVec::zeroed(ctx, "sph.backup.vel", n)?,
-            rho: GpuVec::zeroed(ctx, "sph.backup.rho", n)?,
-            mass: GpuVec::zeroed(ctx, "sph.backup.mass", n)?,
-            step_prev: GpuVec::zeroed(ctx, "sph.backup.step_prev", 1)?,
-        };
-        let walls = match solver.walls.as_ref() {
+        let lj_walls = match solver.walls.as_ref() {
             Some(w) => Some((
                 GpuVec::from_slice(ctx, "sph.wall_pos", &v2(&w.pos))?,
                 GpuVec::from_slice(ctx, "sph.wall_cell_start", &w.grid.cell_start)?,
@@ -315,15 +434,88 @@ impl GpuSolver {
         bin_buffers.add_gather(ctx, &bin, &params, &vel, &vel_s);
         bin_buffers.add_gather(ctx, &bin, &params, &rho, &rho_s);
         bin_buffers.add_gather(ctx, &bin, &params, &mass, &mass_s);
+        // The leapfrog's stored derivatives, sorted with the state for the predictor
+        // (and kept for a step not taken).
+        let lf_buffers = if leapfrog {
+            let acc_s = GpuVec::<[f32; 2]>::zeroed(ctx, "sph.acc_sorted", n)?;
+            let drho_s = GpuVec::<f32>::zeroed(ctx, "sph.drho_sorted", n)?;
+            let xsph_s = if xsph_on { Some(GpuVec::<[f32; 2]>::zeroed(ctx, "sph.xsph_sorted", n)?) } else { None };
+            let rho_pred = if summation { None } else { Some(GpuVec::<f32>::zeroed(ctx, "sph.rho_predicted", n)?) };
+            bin_buffers.add_gather(ctx, &bin, &params, &acc, &acc_s);
+            bin_buffers.add_gather(ctx, &bin, &params, &drho, &drho_s);
+            if let Some(xs) = &xsph_s {
+                bin_buffers.add_gather(ctx, &bin, &params, &xsph, xs);
+            }
+            Some((acc_s, drho_s, xsph_s, rho_pred))
+        } else {
+            None
+        };
         let cell_start = &bin_buffers.cell_start;
+
+        // The dynamic walls: uploaded in the CPU's order (sorted by cell of its grid,
+        // the same as this one), with their cell starts.
+        let walls = match solver.dynamic_walls.as_ref().filter(|w| !w.is_empty()) {
+            Some(w) => {
+                let particles: Vec<GpuWallParticle> =
+                    (0..w.len()).map(|i| GpuWallParticle { pos: w.pos[i].to_array(), rho: w.rho[i], mass: w.mass[i] }).collect();
+                assert_eq!(w.grid.cell_start.len(), cells as usize, "the dynamic walls are binned on the fluid's grid");
+                let wall_buf = GpuVec::from_slice(ctx, "sph.walls", &particles)?;
+                let wall_cell_start = GpuVec::from_slice(ctx, "sph.walls.cell_start", &w.grid.cell_start)?;
+                let wall_drho = GpuVec::from_slice(ctx, "sph.walls.drho", &w.drho)?;
+                let wall_drho_prev = GpuVec::<f32>::zeroed(ctx, "sph.walls.drho_prev", w.len())?;
+                let wall_props = GpuVec::<[f32; 4]>::zeroed(ctx, "sph.walls.props", w.len())?;
+                let passes = GpuDynamicWalls::new(ctx)?;
+                let group = passes.bind(
+                    ctx,
+                    &params,
+                    DynamicWallBindings {
+                        walls: &wall_buf,
+                        wall_cell_start: &wall_cell_start,
+                        drho: &wall_drho,
+                        drho_prev: &wall_drho_prev,
+                        props: &wall_props,
+                        pos_vel: &pos_vel,
+                        mass: &mass_s,
+                        cell_start,
+                        step: &step_prev,
+                    },
+                );
+                Some(DynamicWalls {
+                    passes,
+                    group,
+                    n: w.len(),
+                    walls: wall_buf,
+                    drho: wall_drho,
+                    _drho_prev: wall_drho_prev,
+                    props: wall_props,
+                    cell_start: wall_cell_start,
+                })
+            }
+            None => None,
+        };
+
+        // The density the passes see: the sorted state's (advanced in place by the
+        // symplectic Euler step), the leapfrog's predicted one, or the summation's.
+        let rho_seen = match &lf_buffers {
+            Some((_, _, _, Some(rho_pred))) => rho_pred,
+            _ => &rho_s,
+        };
         let density_group = density.bind(
             ctx,
             &params,
-            DensityRateBindings { pos_vel: &pos_vel, rho: &rho_s, mass: &mass_s, cell_start, drho: &drho, rho_out: &rho_out },
+            DensityRateBindings {
+                pos_vel: &pos_vel,
+                rho: rho_seen,
+                mass: &mass_s,
+                cell_start,
+                drho: &drho,
+                rho_out: &rho_out,
+                walls: walls.as_ref().map(|w| DensityWallBindings { walls: &w.walls, cell_start: &w.cell_start }),
+            },
         );
-        let advance_group = (!summation)
+        let advance_group = (!summation && !leapfrog)
             .then(|| integrate.bind_advance_density(ctx, &params, AdvanceDensityBindings { step: &step_prev, rho: &rho_s, drho: &drho }));
-        let rho_forces = if summation { &rho_out } else { &rho_s };
+        let rho_forces = if summation { &rho_out } else { rho_seen };
         let forces_group = forces.bind(
             ctx,
             &params,
@@ -335,7 +527,12 @@ impl GpuSolver {
                 cell_start,
                 acc: &acc,
                 mu_max: &mu_max,
-                walls: walls.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
+                walls: lj_walls.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
+                dynamic_walls: walls.as_ref().map(|w| DynamicWallForceBindings {
+                    walls: &w.walls,
+                    props: &w.props,
+                    cell_start: &w.cell_start,
+                }),
             },
         );
         let xsph_group = xsph_p.bind(ctx, &params, &host, XsphBindings { pos_vel: &pos_vel, props: &props, cell_start, xsph: &xsph });
@@ -349,20 +546,14 @@ impl GpuSolver {
             &params,
             KickDriftBindings { step: &step_prev, pos_vel: &pos_vel, acc: &acc, xsph: xsph_group.enabled.then_some(&xsph) },
         );
-        let group = |pipeline: &wgpu::ComputePipeline, label: &str, entries: Vec<(u32, wgpu::BindingResource<'_>)>| {
-            let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource }).collect();
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(label),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &entries,
-            })
-        };
-        let pack_group = group(
+        let pack_group = bind_group(
+            ctx,
             &pack_pipeline,
             "sph.pack",
             vec![(0, params.binding()), (1, pos_s.binding()), (2, vel_s.binding()), (3, pos_vel.binding())],
         );
-        let unpack_group = group(
+        let unpack_group = bind_group(
+            ctx,
             &unpack_pipeline,
             "sph.unpack",
             vec![(0, params.binding()), (1, pos.binding()), (2, vel.binding()), (3, pos_vel.binding())],
@@ -370,25 +561,119 @@ impl GpuSolver {
         // begin_step reads params, step_prev and the clock; end_step also step_next:
         // one layout would not fit both, so each entry point gets its own group.
         let begin_group =
-            group(&begin_pipeline, "sph.begin_step", vec![(0, params.binding()), (4, step_prev.binding()), (5, clock.binding())]);
+            bind_group(ctx, &begin_pipeline, "sph.begin_step", vec![(0, params.binding()), (4, step_prev.binding()), (5, clock.binding())]);
         let end_group =
-            group(&end_pipeline, "sph.end_step", vec![(4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())]);
+            bind_group(ctx, &end_pipeline, "sph.end_step", vec![(4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())]);
+        let commit_group = bind_group(
+            ctx,
+            &commit_pipeline,
+            "sph.commit_step",
+            vec![(0, params.binding()), (4, step_prev.binding()), (6, step_next.binding())],
+        );
 
-        let scratch = Scratch {
-            _pos_s: pos_s,
-            _vel_s: vel_s,
-            _pos_vel: pos_vel,
-            _drho: drho,
-            _props: props,
-            _acc: acc,
-            _mu_max: mu_max,
-            _xsph: xsph,
-            _walls: walls,
+        let leapfrog = match lf_buffers {
+            Some((acc_s, drho_s, xsph_s, rho_pred)) => {
+                let xsph_stored = xsph_on.then_some(&xsph);
+                let kick_drift = integrate.bind_leapfrog_kick_drift(
+                    ctx,
+                    &params,
+                    LeapfrogKickDriftBindings {
+                        step: &step_prev,
+                        pos: &pos,
+                        vel: &vel,
+                        rho: &rho,
+                        acc: &acc,
+                        drho: &drho,
+                        xsph: xsph_stored,
+                    },
+                );
+                let kick = integrate.bind_leapfrog_kick(
+                    ctx,
+                    &params,
+                    LeapfrogKickBindings {
+                        step: &step_prev,
+                        vel_sorted: &vel_s,
+                        vel: &vel,
+                        acc: &acc,
+                        acc_sorted: &acc_s,
+                        xsph: xsph_s.as_ref().map(|xs| (&xsph, xs)),
+                    },
+                );
+                let kick_density = (!summation).then(|| {
+                    integrate.bind_leapfrog_kick_density(
+                        ctx,
+                        &params,
+                        LeapfrogDensityBindings { step: &step_prev, rho_sorted: &rho_s, rho: &rho, drho: &drho, drho_sorted: &drho_s },
+                    )
+                });
+                let pack_predict_group = bind_group(
+                    ctx,
+                    &pack_predict_pipeline,
+                    "sph.pack_predict",
+                    vec![
+                        (0, params.binding()),
+                        (1, pos_s.binding()),
+                        (2, vel_s.binding()),
+                        (3, pos_vel.binding()),
+                        (4, step_prev.binding()),
+                        (7, acc_s.binding()),
+                    ],
+                );
+                let predict_density_group = rho_pred.as_ref().map(|rp| {
+                    bind_group(
+                        ctx,
+                        &predict_density_pipeline,
+                        "sph.predict_density",
+                        vec![
+                            (0, params.binding()),
+                            (4, step_prev.binding()),
+                            (8, rho_s.binding()),
+                            (9, drho_s.binding()),
+                            (10, rp.binding()),
+                        ],
+                    )
+                });
+                Some(Leapfrog {
+                    _acc_s: acc_s,
+                    _drho_s: drho_s,
+                    _xsph_s: xsph_s,
+                    _rho_pred: rho_pred,
+                    kick_drift,
+                    kick,
+                    kick_density,
+                    pack_predict_group,
+                    predict_density_group,
+                })
+            }
+            None => None,
         };
-        let s = Self {
+
+        let mut backup = Backup { pairs: Vec::new() };
+        backup.add(ctx, &pos)?;
+        backup.add(ctx, &vel)?;
+        backup.add(ctx, &rho)?;
+        backup.add(ctx, &mass)?;
+        backup.add(ctx, &step_prev)?;
+        if let Some(w) = &walls {
+            backup.add(ctx, &w.walls)?;
+        }
+        if leapfrog.is_some() {
+            backup.add(ctx, &acc)?;
+            backup.add(ctx, &drho)?;
+            if xsph_on {
+                backup.add(ctx, &xsph)?;
+            }
+            if let Some(w) = &walls {
+                backup.add(ctx, &w.drho)?;
+            }
+        }
+
+        let scratch = Scratch { _pos_vel: pos_vel, _drho: drho, _props: props, _acc: acc, _mu_max: mu_max, _xsph: xsph, _walls: lj_walls };
+        let mut s = Self {
             n: n as u32,
             dispatch: ctx.dispatch_size(n as u32),
             summation,
+            integrator,
             bin,
             density,
             forces,
@@ -396,9 +681,12 @@ impl GpuSolver {
             time_step,
             integrate,
             pack_pipeline,
+            pack_predict_pipeline,
+            predict_density_pipeline,
             unpack_pipeline,
             begin_pipeline,
             end_pipeline,
+            commit_pipeline,
             params,
             host_params: host,
             grid: grid.clone(),
@@ -406,6 +694,8 @@ impl GpuSolver {
             vel,
             rho,
             mass,
+            pos_s,
+            vel_s,
             rho_s,
             mass_s,
             rho_out,
@@ -413,6 +703,8 @@ impl GpuSolver {
             step_next,
             clock,
             backup,
+            leapfrog,
+            walls,
             _scratch: scratch,
             bin_buffers,
             density_group,
@@ -425,6 +717,7 @@ impl GpuSolver {
             unpack_group,
             clock_group: begin_group,
             end_group,
+            commit_group,
             dt_floor,
             max_batch: (20_000_000 / n.max(1) as u64).clamp(8, 500) as u32,
             last_dt: 0.0,
@@ -436,12 +729,26 @@ impl GpuSolver {
             time_secs: 0.0,
             steps: 0,
         };
-        // The first dt: one plain evaluation at the initial state (the state itself
-        // is left as it is; the next binning sorts it the same way).
-        let mut s = s;
+        // The first dt: one plain evaluation at the initial state. Symplectic Euler
+        // leaves the state as it is (the next binning sorts it the same way). The
+        // leapfrog records its predictor evaluation, with step_prev still zero (dt = 0:
+        // nothing is predicted), and then stores the state in that sort's order, the
+        // order of the derivatives it reuses (the CPU's `bin` reorders its state too).
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.first_eval") });
-        s.record_eval(&mut encoder, false);
+        let kind = if s.leapfrog.is_some() { EvalKind::Predict } else { EvalKind::Plain };
+        s.record_eval(&mut encoder, kind);
         encoder.copy_buffer_to_buffer(s.step_next.buffer(), 0, s.step_prev.buffer(), 0, s.step_next.size_bytes());
+        if s.leapfrog.is_some() {
+            let rho_state = if s.summation { &s.rho_out } else { &s.rho_s };
+            for (from, to, size) in [
+                (s.pos_s.buffer(), s.pos.buffer(), s.pos.size_bytes()),
+                (s.vel_s.buffer(), s.vel.buffer(), s.vel.size_bytes()),
+                (rho_state.buffer(), s.rho.buffer(), s.rho.size_bytes()),
+                (s.mass_s.buffer(), s.mass.buffer(), s.mass.size_bytes()),
+            ] {
+                encoder.copy_buffer_to_buffer(from, 0, to, 0, size);
+            }
+        }
         let submission = ctx.queue.submit([encoder.finish()]);
         ctx.wait(Some(submission))?;
         s.last_step = s.step_prev.read_to_vec(ctx)?[0];
@@ -459,16 +766,44 @@ impl GpuSolver {
         pass.dispatch_workgroups(self.dispatch.0, self.dispatch.1, 1);
     }
 
-    /// Bin, pack, density (advanced with `step_prev` when `advance`), EOS, forces,
-    /// XSPH and the CFL limit into `step_next`.
-    fn record_eval(&self, encoder: &mut wgpu::CommandEncoder, advance: bool) {
+    fn record_walls(&self, encoder: &mut wgpu::CommandEncoder, which: WallPass) {
+        if let Some(w) = &self.walls {
+            w.passes.record(encoder, &w.group, which);
+        }
+    }
+
+    /// Bin, pack (predicted for [`EvalKind::Predict`]), the walls' density and EOS
+    /// terms, the fluid's density (advanced with `step_prev` for [`EvalKind::Advance`]),
+    /// EOS, forces, XSPH and the CFL limit into `step_next`: `Solver::eval`.
+    fn record_eval(&self, encoder: &mut wgpu::CommandEncoder, kind: EvalKind) {
         self.bin.record(encoder, &self.bin_buffers);
-        self.per_particle(encoder, "sph.pack", &self.pack_pipeline, &self.pack_group);
+        match (kind, &self.leapfrog) {
+            (EvalKind::Predict, Some(lf)) => {
+                self.per_particle(encoder, "sph.pack_predict", &self.pack_predict_pipeline, &lf.pack_predict_group);
+                if let Some(g) = &lf.predict_density_group {
+                    self.per_particle(encoder, "sph.predict_density", &self.predict_density_pipeline, g);
+                }
+            }
+            _ => self.per_particle(encoder, "sph.pack", &self.pack_pipeline, &self.pack_group),
+        }
+        // The walls' density first, from the fluid as the passes see it (their EOS
+        // terms before their rate overwrites the drho the predictor reads).
+        if self.summation {
+            self.record_walls(encoder, WallPass::Summation);
+        } else {
+            match kind {
+                EvalKind::Plain => self.record_walls(encoder, WallPass::Eos),
+                EvalKind::Predict => self.record_walls(encoder, WallPass::PredictEos),
+                EvalKind::Advance => {}
+            }
+            self.record_walls(encoder, WallPass::DensityRate);
+        }
         self.density.record(encoder, &self.density_group);
-        if advance {
+        if kind == EvalKind::Advance && !self.summation {
             if let Some(g) = &self.advance_group {
                 self.integrate.record(encoder, g);
             }
+            self.record_walls(encoder, WallPass::AdvanceEos);
         }
         self.forces.record(encoder, &self.forces_group);
         self.xsph.record(encoder, &self.xsph_group);
@@ -482,36 +817,63 @@ impl GpuSolver {
         pass.dispatch_workgroups(1, 1, 1);
     }
 
+    fn copy(encoder: &mut wgpu::CommandEncoder, from: &wgpu::Buffer, to: &wgpu::Buffer, size: u64) {
+        encoder.copy_buffer_to_buffer(from, 0, to, 0, size);
+    }
+
     /// Encodes `n` whole steps (no host round trip between them), each clamped by and
-    /// counted on the clock (see `solver.wgsl`).
+    /// counted on the clock (see `solver.wgsl`), by the scene's integrator.
     pub fn record_steps(&self, encoder: &mut wgpu::CommandEncoder, n: u32) {
-        let rho_forces = if self.summation { &self.rho_out } else { &self.rho_s };
         for _ in 0..n {
             self.single(encoder, "sph.begin_step", &self.begin_pipeline, &self.clock_group);
-            self.record_eval(encoder, true);
-            self.single(encoder, "sph.end_step", &self.end_pipeline, &self.end_group);
-            self.integrate.record(encoder, &self.kick_group);
-            self.per_particle(encoder, "sph.unpack", &self.unpack_pipeline, &self.unpack_group);
-            encoder.copy_buffer_to_buffer(rho_forces.buffer(), 0, self.rho.buffer(), 0, self.rho.size_bytes());
-            encoder.copy_buffer_to_buffer(self.mass_s.buffer(), 0, self.mass.buffer(), 0, self.mass.size_bytes());
-            encoder.copy_buffer_to_buffer(self.step_next.buffer(), 0, self.step_prev.buffer(), 0, self.step_next.size_bytes());
+            match &self.leapfrog {
+                None => self.record_symplectic_euler(encoder),
+                Some(lf) => self.record_leapfrog(encoder, lf),
+            }
+            self.single(encoder, "sph.commit_step", &self.commit_pipeline, &self.commit_group);
+        }
+    }
+
+    /// One symplectic Euler step after "sph.begin_step" (`Solver::step`'s first branch).
+    fn record_symplectic_euler(&self, encoder: &mut wgpu::CommandEncoder) {
+        let rho_forces = if self.summation { &self.rho_out } else { &self.rho_s };
+        self.record_eval(encoder, EvalKind::Advance);
+        self.single(encoder, "sph.end_step", &self.end_pipeline, &self.end_group);
+        self.integrate.record(encoder, &self.kick_group);
+        self.per_particle(encoder, "sph.unpack", &self.unpack_pipeline, &self.unpack_group);
+        Self::copy(encoder, rho_forces.buffer(), self.rho.buffer(), self.rho.size_bytes());
+        Self::copy(encoder, self.mass_s.buffer(), self.mass.buffer(), self.mass.size_bytes());
+    }
+
+    /// One leapfrog step after "sph.begin_step" (`Solver::step`'s second branch).
+    fn record_leapfrog(&self, encoder: &mut wgpu::CommandEncoder, lf: &Leapfrog) {
+        // Half kick and drift with the stored derivatives.
+        self.integrate.record(encoder, &lf.kick_drift);
+        if !self.summation {
+            self.record_walls(encoder, WallPass::HalfKick);
+        }
+        // The passes see v + dt/2 a and rho + dt/2 drho; the state holds the half step.
+        self.record_eval(encoder, EvalKind::Predict);
+        self.single(encoder, "sph.end_step", &self.end_pipeline, &self.end_group);
+        // The second half kick with the new derivatives, into the state (this sort's order).
+        self.integrate.record(encoder, &lf.kick);
+        match &lf.kick_density {
+            Some(g) => self.integrate.record(encoder, g),
+            None => Self::copy(encoder, self.rho_out.buffer(), self.rho.buffer(), self.rho.size_bytes()),
+        }
+        Self::copy(encoder, self.pos_s.buffer(), self.pos.buffer(), self.pos.size_bytes());
+        Self::copy(encoder, self.mass_s.buffer(), self.mass.buffer(), self.mass.size_bytes());
+        if !self.summation {
+            self.record_walls(encoder, WallPass::LeapfrogKick);
         }
     }
 
     fn copy_state(&self, encoder: &mut wgpu::CommandEncoder, to_backup: bool) {
-        let b = &self.backup;
-        let pairs: [(&wgpu::Buffer, &wgpu::Buffer, u64); 5] = [
-            (self.pos.buffer(), b.pos.buffer(), self.pos.size_bytes()),
-            (self.vel.buffer(), b.vel.buffer(), self.vel.size_bytes()),
-            (self.rho.buffer(), b.rho.buffer(), self.rho.size_bytes()),
-            (self.mass.buffer(), b.mass.buffer(), self.mass.size_bytes()),
-            (self.step_prev.buffer(), b.step_prev.buffer(), self.step_prev.size_bytes()),
-        ];
-        for (state, backup, size) in pairs {
+        for (state, backup, size) in &self.backup.pairs {
             if to_backup {
-                encoder.copy_buffer_to_buffer(state, 0, backup, 0, size);
+                Self::copy(encoder, state, backup, *size);
             } else {
-                encoder.copy_buffer_to_buffer(backup, 0, state, 0, size);
+                Self::copy(encoder, backup, state, *size);
             }
         }
     }
@@ -653,8 +1015,10 @@ impl GpuSolver {
     /// fixed dt or the Courant number, gravity, the kernel at the same support): the
     /// next step uses them. A change that alters what is recorded or allocated (the
     /// support and so the grid, density mode, time-step mode, XSPH on/off, the wall
-    /// model, integrator) is refused with [`GpuError::Unsupported`]: rebuild the
-    /// solver from [`GpuSolver::read_fluid`]'s state instead.
+    /// model, integrator) is refused with [`GpuError::Unsupported`], which names it:
+    /// rebuild the solver from its state instead ([`GpuSolver::read_fluid`], and
+    /// [`GpuSolver::read_walls`] for the dynamic walls' densities; a leapfrog solver
+    /// re-evaluates its derivatives when built).
     pub fn set_params(&mut self, ctx: &GpuContext, params: &SimParams) -> Result<(), GpuError> {
         let mut next = GpuSimParams::from_params(params, &self.grid, self.n);
         next.dt = match params.time_step {
@@ -668,10 +1032,10 @@ impl GpuSolver {
             ("the time-step mode", (next.dt > 0.0) != (old.dt > 0.0)),
             ("XSPH on/off", (next.xsph_eps > 0.0) != (old.xsph_eps > 0.0)),
             ("the wall model", (next.flags & !FLAG_GRAVITY) != (old.flags & !FLAG_GRAVITY)),
-            ("the integrator", params.integrator != Integrator::SymplecticEuler),
+            ("the integrator", params.integrator != self.integrator),
         ];
         if let Some((what, _)) = structural.iter().find(|(_, changed)| *changed) {
-            return Err(GpuError::Unsupported { what: format!("changing {what} on a running GPU solver (rebuild it)") });
+            return Err(GpuError::Unsupported { what: format!("changing {what} needs the GPU solver rebuilt from its state") });
         }
         self.fixed_dt = match params.time_step {
             TimeStepMode::Fixed => params.fixed_dt,
@@ -680,6 +1044,26 @@ impl GpuSolver {
         self.params.write(ctx, &next);
         self.host_params = next;
         Ok(())
+    }
+
+    /// The integrator the steps use.
+    pub fn integrator(&self) -> Integrator {
+        self.integrator
+    }
+
+    /// Dynamic wall particles (0 without them).
+    pub fn num_walls(&self) -> usize {
+        self.walls.as_ref().map_or(0, |w| w.n)
+    }
+
+    /// The dynamic wall particles' densities (kg/m^2) and density rates (kg/(m^2 s)),
+    /// in the order of `DynamicWalls::pos` (they never move, so never reorder); None
+    /// without dynamic walls.
+    #[allow(clippy::type_complexity)]
+    pub fn read_walls(&self, ctx: &GpuContext) -> Result<Option<(Vec<f32>, Vec<f32>)>, GpuError> {
+        let Some(w) = &self.walls else { return Ok(None) };
+        let rho = w.walls.read_to_vec(ctx)?.into_iter().map(|p| p.rho).collect();
+        Ok(Some((rho, w.drho.read_to_vec(ctx)?)))
     }
 
     /// The fluid state (pos m, vel m/s, rho kg/m^2, mass kg/m), in the last sort's order.

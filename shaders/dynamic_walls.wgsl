@@ -1,0 +1,212 @@
+// Dynamic boundary particles (Crespo, Gomez-Gesteira & Dalrymple 2007; PHYSICS.md
+// "Boundaries"; CPU twin: `DynamicWalls` in src/sim/dynamic_boundary.rs; Rust twin:
+// src/gpu/dynamic_walls.rs): wall layers at fixed positions whose density evolves like
+// the fluid's, so their EOS pressure pushes the fluid back through eq 32. The wall
+// particles are sorted once by cell of the fluid's grid (`wall_cell_start`: they never
+// move); the fluid is the sorted state of this step (`pos_vel`, `mass`, `cell_start`).
+// One thread per wall particle w (the count is the length of `walls`):
+// - `wall_density_rate` (eq 25, the walls at rest): drho_w = sum_b m_b (0 - v_b) . grad_w W_wb
+//   over the fluid b within the support (`DynamicWalls::density_rate`);
+// - `wall_summation` (eq 8): rho_w = sum_b m_b W_wb over the fluid, then over the walls
+//   (self included), with its EOS terms into `wall_props` and drho_w = 0; committed
+//   into `walls` by `wall_commit_density` (a second pass: `walls` is what this one reads)
+//   (`DynamicWalls::summation`);
+// - the EOS terms the force pass reads, wall_props = (rho, P/rho^2, m, c) (eq 35/36,
+//   P floored at 0: a wall never pulls fluid onto itself; `DynamicWalls::pack`), at
+//   `wall_eos`: rho_w (a plain evaluation);
+//   `wall_predict_eos`: rho_w + dt/2 drho_w (the leapfrog predictor; the stored drho_w
+//   is kept in `wall_drho_prev` before `wall_density_rate` overwrites it);
+//   `wall_advance_eos`: rho_w += dt drho_w first (the symplectic Euler density advance,
+//   `DynamicWalls::advance_density`);
+// - `wall_half_kick`: rho_w += dt/2 drho_w, the leapfrog's first half kick;
+//   `wall_leapfrog_kick`: the second, or, for a step not taken (dt = 0: past the
+//   target or after a failure), drho_w restored from `wall_drho_prev`, so the stored
+//   derivative stays the state's (`DynamicWalls::kick_density`).
+// The walls' part of the fluid's density and forces: `density_rate_walls` in
+// density_rate.wgsl and `forces_dynamic` in forces.wgsl. Same f32 expressions as the CPU.
+
+@group(0) @binding(0) var<uniform> params: SimParams;
+// The fluid, sorted by cell: pos.xy (m), vel.xy (m/s) the passes see, mass (kg/m).
+@group(0) @binding(1) var<storage, read> pos_vel: array<vec4<f32>>;
+@group(0) @binding(2) var<storage, read> mass: array<f32>;
+@group(0) @binding(3) var<storage, read> cell_start: array<u32>;
+// The wall particles, sorted by cell once, and their cell starts on the fluid's grid.
+@group(0) @binding(4) var<storage, read_write> walls: array<WallParticle>;
+@group(0) @binding(5) var<storage, read> wall_cell_start: array<u32>;
+@group(0) @binding(6) var<storage, read_write> wall_drho: array<f32>;      // kg/(m^2 s)
+// (rho kg/m^2, P/rho^2 m^4/(kg s^2), m kg/m, c m/s): what the force pass reads.
+@group(0) @binding(7) var<storage, read_write> wall_props: array<vec4<f32>>;
+@group(0) @binding(8) var<storage, read> step: Step;                       // step.dt, s
+@group(0) @binding(9) var<storage, read_write> wall_drho_prev: array<f32>; // kg/(m^2 s)
+
+// (rho, P/rho^2, m, c) of a wall particle of density r (kg/m^2) and mass m (kg/m).
+fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
+    let p = max(eos_pressure(r, params), 0.0);
+    return vec4<f32>(r, p / (r * r), m, eos_sound_speed(r, params));
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn wall_density_rate(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let w = linear_index(wid, nwg, lid);
+    if w >= arrayLength(&walls) {
+        return;
+    }
+    let pw = walls[w].pos;
+    let support2 = params.support * params.support;
+    let bx = scan_box(cell_index(pw, params), params);
+    var sum = 0.0;
+    for (var y = bx.z; y <= bx.w; y++) {
+        let row = y * params.grid_dims.x;
+        let end = cell_start[row + bx.y + 1u];
+        for (var b = cell_start[row + bx.x]; b < end; b++) {
+            let pvb = pos_vel[b];
+            let r_wb = pw - pvb.xy;
+            let r2 = r_wb.x * r_wb.x + r_wb.y * r_wb.y;
+            if r2 < support2 {
+                // m_b (0 - v_b) . grad_w W_wb (eq 25)
+                let grad = r_wb * kernel_grad_factor(sqrt(r2), params);
+                sum -= mass[b] * (pvb.z * grad.x + pvb.w * grad.y);
+            }
+        }
+    }
+    wall_drho[w] = sum;
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn wall_summation(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let w = linear_index(wid, nwg, lid);
+    if w >= arrayLength(&walls) {
+        return;
+    }
+    let pw = walls[w].pos;
+    let support2 = params.support * params.support;
+    let bx = scan_box(cell_index(pw, params), params);
+    var sum = 0.0;
+    // m_b W_wb over the fluid (eq 8) ...
+    for (var y = bx.z; y <= bx.w; y++) {
+        let row = y * params.grid_dims.x;
+        let end = cell_start[row + bx.y + 1u];
+        for (var b = cell_start[row + bx.x]; b < end; b++) {
+            let r_wb = pw - pos_vel[b].xy;
+            let r2 = r_wb.x * r_wb.x + r_wb.y * r_wb.y;
+            if r2 < support2 {
+                sum += mass[b] * kernel_w(sqrt(r2), params);
+            }
+        }
+    }
+    // ... then over the walls, self included.
+    for (var y = bx.z; y <= bx.w; y++) {
+        let row = y * params.grid_dims.x;
+        let end = wall_cell_start[row + bx.y + 1u];
+        for (var b = wall_cell_start[row + bx.x]; b < end; b++) {
+            let wb = walls[b];
+            let r_wb = pw - wb.pos;
+            let r2 = r_wb.x * r_wb.x + r_wb.y * r_wb.y;
+            if r2 < support2 {
+                sum += wb.mass * kernel_w(sqrt(r2), params);
+            }
+        }
+    }
+    wall_props[w] = wall_props_of(sum, walls[w].mass);
+    wall_drho[w] = 0.0;
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn wall_commit_density(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let w = linear_index(wid, nwg, lid);
+    if w >= arrayLength(&walls) {
+        return;
+    }
+    walls[w].rho = wall_props[w].x;
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn wall_eos(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let w = linear_index(wid, nwg, lid);
+    if w >= arrayLength(&walls) {
+        return;
+    }
+    let p = walls[w];
+    wall_props[w] = wall_props_of(p.rho, p.mass);
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn wall_predict_eos(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let w = linear_index(wid, nwg, lid);
+    if w >= arrayLength(&walls) {
+        return;
+    }
+    let p = walls[w];
+    let d = wall_drho[w];
+    wall_drho_prev[w] = d;
+    let half = 0.5 * step.dt;
+    wall_props[w] = wall_props_of(p.rho + half * d, p.mass);
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn wall_advance_eos(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let w = linear_index(wid, nwg, lid);
+    if w >= arrayLength(&walls) {
+        return;
+    }
+    let r = walls[w].rho + step.dt * wall_drho[w];
+    walls[w].rho = r;
+    wall_props[w] = wall_props_of(r, walls[w].mass);
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn wall_half_kick(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let w = linear_index(wid, nwg, lid);
+    if w >= arrayLength(&walls) {
+        return;
+    }
+    let half = 0.5 * step.dt;
+    walls[w].rho = walls[w].rho + half * wall_drho[w];
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn wall_leapfrog_kick(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let w = linear_index(wid, nwg, lid);
+    if w >= arrayLength(&walls) {
+        return;
+    }
+    let dt = step.dt;
+    if dt > 0.0 {
+        let half = 0.5 * dt;
+        walls[w].rho = walls[w].rho + half * wall_drho[w];
+    } else {
+        wall_drho[w] = wall_drho_prev[w];
+    }
+}

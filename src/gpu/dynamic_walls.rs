@@ -1,0 +1,214 @@
+//! Dynamic boundary particles on the GPU: the Rust twin of `shaders/dynamic_walls.wgsl`,
+//! and of the CPU's `DynamicWalls` (src/sim/dynamic_boundary.rs; Crespo et al. 2007,
+//! PHYSICS.md "Boundaries"): wall layers at fixed positions whose density evolves by
+//! eq 25 from the fluid near them (or eq 8 in summation mode), advanced like the fluid's.
+//! Their part of the fluid's density sum is `density_rate_walls`
+//! ([`super::density_rate`]) and of its forces `forces_dynamic` ([`super::forces`]).
+//!
+//! The walls never move: they are sorted by cell of the fluid's grid once, on the host
+//! (`DynamicWalls::new` did it), and uploaded with their cell starts. Each pass below is
+//! one labelled compute pass, one thread per wall particle ([`WallPass`]).
+
+use super::buffers::{GpuVec, Uniform};
+use super::params::GpuSimParams;
+use super::time_step::GpuStep;
+use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
+use bytemuck::{Pod, Zeroable};
+
+pub const DYNAMIC_WALLS_WGSL: ShaderFile = ShaderFile {
+    file: "dynamic_walls.wgsl",
+    source: include_str!("../../shaders/dynamic_walls.wgsl"),
+    entry_points: &[
+        ("wall_density_rate", [WORKGROUP_SIZE, 1, 1]),
+        ("wall_summation", [WORKGROUP_SIZE, 1, 1]),
+        ("wall_commit_density", [WORKGROUP_SIZE, 1, 1]),
+        ("wall_eos", [WORKGROUP_SIZE, 1, 1]),
+        ("wall_predict_eos", [WORKGROUP_SIZE, 1, 1]),
+        ("wall_advance_eos", [WORKGROUP_SIZE, 1, 1]),
+        ("wall_half_kick", [WORKGROUP_SIZE, 1, 1]),
+        ("wall_leapfrog_kick", [WORKGROUP_SIZE, 1, 1]),
+    ],
+};
+
+/// Kept in sync with `WallParticle` in `shaders/common.wgsl` (checked by
+/// `tests/shader_validation.rs`): one dynamic wall particle in 16 bytes. Position,
+/// density and mass share one array so the passes that read the walls beside the fluid
+/// stay within wgpu's default 8 storage buffers per stage.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct GpuWallParticle {
+    /// m, fixed
+    pub pos: [f32; 2],
+    /// kg/m^2, evolved
+    pub rho: f32,
+    /// kg/m
+    pub mass: f32,
+}
+
+const _: () = assert!(std::mem::size_of::<GpuWallParticle>() == 16);
+
+/// The wall passes, by their labels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum WallPass {
+    /// "sph.wall_density_rate": drho_w = sum_b m_b (0 - v_b) . grad_w W_wb (eq 25).
+    DensityRate,
+    /// "sph.wall_summation": rho_w = sum_b m_b W_wb over fluid and walls (eq 8) with its
+    /// EOS terms, drho_w = 0; then "sph.wall_commit_density" stores rho_w.
+    Summation,
+    /// "sph.wall_eos": the EOS terms (rho, P/rho^2, m, c) at rho_w.
+    Eos,
+    /// "sph.wall_predict_eos": the EOS terms at rho_w + dt/2 drho_w (leapfrog predictor;
+    /// keeps drho_w in `drho_prev`).
+    PredictEos,
+    /// "sph.wall_advance_eos": rho_w += dt drho_w, then the EOS terms (symplectic Euler).
+    AdvanceEos,
+    /// "sph.wall_half_kick": rho_w += dt/2 drho_w (the leapfrog's first half kick).
+    HalfKick,
+    /// "sph.wall_leapfrog_kick": the second half kick, or for a step not taken
+    /// (dt = 0) drho_w restored from `drho_prev`.
+    LeapfrogKick,
+}
+
+/// The buffers of the wall passes: the walls' own, and the fluid's sorted state they read.
+#[derive(Debug, Clone, Copy)]
+pub struct DynamicWallBindings<'a> {
+    /// The wall particles, sorted by cell of the fluid's grid.
+    pub walls: &'a GpuVec<GpuWallParticle>,
+    /// The walls' cell starts (num_cells + 1) on the fluid's grid.
+    pub wall_cell_start: &'a GpuVec<u32>,
+    /// kg/(m^2 s), one per wall particle.
+    pub drho: &'a GpuVec<f32>,
+    /// kg/(m^2 s): the stored drho_w kept by the predictor, one per wall particle.
+    pub drho_prev: &'a GpuVec<f32>,
+    /// (rho, P/rho^2, m, c) per wall particle, what the force pass reads.
+    pub props: &'a GpuVec<[f32; 4]>,
+    /// The fluid, sorted by cell: (pos, vel) in m and m/s, mass in kg/m, cell starts.
+    pub pos_vel: &'a GpuVec<[f32; 4]>,
+    pub mass: &'a GpuVec<f32>,
+    pub cell_start: &'a GpuVec<u32>,
+    /// The step whose dt the advance, the predictor and the kicks use.
+    pub step: &'a GpuVec<GpuStep>,
+}
+
+/// The wall passes bound for one set of buffers (a group per entry point: each has
+/// the layout of the bindings it uses).
+#[derive(Debug)]
+pub struct DynamicWallGroup {
+    /// Wall particles.
+    pub n: u32,
+    density_rate: wgpu::BindGroup,
+    summation: wgpu::BindGroup,
+    commit: wgpu::BindGroup,
+    eos: wgpu::BindGroup,
+    predict_eos: wgpu::BindGroup,
+    advance_eos: wgpu::BindGroup,
+    half_kick: wgpu::BindGroup,
+    leapfrog_kick: wgpu::BindGroup,
+}
+
+/// The wall pipelines, built once.
+#[derive(Debug)]
+pub struct GpuDynamicWalls {
+    density_rate: wgpu::ComputePipeline,
+    summation: wgpu::ComputePipeline,
+    commit: wgpu::ComputePipeline,
+    eos: wgpu::ComputePipeline,
+    predict_eos: wgpu::ComputePipeline,
+    advance_eos: wgpu::ComputePipeline,
+    half_kick: wgpu::ComputePipeline,
+    leapfrog_kick: wgpu::ComputePipeline,
+    max_workgroups_per_dim: u32,
+}
+
+impl GpuDynamicWalls {
+    pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
+        let module = ctx.shader_module(&DYNAMIC_WALLS_WGSL)?;
+        let p = |label: &str, entry: &str| ctx.compute_pipeline(label, &module, entry);
+        Ok(Self {
+            density_rate: p("sph.wall_density_rate", "wall_density_rate")?,
+            summation: p("sph.wall_summation", "wall_summation")?,
+            commit: p("sph.wall_commit_density", "wall_commit_density")?,
+            eos: p("sph.wall_eos", "wall_eos")?,
+            predict_eos: p("sph.wall_predict_eos", "wall_predict_eos")?,
+            advance_eos: p("sph.wall_advance_eos", "wall_advance_eos")?,
+            half_kick: p("sph.wall_half_kick", "wall_half_kick")?,
+            leapfrog_kick: p("sph.wall_leapfrog_kick", "wall_leapfrog_kick")?,
+            max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
+        })
+    }
+
+    /// Binds `b` with `params` (whose grid is the one the walls were sorted on).
+    ///
+    /// # Panics
+    /// If the per-wall arrays differ in length, the fluid's arrays differ in length, or
+    /// `step` does not hold one value.
+    pub fn bind(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: DynamicWallBindings<'_>) -> DynamicWallGroup {
+        let n = b.walls.len();
+        for (label, len) in [(b.drho.label(), b.drho.len()), (b.drho_prev.label(), b.drho_prev.len()), (b.props.label(), b.props.len())] {
+            assert_eq!(len, n, "dynamic walls: `{label}` holds {len} values for {n} wall particles");
+        }
+        assert_eq!(b.mass.len(), b.pos_vel.len(), "dynamic walls: `{}` and `{}` differ in length", b.mass.label(), b.pos_vel.label());
+        assert_eq!(b.step.len(), 1, "dynamic walls: `{}` must hold one value", b.step.label());
+        assert_eq!(b.wall_cell_start.len(), b.cell_start.len(), "dynamic walls: the walls' cell starts are not on the fluid's grid");
+        let all = [
+            (0, params.binding()),
+            (1, b.pos_vel.binding()),
+            (2, b.mass.binding()),
+            (3, b.cell_start.binding()),
+            (4, b.walls.binding()),
+            (5, b.wall_cell_start.binding()),
+            (6, b.drho.binding()),
+            (7, b.props.binding()),
+            (8, b.step.binding()),
+            (9, b.drho_prev.binding()),
+        ];
+        let group = |label: &str, pipeline: &wgpu::ComputePipeline, which: &[u32]| {
+            let entries: Vec<_> = all
+                .iter()
+                .filter(|(binding, _)| which.contains(binding))
+                .map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() })
+                .collect();
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some(label),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            })
+        };
+        DynamicWallGroup {
+            n: n as u32,
+            density_rate: group("sph.wall_density_rate", &self.density_rate, &[0, 1, 2, 3, 4, 6]),
+            summation: group("sph.wall_summation", &self.summation, &[0, 1, 2, 3, 4, 5, 6, 7]),
+            commit: group("sph.wall_commit_density", &self.commit, &[4, 7]),
+            eos: group("sph.wall_eos", &self.eos, &[0, 4, 7]),
+            predict_eos: group("sph.wall_predict_eos", &self.predict_eos, &[0, 4, 6, 7, 8, 9]),
+            advance_eos: group("sph.wall_advance_eos", &self.advance_eos, &[0, 4, 6, 7, 8]),
+            half_kick: group("sph.wall_half_kick", &self.half_kick, &[4, 6, 8]),
+            leapfrog_kick: group("sph.wall_leapfrog_kick", &self.leapfrog_kick, &[4, 6, 8, 9]),
+        }
+    }
+
+    fn dispatch(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, n: u32) {
+        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: None });
+        pass.set_pipeline(pipeline);
+        pass.set_bind_group(0, group, &[]);
+        let (x, y) = dispatch_size(n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+        pass.dispatch_workgroups(x, y, 1);
+    }
+
+    /// Encodes `which` (two labelled passes for [`WallPass::Summation`]).
+    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &DynamicWallGroup, which: WallPass) {
+        let n = group.n;
+        match which {
+            WallPass::DensityRate => self.dispatch(encoder, "sph.wall_density_rate", &self.density_rate, &group.density_rate, n),
+            WallPass::Summation => {
+                self.dispatch(encoder, "sph.wall_summation", &self.summation, &group.summation, n);
+                self.dispatch(encoder, "sph.wall_commit_density", &self.commit, &group.commit, n);
+            }
+            WallPass::Eos => self.dispatch(encoder, "sph.wall_eos", &self.eos, &group.eos, n),
+            WallPass::PredictEos => self.dispatch(encoder, "sph.wall_predict_eos", &self.predict_eos, &group.predict_eos, n),
+            WallPass::AdvanceEos => self.dispatch(encoder, "sph.wall_advance_eos", &self.advance_eos, &group.advance_eos, n),
+            WallPass::HalfKick => self.dispatch(encoder, "sph.wall_half_kick", &self.half_kick, &group.half_kick, n),
+            WallPass::LeapfrogKick => self.dispatch(encoder, "sph.wall_leapfrog_kick", &self.leapfrog_kick, &group.leapfrog_kick, n),
+        }
+    }
+}
