@@ -142,6 +142,9 @@ pub struct Lab {
     pub history: ProbeHistory,
     /// Wall particle positions (LJ or dynamic), for drawing, m.
     wall_pos: Vec<Vec2>,
+    /// The scene's dynamic walls as built (positions, masses, grid): a GPU snapshot
+    /// fills in the densities the GPU evolved, so a rebuild carries them over.
+    wall_template: Option<DynamicWalls>,
     /// The last state found sound.
     good: Snapshot,
     /// Simulated time and steps before the solver now running was built (a GPU
@@ -226,6 +229,7 @@ impl Lab {
             gpu,
             cpu_reason: None,
             wall_pos: Vec::new(),
+            wall_template: None,
             good: placeholder,
             time_base_secs: 0.0,
             steps_base: 0,
@@ -256,6 +260,7 @@ impl Lab {
             Some(s) => solver_with_state(&scene, s)?,
             None => Solver::new(&scene)?,
         };
+        self.wall_template = solver.dynamic_walls.clone();
         self.wall_pos = match (&solver.walls, &solver.dynamic_walls) {
             (_, Some(d)) => d.pos.clone(),
             (Some(w), None) => w.pos.clone(),
@@ -561,7 +566,15 @@ impl Lab {
         let (pos, vel, rho, mass, dynamic_walls) = match (&self.backend, &self.gpu) {
             (Backend::Gpu(g), Some(ctx)) => {
                 let (pos, vel, rho, mass) = g.read_fluid(ctx).context("reading the GPU fluid")?;
-                (pos, vel, rho, mass, None)
+                let walls = match (g.read_walls(ctx).context("reading the GPU walls")?, &self.wall_template) {
+                    (Some((rho, drho)), Some(template)) => {
+                        let mut w = template.clone();
+                        (w.rho, w.drho) = (rho, drho);
+                        Some(w)
+                    }
+                    _ => None,
+                };
+                (pos, vel, rho, mass, walls)
             }
             (Backend::Gpu(_), None) => unreachable!("a GPU solver always has its context"),
             (Backend::Cpu(s), _) => {
