@@ -250,3 +250,39 @@ fn a_particle_outside_the_domain_stops_the_run_at_once() {
     let e = load("dam-break", &["fluid.0.min=[-30.0, 0.0]".to_string()]).expect_err("fluid outside the tank");
     assert!(e.to_string().contains("fluid.0"), "{e}");
 }
+
+#[test]
+fn the_largest_dam_break_that_fits_a_minute_stays_bounded() {
+    // The particle count is sized from this machine's measured rate so that the 30
+    // steps below take about 40 s (capped at 2 M particles, about 0.5 GB).
+    let scene = load("dam-break", &["dx=0.2828".to_string()]).unwrap();
+    let mut probe = Solver::new(&scene).unwrap();
+    let started = std::time::Instant::now();
+    for _ in 0..20 {
+        probe.step(None).unwrap();
+    }
+    let rate = probe.num_fluid() as f64 * 20.0 / started.elapsed().as_secs_f64();
+    const STEPS: u32 = 30;
+    let target = (rate * 40.0 / STEPS as f64).clamp(10_000.0, 2_000_000.0);
+    let dx = 0.2828 * (probe.num_fluid() as f64 / target).sqrt();
+    let scene = load("dam-break", &[format!("dx={dx}")]).unwrap();
+    let mut solver = Solver::new(&scene).unwrap();
+    let mass0 = solver.fluid.total_mass();
+    let started = std::time::Instant::now();
+    for step in 0..STEPS {
+        if let Err(e) = solver.step(None) {
+            panic!("{} particles, step {step}: {e}", solver.num_fluid());
+        }
+    }
+    let f = &solver.fluid;
+    assert!(f.pos.iter().chain(&f.vel).all(|v| v.is_finite()));
+    let (lo, hi) = (solver.params.region_min, solver.params.region_max);
+    assert!(f.pos.iter().all(|p| p.x >= lo.x && p.y >= lo.y && p.x <= hi.x && p.y <= hi.y));
+    assert!((f.total_mass() - mass0).abs() <= 1e-9 * mass0);
+    println!(
+        "largest in a minute: {} particles (at {:.2} M particle-steps/s measured), {STEPS} steps in {:.1} s, bounded",
+        solver.num_fluid(),
+        rate / 1e6,
+        started.elapsed().as_secs_f64()
+    );
+}
