@@ -56,6 +56,9 @@ pub enum Command {
     /// Run a scene headless and draw its final state to a PNG with the app's render pass.
     #[cfg(feature = "app")]
     Render(RenderArgs),
+    /// Run every combination of the varied scene keys; writes DIR/sweep.csv, sweep.png (error
+    /// against wall time, the Pareto front marked), pareto.csv and, with dx varied, convergence.csv.
+    Sweep(crate::sweep::SweepArgs),
 }
 
 #[cfg(feature = "app")]
@@ -147,6 +150,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         Command::Bench(args) => crate::bench::command(args),
         #[cfg(feature = "app")]
         Command::Render(args) => render_command(args),
+        Command::Sweep(args) => crate::sweep::command(args),
     }
 }
 

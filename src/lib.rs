@@ -4,6 +4,7 @@
 //! - [`sim`]: the CPU solver, one module per pass; no wgpu, winit or egui.
 //! - [`probe`]: probes and errors against the references, shared by all backends.
 //! - [`run`]: headless runs writing `probes.csv`, `summary.json` and VTK snapshots.
+//! - [`sweep`]: speed/accuracy sweeps over scene keys (`sphlab sweep`).
 //! - [`render`], [`ui`], [`app`]: the desktop app's render pass, panel and window.
 
 #[cfg(feature = "app")]
@@ -18,6 +19,7 @@ pub mod render;
 pub mod run;
 pub mod scene;
 pub mod sim;
+pub mod sweep;
 #[cfg(feature = "app")]
 pub mod ui;
 pub mod vtk;
