@@ -41,6 +41,8 @@ pub struct AppOptions {
     pub screenshot: Option<PathBuf>,
     /// A fixed number of steps per frame instead of the frame budget.
     pub steps_per_frame: Option<u32>,
+    /// A speed/accuracy preset of a built-in scene (`scene::presets`).
+    pub preset: Option<String>,
 }
 
 /// The scene the app opens without `--scene`.
@@ -270,7 +272,16 @@ impl WindowState {
         let size = window.inner_size();
         let ctx = computes.then(|| GpuContext::from_device(device.clone(), queue.clone(), adapter_info.clone()));
         let source = options.scene.clone().unwrap_or_else(|| DEFAULT_SCENE.to_string());
-        let mut lab = Lab::new(&source, ctx)?;
+        let mut lab = match options.preset.as_deref() {
+            None => Lab::new(&source, ctx)?,
+            Some(name) => {
+                let preset = crate::scene::presets::preset(&source, name)?;
+                let sets = crate::scene::presets::with_preset(&source, Some(name), &[])?;
+                let mut lab = Lab::with_scene(&source, crate::scene::load(&source, &sets)?, ctx)?;
+                lab.message = Some(format!("preset {name}: {}; measured {}", preset.cost, preset.error));
+                lab
+            }
+        };
         if let Some(n) = options.steps_per_frame {
             lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(n)));
         }

@@ -36,6 +36,9 @@ pub struct AppArgs {
     /// Run exactly N steps per frame (default: as many as fit 12 ms of the frame).
     #[arg(long, value_name = "N")]
     pub steps_per_frame: Option<u32>,
+    /// A measured speed/accuracy preset of a built-in scene: fast, balanced or accurate.
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -129,6 +132,10 @@ pub struct RunArgs {
     /// Worker threads for the CPU solver (default: all cores).
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
+    /// A measured speed/accuracy preset of a built-in scene (fast, balanced, accurate),
+    /// applied before --set.
+    #[arg(long, value_name = "NAME")]
+    pub preset: Option<String>,
 }
 
 pub fn main_with(cli: Cli) -> anyhow::Result<()> {
@@ -156,10 +163,9 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
 
 #[cfg(feature = "app")]
 fn open_app(args: AppArgs) -> anyhow::Result<()> {
-    if let Some(scene) = &args.scene {
-        // Fail before a window opens on a scene that does not load.
-        scene::load(scene, &[])?;
-    }
+    let source = args.scene.clone().unwrap_or_else(|| crate::app::DEFAULT_SCENE.to_string());
+    // Fail before a window opens on a scene (or preset) that does not load.
+    scene::load(&source, &scene::presets::with_preset(&source, args.preset.as_deref(), &[])?)?;
     if args.steps_per_frame == Some(0) {
         bail!("--steps-per-frame 0: must be at least 1");
     }
@@ -168,6 +174,7 @@ fn open_app(args: AppArgs) -> anyhow::Result<()> {
         frames: args.frames,
         screenshot: args.screenshot,
         steps_per_frame: args.steps_per_frame,
+        preset: args.preset,
     })
 }
 
@@ -204,7 +211,8 @@ fn run_command(args: RunArgs) -> anyhow::Result<()> {
         }
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("starting the thread pool")?;
     }
-    let scene = scene::load(&args.scene, &args.set)?;
+    let sets = scene::presets::with_preset(&args.scene, args.preset.as_deref(), &args.set)?;
+    let scene = scene::load(&args.scene, &sets)?;
     let out = args.out.unwrap_or_else(|| PathBuf::from("out").join(&scene.name));
     let opts = RunOptions {
         backend: args.backend,

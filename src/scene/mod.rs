@@ -3,6 +3,7 @@
 
 mod de;
 mod locate;
+pub mod presets;
 pub mod reference;
 pub mod validate;
 

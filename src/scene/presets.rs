@@ -1,0 +1,154 @@
+//! Presets: named speed/accuracy settings of the built-in scenes, chosen from the
+//! measured sweeps (docs/sweeps.md; each preset is a point on or next to that scene's
+//! Pareto front of error against wall time). A preset is a list of `--set` overrides
+//! applied before the user's own, so `--set` still wins.
+
+use super::SceneError;
+
+/// One preset of one scene, with what it was measured to cost and achieve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Preset {
+    pub name: &'static str,
+    /// `--set` overrides, applied before the user's.
+    pub sets: &'static [&'static str],
+    /// Measured cost (docs/sweeps.md; wall seconds on the shared 2-core machine, so read
+    /// them as ratios).
+    pub cost: &'static str,
+    /// Measured error against the scene's reference.
+    pub error: &'static str,
+}
+
+/// The preset names, fastest first.
+pub const PRESET_NAMES: [&str; 3] = ["fast", "balanced", "accurate"];
+
+/// The built-in scenes' presets (docs/sweeps.md: the drop to 3.8 ms, the hydrostatic
+/// column pre-pressurised for 1 s, the dam break to 3 s).
+pub const PRESETS: &[(&str, [Preset; 3])] = &[
+    (
+        "drop",
+        [
+            Preset {
+                name: "fast",
+                sets: &["dx=0.05", "time.courant=0.4"],
+                cost: "1257 particles, 0.2 s to 3.8 ms",
+                error: "semi-major axis 0.17 % at 3.8 ms",
+            },
+            Preset {
+                name: "balanced",
+                sets: &["dx=0.025", "time.courant=0.4"],
+                cost: "5027 particles, 0.9 s to 3.8 ms",
+                error: "semi-major axis 0.024 % at 3.8 ms",
+            },
+            Preset {
+                name: "accurate",
+                sets: &["dx=0.0125"],
+                cost: "20107 particles, 4-10 s to 3.8 ms",
+                error: "semi-major axis 0.004 % at 0.8 ms (2nd order in dx), 0.028 % at 3.8 ms",
+            },
+        ],
+    ),
+    (
+        "hydrostatic",
+        [
+            Preset {
+                name: "fast",
+                sets: &["dx=0.16", "time.courant=0.4"],
+                cost: "325 particles, 0.3 s per simulated second",
+                error: "band pressure level 1.4 % (pre-pressurised)",
+            },
+            Preset {
+                name: "balanced",
+                sets: &["dx=0.08", "time.courant=0.4"],
+                cost: "1250 particles, 1.7 s per simulated second",
+                error: "band pressure level 1.0 % (pre-pressurised)",
+            },
+            Preset {
+                name: "accurate",
+                sets: &["dx=0.04"],
+                cost: "5000 particles, 12-16 s per simulated second",
+                error: "band pressure level 1.1 %: the level plateaus at fixed h/dx (README, Hydrostatic)",
+            },
+        ],
+    ),
+    (
+        "dam-break",
+        [
+            Preset {
+                name: "fast",
+                sets: &["dx=1.0", "time.courant=0.4"],
+                cost: "800 particles, 0.5 s to t = 3 s",
+                error: "front rms 0.229 (Z) against Martin & Moyce",
+            },
+            Preset {
+                name: "balanced",
+                sets: &["dx=0.5", "time.courant=0.4"],
+                cost: "3200 particles, 4.6 s to t = 3 s",
+                error: "front rms 0.276 (Z) against Martin & Moyce",
+            },
+            Preset {
+                name: "accurate",
+                sets: &["dx=0.25", "time.courant=0.4"],
+                cost: "12800 particles, 40 s to t = 3 s",
+                error: "front rms 0.293 (Z): converged in dx, and so further from the experiment (the model's lead, not resolution)",
+            },
+        ],
+    ),
+];
+
+/// The preset `name` of the built-in scene `scene`.
+pub fn preset(scene: &str, name: &str) -> Result<&'static Preset, SceneError> {
+    let Some((_, presets)) = PRESETS.iter().find(|(s, _)| *s == scene) else {
+        let scenes: Vec<&str> = PRESETS.iter().map(|(s, _)| *s).collect();
+        return Err(SceneError::Invalid {
+            field: "--preset".into(),
+            value: name.into(),
+            allowed: format!("presets exist for the built-in scenes {scenes:?}, not `{scene}` (use --set)"),
+        });
+    };
+    presets.iter().find(|p| p.name == name).ok_or_else(|| SceneError::Invalid {
+        field: "--preset".into(),
+        value: name.into(),
+        allowed: format!("one of {PRESET_NAMES:?}"),
+    })
+}
+
+/// The overrides to load `scene` with: the preset's (if any), then `sets`.
+pub fn with_preset(scene: &str, name: Option<&str>, sets: &[String]) -> Result<Vec<String>, SceneError> {
+    let mut all: Vec<String> = match name {
+        Some(n) => preset(scene, n)?.sets.iter().map(|s| s.to_string()).collect(),
+        None => Vec::new(),
+    };
+    all.extend(sets.iter().cloned());
+    Ok(all)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_preset_loads_and_orders_by_cost() {
+        for (scene, presets) in PRESETS {
+            let counts: Vec<f64> = presets
+                .iter()
+                .map(|p| {
+                    let sets = with_preset(scene, Some(p.name), &[]).unwrap();
+                    let s = crate::scene::load(scene, &sets).unwrap_or_else(|e| panic!("{scene} {}: {e}", p.name));
+                    1.0 / (s.dx as f64 * s.dx as f64)
+                })
+                .collect();
+            assert!(counts.windows(2).all(|w| w[0] < w[1]), "{scene}: presets not ordered fast to accurate");
+        }
+    }
+
+    #[test]
+    fn unknown_presets_and_scenes_are_named() {
+        let e = preset("drop", "ultra").unwrap_err().to_string();
+        assert!(e.contains("--preset") && e.contains("balanced"), "{e}");
+        let e = preset("my-scene.toml", "fast").unwrap_err().to_string();
+        assert!(e.contains("built-in"), "{e}");
+        // The user's --set wins over the preset's.
+        let sets = with_preset("drop", Some("fast"), &["dx=0.1".into()]).unwrap();
+        assert_eq!(crate::scene::load("drop", &sets).unwrap().dx, 0.1);
+    }
+}
