@@ -291,6 +291,7 @@ impl WindowState {
         }
         let mut panel = Panel::new(choices, source, lab.scene(), lab.params());
         panel.steps_per_frame = lab.controller.mode;
+        panel.preset_choice = options.preset.clone().unwrap_or_default();
         let view = scene_view(&lab);
 
         let egui_ctx = egui::Context::default();

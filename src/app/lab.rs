@@ -465,26 +465,15 @@ impl Lab {
                     }
                 }
             }
-            UiCommand::LoadScene(source) => match scene::load(&source, &[]) {
-                Ok(scene) => {
-                    let old = (self.source.clone(), self.base_scene.clone());
-                    self.source = source;
-                    self.base_scene = scene.clone();
-                    match self.build(scene, None) {
-                        Ok(()) => {
-                            self.blow_up = None;
-                            self.message = None;
-                            true
-                        }
-                        Err(e) => {
-                            (self.source, self.base_scene) = old;
-                            self.message = Some(format!("cannot build `{}`: {e:#}", self.source));
-                            false
-                        }
-                    }
+            UiCommand::LoadScene(source) => self.load(source, &[], None),
+            UiCommand::LoadPreset { scene, preset } => match crate::scene::presets::preset(&scene, &preset) {
+                Ok(p) => {
+                    let sets: Vec<String> = p.sets.iter().map(|s| s.to_string()).collect();
+                    let note = format!("preset {}: {}; measured {}", p.name, p.cost, p.error);
+                    self.load(scene, &sets, Some(note))
                 }
                 Err(e) => {
-                    self.message = Some(format!("cannot load `{source}`: {e}"));
+                    self.message = Some(e.to_string());
                     false
                 }
             },
@@ -740,6 +729,33 @@ impl Lab {
         self.blow_up = Some(format!("Paused on the last good state (t = {:.6} s): {problem}. {}", self.time_secs(), ADVICE));
     }
 
+    /// Loads `source` with `sets` applied, at t = 0; `note` becomes the message.
+    fn load(&mut self, source: String, sets: &[String], note: Option<String>) -> bool {
+        match scene::load(&source, sets) {
+            Ok(scene) => {
+                let old = (self.source.clone(), self.base_scene.clone());
+                self.source = source;
+                self.base_scene = scene.clone();
+                match self.build(scene, None) {
+                    Ok(()) => {
+                        self.blow_up = None;
+                        self.message = note;
+                        true
+                    }
+                    Err(e) => {
+                        (self.source, self.base_scene) = old;
+                        self.message = Some(format!("cannot build `{}`: {e:#}", self.source));
+                        false
+                    }
+                }
+            }
+            Err(e) => {
+                self.message = Some(format!("cannot load `{source}`: {e}"));
+                false
+            }
+        }
+    }
+
     /// Moves the simulation to another GPU context (a new device after the old one was
     /// lost; None: the CPU), from the last good state, saying why.
     pub fn replace_gpu(&mut self, gpu: Option<GpuContext>, why: String) -> anyhow::Result<()> {
@@ -819,6 +835,20 @@ mod tests {
         assert_eq!(lab.params().alpha, 0.42);
         assert!(lab.apply(UiCommand::LoadScene("dam-break".into())));
         assert_eq!(lab.params().alpha, 0.1);
+    }
+
+    #[test]
+    fn a_preset_loads_its_measured_settings_and_says_what_they_cost() {
+        let mut lab = cpu_lab("dam-break");
+        assert!(lab.apply(UiCommand::LoadPreset { scene: "dam-break".into(), preset: "fast".into() }));
+        assert_eq!(lab.scene().dx, 1.0);
+        assert_eq!(lab.params().courant, 0.4);
+        let m = lab.message.clone().expect("the preset's measured cost and error");
+        assert!(m.contains("fast") && m.contains("front rms"), "{m}");
+        // An unknown preset changes nothing and says why.
+        assert!(!lab.apply(UiCommand::LoadPreset { scene: "dam-break".into(), preset: "ultra".into() }));
+        assert_eq!(lab.scene().dx, 1.0);
+        assert!(lab.message.as_deref().is_some_and(|m| m.contains("--preset")));
     }
 
     #[test]

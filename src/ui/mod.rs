@@ -133,6 +133,11 @@ pub enum UiCommand {
     Reset(ResetSettings),
     /// Load a scene (a built-in name or a path), with its own settings, at t = 0.
     LoadScene(String),
+    /// Load a built-in scene with one of its measured presets (`scene::presets`), at t = 0.
+    LoadPreset {
+        scene: String,
+        preset: String,
+    },
     SetPaused(bool),
     /// Run one step, then stay paused.
     Step,
@@ -249,6 +254,8 @@ pub struct Panel {
     pub scene_choices: Vec<String>,
     /// The scene the picker shows (the running one).
     pub scene_choice: String,
+    /// The preset the picker shows ("" = the scene file's own settings).
+    pub preset_choice: String,
     /// EOS constants for B from c0 (kind, rho0, gamma of the running scene).
     eos: Eos,
     /// The scene's own c0, the centre of the sliders' ranges, m/s.
@@ -273,6 +280,7 @@ impl Panel {
             guard_bound: DEFAULT_GUARD_BOUND,
             scene_choices,
             scene_choice,
+            preset_choice: String::new(),
             eos: params.eos,
             scene_c0: params.eos.c0,
             scene_dx: scene.dx,
@@ -367,7 +375,29 @@ impl Panel {
         });
         if choice != self.scene_choice {
             self.scene_choice = choice.clone();
+            self.preset_choice.clear();
             self.send(UiCommand::LoadScene(choice));
+        }
+        if let Some((_, presets)) = crate::scene::presets::PRESETS.iter().find(|(s, _)| *s == self.scene_choice) {
+            let mut preset = self.preset_choice.clone();
+            ui.horizontal(|ui| {
+                egui::ComboBox::from_id_salt("preset")
+                    .selected_text(if preset.is_empty() { "scene file" } else { preset.as_str() })
+                    .show_ui(ui, |ui| {
+                        for p in presets {
+                            ui.selectable_value(&mut preset, p.name.to_string(), p.name)
+                                .on_hover_text(format!("{}: measured {}", p.cost, p.error));
+                        }
+                    });
+                ui.label("preset").on_hover_text("Measured speed/accuracy settings (docs/sweeps.md); loading one restarts at t = 0");
+            });
+            if preset != self.preset_choice {
+                self.preset_choice = preset.clone();
+                self.send(UiCommand::LoadPreset { scene: self.scene_choice.clone(), preset });
+            }
+            if let Some(p) = presets.iter().find(|p| p.name == self.preset_choice) {
+                ui.label(egui::RichText::new(format!("{}; measured {}", p.cost, p.error)).small());
+            }
         }
         if !readouts.description.is_empty() {
             ui.label(egui::RichText::new(&readouts.description).small());
@@ -553,6 +583,7 @@ impl Panel {
         }
         ui.horizontal(|ui| {
             if ui.button("Scene defaults").on_hover_text("Back to the scene file's values (reset to apply the reset-only ones)").clicked() {
+                self.preset_choice.clear();
                 self.commands.push(UiCommand::LoadScene(self.scene_choice.clone()));
             }
         });
