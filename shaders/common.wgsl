@@ -31,7 +31,7 @@ const EXP_MINUS_9: f32 = 1.2340980e-4;
 
 // Kept in sync with `src/gpu/params.rs` (`GpuSimParams`): same fields, same order;
 // `tests/shader_validation.rs` compares naga's layout of this struct with the Rust
-// offsets. Uniform layout: vec2 aligns to 8, the struct to 16 (its size is 160).
+// offsets. Uniform layout: vec2 aligns to 8, the struct to 16 (its size is 176, padded after max_density_error).
 struct SimParams {
     // Particles and the cell grid (src/sim/bin.rs `CellGrid`).
     n_particles: u32,
@@ -74,6 +74,12 @@ struct SimParams {
     lj_p2: f32,
     flags: u32,
     courant: f32,
+    // The blow-up guard (the CPU's `Solver::guard`): max |rho / rho0 - 1| allowed
+    // (compression only, max(rho / rho0 - 1, 0), in summation mode).
+    max_density_error: f32,
+    _pad_guard0: u32,
+    _pad_guard1: u32,
+    _pad_guard2: u32,
 }
 
 // Kept in sync with `src/gpu/prefix_sum.rs` (`ScanParams`).
@@ -96,7 +102,11 @@ struct Step {
     max_mu: f32,        // m/s
     non_finite: u32,    // first particle with a non-finite derivative, or NO_INDEX
     limit: u32,         // 0: force (dt_f), 1: acoustic (dt_cv)
-    max_density_error: f32,  // max |rho / rho0 - 1| of the density the forces saw
+    max_density_error: f32,  // max |rho / rho0 - 1| of the density the forces saw (summation: max(rho / rho0 - 1, 0))
+    over_bound: u32,    // first particle whose density error passes params.max_density_error, or NO_INDEX
+    over_bound_error: f32,  // that particle's density error
+    escaped: u32,       // fluid particles outside [region_min, region_max]
+    first_escaped: u32, // the first of them, or NO_INDEX
     _pad0: u32,
 }
 
@@ -111,16 +121,20 @@ struct Clock {
     dt_min: f32,        // s
     dt_max: f32,        // s
     dt_floor: f32,      // s: an adaptive CFL step below this is a collapse
-    failure: u32,       // CLOCK_OK, CLOCK_NON_FINITE or CLOCK_DT_COLLAPSED
+    failure: u32,       // CLOCK_OK, CLOCK_NON_FINITE, CLOCK_DT_COLLAPSED, CLOCK_DENSITY or CLOCK_ESCAPED
     failed_step: u32,   // index in the batch of the step that failed, or NO_INDEX
-    failed_particle: u32,  // sorted index of the first non-finite particle
+    failed_particle: u32,  // sorted index of the first non-finite, over-bound or escaped particle
     index: u32,         // steps recorded so far in the batch (taken or not)
     failed_dt: f32,     // s: the collapsed CFL step
+    failed_value: f32,  // CLOCK_DENSITY: the density error of failed_particle
+    failed_count: u32,  // CLOCK_ESCAPED: fluid particles out of the region
 }
 
 const CLOCK_OK: u32 = 0u;
 const CLOCK_NON_FINITE: u32 = 1u;
 const CLOCK_DT_COLLAPSED: u32 = 2u;
+const CLOCK_DENSITY: u32 = 3u;   // the density error passed params.max_density_error
+const CLOCK_ESCAPED: u32 = 4u;   // a fluid particle left the region
 
 // A dynamic boundary particle (src/sim/dynamic_boundary.rs; Rust twin `GpuWallParticle`
 // in src/gpu/dynamic_walls.rs; `tests/shader_validation.rs` checks the layout): its fixed

@@ -13,8 +13,11 @@
 //   `max_dt`, so a batch lands on an output time exactly; after a failure, or once
 //   the target is reached, dt = 0 (the rest of the batch changes nothing);
 // - `end_step` (after "sph.time_step" checked this step's derivatives into
-//   `step_next`): a non-finite derivative marks the batch failed at this step
-//   (which is then not taken); else the step's dt joins the compensated (Kahan) f32
+//   `step_next`): a non-finite derivative, a density error past
+//   params.max_density_error (CLOCK_DENSITY) or a fluid particle out of the region
+//   (CLOCK_ESCAPED), checked in the CPU's order, marks the batch failed at this step
+//   (which is then not taken); only a step that would be taken (dt > 0) is checked;
+//   else the step's dt joins the compensated (Kahan) f32
 //   sum of the batch's time, its min/max, and the count of steps taken;
 // - `commit_step` (last): a step taken (dt > 0) makes `step_next` the stored step, the
 //   CFL check the next step's dt comes from; a step not taken keeps the stored one
@@ -111,10 +114,23 @@ fn begin_step() {
 
 @compute @workgroup_size(1)
 fn end_step() {
-    if clock.failure == CLOCK_OK && step_next.non_finite != NO_INDEX {
-        clock.failure = CLOCK_NON_FINITE;
-        clock.failed_step = clock.index;
-        clock.failed_particle = step_next.non_finite;
+    // The CPU's order: the non-finite check, then `Solver::guard` (density, escape).
+    if clock.failure == CLOCK_OK && step.dt > 0.0 {
+        if step_next.non_finite != NO_INDEX {
+            clock.failure = CLOCK_NON_FINITE;
+            clock.failed_particle = step_next.non_finite;
+        } else if step_next.over_bound != NO_INDEX {
+            clock.failure = CLOCK_DENSITY;
+            clock.failed_particle = step_next.over_bound;
+            clock.failed_value = step_next.over_bound_error;
+        } else if step_next.first_escaped != NO_INDEX {
+            clock.failure = CLOCK_ESCAPED;
+            clock.failed_particle = step_next.first_escaped;
+            clock.failed_count = step_next.escaped;
+        }
+        if clock.failure != CLOCK_OK {
+            clock.failed_step = clock.index;
+        }
     }
     if clock.failure != CLOCK_OK {
         step.dt = 0.0;

@@ -6,25 +6,47 @@
 // - `cfl_finish`: one workgroup folds the partials and its thread 0 writes
 //   dt = C min(sqrt(h / max|a|), h / (c0 + max mu)) (or the fixed dt when
 //   params.dt > 0) with the reduced values into `step`.
-// The same reduction reports max |rho / rho0 - 1| of the density the forces saw (the
-// compressibility readout and guard), and a non-finite density sets the flag too.
-// A NaN never wins a max (as f32::max on the CPU); a non-finite |acc|^2, drho or
-// mu_max sets the flag (the index of the first such particle, else NO_INDEX).
+// The same reduction is the blow-up guard of `Solver::guard` (src/sim/mod.rs,
+// `guard_scan` in src/sim/time_step.rs), every step on the device:
+// - the density error e = rho / rho0 - 1 of the density the forces saw, |e| (in
+//   summation mode compression only, max(e, 0), as the CPU's rule); its max (the
+//   compressibility readout) and the first particle with !(e <= max_density_error)
+//   (the bound in `params`; a NaN fails it) with its e;
+// - the escape check on pos_vel's positions (the state this step starts from, as the
+//   CPU checks its `pos` before the drift): a particle is inside when
+//   region_min <= x <= region_max on both axes (a NaN is outside); the count of those
+//   outside and the first of them.
+// A non-finite density sets the non-finite flag too. A NaN never wins a max (as
+// f32::max on the CPU); a non-finite |acc|^2, drho or mu_max sets the flag (the index of
+// the first such particle, else NO_INDEX). "First" is the smallest (sorted) index.
 
 // `Step` (common.wgsl): this pass's output.
+
+// One workgroup's partial: a = (max |acc|^2 bits, max mu bits, first non-finite index,
+// max density error bits); b = (first over-bound index, its density error bits, first
+// escaped index, escaped count).
+struct Partial {
+    a: vec4<u32>,
+    b: vec4<u32>,
+}
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 @group(0) @binding(1) var<storage, read> acc: array<vec2<f32>>;   // m/s^2
 @group(0) @binding(2) var<storage, read> drho: array<f32>;        // kg/(m^2 s)
 @group(0) @binding(3) var<storage, read> mu_max: array<f32>;      // m/s
-@group(0) @binding(4) var<storage, read_write> partials: array<vec4<u32>>;  // (max |acc|^2 bits, max mu bits, first bad index, max density error bits)
+@group(0) @binding(4) var<storage, read_write> partials: array<Partial>;
 @group(0) @binding(5) var<storage, read_write> step: Step;
 @group(0) @binding(6) var<storage, read> rho: array<f32>;         // kg/m^2
+@group(0) @binding(7) var<storage, read> pos_vel: array<vec4<f32>>;  // m, m/s (sorted)
 
 var<workgroup> s_acc2: array<f32, WG_SIZE>;
 var<workgroup> s_mu: array<f32, WG_SIZE>;
 var<workgroup> s_bad: array<u32, WG_SIZE>;
 var<workgroup> s_rho_err: array<f32, WG_SIZE>;
+var<workgroup> s_over: array<u32, WG_SIZE>;
+var<workgroup> s_over_err: array<f32, WG_SIZE>;
+var<workgroup> s_escaped_first: array<u32, WG_SIZE>;
+var<workgroup> s_escaped: array<u32, WG_SIZE>;
 
 fn is_finite(x: f32) -> bool {
     return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
@@ -45,10 +67,18 @@ fn tree_reduce(lid: u32) {
     for (var stride = WG_SIZE / 2u; stride > 0u; stride >>= 1u) {
         workgroupBarrier();
         if lid < stride {
-            s_acc2[lid] = max_num(s_acc2[lid], s_acc2[lid + stride]);
-            s_mu[lid] = max_num(s_mu[lid], s_mu[lid + stride]);
-            s_bad[lid] = min(s_bad[lid], s_bad[lid + stride]);
-            s_rho_err[lid] = max_num(s_rho_err[lid], s_rho_err[lid + stride]);
+            let other = lid + stride;
+            s_acc2[lid] = max_num(s_acc2[lid], s_acc2[other]);
+            s_mu[lid] = max_num(s_mu[lid], s_mu[other]);
+            s_bad[lid] = min(s_bad[lid], s_bad[other]);
+            s_rho_err[lid] = max_num(s_rho_err[lid], s_rho_err[other]);
+            // The smaller index wins, carrying its error.
+            if s_over[other] < s_over[lid] {
+                s_over[lid] = s_over[other];
+                s_over_err[lid] = s_over_err[other];
+            }
+            s_escaped_first[lid] = min(s_escaped_first[lid], s_escaped_first[other]);
+            s_escaped[lid] = s_escaped[lid] + s_escaped[other];
         }
     }
 }
@@ -64,23 +94,51 @@ fn cfl_reduce(
     var mu = 0.0;
     var bad = NO_INDEX;
     var rho_err = 0.0;
+    var over = NO_INDEX;
+    var escaped_first = NO_INDEX;
+    var escaped = 0u;
     if i < params.n_particles {
         let a = acc[i];
         a2 = a.x * a.x + a.y * a.y;
         mu = mu_max[i];
-        rho_err = abs(rho[i] / params.rest_density - 1.0);
+        // e = rho / rho0 - 1 (dimensionless); summation mode guards compression only.
+        let e = rho[i] / params.rest_density - 1.0;
+        if params.density_mode == DENSITY_SUMMATION {
+            rho_err = max_num(e, 0.0);
+            if is_nan(e) {
+                rho_err = e;
+            }
+        } else {
+            rho_err = abs(e);
+        }
         if !(is_finite(a2) && is_finite(drho[i]) && is_finite(mu) && is_finite(rho_err)) {
             bad = i;
+        }
+        if !(rho_err <= params.max_density_error) {
+            over = i;
+        }
+        let x = pos_vel[i].xy;
+        let inside = x.x >= params.region_min.x && x.y >= params.region_min.y && x.x <= params.region_max.x && x.y <= params.region_max.y;
+        if !inside {
+            escaped_first = i;
+            escaped = 1u;
         }
     }
     s_acc2[lid] = max_num(0.0, a2);
     s_mu[lid] = max_num(0.0, mu);
     s_bad[lid] = bad;
     s_rho_err[lid] = max_num(0.0, rho_err);
+    s_over[lid] = over;
+    s_over_err[lid] = rho_err;
+    s_escaped_first[lid] = escaped_first;
+    s_escaped[lid] = escaped;
     tree_reduce(lid);
     let group = wid.y * nwg.x + wid.x;
     if lid == 0u && group < arrayLength(&partials) {
-        partials[group] = vec4<u32>(bitcast<u32>(s_acc2[0]), bitcast<u32>(s_mu[0]), s_bad[0], bitcast<u32>(s_rho_err[0]));
+        partials[group] = Partial(
+            vec4<u32>(bitcast<u32>(s_acc2[0]), bitcast<u32>(s_mu[0]), s_bad[0], bitcast<u32>(s_rho_err[0])),
+            vec4<u32>(s_over[0], bitcast<u32>(s_over_err[0]), s_escaped_first[0], s_escaped[0]),
+        );
     }
 }
 
@@ -90,18 +148,32 @@ fn cfl_finish(@builtin(local_invocation_index) lid: u32) {
     var mu = 0.0;
     var bad = NO_INDEX;
     var rho_err = 0.0;
+    var over = NO_INDEX;
+    var over_err = 0.0;
+    var escaped_first = NO_INDEX;
+    var escaped = 0u;
     let count = (params.n_particles + WG_SIZE - 1u) / WG_SIZE;
     for (var g = lid; g < min(count, arrayLength(&partials)); g += WG_SIZE) {
         let p = partials[g];
-        a2 = max_num(a2, bitcast<f32>(p.x));
-        mu = max_num(mu, bitcast<f32>(p.y));
-        bad = min(bad, p.z);
-        rho_err = max_num(rho_err, bitcast<f32>(p.w));
+        a2 = max_num(a2, bitcast<f32>(p.a.x));
+        mu = max_num(mu, bitcast<f32>(p.a.y));
+        bad = min(bad, p.a.z);
+        rho_err = max_num(rho_err, bitcast<f32>(p.a.w));
+        if p.b.x < over {
+            over = p.b.x;
+            over_err = bitcast<f32>(p.b.y);
+        }
+        escaped_first = min(escaped_first, p.b.z);
+        escaped += p.b.w;
     }
     s_acc2[lid] = a2;
     s_mu[lid] = mu;
     s_bad[lid] = bad;
     s_rho_err[lid] = rho_err;
+    s_over[lid] = over;
+    s_over_err[lid] = over_err;
+    s_escaped_first[lid] = escaped_first;
+    s_escaped[lid] = escaped;
     tree_reduce(lid);
     if lid == 0u {
         let max_acc2 = s_acc2[0];
@@ -124,6 +196,6 @@ fn cfl_finish(@builtin(local_invocation_index) lid: u32) {
         if params.dt > 0.0 {
             dt = params.dt;
         }
-        step = Step(dt, cfl, max_acc2, max_mu, s_bad[0], limit, s_rho_err[0], 0u);
+        step = Step(dt, cfl, max_acc2, max_mu, s_bad[0], limit, s_rho_err[0], s_over[0], s_over_err[0], s_escaped[0], s_escaped_first[0], 0u);
     }
 }

@@ -52,7 +52,20 @@ pub struct BenchRow {
     pub particle_steps_per_sec: f64,
     /// Estimated GPU memory of the solver's buffers, bytes (GPU rows only).
     pub gpu_bytes: Option<u64>,
+    /// GPU rows on a device with timestamp queries: each labelled pass's time.
+    pub passes: Option<Vec<PassTime>>,
 }
+
+/// One labelled GPU pass's share of a step (`GpuSolver::profile`).
+#[derive(Debug, Clone, Serialize)]
+pub struct PassTime {
+    pub label: String,
+    /// GPU seconds per step, the passes sharing the label summed.
+    pub seconds_per_step: f64,
+}
+
+/// Steps `GpuSolver::profile` times after a GPU row (one submission each).
+const PROFILE_STEPS: u32 = 10;
 
 fn scaled(scene_name: &str, sets: &[String], target: u64) -> anyhow::Result<Scene> {
     let base = scene::load(scene_name, sets)?;
@@ -91,6 +104,7 @@ fn time_cpu(scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<Bench
         seconds: secs,
         particle_steps_per_sec: n as f64 * steps as f64 / secs,
         gpu_bytes: None,
+        passes: None,
     })
 }
 
@@ -116,6 +130,16 @@ fn time_gpu(ctx: &crate::gpu::GpuContext, scene: &Scene, seconds: f64, min_steps
         secs += started.elapsed().as_secs_f64();
     }
     let n = gpu.num_fluid();
+    // Per-pass timings where the device has timestamp queries (untimed above).
+    let passes = if ctx.has_timestamps() {
+        if gpu.time_secs() >= scene.time.end {
+            gpu = GpuSolver::new(ctx, &solver)?;
+        }
+        let times = gpu.profile(ctx, PROFILE_STEPS).context("per-pass timings")?;
+        Some(times.into_iter().map(|(label, seconds_per_step)| PassTime { label, seconds_per_step }).collect())
+    } else {
+        None
+    };
     Ok(BenchRow {
         backend: Backend::Gpu,
         device: ctx.describe(),
@@ -125,7 +149,24 @@ fn time_gpu(ctx: &crate::gpu::GpuContext, scene: &Scene, seconds: f64, min_steps
         seconds: secs,
         particle_steps_per_sec: n as f64 * steps as f64 / secs,
         gpu_bytes: Some(n as u64 * BYTES_PER_PARTICLE),
+        passes,
     })
+}
+
+/// The per-pass breakdown under a GPU row: ms per step and the share of the row's
+/// wall-clock step (seconds / steps), then the passes' sum.
+fn print_passes(r: &BenchRow) {
+    let Some(passes) = &r.passes else {
+        println!("         per-pass timings: the adapter has no timestamp queries");
+        return;
+    };
+    let step_secs = r.seconds / r.steps.max(1) as f64;
+    println!("         per-pass GPU time ({PROFILE_STEPS} steps; % of the {:.3} ms step):", 1e3 * step_secs);
+    for p in passes {
+        println!("         {:<28} {:>10.4} ms/step {:>6.1} %", p.label, 1e3 * p.seconds_per_step, 100.0 * p.seconds_per_step / step_secs);
+    }
+    let total: f64 = passes.iter().map(|p| p.seconds_per_step).sum();
+    println!("         {:<28} {:>10.4} ms/step {:>6.1} %", "(all passes)", 1e3 * total, 100.0 * total / step_secs);
 }
 
 /// Runs the measurements, printing a row as each finishes.
@@ -171,6 +212,9 @@ pub fn command(args: BenchArgs) -> anyhow::Result<()> {
                         r.device,
                         r.gpu_bytes.map_or(String::new(), |b| format!(", ~{:.1} MB of buffers", b as f64 / 1e6)),
                     );
+                    if r.backend == Backend::Gpu {
+                        print_passes(&r);
+                    }
                     rows.push(r);
                 }
                 // A count the device cannot hold is a row of its own, not the end.

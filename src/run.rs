@@ -260,10 +260,9 @@ impl Engine {
                 Ok(Ok(()))
             }
             #[cfg(feature = "gpu")]
-            Engine::Gpu { host, gpu, ctx, fresh } => {
+            Engine::Gpu { gpu, ctx, fresh, .. } => {
                 use crate::gpu::GpuError;
                 *fresh = false;
-                let host: &mut Solver = host;
                 let left = max_steps.saturating_sub(gpu.steps());
                 match gpu.advance(ctx, Some(target), left) {
                     Ok(a) => {
@@ -271,32 +270,8 @@ impl Engine {
                             dt_range.0 = dt_range.0.min(a.dt_min);
                             dt_range.1 = dt_range.1.max(a.dt_max);
                         }
-                        // The blow-up guard, on the state read back at this output
-                        // time (the GPU clock checks only non-finite values and dt).
-                        let (pos, vel, rho, mass) = gpu.read_fluid(ctx).map_err(|e| RunError::Gpu(e.to_string()))?;
-                        let p = &host.params;
-                        let compression_only = p.density_mode == crate::scene::DensityMode::Summation;
-                        let scan = crate::sim::time_step::guard_scan(
-                            &pos,
-                            &rho,
-                            p.eos.rest_density,
-                            compression_only,
-                            p.max_density_error,
-                            (p.region_min, p.region_max),
-                        );
-                        let f = &mut host.fluid;
-                        (f.pos, f.vel, f.rho, f.mass) = (pos, vel, rho, mass);
-                        *fresh = true;
-                        let (step, time_secs) = (gpu.steps(), gpu.time_secs());
-                        if let Some(i) = scan.over_bound {
-                            let e = host.fluid.rho[i] / p.eos.rest_density - 1.0;
-                            let error = if compression_only { e } else { e.abs() };
-                            let bound = p.max_density_error;
-                            return Ok(Err(SimError::DensityOutOfBounds { error, bound, particle: i as u32, step, time_secs }));
-                        }
-                        if let Some(i) = scan.first_escaped {
-                            return Ok(Err(SimError::Escaped { count: scan.escaped, particle: i as u32, step, time_secs }));
-                        }
+                        // The blow-up guard ran every step on the GPU (the clock's
+                        // density and escape checks): a batch that returned is good.
                         Ok(Ok(()))
                     }
                     Err(GpuError::NonFinite { particle, step, time_secs }) => {
@@ -308,6 +283,12 @@ impl Engine {
                             _ => crate::sim::DtLimit::Acoustic,
                         };
                         Ok(Err(SimError::DtCollapsed { dt_secs, limit, step, time_secs }))
+                    }
+                    Err(GpuError::DensityOutOfBounds { error, bound, particle, step, time_secs }) => {
+                        Ok(Err(SimError::DensityOutOfBounds { error, bound, particle, step, time_secs }))
+                    }
+                    Err(GpuError::Escaped { count, particle, step, time_secs }) => {
+                        Ok(Err(SimError::Escaped { count, particle, step, time_secs }))
                     }
                     Err(e) => Err(RunError::Gpu(e.to_string())),
                 }

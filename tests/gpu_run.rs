@@ -14,7 +14,8 @@ use sphlab::gpu::solver::{max_particles, GpuSolver};
 use sphlab::gpu::{gpu_for_tests, GpuError};
 use sphlab::run::{run, Backend, RunOptions, RunResult};
 use sphlab::scene::{self, Scene};
-use sphlab::sim::Solver;
+use sphlab::sim::time_step::guard_scan;
+use sphlab::sim::{SimError, Solver};
 
 fn load(name: &str, sets: &[&str]) -> Scene {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -127,8 +128,12 @@ fn a_non_finite_derivative_stops_with_the_last_good_state() {
 #[test]
 fn a_collapsing_time_step_stops_with_a_typed_error() {
     let Some(ctx) = gpu_for_tests() else { return };
+    // The density guard would stop the run first (the compression is a density error
+    // of about 100 at the fast particle's step): its bound out of reach (no scene
+    // allows this; the solver's parameters do).
     let scene = load("dam-break", &["dx=1.0"]);
-    let solver = Solver::new(&scene).unwrap();
+    let mut solver = Solver::new(&scene).unwrap();
+    solver.params.max_density_error = f32::INFINITY;
     let mut gpu = GpuSolver::new(&ctx, &solver).unwrap();
     gpu.step(&ctx, 10).unwrap();
     let steps = gpu.steps();
@@ -157,6 +162,56 @@ fn a_collapsing_time_step_stops_with_a_typed_error() {
 }
 
 #[test]
+fn a_compressed_particle_stops_the_step_on_the_density_guard() {
+    // As above with the guard's default bound (0.5): the fast particle's own step
+    // compresses its neighbours past it, and the run stops there, state kept.
+    let Some(ctx) = gpu_for_tests() else { return };
+    let scene = load("dam-break", &["dx=1.0"]);
+    let solver = Solver::new(&scene).unwrap();
+    let mut gpu = GpuSolver::new(&ctx, &solver).unwrap();
+    gpu.step(&ctx, 10).unwrap();
+    let (t, steps) = (gpu.time_secs(), gpu.steps());
+    let mut vel = gpu.vel_buffer().read_to_vec(&ctx).unwrap();
+    let i = vel.len() / 3;
+    vel[i] = [1e6, 0.0];
+    gpu.vel_buffer().write(&ctx, &vel);
+    let before = gpu.read_fluid(&ctx).unwrap();
+    let err = gpu.step(&ctx, 50).expect_err("density guard");
+    match err {
+        GpuError::DensityOutOfBounds { error, bound, step, time_secs, .. } => {
+            assert_eq!(bound, solver.params.max_density_error);
+            assert!(error > bound, "error {error} <= bound {bound}");
+            assert_eq!((step, time_secs), (steps, t), "the fast particle's own step");
+        }
+        e => panic!("unexpected {e}"),
+    }
+    assert_eq!((gpu.time_secs(), gpu.steps()), (t, steps), "time and steps are the last good state's");
+    let after = gpu.read_fluid(&ctx).unwrap();
+    assert_eq!((before.0, before.1), (after.0, after.1), "positions and velocities restored");
+}
+
+#[test]
+fn a_particle_out_of_the_region_stops_the_step_as_escaped() {
+    let Some(ctx) = gpu_for_tests() else { return };
+    let scene = load("dam-break", &["dx=1.0"]);
+    let solver = Solver::new(&scene).unwrap();
+    let mut gpu = GpuSolver::new(&ctx, &solver).unwrap();
+    gpu.step(&ctx, 5).unwrap();
+    let steps = gpu.steps();
+    let mut pos = gpu.pos_buffer().read_to_vec(&ctx).unwrap();
+    let hi = solver.params.region_max;
+    for k in [7, 40] {
+        pos[k] = [hi.x + 10.0, hi.y + 10.0];
+    }
+    gpu.pos_buffer().write(&ctx, &pos);
+    match gpu.step(&ctx, 20).expect_err("escaped") {
+        GpuError::Escaped { count, step, .. } => assert_eq!((count, step), (2, steps)),
+        e => panic!("unexpected {e}"),
+    }
+    assert_eq!(gpu.steps(), steps);
+}
+
+#[test]
 fn a_scene_too_large_for_the_device_is_refused_with_the_numbers() {
     let Some(mut ctx) = gpu_for_tests() else { return };
     let scene = load("dam-break", &["dx=1.0"]);
@@ -170,4 +225,122 @@ fn a_scene_too_large_for_the_device_is_refused_with_the_numbers() {
     println!("{msg}");
     assert!(matches!(err, GpuError::TooManyParticles { particles, max_particles, .. } if particles == n && max_particles == n - 1));
     assert!(msg.contains(&n.to_string()) && msg.contains(&(n - 1).to_string()) && msg.contains("max_storage_buffer_binding_size"), "{msg}");
+}
+
+/// The raw (Courant 1) CFL limit at the start, s (as tests/extremes.rs measures it).
+fn cfl_limit_at_start(scene: &Scene) -> f64 {
+    let mut s = Solver::new(scene).expect("solver");
+    s.step(None).expect("first step");
+    s.last_cfl().unwrap().dt / s.params.courant as f64
+}
+
+fn stop_step(e: &SimError) -> (u64, &'static str) {
+    match e {
+        SimError::DensityOutOfBounds { step, .. } => (*step, "density"),
+        SimError::Escaped { step, .. } => (*step, "escaped"),
+        SimError::NonFinite { step, .. } => (*step, "non-finite"),
+        SimError::DtCollapsed { step, .. } => (*step, "dt collapsed"),
+    }
+}
+
+#[test]
+fn fixed_dt_at_10x_the_cfl_limit_stops_at_the_cpus_step_with_the_last_good_state() {
+    // The blow-up guard runs every step on the GPU (inside the clock), as on the CPU:
+    // both see the same state at each step (the density the forces saw, the positions
+    // the step starts from), so both stop at the same step, within the f32 round-off
+    // the two backends' sums differ by (which may tip a bound one step apart).
+    let Some(ctx) = gpu_for_tests() else { return };
+    for (name, dx) in [("drop", "dx=0.1"), ("hydrostatic", "dx=0.2"), ("dam-break", "dx=2.0")] {
+        let dt_cfl = cfl_limit_at_start(&load(name, &[dx]));
+        let (mode, dt) = ("time.mode=fixed".to_string(), format!("time.dt={}", 10.0 * dt_cfl));
+        let scene = load(name, &[dx, &mode, &dt]);
+        let opts = |backend| RunOptions { backend, end_secs: Some(1e3), every_secs: Some(1.0), steps: Some(300), ..Default::default() };
+        let cpu = run(&scene, &opts(Backend::Cpu)).expect("CPU run");
+        let gpu = run(&scene, &opts(Backend::Gpu)).expect("GPU run");
+        let (ce, ge) = (cpu.error.expect("the CPU run stops"), gpu.error.expect("the GPU run stops"));
+        let ((cs, ck), (gs, gk)) = (stop_step(&ce), stop_step(&ge));
+        println!("{name} at 10x CFL: CPU stopped at step {cs} ({ck}): {ce}\n{name} at 10x CFL: GPU stopped at step {gs} ({gk}): {ge}");
+        assert!(matches!(ge, SimError::DensityOutOfBounds { .. } | SimError::Escaped { .. }), "{name}: GPU stopped by {ge}");
+        assert!(cs.abs_diff(gs) <= 2, "{name}: CPU stopped at step {cs}, GPU at step {gs}");
+        if let SimError::DensityOutOfBounds { error, bound, .. } = ge {
+            assert!(error > bound, "{name}: error {error} <= bound {bound}");
+        }
+        // The rows written are the good outputs: finite, nothing escaped.
+        let esc = gpu.columns.iter().position(|c| c == "escaped").expect("escaped column");
+        for row in &gpu.rows {
+            assert!(row.iter().all(|v| v.is_finite()), "{name}: non-finite row {row:?}");
+            assert_eq!(row[esc], 0.0, "{name}: escaped in {row:?}");
+        }
+        // The state the solver keeps is the last good one: the CPU's guard passes on it.
+        let solver = Solver::new(&scene).unwrap();
+        let mut g = GpuSolver::new(&ctx, &solver).unwrap();
+        let err = g.step(&ctx, 300).expect_err("stops");
+        assert!(matches!(err, GpuError::DensityOutOfBounds { step, .. } | GpuError::Escaped { step, .. } if step == gs), "{name}: {err}");
+        assert_eq!(g.steps(), gs, "{name}: the steps of the last good state");
+        let (pos, vel, rho, _) = g.read_fluid(&ctx).unwrap();
+        assert!(pos.iter().chain(&vel).all(|v| v.is_finite()) && rho.iter().all(|r| r.is_finite()), "{name}: kept state finite");
+        let p = &solver.params;
+        let compression_only = p.density_mode == sphlab::scene::DensityMode::Summation;
+        let region = (p.region_min, p.region_max);
+        let scan = guard_scan(&pos, &rho, p.eos.rest_density, compression_only, p.max_density_error, region);
+        assert!(scan.over_bound.is_none(), "{name}: the kept state's densities pass the bound");
+        // The escape check reads the positions a step starts from (as the CPU's guard
+        // reads `pos` before the drift), after the density check: the kept state may
+        // hold escaped particles, as the CPU's kept state at that step does.
+        let mut c = Solver::new(&scene).unwrap();
+        while c.step(None).is_ok() {}
+        let cpu_scan = guard_scan(&c.fluid.pos, &c.fluid.rho, p.eos.rest_density, compression_only, p.max_density_error, region);
+        println!("{name}: kept state at step {gs}: GPU {} escaped, CPU (step {}) {}", scan.escaped, c.steps(), cpu_scan.escaped);
+        if c.steps() == gs {
+            assert_eq!(scan.escaped, cpu_scan.escaped, "{name}: escaped in the kept state, GPU vs CPU");
+        }
+        if let GpuError::Escaped { count, .. } = err {
+            assert_eq!(scan.escaped, count, "{name}: escaped in the kept state");
+        }
+    }
+}
+
+#[test]
+fn the_profile_times_every_pass_a_step_records() {
+    let Some(ctx) = gpu_for_tests() else { return };
+    let scene = load("dam-break", &["dx=1.0", "xsph.eps=0.5"]);
+    let solver = Solver::new(&scene).unwrap();
+    let mut gpu = GpuSolver::new(&ctx, &solver).unwrap();
+    if !ctx.has_timestamps() {
+        println!("skipping the per-pass profile: {} has no timestamp queries", ctx.describe());
+        assert!(matches!(gpu.profile(&ctx, 2), Err(GpuError::Unsupported { .. })));
+        return;
+    }
+    let steps = gpu.steps();
+    let passes = gpu.profile(&ctx, 4).expect("profile");
+    assert_eq!(gpu.steps(), steps + 4, "the profiled steps are taken");
+    let total: f64 = passes.iter().map(|(_, s)| s).sum();
+    for (label, secs) in &passes {
+        println!("{label:<28} {:>10.4} ms/step {:>5.1} %", 1e3 * secs, 100.0 * secs / total);
+    }
+    for label in [
+        "sph.begin_step",
+        "sph.bin_count",
+        "sph.prefix_sum",
+        "sph.pack",
+        "sph.density_rate",
+        "sph.advance_density",
+        "sph.forces",
+        "sph.xsph",
+        "sph.time_step_reduce",
+        "sph.time_step",
+        "sph.end_step",
+        "sph.integrate",
+        "sph.unpack",
+        "sph.commit_step",
+    ] {
+        let secs = passes.iter().find(|(l, _)| l == label).unwrap_or_else(|| panic!("no {label} in {passes:?}")).1;
+        assert!(secs.is_finite() && secs >= 0.0, "{label}: {secs} s");
+    }
+    // The neighbour loops take measurable time on any device.
+    for label in ["sph.density_rate", "sph.forces", "sph.xsph"] {
+        assert!(passes.iter().any(|(l, s)| l == label && *s > 0.0), "{label}: no time in {passes:?}");
+    }
+    // The normal path is unchanged afterwards.
+    gpu.step(&ctx, 3).expect("steps after profiling");
 }

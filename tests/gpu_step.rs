@@ -18,10 +18,11 @@ use sphlab::gpu::dynamic_walls::{DynamicWallBindings, GpuDynamicWalls, GpuWallPa
 use sphlab::gpu::integrate::{
     AdvanceDensityBindings, GpuIntegrate, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings, LeapfrogKickDriftBindings,
 };
+use sphlab::gpu::params::DENSITY_SUMMATION;
 use sphlab::gpu::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, LIMIT_ACOUSTIC, LIMIT_FORCE, NO_INDEX};
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene;
-use sphlab::sim::time_step::{cfl_limit, DtLimit};
+use sphlab::sim::time_step::{cfl_limit, guard_scan, DtLimit};
 use sphlab::sim::{integrate, Eval, Solver};
 
 fn dam_break_after(steps: usize) -> Solver {
@@ -38,16 +39,20 @@ fn v2(v: &[Vec2]) -> Vec<[f32; 2]> {
     v.iter().map(|a| a.to_array()).collect()
 }
 
-/// Runs sph.time_step_reduce and sph.time_step on the arrays.
-fn gpu_step(ctx: &GpuContext, params: &GpuSimParams, acc: &[Vec2], drho: &[f32], mu_max: &[f32], rho: &[f32]) -> GpuStep {
+/// Runs sph.time_step_reduce and sph.time_step on the arrays (velocities zero in pos_vel).
+fn gpu_step(ctx: &GpuContext, params: &GpuSimParams, acc: &[Vec2], drho: &[f32], mu_max: &[f32], rho: &[f32], pos: &[Vec2]) -> GpuStep {
     let uniform = Uniform::new(ctx, "sph.params", params);
+    let pos_vel: Vec<[f32; 4]> = pos.iter().map(|p| [p.x, p.y, 0.0, 0.0]).collect();
+    let pos_vel = GpuVec::from_slice(ctx, "pos_vel", &pos_vel).unwrap();
     let acc = GpuVec::from_slice(ctx, "acc", &v2(acc)).unwrap();
     let drho = GpuVec::from_slice(ctx, "drho", drho).unwrap();
     let mu_max = GpuVec::from_slice(ctx, "mu_max", mu_max).unwrap();
     let rho = GpuVec::from_slice(ctx, "rho", rho).unwrap();
     let step = GpuVec::<GpuStep>::zeroed(ctx, "step", 1).unwrap();
     let ts = GpuTimeStep::new(ctx).expect("time-step pipelines");
-    let group = ts.bind(ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: &rho, step: &step }).unwrap();
+    let group = ts
+        .bind(ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: &rho, pos_vel: &pos_vel, step: &step })
+        .unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     ts.record(&mut encoder, &group);
     let submission = ctx.queue.submit([encoder.finish()]);
@@ -61,7 +66,8 @@ fn assert_rel(what: &str, field: &str, cpu: f64, gpu: f64, tol: f64) {
     println!("{what}: sph.time_step {field}: CPU {cpu:e}, GPU {gpu:e}, relative diff {rel:e}");
 }
 
-/// `hcc`: (h, c0, courant) as `cfl_limit` takes them.
+/// `hcc`: (h, c0, courant) as `cfl_limit` takes them. Also checks the blow-up guard
+/// against the CPU's `guard_scan` on `pos` and `rho` with the params' bound and region.
 #[allow(clippy::too_many_arguments)]
 fn check_step(
     what: &str,
@@ -72,17 +78,33 @@ fn check_step(
     drho: &[f32],
     mu: &[f32],
     rho: &[f32],
+    pos: &[Vec2],
 ) {
     let (h, c0, courant) = hcc;
     let cpu = cfl_limit(acc, drho, mu, h, c0, courant);
-    let gpu = gpu_step(ctx, params, acc, drho, mu, rho);
+    let gpu = gpu_step(ctx, params, acc, drho, mu, rho, pos);
     let rho0 = params.rest_density;
-    let max_rho_err = rho.iter().fold(0.0f32, |m, r| m.max((r / rho0 - 1.0).abs()));
+    let compression_only = params.density_mode == DENSITY_SUMMATION;
+    let region = (Vec2::from_array(params.region_min), Vec2::from_array(params.region_max));
+    let guard = guard_scan(pos, rho, rho0, compression_only, params.max_density_error, region);
+    let max_rho_err = guard.max_density_error;
     assert!(
         (gpu.max_density_error - max_rho_err).abs() <= 1e-6 * max_rho_err.max(1e-6),
         "{what}: pass sph.time_step: max density error CPU {max_rho_err}, GPU {}",
         gpu.max_density_error
     );
+    assert_eq!(gpu.over_bound, guard.over_bound.map_or(NO_INDEX, |i| i as u32), "{what}: pass sph.time_step: first over-bound particle");
+    if let Some(i) = guard.over_bound {
+        let e = rho[i] / rho0 - 1.0;
+        let e = if compression_only { e.max(0.0) } else { e.abs() };
+        assert!(
+            (gpu.over_bound_error - e).abs() <= 1e-6 * e.max(1e-6),
+            "{what}: pass sph.time_step: density error of the over-bound particle {i}: CPU {e}, GPU {}",
+            gpu.over_bound_error
+        );
+    }
+    assert_eq!(gpu.escaped as usize, guard.escaped, "{what}: pass sph.time_step: escaped count");
+    assert_eq!(gpu.first_escaped, guard.first_escaped.map_or(NO_INDEX, |i| i as u32), "{what}: pass sph.time_step: first escaped");
     let max_acc2 = acc.iter().fold(0.0f32, |m, a| m.max(a.length_squared()));
     let max_mu = mu.iter().fold(0.0f32, |m, v| m.max(*v));
     assert_eq!(gpu.max_acc2, max_acc2, "{what}: pass sph.time_step: max |acc|^2");
@@ -111,19 +133,38 @@ fn dam_break_time_step_matches_cfl_limit() {
     assert!(f.len() > 4 * 256, "{} particles: fewer than a few workgroups", f.len());
     let mut params = GpuSimParams::from_params(p, solver.grid(), f.len() as u32);
     params.dt = 0.0;
-    check_step("dam-break", &ctx, &params, (p.h, p.eos.c0, p.courant), &f.acc, &f.drho, &f.mu_max, &f.rho);
+    check_step("dam-break", &ctx, &params, (p.h, p.eos.c0, p.courant), &f.acc, &f.drho, &f.mu_max, &f.rho, &f.pos);
     // A fixed step is passed through, the CFL values still computed.
     params.dt = 1.25e-5;
-    check_step("dam-break fixed dt", &ctx, &params, (p.h, p.eos.c0, p.courant), &f.acc, &f.drho, &f.mu_max, &f.rho);
+    check_step("dam-break fixed dt", &ctx, &params, (p.h, p.eos.c0, p.courant), &f.acc, &f.drho, &f.mu_max, &f.rho, &f.pos);
     // Non-finite derivatives: the first bad particle is reported, whichever array.
     params.dt = 0.0;
     let (mut acc, mut drho, mut mu) = (f.acc.clone(), f.drho.clone(), f.mu_max.clone());
     let n = f.len();
     drho[n - 3] = f32::INFINITY;
     mu[n / 2] = f32::NAN;
-    check_step("dam-break NaN mu", &ctx, &params, (p.h, p.eos.c0, p.courant), &acc, &drho, &mu, &f.rho);
+    check_step("dam-break NaN mu", &ctx, &params, (p.h, p.eos.c0, p.courant), &acc, &drho, &mu, &f.rho, &f.pos);
     acc[777] = Vec2::new(f32::NAN, 0.0);
-    check_step("dam-break NaN acc", &ctx, &params, (p.h, p.eos.c0, p.courant), &acc, &drho, &mu, &f.rho);
+    check_step("dam-break NaN acc", &ctx, &params, (p.h, p.eos.c0, p.courant), &acc, &drho, &mu, &f.rho, &f.pos);
+    // The guard: densities past the bound (compressed and, outside summation mode,
+    // expanded), particles out of the region (one NaN), the first of each reported.
+    let hcc = (p.h, p.eos.c0, p.courant);
+    let (mut rho, mut pos) = (f.rho.clone(), f.pos.clone());
+    let rho0 = params.rest_density;
+    rho[n - 5] = rho0 * (1.0 + 2.0 * params.max_density_error);
+    rho[901] = rho0 * (1.0 - 1.5 * params.max_density_error);
+    pos[n - 2] = Vec2::new(params.region_max[0] + 1.0, pos[n - 2].y);
+    pos[1300] = Vec2::new(f32::NAN, 0.0);
+    pos[600] = Vec2::new(pos[600].x, params.region_min[1] - 0.5);
+    check_step("dam-break guard", &ctx, &params, hcc, &f.acc, &f.drho, &f.mu_max, &rho, &pos);
+    // Summation mode guards compression only: the expanded particle 901 passes.
+    let mut summation = params;
+    summation.density_mode = DENSITY_SUMMATION;
+    check_step("dam-break guard, summation", &ctx, &summation, hcc, &f.acc, &f.drho, &f.mu_max, &rho, &pos);
+    // A bound above every error: nothing over it.
+    let mut loose = params;
+    loose.max_density_error = 10.0;
+    check_step("dam-break guard, loose bound", &ctx, &loose, hcc, &f.acc, &f.drho, &f.mu_max, &rho, &f.pos);
 }
 
 #[test]
@@ -142,7 +183,12 @@ fn large_time_step_reduction_matches_cfl_limit() {
         let drho: Vec<f32> = (0..n).map(|i| (i as f32).cos()).collect();
         let mu: Vec<f32> = (0..n).map(|i| ((i * 7919) % 100_003) as f32 * 1e-4).collect();
         let rho: Vec<f32> = (0..n).map(|i| params.rest_density * (1.0 + 0.02 * (i as f32 * 0.013).sin())).collect();
-        check_step(&format!("synthetic x{scale:e}"), &ctx, &params, (h, c0, courant), &acc, &drho, &mu, &rho);
+        // Inside the region, but for every 50 001st particle (the count sums across
+        // workgroups).
+        let (lo, hi) = (Vec2::from_array(params.region_min), Vec2::from_array(params.region_max));
+        let pos: Vec<Vec2> =
+            (0..n).map(|i| if i % 50_001 == 7 { hi + Vec2::splat(1.0) } else { lo + (hi - lo) * ((i % 97) as f32 / 97.0) }).collect();
+        check_step(&format!("synthetic x{scale:e}"), &ctx, &params, (h, c0, courant), &acc, &drho, &mu, &rho, &pos);
     }
 }
 
@@ -179,7 +225,9 @@ fn dam_break_integrate_matches_kick_and_drift() {
     let step = GpuVec::<GpuStep>::zeroed(&ctx, "step", 1).unwrap();
     let ts = GpuTimeStep::new(&ctx).expect("time-step pipelines");
     let integ = GpuIntegrate::new(&ctx).expect("integrate pipelines");
-    let tgroup = ts.bind(&ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: &rho, step: &step }).unwrap();
+    let tgroup = ts
+        .bind(&ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: &rho, pos_vel: &pos_vel, step: &step })
+        .unwrap();
     let dgroup = integ.bind_advance_density(&ctx, &uniform, AdvanceDensityBindings { step: &step, rho: &rho, drho: &drho });
     let kgroup = integ.bind_kick_drift(&ctx, &uniform, KickDriftBindings { step: &step, pos_vel: &pos_vel, acc: &acc, xsph: Some(&xsph) });
     let mut encoder = ctx.device.create_command_encoder(&Default::default());

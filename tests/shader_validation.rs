@@ -202,6 +202,10 @@ fn sim_params_layout_matches_naga() {
         lj_p2,
         flags,
         courant,
+        max_density_error,
+        _pad_guard0,
+        _pad_guard1,
+        _pad_guard2,
     });
     assert_same_layout(&module, "SimParams", size_of::<GpuSimParams>(), &rust);
     // A uniform struct's size is a multiple of 16 (WGSL alignment of uniform structs).
@@ -219,14 +223,27 @@ fn scan_params_layout_matches_naga() {
 fn step_layout_matches_naga() {
     use sphlab::gpu::time_step::GpuStep;
     let module = parse_and_validate("common.wgsl", COMMON_WGSL);
-    let rust = rust_layout!(GpuStep { dt, cfl_dt, max_acc2, max_mu, non_finite, limit, max_density_error, _pad0 });
+    let rust = rust_layout!(GpuStep {
+        dt,
+        cfl_dt,
+        max_acc2,
+        max_mu,
+        non_finite,
+        limit,
+        max_density_error,
+        over_bound,
+        over_bound_error,
+        escaped,
+        first_escaped,
+        _pad0
+    });
     assert_same_layout(&module, "Step", size_of::<GpuStep>(), &rust);
     assert_eq!(wgsl_u32_const(&module, "NO_INDEX"), sphlab::gpu::time_step::NO_INDEX);
 }
 
 #[test]
 fn clock_layout_matches_naga() {
-    use sphlab::gpu::solver::{GpuClock, CLOCK_DT_COLLAPSED, CLOCK_NON_FINITE, CLOCK_OK};
+    use sphlab::gpu::solver::{GpuClock, CLOCK_DENSITY, CLOCK_DT_COLLAPSED, CLOCK_ESCAPED, CLOCK_NON_FINITE, CLOCK_OK};
     let module = parse_and_validate("common.wgsl", COMMON_WGSL);
     let rust = rust_layout!(GpuClock {
         remaining,
@@ -241,11 +258,15 @@ fn clock_layout_matches_naga() {
         failed_particle,
         index,
         failed_dt,
+        failed_value,
+        failed_count,
     });
     assert_same_layout(&module, "Clock", size_of::<GpuClock>(), &rust);
     assert_eq!(wgsl_u32_const(&module, "CLOCK_OK"), CLOCK_OK);
     assert_eq!(wgsl_u32_const(&module, "CLOCK_NON_FINITE"), CLOCK_NON_FINITE);
     assert_eq!(wgsl_u32_const(&module, "CLOCK_DT_COLLAPSED"), CLOCK_DT_COLLAPSED);
+    assert_eq!(wgsl_u32_const(&module, "CLOCK_DENSITY"), CLOCK_DENSITY);
+    assert_eq!(wgsl_u32_const(&module, "CLOCK_ESCAPED"), CLOCK_ESCAPED);
 }
 
 #[test]

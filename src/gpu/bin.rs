@@ -195,7 +195,7 @@ impl GpuBin {
     }
 
     fn begin<'e>(encoder: &'e mut wgpu::CommandEncoder, label: &str) -> wgpu::ComputePass<'e> {
-        encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: None })
+        super::profile::compute_pass(encoder, label)
     }
 
     fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, items: u32) {

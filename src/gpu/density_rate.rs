@@ -112,7 +112,7 @@ impl GpuDensityRate {
 
     /// Encodes the labelled pass "sph.density_rate".
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &DensityRateGroup) {
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.density_rate"), timestamp_writes: None });
+        let mut pass = super::profile::compute_pass(encoder, "sph.density_rate");
         pass.set_pipeline(if group.with_walls { &self.walls_pipeline } else { &self.pipeline });
         pass.set_bind_group(0, &group.group, &[]);
         let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);

@@ -188,7 +188,7 @@ impl GpuDynamicWalls {
     }
 
     fn dispatch(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, n: u32) {
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: None });
+        let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, group, &[]);
         let (x, y) = dispatch_size(n, WORKGROUP_SIZE, self.max_workgroups_per_dim);

@@ -183,12 +183,12 @@ impl GpuForces {
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &ForcesGroup) {
         let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
         {
-            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.eos"), timestamp_writes: None });
+            let mut pass = super::profile::compute_pass(encoder, "sph.eos");
             pass.set_pipeline(&self.eos);
             pass.set_bind_group(0, &group.eos, &[]);
             pass.dispatch_workgroups(x, y, 1);
         }
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.forces"), timestamp_writes: None });
+        let mut pass = super::profile::compute_pass(encoder, "sph.forces");
         pass.set_pipeline(self.forces_pipeline(group.walls));
         pass.set_bind_group(0, &group.forces, &[]);
         pass.dispatch_workgroups(x, y, 1);

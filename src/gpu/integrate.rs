@@ -319,7 +319,7 @@ impl GpuIntegrate {
             Which::LeapfrogKick | Which::LeapfrogKickXsph => "sph.leapfrog_kick",
             Which::LeapfrogKickDensity => "sph.leapfrog_kick_density",
         };
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: None });
+        let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(self.pipeline(group.which));
         pass.set_bind_group(0, &group.group, &[]);
         let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);

@@ -19,6 +19,7 @@ pub mod forces;
 pub mod integrate;
 pub mod params;
 pub mod prefix_sum;
+pub mod profile;
 pub mod solver;
 pub mod time_step;
 pub mod xsph;
@@ -124,6 +125,10 @@ pub enum GpuError {
     NonFinite { particle: u32, step: u64, time_secs: f64 },
     #[error("the time step collapsed to {dt_secs:.3e} s at step {step}, t = {time_secs:.6} s")]
     DtCollapsed { dt_secs: f64, step: u64, time_secs: f64 },
+    #[error("density {error:.3} from rest (rho/rho0 - 1) at (sorted) particle {particle}, step {step}, t = {time_secs:.6} s, past the guard's {bound} (time.max_density_error)")]
+    DensityOutOfBounds { error: f32, bound: f32, particle: u32, step: u64, time_secs: f64 },
+    #[error("{count} fluid particle(s) left the domain (first: sorted particle {particle}) at step {step}, t = {time_secs:.6} s")]
+    Escaped { count: usize, particle: u32, step: u64, time_secs: f64 },
 }
 
 /// Which adapter [`GpuContext::new`] prefers when several exist.
@@ -151,7 +156,8 @@ impl GpuContext {
     /// default (WebGPU) limits, raised to the adapter's own maximum buffer and storage
     /// binding sizes (millions of particles need more than the default 128 MiB). The
     /// other limits stay at the defaults, among them 8 storage buffers per shader
-    /// stage, which every pass is designed within.
+    /// stage, which every pass is designed within. `wgpu::Features::TIMESTAMP_QUERY`
+    /// is requested where the adapter has it (see [`GpuContext::has_timestamps`]).
     pub fn new(prefer: AdapterPreference) -> Result<Self, GpuError> {
         let desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         let backends = desc.backends;
@@ -169,8 +175,12 @@ impl GpuContext {
             .ok_or(GpuError::NoAdapter { prefer, seen })?;
         let adapter_info = adapter.get_info();
         let limits = Self::limits_for(&adapter);
+        // Timestamp queries where offered (per-pass timings, `GpuSolver::profile`);
+        // never required.
+        let features = adapter.features() & wgpu::Features::TIMESTAMP_QUERY;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("sph.device"),
+            required_features: features,
             required_limits: limits.clone(),
             ..Default::default()
         }))
@@ -195,6 +205,11 @@ impl GpuContext {
         limits.max_storage_buffer_binding_size = limits.max_storage_buffer_binding_size.max(supported.max_storage_buffer_binding_size);
         limits.max_buffer_size = limits.max_buffer_size.max(supported.max_buffer_size);
         limits
+    }
+
+    /// Whether the device times passes (`wgpu::Features::TIMESTAMP_QUERY`).
+    pub fn has_timestamps(&self) -> bool {
+        self.device.features().contains(wgpu::Features::TIMESTAMP_QUERY)
     }
 
     /// "name (backend, device type)".

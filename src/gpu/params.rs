@@ -26,7 +26,7 @@ pub const FLAG_DYNAMIC_WALLS: u32 = 4;
 /// the same order; `tests/shader_validation.rs` checks every offset against naga.
 /// Vectors are `[f32; 2]` placed at multiples of 8 bytes, because WGSL's `vec2<f32>`
 /// aligns to 8 where glam's `Vec2` aligns to 4; the field order needs no padding, and
-/// the size (160) is a multiple of 16 as a uniform struct's must be.
+/// the size (176, padded after the guard's bound) is a multiple of 16 as a uniform struct's must be.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct GpuSimParams {
@@ -89,9 +89,15 @@ pub struct GpuSimParams {
     /// `FLAG_*`
     pub flags: u32,
     pub courant: f32,
+    /// The blow-up guard's bound on the density error rho / rho0 - 1 (dimensionless):
+    /// |e| (summation mode: max(e, 0)) must stay <= it (`time.max_density_error`)
+    pub max_density_error: f32,
+    pub _pad_guard0: u32,
+    pub _pad_guard1: u32,
+    pub _pad_guard2: u32,
 }
 
-const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 160);
+const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 176);
 
 /// Kernel constants, computed with the expressions of src/sim/kernel.rs (whose fields
 /// are private), so the GPU kernels use the CPU's very numbers.
@@ -193,6 +199,10 @@ impl GpuSimParams {
             lj_p2: walls.p2,
             flags,
             courant: params.courant,
+            max_density_error: params.max_density_error,
+            _pad_guard0: 0,
+            _pad_guard1: 0,
+            _pad_guard2: 0,
         }
     }
 }

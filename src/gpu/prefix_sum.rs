@@ -118,7 +118,7 @@ impl PrefixSum {
     /// Encodes the scan of `plan`'s buffer as one labelled pass ("sph.prefix_sum");
     /// wgpu orders the dispatches of a compute pass, so each level sees the last.
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, plan: &ScanPlan) {
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.prefix_sum"), timestamp_writes: None });
+        let mut pass = super::profile::compute_pass(encoder, "sph.prefix_sum");
         // Up: scan every level's blocks, writing their totals one level up.
         pass.set_pipeline(&self.scan_blocks);
         for level in &plan.levels {

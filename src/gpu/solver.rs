@@ -17,8 +17,10 @@
 //!    (eps > 0);
 //! 5. "sph.time_step": the new CFL limit (and the non-finite check, the max density
 //!    error) into `step_next`;
-//! 6. "sph.end_step": a non-finite derivative fails the batch at this step; else the
-//!    dt joins the batch's clock (time, steps, dt range);
+//! 6. "sph.end_step": a non-finite derivative, then the blow-up guard (a density
+//!    error past `max_density_error`, a fluid particle out of the region, both
+//!    reduced by "sph.time_step") fails the batch at this step; else the dt joins the
+//!    batch's clock (time, steps, dt range);
 //! 7. "sph.integrate" with the previous step's dt (`step_prev`): v += dt a,
 //!    x += dt (v + xsph);
 //! 8. "sph.unpack" and buffer copies: the sorted, advanced arrays become the state
@@ -197,23 +199,33 @@ pub struct GpuClock {
     pub dt_max: f32,
     /// s: an adaptive CFL step below this has collapsed
     pub dt_floor: f32,
-    /// [`CLOCK_OK`], [`CLOCK_NON_FINITE`] or [`CLOCK_DT_COLLAPSED`]
+    /// [`CLOCK_OK`], [`CLOCK_NON_FINITE`], [`CLOCK_DT_COLLAPSED`], [`CLOCK_DENSITY`]
+    /// or [`CLOCK_ESCAPED`]
     pub failure: u32,
     /// index in the batch of the step that failed, or [`NO_INDEX`]
     pub failed_step: u32,
-    /// sorted index of the first non-finite particle
+    /// sorted index of the first non-finite, over-bound or escaped particle
     pub failed_particle: u32,
     /// steps recorded so far in the batch
     pub index: u32,
     /// s: the collapsed CFL step
     pub failed_dt: f32,
+    /// [`CLOCK_DENSITY`]: the density error of `failed_particle` (rho / rho0 - 1, |.|
+    /// outside summation mode)
+    pub failed_value: f32,
+    /// [`CLOCK_ESCAPED`]: the fluid particles out of the region
+    pub failed_count: u32,
 }
 
-const _: () = assert!(std::mem::size_of::<GpuClock>() == 48);
+const _: () = assert!(std::mem::size_of::<GpuClock>() == 56);
 
 pub const CLOCK_OK: u32 = 0;
 pub const CLOCK_NON_FINITE: u32 = 1;
 pub const CLOCK_DT_COLLAPSED: u32 = 2;
+/// The density error passed `GpuSimParams::max_density_error`.
+pub const CLOCK_DENSITY: u32 = 3;
+/// A fluid particle left [region_min, region_max].
+pub const CLOCK_ESCAPED: u32 = 4;
 
 impl GpuClock {
     fn start(remaining: f32, dt_floor: f32) -> Self {
@@ -230,6 +242,8 @@ impl GpuClock {
             failed_particle: NO_INDEX,
             index: 0,
             failed_dt: 0.0,
+            failed_value: 0.0,
+            failed_count: 0,
         }
     }
 }
@@ -539,7 +553,7 @@ impl GpuSolver {
         let time_group = time_step.bind(
             ctx,
             &params,
-            TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: rho_forces, step: &step_next },
+            TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: rho_forces, pos_vel: &pos_vel, step: &step_next },
         )?;
         let kick_group = integrate.bind_kick_drift(
             ctx,
@@ -760,7 +774,7 @@ impl GpuSolver {
     }
 
     fn per_particle(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: None });
+        let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, group, &[]);
         pass.dispatch_workgroups(self.dispatch.0, self.dispatch.1, 1);
@@ -811,7 +825,7 @@ impl GpuSolver {
     }
 
     fn single(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes: None });
+        let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, group, &[]);
         pass.dispatch_workgroups(1, 1, 1);
@@ -894,7 +908,8 @@ impl GpuSolver {
     /// taken, whichever comes first, in batches of many steps per submission. The host
     /// reads two small buffers per batch (the clock and the CFL check), nothing per step.
     ///
-    /// On a failure (a non-finite derivative, or an adaptive dt below 1e-6 h / c0) the
+    /// On a failure (a non-finite derivative, an adaptive dt below 1e-6 h / c0, a
+    /// density error past `max_density_error` or a fluid particle out of the region) the
     /// state is the last good one: the batch is replayed from its start up to the
     /// step that failed, and the error names that step and its time.
     pub fn advance(&mut self, ctx: &GpuContext, until_secs: Option<f64>, max_steps: u64) -> Result<Advance, GpuError> {
@@ -925,14 +940,8 @@ impl GpuSolver {
                 self.absorb(&clock, until_secs, &mut done, ctx)?;
                 clock
             };
-            match clock.failure {
-                CLOCK_NON_FINITE => {
-                    return Err(GpuError::NonFinite { particle: clock.failed_particle, step: self.steps, time_secs: self.time_secs })
-                }
-                CLOCK_DT_COLLAPSED => {
-                    return Err(GpuError::DtCollapsed { dt_secs: clock.failed_dt as f64, step: self.steps, time_secs: self.time_secs })
-                }
-                _ => {}
+            if let Some(e) = self.clock_error(&clock) {
+                return Err(e);
             }
             if clock.steps < n {
                 break; // the target was reached inside the batch
@@ -964,6 +973,83 @@ impl GpuSolver {
         self.last_step = self.step_prev.read_to_vec(ctx)?[0];
         done.last = self.last_step;
         Ok(())
+    }
+
+    /// The error a failed clock reports, at the solver's (last good) step and time.
+    fn clock_error(&self, clock: &GpuClock) -> Option<GpuError> {
+        let (step, time_secs) = (self.steps, self.time_secs);
+        Some(match clock.failure {
+            CLOCK_NON_FINITE => GpuError::NonFinite { particle: clock.failed_particle, step, time_secs },
+            CLOCK_DT_COLLAPSED => GpuError::DtCollapsed { dt_secs: clock.failed_dt as f64, step, time_secs },
+            CLOCK_DENSITY => GpuError::DensityOutOfBounds {
+                error: clock.failed_value,
+                bound: self.host_params.max_density_error,
+                particle: clock.failed_particle,
+                step,
+                time_secs,
+            },
+            CLOCK_ESCAPED => GpuError::Escaped { count: clock.failed_count as usize, particle: clock.failed_particle, step, time_secs },
+            _ => return None,
+        })
+    }
+
+    /// Times every labelled compute pass over `steps` real steps (one submission each,
+    /// the state advancing as [`GpuSolver::step`] advances it) with GPU timestamp
+    /// queries: (pass label, seconds per step), the passes sharing a label summed
+    /// ("sph.bin_count" .. "sph.gather", "sph.density_rate", "sph.forces", "sph.xsph",
+    /// "sph.time_step", "sph.integrate", ...), in the order a step first runs them.
+    /// Off the normal step path: only this records timestamps. Fails with
+    /// [`GpuError::Unsupported`] where the device has no `TIMESTAMP_QUERY`, and as
+    /// [`GpuSolver::advance`] on a failed step (the state then the last good one).
+    pub fn profile(&mut self, ctx: &GpuContext, steps: u32) -> Result<Vec<(String, f64)>, GpuError> {
+        if !ctx.has_timestamps() {
+            return Err(GpuError::Unsupported { what: "per-pass timings: the adapter has no timestamp queries".into() });
+        }
+        let capacity = wgpu::QUERY_SET_MAX_QUERIES;
+        let query_set = ctx.device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("sph.profile"),
+            ty: wgpu::QueryType::Timestamp,
+            count: capacity,
+        });
+        let resolve = ctx.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("sph.profile.resolve"),
+            size: capacity as u64 * 8,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let ticks = GpuVec::<[u32; 2]>::zeroed(ctx, "sph.profile.ticks", capacity as usize)?;
+        // ns per timestamp tick.
+        let period_ns = ctx.queue.get_timestamp_period() as f64;
+        let mut totals = Vec::new();
+        let mut done = Advance { steps: 0, dt_min: f64::INFINITY, dt_max: 0.0, last: self.last_step };
+        for _ in 0..steps {
+            self.clock.write(ctx, &[GpuClock::start(f32::MAX, self.dt_floor)]);
+            let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.profile") });
+            self.copy_state(&mut encoder, true);
+            super::profile::start(&query_set, capacity);
+            self.record_steps(&mut encoder, 1);
+            let labels = super::profile::stop();
+            let count = 2 * labels.len() as u32;
+            if count > 0 {
+                encoder.resolve_query_set(&query_set, 0..count, &resolve, 0);
+                encoder.copy_buffer_to_buffer(&resolve, 0, ticks.buffer(), 0, count as u64 * 8);
+            }
+            let submission = ctx.queue.submit([encoder.finish()]);
+            ctx.wait(Some(submission))?;
+            let clock = self.clock.read_to_vec(ctx)?[0];
+            if clock.failure != CLOCK_OK {
+                // The failed step is the batch's only one: restore its start.
+                self.run_batch(ctx, f32::MAX, 0, true)?;
+                return Err(self.clock_error(&clock).expect("a failed clock"));
+            }
+            self.absorb(&clock, None, &mut done, ctx)?;
+            let t: Vec<u64> = ticks.read_to_vec(ctx)?.into_iter().map(|[lo, hi]| lo as u64 | (hi as u64) << 32).collect();
+            super::profile::accumulate(&mut totals, &labels, &t, period_ns);
+        }
+        for (_, secs) in &mut totals {
+            *secs /= steps.max(1) as f64;
+        }
+        Ok(totals)
     }
 
     /// Runs `n` steps (in as few submissions as the batch size allows).

@@ -5,6 +5,10 @@
 //! Two labelled passes, "sph.time_step_reduce" (one partial per workgroup) and
 //! "sph.time_step" (one workgroup folds them and writes [`GpuStep`] into a small
 //! storage buffer), so the integrator reads dt on the GPU with no round trip.
+//! The same reduction is the CPU's per-step blow-up guard (`guard_scan`): the density
+//! error e = rho / rho0 - 1 (|e|; summation mode max(e, 0)) against
+//! `GpuSimParams::max_density_error`, and the positions of `pos_vel` against
+//! [region_min, region_max], reporting the first (smallest sorted index) offender.
 
 use super::buffers::{GpuVec, Uniform};
 use super::params::GpuSimParams;
@@ -39,12 +43,21 @@ pub struct GpuStep {
     pub non_finite: u32,
     /// [`LIMIT_FORCE`] or [`LIMIT_ACOUSTIC`]
     pub limit: u32,
-    /// max |rho / rho0 - 1| of the density the forces saw
+    /// max |rho / rho0 - 1| of the density the forces saw (summation mode:
+    /// max(rho / rho0 - 1, 0), compression only, as the CPU's guard)
     pub max_density_error: f32,
+    /// The first (sorted) particle whose density error is not <= the bound, or [`NO_INDEX`].
+    pub over_bound: u32,
+    /// That particle's density error (0 when none).
+    pub over_bound_error: f32,
+    /// Fluid particles outside [region_min, region_max] (positions of `pos_vel`).
+    pub escaped: u32,
+    /// The first (sorted) of them, or [`NO_INDEX`].
+    pub first_escaped: u32,
     pub _pad0: u32,
 }
 
-const _: () = assert!(std::mem::size_of::<GpuStep>() == 32);
+const _: () = assert!(std::mem::size_of::<GpuStep>() == 48);
 
 /// The buffers one time-step reduction reads and writes, one value per particle
 /// except `step`.
@@ -56,8 +69,10 @@ pub struct TimeStepBindings<'a> {
     pub drho: &'a GpuVec<f32>,
     /// m/s
     pub mu_max: &'a GpuVec<f32>,
-    /// kg/m^2, the density the forces saw (for the density-error readout)
+    /// kg/m^2, the density the forces saw (for the density-error readout and guard)
     pub rho: &'a GpuVec<f32>,
+    /// (m, m/s) per particle, the positions the escape check reads
+    pub pos_vel: &'a GpuVec<[f32; 4]>,
     /// One [`GpuStep`], written by "sph.time_step".
     pub step: &'a GpuVec<GpuStep>,
 }
@@ -66,7 +81,7 @@ pub struct TimeStepBindings<'a> {
 #[derive(Debug)]
 pub struct TimeStepGroup {
     pub n: u32,
-    _partials: GpuVec<[u32; 4]>,
+    _partials: GpuVec<[u32; 8]>,
     reduce: wgpu::BindGroup,
     finish: wgpu::BindGroup,
 }
@@ -95,12 +110,18 @@ impl GpuTimeStep {
     /// If the per-particle arrays differ in length or `step` does not hold one value.
     pub fn bind(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: TimeStepBindings<'_>) -> Result<TimeStepGroup, GpuError> {
         let n = b.acc.len();
-        for (label, len) in [(b.drho.label(), b.drho.len()), (b.mu_max.label(), b.mu_max.len()), (b.rho.label(), b.rho.len())] {
+        for (label, len) in [
+            (b.drho.label(), b.drho.len()),
+            (b.mu_max.label(), b.mu_max.len()),
+            (b.rho.label(), b.rho.len()),
+            (b.pos_vel.label(), b.pos_vel.len()),
+        ] {
             assert_eq!(len, n, "time step: `{label}` holds {len} values for {n} particles");
         }
         assert_eq!(b.step.len(), 1, "time step: `{}` must hold one value", b.step.label());
         let groups = (n as u32).div_ceil(WORKGROUP_SIZE).max(1) as usize;
-        let partials = GpuVec::<[u32; 4]>::zeroed(ctx, "sph.time_step.partials", groups)?;
+        // One `Partial` (two vec4<u32>) per workgroup.
+        let partials = GpuVec::<[u32; 8]>::zeroed(ctx, "sph.time_step.partials", groups)?;
         let entries = [
             (0, params.binding()),
             (1, b.acc.binding()),
@@ -109,6 +130,7 @@ impl GpuTimeStep {
             (4, partials.binding()),
             (5, b.step.binding()),
             (6, b.rho.binding()),
+            (7, b.pos_vel.binding()),
         ];
         let make = |pipeline: &wgpu::ComputePipeline, which: &[u32]| {
             let entries: Vec<_> = entries
@@ -122,7 +144,7 @@ impl GpuTimeStep {
                 entries: &entries,
             })
         };
-        let reduce = make(&self.reduce, &[0, 1, 2, 3, 4, 6]);
+        let reduce = make(&self.reduce, &[0, 1, 2, 3, 4, 6, 7]);
         let finish = make(&self.finish, &[0, 4, 5]);
         Ok(TimeStepGroup { n: n as u32, _partials: partials, reduce, finish })
     }
@@ -130,14 +152,13 @@ impl GpuTimeStep {
     /// Encodes the labelled passes "sph.time_step_reduce" and "sph.time_step".
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &TimeStepGroup) {
         {
-            let mut pass =
-                encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.time_step_reduce"), timestamp_writes: None });
+            let mut pass = super::profile::compute_pass(encoder, "sph.time_step_reduce");
             pass.set_pipeline(&self.reduce);
             pass.set_bind_group(0, &group.reduce, &[]);
             let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
             pass.dispatch_workgroups(x, y, 1);
         }
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.time_step"), timestamp_writes: None });
+        let mut pass = super::profile::compute_pass(encoder, "sph.time_step");
         pass.set_pipeline(&self.finish);
         pass.set_bind_group(0, &group.finish, &[]);
         pass.dispatch_workgroups(1, 1, 1);

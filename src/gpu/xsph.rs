@@ -77,7 +77,7 @@ impl GpuXsph {
         if !group.enabled {
             return;
         }
-        let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.xsph"), timestamp_writes: None });
+        let mut pass = super::profile::compute_pass(encoder, "sph.xsph");
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &group.group, &[]);
         let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);

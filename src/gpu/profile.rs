@@ -1,0 +1,64 @@
+//! Per-pass GPU timings (`GpuSolver::profile`, `sphlab bench`): while a recording is
+//! active on this thread, every compute pass the solver begins through
+//! [`compute_pass`] writes a timestamp at its start and end into the recording's
+//! query set (`wgpu::Features::TIMESTAMP_QUERY`). With no recording active (the normal
+//! step path) a pass is begun exactly as before, with no timestamp writes.
+
+use std::cell::RefCell;
+
+/// The passes of one recording: the query set, its size, and the label of each pass
+/// in the order begun (pass k wrote queries 2k and 2k + 1).
+#[derive(Debug)]
+pub(crate) struct Recording {
+    query_set: wgpu::QuerySet,
+    capacity: u32,
+    labels: Vec<String>,
+}
+
+thread_local! {
+    static ACTIVE: RefCell<Option<Recording>> = const { RefCell::new(None) };
+}
+
+/// Starts timing the passes begun on this thread into `query_set` (of `capacity`
+/// timestamp queries; passes beyond capacity / 2 go untimed).
+pub(crate) fn start(query_set: &wgpu::QuerySet, capacity: u32) {
+    ACTIVE.with_borrow_mut(|a| *a = Some(Recording { query_set: query_set.clone(), capacity, labels: Vec::new() }));
+}
+
+/// Stops timing; the labels of the passes timed, in order.
+pub(crate) fn stop() -> Vec<String> {
+    ACTIVE.with_borrow_mut(|a| a.take().map_or_else(Vec::new, |r| r.labels))
+}
+
+/// Begins the compute pass `label` on `encoder`, timed when a recording is active.
+pub fn compute_pass<'e>(encoder: &'e mut wgpu::CommandEncoder, label: &str) -> wgpu::ComputePass<'e> {
+    ACTIVE.with_borrow_mut(|active| {
+        let timed = active.as_mut().and_then(|r| {
+            let first = 2 * r.labels.len() as u32;
+            (first + 2 <= r.capacity).then(|| {
+                r.labels.push(label.to_string());
+                (&r.query_set, first)
+            })
+        });
+        let timestamp_writes = timed.map(|(query_set, first)| wgpu::ComputePassTimestampWrites {
+            query_set,
+            beginning_of_pass_write_index: Some(first),
+            end_of_pass_write_index: Some(first + 1),
+        });
+        encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes })
+    })
+}
+
+/// Seconds of each pass from the resolved timestamps `ticks` (two per pass, in the
+/// order of `labels`) at `period_ns` nanoseconds per tick, added into `totals` by label
+/// (first-seen order kept; passes sharing a label are summed).
+pub(crate) fn accumulate(totals: &mut Vec<(String, f64)>, labels: &[String], ticks: &[u64], period_ns: f64) {
+    for (k, label) in labels.iter().enumerate() {
+        let (begin, end) = (ticks[2 * k], ticks[2 * k + 1]);
+        let secs = end.saturating_sub(begin) as f64 * period_ns * 1e-9;
+        match totals.iter_mut().find(|(l, _)| l == label) {
+            Some((_, t)) => *t += secs,
+            None => totals.push((label.clone(), secs)),
+        }
+    }
+}
