@@ -21,6 +21,97 @@ pub struct ParticleView<'a> {
     pub mass: &'a [f32],
 }
 
+/// What a reduction over the fluid needs: the bounds and selections of the probes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProbeSetup {
+    /// kg/m^2
+    pub rest_density: f32,
+    /// m: moments are taken about this point (the drop's centre; else the origin)
+    pub reference: Vec2,
+    /// m: a particle outside has escaped
+    pub region_min: Vec2,
+    pub region_max: Vec2,
+    /// m: the dam's first column is x < column_x (-inf without a dam)
+    pub column_x: f32,
+    /// hydrostatic: (surface y, band depths), m
+    pub band: Option<(f32, f32, f32)>,
+    pub drop: bool,
+}
+
+/// Sums and extrema over the fluid particles, in f64 (a GPU reduction's partials are
+/// summed on the host). Units: kg/m, J/m, m^2/s^2, 1, count, kg, kg m^2 per m, m, Pa.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProbeSums {
+    pub mass: f64,
+    pub kinetic: f64,
+    pub max_speed2: f64,
+    pub max_density_error: f64,
+    pub escaped: f64,
+    /// sum m (x - ref), sum m (y - ref), sum m (x - ref)^2, sum m (y - ref)^2
+    pub mx: f64,
+    pub my: f64,
+    pub mxx: f64,
+    pub myy: f64,
+    /// max x; max y over the dam's first column (-inf when empty)
+    pub front_x: f64,
+    pub column_y: f64,
+    /// sum of P, of depth, and the count over the hydrostatic band
+    pub band_pressure: f64,
+    pub band_depth: f64,
+    pub band_count: f64,
+}
+
+impl ProbeSums {
+    pub fn empty() -> Self {
+        Self {
+            mass: 0.0,
+            kinetic: 0.0,
+            max_speed2: 0.0,
+            max_density_error: 0.0,
+            escaped: 0.0,
+            mx: 0.0,
+            my: 0.0,
+            mxx: 0.0,
+            myy: 0.0,
+            front_x: f64::NEG_INFINITY,
+            column_y: f64::NEG_INFINITY,
+            band_pressure: 0.0,
+            band_depth: 0.0,
+            band_count: 0.0,
+        }
+    }
+
+    /// One particle (pos m, vel m/s, rho kg/m^2, mass kg/m, its pressure Pa).
+    pub fn add_particle(&mut self, setup: &ProbeSetup, p: Vec2, v: Vec2, rho: f32, m: f64, pressure: f64) {
+        let v2 = v.length_squared() as f64;
+        self.mass += m;
+        self.kinetic += 0.5 * m * v2;
+        self.max_speed2 = self.max_speed2.max(v2);
+        self.max_density_error = self.max_density_error.max((rho as f64 / setup.rest_density as f64 - 1.0).abs());
+        let (lo, hi) = (setup.region_min, setup.region_max);
+        if !(p.x >= lo.x && p.y >= lo.y && p.x <= hi.x && p.y <= hi.y) {
+            self.escaped += 1.0;
+        }
+        let (dx, dy) = ((p.x - setup.reference.x) as f64, (p.y - setup.reference.y) as f64);
+        self.mx += m * dx;
+        self.my += m * dy;
+        self.mxx += m * dx * dx;
+        self.myy += m * dy * dy;
+        self.front_x = self.front_x.max(p.x as f64);
+        if p.x < setup.column_x {
+            self.column_y = self.column_y.max(p.y as f64);
+        }
+        if let Some((surface, d0, d1)) = setup.band {
+            let d = surface as f64 - p.y as f64;
+            if d >= d0 as f64 && d <= d1 as f64 {
+                self.band_pressure += pressure;
+                self.band_depth += d;
+                self.band_count += 1.0;
+            }
+        }
+    }
+}
+
 /// What the probes of a scene need to know about it.
 #[derive(Debug, Clone)]
 pub struct Probes {
@@ -81,38 +172,92 @@ impl Probes {
         n
     }
 
+    /// What a backend's reduction needs to know (the GPU's `probe.wgsl` reads this).
+    pub fn setup(&self) -> ProbeSetup {
+        ProbeSetup {
+            rest_density: self.eos.rest_density,
+            reference: self.drop.map_or(Vec2::ZERO, |(_, c)| c),
+            region_min: self.region_min,
+            region_max: self.region_max,
+            column_x: self.dam.map_or(f32::NEG_INFINITY, |(left, ..)| (left + self.dx) as f32),
+            band: self.hydrostatic.map(|(_, surface, band, _)| (surface as f32, band[0] as f32, band[1] as f32)),
+            drop: self.drop.is_some(),
+        }
+    }
+
+    /// The sums and extrema of the state (the CPU's reduction; the GPU's is
+    /// `gpu::probe`), in f64.
+    pub fn sums(&self, view: ParticleView) -> ProbeSums {
+        let setup = self.setup();
+        let mut s = ProbeSums::empty();
+        for i in 0..view.pos.len() {
+            let (p, v, rho, m) = (view.pos[i], view.vel[i], view.rho[i], view.mass[i] as f64);
+            s.add_particle(&setup, p, v, rho, m, self.eos.pressure(rho) as f64);
+        }
+        s
+    }
+
+    /// The drop's ellipse from the sums: centroid and semi-axes (cx, cy, a, b), m.
+    /// Semi-axes from the second moments of the mass distribution about its centroid:
+    /// for a uniform ellipse <x^2> = a^2/4, so a = 2 sqrt(<x^2>), b = 2 sqrt(<y^2>).
+    pub fn drop_ellipse(&self, s: &ProbeSums) -> Option<[f64; 4]> {
+        let (_, centre) = self.drop?;
+        let (rx, ry) = (centre.x as f64, centre.y as f64);
+        let m = s.mass;
+        // Moments taken about the reference point (the drop's centre), so the shift to
+        // the centroid cancels nothing large.
+        let (dx, dy) = (s.mx / m, s.my / m);
+        let sxx = s.mxx / m - dx * dx;
+        let syy = s.myy / m - dy * dy;
+        Some([rx + dx, ry + dy, 2.0 * sxx.max(0.0).sqrt(), 2.0 * syy.max(0.0).sqrt()])
+    }
+
+    /// Centre pressure sums for the drop (CPU): P / (1 - s) and the count over particles
+    /// with s = ((x - cx)/a)^2 + ((y - cy)/b)^2 < 0.04.
+    pub fn centre_sums(&self, view: ParticleView, ellipse: [f64; 4]) -> (f64, f64) {
+        let [cx, cy, a, b] = ellipse;
+        let (mut sum, mut count) = (0.0f64, 0.0f64);
+        for (p, &rho) in view.pos.iter().zip(view.rho) {
+            let s = ((p.x as f64 - cx) / a).powi(2) + ((p.y as f64 - cy) / b).powi(2);
+            if s < 0.04 {
+                sum += self.eos.pressure(rho) as f64 / (1.0 - s);
+                count += 1.0;
+            }
+        }
+        (sum, count)
+    }
+
     /// Measures every probe at time `t_secs`; values in the order of [`Probes::names`].
     /// Units: J/m, m/s, 1, count, then m, m, Pa (drop); Pa (hydrostatic); m, m, 1, 1 (dam).
     pub fn measure(&self, t_secs: f64, view: ParticleView) -> Vec<f64> {
-        let rho0 = self.eos.rest_density as f64;
-        let mut kinetic = 0.0f64;
-        let mut max_speed2 = 0.0f32;
-        let mut max_drho = 0.0f64;
-        let mut escaped = 0usize;
-        for i in 0..view.pos.len() {
-            let v2 = view.vel[i].length_squared();
-            kinetic += 0.5 * view.mass[i] as f64 * v2 as f64;
-            max_speed2 = max_speed2.max(v2);
-            max_drho = max_drho.max((view.rho[i] as f64 / rho0 - 1.0).abs());
-            let p = view.pos[i];
-            if !(p.x >= self.region_min.x && p.y >= self.region_min.y && p.x <= self.region_max.x && p.y <= self.region_max.y) {
-                escaped += 1;
-            }
-        }
-        let mut out = vec![kinetic, (max_speed2 as f64).sqrt(), max_drho, escaped as f64];
-        if let Some((exact, centre)) = &self.drop {
-            let (a, b, pc) = self.drop_axes(view, *centre);
+        let sums = self.sums(view);
+        let centre = self.drop_ellipse(&sums).map_or((0.0, 0.0), |e| self.centre_sums(view, e));
+        self.finish(t_secs, &sums, centre)
+    }
+
+    /// The probe row from a backend's sums and (for the drop) centre-pressure sums.
+    /// Centre pressure: the mean of P / (1 - x^2/a^2 - y^2/b^2) over particles within
+    /// 0.2 of the centre in the ellipse's normalised radius; the exact field is
+    /// p_c (1 - x^2/a^2 - y^2/b^2), so this is unbiased where a plain mean would read low.
+    pub fn finish(&self, t_secs: f64, s: &ProbeSums, centre: (f64, f64)) -> Vec<f64> {
+        let mut out = vec![s.kinetic, s.max_speed2.sqrt(), s.max_density_error, s.escaped];
+        if let (Some((exact, _)), Some([_, _, a, b])) = (&self.drop, self.drop_ellipse(s)) {
+            let pc = if centre.1 > 0.0 { centre.0 / centre.1 } else { 0.0 };
             let e = exact.at(t_secs);
             out.extend([b, a, pc, e.b, e.a, e.centre_pressure]);
         }
-        if let Some((floor, surface, band, g)) = self.hydrostatic {
-            let (p, p_ref) = self.band_pressure(view, floor, surface, band, g);
+        if let Some((_, _, _, g)) = self.hydrostatic {
+            let (p, p_ref) = if s.band_count > 0.0 {
+                (s.band_pressure / s.band_count, self.eos.rest_density as f64 * g * s.band_depth / s.band_count)
+            } else {
+                (0.0, 0.0)
+            };
             out.extend([p, p_ref]);
         }
         if let Some((left, floor, width, g)) = self.dam {
             let half = 0.5 * self.dx;
-            let front = view.pos.iter().map(|p| p.x as f64).fold(f64::MIN, f64::max) + half - left;
-            let column = view.pos.iter().filter(|p| (p.x as f64) < left + self.dx).map(|p| p.y as f64 + half - floor).fold(0.0, f64::max);
+            let front = s.front_x + half - left;
+            let column = if s.column_y.is_finite() { (s.column_y + half - floor).max(0.0) } else { 0.0 };
             let big_t = t_secs * (2.0 * g / width).sqrt();
             out.extend([front, column, big_t, front / width]);
         }
@@ -124,58 +269,6 @@ impl Probes {
             }
         });
         out
-    }
-
-    /// Semi-axes from the second moments of the mass distribution about its centroid:
-    /// for a uniform ellipse <x^2> = a^2/4, so a = 2 sqrt(<x^2>), b = 2 sqrt(<y^2>).
-    /// Centre pressure: the mean of P / (1 - x^2/a^2 - y^2/b^2) over particles within
-    /// 0.2 of the centre in the ellipse's normalised radius; the exact field is
-    /// p_c (1 - x^2/a^2 - y^2/b^2), so this is unbiased where a plain mean would read low.
-    fn drop_axes(&self, view: ParticleView, _centre: Vec2) -> (f64, f64, f64) {
-        let mut m = 0.0f64;
-        let mut cx = 0.0f64;
-        let mut cy = 0.0f64;
-        for (p, &mi) in view.pos.iter().zip(view.mass) {
-            m += mi as f64;
-            cx += mi as f64 * p.x as f64;
-            cy += mi as f64 * p.y as f64;
-        }
-        let (cx, cy) = (cx / m, cy / m);
-        let (mut sxx, mut syy) = (0.0f64, 0.0f64);
-        for (p, &mi) in view.pos.iter().zip(view.mass) {
-            sxx += mi as f64 * (p.x as f64 - cx).powi(2);
-            syy += mi as f64 * (p.y as f64 - cy).powi(2);
-        }
-        let a = 2.0 * (sxx / m).sqrt();
-        let b = 2.0 * (syy / m).sqrt();
-        let (mut sum, mut count) = (0.0f64, 0usize);
-        for (p, &rho) in view.pos.iter().zip(view.rho) {
-            let s = ((p.x as f64 - cx) / a).powi(2) + ((p.y as f64 - cy) / b).powi(2);
-            if s < 0.04 {
-                sum += self.eos.pressure(rho) as f64 / (1.0 - s);
-                count += 1;
-            }
-        }
-        (a, b, if count > 0 { sum / count as f64 } else { 0.0 })
-    }
-
-    /// Mean pressure of the fluid particles whose depth below the initial free surface
-    /// lies in the band (the seed's measure), and rho0 g x their mean depth.
-    fn band_pressure(&self, view: ParticleView, _floor: f64, surface: f64, band: [f64; 2], g: f64) -> (f64, f64) {
-        let (mut p, mut depth, mut count) = (0.0f64, 0.0f64, 0usize);
-        for (pos, &rho) in view.pos.iter().zip(view.rho) {
-            let d = surface - pos.y as f64;
-            if d >= band[0] && d <= band[1] {
-                p += self.eos.pressure(rho) as f64;
-                depth += d;
-                count += 1;
-            }
-        }
-        if count == 0 {
-            return (0.0, 0.0);
-        }
-        let n = count as f64;
-        (p / n, self.eos.rest_density as f64 * g * depth / n)
     }
 
     /// Errors of a whole run against the reference, by name. `rows` are the probe rows

@@ -196,12 +196,16 @@ enum Engine {
         gpu: Box<crate::gpu::solver::GpuSolver>,
         ctx: crate::gpu::GpuContext,
         fresh: bool,
+        /// The probes reduced on the GPU: a row reads back a few KB, not the state.
+        probes: Box<crate::gpu::probe::GpuProbes>,
     },
 }
 
 impl Engine {
-    fn new(scene: &Scene, backend: Backend) -> Result<Self, RunError> {
+    fn new(scene: &Scene, backend: Backend, probes: &Probes) -> Result<Self, RunError> {
         let solver = Solver::new(scene)?;
+        #[cfg(not(feature = "gpu"))]
+        let _ = probes;
         match backend {
             Backend::Cpu => Ok(Engine::Cpu(solver)),
             #[cfg(feature = "gpu")]
@@ -210,7 +214,8 @@ impl Engine {
                 let gpu_err = |e: crate::gpu::GpuError| RunError::Gpu(e.to_string());
                 let ctx = GpuContext::new(AdapterPreference::HighPerformance).map_err(gpu_err)?;
                 let gpu = GpuSolver::new(&ctx, &solver).map_err(gpu_err)?;
-                Ok(Engine::Gpu { host: Box::new(solver), gpu: Box::new(gpu), ctx, fresh: true })
+                let probes = crate::gpu::probe::GpuProbes::new(&ctx, &gpu, probes).map_err(gpu_err)?;
+                Ok(Engine::Gpu { host: Box::new(solver), gpu: Box::new(gpu), ctx, fresh: true, probes: Box::new(probes) })
             }
             #[cfg(not(feature = "gpu"))]
             Backend::Gpu => Err(RunError::Gpu("this build has no GPU solver (built without the `gpu` feature)".into())),
@@ -296,12 +301,23 @@ impl Engine {
         }
     }
 
-    /// The fluid state now, for probes and snapshots (a GPU run reads it back here).
+    /// The probe row now: the CPU's reduction over its state, or the GPU's (read back:
+    /// the partial sums only).
+    fn probe_row(&mut self, probes: &Probes) -> Result<Vec<f64>, RunError> {
+        let t = self.time_secs();
+        match self {
+            Engine::Cpu(s) => Ok(probes.measure(t, view(s))),
+            #[cfg(feature = "gpu")]
+            Engine::Gpu { ctx, probes: gpu_probes, .. } => gpu_probes.measure(ctx, t).map_err(|e| RunError::Gpu(e.to_string())),
+        }
+    }
+
+    /// The fluid state now, for snapshots (a GPU run reads it back here).
     fn sync(&mut self) -> Result<&Solver, RunError> {
         match self {
             Engine::Cpu(s) => Ok(s),
             #[cfg(feature = "gpu")]
-            Engine::Gpu { host, gpu, ctx, fresh } => {
+            Engine::Gpu { host, gpu, ctx, fresh, .. } => {
                 if !*fresh {
                     let (pos, vel, rho, mass) = gpu.read_fluid(ctx).map_err(|e| RunError::Gpu(e.to_string()))?;
                     let f = &mut host.fluid;
@@ -348,8 +364,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     check_option("--end", opts.end_secs)?;
     check_option("--every", opts.every_secs)?;
     check_option("--snapshots", opts.snapshot_every_secs)?;
-    let mut engine = Engine::new(scene, opts.backend)?;
-    let probes = Probes::new(scene, &engine.solver().params);
+    let probes = Probes::new(scene, &crate::sim::SimParams::from_scene(scene)?);
+    let mut engine = Engine::new(scene, opts.backend, &probes)?;
     let columns: Vec<String> = std::iter::once("t").chain(probes.names()).map(String::from).collect();
     let end = match (opts.end_secs, opts.steps) {
         (Some(e), _) => e,
@@ -373,7 +389,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     let record = |engine: &mut Engine, outputs: &mut Option<Outputs>, rows: &mut Vec<Vec<f64>>| -> Result<(), RunError> {
         let t = engine.time_secs();
         let mut row = vec![t];
-        row.extend(probes.measure(t, view(engine.sync()?)));
+        row.extend(engine.probe_row(&probes)?);
         if let Some(o) = outputs.as_mut() {
             o.row(&row)?;
         }

@@ -344,3 +344,28 @@ fn the_profile_times_every_pass_a_step_records() {
     // The normal path is unchanged afterwards.
     gpu.step(&ctx, 3).expect("steps after profiling");
 }
+
+#[test]
+fn the_gpu_probe_reduction_matches_the_cpu_probes_on_the_same_state() {
+    // The probes a GPU run writes come from the GPU's partial sums (gpu::probe); on
+    // the state read back they must equal the CPU's probes (f32 partial sums against
+    // f64 ones: 1e-5 relative, plus 1e-6 absolute: rho/rho0 - 1 in f32 rounds at 6e-8).
+    let Some(ctx) = gpu_for_tests() else { return };
+    for (name, sets, steps) in [("drop", &["dx=0.05"][..], 40u32), ("hydrostatic", &["dx=0.1"][..], 40), ("dam-break", &["dx=1.0"][..], 80)]
+    {
+        let scene = load(name, sets);
+        let solver = Solver::new(&scene).unwrap();
+        let probes = sphlab::probe::Probes::new(&scene, &solver.params);
+        let mut gpu = GpuSolver::new(&ctx, &solver).unwrap();
+        gpu.step(&ctx, steps).unwrap();
+        let mut gp = sphlab::gpu::probe::GpuProbes::new(&ctx, &gpu, &probes).unwrap();
+        let row_gpu = gp.measure(&ctx, gpu.time_secs()).unwrap();
+        let (pos, vel, rho, mass) = gpu.read_fluid(&ctx).unwrap();
+        let row_cpu = probes.measure(gpu.time_secs(), sphlab::probe::ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass });
+        for ((probe, c), g) in probes.names().iter().zip(&row_cpu).zip(&row_gpu) {
+            let tol = 1e-5 * c.abs() + 1e-6;
+            println!("{name}: {probe}: CPU {c:.8e}, GPU {g:.8e}");
+            assert!((c - g).abs() <= tol, "{name}: probe {probe}: CPU {c}, GPU {g}");
+        }
+    }
+}

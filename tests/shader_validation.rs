@@ -311,3 +311,27 @@ fn the_passes_reading_the_dynamic_walls_fit_the_default_limit() {
         assert!(used <= MAX_STORAGE_BUFFERS);
     }
 }
+
+#[test]
+fn probe_params_layout_matches_naga() {
+    use sphlab::gpu::probe::{GpuProbeParams, PROBE_WGSL};
+    let module = parse_and_validate("probe.wgsl", &PROBE_WGSL.composed());
+    let rust = rust_layout!(GpuProbeParams {
+        n,
+        has_band,
+        _pad0,
+        _pad1,
+        reference,
+        region_min,
+        region_max,
+        column_x,
+        surface,
+        band_min,
+        band_max,
+        centre,
+        axes,
+        _pad2,
+        _pad3,
+    });
+    assert_same_layout(&module, "ProbeParams", size_of::<GpuProbeParams>(), &rust);
+}

@@ -19,6 +19,7 @@ pub mod forces;
 pub mod integrate;
 pub mod params;
 pub mod prefix_sum;
+pub mod probe;
 pub mod profile;
 pub mod solver;
 pub mod time_step;
@@ -73,6 +74,7 @@ pub const SHADERS: &[ShaderFile] = &[
     time_step::TIME_STEP_WGSL,
     integrate::INTEGRATE_WGSL,
     solver::SOLVER_WGSL,
+    probe::PROBE_WGSL,
 ];
 
 /// A pass's module source: `shaders/common.wgsl` followed by the pass.

@@ -1092,6 +1092,17 @@ impl GpuSolver {
         &self.rho
     }
 
+    /// Fluid masses (kg/m), in the order of [`GpuSolver::pos_buffer`].
+    pub fn mass_buffer(&self) -> &GpuVec<f32> {
+        &self.mass
+    }
+
+    /// The uniform the passes read the parameters from (other passes over this
+    /// solver's buffers, e.g. `gpu::probe`, bind it too).
+    pub fn params_uniform(&self) -> &Uniform<GpuSimParams> {
+        &self.params
+    }
+
     /// The parameters the shaders read now.
     pub fn params(&self) -> &GpuSimParams {
         &self.host_params

@@ -1,0 +1,168 @@
+//! The probes reduced on the GPU: the Rust twin of `shaders/probe.wgsl`. A probe row
+//! of a GPU run reads back one 64-byte partial per 128 particles (two passes for the
+//! drop, whose centre pressure needs its ellipse first), summed on the host in f64
+//! and finished by `Probes::finish`, the same code the CPU's rows go through.
+
+use super::buffers::{GpuVec, Uniform};
+use super::solver::GpuSolver;
+use super::{dispatch_size, GpuContext, GpuError, ShaderFile};
+use crate::probe::{ProbeSums, Probes};
+use bytemuck::{Pod, Zeroable};
+
+/// Threads per workgroup of the probe passes (`PROBE_WG` in `shaders/probe.wgsl`).
+pub const PROBE_WORKGROUP_SIZE: u32 = 128;
+
+pub const PROBE_WGSL: ShaderFile = ShaderFile {
+    file: "probe.wgsl",
+    source: include_str!("../../shaders/probe.wgsl"),
+    entry_points: &[("sums", [PROBE_WORKGROUP_SIZE, 1, 1]), ("centre", [PROBE_WORKGROUP_SIZE, 1, 1])],
+};
+
+/// Kept in sync with `ProbeParams` in `shaders/probe.wgsl` (a uniform; checked by
+/// `tests/shader_validation.rs`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct GpuProbeParams {
+    pub n: u32,
+    pub has_band: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+    /// m
+    pub reference: [f32; 2],
+    pub region_min: [f32; 2],
+    pub region_max: [f32; 2],
+    pub column_x: f32,
+    pub surface: f32,
+    pub band_min: f32,
+    pub band_max: f32,
+    pub centre: [f32; 2],
+    pub axes: [f32; 2],
+    pub _pad2: u32,
+    pub _pad3: u32,
+}
+
+// 80 bytes: a multiple of 16, as a uniform struct's size should be.
+const _: () = assert!(std::mem::size_of::<GpuProbeParams>() == 80);
+
+/// The probe passes bound to one GPU solver's state.
+#[derive(Debug)]
+pub struct GpuProbes {
+    probes: Probes,
+    host: GpuProbeParams,
+    uniform: Uniform<GpuProbeParams>,
+    partials: GpuVec<[f32; 16]>,
+    sums_pipeline: wgpu::ComputePipeline,
+    centre_pipeline: wgpu::ComputePipeline,
+    sums_group: wgpu::BindGroup,
+    centre_group: wgpu::BindGroup,
+    dispatch: (u32, u32),
+}
+
+impl GpuProbes {
+    /// The probes of `probes` over `solver`'s fluid buffers, with its parameters.
+    pub fn new(ctx: &GpuContext, solver: &GpuSolver, probes: &Probes) -> Result<Self, GpuError> {
+        let params = solver.params_uniform();
+        let n = solver.num_fluid() as u32;
+        let setup = probes.setup();
+        let (surface, band_min, band_max) = setup.band.unwrap_or((0.0, 0.0, 0.0));
+        let host = GpuProbeParams {
+            n,
+            has_band: setup.band.is_some() as u32,
+            _pad0: 0,
+            _pad1: 0,
+            reference: setup.reference.to_array(),
+            region_min: setup.region_min.to_array(),
+            region_max: setup.region_max.to_array(),
+            column_x: setup.column_x.max(-3.4e38),
+            surface,
+            band_min,
+            band_max,
+            centre: [0.0; 2],
+            axes: [1.0; 2],
+            _pad2: 0,
+            _pad3: 0,
+        };
+        let uniform = Uniform::new(ctx, "sph.probe.params", &host);
+        let groups = n.div_ceil(PROBE_WORKGROUP_SIZE).max(1) as usize;
+        let partials = GpuVec::<[f32; 16]>::zeroed(ctx, "sph.probe.partials", groups)?;
+        let module = ctx.shader_module(&PROBE_WGSL)?;
+        let sums_pipeline = ctx.compute_pipeline("sph.probe_sums", &module, "sums")?;
+        let centre_pipeline = ctx.compute_pipeline("sph.probe_centre", &module, "centre")?;
+        let entries = [
+            (0, params.binding()),
+            (1, solver.pos_buffer().binding()),
+            (2, solver.vel_buffer().binding()),
+            (3, solver.rho_buffer().binding()),
+            (4, solver.mass_buffer().binding()),
+            (5, partials.binding()),
+            (6, uniform.binding()),
+        ];
+        let make = |pipeline: &wgpu::ComputePipeline, which: &[u32]| {
+            let entries: Vec<_> = entries
+                .iter()
+                .filter(|(b, _)| which.contains(b))
+                .map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() })
+                .collect();
+            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("sph.probe"),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            })
+        };
+        let sums_group = make(&sums_pipeline, &[0, 1, 2, 3, 4, 5, 6]);
+        let centre_group = make(&centre_pipeline, &[0, 1, 3, 5, 6]);
+        let dispatch = dispatch_size(n, PROBE_WORKGROUP_SIZE, ctx.limits.max_compute_workgroups_per_dimension);
+        Ok(Self { probes: probes.clone(), host, uniform, partials, sums_pipeline, centre_pipeline, sums_group, centre_group, dispatch })
+    }
+
+    fn run(&self, ctx: &GpuContext, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) -> Result<Vec<[f32; 16]>, GpuError> {
+        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.probe") });
+        {
+            let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.probe"), timestamp_writes: None });
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, group, &[]);
+            pass.dispatch_workgroups(self.dispatch.0, self.dispatch.1, 1);
+        }
+        let submission = ctx.queue.submit([encoder.finish()]);
+        ctx.wait(Some(submission))?;
+        self.partials.read_to_vec(ctx)
+    }
+
+    /// The probe row at `t_secs` (the time the solver's state is at), in the order of
+    /// `Probes::names`.
+    pub fn measure(&mut self, ctx: &GpuContext, t_secs: f64) -> Result<Vec<f64>, GpuError> {
+        let parts = self.run(ctx, &self.sums_pipeline, &self.sums_group)?;
+        let mut s = ProbeSums::empty();
+        for p in &parts {
+            s.mass += p[0] as f64;
+            s.kinetic += p[1] as f64;
+            s.max_speed2 = s.max_speed2.max(p[2] as f64);
+            s.max_density_error = s.max_density_error.max(p[3] as f64);
+            s.escaped += p[4] as f64;
+            s.mx += p[5] as f64;
+            s.my += p[6] as f64;
+            s.mxx += p[7] as f64;
+            s.myy += p[8] as f64;
+            if p[9] > -3.0e38 {
+                s.front_x = s.front_x.max(p[9] as f64);
+            }
+            if p[10] > -3.0e38 {
+                s.column_y = s.column_y.max(p[10] as f64);
+            }
+            s.band_pressure += p[11] as f64;
+            s.band_depth += p[12] as f64;
+            s.band_count += p[13] as f64;
+        }
+        let centre = match self.probes.drop_ellipse(&s) {
+            Some([cx, cy, a, b]) => {
+                self.host.centre = [cx as f32, cy as f32];
+                self.host.axes = [a as f32, b as f32];
+                self.uniform.write(ctx, &self.host);
+                let parts = self.run(ctx, &self.centre_pipeline, &self.centre_group)?;
+                parts.iter().fold((0.0, 0.0), |(sum, count), p| (sum + p[14] as f64, count + p[15] as f64))
+            }
+            None => (0.0, 0.0),
+        };
+        Ok(self.probes.finish(t_secs, &s, centre))
+    }
+}
