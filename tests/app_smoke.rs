@@ -31,16 +31,13 @@ fn is_colour_map_colour(px: &[u8], samples: &[[i32; 3]]) -> bool {
     max - min >= 10 && samples.iter().any(|s| s.iter().zip(px).map(|(a, b)| (a - *b as i32).pow(2)).sum::<i32>() < 20 * 20)
 }
 
-#[test]
-fn the_app_draws_ten_frames_of_water_and_exits_cleanly() {
-    if !display_or_skip() {
-        return;
-    }
-    let dir = tempfile::tempdir().expect("temp dir");
-    let shot = dir.path().join("shot.png");
+/// Runs the app for 10 frames of the dam break with a screenshot to `shot` and the
+/// extra environment `env`; returns its exit status, stdout and stderr.
+fn run_app(shot: &std::path::Path, env: &[(&str, &str)]) -> (std::process::ExitStatus, String, String) {
     let mut child = Command::new(env!("CARGO_BIN_EXE_sphlab"))
         .args(["--scene", "dam-break", "--frames", "10", "--screenshot"])
-        .arg(&shot)
+        .arg(shot)
+        .envs(env.iter().copied())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
@@ -58,16 +55,31 @@ fn the_app_draws_ten_frames_of_water_and_exits_cleanly() {
         std::thread::sleep(Duration::from_millis(100));
     };
     let out = child.wait_with_output().expect("output");
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(status.success(), "sphlab exited with {status}; stdout:\n{}\nstderr:\n{stderr}", String::from_utf8_lossy(&out.stdout));
+    (status, String::from_utf8_lossy(&out.stdout).into_owned(), String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// The fraction of `img`'s pixels in the colour map's colours: drawn water.
+fn water_fraction(img: &image::RgbaImage) -> f64 {
+    let samples: Vec<[i32; 3]> = (0..256).map(|i| sphlab::render::turbo(i as f32 / 255.0).map(|c| (c * 255.0).round() as i32)).collect();
+    let water = img.as_raw().chunks_exact(4).filter(|px| is_colour_map_colour(px, &samples)).count();
+    water as f64 / (img.width() * img.height()) as f64
+}
+
+#[test]
+fn the_app_draws_ten_frames_of_water_and_exits_cleanly() {
+    if !display_or_skip() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("temp dir");
+    let shot = dir.path().join("shot.png");
+    let (status, stdout, stderr) = run_app(&shot, &[]);
+    assert!(status.success(), "sphlab exited with {status}; stdout:\n{stdout}\nstderr:\n{stderr}");
     let img = image::open(&shot).unwrap_or_else(|e| panic!("no screenshot at {}: {e}; stderr:\n{stderr}", shot.display())).to_rgba8();
     assert!(img.width() >= 400 && img.height() >= 300, "screenshot is {}x{}", img.width(), img.height());
     // Water: pixels of the colour map's colours (egui's dark theme and the background
     // are grey). The 3200-particle column covers about 4 % of the window at t = 0;
     // the colour bar about 0.3 %. Ask for 1.5 %.
-    let samples: Vec<[i32; 3]> = (0..256).map(|i| sphlab::render::turbo(i as f32 / 255.0).map(|c| (c * 255.0).round() as i32)).collect();
-    let water = img.as_raw().chunks_exact(4).filter(|px| is_colour_map_colour(px, &samples)).count();
-    let fraction = water as f64 / (img.width() * img.height()) as f64;
+    let fraction = water_fraction(&img);
     assert!(fraction > 0.015, "only {:.2} % of the screenshot is colour-map coloured; stderr:\n{stderr}", 100.0 * fraction);
     // The panel is drawn too: the left edge is not the scene's background.
     let bg = sphlab::render::BACKGROUND_SRGB.map(|c| (c * 255.0).round() as i32);
@@ -85,33 +97,11 @@ fn the_app_survives_a_lost_gpu_device() {
     }
     let dir = tempfile::tempdir().expect("temp dir");
     let shot = dir.path().join("lost.png");
-    let mut child = Command::new(env!("CARGO_BIN_EXE_sphlab"))
-        .args(["--scene", "dam-break", "--frames", "10", "--screenshot"])
-        .arg(&shot)
-        .env("SPHLAB_TEST_LOSE_DEVICE_AT_FRAME", "4")
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start sphlab");
-    let started = Instant::now();
-    let status = loop {
-        if let Some(status) = child.try_wait().expect("wait for sphlab") {
-            break status;
-        }
-        if started.elapsed() > TIMEOUT {
-            let _ = child.kill();
-            panic!("sphlab did not exit within {TIMEOUT:?} after losing its device");
-        }
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    let out = child.wait_with_output().expect("output");
-    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    let (status, stdout, stderr) = run_app(&shot, &[("SPHLAB_TEST_LOSE_DEVICE_AT_FRAME", "4")]);
     assert!(status.success(), "sphlab exited with {status} after losing its device; stdout:\n{stdout}\nstderr:\n{stderr}");
     assert!(stdout.contains("recovered from a lost GPU device"), "no recovery reported; stdout:\n{stdout}\nstderr:\n{stderr}");
     let img = image::open(&shot).expect("screenshot after the recovery").to_rgba8();
-    let samples: Vec<[i32; 3]> = (0..256).map(|i| sphlab::render::turbo(i as f32 / 255.0).map(|c| (c * 255.0).round() as i32)).collect();
-    let water = img.as_raw().chunks_exact(4).filter(|px| is_colour_map_colour(px, &samples)).count();
-    let fraction = water as f64 / (img.width() * img.height()) as f64;
+    let fraction = water_fraction(&img);
     assert!(fraction > 0.015, "only {:.2} % water after the recovery", 100.0 * fraction);
 }
 
