@@ -68,6 +68,18 @@ fn reduce_and_store(wid: vec3<u32>, nwg: vec3<u32>, lid: u32) {
 
 const LOWEST: f32 = -3.4e38;
 
+// A partial of no particle: zero sums, the maxima 9 and 10 (front, column) at LOWEST
+// so an empty selection never wins (the host skips them).
+fn empty_partial() -> array<f32, 16> {
+    var v: array<f32, 16>;
+    for (var k = 0u; k < 16u; k++) {
+        v[k] = 0.0;
+    }
+    v[9] = LOWEST;
+    v[10] = LOWEST;
+    return v;
+}
+
 @compute @workgroup_size(PROBE_WG)
 fn sums(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -75,12 +87,7 @@ fn sums(
     @builtin(local_invocation_index) lid: u32,
 ) {
     let i = (wid.y * nwg.x + wid.x) * PROBE_WG + lid;
-    var v: array<f32, 16>;
-    for (var k = 0u; k < 16u; k++) {
-        v[k] = 0.0;
-    }
-    v[9] = LOWEST;
-    v[10] = LOWEST;
+    var v = empty_partial();
     if i < probe.n {
         let p = pos[i];
         let u = vel[i];
@@ -122,12 +129,7 @@ fn centre(
     @builtin(local_invocation_index) lid: u32,
 ) {
     let i = (wid.y * nwg.x + wid.x) * PROBE_WG + lid;
-    var v: array<f32, 16>;
-    for (var k = 0u; k < 16u; k++) {
-        v[k] = 0.0;
-    }
-    v[9] = LOWEST;
-    v[10] = LOWEST;
+    var v = empty_partial();
     if i < probe.n {
         let q = (pos[i] - probe.centre) / probe.axes;
         let s = dot(q, q);
