@@ -8,7 +8,13 @@
 //   front (max x), the first column's height (max y for x < column_x), and the
 //   hydrostatic band's pressure, depth and count;
 // - `centre`: for the drop, sum P / (1 - s) and the count over particles with
-//   s = ((x - cx)/a)^2 + ((y - cy)/b)^2 < 0.04, once the host knows the ellipse.
+//   s = ((x - cx)/a)^2 + ((y - cy)/b)^2 < 0.04, once the host knows the ellipse;
+// - `points`: for each point probe k (in `point_probes`), the moments of its linear moving-least-squares
+//   fit (`PointSums` in src/probe/point.rs): with w = V_b W(|x_b - x0|) and
+//   d = (x_b - x0) / h, sums of w, w d, w d d^T, w f, w f d and the fluid and wall
+//   counts, over the fluid and the dynamic wall particles (thread i adds fluid
+//   particle i and wall particle i), one partial per workgroup and probe
+//   (`point_partials[group * n_points + k]`).
 // 128 threads: sixteen f32 arrays of 256 would fill the 16 KiB of workgroup memory
 // WebGPU guarantees.
 
@@ -18,8 +24,8 @@ const PROBE_WG: u32 = 128u;
 struct ProbeParams {
     n: u32,
     has_band: u32,
-    _pad0: u32,
-    _pad1: u32,
+    n_points: u32,          // point probes in `point_probes`
+    n_walls: u32,           // dynamic wall particles in `walls` (0: none)
     reference: vec2<f32>,   // m
     region_min: vec2<f32>,  // m
     region_max: vec2<f32>,  // m
@@ -41,6 +47,26 @@ struct ProbeParams {
 // 16 values per workgroup, in `ProbeSums` order (see src/gpu/probe.rs).
 @group(0) @binding(5) var<storage, read_write> partials: array<array<f32, 16>>;
 @group(0) @binding(6) var<uniform> probe: ProbeParams;
+
+// `points` only: the point probes and their partials.
+@group(0) @binding(7) var<storage, read_write> point_partials: array<array<f32, 16>>;
+@group(0) @binding(8) var<storage, read> point_probes: array<PointProbe>;
+// The dynamic wall particles (pos, rho, mass), which the fit reads with the fluid; a
+// one-element dummy without them.
+@group(0) @binding(9) var<storage, read> walls: array<WallParticle>;
+
+// Kept in sync with `GpuPointProbe` in src/gpu/probe.rs.
+struct PointProbe {
+    at: vec2<f32>,      // m
+    quantity: u32,      // POINT_* below
+    _pad: u32,
+}
+
+const POINT_PRESSURE: u32 = 0u;
+const POINT_DENSITY: u32 = 1u;
+const POINT_SPEED: u32 = 2u;
+const POINT_VELOCITY_X: u32 = 3u;
+const POINT_VELOCITY_Y: u32 = 4u;
 
 var<workgroup> sh: array<array<f32, 16>, PROBE_WG>;
 
@@ -140,4 +166,91 @@ fn centre(
     }
     sh[lid] = v;
     reduce_and_store(wid, nwg, lid);
+}
+
+// The value a point probe interpolates from particle i (`particle_value` in
+// src/probe/point.rs).
+fn point_value(quantity: u32, i: u32) -> f32 {
+    switch quantity {
+        case POINT_DENSITY: { return rho[i]; }
+        case POINT_SPEED: { return length(vel[i]); }
+        case POINT_VELOCITY_X: { return vel[i].x; }
+        case POINT_VELOCITY_Y: { return vel[i].y; }
+        default: { return eos_pressure(rho[i], params); }
+    }
+}
+
+// `wall_value` in src/probe/point.rs: the pressure the wall pushes with (floored at 0),
+// its density, no velocity.
+fn wall_value(quantity: u32, r: f32) -> f32 {
+    switch quantity {
+        case POINT_PRESSURE: { return max(eos_pressure(r, params), 0.0); }
+        case POINT_DENSITY: { return r; }
+        default: { return 0.0; }
+    }
+}
+
+// `PointSums::add`: one particle at offset q (units of h), weight w, value f.
+fn add_point(v: ptr<function, array<f32, 16>>, q: vec2<f32>, w: f32, f: f32) {
+    (*v)[0] += w;
+    (*v)[1] += w * q.x;
+    (*v)[2] += w * q.y;
+    (*v)[3] += w * q.x * q.x;
+    (*v)[4] += w * q.x * q.y;
+    (*v)[5] += w * q.y * q.y;
+    (*v)[6] += w * f;
+    (*v)[7] += w * f * q.x;
+    (*v)[8] += w * f * q.y;
+}
+
+@compute @workgroup_size(PROBE_WG)
+fn points(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let group = wid.y * nwg.x + wid.x;
+    let i = group * PROBE_WG + lid;
+    let support2 = params.support * params.support;
+    for (var k = 0u; k < probe.n_points; k++) {
+        var v: array<f32, 16>;
+        for (var s = 0u; s < 16u; s++) {
+            v[s] = 0.0;
+        }
+        let pt = point_probes[k];
+        if i < probe.n {
+            let d = pos[i] - pt.at;
+            let r2 = dot(d, d);
+            if r2 < support2 {
+                let w = mass[i] / rho[i] * kernel_w(sqrt(r2), params);
+                add_point(&v, d / params.h, w, point_value(pt.quantity, i));
+                v[9] += 1.0;
+            }
+        }
+        if i < probe.n_walls {
+            let wp = walls[i];
+            let d = wp.pos - pt.at;
+            let r2 = dot(d, d);
+            if r2 < support2 {
+                let w = wp.mass / wp.rho * kernel_w(sqrt(r2), params);
+                add_point(&v, d / params.h, w, wall_value(pt.quantity, wp.rho));
+                v[10] += 1.0;
+            }
+        }
+        workgroupBarrier();
+        sh[lid] = v;
+        for (var stride = PROBE_WG / 2u; stride > 0u; stride >>= 1u) {
+            workgroupBarrier();
+            if lid < stride {
+                for (var s = 0u; s < 11u; s++) {
+                    sh[lid][s] += sh[lid + stride][s];
+                }
+            }
+        }
+        workgroupBarrier();
+        let slot = group * probe.n_points + k;
+        if lid == 0u && slot < arrayLength(&point_partials) {
+            point_partials[slot] = sh[0];
+        }
+    }
 }

@@ -6,7 +6,7 @@
 //! (written to a temporary file and renamed, so it is never half written) and, with
 //! snapshots on, `DIR/snapshots.pvd` + `DIR/snapshots/*.vtu`.
 
-use crate::probe::{ParticleView, Probes};
+use crate::probe::{ParticleView, Probes, WallView};
 use crate::scene::Scene;
 use crate::sim::{SimError, Solver};
 use crate::vtk::{SnapshotData, SnapshotSeries};
@@ -306,9 +306,15 @@ impl Engine {
     fn probe_row(&mut self, probes: &Probes) -> Result<Vec<f64>, RunError> {
         let t = self.time_secs();
         match self {
-            Engine::Cpu(s) => Ok(probes.measure(t, view(s))),
+            Engine::Cpu(s) => Ok(probes.measure(t, view(s), WallView::of(s))),
             #[cfg(feature = "gpu")]
-            Engine::Gpu { ctx, probes: gpu_probes, .. } => gpu_probes.measure(ctx, t).map_err(|e| RunError::Gpu(e.to_string())),
+            Engine::Gpu { host, gpu, ctx, fresh, probes: gpu_probes } => {
+                // The noise measure needs each particle's neighbours: it reads the state
+                // back (the other probes are GPU reductions).
+                read_back(host, gpu, ctx, fresh)?;
+                let noise = probes.noise(view(host));
+                gpu_probes.measure(ctx, t, noise).map_err(|e| RunError::Gpu(e.to_string()))
+            }
         }
     }
 
@@ -318,16 +324,23 @@ impl Engine {
             Engine::Cpu(s) => Ok(s),
             #[cfg(feature = "gpu")]
             Engine::Gpu { host, gpu, ctx, fresh, .. } => {
-                if !*fresh {
-                    let (pos, vel, rho, mass) = gpu.read_fluid(ctx).map_err(|e| RunError::Gpu(e.to_string()))?;
-                    let f = &mut host.fluid;
-                    (f.pos, f.vel, f.rho, f.mass) = (pos, vel, rho, mass);
-                    *fresh = true;
-                }
+                read_back(host, gpu, ctx, fresh)?;
                 Ok(host)
             }
         }
     }
+}
+
+/// Reads the GPU's fluid state into the host solver unless it already holds it.
+#[cfg(feature = "gpu")]
+fn read_back(host: &mut Solver, gpu: &crate::gpu::solver::GpuSolver, ctx: &crate::gpu::GpuContext, fresh: &mut bool) -> Result<(), RunError> {
+    if !*fresh {
+        let (pos, vel, rho, mass) = gpu.read_fluid(ctx).map_err(|e| RunError::Gpu(e.to_string()))?;
+        let f = &mut host.fluid;
+        (f.pos, f.vel, f.rho, f.mass) = (pos, vel, rho, mass);
+        *fresh = true;
+    }
+    Ok(())
 }
 
 fn view(solver: &Solver) -> ParticleView<'_> {
@@ -366,7 +379,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     check_option("--snapshots", opts.snapshot_every_secs)?;
     let probes = Probes::new(scene, &crate::sim::SimParams::from_scene(scene)?);
     let mut engine = Engine::new(scene, opts.backend, &probes)?;
-    let columns: Vec<String> = std::iter::once("t").chain(probes.names()).map(String::from).collect();
+    let columns: Vec<String> = std::iter::once("t".to_string()).chain(probes.names()).collect();
     let end = match (opts.end_secs, opts.steps) {
         (Some(e), _) => e,
         (None, Some(_)) => f64::INFINITY,

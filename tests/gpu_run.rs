@@ -351,17 +351,38 @@ fn the_gpu_probe_reduction_matches_the_cpu_probes_on_the_same_state() {
     // the state read back they must equal the CPU's probes (f32 partial sums against
     // f64 ones: 1e-5 relative, plus 1e-6 absolute: rho/rho0 - 1 in f32 rounds at 6e-8).
     let Some(ctx) = gpu_for_tests() else { return };
-    for (name, sets, steps) in [("drop", &["dx=0.05"][..], 40u32), ("hydrostatic", &["dx=0.1"][..], 40), ("dam-break", &["dx=1.0"][..], 80)]
-    {
+    // The Lobovsky scene's point probes read the fluid and the dynamic walls (the
+    // GPU's `points` pass against `PointProbes::sums`), two moved under the column.
+    for (name, sets, steps) in [
+        ("drop", &["dx=0.05"][..], 40u32),
+        ("hydrostatic", &["dx=0.1"][..], 40),
+        ("dam-break", &["dx=1.0"][..], 80),
+        ("dam-break-lobovsky", &["dx=0.02", "probes.point.0.at=[0.3, 0.0]", "probes.point.1.at=[0.3, 0.1]"][..], 400),
+    ] {
         let scene = load(name, sets);
         let solver = Solver::new(&scene).unwrap();
         let probes = sphlab::probe::Probes::new(&scene, &solver.params);
         let mut gpu = GpuSolver::new(&ctx, &solver).unwrap();
         gpu.step(&ctx, steps).unwrap();
-        let mut gp = sphlab::gpu::probe::GpuProbes::new(&ctx, &gpu, &probes).unwrap();
-        let row_gpu = gp.measure(&ctx, gpu.time_secs()).unwrap();
         let (pos, vel, rho, mass) = gpu.read_fluid(&ctx).unwrap();
-        let row_cpu = probes.measure(gpu.time_secs(), sphlab::probe::ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass });
+        let view = sphlab::probe::ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass };
+        let noise = probes.noise(view);
+        let mut gp = sphlab::gpu::probe::GpuProbes::new(&ctx, &gpu, &probes).unwrap();
+        let row_gpu = gp.measure(&ctx, gpu.time_secs(), noise).unwrap();
+        let wall_rho = gpu.read_walls(&ctx).unwrap().map(|(rho, _)| rho);
+        let walls = match (&solver.dynamic_walls, &wall_rho) {
+            (Some(w), Some(rho)) => Some(sphlab::probe::WallView { pos: &w.pos, rho, mass: &w.mass }),
+            _ => None,
+        };
+        let row_cpu = probes.measure(gpu.time_secs(), view, walls);
+        if name == "dam-break-lobovsky" {
+            // Probes at the floor under the flow and inside it read real pressures.
+            let names = probes.names();
+            for p in ["P1", "P2"] {
+                let v = row_cpu[names.iter().position(|n| n == p).unwrap()];
+                assert!(v > 100.0, "{p} reads {v} Pa inside the water");
+            }
+        }
         for ((probe, c), g) in probes.names().iter().zip(&row_cpu).zip(&row_gpu) {
             let tol = 1e-5 * c.abs() + 1e-6;
             println!("{name}: {probe}: CPU {c:.8e}, GPU {g:.8e}");

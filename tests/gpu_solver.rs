@@ -27,7 +27,7 @@ fn load(name: &str, sets: &[&str]) -> Scene {
 
 /// Probe names, CPU row, GPU row, CPU time (s), GPU time (s).
 struct Rows {
-    names: Vec<&'static str>,
+    names: Vec<String>,
     cpu: Vec<f64>,
     gpu: Vec<f64>,
     t_cpu: f64,
@@ -79,11 +79,11 @@ fn run_both(scene: &Scene, steps: u32, per_submit: u32) -> Option<Rows> {
     assert_eq!(gpu.steps(), steps as u64);
     let probes = Probes::new(scene, &cpu.params);
     let f = &cpu.fluid;
-    let cpu_row = probes.measure(cpu.time_secs(), ParticleView { pos: &f.pos, vel: &f.vel, rho: &f.rho, mass: &f.mass });
+    let cpu_row = probes.measure(cpu.time_secs(), ParticleView { pos: &f.pos, vel: &f.vel, rho: &f.rho, mass: &f.mass }, None);
     let (pos, vel, rho, mass) = gpu.read_fluid(&ctx).expect("read back");
     assert_eq!(pos.len(), f.len());
     assert!(pos.iter().chain(&vel).all(|v| v.is_finite()), "non-finite GPU state");
-    let gpu_row = probes.measure(gpu.time_secs(), ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass });
+    let gpu_row = probes.measure(gpu.time_secs(), ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass }, None);
     let state = state_diff(&cpu, &pos, &vel, &rho);
     let walls = match (gpu.read_walls(&ctx).expect("read walls"), &cpu.dynamic_walls) {
         (Some((g_rho, _)), Some(w)) => {

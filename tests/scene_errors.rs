@@ -235,3 +235,27 @@ fn refusals_state_the_allowed_range() {
     let no_region = BOX_SCENE.replace("[tank]\nmin = [0.0, 0.0]\nmax = [2.0, 2.0]\n", "");
     assert_names(&file_err(&no_region), &["domain", "`min`", "`max`"]);
 }
+
+fn lobovsky_err(sets: &[&str]) -> String {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    match scene::load("dam-break-lobovsky", &sets) {
+        Ok(_) => panic!("{sets:?} was accepted"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn point_probes_are_validated_by_name_place_and_reference() {
+    assert_names(&lobovsky_err(&["probes.point.1.name=P1"]), &["probes.point.1.name", "\"P1\"", "probes.point.0", "unique"]);
+    assert_names(&lobovsky_err(&["probes.point.1.name=\"2x\""]), &["probes.point.1.name", "[A-Za-z]"]);
+    assert_names(&lobovsky_err(&["probes.point.1.name=front"]), &["probes.point.1.name", "built-in"]);
+    assert_names(&lobovsky_err(&["probes.point.2.at=[1.7, 0.03]"]), &["probes.point.2.at", "inside the tank"]);
+    assert_names(&lobovsky_err(&["probes.point.2.at=[nan, 0.03]"]), &["probes.point.2.at", "finite"]);
+    assert_names(&lobovsky_err(&["probes.point.0.quantity=speed"]), &["probes.point.0.reference", "quantity = \"pressure\""]);
+    assert_names(&lobovsky_err(&["probes.point.0.quantity=vorticity"]), &["vorticity", "velocity_x"]);
+    assert_names(&lobovsky_err(&["probes.point.0.reference=lobovsky2014-P2"]), &["lobovsky2014-P2", "lobovsky2014-P1"]);
+    assert_names(&lobovsky_err(&["probes.point.0.unit=Pa"]), &["unit"]);
+    // A wall face is inside; mDBC needs dynamic walls.
+    scene::load("dam-break-lobovsky", &["probes.point.2.at=[1.61, 1.2]".into()]).expect("a point on the tank's edge is inside");
+    assert_names(&lobovsky_err(&["boundary.model=lennard-jones", "boundary.mdbc=true"]), &["boundary.mdbc", "dynamic"]);
+}

@@ -319,8 +319,8 @@ fn probe_params_layout_matches_naga() {
     let rust = rust_layout!(GpuProbeParams {
         n,
         has_band,
-        _pad0,
-        _pad1,
+        n_points,
+        n_walls,
         reference,
         region_min,
         region_max,
@@ -334,4 +334,12 @@ fn probe_params_layout_matches_naga() {
         _pad3,
     });
     assert_same_layout(&module, "ProbeParams", size_of::<GpuProbeParams>(), &rust);
+}
+
+#[test]
+fn point_probe_layout_matches_naga() {
+    use sphlab::gpu::probe::{GpuPointProbe, PROBE_WGSL};
+    let module = parse_and_validate("probe.wgsl", &PROBE_WGSL.composed());
+    let rust = rust_layout!(GpuPointProbe { at, quantity, _pad });
+    assert_same_layout(&module, "PointProbe", size_of::<GpuPointProbe>(), &rust);
 }

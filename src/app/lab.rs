@@ -691,7 +691,9 @@ impl Lab {
         let state = self.current_state()?;
         let finite = state.pos.iter().chain(&state.vel).all(|v| v.is_finite()) && state.rho.iter().all(|r| r.is_finite());
         let t = state.time_secs;
-        let row = self.probes.measure(t, ParticleView { pos: &state.pos, vel: &state.vel, rho: &state.rho, mass: &state.mass });
+        // The app's rows read the fluid only: its point probes do not see the dynamic
+        // walls (the headless runs' do).
+        let row = self.probes.measure(t, ParticleView { pos: &state.pos, vel: &state.vel, rho: &state.rho, mass: &state.mass }, None);
         let names = self.probes.names();
         let value = |name: &str| names.iter().position(|n| *n == name).map_or(0.0, |i| row[i]);
         let (density_error, escaped) = (value("max_density_error") as f32, value("escaped") as usize);

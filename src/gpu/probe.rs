@@ -6,7 +6,10 @@
 use super::buffers::{GpuVec, Uniform};
 use super::solver::GpuSolver;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile};
-use crate::probe::{ProbeSums, Probes};
+use crate::sim::mls::MlsSums;
+use crate::probe::{ProbeSums, Probes, RowExtras};
+use crate::scene::PointQuantity;
+use super::dynamic_walls::GpuWallParticle;
 use bytemuck::{Pod, Zeroable};
 
 /// Threads per workgroup of the probe passes (`PROBE_WG` in `shaders/probe.wgsl`).
@@ -15,7 +18,11 @@ pub const PROBE_WORKGROUP_SIZE: u32 = 128;
 pub const PROBE_WGSL: ShaderFile = ShaderFile {
     file: "probe.wgsl",
     source: include_str!("../../shaders/probe.wgsl"),
-    entry_points: &[("sums", [PROBE_WORKGROUP_SIZE, 1, 1]), ("centre", [PROBE_WORKGROUP_SIZE, 1, 1])],
+    entry_points: &[
+        ("sums", [PROBE_WORKGROUP_SIZE, 1, 1]),
+        ("centre", [PROBE_WORKGROUP_SIZE, 1, 1]),
+        ("points", [PROBE_WORKGROUP_SIZE, 1, 1]),
+    ],
 };
 
 /// Kept in sync with `ProbeParams` in `shaders/probe.wgsl` (a uniform; checked by
@@ -25,8 +32,10 @@ pub const PROBE_WGSL: ShaderFile = ShaderFile {
 pub struct GpuProbeParams {
     pub n: u32,
     pub has_band: u32,
-    pub _pad0: u32,
-    pub _pad1: u32,
+    /// Point probes in the `point_probes` buffer.
+    pub n_points: u32,
+    /// Dynamic wall particles in the `walls` binding (0: none).
+    pub n_walls: u32,
     /// m
     pub reference: [f32; 2],
     pub region_min: [f32; 2],
@@ -44,6 +53,40 @@ pub struct GpuProbeParams {
 // 80 bytes: a multiple of 16, as a uniform struct's size should be.
 const _: () = assert!(std::mem::size_of::<GpuProbeParams>() == 80);
 
+/// Kept in sync with `PointProbe` in `shaders/probe.wgsl` (checked by
+/// `tests/shader_validation.rs`).
+#[repr(C)]
+#[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
+pub struct GpuPointProbe {
+    /// m
+    pub at: [f32; 2],
+    /// `POINT_*` of the shader: pressure 0, density 1, speed 2, velocity_x 3, velocity_y 4.
+    pub quantity: u32,
+    pub _pad: u32,
+}
+
+fn quantity_code(q: PointQuantity) -> u32 {
+    match q {
+        PointQuantity::Pressure => 0,
+        PointQuantity::Density => 1,
+        PointQuantity::Speed => 2,
+        PointQuantity::VelocityX => 3,
+        PointQuantity::VelocityY => 4,
+    }
+}
+
+/// The point probes' pass: its partials (one per workgroup and probe) and bindings.
+#[derive(Debug)]
+struct PointPass {
+    pipeline: wgpu::ComputePipeline,
+    group: wgpu::BindGroup,
+    partials: GpuVec<[f32; 16]>,
+    dispatch: (u32, u32),
+    _probes: GpuVec<GpuPointProbe>,
+    /// A one-element stand-in for the walls binding when the scene has none.
+    _no_walls: Option<GpuVec<GpuWallParticle>>,
+}
+
 /// The probe passes bound to one GPU solver's state.
 #[derive(Debug)]
 pub struct GpuProbes {
@@ -55,6 +98,8 @@ pub struct GpuProbes {
     centre_pipeline: wgpu::ComputePipeline,
     sums_group: wgpu::BindGroup,
     centre_group: wgpu::BindGroup,
+    /// None when the scene has no point probe (the pass is not recorded).
+    points: Option<PointPass>,
     dispatch: (u32, u32),
 }
 
@@ -68,8 +113,8 @@ impl GpuProbes {
         let host = GpuProbeParams {
             n,
             has_band: setup.band.is_some() as u32,
-            _pad0: 0,
-            _pad1: 0,
+            n_points: probes.points.probes.len() as u32,
+            n_walls: solver.wall_buffer().map_or(0, |w| w.len() as u32),
             reference: setup.reference.to_array(),
             region_min: setup.region_min.to_array(),
             region_max: setup.region_max.to_array(),
@@ -111,26 +156,88 @@ impl GpuProbes {
         };
         let sums_group = make(&sums_pipeline, &[0, 1, 2, 3, 4, 5, 6]);
         let centre_group = make(&centre_pipeline, &[0, 1, 3, 5, 6]);
+        let points = if probes.points.is_empty() {
+            None
+        } else {
+            let specs: Vec<GpuPointProbe> = probes
+                .points
+                .probes
+                .iter()
+                .map(|p| GpuPointProbe { at: p.at, quantity: quantity_code(p.quantity), _pad: 0 })
+                .collect();
+            let point_probes = GpuVec::from_slice(ctx, "sph.probe.points", &specs)?;
+            // Thread i reads fluid particle i and wall particle i.
+            let n_walls = host.n_walls;
+            let threads = n.max(n_walls);
+            let point_groups = threads.div_ceil(PROBE_WORKGROUP_SIZE).max(1) as usize;
+            let point_partials = GpuVec::<[f32; 16]>::zeroed(ctx, "sph.probe.point_partials", point_groups * specs.len())?;
+            let no_walls = match solver.wall_buffer() {
+                Some(_) => None,
+                None => Some(GpuVec::<GpuWallParticle>::zeroed(ctx, "sph.probe.no_walls", 1)?),
+            };
+            let walls = solver.wall_buffer().or(no_walls.as_ref()).expect("one of the two exists");
+            let pipeline = ctx.compute_pipeline("sph.probe_points", &module, "points")?;
+            let mut list: Vec<_> = entries.iter().filter(|(b, _)| [0, 1, 2, 3, 4, 6].contains(b)).cloned().collect();
+            list.push((7, point_partials.binding()));
+            list.push((8, point_probes.binding()));
+            list.push((9, walls.binding()));
+            let entries: Vec<_> =
+                list.iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() }).collect();
+            let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                label: Some("sph.probe_points"),
+                layout: &pipeline.get_bind_group_layout(0),
+                entries: &entries,
+            });
+            drop(entries);
+            drop(list);
+            let dispatch = dispatch_size(threads, PROBE_WORKGROUP_SIZE, ctx.limits.max_compute_workgroups_per_dimension);
+            Some(PointPass { pipeline, group, partials: point_partials, dispatch, _probes: point_probes, _no_walls: no_walls })
+        };
         let dispatch = dispatch_size(n, PROBE_WORKGROUP_SIZE, ctx.limits.max_compute_workgroups_per_dimension);
-        Ok(Self { probes: probes.clone(), host, uniform, partials, sums_pipeline, centre_pipeline, sums_group, centre_group, dispatch })
+        Ok(Self { probes: probes.clone(), host, uniform, partials, sums_pipeline, centre_pipeline, sums_group, centre_group, points, dispatch })
     }
 
     fn run(&self, ctx: &GpuContext, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) -> Result<Vec<[f32; 16]>, GpuError> {
+        self.run_into(ctx, pipeline, group, &self.partials, self.dispatch)
+    }
+
+    fn run_into(
+        &self,
+        ctx: &GpuContext,
+        pipeline: &wgpu::ComputePipeline,
+        group: &wgpu::BindGroup,
+        partials: &GpuVec<[f32; 16]>,
+        dispatch: (u32, u32),
+    ) -> Result<Vec<[f32; 16]>, GpuError> {
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.probe") });
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.probe"), timestamp_writes: None });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, group, &[]);
-            pass.dispatch_workgroups(self.dispatch.0, self.dispatch.1, 1);
+            pass.dispatch_workgroups(dispatch.0, dispatch.1, 1);
         }
         let submission = ctx.queue.submit([encoder.finish()]);
         ctx.wait(Some(submission))?;
-        self.partials.read_to_vec(ctx)
+        partials.read_to_vec(ctx)
+    }
+
+    /// The point probes' values: their moments reduced on the GPU, summed in f64 and
+    /// solved on the host (`MlsSums::value`, as the CPU's).
+    pub fn measure_points(&self, ctx: &GpuContext) -> Result<Vec<f64>, GpuError> {
+        let Some(pass) = &self.points else { return Ok(Vec::new()) };
+        let k = self.probes.points.probes.len();
+        let parts = self.run_into(ctx, &pass.pipeline, &pass.group, &pass.partials, pass.dispatch)?;
+        let mut sums = vec![MlsSums::default(); k];
+        for (slot, p) in parts.iter().enumerate() {
+            sums[slot % k].merge(&MlsSums::from_slice(p));
+        }
+        Ok(sums.iter().map(MlsSums::value).collect())
     }
 
     /// The probe row at `t_secs` (the time the solver's state is at), in the order of
-    /// `Probes::names`.
-    pub fn measure(&mut self, ctx: &GpuContext, t_secs: f64) -> Result<Vec<f64>, GpuError> {
+    /// `Probes::names`. `pressure_noise` is measured by the caller (it needs the
+    /// neighbours: `Probes::noise` on a read-back state).
+    pub fn measure(&mut self, ctx: &GpuContext, t_secs: f64, pressure_noise: f64) -> Result<Vec<f64>, GpuError> {
         let parts = self.run(ctx, &self.sums_pipeline, &self.sums_group)?;
         let mut s = ProbeSums::empty();
         for p in &parts {
@@ -163,6 +270,7 @@ impl GpuProbes {
             }
             None => (0.0, 0.0),
         };
-        Ok(self.probes.finish(t_secs, &s, centre))
+        let extra = RowExtras { pressure_noise, points: self.measure_points(ctx)? };
+        Ok(self.probes.finish(t_secs, &s, centre, &extra))
     }
 }

@@ -1157,6 +1157,11 @@ impl GpuSolver {
     /// in the order of `DynamicWalls::pos` (they never move, so never reorder); None
     /// without dynamic walls.
     #[allow(clippy::type_complexity)]
+    /// The dynamic wall particles' buffer (None without them).
+    pub fn wall_buffer(&self) -> Option<&GpuVec<super::dynamic_walls::GpuWallParticle>> {
+        self.walls.as_ref().map(|w| &w.walls)
+    }
+
     pub fn read_walls(&self, ctx: &GpuContext) -> Result<Option<(Vec<f32>, Vec<f32>)>, GpuError> {
         let Some(w) = &self.walls else { return Ok(None) };
         let rho = w.walls.read_to_vec(ctx)?.into_iter().map(|p| p.rho).collect();

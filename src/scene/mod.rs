@@ -8,7 +8,8 @@ pub mod reference;
 pub mod validate;
 
 pub use validate::{
-    SceneSizes, DX_PRECISION, MAX_COORD, MAX_GRAVITY, MAX_INITIAL_SPEED, MAX_OUTPUT_ROWS, MAX_STRENGTH, MIN_DX, REST_DENSITY_RANGE,
+    SceneSizes, DX_PRECISION, MAX_COORD, MAX_GRAVITY, MAX_INITIAL_SPEED, MAX_OUTPUT_ROWS, MAX_POINT_PROBES, MAX_STRENGTH, MIN_DX,
+    RESERVED_COLUMNS, REST_DENSITY_RANGE,
     SOUND_SPEED_RANGE,
 };
 
@@ -18,10 +19,11 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Built-in scenes, embedded so the binary works from any directory.
-pub const BUILTIN_SCENES: [(&str, &str); 3] = [
+pub const BUILTIN_SCENES: [(&str, &str); 4] = [
     ("drop", include_str!("../../assets/scenes/drop.toml")),
     ("hydrostatic", include_str!("../../assets/scenes/hydrostatic.toml")),
     ("dam-break", include_str!("../../assets/scenes/dam-break.toml")),
+    ("dam-break-lobovsky", include_str!("../../assets/scenes/dam-break-lobovsky.toml")),
 ];
 
 /// The most particles a scene may ask for on the CPU (fluid + boundary). Each
@@ -32,7 +34,7 @@ pub const MAX_GRID_CELLS: usize = 64_000_000;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("unknown scene `{0}`: give a built-in name (drop, hydrostatic, dam-break) or a path to a .toml file")]
+    #[error("unknown scene `{0}`: give a built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky) or a path to a .toml file")]
     UnknownScene(String),
     #[error("cannot read scene file {path}: {source}")]
     Io { path: String, source: std::io::Error },
@@ -127,15 +129,31 @@ pub enum Side {
 pub struct DensitySection {
     #[serde(default)]
     pub mode: DensityMode,
-    /// delta of the delta-SPH density diffusion (Molteni & Colagrossi 2009); 0 = off.
+    /// delta of the density diffusion term (delta-SPH); 0 = off.
     #[serde(default)]
     pub diffusion: f32,
+    /// Which density diffusion term `diffusion` scales (docs/pressure.md).
+    #[serde(default)]
+    pub diffusion_kind: DiffusionKind,
 }
 
 impl Default for DensitySection {
     fn default() -> Self {
-        Self { mode: DensityMode::Continuity, diffusion: 0.0 }
+        Self { mode: DensityMode::Continuity, diffusion: 0.0, diffusion_kind: DiffusionKind::Molteni }
     }
+}
+
+/// The density diffusion term of the continuity equation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum DiffusionKind {
+    /// Molteni & Colagrossi (2009): psi_ab = 2 (rho_a - rho_b) r_ab / (|r_ab|^2 + eta^2).
+    /// Under gravity it diffuses the hydrostatic density gradient too (the column sags).
+    #[default]
+    Molteni,
+    /// Fourtakas et al. (2019, Comput. Fluids 190), DualSPHysics' DDT2: the same term on
+    /// the dynamic density only, rho_ab - rho_ab^H, rho_ab^H the hydrostatic difference.
+    Fourtakas,
 }
 
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
@@ -265,6 +283,11 @@ pub struct BoundarySection {
     pub p1: f32,
     #[serde(default = "default_p2")]
     pub p2: f32,
+    /// Dynamic walls only: the modified dynamic boundary condition (mDBC, English et al.
+    /// 2022): each wall particle's density is extrapolated from the fluid at its ghost
+    /// node mirrored into the tank, instead of evolved by eq 25.
+    #[serde(default)]
+    pub mdbc: bool,
 }
 
 fn default_wall_spacing() -> f32 {
@@ -282,7 +305,7 @@ fn default_p2() -> f32 {
 
 impl Default for BoundarySection {
     fn default() -> Self {
-        Self { model: BoundaryModel::LennardJones, spacing_over_dx: 0.5, r0_over_dx: 1.0, strength: None, p1: 4.0, p2: 2.0 }
+        Self { model: BoundaryModel::LennardJones, spacing_over_dx: 0.5, r0_over_dx: 1.0, strength: None, p1: 4.0, p2: 2.0, mdbc: false }
     }
 }
 
@@ -354,6 +377,10 @@ pub struct ProbeSection {
     /// Depth range (m below the initial free surface) of the hydrostatic band probe.
     #[serde(default = "default_band", deserialize_with = "de::pair")]
     pub band_depth: [f32; 2],
+    /// Point probes (`[[probes.point]]`): a field interpolated from the fluid at a point,
+    /// one `probes.csv` column each (`probe::point`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub point: Vec<PointProbe>,
 }
 
 fn default_band() -> [f32; 2] {
@@ -362,8 +389,70 @@ fn default_band() -> [f32; 2] {
 
 impl Default for ProbeSection {
     fn default() -> Self {
-        Self { band_depth: default_band() }
+        Self { band_depth: default_band(), point: Vec::new() }
     }
+}
+
+/// What a point probe reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum PointQuantity {
+    /// Pa, from each particle's density through the scene's EOS.
+    #[default]
+    Pressure,
+    /// kg/m^2
+    Density,
+    /// |v|, m/s
+    Speed,
+    /// m/s
+    #[serde(rename = "velocity_x")]
+    VelocityX,
+    /// m/s
+    #[serde(rename = "velocity_y")]
+    VelocityY,
+}
+
+impl PointQuantity {
+    pub fn name(self) -> &'static str {
+        match self {
+            PointQuantity::Pressure => "pressure",
+            PointQuantity::Density => "density",
+            PointQuantity::Speed => "speed",
+            PointQuantity::VelocityX => "velocity_x",
+            PointQuantity::VelocityY => "velocity_y",
+        }
+    }
+}
+
+/// A measured curve a point probe can be compared with (`scene::reference`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum PointReference {
+    /// Lobovsky et al. (2014), sensor 1 (3 mm), p / (rho0 g H) against t sqrt(g/H).
+    #[serde(rename = "lobovsky2014-P1")]
+    Lobovsky2014P1,
+    /// Lobovsky et al. (2014), sensor 3 (30 mm).
+    #[serde(rename = "lobovsky2014-P3")]
+    Lobovsky2014P3,
+    /// Lobovsky et al. (2014), sensor 4 (80 mm).
+    #[serde(rename = "lobovsky2014-P4")]
+    Lobovsky2014P4,
+}
+
+/// One point probe, `[[probes.point]]`.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct PointProbe {
+    /// The probes.csv column: [A-Za-z][A-Za-z0-9_]*, unique among the scene's columns.
+    pub name: String,
+    /// m; inside the tank or domain, and may lie on a wall face.
+    #[serde(deserialize_with = "de::pair")]
+    pub at: [f32; 2],
+    #[serde(default)]
+    pub quantity: PointQuantity,
+    /// A measured curve to compare with: its errors go into summary.json. Pressure only;
+    /// the curve is made dimensional with rho0, |g| and the height of the first fluid block.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reference: Option<PointReference>,
 }
 
 /// A scene file, as written.

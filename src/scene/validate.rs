@@ -6,7 +6,7 @@
 //! c0, B = rho0 c0^2 / gamma, the particle mass rho0 dx^2, the initial pressures, and
 //! positions fine enough to tell neighbouring particles apart.
 
-use super::{invalid, BoundaryModel, Case, FluidBlock, Initial, Scene, SceneError, Side, TimeStepMode, MAX_GRID_CELLS, MAX_PARTICLES};
+use super::{invalid, BoundaryModel, Case, FluidBlock, Initial, PointQuantity, Scene, SceneError, Side, TimeStepMode, MAX_GRID_CELLS, MAX_PARTICLES};
 use crate::sim::eos::EosKind;
 
 /// Largest coordinate (tank, domain, fluid), m: f32 positions resolve 0.06 m out there.
@@ -28,6 +28,30 @@ pub const SOUND_SPEED_RANGE: (f64, f64) = (1e-3, 1e7);
 pub const MAX_STRENGTH: f64 = 1e15;
 /// Most probe rows a run may write (time.end / time.output_every): the run keeps them.
 pub const MAX_OUTPUT_ROWS: f64 = 1e6;
+/// The most `[[probes.point]]` a scene may have (each is a reduction over the fluid).
+pub const MAX_POINT_PROBES: usize = 16;
+/// probes.csv columns the built-in probes write (`probe::Probes::names`, pinned by a
+/// test there): a point probe may not take one of these names.
+pub const RESERVED_COLUMNS: &[&str] = &[
+    "t",
+    "kinetic_energy",
+    "max_speed",
+    "max_density_error",
+    "escaped",
+    "pressure_noise",
+    "semi_major",
+    "semi_minor",
+    "centre_pressure",
+    "semi_major_exact",
+    "semi_minor_exact",
+    "centre_pressure_exact",
+    "band_pressure",
+    "band_pressure_ref",
+    "front",
+    "column_height",
+    "T",
+    "front_over_width",
+];
 
 /// What a scene will allocate, counted exactly as `sim::setup` and the neighbour grid
 /// count them (f64: an invalid scene may ask for more than any integer holds).
@@ -288,6 +312,13 @@ impl Scene {
         }
         check_range("boundary.p1", b.p1, 1.0, 24.0)?;
         check_range("boundary.p2", b.p2, 0.0, 24.0)?;
+        if b.mdbc && b.model != BoundaryModel::Dynamic {
+            return Err(invalid(
+                "boundary.mdbc",
+                "true",
+                "needs boundary.model = \"dynamic\" (mDBC sets the dynamic wall particles' density from the fluid)",
+            ));
+        }
         if b.p2 >= b.p1 {
             return Err(invalid("boundary.p2", b.p2, format!("must be below boundary.p1 = {} (else the force attracts)", b.p1)));
         }
@@ -330,6 +361,8 @@ impl Scene {
         if self.dx as f64 > side {
             return Err(invalid("dx", self.dx.show(), format!("must be at most the {region_name}'s smaller side, {} m", fmt_num(side))));
         }
+
+        self.check_point_probes(region, region_name)?;
 
         if self.fluid.is_empty() {
             return Err(invalid("fluid", "[]", "needs at least 1 [[fluid]] block (shape = \"box\" or \"circle\")"));
@@ -425,6 +458,57 @@ impl Scene {
                 }
             }
             Case::Custom => {}
+        }
+        Ok(())
+    }
+
+    /// `[[probes.point]]`: names that make valid, unique CSV columns; points inside the
+    /// tank or domain (a wall face counts as inside); at most [`MAX_POINT_PROBES`].
+    fn check_point_probes(&self, region: ([f32; 2], [f32; 2]), region_name: &str) -> Result<(), SceneError> {
+        let points = &self.probes.point;
+        if points.len() > MAX_POINT_PROBES {
+            return Err(invalid(
+                "probes.point",
+                format!("{} probes", points.len()),
+                format!("at most {MAX_POINT_PROBES} point probes per scene"),
+            ));
+        }
+        for (i, probe) in points.iter().enumerate() {
+            let field = format!("probes.point.{i}");
+            let name = &probe.name;
+            let well_formed = name.len() <= 64
+                && name.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+                && name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+            if !well_formed {
+                return Err(invalid(
+                    format!("{field}.name"),
+                    format!("{name:?}"),
+                    "must be 1 to 64 characters [A-Za-z][A-Za-z0-9_]* (it names a probes.csv column)",
+                ));
+            }
+            if RESERVED_COLUMNS.contains(&name.as_str()) {
+                return Err(invalid(format!("{field}.name"), format!("{name:?}"), "is a built-in probes.csv column; pick another name"));
+            }
+            if let Some(j) = points[..i].iter().position(|q| q.name == *name) {
+                return Err(invalid(format!("{field}.name"), format!("{name:?}"), format!("is already the name of probes.point.{j}: names must be unique")));
+            }
+            check_pair(&format!("{field}.at"), probe.at, MAX_COORD, "[x, y] in m")?;
+            let [x, y] = probe.at;
+            let (lo, hi) = region;
+            if x < lo[0] || y < lo[1] || x > hi[0] || y > hi[1] {
+                return Err(invalid(
+                    format!("{field}.at"),
+                    format!("{:?}", probe.at),
+                    format!("must lie inside the {region_name} {lo:?}..{hi:?} (a point on a wall face is allowed)"),
+                ));
+            }
+            if probe.reference.is_some() && probe.quantity != PointQuantity::Pressure {
+                return Err(invalid(
+                    format!("{field}.reference"),
+                    format!("{:?}", probe.reference),
+                    format!("the reference curves are pressures: set quantity = \"pressure\" (it is \"{}\")", probe.quantity.name()),
+                ));
+            }
         }
         Ok(())
     }

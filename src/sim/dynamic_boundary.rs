@@ -11,6 +11,7 @@ use super::bin::{CellGrid, PAR_MIN_LEN};
 use super::eos::Eos;
 use super::forces::{momentum_pair, ForceParams};
 use super::kernel::Kernel;
+use super::mls::MlsSums;
 use super::NeighbourData;
 use glam::Vec2;
 use rayon::prelude::*;
@@ -28,6 +29,9 @@ pub struct DynamicWalls {
     pub grid: CellGrid,
     /// What fluid particles read of walls (velocity 0).
     pub pack: Vec<NeighbourData>,
+    /// mDBC: each wall particle's ghost node, its mirror image across the tank's
+    /// face (through the corner for corner particles), m; empty for plain DBC.
+    pub ghost: Vec<Vec2>,
 }
 
 impl DynamicWalls {
@@ -39,7 +43,55 @@ impl DynamicWalls {
         let mass = perm.iter().map(|&o| mass[o as usize]).collect();
         let rho: Vec<f32> = perm.iter().map(|&o| rho[o as usize]).collect();
         let n = pos.len();
-        Self { pos, mass, rho, drho: vec![0.0; n], grid, pack: Vec::new() }
+        Self { pos, mass, rho, drho: vec![0.0; n], grid, pack: Vec::new(), ghost: Vec::new() }
+    }
+
+    /// Switches the walls to mDBC with the tank's inner faces [min, max] (m): the ghost
+    /// node of a wall particle at r_w is 2 clamp(r_w, min, max) - r_w, its mirror across
+    /// the nearest face, or through the corner behind a corner (English et al. 2022,
+    /// section 2.3).
+    pub fn use_mdbc(&mut self, tank_min: Vec2, tank_max: Vec2) {
+        self.ghost = self.pos.iter().map(|&p| 2.0 * p.clamp(tank_min, tank_max) - p).collect();
+    }
+
+    pub fn is_mdbc(&self) -> bool {
+        !self.ghost.is_empty()
+    }
+
+    /// mDBC (English et al. 2022, eq 10-13): each wall particle's density from the fluid
+    /// at its ghost node r_g, by the linear moving-least-squares fit (`sim::mls`) of
+    /// rho_b - rho0 over the fluid within the support of r_g,
+    /// rho_w = rho0 + f0 + grad f . (r_w - r_g); the Shepard sum where the fit is
+    /// singular; rho0 with no fluid near the ghost node. Replaces eq 25 for the walls
+    /// (drho_w = 0), so the wall's pressure follows the fluid's instead of drifting.
+    pub fn mdbc_density<K: Kernel>(&mut self, k: K, fluid_grid: &CellGrid, fluid: &[NeighbourData], eos: &Eos) {
+        let support2 = k.support() * k.support();
+        let h = mdbc_unit(k.support());
+        let rho0 = eos.rest_density as f64;
+        let (pos, ghost) = (&self.pos, &self.ghost);
+        self.rho.par_iter_mut().enumerate().with_min_len(PAR_MIN_LEN).for_each(|(w, out)| {
+            let g = ghost[w];
+            let mut s = MlsSums::default();
+            for range in fluid_grid.ranges_around(g) {
+                for b in &fluid[range] {
+                    let d = b.pos - g;
+                    let r2 = d.length_squared();
+                    if r2 < support2 {
+                        let vw = (b.mass / b.rho * k.w(r2.sqrt())) as f64;
+                        s.add([d.x as f64 / h, d.y as f64 / h], vw, b.rho as f64 - rho0);
+                    }
+                }
+            }
+            *out = match s.fit() {
+                Some((f0, grad)) => {
+                    let d = pos[w] - g;
+                    (rho0 + f0 + (grad[0] * d.x as f64 + grad[1] * d.y as f64) / h) as f32
+                }
+                None => eos.rest_density,
+            };
+        });
+        self.drho.iter_mut().for_each(|d| *d = 0.0);
+        self.pack(eos, 0.0);
     }
 
     pub fn len(&self) -> usize {
@@ -181,4 +233,10 @@ impl DynamicWalls {
             *acc_a += sum;
         });
     }
+}
+
+/// The length unit of mDBC's fit offsets, m: half the support (h for the 2h kernels),
+/// so the fit's moments are of order 1 for every kernel.
+fn mdbc_unit(support: f32) -> f64 {
+    0.5 * support as f64
 }

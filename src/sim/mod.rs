@@ -16,6 +16,7 @@ pub mod eos;
 pub mod forces;
 pub mod integrate;
 pub mod kernel;
+pub mod mls;
 pub mod params;
 pub mod setup;
 pub mod time_step;
@@ -158,7 +159,11 @@ impl Solver {
         let (pos, mass, rho) = setup::dynamic_wall_particles(scene, &solver.params);
         if !pos.is_empty() {
             // The layers reach at most the support past the region: inside the grid's margin.
-            solver.dynamic_walls = Some(dynamic_boundary::DynamicWalls::new(pos, mass, rho, &solver.grid));
+            let mut walls = dynamic_boundary::DynamicWalls::new(pos, mass, rho, &solver.grid);
+            if let Some((lo, hi)) = solver.params.mdbc {
+                walls.use_mdbc(lo, hi);
+            }
+            solver.dynamic_walls = Some(walls);
         }
         Ok(solver)
     }
@@ -280,7 +285,11 @@ impl Solver {
             // Dynamic walls: their density (eq 25 from the fluid near them, or eq 8),
             // advanced like the fluid's, and their part of the fluid's density sum.
             self.wall_terms.clear();
-            if let Some(w) = self.dynamic_walls.as_mut() {
+            if let Some(w) = self.dynamic_walls.as_mut().filter(|w| w.is_mdbc()) {
+                // mDBC: the walls' density from the fluid's at their ghost nodes.
+                w.mdbc_density(k, grid, &self.pack, &p.eos);
+                w.fluid_terms(k, &self.pack, !continuity, &mut self.wall_terms);
+            } else if let Some(w) = self.dynamic_walls.as_mut() {
                 w.pack(&p.eos, predict_secs);
                 w.fluid_terms(k, &self.pack, !continuity, &mut self.wall_terms);
                 if continuity {

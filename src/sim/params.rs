@@ -46,6 +46,11 @@ pub struct SimParams {
     pub walls: Option<LennardJones>,
     /// The scene's walls are dynamic boundary particles.
     pub dynamic_walls: bool,
+    /// mDBC (English et al. 2022): the tank's inner faces (min, max), m, about which the
+    /// dynamic wall particles' ghost nodes are mirrored. None: plain DBC.
+    pub mdbc: Option<(Vec2, Vec2)>,
+    /// Which density diffusion term `density_diffusion` scales.
+    pub diffusion_kind: crate::scene::DiffusionKind,
     /// The blow-up guard's bound on max |rho / rho0 - 1| (compression only in
     /// summation mode).
     pub max_density_error: f32,
@@ -114,6 +119,8 @@ impl SimParams {
             integrator: scene.time.integrator,
             walls,
             dynamic_walls,
+            mdbc: scene.tank.as_ref().filter(|_| dynamic_walls && scene.boundary.mdbc).map(|t| (Vec2::from(t.min), Vec2::from(t.max))),
+            diffusion_kind: scene.density.diffusion_kind,
             max_density_error: scene.time.max_density_error,
             region_min,
             region_max,

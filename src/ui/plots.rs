@@ -16,7 +16,7 @@ use egui::Color32;
 #[derive(Debug, Clone, Default)]
 pub struct ProbeHistory {
     pub case: Case,
-    pub names: Vec<&'static str>,
+    pub names: Vec<String>,
     pub rows: Vec<Vec<f64>>,
 }
 
@@ -27,7 +27,7 @@ const REF_COLOR: Color32 = Color32::from_rgb(230, 230, 230);
 const WARN_COLOR: Color32 = Color32::from_rgb(220, 90, 90);
 
 impl ProbeHistory {
-    pub fn new(case: Case, names: Vec<&'static str>) -> Self {
+    pub fn new(case: Case, names: Vec<String>) -> Self {
         Self { case, names, rows: Vec::new() }
     }
 
@@ -198,7 +198,7 @@ mod tests {
 
     #[test]
     fn history_keeps_time_order_after_a_restore() {
-        let mut h = ProbeHistory::new(Case::Hydrostatic, vec!["band_pressure", "band_pressure_ref"]);
+        let mut h = ProbeHistory::new(Case::Hydrostatic, vec!["band_pressure".into(), "band_pressure_ref".into()]);
         for i in 0..5 {
             h.push(i as f64, &[100.0 + i as f64, 100.0]);
         }
@@ -211,7 +211,7 @@ mod tests {
 
     #[test]
     fn dam_front_rms_compares_the_covered_points() {
-        let mut h = ProbeHistory::new(Case::DamBreak, vec!["T", "front_over_width"]);
+        let mut h = ProbeHistory::new(Case::DamBreak, vec!["T".into(), "front_over_width".into()]);
         assert!(h.dam_front_rms().is_none());
         // The experiment plus 0.1 from T = 0.832 to 1.219: its first two points covered.
         for t in [0.832, 1.0, 1.219] {

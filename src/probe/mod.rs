@@ -1,10 +1,16 @@
 //! Probes (what a run measures at each output time) and errors against the scene's
 //! reference. Shared by every backend: probes read plain particle arrays.
+//! `point`: the point probes (`[[probes.point]]`); `noise`: the pressure-noise measure.
 
-use crate::scene::reference::{interpolate, DropExact, MARTIN_MOYCE_N2_2};
+pub mod noise;
+pub mod point;
+
+use crate::scene::reference::{interpolate, point_reference, DropExact, MARTIN_MOYCE_N2_2};
 use crate::scene::{Case, FluidBlock, Initial, Scene};
 use crate::sim::eos::Eos;
+use crate::sim::kernel::KernelKind;
 use crate::sim::SimParams;
+use point::PointProbes;
 use glam::Vec2;
 use std::collections::BTreeMap;
 
@@ -19,6 +25,24 @@ pub struct ParticleView<'a> {
     pub rho: &'a [f32],
     /// kg/m
     pub mass: &'a [f32],
+}
+
+/// A read-only view of the dynamic wall particles (at rest).
+#[derive(Clone, Copy)]
+pub struct WallView<'a> {
+    /// m
+    pub pos: &'a [Vec2],
+    /// kg/m^2
+    pub rho: &'a [f32],
+    /// kg/m
+    pub mass: &'a [f32],
+}
+
+impl<'a> WallView<'a> {
+    /// The dynamic wall particles of a CPU solver (None with Lennard-Jones walls or none).
+    pub fn of(solver: &'a crate::sim::Solver) -> Option<Self> {
+        solver.dynamic_walls.as_ref().map(|w| WallView { pos: &w.pos, rho: &w.rho, mass: &w.mass })
+    }
 }
 
 /// What a reduction over the fluid needs: the bounds and selections of the probes.
@@ -112,6 +136,15 @@ impl ProbeSums {
     }
 }
 
+/// The parts of a probe row a backend measures apart from [`ProbeSums`].
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RowExtras {
+    /// rms pressure noise, Pa (`noise`).
+    pub pressure_noise: f64,
+    /// Each point probe's value, in the scene's order.
+    pub points: Vec<f64>,
+}
+
 /// What the probes of a scene need to know about it.
 #[derive(Debug, Clone)]
 pub struct Probes {
@@ -125,6 +158,15 @@ pub struct Probes {
     hydrostatic: Option<(f64, f64, [f64; 2], f64)>,
     /// Dam break: left wall x, floor y, column width, |g|.
     dam: Option<(f64, f64, f64, f64)>,
+    pub points: PointProbes,
+    kernel: KernelKind,
+    /// m
+    h: f32,
+    /// The pressure scale rho0 |g| H (H: the first fluid block's height), Pa; 0 without
+    /// gravity. Point-probe references and the noise measure are made relative to it.
+    pressure_scale: f64,
+    /// sqrt(H / |g|), s: the time scale of the point-probe references (0 without gravity).
+    time_scale: f64,
 }
 
 impl Probes {
@@ -139,7 +181,20 @@ impl Probes {
             drop: None,
             hydrostatic: None,
             dam: None,
+            points: PointProbes { probes: scene.probes.point.clone(), eos: params.eos, kernel: params.kernel, h: params.h },
+            kernel: params.kernel,
+            h: params.h,
+            pressure_scale: 0.0,
+            time_scale: 0.0,
         };
+        let height = scene.fluid.first().map_or(0.0, |b| {
+            let (lo, hi) = b.bounds();
+            (hi[1] - lo[1]) as f64
+        });
+        if g > 0.0 && height > 0.0 {
+            probes.pressure_scale = params.eos.rest_density as f64 * g * height;
+            probes.time_scale = (height / g).sqrt();
+        }
         match (scene.case, scene.fluid.first(), &scene.tank) {
             (Case::Drop, Some(FluidBlock::Circle { centre, radius, initial: Initial::EllipticDrop { a0 } }), _) => {
                 let exact = DropExact { radius: *radius as f64, a0: *a0 as f64, rest_density: scene.rest_density as f64 };
@@ -158,9 +213,16 @@ impl Probes {
         probes
     }
 
-    /// Column names, in order (after `t`).
-    pub fn names(&self) -> Vec<&'static str> {
-        let mut n = vec!["kinetic_energy", "max_speed", "max_density_error", "escaped"];
+    /// Column names, in order (after `t`): the common probes, the case's, then the
+    /// point probes by their names.
+    pub fn names(&self) -> Vec<String> {
+        let mut n: Vec<String> = self.builtin_names().into_iter().map(String::from).collect();
+        n.extend(self.points.probes.iter().map(|p| p.name.clone()));
+        n
+    }
+
+    fn builtin_names(&self) -> Vec<&'static str> {
+        let mut n = vec!["kinetic_energy", "max_speed", "max_density_error", "escaped", "pressure_noise"];
         match self.case {
             Case::Drop => {
                 n.extend(["semi_major", "semi_minor", "centre_pressure", "semi_major_exact", "semi_minor_exact", "centre_pressure_exact"])
@@ -227,20 +289,29 @@ impl Probes {
         (sum, count)
     }
 
-    /// Measures every probe at time `t_secs`; values in the order of [`Probes::names`].
-    /// Units: J/m, m/s, 1, count, then m, m, Pa (drop); Pa (hydrostatic); m, m, 1, 1 (dam).
-    pub fn measure(&self, t_secs: f64, view: ParticleView) -> Vec<f64> {
-        let sums = self.sums(view);
-        let centre = self.drop_ellipse(&sums).map_or((0.0, 0.0), |e| self.centre_sums(view, e));
-        self.finish(t_secs, &sums, centre)
+    /// The pressure noise of the state (`noise::pressure_noise`), Pa.
+    pub fn noise(&self, view: ParticleView) -> f64 {
+        noise::pressure_noise(view, &self.eos, self.kernel, self.h, self.region_min, self.region_max)
     }
 
-    /// The probe row from a backend's sums and (for the drop) centre-pressure sums.
+    /// Measures every probe at time `t_secs`; values in the order of [`Probes::names`].
+    /// Units: J/m, m/s, 1, count, Pa, then m, m, Pa (drop); Pa (hydrostatic); m, m, 1,
+    /// 1 (dam); then each point probe in its quantity's unit.
+    /// `walls`: the dynamic wall particles, which the point probes read with the fluid.
+    pub fn measure(&self, t_secs: f64, view: ParticleView, walls: Option<WallView>) -> Vec<f64> {
+        let sums = self.sums(view);
+        let centre = self.drop_ellipse(&sums).map_or((0.0, 0.0), |e| self.centre_sums(view, e));
+        let extra = RowExtras { pressure_noise: self.noise(view), points: self.points.measure(view, walls) };
+        self.finish(t_secs, &sums, centre, &extra)
+    }
+
+    /// The probe row from a backend's sums, (for the drop) centre-pressure sums and the
+    /// values measured apart (noise, point probes).
     /// Centre pressure: the mean of P / (1 - x^2/a^2 - y^2/b^2) over particles within
     /// 0.2 of the centre in the ellipse's normalised radius; the exact field is
     /// p_c (1 - x^2/a^2 - y^2/b^2), so this is unbiased where a plain mean would read low.
-    pub fn finish(&self, t_secs: f64, s: &ProbeSums, centre: (f64, f64)) -> Vec<f64> {
-        let mut out = vec![s.kinetic, s.max_speed2.sqrt(), s.max_density_error, s.escaped];
+    pub fn finish(&self, t_secs: f64, s: &ProbeSums, centre: (f64, f64), extra: &RowExtras) -> Vec<f64> {
+        let mut out = vec![s.kinetic, s.max_speed2.sqrt(), s.max_density_error, s.escaped, extra.pressure_noise];
         if let (Some((exact, _)), Some([_, _, a, b])) = (&self.drop, self.drop_ellipse(s)) {
             let pc = if centre.1 > 0.0 { centre.0 / centre.1 } else { 0.0 };
             let e = exact.at(t_secs);
@@ -261,6 +332,8 @@ impl Probes {
             let big_t = t_secs * (2.0 * g / width).sqrt();
             out.extend([front, column, big_t, front / width]);
         }
+        assert_eq!(extra.points.len(), self.points.probes.len(), "one value per point probe");
+        out.extend(&extra.points);
         // Never write NaN: an empty selection reads as 0 (the escape and finiteness
         // probes say what happened).
         out.iter_mut().for_each(|v| {
@@ -329,6 +402,63 @@ impl Probes {
             }
             Case::Custom => {}
         }
+        let noise = series("pressure_noise");
+        let mean_noise = noise.iter().sum::<f64>() / noise.len() as f64;
+        e.insert("pressure_noise_mean".into(), mean_noise);
+        if self.pressure_scale > 0.0 {
+            // In units of rho0 |g| H: the scale of the dam break's and the column's pressure.
+            e.insert("pressure_noise_rel".into(), mean_noise / self.pressure_scale);
+        }
+        let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();
+        for probe in &self.points.probes {
+            if let Some(reference) = probe.reference {
+                self.point_errors(&probe.name, point_reference(reference), &times, &series(&probe.name), &mut e);
+            }
+        }
         e
+    }
+
+    /// A point probe's errors against its measured curve (pairs (t sqrt(g/H),
+    /// p / (rho0 g H))): `NAME_plateau` (the mean over `PLATEAU_WINDOW`, in rho0 g H)
+    /// and its `_rel_err`, `NAME_onset` (the first t sqrt(g/H) reaching `ONSET_LEVEL`)
+    /// and its `_rel_err`, and `NAME_rms_err`, the rms difference over the rows the
+    /// curve covers (in rho0 g H).
+    fn point_errors(&self, name: &str, curve: &[(f64, f64)], times: &[f64], values: &[f64], e: &mut BTreeMap<String, f64>) {
+        use crate::scene::reference::{first_crossing, mean_over, ONSET_LEVEL, PLATEAU_WINDOW};
+        if self.pressure_scale <= 0.0 || self.time_scale <= 0.0 {
+            return;
+        }
+        let sim: Vec<(f64, f64)> = times.iter().zip(values).map(|(t, p)| (t / self.time_scale, p / self.pressure_scale)).collect();
+        let (a, b) = PLATEAU_WINDOW;
+        let window: Vec<f64> = sim.iter().filter(|(t, _)| *t >= a && *t <= b).map(|(_, p)| *p).collect();
+        if let (false, Some(reference)) = (window.is_empty(), mean_over(curve, a, b)) {
+            let plateau = window.iter().sum::<f64>() / window.len() as f64;
+            e.insert(format!("{name}_plateau"), plateau);
+            e.insert(format!("{name}_plateau_rel_err"), ((plateau - reference) / reference).abs());
+        }
+        if let (Some(onset), Some(reference)) = (first_crossing(&sim, ONSET_LEVEL), first_crossing(curve, ONSET_LEVEL)) {
+            e.insert(format!("{name}_onset"), onset);
+            e.insert(format!("{name}_onset_rel_err"), ((onset - reference) / reference).abs());
+        }
+        let diffs: Vec<f64> = sim.iter().filter_map(|&(t, p)| interpolate(curve, t).map(|r| p - r)).collect();
+        if !diffs.is_empty() {
+            e.insert(format!("{name}_rms_err"), (diffs.iter().map(|d| d * d).sum::<f64>() / diffs.len() as f64).sqrt());
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_builtin_column_is_reserved_from_point_probe_names() {
+        for (name, _) in crate::scene::BUILTIN_SCENES {
+            let scene = crate::scene::load(name, &[]).unwrap();
+            let probes = Probes::new(&scene, &SimParams::from_scene(&scene).unwrap());
+            for column in probes.builtin_names() {
+                assert!(crate::scene::RESERVED_COLUMNS.contains(&column), "{name}: `{column}` is not in RESERVED_COLUMNS");
+            }
+        }
     }
 }

@@ -1,0 +1,133 @@
+//! The pressure-noise measure: how far each particle's pressure stands from what its
+//! neighbours say the pressure there is.
+//!
+//! For each fluid particle a, the linear moving-least-squares fit of its neighbours'
+//! pressures (b != a, within the support, weights V_b W_ab: the point-probe fit of
+//! `probe::point`) gives the smooth field's value at x_a; the noise is the rms over the
+//! particles of P_a minus that value, Pa. A linear field (hydrostatic pressure, even at
+//! the free surface and the walls, where the support is cut) reads 0, so what remains
+//! is the particle-to-particle scatter (the checkerboard of WCSPH), not the field's own
+//! gradient. Particles with no neighbour (spray) take no part. The colours in the app
+//! stay each particle's own pressure: this only measures the scatter.
+//!
+//! It is a neighbour loop of its own over a grid of cells of one support, built per
+//! probe row, so it costs about one density pass per row (nothing per step).
+
+use crate::sim::mls::MlsSums;
+use super::ParticleView;
+use crate::sim::eos::Eos;
+use crate::sim::kernel::{Kernel, KernelKind};
+use crate::with_kernel;
+use glam::Vec2;
+use rayon::prelude::*;
+
+/// The rms pressure noise of the particles in `view` inside [lo, hi], Pa.
+pub fn pressure_noise(view: ParticleView, eos: &Eos, kernel: KernelKind, h: f32, lo: Vec2, hi: Vec2) -> f64 {
+    let support = kernel.support_over_h() * h;
+    let inside = |p: Vec2| p.x >= lo.x && p.y >= lo.y && p.x <= hi.x && p.y <= hi.y;
+    let nx = (((hi.x - lo.x) / support).ceil() as usize).max(1);
+    let ny = (((hi.y - lo.y) / support).ceil() as usize).max(1);
+    let cell_of = |p: Vec2| -> (usize, usize) {
+        let cx = (((p.x - lo.x) / support) as usize).min(nx - 1);
+        let cy = (((p.y - lo.y) / support) as usize).min(ny - 1);
+        (cx, cy)
+    };
+    // Counting sort of the particles inside the region by cell.
+    let mut start = vec![0u32; nx * ny + 1];
+    for &p in view.pos {
+        if inside(p) {
+            let (cx, cy) = cell_of(p);
+            start[cy * nx + cx + 1] += 1;
+        }
+    }
+    for c in 0..nx * ny {
+        start[c + 1] += start[c];
+    }
+    let mut cursor = start.clone();
+    let mut order = vec![0u32; start[nx * ny] as usize];
+    for (i, &p) in view.pos.iter().enumerate() {
+        if inside(p) {
+            let (cx, cy) = cell_of(p);
+            let c = cy * nx + cx;
+            order[cursor[c] as usize] = i as u32;
+            cursor[c] += 1;
+        }
+    }
+    let pressure: Vec<f64> = view.rho.iter().map(|&r| eos.pressure(r) as f64).collect();
+    let support2 = support * support;
+    let inv_h = 1.0 / h as f64;
+    let (sum2, count) = with_kernel!(kernel, h, |k| {
+        order
+            .par_iter()
+            .with_min_len(256)
+            .map(|&a| {
+                let a = a as usize;
+                let pa = view.pos[a];
+                let (cx, cy) = cell_of(pa);
+                let mut s = MlsSums::default();
+                for y in cy.saturating_sub(1)..(cy + 2).min(ny) {
+                    let (c0, c1) = (y * nx + cx.saturating_sub(1), y * nx + (cx + 1).min(nx - 1));
+                    for &b in &order[start[c0] as usize..start[c1 + 1] as usize] {
+                        let b = b as usize;
+                        let d = view.pos[b] - pa;
+                        let r2 = d.length_squared();
+                        if b == a || r2 >= support2 {
+                            continue;
+                        }
+                        let w = (view.mass[b] / view.rho[b] * k.w(r2.sqrt())) as f64;
+                        s.add([d.x as f64 * inv_h, d.y as f64 * inv_h], w, pressure[b]);
+                    }
+                }
+                if s.count < 1.0 {
+                    (0.0, 0.0)
+                } else {
+                    ((pressure[a] - s.value()).powi(2), 1.0)
+                }
+            })
+            .reduce(|| (0.0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1))
+    });
+    if count > 0.0 {
+        (sum2 / count).sqrt()
+    } else {
+        0.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::eos::EosKind;
+
+    fn column(dx: f32, noise: f32) -> (Vec<Vec2>, Vec<Vec2>, Vec<f32>, Vec<f32>, Eos) {
+        let eos = Eos { kind: EosKind::Linear, rest_density: 1000.0, c0: 30.0, gamma: 7.0 };
+        let (mut pos, mut rho) = (Vec::new(), Vec::new());
+        for j in 0..50 {
+            for i in 0..40 {
+                let p = Vec2::new((i as f32 + 0.5) * dx, (j as f32 + 0.5) * dx);
+                // Hydrostatic: P = rho0 g (1 - y) with the linear EOS; plus a checkerboard.
+                let sign = if (i + j) % 2 == 0 { 1.0 } else { -1.0 };
+                let p_hydro = 1000.0 * 9.81 * (50.0 * dx - p.y) + sign * noise;
+                rho.push(1000.0 + p_hydro / (30.0 * 30.0));
+                pos.push(p);
+            }
+        }
+        let n = pos.len();
+        (pos, vec![Vec2::ZERO; n], rho, vec![1000.0 * dx * dx; n], eos)
+    }
+
+    #[test]
+    fn a_hydrostatic_field_has_no_noise_and_a_checkerboard_does() {
+        let dx = 0.02;
+        let (lo, hi) = (Vec2::ZERO, Vec2::new(0.8, 1.0));
+        let (pos, vel, rho, mass, eos) = column(dx, 0.0);
+        let view = ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass };
+        let quiet = pressure_noise(view, &eos, KernelKind::WendlandC2, 1.3 * dx, lo, hi);
+        // f32 densities carry the pressure to about 1e-7 x 1000 x 900 Pa.
+        assert!(quiet < 0.5, "a linear field reads {quiet} Pa of noise");
+        let (pos, vel, rho, mass, eos) = column(dx, 100.0);
+        let view = ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass };
+        let loud = pressure_noise(view, &eos, KernelKind::WendlandC2, 1.3 * dx, lo, hi);
+        // +-100 Pa against a neighbourhood mean of nearly the opposite sign.
+        assert!(loud > 100.0 && loud < 250.0, "a +-100 Pa checkerboard reads {loud} Pa");
+    }
+}
