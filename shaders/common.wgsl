@@ -24,6 +24,7 @@ const DENSITY_SUMMATION: u32 = 1u;
 const FLAG_GRAVITY: u32 = 1u;
 const FLAG_LJ_WALLS: u32 = 2u;
 const FLAG_DYNAMIC_WALLS: u32 = 4u;
+const FLAG_MDBC: u32 = 8u;          // dynamic walls take their density from ghost nodes (mDBC)
 
 // exp(-9) in f32, the Gaussian's truncation (seed eq 17); the CPU computes
 // (-9.0f32).exp(), which rounds to this value.
@@ -78,8 +79,9 @@ struct SimParams {
     // (compression only, max(rho / rho0 - 1, 0), in summation mode).
     max_density_error: f32,
     _pad_guard0: u32,
-    _pad_guard1: u32,
-    _pad_guard2: u32,
+    // Fourtakas et al. (2019) density diffusion: rho0 g / c0^2 (kg/m^3), so a pair's
+    // hydrostatic density difference is dot(ddt_hydro, r_ab); zero: Molteni-Colagrossi.
+    ddt_hydro: vec2<f32>,
 }
 
 // Kept in sync with `src/gpu/prefix_sum.rs` (`ScanParams`).

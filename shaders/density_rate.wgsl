@@ -6,7 +6,9 @@
 // self included, as the CPU's lists hold them. By `params.density_mode`:
 // - continuity (eq 25): drho_a = sum_b m_b v_ab . grad_a W_ab
 //   + delta h c0 sum_b psi_ab . grad_a W_ab m_b / rho_b (delta-SPH, when delta > 0),
-//   psi_ab = 2 (rho_a - rho_b) r_ab / (|r_ab|^2 + eta^2); rho_out is not written;
+//   psi_ab = 2 (rho_a - rho_b - rho_ab^H) r_ab / (|r_ab|^2 + eta^2), rho_ab^H =
+//   ddt_hydro . r_ab the hydrostatic part of Fourtakas et al. (2019), zero for
+//   Molteni & Colagrossi (2009); rho_out is not written;
 // - summation (eq 8): rho_out_a = sum_b m_b W_ab, drho_a = 0.
 // `density_rate_walls` adds the dynamic wall particles' part of the same sum (they are
 // at rest and take no part in the diffusion term), found in their own cell starts on
@@ -64,7 +66,10 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
                 sum += m_b * (v_ab.x * grad.x + v_ab.y * grad.y);
                 if diffusion > 0.0 {
                     let rho_b = rho[b];
-                    let psi_dot_grad = 2.0 * (rho_a - rho_b) * (r_ab.x * grad.x + r_ab.y * grad.y) / (r2 + params.eta2);
+                    // Fourtakas et al. (2019) eq 14: the dynamic part rho_ab - rho_ab^H
+                    // (ddt_hydro = 0: Molteni-Colagrossi).
+                    let rho_ab = (rho_a - rho_b) - (params.ddt_hydro.x * r_ab.x + params.ddt_hydro.y * r_ab.y);
+                    let psi_dot_grad = 2.0 * rho_ab * (r_ab.x * grad.x + r_ab.y * grad.y) / (r2 + params.eta2);
                     diff += psi_dot_grad * m_b / rho_b;
                 }
             }

@@ -22,6 +22,12 @@
 //   `wall_leapfrog_kick`: the second, or, for a step not taken (dt = 0: past the
 //   target or after a failure), drho_w restored from `wall_drho_prev`, so the stored
 //   derivative stays the state's (`DynamicWalls::kick_density`).
+// - `wall_mdbc` (mDBC, English et al. 2022, eq 10-13; `DynamicWalls::mdbc_density`):
+//   rho_w from the fluid at the wall's ghost node r_g (its mirror into the tank, in
+//   `ghosts`): the linear moving-least-squares fit of rho_b - rho0 about r_g over the
+//   fluid within the support (weights V_b W, offsets in units of half the support),
+//   extrapolated to r_w; the Shepard sum where the fit is singular; rho0 with no fluid;
+//   then its EOS terms. It replaces eq 25 for the walls (drho_w stays 0).
 // The walls' part of the fluid's density and forces: `density_rate_walls` in
 // density_rate.wgsl and `forces_dynamic` in forces.wgsl. Same f32 expressions as the CPU.
 
@@ -38,6 +44,9 @@
 @group(0) @binding(7) var<storage, read_write> wall_props: array<vec4<f32>>;
 @group(0) @binding(8) var<storage, read> step: Step;                       // step.dt, s
 @group(0) @binding(9) var<storage, read_write> wall_drho_prev: array<f32>; // kg/(m^2 s)
+// `wall_mdbc` only: the fluid's density as the passes see it, and each wall's ghost node.
+@group(0) @binding(10) var<storage, read> fluid_rho: array<f32>;          // kg/m^2
+@group(0) @binding(11) var<storage, read> ghosts: array<vec2<f32>>;       // m
 
 // (rho, P/rho^2, m, c) of a wall particle of density r (kg/m^2) and mass m (kg/m).
 fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
@@ -209,4 +218,76 @@ fn wall_leapfrog_kick(
     } else {
         wall_drho[w] = wall_drho_prev[w];
     }
+}
+
+// `MlsSums::fit` in src/sim/mls.rs (SINGULAR_FIT there): the fit's value at the
+// ghost node and its gradient per unit offset, or the Shepard value with no gradient.
+const SINGULAR_FIT: f32 = 1e-4;
+
+@compute @workgroup_size(WG_SIZE)
+fn wall_mdbc(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let w = linear_index(wid, nwg, lid);
+    if w >= arrayLength(&walls) {
+        return;
+    }
+    let g = ghosts[w];
+    let support2 = params.support * params.support;
+    let unit = 0.5 * params.support;
+    let bx = scan_box(cell_index(g, params), params);
+    // sums of w, w d, w d d^T, w f, w f d (d in units of `unit`), and the count.
+    var a = 0.0;
+    var b = 0.0;
+    var c = 0.0;
+    var dd = 0.0;
+    var e = 0.0;
+    var gg = 0.0;
+    var f = 0.0;
+    var fx = 0.0;
+    var fy = 0.0;
+    var count = 0u;
+    for (var y = bx.z; y <= bx.w; y++) {
+        let row = y * params.grid_dims.x;
+        let end = cell_start[row + bx.y + 1u];
+        for (var i = cell_start[row + bx.x]; i < end; i++) {
+            let d = pos_vel[i].xy - g;
+            let r2 = d.x * d.x + d.y * d.y;
+            if r2 < support2 {
+                let rho_i = fluid_rho[i];
+                let vw = mass[i] / rho_i * kernel_w(sqrt(r2), params);
+                let q = d / unit;
+                let fi = rho_i - params.rest_density;
+                a += vw;
+                b += vw * q.x;
+                c += vw * q.y;
+                dd += vw * q.x * q.x;
+                e += vw * q.x * q.y;
+                gg += vw * q.y * q.y;
+                f += vw * fi;
+                fx += vw * fi * q.x;
+                fy += vw * fi * q.y;
+                count += 1u;
+            }
+        }
+    }
+    var r = params.rest_density;
+    if count >= 1u && a > 0.0 {
+        var f0 = f / a;
+        var grad = vec2<f32>(0.0, 0.0);
+        let det = a * (dd * gg - e * e) - b * (b * gg - e * c) + c * (b * e - dd * c);
+        if count >= 3u && det / (a * a * a) > SINGULAR_FIT {
+            f0 = (f * (dd * gg - e * e) - b * (fx * gg - e * fy) + c * (fx * e - dd * fy)) / det;
+            grad = vec2<f32>(
+                (a * (fx * gg - e * fy) - f * (b * gg - e * c) + c * (b * fy - fx * c)) / det,
+                (a * (dd * fy - fx * e) - b * (b * fy - fx * c) + f * (b * e - dd * c)) / det,
+            );
+        }
+        let off = (walls[w].pos - g) / unit;
+        r = params.rest_density + f0 + grad.x * off.x + grad.y * off.y;
+    }
+    walls[w].rho = r;
+    wall_props[w] = wall_props_of(r, walls[w].mass);
 }

@@ -39,6 +39,11 @@ use sphlab::sim::{Eval, Solver};
 
 /// Relative to the field's largest magnitude (see the module docs).
 const REL_TOL: f32 = 1e-4;
+/// mDBC's density fit (3x3 Cramer solve of kernel moments) is f32 on the GPU and f64 on
+/// the CPU: its cancellation costs about two digits more than a plain sum.
+const MDBC_TOL: f32 = 1e-3;
+/// The fluid's acceleration beside mDBC walls (see its comparison).
+const MDBC_FORCE_TOL: f32 = 1.5e-3;
 /// The per-particle passes, relative to the field's largest magnitude: a few f32 ulps.
 const POINTWISE_TOL: f32 = 1e-6;
 
@@ -53,6 +58,8 @@ struct Input {
     drho: Vec<f32>,
     /// The dynamic walls: particles, their drho and cell starts.
     walls: Option<(Vec<GpuWallParticle>, Vec<f32>, Vec<u32>)>,
+    /// mDBC: the walls' ghost nodes.
+    ghosts: Option<Vec<[f32; 2]>>,
 }
 
 impl Input {
@@ -70,6 +77,7 @@ impl Input {
             acc: f.acc.clone(),
             drho: f.drho.clone(),
             walls,
+            ghosts: solver.dynamic_walls.as_ref().filter(|w| w.is_mdbc()).map(|w| v2(&w.ghost)),
         }
     }
 }
@@ -177,6 +185,8 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
     let predicted = matches!(eval, Eval::Predict(_)) && !summation;
     let rho_seen = if predicted { &rho_pred } else { &rho_s };
     let rho_forces = if summation { &rho_out } else { rho_seen };
+    let ghosts = input.ghosts.as_ref().map(|g| GpuVec::from_slice(ctx, "walls.ghosts", g).unwrap());
+    let mdbc = ghosts.is_some();
 
     let density = GpuDensityRate::new(ctx).expect("density pipeline");
     let forces = GpuForces::new(ctx).expect("force pipelines");
@@ -198,6 +208,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
                 mass: &mass,
                 cell_start: &cell_start,
                 step: &step,
+                mdbc: ghosts.as_ref().map(|g| (rho_seen, g)),
             },
         )
     });
@@ -280,7 +291,9 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
             walls_pass.record(encoder, g, which);
         }
     };
-    if summation {
+    if mdbc {
+        walls(&mut encoder, WallPass::Mdbc);
+    } else if summation {
         walls(&mut encoder, WallPass::Summation);
     } else {
         match eval {
@@ -293,7 +306,9 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
     density.record(&mut encoder, &dgroup);
     if let (Eval::AdvanceDensity(_), false) = (eval, summation) {
         integrate.record(&mut encoder, &agroup);
-        walls(&mut encoder, WallPass::AdvanceEos);
+        if !mdbc {
+            walls(&mut encoder, WallPass::AdvanceEos);
+        }
     }
     forces.record(&mut encoder, &fgroup);
     // After sph.eos (inside forces.record), whose props it reads.
@@ -380,7 +395,14 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
 
     // The dynamic walls' density, then their EOS terms (`DynamicWalls::pack`).
     if let (Some(w), Some((g_rho, g_drho, g_props))) = (&solver.dynamic_walls, &gpu.walls) {
-        if summation {
+        if w.is_mdbc() {
+            // mDBC's fit in f32 on the GPU, f64 on the CPU: compare the density's
+            // departure from rho0, which sets the pressure.
+            let rho0 = solver.params.rest_density;
+            let dev = |r: &[f32]| r.iter().map(|x| x - rho0).collect::<Vec<f32>>();
+            assert!(w.rho.iter().any(|&r| (r - rho0).abs() > 1e-3 * rho0), "{what}: the mDBC wall densities are all rho0: a trivial state");
+            compare(what, "sph.wall_mdbc", "wall rho - rho0", &dev(&w.rho), &dev(g_rho), MDBC_TOL);
+        } else if summation {
             compare(what, "sph.wall_summation", "wall rho", &w.rho, g_rho, REL_TOL);
         } else {
             assert!(w.drho.iter().any(|&d| d != 0.0), "{what}: the CPU wall drho is all zero: a trivial state");
@@ -390,6 +412,7 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
             }
         }
         let eos_pass = match (summation, eval) {
+            _ if w.is_mdbc() => "sph.wall_mdbc",
             (true, _) => "sph.wall_summation",
             (false, Eval::Plain) => "sph.wall_eos",
             (false, Eval::Predict(_)) => "sph.wall_predict_eos",
@@ -397,10 +420,12 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
         };
         assert!(w.pack.iter().any(|d| d.p_over_rho2 > 0.0), "{what}: no wall particle has a pressure: a trivial state");
         let col = |c: usize| g_props.iter().map(|p| p[c]).collect::<Vec<f32>>();
-        compare(what, eos_pass, "wall rho seen", &w.pack.iter().map(|d| d.rho).collect::<Vec<_>>(), &col(0), REL_TOL);
-        compare(what, eos_pass, "wall P/rho^2", &w.pack.iter().map(|d| d.p_over_rho2).collect::<Vec<_>>(), &col(1), REL_TOL);
+        // mDBC's fit: near the free surface its few particles condition it poorly.
+        let tol = if w.is_mdbc() { MDBC_TOL } else { REL_TOL };
+        compare(what, eos_pass, "wall rho seen", &w.pack.iter().map(|d| d.rho).collect::<Vec<_>>(), &col(0), tol);
+        compare(what, eos_pass, "wall P/rho^2", &w.pack.iter().map(|d| d.p_over_rho2).collect::<Vec<_>>(), &col(1), tol);
         compare(what, eos_pass, "wall mass", &w.pack.iter().map(|d| d.mass).collect::<Vec<_>>(), &col(2), 0.0);
-        compare(what, eos_pass, "wall c", &w.pack.iter().map(|d| d.sound_speed).collect::<Vec<_>>(), &col(3), REL_TOL);
+        compare(what, eos_pass, "wall c", &w.pack.iter().map(|d| d.sound_speed).collect::<Vec<_>>(), &col(3), tol);
     }
 
     // The fluid's density: summation (eq 8) recomputed from mass and positions, or the
@@ -416,8 +441,21 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
             _ => compare(what, "sph.density_rate", "rho (unchanged)", &input.rho, &gpu.rho_state, 0.0),
         }
     }
-    compare(what, "sph.forces", "acc.x", &split(&f.acc, 0), &split_gpu(&gpu.acc, 0), REL_TOL);
-    compare(what, "sph.forces", "acc.y", &split(&f.acc, 1), &split_gpu(&gpu.acc, 1), REL_TOL);
+    if solver.dynamic_walls.as_ref().is_some_and(|w| w.is_mdbc()) {
+        // mDBC recomputes each wall density from scratch (an f64 fit on the CPU, f32 on
+        // the GPU), so some differ by an ulp of rho (6e-5 kg/m^2 at 1000), not by the
+        // ulp of a small rate x dt as eq 25 walls do. The stiff EOS turns that into
+        // 2e-5 to 5e-5 of a wall's pressure, and the fluid's acceleration by the floor
+        // is a near-cancellation of wall pressure terms a hundred times g: the observed
+        // difference is up to 6e-4 of max |acc| (x and y together, gravity's scale).
+        let both = |v: &[f32], w: &[f32]| v.iter().chain(w).copied().collect::<Vec<f32>>();
+        let cpu = both(&split(&f.acc, 0), &split(&f.acc, 1));
+        let gpu_acc = both(&split_gpu(&gpu.acc, 0), &split_gpu(&gpu.acc, 1));
+        compare(what, "sph.forces", "acc (x then y)", &cpu, &gpu_acc, MDBC_FORCE_TOL);
+    } else {
+        compare(what, "sph.forces", "acc.x", &split(&f.acc, 0), &split_gpu(&gpu.acc, 0), REL_TOL);
+        compare(what, "sph.forces", "acc.y", &split(&f.acc, 1), &split_gpu(&gpu.acc, 1), REL_TOL);
+    }
     assert!(f.mu_max.iter().any(|&m| m > 0.0), "{what}: the CPU mu_max is all zero: a trivial state");
     compare(what, "sph.forces", "mu_max", &f.mu_max, &gpu.mu_max, REL_TOL);
     if solver.params.xsph_eps > 0.0 {
@@ -531,4 +569,31 @@ fn dam_break_leapfrog_predictor_matches_the_cpu() {
     let solver = solver_after("dam-break", &["time.integrator=leapfrog"], 300);
     let half = half_step(&solver);
     check_eval("dam-break leapfrog predictor", solver, Eval::Predict(half), "lj");
+}
+
+// The pressure treatments (docs/pressure.md): mDBC walls and the Fourtakas diffusion.
+
+#[test]
+fn hydrostatic_mdbc_walls_match_the_cpu() {
+    let sets = ["boundary.mdbc=true", "density.diffusion=0.1", "density.diffusion_kind=fourtakas"];
+    check("hydrostatic mDBC", solver_after("hydrostatic", &sets, 200), "dynamic");
+    let solver = solver_after("hydrostatic", &sets, 200);
+    let dt = 2.0 * half_step(&solver);
+    check_eval("hydrostatic mDBC advance", solver, Eval::AdvanceDensity(dt), "dynamic");
+}
+
+#[test]
+fn hydrostatic_mdbc_leapfrog_and_summation_match_the_cpu() {
+    let solver = solver_after("hydrostatic", &["boundary.mdbc=true", "time.integrator=leapfrog"], 200);
+    let half = half_step(&solver);
+    check_eval("hydrostatic mDBC leapfrog predictor", solver, Eval::Predict(half), "dynamic");
+    check("hydrostatic mDBC summation", solver_after("hydrostatic", &["boundary.mdbc=true", "density.mode=summation"], 200), "dynamic");
+}
+
+#[test]
+fn dam_break_fourtakas_diffusion_matches_the_cpu() {
+    // LJ walls and gravity: the hydrostatic part rho0 g . r_ab / c0^2 is non-zero.
+    let solver = solver_after("dam-break", &["density.diffusion=0.1", "density.diffusion_kind=fourtakas"], 300);
+    assert!(solver.params.ddt_hydro() != Vec2::ZERO);
+    check("dam-break Fourtakas", solver, "lj");
 }

@@ -204,8 +204,7 @@ fn sim_params_layout_matches_naga() {
         courant,
         max_density_error,
         _pad_guard0,
-        _pad_guard1,
-        _pad_guard2,
+        ddt_hydro,
     });
     assert_same_layout(&module, "SimParams", size_of::<GpuSimParams>(), &rust);
     // A uniform struct's size is a multiple of 16 (WGSL alignment of uniform structs).

@@ -27,6 +27,7 @@ pub const DYNAMIC_WALLS_WGSL: ShaderFile = ShaderFile {
         ("wall_advance_eos", [WORKGROUP_SIZE, 1, 1]),
         ("wall_half_kick", [WORKGROUP_SIZE, 1, 1]),
         ("wall_leapfrog_kick", [WORKGROUP_SIZE, 1, 1]),
+        ("wall_mdbc", [WORKGROUP_SIZE, 1, 1]),
     ],
 };
 
@@ -67,6 +68,8 @@ pub enum WallPass {
     /// "sph.wall_leapfrog_kick": the second half kick, or for a step not taken
     /// (dt = 0) drho_w restored from `drho_prev`.
     LeapfrogKick,
+    /// "sph.wall_mdbc": rho_w from the fluid at its ghost node (mDBC), then the EOS terms.
+    Mdbc,
 }
 
 /// The buffers of the wall passes: the walls' own, and the fluid's sorted state they read.
@@ -88,6 +91,9 @@ pub struct DynamicWallBindings<'a> {
     pub cell_start: &'a GpuVec<u32>,
     /// The step whose dt the advance, the predictor and the kicks use.
     pub step: &'a GpuVec<GpuStep>,
+    /// mDBC: the fluid's sorted density as the passes see it, and each wall particle's
+    /// ghost node (m); None for plain DBC.
+    pub mdbc: Option<(&'a GpuVec<f32>, &'a GpuVec<[f32; 2]>)>,
 }
 
 /// The wall passes bound for one set of buffers (a group per entry point: each has
@@ -104,6 +110,7 @@ pub struct DynamicWallGroup {
     advance_eos: wgpu::BindGroup,
     half_kick: wgpu::BindGroup,
     leapfrog_kick: wgpu::BindGroup,
+    mdbc: Option<wgpu::BindGroup>,
 }
 
 /// The wall pipelines, built once.
@@ -117,6 +124,7 @@ pub struct GpuDynamicWalls {
     advance_eos: wgpu::ComputePipeline,
     half_kick: wgpu::ComputePipeline,
     leapfrog_kick: wgpu::ComputePipeline,
+    mdbc: wgpu::ComputePipeline,
     max_workgroups_per_dim: u32,
 }
 
@@ -133,6 +141,7 @@ impl GpuDynamicWalls {
             advance_eos: p("sph.wall_advance_eos", "wall_advance_eos")?,
             half_kick: p("sph.wall_half_kick", "wall_half_kick")?,
             leapfrog_kick: p("sph.wall_leapfrog_kick", "wall_leapfrog_kick")?,
+            mdbc: p("sph.wall_mdbc", "wall_mdbc")?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
@@ -150,7 +159,11 @@ impl GpuDynamicWalls {
         assert_eq!(b.mass.len(), b.pos_vel.len(), "dynamic walls: `{}` and `{}` differ in length", b.mass.label(), b.pos_vel.label());
         assert_eq!(b.step.len(), 1, "dynamic walls: `{}` must hold one value", b.step.label());
         assert_eq!(b.wall_cell_start.len(), b.cell_start.len(), "dynamic walls: the walls' cell starts are not on the fluid's grid");
-        let all = [
+        if let Some((rho, ghosts)) = b.mdbc {
+            assert_eq!(rho.len(), b.pos_vel.len(), "dynamic walls: `{}` is not the fluid's density", rho.label());
+            assert_eq!(ghosts.len(), n, "dynamic walls: `{}` holds {} ghost nodes for {n} wall particles", ghosts.label(), ghosts.len());
+        }
+        let mut all = vec![
             (0, params.binding()),
             (1, b.pos_vel.binding()),
             (2, b.mass.binding()),
@@ -162,6 +175,10 @@ impl GpuDynamicWalls {
             (8, b.step.binding()),
             (9, b.drho_prev.binding()),
         ];
+        if let Some((rho, ghosts)) = b.mdbc {
+            all.push((10, rho.binding()));
+            all.push((11, ghosts.binding()));
+        }
         let group = |label: &str, pipeline: &wgpu::ComputePipeline, which: &[u32]| {
             let entries: Vec<_> = all
                 .iter()
@@ -184,6 +201,7 @@ impl GpuDynamicWalls {
             advance_eos: group("sph.wall_advance_eos", &self.advance_eos, &[0, 4, 6, 7, 8]),
             half_kick: group("sph.wall_half_kick", &self.half_kick, &[4, 6, 8]),
             leapfrog_kick: group("sph.wall_leapfrog_kick", &self.leapfrog_kick, &[4, 6, 8, 9]),
+            mdbc: b.mdbc.map(|_| group("sph.wall_mdbc", &self.mdbc, &[0, 1, 2, 3, 4, 7, 10, 11])),
         }
     }
 
@@ -209,6 +227,10 @@ impl GpuDynamicWalls {
             WallPass::AdvanceEos => self.dispatch(encoder, "sph.wall_advance_eos", &self.advance_eos, &group.advance_eos, n),
             WallPass::HalfKick => self.dispatch(encoder, "sph.wall_half_kick", &self.half_kick, &group.half_kick, n),
             WallPass::LeapfrogKick => self.dispatch(encoder, "sph.wall_leapfrog_kick", &self.leapfrog_kick, &group.leapfrog_kick, n),
+            WallPass::Mdbc => {
+                let g = group.mdbc.as_ref().expect("the walls were bound with mDBC's buffers (GpuSolver checks)");
+                self.dispatch(encoder, "sph.wall_mdbc", &self.mdbc, g, n)
+            }
         }
     }
 }

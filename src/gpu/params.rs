@@ -21,6 +21,7 @@ pub const DENSITY_SUMMATION: u32 = 1;
 pub const FLAG_GRAVITY: u32 = 1;
 pub const FLAG_LJ_WALLS: u32 = 2;
 pub const FLAG_DYNAMIC_WALLS: u32 = 4;
+pub const FLAG_MDBC: u32 = 8;
 
 /// Kept in sync with `SimParams` in `shaders/common.wgsl` (a uniform): same fields in
 /// the same order; `tests/shader_validation.rs` checks every offset against naga.
@@ -93,8 +94,8 @@ pub struct GpuSimParams {
     /// |e| (summation mode: max(e, 0)) must stay <= it (`time.max_density_error`)
     pub max_density_error: f32,
     pub _pad_guard0: u32,
-    pub _pad_guard1: u32,
-    pub _pad_guard2: u32,
+    /// Fourtakas et al. (2019): rho0 g / c0^2, kg/m^3 (`SimParams::ddt_hydro`).
+    pub ddt_hydro: [f32; 2],
 }
 
 const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 176);
@@ -157,6 +158,9 @@ impl GpuSimParams {
         if params.dynamic_walls {
             flags |= FLAG_DYNAMIC_WALLS;
         }
+        if params.mdbc.is_some() {
+            flags |= FLAG_MDBC;
+        }
         let walls = params.walls.unwrap_or(crate::sim::params::LennardJones { strength: 0.0, r0: 0.0, p1: 0.0, p2: 0.0 });
         Self {
             n_particles: n,
@@ -201,8 +205,7 @@ impl GpuSimParams {
             courant: params.courant,
             max_density_error: params.max_density_error,
             _pad_guard0: 0,
-            _pad_guard1: 0,
-            _pad_guard2: 0,
+            ddt_hydro: params.ddt_hydro().to_array(),
         }
     }
 }

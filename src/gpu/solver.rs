@@ -307,6 +307,14 @@ struct DynamicWalls {
     /// Bound to the density and force passes.
     props: GpuVec<[f32; 4]>,
     cell_start: GpuVec<u32>,
+    /// mDBC: each wall particle's ghost node (None: plain DBC, eq 25 for the walls).
+    mdbc: Option<GpuVec<[f32; 2]>>,
+}
+
+impl DynamicWalls {
+    fn is_mdbc(&self) -> bool {
+        self.mdbc.is_some()
+    }
 }
 
 #[derive(Debug)]
@@ -466,6 +474,12 @@ impl GpuSolver {
         };
         let cell_start = &bin_buffers.cell_start;
 
+        // The density the passes see: the sorted state's (advanced in place by the
+        // symplectic Euler step), the leapfrog's predicted one, or the summation's.
+        let rho_seen = match &lf_buffers {
+            Some((_, _, _, Some(rho_pred))) => rho_pred,
+            _ => &rho_s,
+        };
         // The dynamic walls: uploaded in the CPU's order (sorted by cell of its grid,
         // the same as this one), with their cell starts.
         let walls = match solver.dynamic_walls.as_ref().filter(|w| !w.is_empty()) {
@@ -478,6 +492,10 @@ impl GpuSolver {
                 let wall_drho = GpuVec::from_slice(ctx, "sph.walls.drho", &w.drho)?;
                 let wall_drho_prev = GpuVec::<f32>::zeroed(ctx, "sph.walls.drho_prev", w.len())?;
                 let wall_props = GpuVec::<[f32; 4]>::zeroed(ctx, "sph.walls.props", w.len())?;
+                let ghosts = match w.is_mdbc() {
+                    true => Some(GpuVec::from_slice(ctx, "sph.walls.ghosts", &v2(&w.ghost))?),
+                    false => None,
+                };
                 let passes = GpuDynamicWalls::new(ctx)?;
                 let group = passes.bind(
                     ctx,
@@ -492,9 +510,11 @@ impl GpuSolver {
                         mass: &mass_s,
                         cell_start,
                         step: &step_prev,
+                        mdbc: ghosts.as_ref().map(|g| (rho_seen, g)),
                     },
                 );
                 Some(DynamicWalls {
+                    mdbc: ghosts,
                     passes,
                     group,
                     n: w.len(),
@@ -508,12 +528,6 @@ impl GpuSolver {
             None => None,
         };
 
-        // The density the passes see: the sorted state's (advanced in place by the
-        // symplectic Euler step), the leapfrog's predicted one, or the summation's.
-        let rho_seen = match &lf_buffers {
-            Some((_, _, _, Some(rho_pred))) => rho_pred,
-            _ => &rho_s,
-        };
         let density_group = density.bind(
             ctx,
             &params,
@@ -802,7 +816,10 @@ impl GpuSolver {
         }
         // The walls' density first, from the fluid as the passes see it (their EOS
         // terms before their rate overwrites the drho the predictor reads).
-        if self.summation {
+        if self.walls.as_ref().is_some_and(DynamicWalls::is_mdbc) {
+            // mDBC: the walls' density from the fluid at their ghost nodes.
+            self.record_walls(encoder, WallPass::Mdbc);
+        } else if self.summation {
             self.record_walls(encoder, WallPass::Summation);
         } else {
             match kind {
@@ -817,7 +834,9 @@ impl GpuSolver {
             if let Some(g) = &self.advance_group {
                 self.integrate.record(encoder, g);
             }
-            self.record_walls(encoder, WallPass::AdvanceEos);
+            if !self.walls.as_ref().is_some_and(DynamicWalls::is_mdbc) {
+                self.record_walls(encoder, WallPass::AdvanceEos);
+            }
         }
         self.forces.record(encoder, &self.forces_group);
         self.xsph.record(encoder, &self.xsph_group);
@@ -863,7 +882,7 @@ impl GpuSolver {
     fn record_leapfrog(&self, encoder: &mut wgpu::CommandEncoder, lf: &Leapfrog) {
         // Half kick and drift with the stored derivatives.
         self.integrate.record(encoder, &lf.kick_drift);
-        if !self.summation {
+        if !self.summation && !self.walls.as_ref().is_some_and(DynamicWalls::is_mdbc) {
             self.record_walls(encoder, WallPass::HalfKick);
         }
         // The passes see v + dt/2 a and rho + dt/2 drho; the state holds the half step.
@@ -877,7 +896,7 @@ impl GpuSolver {
         }
         Self::copy(encoder, self.pos_s.buffer(), self.pos.buffer(), self.pos.size_bytes());
         Self::copy(encoder, self.mass_s.buffer(), self.mass.buffer(), self.mass.size_bytes());
-        if !self.summation {
+        if !self.summation && !self.walls.as_ref().is_some_and(DynamicWalls::is_mdbc) {
             self.record_walls(encoder, WallPass::LeapfrogKick);
         }
     }

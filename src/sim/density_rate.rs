@@ -23,6 +23,9 @@ pub struct DensityParams {
     pub summation: bool,
     /// delta h c0 (m^2/s), 0 to switch the delta-SPH term off.
     pub diffusion: f32,
+    /// Fourtakas et al. (2019): rho0 g / c0^2, so the diffused difference is
+    /// rho_a - rho_b - hydro . r_ab (`SimParams::ddt_hydro`); zero for Molteni-Colagrossi.
+    pub hydro: Vec2,
     /// eta^2 = 0.01 h^2, m^2.
     pub eta2: f32,
     /// Commit rho += dt drho before the forces see it (the symplectic Euler step).
@@ -32,16 +35,26 @@ pub struct DensityParams {
 
 /// d rho_a / dt = sum_b m_b v_ab . grad_a W_ab                              (eq 25)
 ///              + delta h c0 sum_b psi_ab . grad_a W_ab m_b / rho_b,       (delta-SPH)
-/// psi_ab = 2 (rho_a - rho_b) r_ab / (|r_ab|^2 + eta^2). Units kg/(m^2 s).
-/// `diffusion` is delta h c0 (m^2/s), 0 to switch the term off.
+/// psi_ab = 2 (rho_a - rho_b) r_ab / (|r_ab|^2 + eta^2) (Molteni & Colagrossi 2009), or
+/// with Fourtakas et al. (2019) psi_ab = 2 (rho_ab - rho_ab^H) r_ab / (|r_ab|^2 + eta^2),
+/// rho_ab^H = `hydro` . r_ab the hydrostatic part (zero `hydro`: Molteni). Units
+/// kg/(m^2 s). `diffusion` is delta h c0 (m^2/s), 0 to switch the term off.
 /// Four pairs at a time from the list ([`continuity_rate_x4`]), one at a time when
 /// the list overflowed ([`continuity_rate_scalar`]).
 #[inline(always)]
-fn continuity_rate<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourData], diffusion: f32, eta2: f32, neighbours: Neighbours) -> f32 {
+fn continuity_rate<K: Kernel>(
+    k: K,
+    pa: &NeighbourData,
+    pack: &[NeighbourData],
+    diffusion: f32,
+    eta2: f32,
+    hydro: Vec2,
+    neighbours: Neighbours,
+) -> f32 {
     if neighbours.is_list() {
-        continuity_rate_x4(k, pa, pack, diffusion, eta2, neighbours)
+        continuity_rate_x4(k, pa, pack, diffusion, eta2, hydro, neighbours)
     } else {
-        continuity_rate_scalar(k, pa, pack, diffusion, eta2, neighbours)
+        continuity_rate_scalar(k, pa, pack, diffusion, eta2, hydro, neighbours)
     }
 }
 
@@ -53,6 +66,7 @@ fn continuity_rate_scalar<K: Kernel>(
     pack: &[NeighbourData],
     diffusion: f32,
     eta2: f32,
+    hydro: Vec2,
     neighbours: Neighbours,
 ) -> f32 {
     let mut sum = 0.0f32;
@@ -64,7 +78,9 @@ fn continuity_rate_scalar<K: Kernel>(
         let grad = r_ab * k.grad_factor(r2.sqrt());
         sum += pb.mass * (pa.vel - pb.vel).dot(grad);
         if diffusion > 0.0 {
-            let psi_dot_grad = 2.0 * (pa.rho - pb.rho) * r_ab.dot(grad) / (r2 + eta2);
+            // Fourtakas et al. (2019) eq 14: the dynamic part rho_ab - rho_ab^H.
+            let rho_ab = (pa.rho - pb.rho) - hydro.dot(r_ab);
+            let psi_dot_grad = 2.0 * rho_ab * r_ab.dot(grad) / (r2 + eta2);
             diff += psi_dot_grad * pb.mass / pb.rho;
         }
     });
@@ -83,11 +99,13 @@ fn continuity_rate_x4<K: Kernel>(
     pack: &[NeighbourData],
     diffusion: f32,
     eta2: f32,
+    hydro: Vec2,
     neighbours: Neighbours,
 ) -> f32 {
     let (pax, pay) = (F4::splat(pa.pos.x), F4::splat(pa.pos.y));
     let (vax, vay) = (F4::splat(pa.vel.x), F4::splat(pa.vel.y));
     let (rho_a, eta2) = (F4::splat(pa.rho), F4::splat(eta2));
+    let (hx, hy) = (F4::splat(hydro.x), F4::splat(hydro.y));
     let mut sum = F4::zero();
     let mut diff = F4::zero();
     neighbours.for_each4(pack, |pb| {
@@ -101,7 +119,9 @@ fn continuity_rate_x4<K: Kernel>(
         sum = sum + pb.valid.keep(pb.mass * v_dot_grad);
         if diffusion > 0.0 {
             // psi_ab . grad_a W_ab m_b / rho_b (delta-SPH).
-            let psi_dot_grad = F4::splat(2.0) * (rho_a - pb.rho) * (rx * gx + ry * gy) / (r2 + eta2);
+            // Fourtakas et al. (2019) eq 14: the dynamic part rho_ab - rho_ab^H.
+            let rho_ab = (rho_a - pb.rho) - (hx * rx + hy * ry);
+            let psi_dot_grad = F4::splat(2.0) * rho_ab * (rx * gx + ry * gy) / (r2 + eta2);
             diff = diff + pb.valid.keep(psi_dot_grad * pb.mass / pb.rho);
         }
     });
@@ -186,7 +206,7 @@ pub fn density_pass<K: Kernel>(
                 *drho_a = 0.0;
                 s
             } else {
-                let rate = continuity_rate(k, pa, pack, dp.diffusion, dp.eta2, neighbours) + wall_terms.get(a).copied().unwrap_or(0.0);
+                let rate = continuity_rate(k, pa, pack, dp.diffusion, dp.eta2, dp.hydro, neighbours) + wall_terms.get(a).copied().unwrap_or(0.0);
                 *drho_a = rate;
                 match dp.advance_dt {
                     // rho^{n+1} = rho^n + dt drho^n before the forces see it: with the

@@ -273,6 +273,7 @@ impl Solver {
             summation: !continuity,
             // delta h c0 (Molteni & Colagrossi 2009)
             diffusion: p.density_diffusion * p.h * p.eos.c0,
+            hydro: p.ddt_hydro(),
             eta2: p.eta2,
             advance_dt: match mode {
                 Eval::AdvanceDensity(dt) if continuity => Some(dt),

@@ -127,6 +127,19 @@ impl SimParams {
         })
     }
 
+    /// Fourtakas et al. (2019) density diffusion: the hydrostatic density difference of
+    /// a pair is rho_ab^H = rho0 [(1 + rho0 g . r_ab / B)^(1/gamma) - 1] (their eq 15, for
+    /// Tait; DualSPHysics' DDT2), to first order rho0 g . r_ab / c0^2 for either EOS
+    /// (the next term is below 1e-3 of it at |r_ab| <= 2h under Mach 0.1). Returns the
+    /// vector rho0 g / c0^2 (kg/m^3 per m of r_ab, 2D) so that rho_ab^H = hydro . r_ab;
+    /// zero for the Molteni-Colagrossi term or without gravity.
+    pub fn ddt_hydro(&self) -> Vec2 {
+        match (self.diffusion_kind, self.gravity) {
+            (crate::scene::DiffusionKind::Fourtakas, Some(g)) => g * (self.eos.rest_density / (self.eos.c0 * self.eos.c0)),
+            _ => Vec2::ZERO,
+        }
+    }
+
     /// Kernel support kappa h, m: the neighbour radius and the grid cell size.
     pub fn support(&self) -> f32 {
         self.kernel.support_over_h() * self.h
