@@ -78,7 +78,7 @@ struct SimParams {
     // The blow-up guard (the CPU's `Solver::guard`): max |rho / rho0 - 1| allowed
     // (compression only, max(rho / rho0 - 1, 0), in summation mode).
     max_density_error: f32,
-    _pad_guard0: u32,
+    wall_viscosity_factor: f32,  // dynamic walls: factor on alpha, beta of fluid-wall pairs
     // Fourtakas et al. (2019) density diffusion: rho0 g / c0^2 (kg/m^3), so a pair's
     // hydrostatic density difference is dot(ddt_hydro, r_ab); zero: Molteni-Colagrossi.
     ddt_hydro: vec2<f32>,

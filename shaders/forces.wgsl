@@ -182,7 +182,10 @@ fn dynamic_wall_forces(a: u32, cell: u32) -> vec3<f32> {
             let mu = params.h * vr / (r2 + params.eta2);
             let c_bar = 0.5 * (qa.w + qw.w);
             let rho_bar = 0.5 * (qa.x + qw.x);
-            let pi_approach = (-params.alpha * c_bar * mu + params.beta * mu * mu) / rho_bar;
+            // DualSPHysics' ViscoBoundFactor: the walls' share of the viscosity.
+            let alpha = params.alpha * params.wall_viscosity_factor;
+            let beta = params.beta * params.wall_viscosity_factor;
+            let pi_approach = (-alpha * c_bar * mu + beta * mu * mu) / rho_bar;
             let pi = select(0.0, pi_approach, vr < 0.0);
             sum -= grad * (qw.z * (qa.y + qw.y + pi));
             mu_abs_max = max(mu_abs_max, abs(mu));

@@ -432,6 +432,7 @@ fn dynamic_wall_kicks_match_kick_density() {
                 mass: &mass,
                 cell_start: &cells,
                 step: &step,
+                mdbc: None,
             },
         );
         // First kick, then the second with the same drho (taken), or the restore.

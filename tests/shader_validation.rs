@@ -203,7 +203,7 @@ fn sim_params_layout_matches_naga() {
         flags,
         courant,
         max_density_error,
-        _pad_guard0,
+        wall_viscosity_factor,
         ddt_hydro,
     });
     assert_same_layout(&module, "SimParams", size_of::<GpuSimParams>(), &rust);

@@ -93,7 +93,8 @@ pub struct GpuSimParams {
     /// The blow-up guard's bound on the density error rho / rho0 - 1 (dimensionless):
     /// |e| (summation mode: max(e, 0)) must stay <= it (`time.max_density_error`)
     pub max_density_error: f32,
-    pub _pad_guard0: u32,
+    /// The factor on alpha and beta of fluid-wall pairs (dynamic walls).
+    pub wall_viscosity_factor: f32,
     /// Fourtakas et al. (2019): rho0 g / c0^2, kg/m^3 (`SimParams::ddt_hydro`).
     pub ddt_hydro: [f32; 2],
 }
@@ -204,7 +205,7 @@ impl GpuSimParams {
             flags,
             courant: params.courant,
             max_density_error: params.max_density_error,
-            _pad_guard0: 0,
+            wall_viscosity_factor: params.wall_viscosity_factor,
             ddt_hydro: params.ddt_hydro().to_array(),
         }
     }

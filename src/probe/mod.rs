@@ -136,11 +136,20 @@ impl ProbeSums {
     }
 }
 
+/// What a name of [`Probes::error_names`] is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ErrorKind {
+    /// An error against the reference: >= 0, smaller is better.
+    Error,
+    /// A measured value reported beside the errors (not an error: never plotted or fitted).
+    Value,
+}
+
 /// The parts of a probe row a backend measures apart from [`ProbeSums`].
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub struct RowExtras {
-    /// rms pressure noise, Pa (`noise`).
-    pub pressure_noise: f64,
+    /// The pressure noise and the lowest interior pressure, Pa (`noise`).
+    pub field: noise::PressureField,
     /// Each point probe's value, in the scene's order.
     pub points: Vec<f64>,
 }
@@ -222,7 +231,7 @@ impl Probes {
     }
 
     fn builtin_names(&self) -> Vec<&'static str> {
-        let mut n = vec!["kinetic_energy", "max_speed", "max_density_error", "escaped", "pressure_noise"];
+        let mut n = vec!["kinetic_energy", "max_speed", "max_density_error", "escaped", "pressure_noise", "min_interior_pressure"];
         match self.case {
             Case::Drop => {
                 n.extend(["semi_major", "semi_minor", "centre_pressure", "semi_major_exact", "semi_minor_exact", "centre_pressure_exact"])
@@ -289,19 +298,19 @@ impl Probes {
         (sum, count)
     }
 
-    /// The pressure noise of the state (`noise::pressure_noise`), Pa.
-    pub fn noise(&self, view: ParticleView) -> f64 {
-        noise::pressure_noise(view, &self.eos, self.kernel, self.h, self.region_min, self.region_max)
+    /// The pressure noise and lowest interior pressure of the state (`noise`), Pa.
+    pub fn noise(&self, view: ParticleView) -> noise::PressureField {
+        noise::pressure_field(view, &self.eos, self.kernel, self.h, self.region_min, self.region_max)
     }
 
     /// Measures every probe at time `t_secs`; values in the order of [`Probes::names`].
-    /// Units: J/m, m/s, 1, count, Pa, then m, m, Pa (drop); Pa (hydrostatic); m, m, 1,
+    /// Units: J/m, m/s, 1, count, Pa, Pa, then m, m, Pa (drop); Pa (hydrostatic); m, m, 1,
     /// 1 (dam); then each point probe in its quantity's unit.
     /// `walls`: the dynamic wall particles, which the point probes read with the fluid.
     pub fn measure(&self, t_secs: f64, view: ParticleView, walls: Option<WallView>) -> Vec<f64> {
         let sums = self.sums(view);
         let centre = self.drop_ellipse(&sums).map_or((0.0, 0.0), |e| self.centre_sums(view, e));
-        let extra = RowExtras { pressure_noise: self.noise(view), points: self.points.measure(view, walls) };
+        let extra = RowExtras { field: self.noise(view), points: self.points.measure(view, walls) };
         self.finish(t_secs, &sums, centre, &extra)
     }
 
@@ -311,7 +320,8 @@ impl Probes {
     /// 0.2 of the centre in the ellipse's normalised radius; the exact field is
     /// p_c (1 - x^2/a^2 - y^2/b^2), so this is unbiased where a plain mean would read low.
     pub fn finish(&self, t_secs: f64, s: &ProbeSums, centre: (f64, f64), extra: &RowExtras) -> Vec<f64> {
-        let mut out = vec![s.kinetic, s.max_speed2.sqrt(), s.max_density_error, s.escaped, extra.pressure_noise];
+        let mut out =
+            vec![s.kinetic, s.max_speed2.sqrt(), s.max_density_error, s.escaped, extra.field.noise, extra.field.min_interior];
         if let (Some((exact, _)), Some([_, _, a, b])) = (&self.drop, self.drop_ellipse(s)) {
             let pc = if centre.1 > 0.0 { centre.0 / centre.1 } else { 0.0 };
             let e = exact.at(t_secs);
@@ -342,6 +352,59 @@ impl Probes {
             }
         });
         out
+    }
+
+    /// Every name [`Probes::errors`] can report for this scene, in a fixed order (the
+    /// case's errors first, its primary one leading), each with whether it is an
+    /// error (>= 0, smaller is better: plotted and fitted by `sweep`) or a measured
+    /// value (a plateau, an onset time, the lowest pressure, a count).
+    pub fn error_names(&self) -> Vec<(String, ErrorKind)> {
+        use ErrorKind::{Error, Value};
+        let mut n: Vec<(String, ErrorKind)> = Vec::new();
+        let mut add = |name: &str, kind| n.push((name.to_string(), kind));
+        match self.case {
+            Case::Drop => {
+                for name in [
+                    "semi_major_rel_err_at_3.8ms",
+                    "semi_major_rel_err_at_0.8ms",
+                    "semi_major_max_rel_err",
+                    "semi_minor_max_rel_err",
+                    "semi_major_final_rel_err",
+                    "area_max_rel_err",
+                    "centre_pressure_rms_rel_err",
+                ] {
+                    add(name, Error);
+                }
+            }
+            Case::Hydrostatic => {
+                for name in ["band_pressure_rel_err", "band_pressure_tail_mean_rel_err", "band_pressure_osc_rel", "band_pressure_tail_swing_rel"] {
+                    add(name, Error);
+                }
+            }
+            Case::DamBreak => {
+                add("front_rms_err", Error);
+                add("front_max_rel_err", Error);
+                add("front_points_compared", Value);
+            }
+            Case::Custom => {}
+        }
+        for probe in self.points.probes.iter().filter(|p| p.reference.is_some()) {
+            let name = &probe.name;
+            add(&format!("{name}_plateau_rel_err"), Error);
+            add(&format!("{name}_onset_rel_err"), Error);
+            add(&format!("{name}_rms_err"), Error);
+            add(&format!("{name}_plateau"), Value);
+            add(&format!("{name}_onset"), Value);
+        }
+        add("pressure_noise_mean", Error);
+        if self.pressure_scale > 0.0 {
+            add("pressure_noise_rel", Error);
+        }
+        add("min_interior_pressure", Value);
+        if self.pressure_scale > 0.0 {
+            add("min_interior_pressure_rel", Value);
+        }
+        n
     }
 
     /// Errors of a whole run against the reference, by name. `rows` are the probe rows
@@ -386,6 +449,11 @@ impl Probes {
                     e.insert("band_pressure_osc_rel".into(), var.sqrt() / r[last]);
                     // The mean over the same quarter: the level the oscillation rings about.
                     e.insert("band_pressure_tail_mean_rel_err".into(), ((mean - r[last]) / r[last]).abs());
+                    // The swing (max - min) over the last fifth of the run (t = 8-10 s of a
+                    // 10 s run), against rho0 g depth.
+                    let fifth = &p[p.len() * 4 / 5..];
+                    let (lo, hi) = fifth.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+                    e.insert("band_pressure_tail_swing_rel".into(), (hi - lo) / r[last]);
                 }
             }
             Case::DamBreak => {
@@ -408,6 +476,11 @@ impl Probes {
         if self.pressure_scale > 0.0 {
             // In units of rho0 |g| H: the scale of the dam break's and the column's pressure.
             e.insert("pressure_noise_rel".into(), mean_noise / self.pressure_scale);
+        }
+        let min_p = series("min_interior_pressure").into_iter().fold(f64::INFINITY, f64::min);
+        e.insert("min_interior_pressure".into(), min_p);
+        if self.pressure_scale > 0.0 {
+            e.insert("min_interior_pressure_rel".into(), min_p / self.pressure_scale);
         }
         let times: Vec<f64> = rows.iter().map(|r| r[0]).collect();
         for probe in &self.points.probes {
@@ -450,6 +523,29 @@ impl Probes {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn error_names_list_what_errors_reports() {
+        // Rows of a fake Lobovsky run covering t sqrt(g/H) = 0..7: every listed name is
+        // reported and nothing else.
+        let scene = crate::scene::load("dam-break-lobovsky", &[]).unwrap();
+        let probes = Probes::new(&scene, &SimParams::from_scene(&scene).unwrap());
+        let width = probes.names().len();
+        let rows: Vec<Vec<f64>> = (0..700)
+            .map(|i| {
+                let mut r = vec![i as f64 * 0.002];
+                r.extend((0..width).map(|c| 1000.0 * (1.0 + c as f64) * (i as f64 / 700.0)));
+                r
+            })
+            .collect();
+        let errors = probes.errors(&rows);
+        let listed: Vec<String> = probes.error_names().into_iter().map(|(n, _)| n).collect();
+        let reported: Vec<String> = errors.keys().cloned().collect();
+        let mut sorted = listed.clone();
+        sorted.sort();
+        assert_eq!(sorted, reported, "error_names and errors disagree");
+        assert!(listed.contains(&"P1_plateau_rel_err".to_string()));
+    }
 
     #[test]
     fn every_builtin_column_is_reserved_from_point_probe_names() {

@@ -10,8 +10,26 @@
 //! gradient. Particles with no neighbour (spray) take no part. The colours in the app
 //! stay each particle's own pressure: this only measures the scatter.
 //!
+//! The same loop finds the lowest pressure of the particles away from the free surface
+//! (and the walls): those whose kernel sum C_a = sum_b V_b W_ab over the fluid, self
+//! included, is at least [`INTERIOR_KERNEL_SUM`] (1 with a full support, about 0.5 at a
+//! free surface or a wall). Suction there is the tensile-instability signature the
+//! pressure treatments are measured against (docs/pressure.md).
+//!
 //! It is a neighbour loop of its own over a grid of cells of one support, built per
 //! probe row, so it costs about one density pass per row (nothing per step).
+
+/// The kernel sum from which a particle counts as interior (see the module's text).
+pub const INTERIOR_KERNEL_SUM: f64 = 0.95;
+
+/// What one pass over the particles' neighbourhoods measures.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PressureField {
+    /// rms of P_a minus its neighbours' linear fit at x_a, Pa.
+    pub noise: f64,
+    /// The lowest pressure of an interior particle, Pa (0 when none is interior).
+    pub min_interior: f64,
+}
 
 use crate::sim::mls::MlsSums;
 use super::ParticleView;
@@ -21,8 +39,9 @@ use crate::with_kernel;
 use glam::Vec2;
 use rayon::prelude::*;
 
-/// The rms pressure noise of the particles in `view` inside [lo, hi], Pa.
-pub fn pressure_noise(view: ParticleView, eos: &Eos, kernel: KernelKind, h: f32, lo: Vec2, hi: Vec2) -> f64 {
+/// The pressure noise and the lowest interior pressure of the particles in `view`
+/// inside [lo, hi].
+pub fn pressure_field(view: ParticleView, eos: &Eos, kernel: KernelKind, h: f32, lo: Vec2, hi: Vec2) -> PressureField {
     let support = kernel.support_over_h() * h;
     let inside = |p: Vec2| p.x >= lo.x && p.y >= lo.y && p.x <= hi.x && p.y <= hi.y;
     let nx = (((hi.x - lo.x) / support).ceil() as usize).max(1);
@@ -56,7 +75,8 @@ pub fn pressure_noise(view: ParticleView, eos: &Eos, kernel: KernelKind, h: f32,
     let pressure: Vec<f64> = view.rho.iter().map(|&r| eos.pressure(r) as f64).collect();
     let support2 = support * support;
     let inv_h = 1.0 / h as f64;
-    let (sum2, count) = with_kernel!(kernel, h, |k| {
+    let (sum2, count, min_interior) = with_kernel!(kernel, h, |k| {
+        let w0 = k.w(0.0) as f64;
         order
             .par_iter()
             .with_min_len(256)
@@ -78,18 +98,19 @@ pub fn pressure_noise(view: ParticleView, eos: &Eos, kernel: KernelKind, h: f32,
                         s.add([d.x as f64 * inv_h, d.y as f64 * inv_h], w, pressure[b]);
                     }
                 }
+                let kernel_sum = s.w + (view.mass[a] / view.rho[a]) as f64 * w0;
+                let interior = if kernel_sum >= INTERIOR_KERNEL_SUM { pressure[a] } else { f64::INFINITY };
                 if s.count < 1.0 {
-                    (0.0, 0.0)
+                    (0.0, 0.0, interior)
                 } else {
-                    ((pressure[a] - s.value()).powi(2), 1.0)
+                    ((pressure[a] - s.value()).powi(2), 1.0, interior)
                 }
             })
-            .reduce(|| (0.0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1))
+            .reduce(|| (0.0, 0.0, f64::INFINITY), |x, y| (x.0 + y.0, x.1 + y.1, x.2.min(y.2)))
     });
-    if count > 0.0 {
-        (sum2 / count).sqrt()
-    } else {
-        0.0
+    PressureField {
+        noise: if count > 0.0 { (sum2 / count).sqrt() } else { 0.0 },
+        min_interior: if min_interior.is_finite() { min_interior } else { 0.0 },
     }
 }
 
@@ -121,12 +142,17 @@ mod tests {
         let (lo, hi) = (Vec2::ZERO, Vec2::new(0.8, 1.0));
         let (pos, vel, rho, mass, eos) = column(dx, 0.0);
         let view = ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass };
-        let quiet = pressure_noise(view, &eos, KernelKind::WendlandC2, 1.3 * dx, lo, hi);
+        let field = pressure_field(view, &eos, KernelKind::WendlandC2, 1.3 * dx, lo, hi);
+        let quiet = field.noise;
+        // The interior stops a support below the surface: its lowest pressure is about
+        // rho0 g (2h + dx/2), far above the surface's 0.
+        let top = 1000.0 * 9.81 * (2.0 * 1.3 * dx + 0.5 * dx) as f64;
+        assert!(field.min_interior > 0.5 * top && field.min_interior < 2.5 * top, "lowest interior pressure {} vs ~{top}", field.min_interior);
         // f32 densities carry the pressure to about 1e-7 x 1000 x 900 Pa.
         assert!(quiet < 0.5, "a linear field reads {quiet} Pa of noise");
         let (pos, vel, rho, mass, eos) = column(dx, 100.0);
         let view = ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass };
-        let loud = pressure_noise(view, &eos, KernelKind::WendlandC2, 1.3 * dx, lo, hi);
+        let loud = pressure_field(view, &eos, KernelKind::WendlandC2, 1.3 * dx, lo, hi).noise;
         // +-100 Pa against a neighbourhood mean of nearly the opposite sign.
         assert!(loud > 100.0 && loud < 250.0, "a +-100 Pa checkerboard reads {loud} Pa");
     }

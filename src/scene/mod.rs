@@ -288,6 +288,11 @@ pub struct BoundarySection {
     /// node mirrored into the tank, instead of evolved by eq 25.
     #[serde(default)]
     pub mdbc: bool,
+    /// Dynamic walls only: the factor on the artificial viscosity (alpha, beta) of
+    /// fluid-wall pairs (DualSPHysics' ViscoBoundFactor): 1 as fluid pairs, 0 a wall
+    /// without viscous friction (free slip for the viscous term).
+    #[serde(default = "one")]
+    pub viscosity_factor: f32,
 }
 
 fn default_wall_spacing() -> f32 {
@@ -305,7 +310,7 @@ fn default_p2() -> f32 {
 
 impl Default for BoundarySection {
     fn default() -> Self {
-        Self { model: BoundaryModel::LennardJones, spacing_over_dx: 0.5, r0_over_dx: 1.0, strength: None, p1: 4.0, p2: 2.0, mdbc: false }
+        Self { model: BoundaryModel::LennardJones, spacing_over_dx: 0.5, r0_over_dx: 1.0, strength: None, p1: 4.0, p2: 2.0, mdbc: false, viscosity_factor: 1.0 }
     }
 }
 

@@ -39,6 +39,7 @@ pub const RESERVED_COLUMNS: &[&str] = &[
     "max_density_error",
     "escaped",
     "pressure_noise",
+    "min_interior_pressure",
     "semi_major",
     "semi_minor",
     "centre_pressure",
@@ -312,6 +313,14 @@ impl Scene {
         }
         check_range("boundary.p1", b.p1, 1.0, 24.0)?;
         check_range("boundary.p2", b.p2, 0.0, 24.0)?;
+        check_range("boundary.viscosity_factor", b.viscosity_factor, 0.0, 10.0)?;
+        if b.viscosity_factor != 1.0 && b.model != BoundaryModel::Dynamic {
+            return Err(invalid(
+                "boundary.viscosity_factor",
+                b.viscosity_factor,
+                "applies to dynamic walls only (boundary.model = \"dynamic\"); Lennard-Jones walls have no viscous term",
+            ));
+        }
         if b.mdbc && b.model != BoundaryModel::Dynamic {
             return Err(invalid(
                 "boundary.mdbc",

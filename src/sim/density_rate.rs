@@ -250,9 +250,10 @@ mod tests {
             }
             lists += 1;
             let tol = |scale: f32| 8.0 * f32::EPSILON * scale * NEIGHBOUR_CAP as f32;
-            for diffusion in [0.0f32, 0.3] {
-                let s = continuity_rate_scalar(k, &pack[a], &pack, diffusion, 1e-4, nb);
-                let v = continuity_rate_x4(k, &pack[a], &pack, diffusion, 1e-4, nb);
+            // Molteni (hydro = 0) and Fourtakas (rho0 g / c0^2 of water at c0 = 30 m/s).
+            for (diffusion, hydro) in [(0.0f32, Vec2::ZERO), (0.3, Vec2::ZERO), (0.3, Vec2::new(0.0, -10.9))] {
+                let s = continuity_rate_scalar(k, &pack[a], &pack, diffusion, 1e-4, hydro, nb);
+                let v = continuity_rate_x4(k, &pack[a], &pack, diffusion, 1e-4, hydro, nb);
                 // The scale: the same sum of absolute pair terms.
                 let mut scale = 0.0f32;
                 nb.for_each(|b| {

@@ -339,7 +339,9 @@ impl Solver {
                 &mut f.xsph,
             );
             if let Some(w) = self.dynamic_walls.as_ref() {
-                w.add_forces(k, &self.pack_forces, fp, &mut f.acc, &mut f.mu_max);
+                // DualSPHysics' ViscoBoundFactor: the walls' share of the viscosity.
+                let wall_fp = forces::ForceParams { alpha: fp.alpha * p.wall_viscosity_factor, beta: fp.beta * p.wall_viscosity_factor, ..fp };
+                w.add_forces(k, &self.pack_forces, wall_fp, &mut f.acc, &mut f.mu_max);
             }
         });
         self.derivs_current = true;

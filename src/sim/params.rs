@@ -49,6 +49,8 @@ pub struct SimParams {
     /// mDBC (English et al. 2022): the tank's inner faces (min, max), m, about which the
     /// dynamic wall particles' ghost nodes are mirrored. None: plain DBC.
     pub mdbc: Option<(Vec2, Vec2)>,
+    /// The factor on alpha and beta for fluid-wall pairs of dynamic walls.
+    pub wall_viscosity_factor: f32,
     /// Which density diffusion term `density_diffusion` scales.
     pub diffusion_kind: crate::scene::DiffusionKind,
     /// The blow-up guard's bound on max |rho / rho0 - 1| (compression only in
@@ -121,6 +123,7 @@ impl SimParams {
             dynamic_walls,
             mdbc: scene.tank.as_ref().filter(|_| dynamic_walls && scene.boundary.mdbc).map(|t| (Vec2::from(t.min), Vec2::from(t.max))),
             diffusion_kind: scene.density.diffusion_kind,
+            wall_viscosity_factor: scene.boundary.viscosity_factor,
             max_density_error: scene.time.max_density_error,
             region_min,
             region_max,
