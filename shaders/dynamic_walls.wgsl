@@ -222,7 +222,7 @@ fn wall_leapfrog_kick(
 
 // `MlsSums::fit` in src/sim/mls.rs (SINGULAR_FIT there): the fit's value at the
 // ghost node and its gradient per unit offset, or the Shepard value with no gradient.
-const SINGULAR_FIT: f32 = 1e-4;
+const SINGULAR_FIT: f32 = 1e-2;
 
 @compute @workgroup_size(WG_SIZE)
 fn wall_mdbc(

@@ -9,10 +9,15 @@
 //! sum V W f / sum V W is off by the field's gradient times the support's offset.
 //! Used by the point probes (`probe::point`), the pressure-noise measure and mDBC.
 
-/// The fit's relative determinant det(M) / (sum w)^3 below which the linear fit is
-/// refused as singular and the Shepard sum used. A full support gives about 0.1 and
-/// a half support cut by a wall about 0.03; three particles on a line give 0.
-pub const SINGULAR_FIT: f64 = 1e-4;
+/// The fit's relative determinant det(M) / (sum w)^3 (offsets in units of h) below
+/// which the linear fit is refused as ill-conditioned and the Shepard sum used. On a
+/// square lattice with Wendland C2 at h = 1.3 dx: a full support gives 0.077, a point
+/// on a wall face 0.017, a film two particles thick 0.033, the quarter support at a
+/// corner 0.0036 (Shepard), one row of particles 0. At 1e-4 the dam break's corner
+/// fits amplified the noise of a thin jet into wall densities that threw particles
+/// through the wall (sphlab run dam-break-lobovsky with boundary.mdbc and
+/// viscosity_factor 0.25-0.5); at 1e-2 the same runs are smooth.
+pub const SINGULAR_FIT: f64 = 1e-2;
 
 /// The weighted moments of a linear fit about one point x0: with w = V_b W(|x_b - x0|),
 /// d = (x_b - x0) / h, sums of w, w d, w d d^T, w f and w f d, and the counts of fluid
