@@ -575,7 +575,7 @@ fn dam_break_leapfrog_predictor_matches_the_cpu() {
 
 #[test]
 fn hydrostatic_mdbc_walls_match_the_cpu() {
-    let sets = ["boundary.mdbc=true", "density.diffusion=0.1", "density.diffusion_kind=fourtakas"];
+    let sets = ["boundary.model=mdbc", "density.diffusion=0.1", "density.diffusion_kind=fourtakas"];
     check("hydrostatic mDBC", solver_after("hydrostatic", &sets, 200), "dynamic");
     let solver = solver_after("hydrostatic", &sets, 200);
     let dt = 2.0 * half_step(&solver);
@@ -584,10 +584,10 @@ fn hydrostatic_mdbc_walls_match_the_cpu() {
 
 #[test]
 fn hydrostatic_mdbc_leapfrog_and_summation_match_the_cpu() {
-    let solver = solver_after("hydrostatic", &["boundary.mdbc=true", "time.integrator=leapfrog"], 200);
+    let solver = solver_after("hydrostatic", &["boundary.model=mdbc", "time.integrator=leapfrog"], 200);
     let half = half_step(&solver);
     check_eval("hydrostatic mDBC leapfrog predictor", solver, Eval::Predict(half), "dynamic");
-    check("hydrostatic mDBC summation", solver_after("hydrostatic", &["boundary.mdbc=true", "density.mode=summation"], 200), "dynamic");
+    check("hydrostatic mDBC summation", solver_after("hydrostatic", &["boundary.model=mdbc", "density.mode=summation"], 200), "dynamic");
 }
 
 #[test]

@@ -78,7 +78,7 @@ fn hydrostatic_band_pressure_matches_the_cpu() {
     // The scene's default dynamic boundary particles and its start at rest, at dx = 0.1:
     // the column falls onto the floor layers and rings. Every output time on the way.
     let scene = load("hydrostatic", &["dx=0.1"]);
-    assert_eq!(scene.boundary.model, sphlab::scene::BoundaryModel::Dynamic);
+    assert!(scene.boundary.model.is_dynamic());
     let Some((cpu, gpu)) = both(&scene, 0.5, 0.1) else { return };
     for t in [0.1, 0.2, 0.3, 0.4, 0.5] {
         compare_at("hydrostatic", &cpu, &gpu, "band_pressure", t, 1e-2);

@@ -255,7 +255,8 @@ fn point_probes_are_validated_by_name_place_and_reference() {
     assert_names(&lobovsky_err(&["probes.point.0.quantity=vorticity"]), &["vorticity", "velocity_x"]);
     assert_names(&lobovsky_err(&["probes.point.0.reference=lobovsky2014-P2"]), &["lobovsky2014-P2", "lobovsky2014-P1"]);
     assert_names(&lobovsky_err(&["probes.point.0.unit=Pa"]), &["unit"]);
-    // A wall face is inside; mDBC needs dynamic walls.
+    // A wall face is inside.
     scene::load("dam-break-lobovsky", &["probes.point.2.at=[1.61, 1.2]".into()]).expect("a point on the tank's edge is inside");
-    assert_names(&lobovsky_err(&["boundary.model=lennard-jones", "boundary.mdbc=true"]), &["boundary.mdbc", "dynamic"]);
+    assert_names(&lobovsky_err(&["boundary.model=mdbcc"]), &["mdbcc", "mdbc", "lennard-jones"]);
+    assert_names(&lobovsky_err(&["boundary.viscosity_factor=-1"]), &["boundary.viscosity_factor", "[0, 10]"]);
 }

@@ -18,7 +18,7 @@
 //! the seed and `SPHLAB_FUZZ_SCALE` multiplies the number of cases (default 1). A failing
 //! case prints its class, the mutation, the input and the error.
 
-use sphlab::scene::{self, BoundaryModel, FluidBlock, Scene, SceneError, MAX_GRID_CELLS, MAX_PARTICLES};
+use sphlab::scene::{self, FluidBlock, Scene, SceneError, MAX_GRID_CELLS, MAX_PARTICLES};
 use sphlab::sim::Solver;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -684,7 +684,7 @@ fn counts(s: &Scene) -> Counts {
         })
         .sum();
     let support = s.kernel.support_over_h() * s.h_over_dx * dx;
-    let dynamic = s.boundary.model == BoundaryModel::Dynamic;
+    let dynamic = s.boundary.model.is_dynamic();
     let (mut lo, mut hi) = match (&s.tank, &s.domain) {
         (Some(t), _) => (t.min, t.max),
         (None, Some(d)) => (d.min, d.max),

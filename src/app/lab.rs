@@ -389,7 +389,7 @@ impl Lab {
     pub fn particle_radii(&self) -> (f32, f32) {
         let dx = self.running_scene.dx;
         let wall = match self.running_scene.boundary.model {
-            BoundaryModel::Dynamic => 0.5 * dx,
+            BoundaryModel::Dynamic | BoundaryModel::Mdbc => 0.5 * dx,
             BoundaryModel::LennardJones => 0.5 * self.running_scene.boundary.spacing_over_dx * dx,
         };
         (0.5 * dx, wall)

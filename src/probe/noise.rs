@@ -144,6 +144,8 @@ mod tests {
         let view = ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass };
         let field = pressure_field(view, &eos, KernelKind::WendlandC2, 1.3 * dx, lo, hi);
         let quiet = field.noise;
+        // f32 densities carry the pressure to about 1e-7 x 1000 x 900 Pa.
+        assert!(quiet < 0.5, "a linear field reads {quiet} Pa of noise");
         // The interior starts a little under the surface (measured: 1.5 dx): its lowest
         // pressure lies between rho0 g dx/2 and rho0 g (2h + dx/2), far above the
         // surface particles' (dx/2 deep, C about 0.6).

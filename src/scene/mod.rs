@@ -113,6 +113,17 @@ pub enum BoundaryModel {
     /// Dynamic boundary particles (Crespo et al. 2007): fixed layers, as thick as the
     /// kernel support, that evolve density by eq 25 and push back by their pressure.
     Dynamic,
+    /// The same layers with the modified dynamic boundary condition (mDBC, English et
+    /// al. 2022): each wall particle's density is extrapolated from the fluid at its
+    /// ghost node mirrored into the tank, instead of evolved by eq 25 (docs/pressure.md).
+    Mdbc,
+}
+
+impl BoundaryModel {
+    /// Walls made of particle layers (dynamic or mDBC), as opposed to a repulsive line.
+    pub fn is_dynamic(self) -> bool {
+        matches!(self, BoundaryModel::Dynamic | BoundaryModel::Mdbc)
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -283,14 +294,11 @@ pub struct BoundarySection {
     pub p1: f32,
     #[serde(default = "default_p2")]
     pub p2: f32,
-    /// Dynamic walls only: the modified dynamic boundary condition (mDBC, English et al.
-    /// 2022): each wall particle's density is extrapolated from the fluid at its ghost
-    /// node mirrored into the tank, instead of evolved by eq 25.
-    #[serde(default)]
-    pub mdbc: bool,
-    /// Dynamic walls only: the factor on the artificial viscosity (alpha, beta) of
-    /// fluid-wall pairs (DualSPHysics' ViscoBoundFactor): 1 as fluid pairs, 0 a wall
-    /// without viscous friction (free slip for the viscous term).
+    /// Particle walls (dynamic, mDBC): the factor on the artificial viscosity (alpha,
+    /// beta) of fluid-wall pairs (DualSPHysics' ViscoBoundFactor): 1 as fluid pairs, 0
+    /// a wall without viscous friction (free slip for the viscous term). Lennard-Jones
+    /// walls have no viscous term, so there it scales nothing (as `p1` and `p2` do
+    /// nothing for particle walls).
     #[serde(default = "one")]
     pub viscosity_factor: f32,
 }
@@ -310,7 +318,7 @@ fn default_p2() -> f32 {
 
 impl Default for BoundarySection {
     fn default() -> Self {
-        Self { model: BoundaryModel::LennardJones, spacing_over_dx: 0.5, r0_over_dx: 1.0, strength: None, p1: 4.0, p2: 2.0, mdbc: false, viscosity_factor: 1.0 }
+        Self { model: BoundaryModel::LennardJones, spacing_over_dx: 0.5, r0_over_dx: 1.0, strength: None, p1: 4.0, p2: 2.0, viscosity_factor: 1.0 }
     }
 }
 

@@ -18,15 +18,27 @@ pub struct Preset {
     pub error: &'static str,
 }
 
-/// The preset names, fastest first.
+/// The speed/accuracy preset names, fastest first (a tank scene also has `seed`).
 pub const PRESET_NAMES: [&str; 3] = ["fast", "balanced", "accurate"];
 
+/// The seed thesis's method for a tank scene (PHYSICS.md): Monaghan's repulsive walls,
+/// no density diffusion, alpha = 0.1; what the scenes were before the pressure
+/// treatments (docs/pressure.md) became their defaults.
+const SEED: &[&str] = &[
+    "boundary.model=lennard-jones",
+    "boundary.viscosity_factor=1",
+    "density.diffusion=0",
+    "density.diffusion_kind=molteni",
+    "viscosity.alpha=0.1",
+];
+
 /// The built-in scenes' presets (docs/sweeps.md: the drop to 3.8 ms, the hydrostatic
-/// column pre-pressurised for 1 s, the dam break to 3 s).
-pub const PRESETS: &[(&str, [Preset; 3])] = &[
+/// column pre-pressurised for 1 s, the dam break to 3 s; README "Pressure": the
+/// Lobovsky dam break to t sqrt(g/H) = 7).
+pub const PRESETS: &[(&str, &[Preset])] = &[
     (
         "drop",
-        [
+        &[
             Preset {
                 name: "fast",
                 sets: &["dx=0.05", "time.courant=0.4"],
@@ -49,7 +61,7 @@ pub const PRESETS: &[(&str, [Preset; 3])] = &[
     ),
     (
         "hydrostatic",
-        [
+        &[
             Preset {
                 name: "fast",
                 sets: &["dx=0.16", "time.courant=0.4"],
@@ -68,11 +80,17 @@ pub const PRESETS: &[(&str, [Preset; 3])] = &[
                 cost: "5000 particles, 12-16 s per simulated second",
                 error: "band pressure level 1.1 %: the level plateaus at fixed h/dx (README, Hydrostatic)",
             },
+            Preset {
+                name: "seed",
+                sets: &["boundary.model=dynamic", "density.diffusion=0", "density.diffusion_kind=molteni", "viscosity.alpha=0.1"],
+                cost: "5000 particles, as the scene",
+                error: "the column before the pressure treatments: swings 15 % of rho0 g depth at t = 8-10 s (today's 0.04 %)",
+            },
         ],
     ),
     (
         "dam-break",
-        [
+        &[
             Preset {
                 name: "fast",
                 sets: &["dx=1.0", "time.courant=0.4"],
@@ -91,6 +109,35 @@ pub const PRESETS: &[(&str, [Preset; 3])] = &[
                 cost: "12800 particles, 40 s to t = 3 s",
                 error: "front rms 0.293 (Z): converged in dx, and so further from the experiment (the model's lead, not resolution)",
             },
+            Preset {
+                name: "seed",
+                sets: SEED,
+                cost: "3200 particles, 5.7 s to t = 3 s",
+                error: "front rms 0.276 (Z); suction to -1.97 rho g H inside the water, pressure noise 0.21 rho g H",
+            },
+        ],
+    ),
+    (
+        "dam-break-lobovsky",
+        &[
+            Preset {
+                name: "fast",
+                sets: &["dx=0.01"],
+                cost: "1800 particles, 10 s to t sqrt(g/H) = 7",
+                error: "LOBOVSKY_FAST",
+            },
+            Preset {
+                name: "balanced",
+                sets: &["dx=0.005"],
+                cost: "7200 particles, 60 s to t sqrt(g/H) = 7",
+                error: "LOBOVSKY_BALANCED",
+            },
+            Preset {
+                name: "seed",
+                sets: SEED,
+                cost: "7200 particles, as the scene",
+                error: "LOBOVSKY_SEED",
+            },
         ],
     ),
 ];
@@ -108,7 +155,7 @@ pub fn preset(scene: &str, name: &str) -> Result<&'static Preset, SceneError> {
     presets.iter().find(|p| p.name == name).ok_or_else(|| SceneError::Invalid {
         field: "--preset".into(),
         value: name.into(),
-        allowed: format!("one of {PRESET_NAMES:?}"),
+        allowed: format!("one of {:?} for `{scene}`", presets.iter().map(|p| p.name).collect::<Vec<_>>()),
     })
 }
 
@@ -129,8 +176,13 @@ mod tests {
     #[test]
     fn every_preset_loads_and_orders_by_cost() {
         for (scene, presets) in PRESETS {
+            for p in presets.iter() {
+                let sets = with_preset(scene, Some(p.name), &[]).unwrap();
+                crate::scene::load(scene, &sets).unwrap_or_else(|e| panic!("{scene} {}: {e}", p.name));
+            }
             let counts: Vec<f64> = presets
                 .iter()
+                .filter(|p| PRESET_NAMES.contains(&p.name))
                 .map(|p| {
                     let sets = with_preset(scene, Some(p.name), &[]).unwrap();
                     let s = crate::scene::load(scene, &sets).unwrap_or_else(|e| panic!("{scene} {}: {e}", p.name));

@@ -6,7 +6,7 @@
 //! c0, B = rho0 c0^2 / gamma, the particle mass rho0 dx^2, the initial pressures, and
 //! positions fine enough to tell neighbouring particles apart.
 
-use super::{invalid, BoundaryModel, Case, FluidBlock, Initial, PointQuantity, Scene, SceneError, Side, TimeStepMode, MAX_GRID_CELLS, MAX_PARTICLES};
+use super::{invalid, Case, FluidBlock, Initial, PointQuantity, Scene, SceneError, Side, TimeStepMode, MAX_GRID_CELLS, MAX_PARTICLES};
 use crate::sim::eos::EosKind;
 
 /// Largest coordinate (tank, domain, fluid), m: f32 positions resolve 0.06 m out there.
@@ -206,7 +206,7 @@ impl Scene {
         let dx = self.dx;
         let fluid_particles = self.fluid.iter().map(|b| block_particles(b, dx)).sum();
         let support = self.support_over_dx() * dx;
-        let dynamic = self.boundary.model == BoundaryModel::Dynamic;
+        let dynamic = self.boundary.model.is_dynamic();
         let (mut lo, mut hi) = self.region().unwrap_or(([0.0; 2], [0.0; 2]));
         let mut wall_particles = 0.0;
         if let Some(t) = &self.tank {
@@ -314,20 +314,6 @@ impl Scene {
         check_range("boundary.p1", b.p1, 1.0, 24.0)?;
         check_range("boundary.p2", b.p2, 0.0, 24.0)?;
         check_range("boundary.viscosity_factor", b.viscosity_factor, 0.0, 10.0)?;
-        if b.viscosity_factor != 1.0 && b.model != BoundaryModel::Dynamic {
-            return Err(invalid(
-                "boundary.viscosity_factor",
-                b.viscosity_factor,
-                "applies to dynamic walls only (boundary.model = \"dynamic\"); Lennard-Jones walls have no viscous term",
-            ));
-        }
-        if b.mdbc && b.model != BoundaryModel::Dynamic {
-            return Err(invalid(
-                "boundary.mdbc",
-                "true",
-                "needs boundary.model = \"dynamic\" (mDBC sets the dynamic wall particles' density from the fluid)",
-            ));
-        }
         if b.p2 >= b.p1 {
             return Err(invalid("boundary.p2", b.p2, format!("must be below boundary.p1 = {} (else the force attracts)", b.p1)));
         }

@@ -15,7 +15,7 @@
 /// on a wall face 0.017, a film two particles thick 0.033, the quarter support at a
 /// corner 0.0036 (Shepard), one row of particles 0. At 1e-4 the dam break's corner
 /// fits amplified the noise of a thin jet into wall densities that threw particles
-/// through the wall (sphlab run dam-break-lobovsky with boundary.mdbc and
+/// through the wall (sphlab run dam-break-lobovsky with boundary.model = "mdbc" and
 /// viscosity_factor 0.25-0.5); at 1e-2 the same runs are smooth.
 pub const SINGULAR_FIT: f64 = 1e-2;
 

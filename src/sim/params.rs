@@ -46,8 +46,9 @@ pub struct SimParams {
     pub walls: Option<LennardJones>,
     /// The scene's walls are dynamic boundary particles.
     pub dynamic_walls: bool,
-    /// mDBC (English et al. 2022): the tank's inner faces (min, max), m, about which the
-    /// dynamic wall particles' ghost nodes are mirrored. None: plain DBC.
+    /// mDBC (English et al. 2022, `boundary.model = "mdbc"`): the tank's inner faces
+    /// (min, max), m, about which the wall particles' ghost nodes are mirrored. None:
+    /// plain dynamic walls (eq 25) or none.
     pub mdbc: Option<(Vec2, Vec2)>,
     /// The factor on alpha and beta for fluid-wall pairs of dynamic walls.
     pub wall_viscosity_factor: f32,
@@ -83,7 +84,7 @@ impl SimParams {
         let eos = Eos { kind: scene.eos.kind, rest_density: scene.rest_density, c0, gamma };
         let g = Vec2::from(scene.gravity);
         let r0 = scene.boundary.r0_over_dx * dx;
-        let dynamic_walls = scene.tank.is_some() && scene.boundary.model == BoundaryModel::Dynamic;
+        let dynamic_walls = scene.tank.is_some() && scene.boundary.model.is_dynamic();
         let walls = scene.tank.as_ref().filter(|_| !dynamic_walls).map(|_| LennardJones {
             // 2.5 v_max^2 = 5 g H for a column of depth H, the seed's D (Monaghan 1994).
             strength: scene.boundary.strength.unwrap_or(2.5 * v_max * v_max).max(f32::MIN_POSITIVE),
@@ -121,7 +122,11 @@ impl SimParams {
             integrator: scene.time.integrator,
             walls,
             dynamic_walls,
-            mdbc: scene.tank.as_ref().filter(|_| dynamic_walls && scene.boundary.mdbc).map(|t| (Vec2::from(t.min), Vec2::from(t.max))),
+            mdbc: scene
+                .tank
+                .as_ref()
+                .filter(|_| scene.boundary.model == BoundaryModel::Mdbc)
+                .map(|t| (Vec2::from(t.min), Vec2::from(t.max))),
             diffusion_kind: scene.density.diffusion_kind,
             wall_viscosity_factor: scene.boundary.viscosity_factor,
             max_density_error: scene.time.max_density_error,

@@ -192,7 +192,7 @@ mod tests {
 
     #[test]
     fn lennard_jones_walls_sit_at_r0_from_the_first_fluid_layer() {
-        let s = scene::load("dam-break", &[]).unwrap();
+        let s = scene::load("dam-break", &["boundary.model=lennard-jones".into()]).unwrap();
         let p = SimParams::from_scene(&s).unwrap();
         let walls = wall_particles(&s, &p);
         let fluid = fluid_particles(&s, &p);

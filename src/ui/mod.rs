@@ -384,7 +384,7 @@ impl Panel {
                 egui::ComboBox::from_id_salt("preset")
                     .selected_text(if preset.is_empty() { "scene file" } else { preset.as_str() })
                     .show_ui(ui, |ui| {
-                        for p in presets {
+                        for p in presets.iter() {
                             ui.selectable_value(&mut preset, p.name.to_string(), p.name)
                                 .on_hover_text(format!("{}: measured {}", p.cost, p.error));
                         }
