@@ -94,14 +94,14 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
             Preset {
                 name: "fast",
                 sets: &["dx=1.0", "time.courant=0.4"],
-                cost: "800 particles, 0.5 s to t = 3 s",
-                error: "front rms 0.229 (Z) against Martin & Moyce",
+                cost: "800 particles, 0.7 s to t = 3 s",
+                error: "front rms 0.183 (Z) against Martin & Moyce; pressure noise 0.040 rho g H",
             },
             Preset {
                 name: "balanced",
                 sets: &["dx=0.5", "time.courant=0.4"],
-                cost: "3200 particles, 4.6 s to t = 3 s",
-                error: "front rms 0.276 (Z) against Martin & Moyce",
+                cost: "3200 particles, 9 s to t = 3 s (one thread)",
+                error: "front rms 0.212 (Z) against Martin & Moyce; pressure noise 0.017 rho g H",
             },
             Preset {
                 name: "accurate",
@@ -112,7 +112,7 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
             Preset {
                 name: "seed",
                 sets: SEED,
-                cost: "3200 particles, 5.7 s to t = 3 s",
+                cost: "3200 particles, 8 s to t = 3 s (one thread)",
                 error: "front rms 0.276 (Z); suction to -1.97 rho g H inside the water, pressure noise 0.21 rho g H",
             },
         ],
@@ -123,20 +123,20 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
             Preset {
                 name: "fast",
                 sets: &["dx=0.01"],
-                cost: "1800 particles, 10 s to t sqrt(g/H) = 7",
-                error: "LOBOVSKY_FAST",
+                cost: "1800 particles, 16 s to t sqrt(g/H) = 7 (one thread)",
+                error: "wall-pressure plateaus P1 +15 %, P3 +5 %, P4 -32 %; P1 onset +10 % (Lobovsky 2014)",
             },
             Preset {
                 name: "balanced",
                 sets: &["dx=0.005"],
-                cost: "7200 particles, 60 s to t sqrt(g/H) = 7",
-                error: "LOBOVSKY_BALANCED",
+                cost: "7200 particles, 60-130 s to t sqrt(g/H) = 7 (one thread)",
+                error: "wall-pressure plateaus P1 +13 %, P3 -3 %, P4 -27 %; P1 onset +8 % (Lobovsky 2014)",
             },
             Preset {
                 name: "seed",
                 sets: SEED,
                 cost: "7200 particles, as the scene",
-                error: "LOBOVSKY_SEED",
+                error: "SEEDLOB",
             },
         ],
     ),

@@ -1,0 +1,109 @@
+//! Pressure you can trust (docs/pressure.md): the point probes read a linear field
+//! exactly inside the water and on a wall face; the Lobovsky (2014) dam break's wall
+//! pressure at a coarse setting stays within tolerances that follow from its measured
+//! errors; the dam break's pressure noise and interior suction stay under their measured
+//! levels and far under the seed's method's.
+//! Reproduce: `cargo run --release -- run dam-break-lobovsky --preset fast`,
+//! `cargo run --release -- run dam-break --preset fast [--preset seed]`.
+
+use sphlab::probe::{ParticleView, Probes, WallView};
+use sphlab::run::{run, RunOptions, RunResult};
+use sphlab::scene;
+use sphlab::sim::{Eval, Solver};
+
+fn load(name: &str, sets: &[&str]) -> scene::Scene {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    scene::load(name, &sets).unwrap_or_else(|e| panic!("{name} {sets:?}: {e}"))
+}
+
+fn run_scene(name: &str, preset: Option<&str>, sets: &[&str]) -> RunResult {
+    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+    let all = scene::presets::with_preset(name, preset, &sets).unwrap();
+    let scene = scene::load(name, &all).unwrap();
+    let r = run(&scene, &RunOptions::default()).expect("run");
+    assert!(r.error.is_none(), "{name} {preset:?} {sets:?}: {:?}", r.error);
+    r
+}
+
+/// The probes of the pre-pressurised column (P = rho0 g depth, depth 4 m at the floor)
+/// before any step, with the walls' densities set by one evaluation.
+fn probe_column(model: &str) -> (f64, f64) {
+    let scene = load(
+        "hydrostatic",
+        &[
+            "dx=0.1",
+            "fluid.0.initial.kind=hydrostatic",
+            &format!("boundary.model={model}"),
+            "probes.point=[{ name = \"Floor\", at = [1.0, 0.0] }, { name = \"Middle\", at = [0.73, 2.0] }]",
+        ],
+    );
+    let mut solver = Solver::new(&scene).unwrap();
+    solver.eval(Eval::Plain);
+    let probes = Probes::new(&scene, &solver.params);
+    let f = &solver.fluid;
+    let row = probes.measure(0.0, ParticleView { pos: &f.pos, vel: &f.vel, rho: &f.rho, mass: &f.mass }, WallView::of(&solver));
+    let names = probes.names();
+    let at = |n: &str| row[names.iter().position(|m| m == n).unwrap()];
+    (at("Floor"), at("Middle"))
+}
+
+#[test]
+fn point_probes_read_a_hydrostatic_field_inside_and_on_the_floor() {
+    let rho_g = 1000.0 * 9.81;
+    // mDBC walls take part in the fit (their densities extrapolated from the fluid);
+    // Lennard-Jones walls do not (the fit extrapolates the fluid to the face).
+    for model in ["mdbc", "lennard-jones"] {
+        let (floor, middle) = probe_column(model);
+        println!("{model}: floor {floor:.1} Pa (exact {:.1}), middle {middle:.1} Pa (exact {:.1})", rho_g * 4.0, rho_g * 2.0);
+        assert!((floor - rho_g * 4.0).abs() < 2.5e-4 * rho_g * 4.0, "{model}: floor reads {floor} Pa");
+        assert!((middle - rho_g * 2.0).abs() < 2.5e-4 * rho_g * 4.0, "{model}: middle reads {middle} Pa");
+    }
+}
+
+#[test]
+fn lobovsky_wall_pressure_at_the_fast_preset() {
+    // Measured (`run dam-break-lobovsky --preset fast`, dx = 0.01 m): plateau errors
+    // P1 0.145, P3 0.048, P4 0.323; P1 onset 0.100; pressure noise 0.052 rho g H. The
+    // bounds sit about 1.5x above, so a treatment that stops working fails them (the seed's
+    // method reads P3's plateau 80 % low and P4's 100 %).
+    let r = run_scene("dam-break-lobovsky", Some("fast"), &[]);
+    let e = &r.summary.errors;
+    for (name, measured, bound) in [
+        ("P1_plateau_rel_err", 0.145, 0.25),
+        ("P3_plateau_rel_err", 0.048, 0.15),
+        ("P4_plateau_rel_err", 0.323, 0.45),
+        ("P1_onset_rel_err", 0.100, 0.15),
+        ("P3_onset_rel_err", 0.060, 0.10),
+        ("pressure_noise_rel", 0.052, 0.08),
+    ] {
+        let v = e[name];
+        println!("{name}: {v:.4} (measured {measured}, bound {bound})");
+        assert!(v.is_finite() && v < bound, "{name} = {v}, above {bound} (measured {measured})");
+    }
+    // The probe on the wall reads nothing before the water arrives (t sqrt(g/H) = 1.68 at
+    // the earliest, Ritter's limit) and a real pressure after.
+    let scale = (0.3f64 / 9.81).sqrt();
+    let (t, p1) = (r.column("t"), r.column("P1"));
+    let before = t.iter().zip(&p1).filter(|(t, _)| **t / scale < 1.6).map(|(_, p)| p.abs()).fold(0.0, f64::max);
+    assert_eq!(before, 0.0, "P1 reads {before} Pa before any water can reach the wall");
+}
+
+#[test]
+fn dam_break_pressure_noise_and_suction_stay_low_against_the_seed() {
+    // Measured (`run dam-break --preset fast`): noise 0.040 rho g H, lowest interior
+    // pressure -0.198 rho g H, front rms 0.183; the seed's method at the same dx: noise
+    // about 0.2, suction far below -1 rho g H.
+    let r = run_scene("dam-break", Some("fast"), &[]);
+    let e = &r.summary.errors;
+    let (noise, suction, front) = (e["pressure_noise_rel"], e["min_interior_pressure_rel"], e["front_rms_err"]);
+    println!("default: noise {noise:.4}, lowest interior pressure {suction:.4} rho g H, front rms {front:.4}");
+    assert!(noise < 0.06, "pressure noise {noise} rho g H (measured 0.040)");
+    assert!(suction > -0.3, "interior suction {suction} rho g H (measured -0.198)");
+    assert!(front < 0.25, "front rms {front} (measured 0.183; the seed's method 0.229 at this dx)");
+    let seed = run_scene("dam-break", Some("seed"), &["dx=1.0", "time.courant=0.4"]);
+    let seed_noise = seed.summary.errors["pressure_noise_rel"];
+    let seed_suction = seed.summary.errors["min_interior_pressure_rel"];
+    println!("seed: noise {seed_noise:.4}, lowest interior pressure {seed_suction:.4} rho g H");
+    assert!(seed_noise > 2.0 * noise, "the seed's method is not noisier: {seed_noise} vs {noise}");
+    assert!(seed_suction < suction, "the seed's method has less suction: {seed_suction} vs {suction}");
+}
