@@ -24,7 +24,7 @@ pub struct Cli {
 /// The desktop app's options (`sphlab` without a subcommand).
 #[derive(Debug, Args)]
 pub struct AppArgs {
-    /// The scene to open: a built-in name (drop, hydrostatic, dam-break) or a TOML file (default: dam-break).
+    /// The scene to open: a built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky) or a TOML file (default: dam-break).
     #[arg(long, value_name = "NAME|FILE")]
     pub scene: Option<String>,
     /// Quit after N frames.
@@ -51,7 +51,7 @@ pub enum Command {
     Scenes,
     /// Print a scene as resolved (after --set), as TOML.
     Show {
-        /// A built-in name (drop, hydrostatic, dam-break) or a path to a TOML file.
+        /// A built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky) or a path to a TOML file.
         scene: String,
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
@@ -67,7 +67,7 @@ pub enum Command {
 #[cfg(feature = "app")]
 #[derive(Debug, Args)]
 pub struct RenderArgs {
-    /// A built-in name (drop, hydrostatic, dam-break) or a path to a TOML scene file.
+    /// A built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky) or a path to a TOML scene file.
     pub scene: String,
     /// Simulated end time, s (default: the scene's time.end).
     #[arg(long, value_name = "SECONDS")]
@@ -104,7 +104,7 @@ fn parse_size(text: &str) -> Result<(u32, u32), String> {
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// A built-in name (drop, hydrostatic, dam-break) or a path to a TOML scene file.
+    /// A built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky) or a path to a TOML scene file.
     pub scene: String,
     #[arg(long, value_enum, default_value_t = Backend::Cpu)]
     pub backend: Backend,

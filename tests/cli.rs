@@ -21,7 +21,7 @@ fn run_writes_probes_and_summary() {
     let csv = std::fs::read_to_string(out.join("probes.csv")).unwrap();
     let mut lines = csv.lines();
     let header = lines.next().unwrap();
-    assert!(header.starts_with("t,kinetic_energy,max_speed,max_density_error,escaped,semi_major,semi_minor,centre_pressure"), "{header}");
+    assert!(header.starts_with("t,kinetic_energy,max_speed,max_density_error,escaped,pressure_noise,min_interior_pressure,semi_major,semi_minor,centre_pressure"), "{header}");
     let rows: Vec<Vec<f64>> = lines.map(|l| l.split(',').map(|v| v.parse().unwrap()).collect()).collect();
     assert_eq!(rows.len(), 5, "rows at 0, 0.2, 0.4, 0.6, 0.8 ms");
     assert!((rows[4][0] - 0.0008).abs() < 1e-12);
@@ -103,7 +103,7 @@ fn hydrostatic_probe_header_and_user_scene_file() {
     let o = sphlab(&["run", scene_path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let header = std::fs::read_to_string(out.join("probes.csv")).unwrap();
-    assert_eq!(header.lines().next().unwrap(), "t,kinetic_energy,max_speed,max_density_error,escaped");
+    assert_eq!(header.lines().next().unwrap(), "t,kinetic_energy,max_speed,max_density_error,escaped,pressure_noise,min_interior_pressure");
     assert_eq!(read_summary(&out)["scene"], "pool");
 }
 

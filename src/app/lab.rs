@@ -6,7 +6,7 @@
 use crate::gpu::solver::GpuSolver;
 use crate::gpu::time_step::LIMIT_FORCE;
 use crate::gpu::{GpuContext, GpuError};
-use crate::probe::{ParticleView, Probes};
+use crate::probe::{ParticleView, Probes, WallView};
 use crate::render::{ColorField, ColorRange, FluidInstances};
 use crate::scene::{self, BoundaryModel, Scene};
 use crate::sim::dynamic_boundary::DynamicWalls;
@@ -222,7 +222,7 @@ impl Lab {
             source: source.to_string(),
             base_scene: scene.clone(),
             running_scene: scene.clone(),
-            history: ProbeHistory::new(scene.case, probes.names()),
+            history: ProbeHistory::for_probes(scene.case, &probes),
             probes,
             params,
             backend: Backend::Cpu(Box::new(solver)),
@@ -284,7 +284,7 @@ impl Lab {
         self.last_time_step = self.initial_time_step();
         self.generation += 1;
         if state.is_none() {
-            self.history = ProbeHistory::new(self.running_scene.case, self.probes.names());
+            self.history = ProbeHistory::for_probes(self.running_scene.case, &self.probes);
         }
         // A fresh, rebuilt or restored state is the last good one by definition.
         self.measure_and_guard(false)?;
@@ -691,9 +691,9 @@ impl Lab {
         let state = self.current_state()?;
         let finite = state.pos.iter().chain(&state.vel).all(|v| v.is_finite()) && state.rho.iter().all(|r| r.is_finite());
         let t = state.time_secs;
-        // The app's rows read the fluid only: its point probes do not see the dynamic
-        // walls (the headless runs' do).
-        let row = self.probes.measure(t, ParticleView { pos: &state.pos, vel: &state.vel, rho: &state.rho, mass: &state.mass }, None);
+        // The point probes read the particle walls too, as the headless runs' do.
+        let walls = state.dynamic_walls.as_ref().map(|w| WallView { pos: &w.pos, rho: &w.rho, mass: &w.mass });
+        let row = self.probes.measure(t, ParticleView { pos: &state.pos, vel: &state.vel, rho: &state.rho, mass: &state.mass }, walls);
         let names = self.probes.names();
         let value = |name: &str| names.iter().position(|n| *n == name).map_or(0.0, |i| row[i]);
         let (density_error, escaped) = (value("max_density_error") as f32, value("escaped") as usize);

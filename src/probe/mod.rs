@@ -298,6 +298,12 @@ impl Probes {
         (sum, count)
     }
 
+    /// rho0 |g| H (Pa) and sqrt(H / |g|) (s): the scales of the point-probe references
+    /// and of the noise measure (0 without gravity).
+    pub fn scales(&self) -> (f64, f64) {
+        (self.pressure_scale, self.time_scale)
+    }
+
     /// The pressure noise and lowest interior pressure of the state (`noise`), Pa.
     pub fn noise(&self, view: ParticleView) -> noise::PressureField {
         noise::pressure_field(view, &self.eos, self.kernel, self.h, self.region_min, self.region_max)

@@ -106,8 +106,8 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
             Preset {
                 name: "accurate",
                 sets: &["dx=0.25", "time.courant=0.4"],
-                cost: "12800 particles, 40 s to t = 3 s",
-                error: "front rms 0.293 (Z): converged in dx, and so further from the experiment (the model's lead, not resolution)",
+                cost: "12800 particles, 78 s to t = 3 s (one thread)",
+                error: "front rms 0.225 (Z) against Martin & Moyce; pressure noise 0.010 rho g H",
             },
             Preset {
                 name: "seed",

@@ -1,14 +1,16 @@
 //! Live plots of the scene's probes against their reference: the drop's
 //! semi-axes against the exact ODE with the running error, the hydrostatic band
-//! pressure against rho0 g depth, the dam-break front against Martin & Moyce (1952).
+//! pressure against rho0 g depth, the dam-break front against Martin & Moyce (1952),
+//! each point probe (against its measured curve where it has one: Lobovsky et al. 2014),
+//! and the pressure noise and lowest interior pressure (docs/pressure.md).
 //!
 //! The probes need the particle data on the host. The GPU solver's state stays on the
 //! GPU (it is drawn from there), so the app reads it back every few frames, not every
 //! frame, and appends one row here each time (see `app::lab::PROBE_EVERY_FRAMES`).
 
 use super::line_plot::{line_plot, Series, Style};
-use crate::scene::reference::{interpolate, MARTIN_MOYCE_N2_2};
-use crate::scene::Case;
+use crate::scene::reference::{interpolate, point_reference, MARTIN_MOYCE_N2_2};
+use crate::scene::{Case, PointQuantity, PointReference};
 use egui::Color32;
 
 /// Probe rows recorded during a run: `[t, probes...]` in the order of `names`
@@ -18,6 +20,10 @@ pub struct ProbeHistory {
     pub case: Case,
     pub names: Vec<String>,
     pub rows: Vec<Vec<f64>>,
+    /// The point probes: name, quantity, measured curve.
+    pub points: Vec<(String, PointQuantity, Option<PointReference>)>,
+    /// rho0 |g| H (Pa) and sqrt(H/|g|) (s), `Probes::scales` (0 without gravity).
+    pub scales: (f64, f64),
 }
 
 /// Colours of the simulated and the reference series.
@@ -28,7 +34,13 @@ const WARN_COLOR: Color32 = Color32::from_rgb(220, 90, 90);
 
 impl ProbeHistory {
     pub fn new(case: Case, names: Vec<String>) -> Self {
-        Self { case, names, rows: Vec::new() }
+        Self { case, names, rows: Vec::new(), points: Vec::new(), scales: (0.0, 0.0) }
+    }
+
+    /// The history of a scene's probes, point probes and their references included.
+    pub fn for_probes(case: Case, probes: &crate::probe::Probes) -> Self {
+        let points = probes.points.probes.iter().map(|p| (p.name.clone(), p.quantity, p.reference)).collect();
+        Self { points, scales: probes.scales(), ..Self::new(case, probes.names()) }
     }
 
     /// Appends a row measured at `t_secs` (values in the order of `names`). A row at
@@ -95,10 +107,20 @@ pub fn probe_plots_ui(ui: &mut egui::Ui, history: &ProbeHistory) {
         Case::Hydrostatic => hydrostatic_plot_ui(ui, history, height),
         Case::DamBreak => dam_break_plot_ui(ui, history, height),
         Case::Custom => {
-            ui.label("A custom scene has no reference answer: its common probes are below.");
+            ui.label("A custom scene has no case reference: its point probes (against their measured curves, where they have one) and the common probes are below.");
         }
     }
+    for (name, quantity, reference) in &history.points {
+        ui.add_space(6.0);
+        point_plot_ui(ui, history, name, *quantity, *reference, 0.8 * height);
+    }
     ui.add_space(6.0);
+    let (p_scale, _) = history.scales;
+    if let (Some(noise), Some(low)) = (history.last("pressure_noise"), history.last("min_interior_pressure")) {
+        let rel = |v: f64| if p_scale > 0.0 { format!(" ({:.3} rho g H)", v / p_scale) } else { String::new() };
+        ui.label(format!("pressure noise {:.3} kPa{}; lowest interior pressure {:.2} kPa{}", noise * 1e-3, rel(noise), low * 1e-3, rel(low)))
+            .on_hover_text("rms of each particle's pressure minus its neighbours' linear fit; the lowest pressure away from the free surface and walls (docs/pressure.md)");
+    }
     ui.label("max |rho/rho0 - 1| against WCSPH's 1 % target");
     let t_end = history.rows.last().map_or(1.0, |r| r[0]);
     line_plot(
@@ -111,6 +133,38 @@ pub fn probe_plots_ui(ui: &mut egui::Ui, history: &ProbeHistory) {
             Series::new("1 %", vec![[0.0, 1.0], [t_end, 1.0]], WARN_COLOR, Style::Dashed),
         ],
     );
+}
+
+/// One point probe: against its measured curve in p / (rho0 g H) and t sqrt(g/H) where
+/// it has one, else its value against t.
+fn point_plot_ui(ui: &mut egui::Ui, h: &ProbeHistory, name: &str, quantity: PointQuantity, reference: Option<PointReference>, height: f32) {
+    let (p_scale, t_scale) = h.scales;
+    match reference {
+        Some(r) if p_scale > 0.0 && t_scale > 0.0 => {
+            ui.strong(format!("{name}: wall pressure against Lobovsky et al. (2014)"));
+            let sim: Vec<[f64; 2]> = h.pairs("t", name, 1.0 / p_scale).into_iter().map(|[t, p]| [t / t_scale, p]).collect();
+            let curve: Vec<[f64; 2]> = point_reference(r).iter().map(|&(t, p)| [t, p]).collect();
+            line_plot(
+                ui,
+                height,
+                "t sqrt(g/H)",
+                "p / (rho g H)",
+                &[
+                    Series::new(&format!("{name} (SPH)"), sim, SIM_COLOR, Style::Solid),
+                    Series::new("experiment", curve, REF_COLOR, Style::Dashed),
+                ],
+            );
+        }
+        _ => {
+            let (unit, scale) = match quantity {
+                PointQuantity::Pressure => ("kPa", 1e-3),
+                PointQuantity::Density => ("kg/m^2", 1.0),
+                _ => ("m/s", 1.0),
+            };
+            ui.strong(format!("{name}: {}", quantity.name()));
+            line_plot(ui, height, "t (s)", unit, &[Series::new(name, h.pairs("t", name, scale), SIM_COLOR, Style::Solid)]);
+        }
+    }
 }
 
 /// Times in ms, for the drop's millisecond run.
