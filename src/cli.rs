@@ -53,6 +53,10 @@ pub enum Command {
     Show {
         /// A built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky) or a path to a TOML file.
         scene: String,
+        /// A preset of a built-in scene (fast, balanced, accurate; seed for a tank scene),
+        /// applied before --set.
+        #[arg(long, value_name = "NAME")]
+        preset: Option<String>,
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
@@ -148,8 +152,8 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
             }
             Ok(())
         }
-        Command::Show { scene, set } => {
-            let s = scene::load(&scene, &set)?;
+        Command::Show { scene, preset, set } => {
+            let s = scene::load(&scene, &scene::presets::with_preset(&scene, preset.as_deref(), &set)?)?;
             print!("{}", toml::to_string(&s).context("serialising the scene")?);
             Ok(())
         }

@@ -131,3 +131,15 @@ fn too_many_probe_rows_are_refused_before_running() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--every"), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn show_takes_a_preset_before_set() {
+    let o = sphlab(&["show", "dam-break", "--preset", "seed"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(text.contains("model = \"lennard-jones\""), "{text}");
+    let o = sphlab(&["show", "dam-break", "--preset", "seed", "--set", "boundary.model=mdbc"]);
+    assert!(String::from_utf8_lossy(&o.stdout).contains("model = \"mdbc\""), "--set wins over the preset");
+    let o = sphlab(&["show", "dam-break", "--preset", "ultra"]);
+    assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("seed"), "{}", String::from_utf8_lossy(&o.stderr));
+}

@@ -72,39 +72,34 @@ impl PointProbes {
     }
 
     /// The moments of every probe over the fluid and the dynamic wall particles (the
-    /// CPU's reduction). `count` counts the fluid particles only.
+    /// CPU's reduction). `count` counts the fluid particles, `walls` the wall ones.
     pub fn sums(&self, view: ParticleView, walls: Option<WallView>) -> Vec<MlsSums> {
         use crate::sim::kernel::Kernel;
         let support = self.kernel.support_over_h() * self.h;
         let support2 = support * support;
         let inv_h = 1.0 / self.h as f64;
         with_kernel!(self.kernel, self.h, |k| {
+            // Particle i at pos[i] with V = mass[i] / rho[i] and value f(i), as `add`.
+            let gather = |x0: Vec2, pos: &[Vec2], mass: &[f32], rho: &[f32], f: &dyn Fn(usize) -> f64, add: &mut dyn FnMut([f64; 2], f64, f64)| {
+                for i in 0..pos.len() {
+                    let d = pos[i] - x0;
+                    let r2 = d.length_squared();
+                    if r2 < support2 {
+                        add([d.x as f64 * inv_h, d.y as f64 * inv_h], (mass[i] / rho[i] * k.w(r2.sqrt())) as f64, f(i));
+                    }
+                }
+            };
             self.probes
                 .iter()
                 .map(|probe| {
                     let x0 = Vec2::from(probe.at);
+                    let q = probe.quantity;
                     let mut s = MlsSums::default();
-                    for i in 0..view.pos.len() {
-                        let d = view.pos[i] - x0;
-                        let r2 = d.length_squared();
-                        if r2 >= support2 {
-                            continue;
-                        }
-                        let w = (view.mass[i] / view.rho[i] * k.w(r2.sqrt())) as f64;
-                        let f = particle_value(probe.quantity, &self.eos, view.vel[i], view.rho[i]);
-                        s.add([d.x as f64 * inv_h, d.y as f64 * inv_h], w, f);
-                    }
+                    let fluid_value = |i: usize| particle_value(q, &self.eos, view.vel[i], view.rho[i]);
+                    gather(x0, view.pos, view.mass, view.rho, &fluid_value, &mut |d, w, f| s.add(d, w, f));
                     if let Some(walls) = walls {
-                        for i in 0..walls.pos.len() {
-                            let d = walls.pos[i] - x0;
-                            let r2 = d.length_squared();
-                            if r2 >= support2 {
-                                continue;
-                            }
-                            let w = (walls.mass[i] / walls.rho[i] * k.w(r2.sqrt())) as f64;
-                            let f = wall_value(probe.quantity, &self.eos, walls.rho[i]);
-                            s.add_wall([d.x as f64 * inv_h, d.y as f64 * inv_h], w, f);
-                        }
+                        let value = |i: usize| wall_value(q, &self.eos, walls.rho[i]);
+                        gather(x0, walls.pos, walls.mass, walls.rho, &value, &mut |d, w, f| s.add_wall(d, w, f));
                     }
                     s
                 })
