@@ -3,20 +3,25 @@
 //!
 //! - `DIR/sweep.csv`: one row per run, flushed row by row: every varied key, `backend`,
 //!   `particles`, `wall_particles`, `steps`, `sim_time`, `wall_secs`,
-//!   `particle_steps_per_sec`, each error of the scene, `stopped_early`. Only finite
-//!   numbers: a run that failed has its reason in `stopped_early` and empty error cells;
-//! - `DIR/sweep.png`: the plotted error (log) against wall time (log), one point per run,
-//!   the Pareto front (no other run is both faster and more accurate) marked and joined;
+//!   `particle_steps_per_sec`, each error and measured value of the scene
+//!   ([`error_columns`]: the case's, each point probe's with a reference curve, the
+//!   pressure noise), `stopped_early`. Only finite numbers: a run that failed has its
+//!   reason in `stopped_early` and empty error cells;
+//! - `DIR/sweep.png`: the plotted error (log; `--error`: an error, never a measured
+//!   value) against wall time (log), one point per run, the Pareto front (no other run
+//!   is both faster and more accurate) marked and joined;
 //! - `DIR/pareto.csv`: the front's rows, fastest first;
 //! - `DIR/convergence.csv` (when `dx` is varied): for each error and each group of runs
-//!   that differ only in dx, the slope of log(error) against log(dx).
+//!   that differ only in dx, the slope of log(error) against log(dx) (errors only).
 //!
 //! The varied values go through the same override path as `--set`, so a bad key or
 //! value is reported by the scene's own validation, naming the key; every combination
 //! is loaded and validated before the first run starts.
 
+use crate::probe::{ErrorKind, Probes};
 use crate::run::{run, Backend, RunOptions};
 use crate::scene::{self, Case, Scene, SceneError};
+use crate::sim::SimParams;
 use anyhow::Context;
 use std::collections::BTreeMap;
 use std::io::Write;
@@ -42,7 +47,12 @@ pub struct SweepArgs {
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,
     /// The error plotted and used for the Pareto front (default: the scene's primary error:
-    /// drop semi_major_rel_err_at_3.8ms, hydrostatic band_pressure_rel_err, dam-break front_rms_err).
+    /// drop semi_major_rel_err_at_3.8ms, hydrostatic band_pressure_rel_err, dam-break front_rms_err,
+    /// else the first point probe's, else pressure_noise_mean). Any error of the scene: also each
+    /// point probe's with a reference curve (NAME_plateau_rel_err, NAME_onset_rel_err,
+    /// NAME_rms_err, e.g. P3_rms_err of dam-break-lobovsky) and the pressure noise
+    /// (pressure_noise_rel, pressure_noise_mean). Measured values (NAME_plateau, NAME_onset,
+    /// min_interior_pressure, ...) are columns of sweep.csv only.
     #[arg(long, value_name = "NAME")]
     pub error: Option<String>,
     /// Output folder: sweep.csv, sweep.png, pareto.csv and (with dx varied) convergence.csv.
@@ -73,7 +83,9 @@ pub enum SweepError {
     #[error("--end {0}: must be a finite number > 0")]
     BadEnd(f64),
     #[error("--error {name}: the {scene} scene has no such error; choose one of {allowed}")]
-    UnknownError { name: String, scene: &'static str, allowed: String },
+    UnknownError { name: String, scene: String, allowed: String },
+    #[error("--error {name}: a measured value of the {scene} scene, not an error (it is written to sweep.csv, never plotted or fitted); choose one of {allowed}")]
+    NotAnError { name: String, scene: String, allowed: String },
     #[error("--error {name}: no run measured it{hint}; sweep.csv is written, the plot and the Pareto front are not")]
     NotMeasured { name: String, hint: String },
     #[error("{path} already holds a sweep (sweep.csv); pass --force to replace it or choose another --out")]
@@ -126,32 +138,26 @@ pub fn parse_vary(arg: &str) -> Result<Vary, SweepError> {
     Ok(Vary { key: key.to_string(), values })
 }
 
-/// Every error `probe::Probes::errors` can report for a case, in the column order of
-/// `sweep.csv` (the first is the case's primary error). `tests/sweep.rs` checks this
-/// list against what real runs report.
-pub fn error_names(case: Case) -> &'static [&'static str] {
-    match case {
-        Case::Drop => &[
-            "semi_major_rel_err_at_3.8ms",
-            "semi_major_rel_err_at_0.8ms",
-            "semi_major_max_rel_err",
-            "semi_minor_max_rel_err",
-            "semi_major_final_rel_err",
-            "area_max_rel_err",
-            "centre_pressure_rms_rel_err",
-        ],
-        Case::Hydrostatic => &["band_pressure_rel_err", "band_pressure_tail_mean_rel_err", "band_pressure_osc_rel"],
-        Case::DamBreak => &["front_rms_err", "front_max_rel_err", "front_points_compared"],
-        Case::Custom => &[],
-    }
+/// Every name `probe::Probes::errors` can report for `scene`, in the column order of
+/// `sweep.csv` (the case's errors first, its primary one leading; then each point probe's
+/// with a reference curve; then the pressure-noise measures), each with its kind: an
+/// error (plotted and fitted) or a measured value (a column of `sweep.csv` only).
+/// Err when the scene's solver parameters cannot be built (no `eos.c0` to derive), as
+/// `run` would fail on it.
+pub fn error_columns(scene: &Scene) -> Result<Vec<(String, ErrorKind)>, SceneError> {
+    Ok(Probes::new(scene, &SimParams::from_scene(scene)?).error_names())
 }
 
-/// Columns of `error_names` that are counts, not errors: never plotted or fitted.
-const NOT_ERRORS: [&str; 1] = ["front_points_compared"];
+/// Every error and measured value a run of `scene` can report: the error columns of
+/// `sweep.csv`, in order. `tests/sweep.rs` checks this list against what real runs report.
+pub fn error_names(scene: &Scene) -> Result<Vec<String>, SceneError> {
+    Ok(error_columns(scene)?.into_iter().map(|(n, _)| n).collect())
+}
 
-/// The errors a sweep may plot and fit for a case.
-pub fn plottable_errors(case: Case) -> impl Iterator<Item = &'static str> {
-    error_names(case).iter().copied().filter(|n| !NOT_ERRORS.contains(n))
+/// The errors a sweep of `scene` may plot and fit (`--error`): the names of
+/// [`error_names`] that are errors, not measured values.
+pub fn plottable_errors(scene: &Scene) -> Result<Vec<String>, SceneError> {
+    Ok(error_columns(scene)?.into_iter().filter(|(_, k)| *k == ErrorKind::Error).map(|(n, _)| n).collect())
 }
 
 /// What a sweep runs, validated: the scenes of every combination, in order (the first
@@ -165,14 +171,27 @@ pub struct Plan {
     pub combinations: Vec<(Vec<String>, Scene)>,
     pub backends: Vec<Backend>,
     pub end_secs: Option<f64>,
+    /// The error columns of `sweep.csv`: [`error_columns`] of the first combination (all
+    /// combinations share the scene's probes).
+    pub errors: Vec<(String, ErrorKind)>,
     /// The error plotted and fitted for the front, and whether the user chose it.
-    pub primary: Option<&'static str>,
+    pub primary: Option<String>,
     pub primary_chosen: bool,
 }
 
 impl Plan {
     pub fn runs(&self) -> usize {
         self.combinations.len() * self.backends.len()
+    }
+
+    /// Every error column of `sweep.csv`, errors and measured values, in order.
+    pub fn error_names(&self) -> Vec<&str> {
+        self.errors.iter().map(|(n, _)| n.as_str()).collect()
+    }
+
+    /// The columns that are errors: those a sweep may plot and fit.
+    pub fn plottable(&self) -> Vec<&str> {
+        self.errors.iter().filter(|(_, k)| *k == ErrorKind::Error).map(|(n, _)| n.as_str()).collect()
     }
 }
 
@@ -269,31 +288,37 @@ pub fn plan(
         })?;
         combinations.push((values, scene));
     }
-    let case = combinations[0].1.case;
+    let errors = error_columns(&combinations[0].1).map_err(|e| SweepError::BadCombination {
+        combination: describe(&varies.iter().map(|v| v.key.clone()).collect::<Vec<_>>(), &combinations[0].0),
+        message: e.to_string(),
+    })?;
+    let scene_name = combinations[0].1.name.clone();
     let (primary, primary_chosen) = match error {
-        Some(name) => match plottable_errors(case).find(|n| *n == name) {
-            Some(n) => (Some(n), true),
-            None => {
-                let allowed: Vec<&str> = plottable_errors(case).collect();
-                return Err(SweepError::UnknownError {
-                    name: name.to_string(),
-                    scene: case.name(),
-                    allowed: if allowed.is_empty() { "(none: this scene has no reference)".into() } else { allowed.join(", ") },
-                });
-            }
-        },
-        None => (plottable_errors(case).next(), false),
+        Some(name) => (Some(choose_error(name, &errors, &scene_name)?), true),
+        None => (errors.iter().find(|(_, k)| *k == ErrorKind::Error).map(|(n, _)| n.clone()), false),
     };
     Ok(Plan {
-        scene_name: combinations[0].1.name.clone(),
-        case,
+        scene_name,
+        case: combinations[0].1.case,
         keys: varies.into_iter().map(|v| v.key).collect(),
         combinations,
         backends: backends_unique,
         end_secs,
+        errors,
         primary,
         primary_chosen,
     })
+}
+
+/// `--error NAME`: NAME if it is one of the scene's errors, else the refusal naming them.
+fn choose_error(name: &str, errors: &[(String, ErrorKind)], scene: &str) -> Result<String, SweepError> {
+    let allowed: Vec<&str> = errors.iter().filter(|(_, k)| *k == ErrorKind::Error).map(|(n, _)| n.as_str()).collect();
+    let list = if allowed.is_empty() { "(none: this scene has no reference)".into() } else { allowed.join(", ") };
+    match errors.iter().find(|(n, _)| n == name) {
+        Some((n, ErrorKind::Error)) => Ok(n.clone()),
+        Some((_, ErrorKind::Value)) => Err(SweepError::NotAnError { name: name.to_string(), scene: scene.to_string(), allowed: list }),
+        None => Err(SweepError::UnknownError { name: name.to_string(), scene: scene.to_string(), allowed: list }),
+    }
 }
 
 /// `key=value key=value` of a combination.
@@ -333,7 +358,7 @@ pub struct SweepResult {
     pub keys: Vec<String>,
     pub rows: Vec<SweepRow>,
     /// The error plotted and used for the front (None: nothing to plot).
-    pub primary: Option<&'static str>,
+    pub primary: Option<String>,
     /// Indices into `rows` of the Pareto front, fastest first.
     pub pareto: Vec<usize>,
     /// Convergence fits, when dx was varied.
@@ -348,7 +373,7 @@ pub struct Convergence {
     /// The other varied keys' values (dx's slot is empty), and the backend.
     pub values: Vec<String>,
     pub backend: Backend,
-    pub error: &'static str,
+    pub error: String,
     /// (dx, error) of the runs fitted, dx descending.
     pub points: Vec<(f64, f64)>,
     /// Least-squares slope of ln(error) against ln(dx) over all points.
@@ -449,7 +474,7 @@ fn slope(points: &[(f64, f64)]) -> f64 {
 }
 
 /// Convergence fits over the runs that differ only in dx (the key `dx` at `dx_index`).
-pub fn convergence(rows: &[SweepRow], dx_index: usize, errors: &[&'static str]) -> Vec<Convergence> {
+pub fn convergence(rows: &[SweepRow], dx_index: usize, errors: &[&str]) -> Vec<Convergence> {
     // Groups: the other keys' values and the backend, in order of first appearance.
     type Group = (Vec<String>, Backend);
     let mut groups: Vec<(Group, Vec<usize>)> = Vec::new();
@@ -482,7 +507,7 @@ pub fn convergence(rows: &[SweepRow], dx_index: usize, errors: &[&'static str]) 
             out.push(Convergence {
                 values: values.clone(),
                 backend: *backend,
-                error,
+                error: error.to_string(),
                 order: slope(&logs),
                 order_finest: (e1 / e0).ln() / (d1 / d0).ln(),
                 points,
@@ -522,7 +547,7 @@ pub fn sweep(plan: &Plan, opts: &SweepOptions) -> Result<SweepResult, SweepError
             std::fs::remove_file(p).map_err(io_err(p))?;
         }
     }
-    let errors = error_names(plan.case);
+    let errors = &plan.error_names()[..];
     let file = std::fs::File::create(&paths[0]).map_err(io_err(&paths[0]))?;
     let mut csv = std::io::BufWriter::new(file);
     writeln!(csv, "{}", csv_header(&plan.keys, errors)).and_then(|_| csv.flush()).map_err(io_err(&paths[0]))?;
@@ -593,7 +618,7 @@ pub fn sweep(plan: &Plan, opts: &SweepOptions) -> Result<SweepResult, SweepError
 pub fn replot(plan: &Plan, opts: &SweepOptions) -> Result<SweepResult, SweepError> {
     let paths = output_paths(&opts.out_dir);
     let text = std::fs::read_to_string(&paths[0]).map_err(io_err(&paths[0]))?;
-    let errors = error_names(plan.case);
+    let errors = &plan.error_names()[..];
     let expected = csv_header(&plan.keys, errors);
     let mut lines = text.lines();
     let header = lines.next().unwrap_or_default();
@@ -676,26 +701,33 @@ fn split_csv(line: &str) -> Vec<String> {
 
 /// The plot, the front and the fits of a sweep's rows; `sweep.csv` is written already.
 fn finish(plan: &Plan, rows: Vec<SweepRow>, paths: &[PathBuf; 4]) -> Result<SweepResult, SweepError> {
-    let errors = error_names(plan.case);
+    let errors = &plan.error_names()[..];
+    let plottable = plan.plottable();
     let mut files = vec![paths[0].clone()];
 
-    // The plotted error: the chosen one, else the case's first that some run measured
+    // The plotted error: the chosen one, else the scene's first that some run measured
     // (the drop's 3.8 ms check point needs --end >= 0.0038).
     let measured = |name: &str| rows.iter().any(|r| r.error(name).is_some());
-    let primary = match plan.primary {
+    let primary: Option<&str> = match plan.primary.as_deref() {
         Some(name) if measured(name) => Some(name),
         Some(name) if plan.primary_chosen => {
             let hint = if rows.iter().all(|r| r.stopped_early.is_some()) {
                 " (every run stopped early)".to_string()
             } else if name.starts_with("semi_major_rel_err_at_") {
                 " (a run measures it only when a probe row lands on its check time: --end must reach it)".to_string()
+            } else if name.ends_with("_plateau_rel_err") || name.ends_with("_onset_rel_err") {
+                let (a, b) = crate::scene::reference::PLATEAU_WINDOW;
+                format!(
+                    " (a point probe's plateau needs the runs to cover t sqrt(g/H) = {a} to {b}, its onset the pressure to reach {} rho0 g H: check --end)",
+                    crate::scene::reference::ONSET_LEVEL
+                )
             } else {
                 String::new()
             };
             return Err(SweepError::NotMeasured { name: name.to_string(), hint });
         }
         Some(name) => {
-            let fallback = plottable_errors(plan.case).find(|n| measured(n));
+            let fallback = plottable.iter().copied().find(|n| measured(n));
             if let Some(f) = fallback {
                 eprintln!("note: no run measured {name}; plotting {f} instead");
             }
@@ -725,7 +757,6 @@ fn finish(plan: &Plan, rows: Vec<SweepRow>, paths: &[PathBuf; 4]) -> Result<Swee
 
     let mut fits = Vec::new();
     if let Some(dx_index) = plan.keys.iter().position(|k| k == "dx") {
-        let plottable: Vec<&'static str> = plottable_errors(plan.case).collect();
         fits = convergence(&rows, dx_index, &plottable);
         let mut text = String::new();
         let other_keys: Vec<String> = plan.keys.iter().filter(|k| *k != "dx").map(|k| text_cell(k)).collect();
@@ -741,7 +772,7 @@ fn finish(plan: &Plan, rows: Vec<SweepRow>, paths: &[PathBuf; 4]) -> Result<Swee
             let (first, last) = (c.points[0], c.points[c.points.len() - 1]);
             cells.extend([
                 c.backend.name().to_string(),
-                c.error.to_string(),
+                c.error.clone(),
                 c.points.len().to_string(),
                 num(first.0),
                 num(last.0),
@@ -756,7 +787,7 @@ fn finish(plan: &Plan, rows: Vec<SweepRow>, paths: &[PathBuf; 4]) -> Result<Swee
         write_atomic(&paths[3], text.as_bytes())?;
         files.push(paths[3].clone());
     }
-    Ok(SweepResult { keys: plan.keys.clone(), rows, primary, pareto, convergence: fits, files })
+    Ok(SweepResult { keys: plan.keys.clone(), rows, primary: primary.map(String::from), pareto, convergence: fits, files })
 }
 
 fn text_cell(s: &str) -> String {
@@ -772,7 +803,7 @@ fn progress_line(plan: &Plan, rows: &[SweepRow], total: usize, elapsed: f64) -> 
         (Some(reason), _) => line.push_str(&format!("stopped early after {:.2} s: {reason}", row.wall_secs)),
         (None, particles) => {
             line.push_str(&format!("{} particles, {} steps, {:.2} s", particles.unwrap_or(0), row.steps.unwrap_or(0), row.wall_secs));
-            if let Some(name) = plan.primary {
+            if let Some(name) = plan.primary.as_deref() {
                 if let Some(e) = row.error(name) {
                     line.push_str(&format!(", {name} = {}", short(e)));
                 }
@@ -823,7 +854,7 @@ fn table(header: &[String], rows: &[Vec<String>]) -> String {
 
 /// The Pareto front as a table: the settings, cost and error of each run on it.
 pub fn front_table(result: &SweepResult) -> String {
-    let Some(primary) = result.primary else { return String::new() };
+    let Some(primary) = result.primary.as_deref() else { return String::new() };
     let mut header = result.keys.clone();
     header.extend(["backend", "particles", "steps", "wall s", primary].map(String::from));
     let rows: Vec<Vec<String>> = result
@@ -909,7 +940,7 @@ pub fn command(args: SweepArgs) -> anyhow::Result<()> {
         quiet: false,
     };
     let result = if args.replot { replot(&plan, &opts)? } else { sweep(&plan, &opts)? };
-    if let Some(primary) = result.primary {
+    if let Some(primary) = &result.primary {
         println!("Pareto front ({primary} against wall time; no other run is both faster and more accurate):");
         print!("{}", front_table(&result));
     }

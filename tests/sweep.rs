@@ -61,9 +61,10 @@ fn tiny_drop_sweep() {
 
     // A row per combination, the last --vary fastest, finite numbers only.
     let (header, rows) = read_csv(&out.join("sweep.csv"));
-    let errors = sweep::error_names(scene::Case::Drop);
-    for col in
-        ["dx", "kernel", "backend", "particles", "steps", "wall_secs", "particle_steps_per_sec", "stopped_early"].iter().chain(errors)
+    let errors = sweep::error_names(&scene::load("drop", &[]).unwrap()).unwrap();
+    for col in ["dx", "kernel", "backend", "particles", "steps", "wall_secs", "particle_steps_per_sec", "stopped_early"]
+        .into_iter()
+        .chain(errors.iter().map(String::as_str))
     {
         assert!(header.iter().any(|h| h == col), "sweep.csv lacks `{col}`: {header:?}");
     }
@@ -201,8 +202,8 @@ fn error_columns_match_the_probes() {
         let set: Vec<String> = set.into_iter().map(String::from).collect();
         let s = scene::load(name, &set).unwrap();
         let r = run(&s, &RunOptions { end_secs: Some(end), ..RunOptions::default() }).unwrap();
-        let mut reported: Vec<&str> = r.summary.errors.keys().map(String::as_str).collect();
-        let mut listed = sweep::error_names(s.case).to_vec();
+        let mut reported: Vec<String> = r.summary.errors.keys().cloned().collect();
+        let mut listed = sweep::error_names(&s).unwrap();
         reported.sort();
         listed.sort();
         assert_eq!(reported, listed, "{name}");
@@ -277,8 +278,8 @@ fn failed_run_gets_its_row() {
     assert_eq!(rows[0]["stopped_early"], "");
     assert!(rows[0]["front_rms_err"].parse::<f64>().unwrap().is_finite());
     assert!(rows[1]["stopped_early"].contains("density"), "{:?}", rows[1]);
-    for e in sweep::error_names(scene::Case::DamBreak) {
-        assert_eq!(rows[1][*e], "", "{e} of a failed run");
+    for e in sweep::error_names(&scene::load("dam-break", &[]).unwrap()).unwrap() {
+        assert_eq!(rows[1][&e], "", "{e} of a failed run");
     }
     assert!(rows.iter().flat_map(|r| r.values()).all(|v| !v.to_lowercase().contains("nan") && !v.contains("inf")));
     let (_, front) = read_csv(&out.join("pareto.csv"));
