@@ -1,6 +1,8 @@
 //! `sphlab sweep`: a tiny sweep writes a row per combination with finite numbers, a valid
 //! PNG, the Pareto front and the convergence fits, and the drop's axis error shrinks as dx
-//! halves; bad --vary input fails before anything runs, naming the key.
+//! halves; a sweep of the Lobovsky dam break has its point-probe and noise columns and
+//! fronts on a point-probe error; bad --vary or --error input fails before anything runs,
+//! naming the key or the allowed errors.
 
 use sphlab::run::{run, Backend, RunOptions};
 use sphlab::scene;
@@ -146,11 +148,16 @@ fn tiny_drop_sweep() {
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("header"), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
-/// Runs `sphlab sweep` expecting a failure before any run; returns its stderr.
+/// Runs `sphlab sweep` of the drop expecting a failure before any run; returns its stderr.
 fn sweep_fails(extra: &[&str]) -> String {
+    sweep_of_fails("drop", extra)
+}
+
+/// Runs `sphlab sweep SCENE` expecting a failure before any run; returns its stderr.
+fn sweep_of_fails(scene: &str, extra: &[&str]) -> String {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("bad");
-    let mut args = vec!["sweep", "drop", "--end", "0.0002", "--out", out.to_str().unwrap()];
+    let mut args = vec!["sweep", scene, "--end", "0.0002", "--out", out.to_str().unwrap()];
     args.extend(extra);
     let o = sphlab(&args);
     assert!(!o.status.success(), "{args:?} should fail");
@@ -284,4 +291,79 @@ fn failed_run_gets_its_row() {
     assert!(rows.iter().flat_map(|r| r.values()).all(|v| !v.to_lowercase().contains("nan") && !v.contains("inf")));
     let (_, front) = read_csv(&out.join("pareto.csv"));
     assert_eq!(front.len(), 1, "a failed run is never on the front");
+}
+
+/// A sweep of the Lobovsky dam break at a coarse dx: sweep.csv has a column per point-probe
+/// error and value and per noise measure, with finite numbers, and the front, the plot and
+/// the table are on the chosen point-probe error.
+#[test]
+fn lobovsky_sweep_of_point_probe_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("lobovsky");
+    let (set, vary) = (vec!["dx=0.03".to_string()], vec!["viscosity.alpha=0.1,0.2".to_string()]);
+    let mut args = vec!["sweep", "dam-break-lobovsky", "--set", &set[0], "--vary", &vary[0], "--error", "P3_rms_err"];
+    args.extend(["--out", out.to_str().unwrap()]);
+    let o = sphlab(&args);
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(stdout.contains("Pareto front (P3_rms_err against wall time"), "{stdout}");
+
+    let (header, rows) = read_csv(&out.join("sweep.csv"));
+    let scene = scene::load("dam-break-lobovsky", &set).unwrap();
+    let listed = sweep::error_names(&scene).unwrap();
+    let first_error = header.iter().position(|h| h == "particle_steps_per_sec").unwrap() + 1;
+    assert_eq!(header[first_error..header.len() - 1], listed[..], "a column per listed name, in order");
+    for col in ["P1_plateau_rel_err", "P1_onset_rel_err", "P3_rms_err", "pressure_noise_rel", "pressure_noise_mean"] {
+        assert!(header.iter().any(|h| h == col), "sweep.csv lacks `{col}`: {header:?}");
+    }
+    for col in ["P1_plateau", "P1_onset", "min_interior_pressure_rel"] {
+        assert!(header.iter().any(|h| h == col), "measured values are columns too: `{col}` not in {header:?}");
+    }
+    assert!(!header.iter().any(|h| h.starts_with("P2_")), "P2 has no reference curve: {header:?}");
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        assert_eq!(r["stopped_early"], "", "{r:?}");
+        assert!(r["sim_time"].parse::<f64>().unwrap() >= 0.9, "the plateau window ends at t = 0.87 s: {r:?}");
+        for col in ["P1_plateau_rel_err", "P1_onset_rel_err", "P3_rms_err", "pressure_noise_rel", "P1_plateau", "P1_onset"] {
+            let x: f64 = r[col].parse().unwrap_or_else(|_| panic!("`{col}` = `{}` is not a number", r[col]));
+            assert!(x.is_finite() && (col == "P1_plateau" || x >= 0.0), "`{col}` = {x}");
+        }
+    }
+
+    // The front is over (wall_secs, P3_rms_err): redraw it from sweep.csv (nothing runs).
+    let plan = sweep::plan("dam-break-lobovsky", &vary, &set, &[Backend::Cpu], None, Some("P3_rms_err")).unwrap();
+    assert_eq!(plan.primary.as_deref(), Some("P3_rms_err"));
+    let opts = sweep::SweepOptions { out_dir: out.clone(), quiet: true, ..Default::default() };
+    let result = sweep::replot(&plan, &opts).unwrap();
+    assert_eq!(result.primary.as_deref(), Some("P3_rms_err"));
+    let key = |r: &BTreeMap<String, String>, c: &str| -> f64 { r[c].parse().unwrap() };
+    let points: Vec<Option<(f64, f64)>> = rows.iter().map(|r| Some((key(r, "wall_secs"), key(r, "P3_rms_err")))).collect();
+    assert_eq!(result.pareto, sweep::pareto_front(&points));
+    let (_, front) = read_csv(&out.join("pareto.csv"));
+    let expected: Vec<&BTreeMap<String, String>> = result.pareto.iter().map(|&i| &rows[i]).collect();
+    assert_eq!(front.iter().collect::<Vec<_>>(), expected);
+    assert!(sweep::front_table(&result).lines().next().unwrap().ends_with("P3_rms_err"), "{}", sweep::front_table(&result));
+}
+
+/// `--error` takes the scene's errors only: a measured value or an unknown name is
+/// refused, naming the errors it may pick (point-probe and noise errors among them).
+#[test]
+fn error_must_be_one_of_the_scene_errors() {
+    let scene = scene::load("dam-break-lobovsky", &[]).unwrap();
+    let plottable = sweep::plottable_errors(&scene).unwrap();
+    let listed = sweep::error_names(&scene).unwrap();
+    for e in
+        ["P1_plateau_rel_err", "P1_onset_rel_err", "P1_rms_err", "P3_rms_err", "P4_rms_err", "pressure_noise_rel", "pressure_noise_mean"]
+    {
+        assert!(plottable.iter().any(|p| p == e), "`{e}` not plottable: {plottable:?}");
+    }
+    for v in ["P1_plateau", "P1_onset", "min_interior_pressure", "min_interior_pressure_rel"] {
+        assert!(listed.iter().any(|p| p == v) && !plottable.iter().any(|p| p == v), "`{v}` is a value: {plottable:?}");
+    }
+    for (name, must) in [("P1_plateau", "not an error"), ("nonsense", "no such error")] {
+        let stderr = sweep_of_fails("dam-break-lobovsky", &["--set", "dx=0.03", "--vary", "viscosity.alpha=0.1", "--error", name]);
+        assert!(stderr.contains(&format!("--error {name}")) && stderr.contains(must), "{stderr}");
+        let allowed: Vec<&str> = stderr.split("choose one of ").nth(1).expect("the allowed names").trim().split(", ").collect();
+        assert_eq!(allowed, plottable, "{stderr}");
+    }
 }
