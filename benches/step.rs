@@ -1,6 +1,8 @@
 //! One full CPU step of the dam break (bin, density rate, forces with walls and
 //! gravity, XSPH, integrate) at about 10 k and 100 k fluid particles, Wendland C2 at
-//! h = 1.3 dx. Criterion's throughput line ("thrpt") is particle-steps per second.
+//! h = 1.3 dx, with the seed's method (`--preset seed`: Lennard-Jones walls, no
+//! diffusion), the configuration every speed figure of the README was measured on.
+//! Criterion's throughput line ("thrpt") is particle-steps per second.
 //!
 //!   cargo bench --bench step
 //!   cargo bench --bench step -- --threads 1   (not a criterion flag: set RAYON_NUM_THREADS=1)
@@ -14,7 +16,8 @@ fn dam_break_step(c: &mut Criterion) {
     group.sample_size(20);
     // Column 20 m x 40 m: dx = 0.283 m gives ~10 k particles, 0.0894 m ~100 k.
     for (label, dx) in [("10k", 0.2828f32), ("100k", 0.08944)] {
-        let scene = scene::load("dam-break", &[format!("dx={dx}")]).expect("dam-break scene");
+        let sets = scene::presets::with_preset("dam-break", Some("seed"), &[format!("dx={dx}")]).expect("seed preset");
+        let scene = scene::load("dam-break", &sets).expect("dam-break scene");
         let mut solver = Solver::new(&scene).expect("solver");
         // Let the column start to fall so the neighbour lists are those of a flow.
         for _ in 0..50 {

@@ -25,7 +25,13 @@ fn dam_break_100k_steps_stays_bounded() {
     let mass0 = solver.fluid.total_mass();
     let (ke0, pe0) = energy(&solver);
     let e0 = ke0 + pe0;
-    let walls: Vec<Vec2> = solver.walls.as_ref().expect("LJ walls").pos.clone();
+    // The scene's walls (mDBC particle layers by default; Lennard-Jones lines with
+    // --preset seed).
+    let walls: Vec<Vec2> = match (&solver.walls, &solver.dynamic_walls) {
+        (Some(lj), _) => lj.pos.clone(),
+        (None, Some(layers)) => layers.pos.clone(),
+        (None, None) => panic!("the dam break has walls"),
+    };
     let half = 0.5 * solver.params.dx;
     let (lo, hi) = (solver.params.region_min, solver.params.region_max);
     let mut close_ever = std::collections::HashSet::new();

@@ -94,20 +94,20 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
             Preset {
                 name: "fast",
                 sets: &["dx=1.0", "time.courant=0.4"],
-                cost: "800 particles, 0.7 s to t = 3 s",
-                error: "front rms 0.183 (Z) against Martin & Moyce; pressure noise 0.040 rho g H",
+                cost: "800 particles, 0.8 s to t = 3 s",
+                error: "front rms 0.198 (Z) against Martin & Moyce; pressure noise 0.059 rho g H",
             },
             Preset {
                 name: "balanced",
                 sets: &["dx=0.5", "time.courant=0.4"],
-                cost: "3200 particles, 9 s to t = 3 s (one thread)",
-                error: "front rms 0.212 (Z) against Martin & Moyce; pressure noise 0.017 rho g H",
+                cost: "3200 particles, 6 s to t = 3 s (one thread)",
+                error: "front rms 0.258 (Z) against Martin & Moyce; pressure noise 0.028 rho g H",
             },
             Preset {
                 name: "accurate",
                 sets: &["dx=0.25", "time.courant=0.4"],
-                cost: "12800 particles, 78 s to t = 3 s (one thread)",
-                error: "front rms 0.225 (Z) against Martin & Moyce; pressure noise 0.010 rho g H",
+                cost: "12800 particles, 46 s to t = 3 s (one thread)",
+                error: "front rms 0.286 (Z) against Martin & Moyce; pressure noise 0.014 rho g H",
             },
             Preset {
                 name: "seed",
