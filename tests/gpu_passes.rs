@@ -39,6 +39,12 @@ use sphlab::sim::{Eval, Solver};
 
 /// Relative to the field's largest magnitude (see the module docs).
 const REL_TOL: f32 = 1e-4;
+/// The states these tests were sized on: the dam break with the seed's Lennard-Jones
+/// walls (its default is now dynamic walls) and the column without the defaults'
+/// Fourtakas diffusion and alpha = 0.3 (those have tests of their own below).
+const LJ: &str = "boundary.model=lennard-jones";
+const NO_DIFFUSION: &str = "density.diffusion=0";
+const ALPHA_01: &str = "viscosity.alpha=0.1";
 /// mDBC's density fit (3x3 Cramer solve of kernel moments) is f32 on the GPU and f64 on
 /// the CPU: its cancellation costs about two digits more than a plain sum.
 const MDBC_TOL: f32 = 1e-3;
@@ -483,13 +489,13 @@ fn half_step(solver: &Solver) -> f32 {
 fn dam_break_passes_match_the_cpu() {
     // Continuity, no delta-SPH; gravity and LJ walls. 300 steps (about 0.1 s): the
     // column has started to fall, so velocities, densities and wall forces are not trivial.
-    check("dam-break", solver_after("dam-break", &[], 300), "lj");
+    check("dam-break", solver_after("dam-break", &[LJ, NO_DIFFUSION], 300), "lj");
 }
 
 #[test]
 fn dam_break_xsph_matches_the_cpu() {
     // eps = 0.5 (the scene's own, set here so the test does not depend on the default).
-    let solver = solver_after("dam-break", &["xsph.eps=0.5"], 300);
+    let solver = solver_after("dam-break", &[LJ, NO_DIFFUSION, "xsph.eps=0.5"], 300);
     assert_eq!(solver.params.xsph_eps, 0.5);
     check("dam-break xsph", solver, "lj");
 }
@@ -501,7 +507,7 @@ fn drop_without_xsph_records_no_xsph_pass() {
 
 #[test]
 fn dam_break_with_delta_sph_matches_the_cpu() {
-    check("dam-break delta-SPH", solver_after("dam-break", &["density.diffusion=0.1"], 300), "lj");
+    check("dam-break delta-SPH", solver_after("dam-break", &[LJ, NO_DIFFUSION, "density.diffusion=0.1"], 300), "lj");
 }
 
 #[test]
@@ -535,7 +541,7 @@ fn hydrostatic_dynamic_walls_density_advance_matches_the_cpu() {
 
 #[test]
 fn hydrostatic_dynamic_walls_summation_matches_the_cpu() {
-    check("hydrostatic dynamic walls summation", solver_after("hydrostatic", &["density.mode=summation"], 200), "dynamic");
+    check("hydrostatic dynamic walls summation", solver_after("hydrostatic", &[ALPHA_01, NO_DIFFUSION, "density.mode=summation"], 200), "dynamic");
 }
 
 #[test]
@@ -558,7 +564,7 @@ fn hydrostatic_leapfrog_predictor_matches_the_cpu() {
 
 #[test]
 fn hydrostatic_leapfrog_predictor_summation_matches_the_cpu() {
-    let solver = solver_after("hydrostatic", &["time.integrator=leapfrog", "density.mode=summation"], 200);
+    let solver = solver_after("hydrostatic", &[ALPHA_01, NO_DIFFUSION, "time.integrator=leapfrog", "density.mode=summation"], 200);
     let half = half_step(&solver);
     check_eval("hydrostatic leapfrog predictor summation", solver, Eval::Predict(half), "dynamic");
 }
@@ -566,7 +572,7 @@ fn hydrostatic_leapfrog_predictor_summation_matches_the_cpu() {
 #[test]
 fn dam_break_leapfrog_predictor_matches_the_cpu() {
     // LJ walls, XSPH with the predicted velocities.
-    let solver = solver_after("dam-break", &["time.integrator=leapfrog"], 300);
+    let solver = solver_after("dam-break", &[LJ, NO_DIFFUSION, "time.integrator=leapfrog"], 300);
     let half = half_step(&solver);
     check_eval("dam-break leapfrog predictor", solver, Eval::Predict(half), "lj");
 }
@@ -593,7 +599,15 @@ fn hydrostatic_mdbc_leapfrog_and_summation_match_the_cpu() {
 #[test]
 fn dam_break_fourtakas_diffusion_matches_the_cpu() {
     // LJ walls and gravity: the hydrostatic part rho0 g . r_ab / c0^2 is non-zero.
-    let solver = solver_after("dam-break", &["density.diffusion=0.1", "density.diffusion_kind=fourtakas"], 300);
+    let solver = solver_after("dam-break", &[LJ, NO_DIFFUSION, "density.diffusion=0.1", "density.diffusion_kind=fourtakas"], 300);
     assert!(solver.params.ddt_hydro() != Vec2::ZERO);
     check("dam-break Fourtakas", solver, "lj");
+}
+
+#[test]
+fn dam_break_default_dynamic_walls_with_fourtakas_match_the_cpu() {
+    // The scene as shipped: dynamic walls, Fourtakas diffusion, XSPH.
+    let solver = solver_after("dam-break", &[], 300);
+    assert!(solver.params.ddt_hydro() != Vec2::ZERO && solver.dynamic_walls.is_some());
+    check("dam-break default", solver, "dynamic");
 }

@@ -67,7 +67,8 @@ fn c0_and_b_are_linked_by_eq_48() {
     let s2 = scene::load("dam-break", &[format!("eos.b={b}")]).unwrap();
     let c0_back = Solver::new(&s2).unwrap().params.eos.c0;
     assert!((c0_back - c0).abs() < 1e-2, "c0 from B: {c0_back} vs {c0}");
-    // The LJ strength D = 5 g H (the seed's, Monaghan 1994).
-    let d = solver.params.walls.unwrap().strength;
+    // The LJ strength D = 5 g H (the seed's, Monaghan 1994), with the seed's walls.
+    let lj = Solver::new(&scene::load("dam-break", &["boundary.model=lennard-jones".to_string()]).unwrap()).unwrap();
+    let d = lj.params.walls.unwrap().strength;
     assert!((d - 5.0 * 9.81 * 40.0).abs() < 0.1, "D = {d}");
 }
