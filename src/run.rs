@@ -67,6 +67,10 @@ pub enum RunError {
     Io { path: String, source: std::io::Error },
     #[error("--end {end} / --every {every} asks for more than {max_rows} probe rows: raise --every")]
     TooManyRows { end: f64, every: f64, max_rows: f64 },
+    #[error("--end {end} / --snapshots {every} asks for more than {max} snapshot files: raise --snapshots")]
+    TooManySnapshots { end: f64, every: f64, max: f64 },
+    #[error("--out {path} is a file, not a folder: give a folder (it is created if missing)")]
+    OutIsFile { path: String },
     #[error("the GPU backend: {0}")]
     Gpu(String),
 }
@@ -158,6 +162,9 @@ struct Outputs {
 
 impl Outputs {
     fn open(dir: &Path, force: bool, columns: &[String], snapshots: bool) -> Result<Self, RunError> {
+        if dir.exists() && !dir.is_dir() {
+            return Err(RunError::OutIsFile { path: dir.display().to_string() });
+        }
         std::fs::create_dir_all(dir).map_err(io_err(dir))?;
         let csv_path = dir.join("probes.csv");
         if !force && (csv_path.exists() || dir.join("summary.json").exists()) {
@@ -364,6 +371,9 @@ fn snapshot(series: &mut SnapshotSeries, solver: &Solver, time_secs: f64, dir: &
     series.write(time_secs, &data).map_err(io_err(dir))
 }
 
+/// The most VTK snapshot files one run may write.
+pub const MAX_SNAPSHOTS: f64 = 10_000.0;
+
 /// Steps per progress piece: about a second of work at a modest rate.
 fn progress_steps(particles: usize) -> u64 {
     (5_000_000 / particles.max(1) as u64).max(1)
@@ -392,6 +402,13 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     let max_rows = crate::scene::validate::MAX_OUTPUT_ROWS;
     if end.is_finite() && end / every > max_rows {
         return Err(RunError::TooManyRows { end, every, max_rows });
+    }
+    // One VTK file per snapshot: bounded as the rows are (a --steps run has no end time
+    // to divide, as for --every; its snapshots stop with its steps).
+    if let Some(snap) = opts.snapshot_every_secs {
+        if end.is_finite() && end / snap > MAX_SNAPSHOTS {
+            return Err(RunError::TooManySnapshots { end, every: snap, max: MAX_SNAPSHOTS });
+        }
     }
     let mut outputs = match &opts.out_dir {
         Some(dir) => Some(Outputs::open(dir, opts.force, &columns, opts.snapshot_every_secs.is_some())?),

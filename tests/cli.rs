@@ -143,3 +143,19 @@ fn show_takes_a_preset_before_set() {
     let o = sphlab(&["show", "dam-break", "--preset", "ultra"]);
     assert!(!o.status.success() && String::from_utf8_lossy(&o.stderr).contains("seed"), "{}", String::from_utf8_lossy(&o.stderr));
 }
+
+#[test]
+fn out_onto_a_file_and_unbounded_snapshots_are_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("afile");
+    std::fs::write(&file, "not a folder").unwrap();
+    let o = sphlab(&["run", "drop", "--end", "0.0002", "--out", file.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("is a file, not a folder") && err.contains("--out"), "{err}");
+    assert!(!err.contains("os error"), "{err}");
+    let out = dir.path().join("snaps");
+    let o = sphlab(&["run", "drop", "--end", "0.0038", "--snapshots", "1e-12", "--out", out.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("--snapshots") && err.contains("10000"), "{err}");
+    assert!(!out.join("snapshots").exists(), "snapshots were written before the refusal");
+}
