@@ -5,7 +5,8 @@
 pub mod noise;
 pub mod point;
 
-use crate::scene::reference::{interpolate, point_reference, DropExact, MARTIN_MOYCE_N2_2};
+use crate::scene::reference::{interpolate, point_reference, DropCursor, DropExact, MARTIN_MOYCE_N2_2};
+use std::sync::{Arc, Mutex};
 use crate::scene::{Case, FluidBlock, Initial, Scene};
 use crate::sim::eos::Eos;
 use crate::sim::kernel::KernelKind;
@@ -163,6 +164,9 @@ pub struct Probes {
     region_min: Vec2,
     region_max: Vec2,
     drop: Option<(DropExact, Vec2)>,
+    /// The drop's exact answer integrated forward row by row (shared by clones; it
+    /// restarts by itself when asked for an earlier time).
+    drop_cursor: Option<Arc<Mutex<DropCursor>>>,
     /// Hydrostatic: floor y, free-surface y, band depths, |g|.
     hydrostatic: Option<(f64, f64, [f64; 2], f64)>,
     /// Dam break: left wall x, floor y, column width, |g|.
@@ -188,6 +192,7 @@ impl Probes {
             region_min: params.region_min,
             region_max: params.region_max,
             drop: None,
+            drop_cursor: None,
             hydrostatic: None,
             dam: None,
             points: PointProbes { probes: scene.probes.point.clone(), eos: params.eos, kernel: params.kernel, h: params.h },
@@ -208,6 +213,7 @@ impl Probes {
             (Case::Drop, Some(FluidBlock::Circle { centre, radius, initial: Initial::EllipticDrop { a0 } }), _) => {
                 let exact = DropExact { radius: *radius as f64, a0: *a0 as f64, rest_density: scene.rest_density as f64 };
                 probes.drop = Some((exact, Vec2::from(*centre)));
+                probes.drop_cursor = Some(Arc::new(Mutex::new(DropCursor::new(exact))));
             }
             (Case::Hydrostatic, Some(FluidBlock::Box { min, max, .. }), Some(tank)) => {
                 let band = scene.probes.band_depth;
@@ -330,7 +336,10 @@ impl Probes {
             vec![s.kinetic, s.max_speed2.sqrt(), s.max_density_error, s.escaped, extra.field.noise, extra.field.min_interior];
         if let (Some((exact, _)), Some([_, _, a, b])) = (&self.drop, self.drop_ellipse(s)) {
             let pc = if centre.1 > 0.0 { centre.0 / centre.1 } else { 0.0 };
-            let e = exact.at(t_secs);
+            let e = match &self.drop_cursor {
+                Some(cursor) => cursor.lock().map_or_else(|_| exact.at(t_secs), |mut c| c.at(t_secs)),
+                None => exact.at(t_secs),
+            };
             out.extend([b, a, pc, e.b, e.a, e.centre_pressure]);
         }
         if let Some((_, _, _, g)) = self.hydrostatic {

@@ -31,24 +31,70 @@ impl DropExact {
         [-amp * a, amp * b, damp]
     }
 
-    /// Integrates the ODE with classical RK4 to time `t` (s). Step 1e-7 s: A dt <= 1e-4,
-    /// so the RK4 error (~(A dt)^4 per unit time) is far below f32 precision.
+    /// One classical RK4 step of length `h` (s).
+    fn rk4(y: [f64; 3], h: f64) -> [f64; 3] {
+        let k1 = Self::rhs(y);
+        let k2 = Self::rhs(std::array::from_fn(|i| y[i] + 0.5 * h * k1[i]));
+        let k3 = Self::rhs(std::array::from_fn(|i| y[i] + 0.5 * h * k2[i]));
+        let k4 = Self::rhs(std::array::from_fn(|i| y[i] + h * k3[i]));
+        std::array::from_fn(|i| y[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]))
+    }
+
+    /// The state of the ODE's variables (a, b, A).
+    fn state(&self, y: [f64; 3]) -> DropState {
+        let [a, b, amp] = y;
+        let damp = Self::rhs(y)[2];
+        DropState { a, b, amp, centre_pressure: 0.5 * self.rest_density * a * a * (amp * amp - damp) }
+    }
+
+    /// Integrates the ODE with classical RK4 from 0 to time `t` (s). Step 1e-7 s:
+    /// A dt <= 1e-4, so the RK4 error (~(A dt)^4 per unit time) is far below f32
+    /// precision. A run's rows use [`DropCursor`], which does not start again each time.
     pub fn at(&self, t: f64) -> DropState {
         let steps = ((t / 1e-7).ceil() as usize).max(1);
         let h = t / steps as f64;
         let mut y = [self.radius, self.radius, self.a0];
         for _ in 0..steps {
-            let k1 = Self::rhs(y);
-            let k2 = Self::rhs(std::array::from_fn(|i| y[i] + 0.5 * h * k1[i]));
-            let k3 = Self::rhs(std::array::from_fn(|i| y[i] + 0.5 * h * k2[i]));
-            let k4 = Self::rhs(std::array::from_fn(|i| y[i] + h * k3[i]));
-            for i in 0..3 {
-                y[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            }
+            y = Self::rk4(y, h);
         }
-        let [a, b, amp] = y;
-        let damp = Self::rhs(y)[2];
-        DropState { a, b, amp, centre_pressure: 0.5 * self.rest_density * a * a * (amp * amp - damp) }
+        self.state(y)
+    }
+}
+
+/// The drop's exact ODE integrated forward: each call continues from the last time asked
+/// (restarting from t = 0 only when asked for an earlier time), so a run's probe rows cost
+/// the integration of its end time once, not once per row. Same RK4 and step bound as
+/// [`DropExact::at`].
+#[derive(Debug, Clone)]
+pub struct DropCursor {
+    exact: DropExact,
+    t: f64,
+    y: [f64; 3],
+    /// RK4 steps taken so far (what the forward integration saves, tested).
+    pub rk4_steps: u64,
+}
+
+impl DropCursor {
+    pub fn new(exact: DropExact) -> Self {
+        Self { exact, t: 0.0, y: [exact.radius, exact.radius, exact.a0], rk4_steps: 0 }
+    }
+
+    /// The exact state at `t` (s).
+    pub fn at(&mut self, t: f64) -> DropState {
+        if t < self.t {
+            *self = Self { rk4_steps: self.rk4_steps, ..Self::new(self.exact) };
+        }
+        let span = t - self.t;
+        let steps = (span / 1e-7).ceil() as usize;
+        if steps > 0 {
+            let h = span / steps as f64;
+            for _ in 0..steps {
+                self.y = DropExact::rk4(self.y, h);
+            }
+            self.rk4_steps += steps as u64;
+        }
+        self.t = t;
+        self.exact.state(self.y)
     }
 }
 
@@ -159,6 +205,23 @@ mod tests {
             let m = mean_over(curve, PLATEAU_WINDOW.0, PLATEAU_WINDOW.1).unwrap();
             assert!((m - plateau).abs() < 0.02, "plateau {m} vs {plateau}");
         }
+    }
+
+    #[test]
+    fn the_forward_cursor_matches_and_integrates_each_interval_once() {
+        let exact = DropExact { radius: 1.0, a0: 100.0, rest_density: 1000.0 };
+        let mut cursor = DropCursor::new(exact);
+        // 200 rows to 20 ms: from scratch each row would take 200 x 100 000 / 2 = 10^7
+        // RK4 steps; forward, the 200 000 of 20 ms once (plus one per row of rounding up).
+        for i in 1..=200 {
+            let t = i as f64 * 1e-4;
+            let (c, s) = (cursor.at(t), exact.at(t));
+            assert!((c.b - s.b).abs() < 1e-10 && (c.centre_pressure - s.centre_pressure).abs() < 1e-6 * s.centre_pressure.abs().max(1.0), "t = {t}: {c:?} vs {s:?}");
+        }
+        assert!(cursor.rk4_steps <= 200_000 + 200, "{} RK4 steps for 200 rows to 20 ms", cursor.rk4_steps);
+        // Asking for an earlier time starts again from 0 and is still exact.
+        let back = cursor.at(0.0008);
+        assert!((back.b - 1.0831).abs() < 2e-4, "b(0.8 ms) = {}", back.b);
     }
 
     #[test]
