@@ -155,6 +155,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         Command::Show { scene, preset, set } => {
             let s = scene::load(&scene, &scene::presets::with_preset(&scene, preset.as_deref(), &set)?)?;
             print!("{}", toml::to_string(&s).context("serialising the scene")?);
+            print!("{}", derived_comments(&s));
             Ok(())
         }
         Command::Run(args) => run_command(args),
@@ -163,6 +164,53 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         Command::Render(args) => render_command(args),
         Command::Sweep(args) => crate::sweep::command(args),
     }
+}
+
+/// What the solver derives from a scene, as TOML comments after it (`sphlab show`): c0
+/// and B, h and the support, the wall model's numbers, the particle and cell counts and
+/// the memory each backend would take.
+fn derived_comments(s: &scene::Scene) -> String {
+    use std::fmt::Write;
+    let mut out = String::from("\n# Derived (not scene keys):\n");
+    let sizes = s.sizes();
+    match crate::sim::SimParams::from_scene(s) {
+        Ok(p) => {
+            let how = match (s.eos.c0, s.eos.b) {
+                (Some(_), _) => "eos.c0",
+                (None, Some(_)) => "from eos.b, eq 48",
+                (None, None) => "10 v_max, eq 37",
+            };
+            let _ = writeln!(out, "# c0 = {} m/s ({how}); B = {} Pa (rho0 c0^2 / gamma, eq 48)", p.eos.c0, p.eos.stiffness_b());
+            let _ = writeln!(out, "# h = {} m (h_over_dx x dx); kernel support = {} m", p.h, p.support());
+            if let Some(lj) = p.walls {
+                let _ = writeln!(out, "# Lennard-Jones walls: D = {} m^2/s^2 (eq 41), r0 = {} m", lj.strength, lj.r0);
+            }
+            if p.fourtakas_hydro_note() {
+                let _ = writeln!(out, "# Fourtakas diffusion: rho0 g / c0^2 = {:?} kg/m^3", p.ddt_hydro().to_array());
+            }
+        }
+        Err(e) => {
+            let _ = writeln!(out, "# c0, B, h: not derivable: {e}");
+        }
+    }
+    let _ = writeln!(
+        out,
+        "# particles: {} fluid, {} wall; neighbour grid: {} cells",
+        sizes.fluid_particles, sizes.wall_particles, sizes.grid_cells
+    );
+    // The CPU solver keeps about 150 B per particle (scene::MAX_PARTICLES) and two u32 per
+    // cell; the GPU solver's buffers are counted in gpu::solver.
+    let cpu = 150.0 * sizes.particles() + 8.0 * sizes.grid_cells;
+    let _ = write!(out, "# memory: CPU about {:.1} MB", cpu / 1e6);
+    #[cfg(feature = "gpu")]
+    {
+        use crate::gpu::solver::{BYTES_PER_PARTICLE, BYTES_PER_WALL_PARTICLE, LEAPFROG_BYTES_PER_PARTICLE};
+        let per = BYTES_PER_PARTICLE + if s.time.integrator == scene::Integrator::Leapfrog { LEAPFROG_BYTES_PER_PARTICLE } else { 0 };
+        let gpu = per as f64 * sizes.fluid_particles + BYTES_PER_WALL_PARTICLE as f64 * sizes.wall_particles + 8.0 * sizes.grid_cells;
+        let _ = write!(out, ", GPU about {:.1} MB", gpu / 1e6);
+    }
+    out.push('\n');
+    out
 }
 
 #[cfg(feature = "app")]

@@ -138,6 +138,15 @@ fn show_takes_a_preset_before_set() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("model = \"lennard-jones\""), "{text}");
+    // The derived values follow as comments (issue 13 item 11): c0 = 10 sqrt(2 g 40 m).
+    for needle in ["# c0 = 280.14", "10 v_max, eq 37", "# h = 0.65 m", "D = 1962", "3200 fluid, 967 wall", "# memory: CPU about"] {
+        assert!(text.contains(needle), "`{needle}` not in\n{text}");
+    }
+    // Still a scene file: it loads back.
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("shown.toml");
+    std::fs::write(&path, text.as_bytes()).unwrap();
+    sphlab::scene::load(path.to_str().unwrap(), &[]).expect("the shown scene loads");
     let o = sphlab(&["show", "dam-break", "--preset", "seed", "--set", "boundary.model=mdbc"]);
     assert!(String::from_utf8_lossy(&o.stdout).contains("model = \"mdbc\""), "--set wins over the preset");
     let o = sphlab(&["show", "dam-break", "--preset", "ultra"]);
