@@ -340,7 +340,12 @@ impl Engine {
 
 /// Reads the GPU's fluid state into the host solver unless it already holds it.
 #[cfg(feature = "gpu")]
-fn read_back(host: &mut Solver, gpu: &crate::gpu::solver::GpuSolver, ctx: &crate::gpu::GpuContext, fresh: &mut bool) -> Result<(), RunError> {
+fn read_back(
+    host: &mut Solver,
+    gpu: &crate::gpu::solver::GpuSolver,
+    ctx: &crate::gpu::GpuContext,
+    fresh: &mut bool,
+) -> Result<(), RunError> {
     if !*fresh {
         let (pos, vel, rho, mass) = gpu.read_fluid(ctx).map_err(|e| RunError::Gpu(e.to_string()))?;
         let f = &mut host.fluid;

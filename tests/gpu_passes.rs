@@ -541,7 +541,11 @@ fn hydrostatic_dynamic_walls_density_advance_matches_the_cpu() {
 
 #[test]
 fn hydrostatic_dynamic_walls_summation_matches_the_cpu() {
-    check("hydrostatic dynamic walls summation", solver_after("hydrostatic", &[ALPHA_01, NO_DIFFUSION, "density.mode=summation"], 200), "dynamic");
+    check(
+        "hydrostatic dynamic walls summation",
+        solver_after("hydrostatic", &[ALPHA_01, NO_DIFFUSION, "density.mode=summation"], 200),
+        "dynamic",
+    );
 }
 
 #[test]

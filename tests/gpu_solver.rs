@@ -173,7 +173,10 @@ fn hydrostatic_dynamic_walls_matches_the_cpu() {
 
 #[test]
 fn hydrostatic_dynamic_walls_summation_matches_the_cpu() {
-    let scene = load("hydrostatic", &["dx=0.1", "time.mode=fixed", "time.dt=2e-4", "density.mode=summation", "viscosity.alpha=0.1", "density.diffusion=0"]);
+    let scene = load(
+        "hydrostatic",
+        &["dx=0.1", "time.mode=fixed", "time.dt=2e-4", "density.mode=summation", "viscosity.alpha=0.1", "density.diffusion=0"],
+    );
     let Some(r) = run_both(&scene, 150, 50) else { return };
     check("hydrostatic dynamic summation", &r, "band_pressure", 1e-4);
     check("hydrostatic dynamic summation", &r, "kinetic_energy", 1e-4);
@@ -213,7 +216,10 @@ fn leapfrog_drop_matches_the_cpu() {
 #[test]
 fn leapfrog_dam_break_matches_the_cpu() {
     // LJ walls, XSPH, fixed dt.
-    let scene = load("dam-break", &["dx=1.0", "time.mode=fixed", "time.dt=1e-3", "time.integrator=leapfrog", "boundary.model=lennard-jones", "density.diffusion=0"]);
+    let scene = load(
+        "dam-break",
+        &["dx=1.0", "time.mode=fixed", "time.dt=1e-3", "time.integrator=leapfrog", "boundary.model=lennard-jones", "density.diffusion=0"],
+    );
     let Some(r) = run_both(&scene, 200, 64) else { return };
     assert!((r.t_gpu - r.t_cpu).abs() < 1e-7, "GPU time {}, CPU {}", r.t_gpu, r.t_cpu);
     check("leapfrog dam-break", &r, "front", 1e-4);
@@ -224,7 +230,8 @@ fn leapfrog_dam_break_matches_the_cpu() {
 #[test]
 fn leapfrog_dam_break_adaptive_without_xsph_matches_the_cpu() {
     // The leapfrog's dt from the CFL limit of the stored derivatives (no lag).
-    let scene = load("dam-break", &["dx=1.0", "time.integrator=leapfrog", "xsph.eps=0", "boundary.model=lennard-jones", "density.diffusion=0"]);
+    let scene =
+        load("dam-break", &["dx=1.0", "time.integrator=leapfrog", "xsph.eps=0", "boundary.model=lennard-jones", "density.diffusion=0"]);
     let Some(r) = run_both(&scene, 150, 150) else { return };
     let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
     println!("leapfrog dam-break adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);

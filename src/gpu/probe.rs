@@ -4,12 +4,12 @@
 //! and finished by `Probes::finish`, the same code the CPU's rows go through.
 
 use super::buffers::{GpuVec, Uniform};
+use super::dynamic_walls::GpuWallParticle;
 use super::solver::GpuSolver;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile};
-use crate::sim::mls::MlsSums;
 use crate::probe::{ProbeSums, Probes, RowExtras};
 use crate::scene::PointQuantity;
-use super::dynamic_walls::GpuWallParticle;
+use crate::sim::mls::MlsSums;
 use bytemuck::{Pod, Zeroable};
 
 /// Threads per workgroup of the probe passes (`PROBE_WG` in `shaders/probe.wgsl`).
@@ -159,12 +159,8 @@ impl GpuProbes {
         let points = if probes.points.is_empty() {
             None
         } else {
-            let specs: Vec<GpuPointProbe> = probes
-                .points
-                .probes
-                .iter()
-                .map(|p| GpuPointProbe { at: p.at, quantity: quantity_code(p.quantity), _pad: 0 })
-                .collect();
+            let specs: Vec<GpuPointProbe> =
+                probes.points.probes.iter().map(|p| GpuPointProbe { at: p.at, quantity: quantity_code(p.quantity), _pad: 0 }).collect();
             let point_probes = GpuVec::from_slice(ctx, "sph.probe.points", &specs)?;
             // Thread i reads fluid particle i and wall particle i.
             let n_walls = host.n_walls;
@@ -194,7 +190,18 @@ impl GpuProbes {
             Some(PointPass { pipeline, group, partials: point_partials, dispatch, _probes: point_probes, _no_walls: no_walls })
         };
         let dispatch = dispatch_size(n, PROBE_WORKGROUP_SIZE, ctx.limits.max_compute_workgroups_per_dimension);
-        Ok(Self { probes: probes.clone(), host, uniform, partials, sums_pipeline, centre_pipeline, sums_group, centre_group, points, dispatch })
+        Ok(Self {
+            probes: probes.clone(),
+            host,
+            uniform,
+            partials,
+            sums_pipeline,
+            centre_pipeline,
+            sums_group,
+            centre_group,
+            points,
+            dispatch,
+        })
     }
 
     fn run(&self, ctx: &GpuContext, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) -> Result<Vec<[f32; 16]>, GpuError> {

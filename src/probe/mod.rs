@@ -6,14 +6,14 @@ pub mod noise;
 pub mod point;
 
 use crate::scene::reference::{interpolate, point_reference, DropCursor, DropExact, MARTIN_MOYCE_N2_2};
-use std::sync::{Arc, Mutex};
 use crate::scene::{Case, FluidBlock, Initial, Scene};
 use crate::sim::eos::Eos;
 use crate::sim::kernel::KernelKind;
 use crate::sim::SimParams;
-use point::PointProbes;
 use glam::Vec2;
+use point::PointProbes;
 use std::collections::BTreeMap;
+use std::sync::{Arc, Mutex};
 
 /// A read-only view of the fluid particles (any order).
 #[derive(Clone, Copy)]
@@ -332,8 +332,7 @@ impl Probes {
     /// 0.2 of the centre in the ellipse's normalised radius; the exact field is
     /// p_c (1 - x^2/a^2 - y^2/b^2), so this is unbiased where a plain mean would read low.
     pub fn finish(&self, t_secs: f64, s: &ProbeSums, centre: (f64, f64), extra: &RowExtras) -> Vec<f64> {
-        let mut out =
-            vec![s.kinetic, s.max_speed2.sqrt(), s.max_density_error, s.escaped, extra.field.noise, extra.field.min_interior];
+        let mut out = vec![s.kinetic, s.max_speed2.sqrt(), s.max_density_error, s.escaped, extra.field.noise, extra.field.min_interior];
         if let (Some((exact, _)), Some([_, _, a, b])) = (&self.drop, self.drop_ellipse(s)) {
             let pc = if centre.1 > 0.0 { centre.0 / centre.1 } else { 0.0 };
             let e = match &self.drop_cursor {
@@ -392,7 +391,9 @@ impl Probes {
                 }
             }
             Case::Hydrostatic => {
-                for name in ["band_pressure_rel_err", "band_pressure_tail_mean_rel_err", "band_pressure_osc_rel", "band_pressure_tail_swing_rel"] {
+                for name in
+                    ["band_pressure_rel_err", "band_pressure_tail_mean_rel_err", "band_pressure_osc_rel", "band_pressure_tail_swing_rel"]
+                {
                     add(name, Error);
                 }
             }

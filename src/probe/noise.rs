@@ -31,10 +31,10 @@ pub struct PressureField {
     pub min_interior: f64,
 }
 
-use crate::sim::mls::MlsSums;
 use super::ParticleView;
 use crate::sim::eos::Eos;
 use crate::sim::kernel::{Kernel, KernelKind};
+use crate::sim::mls::MlsSums;
 use crate::with_kernel;
 use glam::Vec2;
 use rayon::prelude::*;
@@ -150,7 +150,11 @@ mod tests {
         // pressure lies between rho0 g dx/2 and rho0 g (2h + dx/2), far above the
         // surface particles' (dx/2 deep, C about 0.6).
         let (lo_p, hi_p) = (1000.0 * 9.81 * 0.5 * dx as f64, 1000.0 * 9.81 * (2.0 * 1.3 * dx + 0.5 * dx) as f64);
-        assert!(field.min_interior > lo_p * 1.5 && field.min_interior < hi_p, "lowest interior pressure {} outside ({lo_p}, {hi_p})", field.min_interior);
+        assert!(
+            field.min_interior > lo_p * 1.5 && field.min_interior < hi_p,
+            "lowest interior pressure {} outside ({lo_p}, {hi_p})",
+            field.min_interior
+        );
         let (pos, vel, rho, mass, eos) = column(dx, 100.0);
         let view = ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass };
         let loud = pressure_field(view, &eos, KernelKind::WendlandC2, 1.3 * dx, lo, hi).noise;

@@ -26,10 +26,10 @@
 //! rows of a scene with many point probes cost a few passes over the fluid.
 
 use super::{ParticleView, WallView};
-pub use crate::sim::mls::MlsSums;
 use crate::scene::{PointProbe, PointQuantity};
 use crate::sim::eos::Eos;
 use crate::sim::kernel::KernelKind;
+pub use crate::sim::mls::MlsSums;
 use crate::with_kernel;
 use glam::Vec2;
 
@@ -80,15 +80,16 @@ impl PointProbes {
         let inv_h = 1.0 / self.h as f64;
         with_kernel!(self.kernel, self.h, |k| {
             // Particle i at pos[i] with V = mass[i] / rho[i] and value f(i), as `add`.
-            let gather = |x0: Vec2, pos: &[Vec2], mass: &[f32], rho: &[f32], f: &dyn Fn(usize) -> f64, add: &mut dyn FnMut([f64; 2], f64, f64)| {
-                for i in 0..pos.len() {
-                    let d = pos[i] - x0;
-                    let r2 = d.length_squared();
-                    if r2 < support2 {
-                        add([d.x as f64 * inv_h, d.y as f64 * inv_h], (mass[i] / rho[i] * k.w(r2.sqrt())) as f64, f(i));
+            let gather =
+                |x0: Vec2, pos: &[Vec2], mass: &[f32], rho: &[f32], f: &dyn Fn(usize) -> f64, add: &mut dyn FnMut([f64; 2], f64, f64)| {
+                    for i in 0..pos.len() {
+                        let d = pos[i] - x0;
+                        let r2 = d.length_squared();
+                        if r2 < support2 {
+                            add([d.x as f64 * inv_h, d.y as f64 * inv_h], (mass[i] / rho[i] * k.w(r2.sqrt())) as f64, f(i));
+                        }
                     }
-                }
-            };
+                };
             self.probes
                 .iter()
                 .map(|probe| {

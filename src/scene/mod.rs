@@ -9,8 +9,7 @@ pub mod validate;
 
 pub use validate::{
     SceneSizes, DX_PRECISION, MAX_COORD, MAX_GRAVITY, MAX_INITIAL_SPEED, MAX_OUTPUT_ROWS, MAX_POINT_PROBES, MAX_STRENGTH, MIN_DX,
-    RESERVED_COLUMNS, REST_DENSITY_RANGE,
-    SOUND_SPEED_RANGE,
+    RESERVED_COLUMNS, REST_DENSITY_RANGE, SOUND_SPEED_RANGE,
 };
 
 use crate::sim::eos::EosKind;
@@ -318,7 +317,15 @@ fn default_p2() -> f32 {
 
 impl Default for BoundarySection {
     fn default() -> Self {
-        Self { model: BoundaryModel::LennardJones, spacing_over_dx: 0.5, r0_over_dx: 1.0, strength: None, p1: 4.0, p2: 2.0, viscosity_factor: 1.0 }
+        Self {
+            model: BoundaryModel::LennardJones,
+            spacing_over_dx: 0.5,
+            r0_over_dx: 1.0,
+            strength: None,
+            p1: 4.0,
+            p2: 2.0,
+            viscosity_factor: 1.0,
+        }
     }
 }
 

@@ -132,12 +132,7 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
                 cost: "7200 particles, 60-130 s to t sqrt(g/H) = 7 (one thread)",
                 error: "wall-pressure plateaus P1 +13 %, P3 -3 %, P4 -27 %; P1 onset +8 % (Lobovsky 2014)",
             },
-            Preset {
-                name: "seed",
-                sets: SEED,
-                cost: "7200 particles, as the scene",
-                error: "SEEDLOB",
-            },
+            Preset { name: "seed", sets: SEED, cost: "7200 particles, as the scene", error: "SEEDLOB" },
         ],
     ),
 ];

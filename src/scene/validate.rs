@@ -485,7 +485,11 @@ impl Scene {
                 return Err(invalid(format!("{field}.name"), format!("{name:?}"), "is a built-in probes.csv column; pick another name"));
             }
             if let Some(j) = points[..i].iter().position(|q| q.name == *name) {
-                return Err(invalid(format!("{field}.name"), format!("{name:?}"), format!("is already the name of probes.point.{j}: names must be unique")));
+                return Err(invalid(
+                    format!("{field}.name"),
+                    format!("{name:?}"),
+                    format!("is already the name of probes.point.{j}: names must be unique"),
+                ));
             }
             check_pair(&format!("{field}.at"), probe.at, MAX_COORD, "[x, y] in m")?;
             let [x, y] = probe.at;

@@ -206,7 +206,8 @@ pub fn density_pass<K: Kernel>(
                 *drho_a = 0.0;
                 s
             } else {
-                let rate = continuity_rate(k, pa, pack, dp.diffusion, dp.eta2, dp.hydro, neighbours) + wall_terms.get(a).copied().unwrap_or(0.0);
+                let rate =
+                    continuity_rate(k, pa, pack, dp.diffusion, dp.eta2, dp.hydro, neighbours) + wall_terms.get(a).copied().unwrap_or(0.0);
                 *drho_a = rate;
                 match dp.advance_dt {
                     // rho^{n+1} = rho^n + dt drho^n before the forces see it: with the

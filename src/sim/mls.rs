@@ -117,4 +117,3 @@ impl MlsSums {
         Some((f0 / det, [gx / det, gy / det]))
     }
 }
-

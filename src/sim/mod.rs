@@ -340,7 +340,8 @@ impl Solver {
             );
             if let Some(w) = self.dynamic_walls.as_ref() {
                 // DualSPHysics' ViscoBoundFactor: the walls' share of the viscosity.
-                let wall_fp = forces::ForceParams { alpha: fp.alpha * p.wall_viscosity_factor, beta: fp.beta * p.wall_viscosity_factor, ..fp };
+                let wall_fp =
+                    forces::ForceParams { alpha: fp.alpha * p.wall_viscosity_factor, beta: fp.beta * p.wall_viscosity_factor, ..fp };
                 w.add_forces(k, &self.pack_forces, wall_fp, &mut f.acc, &mut f.mu_max);
             }
         });
