@@ -185,7 +185,7 @@ fn derived_comments(s: &scene::Scene) -> String {
             if let Some(lj) = p.walls {
                 let _ = writeln!(out, "# Lennard-Jones walls: D = {} m^2/s^2 (eq 41), r0 = {} m", lj.strength, lj.r0);
             }
-            if p.fourtakas_hydro_note() {
+            if p.density_diffusion > 0.0 && p.ddt_hydro() != glam::Vec2::ZERO {
                 let _ = writeln!(out, "# Fourtakas diffusion: rho0 g / c0^2 = {:?} kg/m^3", p.ddt_hydro().to_array());
             }
         }

@@ -8,7 +8,6 @@ pub mod point;
 use crate::scene::reference::{interpolate, point_reference, DropCursor, DropExact, MARTIN_MOYCE_N2_2};
 use crate::scene::{Case, FluidBlock, Initial, Scene};
 use crate::sim::eos::Eos;
-use crate::sim::kernel::KernelKind;
 use crate::sim::SimParams;
 use glam::Vec2;
 use point::PointProbes;
@@ -172,9 +171,6 @@ pub struct Probes {
     /// Dam break: left wall x, floor y, column width, |g|.
     dam: Option<(f64, f64, f64, f64)>,
     pub points: PointProbes,
-    kernel: KernelKind,
-    /// m
-    h: f32,
     /// The pressure scale rho0 |g| H (H: the first fluid block's height), Pa; 0 without
     /// gravity. Point-probe references and the noise measure are made relative to it.
     pressure_scale: f64,
@@ -196,8 +192,6 @@ impl Probes {
             hydrostatic: None,
             dam: None,
             points: PointProbes { probes: scene.probes.point.clone(), eos: params.eos, kernel: params.kernel, h: params.h },
-            kernel: params.kernel,
-            h: params.h,
             pressure_scale: 0.0,
             time_scale: 0.0,
         };
@@ -312,7 +306,8 @@ impl Probes {
 
     /// The pressure noise and lowest interior pressure of the state (`noise`), Pa.
     pub fn noise(&self, view: ParticleView) -> noise::PressureField {
-        noise::pressure_field(view, &self.eos, self.kernel, self.h, self.region_min, self.region_max)
+        // The point probes hold the kernel and h they share with the noise measure.
+        noise::pressure_field(view, &self.eos, self.points.kernel, self.points.h, self.region_min, self.region_max)
     }
 
     /// Measures every probe at time `t_secs`; values in the order of [`Probes::names`].

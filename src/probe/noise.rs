@@ -32,6 +32,7 @@ pub struct PressureField {
 }
 
 use super::ParticleView;
+use crate::sim::bin::CellGrid;
 use crate::sim::eos::Eos;
 use crate::sim::kernel::{Kernel, KernelKind};
 use crate::sim::mls::MlsSums;
@@ -44,34 +45,12 @@ use rayon::prelude::*;
 pub fn pressure_field(view: ParticleView, eos: &Eos, kernel: KernelKind, h: f32, lo: Vec2, hi: Vec2) -> PressureField {
     let support = kernel.support_over_h() * h;
     let inside = |p: Vec2| p.x >= lo.x && p.y >= lo.y && p.x <= hi.x && p.y <= hi.y;
-    let nx = (((hi.x - lo.x) / support).ceil() as usize).max(1);
-    let ny = (((hi.y - lo.y) / support).ceil() as usize).max(1);
-    let cell_of = |p: Vec2| -> (usize, usize) {
-        let cx = (((p.x - lo.x) / support) as usize).min(nx - 1);
-        let cy = (((p.y - lo.y) / support) as usize).min(ny - 1);
-        (cx, cy)
-    };
-    // Counting sort of the particles inside the region by cell.
-    let mut start = vec![0u32; nx * ny + 1];
-    for &p in view.pos {
-        if inside(p) {
-            let (cx, cy) = cell_of(p);
-            start[cy * nx + cx + 1] += 1;
-        }
-    }
-    for c in 0..nx * ny {
-        start[c + 1] += start[c];
-    }
-    let mut cursor = start.clone();
-    let mut order = vec![0u32; start[nx * ny] as usize];
-    for (i, &p) in view.pos.iter().enumerate() {
-        if inside(p) {
-            let (cx, cy) = cell_of(p);
-            let c = cy * nx + cx;
-            order[cursor[c] as usize] = i as u32;
-            cursor[c] += 1;
-        }
-    }
+    // The solver's counting sort on cells of one support: a particle's neighbours lie in
+    // the 3x3 cells around it. Particles outside [lo, hi] (escaped, or non-finite) are
+    // binned at the grid's edge by the sort; they take no part, as centre or neighbour.
+    let mut grid = CellGrid::new(lo, hi, support);
+    grid.sort(view.pos);
+    let order = &grid.perm;
     let pressure: Vec<f64> = view.rho.iter().map(|&r| eos.pressure(r) as f64).collect();
     let support2 = support * support;
     let inv_h = 1.0 / h as f64;
@@ -80,18 +59,17 @@ pub fn pressure_field(view: ParticleView, eos: &Eos, kernel: KernelKind, h: f32,
         order
             .par_iter()
             .with_min_len(256)
+            .filter(|&&a| inside(view.pos[a as usize]))
             .map(|&a| {
                 let a = a as usize;
                 let pa = view.pos[a];
-                let (cx, cy) = cell_of(pa);
                 let mut s = MlsSums::default();
-                for y in cy.saturating_sub(1)..(cy + 2).min(ny) {
-                    let (c0, c1) = (y * nx + cx.saturating_sub(1), y * nx + (cx + 1).min(nx - 1));
-                    for &b in &order[start[c0] as usize..start[c1 + 1] as usize] {
+                for range in grid.ranges_around(pa) {
+                    for &b in &order[range] {
                         let b = b as usize;
                         let d = view.pos[b] - pa;
                         let r2 = d.length_squared();
-                        if b == a || r2 >= support2 {
+                        if b == a || r2 >= support2 || !inside(view.pos[b]) {
                             continue;
                         }
                         let w = (view.mass[b] / view.rho[b] * k.w(r2.sqrt())) as f64;

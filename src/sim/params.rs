@@ -148,11 +148,6 @@ impl SimParams {
         }
     }
 
-    /// Whether the Fourtakas term's hydrostatic part is in use (for `sphlab show`).
-    pub fn fourtakas_hydro_note(&self) -> bool {
-        self.density_diffusion > 0.0 && self.ddt_hydro() != Vec2::ZERO
-    }
-
     /// Kernel support kappa h, m: the neighbour radius and the grid cell size.
     pub fn support(&self) -> f32 {
         self.kernel.support_over_h() * self.h
