@@ -323,3 +323,44 @@ fn eos_sound_speed(rho: f32, params: SimParams) -> f32 {
     }
     return params.c0;
 }
+
+// The linear moving-least-squares fit about a point (`MlsSums` in src/sim/mls.rs; the
+// point probes and mDBC): with w = V_b W(|x_b - x0|) and q = (x_b - x0) / unit, the sums
+// [w, w q.x, w q.y, w q.x^2, w q.x q.y, w q.y^2, w f, w f q.x, w f q.y] in slots 0-8.
+const MLS_SINGULAR_FIT: f32 = 1e-2;   // `SINGULAR_FIT` in src/sim/mls.rs
+
+fn mls_add(v: ptr<function, array<f32, 16>>, q: vec2<f32>, w: f32, f: f32) {
+    (*v)[0] += w;
+    (*v)[1] += w * q.x;
+    (*v)[2] += w * q.y;
+    (*v)[3] += w * q.x * q.x;
+    (*v)[4] += w * q.x * q.y;
+    (*v)[5] += w * q.y * q.y;
+    (*v)[6] += w * f;
+    (*v)[7] += w * f * q.x;
+    (*v)[8] += w * f * q.y;
+}
+
+// `MlsSums::fit` for sums with at least one particle (sum w > 0) and `count` particles in
+// all: (f0, df/dq.x, df/dq.y), or the Shepard value with no gradient where the fit is
+// ill-conditioned (fewer than 3 particles, det / w^3 <= MLS_SINGULAR_FIT).
+fn mls_fit(v: array<f32, 16>, count: u32) -> vec3<f32> {
+    let a = v[0];
+    let b = v[1];
+    let c = v[2];
+    let d = v[3];
+    let e = v[4];
+    let g = v[5];
+    let f = v[6];
+    let fx = v[7];
+    let fy = v[8];
+    let det = a * (d * g - e * e) - b * (b * g - e * c) + c * (b * e - d * c);
+    if count < 3u || !(det / (a * a * a) > MLS_SINGULAR_FIT) {
+        return vec3<f32>(f / a, 0.0, 0.0);
+    }
+    return vec3<f32>(
+        f * (d * g - e * e) - b * (fx * g - e * fy) + c * (fx * e - d * fy),
+        a * (fx * g - e * fy) - f * (b * g - e * c) + c * (b * fy - fx * c),
+        a * (d * fy - fx * e) - b * (b * fy - fx * c) + f * (b * e - d * c),
+    ) / det;
+}

@@ -220,10 +220,6 @@ fn wall_leapfrog_kick(
     }
 }
 
-// `MlsSums::fit` in src/sim/mls.rs (SINGULAR_FIT there): the fit's value at the
-// ghost node and its gradient per unit offset, or the Shepard value with no gradient.
-const SINGULAR_FIT: f32 = 1e-2;
-
 @compute @workgroup_size(WG_SIZE)
 fn wall_mdbc(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -238,16 +234,11 @@ fn wall_mdbc(
     let support2 = params.support * params.support;
     let unit = 0.5 * params.support;
     let bx = scan_box(cell_index(g, params), params);
-    // sums of w, w d, w d d^T, w f, w f d (d in units of `unit`), and the count.
-    var a = 0.0;
-    var b = 0.0;
-    var c = 0.0;
-    var dd = 0.0;
-    var e = 0.0;
-    var gg = 0.0;
-    var f = 0.0;
-    var fx = 0.0;
-    var fy = 0.0;
+    // The fit of rho_b - rho0 about the ghost node (common.wgsl's mls_add, mls_fit).
+    var s: array<f32, 16>;
+    for (var k = 0u; k < 16u; k++) {
+        s[k] = 0.0;
+    }
     var count = 0u;
     for (var y = bx.z; y <= bx.w; y++) {
         let row = y * params.grid_dims.x;
@@ -258,35 +249,16 @@ fn wall_mdbc(
             if r2 < support2 {
                 let rho_i = fluid_rho[i];
                 let vw = mass[i] / rho_i * kernel_w(sqrt(r2), params);
-                let q = d / unit;
-                let fi = rho_i - params.rest_density;
-                a += vw;
-                b += vw * q.x;
-                c += vw * q.y;
-                dd += vw * q.x * q.x;
-                e += vw * q.x * q.y;
-                gg += vw * q.y * q.y;
-                f += vw * fi;
-                fx += vw * fi * q.x;
-                fy += vw * fi * q.y;
+                mls_add(&s, d / unit, vw, rho_i - params.rest_density);
                 count += 1u;
             }
         }
     }
     var r = params.rest_density;
-    if count >= 1u && a > 0.0 {
-        var f0 = f / a;
-        var grad = vec2<f32>(0.0, 0.0);
-        let det = a * (dd * gg - e * e) - b * (b * gg - e * c) + c * (b * e - dd * c);
-        if count >= 3u && det / (a * a * a) > SINGULAR_FIT {
-            f0 = (f * (dd * gg - e * e) - b * (fx * gg - e * fy) + c * (fx * e - dd * fy)) / det;
-            grad = vec2<f32>(
-                (a * (fx * gg - e * fy) - f * (b * gg - e * c) + c * (b * fy - fx * c)) / det,
-                (a * (dd * fy - fx * e) - b * (b * fy - fx * c) + f * (b * e - dd * c)) / det,
-            );
-        }
+    if count >= 1u && s[0] > 0.0 {
+        let fit = mls_fit(s, count);
         let off = (walls[w].pos - g) / unit;
-        r = params.rest_density + f0 + grad.x * off.x + grad.y * off.y;
+        r = params.rest_density + fit.x + fit.y * off.x + fit.z * off.y;
     }
     walls[w].rho = r;
     wall_props[w] = wall_props_of(r, walls[w].mass);

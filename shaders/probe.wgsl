@@ -190,19 +190,6 @@ fn wall_value(quantity: u32, r: f32) -> f32 {
     }
 }
 
-// `PointSums::add`: one particle at offset q (units of h), weight w, value f.
-fn add_point(v: ptr<function, array<f32, 16>>, q: vec2<f32>, w: f32, f: f32) {
-    (*v)[0] += w;
-    (*v)[1] += w * q.x;
-    (*v)[2] += w * q.y;
-    (*v)[3] += w * q.x * q.x;
-    (*v)[4] += w * q.x * q.y;
-    (*v)[5] += w * q.y * q.y;
-    (*v)[6] += w * f;
-    (*v)[7] += w * f * q.x;
-    (*v)[8] += w * f * q.y;
-}
-
 @compute @workgroup_size(PROBE_WG)
 fn points(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -223,7 +210,7 @@ fn points(
             let r2 = dot(d, d);
             if r2 < support2 {
                 let w = mass[i] / rho[i] * kernel_w(sqrt(r2), params);
-                add_point(&v, d / params.h, w, point_value(pt.quantity, i));
+                mls_add(&v, d / params.h, w, point_value(pt.quantity, i));
                 v[9] += 1.0;
             }
         }
@@ -233,7 +220,7 @@ fn points(
             let r2 = dot(d, d);
             if r2 < support2 {
                 let w = wp.mass / wp.rho * kernel_w(sqrt(r2), params);
-                add_point(&v, d / params.h, w, wall_value(pt.quantity, wp.rho));
+                mls_add(&v, d / params.h, w, wall_value(pt.quantity, wp.rho));
                 v[10] += 1.0;
             }
         }

@@ -342,3 +342,11 @@ fn point_probe_layout_matches_naga() {
     let rust = rust_layout!(GpuPointProbe { at, quantity, _pad });
     assert_same_layout(&module, "PointProbe", size_of::<GpuPointProbe>(), &rust);
 }
+
+#[test]
+fn the_mls_conditioning_threshold_is_the_cpus() {
+    // common.wgsl's MLS_SINGULAR_FIT (point probes, mDBC) mirrors sim::mls::SINGULAR_FIT.
+    let line = COMMON_WGSL.lines().find(|l| l.starts_with("const MLS_SINGULAR_FIT: f32 =")).expect("MLS_SINGULAR_FIT in common.wgsl");
+    let value: f64 = line.split('=').nth(1).unwrap().split(';').next().unwrap().trim().parse().unwrap();
+    assert_eq!(value, sphlab::sim::mls::SINGULAR_FIT, "{line}");
+}

@@ -17,6 +17,8 @@
 /// fits amplified the noise of a thin jet into wall densities that threw particles
 /// through the wall (sphlab run dam-break-lobovsky with boundary.model = "mdbc" and
 /// viscosity_factor 0.25-0.5); at 1e-2 the same runs are smooth.
+/// The GPU's copy is `MLS_SINGULAR_FIT` in shaders/common.wgsl (tests/shader_validation.rs
+/// pins them equal).
 pub const SINGULAR_FIT: f64 = 1e-2;
 
 /// The weighted moments of a linear fit about one point x0: with w = V_b W(|x_b - x0|),
