@@ -794,6 +794,11 @@ impl GpuSolver {
         pass.dispatch_workgroups(self.dispatch.0, self.dispatch.1, 1);
     }
 
+    /// The walls take their density from the fluid (mDBC), not by eq 25.
+    fn mdbc_walls(&self) -> bool {
+        self.walls.as_ref().is_some_and(DynamicWalls::is_mdbc)
+    }
+
     fn record_walls(&self, encoder: &mut wgpu::CommandEncoder, which: WallPass) {
         if let Some(w) = &self.walls {
             w.passes.record(encoder, &w.group, which);
@@ -816,7 +821,7 @@ impl GpuSolver {
         }
         // The walls' density first, from the fluid as the passes see it (their EOS
         // terms before their rate overwrites the drho the predictor reads).
-        if self.walls.as_ref().is_some_and(DynamicWalls::is_mdbc) {
+        if self.mdbc_walls() {
             // mDBC: the walls' density from the fluid at their ghost nodes.
             self.record_walls(encoder, WallPass::Mdbc);
         } else if self.summation {
@@ -834,7 +839,7 @@ impl GpuSolver {
             if let Some(g) = &self.advance_group {
                 self.integrate.record(encoder, g);
             }
-            if !self.walls.as_ref().is_some_and(DynamicWalls::is_mdbc) {
+            if !self.mdbc_walls() {
                 self.record_walls(encoder, WallPass::AdvanceEos);
             }
         }
@@ -882,7 +887,7 @@ impl GpuSolver {
     fn record_leapfrog(&self, encoder: &mut wgpu::CommandEncoder, lf: &Leapfrog) {
         // Half kick and drift with the stored derivatives.
         self.integrate.record(encoder, &lf.kick_drift);
-        if !self.summation && !self.walls.as_ref().is_some_and(DynamicWalls::is_mdbc) {
+        if !self.summation && !self.mdbc_walls() {
             self.record_walls(encoder, WallPass::HalfKick);
         }
         // The passes see v + dt/2 a and rho + dt/2 drho; the state holds the half step.
@@ -896,7 +901,7 @@ impl GpuSolver {
         }
         Self::copy(encoder, self.pos_s.buffer(), self.pos.buffer(), self.pos.size_bytes());
         Self::copy(encoder, self.mass_s.buffer(), self.mass.buffer(), self.mass.size_bytes());
-        if !self.summation && !self.walls.as_ref().is_some_and(DynamicWalls::is_mdbc) {
+        if !self.summation && !self.mdbc_walls() {
             self.record_walls(encoder, WallPass::LeapfrogKick);
         }
     }
