@@ -16,6 +16,7 @@ pub use headless::{render_scene, RenderOptions};
 use crate::gpu::GpuContext;
 use crate::render::particles::ParticleStyle;
 use crate::render::{self, ColorField, ColorRange, HostParticles, OffscreenTarget, ParticleRenderer, ParticleUniforms, View};
+use crate::stepper::{Backend, SolverKind, SolverRates};
 use crate::ui::color_bar::color_bar_ui;
 use crate::ui::plots::probe_plots_ui;
 use crate::ui::{Panel, RangeMode, Readouts, StepsPerFrame, UiCommand};
@@ -43,6 +44,32 @@ pub struct AppOptions {
     pub steps_per_frame: Option<u32>,
     /// A speed/accuracy preset of a built-in scene (`scene::presets`).
     pub preset: Option<String>,
+    /// Which solver runs the steps (auto: the faster, measured on the scene).
+    pub solver: Backend,
+    /// Write what the session ran (solver, rates, frames, steps...) to this JSON file at exit.
+    pub report: Option<PathBuf>,
+}
+
+/// What `--report FILE.json` holds, written when the app exits.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct AppReport {
+    /// "cpu" or "gpu": the solver running at exit.
+    pub solver: SolverKind,
+    pub solver_reason: String,
+    /// The adapter the window draws with, "name (backend, type)"; null without one.
+    pub adapter: Option<String>,
+    /// Measured particle-steps/s of each solver on the scene (null: not measured).
+    pub solver_rates: SolverRates,
+    pub frames: u64,
+    pub steps: u64,
+    /// s
+    pub sim_time: f64,
+    /// Seconds from the window's start to exit.
+    pub wall_secs: f64,
+    pub fluid_particles: usize,
+    pub paused: bool,
+    /// Why the blow-up guard paused, when it did.
+    pub pause_reason: Option<String>,
 }
 
 /// The scene the app opens without `--scene`.
@@ -56,6 +83,10 @@ pub fn run(options: AppOptions) -> anyhow::Result<()> {
     event_loop.set_control_flow(ControlFlow::Poll);
     let mut app = App { options, state: None, error: None };
     event_loop.run_app(&mut app).context("the window's event loop failed")?;
+    if let (Some(path), Some(state)) = (&app.options.report, &app.state) {
+        let json = serde_json::to_vec_pretty(&state.report()).expect("the report serialises");
+        std::fs::write(path, json).with_context(|| format!("writing the report {}", path.display()))?;
+    }
     match app.error {
         Some(e) => Err(e),
         None => Ok(()),
@@ -158,6 +189,8 @@ struct WindowState {
     /// The area the particles are drawn in: physical pixels (min x, min y, width, height).
     viewport_px: [f32; 4],
     frames: u64,
+    /// When the window opened (the report's wall time).
+    started: Instant,
     last_frame: Instant,
     frame_millis: f32,
     occluded: bool,
@@ -273,11 +306,11 @@ impl WindowState {
         let ctx = computes.then(|| GpuContext::from_device(device.clone(), queue.clone(), adapter_info.clone()));
         let source = options.scene.clone().unwrap_or_else(|| DEFAULT_SCENE.to_string());
         let mut lab = match options.preset.as_deref() {
-            None => Lab::new(&source, ctx)?,
+            None => Lab::new(&source, ctx, options.solver)?,
             Some(name) => {
                 let preset = crate::scene::presets::preset(&source, name)?;
                 let sets = crate::scene::presets::with_preset(&source, Some(name), &[])?;
-                let mut lab = Lab::with_scene(&source, crate::scene::load(&source, &sets)?, ctx)?;
+                let mut lab = Lab::with_scene(&source, crate::scene::load(&source, &sets)?, ctx, options.solver)?;
                 lab.message = Some(format!("preset {name}: {}; measured {}", preset.cost, preset.error));
                 lab
             }
@@ -328,6 +361,7 @@ impl WindowState {
             view,
             viewport_px: [0.0, 0.0, size.width as f32, size.height as f32],
             frames: 0,
+            started: Instant::now(),
             last_frame: Instant::now(),
             frame_millis: 0.0,
             occluded: false,
@@ -403,6 +437,25 @@ impl WindowState {
         self.surface.configure(&self.device, &self.config);
     }
 
+    /// What `--report` writes.
+    fn report(&self) -> AppReport {
+        let lab = &self.lab;
+        let choice = lab.solver_choice();
+        AppReport {
+            solver: choice.kind,
+            solver_reason: choice.reason.clone(),
+            adapter: Some(self.adapter_text.clone()),
+            solver_rates: choice.rates,
+            frames: self.frames,
+            steps: lab.steps(),
+            sim_time: lab.time_secs(),
+            wall_secs: self.started.elapsed().as_secs_f64(),
+            fluid_particles: lab.num_fluid(),
+            paused: lab.paused,
+            pause_reason: lab.blow_up.clone(),
+        }
+    }
+
     /// The readouts the panel shows.
     fn readouts(&mut self) -> Readouts {
         let lab = &mut self.lab;
@@ -414,7 +467,10 @@ impl WindowState {
             case: lab.scene().case,
             description: lab.scene().description.clone(),
             backend: if lab.on_gpu() { "GPU".into() } else { "CPU".into() },
-            backend_note: lab.cpu_reason().map(str::to_string),
+            backend_note: Some(lab.solver_choice().reason.clone()).filter(|r| !r.is_empty()),
+            solver_requested: lab.requested_solver(),
+            solver_rates: lab.solver_choice().rates,
+            expected_at_dx: Some(lab.expected_at_dx(self.panel.on_reset.dx)),
             adapter: self.adapter_text.clone(),
             particles: n,
             wall_particles: lab.wall_positions().len(),

@@ -8,9 +8,9 @@
 //! whole steps; a GPU timing ends with the device idle (each batch waits). A run that
 //! reaches the scene's end time starts again from the initial state, untimed.
 
-use crate::run::Backend;
 use crate::scene::{self, Scene};
 use crate::sim::Solver;
+use crate::stepper::{SavedState, SolverKind, Stepper};
 use anyhow::{bail, Context};
 use serde::Serialize;
 use std::time::Instant;
@@ -21,8 +21,8 @@ pub struct BenchArgs {
     #[arg(default_value = "dam-break")]
     pub scene: String,
     /// Backends to measure, comma separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [Backend::Cpu, Backend::Gpu])]
-    pub backend: Vec<Backend>,
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [SolverKind::Cpu, SolverKind::Gpu])]
+    pub backend: Vec<SolverKind>,
     /// Target fluid particle counts, comma separated (each is reached within a few %).
     #[arg(long, value_delimiter = ',', default_values_t = [10_000u64, 100_000, 1_000_000])]
     pub particles: Vec<u64>,
@@ -43,7 +43,7 @@ pub struct BenchArgs {
 /// One measurement.
 #[derive(Debug, Clone, Serialize)]
 pub struct BenchRow {
-    pub backend: Backend,
+    pub backend: SolverKind,
     pub device: String,
     pub particles: usize,
     pub dx: f32,
@@ -76,30 +76,39 @@ fn scaled(scene_name: &str, sets: &[String], target: u64) -> anyhow::Result<Scen
     Ok(scene::load(scene_name, &sets)?)
 }
 
-fn time_cpu(scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<BenchRow> {
-    let mut solver = Solver::new(scene)?;
-    for _ in 0..20 {
-        solver.step(None).context("warm-up step")?;
-    }
-    let mut steps = 0;
-    let mut secs = 0.0;
+/// Times whole steps of `stepper` (after 20 warm-up steps) for at least `seconds`
+/// and `min_steps`, in batches sized from one short timing so the clock is read rarely
+/// (a GPU batch ends with the device idle). Past the scene's end (a drop stretches out
+/// of its domain) it starts again from `initial`, untimed. (steps, seconds)
+fn time_steps(stepper: &mut Stepper, initial: &Solver, end: f64, seconds: f64, min_steps: u64) -> anyhow::Result<(u64, f64)> {
+    let start = SavedState::of(initial);
+    stepper.advance(Some(end), 20, None).context("warm-up steps")?;
+    let probe = Instant::now();
+    let probe_steps = stepper.advance(Some(end), 5, None).context("timed steps")?.steps.max(1);
+    let per_step = probe.elapsed().as_secs_f64() / probe_steps as f64;
+    let chunk = ((0.25 * seconds / per_step.max(1e-9)) as u64).clamp(1, 10_000);
+    let (mut steps, mut secs) = (0, 0.0);
     while steps < min_steps || secs < seconds {
-        // Past the scene's end (a drop stretches out of its domain) start again,
-        // untimed.
-        if solver.time_secs() >= scene.time.end {
-            solver = Solver::new(scene)?;
+        if stepper.time_secs() >= end {
+            stepper.restore(&start)?;
         }
         let started = Instant::now();
-        solver.step(None).context("timed step")?;
+        steps += stepper.advance(Some(end), chunk, None).context("timed steps")?.steps;
         secs += started.elapsed().as_secs_f64();
-        steps += 1;
     }
-    let n = solver.num_fluid();
+    Ok((steps, secs))
+}
+
+fn time_cpu(scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<BenchRow> {
+    let initial = Solver::new(scene)?;
+    let mut stepper = Stepper::cpu(initial.clone());
+    let (steps, secs) = time_steps(&mut stepper, &initial, scene.time.end, seconds, min_steps)?;
+    let n = stepper.num_fluid();
     Ok(BenchRow {
-        backend: Backend::Cpu,
+        backend: SolverKind::Cpu,
         device: format!("CPU, {} threads", rayon::current_num_threads()),
         particles: n,
-        dx: solver.params.dx,
+        dx: initial.params.dx,
         steps,
         seconds: secs,
         particle_steps_per_sec: n as f64 * steps as f64 / secs,
@@ -110,41 +119,27 @@ fn time_cpu(scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<Bench
 
 #[cfg(feature = "gpu")]
 fn time_gpu(ctx: &crate::gpu::GpuContext, scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<BenchRow> {
-    use crate::gpu::solver::{GpuSolver, BYTES_PER_PARTICLE};
-    let solver = Solver::new(scene)?;
-    let mut gpu = GpuSolver::new(ctx, &solver)?;
-    gpu.step(ctx, 20).context("warm-up steps")?;
-    // Size the timed batches from one short timing, so the clock is read rarely.
-    let probe = Instant::now();
-    gpu.step(ctx, 5).context("timed steps")?;
-    let per_step = probe.elapsed().as_secs_f64() / 5.0;
-    let chunk = ((0.25 * seconds / per_step.max(1e-9)) as u64).clamp(1, 10_000);
-    let mut steps = 0;
-    let mut secs = 0.0;
-    while steps < min_steps || secs < seconds {
-        if gpu.time_secs() >= scene.time.end {
-            gpu = GpuSolver::new(ctx, &solver)?;
-        }
-        let started = Instant::now();
-        steps += gpu.advance(ctx, Some(scene.time.end), chunk).context("timed steps")?.steps;
-        secs += started.elapsed().as_secs_f64();
-    }
-    let n = gpu.num_fluid();
+    use crate::gpu::solver::BYTES_PER_PARTICLE;
+    let initial = Solver::new(scene)?;
+    let mut stepper = Stepper::gpu(ctx, initial.clone())?;
+    let (steps, secs) = time_steps(&mut stepper, &initial, scene.time.end, seconds, min_steps)?;
+    let n = stepper.num_fluid();
     // Per-pass timings where the device has timestamp queries (untimed above).
     let passes = if ctx.has_timestamps() {
-        if gpu.time_secs() >= scene.time.end {
-            gpu = GpuSolver::new(ctx, &solver)?;
+        if stepper.time_secs() >= scene.time.end {
+            stepper = Stepper::gpu(ctx, initial.clone())?;
         }
+        let (ctx, gpu) = stepper.gpu_solver_mut().expect("a GPU stepper");
         let times = gpu.profile(ctx, PROFILE_STEPS).context("per-pass timings")?;
         Some(times.into_iter().map(|(label, seconds_per_step)| PassTime { label, seconds_per_step }).collect())
     } else {
         None
     };
     Ok(BenchRow {
-        backend: Backend::Gpu,
+        backend: SolverKind::Gpu,
         device: ctx.describe(),
         particles: n,
-        dx: solver.params.dx,
+        dx: initial.params.dx,
         steps,
         seconds: secs,
         particle_steps_per_sec: n as f64 * steps as f64 / secs,
@@ -178,7 +173,7 @@ pub fn command(args: BenchArgs) -> anyhow::Result<()> {
         bail!("--particles {p}: each count must be at least 1");
     }
     #[cfg(feature = "gpu")]
-    let ctx = if args.backend.contains(&Backend::Gpu) {
+    let ctx = if args.backend.contains(&SolverKind::Gpu) {
         Some(crate::gpu::GpuContext::new(crate::gpu::AdapterPreference::HighPerformance)?)
     } else {
         None
@@ -192,11 +187,11 @@ pub fn command(args: BenchArgs) -> anyhow::Result<()> {
         let scene = scaled(&args.scene, &args.set, target)?;
         for &backend in &args.backend {
             let row = match backend {
-                Backend::Cpu => time_cpu(&scene, args.seconds, args.min_steps),
+                SolverKind::Cpu => time_cpu(&scene, args.seconds, args.min_steps),
                 #[cfg(feature = "gpu")]
-                Backend::Gpu => time_gpu(ctx.as_ref().expect("created above"), &scene, args.seconds, args.min_steps),
+                SolverKind::Gpu => time_gpu(ctx.as_ref().expect("created above"), &scene, args.seconds, args.min_steps),
                 #[cfg(not(feature = "gpu"))]
-                Backend::Gpu => bail!("this build has no GPU solver (built without the `gpu` feature)"),
+                SolverKind::Gpu => bail!("this build has no GPU solver (built without the `gpu` feature)"),
             };
             match row {
                 Ok(r) => {
@@ -212,7 +207,7 @@ pub fn command(args: BenchArgs) -> anyhow::Result<()> {
                         r.device,
                         r.gpu_bytes.map_or(String::new(), |b| format!(", ~{:.1} MB of buffers", b as f64 / 1e6)),
                     );
-                    if r.backend == Backend::Gpu {
+                    if r.backend == SolverKind::Gpu {
                         print_passes(&r);
                     }
                     rows.push(r);

@@ -39,6 +39,14 @@ pub struct AppArgs {
     /// A measured speed/accuracy preset of a built-in scene: fast, balanced or accurate.
     #[arg(long, value_name = "NAME")]
     pub preset: Option<String>,
+    /// Which solver runs the steps: auto times both on the scene (at most 0.5 s) and
+    /// takes the faster; the panel switches live.
+    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    pub solver: Backend,
+    /// At exit, write what ran (solver and why, measured rates, frames, steps, times,
+    /// pause) to this JSON file.
+    #[arg(long, value_name = "FILE.json")]
+    pub report: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -110,6 +118,8 @@ fn parse_size(text: &str) -> Result<(u32, u32), String> {
 pub struct RunArgs {
     /// A built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky) or a path to a TOML scene file.
     pub scene: String,
+    /// The solver: cpu, gpu, or auto (times both on the scene for at most 0.5 s and
+    /// takes the faster; summary.json says which ran and why).
     #[arg(long, value_enum, default_value_t = Backend::Cpu)]
     pub backend: Backend,
     /// Simulated end time, s (default: the scene's time.end).
@@ -227,6 +237,8 @@ fn open_app(args: AppArgs) -> anyhow::Result<()> {
         screenshot: args.screenshot,
         steps_per_frame: args.steps_per_frame,
         preset: args.preset,
+        solver: args.solver,
+        report: args.report,
     })
 }
 
@@ -279,7 +291,7 @@ fn run_command(args: RunArgs) -> anyhow::Result<()> {
     let result = run(&scene, &opts)?;
     let s = &result.summary;
     println!(
-        "{}: {} fluid + {} wall particles, {} steps to t = {:.6} s in {:.2} s ({:.3} M particle-steps/s, backend {})",
+        "{}: {} fluid + {} wall particles, {} steps to t = {:.6} s in {:.2} s ({:.3} M particle-steps/s, backend {}: {})",
         s.scene,
         s.particles,
         s.wall_particles,
@@ -287,7 +299,8 @@ fn run_command(args: RunArgs) -> anyhow::Result<()> {
         s.sim_time,
         s.wall_secs,
         s.particle_steps_per_sec / 1e6,
-        s.backend.name()
+        s.backend.name(),
+        s.backend_reason
     );
     for (name, value) in &s.errors {
         println!("  {name:<28} {value:.6}");

@@ -3,6 +3,7 @@
 //! - [`scene`]: scene files, validation, and the built-in scenes' references.
 //! - [`sim`]: the CPU solver, one module per pass; no wgpu, winit or egui.
 //! - [`probe`]: probes and errors against the references, shared by all backends.
+//! - [`stepper`]: one stepping interface over either solver, and the choice between them.
 //! - [`run`]: headless runs writing `probes.csv`, `summary.json` and VTK snapshots.
 //! - [`sweep`]: speed/accuracy sweeps over scene keys (`sphlab sweep`).
 //! - [`render`], [`ui`], [`app`]: the desktop app's render pass, panel and window.
@@ -19,6 +20,7 @@ pub mod render;
 pub mod run;
 pub mod scene;
 pub mod sim;
+pub mod stepper;
 pub mod sweep;
 #[cfg(feature = "app")]
 pub mod ui;

@@ -9,6 +9,7 @@
 use crate::probe::{ParticleView, Probes, WallView};
 use crate::scene::Scene;
 use crate::sim::{SimError, Solver};
+use crate::stepper::{SolverChoice, SolverKind, SolverRates, StepError, Stepper};
 use crate::vtk::{SnapshotData, SnapshotSeries};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -16,25 +17,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Which solver runs a scene.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum Backend {
-    /// The CPU solver (rayon).
-    #[default]
-    Cpu,
-    /// The GPU solver (wgpu compute passes, src/gpu): the fastest adapter found.
-    Gpu,
-}
-
-impl Backend {
-    pub fn name(self) -> &'static str {
-        match self {
-            Backend::Cpu => "cpu",
-            Backend::Gpu => "gpu",
-        }
-    }
-}
+pub use crate::stepper::Backend;
 
 #[derive(Debug, Clone, Default)]
 pub struct RunOptions {
@@ -75,6 +58,17 @@ pub enum RunError {
     Gpu(String),
 }
 
+impl From<StepError> for RunError {
+    /// A failed step is not a `RunError` (the run stops and says why); the callers
+    /// take those apart first, so this is the GPU's own failures.
+    fn from(e: StepError) -> Self {
+        RunError::Gpu(match e {
+            StepError::Gpu(why) => why,
+            StepError::Sim(e) => e.to_string(),
+        })
+    }
+}
+
 /// The settings a run used, as resolved (derived values included).
 #[derive(Debug, Clone, Serialize)]
 pub struct Settings {
@@ -99,7 +93,12 @@ pub struct Settings {
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
     pub scene: String,
-    pub backend: Backend,
+    /// The solver that ran the steps ("cpu" or "gpu").
+    pub backend: SolverKind,
+    /// Why that one (asked for, or measured faster with `--backend auto`).
+    pub backend_reason: String,
+    /// With `--backend auto`: each solver's measured particle-steps/s on the scene.
+    pub backend_rates: SolverRates,
     /// Fluid particles.
     pub particles: usize,
     pub wall_particles: usize,
@@ -192,167 +191,74 @@ fn check_option(option: &'static str, value: Option<f64>) -> Result<(), RunError
     }
 }
 
-/// The solver a run steps: the CPU's, or the GPU's beside the CPU solver it was built
-/// from (which keeps the parameters and the wall particles; its fluid arrays receive
-/// the GPU state at output times, the only read-backs of a GPU run).
-enum Engine {
-    Cpu(Solver),
+/// The solver a run steps, and on the GPU the probes it reduces there.
+struct Engine {
+    stepper: Stepper,
+    choice: SolverChoice,
+    /// The probes reduced on the GPU: a row reads back a few KB, not the state.
     #[cfg(feature = "gpu")]
-    Gpu {
-        host: Box<Solver>,
-        gpu: Box<crate::gpu::solver::GpuSolver>,
-        ctx: crate::gpu::GpuContext,
-        fresh: bool,
-        /// The probes reduced on the GPU: a row reads back a few KB, not the state.
-        probes: Box<crate::gpu::probe::GpuProbes>,
-    },
+    gpu_probes: Option<crate::gpu::probe::GpuProbes>,
 }
 
 impl Engine {
     fn new(scene: &Scene, backend: Backend, probes: &Probes) -> Result<Self, RunError> {
         let solver = Solver::new(scene)?;
+        #[cfg(feature = "gpu")]
+        {
+            use crate::gpu::{AdapterPreference, GpuContext};
+            let ctx = match backend {
+                Backend::Cpu => None,
+                Backend::Gpu => Some(GpuContext::new(AdapterPreference::HighPerformance).map_err(|e| RunError::Gpu(e.to_string()))?),
+                // No adapter: auto takes the CPU and says so.
+                Backend::Auto => GpuContext::new(AdapterPreference::HighPerformance).ok(),
+            };
+            let (stepper, choice) = crate::stepper::choose(solver, backend, ctx.as_ref())?;
+            let gpu_probes = match stepper.gpu_solver() {
+                Some((ctx, gpu)) => Some(crate::gpu::probe::GpuProbes::new(ctx, gpu, probes).map_err(|e| RunError::Gpu(e.to_string()))?),
+                None => None,
+            };
+            Ok(Engine { stepper, choice, gpu_probes })
+        }
         #[cfg(not(feature = "gpu"))]
-        let _ = probes;
-        match backend {
-            Backend::Cpu => Ok(Engine::Cpu(solver)),
-            #[cfg(feature = "gpu")]
-            Backend::Gpu => {
-                use crate::gpu::{solver::GpuSolver, AdapterPreference, GpuContext};
-                let gpu_err = |e: crate::gpu::GpuError| RunError::Gpu(e.to_string());
-                let ctx = GpuContext::new(AdapterPreference::HighPerformance).map_err(gpu_err)?;
-                let gpu = GpuSolver::new(&ctx, &solver).map_err(gpu_err)?;
-                let probes = crate::gpu::probe::GpuProbes::new(&ctx, &gpu, probes).map_err(gpu_err)?;
-                Ok(Engine::Gpu { host: Box::new(solver), gpu: Box::new(gpu), ctx, fresh: true, probes: Box::new(probes) })
-            }
-            #[cfg(not(feature = "gpu"))]
-            Backend::Gpu => Err(RunError::Gpu("this build has no GPU solver (built without the `gpu` feature)".into())),
+        {
+            let _ = probes;
+            let (stepper, choice) = crate::stepper::choose(solver, backend, None)?;
+            Ok(Engine { stepper, choice })
         }
     }
 
-    /// The CPU solver, or the GPU run's host copy (parameters, walls, the fluid as
-    /// last read back).
-    fn solver(&self) -> &Solver {
-        match self {
-            Engine::Cpu(s) => s,
-            #[cfg(feature = "gpu")]
-            Engine::Gpu { host, .. } => host,
-        }
-    }
-
-    fn time_secs(&self) -> f64 {
-        match self {
-            Engine::Cpu(s) => s.time_secs(),
-            #[cfg(feature = "gpu")]
-            Engine::Gpu { gpu, .. } => gpu.time_secs(),
-        }
-    }
-
-    fn steps(&self) -> u64 {
-        match self {
-            Engine::Cpu(s) => s.steps(),
-            #[cfg(feature = "gpu")]
-            Engine::Gpu { gpu, .. } => gpu.steps(),
-        }
-    }
-
-    /// Steps to `target` s (landing on it) or until `max_steps` steps in all; returns
-    /// the smallest and largest dt taken. A solver failure is the `Ok(Err)`.
+    /// Steps to `target` s (landing on it) or until `max_steps` steps in all; widens
+    /// the smallest and largest dt taken. A failed step is the `Ok(Err)`.
     fn advance(&mut self, target: f64, tol: f64, max_steps: u64, dt_range: &mut (f64, f64)) -> Result<Result<(), SimError>, RunError> {
-        match self {
-            Engine::Cpu(solver) => {
-                while solver.steps() < max_steps && solver.time_secs() < target - tol {
-                    match solver.step(Some(target - solver.time_secs())) {
-                        Ok(info) => {
-                            dt_range.0 = dt_range.0.min(info.dt_secs);
-                            dt_range.1 = dt_range.1.max(info.dt_secs);
-                        }
-                        Err(e) => return Ok(Err(e)),
-                    }
-                }
+        let left = max_steps.saturating_sub(self.stepper.steps());
+        if self.stepper.time_secs() >= target - tol || left == 0 {
+            return Ok(Ok(()));
+        }
+        match self.stepper.advance(Some(target), left, None) {
+            Ok(a) => {
+                dt_range.0 = dt_range.0.min(a.dt_min);
+                dt_range.1 = dt_range.1.max(a.dt_max);
                 Ok(Ok(()))
             }
-            #[cfg(feature = "gpu")]
-            Engine::Gpu { gpu, ctx, fresh, .. } => {
-                use crate::gpu::GpuError;
-                *fresh = false;
-                let left = max_steps.saturating_sub(gpu.steps());
-                match gpu.advance(ctx, Some(target), left) {
-                    Ok(a) => {
-                        if a.steps > 0 {
-                            dt_range.0 = dt_range.0.min(a.dt_min);
-                            dt_range.1 = dt_range.1.max(a.dt_max);
-                        }
-                        // The blow-up guard ran every step on the GPU (the clock's
-                        // density and escape checks): a batch that returned is good.
-                        Ok(Ok(()))
-                    }
-                    Err(GpuError::NonFinite { particle, step, time_secs }) => {
-                        Ok(Err(SimError::NonFinite { field: "derivative (GPU; particle in sorted order)", particle, step, time_secs }))
-                    }
-                    Err(GpuError::DtCollapsed { dt_secs, step, time_secs }) => {
-                        let limit = match gpu.last_step().limit {
-                            crate::gpu::time_step::LIMIT_FORCE => crate::sim::DtLimit::Force,
-                            _ => crate::sim::DtLimit::Acoustic,
-                        };
-                        Ok(Err(SimError::DtCollapsed { dt_secs, limit, step, time_secs }))
-                    }
-                    Err(GpuError::DensityOutOfBounds { error, bound, particle, step, time_secs }) => {
-                        Ok(Err(SimError::DensityOutOfBounds { error, bound, particle, step, time_secs }))
-                    }
-                    Err(GpuError::Escaped { count, particle, step, time_secs }) => {
-                        Ok(Err(SimError::Escaped { count, particle, step, time_secs }))
-                    }
-                    Err(e) => Err(RunError::Gpu(e.to_string())),
-                }
-            }
+            Err(StepError::Sim(e)) => Ok(Err(e)),
+            Err(e) => Err(e.into()),
         }
     }
 
     /// The probe row now: the CPU's reduction over its state, or the GPU's (read back:
-    /// the partial sums only).
+    /// the partial sums, and the state for the noise measure, which needs each
+    /// particle's neighbours).
     fn probe_row(&mut self, probes: &Probes) -> Result<Vec<f64>, RunError> {
-        let t = self.time_secs();
-        match self {
-            Engine::Cpu(s) => Ok(probes.measure(t, view(s), WallView::of(s))),
-            #[cfg(feature = "gpu")]
-            Engine::Gpu { host, gpu, ctx, fresh, probes: gpu_probes } => {
-                // The noise measure needs each particle's neighbours: it reads the state
-                // back (the other probes are GPU reductions).
-                read_back(host, gpu, ctx, fresh)?;
-                let noise = probes.noise(view(host));
-                gpu_probes.measure(ctx, t, noise).map_err(|e| RunError::Gpu(e.to_string()))
-            }
+        let t = self.stepper.time_secs();
+        #[cfg(feature = "gpu")]
+        if let Some(gpu_probes) = &mut self.gpu_probes {
+            let noise = probes.noise(view(self.stepper.state()?));
+            let (ctx, _) = self.stepper.gpu_solver().expect("GPU probes go with the GPU solver");
+            return gpu_probes.measure(ctx, t, noise).map_err(|e| RunError::Gpu(e.to_string()));
         }
+        let s = self.stepper.state()?;
+        Ok(probes.measure(t, view(s), WallView::of(s)))
     }
-
-    /// The fluid state now, for snapshots (a GPU run reads it back here).
-    fn sync(&mut self) -> Result<&Solver, RunError> {
-        match self {
-            Engine::Cpu(s) => Ok(s),
-            #[cfg(feature = "gpu")]
-            Engine::Gpu { host, gpu, ctx, fresh, .. } => {
-                read_back(host, gpu, ctx, fresh)?;
-                Ok(host)
-            }
-        }
-    }
-}
-
-/// Reads the GPU's fluid state into the host solver unless it already holds it.
-#[cfg(feature = "gpu")]
-fn read_back(
-    host: &mut Solver,
-    gpu: &crate::gpu::solver::GpuSolver,
-    ctx: &crate::gpu::GpuContext,
-    fresh: &mut bool,
-) -> Result<(), RunError> {
-    if !*fresh {
-        let (pos, vel, rho, mass) = gpu.read_fluid(ctx).map_err(|e| RunError::Gpu(e.to_string()))?;
-        let f = &mut host.fluid;
-        (f.pos, f.vel, f.rho, f.mass) = (pos, vel, rho, mass);
-        *fresh = true;
-    }
-    Ok(())
 }
 
 fn view(solver: &Solver) -> ParticleView<'_> {
@@ -422,7 +328,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
 
     let mut rows = Vec::new();
     let record = |engine: &mut Engine, outputs: &mut Option<Outputs>, rows: &mut Vec<Vec<f64>>| -> Result<(), RunError> {
-        let t = engine.time_secs();
+        let t = engine.stepper.time_secs();
         let mut row = vec![t];
         row.extend(engine.probe_row(&probes)?);
         if let Some(o) = outputs.as_mut() {
@@ -436,8 +342,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     let mut next_snap = f64::INFINITY;
     if let (Some(every), Some(o)) = (snap_every, outputs.as_mut()) {
         if let Some(series) = o.snapshots.as_mut() {
-            let t = engine.time_secs();
-            snapshot(series, engine.sync()?, t, &o.dir)?;
+            let t = engine.stepper.time_secs();
+            snapshot(series, engine.stepper.state()?, t, &o.dir)?;
         }
         next_snap = every;
     }
@@ -447,15 +353,15 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     let mut last_progress = Instant::now();
     let mut dt_range = (f64::INFINITY, 0.0f64);
     let mut error = None;
-    let n_fluid = engine.solver().num_fluid();
+    let n_fluid = engine.stepper.num_fluid();
     // Two times closer than this are the same output time (dt is clamped to land on them).
     let tol = 1e-9 * every.min(snap_every.unwrap_or(every));
-    while engine.steps() < max_steps && engine.time_secs() < end - tol {
+    while engine.stepper.steps() < max_steps && engine.stepper.time_secs() < end - tol {
         // Up to the next output time, in pieces short enough for a progress line about
         // once a second (and never past an output time: dt is clamped to land on it).
         let target = next_row.min(next_snap).min(end);
         let piece_steps = match opts.progress {
-            true => max_steps.min(engine.steps().saturating_add(progress_steps(n_fluid))),
+            true => max_steps.min(engine.stepper.steps().saturating_add(progress_steps(n_fluid))),
             false => max_steps,
         };
         let step_started = Instant::now();
@@ -463,15 +369,20 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
         step_secs += step_started.elapsed().as_secs_f64();
         if opts.progress && last_progress.elapsed().as_secs_f64() >= 1.0 {
             last_progress = Instant::now();
-            let rate = n_fluid as f64 * engine.steps() as f64 / step_secs.max(1e-9);
+            let rate = n_fluid as f64 * engine.stepper.steps() as f64 / step_secs.max(1e-9);
             let of = if end.is_finite() { format!(" of {end:.4}") } else { String::new() };
-            eprint!("\r  t = {:.4}{of} s, {} steps, {:.2} M particle-steps/s   ", engine.time_secs(), engine.steps(), rate / 1e6);
+            eprint!(
+                "\r  t = {:.4}{of} s, {} steps, {:.2} M particle-steps/s   ",
+                engine.stepper.time_secs(),
+                engine.stepper.steps(),
+                rate / 1e6
+            );
         }
         if let Err(e) = result {
             error = Some(e);
             break;
         }
-        let t = engine.time_secs();
+        let t = engine.stepper.time_secs();
         if t >= next_row - tol {
             record(&mut engine, &mut outputs, &mut rows)?;
             while next_row <= t + tol {
@@ -481,7 +392,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
         if t >= next_snap - tol {
             if let (Some(o), Some(every)) = (outputs.as_mut(), snap_every) {
                 if let Some(series) = o.snapshots.as_mut() {
-                    snapshot(series, engine.sync()?, t, &o.dir)?;
+                    snapshot(series, engine.stepper.state()?, t, &o.dir)?;
                 }
                 while next_snap <= t + tol {
                     next_snap += every;
@@ -494,13 +405,13 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     }
     // The final state gets a row (a --steps run rarely ends on an output time), unless
     // the run failed: then the last row written is the last good output.
-    if error.is_none() && rows.last().is_some_and(|r| (r[0] - engine.time_secs()).abs() > tol) {
+    if error.is_none() && rows.last().is_some_and(|r| (r[0] - engine.stepper.time_secs()).abs() > tol) {
         record(&mut engine, &mut outputs, &mut rows)?;
     }
     let (dt_min, dt_max) = dt_range;
-    let time_secs = engine.time_secs();
-    let steps = engine.steps();
-    let solver = engine.solver();
+    let time_secs = engine.stepper.time_secs();
+    let steps = engine.stepper.steps();
+    let solver = engine.stepper.host();
     let p = &solver.params;
     let settings = Settings {
         kernel: p.kernel.name(),
@@ -524,7 +435,9 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     let final_probes = columns.iter().skip(1).cloned().zip(last[1..].iter().copied()).collect();
     let summary = Summary {
         scene: scene.name.clone(),
-        backend: opts.backend,
+        backend: engine.choice.kind,
+        backend_reason: engine.choice.reason.clone(),
+        backend_rates: engine.choice.rates,
         particles: solver.num_fluid(),
         wall_particles: solver.num_walls(),
         steps,

@@ -38,7 +38,8 @@ pub struct SweepArgs {
     #[arg(long = "vary", value_name = "KEY=V1,V2,...", required = true)]
     pub vary: Vec<String>,
     /// The backends each combination runs on, comma-separated.
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu", value_name = "cpu,gpu")]
+    /// `auto` runs each combination on the faster solver, measured on it.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "cpu", value_name = "cpu,gpu,auto")]
     pub backend: Vec<Backend>,
     /// Simulated end time of every run, s (default: the scene's time.end).
     #[arg(long, value_name = "SECONDS")]
@@ -575,7 +576,8 @@ pub fn sweep(plan: &Plan, opts: &SweepOptions) -> Result<SweepResult, SweepError
                     let finished = s.stopped_early.is_none();
                     SweepRow {
                         values: values.clone(),
-                        backend,
+                        // The solver that ran (`--backend auto` picks one per run).
+                        backend: s.backend.into(),
                         particles: Some(s.particles),
                         wall_particles: Some(s.wall_particles),
                         steps: Some(s.steps),
@@ -649,6 +651,8 @@ pub fn replot(plan: &Plan, opts: &SweepOptions) -> Result<SweepResult, SweepErro
         let backend = match cells[k].as_str() {
             "cpu" => Backend::Cpu,
             "gpu" => Backend::Gpu,
+            // A run asked of `auto` that failed before it chose.
+            "auto" => Backend::Auto,
             other => return Err(bad(format!("line {line_no}: unknown backend `{other}`"))),
         };
         let scene_dx = plan.combinations.iter().find(|(v, _)| *v == values).map_or(f64::NAN, |(_, s)| s.dx as f64);
@@ -1222,7 +1226,7 @@ pub mod plot {
         for &(i, _, _) in &ok {
             let r = &rows[i];
             match r.backend {
-                Backend::Cpu => c.disc(at(i), 5.0, 0.0, colour_of(r)),
+                Backend::Cpu | Backend::Auto => c.disc(at(i), 5.0, 0.0, colour_of(r)),
                 Backend::Gpu => c.square(at(i), 4.5, colour_of(r)),
             }
         }

@@ -109,12 +109,13 @@ fn the_app_survives_a_lost_gpu_device() {
 
 use sphlab::app::lab::{Lab, PROBE_EVERY_FRAMES};
 use sphlab::gpu::gpu_for_tests;
+use sphlab::stepper::{Backend, SolverKind};
 use sphlab::ui::{StepsPerFrame, UiCommand};
 
 #[test]
 fn the_lab_steers_the_gpu_solver_live_and_rebuilds_it_for_structural_changes() {
     let Some(ctx) = gpu_for_tests() else { return };
-    let mut lab = Lab::new("dam-break", Some(ctx)).expect("lab");
+    let mut lab = Lab::new("dam-break", Some(ctx), Backend::Gpu).expect("lab");
     assert!(lab.on_gpu(), "the dam break runs on the GPU: {:?}", lab.cpu_reason());
     lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(4)));
     let rows = lab.history.rows.len();
@@ -149,12 +150,102 @@ fn the_lab_steers_the_gpu_solver_live_and_rebuilds_it_for_structural_changes() {
 fn every_built_in_scene_runs_on_the_gpu_or_says_why_not() {
     let Some(ctx) = gpu_for_tests() else { return };
     for name in ["drop", "hydrostatic", "dam-break"] {
-        let mut lab = Lab::new(name, Some(ctx.clone())).expect("lab");
+        let mut lab = Lab::new(name, Some(ctx.clone()), Backend::Gpu).expect("lab");
         assert!(lab.on_gpu() || lab.cpu_reason().is_some_and(|r| !r.is_empty()), "{name}: on the CPU without a reason");
         lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(2)));
         lab.frame();
         assert_eq!(lab.steps(), 2, "{name}");
         assert!(lab.gpu_fluid().is_some() != lab.host_fluid().is_some(), "{name}: exactly one source of particles to draw");
         println!("{name}: {}", if lab.on_gpu() { "GPU".to_string() } else { format!("CPU ({})", lab.cpu_reason().unwrap_or("")) });
+    }
+}
+
+#[test]
+fn auto_times_both_solvers_and_runs_the_faster_and_a_switch_carries_the_state() {
+    let Some(ctx) = gpu_for_tests() else { return };
+    let software = ctx.adapter_info.device_type == wgpu::DeviceType::Cpu;
+    let started = Instant::now();
+    let mut lab = Lab::new("dam-break", Some(ctx), Backend::Auto).expect("lab");
+    let load = started.elapsed();
+    let choice = lab.solver_choice().clone();
+    let (cpu, gpu) = (choice.rates.cpu.expect("CPU rate measured"), choice.rates.gpu.expect("GPU rate measured"));
+    println!("auto: {:?} in {load:?}: {}", choice.kind, choice.reason);
+    let faster = if gpu > cpu { SolverKind::Gpu } else { SolverKind::Cpu };
+    assert_eq!(choice.kind, faster, "{}", choice.reason);
+    assert!(choice.reason.contains("measured faster"), "{}", choice.reason);
+    if software {
+        // A software adapter (lavapipe) must not get the dam break: the CPU solver
+        // beats it many times over.
+        assert_eq!(choice.kind, SolverKind::Cpu, "{}", choice.reason);
+    }
+    // Live switches carry the state over: the clock, and the particles (as a set).
+    lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(3)));
+    lab.frame();
+    for to in [Backend::Gpu, Backend::Cpu, Backend::Gpu] {
+        lab.remeasure().expect("measure");
+        let (t, steps) = (lab.time_secs(), lab.steps());
+        let mut before: Vec<[f32; 2]> = lab.fluid_positions().iter().map(|p| p.to_array()).collect();
+        lab.apply(UiCommand::SetSolver(to));
+        assert_eq!(lab.requested_solver(), to);
+        assert_eq!(lab.on_gpu(), to == Backend::Gpu, "{:?}", lab.message);
+        assert_eq!((lab.time_secs(), lab.steps()), (t, steps), "the switch keeps the clock");
+        lab.remeasure().expect("measure");
+        let mut after: Vec<[f32; 2]> = lab.fluid_positions().iter().map(|p| p.to_array()).collect();
+        before.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        after.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        assert_eq!(before, after, "the switch to {to:?} carries the particles over bit for bit");
+        lab.frame();
+        assert_eq!(lab.steps(), steps + 3, "the run goes on after the switch");
+        assert!(lab.blow_up.is_none(), "{:?}", lab.blow_up);
+    }
+    // The rates measured at load still show after explicit switches.
+    assert_eq!(lab.solver_choice().rates, choice.rates);
+}
+
+#[test]
+fn the_report_says_which_solver_ran_why_and_what_it_did() {
+    if !display_or_skip() {
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let report = dir.path().join("report.json");
+    let out = Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .args(["--scene", "dam-break", "--frames", "6", "--report"])
+        .arg(&report)
+        .output()
+        .expect("run sphlab");
+    assert!(out.status.success(), "stderr:\n{}", String::from_utf8_lossy(&out.stderr));
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).expect("the report")).expect("JSON");
+    for key in [
+        "solver",
+        "solver_reason",
+        "adapter",
+        "solver_rates",
+        "frames",
+        "steps",
+        "sim_time",
+        "wall_secs",
+        "fluid_particles",
+        "paused",
+        "pause_reason",
+    ] {
+        assert!(json.get(key).is_some(), "the report has no `{key}`: {json}");
+    }
+    assert_eq!(json["frames"], 6);
+    assert_eq!(json["fluid_particles"], 3200);
+    assert!(json["steps"].as_u64().is_some_and(|s| s > 0), "{json}");
+    assert!(json["sim_time"].as_f64().is_some_and(|t| t > 0.0), "{json}");
+    assert_eq!(json["paused"], false);
+    assert!(json["pause_reason"].is_null());
+    let solver = json["solver"].as_str().expect("solver");
+    assert!(solver == "cpu" || solver == "gpu", "{json}");
+    let (cpu, gpu) = (json["solver_rates"]["cpu"].as_f64(), json["solver_rates"]["gpu"].as_f64());
+    if let (Some(cpu), Some(gpu)) = (cpu, gpu) {
+        assert_eq!(solver, if gpu > cpu { "gpu" } else { "cpu" }, "{json}");
+    } else {
+        assert_eq!(solver, "cpu", "without both rates auto runs the CPU solver: {json}");
+    }
+    if json["adapter"].as_str().is_some_and(|a| a.contains("llvmpipe") || a.contains("Cpu")) {
+        assert_eq!(solver, "cpu", "the software adapter must not run the dam break: {json}");
     }
 }

@@ -168,3 +168,32 @@ fn out_onto_a_file_and_unbounded_snapshots_are_refused_by_name() {
     assert!(!o.status.success() && err.contains("--snapshots") && err.contains("10000"), "{err}");
     assert!(!out.join("snapshots").exists(), "snapshots were written before the refusal");
 }
+
+#[test]
+fn run_with_backend_auto_says_which_solver_ran_and_why() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("auto");
+    let o = sphlab(&["run", "dam-break", "--set", "dx=1.0", "--end", "0.05", "--backend", "auto", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s = read_summary(&out);
+    let backend = s["backend"].as_str().expect("backend");
+    assert!(backend == "cpu" || backend == "gpu", "{s}");
+    let reason = s["backend_reason"].as_str().expect("backend_reason");
+    let (cpu, gpu) = (s["backend_rates"]["cpu"].as_f64(), s["backend_rates"]["gpu"].as_f64());
+    match (cpu, gpu) {
+        (Some(c), Some(g)) => {
+            assert_eq!(backend, if g > c { "gpu" } else { "cpu" }, "{s}");
+            assert!(reason.contains("measured faster"), "{reason}");
+        }
+        // No adapter here: the CPU, saying so.
+        _ => assert!(backend == "cpu" && reason.contains("GPU"), "{s}"),
+    }
+    // An explicit backend is what ran, and says it was asked for.
+    let cpu_out = dir.path().join("cpu");
+    let o = sphlab(&["run", "dam-break", "--set", "dx=1.0", "--end", "0.01", "--out", cpu_out.to_str().unwrap()]);
+    assert!(o.status.success());
+    let s = read_summary(&cpu_out);
+    assert_eq!(s["backend"], "cpu");
+    assert!(s["backend_reason"].as_str().is_some_and(|r| r.contains("asked")), "{s}");
+    assert!(s["backend_rates"]["cpu"].is_null());
+}

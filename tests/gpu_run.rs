@@ -53,7 +53,7 @@ fn drop_semi_major_at_3_8_ms_matches_the_cpu() {
     for (c, g) in times(&cpu).iter().zip(times(&gpu)) {
         assert!((c - g).abs() < 1e-12, "output times: CPU {c}, GPU {g}");
     }
-    assert_eq!(gpu.summary.backend, Backend::Gpu);
+    assert_eq!(gpu.summary.backend, sphlab::stepper::SolverKind::Gpu);
     let steps = (cpu.summary.steps as f64, gpu.summary.steps as f64);
     assert!((steps.0 - steps.1).abs() <= 0.01 * steps.0 + 2.0, "steps CPU {} GPU {}", steps.0, steps.1);
     compare_at("drop", &cpu, &gpu, "semi_major", 0.0038, 5e-3);
@@ -117,7 +117,7 @@ fn a_non_finite_derivative_stops_with_the_last_good_state() {
     gpu.rho_buffer().write(&ctx, &rho);
     let before = gpu.read_fluid(&ctx).unwrap();
     let err = gpu.step(&ctx, 30).expect_err("NaN density");
-    assert!(matches!(err, GpuError::NonFinite { step, .. } if step == steps), "{err}");
+    assert!(matches!(err, GpuError::Sim(SimError::NonFinite { step, .. }) if step == steps), "{err}");
     assert!(err.to_string().contains("non-finite") && err.to_string().contains(&format!("step {steps}")), "{err}");
     assert_eq!((gpu.time_secs(), gpu.steps()), (t, steps), "time and steps are the last good state's");
     let after = gpu.read_fluid(&ctx).unwrap();
@@ -149,7 +149,7 @@ fn a_collapsing_time_step_stops_with_a_typed_error() {
     gpu.vel_buffer().write(&ctx, &vel);
     let err = gpu.step(&ctx, 50).expect_err("collapse");
     match err {
-        GpuError::DtCollapsed { dt_secs, step, .. } => {
+        GpuError::Sim(SimError::DtCollapsed { dt_secs, step, .. }) => {
             assert!(dt_secs < floor, "dt {dt_secs} >= floor {floor}");
             // The step with the fast particle is taken (its dt came from the state
             // before); the next one collapses.
@@ -178,7 +178,7 @@ fn a_compressed_particle_stops_the_step_on_the_density_guard() {
     let before = gpu.read_fluid(&ctx).unwrap();
     let err = gpu.step(&ctx, 50).expect_err("density guard");
     match err {
-        GpuError::DensityOutOfBounds { error, bound, step, time_secs, .. } => {
+        GpuError::Sim(SimError::DensityOutOfBounds { error, bound, step, time_secs, .. }) => {
             assert_eq!(bound, solver.params.max_density_error);
             assert!(error > bound, "error {error} <= bound {bound}");
             assert_eq!((step, time_secs), (steps, t), "the fast particle's own step");
@@ -205,7 +205,7 @@ fn a_particle_out_of_the_region_stops_the_step_as_escaped() {
     }
     gpu.pos_buffer().write(&ctx, &pos);
     match gpu.step(&ctx, 20).expect_err("escaped") {
-        GpuError::Escaped { count, step, .. } => assert_eq!((count, step), (2, steps)),
+        GpuError::Sim(SimError::Escaped { count, step, .. }) => assert_eq!((count, step), (2, steps)),
         e => panic!("unexpected {e}"),
     }
     assert_eq!(gpu.steps(), steps);
@@ -275,7 +275,10 @@ fn fixed_dt_at_10x_the_cfl_limit_stops_at_the_cpus_step_with_the_last_good_state
         let solver = Solver::new(&scene).unwrap();
         let mut g = GpuSolver::new(&ctx, &solver).unwrap();
         let err = g.step(&ctx, 300).expect_err("stops");
-        assert!(matches!(err, GpuError::DensityOutOfBounds { step, .. } | GpuError::Escaped { step, .. } if step == gs), "{name}: {err}");
+        assert!(
+            matches!(err, GpuError::Sim(SimError::DensityOutOfBounds { step, .. } | SimError::Escaped { step, .. }) if step == gs),
+            "{name}: {err}"
+        );
         assert_eq!(g.steps(), gs, "{name}: the steps of the last good state");
         let (pos, vel, rho, _) = g.read_fluid(&ctx).unwrap();
         assert!(pos.iter().chain(&vel).all(|v| v.is_finite()) && rho.iter().all(|r| r.is_finite()), "{name}: kept state finite");
@@ -294,7 +297,7 @@ fn fixed_dt_at_10x_the_cfl_limit_stops_at_the_cpus_step_with_the_last_good_state
         if c.steps() == gs {
             assert_eq!(scan.escaped, cpu_scan.escaped, "{name}: escaped in the kept state, GPU vs CPU");
         }
-        if let GpuError::Escaped { count, .. } = err {
+        if let GpuError::Sim(SimError::Escaped { count, .. }) = err {
             assert_eq!(scan.escaped, count, "{name}: escaped in the kept state");
         }
     }

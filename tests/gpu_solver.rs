@@ -18,7 +18,7 @@ use sphlab::gpu::solver::GpuSolver;
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuError};
 use sphlab::probe::{ParticleView, Probes};
 use sphlab::scene::{self, DensityMode, Integrator, Scene};
-use sphlab::sim::{SimParams, Solver};
+use sphlab::sim::{SimError, SimParams, Solver};
 
 fn load(name: &str, sets: &[&str]) -> Scene {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -322,7 +322,7 @@ fn a_failed_leapfrog_batch_is_replayed_from_a_complete_backup() {
     bad[rho.len() / 2] = f32::NAN;
     failed.rho_buffer().write(&ctx, &bad);
     let err = failed.step(&ctx, 10).expect_err("NaN density");
-    assert!(matches!(err, GpuError::NonFinite { step: 20, .. }), "{err}");
+    assert!(matches!(err, GpuError::Sim(SimError::NonFinite { step: 20, .. })), "{err}");
     assert_eq!(failed.steps(), 20);
     failed.rho_buffer().write(&ctx, &rho);
     good.step(&ctx, 15).unwrap();

@@ -36,7 +36,7 @@ pub fn render_scene(options: &RenderOptions) -> anyhow::Result<String> {
     }
     let ctx = GpuContext::new(AdapterPreference::HighPerformance)
         .context("no graphics adapter to render with (`sphlab run` still runs the scene headless)")?;
-    let mut lab = Lab::with_scene(&options.scene, scene, Some(ctx.clone()))?;
+    let mut lab = Lab::with_scene(&options.scene, scene, Some(ctx.clone()), crate::stepper::Backend::Gpu)?;
     lab.advance(Some(end), u64::MAX, None).map_err(|e| anyhow::anyhow!("the run stopped early: {e}"))?;
     lab.remeasure()?;
 

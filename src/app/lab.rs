@@ -1,19 +1,16 @@
-//! The simulation behind the window, with no window: which solver runs (the GPU's,
-//! or the CPU's where the GPU cannot), applying the panel's [`UiCommand`]s, how many
+//! The simulation behind the window, with no window: which solver runs (the faster
+//! by measurement, or the one asked for; `stepper::choose`), applying the panel's [`UiCommand`]s, how many
 //! steps a frame runs, the probes and the blow-up guard. `sphlab render` and the unit
 //! tests drive it directly.
 
-use crate::gpu::solver::GpuSolver;
-use crate::gpu::time_step::LIMIT_FORCE;
-use crate::gpu::{GpuContext, GpuError};
+use crate::gpu::GpuContext;
 use crate::probe::{ParticleView, Probes, WallView};
 use crate::render::{ColorField, ColorRange, FluidInstances};
-use crate::scene::{self, BoundaryModel, Scene};
-use crate::sim::dynamic_boundary::DynamicWalls;
-use crate::sim::{DtLimit, Fluid, SimParams, Solver};
+use crate::scene::{self, BoundaryModel, Scene, TimeStepMode};
+use crate::sim::{SimParams, Solver};
+use crate::stepper::{self, Backend, SavedState, SolverChoice, SolverKind, SolverRates, StepError, Stepper};
 use crate::ui::plots::ProbeHistory;
 use crate::ui::{LiveSettings, ResetSettings, StepsPerFrame, TimeStepReadout, UiCommand, DEFAULT_GUARD_BOUND};
-use anyhow::Context as _;
 use glam::Vec2;
 use std::time::{Duration, Instant};
 
@@ -22,24 +19,10 @@ use std::time::{Duration, Instant};
 /// frames/s this is 12 plot rows a second.
 pub const PROBE_EVERY_FRAMES: u32 = 5;
 
-/// Where the steps run.
-#[allow(clippy::large_enum_variant)]
-enum Backend {
-    Gpu(GpuSolver),
-    Cpu(Box<Solver>),
-}
-
 /// A state to go back to when the guard trips: the fluid as measured and found sound.
-#[derive(Clone)]
-struct Snapshot {
-    pos: Vec<Vec2>,
-    vel: Vec<Vec2>,
-    rho: Vec<f32>,
-    mass: Vec<f32>,
-    /// The dynamic walls' densities evolve too (CPU only).
-    dynamic_walls: Option<DynamicWalls>,
-    time_secs: f64,
-    steps: u64,
+#[derive(Clone, Default)]
+struct Good {
+    state: SavedState,
     escaped: usize,
 }
 
@@ -134,23 +117,19 @@ pub struct Lab {
     /// The scene the solver runs: the file with the panel's settings applied.
     running_scene: Scene,
     params: SimParams,
-    backend: Backend,
+    stepper: Stepper,
+    /// The GPU device a GPU solver runs on (None: the CPU solver only).
     gpu: Option<GpuContext>,
-    /// Why the CPU runs the steps, when it does.
-    cpu_reason: Option<String>,
+    /// The solver asked for (the panel's choice, `--solver`).
+    requested: Backend,
+    /// The solver running, why, and the rates measured at the last load or reset.
+    choice: SolverChoice,
     probes: Probes,
     pub history: ProbeHistory,
     /// Wall particle positions (LJ or dynamic), for drawing, m.
     wall_pos: Vec<Vec2>,
-    /// The scene's dynamic walls as built (positions, masses, grid): a GPU snapshot
-    /// fills in the densities the GPU evolved, so a rebuild carries them over.
-    wall_template: Option<DynamicWalls>,
     /// The last state found sound.
-    good: Snapshot,
-    /// Simulated time and steps before the solver now running was built (a GPU
-    /// solver rebuilt for a structural change, or a restore, starts again from 0).
-    time_base_secs: f64,
-    steps_base: u64,
+    good: Good,
     pub paused: bool,
     /// Why the guard paused, and what to try.
     pub blow_up: Option<String>,
@@ -159,7 +138,6 @@ pub struct Lab {
     guard_bound: f32,
     pub controller: StepController,
     frames_since_probe: u32,
-    last_time_step: Option<TimeStepReadout>,
     max_density_error: Option<f32>,
     /// Velocities and densities of the latest measurement, for the colour range.
     measured_vel: Vec<Vec2>,
@@ -172,52 +150,21 @@ pub struct Lab {
     pub generation: u64,
 }
 
-/// The solver for `scene` starting from a given fluid state (the walls come from the
-/// scene; dynamic walls from `dynamic_walls` where given).
-fn solver_with_state(scene: &Scene, state: &Snapshot) -> Result<Solver, scene::SceneError> {
-    let mut solver = Solver::new(scene)?;
-    let n = state.pos.len();
-    solver.fluid = Fluid {
-        pos: state.pos.clone(),
-        vel: state.vel.clone(),
-        rho: state.rho.clone(),
-        mass: state.mass.clone(),
-        id: (0..n as u32).collect(),
-        acc: vec![Vec2::ZERO; n],
-        drho: vec![0.0; n],
-        xsph: Vec::new(),
-        mu_max: vec![0.0; n],
-    };
-    if let (Some(walls), Some(_)) = (&state.dynamic_walls, &solver.dynamic_walls) {
-        solver.dynamic_walls = Some(walls.clone());
-    }
-    Ok(solver)
-}
-
 impl Lab {
-    /// Loads a scene (a built-in name or a path) and builds its solver: on the GPU of
-    /// `gpu` where it can run there, else on the CPU.
-    pub fn new(source: &str, gpu: Option<GpuContext>) -> anyhow::Result<Self> {
+    /// Loads a scene (a built-in name or a path) and builds the solver `requested`
+    /// names (auto: the faster on this scene, timed for at most 0.5 s; a GPU solver
+    /// needs `gpu`).
+    pub fn new(source: &str, gpu: Option<GpuContext>, requested: Backend) -> anyhow::Result<Self> {
         let scene = scene::load(source, &[])?;
-        Self::with_scene(source, scene, gpu)
+        Self::with_scene(source, scene, gpu, requested)
     }
 
     /// As [`Lab::new`], for a scene already loaded (with `--set` overrides).
-    pub fn with_scene(source: &str, scene: Scene, gpu: Option<GpuContext>) -> anyhow::Result<Self> {
+    pub fn with_scene(source: &str, scene: Scene, gpu: Option<GpuContext>, requested: Backend) -> anyhow::Result<Self> {
         let params = SimParams::from_scene(&scene)?;
         // A particle-free stand-in until `build` makes the real one.
         let solver = Solver::from_parts(params.clone(), Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
         let probes = Probes::new(&scene, &params);
-        let placeholder = Snapshot {
-            pos: Vec::new(),
-            vel: Vec::new(),
-            rho: Vec::new(),
-            mass: Vec::new(),
-            dynamic_walls: None,
-            time_secs: 0.0,
-            steps: 0,
-            escaped: 0,
-        };
         let mut lab = Self {
             source: source.to_string(),
             base_scene: scene.clone(),
@@ -225,21 +172,18 @@ impl Lab {
             history: ProbeHistory::for_probes(scene.case, &probes),
             probes,
             params,
-            backend: Backend::Cpu(Box::new(solver)),
+            stepper: Stepper::cpu(solver),
             gpu,
-            cpu_reason: None,
+            requested,
+            choice: SolverChoice { requested, kind: SolverKind::Cpu, reason: String::new(), rates: SolverRates::default() },
             wall_pos: Vec::new(),
-            wall_template: None,
-            good: placeholder,
-            time_base_secs: 0.0,
-            steps_base: 0,
+            good: Good::default(),
             paused: false,
             blow_up: None,
             message: None,
             guard_bound: DEFAULT_GUARD_BOUND,
             controller: StepController::new(StepsPerFrame::default()),
             frames_since_probe: 0,
-            last_time_step: None,
             max_density_error: None,
             measured_vel: Vec::new(),
             measured_rho: Vec::new(),
@@ -249,53 +193,49 @@ impl Lab {
             steps_last_frame: 0,
             generation: 0,
         };
-        lab.build(scene, None)?;
+        lab.build(scene)?;
         Ok(lab)
     }
 
-    /// (Re)builds the solver for `scene`, from its initial state or from `state`.
-    fn build(&mut self, scene: Scene, state: Option<Snapshot>) -> anyhow::Result<()> {
+    /// (Re)builds the solver for `scene` at its initial state, choosing the solver as
+    /// asked (auto: timed on this scene).
+    fn build(&mut self, scene: Scene) -> anyhow::Result<()> {
         let params = SimParams::from_scene(&scene)?;
-        let solver = match &state {
-            Some(s) => solver_with_state(&scene, s)?,
-            None => Solver::new(&scene)?,
-        };
-        self.wall_template = solver.dynamic_walls.clone();
+        let solver = Solver::new(&scene)?;
         self.wall_pos = match (&solver.walls, &solver.dynamic_walls) {
             (_, Some(d)) => d.pos.clone(),
             (Some(w), None) => w.pos.clone(),
             (None, None) => Vec::new(),
         };
-        let (backend, cpu_reason) = match &self.gpu {
-            None => (Backend::Cpu(Box::new(solver)), Some("no GPU compute adapter: the CPU solver runs the steps".to_string())),
-            Some(ctx) => match GpuSolver::new(ctx, &solver) {
-                Ok(g) => (Backend::Gpu(g), None),
-                Err(e) => (Backend::Cpu(Box::new(solver)), Some(format!("GPU solver: {e}; the CPU solver runs this scene"))),
-            },
-        };
-        self.backend = backend;
-        self.cpu_reason = cpu_reason;
+        let (stepper, choice) = choose_solver(solver, self.requested, self.gpu.as_ref())?;
+        self.stepper = stepper;
+        self.choice = choice;
         self.probes = Probes::new(&scene, &params);
         self.params = params;
         self.running_scene = scene;
-        let (time, steps) = state.as_ref().map_or((0.0, 0), |s| (s.time_secs, s.steps));
-        self.time_base_secs = time;
-        self.steps_base = steps;
-        self.last_time_step = self.initial_time_step();
         self.generation += 1;
-        if state.is_none() {
-            self.history = ProbeHistory::for_probes(self.running_scene.case, &self.probes);
-        }
-        // A fresh, rebuilt or restored state is the last good one by definition.
+        self.history = ProbeHistory::for_probes(self.running_scene.case, &self.probes);
+        self.good = Good::default();
+        // A fresh state is the last good one by definition.
         self.measure_and_guard(false)?;
         Ok(())
     }
 
-    fn initial_time_step(&self) -> Option<TimeStepReadout> {
-        match &self.backend {
-            Backend::Gpu(g) => Some(gpu_time_step(&g.last_step())),
-            Backend::Cpu(s) => s.last_cfl().map(|c| TimeStepReadout { cfl_dt_secs: c.dt, limit: c.limit, dt_secs: c.dt }),
+    /// Hands the run to the solver `requested` names, from the state now (auto times
+    /// both on it first).
+    pub fn set_solver(&mut self, requested: Backend) -> anyhow::Result<()> {
+        let solver = self.stepper.state()?.clone();
+        let old_rates = self.choice.rates;
+        let (stepper, mut choice) = choose_solver(solver, requested, self.gpu.as_ref())?;
+        if choice.rates == SolverRates::default() {
+            // An explicit choice measures nothing: the last measurement still stands.
+            choice.rates = old_rates;
         }
+        self.requested = requested;
+        self.stepper = stepper;
+        self.choice = choice;
+        self.generation += 1;
+        Ok(())
     }
 
     pub fn scene(&self) -> &Scene {
@@ -311,37 +251,37 @@ impl Lab {
     }
 
     pub fn time_secs(&self) -> f64 {
-        self.time_base_secs
-            + match &self.backend {
-                Backend::Gpu(g) => g.time_secs(),
-                Backend::Cpu(s) => s.time_secs(),
-            }
+        self.stepper.time_secs()
     }
 
     pub fn steps(&self) -> u64 {
-        self.steps_base
-            + match &self.backend {
-                Backend::Gpu(g) => g.steps(),
-                Backend::Cpu(s) => s.steps(),
-            }
+        self.stepper.steps()
     }
 
     pub fn num_fluid(&self) -> usize {
-        match &self.backend {
-            Backend::Gpu(g) => g.num_fluid(),
-            Backend::Cpu(s) => s.num_fluid(),
-        }
+        self.stepper.num_fluid()
     }
 
     pub fn on_gpu(&self) -> bool {
-        matches!(self.backend, Backend::Gpu(_))
+        self.stepper.kind() == SolverKind::Gpu
+    }
+
+    /// The solver running, why, and each solver's measured rate.
+    pub fn solver_choice(&self) -> &SolverChoice {
+        &self.choice
+    }
+
+    /// The solver asked for (auto, cpu or gpu).
+    pub fn requested_solver(&self) -> Backend {
+        self.requested
     }
 
     /// Why the CPU runs the steps, when it does.
     pub fn cpu_reason(&self) -> Option<&str> {
-        self.cpu_reason.as_deref()
+        (!self.on_gpu()).then_some(self.choice.reason.as_str())
     }
 
+    /// The GPU adapter the app has (the solver may run on the CPU).
     pub fn adapter(&self) -> Option<String> {
         self.gpu.as_ref().map(|g| g.describe())
     }
@@ -352,11 +292,11 @@ impl Lab {
 
     /// Fluid positions of the latest measurement (the host's copy), m.
     pub fn fluid_positions(&self) -> &[Vec2] {
-        &self.good.pos
+        &self.good.state.pos
     }
 
     pub fn time_step(&self) -> Option<TimeStepReadout> {
-        self.last_time_step
+        self.stepper.time_step()
     }
 
     pub fn max_density_error(&self) -> Option<f32> {
@@ -369,6 +309,27 @@ impl Lab {
 
     pub fn steps_last_frame(&self) -> u32 {
         self.steps_last_frame
+    }
+
+    /// The fluid particles and the expected real-time factor (simulated seconds per
+    /// wall second) at another dx, before a reset: the count scales as 1/dx^2 (the
+    /// fluid fills an area), the adaptive step as dx (h / c0 and sqrt(h / a) both
+    /// shrink with h), and the rate in particle-steps/s is the one measured now (the
+    /// running solver's, else the choice's). None before any rate is known.
+    pub fn expected_at_dx(&self, dx: f32) -> (usize, Option<f64>) {
+        let (n, dx0) = (self.num_fluid() as f64, self.running_scene.dx as f64);
+        let ratio = dx as f64 / dx0;
+        let count = n / (ratio * ratio);
+        let rate = Some(self.throughput.steps_per_sec * n).filter(|r| *r > 0.0).or(self.choice.rates.of(self.stepper.kind()));
+        let dt = match self.params.time_step {
+            TimeStepMode::Fixed => self.params.fixed_dt,
+            TimeStepMode::Adaptive => self.time_step().map(|t| t.dt_secs * ratio),
+        };
+        let factor = match (rate, dt) {
+            (Some(rate), Some(dt)) if count >= 1.0 => Some(rate / count * dt),
+            _ => None,
+        };
+        (count.round() as usize, factor)
     }
 
     /// The settings the solver runs with, as the panel shows them.
@@ -398,23 +359,19 @@ impl Lab {
     /// The fluid to draw, straight from the GPU solver's buffers (None on the CPU:
     /// draw [`Lab::host_fluid`] instead).
     pub fn gpu_fluid(&self) -> Option<FluidInstances<'_>> {
-        match &self.backend {
-            Backend::Gpu(g) => Some(FluidInstances {
-                pos: g.pos_buffer().buffer(),
-                vel: g.vel_buffer().buffer(),
-                rho: g.rho_buffer().buffer(),
-                count: g.num_fluid() as u32,
-            }),
-            Backend::Cpu(_) => None,
-        }
+        let (_, g) = self.stepper.gpu_solver()?;
+        Some(FluidInstances {
+            pos: g.pos_buffer().buffer(),
+            vel: g.vel_buffer().buffer(),
+            rho: g.rho_buffer().buffer(),
+            count: g.num_fluid() as u32,
+        })
     }
 
     /// The CPU solver's fluid (positions, velocities, densities) to upload for drawing.
     pub fn host_fluid(&self) -> Option<(&[Vec2], &[Vec2], &[f32])> {
-        match &self.backend {
-            Backend::Cpu(s) => Some((&s.fluid.pos, &s.fluid.vel, &s.fluid.rho)),
-            Backend::Gpu(_) => None,
-        }
+        let s = self.stepper.cpu_solver()?;
+        Some((&s.fluid.pos, &s.fluid.vel, &s.fluid.rho))
     }
 
     /// The colour range `field` spans in the latest measurement (cached per measurement).
@@ -453,7 +410,7 @@ impl Lab {
                 let mut scene = self.base_scene.clone();
                 self.live_settings().apply_to(&mut scene);
                 on_reset.apply_to(&mut scene);
-                match scene.validate().map_err(anyhow::Error::from).and_then(|_| self.build(scene, None)) {
+                match scene.validate().map_err(anyhow::Error::from).and_then(|_| self.build(scene)) {
                     Ok(()) => {
                         self.blow_up = None;
                         self.message = None;
@@ -499,12 +456,18 @@ impl Lab {
                 self.guard_bound = bound;
                 false
             }
+            UiCommand::SetSolver(requested) => {
+                if let Err(e) = self.set_solver(requested) {
+                    self.message = Some(format!("switching the solver failed: {e:#}"));
+                }
+                false
+            }
             UiCommand::Screenshot | UiCommand::FitView => false,
         }
     }
 
-    /// Applies live settings to the running solver; a change the GPU solver cannot take
-    /// live (XSPH or the time-step mode switched on or off) rebuilds it from its state.
+    /// Applies live settings to the running solver (a GPU solver that cannot take a
+    /// change in place is rebuilt from its state by the stepper).
     fn set_live(&mut self, live: LiveSettings) {
         let mut scene = self.running_scene.clone();
         live.apply_to(&mut scene);
@@ -515,63 +478,13 @@ impl Lab {
                 return;
             }
         };
-        let rebuild = match (&mut self.backend, &self.gpu) {
-            (Backend::Cpu(solver), _) => {
-                // Same kernel, h and walls: the CPU passes read the new values next step.
-                solver.params = params.clone();
-                false
-            }
-            (Backend::Gpu(g), Some(ctx)) => match g.set_params(ctx, &params) {
-                Ok(()) => false,
-                Err(GpuError::Unsupported { .. }) => true,
-                Err(e) => {
-                    self.message = Some(format!("setting refused by the GPU solver: {e}"));
-                    return;
-                }
-            },
-            (Backend::Gpu(_), None) => unreachable!("a GPU solver always has its context"),
-        };
-        if rebuild {
-            match self.current_state() {
-                Ok(state) => {
-                    if let Err(e) = self.build(scene, Some(state)) {
-                        self.message = Some(format!("rebuilding the GPU solver failed: {e:#}"));
-                    }
-                    return;
-                }
-                Err(e) => {
-                    self.message = Some(format!("reading the GPU state failed: {e:#}"));
-                    return;
-                }
-            }
+        if let Err(e) = self.stepper.set_params(params.clone()) {
+            self.message = Some(format!("setting refused by the {} solver: {e}", self.stepper.kind().name()));
+            return;
         }
         self.params = params;
         self.running_scene = scene;
         self.probes = Probes::new(&self.running_scene, &self.params);
-    }
-
-    /// The fluid state now, on the host.
-    fn current_state(&self) -> anyhow::Result<Snapshot> {
-        let (pos, vel, rho, mass, dynamic_walls) = match (&self.backend, &self.gpu) {
-            (Backend::Gpu(g), Some(ctx)) => {
-                let (pos, vel, rho, mass) = g.read_fluid(ctx).context("reading the GPU fluid")?;
-                let walls = match (g.read_walls(ctx).context("reading the GPU walls")?, &self.wall_template) {
-                    (Some((rho, drho)), Some(template)) => {
-                        let mut w = template.clone();
-                        (w.rho, w.drho) = (rho, drho);
-                        Some(w)
-                    }
-                    _ => None,
-                };
-                (pos, vel, rho, mass, walls)
-            }
-            (Backend::Gpu(_), None) => unreachable!("a GPU solver always has its context"),
-            (Backend::Cpu(s), _) => {
-                let f = &s.fluid;
-                (f.pos.clone(), f.vel.clone(), f.rho.clone(), f.mass.clone(), s.dynamic_walls.clone())
-            }
-        };
-        Ok(Snapshot { pos, vel, rho, mass, dynamic_walls, time_secs: self.time_secs(), steps: self.steps(), escaped: 0 })
     }
 
     /// One frame: the steps the controller allows (unless paused), then every
@@ -614,9 +527,6 @@ impl Lab {
             Ok(r) => {
                 self.steps_last_frame = r.steps as u32;
                 self.throughput.add(r.steps);
-                if r.time_step.is_some() {
-                    self.last_time_step = r.time_step;
-                }
                 if let Some(e) = r.max_density_error {
                     self.max_density_error = Some(e);
                     if e > self.guard_bound {
@@ -642,45 +552,11 @@ impl Lab {
     }
 
     /// Advances the solver: until the simulated time `until_secs` (landing on it) or
-    /// `max_steps` steps, whichever first; the CPU also stops at `deadline`. The one
-    /// place the solvers' step functions are called.
+    /// `max_steps` steps, whichever first; the CPU also stops at `deadline`.
     pub fn advance(&mut self, until_secs: Option<f64>, max_steps: u64, deadline: Option<Instant>) -> Result<BatchReport, String> {
-        let base = self.time_base_secs;
-        match (&mut self.backend, &self.gpu) {
-            (Backend::Gpu(g), Some(ctx)) => {
-                let until = until_secs.map(|t| t - base);
-                let done = g.advance(ctx, until, max_steps).map_err(|e| e.to_string())?;
-                let time_step = (done.steps > 0).then(|| gpu_time_step(&done.last));
-                Ok(BatchReport { steps: done.steps, time_step, max_density_error: Some(done.last.max_density_error) })
-            }
-            (Backend::Gpu(_), None) => unreachable!("a GPU solver always has its context"),
-            (Backend::Cpu(solver), _) => {
-                let mut steps = 0;
-                let mut info = None;
-                while steps < max_steps {
-                    let max_dt = match until_secs {
-                        Some(t) => {
-                            let left = t - (base + solver.time_secs());
-                            if left <= 1e-12 * t.abs().max(1.0) {
-                                break;
-                            }
-                            Some(left)
-                        }
-                        None => None,
-                    };
-                    let step = solver.step(max_dt).map_err(|e| e.to_string())?;
-                    info = Some(step);
-                    steps += 1;
-                    if deadline.is_some_and(|d| Instant::now() >= d) {
-                        break;
-                    }
-                }
-                let time_step = info.map(|i| TimeStepReadout { cfl_dt_secs: i.cfl.dt, limit: i.cfl.limit, dt_secs: i.dt_secs });
-                let rho0 = solver.params.rest_density;
-                let max_err = solver.fluid.rho.iter().map(|r| (r / rho0 - 1.0).abs()).fold(0.0f32, f32::max);
-                Ok(BatchReport { steps, time_step, max_density_error: Some(max_err) })
-            }
-        }
+        let done = self.stepper.advance(until_secs, max_steps, deadline).map_err(|e| e.to_string())?;
+        let time_step = (done.steps > 0).then(|| self.stepper.time_step()).flatten();
+        Ok(BatchReport { steps: done.steps, time_step, max_density_error: Some(done.max_density_error) })
     }
 
     /// Measures the probes on the current state and, with `check`, checks it (finite,
@@ -688,15 +564,19 @@ impl Lab {
     /// the last good one, an unsound one is replaced by it (and the run pauses).
     fn measure_and_guard(&mut self, check: bool) -> anyhow::Result<()> {
         self.frames_since_probe = 0;
-        let state = self.current_state()?;
+        let state = self.stepper.save()?;
         let finite = state.pos.iter().chain(&state.vel).all(|v| v.is_finite()) && state.rho.iter().all(|r| r.is_finite());
         let t = state.time_secs;
-        // The point probes read the particle walls too, as the headless runs' do.
-        let walls = state.dynamic_walls.as_ref().map(|w| WallView { pos: &w.pos, rho: &w.rho, mass: &w.mass });
+        // The point probes read the particle walls too, as the headless runs' do
+        // (`save` read the walls' densities into the host).
+        let walls = WallView::of(self.stepper.host());
         let row = self.probes.measure(t, ParticleView { pos: &state.pos, vel: &state.vel, rho: &state.rho, mass: &state.mass }, walls);
         let names = self.probes.names();
         let value = |name: &str| names.iter().position(|n| *n == name).map_or(0.0, |i| row[i]);
-        let (density_error, escaped) = (value("max_density_error") as f32, value("escaped") as usize);
+        let escaped = value("escaped") as usize;
+        // What the solvers' guards bound: compression only in summation mode, where a
+        // free surface's density deficit is no blow-up.
+        let density_error = stepper::guard_density_error(&self.params, &state.rho);
         if check {
             let problem = if !finite {
                 Some("a particle's position, velocity or density became non-finite".to_string())
@@ -721,7 +601,7 @@ impl Lab {
         self.measured_vel = state.vel.clone();
         self.measured_rho = state.rho.clone();
         self.measurement += 1;
-        self.good = Snapshot { escaped, ..state };
+        self.good = Good { state, escaped };
         Ok(())
     }
 
@@ -738,7 +618,7 @@ impl Lab {
                 let old = (self.source.clone(), self.base_scene.clone());
                 self.source = source;
                 self.base_scene = scene.clone();
-                match self.build(scene, None) {
+                match self.build(scene) {
                     Ok(()) => {
                         self.blow_up = None;
                         self.message = note;
@@ -762,19 +642,20 @@ impl Lab {
     /// lost; None: the CPU), from the last good state, saying why.
     pub fn replace_gpu(&mut self, gpu: Option<GpuContext>, why: String) -> anyhow::Result<()> {
         self.gpu = gpu;
-        let good = self.good.clone();
-        let scene = self.running_scene.clone();
-        self.build(scene, Some(good))?;
+        // The old device is gone: its state cannot be read, the last good one can.
+        let kind = if self.gpu.is_some() { self.stepper.kind() } else { SolverKind::Cpu };
+        self.stepper = Stepper::new(Solver::new(&self.running_scene)?, kind, self.gpu.as_ref())?;
+        self.stepper.restore(&self.good.state)?;
+        self.choice.kind = kind;
+        self.generation += 1;
         self.history.truncate_after(self.time_secs());
         self.message = Some(why);
         Ok(())
     }
 
-    /// Goes back to the last good snapshot and pauses, saying why.
+    /// Goes back to the last good state and pauses, saying why.
     fn restore_good(&mut self, problem: String) {
-        let good = self.good.clone();
-        let scene = self.running_scene.clone();
-        if let Err(e) = self.build(scene, Some(good)) {
+        if let Err(e) = self.stepper.restore(&self.good.state) {
             self.message = Some(format!("restoring the last good state failed: {e:#}"));
         }
         self.history.truncate_after(self.time_secs());
@@ -782,17 +663,28 @@ impl Lab {
     }
 }
 
+/// The stepper `requested` names on `solver`: an explicit GPU request the GPU cannot
+/// take (too many particles, no adapter) leaves the CPU, saying why.
+fn choose_solver(solver: Solver, requested: Backend, gpu: Option<&GpuContext>) -> anyhow::Result<(Stepper, SolverChoice)> {
+    match requested {
+        Backend::Gpu => {
+            let fallback = solver.clone();
+            match stepper::choose(solver, requested, gpu) {
+                Ok(c) => Ok(c),
+                Err(StepError::Gpu(why)) => {
+                    let reason = format!("the GPU solver cannot run this scene ({why}): the CPU solver runs it");
+                    Ok((Stepper::cpu(fallback), SolverChoice { requested, kind: SolverKind::Cpu, reason, rates: SolverRates::default() }))
+                }
+                Err(e) => Err(e.into()),
+            }
+        }
+        _ => Ok(stepper::choose(solver, requested, gpu)?),
+    }
+}
+
 /// What to try after a blow-up.
 pub const ADVICE: &str =
     "Try: a smaller fixed dt, or adaptive dt with a lower Courant number; a larger B (c0); more viscosity (alpha); then Reset or Resume.";
-
-fn gpu_time_step(s: &crate::gpu::time_step::GpuStep) -> TimeStepReadout {
-    TimeStepReadout {
-        cfl_dt_secs: s.cfl_dt as f64,
-        limit: if s.limit == LIMIT_FORCE { DtLimit::Force } else { DtLimit::Acoustic },
-        dt_secs: s.dt as f64,
-    }
-}
 
 #[cfg(test)]
 mod tests {
@@ -801,7 +693,7 @@ mod tests {
     use crate::sim::kernel::KernelKind;
 
     fn cpu_lab(name: &str) -> Lab {
-        Lab::new(name, None).expect("lab")
+        Lab::new(name, None, Backend::Auto).expect("lab")
     }
 
     #[test]
@@ -892,6 +784,45 @@ mod tests {
         assert!(pos.iter().chain(vel).all(|v| v.is_finite()) && rho.iter().all(|r| r.is_finite()));
         let err = lab.max_density_error().expect("measured");
         assert!(err <= DEFAULT_GUARD_BOUND, "the state shown is within the bound: {err}");
+    }
+
+    #[test]
+    fn the_guard_in_summation_mode_reads_compression_only_as_the_solvers_do() {
+        // A summation-mode drop's free surface has rho < rho0 (a truncated kernel sum,
+        // 25 % below rest after the first step): no compression, no blow-up, as both
+        // solvers' guards see it. Its compression peaks near 11 % early on.
+        let scene = scene::load("drop", &["density.mode=\"summation\"".to_string()]).expect("scene");
+        let mut lab = Lab::with_scene("drop", scene, None, Backend::Cpu).expect("lab");
+        lab.apply(UiCommand::SetGuardBound(0.2));
+        // One step, then a guarded measurement.
+        lab.apply(UiCommand::Step);
+        assert!(lab.blow_up.is_none(), "{:?}", lab.blow_up);
+        assert_eq!(lab.steps(), 1);
+        let rho0 = lab.params().eos.rest_density;
+        let deficit = lab.measured_rho.iter().map(|r| 1.0 - r / rho0).fold(0.0f32, f32::max);
+        assert!(deficit > 0.2, "the surface deficit, past the bound, this test is about: {deficit}");
+        assert!(lab.max_density_error().is_some_and(|e| e < 0.2), "{:?}", lab.max_density_error());
+    }
+
+    #[test]
+    fn the_expected_real_time_factor_scales_with_the_particle_count_and_the_step() {
+        let mut lab = cpu_lab("dam-break");
+        lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(20)));
+        let started = Instant::now();
+        while started.elapsed() < Duration::from_millis(700) {
+            lab.frame();
+        }
+        let n = lab.num_fluid();
+        let (same, f1) = lab.expected_at_dx(lab.scene().dx);
+        assert_eq!(same, n);
+        let f1 = f1.expect("a rate and a dt are known");
+        let rate = lab.steps_per_sec() * n as f64;
+        let dt = lab.time_step().expect("dt").dt_secs;
+        assert!((f1 - rate / n as f64 * dt).abs() <= 1e-9 * f1, "{f1}");
+        // Half the dx: four times the particles, half the step: an eighth of the speed.
+        let (quad, f2) = lab.expected_at_dx(0.5 * lab.scene().dx);
+        assert_eq!(quad, 4 * n);
+        assert!((f2.expect("known") / f1 - 0.125).abs() < 1e-9);
     }
 
     #[test]

@@ -123,14 +123,11 @@ pub enum GpuError {
     /// alters what is recorded or allocated; see `GpuSolver::set_params`).
     #[error("{what}")]
     Unsupported { what: String },
-    #[error("non-finite derivative of (sorted) particle {particle} at step {step}, t = {time_secs:.6} s: the solution diverged (try a smaller or adaptive time step, or a larger B / c0)")]
-    NonFinite { particle: u32, step: u64, time_secs: f64 },
-    #[error("the time step collapsed to {dt_secs:.3e} s at step {step}, t = {time_secs:.6} s")]
-    DtCollapsed { dt_secs: f64, step: u64, time_secs: f64 },
-    #[error("density {error:.3} from rest (rho/rho0 - 1) at (sorted) particle {particle}, step {step}, t = {time_secs:.6} s, past the guard's {bound} (time.max_density_error)")]
-    DensityOutOfBounds { error: f32, bound: f32, particle: u32, step: u64, time_secs: f64 },
-    #[error("{count} fluid particle(s) left the domain (first: sorted particle {particle}) at step {step}, t = {time_secs:.6} s")]
-    Escaped { count: usize, particle: u32, step: u64, time_secs: f64 },
+    /// The solution failed a step (non-finite, dt collapsed, density past its bound,
+    /// particles escaped): the solvers' one failure type, the GPU state the last good
+    /// one. Particles are named by their index in the last sort's order.
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
 }
 
 /// Which adapter [`GpuContext::new`] prefers when several exist.

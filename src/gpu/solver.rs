@@ -73,13 +73,17 @@ use super::integrate::{
     LeapfrogKickDriftBindings,
 };
 use super::params::{GpuSimParams, FLAG_GRAVITY};
-use super::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, TimeStepGroup, NO_INDEX};
+use super::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, TimeStepGroup, LIMIT_FORCE, NO_INDEX};
 use super::xsph::{GpuXsph, XsphBindings, XsphGroup};
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use crate::gpu::bin::{BinBuffers, GpuBin};
 use crate::scene::{DensityMode, Integrator, TimeStepMode};
 use crate::sim::bin::CellGrid;
-use crate::sim::{SimParams, Solver};
+use crate::sim::{DtLimit, SimError, SimParams, Solver};
+
+/// What a GPU non-finite failure names: the force pass's derivatives, of a particle
+/// in the last sort's order.
+pub const NON_FINITE_FIELD: &str = "derivative (GPU; particle in sorted order)";
 use bytemuck::{Pod, Zeroable};
 use glam::Vec2;
 
@@ -754,8 +758,10 @@ impl GpuSolver {
                 TimeStepMode::Fixed => solver.params.fixed_dt,
                 TimeStepMode::Adaptive => None,
             },
-            time_secs: 0.0,
-            steps: 0,
+            // A solver built from a state carries on its clock (a live rebuild, a
+            // switch from the CPU solver, a restore).
+            time_secs: solver.time_secs(),
+            steps: solver.steps(),
         };
         // The first dt: one plain evaluation at the initial state. Symplectic Euler
         // leaves the state as it is (the next binning sorts it the same way). The
@@ -781,7 +787,13 @@ impl GpuSolver {
         ctx.wait(Some(submission))?;
         s.last_step = s.step_prev.read_to_vec(ctx)?[0];
         if s.last_step.non_finite != NO_INDEX {
-            return Err(GpuError::NonFinite { particle: s.last_step.non_finite, step: 0, time_secs: 0.0 });
+            return Err(SimError::NonFinite {
+                field: NON_FINITE_FIELD,
+                particle: s.last_step.non_finite,
+                step: s.steps,
+                time_secs: s.time_secs,
+            }
+            .into());
         }
         s.last_dt = s.last_step.dt;
         Ok(s)
@@ -1002,19 +1014,22 @@ impl GpuSolver {
     /// The error a failed clock reports, at the solver's (last good) step and time.
     fn clock_error(&self, clock: &GpuClock) -> Option<GpuError> {
         let (step, time_secs) = (self.steps, self.time_secs);
-        Some(match clock.failure {
-            CLOCK_NON_FINITE => GpuError::NonFinite { particle: clock.failed_particle, step, time_secs },
-            CLOCK_DT_COLLAPSED => GpuError::DtCollapsed { dt_secs: clock.failed_dt as f64, step, time_secs },
-            CLOCK_DENSITY => GpuError::DensityOutOfBounds {
+        Some(GpuError::Sim(match clock.failure {
+            CLOCK_NON_FINITE => SimError::NonFinite { field: NON_FINITE_FIELD, particle: clock.failed_particle, step, time_secs },
+            CLOCK_DT_COLLAPSED => {
+                let limit = if self.last_step.limit == LIMIT_FORCE { DtLimit::Force } else { DtLimit::Acoustic };
+                SimError::DtCollapsed { dt_secs: clock.failed_dt as f64, limit, step, time_secs }
+            }
+            CLOCK_DENSITY => SimError::DensityOutOfBounds {
                 error: clock.failed_value,
                 bound: self.host_params.max_density_error,
                 particle: clock.failed_particle,
                 step,
                 time_secs,
             },
-            CLOCK_ESCAPED => GpuError::Escaped { count: clock.failed_count as usize, particle: clock.failed_particle, step, time_secs },
+            CLOCK_ESCAPED => SimError::Escaped { count: clock.failed_count as usize, particle: clock.failed_particle, step, time_secs },
             _ => return None,
-        })
+        }))
     }
 
     /// Times every labelled compute pass over `steps` real steps (one submission each,

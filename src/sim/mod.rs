@@ -126,6 +126,7 @@ impl Fluid {
     }
 }
 
+#[derive(Clone)]
 pub struct Solver {
     pub params: SimParams,
     pub fluid: Fluid,
@@ -208,6 +209,25 @@ impl Solver {
 
     pub fn time_secs(&self) -> f64 {
         self.time_secs
+    }
+
+    /// Takes a fluid state from outside (read back from the GPU solver, or a state
+    /// saved earlier) as the state at `time_secs` s after `steps` steps. Particles are
+    /// renumbered in the given order; the next step evaluates every derivative afresh.
+    /// The dynamic walls' densities, where the scene has them, are the caller's to set.
+    pub fn replace_state(&mut self, pos: Vec<Vec2>, vel: Vec<Vec2>, rho: Vec<f32>, mass: Vec<f32>, time_secs: f64, steps: u64) {
+        let n = pos.len();
+        assert!(vel.len() == n && rho.len() == n && mass.len() == n, "particle arrays differ in length");
+        let f = &mut self.fluid;
+        (f.pos, f.vel, f.rho, f.mass) = (pos, vel, rho, mass);
+        f.id = (0..n as u32).collect();
+        f.acc = vec![Vec2::ZERO; n];
+        f.drho = vec![0.0; n];
+        f.mu_max = vec![0.0; n];
+        f.xsph.clear();
+        (self.time_secs, self.steps) = (time_secs, steps);
+        self.derivs_current = false;
+        self.last_cfl = None;
     }
     pub fn steps(&self) -> u64 {
         self.steps

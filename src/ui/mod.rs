@@ -144,6 +144,9 @@ pub enum UiCommand {
     SetStepsPerFrame(StepsPerFrame),
     /// The density error |rho/rho0 - 1| past which the blow-up guard pauses.
     SetGuardBound(f32),
+    /// Run the steps on this solver from now on, the state carried over (auto: time
+    /// both on the state now and take the faster).
+    SetSolver(crate::stepper::Backend),
     /// Save a screenshot (PNG) of the next frame.
     Screenshot,
     /// Back to the view that fits the scene.
@@ -174,16 +177,7 @@ impl Default for DisplaySettings {
     }
 }
 
-/// The time-step state of the running solver.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct TimeStepReadout {
-    /// The CFL limit C min(dt_f, dt_cv) now, s.
-    pub cfl_dt_secs: f64,
-    /// Which term sets it.
-    pub limit: DtLimit,
-    /// The step the solver takes, s.
-    pub dt_secs: f64,
-}
+pub use crate::stepper::TimeStepReadout;
 
 /// What the panel shows of the running simulation (filled in by the app each frame).
 #[derive(Debug, Clone, Default)]
@@ -194,6 +188,12 @@ pub struct Readouts {
     /// "GPU" or "CPU", and why the CPU when it is.
     pub backend: String,
     pub backend_note: Option<String>,
+    /// The solver asked for (auto, cpu, gpu) and each one's measured particle-steps/s.
+    pub solver_requested: crate::stepper::Backend,
+    pub solver_rates: crate::stepper::SolverRates,
+    /// At the pending dx: fluid particles and the expected real-time factor
+    /// (simulated s per wall s, from the measured rate).
+    pub expected_at_dx: Option<(usize, Option<f64>)>,
     /// "name (backend, device type)"
     pub adapter: String,
     pub particles: usize,
@@ -356,6 +356,7 @@ impl Panel {
             ui.separator();
             self.run_ui(ui, readouts);
             readouts_ui(ui, readouts);
+            self.solver_ui(ui, readouts);
             ui.separator();
             self.time_step_ui(ui, readouts);
             ui.separator();
@@ -576,10 +577,19 @@ impl Panel {
             );
             mark(ui, running.is_some_and(|r| r.dx != self.on_reset.dx));
         });
-        if let Some((n, dx)) = readouts.particles_at_dx {
-            // The fluid fills an area: the count scales as 1/dx^2.
-            let estimate = n as f64 * (dx as f64 / self.on_reset.dx as f64).powi(2);
-            ui.label(egui::RichText::new(format!("about {estimate:.0} fluid particles at this dx")).small());
+        match readouts.expected_at_dx {
+            Some((n, factor)) => {
+                let speed =
+                    factor.map_or(String::new(), |f| format!(", about {} simulated s per wall s at the measured rate", fmt_factor(f)));
+                ui.label(egui::RichText::new(format!("about {n} fluid particles at this dx{speed}")).small());
+            }
+            None => {
+                if let Some((n, dx)) = readouts.particles_at_dx {
+                    // The fluid fills an area: the count scales as 1/dx^2.
+                    let estimate = n as f64 * (dx as f64 / self.on_reset.dx as f64).powi(2);
+                    ui.label(egui::RichText::new(format!("about {estimate:.0} fluid particles at this dx")).small());
+                }
+            }
         }
         ui.horizontal(|ui| {
             if ui.button("Scene defaults").on_hover_text("Back to the scene file's values (reset to apply the reset-only ones)").clicked() {
@@ -641,6 +651,31 @@ impl Panel {
     }
 }
 
+impl Panel {
+    /// The solver switch (auto, CPU, GPU: the state carries over) and each solver's
+    /// measured rate.
+    fn solver_ui(&mut self, ui: &mut egui::Ui, r: &Readouts) {
+        use crate::stepper::Backend;
+        ui.horizontal(|ui| {
+            ui.label("run on");
+            for (b, label, hover) in [
+                (Backend::Auto, "auto", "Time both solvers on the state now (at most 0.5 s) and take the faster"),
+                (Backend::Cpu, "CPU", "The CPU solver (all cores)"),
+                (Backend::Gpu, "GPU", "The GPU solver on the window's adapter"),
+            ] {
+                if ui.selectable_label(r.solver_requested == b, label).on_hover_text(hover).clicked() {
+                    self.send(UiCommand::SetSolver(b));
+                }
+            }
+        });
+        let rate = |v: Option<f64>| v.map_or("not measured".to_string(), |v| format!("{:.3} M particle-steps/s", v / 1e6));
+        let rates = r.solver_rates;
+        if rates.cpu.is_some() || rates.gpu.is_some() {
+            ui.label(egui::RichText::new(format!("measured: CPU {}, GPU {}", rate(rates.cpu), rate(rates.gpu))).small());
+        }
+    }
+}
+
 fn readouts_ui(ui: &mut egui::Ui, r: &Readouts) {
     egui::Grid::new("readouts").num_columns(2).striped(true).show(ui, |ui| {
         let mut row = |name: &str, value: String| {
@@ -666,6 +701,17 @@ pub fn density_mode_name(m: DensityMode) -> &'static str {
     match m {
         DensityMode::Continuity => "continuity (eq 25)",
         DensityMode::Summation => "summation (eq 8)",
+    }
+}
+
+/// A real-time factor (simulated s per wall s) to three significant figures.
+pub fn fmt_factor(f: f64) -> String {
+    if f >= 100.0 {
+        format!("{f:.0}")
+    } else if f >= 0.01 {
+        format!("{f:.3}").trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        format!("{f:.2e}")
     }
 }
 

@@ -1,0 +1,570 @@
+//! One stepping interface over either solver. A [`Stepper`] owns the CPU solver, or
+//! the GPU solver beside the CPU solver it was built from (which keeps the parameters
+//! and walls, and receives the GPU's state when asked for it). `run`, `sweep`, `bench`
+//! and the app all step through it; it is the one place that knows there are two.
+//!
+//! [`choose`] picks the faster solver by measurement: it times both on the scene for a
+//! bounded moment ([`CHOICE_BUDGET`] together) and says why it took the one it took.
+
+#[cfg(feature = "gpu")]
+use crate::gpu::{solver::GpuSolver, GpuContext, GpuError};
+use crate::scene::DensityMode;
+use crate::sim::{DtLimit, SimError, SimParams, Solver};
+use serde::Serialize;
+use std::time::{Duration, Instant};
+
+/// Which solver to use, as asked for (`--backend`, `--solver`, the panel).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Backend {
+    /// Time both solvers on the scene (at most 0.5 s together) and take the faster.
+    Auto,
+    /// The CPU solver (rayon).
+    #[default]
+    Cpu,
+    /// The GPU solver (wgpu compute passes, src/gpu) on the fastest adapter found.
+    Gpu,
+}
+
+impl Backend {
+    pub fn name(self) -> &'static str {
+        match self {
+            Backend::Auto => "auto",
+            Backend::Cpu => "cpu",
+            Backend::Gpu => "gpu",
+        }
+    }
+}
+
+/// Which solver runs the steps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SolverKind {
+    Cpu,
+    Gpu,
+}
+
+impl SolverKind {
+    pub fn name(self) -> &'static str {
+        match self {
+            SolverKind::Cpu => "cpu",
+            SolverKind::Gpu => "gpu",
+        }
+    }
+}
+
+impl From<SolverKind> for Backend {
+    fn from(k: SolverKind) -> Self {
+        match k {
+            SolverKind::Cpu => Backend::Cpu,
+            SolverKind::Gpu => Backend::Gpu,
+        }
+    }
+}
+
+/// A run's failures. A failed step is a [`SimError`] from either solver (the state
+/// is then the one from before that step); the GPU's own failures (no adapter, a lost
+/// device, a buffer above the device's limits) are the other kind.
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum StepError {
+    #[error(transparent)]
+    Sim(#[from] SimError),
+    #[error("the GPU backend: {0}")]
+    Gpu(String),
+}
+
+#[cfg(feature = "gpu")]
+impl From<GpuError> for StepError {
+    fn from(e: GpuError) -> Self {
+        match e {
+            GpuError::Sim(e) => StepError::Sim(e),
+            e => StepError::Gpu(e.to_string()),
+        }
+    }
+}
+
+/// The time-step state of the running solver.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeStepReadout {
+    /// The CFL limit C min(dt_f, dt_cv) now, s.
+    pub cfl_dt_secs: f64,
+    /// Which term sets it.
+    pub limit: DtLimit,
+    /// The step the solver takes, s.
+    pub dt_secs: f64,
+}
+
+/// What one [`Stepper::advance`] did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Advanced {
+    pub steps: u64,
+    /// Smallest and largest step taken, s (infinity and 0 when none was).
+    pub dt_min: f64,
+    pub dt_max: f64,
+    /// The guard's density error after the last step: max (rho/rho0 - 1) in summation
+    /// mode (a free surface's deficit is not compression), max |rho/rho0 - 1| else.
+    pub max_density_error: f32,
+}
+
+/// The guard's density error of `rho` (kg/m^2): what both solvers' guards bound
+/// (`time.max_density_error`), compression only in summation mode.
+pub fn guard_density_error(params: &SimParams, rho: &[f32]) -> f32 {
+    let rho0 = params.eos.rest_density;
+    let compression_only = params.density_mode == DensityMode::Summation;
+    rho.iter()
+        .map(|&r| {
+            let e = r / rho0 - 1.0;
+            if compression_only {
+                e.max(0.0)
+            } else {
+                e.abs()
+            }
+        })
+        .fold(0.0f32, f32::max)
+}
+
+#[cfg(feature = "gpu")]
+struct GpuRun {
+    ctx: GpuContext,
+    solver: Box<GpuSolver>,
+    /// The host solver's fluid is the GPU's state (nothing stepped since the last read).
+    host_current: bool,
+}
+
+/// The solver a run steps: the CPU's, or the GPU's beside its host copy.
+pub struct Stepper {
+    /// The CPU solver: it runs the steps, or on the GPU keeps the parameters, the walls
+    /// and the fluid as last read back.
+    host: Solver,
+    #[cfg(feature = "gpu")]
+    gpu: Option<GpuRun>,
+    last_time_step: Option<TimeStepReadout>,
+}
+
+impl Stepper {
+    /// The CPU solver runs the steps.
+    pub fn cpu(solver: Solver) -> Self {
+        let last_time_step = solver.last_cfl().map(|c| TimeStepReadout { cfl_dt_secs: c.dt, limit: c.limit, dt_secs: c.dt });
+        Self {
+            host: solver,
+            #[cfg(feature = "gpu")]
+            gpu: None,
+            last_time_step,
+        }
+    }
+
+    /// The GPU solver of `ctx` runs the steps, from `solver`'s state and clock.
+    #[cfg(feature = "gpu")]
+    pub fn gpu(ctx: &GpuContext, solver: Solver) -> Result<Self, StepError> {
+        let mut s = Self::cpu(solver);
+        s.start_gpu(ctx)?;
+        Ok(s)
+    }
+
+    /// `kind` runs the steps (the GPU needs `ctx`).
+    #[cfg(feature = "gpu")]
+    pub fn new(solver: Solver, kind: SolverKind, ctx: Option<&GpuContext>) -> Result<Self, StepError> {
+        match (kind, ctx) {
+            (SolverKind::Cpu, _) => Ok(Self::cpu(solver)),
+            (SolverKind::Gpu, Some(ctx)) => Self::gpu(ctx, solver),
+            (SolverKind::Gpu, None) => Err(StepError::Gpu("no GPU compute adapter".into())),
+        }
+    }
+
+    #[cfg(not(feature = "gpu"))]
+    pub fn new(solver: Solver, kind: SolverKind, _ctx: Option<&()>) -> Result<Self, StepError> {
+        match kind {
+            SolverKind::Cpu => Ok(Self::cpu(solver)),
+            SolverKind::Gpu => Err(StepError::Gpu("this build has no GPU solver (built without the `gpu` feature)".into())),
+        }
+    }
+
+    #[cfg(feature = "gpu")]
+    fn start_gpu(&mut self, ctx: &GpuContext) -> Result<(), StepError> {
+        let solver = GpuSolver::new(ctx, &self.host)?;
+        self.last_time_step = Some(gpu_time_step(&solver.last_step()));
+        self.gpu = Some(GpuRun { ctx: ctx.clone(), solver: Box::new(solver), host_current: true });
+        Ok(())
+    }
+
+    pub fn kind(&self) -> SolverKind {
+        #[cfg(feature = "gpu")]
+        if self.gpu.is_some() {
+            return SolverKind::Gpu;
+        }
+        SolverKind::Cpu
+    }
+
+    pub fn time_secs(&self) -> f64 {
+        #[cfg(feature = "gpu")]
+        if let Some(g) = &self.gpu {
+            return g.solver.time_secs();
+        }
+        self.host.time_secs()
+    }
+
+    pub fn steps(&self) -> u64 {
+        #[cfg(feature = "gpu")]
+        if let Some(g) = &self.gpu {
+            return g.solver.steps();
+        }
+        self.host.steps()
+    }
+
+    pub fn num_fluid(&self) -> usize {
+        self.host.num_fluid()
+    }
+
+    pub fn params(&self) -> &SimParams {
+        &self.host.params
+    }
+
+    /// The CPU solver, or the GPU run's host copy: parameters and walls are current,
+    /// the fluid is as last read back ([`Stepper::state`] reads it).
+    pub fn host(&self) -> &Solver {
+        &self.host
+    }
+
+    /// The CPU solver's fluid, when the CPU runs the steps (to draw it).
+    pub fn cpu_solver(&self) -> Option<&Solver> {
+        (self.kind() == SolverKind::Cpu).then_some(&self.host)
+    }
+
+    /// The GPU solver and its context, when the GPU runs the steps.
+    #[cfg(feature = "gpu")]
+    pub fn gpu_solver(&self) -> Option<(&GpuContext, &GpuSolver)> {
+        self.gpu.as_ref().map(|g| (&g.ctx, &*g.solver))
+    }
+
+    /// The GPU solver to drive directly (`bench`'s per-pass profile): its state is
+    /// taken as changed.
+    #[cfg(feature = "gpu")]
+    pub fn gpu_solver_mut(&mut self) -> Option<(&GpuContext, &mut GpuSolver)> {
+        self.gpu.as_mut().map(|g| {
+            g.host_current = false;
+            (&g.ctx, &mut *g.solver)
+        })
+    }
+
+    /// The adapter the GPU solver runs on, when it runs the steps.
+    pub fn adapter(&self) -> Option<String> {
+        #[cfg(feature = "gpu")]
+        if let Some(g) = &self.gpu {
+            return Some(g.ctx.describe());
+        }
+        None
+    }
+
+    /// The time step of the last step taken (or the first to come).
+    pub fn time_step(&self) -> Option<TimeStepReadout> {
+        self.last_time_step
+    }
+
+    /// Steps until the simulated time `until_secs` (landing on it) or `max_steps`
+    /// steps, whichever first; the CPU also stops at `deadline` (the GPU runs whole
+    /// batches). On a failed step the error says why and the state is the last good one.
+    pub fn advance(&mut self, until_secs: Option<f64>, max_steps: u64, deadline: Option<Instant>) -> Result<Advanced, StepError> {
+        #[cfg(feature = "gpu")]
+        if let Some(g) = &mut self.gpu {
+            let done = g.solver.advance(&g.ctx, until_secs, max_steps);
+            if !matches!(&done, Ok(a) if a.steps == 0) {
+                g.host_current = false;
+            }
+            let done = done?;
+            if done.steps > 0 {
+                self.last_time_step = Some(gpu_time_step(&done.last));
+            }
+            let (dt_min, dt_max) = if done.steps > 0 { (done.dt_min, done.dt_max) } else { (f64::INFINITY, 0.0) };
+            return Ok(Advanced { steps: done.steps, dt_min, dt_max, max_density_error: done.last.max_density_error });
+        }
+        let solver = &mut self.host;
+        let mut done = Advanced { steps: 0, dt_min: f64::INFINITY, dt_max: 0.0, max_density_error: 0.0 };
+        while done.steps < max_steps {
+            let max_dt = match until_secs {
+                Some(t) => {
+                    let left = t - solver.time_secs();
+                    if left <= 1e-12 * t.abs().max(1.0) {
+                        break;
+                    }
+                    Some(left)
+                }
+                None => None,
+            };
+            let info = solver.step(max_dt)?;
+            done.steps += 1;
+            done.dt_min = done.dt_min.min(info.dt_secs);
+            done.dt_max = done.dt_max.max(info.dt_secs);
+            self.last_time_step = Some(TimeStepReadout { cfl_dt_secs: info.cfl.dt, limit: info.cfl.limit, dt_secs: info.dt_secs });
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                break;
+            }
+        }
+        done.max_density_error = guard_density_error(&solver.params, &solver.fluid.rho);
+        Ok(done)
+    }
+
+    /// The state now, on the host: the GPU run reads its fluid (and its dynamic walls'
+    /// densities) back, once per state.
+    pub fn state(&mut self) -> Result<&Solver, StepError> {
+        #[cfg(feature = "gpu")]
+        if let Some(g) = &mut self.gpu {
+            if !g.host_current {
+                let (pos, vel, rho, mass) = g.solver.read_fluid(&g.ctx)?;
+                self.host.replace_state(pos, vel, rho, mass, g.solver.time_secs(), g.solver.steps());
+                if let (Some((rho, drho)), Some(w)) = (g.solver.read_walls(&g.ctx)?, self.host.dynamic_walls.as_mut()) {
+                    (w.rho, w.drho) = (rho, drho);
+                }
+                g.host_current = true;
+            }
+        }
+        Ok(&self.host)
+    }
+
+    /// New parameters for the running solver. The CPU's passes read them next step;
+    /// the GPU solver takes them in place or, for a change to what it records (XSPH
+    /// or the time-step mode switched on or off), is rebuilt from its state. The
+    /// kernel, h and walls must be those the solver was built with.
+    pub fn set_params(&mut self, params: SimParams) -> Result<(), StepError> {
+        #[cfg(feature = "gpu")]
+        if let Some(g) = &mut self.gpu {
+            match g.solver.set_params(&g.ctx, &params) {
+                Ok(()) => {}
+                Err(GpuError::Unsupported { .. }) => {
+                    let ctx = g.ctx.clone();
+                    self.state()?;
+                    self.host.params = params;
+                    return self.start_gpu(&ctx);
+                }
+                Err(e) => return Err(e.into()),
+            }
+        }
+        self.host.params = params;
+        Ok(())
+    }
+
+    /// Hands the run to `kind` (the GPU needs `ctx`), the state carried over.
+    #[cfg(feature = "gpu")]
+    pub fn switch_to(&mut self, kind: SolverKind, ctx: Option<&GpuContext>) -> Result<(), StepError> {
+        if kind == self.kind() {
+            return Ok(());
+        }
+        self.state()?;
+        match kind {
+            SolverKind::Cpu => {
+                self.gpu = None;
+                self.last_time_step = None;
+                Ok(())
+            }
+            SolverKind::Gpu => match ctx {
+                Some(ctx) => self.start_gpu(ctx),
+                None => Err(StepError::Gpu("no GPU compute adapter".into())),
+            },
+        }
+    }
+
+    /// Replaces the state (a saved good one): fluid arrays, the dynamic walls'
+    /// densities where the scene has them, and the clock.
+    pub fn restore(&mut self, state: &SavedState) -> Result<(), StepError> {
+        let s = state;
+        self.host.replace_state(s.pos.clone(), s.vel.clone(), s.rho.clone(), s.mass.clone(), s.time_secs, s.steps);
+        if let (Some((rho, drho)), Some(w)) = (&s.wall_densities, self.host.dynamic_walls.as_mut()) {
+            (w.rho, w.drho) = (rho.clone(), drho.clone());
+        }
+        self.last_time_step = None;
+        #[cfg(feature = "gpu")]
+        if let Some(g) = self.gpu.take() {
+            return self.start_gpu(&g.ctx);
+        }
+        Ok(())
+    }
+
+    /// The state now, saved (see [`Stepper::restore`]).
+    pub fn save(&mut self) -> Result<SavedState, StepError> {
+        Ok(SavedState::of(self.state()?))
+    }
+}
+
+/// A state to go back to (the app's last good one).
+#[derive(Debug, Clone, Default)]
+pub struct SavedState {
+    pub pos: Vec<glam::Vec2>,
+    pub vel: Vec<glam::Vec2>,
+    pub rho: Vec<f32>,
+    pub mass: Vec<f32>,
+    /// The dynamic walls' densities and their rates, where the scene has such walls.
+    pub wall_densities: Option<(Vec<f32>, Vec<f32>)>,
+    pub time_secs: f64,
+    pub steps: u64,
+}
+
+impl SavedState {
+    /// `solver`'s state now.
+    pub fn of(solver: &Solver) -> Self {
+        let f = &solver.fluid;
+        SavedState {
+            pos: f.pos.clone(),
+            vel: f.vel.clone(),
+            rho: f.rho.clone(),
+            mass: f.mass.clone(),
+            wall_densities: solver.dynamic_walls.as_ref().map(|w| (w.rho.clone(), w.drho.clone())),
+            time_secs: solver.time_secs(),
+            steps: solver.steps(),
+        }
+    }
+}
+
+#[cfg(feature = "gpu")]
+fn gpu_time_step(s: &crate::gpu::time_step::GpuStep) -> TimeStepReadout {
+    use crate::gpu::time_step::LIMIT_FORCE;
+    TimeStepReadout {
+        cfl_dt_secs: s.cfl_dt as f64,
+        limit: if s.limit == LIMIT_FORCE { DtLimit::Force } else { DtLimit::Acoustic },
+        dt_secs: s.dt as f64,
+    }
+}
+
+/// How long [`choose`] may time the two solvers, together.
+pub const CHOICE_BUDGET: Duration = Duration::from_millis(500);
+
+/// Measured particle-steps per second of each solver on a scene (None: not measured,
+/// or that solver cannot run it).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct SolverRates {
+    pub cpu: Option<f64>,
+    pub gpu: Option<f64>,
+}
+
+impl SolverRates {
+    pub fn of(&self, kind: SolverKind) -> Option<f64> {
+        match kind {
+            SolverKind::Cpu => self.cpu,
+            SolverKind::Gpu => self.gpu,
+        }
+    }
+}
+
+/// Which solver runs, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SolverChoice {
+    pub requested: Backend,
+    pub kind: SolverKind,
+    pub reason: String,
+    pub rates: SolverRates,
+}
+
+/// Times `solver`'s scene on a clone of it for about `budget`: a first step untimed
+/// (it sizes the neighbour lists), then whole steps. Particle-steps/s.
+fn time_cpu(solver: &Solver, budget: Duration) -> Result<f64, StepError> {
+    let started = Instant::now();
+    let mut s = Stepper::cpu(solver.clone());
+    s.advance(None, 1, None)?;
+    let timed = Instant::now();
+    let mut steps = 0;
+    while steps == 0 || started.elapsed() < budget {
+        steps += s.advance(None, 1, None)?.steps;
+    }
+    Ok(s.num_fluid() as f64 * steps as f64 / timed.elapsed().as_secs_f64().max(1e-9))
+}
+
+/// As [`time_cpu`] on the GPU solver of `ctx` (each batch waits for the device). The
+/// solver's construction (pipelines, upload) is not in the budget.
+#[cfg(feature = "gpu")]
+fn time_gpu(ctx: &GpuContext, solver: &Solver, budget: Duration) -> Result<f64, StepError> {
+    let mut s = Stepper::gpu(ctx, solver.clone())?;
+    let started = Instant::now();
+    s.advance(None, 1, None)?;
+    let first = started.elapsed();
+    let timed = Instant::now();
+    let mut steps = 0;
+    // Batches of a few steps when one is short (fewer waits), never past the budget.
+    let per_step = first.as_secs_f64().max(1e-6);
+    while steps == 0 || started.elapsed() < budget {
+        let left = budget.saturating_sub(started.elapsed()).as_secs_f64();
+        let batch = ((0.25 * left / per_step) as u64).clamp(1, 64);
+        steps += s.advance(None, batch, None)?.steps;
+    }
+    Ok(s.num_fluid() as f64 * steps as f64 / timed.elapsed().as_secs_f64().max(1e-9))
+}
+
+/// Builds the stepper `requested` asks for on `solver` (its state and clock): with
+/// [`Backend::Auto`], times both solvers for at most [`CHOICE_BUDGET`] together (plus
+/// the GPU's set-up) and takes the faster. A GPU that cannot run the scene (no adapter,
+/// too many particles) leaves the CPU, saying why; an explicit `Gpu` request fails.
+#[cfg(feature = "gpu")]
+pub fn choose(solver: Solver, requested: Backend, ctx: Option<&GpuContext>) -> Result<(Stepper, SolverChoice), StepError> {
+    let n = solver.num_fluid();
+    let rate_text = |r: f64| format!("{:.2} M particle-steps/s", r / 1e6);
+    match requested {
+        Backend::Cpu => {
+            let choice =
+                SolverChoice { requested, kind: SolverKind::Cpu, reason: "asked for the CPU solver".into(), rates: SolverRates::default() };
+            Ok((Stepper::cpu(solver), choice))
+        }
+        Backend::Gpu => {
+            let Some(ctx) = ctx else { return Err(StepError::Gpu("no GPU compute adapter".into())) };
+            let reason = format!("asked for the GPU solver ({})", ctx.describe());
+            let choice = SolverChoice { requested, kind: SolverKind::Gpu, reason, rates: SolverRates::default() };
+            Ok((Stepper::gpu(ctx, solver)?, choice))
+        }
+        Backend::Auto => {
+            let Some(ctx) = ctx else {
+                let reason = "no GPU compute adapter: the CPU solver runs the steps".to_string();
+                return Ok((
+                    Stepper::cpu(solver),
+                    SolverChoice { requested, kind: SolverKind::Cpu, reason, rates: SolverRates::default() },
+                ));
+            };
+            let half = CHOICE_BUDGET / 2;
+            let gpu = time_gpu(ctx, &solver, half);
+            // A scene that fails its first steps fails on either: let the run say so.
+            let cpu = time_cpu(&solver, half).ok();
+            let (kind, reason, rates) = match (gpu, cpu) {
+                (Err(StepError::Gpu(why)), cpu) => (
+                    SolverKind::Cpu,
+                    format!("the GPU solver cannot run this scene ({why}): the CPU solver runs it"),
+                    SolverRates { cpu, gpu: None },
+                ),
+                (gpu, cpu) => {
+                    let g = gpu.ok();
+                    let rates = SolverRates { cpu, gpu: g };
+                    match (g, cpu) {
+                        (Some(g), Some(c)) if g > c => (
+                            SolverKind::Gpu,
+                            format!(
+                                "measured faster on {n} particles: GPU ({}) {} against CPU {}",
+                                ctx.describe(),
+                                rate_text(g),
+                                rate_text(c)
+                            ),
+                            rates,
+                        ),
+                        (Some(g), Some(c)) => (
+                            SolverKind::Cpu,
+                            format!(
+                                "measured faster on {n} particles: CPU {} against GPU ({}) {}",
+                                rate_text(c),
+                                ctx.describe(),
+                                rate_text(g)
+                            ),
+                            rates,
+                        ),
+                        _ => (SolverKind::Cpu, "the first steps failed on a solver: the CPU solver runs the scene".into(), rates),
+                    }
+                }
+            };
+            let stepper = Stepper::new(solver, kind, Some(ctx))?;
+            Ok((stepper, SolverChoice { requested, kind, reason, rates }))
+        }
+    }
+}
+
+#[cfg(not(feature = "gpu"))]
+pub fn choose(solver: Solver, requested: Backend, _ctx: Option<&()>) -> Result<(Stepper, SolverChoice), StepError> {
+    match requested {
+        Backend::Gpu => Err(StepError::Gpu("this build has no GPU solver (built without the `gpu` feature)".into())),
+        _ => {
+            let reason = "this build has no GPU solver: the CPU solver runs the steps".to_string();
+            Ok((Stepper::cpu(solver), SolverChoice { requested, kind: SolverKind::Cpu, reason, rates: SolverRates::default() }))
+        }
+    }
+}
