@@ -89,6 +89,9 @@ fn time_steps(stepper: &mut Stepper, initial: &Solver, end: f64, seconds: f64, m
     let chunk = ((0.25 * seconds / per_step.max(1e-9)) as u64).clamp(1, 10_000);
     let (mut steps, mut secs) = (0, 0.0);
     while steps < min_steps || secs < seconds {
+        if crate::progress::interrupt::requested() {
+            return Err(crate::progress::interrupt::Interrupted("the bench stopped at a step boundary".into()).into());
+        }
         if stepper.time_secs() >= end {
             stepper.restore(&start)?;
         }
@@ -178,6 +181,9 @@ pub fn command(args: BenchArgs) -> anyhow::Result<()> {
     } else {
         None
     };
+    crate::progress::interrupt::install().context("catching Ctrl-C")?;
+    let (_bars, points_bar) =
+        crate::progress::count_bar(crate::progress::on_terminal(), (args.particles.len() * args.backend.len()) as u64, "points");
     println!(
         "{:<8} {:>10} {:>9} {:>7} {:>9} {:>16} {:>13}  device",
         "backend", "particles", "dx (m)", "steps", "seconds", "particle-steps/s", "ns/particle"
@@ -186,6 +192,7 @@ pub fn command(args: BenchArgs) -> anyhow::Result<()> {
     for &target in &args.particles {
         let scene = scaled(&args.scene, &args.set, target)?;
         for &backend in &args.backend {
+            points_bar.set_message(format!("{} at {target} particles, {:.1} s each", backend.name(), args.seconds));
             let row = match backend {
                 SolverKind::Cpu => time_cpu(&scene, args.seconds, args.min_steps),
                 #[cfg(feature = "gpu")]
@@ -193,32 +200,52 @@ pub fn command(args: BenchArgs) -> anyhow::Result<()> {
                 #[cfg(not(feature = "gpu"))]
                 SolverKind::Gpu => bail!("this build has no GPU solver (built without the `gpu` feature)"),
             };
+            points_bar.inc(1);
             match row {
                 Ok(r) => {
-                    println!(
-                        "{:<8} {:>10} {:>9.4} {:>7} {:>9.2} {:>16.3e} {:>13.2}  {}{}",
-                        r.backend.name(),
-                        r.particles,
-                        r.dx,
-                        r.steps,
-                        r.seconds,
-                        r.particle_steps_per_sec,
-                        1e9 / r.particle_steps_per_sec,
-                        r.device,
-                        r.gpu_bytes.map_or(String::new(), |b| format!(", ~{:.1} MB of buffers", b as f64 / 1e6)),
-                    );
-                    if r.backend == SolverKind::Gpu {
-                        print_passes(&r);
-                    }
+                    points_bar.suspend(|| print_row(&r));
                     rows.push(r);
                 }
+                Err(e) if e.downcast_ref::<crate::progress::interrupt::Interrupted>().is_some() => {
+                    points_bar.finish_and_clear();
+                    write_json(args.json.as_deref(), &rows)?;
+                    return Err(e.context(format!(
+                        "{} finished row(s) printed{}",
+                        rows.len(),
+                        if args.json.is_some() { " and written" } else { "" }
+                    )));
+                }
                 // A count the device cannot hold is a row of its own, not the end.
-                Err(e) => println!("{:<8} {:>10} {e:#}", backend.name(), target),
+                Err(e) => points_bar.suspend(|| println!("{:<8} {:>10} {e:#}", backend.name(), target)),
             }
         }
     }
-    if let Some(path) = &args.json {
-        std::fs::write(path, serde_json::to_vec_pretty(&rows)?).with_context(|| format!("writing {}", path.display()))?;
+    points_bar.finish_and_clear();
+    write_json(args.json.as_deref(), &rows)
+}
+
+fn write_json(path: Option<&std::path::Path>, rows: &[BenchRow]) -> anyhow::Result<()> {
+    if let Some(path) = path {
+        std::fs::write(path, serde_json::to_vec_pretty(rows)?).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
+}
+
+/// One row of the table, and the per-pass breakdown under a GPU row.
+fn print_row(r: &BenchRow) {
+    println!(
+        "{:<8} {:>10} {:>9.4} {:>7} {:>9.2} {:>16.3e} {:>13.2}  {}{}",
+        r.backend.name(),
+        r.particles,
+        r.dx,
+        r.steps,
+        r.seconds,
+        r.particle_steps_per_sec,
+        1e9 / r.particle_steps_per_sec,
+        r.device,
+        r.gpu_bytes.map_or(String::new(), |b| format!(", ~{:.1} MB of buffers", b as f64 / 1e6)),
+    );
+    if r.backend == SolverKind::Gpu {
+        print_passes(r);
+    }
 }

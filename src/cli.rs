@@ -286,8 +286,10 @@ fn run_command(args: RunArgs) -> anyhow::Result<()> {
         out_dir: Some(out.clone()),
         force: args.force,
         snapshot_every_secs: args.snapshots,
-        progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        progress: crate::progress::on_terminal(),
+        progress_parent: None,
     };
+    crate::progress::interrupt::install().context("catching Ctrl-C")?;
     let result = run(&scene, &opts)?;
     let s = &result.summary;
     println!(
@@ -308,6 +310,9 @@ fn run_command(args: RunArgs) -> anyhow::Result<()> {
     println!("wrote {}/probes.csv and {}/summary.json", out.display(), out.display());
     if let Some(e) = result.error {
         bail!("the run stopped early: {e}");
+    }
+    if let Some(why) = result.interrupted {
+        return Err(crate::progress::interrupt::Interrupted(format!("{why}; summary.json says so (stopped_early)")).into());
     }
     Ok(())
 }

@@ -15,6 +15,7 @@ pub mod cli;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod probe;
+pub mod progress;
 #[cfg(feature = "app")]
 pub mod render;
 pub mod run;

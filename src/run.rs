@@ -34,8 +34,10 @@ pub struct RunOptions {
     pub force: bool,
     /// Interval between VTK snapshots, s; None writes none.
     pub snapshot_every_secs: Option<f64>,
-    /// Print a progress line to stderr about once a second.
+    /// Draw a progress bar on stderr (the CLI sets it when stderr is a terminal).
     pub progress: bool,
+    /// The sweep's bars, under which the run's bar is drawn.
+    pub progress_parent: Option<indicatif::MultiProgress>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -128,6 +130,9 @@ pub struct RunResult {
     pub columns: Vec<String>,
     pub rows: Vec<Vec<f64>>,
     pub error: Option<SimError>,
+    /// The run stopped on Ctrl-C / SIGTERM (`progress::interrupt`), at a step boundary:
+    /// its last row is the state it stopped at.
+    pub interrupted: Option<String>,
 }
 
 impl RunResult {
@@ -350,34 +355,28 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
 
     let mut next_row = every;
     let mut step_secs = 0.0f64;
-    let mut last_progress = Instant::now();
+    let bar = crate::progress::RunBar::new(opts.progress, end, opts.steps, &scene.name, opts.progress_parent.as_ref());
+    let mut interrupted = None;
     let mut dt_range = (f64::INFINITY, 0.0f64);
     let mut error = None;
     let n_fluid = engine.stepper.num_fluid();
     // Two times closer than this are the same output time (dt is clamped to land on them).
     let tol = 1e-9 * every.min(snap_every.unwrap_or(every));
     while engine.stepper.steps() < max_steps && engine.stepper.time_secs() < end - tol {
-        // Up to the next output time, in pieces short enough for a progress line about
-        // once a second (and never past an output time: dt is clamped to land on it).
+        // Up to the next output time, in pieces of about a second, so the bar moves and
+        // Ctrl-C is heard between them (and never past an output time: dt is clamped
+        // to land on it).
+        if crate::progress::interrupt::requested() {
+            interrupted = Some(format!("interrupted at t = {:.6} s (step {})", engine.stepper.time_secs(), engine.stepper.steps()));
+            break;
+        }
         let target = next_row.min(next_snap).min(end);
-        let piece_steps = match opts.progress {
-            true => max_steps.min(engine.stepper.steps().saturating_add(progress_steps(n_fluid))),
-            false => max_steps,
-        };
+        let piece_steps = max_steps.min(engine.stepper.steps().saturating_add(progress_steps(n_fluid)));
         let step_started = Instant::now();
         let result = engine.advance(target, tol, piece_steps, &mut dt_range)?;
         step_secs += step_started.elapsed().as_secs_f64();
-        if opts.progress && last_progress.elapsed().as_secs_f64() >= 1.0 {
-            last_progress = Instant::now();
-            let rate = n_fluid as f64 * engine.stepper.steps() as f64 / step_secs.max(1e-9);
-            let of = if end.is_finite() { format!(" of {end:.4}") } else { String::new() };
-            eprint!(
-                "\r  t = {:.4}{of} s, {} steps, {:.2} M particle-steps/s   ",
-                engine.stepper.time_secs(),
-                engine.stepper.steps(),
-                rate / 1e6
-            );
-        }
+        let rate = n_fluid as f64 * engine.stepper.steps() as f64 / step_secs.max(1e-9);
+        bar.update(engine.stepper.time_secs(), engine.stepper.steps(), engine.stepper.steps() as f64 / step_secs.max(1e-9), rate);
         if let Err(e) = result {
             error = Some(e);
             break;
@@ -400,9 +399,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
             }
         }
     }
-    if opts.progress && started.elapsed().as_secs_f64() >= 1.0 {
-        eprintln!();
-    }
+    bar.finish();
     // The final state gets a row (a --steps run rarely ends on an output time), unless
     // the run failed: then the last row written is the last good output.
     if error.is_none() && rows.last().is_some_and(|r| (r[0] - engine.stepper.time_secs()).abs() > tol) {
@@ -448,12 +445,12 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
         dt_max,
         errors: probes.errors(&rows),
         final_probes,
-        stopped_early: error.as_ref().map(|e| e.to_string()),
+        stopped_early: error.as_ref().map(|e| e.to_string()).or(interrupted.clone()),
         settings,
     };
     if let Some(o) = &outputs {
         let json = serde_json::to_vec_pretty(&summary).expect("summary serialises");
         write_atomic(&o.dir.join("summary.json"), &json)?;
     }
-    Ok(RunResult { summary, columns, rows, error })
+    Ok(RunResult { summary, columns, rows, error, interrupted })
 }

@@ -366,6 +366,9 @@ pub struct SweepResult {
     pub convergence: Vec<Convergence>,
     /// The files written.
     pub files: Vec<PathBuf>,
+    /// The sweep stopped on Ctrl-C / SIGTERM: the rows run so far were written, the
+    /// interrupted run's row marked.
+    pub interrupted: Option<String>,
 }
 
 /// How an error falls with dx over runs that differ only in dx.
@@ -528,7 +531,8 @@ fn output_paths(dir: &Path) -> [PathBuf; 4] {
 pub struct SweepOptions {
     pub out_dir: PathBuf,
     pub force: bool,
-    /// Each run's own progress line (about once a second), as `sphlab run` prints it.
+    /// Progress bars (the sweep's runs, and each run's time) on stderr: set when it is
+    /// a terminal.
     pub run_progress: bool,
     /// A line per run on stderr.
     pub quiet: bool,
@@ -560,12 +564,28 @@ pub fn sweep(plan: &Plan, opts: &SweepOptions) -> Result<SweepResult, SweepError
     // dx as given (0.1, not the f32 0.10000000149 the solver holds), for the fits.
     let dx_index = plan.keys.iter().position(|k| k == "dx");
     let dx_of = |values: &[String]| dx_index.and_then(|i| values[i].parse::<f64>().ok());
-    for (values, scene) in &plan.combinations {
+    let (bars, runs_bar) = crate::progress::count_bar(opts.run_progress, total as u64, "runs");
+    let mut interrupted = None;
+    'runs: for (values, scene) in &plan.combinations {
         for &backend in &plan.backends {
-            let run_opts = RunOptions { backend, end_secs: plan.end_secs, progress: opts.run_progress, ..RunOptions::default() };
+            if crate::progress::interrupt::requested() {
+                interrupted.get_or_insert_with(|| "interrupted before the next run".to_string());
+                break 'runs;
+            }
+            runs_bar.set_message(format!("{} {}", describe(&plan.keys, values), backend.name()));
+            let run_opts = RunOptions {
+                backend,
+                end_secs: plan.end_secs,
+                progress: opts.run_progress,
+                progress_parent: Some(bars.clone()),
+                ..RunOptions::default()
+            };
             let run_started = Instant::now();
             let row = match run(scene, &run_opts) {
                 Ok(result) => {
+                    if let Some(why) = &result.interrupted {
+                        interrupted = Some(why.clone());
+                    }
                     let s = result.summary;
                     for name in s.errors.keys() {
                         if !errors.contains(&name.as_str()) && !warned.contains(name) {
@@ -605,13 +625,24 @@ pub fn sweep(plan: &Plan, opts: &SweepOptions) -> Result<SweepResult, SweepError
             };
             writeln!(csv, "{}", csv_row(&row, errors)).and_then(|_| csv.flush()).map_err(io_err(&paths[0]))?;
             rows.push(row);
+            runs_bar.inc(1);
             if !opts.quiet {
-                eprintln!("{}", progress_line(plan, &rows, total, started.elapsed().as_secs_f64()));
+                let line = progress_line(plan, &rows, total, started.elapsed().as_secs_f64());
+                match opts.run_progress {
+                    true => runs_bar.println(line),
+                    false => eprintln!("{line}"),
+                }
+            }
+            if interrupted.is_some() {
+                break 'runs;
             }
         }
     }
+    runs_bar.finish_and_clear();
     drop(csv);
-    finish(plan, rows, &paths)
+    let mut result = finish(plan, rows, &paths)?;
+    result.interrupted = interrupted;
+    Ok(result)
 }
 
 /// Redraws `sweep.png`, `pareto.csv` and `convergence.csv` from the `sweep.csv` in
@@ -791,7 +822,15 @@ fn finish(plan: &Plan, rows: Vec<SweepRow>, paths: &[PathBuf; 4]) -> Result<Swee
         write_atomic(&paths[3], text.as_bytes())?;
         files.push(paths[3].clone());
     }
-    Ok(SweepResult { keys: plan.keys.clone(), rows, primary: primary.map(String::from), pareto, convergence: fits, files })
+    Ok(SweepResult {
+        keys: plan.keys.clone(),
+        rows,
+        primary: primary.map(String::from),
+        pareto,
+        convergence: fits,
+        files,
+        interrupted: None,
+    })
 }
 
 fn text_cell(s: &str) -> String {
@@ -943,6 +982,7 @@ pub fn command(args: SweepArgs) -> anyhow::Result<()> {
         run_progress: std::io::IsTerminal::is_terminal(&std::io::stderr()),
         quiet: false,
     };
+    crate::progress::interrupt::install().context("catching Ctrl-C")?;
     let result = if args.replot { replot(&plan, &opts)? } else { sweep(&plan, &opts)? };
     if let Some(primary) = &result.primary {
         println!("Pareto front ({primary} against wall time; no other run is both faster and more accurate):");
@@ -959,6 +999,9 @@ pub fn command(args: SweepArgs) -> anyhow::Result<()> {
     }
     let files: Vec<String> = result.files.iter().map(|f| f.display().to_string()).collect();
     println!("wrote {}", files.join(", "));
+    if let Some(why) = result.interrupted {
+        return Err(crate::progress::interrupt::Interrupted(format!("{why}; the runs so far are in sweep.csv")).into());
+    }
     Ok(())
 }
 
