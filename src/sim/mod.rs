@@ -124,6 +124,39 @@ impl Fluid {
     pub fn momentum(&self) -> glam::DVec2 {
         self.mass.iter().zip(&self.vel).map(|(&m, v)| v.as_dvec2() * m as f64).sum()
     }
+    /// Copies `src` into `self`, reusing `self`'s buffers (no allocation once they
+    /// are as long as `src`'s).
+    fn copy_from(&mut self, src: &Fluid) {
+        self.pos.clone_from(&src.pos);
+        self.vel.clone_from(&src.vel);
+        self.rho.clone_from(&src.rho);
+        self.mass.clone_from(&src.mass);
+        self.id.clone_from(&src.id);
+        self.acc.clone_from(&src.acc);
+        self.drho.clone_from(&src.drho);
+        self.xsph.clone_from(&src.xsph);
+        self.mu_max.clone_from(&src.mu_max);
+    }
+}
+
+/// Everything a step reads of the step before, copied aside at the start of each
+/// step so that a failed step puts it back (`Solver::step`: on error the state is the
+/// one before the step). The buffers are kept between steps, so the normal path only
+/// copies (about 52 bytes per fluid particle, and the walls' densities); a failure
+/// swaps them in.
+#[derive(Debug, Default)]
+struct StepBackup {
+    /// The fluid in its pre-step (previous bin's) order, with the stored derivatives
+    /// the leapfrog's first kick reads.
+    fluid: Fluid,
+    /// Dynamic or mDBC walls: density, its rate (the leapfrog's wall kick) and pack.
+    wall_rho: Vec<f32>,
+    wall_drho: Vec<f32>,
+    wall_pack: Vec<NeighbourData>,
+    time_secs: f64,
+    steps: u64,
+    derivs_current: bool,
+    last_cfl: Option<CflLimit>,
 }
 
 pub struct Solver {
@@ -148,6 +181,8 @@ pub struct Solver {
     /// The stored derivatives belong to the current state (leapfrog reuses them).
     derivs_current: bool,
     last_cfl: Option<CflLimit>,
+    /// The state before the step in progress, restored if it fails.
+    backup: StepBackup,
 }
 
 impl Solver {
@@ -203,6 +238,7 @@ impl Solver {
             steps: 0,
             derivs_current: false,
             last_cfl: None,
+            backup: StepBackup::default(),
         }
     }
 
@@ -418,8 +454,60 @@ impl Solver {
     }
 
     /// Advances one step, never past `max_dt_secs` when given (so output times are hit
-    /// exactly). On error the state is the last good one.
+    /// exactly). On error the state is the last good one, the one before this step, bit
+    /// for bit: fluid arrays (in their order), stored derivatives, the walls' densities,
+    /// time, step count and the CFL limit the next step starts from (as the GPU solver
+    /// restores its batch's copy). The grid and neighbour lists are scratch, rebuilt by
+    /// the next evaluation.
     pub fn step(&mut self, max_dt_secs: Option<f64>) -> Result<StepInfo, SimError> {
+        self.save_backup();
+        match self.advance(max_dt_secs) {
+            Ok(info) => {
+                self.time_secs += info.dt_secs;
+                self.steps += 1;
+                Ok(info)
+            }
+            Err(e) => {
+                self.restore_backup();
+                Err(e)
+            }
+        }
+    }
+
+    /// Copies what the step reads of the state before it into `backup`.
+    fn save_backup(&mut self) {
+        let b = &mut self.backup;
+        b.fluid.copy_from(&self.fluid);
+        match &self.dynamic_walls {
+            Some(w) => {
+                b.wall_rho.clone_from(&w.rho);
+                b.wall_drho.clone_from(&w.drho);
+                b.wall_pack.clone_from(&w.pack);
+            }
+            None => {
+                b.wall_rho.clear();
+                b.wall_drho.clear();
+                b.wall_pack.clear();
+            }
+        }
+        (b.time_secs, b.steps, b.derivs_current, b.last_cfl) = (self.time_secs, self.steps, self.derivs_current, self.last_cfl);
+    }
+
+    /// Puts the state saved by `save_backup` back (swaps: no copy).
+    fn restore_backup(&mut self) {
+        let b = &mut self.backup;
+        std::mem::swap(&mut self.fluid, &mut b.fluid);
+        if let Some(w) = self.dynamic_walls.as_mut() {
+            std::mem::swap(&mut w.rho, &mut b.wall_rho);
+            std::mem::swap(&mut w.drho, &mut b.wall_drho);
+            std::mem::swap(&mut w.pack, &mut b.wall_pack);
+        }
+        (self.time_secs, self.steps, self.derivs_current, self.last_cfl) = (b.time_secs, b.steps, b.derivs_current, b.last_cfl);
+    }
+
+    /// One step of the scene's integrator; `step` commits its time or, on error,
+    /// restores the state before it.
+    fn advance(&mut self, max_dt_secs: Option<f64>) -> Result<StepInfo, SimError> {
         let info = match self.params.integrator {
             Integrator::SymplecticEuler => {
                 // dt comes from the CFL limit of the previous step's forces (the first
@@ -476,8 +564,6 @@ impl Solver {
                 info
             }
         };
-        self.time_secs += info.dt_secs;
-        self.steps += 1;
         Ok(info)
     }
 }
