@@ -60,3 +60,34 @@ fn drop_runs_no_wall_or_gravity_pass() {
     assert!(solver.params.gravity.is_none(), "the drop has no gravity");
     assert_eq!(solver.params.xsph_eps, 0.0, "the drop scene runs no XSPH pass");
 }
+
+#[test]
+fn the_axis_probe_reads_the_exact_semi_axes_at_t0_and_under_the_exact_linear_flow() {
+    // Issue 13, item 6: the semi-axes are the lattice's second moments referred to
+    // those at t = 0 (`Probes::drop_ellipse`), so the probe reads R at t = 0 on the ring
+    // lattice at any dx (the uniform-ellipse formula a = 2 sqrt(<x^2>) read
+    // R (1 - dr^2 / 4R^2): 0.25 % short at dx = 0.1), and it reads the exact a, b of
+    // the lattice carried by the exact flow x -> x a/R, y -> y b/R.
+    use sphlab::probe::{ParticleView, Probes};
+    for dx in ["0.1", "0.07", "0.05", "0.03", "0.025", "0.0125"] {
+        let scene = scene::load("drop", &[format!("dx={dx}")]).unwrap();
+        let solver = sphlab::sim::Solver::new(&scene).unwrap();
+        let probes = Probes::new(&scene, &solver.params);
+        let names = probes.names();
+        let col = |name: &str| names.iter().position(|n| n == name).unwrap();
+        let f = &solver.fluid;
+        let r = 1.0; // the scene's radius, m
+        let row = probes.measure(0.0, ParticleView { pos: &f.pos, vel: &f.vel, rho: &f.rho, mass: &f.mass }, None);
+        let (a, b) = (row[col("semi_minor")], row[col("semi_major")]);
+        println!("dx = {dx}: t = 0: a - R = {:.2e}, b - R = {:.2e}", a - r, b - r);
+        assert!(((a - r) / r).abs() < 1e-6 && ((b - r) / r).abs() < 1e-6, "dx = {dx}: at t = 0 a = {a}, b = {b}, R = {r}");
+        // The exact ellipse at 3.8 ms (b = 1.4392 m), the lattice carried there exactly.
+        let stretch = 1.4392f32;
+        let pos: Vec<_> = f.pos.iter().map(|p| glam::Vec2::new(p.x / stretch, p.y * stretch)).collect();
+        let row = probes.measure(0.0038, ParticleView { pos: &pos, vel: &f.vel, rho: &f.rho, mass: &f.mass }, None);
+        let (a, b) = (row[col("semi_minor")], row[col("semi_major")]);
+        let (ea, eb) = (r / stretch as f64, r * stretch as f64);
+        println!("dx = {dx}: stretched: a/a_exact - 1 = {:.2e}, b/b_exact - 1 = {:.2e}", a / ea - 1.0, b / eb - 1.0);
+        assert!((a / ea - 1.0).abs() < 1e-6 && (b / eb - 1.0).abs() < 1e-6, "dx = {dx}: stretched a = {a} ({ea}), b = {b} ({eb})");
+    }
+}

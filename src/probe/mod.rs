@@ -136,6 +136,14 @@ impl ProbeSums {
     }
 }
 
+/// The mass-weighted central second moments (<(x - cx)^2>, <(y - cy)^2>) of the sums
+/// (taken about the probes' reference point), m^2.
+fn central_moments(s: &ProbeSums) -> [f64; 2] {
+    let m = s.mass;
+    let (dx, dy) = (s.mx / m, s.my / m);
+    [s.mxx / m - dx * dx, s.myy / m - dy * dy]
+}
+
 /// What a name of [`Probes::error_names`] is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ErrorKind {
@@ -163,6 +171,9 @@ pub struct Probes {
     region_min: Vec2,
     region_max: Vec2,
     drop: Option<(DropExact, Vec2)>,
+    /// The drop: the central second moments <(x - cx)^2>, <(y - cy)^2> of the initial
+    /// lattice, m^2 (`drop_ellipse` divides by them).
+    drop_moments0: Option<[f64; 2]>,
     /// The drop's exact answer integrated forward row by row (shared by clones; it
     /// restarts by itself when asked for an earlier time).
     drop_cursor: Option<Arc<Mutex<DropCursor>>>,
@@ -188,6 +199,7 @@ impl Probes {
             region_min: params.region_min,
             region_max: params.region_max,
             drop: None,
+            drop_moments0: None,
             drop_cursor: None,
             hydrostatic: None,
             dam: None,
@@ -208,6 +220,11 @@ impl Probes {
                 let exact = DropExact { radius: *radius as f64, a0: *a0 as f64, rest_density: scene.rest_density as f64 };
                 probes.drop = Some((exact, Vec2::from(*centre)));
                 probes.drop_cursor = Some(Arc::new(Mutex::new(DropCursor::new(exact))));
+                // The moments of the lattice the solvers start from (`setup`), to which
+                // `drop_ellipse` refers the moments of each state.
+                let init = crate::sim::setup::fluid_particles(scene, params);
+                let view = ParticleView { pos: &init.pos, vel: &init.vel, rho: &init.rho, mass: &init.mass };
+                probes.drop_moments0 = Some(central_moments(&probes.sums(view)));
             }
             (Case::Hydrostatic, Some(FluidBlock::Box { min, max, .. }), Some(tank)) => {
                 let band = scene.probes.band_depth;
@@ -269,18 +286,29 @@ impl Probes {
     }
 
     /// The drop's ellipse from the sums: centroid and semi-axes (cx, cy, a, b), m.
-    /// Semi-axes from the second moments of the mass distribution about its centroid:
-    /// for a uniform ellipse <x^2> = a^2/4, so a = 2 sqrt(<x^2>), b = 2 sqrt(<y^2>).
+    ///
+    /// Semi-axes from the mass-weighted central second moments Sxx = <(x - cx)^2>,
+    /// Syy = <(y - cy)^2>, referred to those of the initial lattice:
+    ///   a(t) = R sqrt(Sxx(t) / Sxx(0)),  b(t) = R sqrt(Syy(t) / Syy(0))  (R: the radius).
+    /// The exact flow (PHYSICS.md, "Validation cases": da/dt = -A a, db/dt = A b) is
+    /// linear, x(t) = x(0) a/R, y(t) = y(0) b/R, so it scales the moments of any set
+    /// of particles by exactly (a/R)^2 and (b/R)^2: this reads R at t = 0 and the exact
+    /// a, b for as long as the particles follow the exact flow, whatever the lattice.
+    /// What is left is the particles' departure from the exact flow, the SPH error.
+    /// (The uniform-ellipse formula a = 2 sqrt(Sxx) is biased by the lattice: on the
+    /// ring lattice Sxx(0) = R^2/4 - dr^2/8, so it read a = R (1 - dr^2/(4 R^2)) at
+    /// t = 0, 0.25 % short at dx = 0.1 m.)
     pub fn drop_ellipse(&self, s: &ProbeSums) -> Option<[f64; 4]> {
-        let (_, centre) = self.drop?;
+        let (exact, centre) = self.drop?;
+        let [sxx0, syy0] = self.drop_moments0?;
         let (rx, ry) = (centre.x as f64, centre.y as f64);
         let m = s.mass;
         // Moments taken about the reference point (the drop's centre), so the shift to
         // the centroid cancels nothing large.
         let (dx, dy) = (s.mx / m, s.my / m);
-        let sxx = s.mxx / m - dx * dx;
-        let syy = s.myy / m - dy * dy;
-        Some([rx + dx, ry + dy, 2.0 * sxx.max(0.0).sqrt(), 2.0 * syy.max(0.0).sqrt()])
+        let [sxx, syy] = central_moments(s);
+        let r = exact.radius;
+        Some([rx + dx, ry + dy, r * (sxx / sxx0).max(0.0).sqrt(), r * (syy / syy0).max(0.0).sqrt()])
     }
 
     /// Centre pressure sums for the drop (CPU): P / (1 - s) and the count over particles
