@@ -144,7 +144,7 @@ impl Fluid {
 /// one before the step). The buffers are kept between steps, so the normal path only
 /// copies (about 52 bytes per fluid particle, and the walls' densities); a failure
 /// swaps them in.
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, Default)]
 struct StepBackup {
     /// The fluid in its pre-step (previous bin's) order, with the stored derivatives
     /// the leapfrog's first kick reads.
