@@ -744,11 +744,21 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
             );
         }
     }
+    let status = match (&lab.blow_up, lab.paused) {
+        (Some(_), _) => Some(("paused by the blow-up guard: the panel says why and what to try", ui.visuals().error_fg_color)),
+        (None, true) => Some(("paused", ui.visuals().warn_fg_color)),
+        _ => None,
+    };
+    let banner_font = egui::FontId::proportional(16.0);
+    let banner_width =
+        status.map_or(0.0, |(text, color)| ui.painter().layout_no_wrap(text.to_string(), banner_font.clone(), color).size().x);
+    // Placed so that none covers another at any window size (src/ui/overlay.rs).
+    let layout = crate::ui::overlay::layout(rect, banner_width);
     if let Some(range) = range {
         let locked = matches!(panel.display.range, RangeMode::Locked(_));
         let field: ColorField = panel.display.field;
         egui::Area::new(egui::Id::unique("sphlab.color_bar"))
-            .fixed_pos(rect.left_top() + egui::vec2(12.0, 12.0))
+            .fixed_pos(layout.color_bar.left_top())
             .pivot(egui::Align2::LEFT_TOP)
             .interactable(false)
             .show(ui.ctx(), |ui| {
@@ -758,22 +768,20 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
                 })
             });
     }
-    let status = match (&lab.blow_up, lab.paused) {
-        (Some(_), _) => Some(("paused by the blow-up guard (see the panel)", ui.visuals().error_fg_color)),
-        (None, true) => Some(("paused", ui.visuals().warn_fg_color)),
-        _ => None,
-    };
-    if let Some((text, color)) = status {
-        ui.painter_at(rect).text(
-            rect.center_top() + egui::vec2(0.0, 10.0),
-            egui::Align2::CENTER_TOP,
-            text,
-            egui::FontId::proportional(16.0),
-            color,
-        );
+    if let (Some((text, color)), Some(at)) = (status, layout.banner) {
+        egui::Area::new(egui::Id::unique("sphlab.pause_banner"))
+            .fixed_pos(at.left_top())
+            .pivot(egui::Align2::LEFT_TOP)
+            .interactable(false)
+            .show(ui.ctx(), |ui| {
+                egui::Frame::popup(ui.style()).show(ui, |ui| {
+                    ui.set_max_width(at.width() - 2.0 * crate::ui::overlay::MARGIN);
+                    ui.label(egui::RichText::new(text).font(banner_font).color(color));
+                })
+            });
     }
     ui.painter_at(rect).text(
-        rect.right_top() + egui::vec2(-10.0, 10.0),
+        layout.time.right_top(),
         egui::Align2::RIGHT_TOP,
         format!("t = {:.4} s", lab.time_secs()),
         egui::FontId::monospace(14.0),

@@ -9,6 +9,7 @@
 
 pub mod color_bar;
 pub mod line_plot;
+pub mod overlay;
 pub mod plots;
 
 use crate::render::{ColorField, ColorRange};
@@ -351,7 +352,10 @@ impl Panel {
 
     /// The whole control panel.
     pub fn ui(&mut self, ui: &mut egui::Ui, readouts: &Readouts) {
-        egui::ScrollArea::vertical().show(ui, |ui| {
+        // A solid bar (egui's default floats and hides until hovered): a panel taller
+        // than the window shows that it scrolls.
+        ui.spacing_mut().scroll = egui::style::ScrollStyle::solid();
+        egui::ScrollArea::vertical().auto_shrink([false, false]).show(ui, |ui| {
             self.scene_ui(ui, readouts);
             ui.separator();
             self.run_ui(ui, readouts);
@@ -693,7 +697,10 @@ fn readouts_ui(ui: &mut egui::Ui, r: &Readouts) {
         row("adapter", r.adapter.clone());
     });
     if let Some(note) = &r.backend_note {
-        ui.label(egui::RichText::new(note).small().color(ui.visuals().warn_fg_color));
+        // A warning only where the solver asked for is not the one running.
+        let fell_back = r.solver_requested == crate::stepper::Backend::Gpu && r.backend == "CPU";
+        let text = egui::RichText::new(note).small();
+        ui.label(if fell_back { text.color(ui.visuals().warn_fg_color) } else { text });
     }
 }
 
