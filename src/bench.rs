@@ -54,6 +54,10 @@ pub struct BenchRow {
     pub gpu_bytes: Option<u64>,
     /// GPU rows on a device with timestamp queries: each labelled pass's time.
     pub passes: Option<Vec<PassTime>>,
+    /// GPU rows: the dispatches and compute passes one step records, counted from a
+    /// recording of a step (`GpuSolver::recorded_per_step`), not written down by hand.
+    pub dispatches_per_step: Option<u32>,
+    pub compute_passes_per_step: Option<u32>,
 }
 
 /// One labelled GPU pass's share of a step (`GpuSolver::profile`).
@@ -117,6 +121,8 @@ fn time_cpu(scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<Bench
         particle_steps_per_sec: n as f64 * steps as f64 / secs,
         gpu_bytes: None,
         passes: None,
+        dispatches_per_step: None,
+        compute_passes_per_step: None,
     })
 }
 
@@ -127,6 +133,7 @@ fn time_gpu(ctx: &crate::gpu::GpuContext, scene: &Scene, seconds: f64, min_steps
     let mut stepper = Stepper::gpu(ctx, initial.clone())?;
     let (steps, secs) = time_steps(&mut stepper, &initial, scene.time.end, seconds, min_steps)?;
     let n = stepper.num_fluid();
+    let counts = stepper.gpu_solver().map(|(ctx, gpu)| gpu.recorded_per_step(ctx));
     // Per-pass timings where the device has timestamp queries (untimed above).
     let passes = if ctx.has_timestamps() {
         if stepper.time_secs() >= scene.time.end {
@@ -148,6 +155,8 @@ fn time_gpu(ctx: &crate::gpu::GpuContext, scene: &Scene, seconds: f64, min_steps
         particle_steps_per_sec: n as f64 * steps as f64 / secs,
         gpu_bytes: Some(n as u64 * BYTES_PER_PARTICLE),
         passes,
+        dispatches_per_step: counts.map(|c| c.dispatches),
+        compute_passes_per_step: counts.map(|c| c.compute_passes),
     })
 }
 
@@ -246,6 +255,9 @@ fn print_row(r: &BenchRow) {
         r.gpu_bytes.map_or(String::new(), |b| format!(", ~{:.1} MB of buffers", b as f64 / 1e6)),
     );
     if r.backend == SolverKind::Gpu {
+        if let (Some(d), Some(p)) = (r.dispatches_per_step, r.compute_passes_per_step) {
+            println!("         {d} dispatches in {p} compute passes per step (counted from a recorded step)");
+        }
         print_passes(r);
     }
 }

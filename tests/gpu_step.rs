@@ -454,3 +454,23 @@ fn dynamic_wall_kicks_match_kick_density() {
         }
     }
 }
+
+/// What one GPU step records, counted from a recording (the figure `sphlab bench`
+/// reports as `dispatches_per_step`): pinned, so a fusion or a new pass shows here.
+#[test]
+fn a_dam_break_step_records_the_counted_dispatches() {
+    let Some(ctx) = gpu_for_tests() else { return };
+    for (sets, dispatches, passes) in [
+        // Dynamic walls and Fourtakas diffusion (the default): the wall density pass
+        // and its reduction come on top of the fluid's.
+        (vec!["dx=1.0".to_string()], 25, 20),
+        // The seed's method: Lennard-Jones walls, no diffusion.
+        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 23, 18),
+    ] {
+        let scene = scene::load("dam-break", &sets).expect("scene");
+        let gpu = sphlab::gpu::solver::GpuSolver::new(&ctx, &Solver::new(&scene).expect("solver")).expect("gpu");
+        let c = gpu.recorded_per_step(&ctx);
+        println!("{sets:?}: {} dispatches in {} compute passes", c.dispatches, c.compute_passes);
+        assert_eq!((c.dispatches, c.compute_passes), (dispatches, passes), "{sets:?}");
+    }
+}

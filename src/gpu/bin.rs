@@ -200,7 +200,7 @@ impl GpuBin {
 
     fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, items: u32) {
         let (x, y) = dispatch_size(items, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        pass.dispatch_workgroups(x, y, 1);
+        super::profile::dispatch(pass, x, y, 1);
     }
 
     /// Encodes the sph.sort_cells pass alone.

@@ -210,7 +210,7 @@ impl GpuDynamicWalls {
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, group, &[]);
         let (x, y) = dispatch_size(n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        pass.dispatch_workgroups(x, y, 1);
+        super::profile::dispatch(&mut pass, x, y, 1);
     }
 
     /// Encodes `which` (two labelled passes for [`WallPass::Summation`]).

@@ -186,11 +186,11 @@ impl GpuForces {
             let mut pass = super::profile::compute_pass(encoder, "sph.eos");
             pass.set_pipeline(&self.eos);
             pass.set_bind_group(0, &group.eos, &[]);
-            pass.dispatch_workgroups(x, y, 1);
+            super::profile::dispatch(&mut pass, x, y, 1);
         }
         let mut pass = super::profile::compute_pass(encoder, "sph.forces");
         pass.set_pipeline(self.forces_pipeline(group.walls));
         pass.set_bind_group(0, &group.forces, &[]);
-        pass.dispatch_workgroups(x, y, 1);
+        super::profile::dispatch(&mut pass, x, y, 1);
     }
 }

@@ -323,6 +323,6 @@ impl GpuIntegrate {
         pass.set_pipeline(self.pipeline(group.which));
         pass.set_bind_group(0, &group.group, &[]);
         let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        pass.dispatch_workgroups(x, y, 1);
+        super::profile::dispatch(&mut pass, x, y, 1);
     }
 }

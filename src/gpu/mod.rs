@@ -288,7 +288,12 @@ fn rank(info: &wgpu::AdapterInfo, prefer: AdapterPreference) -> (u8, u8) {
 /// it panics: CI sets it so the real shaders always run there.
 pub fn gpu_for_tests() -> Option<GpuContext> {
     let required = std::env::var("SPHLAB_REQUIRE_GPU").is_ok_and(|v| v == "1");
-    match GpuContext::new(AdapterPreference::Cpu) {
+    // SPHLAB_TEST_ADAPTER=gpu: the fastest adapter (scripts/gpu-bench.sh on a real GPU).
+    let prefer = match std::env::var("SPHLAB_TEST_ADAPTER").as_deref() {
+        Ok("gpu") => AdapterPreference::HighPerformance,
+        _ => AdapterPreference::Cpu,
+    };
+    match GpuContext::new(prefer) {
         Ok(ctx) => {
             eprintln!("GPU test on {}", ctx.describe());
             Some(ctx)

@@ -124,7 +124,7 @@ impl PrefixSum {
         for level in &plan.levels {
             let (x, y) = dispatch_size(level.blocks, 1, self.max_workgroups_per_dim);
             pass.set_bind_group(0, &level.scan_group, &[]);
-            pass.dispatch_workgroups(x, y, 1);
+            super::profile::dispatch(&mut pass, x, y, 1);
         }
         // Down: the top level is one block, complete; every level below adds the
         // scanned totals of the level above to its blocks.
@@ -132,7 +132,7 @@ impl PrefixSum {
         for level in plan.levels.iter().rev().skip(1) {
             let (x, y) = dispatch_size(level.blocks, 1, self.max_workgroups_per_dim);
             pass.set_bind_group(0, &level.add_group, &[]);
-            pass.dispatch_workgroups(x, y, 1);
+            super::profile::dispatch(&mut pass, x, y, 1);
         }
     }
 }

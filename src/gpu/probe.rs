@@ -221,7 +221,7 @@ impl GpuProbes {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.probe"), timestamp_writes: None });
             pass.set_pipeline(pipeline);
             pass.set_bind_group(0, group, &[]);
-            pass.dispatch_workgroups(dispatch.0, dispatch.1, 1);
+            super::profile::dispatch(&mut pass, dispatch.0, dispatch.1, 1);
         }
         let submission = ctx.queue.submit([encoder.finish()]);
         ctx.wait(Some(submission))?;

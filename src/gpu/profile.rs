@@ -4,7 +4,16 @@
 //! query set (`wgpu::Features::TIMESTAMP_QUERY`). With no recording active (the normal
 //! step path) a pass is begun exactly as before, with no timestamp writes.
 
-use std::cell::RefCell;
+use std::cell::{Cell, RefCell};
+
+/// What a recording encoded, counted (`GpuSolver::recorded_per_step`, `sphlab bench`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct RecordedCounts {
+    /// Compute passes begun.
+    pub compute_passes: u32,
+    /// Dispatches recorded in them.
+    pub dispatches: u32,
+}
 
 /// The passes of one recording: the query set, its size, and the label of each pass
 /// in the order begun (pass k wrote queries 2k and 2k + 1).
@@ -17,6 +26,24 @@ pub(crate) struct Recording {
 
 thread_local! {
     static ACTIVE: RefCell<Option<Recording>> = const { RefCell::new(None) };
+    static COUNTING: Cell<Option<RecordedCounts>> = const { Cell::new(None) };
+}
+
+/// Runs `record` counting the compute passes and dispatches it begins on this thread
+/// (every pass goes through [`compute_pass`], every dispatch through [`dispatch`]).
+pub(crate) fn count<R>(record: impl FnOnce() -> R) -> (R, RecordedCounts) {
+    COUNTING.set(Some(RecordedCounts::default()));
+    let r = record();
+    (r, COUNTING.take().unwrap_or_default())
+}
+
+/// Records a dispatch of `x` x `y` x `z` workgroups (counted while [`count`] runs).
+pub fn dispatch(pass: &mut wgpu::ComputePass<'_>, x: u32, y: u32, z: u32) {
+    if let Some(mut c) = COUNTING.get() {
+        c.dispatches += 1;
+        COUNTING.set(Some(c));
+    }
+    pass.dispatch_workgroups(x, y, z);
 }
 
 /// Starts timing the passes begun on this thread into `query_set` (of `capacity`
@@ -32,6 +59,10 @@ pub(crate) fn stop() -> Vec<String> {
 
 /// Begins the compute pass `label` on `encoder`, timed when a recording is active.
 pub fn compute_pass<'e>(encoder: &'e mut wgpu::CommandEncoder, label: &str) -> wgpu::ComputePass<'e> {
+    if let Some(mut c) = COUNTING.get() {
+        c.compute_passes += 1;
+        COUNTING.set(Some(c));
+    }
     ACTIVE.with_borrow_mut(|active| {
         let timed = active.as_mut().and_then(|r| {
             let first = 2 * r.labels.len() as u32;

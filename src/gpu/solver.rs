@@ -803,7 +803,7 @@ impl GpuSolver {
         let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, group, &[]);
-        pass.dispatch_workgroups(self.dispatch.0, self.dispatch.1, 1);
+        super::profile::dispatch(&mut pass, self.dispatch.0, self.dispatch.1, 1);
     }
 
     /// The walls take their density from the fluid (mDBC), not by eq 25.
@@ -864,11 +864,18 @@ impl GpuSolver {
         let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(pipeline);
         pass.set_bind_group(0, group, &[]);
-        pass.dispatch_workgroups(1, 1, 1);
+        super::profile::dispatch(&mut pass, 1, 1, 1);
     }
 
     fn copy(encoder: &mut wgpu::CommandEncoder, from: &wgpu::Buffer, to: &wgpu::Buffer, size: u64) {
         encoder.copy_buffer_to_buffer(from, 0, to, 0, size);
+    }
+
+    /// The compute passes and dispatches one step records, counted from a recording
+    /// of one step (never submitted).
+    pub fn recorded_per_step(&self, ctx: &GpuContext) -> super::profile::RecordedCounts {
+        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.count") });
+        super::profile::count(|| self.record_steps(&mut encoder, 1)).1
     }
 
     /// Encodes `n` whole steps (no host round trip between them), each clamped by and

@@ -156,11 +156,11 @@ impl GpuTimeStep {
             pass.set_pipeline(&self.reduce);
             pass.set_bind_group(0, &group.reduce, &[]);
             let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-            pass.dispatch_workgroups(x, y, 1);
+            super::profile::dispatch(&mut pass, x, y, 1);
         }
         let mut pass = super::profile::compute_pass(encoder, "sph.time_step");
         pass.set_pipeline(&self.finish);
         pass.set_bind_group(0, &group.finish, &[]);
-        pass.dispatch_workgroups(1, 1, 1);
+        super::profile::dispatch(&mut pass, 1, 1, 1);
     }
 }
