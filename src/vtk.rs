@@ -2,20 +2,29 @@
 //!
 //! # Format
 //!
-//! Each snapshot is a serial XML **UnstructuredGrid** file (`.vtu`) written with
-//! [`vtkio`]: one point per particle (z = 0, VTK points are 3D) and one
-//! `VTK_VERTEX` cell per point, so ParaView renders the particles without a
-//! Glyph filter. The XML format is used rather than legacy `.vtk` because
-//! ParaView's `.pvd` collection reader only accepts XML datasets, and the
-//! `.pvd` is what gives ParaView the simulated time of each snapshot (legacy
-//! files would only be a numbered file series with frame indices as time).
+//! Each snapshot is a serial XML **UnstructuredGrid** file (`.vtu`): one point
+//! per particle (z = 0, VTK points are 3D) and one `VTK_VERTEX` (type 1) cell
+//! per point, so ParaView renders the particles without a Glyph filter. The
+//! XML format is used rather than legacy `.vtk` because ParaView's `.pvd`
+//! collection reader only accepts XML datasets, and the `.pvd` is what gives
+//! ParaView the simulated time of each snapshot (legacy files would only be a
+//! numbered file series with frame indices as time).
 //!
-//! The arrays are stored inline, base64 encoded and uncompressed
-//! (`format="binary"`, `header_type="UInt64"`, little endian, file
-//! `version="1.0"`). vtkio 0.6 only writes a single size prefix in front of
-//! compressed data, not the block header VTK expects, so compression is left
-//! off on purpose. It also drops `NumberOfCells="0"`, which VTK requires, so
-//! that attribute is added back for an empty snapshot.
+//! The XML is written with [`quick_xml`]'s writer, which escapes attribute
+//! values and closes every element it opens; the data arrays are inline,
+//! base64 encoded and uncompressed (`format="binary"`, `header_type="UInt64"`,
+//! little endian, file `version="1.0"`). Each array is one base64 stream of an
+//! 8-byte little-endian byte count followed by the values, which is how VTK's
+//! own `vtkXMLWriter` writes uncompressed inline binary data (compressed data
+//! would need VTK's block header instead). `connectivity` and `offsets` are
+//! `Int64`, VTK's `vtkIdType`; `offsets` holds the end of each cell's
+//! connectivity, so point i's cell is `connectivity[i..i + 1]`.
+//!
+//! (vtkio 0.6 wrote this format before; it pulled nom 3 and quick-xml 0.22,
+//! whose future-incompatibility warnings every build printed. The base64 encoder
+//! is the twenty lines of [`base64_encode`] rather than a crate, so that
+//! `tests/vtk_snapshots.rs` can read the files back with an independent decoder,
+//! the `base64` crate, and an independent XML parser, `roxmltree`.)
 //!
 //! Fluid and wall particles share one file and are told apart by the `kind`
 //! point array. Point arrays:
@@ -50,7 +59,8 @@ use std::io::{self, BufWriter, Write};
 use std::path::{Path, PathBuf};
 
 use glam::Vec2;
-use vtkio::model::{Attribute, Attributes, ByteOrder, CellType, Cells, DataSet, UnstructuredGridPiece, Version, VertexNumbers, Vtk};
+use quick_xml::events::{BytesDecl, BytesText, Event};
+use quick_xml::Writer;
 
 /// Name of the `.pvd` index file inside the output folder.
 const INDEX_FILE: &str = "snapshots.pvd";
@@ -116,10 +126,10 @@ impl SnapshotSeries {
         if !t_secs.is_finite() {
             return Err(invalid_input(format!("snapshot time must be finite, got {t_secs}")));
         }
-        let xml = vtu_bytes(build_vtk(data)?)?;
+        let arrays = PointArrays::new(data)?;
 
         let file = format!("{SNAPSHOT_DIR}/{}_{:05}.vtu", self.stem, self.entries.len());
-        write_atomically(&self.dir.join(&file), |w| w.write_all(&xml))?;
+        write_atomically(&self.dir.join(&file), |w| write_vtu(w, &arrays))?;
 
         self.entries.push((t_secs, file));
         if let Err(e) = self.write_index() {
@@ -147,95 +157,160 @@ impl SnapshotSeries {
 
     /// Rewrites the `.pvd` index from `entries` (temp file, then rename).
     fn write_index(&self) -> io::Result<()> {
-        write_atomically(&self.index_path(), |w| w.write_all(pvd_document(&self.entries).as_bytes()))
+        write_atomically(&self.index_path(), |w| w.write_all(&pvd_document(&self.entries)?))
     }
 }
 
 /// The `.pvd` collection listing `entries` (`(time, file relative to the .pvd)`).
 ///
-/// File names are generated here (`snapshots/state_NNNNN.vtu`), so they need no XML escaping.
 /// Times use Rust's shortest round-trip `f64` formatting, which never uses an exponent.
-fn pvd_document(entries: &[(f64, String)]) -> String {
-    let mut s = String::from(
-        "<?xml version=\"1.0\"?>\n\
-         <VTKFile type=\"Collection\" version=\"0.1\" byte_order=\"LittleEndian\">\n  \
-         <Collection>\n",
-    );
-    for (t, file) in entries {
-        s.push_str(&format!("    <DataSet timestep=\"{t}\" group=\"\" part=\"0\" file=\"{file}\"/>\n"));
-    }
-    s.push_str("  </Collection>\n</VTKFile>\n");
-    s
+fn pvd_document(entries: &[(f64, String)]) -> io::Result<Vec<u8>> {
+    let mut w = Writer::new_with_indent(Vec::new(), b' ', 2);
+    w.write_event(Event::Decl(BytesDecl::new("1.0", None, None)))?;
+    w.create_element("VTKFile")
+        .with_attributes([("type", "Collection"), ("version", "0.1"), ("byte_order", "LittleEndian")])
+        .write_inner_content(|w| {
+            w.create_element("Collection").write_inner_content(|w| {
+                for (t, file) in entries {
+                    w.create_element("DataSet")
+                        .with_attributes([("timestep", t.to_string().as_str()), ("group", ""), ("part", "0"), ("file", file)])
+                        .write_empty()?;
+                }
+                Ok(())
+            })?;
+            Ok(())
+        })?;
+    let mut doc = w.into_inner();
+    doc.push(b'\n');
+    Ok(doc)
 }
 
-/// Builds the vtkio model of one snapshot: fluid particles first, then walls.
-fn build_vtk(data: &SnapshotData) -> io::Result<Vtk> {
-    let n_fluid = data.fluid_pos.len();
-    for (name, len) in
-        [("fluid_vel", data.fluid_vel.len()), ("fluid_rho", data.fluid_rho.len()), ("fluid_pressure", data.fluid_pressure.len())]
-    {
-        if len != n_fluid {
-            return Err(invalid_input(format!("{name} has {len} entries but fluid_pos has {n_fluid}")));
+/// One snapshot's point arrays, fluid particles first, then walls: checked and laid out
+/// before any file is created.
+struct PointArrays {
+    /// x, y, 0 per point.
+    points: Vec<f32>,
+    /// vx, vy, 0 per point.
+    velocity: Vec<f32>,
+    density: Vec<f32>,
+    pressure: Vec<f32>,
+    kind: Vec<i32>,
+}
+
+impl PointArrays {
+    /// Fails with [`io::ErrorKind::InvalidInput`] if the fluid slices differ in length.
+    fn new(data: &SnapshotData) -> io::Result<Self> {
+        let n_fluid = data.fluid_pos.len();
+        for (name, len) in
+            [("fluid_vel", data.fluid_vel.len()), ("fluid_rho", data.fluid_rho.len()), ("fluid_pressure", data.fluid_pressure.len())]
+        {
+            if len != n_fluid {
+                return Err(invalid_input(format!("{name} has {len} entries but fluid_pos has {n_fluid}")));
+            }
+        }
+        let n_wall = data.wall_pos.len();
+        let zeros = |k| std::iter::repeat_n(0.0, k);
+        Ok(PointArrays {
+            points: data.fluid_pos.iter().chain(data.wall_pos).flat_map(|p| [p.x, p.y, 0.0]).collect(),
+            velocity: data.fluid_vel.iter().flat_map(|v| [v.x, v.y, 0.0]).chain(zeros(3 * n_wall)).collect(),
+            density: data.fluid_rho.iter().copied().chain(std::iter::repeat_n(data.rest_density, n_wall)).collect(),
+            pressure: data.fluid_pressure.iter().copied().chain(zeros(n_wall)).collect(),
+            kind: std::iter::repeat_n(KIND_FLUID, n_fluid).chain(std::iter::repeat_n(KIND_WALL, n_wall)).collect(),
+        })
+    }
+
+    fn len(&self) -> usize {
+        self.kind.len()
+    }
+}
+
+/// `VTK_VERTEX`, VTK's cell type of a single point (`vtkCellType.h`).
+const VTK_VERTEX: u8 = 1;
+
+/// Writes `a` as a `.vtu` document (see the module docs for the layout).
+fn write_vtu<W: Write>(out: W, a: &PointArrays) -> io::Result<()> {
+    let n = a.len();
+    let n_str = n.to_string();
+    let mut w = Writer::new_with_indent(out, b' ', 2);
+    w.write_event(Event::Decl(BytesDecl::new("1.0", None, None)))?;
+    w.create_element("VTKFile")
+        .with_attributes([
+            ("type", "UnstructuredGrid"),
+            // 1.0 is the first XML file version with `header_type`.
+            ("version", "1.0"),
+            ("byte_order", "LittleEndian"),
+            ("header_type", "UInt64"),
+        ])
+        .write_inner_content(|w| {
+            w.create_element("UnstructuredGrid").write_inner_content(|w| {
+                w.create_element("Piece")
+                    .with_attributes([("NumberOfPoints", n_str.as_str()), ("NumberOfCells", n_str.as_str())])
+                    .write_inner_content(|w| {
+                        w.create_element("PointData")
+                            .with_attributes([("Scalars", "pressure"), ("Vectors", "velocity")])
+                            .write_inner_content(|w| {
+                                data_array(w, Some("velocity"), "Float32", 3, &le_bytes(&a.velocity, f32::to_le_bytes))?;
+                                data_array(w, Some("density"), "Float32", 1, &le_bytes(&a.density, f32::to_le_bytes))?;
+                                data_array(w, Some("pressure"), "Float32", 1, &le_bytes(&a.pressure, f32::to_le_bytes))?;
+                                data_array(w, Some("kind"), "Int32", 1, &le_bytes(&a.kind, i32::to_le_bytes))
+                            })?;
+                        w.create_element("Points")
+                            .write_inner_content(|w| data_array(w, None, "Float32", 3, &le_bytes(&a.points, f32::to_le_bytes)))?;
+                        w.create_element("Cells").write_inner_content(|w| {
+                            let ids: Vec<i64> = (0..n as i64).collect();
+                            data_array(w, Some("connectivity"), "Int64", 1, &le_bytes(&ids, i64::to_le_bytes))?;
+                            let ends: Vec<i64> = (1..=n as i64).collect();
+                            data_array(w, Some("offsets"), "Int64", 1, &le_bytes(&ends, i64::to_le_bytes))?;
+                            data_array(w, Some("types"), "UInt8", 1, &vec![VTK_VERTEX; n])
+                        })?;
+                        Ok(())
+                    })?;
+                Ok(())
+            })?;
+            Ok(())
+        })?;
+    w.get_mut().write_all(b"\n")
+}
+
+/// The little-endian bytes of `values`, one after another.
+fn le_bytes<T: Copy, const N: usize>(values: &[T], to_le: fn(T) -> [u8; N]) -> Vec<u8> {
+    values.iter().flat_map(|&v| to_le(v)).collect()
+}
+
+/// One inline `<DataArray format="binary">` of `bytes` (little-endian values of `vtk_type`):
+/// base64 of the UInt64 byte count, then the bytes, as one stream.
+fn data_array<W: Write>(w: &mut Writer<W>, name: Option<&str>, vtk_type: &str, components: u32, bytes: &[u8]) -> io::Result<()> {
+    let mut block = Vec::with_capacity(8 + bytes.len());
+    block.extend_from_slice(&(bytes.len() as u64).to_le_bytes());
+    block.extend_from_slice(bytes);
+    let components = components.to_string();
+    let mut el = w.create_element("DataArray").with_attribute(("type", vtk_type));
+    if let Some(name) = name {
+        el = el.with_attribute(("Name", name));
+    }
+    // The base64 alphabet has no character XML needs escaped.
+    el.with_attributes([("NumberOfComponents", components.as_str()), ("format", "binary")])
+        .write_text_content(BytesText::from_escaped(base64_encode(&block)))?;
+    Ok(())
+}
+
+/// Base64 with the standard alphabet and `=` padding (RFC 4648, section 4): each 3 bytes
+/// become 4 characters of 6 bits each, a last group of 1 or 2 bytes gets 2 or 1 `=`.
+fn base64_encode(bytes: &[u8]) -> String {
+    const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+    let mut out = String::with_capacity(bytes.len().div_ceil(3) * 4);
+    for chunk in bytes.chunks(3) {
+        let b = [chunk[0], chunk.get(1).copied().unwrap_or(0), chunk.get(2).copied().unwrap_or(0)];
+        let group = u32::from(b[0]) << 16 | u32::from(b[1]) << 8 | u32::from(b[2]);
+        for i in 0..4 {
+            if i <= chunk.len() {
+                out.push(ALPHABET[(group >> (18 - 6 * i) & 0x3f) as usize] as char);
+            } else {
+                out.push('=');
+            }
         }
     }
-    let n_wall = data.wall_pos.len();
-    let n = n_fluid + n_wall;
-    // vtkio stores the point and cell counts as u32 (and panics past that).
-    if u32::try_from(n).is_err() {
-        return Err(invalid_input(format!("{n} particles is more than a VTK XML piece holds")));
-    }
-
-    let points: Vec<f32> = data.fluid_pos.iter().chain(data.wall_pos).flat_map(|p| [p.x, p.y, 0.0]).collect();
-    let velocity: Vec<f32> = data.fluid_vel.iter().flat_map(|v| [v.x, v.y, 0.0]).chain(std::iter::repeat_n(0.0, 3 * n_wall)).collect();
-    let density: Vec<f32> = data.fluid_rho.iter().copied().chain(std::iter::repeat_n(data.rest_density, n_wall)).collect();
-    let pressure: Vec<f32> = data.fluid_pressure.iter().copied().chain(std::iter::repeat_n(0.0, n_wall)).collect();
-    let kind: Vec<i32> = std::iter::repeat_n(KIND_FLUID, n_fluid).chain(std::iter::repeat_n(KIND_WALL, n_wall)).collect();
-
-    // One VTK_VERTEX cell per point. XML offsets are the end of each cell's connectivity.
-    let n64 = n as u64;
-    let cells = Cells {
-        cell_verts: VertexNumbers::XML { connectivity: (0..n64).collect(), offsets: (1..=n64).collect() },
-        types: vec![CellType::Vertex; n],
-    };
-
-    let piece = UnstructuredGridPiece {
-        points: points.into(),
-        cells,
-        data: Attributes {
-            point: vec![
-                Attribute::vectors("velocity").with_data(velocity),
-                Attribute::generic("density", 1).with_data(density),
-                Attribute::scalars("pressure", 1).with_data(pressure),
-                Attribute::generic("kind", 1).with_data(kind),
-            ],
-            cell: Vec::new(),
-        },
-    };
-
-    Ok(Vtk {
-        // 1.0 is the first XML version with `header_type` (vtkio writes UInt64 headers).
-        version: Version::new((1, 0)),
-        byte_order: ByteOrder::LittleEndian,
-        title: String::new(),
-        file_path: None,
-        data: DataSet::inline(piece),
-    })
-}
-
-/// Serializes `vtk` as a `.vtu` document.
-///
-/// vtkio 0.6 leaves out `NumberOfCells` when it is 0, and VTK then refuses the piece ("Piece 0 is
-/// missing its NumberOfCells attribute"), so an empty snapshot gets the attribute added here.
-fn vtu_bytes(vtk: Vtk) -> io::Result<Vec<u8>> {
-    const EMPTY_PIECE: &str = "<Piece NumberOfPoints=\"0\"";
-    let mut xml = Vec::new();
-    vtk.write_xml(&mut xml).map_err(vtkio_to_io)?;
-    let mut text = String::from_utf8(xml).map_err(io::Error::other)?;
-    if !text.contains("NumberOfCells=") {
-        let at = text.find(EMPTY_PIECE).ok_or_else(|| io::Error::other("vtkio wrote a non-empty piece without NumberOfCells"))?;
-        text.insert_str(at + EMPTY_PIECE.len(), " NumberOfCells=\"0\"");
-    }
-    Ok(text.into_bytes())
+    out
 }
 
 /// Writes `path` by writing `.NAME.tmp` beside it and renaming that over `path`.
@@ -263,14 +338,6 @@ fn write_atomically(path: &Path, write: impl FnOnce(&mut BufWriter<File>) -> io:
     }
 }
 
-/// Maps a vtkio error into an [`io::Error`], keeping I/O errors as they are.
-fn vtkio_to_io(e: vtkio::Error) -> io::Error {
-    match e {
-        vtkio::Error::IO(e) => e,
-        e => io::Error::other(e),
-    }
-}
-
 fn invalid_input(msg: String) -> io::Error {
     io::Error::new(io::ErrorKind::InvalidInput, msg)
 }
@@ -281,7 +348,8 @@ mod tests {
 
     #[test]
     fn pvd_lists_entries_in_order() {
-        let doc = pvd_document(&[(0.0, "snapshots/state_00000.vtu".into()), (0.125, "snapshots/state_00001.vtu".into())]);
+        let doc = pvd_document(&[(0.0, "snapshots/state_00000.vtu".into()), (0.125, "snapshots/state_00001.vtu".into())]).unwrap();
+        let doc = String::from_utf8(doc).unwrap();
         assert!(doc.contains("<DataSet timestep=\"0\" group=\"\" part=\"0\" file=\"snapshots/state_00000.vtu\"/>"));
         assert!(doc.contains("timestep=\"0.125\""));
         assert!(doc.find("state_00000").unwrap() < doc.find("state_00001").unwrap());
@@ -294,7 +362,20 @@ mod tests {
         let s = [0.0f32; 2];
         let data =
             SnapshotData { fluid_pos: &pos, fluid_vel: &vel, fluid_rho: &s, fluid_pressure: &s, wall_pos: &[], rest_density: 1000.0 };
-        let err = build_vtk(&data).unwrap_err();
+        let err = PointArrays::new(&data).err().expect("mismatched lengths are refused");
         assert_eq!(err.kind(), io::ErrorKind::InvalidInput);
+        assert!(err.to_string().contains("fluid_vel has 1 entries"), "{err}");
+    }
+
+    /// RFC 4648, section 10: every padding case.
+    #[test]
+    fn base64_matches_the_rfc_vectors() {
+        for (input, expected) in
+            [("", ""), ("f", "Zg=="), ("fo", "Zm8="), ("foo", "Zm9v"), ("foob", "Zm9vYg=="), ("fooba", "Zm9vYmE="), ("foobar", "Zm9vYmFy")]
+        {
+            assert_eq!(base64_encode(input.as_bytes()), expected, "{input:?}");
+        }
+        // The last two alphabet characters.
+        assert_eq!(base64_encode(&[0xfb, 0xff]), "+/8=");
     }
 }

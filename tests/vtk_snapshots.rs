@@ -1,12 +1,163 @@
-//! Writes a two-snapshot series and reads it back: the `.pvd` index by text, the `.vtu` files
-//! with vtkio's own importer.
+//! Writes snapshot series and reads them back with readers that share no code with the
+//! writer: the XML with `roxmltree` (src/vtk.rs writes with quick-xml), the inline binary
+//! arrays with the `base64` crate (src/vtk.rs has its own encoder). The reader checks the
+//! VTK structure ParaView relies on (UnstructuredGrid, one piece, NumberOfPoints and
+//! NumberOfCells, each array's UInt64 byte-count header against its length, one
+//! `VTK_VERTEX` cell per point) and returns the arrays for the tests to compare.
+
+use std::collections::BTreeMap;
+use std::path::Path;
 
 use glam::Vec2;
+use sphlab::run::{run, RunOptions};
+use sphlab::scene;
+use sphlab::sim::Solver;
 use sphlab::vtk::{SnapshotData, SnapshotSeries};
-use vtkio::model::{Attribute, CellType, DataSet, Piece, UnstructuredGridPiece, VertexNumbers};
-use vtkio::Vtk;
 
 const REST_DENSITY: f32 = 1000.0;
+
+/// `VTK_VERTEX` in VTK's `vtkCellType.h`.
+const VTK_VERTEX: u8 = 1;
+
+/// One point array as read back: its VTK type name, components and little-endian bytes.
+struct Array {
+    vtk_type: String,
+    components: usize,
+    bytes: Vec<u8>,
+}
+
+impl Array {
+    fn f32s(&self) -> Vec<f32> {
+        assert_eq!(self.vtk_type, "Float32");
+        self.bytes.chunks_exact(4).map(|b| f32::from_le_bytes(b.try_into().unwrap())).collect()
+    }
+    fn i32s(&self) -> Vec<i32> {
+        assert_eq!(self.vtk_type, "Int32");
+        self.bytes.chunks_exact(4).map(|b| i32::from_le_bytes(b.try_into().unwrap())).collect()
+    }
+    fn i64s(&self) -> Vec<i64> {
+        assert_eq!(self.vtk_type, "Int64");
+        self.bytes.chunks_exact(8).map(|b| i64::from_le_bytes(b.try_into().unwrap())).collect()
+    }
+}
+
+/// A `.vtu` file as read back.
+struct Vtu {
+    num_points: usize,
+    /// x, y, z per point.
+    points: Vec<f32>,
+    /// The point arrays by name, in file order.
+    point_data: Vec<(String, Array)>,
+    /// `PointData`'s active `Scalars` and `Vectors`.
+    active: (String, String),
+}
+
+impl Vtu {
+    fn array(&self, name: &str) -> &Array {
+        self.point_data.iter().find(|(n, _)| n == name).map(|(_, a)| a).unwrap_or_else(|| panic!("no point array {name}"))
+    }
+    fn names(&self) -> Vec<&str> {
+        self.point_data.iter().map(|(n, _)| n.as_str()).collect()
+    }
+}
+
+/// Bytes of one value of a VTK type.
+fn type_size(vtk_type: &str) -> usize {
+    match vtk_type {
+        "UInt8" | "Int8" => 1,
+        "Float32" | "Int32" | "UInt32" => 4,
+        "Float64" | "Int64" | "UInt64" => 8,
+        t => panic!("unexpected VTK type {t}"),
+    }
+}
+
+fn attr<'a>(node: roxmltree::Node<'a, '_>, name: &str) -> &'a str {
+    node.attribute(name).unwrap_or_else(|| panic!("<{}> has no {name}", node.tag_name().name()))
+}
+
+fn only_child<'a, 'i>(node: roxmltree::Node<'a, 'i>, tag: &str) -> roxmltree::Node<'a, 'i> {
+    let mut found = node.children().filter(|c| c.has_tag_name(tag));
+    let child = found.next().unwrap_or_else(|| panic!("<{}> has no <{tag}>", node.tag_name().name()));
+    assert!(found.next().is_none(), "<{}> has more than one <{tag}>", node.tag_name().name());
+    child
+}
+
+/// Decodes one `<DataArray format="binary">` of `values` tuples: base64 of a UInt64
+/// little-endian byte count, then the bytes.
+fn read_array(node: roxmltree::Node, values: usize) -> Array {
+    assert!(node.has_tag_name("DataArray"));
+    assert_eq!(attr(node, "format"), "binary");
+    let vtk_type = attr(node, "type").to_string();
+    let components: usize = attr(node, "NumberOfComponents").parse().expect("NumberOfComponents is a number");
+    let text: String = node.text().unwrap_or("").chars().filter(|c| !c.is_whitespace()).collect();
+    let decoded = base64::decode(&text).expect("array is valid base64");
+    assert!(decoded.len() >= 8, "array shorter than its UInt64 header");
+    let (header, bytes) = decoded.split_at(8);
+    let count = u64::from_le_bytes(header.try_into().unwrap()) as usize;
+    assert_eq!(count, bytes.len(), "header byte count against the data that follows it");
+    assert_eq!(bytes.len(), values * components * type_size(&vtk_type), "array length against NumberOfPoints/Cells");
+    Array { vtk_type, components, bytes: bytes.to_vec() }
+}
+
+/// Parses a `.vtu` and checks the structure ParaView reads.
+fn read_vtu(path: &Path) -> Vtu {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
+    let doc = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{} is not well-formed XML: {e}", path.display()));
+    let root = doc.root_element();
+    assert!(root.has_tag_name("VTKFile"));
+    assert_eq!(attr(root, "type"), "UnstructuredGrid");
+    assert_eq!(attr(root, "byte_order"), "LittleEndian");
+    assert_eq!(attr(root, "header_type"), "UInt64");
+    let piece = only_child(only_child(root, "UnstructuredGrid"), "Piece");
+    let num_points: usize = attr(piece, "NumberOfPoints").parse().expect("NumberOfPoints is a number");
+    let num_cells: usize = attr(piece, "NumberOfCells").parse().expect("NumberOfCells is a number");
+    assert_eq!(num_cells, num_points, "one vertex cell per particle");
+
+    let points_array = read_array(only_child(only_child(piece, "Points"), "DataArray"), num_points);
+    assert_eq!(points_array.components, 3);
+    let points = points_array.f32s();
+
+    let cells = only_child(piece, "Cells");
+    let cell_array = |name: &str| {
+        let node = cells.children().find(|c| c.attribute("Name") == Some(name)).unwrap_or_else(|| panic!("no cell array {name}"));
+        read_array(node, num_cells)
+    };
+    let connectivity = cell_array("connectivity").i64s();
+    let offsets = cell_array("offsets").i64s();
+    let types = cell_array("types");
+    assert_eq!(types.vtk_type, "UInt8");
+    assert_eq!(connectivity, (0..num_points as i64).collect::<Vec<_>>(), "cell i is point i");
+    assert_eq!(offsets, (1..=num_points as i64).collect::<Vec<_>>(), "offsets end each one-point cell");
+    assert!(types.bytes.iter().all(|&t| t == VTK_VERTEX), "every cell is a VTK_VERTEX");
+
+    let data = only_child(piece, "PointData");
+    let active = (attr(data, "Scalars").to_string(), attr(data, "Vectors").to_string());
+    let point_data =
+        data.children().filter(|c| c.is_element()).map(|c| (attr(c, "Name").to_string(), read_array(c, num_points))).collect::<Vec<_>>();
+    Vtu { num_points, points, point_data, active }
+}
+
+/// The `(timestep, file)` of each `<DataSet>` in a `.pvd`, in order.
+fn read_pvd(path: &Path) -> Vec<(f64, String)> {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("read {}: {e}", path.display()));
+    let doc = roxmltree::Document::parse(&text).unwrap_or_else(|e| panic!("{} is not well-formed XML: {e}", path.display()));
+    let root = doc.root_element();
+    assert!(root.has_tag_name("VTKFile"));
+    assert_eq!(attr(root, "type"), "Collection");
+    only_child(root, "Collection")
+        .children()
+        .filter(|c| c.is_element())
+        .map(|c| {
+            assert!(c.has_tag_name("DataSet"));
+            (attr(c, "timestep").parse().expect("timestep is a number"), attr(c, "file").to_string())
+        })
+        .collect()
+}
+
+/// x, y, 0 per point.
+fn xyz(v: &[Vec2]) -> Vec<f32> {
+    v.iter().flat_map(|p| [p.x, p.y, 0.0]).collect()
+}
 
 /// Snapshot `step` of a tiny scene: 3 fluid particles, 2 wall particles.
 struct Frame {
@@ -41,40 +192,6 @@ impl Frame {
     }
 }
 
-/// The value of attribute `name` in a `<DataSet .../>` line of the `.pvd`.
-fn xml_attr<'a>(line: &'a str, name: &str) -> &'a str {
-    let key = format!(" {name}=\"");
-    let start = line.find(&key).unwrap_or_else(|| panic!("no {name} in {line}")) + key.len();
-    let len = line[start..].find('"').expect("unterminated attribute");
-    &line[start..start + len]
-}
-
-/// Imports a `.vtu` and returns its single inline unstructured piece.
-fn import_piece(path: &std::path::Path) -> UnstructuredGridPiece {
-    let vtk = Vtk::import(path).unwrap_or_else(|e| panic!("import {}: {e}", path.display()));
-    let DataSet::UnstructuredGrid { pieces, .. } = vtk.data else {
-        panic!("{} is not an UnstructuredGrid", path.display());
-    };
-    assert_eq!(pieces.len(), 1);
-    match pieces.into_iter().next() {
-        Some(Piece::Inline(piece)) => *piece,
-        _ => panic!("expected one inline piece"),
-    }
-}
-
-/// The point array `name` of `piece`, converted to `T`.
-fn point_array<T: vtkio::model::Scalar>(piece: &UnstructuredGridPiece, name: &str) -> Vec<T> {
-    piece
-        .data
-        .point
-        .iter()
-        .find_map(|a| match a {
-            Attribute::DataArray(d) if d.name == name => d.data.clone().cast_into(),
-            _ => None,
-        })
-        .unwrap_or_else(|| panic!("no point array {name}"))
-}
-
 #[test]
 fn two_snapshots_round_trip() {
     let dir = tempfile::tempdir().expect("tempdir");
@@ -89,16 +206,11 @@ fn two_snapshots_round_trip() {
     assert_eq!(series.len(), 2);
 
     // The index lists both snapshots, in order, with their times; the files exist.
-    let pvd_path = dir.path().join("snapshots.pvd");
-    let pvd = std::fs::read_to_string(&pvd_path).expect("read .pvd");
-    assert!(pvd.contains("<VTKFile type=\"Collection\""), "{pvd}");
-    let datasets: Vec<&str> = pvd.lines().filter(|l| l.contains("<DataSet ")).collect();
-    assert_eq!(datasets.len(), 2, "{pvd}");
-    for (i, (line, t)) in datasets.iter().zip(times).enumerate() {
-        let timestep: f64 = xml_attr(line, "timestep").parse().expect("timestep is a number");
-        assert_eq!(timestep, t);
-        let file = xml_attr(line, "file");
-        assert_eq!(file, format!("snapshots/state_{i:05}.vtu"));
+    let entries = read_pvd(&series.index_path());
+    assert_eq!(entries.len(), 2);
+    for (i, ((timestep, file), t)) in entries.iter().zip(times).enumerate() {
+        assert_eq!(*timestep, t);
+        assert_eq!(file, &format!("snapshots/state_{i:05}.vtu"));
         assert!(dir.path().join(file).is_file(), "{file} missing");
     }
     // No temporary files are left behind.
@@ -109,35 +221,85 @@ fn two_snapshots_round_trip() {
         }
     }
 
-    // Re-read the second snapshot with vtkio's importer.
-    let piece = import_piece(&dir.path().join("snapshots/state_00001.vtu"));
+    let vtu = read_vtu(&dir.path().join("snapshots/state_00001.vtu"));
     let frame = &frames[1];
-    assert_eq!(piece.num_points(), 5);
-
-    let points: Vec<f32> = piece.points.clone().cast_into().expect("points");
+    assert_eq!(vtu.num_points, 5);
+    assert_eq!(vtu.names(), ["velocity", "density", "pressure", "kind"]);
+    assert_eq!(vtu.active, ("pressure".to_string(), "velocity".to_string()));
     let expected_points: Vec<f32> = frame.fluid_pos.iter().chain(&frame.wall_pos).flat_map(|p| [p.x, p.y, 0.0]).collect();
-    assert_eq!(points, expected_points);
-
-    assert_eq!(piece.cells.types, vec![CellType::Vertex; 5]);
-    let VertexNumbers::XML { connectivity, offsets } = &piece.cells.cell_verts else {
-        panic!("XML import gives XML cell numbering");
-    };
-    assert_eq!(connectivity, &[0, 1, 2, 3, 4]);
-    assert_eq!(offsets, &[1, 2, 3, 4, 5]);
-
-    let pressure: Vec<f32> = point_array(&piece, "pressure");
-    assert_eq!(pressure, vec![112.5, -3.0, 0.75, 0.0, 0.0]);
-    let density: Vec<f32> = point_array(&piece, "density");
-    assert_eq!(density, vec![1001.0, 1001.5, 998.25, REST_DENSITY, REST_DENSITY]);
-    let kind: Vec<i32> = point_array(&piece, "kind");
-    assert_eq!(kind, vec![0, 0, 0, 1, 1]);
-    let velocity: Vec<f32> = point_array(&piece, "velocity");
-    assert_eq!(velocity, vec![0.0, -0.5, 0.0, 1.0, 0.0, 0.0, -0.25, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(vtu.points, expected_points);
+    assert_eq!(vtu.array("velocity").components, 3);
+    assert_eq!(vtu.array("pressure").f32s(), [112.5, -3.0, 0.75, 0.0, 0.0]);
+    assert_eq!(vtu.array("density").f32s(), [1001.0, 1001.5, 998.25, REST_DENSITY, REST_DENSITY]);
+    assert_eq!(vtu.array("kind").i32s(), [0, 0, 0, 1, 1]);
+    assert_eq!(vtu.array("velocity").f32s(), [0.0, -0.5, 0.0, 1.0, 0.0, 0.0, -0.25, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]);
 
     // The first snapshot kept its own values.
-    let first = import_piece(&dir.path().join("snapshots/state_00000.vtu"));
-    let pressure0: Vec<f32> = point_array(&first, "pressure");
-    assert_eq!(pressure0, vec![12.5, -3.0, 0.75, 0.0, 0.0]);
+    let first = read_vtu(&dir.path().join("snapshots/state_00000.vtu"));
+    assert_eq!(first.array("pressure").f32s(), [12.5, -3.0, 0.75, 0.0, 0.0]);
+}
+
+/// A run with fixed walls (the hydrostatic column at dx = 0.1, Lennard-Jones walls): its
+/// first snapshot holds the solver's initial state and its last the state of a solver
+/// stepped to the same time the way `run` steps (each step clamped to land on the output
+/// time), value for value.
+#[test]
+fn a_runs_snapshots_hold_its_state() {
+    let sets = vec!["dx=0.1".to_string(), "boundary.model=lennard-jones".to_string()];
+    let scene = scene::load("hydrostatic", &sets).expect("hydrostatic scene");
+    let snap = 2e-4;
+    let end = 2.0 * snap;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("run");
+    let opts = RunOptions {
+        end_secs: Some(end),
+        every_secs: Some(snap),
+        snapshot_every_secs: Some(snap),
+        out_dir: Some(out.clone()),
+        ..Default::default()
+    };
+    let result = run(&scene, &opts).expect("run");
+    assert!(result.error.is_none(), "{:?}", result.error);
+
+    let entries = read_pvd(&out.join("snapshots.pvd"));
+    let times: Vec<f64> = entries.iter().map(|e| e.0).collect();
+    assert_eq!(times.len(), 3, "{times:?}");
+    for (t, expected) in times.iter().zip([0.0, snap, end]) {
+        assert!((t - expected).abs() < 1e-12, "{times:?}");
+    }
+
+    let mut solver = Solver::new(&scene).expect("solver");
+    let check = |vtu: &Vtu, solver: &Solver| {
+        let (f, eos) = (&solver.fluid, solver.params.eos);
+        let walls = solver.walls.as_ref().map_or(&[][..], |w| &w.pos[..]);
+        assert!(!walls.is_empty(), "the scene has walls");
+        assert_eq!(vtu.num_points, f.len() + walls.len());
+        assert_eq!(result.summary.particles + result.summary.wall_particles, vtu.num_points);
+        let positions: Vec<Vec2> = f.pos.iter().chain(walls).copied().collect();
+        assert_eq!(vtu.points, xyz(&positions));
+        let mut velocity = xyz(&f.vel);
+        velocity.resize(3 * vtu.num_points, 0.0);
+        assert_eq!(vtu.array("velocity").f32s(), velocity);
+        let density: Vec<f32> = f.rho.iter().copied().chain(std::iter::repeat_n(eos.rest_density, walls.len())).collect();
+        assert_eq!(vtu.array("density").f32s(), density);
+        let pressure: Vec<f32> = f.rho.iter().map(|&r| eos.pressure(r)).chain(std::iter::repeat_n(0.0, walls.len())).collect();
+        assert_eq!(vtu.array("pressure").f32s(), pressure);
+        let mut kinds = BTreeMap::new();
+        for k in vtu.array("kind").i32s() {
+            *kinds.entry(k).or_insert(0usize) += 1;
+        }
+        assert_eq!(kinds, BTreeMap::from([(0, f.len()), (1, walls.len())]));
+    };
+    check(&read_vtu(&out.join(&entries[0].1)), &solver);
+    // `run`'s stepping: up to each output time, each step clamped to land on it.
+    for target in [snap, end] {
+        while solver.time_secs() < target - 1e-9 * snap {
+            solver.step(Some(target - solver.time_secs())).expect("step");
+        }
+    }
+    assert_eq!(solver.steps(), result.summary.steps);
+    assert!(solver.fluid.vel.iter().any(|v| *v != Vec2::ZERO), "the state moved, so the last snapshot is not the first");
+    check(&read_vtu(&out.join(&entries[2].1)), &solver);
 }
 
 #[test]
@@ -155,11 +317,12 @@ fn bad_input_is_an_error_not_a_panic() {
     let data = SnapshotData { fluid_pressure: &short, ..frame.data() };
     let err = series.write(0.0, &data).unwrap_err();
     assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput);
+    assert!(err.to_string().contains("fluid_pressure"), "{err}");
 
     // Nothing was added, and the index is still a valid, empty collection.
     assert_eq!(series.len(), 0);
-    let pvd = std::fs::read_to_string(dir.path().join("snapshots.pvd")).expect("read .pvd");
-    assert!(pvd.contains("<Collection>") && !pvd.contains("<DataSet "), "{pvd}");
+    assert!(read_pvd(&series.index_path()).is_empty());
+    assert!(!dir.path().join("snapshots/state_00000.vtu").exists());
 }
 
 #[test]
@@ -169,11 +332,9 @@ fn no_particles_still_writes_a_valid_file() {
     let data =
         SnapshotData { fluid_pos: &[], fluid_vel: &[], fluid_rho: &[], fluid_pressure: &[], wall_pos: &[], rest_density: REST_DENSITY };
     series.write(0.5, &data).expect("write empty snapshot");
-    let path = dir.path().join("snapshots/state_00000.vtu");
-    // VTK's reader refuses a piece without NumberOfCells, even an empty one.
-    let text = std::fs::read_to_string(&path).expect("read .vtu");
-    assert!(text.contains("<Piece NumberOfPoints=\"0\" NumberOfCells=\"0\""), "{text}");
-    let piece = import_piece(&path);
-    assert_eq!(piece.num_points(), 0);
-    assert_eq!(piece.cells.types.len(), 0);
+    // VTK's reader refuses a piece without NumberOfCells, even an empty one: read_vtu
+    // requires both counts.
+    let vtu = read_vtu(&dir.path().join("snapshots/state_00000.vtu"));
+    assert_eq!(vtu.num_points, 0);
+    assert_eq!(vtu.names(), ["velocity", "density", "pressure", "kind"]);
 }
