@@ -11,7 +11,7 @@
 mod headless;
 pub mod lab;
 
-pub use headless::{render_scene, RenderOptions};
+pub use headless::{render_scene, render_scene_on, RenderOptions, MAX_SIZE};
 
 use crate::gpu::GpuContext;
 use crate::render::particles::ParticleStyle;
@@ -520,8 +520,10 @@ impl WindowState {
         let extra = self.egui_renderer.update_buffers(&self.device, &self.queue, &mut encoder, &primitives, &screen);
 
         let surface_texture = if to_surface { self.acquire() } else { None };
-        let offscreen =
-            screenshot.as_ref().map(|_| OffscreenTarget::new(&self.device, self.config.width, self.config.height, self.config.format));
+        let offscreen = screenshot
+            .as_ref()
+            .map(|_| OffscreenTarget::new(&self.device, self.config.width, self.config.height, self.config.format))
+            .transpose()?;
         let mut targets: Vec<&wgpu::TextureView> = Vec::new();
         let surface_view = surface_texture.as_ref().map(|t| t.texture.create_view(&wgpu::TextureViewDescriptor::default()));
         targets.extend(surface_view.as_ref());

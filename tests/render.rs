@@ -10,7 +10,8 @@
 use glam::Vec2;
 use naga::proc::Layouter;
 use naga::valid::{Capabilities, ValidationFlags, Validator};
-use sphlab::gpu::gpu_for_tests;
+use sphlab::app::{render_scene_on, RenderOptions};
+use sphlab::gpu::{gpu_for_tests, GpuContext};
 use sphlab::render::particles::{ParticleStyle, FS_DISC, PARTICLES_WGSL, VS_FLUID, VS_WALL};
 use sphlab::render::{turbo, ColorField, ColorRange, HostParticles, OffscreenTarget, ParticleRenderer, ParticleUniforms, View};
 use sphlab::sim::eos::{Eos, EosKind};
@@ -109,7 +110,7 @@ fn render_fixed_state() -> Option<Vec<u8>> {
     let ctx = gpu_for_tests()?;
     let (device, queue) = (&ctx.device, &ctx.queue);
     let (pos, vel, rho, walls, eos) = fixed_state();
-    let target = OffscreenTarget::new(device, WIDTH, HEIGHT, OffscreenTarget::DEFAULT_FORMAT);
+    let target = OffscreenTarget::new(device, WIDTH, HEIGHT, OffscreenTarget::DEFAULT_FORMAT).expect("offscreen target");
     let renderer = ParticleRenderer::new(device, target.format);
     let mut fluid = HostParticles::new(device);
     fluid.upload(device, queue, &pos, &vel, &rho);
@@ -200,4 +201,63 @@ fn particle_centres_have_the_colour_map_colour_of_their_pressure() {
     let s = view.world_to_screen(Vec2::new(-0.05, 0.5), size);
     let px = &rgba[4 * (s.y.floor() as usize * WIDTH as usize + s.x.floor() as usize)..][..3];
     assert!(px.iter().all(|c| (*c as i32 - px[0] as i32).abs() <= 12) && px[0] > 100, "wall pixel {px:?}");
+}
+
+/// A context on the tests' adapter (as [`gpu_for_tests`] picks it) whose device was
+/// requested with `max_texture_dimension_2d` lowered to `max_side`, as an adapter with a
+/// smaller limit would have it; None without an adapter.
+fn context_with_texture_limit(max_side: u32) -> Option<GpuContext> {
+    let usual = gpu_for_tests()?.describe();
+    let desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
+    let backends = desc.backends;
+    let instance = wgpu::Instance::new(desc);
+    let adapters = pollster::block_on(instance.enumerate_adapters(backends));
+    let describe = |i: &wgpu::AdapterInfo| format!("{} ({:?}, {:?})", i.name, i.backend, i.device_type);
+    let adapter = adapters.into_iter().find(|a| describe(&a.get_info()) == usual).expect("the tests' adapter");
+    let mut limits = GpuContext::limits_for(&adapter);
+    limits.max_texture_dimension_2d = max_side;
+    let (device, queue) =
+        pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor { required_limits: limits, ..Default::default() }))
+            .expect("a device with a lower texture limit");
+    Some(GpuContext::from_device(device, queue, adapter.get_info()))
+}
+
+/// Issue 13 item 4: `sphlab render --size` over the device's `max_texture_dimension_2d`
+/// (an adapter below the 8192 px that `--size` allows) is refused naming `--size` and
+/// the limit, before the scene runs; and a texture the device refuses anyway is an
+/// error from an error scope, not wgpu's default handler's panic. (No render at the
+/// limit: the solver's pipelines take minutes to build on lavapipe.)
+#[test]
+fn a_size_over_the_devices_texture_limit_is_refused_naming_it() {
+    let Some(ctx) = context_with_texture_limit(1000) else { return };
+    assert_eq!(ctx.device.limits().max_texture_dimension_2d, 1000);
+    let dir = tempfile::tempdir().expect("tempdir");
+    let out = dir.path().join("drop.png");
+    let options = |width, height| RenderOptions {
+        scene: "drop".into(),
+        set: vec!["dx=0.2".into()],
+        end_secs: Some(0.0),
+        out: out.clone(),
+        width,
+        height,
+        field: ColorField::Pressure,
+    };
+    for (w, h) in [(1001, 10), (10, 4096)] {
+        let err = render_scene_on(&ctx, &options(w, h)).expect_err("over the device's limit");
+        let msg = format!("{err:#}");
+        assert!(
+            msg.contains(&format!("--size {w}x{h}")) && msg.contains("1..1000 px") && msg.contains("max_texture_dimension_2d is 1000"),
+            "{msg}"
+        );
+        assert!(!out.exists(), "nothing is written");
+    }
+    // Past the check: the texture itself, one pixel over (at the limit it is made).
+    let err = OffscreenTarget::new(&ctx.device, 1001, 8, OffscreenTarget::DEFAULT_FORMAT).expect_err("over the limit");
+    let msg = err.to_string();
+    assert!(
+        msg.contains("1001x8 px") && msg.contains("refused") && msg.contains("1000") && !msg.contains('\n'),
+        "one line, with the limit wgpu names: {msg}"
+    );
+    let fine = OffscreenTarget::new(&ctx.device, 1000, 8, OffscreenTarget::DEFAULT_FORMAT).expect("at the limit");
+    assert_eq!((fine.width, fine.height), (1000, 8));
 }

@@ -244,19 +244,37 @@ impl OffscreenTarget {
     /// shader writes linear values and the PNG holds the colours the map defines.
     pub const DEFAULT_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8UnormSrgb;
 
-    pub fn new(device: &wgpu::Device, width: u32, height: u32, format: wgpu::TextureFormat) -> Self {
-        let texture = device.create_texture(&wgpu::TextureDescriptor {
-            label: Some("render.offscreen"),
-            size: wgpu::Extent3d { width: width.max(1), height: height.max(1), depth_or_array_layers: 1 },
-            mip_level_count: 1,
-            sample_count: 1,
-            dimension: wgpu::TextureDimension::D2,
-            format,
-            usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
-            view_formats: &[],
-        });
+    /// A `width` x `height` target (0 counts as 1). A texture the device refuses (a side
+    /// over its `max_texture_dimension_2d`, no memory for it) is an error, not wgpu's
+    /// default handler's panic: the creation runs inside error scopes.
+    pub fn new(device: &wgpu::Device, width: u32, height: u32, format: wgpu::TextureFormat) -> Result<Self, RenderError> {
+        let (width, height) = (width.max(1), height.max(1));
+        let texture = scoped(device, &format!("a {width}x{height} px {format:?} texture"), || {
+            device.create_texture(&wgpu::TextureDescriptor {
+                label: Some("render.offscreen"),
+                size: wgpu::Extent3d { width, height, depth_or_array_layers: 1 },
+                mip_level_count: 1,
+                sample_count: 1,
+                dimension: wgpu::TextureDimension::D2,
+                format,
+                usage: wgpu::TextureUsages::RENDER_ATTACHMENT | wgpu::TextureUsages::COPY_SRC,
+                view_formats: &[],
+            })
+        })?;
         let view = texture.create_view(&wgpu::TextureViewDescriptor::default());
-        Self { texture, view, width: width.max(1), height: height.max(1), format }
+        Ok(Self { texture, view, width, height, format })
+    }
+
+    /// Bytes of one row of the readback buffer: texture-to-buffer copies need rows padded
+    /// to 256 bytes.
+    fn padded_row(width: u32) -> u32 {
+        (4 * width).div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT
+    }
+
+    /// Size of the buffer [`OffscreenTarget::read_rgba`] copies a `width` x `height` target
+    /// into, bytes.
+    pub fn readback_bytes(width: u32, height: u32) -> u64 {
+        Self::padded_row(width.max(1)) as u64 * height.max(1) as u64
     }
 
     /// The pixels as RGBA8, rows top to bottom (BGRA targets are swizzled). Blocks
@@ -266,14 +284,16 @@ impl OffscreenTarget {
             return Err(RenderError::Readback(format!("cannot read back a {:?} target", self.format)));
         }
         let row_bytes = 4 * self.width;
-        // Texture-to-buffer copies need rows padded to 256 bytes.
-        let padded_row = row_bytes.div_ceil(wgpu::COPY_BYTES_PER_ROW_ALIGNMENT) * wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
-        let staging = device.create_buffer(&wgpu::BufferDescriptor {
-            label: Some("render.offscreen.readback"),
-            size: padded_row as u64 * self.height as u64,
-            usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-            mapped_at_creation: false,
-        });
+        let padded_row = Self::padded_row(self.width);
+        let size = Self::readback_bytes(self.width, self.height);
+        let staging = scoped(device, &format!("a {size}-byte readback buffer"), || {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("render.offscreen.readback"),
+                size,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            })
+        })?;
         let mut encoder = device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("render.readback") });
         encoder.copy_texture_to_buffer(
             wgpu::TexelCopyTextureInfo {
@@ -313,8 +333,38 @@ impl OffscreenTarget {
     }
 }
 
+/// Runs `create` inside out-of-memory and validation error scopes: what the device
+/// refuses comes back as [`RenderError::Create`] (naming `what`) instead of reaching
+/// wgpu's default handler, which panics.
+fn scoped<T>(device: &wgpu::Device, what: &str, create: impl FnOnce() -> T) -> Result<T, RenderError> {
+    let oom = device.push_error_scope(wgpu::ErrorFilter::OutOfMemory);
+    let validation = device.push_error_scope(wgpu::ErrorFilter::Validation);
+    let made = create();
+    // Scopes pop innermost first.
+    let errors = [pollster::block_on(validation.pop()), pollster::block_on(oom.pop())];
+    match errors.into_iter().flatten().next() {
+        None => Ok(made),
+        Some(e) => Err(RenderError::Create { what: what.to_string(), message: error_text(&e) }),
+    }
+}
+
+/// What wgpu says of `e` on one line: its description (the `Display` of a validation
+/// error is only "Validation Error"; the description goes on, over several lines, to
+/// the cause, e.g. "Dimension X value 9000 exceeds the limit of 8192"), or the source
+/// of an out-of-memory error.
+fn error_text(e: &wgpu::Error) -> String {
+    match e {
+        wgpu::Error::Validation { description, .. } | wgpu::Error::Internal { description, .. } => {
+            description.lines().map(str::trim).filter(|l| !l.is_empty() && *l != "Caused by:").collect::<Vec<_>>().join(": ")
+        }
+        wgpu::Error::OutOfMemory { source } => format!("out of memory ({source})"),
+    }
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
+    #[error("the device refused {what}: {message}")]
+    Create { what: String, message: String },
     #[error("reading the rendered image back failed: {0}")]
     Readback(String),
     #[error("writing {path}: {message}")]
