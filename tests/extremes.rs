@@ -202,27 +202,30 @@ fn adaptive_dt_is_stable_wherever_fixed_dt_at_the_cfl_limit_is() {
     }
 }
 
+/// README: "two particles at one position stay finite (eta^2 = 0.01 h^2 regularises the
+/// pair)". Particle 1 of the drop is put on particle 0; after 200 steps (and as many
+/// re-sorts) every value is finite and the pair, found by id, has been pushed apart.
 #[test]
-fn two_particles_at_one_position_stay_finite_or_stop_typed() {
+fn two_particles_at_one_position_stay_finite() {
     let scene = load("drop", &["dx=0.1".to_string()]).unwrap();
     let s = Solver::new(&scene).unwrap();
     let f = &s.fluid;
     let mut pos = f.pos.clone();
     pos[1] = pos[0];
     let mut solver = Solver::from_parts(s.params.clone(), pos, f.vel.clone(), f.rho.clone(), f.mass.clone(), vec![]);
-    for _ in 0..200 {
-        match solver.step(None) {
-            Ok(_) => {}
-            Err(e) => {
-                let msg = e.to_string();
-                assert!(msg.contains("step"), "{msg}");
-                return;
-            }
-        }
+    let mut apart = Vec::new();
+    for step in 0..200 {
+        solver.step(None).unwrap_or_else(|e| panic!("step {step}: {e}"));
+        let f = &solver.fluid;
+        let at = |id: u32| f.id.iter().position(|&i| i == id).expect("every id is kept");
+        apart.push(f.pos[at(0)].distance(f.pos[at(1)]) / solver.params.dx);
     }
-    assert!(solver.fluid.pos.iter().chain(&solver.fluid.vel).all(|v| v.is_finite()));
-    // eta^2 = 0.01 h^2 keeps the pair's viscous term finite; the pressure pushes them apart.
-    assert!(solver.fluid.pos[0].distance(solver.fluid.pos[1]) > 0.0 || solver.fluid.id[0] != 0);
+    let f = &solver.fluid;
+    assert!(f.pos.iter().chain(&f.vel).all(|v| v.is_finite()) && f.rho.iter().all(|r| r.is_finite()), "non-finite after 200 steps");
+    println!("coincident pair: {:.4} dx apart after 1 step, {:.4} after 10, {:.4} after 200", apart[0], apart[9], apart[199]);
+    // Measured 0.0031, 0.028 and 0.118 dx: the pair separates and keeps separating.
+    assert!(apart[0] > 0.0 && apart[9] > apart[0] && apart[199] > apart[9], "{apart:?}");
+    assert!(apart[199] > 0.05, "only {} dx apart after 200 steps", apart[199]);
 }
 
 #[test]
