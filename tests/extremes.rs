@@ -10,7 +10,37 @@
 
 use sphlab::run::{run, Backend, RunOptions, RunResult};
 use sphlab::scene::{self, Scene};
-use sphlab::sim::{SimError, Solver};
+use sphlab::sim::{Fluid, SimError, Solver};
+
+/// Each particle's mass, found by id, is the one it started with (`mass0`, indexed by
+/// id). The solver only ever permutes the per-particle arrays, so a sum over the mass
+/// array cannot change; this sees a mass that moved to another particle in a re-sort,
+/// and an id lost or doubled.
+fn mass_kept_by_id(f: &Fluid, mass0: &[f32]) -> Result<(), String> {
+    if f.id.len() != mass0.len() || f.mass.len() != mass0.len() {
+        return Err(format!("{} ids and {} masses for {} particles", f.id.len(), f.mass.len(), mass0.len()));
+    }
+    let mut seen = vec![false; mass0.len()];
+    for (&id, &m) in f.id.iter().zip(&f.mass) {
+        let i = id as usize;
+        if i >= mass0.len() || std::mem::replace(&mut seen[i], true) {
+            return Err(format!("id {id} is out of range or held by two particles"));
+        }
+        if m.to_bits() != mass0[i].to_bits() {
+            return Err(format!("particle {id} has mass {m}, it started with {}", mass0[i]));
+        }
+    }
+    Ok(())
+}
+
+/// The masses indexed by id.
+fn masses_by_id(f: &Fluid) -> Vec<f32> {
+    let mut by_id = vec![f32::NAN; f.len()];
+    for (&id, &m) in f.id.iter().zip(&f.mass) {
+        by_id[id as usize] = m;
+    }
+    by_id
+}
 
 struct Case {
     scene: &'static str,
@@ -270,7 +300,7 @@ fn the_largest_dam_break_that_fits_a_minute_stays_bounded() {
     let dx = 0.2828 * (probe.num_fluid() as f64 / target).sqrt();
     let scene = load("dam-break", &[format!("dx={dx}")]).unwrap();
     let mut solver = Solver::new(&scene).unwrap();
-    let mass0 = solver.fluid.total_mass();
+    let mass0 = masses_by_id(&solver.fluid);
     let started = std::time::Instant::now();
     for step in 0..STEPS {
         if let Err(e) = solver.step(None) {
@@ -281,7 +311,7 @@ fn the_largest_dam_break_that_fits_a_minute_stays_bounded() {
     assert!(f.pos.iter().chain(&f.vel).all(|v| v.is_finite()));
     let (lo, hi) = (solver.params.region_min, solver.params.region_max);
     assert!(f.pos.iter().all(|p| p.x >= lo.x && p.y >= lo.y && p.x <= hi.x && p.y <= hi.y));
-    assert!((f.total_mass() - mass0).abs() <= 1e-9 * mass0);
+    mass_kept_by_id(f, &mass0).unwrap();
     println!(
         "largest in a minute: {} particles (at {:.2} M particle-steps/s measured), {STEPS} steps in {:.1} s, bounded",
         solver.num_fluid(),

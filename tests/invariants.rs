@@ -1,8 +1,39 @@
 //! Physics invariants (STYLE.md "Tests"): a lattice at rest stays at rest without
-//! gravity; total momentum is conserved without walls.
+//! gravity; total momentum is conserved without walls; each particle keeps its mass
+//! through the re-sorts.
 
 use sphlab::scene;
-use sphlab::sim::Solver;
+use sphlab::sim::{Fluid, Solver};
+
+/// Each particle's mass, found by id, is the one it started with (`mass0`, indexed by
+/// id). The solver only ever permutes the per-particle arrays, so a sum over the mass
+/// array cannot change; this sees a mass that moved to another particle in a re-sort,
+/// and an id lost or doubled.
+fn mass_kept_by_id(f: &Fluid, mass0: &[f32]) -> Result<(), String> {
+    if f.id.len() != mass0.len() || f.mass.len() != mass0.len() {
+        return Err(format!("{} ids and {} masses for {} particles", f.id.len(), f.mass.len(), mass0.len()));
+    }
+    let mut seen = vec![false; mass0.len()];
+    for (&id, &m) in f.id.iter().zip(&f.mass) {
+        let i = id as usize;
+        if i >= mass0.len() || std::mem::replace(&mut seen[i], true) {
+            return Err(format!("id {id} is out of range or held by two particles"));
+        }
+        if m.to_bits() != mass0[i].to_bits() {
+            return Err(format!("particle {id} has mass {m}, it started with {}", mass0[i]));
+        }
+    }
+    Ok(())
+}
+
+/// The masses indexed by id.
+fn masses_by_id(f: &Fluid) -> Vec<f32> {
+    let mut by_id = vec![f32::NAN; f.len()];
+    for (&id, &m) in f.id.iter().zip(&f.mass) {
+        by_id[id as usize] = m;
+    }
+    by_id
+}
 
 /// A box of water at rest, no gravity, with a tank of the given wall model or none.
 fn resting_box(kernel: &str, walls: Option<&str>) -> scene::Scene {
@@ -73,6 +104,7 @@ fn momentum_is_conserved_without_walls() {
         scene.dx = 0.05;
         let mut solver = Solver::new(&scene).unwrap();
         let mass = solver.fluid.total_mass();
+        let mass0 = masses_by_id(&solver.fluid);
         let p0 = solver.fluid.momentum();
         // The scale: total mass times the largest speed (100 m/s at the rim).
         let scale = mass * 100.0;
@@ -82,6 +114,29 @@ fn momentum_is_conserved_without_walls() {
         let p1 = solver.fluid.momentum();
         let drift = (p1 - p0).length() / scale;
         assert!(drift < 1e-5, "{sets:?}: momentum changed by {drift:e} of M v_max ({p0:?} -> {p1:?})");
-        assert!((solver.fluid.total_mass() - mass).abs() < 1e-9 * mass, "mass changed");
+        mass_kept_by_id(&solver.fluid, &mass0).unwrap_or_else(|e| panic!("{sets:?}: {e}"));
     }
+}
+
+/// Masses that differ from particle to particle (the drop's lattice with every mass
+/// scaled by 1 + 0.05 (id mod 7)), so a mass left behind by a re-sort shows: after each
+/// of 100 steps every particle, found by id, still has its own mass.
+#[test]
+fn each_particle_keeps_its_mass_through_re_sorts() {
+    let mut scene = scene::load("drop", &[]).unwrap();
+    scene.dx = 0.1;
+    let s = Solver::new(&scene).unwrap();
+    let f = &s.fluid;
+    let mass: Vec<f32> = f.mass.iter().enumerate().map(|(i, &m)| m * (1.0 + 0.05 * (i % 7) as f32)).collect();
+    let mut solver = Solver::from_parts(s.params.clone(), f.pos.clone(), f.vel.clone(), f.rho.clone(), mass, vec![]);
+    let mass0 = masses_by_id(&solver.fluid);
+    let mut moved = 0;
+    for step in 1..=100 {
+        let before = solver.fluid.id.clone();
+        solver.step(None).expect("step");
+        moved += solver.fluid.id.iter().zip(&before).filter(|(a, b)| a != b).count();
+        mass_kept_by_id(&solver.fluid, &mass0).unwrap_or_else(|e| panic!("step {step}: {e}"));
+    }
+    // The check means something only if the re-sorts moved particles between slots.
+    assert!(moved > 0, "no re-sort changed the order");
 }

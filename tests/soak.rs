@@ -1,12 +1,42 @@
 //! Soak (issue 6): a headless dam break for 100 000 steps on the CPU. No non-finite
-//! value, no fluid particle outside the tank, the total mass unchanged, the energy
-//! (kinetic + potential) never above its start. Reports how many particles came
-//! closer to a wall particle than half a spacing. Runs in the default test command
+//! value, no fluid particle outside the tank, each particle's mass (by id) unchanged,
+//! the energy (kinetic + potential) never above its start, and no fluid particle closer
+//! to a wall particle than half a spacing at any check. Runs in the default test command
 //! (about a minute in release mode on two cores), so CI runs it.
 
 use glam::Vec2;
 use sphlab::scene;
-use sphlab::sim::Solver;
+use sphlab::sim::{Fluid, Solver};
+
+/// Each particle's mass, found by id, is the one it started with (`mass0`, indexed by
+/// id). The solver only ever permutes the per-particle arrays, so a sum over the mass
+/// array cannot change; this sees a mass that moved to another particle in a re-sort,
+/// and an id lost or doubled.
+fn mass_kept_by_id(f: &Fluid, mass0: &[f32]) -> Result<(), String> {
+    if f.id.len() != mass0.len() || f.mass.len() != mass0.len() {
+        return Err(format!("{} ids and {} masses for {} particles", f.id.len(), f.mass.len(), mass0.len()));
+    }
+    let mut seen = vec![false; mass0.len()];
+    for (&id, &m) in f.id.iter().zip(&f.mass) {
+        let i = id as usize;
+        if i >= mass0.len() || std::mem::replace(&mut seen[i], true) {
+            return Err(format!("id {id} is out of range or held by two particles"));
+        }
+        if m.to_bits() != mass0[i].to_bits() {
+            return Err(format!("particle {id} has mass {m}, it started with {}", mass0[i]));
+        }
+    }
+    Ok(())
+}
+
+/// The masses indexed by id.
+fn masses_by_id(f: &Fluid) -> Vec<f32> {
+    let mut by_id = vec![f32::NAN; f.len()];
+    for (&id, &m) in f.id.iter().zip(&f.mass) {
+        by_id[id as usize] = m;
+    }
+    by_id
+}
 
 #[test]
 fn dam_break_100k_steps_stays_bounded() {
@@ -22,7 +52,7 @@ fn dam_break_100k_steps_stays_bounded() {
         let pe: f64 = f.mass.iter().zip(&f.pos).map(|(&m, p)| m as f64 * g * (p.y as f64 - floor)).sum();
         (ke, pe)
     };
-    let mass0 = solver.fluid.total_mass();
+    let mass0 = masses_by_id(&solver.fluid);
     let (ke0, pe0) = energy(&solver);
     let e0 = ke0 + pe0;
     // The scene's walls (mDBC particle layers by default; Lennard-Jones lines with
@@ -47,8 +77,7 @@ fn dam_break_100k_steps_stays_bounded() {
             assert!(f.pos.iter().chain(&f.vel).all(|v| v.is_finite()) && f.rho.iter().all(|r| r.is_finite()), "non-finite at step {step}");
             let outside = f.pos.iter().filter(|p| !(p.x >= lo.x && p.y >= lo.y && p.x <= hi.x && p.y <= hi.y)).count();
             assert_eq!(outside, 0, "{outside} fluid particles outside the tank at step {step}");
-            let mass = f.total_mass();
-            assert!((mass - mass0).abs() <= 1e-9 * mass0, "mass {mass} vs {mass0} at step {step}");
+            mass_kept_by_id(f, &mass0).unwrap_or_else(|e| panic!("step {step}: {e}"));
             let (ke, pe) = energy(&solver);
             let rel = (ke + pe - e0) / e0;
             max_e_rel = max_e_rel.max(rel);
@@ -60,6 +89,14 @@ fn dam_break_100k_steps_stays_bounded() {
                     close_ever.insert(*id);
                 }
             }
+            // The README's claim: the walls keep every fluid particle at least dx/2 away.
+            assert!(
+                close_ever.is_empty(),
+                "{} fluid particle(s) within dx/2 of a wall particle by step {step} (t = {:.2} s), ids {:?}",
+                close_ever.len(),
+                solver.time_secs(),
+                close_ever.iter().take(10).collect::<Vec<_>>()
+            );
         }
     }
     let (ke, pe) = energy(&solver);
