@@ -325,13 +325,20 @@ impl Engine {
         }
     }
 
-    /// The fluid state now, for snapshots (a GPU run reads it back here).
+    /// The fluid state and the dynamic walls' densities now, for snapshots (a GPU run
+    /// reads them back here).
     fn sync(&mut self) -> Result<&Solver, RunError> {
         match self {
             Engine::Cpu(s) => Ok(s),
             #[cfg(feature = "gpu")]
             Engine::Gpu { host, gpu, ctx, fresh, .. } => {
                 read_back(host, gpu, ctx, fresh)?;
+                // The dynamic walls' densities too (the snapshots write them), in the order
+                // of DynamicWalls::pos: wall particles never move, so never reorder.
+                let walls = gpu.read_walls(ctx).map_err(|e| RunError::Gpu(e.to_string()))?;
+                if let (Some((rho, _)), Some(host_walls)) = (walls, host.dynamic_walls.as_mut()) {
+                    host_walls.rho = rho;
+                }
                 Ok(host)
             }
         }
@@ -364,13 +371,24 @@ fn snapshot(series: &mut SnapshotSeries, solver: &Solver, time_secs: f64, dir: &
     let f = &solver.fluid;
     let eos = solver.params.eos;
     let pressure: Vec<f32> = f.rho.iter().map(|&r| eos.pressure(r)).collect();
-    let walls = solver.walls.as_ref().map_or(&[][..], |w| &w.pos[..]);
+    // Fixed (Lennard-Jones) walls have no density of their own; dynamic ones (DBC, mDBC)
+    // do, and push the fluid with their EOS pressure floored at 0 (DynamicWalls::pack).
+    let fixed = solver.walls.as_ref().map_or(&[][..], |w| &w.pos[..]);
+    let (mut wall_pos, mut wall_rho, mut wall_pressure) = (Vec::new(), Vec::new(), Vec::new());
+    if let Some(d) = &solver.dynamic_walls {
+        wall_pos.extend_from_slice(fixed);
+        wall_rho.extend(std::iter::repeat_n(eos.rest_density, fixed.len()).chain(d.rho.iter().copied()));
+        wall_pressure.extend(std::iter::repeat_n(0.0, fixed.len()).chain(d.rho.iter().map(|&r| eos.pressure(r).max(0.0))));
+        wall_pos.extend_from_slice(&d.pos);
+    }
     let data = SnapshotData {
         fluid_pos: &f.pos,
         fluid_vel: &f.vel,
         fluid_rho: &f.rho,
         fluid_pressure: &pressure,
-        wall_pos: walls,
+        wall_pos: if solver.dynamic_walls.is_some() { &wall_pos } else { fixed },
+        wall_rho: &wall_rho,
+        wall_pressure: &wall_pressure,
         rest_density: eos.rest_density,
     };
     series.write(time_secs, &data).map_err(io_err(dir))

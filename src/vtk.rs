@@ -29,12 +29,16 @@
 //! Fluid and wall particles share one file and are told apart by the `kind`
 //! point array. Point arrays:
 //!
-//! | name       | type         | components | unit    | walls            |
-//! |------------|--------------|------------|---------|------------------|
-//! | `velocity` | Float32      | 3 (z = 0)  | m/s     | 0                |
-//! | `density`  | Float32      | 1          | kg/m^2  | rest density     |
-//! | `pressure` | Float32      | 1          | Pa      | 0                |
-//! | `kind`     | Int32        | 1          |         | 0 fluid, 1 wall  |
+//! | name       | type         | components | unit    | walls                               |
+//! |------------|--------------|------------|---------|-------------------------------------|
+//! | `velocity` | Float32      | 3 (z = 0)  | m/s     | 0                                   |
+//! | `density`  | Float32      | 1          | kg/m^2  | their own, or rest density (fixed)  |
+//! | `pressure` | Float32      | 1          | Pa      | their own, or 0 (fixed)             |
+//! | `kind`     | Int32        | 1          |         | 0 fluid, 1 wall                     |
+//!
+//! Dynamic wall particles (DBC, mDBC) have a density of their own and the
+//! pressure they push the fluid with; fixed (Lennard-Jones) wall particles have
+//! neither and are written at the rest density and 0 Pa.
 //!
 //! `velocity` is marked as the active vectors and `pressure` as the active
 //! scalars.
@@ -88,9 +92,14 @@ pub struct SnapshotData<'a> {
     pub fluid_rho: &'a [f32],
     /// Fluid particle pressures, Pa.
     pub fluid_pressure: &'a [f32],
-    /// Wall particle positions, m (walls: velocity 0, density = rest_density, pressure 0).
+    /// Wall particle positions, m (walls: velocity 0).
     pub wall_pos: &'a [Vec2],
-    /// Rest density written for the wall particles, kg/m^2.
+    /// Wall particle densities, kg/m^2: one per wall particle, or empty for walls without
+    /// a density of their own (fixed walls), written at `rest_density`.
+    pub wall_rho: &'a [f32],
+    /// Wall particle pressures, Pa: one per wall particle, or empty (written as 0).
+    pub wall_pressure: &'a [f32],
+    /// Rest density written for walls without `wall_rho`, kg/m^2.
     pub rest_density: f32,
 }
 
@@ -198,7 +207,8 @@ struct PointArrays {
 }
 
 impl PointArrays {
-    /// Fails with [`io::ErrorKind::InvalidInput`] if the fluid slices differ in length.
+    /// Fails with [`io::ErrorKind::InvalidInput`] if the fluid slices differ in length, or
+    /// a wall slice is neither empty nor as long as `wall_pos`.
     fn new(data: &SnapshotData) -> io::Result<Self> {
         let n_fluid = data.fluid_pos.len();
         for (name, len) in
@@ -209,12 +219,18 @@ impl PointArrays {
             }
         }
         let n_wall = data.wall_pos.len();
+        for (name, len) in [("wall_rho", data.wall_rho.len()), ("wall_pressure", data.wall_pressure.len())] {
+            if len != 0 && len != n_wall {
+                return Err(invalid_input(format!("{name} has {len} entries but wall_pos has {n_wall} (give one per wall or none)")));
+            }
+        }
         let zeros = |k| std::iter::repeat_n(0.0, k);
+        let or_fill = |values: &[f32], fill: f32| if values.is_empty() { vec![fill; n_wall] } else { values.to_vec() };
         Ok(PointArrays {
             points: data.fluid_pos.iter().chain(data.wall_pos).flat_map(|p| [p.x, p.y, 0.0]).collect(),
             velocity: data.fluid_vel.iter().flat_map(|v| [v.x, v.y, 0.0]).chain(zeros(3 * n_wall)).collect(),
-            density: data.fluid_rho.iter().copied().chain(std::iter::repeat_n(data.rest_density, n_wall)).collect(),
-            pressure: data.fluid_pressure.iter().copied().chain(zeros(n_wall)).collect(),
+            density: data.fluid_rho.iter().copied().chain(or_fill(data.wall_rho, data.rest_density)).collect(),
+            pressure: data.fluid_pressure.iter().copied().chain(or_fill(data.wall_pressure, 0.0)).collect(),
             kind: std::iter::repeat_n(KIND_FLUID, n_fluid).chain(std::iter::repeat_n(KIND_WALL, n_wall)).collect(),
         })
     }
@@ -360,8 +376,16 @@ mod tests {
         let pos = [Vec2::ZERO; 2];
         let vel = [Vec2::ZERO; 1];
         let s = [0.0f32; 2];
-        let data =
-            SnapshotData { fluid_pos: &pos, fluid_vel: &vel, fluid_rho: &s, fluid_pressure: &s, wall_pos: &[], rest_density: 1000.0 };
+        let data = SnapshotData {
+            fluid_pos: &pos,
+            fluid_vel: &vel,
+            fluid_rho: &s,
+            fluid_pressure: &s,
+            wall_pos: &[],
+            wall_rho: &[],
+            wall_pressure: &[],
+            rest_density: 1000.0,
+        };
         let err = PointArrays::new(&data).err().expect("mismatched lengths are refused");
         assert_eq!(err.kind(), io::ErrorKind::InvalidInput);
         assert!(err.to_string().contains("fluid_vel has 1 entries"), "{err}");

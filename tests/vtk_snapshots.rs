@@ -9,7 +9,7 @@ use std::collections::BTreeMap;
 use std::path::Path;
 
 use glam::Vec2;
-use sphlab::run::{run, RunOptions};
+use sphlab::run::{run, Backend, RunOptions, RunResult};
 use sphlab::scene;
 use sphlab::sim::Solver;
 use sphlab::vtk::{SnapshotData, SnapshotSeries};
@@ -187,6 +187,8 @@ impl Frame {
             fluid_rho: &self.fluid_rho,
             fluid_pressure: &self.fluid_pressure,
             wall_pos: &self.wall_pos,
+            wall_rho: &[],
+            wall_pressure: &[],
             rest_density: REST_DENSITY,
         }
     }
@@ -237,69 +239,132 @@ fn two_snapshots_round_trip() {
     // The first snapshot kept its own values.
     let first = read_vtu(&dir.path().join("snapshots/state_00000.vtu"));
     assert_eq!(first.array("pressure").f32s(), [12.5, -3.0, 0.75, 0.0, 0.0]);
+
+    // Walls with a density and pressure of their own (dynamic walls) get them.
+    let data = SnapshotData { wall_rho: &[1002.0, 999.5], wall_pressure: &[250.0, 0.0], ..frame.data() };
+    series.write(0.25, &data).expect("write snapshot with wall densities");
+    let third = read_vtu(&dir.path().join("snapshots/state_00002.vtu"));
+    assert_eq!(third.array("density").f32s(), [1001.0, 1001.5, 998.25, 1002.0, 999.5]);
+    assert_eq!(third.array("pressure").f32s(), [112.5, -3.0, 0.75, 250.0, 0.0]);
 }
 
-/// A run with fixed walls (the hydrostatic column at dx = 0.1, Lennard-Jones walls): its
-/// first snapshot holds the solver's initial state and its last the state of a solver
-/// stepped to the same time the way `run` steps (each step clamped to land on the output
-/// time), value for value.
-#[test]
-fn a_runs_snapshots_hold_its_state() {
-    let sets = vec!["dx=0.1".to_string(), "boundary.model=lennard-jones".to_string()];
-    let scene = scene::load("hydrostatic", &sets).expect("hydrostatic scene");
-    let snap = 2e-4;
-    let end = 2.0 * snap;
+/// Snapshot interval of the run tests, s; they run to twice it.
+const SNAP: f64 = 2e-4;
+
+/// Runs `scene` on `backend` to 2 SNAP with a snapshot every SNAP; returns the run and the
+/// snapshots read back, in time order (after checking the index's times).
+fn run_with_snapshots(scene: &scene::Scene, backend: Backend) -> (RunResult, Vec<Vtu>) {
     let dir = tempfile::tempdir().expect("tempdir");
     let out = dir.path().join("run");
     let opts = RunOptions {
-        end_secs: Some(end),
-        every_secs: Some(snap),
-        snapshot_every_secs: Some(snap),
+        backend,
+        end_secs: Some(2.0 * SNAP),
+        every_secs: Some(SNAP),
+        snapshot_every_secs: Some(SNAP),
         out_dir: Some(out.clone()),
         ..Default::default()
     };
-    let result = run(&scene, &opts).expect("run");
+    let result = run(scene, &opts).expect("run");
     assert!(result.error.is_none(), "{:?}", result.error);
-
     let entries = read_pvd(&out.join("snapshots.pvd"));
     let times: Vec<f64> = entries.iter().map(|e| e.0).collect();
     assert_eq!(times.len(), 3, "{times:?}");
-    for (t, expected) in times.iter().zip([0.0, snap, end]) {
+    for (t, expected) in times.iter().zip([0.0, SNAP, 2.0 * SNAP]) {
         assert!((t - expected).abs() < 1e-12, "{times:?}");
     }
+    let snapshots = entries.iter().map(|(_, file)| read_vtu(&out.join(file))).collect();
+    (result, snapshots)
+}
 
-    let mut solver = Solver::new(&scene).expect("solver");
-    let check = |vtu: &Vtu, solver: &Solver| {
-        let (f, eos) = (&solver.fluid, solver.params.eos);
-        let walls = solver.walls.as_ref().map_or(&[][..], |w| &w.pos[..]);
-        assert!(!walls.is_empty(), "the scene has walls");
-        assert_eq!(vtu.num_points, f.len() + walls.len());
-        assert_eq!(result.summary.particles + result.summary.wall_particles, vtu.num_points);
-        let positions: Vec<Vec2> = f.pos.iter().chain(walls).copied().collect();
-        assert_eq!(vtu.points, xyz(&positions));
-        let mut velocity = xyz(&f.vel);
-        velocity.resize(3 * vtu.num_points, 0.0);
-        assert_eq!(vtu.array("velocity").f32s(), velocity);
-        let density: Vec<f32> = f.rho.iter().copied().chain(std::iter::repeat_n(eos.rest_density, walls.len())).collect();
-        assert_eq!(vtu.array("density").f32s(), density);
-        let pressure: Vec<f32> = f.rho.iter().map(|&r| eos.pressure(r)).chain(std::iter::repeat_n(0.0, walls.len())).collect();
-        assert_eq!(vtu.array("pressure").f32s(), pressure);
-        let mut kinds = BTreeMap::new();
-        for k in vtu.array("kind").i32s() {
-            *kinds.entry(k).or_insert(0usize) += 1;
+/// The walls as the snapshots write them: (position, density, pressure) of the fixed
+/// walls (rest density, 0 Pa), then of the dynamic walls (their own density, its EOS
+/// pressure floored at 0).
+fn walls_of(solver: &Solver) -> (Vec<Vec2>, Vec<f32>, Vec<f32>) {
+    let eos = solver.params.eos;
+    let mut out = (Vec::new(), Vec::new(), Vec::new());
+    if let Some(w) = &solver.walls {
+        out.0.extend(&w.pos);
+        out.1.extend(std::iter::repeat_n(eos.rest_density, w.pos.len()));
+        out.2.extend(std::iter::repeat_n(0.0, w.pos.len()));
+    }
+    if let Some(d) = &solver.dynamic_walls {
+        out.0.extend(&d.pos);
+        out.1.extend(&d.rho);
+        out.2.extend(d.rho.iter().map(|&r| eos.pressure(r).max(0.0)));
+    }
+    out
+}
+
+/// The snapshot holds `solver`'s state, value for value, fluid then walls.
+fn assert_holds(vtu: &Vtu, solver: &Solver, result: &RunResult) {
+    let (f, eos) = (&solver.fluid, solver.params.eos);
+    let (walls, wall_rho, wall_pressure) = walls_of(solver);
+    assert!(!walls.is_empty(), "the scene has walls");
+    assert_eq!(vtu.num_points, f.len() + walls.len());
+    assert_eq!(result.summary.particles + result.summary.wall_particles, vtu.num_points);
+    let positions: Vec<Vec2> = f.pos.iter().chain(&walls).copied().collect();
+    assert_eq!(vtu.points, xyz(&positions));
+    let mut velocity = xyz(&f.vel);
+    velocity.resize(3 * vtu.num_points, 0.0);
+    assert_eq!(vtu.array("velocity").f32s(), velocity);
+    let density: Vec<f32> = f.rho.iter().copied().chain(wall_rho).collect();
+    assert_eq!(vtu.array("density").f32s(), density);
+    let pressure: Vec<f32> = f.rho.iter().map(|&r| eos.pressure(r)).chain(wall_pressure).collect();
+    assert_eq!(vtu.array("pressure").f32s(), pressure);
+    let mut kinds = BTreeMap::new();
+    for k in vtu.array("kind").i32s() {
+        *kinds.entry(k).or_insert(0usize) += 1;
+    }
+    assert_eq!(kinds, BTreeMap::from([(0, f.len()), (1, walls.len())]));
+}
+
+/// A run's first snapshot holds the solver's initial state and its last the state of a
+/// solver stepped to the same time the way `run` steps (each step clamped to land on the
+/// output time), value for value: the hydrostatic column at dx = 0.1 with fixed
+/// (Lennard-Jones) walls and with its default dynamic walls, whose density evolves.
+#[test]
+fn a_runs_snapshots_hold_its_state() {
+    for model in ["lennard-jones", "dynamic"] {
+        let sets = vec!["dx=0.1".to_string(), format!("boundary.model={model}")];
+        let scene = scene::load("hydrostatic", &sets).expect("hydrostatic scene");
+        let (result, snapshots) = run_with_snapshots(&scene, Backend::Cpu);
+        let mut solver = Solver::new(&scene).expect("solver");
+        assert_holds(&snapshots[0], &solver, &result);
+        for target in [SNAP, 2.0 * SNAP] {
+            while solver.time_secs() < target - 1e-9 * SNAP {
+                solver.step(Some(target - solver.time_secs())).expect("step");
+            }
         }
-        assert_eq!(kinds, BTreeMap::from([(0, f.len()), (1, walls.len())]));
-    };
-    check(&read_vtu(&out.join(&entries[0].1)), &solver);
-    // `run`'s stepping: up to each output time, each step clamped to land on it.
-    for target in [snap, end] {
-        while solver.time_secs() < target - 1e-9 * snap {
-            solver.step(Some(target - solver.time_secs())).expect("step");
+        assert_eq!(solver.steps(), result.summary.steps, "{model}");
+        assert!(solver.fluid.vel.iter().any(|v| *v != Vec2::ZERO), "the state moved, so the last snapshot is not the first");
+        assert_holds(&snapshots[2], &solver, &result);
+        if model == "dynamic" {
+            let rho = |v: &Vtu| v.array("density").f32s()[solver.num_fluid()..].to_vec();
+            assert_ne!(rho(&snapshots[0]), rho(&snapshots[2]), "the dynamic walls' densities evolved");
         }
     }
-    assert_eq!(solver.steps(), result.summary.steps);
-    assert!(solver.fluid.vel.iter().any(|v| *v != Vec2::ZERO), "the state moved, so the last snapshot is not the first");
-    check(&read_vtu(&out.join(&entries[2].1)), &solver);
+}
+
+/// `--backend gpu`: the snapshots carry the dynamic walls' densities as the GPU evolved
+/// them (read back with the fluid), not the host's values from the start: the last
+/// snapshot's wall densities match the CPU run's within 1e-5 of rho0 and differ from
+/// the first snapshot's.
+#[cfg(feature = "gpu")]
+#[test]
+fn gpu_snapshots_carry_the_walls_densities() {
+    if sphlab::gpu::gpu_for_tests().is_none() {
+        return;
+    }
+    let scene = scene::load("hydrostatic", &["dx=0.1".to_string(), "boundary.model=dynamic".to_string()]).expect("scene");
+    let (_, cpu) = run_with_snapshots(&scene, Backend::Cpu);
+    let (gpu_result, gpu) = run_with_snapshots(&scene, Backend::Gpu);
+    let n_fluid = gpu_result.summary.particles;
+    let rho = |v: &Vtu| v.array("density").f32s()[n_fluid..].to_vec();
+    let (first, last, cpu_last) = (rho(&gpu[0]), rho(&gpu[2]), rho(&cpu[2]));
+    assert_eq!(last.len(), gpu_result.summary.wall_particles);
+    assert_ne!(first, last, "the GPU's wall densities at the end are those of the start");
+    let worst = last.iter().zip(&cpu_last).map(|(g, c)| (g - c).abs()).fold(0.0f32, f32::max);
+    assert!(worst <= 1e-5 * REST_DENSITY, "GPU and CPU wall densities differ by up to {worst} kg/m^2");
 }
 
 #[test]
@@ -319,6 +384,12 @@ fn bad_input_is_an_error_not_a_panic() {
     assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput);
     assert!(err.to_string().contains("fluid_pressure"), "{err}");
 
+    // Wall densities neither empty nor one per wall particle.
+    let data = SnapshotData { wall_rho: &[1000.0], ..frame.data() };
+    let err = series.write(0.0, &data).unwrap_err();
+    assert_eq!(err.kind(), std::io::ErrorKind::InvalidInput);
+    assert!(err.to_string().contains("wall_rho has 1 entries but wall_pos has 2"), "{err}");
+
     // Nothing was added, and the index is still a valid, empty collection.
     assert_eq!(series.len(), 0);
     assert!(read_pvd(&series.index_path()).is_empty());
@@ -329,8 +400,16 @@ fn bad_input_is_an_error_not_a_panic() {
 fn no_particles_still_writes_a_valid_file() {
     let dir = tempfile::tempdir().expect("tempdir");
     let mut series = SnapshotSeries::new(dir.path()).expect("new series");
-    let data =
-        SnapshotData { fluid_pos: &[], fluid_vel: &[], fluid_rho: &[], fluid_pressure: &[], wall_pos: &[], rest_density: REST_DENSITY };
+    let data = SnapshotData {
+        fluid_pos: &[],
+        fluid_vel: &[],
+        fluid_rho: &[],
+        fluid_pressure: &[],
+        wall_pos: &[],
+        wall_rho: &[],
+        wall_pressure: &[],
+        rest_density: REST_DENSITY,
+    };
     series.write(0.5, &data).expect("write empty snapshot");
     // VTK's reader refuses a piece without NumberOfCells, even an empty one: read_vtu
     // requires both counts.
