@@ -10,7 +10,37 @@
 
 use sphlab::run::{run, Backend, RunOptions, RunResult};
 use sphlab::scene::{self, Scene};
-use sphlab::sim::{SimError, Solver};
+use sphlab::sim::{Fluid, SimError, Solver};
+
+/// Each particle's mass, found by id, is the one it started with (`mass0`, indexed by
+/// id). The solver only ever permutes the per-particle arrays, so a sum over the mass
+/// array cannot change; this sees a mass that moved to another particle in a re-sort,
+/// and an id lost or doubled.
+fn mass_kept_by_id(f: &Fluid, mass0: &[f32]) -> Result<(), String> {
+    if f.id.len() != mass0.len() || f.mass.len() != mass0.len() {
+        return Err(format!("{} ids and {} masses for {} particles", f.id.len(), f.mass.len(), mass0.len()));
+    }
+    let mut seen = vec![false; mass0.len()];
+    for (&id, &m) in f.id.iter().zip(&f.mass) {
+        let i = id as usize;
+        if i >= mass0.len() || std::mem::replace(&mut seen[i], true) {
+            return Err(format!("id {id} is out of range or held by two particles"));
+        }
+        if m.to_bits() != mass0[i].to_bits() {
+            return Err(format!("particle {id} has mass {m}, it started with {}", mass0[i]));
+        }
+    }
+    Ok(())
+}
+
+/// The masses indexed by id.
+fn masses_by_id(f: &Fluid) -> Vec<f32> {
+    let mut by_id = vec![f32::NAN; f.len()];
+    for (&id, &m) in f.id.iter().zip(&f.mass) {
+        by_id[id as usize] = m;
+    }
+    by_id
+}
 
 struct Case {
     scene: &'static str,
@@ -202,27 +232,30 @@ fn adaptive_dt_is_stable_wherever_fixed_dt_at_the_cfl_limit_is() {
     }
 }
 
+/// README: "two particles at one position stay finite (eta^2 = 0.01 h^2 regularises the
+/// pair)". Particle 1 of the drop is put on particle 0; after 200 steps (and as many
+/// re-sorts) every value is finite and the pair, found by id, has been pushed apart.
 #[test]
-fn two_particles_at_one_position_stay_finite_or_stop_typed() {
+fn two_particles_at_one_position_stay_finite() {
     let scene = load("drop", &["dx=0.1".to_string()]).unwrap();
     let s = Solver::new(&scene).unwrap();
     let f = &s.fluid;
     let mut pos = f.pos.clone();
     pos[1] = pos[0];
     let mut solver = Solver::from_parts(s.params.clone(), pos, f.vel.clone(), f.rho.clone(), f.mass.clone(), vec![]);
-    for _ in 0..200 {
-        match solver.step(None) {
-            Ok(_) => {}
-            Err(e) => {
-                let msg = e.to_string();
-                assert!(msg.contains("step"), "{msg}");
-                return;
-            }
-        }
+    let mut apart = Vec::new();
+    for step in 0..200 {
+        solver.step(None).unwrap_or_else(|e| panic!("step {step}: {e}"));
+        let f = &solver.fluid;
+        let at = |id: u32| f.id.iter().position(|&i| i == id).expect("every id is kept");
+        apart.push(f.pos[at(0)].distance(f.pos[at(1)]) / solver.params.dx);
     }
-    assert!(solver.fluid.pos.iter().chain(&solver.fluid.vel).all(|v| v.is_finite()));
-    // eta^2 = 0.01 h^2 keeps the pair's viscous term finite; the pressure pushes them apart.
-    assert!(solver.fluid.pos[0].distance(solver.fluid.pos[1]) > 0.0 || solver.fluid.id[0] != 0);
+    let f = &solver.fluid;
+    assert!(f.pos.iter().chain(&f.vel).all(|v| v.is_finite()) && f.rho.iter().all(|r| r.is_finite()), "non-finite after 200 steps");
+    println!("coincident pair: {:.4} dx apart after 1 step, {:.4} after 10, {:.4} after 200", apart[0], apart[9], apart[199]);
+    // Measured 0.0031, 0.028 and 0.118 dx: the pair separates and keeps separating.
+    assert!(apart[0] > 0.0 && apart[9] > apart[0] && apart[199] > apart[9], "{apart:?}");
+    assert!(apart[199] > 0.05, "only {} dx apart after 200 steps", apart[199]);
 }
 
 #[test]
@@ -267,7 +300,7 @@ fn the_largest_dam_break_that_fits_a_minute_stays_bounded() {
     let dx = 0.2828 * (probe.num_fluid() as f64 / target).sqrt();
     let scene = load("dam-break", &[format!("dx={dx}")]).unwrap();
     let mut solver = Solver::new(&scene).unwrap();
-    let mass0 = solver.fluid.total_mass();
+    let mass0 = masses_by_id(&solver.fluid);
     let started = std::time::Instant::now();
     for step in 0..STEPS {
         if let Err(e) = solver.step(None) {
@@ -278,7 +311,7 @@ fn the_largest_dam_break_that_fits_a_minute_stays_bounded() {
     assert!(f.pos.iter().chain(&f.vel).all(|v| v.is_finite()));
     let (lo, hi) = (solver.params.region_min, solver.params.region_max);
     assert!(f.pos.iter().all(|p| p.x >= lo.x && p.y >= lo.y && p.x <= hi.x && p.y <= hi.y));
-    assert!((f.total_mass() - mass0).abs() <= 1e-9 * mass0);
+    mass_kept_by_id(f, &mass0).unwrap();
     println!(
         "largest in a minute: {} particles (at {:.2} M particle-steps/s measured), {STEPS} steps in {:.1} s, bounded",
         solver.num_fluid(),
