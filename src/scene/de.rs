@@ -10,6 +10,7 @@
 //! [`pair`] and [`table`] close the first two; [`FluidBlock`] and [`Initial`] deserialise
 //! through flat structs that refuse unknown and foreign keys by name.
 
+use super::obstacle::{Motion, Obstacle};
 use super::{FluidBlock, Initial};
 use serde::de::{self, DeserializeOwned, Deserializer, IgnoredAny, MapAccess, SeqAccess, Visitor};
 use serde::Deserialize;
@@ -111,6 +112,72 @@ impl<'de> Deserialize<'de> for FluidBlock {
                 match (raw.centre, raw.radius) {
                     (Some(centre), Some(radius)) => Ok(FluidBlock::Circle { centre, radius, initial: raw.initial }),
                     _ => Err(de::Error::custom("shape = \"circle\" needs `centre` = [x, y] and `radius` (m)")),
+                }
+            }
+        }
+    }
+}
+
+#[derive(Deserialize, Clone, Copy, PartialEq)]
+#[serde(rename_all = "kebab-case")]
+enum ObstacleShape {
+    Box,
+    Circle,
+    Polygon,
+}
+
+/// An `[[obstacle]]` as written: every key of every shape, checked after.
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawObstacle {
+    shape: ObstacleShape,
+    #[serde(default, deserialize_with = "opt_pair")]
+    min: Option<[f32; 2]>,
+    #[serde(default, deserialize_with = "opt_pair")]
+    max: Option<[f32; 2]>,
+    #[serde(default, deserialize_with = "opt_pair")]
+    centre: Option<[f32; 2]>,
+    #[serde(default)]
+    radius: Option<f32>,
+    #[serde(default)]
+    points: Option<Vec<[f32; 2]>>,
+    #[serde(default, deserialize_with = "table")]
+    motion: Motion,
+}
+
+impl<'de> Deserialize<'de> for Obstacle {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let raw: RawObstacle = table(d)?;
+        let foreign = |keys: &str, shape: &str| {
+            de::Error::custom(format!("{keys} belong to another shape than \"{shape}\"; remove them or change `shape`"))
+        };
+        let motion = raw.motion;
+        match raw.shape {
+            ObstacleShape::Box => {
+                if raw.centre.is_some() || raw.radius.is_some() || raw.points.is_some() {
+                    return Err(foreign("`centre`, `radius` and `points`", "box"));
+                }
+                match (raw.min, raw.max) {
+                    (Some(min), Some(max)) => Ok(Obstacle::Box { min, max, motion }),
+                    _ => Err(de::Error::custom("shape = \"box\" needs `min` = [x, y] and `max` = [x, y] (m), its corners")),
+                }
+            }
+            ObstacleShape::Circle => {
+                if raw.min.is_some() || raw.max.is_some() || raw.points.is_some() {
+                    return Err(foreign("`min`, `max` and `points`", "circle"));
+                }
+                match (raw.centre, raw.radius) {
+                    (Some(centre), Some(radius)) => Ok(Obstacle::Circle { centre, radius, motion }),
+                    _ => Err(de::Error::custom("shape = \"circle\" needs `centre` = [x, y] and `radius` (m)")),
+                }
+            }
+            ObstacleShape::Polygon => {
+                if raw.min.is_some() || raw.max.is_some() || raw.centre.is_some() || raw.radius.is_some() {
+                    return Err(foreign("`min`, `max`, `centre` and `radius`", "polygon"));
+                }
+                match raw.points {
+                    Some(points) => Ok(Obstacle::Polygon { points, motion }),
+                    None => Err(de::Error::custom("shape = \"polygon\" needs `points` = [[x, y], ...] (m), counter-clockwise")),
                 }
             }
         }

@@ -3,6 +3,7 @@
 
 mod de;
 mod locate;
+pub mod obstacle;
 pub mod presets;
 pub mod reference;
 pub mod validate;
@@ -18,11 +19,12 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Built-in scenes, embedded so the binary works from any directory.
-pub const BUILTIN_SCENES: [(&str, &str); 4] = [
+pub const BUILTIN_SCENES: [(&str, &str); 5] = [
     ("drop", include_str!("../../assets/scenes/drop.toml")),
     ("hydrostatic", include_str!("../../assets/scenes/hydrostatic.toml")),
     ("dam-break", include_str!("../../assets/scenes/dam-break.toml")),
     ("dam-break-lobovsky", include_str!("../../assets/scenes/dam-break-lobovsky.toml")),
+    ("dam-break-obstacle", include_str!("../../assets/scenes/dam-break-obstacle.toml")),
 ];
 
 /// The most particles a scene may ask for on the CPU (fluid + boundary). Each
@@ -33,7 +35,7 @@ pub const MAX_GRID_CELLS: usize = 64_000_000;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("unknown scene `{0}`: give a built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky) or a path to a .toml file")]
+    #[error("unknown scene `{0}`: give a built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky, dam-break-obstacle) or a path to a .toml file")]
     UnknownScene(String),
     #[error("cannot read scene file {path}: {source}")]
     Io { path: String, source: std::io::Error },
@@ -518,6 +520,9 @@ pub struct Scene {
     #[serde(default, deserialize_with = "de::table")]
     pub probes: ProbeSection,
     pub fluid: Vec<FluidBlock>,
+    /// Solid obstacles inside the tank, walls of the scene's boundary model.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub obstacle: Vec<obstacle::Obstacle>,
 }
 
 fn default_h_over_dx() -> f32 {

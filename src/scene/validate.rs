@@ -204,7 +204,7 @@ impl Scene {
     /// fields passed their range checks; `validate` compares it with the limits.
     pub fn sizes(&self) -> SceneSizes {
         let dx = self.dx;
-        let fluid_particles = self.fluid.iter().map(|b| block_particles(b, dx)).sum();
+        let fluid_particles: f64 = self.fluid.iter().map(|b| block_particles(b, dx)).sum();
         let support = self.support_over_dx() * dx;
         let dynamic = self.boundary.model.is_dynamic();
         let (mut lo, mut hi) = self.region().unwrap_or(([0.0; 2], [0.0; 2]));
@@ -235,12 +235,54 @@ impl Scene {
                 wall_particles = bt * w + lr * (h - bt);
             }
         }
+        // Obstacles (dynamic walls only): counted as sim::setup places them, unless
+        // their bounding boxes alone pass the particle limit.
+        let (wall_particles, fluid_particles) = match (&self.tank, dynamic && !self.obstacle.is_empty()) {
+            (Some(t), true) => self.obstacle_counts(t, support, wall_particles, fluid_particles),
+            _ => (wall_particles, fluid_particles),
+        };
         // sim::bin::CellGrid::with_reach(region, support, 2): cells of support / 2 over
         // the region and a margin of one support on each side.
         let cell = support / 2.0;
         let nx = (((hi[0] - lo[0] + 2.0 * support) / cell).ceil() as f64).max(1.0);
         let ny = (((hi[1] - lo[1] + 2.0 * support) / cell).ceil() as f64).max(1.0);
         SceneSizes { fluid_particles, wall_particles, grid_cells: nx * ny }
+    }
+
+    /// (wall, fluid) particles with the obstacles' walls added and the fluid they
+    /// displace taken off, as `sim::setup` makes them.
+    fn obstacle_counts(&self, t: &super::Tank, support: f32, walls: f64, fluid: f64) -> (f64, f64) {
+        use super::obstacle::lattice_inside;
+        use glam::Vec2;
+        let dx = self.dx;
+        let boxes: f64 = self
+            .obstacle
+            .iter()
+            .map(|o| {
+                let (lo, hi) = o.bounds();
+                ((hi.x - lo.x) as f64 / dx as f64 + 2.0) * ((hi.y - lo.y) as f64 / dx as f64 + 2.0)
+            })
+            .sum();
+        if !(boxes <= MAX_PARTICLES as f64) {
+            return (walls + boxes, fluid);
+        }
+        let (lo, hi) = (Vec2::from(t.min), Vec2::from(t.max));
+        let nx = ((hi.x - lo.x) / dx).round() as i64;
+        let ny = ((hi.y - lo.y) / dx).round() as i64;
+        let step = Vec2::new((hi.x - lo.x) / nx.max(1) as f32, (hi.y - lo.y) / ny.max(1) as f32);
+        let layers = (support / dx).ceil();
+        let walls = walls + lattice_inside(&self.obstacle, lo, step, (nx, ny), layers * dx).len() as f64;
+        // The fluid lattice of each box block, less its points inside an obstacle.
+        let mut displaced = 0.0;
+        for block in &self.fluid {
+            if let FluidBlock::Box { min, max, .. } = block {
+                let (w, h) = (max[0] - min[0], max[1] - min[1]);
+                let bn = (((w / dx).round() as i64).max(1), ((h / dx).round() as i64).max(1));
+                let bstep = Vec2::new(w / bn.0 as f32, h / bn.1 as f32);
+                displaced += lattice_inside(&self.obstacle, Vec2::from(*min), bstep, bn, f32::INFINITY).len() as f64;
+            }
+        }
+        (walls, fluid - displaced)
     }
 
     /// Checks every field against its allowed range; the error names the first bad field.
@@ -404,6 +446,7 @@ impl Scene {
             ));
         }
         self.check_sound_speed()?;
+        self.check_obstacles()?;
 
         let sizes = self.sizes();
         if sizes.particles().is_nan() || sizes.particles() > MAX_PARTICLES as f64 {
@@ -453,6 +496,78 @@ impl Scene {
                 }
             }
             Case::Custom => {}
+        }
+        Ok(())
+    }
+
+    /// `[[obstacle]]`: a shape that makes walls (finite, of positive size, at least dx
+    /// across, a polygon simple and counter-clockwise), inside the tank, of a particle
+    /// wall model.
+    fn check_obstacles(&self) -> Result<(), SceneError> {
+        use super::obstacle::Obstacle;
+        use glam::Vec2;
+        for (i, o) in self.obstacle.iter().enumerate() {
+            let field = format!("obstacle.{i}");
+            let Some(tank) = &self.tank else {
+                return Err(invalid(field, o.shape_name(), "needs a [tank]: obstacles are walls inside one"));
+            };
+            if self.boundary.model == super::BoundaryModel::LennardJones {
+                return Err(invalid(
+                    "boundary.model",
+                    "\"lennard-jones\"",
+                    format!(
+                        "cannot make {field}: Lennard-Jones walls line the tank's edges only; use \"dynamic\" or \"mdbc\" with obstacles"
+                    ),
+                ));
+            }
+            match o {
+                Obstacle::Box { min, max, .. } => check_rect(&field, *min, *max)?,
+                Obstacle::Circle { centre, radius, .. } => {
+                    check_pair(&format!("{field}.centre"), *centre, MAX_COORD, "[x, y] in m")?;
+                    check_positive(&format!("{field}.radius"), *radius)?;
+                }
+                Obstacle::Polygon { points, .. } => {
+                    if points.len() < 3 {
+                        return Err(invalid(format!("{field}.points"), format!("{} points", points.len()), "needs at least 3 corners"));
+                    }
+                    for (k, p) in points.iter().enumerate() {
+                        check_pair(&format!("{field}.points.{k}"), *p, MAX_COORD, "[x, y] in m")?;
+                    }
+                    let corners: Vec<Vec2> = points.iter().map(|p| Vec2::from(*p)).collect();
+                    if Obstacle::self_intersects(&corners) {
+                        return Err(invalid(
+                            format!("{field}.points"),
+                            format!("{points:?}"),
+                            "make a polygon whose edges cross: give a simple polygon",
+                        ));
+                    }
+                    let area2 = Obstacle::signed_area2(&corners);
+                    if !(area2 > 0.0) {
+                        return Err(invalid(
+                            format!("{field}.points"),
+                            format!("{points:?}"),
+                            if area2 < 0.0 { "are clockwise: give the corners counter-clockwise" } else { "enclose no area" },
+                        ));
+                    }
+                }
+            }
+            let (lo, hi) = o.bounds();
+            if (hi - lo).min_element() < self.dx {
+                return Err(invalid(
+                    field,
+                    format!("{} spanning {:?}..{:?}", o.shape_name(), lo.to_array(), hi.to_array()),
+                    format!("must be at least dx = {} m across to hold wall particles", fmt_num(self.dx as f64)),
+                ));
+            }
+            let eps = 1e-4 * self.dx;
+            let (tlo, thi) = (Vec2::from(tank.min), Vec2::from(tank.max));
+            if lo.x < tlo.x - eps || lo.y < tlo.y - eps || hi.x > thi.x + eps || hi.y > thi.y + eps {
+                return Err(invalid(
+                    field,
+                    format!("spanning {:?}..{:?}", lo.to_array(), hi.to_array()),
+                    format!("must lie inside the tank {:?}..{:?}", tank.min, tank.max),
+                ));
+            }
         }
         Ok(())
     }

@@ -46,12 +46,13 @@ impl DynamicWalls {
         Self { pos, mass, rho, drho: vec![0.0; n], grid, pack: Vec::new(), ghost: Vec::new() }
     }
 
-    /// Switches the walls to mDBC with the tank's inner faces [min, max] (m): the ghost
-    /// node of a wall particle at r_w is 2 clamp(r_w, min, max) - r_w, its mirror across
-    /// the nearest face, or through the corner behind a corner (English et al. 2022,
+    /// Switches the walls to mDBC with each wall particle's ghost node `ghost_of(r_w)`:
+    /// its mirror across the nearest boundary (`setup::mdbc_ghost`: for a tank wall
+    /// 2 clamp(r_w, min, max) - r_w, across the nearest face or through the corner
+    /// behind a corner; for an obstacle's, across its surface; English et al. 2022,
     /// section 2.3).
-    pub fn use_mdbc(&mut self, tank_min: Vec2, tank_max: Vec2) {
-        self.ghost = self.pos.iter().map(|&p| 2.0 * p.clamp(tank_min, tank_max) - p).collect();
+    pub fn use_mdbc(&mut self, ghost_of: impl Fn(Vec2) -> Vec2) {
+        self.ghost = self.pos.iter().map(|&p| ghost_of(p)).collect();
     }
 
     pub fn is_mdbc(&self) -> bool {

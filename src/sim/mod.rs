@@ -197,7 +197,7 @@ impl Solver {
             // The layers reach at most the support past the region: inside the grid's margin.
             let mut walls = dynamic_boundary::DynamicWalls::new(pos, mass, rho, &solver.grid);
             if let Some((lo, hi)) = solver.params.mdbc {
-                walls.use_mdbc(lo, hi);
+                walls.use_mdbc(|p| setup::mdbc_ghost(p, lo, hi, &scene.obstacle));
             }
             solver.dynamic_walls = Some(walls);
         }

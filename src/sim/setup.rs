@@ -78,6 +78,20 @@ pub fn fluid_particles(scene: &Scene, params: &SimParams) -> FluidInit {
             out.rho.push(params.eos.density_for_pressure(pressure));
         }
     }
+    // No fluid inside an obstacle: its walls take that space.
+    if !scene.obstacle.is_empty() {
+        let keep: Vec<bool> = out.pos.iter().map(|p| !scene.obstacle.iter().any(|o| o.contains(*p))).collect();
+        let filter = |v: &mut Vec<_>| {
+            let mut k = keep.iter();
+            v.retain(|_| *k.next().expect("one flag per particle"));
+        };
+        filter(&mut out.pos);
+        filter(&mut out.vel);
+        let mut k = keep.iter();
+        out.rho.retain(|_| *k.next().expect("one flag per particle"));
+        let mut k = keep.iter();
+        out.mass.retain(|_| *k.next().expect("one flag per particle"));
+    }
     out
 }
 
@@ -164,7 +178,35 @@ pub fn dynamic_wall_particles(scene: &Scene, params: &SimParams) -> (Vec<Vec2>, 
             rho.push(params.eos.density_for_pressure(pressure));
         }
     }
+    // Obstacles: the same lattice inside each, to the support's depth below its
+    // surface (deeper particles have no fluid within reach); a lattice point inside
+    // two overlapping obstacles is one particle.
+    let depth = layers as f32 * dx;
+    for p in crate::scene::obstacle::lattice_inside(&scene.obstacle, lo, Vec2::new(sx, sy), (nx, ny), depth) {
+        let pressure = if surface.is_finite() { scene.rest_density * g * (surface - p.y).max(0.0) } else { 0.0 };
+        pos.push(p);
+        mass.push(scene.rest_density * sx * sy);
+        rho.push(params.eos.density_for_pressure(pressure));
+    }
     (pos, mass, rho)
+}
+
+/// The mDBC ghost node of the wall particle at `p` (English et al. 2022): its mirror
+/// image across the nearest boundary, 2 q - p with q the boundary's nearest point. For
+/// a tank wall particle (outside [lo, hi]) q is `p` clamped to the tank; for an
+/// obstacle's, the nearest point of that obstacle's surface.
+pub fn mdbc_ghost(p: Vec2, lo: Vec2, hi: Vec2, obstacles: &[crate::scene::obstacle::Obstacle]) -> Vec2 {
+    let inside_tank = p.x > lo.x && p.y > lo.y && p.x < hi.x && p.y < hi.y;
+    let q = match obstacles
+        .iter()
+        .filter(|o| inside_tank && o.contains(p))
+        .map(|o| o.nearest_surface(p))
+        .min_by(|a, b| a.distance_squared(p).total_cmp(&b.distance_squared(p)))
+    {
+        Some(q) => q,
+        None => p.clamp(lo, hi),
+    };
+    2.0 * q - p
 }
 
 #[cfg(test)]
