@@ -9,7 +9,15 @@
 //! compared particle by particle: each GPU particle with the CPU particle nearest to it
 //! (the two are sorted by cell of slightly different positions, so their orders may
 //! differ), and the dynamic walls' densities wall by wall (walls never reorder).
-//! Tolerances are a few times the differences measured on lavapipe (printed).
+//!
+//! Bounds (issue 11 item 7): about 10x the difference observed (printed), measured on
+//! lavapipe at main 51637c2 (2026-12-15), where every run gives the same differences
+//! to the bit; 10x the observed value rounded up to one significant figure, or the
+//! bound before where that was already 5x-20x the observed. Never below one f32
+//! rounding of the value compared ([`ONE_ROUNDING`]); where the observed difference
+//! is 0 (the same particle at the maximum on both), one f32 rounding per step
+//! ([`rounding_per_step`]). A real GPU's `exp`, `pow` and fused multiply-adds round
+//! differently from lavapipe's: these bounds are lavapipe's until one is measured.
 
 #![cfg(feature = "gpu")]
 
@@ -97,6 +105,26 @@ fn run_both(scene: &Scene, steps: u32, per_submit: u32) -> Option<Rows> {
     Some(Rows { names: probes.names(), cpu: cpu_row, gpu: gpu_row, t_cpu: cpu.time_secs(), t_gpu: gpu.time_secs(), state, walls })
 }
 
+/// One f32 rounding, relative (f32::EPSILON, 1.2e-7): no bound on a value computed
+/// from the f32 state is set below it, whatever was observed.
+const ONE_ROUNDING: f64 = f32::EPSILON as f64;
+
+/// The bound, relative, on a value observed equal on both (a maximum taken at the same
+/// particle): one f32 rounding per step, the most a step's rounding can move it
+/// without the run amplifying it.
+fn rounding_per_step(steps: u32) -> f64 {
+    f32::EPSILON as f64 * steps as f64
+}
+
+/// With a fixed dt, the GPU's clock adds `steps x dt` per submission and the CPU's
+/// adds dt per step, both in f64: they may differ by one f64 rounding a step, no more
+/// (observed 1.7e-18 to 1.4e-16 s on lavapipe, main 51637c2: a rounding or two).
+fn check_fixed_time(what: &str, r: &Rows, steps: u32) {
+    let (d, bound) = ((r.t_gpu - r.t_cpu).abs(), steps as f64 * f64::EPSILON * r.t_cpu);
+    println!("{what}: time CPU {:.17e} s, GPU {:.17e} s, |diff| {d:.2e} (bound {bound:.2e})", r.t_cpu, r.t_gpu);
+    assert!(d <= bound, "{what}: GPU time {}, CPU {} (|diff| {d:e} > {bound:e})", r.t_gpu, r.t_cpu);
+}
+
 fn check(what: &str, r: &Rows, name: &str, tol: f64) {
     let i = r.names.iter().position(|n| *n == name).unwrap_or_else(|| panic!("no probe `{name}` in {:?}", r.names));
     let (c, g) = (r.cpu[i], r.gpu[i]);
@@ -128,9 +156,10 @@ fn drop_matches_the_cpu_at_0_8_ms() {
     let scene = load("drop", &["dx=0.05", "time.mode=fixed", "time.dt=5e-6"]);
     let Some(r) = run_both(&scene, 160, 50) else { return };
     assert!((r.t_cpu - 8e-4).abs() < 1e-9, "CPU time {}", r.t_cpu);
-    assert!((r.t_gpu - r.t_cpu).abs() < 1e-9, "GPU time {}, CPU {}", r.t_gpu, r.t_cpu);
-    check("drop", &r, "semi_major", 5e-3);
-    check("drop", &r, "kinetic_energy", 1e-2);
+    check_fixed_time("drop", &r, 160);
+    // Observed (lavapipe, main 51637c2): 1.6e-9 (10x is under one f32 rounding), 1.3e-8.
+    check("drop", &r, "semi_major", ONE_ROUNDING);
+    check("drop", &r, "kinetic_energy", 2e-7);
     // The drop moved: not a trivial comparison.
     assert!(probe(&r, "kinetic_energy") > 0.0);
 }
@@ -139,9 +168,11 @@ fn drop_matches_the_cpu_at_0_8_ms() {
 fn dam_break_matches_the_cpu_after_200_steps() {
     let scene = load("dam-break", &["dx=1.0", "time.mode=fixed", "time.dt=1e-3"]);
     let Some(r) = run_both(&scene, 200, 64) else { return };
-    assert!((r.t_gpu - r.t_cpu).abs() < 1e-7, "GPU time {}, CPU {}", r.t_gpu, r.t_cpu);
-    check("dam-break", &r, "front", 2e-2);
-    check("dam-break", &r, "kinetic_energy", 5e-2);
+    check_fixed_time("dam-break", &r, 200);
+    // Observed (lavapipe, main 51637c2): front 0 (the same leading particle, to the
+    // bit), kinetic energy 3.6e-7.
+    check("dam-break", &r, "front", rounding_per_step(200));
+    check("dam-break", &r, "kinetic_energy", 4e-6);
 }
 
 #[test]
@@ -151,8 +182,10 @@ fn dam_break_adaptive_time_matches_the_cpu() {
     let Some(r) = run_both(&scene, 100, 100) else { return };
     let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
     println!("dam-break adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
-    assert!(rel < 1e-3, "time after 100 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
-    check("dam-break adaptive", &r, "front", 2e-2);
+    // Observed (lavapipe, main 51637c2): time 8.2e-9 (10x is under one f32 rounding of
+    // the dt), front 0 (the same leading particle, to the bit).
+    assert!(rel <= ONE_ROUNDING, "time after 100 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+    check("dam-break adaptive", &r, "front", rounding_per_step(100));
 }
 
 // Dynamic boundary particles (the hydrostatic scene's default), symplectic Euler.
@@ -163,11 +196,14 @@ fn dam_break_adaptive_time_matches_the_cpu() {
 fn hydrostatic_dynamic_walls_matches_the_cpu() {
     let scene = load("hydrostatic", &["dx=0.1", "time.mode=fixed", "time.dt=2e-4"]);
     let Some(r) = run_both(&scene, 150, 50) else { return };
-    assert!((r.t_gpu - r.t_cpu).abs() < 1e-9, "GPU time {}, CPU {}", r.t_gpu, r.t_cpu);
-    check("hydrostatic dynamic", &r, "band_pressure", 1e-4);
-    check("hydrostatic dynamic", &r, "kinetic_energy", 1e-4);
-    check("hydrostatic dynamic", &r, "max_density_error", 1e-3);
-    check_state("hydrostatic dynamic", &r, (1e-6, 1e-4, 1e-5), 1e-5);
+    check_fixed_time("hydrostatic dynamic", &r, 150);
+    // Observed (lavapipe, main 51637c2): band pressure 7.3e-7, kinetic energy 4.3e-8,
+    // max density error 0 (the same particle, to the bit); state 6.1e-8 m, 1.2e-5,
+    // 6.1e-8 (one rounding of rho), walls 6.1e-8. dx and dv keep their bounds (16x, 9x).
+    check("hydrostatic dynamic", &r, "band_pressure", 8e-6);
+    check("hydrostatic dynamic", &r, "kinetic_energy", 5e-7);
+    check("hydrostatic dynamic", &r, "max_density_error", rounding_per_step(150));
+    check_state("hydrostatic dynamic", &r, (1e-6, 1e-4, 7e-7), 7e-7);
     assert!(probe(&r, "kinetic_energy") > 0.0);
 }
 
@@ -178,9 +214,13 @@ fn hydrostatic_dynamic_walls_summation_matches_the_cpu() {
         &["dx=0.1", "time.mode=fixed", "time.dt=2e-4", "density.mode=summation", "viscosity.alpha=0.1", "density.diffusion=0"],
     );
     let Some(r) = run_both(&scene, 150, 50) else { return };
+    check_fixed_time("hydrostatic dynamic summation", &r, 150);
+    // Observed (lavapipe, main 51637c2): band pressure 7.1e-6 (bound kept, 14x),
+    // kinetic energy 2.3e-6; state 1.9e-6 m (kept, 5x), 3.8e-5, 2.4e-6; walls 9.8e-7
+    // (kept, 10x).
     check("hydrostatic dynamic summation", &r, "band_pressure", 1e-4);
-    check("hydrostatic dynamic summation", &r, "kinetic_energy", 1e-4);
-    check_state("hydrostatic dynamic summation", &r, (1e-5, 1e-4, 1e-5), 1e-5);
+    check("hydrostatic dynamic summation", &r, "kinetic_energy", 3e-5);
+    check_state("hydrostatic dynamic summation", &r, (1e-5, 4e-4, 3e-5), 1e-5);
 }
 
 #[test]
@@ -193,11 +233,13 @@ fn hydrostatic_dynamic_walls_adaptive_matches_the_cpu() {
     let Some(r) = run_both(&scene, 150, 150) else { return };
     let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
     println!("hydrostatic dynamic adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
-    assert!(rel < 1e-5, "time after 150 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
-    check("hydrostatic dynamic adaptive", &r, "band_pressure", 1e-4);
+    // Observed (lavapipe, main 51637c2): time 1.4e-6 (bound kept, 7x), band pressure
+    // 4.3e-6; state 1.7e-6 m (kept, 6x), 7.6e-3, 1.8e-7; walls 1.0e-6 (kept, 10x).
+    assert!(rel <= 1e-5, "time after 150 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+    check("hydrostatic dynamic adaptive", &r, "band_pressure", 5e-5);
     // Near rest (max |v| a few cm/s), the velocities are the pressure waves' noise:
     // their differences are larger relative to max |v| than in a flow.
-    check_state("hydrostatic dynamic adaptive", &r, (1e-5, 2e-2, 1e-5), 1e-5);
+    check_state("hydrostatic dynamic adaptive", &r, (1e-5, 8e-2, 2e-6), 1e-5);
 }
 
 // The leapfrog (kick-drift-kick).
@@ -206,11 +248,15 @@ fn hydrostatic_dynamic_walls_adaptive_matches_the_cpu() {
 fn leapfrog_drop_matches_the_cpu() {
     let scene = load("drop", &["dx=0.05", "time.mode=fixed", "time.dt=5e-6", "time.integrator=leapfrog"]);
     let Some(r) = run_both(&scene, 160, 50) else { return };
-    assert!((r.t_gpu - r.t_cpu).abs() < 1e-9, "GPU time {}, CPU {}", r.t_gpu, r.t_cpu);
-    check("leapfrog drop", &r, "semi_major", 1e-5);
-    check("leapfrog drop", &r, "centre_pressure", 1e-3);
-    check("leapfrog drop", &r, "kinetic_energy", 1e-4);
-    check_state("leapfrog drop", &r, (1e-5, 1e-4, 1e-5), 0.0);
+    check_fixed_time("leapfrog drop", &r, 160);
+    // Observed (lavapipe, main 51637c2): semi-major 2.6e-9 and kinetic energy 1.3e-10
+    // (10x both under one f32 rounding), centre pressure 6.7e-7; state 1.8e-7 m,
+    // 2.7e-6, 6.1e-7 (kept, 16x). No dynamic walls: their difference is 0 by
+    // construction.
+    check("leapfrog drop", &r, "semi_major", ONE_ROUNDING);
+    check("leapfrog drop", &r, "centre_pressure", 7e-6);
+    check("leapfrog drop", &r, "kinetic_energy", ONE_ROUNDING);
+    check_state("leapfrog drop", &r, (2e-6, 3e-5, 1e-5), 0.0);
 }
 
 #[test]
@@ -221,10 +267,12 @@ fn leapfrog_dam_break_matches_the_cpu() {
         &["dx=1.0", "time.mode=fixed", "time.dt=1e-3", "time.integrator=leapfrog", "boundary.model=lennard-jones", "density.diffusion=0"],
     );
     let Some(r) = run_both(&scene, 200, 64) else { return };
-    assert!((r.t_gpu - r.t_cpu).abs() < 1e-7, "GPU time {}, CPU {}", r.t_gpu, r.t_cpu);
-    check("leapfrog dam-break", &r, "front", 1e-4);
-    check("leapfrog dam-break", &r, "kinetic_energy", 1e-4);
-    check_state("leapfrog dam-break", &r, (1e-4, 1e-4, 1e-5), 0.0);
+    check_fixed_time("leapfrog dam-break", &r, 200);
+    // Observed (lavapipe, main 51637c2): front 1.9e-7, kinetic energy 7.1e-8; state
+    // 5.7e-6 m (kept, 17x), 3.6e-5, 7.3e-7 (kept, 14x). LJ walls: no wall densities.
+    check("leapfrog dam-break", &r, "front", 2e-6);
+    check("leapfrog dam-break", &r, "kinetic_energy", 8e-7);
+    check_state("leapfrog dam-break", &r, (1e-4, 4e-4, 1e-5), 0.0);
 }
 
 #[test]
@@ -235,18 +283,23 @@ fn leapfrog_dam_break_adaptive_without_xsph_matches_the_cpu() {
     let Some(r) = run_both(&scene, 150, 150) else { return };
     let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
     println!("leapfrog dam-break adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
-    assert!(rel < 1e-5, "time after 150 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
-    check("leapfrog dam-break adaptive", &r, "front", 1e-4);
-    check_state("leapfrog dam-break adaptive", &r, (1e-4, 1e-4, 1e-5), 0.0);
+    // Observed (lavapipe, main 51637c2): time 3.4e-8, front 9.4e-8; state 3.9e-6 m,
+    // 4.2e-5, 7.3e-7 (kept, 14x).
+    assert!(rel <= 4e-7, "time after 150 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+    check("leapfrog dam-break adaptive", &r, "front", 1e-6);
+    check_state("leapfrog dam-break adaptive", &r, (4e-5, 5e-4, 1e-5), 0.0);
 }
 
 #[test]
 fn leapfrog_hydrostatic_dynamic_walls_matches_the_cpu() {
     let scene = load("hydrostatic", &["dx=0.1", "time.mode=fixed", "time.dt=2e-4", "time.integrator=leapfrog"]);
     let Some(r) = run_both(&scene, 150, 50) else { return };
-    check("leapfrog hydrostatic dynamic", &r, "band_pressure", 1e-4);
-    check("leapfrog hydrostatic dynamic", &r, "kinetic_energy", 1e-4);
-    check_state("leapfrog hydrostatic dynamic", &r, (1e-6, 1e-4, 1e-5), 1e-5);
+    check_fixed_time("leapfrog hydrostatic dynamic", &r, 150);
+    // Observed (lavapipe, main 51637c2): band pressure 1.3e-6, kinetic energy 1.3e-7;
+    // state 1.2e-7 m (kept, 8x), 2.5e-5, 1.2e-7; walls 1.2e-7.
+    check("leapfrog hydrostatic dynamic", &r, "band_pressure", 2e-5);
+    check("leapfrog hydrostatic dynamic", &r, "kinetic_energy", 2e-6);
+    check_state("leapfrog hydrostatic dynamic", &r, (1e-6, 3e-4, 2e-6), 2e-6);
 }
 
 #[test]
@@ -255,8 +308,10 @@ fn leapfrog_hydrostatic_summation_adaptive_matches_the_cpu() {
     let Some(r) = run_both(&scene, 150, 150) else { return };
     let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
     println!("leapfrog hydrostatic summation adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
-    assert!(rel < 1e-5, "time after 150 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
-    check("leapfrog hydrostatic summation", &r, "band_pressure", 1e-4);
+    // Observed (lavapipe, main 51637c2): time 2.3e-7, band pressure 4.7e-6; state
+    // 1.2e-6 m, 5.0e-5, 1.5e-6, walls 1.0e-6 (all four bounds kept: 7x-20x).
+    assert!(rel <= 3e-6, "time after 150 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+    check("leapfrog hydrostatic summation", &r, "band_pressure", 5e-5);
     check_state("leapfrog hydrostatic summation", &r, (1e-5, 1e-3, 1e-5), 1e-5);
 }
 
