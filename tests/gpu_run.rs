@@ -4,9 +4,15 @@
 //! for the device refused before allocating. On lavapipe where present; skipped with
 //! a printed reason where no adapter exists, failing under `SPHLAB_REQUIRE_GPU=1`.
 //!
-//! Tolerances of the whole-scene comparisons are the issue's (drop 0.5 %, hydrostatic
-//! 1 %, dam break 2 %): the two backends take the same steps with f32 sums in different
-//! orders, and a run amplifies those roundings.
+//! The two backends take the same steps with f32 sums in different orders, and a run
+//! amplifies those roundings. The whole-scene comparisons' bounds (issue 11 item 7)
+//! are about 10x the differences observed (printed), measured on lavapipe at main
+//! 51637c2 (2026-12-15), where every run gives the same differences to the bit: 10x
+//! rounded up to one significant figure, never below one f32 rounding of the value
+//! compared ([`ONE_ROUNDING`]). They were the issue's physical tolerances before
+//! (drop 0.5 %, hydrostatic 1 %, dam break 2 %), 10^3x to 10^6x the differences. A real
+//! GPU's `exp`, `pow` and fused multiply-adds round differently from lavapipe's: these
+//! bounds are lavapipe's until one is measured.
 
 #![cfg(feature = "gpu")]
 
@@ -35,6 +41,10 @@ fn both(scene: &Scene, end: f64, every: f64) -> Option<(RunResult, RunResult)> {
     Some((run_on(scene, Backend::Cpu, end, every), run_on(scene, Backend::Gpu, end, every)))
 }
 
+/// One f32 rounding, relative (f32::EPSILON, 1.2e-7): no bound on a value computed
+/// from the f32 state is set below it, whatever was observed.
+const ONE_ROUNDING: f64 = f32::EPSILON as f64;
+
 fn compare_at(what: &str, cpu: &RunResult, gpu: &RunResult, column: &str, t: f64, tol: f64) {
     let c = cpu.value_at(column, t).unwrap_or_else(|| panic!("{what}: CPU has no {column} row at t = {t}"));
     let g = gpu.value_at(column, t).unwrap_or_else(|| panic!("{what}: GPU has no {column} row at t = {t}"));
@@ -54,10 +64,15 @@ fn drop_semi_major_at_3_8_ms_matches_the_cpu() {
         assert!((c - g).abs() < 1e-12, "output times: CPU {c}, GPU {g}");
     }
     assert_eq!(gpu.summary.backend, sphlab::stepper::SolverKind::Gpu);
-    let steps = (cpu.summary.steps as f64, gpu.summary.steps as f64);
-    assert!((steps.0 - steps.1).abs() <= 0.01 * steps.0 + 2.0, "steps CPU {} GPU {}", steps.0, steps.1);
-    compare_at("drop", &cpu, &gpu, "semi_major", 0.0038, 5e-3);
-    compare_at("drop", &cpu, &gpu, "semi_minor", 0.0038, 5e-3);
+    // Observed (lavapipe, main 51637c2): 209 steps on both. One step apart at most:
+    // the dt's round-off (1e-8 to 1e-6 relative over a run) tips a step only where an
+    // output interval's remaining time falls that close to a whole number of steps.
+    let steps = (cpu.summary.steps, gpu.summary.steps);
+    println!("drop: steps CPU {} GPU {}", steps.0, steps.1);
+    assert!(steps.0.abs_diff(steps.1) <= 1, "steps CPU {} GPU {}", steps.0, steps.1);
+    // Observed (lavapipe, main 51637c2): 1.7e-8 and 1.4e-9 (10x under one f32 rounding).
+    compare_at("drop", &cpu, &gpu, "semi_major", 0.0038, 2e-7);
+    compare_at("drop", &cpu, &gpu, "semi_minor", 0.0038, ONE_ROUNDING);
     let e = |r: &RunResult| r.summary.errors["semi_major_rel_err_at_3.8ms"];
     println!("drop: semi-major error vs exact at 3.8 ms: CPU {:.3e}, GPU {:.3e}", e(&cpu), e(&gpu));
     assert!(e(&gpu) < 0.01, "GPU drop semi-major error {}", e(&gpu));
@@ -69,7 +84,8 @@ fn dam_break_front_at_t_2_matches_the_cpu() {
     let scene = load("dam-break", &["dx=1.0"]);
     let t2 = 2.0 / (2.0f64 * 9.81 / 20.0).sqrt();
     let Some((cpu, gpu)) = both(&scene, t2, t2 / 4.0) else { return };
-    compare_at("dam-break", &cpu, &gpu, "front", t2, 2e-2);
+    // Observed 5.3e-7 (lavapipe, main 51637c2).
+    compare_at("dam-break", &cpu, &gpu, "front", t2, 6e-6);
     assert!(gpu.summary.final_probes["escaped"] == 0.0, "GPU: particles escaped");
 }
 
@@ -80,8 +96,10 @@ fn hydrostatic_band_pressure_matches_the_cpu() {
     let scene = load("hydrostatic", &["dx=0.1"]);
     assert!(scene.boundary.model.is_dynamic());
     let Some((cpu, gpu)) = both(&scene, 0.5, 0.1) else { return };
+    // Observed 2.0e-6, 4.3e-6, 2.7e-6, 5.5e-6, 4.5e-6 (lavapipe, main 51637c2): 10x the
+    // largest.
     for t in [0.1, 0.2, 0.3, 0.4, 0.5] {
-        compare_at("hydrostatic", &cpu, &gpu, "band_pressure", t, 1e-2);
+        compare_at("hydrostatic", &cpu, &gpu, "band_pressure", t, 6e-5);
     }
 }
 
@@ -92,14 +110,16 @@ fn leapfrog_hydrostatic_band_pressure_matches_the_cpu() {
     let scene = load("hydrostatic", &["dx=0.1", "time.integrator=leapfrog", "fluid.0.initial.kind=hydrostatic"]);
     let Some((cpu, gpu)) = both(&scene, 0.25, 0.05) else { return };
     assert_eq!(gpu.summary.steps, cpu.summary.steps, "the same adaptive steps");
-    compare_at("hydrostatic leapfrog", &cpu, &gpu, "band_pressure", 0.25, 1e-2);
+    // Observed 3.9e-6 (lavapipe, main 51637c2).
+    compare_at("hydrostatic leapfrog", &cpu, &gpu, "band_pressure", 0.25, 4e-5);
 }
 
 #[test]
 fn leapfrog_drop_semi_major_at_3_8_ms_matches_the_cpu() {
     let scene = load("drop", &["dx=0.05", "time.integrator=leapfrog"]);
     let Some((cpu, gpu)) = both(&scene, 0.0038, 0.0002) else { return };
-    compare_at("drop leapfrog", &cpu, &gpu, "semi_major", 0.0038, 5e-3);
+    // Observed 1.7e-8 (lavapipe, main 51637c2).
+    compare_at("drop leapfrog", &cpu, &gpu, "semi_major", 0.0038, 2e-7);
 }
 
 #[test]
@@ -261,7 +281,9 @@ fn fixed_dt_at_10x_the_cfl_limit_stops_at_the_cpus_step_with_the_last_good_state
         let ((cs, ck), (gs, gk)) = (stop_step(&ce), stop_step(&ge));
         println!("{name} at 10x CFL: CPU stopped at step {cs} ({ck}): {ce}\n{name} at 10x CFL: GPU stopped at step {gs} ({gk}): {ge}");
         assert!(matches!(ge, SimError::DensityOutOfBounds { .. } | SimError::Escaped { .. }), "{name}: GPU stopped by {ge}");
-        assert!(cs.abs_diff(gs) <= 2, "{name}: CPU stopped at step {cs}, GPU at step {gs}");
+        // Observed: the same step on all three (lavapipe, main 51637c2); one apart at
+        // most, where round-off tips a density past the bound a step early or late.
+        assert!(cs.abs_diff(gs) <= 1, "{name}: CPU stopped at step {cs}, GPU at step {gs}");
         if let SimError::DensityOutOfBounds { error, bound, .. } = ge {
             assert!(error > bound, "{name}: error {error} <= bound {bound}");
         }
