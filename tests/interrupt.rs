@@ -60,9 +60,11 @@ fn a_second_ctrl_c_aborts_at_once() {
     let out = dir.path().join("run");
     // A run whose pieces are long: a million particles step slowly.
     let child = spawn(&["run", "dam-break", "--set", "dx=0.05", "--end", "1000", "--out", out.to_str().unwrap()]);
-    wait_for_lines(&out.join("probes.csv"), 1);
+    // The header and the t = 0 row: the run is in its first piece (seconds long).
+    wait_for_lines(&out.join("probes.csv"), 2);
+    std::thread::sleep(Duration::from_millis(100));
     signal(&child, "INT");
-    std::thread::sleep(Duration::from_millis(200));
+    std::thread::sleep(Duration::from_millis(100));
     signal(&child, "INT");
     let (code, _, stderr) = finish(child);
     assert_eq!(code, 130, "{stderr}");

@@ -292,6 +292,7 @@ const SCHEMA_KEYS: &[&str] = &[
     "boundary",
     "probes",
     "fluid",
+    "obstacle",
     "mode",
     "diffusion",
     "kind",
@@ -534,6 +535,7 @@ const TOP_KEYS: &[&str] = &[
     "boundary",
     "probes",
     "fluid",
+    "obstacle",
 ];
 
 fn run_case(case: &Case, tally: &mut Tally, rng: &mut Rng) {
@@ -673,13 +675,40 @@ fn circle_count(radius: f32, dx: f32) -> f64 {
         .sum()
 }
 
+/// Points of a box block's lattice inside any obstacle (sim::setup removes them), by
+/// brute force over the part of the lattice under the obstacles' bounding boxes.
+fn displaced(min: [f32; 2], max: [f32; 2], dx: f32, obstacles: &[sphlab::scene::obstacle::Obstacle]) -> f64 {
+    let (w, h) = (max[0] - min[0], max[1] - min[1]);
+    let (nx, ny) = (((w / dx).round() as i64).max(1), ((h / dx).round() as i64).max(1));
+    let (sx, sy) = (w / nx as f32, h / ny as f32);
+    let mut n = 0.0;
+    for o in obstacles {
+        let (lo, hi) = o.bounds();
+        let i0 = (((lo.x - min[0]) / sx).floor() as i64 - 1).max(0);
+        let i1 = (((hi.x - min[0]) / sx).ceil() as i64 + 1).min(nx - 1);
+        let j0 = (((lo.y - min[1]) / sy).floor() as i64 - 1).max(0);
+        let j1 = (((hi.y - min[1]) / sy).ceil() as i64 + 1).min(ny - 1);
+        for j in j0..=j1 {
+            for i in i0..=i1 {
+                let p = glam::Vec2::new(min[0] + (i as f32 + 0.5) * sx, min[1] + (j as f32 + 0.5) * sy);
+                // Counted by the first obstacle that holds it.
+                let first = obstacles.iter().position(|q| q.contains(p));
+                if first.is_some_and(|k| std::ptr::eq(&obstacles[k], o)) {
+                    n += 1.0;
+                }
+            }
+        }
+    }
+    n
+}
+
 fn counts(s: &Scene) -> Counts {
     let dx = s.dx;
     let fluid = s
         .fluid
         .iter()
         .map(|b| match b {
-            FluidBlock::Box { min, max, .. } => box_count(*min, *max, dx),
+            FluidBlock::Box { min, max, .. } => box_count(*min, *max, dx) - displaced(*min, *max, dx, &s.obstacle),
             FluidBlock::Circle { radius, .. } => circle_count(*radius, dx),
         })
         .sum();
@@ -702,6 +731,11 @@ fn counts(s: &Scene) -> Counts {
             let nx = (((t.max[0] - t.min[0]) / dx).round() as f64).max(0.0);
             let ny = (((t.max[1] - t.min[1]) / dx).round() as f64).max(0.0);
             walls = (nx + 2.0 * layers) * (ny + 2.0 * layers) - nx * ny;
+            // Obstacles: at most the lattice under each one's bounding box.
+            for o in &s.obstacle {
+                let (olo, ohi) = o.bounds();
+                walls += (((ohi.x - olo.x) / dx) as f64 + 2.0) * (((ohi.y - olo.y) / dx) as f64 + 2.0);
+            }
         } else {
             let spacing = s.boundary.spacing_over_dx * dx;
             for (len, n) in [(hi[0] - lo[0], 2.0), (hi[1] - lo[1], 2.0)] {
@@ -827,6 +861,21 @@ fn check_valid(s: &Scene) -> Result<(), String> {
         let inside = (0..2).all(|k| lo[k] >= region.0[k] - eps && hi[k] <= region.1[k] + eps);
         if !inside {
             return Err(format!("fluid.{i} {lo:?}..{hi:?} is outside the region {region:?}"));
+        }
+    }
+    for (i, o) in s.obstacle.iter().enumerate() {
+        let (lo, hi) = o.bounds();
+        rect(&format!("obstacle.{i}"), lo.to_array(), hi.to_array())?;
+        if (hi - lo).min_element() < s.dx {
+            return Err(format!("obstacle.{i} {lo}..{hi} is under dx = {} across", s.dx));
+        }
+        let Some(t) = &s.tank else { return Err(format!("obstacle.{i} without a tank")) };
+        let eps = 1e-4 * s.dx;
+        if !(0..2).all(|k| lo[k] >= t.min[k] - eps && hi[k] <= t.max[k] + eps) {
+            return Err(format!("obstacle.{i} {lo}..{hi} is outside the tank"));
+        }
+        if !s.boundary.model.is_dynamic() {
+            return Err(format!("obstacle.{i} with Lennard-Jones walls"));
         }
     }
     let c = counts(s);

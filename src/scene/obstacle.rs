@@ -67,14 +67,15 @@ impl Obstacle {
 
     /// The bounding box (min, max), m.
     pub fn bounds(&self) -> (Vec2, Vec2) {
-        match (self, self.corners()) {
-            (Obstacle::Circle { centre, radius, .. }, _) => {
+        match self {
+            Obstacle::Circle { centre, radius, .. } => {
                 (Vec2::from(*centre) - Vec2::splat(*radius), Vec2::from(*centre) + Vec2::splat(*radius))
             }
-            (_, Some(c)) => {
-                c.iter().fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p)))
-            }
-            (_, None) => unreachable!("only a circle has no corners"),
+            _ => self
+                .corners()
+                .unwrap_or_default()
+                .iter()
+                .fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)), |(lo, hi), p| (lo.min(*p), hi.max(*p))),
         }
     }
 
