@@ -7,6 +7,11 @@
 //! (the column starts to fall, so the neighbour lists are those of a flow), then times
 //! whole steps; a GPU timing ends with the device idle (each batch waits). A run that
 //! reaches the scene's end time starts again from the initial state, untimed.
+//!
+//! Beside the rate, each row reports what the process cost the machine over the timed
+//! steps: user and system CPU seconds and context switches (`getrusage`), so the
+//! overhead of the thread pool (waking and sleeping workers, syscalls) shows next to
+//! the rate it costs.
 
 use crate::scene::{self, Scene};
 use crate::sim::Solver;
@@ -38,6 +43,9 @@ pub struct BenchArgs {
     /// Also write the rows as JSON to this file.
     #[arg(long, value_name = "FILE")]
     pub json: Option<std::path::PathBuf>,
+    /// Worker threads for the CPU solver (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
 }
 
 /// One measurement.
@@ -54,6 +62,74 @@ pub struct BenchRow {
     pub gpu_bytes: Option<u64>,
     /// GPU rows on a device with timestamp queries: each labelled pass's time.
     pub passes: Option<Vec<PassTime>>,
+    /// The process's user-mode CPU seconds over the timed steps, all threads
+    /// (`getrusage(RUSAGE_SELF)`; null where the platform has none).
+    pub user_secs: Option<f64>,
+    /// Its kernel-mode CPU seconds over the timed steps (null where unknown).
+    pub sys_secs: Option<f64>,
+    /// Its voluntary context switches over the timed steps: a thread gave up the CPU
+    /// to wait (a worker sleeping between parallel loops, a wait for the GPU); null
+    /// where unknown.
+    pub voluntary_context_switches: Option<u64>,
+    /// Its involuntary context switches over the timed steps (preempted: another
+    /// process wanted the core, or a spinning worker yielded it); null where unknown.
+    pub involuntary_context_switches: Option<u64>,
+}
+
+/// What the process has used so far: CPU seconds in user and kernel mode and context
+/// switches, of all its threads.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Usage {
+    user_secs: f64,
+    sys_secs: f64,
+    voluntary: u64,
+    involuntary: u64,
+}
+
+impl Usage {
+    /// The process's usage now, or None where it cannot be read. Through the libc
+    /// crate's getrusage(RUSAGE_SELF): the standard library reads no CPU times or
+    /// context switches, and libc is already in the build (wgpu, clap and others
+    /// depend on it) and in the offline crate cache.
+    #[cfg(unix)]
+    fn now() -> Option<Self> {
+        // SAFETY: rusage is plain old data (all-zero is a valid value), and getrusage
+        // only writes the struct it is given; RUSAGE_SELF is always a valid target.
+        let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+        if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut ru) } != 0 {
+            return None;
+        }
+        let secs = |t: libc::timeval| t.tv_sec as f64 + 1e-6 * t.tv_usec as f64;
+        Some(Self {
+            user_secs: secs(ru.ru_utime),
+            sys_secs: secs(ru.ru_stime),
+            voluntary: ru.ru_nvcsw.max(0) as u64,
+            involuntary: ru.ru_nivcsw.max(0) as u64,
+        })
+    }
+
+    #[cfg(not(unix))]
+    fn now() -> Option<Self> {
+        None
+    }
+
+    /// What was used from `before` to `self`, added to `total`.
+    fn add_since(total: Option<Self>, before: Option<Self>, after: Option<Self>) -> Option<Self> {
+        let (t, b, a) = (total?, before?, after?);
+        Some(Self {
+            user_secs: t.user_secs + (a.user_secs - b.user_secs),
+            sys_secs: t.sys_secs + (a.sys_secs - b.sys_secs),
+            voluntary: t.voluntary + a.voluntary.saturating_sub(b.voluntary),
+            involuntary: t.involuntary + a.involuntary.saturating_sub(b.involuntary),
+        })
+    }
+}
+
+/// What one point's timed steps took.
+struct Timed {
+    steps: u64,
+    secs: f64,
+    usage: Option<Usage>,
 }
 
 /// One labelled GPU pass's share of a step (`GpuSolver::profile`).
@@ -79,15 +155,16 @@ fn scaled(scene_name: &str, sets: &[String], target: u64) -> anyhow::Result<Scen
 /// Times whole steps of `stepper` (after 20 warm-up steps) for at least `seconds`
 /// and `min_steps`, in batches sized from one short timing so the clock is read rarely
 /// (a GPU batch ends with the device idle). Past the scene's end (a drop stretches out
-/// of its domain) it starts again from `initial`, untimed. (steps, seconds)
-fn time_steps(stepper: &mut Stepper, initial: &Solver, end: f64, seconds: f64, min_steps: u64) -> anyhow::Result<(u64, f64)> {
+/// of its domain) it starts again from `initial`, untimed. The process's usage is read
+/// around each batch, as the clock is.
+fn time_steps(stepper: &mut Stepper, initial: &Solver, end: f64, seconds: f64, min_steps: u64) -> anyhow::Result<Timed> {
     let start = SavedState::of(initial);
     stepper.advance(Some(end), 20, None).context("warm-up steps")?;
     let probe = Instant::now();
     let probe_steps = stepper.advance(Some(end), 5, None).context("timed steps")?.steps.max(1);
     let per_step = probe.elapsed().as_secs_f64() / probe_steps as f64;
     let chunk = ((0.25 * seconds / per_step.max(1e-9)) as u64).clamp(1, 10_000);
-    let (mut steps, mut secs) = (0, 0.0);
+    let (mut steps, mut secs, mut usage) = (0, 0.0, Some(Usage::default()));
     while steps < min_steps || secs < seconds {
         if crate::progress::interrupt::requested() {
             return Err(crate::progress::interrupt::Interrupted("the bench stopped at a step boundary".into()).into());
@@ -95,17 +172,29 @@ fn time_steps(stepper: &mut Stepper, initial: &Solver, end: f64, seconds: f64, m
         if stepper.time_secs() >= end {
             stepper.restore(&start)?;
         }
+        let before = Usage::now();
         let started = Instant::now();
         steps += stepper.advance(Some(end), chunk, None).context("timed steps")?.steps;
         secs += started.elapsed().as_secs_f64();
+        usage = Usage::add_since(usage, before, Usage::now());
     }
-    Ok((steps, secs))
+    Ok(Timed { steps, secs, usage })
+}
+
+/// A row's usage fields from a point's timing.
+fn usage_fields(t: &Timed) -> (Option<f64>, Option<f64>, Option<u64>, Option<u64>) {
+    match t.usage {
+        Some(u) => (Some(u.user_secs), Some(u.sys_secs), Some(u.voluntary), Some(u.involuntary)),
+        None => (None, None, None, None),
+    }
 }
 
 fn time_cpu(scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<BenchRow> {
     let initial = Solver::new(scene)?;
     let mut stepper = Stepper::cpu(initial.clone());
-    let (steps, secs) = time_steps(&mut stepper, &initial, scene.time.end, seconds, min_steps)?;
+    let timed = time_steps(&mut stepper, &initial, scene.time.end, seconds, min_steps)?;
+    let (steps, secs) = (timed.steps, timed.secs);
+    let (user_secs, sys_secs, voluntary_context_switches, involuntary_context_switches) = usage_fields(&timed);
     let n = stepper.num_fluid();
     Ok(BenchRow {
         backend: SolverKind::Cpu,
@@ -117,6 +206,10 @@ fn time_cpu(scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<Bench
         particle_steps_per_sec: n as f64 * steps as f64 / secs,
         gpu_bytes: None,
         passes: None,
+        user_secs,
+        sys_secs,
+        voluntary_context_switches,
+        involuntary_context_switches,
     })
 }
 
@@ -125,7 +218,9 @@ fn time_gpu(ctx: &crate::gpu::GpuContext, scene: &Scene, seconds: f64, min_steps
     use crate::gpu::solver::BYTES_PER_PARTICLE;
     let initial = Solver::new(scene)?;
     let mut stepper = Stepper::gpu(ctx, initial.clone())?;
-    let (steps, secs) = time_steps(&mut stepper, &initial, scene.time.end, seconds, min_steps)?;
+    let timed = time_steps(&mut stepper, &initial, scene.time.end, seconds, min_steps)?;
+    let (steps, secs) = (timed.steps, timed.secs);
+    let (user_secs, sys_secs, voluntary_context_switches, involuntary_context_switches) = usage_fields(&timed);
     let n = stepper.num_fluid();
     // Per-pass timings where the device has timestamp queries (untimed above).
     let passes = if ctx.has_timestamps() {
@@ -148,6 +243,10 @@ fn time_gpu(ctx: &crate::gpu::GpuContext, scene: &Scene, seconds: f64, min_steps
         particle_steps_per_sec: n as f64 * steps as f64 / secs,
         gpu_bytes: Some(n as u64 * BYTES_PER_PARTICLE),
         passes,
+        user_secs,
+        sys_secs,
+        voluntary_context_switches,
+        involuntary_context_switches,
     })
 }
 
@@ -175,6 +274,12 @@ pub fn command(args: BenchArgs) -> anyhow::Result<()> {
     if let Some(p) = args.particles.iter().find(|&&p| p == 0) {
         bail!("--particles {p}: each count must be at least 1");
     }
+    if let Some(n) = args.threads {
+        if n == 0 {
+            bail!("--threads 0: must be at least 1");
+        }
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("starting the thread pool")?;
+    }
     #[cfg(feature = "gpu")]
     let ctx = if args.backend.contains(&SolverKind::Gpu) {
         Some(crate::gpu::GpuContext::new(crate::gpu::AdapterPreference::HighPerformance)?)
@@ -185,8 +290,8 @@ pub fn command(args: BenchArgs) -> anyhow::Result<()> {
     let (_bars, points_bar) =
         crate::progress::count_bar(crate::progress::on_terminal(), (args.particles.len() * args.backend.len()) as u64, "points");
     println!(
-        "{:<8} {:>10} {:>9} {:>7} {:>9} {:>16} {:>13}  device",
-        "backend", "particles", "dx (m)", "steps", "seconds", "particle-steps/s", "ns/particle"
+        "{:<8} {:>10} {:>9} {:>7} {:>9} {:>16} {:>13} {:>8} {:>7} {:>9}  device",
+        "backend", "particles", "dx (m)", "steps", "seconds", "particle-steps/s", "ns/particle", "user s", "sys s", "vol. cs"
     );
     let mut rows = Vec::new();
     for &target in &args.particles {
@@ -233,8 +338,9 @@ fn write_json(path: Option<&std::path::Path>, rows: &[BenchRow]) -> anyhow::Resu
 
 /// One row of the table, and the per-pass breakdown under a GPU row.
 fn print_row(r: &BenchRow) {
+    let or_dash = |v: Option<String>| v.unwrap_or_else(|| "-".into());
     println!(
-        "{:<8} {:>10} {:>9.4} {:>7} {:>9.2} {:>16.3e} {:>13.2}  {}{}",
+        "{:<8} {:>10} {:>9.4} {:>7} {:>9.2} {:>16.3e} {:>13.2} {:>8} {:>7} {:>9}  {}{}",
         r.backend.name(),
         r.particles,
         r.dx,
@@ -242,6 +348,9 @@ fn print_row(r: &BenchRow) {
         r.seconds,
         r.particle_steps_per_sec,
         1e9 / r.particle_steps_per_sec,
+        or_dash(r.user_secs.map(|s| format!("{s:.2}"))),
+        or_dash(r.sys_secs.map(|s| format!("{s:.2}"))),
+        or_dash(r.voluntary_context_switches.map(|c| c.to_string())),
         r.device,
         r.gpu_bytes.map_or(String::new(), |b| format!(", ~{:.1} MB of buffers", b as f64 / 1e6)),
     );

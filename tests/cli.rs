@@ -119,7 +119,23 @@ fn bench_prints_a_row_per_backend_and_count() {
         let n = row["particles"].as_f64().unwrap();
         assert!((n - target).abs() < 0.1 * target, "{n} particles for a target of {target}");
         assert!(row["particle_steps_per_sec"].as_f64().unwrap() > 0.0);
+        // What the timed steps cost the process (getrusage): numbers on unix, null
+        // where the platform cannot say, never missing.
+        for key in ["user_secs", "sys_secs", "voluntary_context_switches", "involuntary_context_switches"] {
+            let v = row.get(key).unwrap_or_else(|| panic!("bench row without `{key}`: {row}"));
+            if cfg!(unix) {
+                assert!(v.as_f64().is_some_and(|x| x >= 0.0), "`{key}` = {v}");
+            } else {
+                assert!(v.is_null() || v.is_number(), "`{key}` = {v}");
+            }
+        }
+        assert!(row["user_secs"].as_f64().unwrap_or(1.0) > 0.0, "the timed steps took no user CPU time: {row}");
     }
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(stdout.lines().next().is_some_and(|h| h.contains("user s") && h.contains("sys s") && h.contains("vol. cs")), "{stdout}");
+    let one = sphlab(&["bench", "drop", "--backend", "cpu", "--particles", "300", "--seconds", "0.05", "--threads", "1"]);
+    assert!(one.status.success(), "{}", String::from_utf8_lossy(&one.stderr));
+    assert!(String::from_utf8_lossy(&one.stdout).contains("CPU, 1 threads"), "{}", String::from_utf8_lossy(&one.stdout));
     let bad = sphlab(&["bench", "drop", "--particles", "0"]);
     assert!(!bad.status.success() && String::from_utf8_lossy(&bad.stderr).contains("--particles"));
 }
