@@ -77,9 +77,12 @@ impl CellGrid {
     #[inline(always)]
     pub fn cell_coords(&self, p: Vec2) -> (u32, u32) {
         let c = (p - self.origin) * self.inv_cell;
-        // `as` saturates and maps NaN to 0, so no position can index out of range.
-        let cx = (c.x.floor() as i64).clamp(0, self.nx as i64 - 1) as u32;
-        let cy = (c.y.floor() as i64).clamp(0, self.ny as i64 - 1) as u32;
+        // `as` truncates toward zero, saturates and maps NaN to 0, so no position can
+        // index out of range. Truncation is floor wherever the clamp keeps the value
+        // (c >= 0), and both clamp to 0 below it, so this is floor(c) clamped, without
+        // the libm call `floor` costs where SSE4.1 is not assumed.
+        let cx = (c.x as i64).clamp(0, self.nx as i64 - 1) as u32;
+        let cy = (c.y as i64).clamp(0, self.ny as i64 - 1) as u32;
         (cx, cy)
     }
 
@@ -134,6 +137,22 @@ impl CellGrid {
             let row = y * self.nx;
             self.cell_start[(row + x0) as usize] as usize..self.cell_start[(row + x1 + 1) as usize] as usize
         })
+    }
+
+    /// Whether `other` has this grid's cells (origin, cell size, extent and reach):
+    /// then a cell index of one is the same cell of the other.
+    pub fn same_cells(&self, other: &CellGrid) -> bool {
+        self.origin == other.origin
+            && self.cell_size == other.cell_size
+            && self.nx == other.nx
+            && self.ny == other.ny
+            && self.reach == other.reach
+    }
+
+    /// Per cell: whether any particle sorted into this grid lies in the cells its scan
+    /// covers (most cells of a wall's grid are far from every wall particle).
+    pub fn occupied_scans(&self) -> Vec<bool> {
+        (0..self.num_cells() as u32).map(|c| self.neighbour_ranges(c).any(|r| !r.is_empty())).collect()
     }
 
     /// Neighbour ranges of an arbitrary position (used for the static wall grid).

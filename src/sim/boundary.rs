@@ -23,7 +23,7 @@ impl WallSet {
         let mut grid = grid_template.clone();
         grid.sort(&pos);
         let sorted = grid.perm.iter().map(|&o| pos[o as usize]).collect();
-        let near = (0..grid.num_cells() as u32).map(|c| grid.neighbour_ranges(c).any(|r| !r.is_empty())).collect();
+        let near = grid.occupied_scans();
         Self { pos: sorted, grid, near }
     }
 
@@ -31,7 +31,14 @@ impl WallSet {
     /// f = D ((r0/r)^p1 - (r0/r)^p2) r_vec / r^2 for r < r0.
     #[inline]
     pub fn lennard_jones(&self, p: Vec2, lj: &LennardJones) -> Vec2 {
-        let cell = self.grid.cell_index(p);
+        self.lennard_jones_in_cell(p, self.grid.cell_index(p), lj)
+    }
+
+    /// [`WallSet::lennard_jones`] for a position whose cell of `self.grid` is known
+    /// (the fluid's own cell, where the fluid's grid has the same cells).
+    #[inline]
+    pub fn lennard_jones_in_cell(&self, p: Vec2, cell: u32, lj: &LennardJones) -> Vec2 {
+        debug_assert_eq!(cell, self.grid.cell_index(p));
         if !self.near[cell as usize] {
             return Vec2::ZERO;
         }
