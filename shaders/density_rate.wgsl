@@ -1,5 +1,5 @@
 // Density pass (PHYSICS.md "Density"; CPU twin: `density_pass` in
-// src/sim/density_rate.rs, with `DynamicWalls::fluid_terms` in
+// src/sim/density_rate.rs, with `WallGeometry::fluid_term` in
 // src/sim/dynamic_boundary.rs for the walls' part; Rust twin: src/gpu/density_rate.rs).
 // One thread per particle a, on data sorted by cell; the neighbours b are the particles
 // within the support found in the (2 reach + 1)^2 cells around a's cell (`cell_start`),
@@ -81,7 +81,7 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
     return sum + diffusion * diff;
 }
 
-// The dynamic walls' part of particle a's sum (`DynamicWalls::fluid_terms`):
+// The dynamic walls' part of particle a's sum (`WallGeometry::fluid_term`):
 // sum_w m_w W_aw (eq 8) or sum_w m_w (v_a - 0) . grad_a W_aw (eq 25).
 fn wall_sum(a: u32, scan: vec4<u32>) -> f32 {
     let pva = pos_vel[a];

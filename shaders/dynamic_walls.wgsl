@@ -6,23 +6,23 @@
 // move); the fluid is the sorted state of this step (`pos_vel`, `mass`, `cell_start`).
 // One thread per wall particle w (the count is the length of `walls`):
 // - `wall_density_rate` (eq 25, the walls at rest): drho_w = sum_b m_b (0 - v_b) . grad_w W_wb
-//   over the fluid b within the support (`DynamicWalls::density_rate`);
+//   over the fluid b within the support (`dynamic_boundary::continuity_rate`);
 // - `wall_summation` (eq 8): rho_w = sum_b m_b W_wb over the fluid, then over the walls
 //   (self included), with its EOS terms into `wall_props` and drho_w = 0; committed
 //   into `walls` by `wall_commit_density` (a second pass: `walls` is what this one reads)
-//   (`DynamicWalls::summation`);
+//   (`dynamic_boundary::summation`);
 // - the EOS terms the force pass reads, wall_props = (rho, P/rho^2, m, c) (eq 35/36,
 //   P floored at 0: a wall never pulls fluid onto itself; `DynamicWalls::pack`), at
 //   `wall_eos`: rho_w (a plain evaluation);
 //   `wall_predict_eos`: rho_w + dt/2 drho_w (the leapfrog predictor; the stored drho_w
 //   is kept in `wall_drho_prev` before `wall_density_rate` overwrites it);
 //   `wall_advance_eos`: rho_w += dt drho_w first (the symplectic Euler density advance,
-//   `DynamicWalls::advance_density`);
+//   `WallDensity::RateAdvance`);
 // - `wall_half_kick`: rho_w += dt/2 drho_w, the leapfrog's first half kick;
 //   `wall_leapfrog_kick`: the second, or, for a step not taken (dt = 0: past the
 //   target or after a failure), drho_w restored from `wall_drho_prev`, so the stored
 //   derivative stays the state's (`DynamicWalls::kick_density`).
-// - `wall_mdbc` (mDBC, English et al. 2022, eq 10-13; `DynamicWalls::mdbc_density`):
+// - `wall_mdbc` (mDBC, English et al. 2022, eq 10-13; `dynamic_boundary::mdbc_density`):
 //   rho_w from the fluid at the wall's ghost node r_g (its mirror into the tank, in
 //   `ghosts`): the linear moving-least-squares fit of rho_b - rho0 about r_g over the
 //   fluid within the support (weights V_b W, offsets in units of half the support),

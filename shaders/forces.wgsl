@@ -13,7 +13,7 @@
 //   cell_start on the same grid; only it binds the wall buffers, so a scene without
 //   LJ walls records `forces` and binds none.
 // - `forces_dynamic`: `forces` plus the dynamic wall particles' part of eq 32-34
-//   (CPU twin: `DynamicWalls::add_forces` in src/sim/dynamic_boundary.rs): the same
+//   (CPU twin: `WallGeometry::force_term` in src/sim/dynamic_boundary.rs): the same
 //   pair term against particles at rest (v_aw = v_a), with the walls' (rho, P/rho^2,
 //   m, c) from dynamic_walls.wgsl; their max |mu_aw| joins mu_max. Summed apart and
 //   added after gravity, as the CPU does. It binds eight storage buffers, wgpu's

@@ -8,7 +8,7 @@
 //!    particle, plus the Lennard-Jones wall force (eq 41) when walls are bound (the
 //!    `forces_lj` entry point; without walls `forces` runs and the wall loop is not
 //!    recorded at all), or with dynamic wall particles bound instead (`forces_dynamic`)
-//!    their part of eq 32-34 against particles at rest, as `DynamicWalls::add_forces`
+//!    their part of eq 32-34 against particles at rest, as `WallGeometry::force_term`
 //!    (src/sim/dynamic_boundary.rs), with the walls' EOS terms from
 //!    [`super::dynamic_walls`].
 //!

@@ -396,6 +396,19 @@ unsafe fn build_neighbours_sse2(grid: &CellGrid, a: usize, pos: &[Vec2], support
     n
 }
 
+/// `v`'s elements as `Some`, or `None` n times where `v` is empty (an array a pass
+/// does not write, such as the XSPH correction with XSPH off), so an optional
+/// per-particle array zips with the others in one parallel loop.
+pub fn optional<T: Send>(v: &mut [T], n: usize) -> impl IndexedParallelIterator<Item = Option<&mut T>> {
+    use rayon::iter::Either;
+    if v.is_empty() {
+        Either::Right((0..n).into_par_iter().map(|_| None))
+    } else {
+        assert_eq!(v.len(), n, "an optional per-particle array of another length");
+        Either::Left(v.par_iter_mut().map(Some))
+    }
+}
+
 /// Gathers `data` into sorted order: `data[new] = old_data[perm[new]]`.
 pub fn reorder<T: Copy + Send + Sync>(data: &mut Vec<T>, perm: &[u32], scratch: &mut Vec<T>) {
     debug_assert_eq!(data.len(), perm.len());

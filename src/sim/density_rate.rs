@@ -9,6 +9,7 @@
 //! term while the pass runs.)
 
 use super::bin::{build_neighbours, CellGrid, NeighbourList, Neighbours, NEIGHBOUR_STRIDE, PAR_MIN_LEN};
+use super::dynamic_boundary::WallGeometry;
 use super::eos::Eos;
 use super::kernel::x4::F4;
 use super::kernel::Kernel;
@@ -170,8 +171,9 @@ fn summation_density_x4<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourDa
 /// evaluates the continuity rate (eq 25, into `drho`; committed into `rho` when
 /// `advance_dt` is set) or the summation density (eq 8, into `rho`, `drho` = 0), and
 /// writes `out[a]`: `pack[a]` with the density the forces see and its EOS terms
-/// P/rho^2 (eq 35/36, for eq 32) and c. `wall_terms` (empty: none) are the wall
-/// particles' part of the same sum (dynamic boundaries), added before the commit.
+/// P/rho^2 (eq 35/36, for eq 32) and c. With `walls` (dynamic boundaries) the wall
+/// particles' part of the same sum is added before the commit
+/// ([`WallGeometry::fluid_term`]).
 #[allow(clippy::too_many_arguments)]
 pub fn density_pass<K: Kernel>(
     k: K,
@@ -182,7 +184,7 @@ pub fn density_pass<K: Kernel>(
     list: &mut NeighbourList,
     rho: &mut [f32],
     drho: &mut [f32],
-    wall_terms: &[f32],
+    walls: Option<&WallGeometry>,
     out: &mut [NeighbourData],
 ) {
     let support2 = k.support() * k.support();
@@ -200,14 +202,14 @@ pub fn density_pass<K: Kernel>(
             *count_a = nb as u32;
             let neighbours = Neighbours { list: list_a, count: nb, grid, a, pos, support2 };
             let pa = &pack[a];
+            let wall_term = walls.map_or(0.0, |w| w.fluid_term(k, w.cell(grid.cell_of[a], pa.pos), pa, dp.summation));
             let rho_seen = if dp.summation {
-                let s = summation_density(k, pa, pack, neighbours) + wall_terms.get(a).copied().unwrap_or(0.0);
+                let s = summation_density(k, pa, pack, neighbours) + wall_term;
                 *rho_a = s;
                 *drho_a = 0.0;
                 s
             } else {
-                let rate =
-                    continuity_rate(k, pa, pack, dp.diffusion, dp.eta2, dp.hydro, neighbours) + wall_terms.get(a).copied().unwrap_or(0.0);
+                let rate = continuity_rate(k, pa, pack, dp.diffusion, dp.eta2, dp.hydro, neighbours) + wall_term;
                 *drho_a = rate;
                 match dp.advance_dt {
                     // rho^{n+1} = rho^n + dt drho^n before the forces see it: with the

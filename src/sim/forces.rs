@@ -5,11 +5,13 @@
 //! The XSPH sum (eq 40, `xsph.rs`) is fused into this loop when it is on: it reads
 //! the same neighbours and the same pack, so one pass over the pairs serves both.
 
-use super::bin::{CellGrid, NeighbourList, Neighbours, PAR_MIN_LEN};
+use super::bin::{optional, CellGrid, NeighbourList, Neighbours, PAR_MIN_LEN};
 use super::boundary::WallSet;
+use super::dynamic_boundary::WallGeometry;
 use super::kernel::x4::F4;
 use super::kernel::Kernel;
 use super::params::LennardJones;
+use super::time_step::{CflReduce, GuardBounds, GuardScan};
 use super::xsph;
 use super::NeighbourData;
 use glam::Vec2;
@@ -48,7 +50,7 @@ fn derivs_at<K: Kernel, const XSPH: bool>(
     pack: &[NeighbourData],
     pos: &[Vec2],
     fp: ForceParams,
-    walls: Option<(&WallSet, &LennardJones)>,
+    walls: Option<LjWalls>,
     xsph_eps: f32,
 ) -> Derivs {
     let support2 = k.support() * k.support();
@@ -60,8 +62,9 @@ fn derivs_at<K: Kernel, const XSPH: bool>(
         pair_sums_scalar::<K, XSPH>(k, &pa, pack, fp, neighbours)
     };
     acc += fp.gravity;
-    if let Some((walls, lj)) = walls {
-        acc += walls.lennard_jones(pa.pos, lj);
+    if let Some(w) = walls {
+        let cell = if w.same_cells { grid.cell_of[a] } else { w.set.grid.cell_index(pa.pos) };
+        acc += w.set.lennard_jones_in_cell(pa.pos, cell, w.lj);
     }
     Derivs { acc, mu_max: mu_abs_max, xsph: xsph::correction(xsph_sum, xsph_eps) }
 }
@@ -186,10 +189,84 @@ fn pair_sums_x4<K: Kernel, const XSPH: bool>(
     }
 }
 
-/// Writes each particle's acceleration (m/s^2) and max_b |mu_ab| (m/s), the latter
-/// for the viscous time-step limit dt_cv, over the neighbour lists the density pass
-/// built (`pos` are the positions they were built from). With `xsph` non-empty (one
-/// entry per particle) also the XSPH correction eps sum_b (...) (eq 40), m/s.
+/// Monaghan's repulsive walls (eq 41) as the force pass reads them.
+#[derive(Clone, Copy)]
+pub struct LjWalls<'a> {
+    pub set: &'a WallSet,
+    pub lj: &'a LennardJones,
+    /// The walls' grid has the fluid grid's cells: a fluid particle's cell from the bin
+    /// is its cell of the walls' grid.
+    pub same_cells: bool,
+}
+
+impl<'a> LjWalls<'a> {
+    pub fn new(set: &'a WallSet, lj: &'a LennardJones, fluid_grid: &CellGrid) -> Self {
+        Self { set, lj, same_cells: set.grid.same_cells(fluid_grid) }
+    }
+}
+
+/// The walls the force pass adds: repulsive lines (eq 41) or dynamic wall particles
+/// (their part of eq 32-34, with the walls' own viscosity parameters).
+#[derive(Clone, Copy, Default)]
+pub struct ForceWalls<'a> {
+    pub lj: Option<LjWalls<'a>>,
+    /// The walls' geometry, their pack (final for this evaluation) and parameters.
+    pub dynamic: Option<(WallGeometry<'a>, &'a [NeighbourData], ForceParams)>,
+}
+
+/// What the force pass does with a particle once its derivatives are final: the step's
+/// update of that particle, which reads nothing of any other particle, so it runs in
+/// the same loop instead of passes of its own over the arrays.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Finish {
+    /// Only the derivatives (a plain evaluation, or one whose kicks come later).
+    Store,
+    /// v += dt a, then r += dt (v + xsph) into `pos_next` (the symplectic Euler step,
+    /// eq 49, as `integrate::kick` then `integrate::drift`).
+    KickDrift { dt: f32 },
+    /// v += dt a and, with `density`, rho += dt drho (the leapfrog's closing half kick).
+    Kick { dt: f32, density: bool },
+}
+
+/// The per-particle arrays the force pass writes.
+pub struct ForceOut<'a> {
+    /// m/s^2
+    pub acc: &'a mut [Vec2],
+    /// max_b |mu_ab|, m/s
+    pub mu_max: &'a mut [f32],
+    /// The XSPH correction (eq 40), m/s; empty: XSPH off.
+    pub xsph: &'a mut [Vec2],
+    /// Kicked by [`Finish::KickDrift`] and [`Finish::Kick`], m/s.
+    pub vel: &'a mut [Vec2],
+    /// Read by the guard; kicked by [`Finish::Kick`] with `density`, kg/m^2.
+    pub rho: &'a mut [f32],
+    /// The drifted positions of [`Finish::KickDrift`] (m); may be empty otherwise.
+    pub pos_next: &'a mut [Vec2],
+}
+
+/// What the CFL reduction and the blow-up guard found over the pass: the stored
+/// derivatives' limit (`cfl_limit` of them) and the guard's scan of the positions
+/// before any drift and the densities before any kick (`guard_scan` of them).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PassChecks {
+    pub cfl: CflReduce,
+    pub guard: GuardScan,
+}
+
+impl PassChecks {
+    const EMPTY: Self = Self { cfl: CflReduce::EMPTY, guard: GuardScan::EMPTY };
+    fn merge(self, b: Self) -> Self {
+        Self { cfl: self.cfl.merge(b.cfl), guard: self.guard.merge(b.guard) }
+    }
+}
+
+/// The force pass, one loop over the particles: each particle's acceleration (m/s^2)
+/// and max_b |mu_ab| (m/s), the latter for the viscous time-step limit dt_cv, over
+/// the neighbour lists the density pass built (`pos` are the positions they were
+/// built from), with the walls' terms; with `out.xsph` non-empty (one entry per
+/// particle) also the XSPH correction eps sum_b (...) (eq 40), m/s. In the same loop:
+/// the CFL reduction of the derivatives (with `drho`, the density pass's rates), the
+/// guard's scan of `pos` and `out.rho`, then `finish`.
 #[allow(clippy::too_many_arguments)]
 pub fn forces<K: Kernel>(
     k: K,
@@ -197,29 +274,91 @@ pub fn forces<K: Kernel>(
     list: &NeighbourList,
     pos: &[Vec2],
     pack: &[NeighbourData],
+    drho: &[f32],
     fp: ForceParams,
-    walls: Option<(&WallSet, &LennardJones)>,
-    acc: &mut [Vec2],
-    mu_max: &mut [f32],
+    walls: ForceWalls,
     xsph_eps: f32,
-    xsph: &mut [Vec2],
-) {
-    if xsph.is_empty() {
-        acc.par_iter_mut().zip(mu_max.par_iter_mut()).enumerate().with_min_len(PAR_MIN_LEN).for_each(|(a, (acc_a, mu_a))| {
-            let d = derivs_at::<K, false>(k, a, grid, list, pack, pos, fp, walls, 0.0);
-            *acc_a = d.acc;
-            *mu_a = d.mu_max;
-        });
+    bounds: &GuardBounds,
+    finish: Finish,
+    out: ForceOut,
+) -> PassChecks {
+    if out.xsph.is_empty() {
+        force_loop::<K, false>(k, grid, list, pos, pack, drho, fp, walls, 0.0, bounds, finish, out)
     } else {
-        acc.par_iter_mut().zip(mu_max.par_iter_mut()).zip(xsph.par_iter_mut()).enumerate().with_min_len(PAR_MIN_LEN).for_each(
-            |(a, ((acc_a, mu_a), xsph_a))| {
-                let d = derivs_at::<K, true>(k, a, grid, list, pack, pos, fp, walls, xsph_eps);
-                *acc_a = d.acc;
-                *mu_a = d.mu_max;
-                *xsph_a = d.xsph;
-            },
-        );
+        force_loop::<K, true>(k, grid, list, pos, pack, drho, fp, walls, xsph_eps, bounds, finish, out)
     }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn force_loop<K: Kernel, const XSPH: bool>(
+    k: K,
+    grid: &CellGrid,
+    list: &NeighbourList,
+    pos: &[Vec2],
+    pack: &[NeighbourData],
+    drho: &[f32],
+    fp: ForceParams,
+    walls: ForceWalls,
+    xsph_eps: f32,
+    bounds: &GuardBounds,
+    finish: Finish,
+    out: ForceOut,
+) -> PassChecks {
+    let n = out.acc.len();
+    assert!(out.mu_max.len() == n && out.vel.len() == n && out.rho.len() == n && pos.len() == n && drho.len() == n);
+    if let Finish::KickDrift { .. } = finish {
+        assert_eq!(out.pos_next.len(), n, "a drift needs pos_next");
+    }
+    (
+        out.acc.par_iter_mut(),
+        out.mu_max.par_iter_mut(),
+        optional(out.xsph, n),
+        out.vel.par_iter_mut(),
+        out.rho.par_iter_mut(),
+        optional(out.pos_next, n),
+    )
+        .into_par_iter()
+        .enumerate()
+        .with_min_len(PAR_MIN_LEN)
+        .fold(
+            || PassChecks::EMPTY,
+            |mut checks, (a, (acc_a, mu_a, xsph_a, vel_a, rho_a, pos_next_a))| {
+                let d = derivs_at::<K, XSPH>(k, a, grid, list, pack, pos, fp, walls.lj, xsph_eps);
+                let (mut acc, mut mu) = (d.acc, d.mu_max);
+                if let Some((w, wall_pack, wall_fp)) = &walls.dynamic {
+                    let pa = &pack[a];
+                    acc += w.force_term(k, w.cell(grid.cell_of[a], pa.pos), pa, wall_pack, wall_fp, &mut mu);
+                }
+                *acc_a = acc;
+                *mu_a = mu;
+                if let Some(x) = xsph_a {
+                    *x = d.xsph;
+                }
+                checks.cfl.add(a, acc, drho[a], mu);
+                checks.guard.add(a, pos[a], *rho_a, bounds);
+                match finish {
+                    Finish::Store => {}
+                    Finish::KickDrift { dt } => {
+                        *vel_a += acc * dt;
+                        let p = pos_next_a.expect("checked above");
+                        *p = pos[a];
+                        if XSPH {
+                            *p += (*vel_a + d.xsph) * dt;
+                        } else {
+                            *p += *vel_a * dt;
+                        }
+                    }
+                    Finish::Kick { dt, density } => {
+                        *vel_a += acc * dt;
+                        if density {
+                            *rho_a += drho[a] * dt;
+                        }
+                    }
+                }
+                checks
+            },
+        )
+        .reduce(|| PassChecks::EMPTY, PassChecks::merge)
 }
 
 #[cfg(test)]

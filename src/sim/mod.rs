@@ -2,11 +2,20 @@
 //! Knows nothing of windows, wgpu or egui.
 //!
 //! One derivative evaluation ("eval") reads like the algorithm:
-//! bin (counting sort, data reordered by cell) -> density pass (neighbour lists, eq 25
-//! or eq 8, then the EOS) -> force pass (eq 32-34, walls, gravity, and XSPH fused in
-//! because it reads the same neighbours); then `time_step` picks dt and `integrate`
-//! advances. Passes a scene does not need are not run: no wall pass without a tank,
-//! no gravity without g, no XSPH term when eps = 0.
+//! bin (counting sort, data gathered by cell) -> density pass (neighbour lists, eq 25
+//! or eq 8, then the EOS; the dynamic walls' density beside it) -> force pass (eq
+//! 32-34, walls, gravity, and XSPH fused in because it reads the same neighbours);
+//! then `time_step` picks dt and `integrate` advances. Passes a scene does not need
+//! are not run: no wall pass without a tank, no gravity without g, no XSPH term when
+//! eps = 0.
+//!
+//! A step is few parallel loops (four for the symplectic Euler step: the bin's cells,
+//! its gather, the density pass, the force pass), run as one task on the thread pool:
+//! whatever reads only a particle's own values rides in the loop that produces them.
+//! The gather packs what the density pass reads; the force pass also reduces the CFL
+//! limit and the blow-up guard and applies the step's kick and drift. A step
+//! allocates nothing once its buffers are sized (tests/step_alloc.rs), and the state
+//! a failed step restores is kept by swapping buffers, not copying them.
 
 pub mod bin;
 pub mod boundary;
@@ -24,12 +33,15 @@ pub mod xsph;
 
 use crate::scene::{DensityMode, Integrator, Scene, SceneError, TimeStepMode};
 use crate::with_kernel;
-use bin::{reorder, CellGrid, NeighbourList, PAR_MIN_LEN};
+use bin::{CellGrid, NeighbourList, PAR_MIN_LEN};
 use boundary::WallSet;
+use dynamic_boundary::WallDensity;
+use forces::{Finish, PassChecks};
 use glam::Vec2;
 pub use params::SimParams;
 use rayon::prelude::*;
 pub use time_step::{CflLimit, DtLimit};
+use time_step::{GuardBounds, GuardScan};
 
 /// Cells scanned on each side of a particle's cell (cells of support / GRID_REACH).
 const GRID_REACH: u32 = 2;
@@ -124,31 +136,34 @@ impl Fluid {
     pub fn momentum(&self) -> glam::DVec2 {
         self.mass.iter().zip(&self.vel).map(|(&m, v)| v.as_dvec2() * m as f64).sum()
     }
-    /// Copies `src` into `self`, reusing `self`'s buffers (no allocation once they
-    /// are as long as `src`'s).
-    fn copy_from(&mut self, src: &Fluid) {
-        self.pos.clone_from(&src.pos);
-        self.vel.clone_from(&src.vel);
-        self.rho.clone_from(&src.rho);
-        self.mass.clone_from(&src.mass);
-        self.id.clone_from(&src.id);
-        self.acc.clone_from(&src.acc);
-        self.drho.clone_from(&src.drho);
-        self.xsph.clone_from(&src.xsph);
-        self.mu_max.clone_from(&src.mu_max);
-    }
 }
 
-/// Everything a step reads of the step before, copied aside at the start of each
-/// step so that a failed step puts it back (`Solver::step`: on error the state is the
-/// one before the step). The buffers are kept between steps, so the normal path only
-/// copies (about 52 bytes per fluid particle, and the walls' densities); a failure
-/// swaps them in.
+/// Where the fluid of the step in progress is kept for a failure to put back.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+enum FluidBackup {
+    /// No step in progress (an `eval` or `bin` called from outside keeps no copy).
+    #[default]
+    Idle,
+    /// A step has begun and has not changed the fluid yet. The first pass that does
+    /// (the bin, or the leapfrog's opening kick) reads the arrays from the backup's
+    /// buffers, swapped in, and writes the fluid's: the old state stays there without
+    /// a copy.
+    Pending,
+    /// `StepBackup::fluid` holds the fluid as the step found it.
+    Saved,
+}
+
+/// Everything a step reads of the step before, kept aside so that a failed step puts
+/// it back (`Solver::step`: on error the state is the one before the step). The fluid
+/// is not copied: the step's first pass over it writes its results into other buffers
+/// ([`FluidBackup`]), and a failure swaps them back. The walls' densities (about 8 bytes
+/// per wall particle, and their pack) are copied. The buffers are kept between steps.
 #[derive(Debug, Clone, Default)]
 struct StepBackup {
     /// The fluid in its pre-step (previous bin's) order, with the stored derivatives
-    /// the leapfrog's first kick reads.
+    /// the leapfrog's first kick reads; valid when `fluid_state` is `Saved`.
     fluid: Fluid,
+    fluid_state: FluidBackup,
     /// Dynamic or mDBC walls: density, its rate (the leapfrog's wall kick) and pack.
     wall_rho: Vec<f32>,
     wall_drho: Vec<f32>,
@@ -166,17 +181,16 @@ pub struct Solver {
     pub walls: Option<WallSet>,
     /// Dynamic boundary particles, when the scene's walls are of that model.
     pub dynamic_walls: Option<dynamic_boundary::DynamicWalls>,
-    /// Their part of each fluid particle's density sum (scratch).
-    wall_terms: Vec<f32>,
     grid: CellGrid,
     /// What the density pass reads of each particle.
     pack: Vec<NeighbourData>,
     /// What the force pass reads: `pack` with the density it sees and the EOS terms.
     pack_forces: Vec<NeighbourData>,
     neighbours: NeighbourList,
-    scratch_vec2: Vec<Vec2>,
-    scratch_f32: Vec<f32>,
-    scratch_u32: Vec<u32>,
+    /// The arrays a bin outside a step's first gathers from (scratch, kept sized).
+    bin_src: Fluid,
+    /// The positions the symplectic Euler step's drift writes (scratch, swapped in).
+    pos_next: Vec<Vec2>,
     time_secs: f64,
     steps: u64,
     /// The stored derivatives belong to the current state (leapfrog reuses them).
@@ -227,14 +241,12 @@ impl Solver {
             fluid,
             walls,
             dynamic_walls: None,
-            wall_terms: Vec::new(),
             grid,
             pack: Vec::new(),
             pack_forces: Vec::new(),
             neighbours: NeighbourList::default(),
-            scratch_vec2: Vec::new(),
-            scratch_f32: Vec::new(),
-            scratch_u32: Vec::new(),
+            bin_src: Fluid::default(),
+            pos_next: Vec::new(),
             time_secs: 0.0,
             steps: 0,
             derivs_current: false,
@@ -284,46 +296,101 @@ impl Solver {
 
     /// Bin: counting sort by cell, then reorder every per-particle array.
     pub fn bin(&mut self) {
+        self.bin_and_pack(0.0);
+    }
+
+    /// Bin: counting sort by cell, then one parallel pass that gathers every
+    /// per-particle array into the sorted order and packs what the density pass reads
+    /// (with `predict_secs` as in [`Eval::Predict`]). The arrays are gathered from the
+    /// buffers the fluid's are swapped with: the backup's, in a step that has not yet
+    /// changed the fluid (so the state before the step stays there), else scratch.
+    fn bin_and_pack(&mut self, predict_secs: f32) {
         self.grid.sort(&self.fluid.pos);
-        let perm = &self.grid.perm;
+        let n = self.fluid.len();
+        let saving = self.backup.fluid_state == FluidBackup::Pending;
+        let src = if saving {
+            self.backup.fluid_state = FluidBackup::Saved;
+            &mut self.backup.fluid
+        } else {
+            &mut self.bin_src
+        };
         let f = &mut self.fluid;
-        reorder(&mut f.pos, perm, &mut self.scratch_vec2);
-        reorder(&mut f.vel, perm, &mut self.scratch_vec2);
-        reorder(&mut f.acc, perm, &mut self.scratch_vec2);
-        reorder(&mut f.rho, perm, &mut self.scratch_f32);
-        reorder(&mut f.mass, perm, &mut self.scratch_f32);
-        reorder(&mut f.drho, perm, &mut self.scratch_f32);
-        reorder(&mut f.id, perm, &mut self.scratch_u32);
+        std::mem::swap(&mut f.pos, &mut src.pos);
+        std::mem::swap(&mut f.vel, &mut src.vel);
+        std::mem::swap(&mut f.acc, &mut src.acc);
+        std::mem::swap(&mut f.rho, &mut src.rho);
+        std::mem::swap(&mut f.mass, &mut src.mass);
+        std::mem::swap(&mut f.drho, &mut src.drho);
+        std::mem::swap(&mut f.id, &mut src.id);
+        if saving {
+            // Not binned: the force pass of this evaluation writes them whole.
+            std::mem::swap(&mut f.xsph, &mut src.xsph);
+            std::mem::swap(&mut f.mu_max, &mut src.mu_max);
+        }
+        f.pos.resize(n, Vec2::ZERO);
+        f.vel.resize(n, Vec2::ZERO);
+        f.acc.resize(n, Vec2::ZERO);
+        f.rho.resize(n, 0.0);
+        f.mass.resize(n, 0.0);
+        f.drho.resize(n, 0.0);
+        f.id.resize(n, 0);
+        self.pack.resize(n, NeighbourData::default());
+        let continuity = self.params.density_mode == DensityMode::Continuity;
+        let src = &*src;
+        (
+            f.pos.par_iter_mut(),
+            f.vel.par_iter_mut(),
+            f.acc.par_iter_mut(),
+            f.rho.par_iter_mut(),
+            f.mass.par_iter_mut(),
+            f.drho.par_iter_mut(),
+            f.id.par_iter_mut(),
+            self.pack.par_iter_mut(),
+        )
+            .into_par_iter()
+            .zip(self.grid.perm.par_iter())
+            .with_min_len(PAR_MIN_LEN)
+            .for_each(|((pos, vel, acc, rho, mass, drho, id, pack), &old)| {
+                let o = old as usize;
+                (*pos, *vel, *acc, *rho, *mass, *drho, *id) =
+                    (src.pos[o], src.vel[o], src.acc[o], src.rho[o], src.mass[o], src.drho[o], src.id[o]);
+                // What neighbours read (the predictor's v + secs a, rho + secs drho).
+                let rho_seen = if continuity { *rho + predict_secs * *drho } else { *rho };
+                *pack = NeighbourData {
+                    pos: *pos,
+                    vel: *vel + *acc * predict_secs,
+                    rho: rho_seen,
+                    p_over_rho2: 0.0,
+                    mass: *mass,
+                    sound_speed: 0.0,
+                };
+            });
     }
 
     /// One derivative evaluation at the current positions; see [`Eval`].
     ///
     /// Two neighbour passes: the density pass (which also builds the neighbour
-    /// lists, commits the symplectic-Euler density and evaluates the EOS) and the
-    /// force pass (momentum equation with walls and gravity, XSPH fused in).
+    /// lists, commits the symplectic-Euler density and evaluates the EOS; the dynamic
+    /// walls' update runs beside it) and the force pass (momentum equation with walls
+    /// and gravity, XSPH fused in).
     pub fn eval(&mut self, mode: Eval) {
+        self.eval_with(mode, Finish::Store);
+    }
+
+    /// [`Solver::eval`], whose force pass also reduces the CFL limit and the guard's
+    /// scan and ends with `finish` (the step's kick, or kick and drift). Four parallel
+    /// loops: the bin's cells, its gather and pack, the density pass beside the walls'
+    /// update, the force pass.
+    fn eval_with(&mut self, mode: Eval, finish: Finish) -> PassChecks {
         let predict_secs = match mode {
             Eval::Predict(secs) => secs,
             _ => 0.0,
         };
-        self.bin();
+        self.bin_and_pack(predict_secs);
         let p = &self.params;
         let f = &mut self.fluid;
         let n = f.len();
         let continuity = p.density_mode == DensityMode::Continuity;
-        // Pack what neighbours read.
-        self.pack.resize(n, NeighbourData::default());
-        self.pack.par_iter_mut().enumerate().with_min_len(PAR_MIN_LEN).for_each(|(i, d)| {
-            let rho = if continuity { f.rho[i] + predict_secs * f.drho[i] } else { f.rho[i] };
-            *d = NeighbourData {
-                pos: f.pos[i],
-                vel: f.vel[i] + f.acc[i] * predict_secs,
-                rho,
-                p_over_rho2: 0.0,
-                mass: f.mass[i],
-                sound_speed: 0.0,
-            };
-        });
         let grid = &self.grid;
         let dp = density_rate::DensityParams {
             summation: !continuity,
@@ -337,71 +404,91 @@ impl Solver {
             },
             eos: p.eos,
         };
+        // Dynamic walls: their density (eq 25 from the fluid near them, or eq 8, or
+        // mDBC's fit), advanced like the fluid's.
+        let wall_density = match (self.dynamic_walls.as_ref().is_some_and(|w| w.is_mdbc()), continuity, mode) {
+            (true, _, _) => WallDensity::Mdbc,
+            (false, false, _) => WallDensity::Summation,
+            (false, true, Eval::AdvanceDensity(dt)) => WallDensity::RateAdvance { dt },
+            (false, true, _) => WallDensity::Rate { predict_secs },
+        };
         self.pack_forces.resize(n, NeighbourData::default());
-        with_kernel!(p.kernel, p.h, |k| {
-            // Dynamic walls: their density (eq 25 from the fluid near them, or eq 8),
-            // advanced like the fluid's, and their part of the fluid's density sum.
-            self.wall_terms.clear();
-            if let Some(w) = self.dynamic_walls.as_mut().filter(|w| w.is_mdbc()) {
-                // mDBC: the walls' density from the fluid's at their ghost nodes.
-                w.mdbc_density(k, grid, &self.pack, &p.eos);
-                w.fluid_terms(k, &self.pack, !continuity, &mut self.wall_terms);
-            } else if let Some(w) = self.dynamic_walls.as_mut() {
-                w.pack(&p.eos, predict_secs);
-                w.fluid_terms(k, &self.pack, !continuity, &mut self.wall_terms);
-                if continuity {
-                    w.density_rate(k, grid, &self.pack);
-                    if let Eval::AdvanceDensity(dt) = mode {
-                        w.advance_density(&p.eos, dt);
-                    }
-                } else {
-                    w.summation(k, grid, &self.pack, &p.eos);
+        f.mu_max.resize(n, 0.0);
+        if p.xsph_eps > 0.0 {
+            f.xsph.resize(n, Vec2::ZERO);
+        } else {
+            f.xsph.clear();
+        }
+        let drift = matches!(finish, Finish::KickDrift { .. });
+        if drift {
+            self.pos_next.resize(n, Vec2::ZERO);
+        }
+        let bounds = GuardBounds {
+            rest_density: p.eos.rest_density,
+            compression_only: p.density_mode == DensityMode::Summation,
+            bound: p.max_density_error,
+            region: (p.region_min, p.region_max),
+        };
+        let checks = with_kernel!(p.kernel, p.h, |k| {
+            let pack = &self.pack;
+            let (geometry, walls_state) = match self.dynamic_walls.as_mut() {
+                Some(w) => {
+                    let (g, s) = w.split(grid);
+                    (Some(g), Some(s))
                 }
-            }
-            density_rate::density_pass(
-                k,
-                grid,
-                &f.pos,
-                &self.pack,
-                dp,
-                &mut self.neighbours,
-                &mut f.rho,
-                &mut f.drho,
-                &self.wall_terms,
-                &mut self.pack_forces,
+                None => (None, None),
+            };
+            // The walls' update reads only the fluid's pack, the fluid's density pass
+            // only the walls' fixed geometry: one parallel region for both.
+            rayon::join(
+                || {
+                    density_rate::density_pass(
+                        k,
+                        grid,
+                        &f.pos,
+                        pack,
+                        dp,
+                        &mut self.neighbours,
+                        &mut f.rho,
+                        &mut f.drho,
+                        geometry.as_ref(),
+                        &mut self.pack_forces,
+                    )
+                },
+                || {
+                    if let Some(s) = walls_state {
+                        s.update(k, grid, pack, &p.eos, wall_density);
+                    }
+                },
             );
             let fp = forces::ForceParams { alpha: p.alpha, beta: p.beta, h: p.h, eta2: p.eta2, gravity: p.gravity.unwrap_or(Vec2::ZERO) };
-            let walls = match (&self.walls, &p.walls) {
-                (Some(w), Some(lj)) => Some((w, lj)),
-                _ => None,
-            };
-            f.mu_max.resize(n, 0.0);
-            if p.xsph_eps > 0.0 {
-                f.xsph.resize(n, Vec2::ZERO);
-            } else {
-                f.xsph.clear();
-            }
-            forces::forces(
-                k,
-                grid,
-                &self.neighbours,
-                &f.pos,
-                &self.pack_forces,
-                fp,
-                walls,
-                &mut f.acc,
-                &mut f.mu_max,
-                p.xsph_eps,
-                &mut f.xsph,
-            );
-            if let Some(w) = self.dynamic_walls.as_ref() {
+            let walls = forces::ForceWalls {
+                lj: match (&self.walls, &p.walls) {
+                    (Some(w), Some(lj)) => Some(forces::LjWalls::new(w, lj, grid)),
+                    _ => None,
+                },
                 // DualSPHysics' ViscoBoundFactor: the walls' share of the viscosity.
-                let wall_fp =
-                    forces::ForceParams { alpha: fp.alpha * p.wall_viscosity_factor, beta: fp.beta * p.wall_viscosity_factor, ..fp };
-                w.add_forces(k, &self.pack_forces, wall_fp, &mut f.acc, &mut f.mu_max);
-            }
+                dynamic: self.dynamic_walls.as_ref().map(|w| {
+                    let wall_fp =
+                        forces::ForceParams { alpha: fp.alpha * p.wall_viscosity_factor, beta: fp.beta * p.wall_viscosity_factor, ..fp };
+                    (w.geometry(grid), &w.pack[..], wall_fp)
+                }),
+            };
+            let out = forces::ForceOut {
+                acc: &mut f.acc,
+                mu_max: &mut f.mu_max,
+                xsph: &mut f.xsph,
+                vel: &mut f.vel,
+                rho: &mut f.rho,
+                pos_next: if drift { &mut self.pos_next } else { &mut [] },
+            };
+            forces::forces(k, grid, &self.neighbours, &f.pos, &self.pack_forces, &f.drho, fp, walls, p.xsph_eps, &bounds, finish, out)
         });
+        if drift {
+            std::mem::swap(&mut self.fluid.pos, &mut self.pos_next);
+        }
         self.derivs_current = true;
+        checks
     }
 
     /// The CFL limit of the stored derivatives (and the first non-finite one).
@@ -411,16 +498,20 @@ impl Solver {
         time_step::cfl_limit(&f.acc, &f.drho, &f.mu_max, p.h, p.eos.c0, p.courant)
     }
 
-    /// The blow-up guard on the current state: densities against
-    /// `max_density_error`, positions against the region.
-    fn guard(&self) -> Result<(), SimError> {
+    /// The CFL limit of a force pass's reduction.
+    fn cfl_of(&self, checks: &PassChecks) -> CflLimit {
+        let p = &self.params;
+        checks.cfl.finish(p.h, p.eos.c0, p.courant)
+    }
+
+    /// The blow-up guard's verdict on a scan of the state (`PassChecks::guard`):
+    /// densities against `max_density_error`, positions against the region.
+    fn guard(&self, scan: &GuardScan) -> Result<(), SimError> {
         let p = &self.params;
         let f = &self.fluid;
         let compression_only = p.density_mode == DensityMode::Summation;
-        let scan =
-            time_step::guard_scan(&f.pos, &f.rho, p.eos.rest_density, compression_only, p.max_density_error, (p.region_min, p.region_max));
         if let Some(i) = scan.over_bound {
-            let e = f.rho[i] / p.eos.rest_density - 1.0;
+            let e = scan.over_bound_rho / p.eos.rest_density - 1.0;
             return Err(SimError::DensityOutOfBounds {
                 error: if compression_only { e } else { e.abs() },
                 bound: p.max_density_error,
@@ -447,12 +538,8 @@ impl Solver {
         SimError::NonFinite { field, particle: f.id[i], step: self.steps, time_secs: self.time_secs }
     }
 
-    /// Picks dt from the CFL limit of the stored derivatives (fixed mode: the fixed dt).
-    fn choose_dt(&mut self, max_dt_secs: Option<f64>) -> Result<StepInfo, SimError> {
-        let cfl = match (self.params.integrator, self.last_cfl) {
-            (Integrator::SymplecticEuler, Some(cfl)) => cfl,
-            _ => self.cfl_now(),
-        };
+    /// Picks dt from the CFL limit `cfl` of the stored derivatives (fixed mode: the fixed dt).
+    fn choose_dt(&mut self, cfl: CflLimit, max_dt_secs: Option<f64>) -> Result<StepInfo, SimError> {
         self.last_cfl = Some(cfl);
         if let Some(i) = cfl.non_finite {
             return Err(self.non_finite(i));
@@ -473,31 +560,49 @@ impl Solver {
         Ok(StepInfo { dt_secs: dt, cfl })
     }
 
+    /// The checks after an evaluation: every derivative finite, then the guard.
+    /// Returns the derivatives' CFL limit.
+    fn check(&self, checks: &PassChecks) -> Result<CflLimit, SimError> {
+        let cfl = self.cfl_of(checks);
+        if let Some(i) = cfl.non_finite {
+            return Err(self.non_finite(i));
+        }
+        self.guard(&checks.guard)?;
+        Ok(cfl)
+    }
+
     /// Advances one step, never past `max_dt_secs` when given (so output times are hit
     /// exactly). On error the state is the last good one, the one before this step, bit
     /// for bit: fluid arrays (in their order), stored derivatives, the walls' densities,
     /// time, step count and the CFL limit the next step starts from (as the GPU solver
     /// restores its batch's copy). The grid and neighbour lists are scratch, rebuilt by
     /// the next evaluation.
+    ///
+    /// The step runs on the thread pool as one task (`rayon::scope`), so its parallel
+    /// loops are forked from a worker instead of each being sent to the pool from the
+    /// calling thread, which would sleep and wake once per loop.
     pub fn step(&mut self, max_dt_secs: Option<f64>) -> Result<StepInfo, SimError> {
         self.save_backup();
-        match self.advance(max_dt_secs) {
+        let result = rayon::scope(|_| self.advance(max_dt_secs));
+        let state = std::mem::take(&mut self.backup.fluid_state);
+        match result {
             Ok(info) => {
                 self.time_secs += info.dt_secs;
                 self.steps += 1;
                 Ok(info)
             }
             Err(e) => {
-                self.restore_backup();
+                self.restore_backup(state == FluidBackup::Saved);
                 Err(e)
             }
         }
     }
 
-    /// Copies what the step reads of the state before it into `backup`.
+    /// Copies what the step reads of the walls' state before it into `backup`; the
+    /// fluid's is kept by the step's first pass over it ([`FluidBackup::Pending`]).
     fn save_backup(&mut self) {
         let b = &mut self.backup;
-        b.fluid.copy_from(&self.fluid);
+        b.fluid_state = FluidBackup::Pending;
         match &self.dynamic_walls {
             Some(w) => {
                 b.wall_rho.clone_from(&w.rho);
@@ -513,16 +618,78 @@ impl Solver {
         (b.time_secs, b.steps, b.derivs_current, b.last_cfl) = (self.time_secs, self.steps, self.derivs_current, self.last_cfl);
     }
 
-    /// Puts the state saved by `save_backup` back (swaps: no copy).
-    fn restore_backup(&mut self) {
+    /// Puts the state saved by `save_backup` back (swaps: no copy). Without
+    /// `fluid_saved` the step failed before it changed the fluid.
+    fn restore_backup(&mut self, fluid_saved: bool) {
         let b = &mut self.backup;
-        std::mem::swap(&mut self.fluid, &mut b.fluid);
+        if fluid_saved {
+            std::mem::swap(&mut self.fluid, &mut b.fluid);
+        }
         if let Some(w) = self.dynamic_walls.as_mut() {
             std::mem::swap(&mut w.rho, &mut b.wall_rho);
             std::mem::swap(&mut w.drho, &mut b.wall_drho);
             std::mem::swap(&mut w.pack, &mut b.wall_pack);
         }
         (self.time_secs, self.steps, self.derivs_current, self.last_cfl) = (b.time_secs, b.steps, b.derivs_current, b.last_cfl);
+    }
+
+    /// The leapfrog's opening half kick and drift, v += dt/2 a, rho += dt/2 drho (with
+    /// `density`), r += dt (v + xsph), in one pass that also keeps the state before it:
+    /// the fluid's arrays are swapped into the backup (where none is pending, into
+    /// scratch) and the new state is written from them.
+    fn open_kick_drift(&mut self, half: f32, dt: f32, density: bool) {
+        let saving = self.backup.fluid_state == FluidBackup::Pending;
+        let src = if saving {
+            self.backup.fluid_state = FluidBackup::Saved;
+            &mut self.backup.fluid
+        } else {
+            &mut self.bin_src
+        };
+        let f = &mut self.fluid;
+        std::mem::swap(f, src);
+        let n = src.len();
+        f.pos.resize(n, Vec2::ZERO);
+        f.vel.resize(n, Vec2::ZERO);
+        f.rho.resize(n, 0.0);
+        f.mass.resize(n, 0.0);
+        f.id.resize(n, 0);
+        f.acc.resize(n, Vec2::ZERO);
+        f.drho.resize(n, 0.0);
+        f.mu_max.resize(n, 0.0);
+        f.xsph.resize(src.xsph.len(), Vec2::ZERO);
+        let src = &*src;
+        (
+            f.pos.par_iter_mut(),
+            f.vel.par_iter_mut(),
+            f.rho.par_iter_mut(),
+            f.mass.par_iter_mut(),
+            f.id.par_iter_mut(),
+            f.acc.par_iter_mut(),
+            f.drho.par_iter_mut(),
+            f.mu_max.par_iter_mut(),
+            bin::optional(&mut f.xsph, n),
+        )
+            .into_par_iter()
+            .enumerate()
+            .with_min_len(PAR_MIN_LEN)
+            .for_each(|(i, (pos, vel, rho, mass, id, acc, drho, mu_max, xsph))| {
+                (*mass, *id, *acc, *drho, *mu_max) = (src.mass[i], src.id[i], src.acc[i], src.drho[i], src.mu_max[i]);
+                // As integrate::kick and integrate::drift.
+                *vel = src.vel[i];
+                *vel += *acc * half;
+                *rho = src.rho[i];
+                if density {
+                    *rho += *drho * half;
+                }
+                *pos = src.pos[i];
+                match xsph {
+                    Some(x) => {
+                        *x = src.xsph[i];
+                        *pos += (*vel + *x) * dt;
+                    }
+                    None => *pos += *vel * dt,
+                }
+            });
     }
 
     /// One step of the scene's integrator; `step` commits its time or, on error,
@@ -533,51 +700,38 @@ impl Solver {
                 // dt comes from the CFL limit of the previous step's forces (the first
                 // step evaluates once to get it), because the density is advanced inside
                 // the evaluation, before the forces that set the limit are known.
-                if self.last_cfl.is_none() {
-                    self.eval(Eval::Plain);
-                }
-                let info = self.choose_dt(max_dt_secs)?;
+                let cfl = match self.last_cfl {
+                    Some(cfl) => cfl,
+                    None => {
+                        let checks = self.eval_with(Eval::Plain, Finish::Store);
+                        self.cfl_of(&checks)
+                    }
+                };
+                let info = self.choose_dt(cfl, max_dt_secs)?;
                 let dt = info.dt_secs as f32;
-                self.eval(Eval::AdvanceDensity(dt));
-                let cfl = self.cfl_now();
-                if let Some(i) = cfl.non_finite {
-                    return Err(self.non_finite(i));
-                }
-                self.guard()?;
-                self.last_cfl = Some(cfl);
-                let f = &mut self.fluid;
-                integrate::kick(&mut f.vel, &mut f.rho, &f.acc, &[], dt);
-                integrate::drift(&mut f.pos, &f.vel, &f.xsph, dt);
+                // The density advance, the forces, then v += dt a and r += dt (v + xsph)
+                // in the force pass (the checks read the state before the kick).
+                let checks = self.eval_with(Eval::AdvanceDensity(dt), Finish::KickDrift { dt });
+                self.last_cfl = Some(self.check(&checks)?);
                 self.derivs_current = false;
                 info
             }
             Integrator::Leapfrog => {
                 if !self.derivs_current {
-                    self.eval(Eval::Plain);
+                    self.eval_with(Eval::Plain, Finish::Store);
                 }
-                let info = self.choose_dt(max_dt_secs)?;
+                let info = self.choose_dt(self.cfl_now(), max_dt_secs)?;
                 let dt = info.dt_secs as f32;
                 let half = 0.5 * dt;
                 let continuity = self.params.density_mode == DensityMode::Continuity;
-                {
-                    let f = &mut self.fluid;
-                    let drho: &[f32] = if continuity { &f.drho } else { &[] };
-                    integrate::kick(&mut f.vel, &mut f.rho, &f.acc, drho, half);
-                    if let (Some(w), true) = (self.dynamic_walls.as_mut(), continuity) {
-                        w.kick_density(half);
-                    }
-                    integrate::drift(&mut f.pos, &f.vel, &f.xsph, dt);
+                self.open_kick_drift(half, dt, continuity);
+                if let (Some(w), true) = (self.dynamic_walls.as_mut(), continuity) {
+                    w.kick_density(half);
                 }
-                // vel and rho hold the half-step values; the passes see v^n + dt a^n.
-                self.eval(Eval::Predict(half));
-                let cfl = self.cfl_now();
-                if let Some(i) = cfl.non_finite {
-                    return Err(self.non_finite(i));
-                }
-                self.guard()?;
-                let f = &mut self.fluid;
-                let drho: &[f32] = if continuity { &f.drho } else { &[] };
-                integrate::kick(&mut f.vel, &mut f.rho, &f.acc, drho, half);
+                // vel and rho hold the half-step values; the passes see v^n + dt a^n,
+                // and the force pass ends with the closing half kick.
+                let checks = self.eval_with(Eval::Predict(half), Finish::Kick { dt: half, density: continuity });
+                self.check(&checks)?;
                 if let (Some(w), true) = (self.dynamic_walls.as_mut(), continuity) {
                     w.kick_density(half);
                 }

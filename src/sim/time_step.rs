@@ -28,48 +28,74 @@ pub struct CflLimit {
     pub non_finite: Option<usize>,
 }
 
-struct Reduce {
+/// The running state of the CFL reduction over particles: max |f_a|^2, max_b |mu_ab|
+/// and the first particle with a non-finite derivative. The force pass folds it as it
+/// writes each particle's derivatives (`Solver::step`), [`cfl_limit`] over stored
+/// arrays; both give the same limit (max is exact in any order, the first index is a
+/// min).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CflReduce {
     max_acc2: f32,
     max_mu: f32,
     bad: Option<usize>,
 }
 
+impl CflReduce {
+    pub const EMPTY: Self = Self { max_acc2: 0.0, max_mu: 0.0, bad: None };
+
+    /// Particle i's acceleration (m/s^2), density rate and max_b |mu_ab| (m/s).
+    /// Particles must come in increasing i within one accumulator.
+    #[inline(always)]
+    pub fn add(&mut self, i: usize, acc: Vec2, drho: f32, mu_max: f32) {
+        let a2 = acc.length_squared();
+        if !(a2.is_finite() && drho.is_finite() && mu_max.is_finite()) && self.bad.is_none() {
+            self.bad = Some(i);
+        }
+        self.max_acc2 = self.max_acc2.max(a2);
+        self.max_mu = self.max_mu.max(mu_max);
+    }
+
+    /// Two accumulators of disjoint particles.
+    #[inline]
+    pub fn merge(self, b: Self) -> Self {
+        Self { max_acc2: self.max_acc2.max(b.max_acc2), max_mu: self.max_mu.max(b.max_mu), bad: first(self.bad, b.bad) }
+    }
+
+    /// C_cfl min(dt_f, dt_cv) with h (m), c0 (m/s) and the Courant number.
+    pub fn finish(self, h: f32, c0: f32, courant: f32) -> CflLimit {
+        let h = h as f64;
+        let dt_f = if self.max_acc2 > 0.0 { (h / (self.max_acc2 as f64).sqrt()).sqrt() } else { f64::INFINITY };
+        let dt_cv = h / (c0 as f64 + self.max_mu as f64);
+        let (dt, limit) = if dt_f < dt_cv { (dt_f, DtLimit::Force) } else { (dt_cv, DtLimit::Acoustic) };
+        CflLimit { dt: courant as f64 * dt, limit, non_finite: self.bad }
+    }
+}
+
+/// The smaller of two first indices.
+#[inline]
+fn first(a: Option<usize>, b: Option<usize>) -> Option<usize> {
+    match (a, b) {
+        (Some(x), Some(y)) => Some(x.min(y)),
+        (x, y) => x.or(y),
+    }
+}
+
 /// C_cfl min(dt_f, dt_cv) over all particles, and the first non-finite derivative.
 pub fn cfl_limit(acc: &[Vec2], drho: &[f32], mu_max: &[f32], h: f32, c0: f32, courant: f32) -> CflLimit {
-    let r = acc
-        .par_iter()
+    acc.par_iter()
         .zip(drho.par_iter())
         .zip(mu_max.par_iter())
         .enumerate()
         .with_min_len(PAR_MIN_LEN)
         .fold(
-            || Reduce { max_acc2: 0.0, max_mu: 0.0, bad: None },
+            || CflReduce::EMPTY,
             |mut r, (i, ((a, d), m))| {
-                let a2 = a.length_squared();
-                if !(a2.is_finite() && d.is_finite() && m.is_finite()) && r.bad.is_none() {
-                    r.bad = Some(i);
-                }
-                r.max_acc2 = r.max_acc2.max(a2);
-                r.max_mu = r.max_mu.max(*m);
+                r.add(i, *a, *d, *m);
                 r
             },
         )
-        .reduce(
-            || Reduce { max_acc2: 0.0, max_mu: 0.0, bad: None },
-            |a, b| Reduce {
-                max_acc2: a.max_acc2.max(b.max_acc2),
-                max_mu: a.max_mu.max(b.max_mu),
-                bad: match (a.bad, b.bad) {
-                    (Some(x), Some(y)) => Some(x.min(y)),
-                    (x, y) => x.or(y),
-                },
-            },
-        );
-    let h = h as f64;
-    let dt_f = if r.max_acc2 > 0.0 { (h / (r.max_acc2 as f64).sqrt()).sqrt() } else { f64::INFINITY };
-    let dt_cv = h / (c0 as f64 + r.max_mu as f64);
-    let (dt, limit) = if dt_f < dt_cv { (dt_f, DtLimit::Force) } else { (dt_cv, DtLimit::Acoustic) };
-    CflLimit { dt: courant as f64 * dt, limit, non_finite: r.bad }
+        .reduce(|| CflReduce::EMPTY, CflReduce::merge)
+        .finish(h, c0, courant)
 }
 
 /// What the blow-up guard found in a state (PHYSICS.md "Time stepping": WCSPH keeps
@@ -81,46 +107,78 @@ pub struct GuardScan {
     /// (sorted) particle where it passes the bound.
     pub max_density_error: f32,
     pub over_bound: Option<usize>,
+    /// The density of that particle, kg/m^2 (0 where none is over the bound).
+    pub over_bound_rho: f32,
     /// Fluid particles outside the region, and the first of them.
     pub escaped: usize,
     pub first_escaped: Option<usize>,
 }
 
+/// What the guard checks a state against.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GuardBounds {
+    /// rho0, kg/m^2.
+    pub rest_density: f32,
+    /// Summation density: only compression counts (rho / rho0 - 1 > 0).
+    pub compression_only: bool,
+    /// The largest density error allowed (time.max_density_error).
+    pub bound: f32,
+    /// The region's corners, m.
+    pub region: (Vec2, Vec2),
+}
+
+impl GuardScan {
+    pub const EMPTY: Self = Self { max_density_error: 0.0, over_bound: None, over_bound_rho: 0.0, escaped: 0, first_escaped: None };
+
+    /// Particle i at `p` (m) with density `rho` (kg/m^2). Particles must come in
+    /// increasing i within one accumulator.
+    #[inline(always)]
+    pub fn add(&mut self, i: usize, p: Vec2, rho: f32, b: &GuardBounds) {
+        let e = rho / b.rest_density - 1.0;
+        let e = if b.compression_only { e.max(0.0) } else { e.abs() };
+        self.max_density_error = self.max_density_error.max(e);
+        if !(e <= b.bound) && self.over_bound.is_none() {
+            self.over_bound = Some(i);
+            self.over_bound_rho = rho;
+        }
+        let inside = p.x >= b.region.0.x && p.y >= b.region.0.y && p.x <= b.region.1.x && p.y <= b.region.1.y;
+        if !inside {
+            self.escaped += 1;
+            self.first_escaped = self.first_escaped.or(Some(i));
+        }
+    }
+
+    /// Two scans of disjoint particles.
+    #[inline]
+    pub fn merge(self, b: Self) -> Self {
+        let (over_bound, over_bound_rho) = match (self.over_bound, b.over_bound) {
+            (Some(x), Some(y)) if y < x => (b.over_bound, b.over_bound_rho),
+            (Some(_), _) => (self.over_bound, self.over_bound_rho),
+            (None, _) => (b.over_bound, b.over_bound_rho),
+        };
+        GuardScan {
+            max_density_error: self.max_density_error.max(b.max_density_error),
+            over_bound,
+            over_bound_rho,
+            escaped: self.escaped + b.escaped,
+            first_escaped: first(self.first_escaped, b.first_escaped),
+        }
+    }
+}
+
 /// Scans densities (kg/m^2) and positions (m) against the guard's bounds.
 pub fn guard_scan(pos: &[Vec2], rho: &[f32], rest_density: f32, compression_only: bool, bound: f32, region: (Vec2, Vec2)) -> GuardScan {
-    let first = |a: Option<usize>, b: Option<usize>| match (a, b) {
-        (Some(x), Some(y)) => Some(x.min(y)),
-        (x, y) => x.or(y),
-    };
-    let empty = GuardScan { max_density_error: 0.0, over_bound: None, escaped: 0, first_escaped: None };
+    let bounds = GuardBounds { rest_density, compression_only, bound, region };
     pos.par_iter()
         .zip(rho.par_iter())
         .enumerate()
         .with_min_len(PAR_MIN_LEN)
         .fold(
-            || empty,
+            || GuardScan::EMPTY,
             |mut g, (i, (p, &r))| {
-                let e = r / rest_density - 1.0;
-                let e = if compression_only { e.max(0.0) } else { e.abs() };
-                g.max_density_error = g.max_density_error.max(e);
-                if !(e <= bound) && g.over_bound.is_none() {
-                    g.over_bound = Some(i);
-                }
-                let inside = p.x >= region.0.x && p.y >= region.0.y && p.x <= region.1.x && p.y <= region.1.y;
-                if !inside {
-                    g.escaped += 1;
-                    g.first_escaped = g.first_escaped.or(Some(i));
-                }
+                g.add(i, *p, r, &bounds);
                 g
             },
         )
-        .reduce(
-            || empty,
-            |a, b| GuardScan {
-                max_density_error: a.max_density_error.max(b.max_density_error),
-                over_bound: first(a.over_bound, b.over_bound),
-                escaped: a.escaped + b.escaped,
-                first_escaped: first(a.first_escaped, b.first_escaped),
-            },
-        )
+        .reduce(|| GuardScan::EMPTY, GuardScan::merge)
 }
