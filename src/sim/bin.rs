@@ -33,7 +33,6 @@ pub struct CellGrid {
     /// `perm[new] = old`: the sort's permutation, used to reorder particle arrays.
     pub perm: Vec<u32>,
     unsorted_cell: Vec<u32>,
-    cursor: Vec<u32>,
 }
 
 impl CellGrid {
@@ -64,7 +63,6 @@ impl CellGrid {
             cell_of: Vec::new(),
             perm: Vec::new(),
             unsorted_cell: Vec::new(),
-            cursor: Vec::new(),
         }
     }
 
@@ -101,26 +99,35 @@ impl CellGrid {
         unsorted.par_iter_mut().zip(pos.par_iter()).with_min_len(PAR_MIN_LEN).for_each(|(c, p)| *c = self.cell_index(*p));
         // Count and scan are one pass each over N and over the cells; they are memory
         // bound and a few percent of a step, so they stay serial (and deterministic).
+        // The counts are stored two places up and scanned in place, so that
+        // `cell_start[c + 1]` holds the start of cell c and serves as the scatter's
+        // cursor: after the scatter it is the start of cell c + 1, and the array is
+        // the cell starts with one entry to drop (no cursor copy of the cells).
         let cells = self.num_cells();
-        self.cell_start.clear();
-        self.cell_start.resize(cells + 1, 0);
+        let starts = &mut self.cell_start;
+        starts.clear();
+        starts.resize(cells + 2, 0);
         for &c in &unsorted {
-            self.cell_start[c as usize + 1] += 1;
+            starts[c as usize + 2] += 1;
         }
-        for c in 0..cells {
-            self.cell_start[c + 1] += self.cell_start[c];
+        // The running sum in a register: a loop-carried add through memory costs
+        // about 2 ns a cell, and there are several cells per particle.
+        let mut sum = 0u32;
+        for s in &mut starts[2..] {
+            sum += *s;
+            *s = sum;
         }
         // Scatter: a stable sort, so particles keep their relative order within a cell.
-        self.cursor.clear();
-        self.cursor.extend_from_slice(&self.cell_start[..cells]);
         self.perm.resize(n, 0);
         self.cell_of.resize(n, 0);
         for (old, &c) in unsorted.iter().enumerate() {
-            let slot = self.cursor[c as usize] as usize;
-            self.cursor[c as usize] += 1;
+            let cursor = &mut starts[c as usize + 1];
+            let slot = *cursor as usize;
+            *cursor += 1;
             self.perm[slot] = old as u32;
             self.cell_of[slot] = c;
         }
+        starts.truncate(cells + 1);
         self.unsorted_cell = unsorted;
     }
 
