@@ -33,7 +33,6 @@ pub struct CellGrid {
     /// `perm[new] = old`: the sort's permutation, used to reorder particle arrays.
     pub perm: Vec<u32>,
     unsorted_cell: Vec<u32>,
-    cursor: Vec<u32>,
 }
 
 impl CellGrid {
@@ -64,7 +63,6 @@ impl CellGrid {
             cell_of: Vec::new(),
             perm: Vec::new(),
             unsorted_cell: Vec::new(),
-            cursor: Vec::new(),
         }
     }
 
@@ -77,9 +75,12 @@ impl CellGrid {
     #[inline(always)]
     pub fn cell_coords(&self, p: Vec2) -> (u32, u32) {
         let c = (p - self.origin) * self.inv_cell;
-        // `as` saturates and maps NaN to 0, so no position can index out of range.
-        let cx = (c.x.floor() as i64).clamp(0, self.nx as i64 - 1) as u32;
-        let cy = (c.y.floor() as i64).clamp(0, self.ny as i64 - 1) as u32;
+        // `as` truncates toward zero, saturates and maps NaN to 0, so no position can
+        // index out of range. Truncation is floor wherever the clamp keeps the value
+        // (c >= 0), and both clamp to 0 below it, so this is floor(c) clamped, without
+        // the libm call `floor` costs where SSE4.1 is not assumed.
+        let cx = (c.x as i64).clamp(0, self.nx as i64 - 1) as u32;
+        let cy = (c.y as i64).clamp(0, self.ny as i64 - 1) as u32;
         (cx, cy)
     }
 
@@ -98,26 +99,35 @@ impl CellGrid {
         unsorted.par_iter_mut().zip(pos.par_iter()).with_min_len(PAR_MIN_LEN).for_each(|(c, p)| *c = self.cell_index(*p));
         // Count and scan are one pass each over N and over the cells; they are memory
         // bound and a few percent of a step, so they stay serial (and deterministic).
+        // The counts are stored two places up and scanned in place, so that
+        // `cell_start[c + 1]` holds the start of cell c and serves as the scatter's
+        // cursor: after the scatter it is the start of cell c + 1, and the array is
+        // the cell starts with one entry to drop (no cursor copy of the cells).
         let cells = self.num_cells();
-        self.cell_start.clear();
-        self.cell_start.resize(cells + 1, 0);
+        let starts = &mut self.cell_start;
+        starts.clear();
+        starts.resize(cells + 2, 0);
         for &c in &unsorted {
-            self.cell_start[c as usize + 1] += 1;
+            starts[c as usize + 2] += 1;
         }
-        for c in 0..cells {
-            self.cell_start[c + 1] += self.cell_start[c];
+        // The running sum in a register: a loop-carried add through memory costs
+        // about 2 ns a cell, and there are several cells per particle.
+        let mut sum = 0u32;
+        for s in &mut starts[2..] {
+            sum += *s;
+            *s = sum;
         }
         // Scatter: a stable sort, so particles keep their relative order within a cell.
-        self.cursor.clear();
-        self.cursor.extend_from_slice(&self.cell_start[..cells]);
         self.perm.resize(n, 0);
         self.cell_of.resize(n, 0);
         for (old, &c) in unsorted.iter().enumerate() {
-            let slot = self.cursor[c as usize] as usize;
-            self.cursor[c as usize] += 1;
+            let cursor = &mut starts[c as usize + 1];
+            let slot = *cursor as usize;
+            *cursor += 1;
             self.perm[slot] = old as u32;
             self.cell_of[slot] = c;
         }
+        starts.truncate(cells + 1);
         self.unsorted_cell = unsorted;
     }
 
@@ -134,6 +144,22 @@ impl CellGrid {
             let row = y * self.nx;
             self.cell_start[(row + x0) as usize] as usize..self.cell_start[(row + x1 + 1) as usize] as usize
         })
+    }
+
+    /// Whether `other` has this grid's cells (origin, cell size, extent and reach):
+    /// then a cell index of one is the same cell of the other.
+    pub fn same_cells(&self, other: &CellGrid) -> bool {
+        self.origin == other.origin
+            && self.cell_size == other.cell_size
+            && self.nx == other.nx
+            && self.ny == other.ny
+            && self.reach == other.reach
+    }
+
+    /// Per cell: whether any particle sorted into this grid lies in the cells its scan
+    /// covers (most cells of a wall's grid are far from every wall particle).
+    pub fn occupied_scans(&self) -> Vec<bool> {
+        (0..self.num_cells() as u32).map(|c| self.neighbour_ranges(c).any(|r| !r.is_empty())).collect()
     }
 
     /// Neighbour ranges of an arbitrary position (used for the static wall grid).
@@ -375,6 +401,19 @@ unsafe fn build_neighbours_sse2(grid: &CellGrid, a: usize, pos: &[Vec2], support
         }
     }
     n
+}
+
+/// `v`'s elements as `Some`, or `None` n times where `v` is empty (an array a pass
+/// does not write, such as the XSPH correction with XSPH off), so an optional
+/// per-particle array zips with the others in one parallel loop.
+pub fn optional<T: Send>(v: &mut [T], n: usize) -> impl IndexedParallelIterator<Item = Option<&mut T>> {
+    use rayon::iter::Either;
+    if v.is_empty() {
+        Either::Right((0..n).into_par_iter().map(|_| None))
+    } else {
+        assert_eq!(v.len(), n, "an optional per-particle array of another length");
+        Either::Left(v.par_iter_mut().map(Some))
+    }
 }
 
 /// Gathers `data` into sorted order: `data[new] = old_data[perm[new]]`.
