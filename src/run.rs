@@ -6,6 +6,7 @@
 //! (written to a temporary file and renamed, so it is never half written) and, with
 //! snapshots on, `DIR/snapshots.pvd` + `DIR/snapshots/*.vtu`.
 
+use crate::sim::flow::FlowSchedule;
 use crate::probe::{ParticleView, Probes, WallView};
 use crate::scene::Scene;
 use crate::sim::{SimError, Solver};
@@ -101,8 +102,13 @@ pub struct Summary {
     pub backend_reason: String,
     /// With `--backend auto`: each solver's measured particle-steps/s on the scene.
     pub backend_rates: SolverRates,
-    /// Fluid particles.
+    /// Fluid particles at the start.
     pub particles: usize,
+    /// Fluid particles at the end (inflow adds them, outflow removes them).
+    pub final_particles: usize,
+    /// The inflow and outflow's mass bookkeeping, where the scene has them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub flows: Option<crate::sim::flow::Ledger>,
     pub wall_particles: usize,
     pub steps: u64,
     /// Simulated time reached, s.
@@ -217,7 +223,9 @@ impl Engine {
                 // No adapter: auto takes the CPU and says so.
                 Backend::Auto => GpuContext::new(AdapterPreference::HighPerformance).ok(),
             };
-            let (stepper, choice) = crate::stepper::choose(solver, backend, ctx.as_ref())?;
+            let flows = FlowSchedule::new(scene, solver.num_fluid(), solver.fluid.total_mass());
+            let (mut stepper, choice) = crate::stepper::choose(solver, backend, ctx.as_ref())?;
+            stepper.set_flows(flows)?;
             let gpu_probes = match stepper.gpu_solver() {
                 Some((ctx, gpu)) => Some(crate::gpu::probe::GpuProbes::new(ctx, gpu, probes).map_err(|e| RunError::Gpu(e.to_string()))?),
                 None => None,
@@ -227,7 +235,9 @@ impl Engine {
         #[cfg(not(feature = "gpu"))]
         {
             let _ = probes;
-            let (stepper, choice) = crate::stepper::choose(solver, backend, None)?;
+            let flows = FlowSchedule::new(scene, solver.num_fluid(), solver.fluid.total_mass());
+            let (mut stepper, choice) = crate::stepper::choose(solver, backend, None)?;
+            stepper.set_flows(flows)?;
             Ok(Engine { stepper, choice })
         }
     }
@@ -258,11 +268,13 @@ impl Engine {
         #[cfg(feature = "gpu")]
         if let Some(gpu_probes) = &mut self.gpu_probes {
             let noise = probes.noise(view(self.stepper.state()?));
+            let ledger = self.stepper.ledger().copied();
             let (ctx, _) = self.stepper.gpu_solver().expect("GPU probes go with the GPU solver");
-            return gpu_probes.measure(ctx, t, noise).map_err(|e| RunError::Gpu(e.to_string()));
+            return gpu_probes.measure(ctx, t, noise, ledger.as_ref()).map_err(|e| RunError::Gpu(e.to_string()));
         }
+        let ledger = self.stepper.ledger().copied();
         let s = self.stepper.state()?;
-        Ok(probes.measure(t, view(s), WallView::of(s)))
+        Ok(probes.measure_with(t, view(s), WallView::of(s), ledger.as_ref()))
     }
 }
 
@@ -366,6 +378,8 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
 
     let mut next_row = every;
     let mut step_secs = 0.0f64;
+    // Particles x steps, counted piece by piece (inflow and outflow change the count).
+    let mut particle_steps = 0.0f64;
     let bar = crate::progress::RunBar::new(opts.progress, end, opts.steps, &scene.name, opts.progress_parent.as_ref());
     let mut interrupted = None;
     let mut dt_range = (f64::INFINITY, 0.0f64);
@@ -384,9 +398,11 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
         let target = next_row.min(next_snap).min(end);
         let piece_steps = max_steps.min(engine.stepper.steps().saturating_add(progress_steps(n_fluid)));
         let step_started = Instant::now();
+        let (steps_before, n_before) = (engine.stepper.steps(), engine.stepper.num_fluid());
         let result = engine.advance(target, tol, piece_steps, &mut dt_range)?;
         step_secs += step_started.elapsed().as_secs_f64();
-        let rate = n_fluid as f64 * engine.stepper.steps() as f64 / step_secs.max(1e-9);
+        particle_steps += n_before as f64 * (engine.stepper.steps() - steps_before) as f64;
+        let rate = particle_steps / step_secs.max(1e-9);
         bar.update(engine.stepper.time_secs(), engine.stepper.steps(), engine.stepper.steps() as f64 / step_secs.max(1e-9), rate);
         if let Err(e) = result {
             error = Some(e);
@@ -446,12 +462,14 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
         backend: engine.choice.kind,
         backend_reason: engine.choice.reason.clone(),
         backend_rates: engine.choice.rates,
-        particles: solver.num_fluid(),
+        particles: engine.stepper.ledger().map_or(n_fluid, |l| l.initial_particles),
+        final_particles: engine.stepper.num_fluid(),
+        flows: engine.stepper.ledger().copied(),
         wall_particles: solver.num_walls(),
         steps,
         sim_time: time_secs,
         wall_secs: started.elapsed().as_secs_f64(),
-        particle_steps_per_sec: if step_secs > 0.0 { solver.num_fluid() as f64 * steps as f64 / step_secs } else { 0.0 },
+        particle_steps_per_sec: if step_secs > 0.0 { particle_steps / step_secs } else { 0.0 },
         dt_min: if steps > 0 { dt_min } else { 0.0 },
         dt_max,
         errors: probes.errors(&rows),

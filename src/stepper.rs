@@ -9,6 +9,7 @@
 #[cfg(feature = "gpu")]
 use crate::gpu::{solver::GpuSolver, GpuContext, GpuError};
 use crate::scene::DensityMode;
+use crate::sim::flow::{FlowSchedule, Ledger};
 use crate::sim::{DtLimit, SimError, SimParams, Solver};
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -139,6 +140,8 @@ pub struct Stepper {
     #[cfg(feature = "gpu")]
     gpu: Option<GpuRun>,
     last_time_step: Option<TimeStepReadout>,
+    /// The scene's emitters and sinks, applied between steps (`sim::flow`).
+    flows: Option<FlowSchedule>,
 }
 
 impl Stepper {
@@ -150,7 +153,26 @@ impl Stepper {
             #[cfg(feature = "gpu")]
             gpu: None,
             last_time_step,
+            flows: None,
         }
+    }
+
+    /// Gives the run its scene's inflow and outflow (`FlowSchedule::new`): from now on
+    /// [`Stepper::advance`] stops at each of their events and applies it. What is
+    /// due now (a row at t = start, the first sweep) is applied at once, so a state at
+    /// time t holds every row due by t.
+    pub fn set_flows(&mut self, flows: Option<FlowSchedule>) -> Result<(), StepError> {
+        self.flows = flows;
+        let now = self.time_secs();
+        if self.flows.as_ref().is_some_and(|f| f.is_due(now)) {
+            self.apply_flows(now)?;
+        }
+        Ok(())
+    }
+
+    /// The mass bookkeeping of the inflow and outflow (None: the scene has none).
+    pub fn ledger(&self) -> Option<&Ledger> {
+        self.flows.as_ref().map(|f| &f.ledger)
     }
 
     /// The GPU solver of `ctx` runs the steps, from `solver`'s state and clock.
@@ -212,6 +234,10 @@ impl Stepper {
     }
 
     pub fn num_fluid(&self) -> usize {
+        #[cfg(feature = "gpu")]
+        if let Some(g) = &self.gpu {
+            return g.solver.num_fluid();
+        }
         self.host.num_fluid()
     }
 
@@ -263,7 +289,70 @@ impl Stepper {
     /// Steps until the simulated time `until_secs` (landing on it) or `max_steps`
     /// steps, whichever first; the CPU also stops at `deadline` (the GPU runs whole
     /// batches). On a failed step the error says why and the state is the last good one.
+    /// With inflow or outflow the run stops at each event (an emitter's row, a sink
+    /// sweep) and applies it, so either solver sees the same particle set change at
+    /// the same simulated time.
     pub fn advance(&mut self, until_secs: Option<f64>, max_steps: u64, deadline: Option<Instant>) -> Result<Advanced, StepError> {
+        if self.flows.is_none() {
+            return self.advance_solver(until_secs, max_steps, deadline);
+        }
+        let mut done = Advanced { steps: 0, dt_min: f64::INFINITY, dt_max: 0.0, max_density_error: 0.0 };
+        loop {
+            let now = self.time_secs();
+            if self.flows.as_ref().is_some_and(|f| f.is_due(now)) {
+                self.apply_flows(now)?;
+            }
+            let next = self.flows.as_ref().and_then(FlowSchedule::next_due);
+            let target = match (until_secs, next) {
+                (Some(u), Some(e)) => Some(u.min(e)),
+                (u, e) => u.or(e),
+            };
+            let left = max_steps - done.steps;
+            if left == 0 || until_secs.is_some_and(|u| now >= u - 1e-12 * u.abs().max(1.0)) {
+                break;
+            }
+            let a = self.advance_solver(target, left, deadline)?;
+            done.steps += a.steps;
+            done.dt_min = done.dt_min.min(a.dt_min);
+            done.dt_max = done.dt_max.max(a.dt_max);
+            done.max_density_error = a.max_density_error;
+            // Reached the event (or cannot get nearer to it): apply it there.
+            match next.filter(|&e| target == Some(e)) {
+                Some(e) if a.steps == 0 || self.time_secs() >= e - 1e-7 * (1.0 + e) => self.apply_flows(e.max(self.time_secs()))?,
+                _ => break,
+            }
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                break;
+            }
+        }
+        Ok(done)
+    }
+
+    /// Applies what the flows have due at `t` s: adds the emitters' rows, sweeps the
+    /// sinks, and counts both in the ledger.
+    fn apply_flows(&mut self, t: f64) -> Result<(), StepError> {
+        let Some(flows) = self.flows.as_mut() else { return Ok(()) };
+        let due = flows.take_due(t);
+        if due.emission.is_empty() && !due.sweep {
+            return Ok(());
+        }
+        #[cfg(feature = "gpu")]
+        if let Some(g) = &mut self.gpu {
+            let removed = g.solver.apply_flows(&g.ctx, &due, flows.sinks())?;
+            flows.record_removed(removed.0, removed.1);
+            g.host_current = false;
+            return Ok(());
+        }
+        let e = &due.emission;
+        self.host.add_fluid(&e.pos, &e.vel, e.rho, e.mass);
+        if due.sweep {
+            let (count, mass) = self.host.remove_fluid(|p| flows.in_sink(p));
+            flows.record_removed(count, mass);
+        }
+        Ok(())
+    }
+
+    fn advance_solver(&mut self, until_secs: Option<f64>, max_steps: u64, deadline: Option<Instant>) -> Result<Advanced, StepError> {
         #[cfg(feature = "gpu")]
         if let Some(g) = &mut self.gpu {
             let done = g.solver.advance(&g.ctx, until_secs, max_steps);
@@ -371,6 +460,9 @@ impl Stepper {
             (w.rho, w.drho) = (rho.clone(), drho.clone());
         }
         self.last_time_step = None;
+        if s.flows.is_some() {
+            self.flows = s.flows.clone();
+        }
         #[cfg(feature = "gpu")]
         if let Some(g) = self.gpu.take() {
             return self.start_gpu(&g.ctx);
@@ -380,7 +472,9 @@ impl Stepper {
 
     /// The state now, saved (see [`Stepper::restore`]).
     pub fn save(&mut self) -> Result<SavedState, StepError> {
-        Ok(SavedState::of(self.state()?))
+        let mut saved = SavedState::of(self.state()?);
+        saved.flows = self.flows.clone();
+        Ok(saved)
     }
 }
 
@@ -395,6 +489,9 @@ pub struct SavedState {
     pub wall_densities: Option<(Vec<f32>, Vec<f32>)>,
     pub time_secs: f64,
     pub steps: u64,
+    /// The inflow and outflow's schedule and ledger then (a state saved by a stepper
+    /// that has them).
+    pub flows: Option<FlowSchedule>,
 }
 
 impl SavedState {
@@ -409,6 +506,7 @@ impl SavedState {
             wall_densities: solver.dynamic_walls.as_ref().map(|w| (w.rho.clone(), w.drho.clone())),
             time_secs: solver.time_secs(),
             steps: solver.steps(),
+            flows: None,
         }
     }
 }

@@ -244,7 +244,13 @@ impl GpuProbes {
     /// The probe row at `t_secs` (the time the solver's state is at), in the order of
     /// `Probes::names`. The noise and lowest interior pressure (`field`) are measured by
     /// the caller (they need the neighbours: `Probes::noise` on a read-back state).
-    pub fn measure(&mut self, ctx: &GpuContext, t_secs: f64, field: crate::probe::noise::PressureField) -> Result<Vec<f64>, GpuError> {
+    pub fn measure(
+        &mut self,
+        ctx: &GpuContext,
+        t_secs: f64,
+        field: crate::probe::noise::PressureField,
+        ledger: Option<&crate::sim::flow::Ledger>,
+    ) -> Result<Vec<f64>, GpuError> {
         let parts = self.run(ctx, &self.sums_pipeline, &self.sums_group)?;
         let mut s = ProbeSums::empty();
         for p in &parts {
@@ -277,7 +283,7 @@ impl GpuProbes {
             }
             None => (0.0, 0.0),
         };
-        let extra = RowExtras { field, points: self.measure_points(ctx)? };
+        let extra = RowExtras { field, points: self.measure_points(ctx)?, particles: self.host.n as usize, ledger: ledger.copied() };
         Ok(self.probes.finish(t_secs, &s, centre, &extra))
     }
 }

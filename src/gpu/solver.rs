@@ -64,6 +64,8 @@
 //! With a fixed dt the time is counted on the host in f64 (steps x dt) as the CPU
 //! counts it; with an adaptive dt it is the batch's compensated f32 sum added to an f64.
 
+mod flow;
+
 use super::buffers::{GpuVec, Uniform};
 use super::density_rate::{DensityRateBindings, DensityRateGroup, DensityWallBindings, GpuDensityRate};
 use super::dynamic_walls::{DynamicWallBindings, DynamicWallGroup, GpuDynamicWalls, GpuWallParticle, WallPass};

@@ -5,6 +5,7 @@
 pub mod noise;
 pub mod point;
 
+use crate::sim::flow::Ledger;
 use crate::scene::reference::{interpolate, point_reference, DropCursor, DropExact, MARTIN_MOYCE_N2_2};
 use crate::scene::{Case, FluidBlock, Initial, Scene};
 use crate::sim::eos::Eos;
@@ -160,6 +161,11 @@ pub struct RowExtras {
     pub field: noise::PressureField,
     /// Each point probe's value, in the scene's order.
     pub points: Vec<f64>,
+    /// Fluid particles in the state (`fluid_particles`).
+    pub particles: usize,
+    /// The inflow and outflow's ledger (`emitted_mass`, `removed_mass`), where the
+    /// scene has them.
+    pub ledger: Option<Ledger>,
 }
 
 /// What the probes of a scene need to know about it.
@@ -187,6 +193,8 @@ pub struct Probes {
     pressure_scale: f64,
     /// sqrt(H / |g|), s: the time scale of the point-probe references (0 without gravity).
     time_scale: f64,
+    /// The scene has emitters or sinks: the rows carry the mass bookkeeping.
+    flows: bool,
 }
 
 impl Probes {
@@ -206,6 +214,7 @@ impl Probes {
             points: PointProbes { probes: scene.probes.point.clone(), eos: params.eos, kernel: params.kernel, h: params.h },
             pressure_scale: 0.0,
             time_scale: 0.0,
+            flows: scene.has_flows(),
         };
         let height = scene.fluid.first().map_or(0.0, |b| {
             let (lo, hi) = b.bounds();
@@ -248,7 +257,19 @@ impl Probes {
     }
 
     fn builtin_names(&self) -> Vec<&'static str> {
-        let mut n = vec!["kinetic_energy", "max_speed", "max_density_error", "escaped", "pressure_noise", "min_interior_pressure"];
+        let mut n = vec![
+            "kinetic_energy",
+            "max_speed",
+            "max_density_error",
+            "escaped",
+            "pressure_noise",
+            "min_interior_pressure",
+            "fluid_particles",
+            "fluid_mass",
+        ];
+        if self.flows {
+            n.extend(["emitted_mass", "removed_mass"]);
+        }
         match self.case {
             Case::Drop => {
                 n.extend(["semi_major", "semi_minor", "centre_pressure", "semi_major_exact", "semi_minor_exact", "centre_pressure_exact"])
@@ -339,13 +360,23 @@ impl Probes {
     }
 
     /// Measures every probe at time `t_secs`; values in the order of [`Probes::names`].
-    /// Units: J/m, m/s, 1, count, Pa, Pa, then m, m, Pa (drop); Pa (hydrostatic); m, m, 1,
+    /// Units: J/m, m/s, 1, count, Pa, Pa, count, kg/m (and kg/m, kg/m emitted and removed, with inflow or outflow), then m, m, Pa (drop); Pa (hydrostatic); m, m, 1,
     /// 1 (dam); then each point probe in its quantity's unit.
     /// `walls`: the dynamic wall particles, which the point probes read with the fluid.
     pub fn measure(&self, t_secs: f64, view: ParticleView, walls: Option<WallView>) -> Vec<f64> {
+        self.measure_with(t_secs, view, walls, None)
+    }
+
+    /// [`Probes::measure`] with the inflow and outflow's ledger (a run's stepper has it).
+    pub fn measure_with(&self, t_secs: f64, view: ParticleView, walls: Option<WallView>, ledger: Option<&Ledger>) -> Vec<f64> {
         let sums = self.sums(view);
         let centre = self.drop_ellipse(&sums).map_or((0.0, 0.0), |e| self.centre_sums(view, e));
-        let extra = RowExtras { field: self.noise(view), points: self.points.measure(view, walls) };
+        let extra = RowExtras {
+            field: self.noise(view),
+            points: self.points.measure(view, walls),
+            particles: view.pos.len(),
+            ledger: ledger.copied(),
+        };
         self.finish(t_secs, &sums, centre, &extra)
     }
 
@@ -355,7 +386,20 @@ impl Probes {
     /// 0.2 of the centre in the ellipse's normalised radius; the exact field is
     /// p_c (1 - x^2/a^2 - y^2/b^2), so this is unbiased where a plain mean would read low.
     pub fn finish(&self, t_secs: f64, s: &ProbeSums, centre: (f64, f64), extra: &RowExtras) -> Vec<f64> {
-        let mut out = vec![s.kinetic, s.max_speed2.sqrt(), s.max_density_error, s.escaped, extra.field.noise, extra.field.min_interior];
+        let mut out = vec![
+            s.kinetic,
+            s.max_speed2.sqrt(),
+            s.max_density_error,
+            s.escaped,
+            extra.field.noise,
+            extra.field.min_interior,
+            extra.particles as f64,
+            s.mass,
+        ];
+        if self.flows {
+            let l = extra.ledger.unwrap_or_default();
+            out.extend([l.emitted_mass, l.removed_mass]);
+        }
         if let (Some((exact, _)), Some([_, _, a, b])) = (&self.drop, self.drop_ellipse(s)) {
             let pc = if centre.1 > 0.0 { centre.0 / centre.1 } else { 0.0 };
             let e = match &self.drop_cursor {

@@ -3,6 +3,7 @@
 
 mod de;
 mod locate;
+pub mod flow;
 pub mod obstacle;
 pub mod presets;
 pub mod reference;
@@ -19,12 +20,13 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Built-in scenes, embedded so the binary works from any directory.
-pub const BUILTIN_SCENES: [(&str, &str); 5] = [
+pub const BUILTIN_SCENES: [(&str, &str); 6] = [
     ("drop", include_str!("../../assets/scenes/drop.toml")),
     ("hydrostatic", include_str!("../../assets/scenes/hydrostatic.toml")),
     ("dam-break", include_str!("../../assets/scenes/dam-break.toml")),
     ("dam-break-lobovsky", include_str!("../../assets/scenes/dam-break-lobovsky.toml")),
     ("dam-break-obstacle", include_str!("../../assets/scenes/dam-break-obstacle.toml")),
+    ("pour-and-drain", include_str!("../../assets/scenes/pour-and-drain.toml")),
 ];
 
 /// The most particles a scene may ask for on the CPU (fluid + boundary). Each
@@ -523,6 +525,12 @@ pub struct Scene {
     /// Solid obstacles inside the tank, walls of the scene's boundary model.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub obstacle: Vec<obstacle::Obstacle>,
+    /// Inflow across segments (`flow.rs`).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub emitter: Vec<flow::Emitter>,
+    /// Outflow: fluid entering these boxes is removed.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sink: Vec<flow::Sink>,
 }
 
 fn default_h_over_dx() -> f32 {
@@ -710,6 +718,12 @@ impl Scene {
                 _ => 0.0,
             };
             v = v.max(initial);
+        }
+        // Emitted fluid: its speed, and what it gains falling from the emitter to the floor.
+        let floor = self.tank.as_ref().map(|t| t.min[1]).or(self.domain.as_ref().map(|d| d.min[1])).unwrap_or(0.0);
+        for e in &self.emitter {
+            let drop = (e.at[1] - floor).max(0.0);
+            v = v.max((e.speed * e.speed + 2.0 * g * drop).sqrt());
         }
         v
     }

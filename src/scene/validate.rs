@@ -52,6 +52,10 @@ pub const RESERVED_COLUMNS: &[&str] = &[
     "column_height",
     "T",
     "front_over_width",
+    "fluid_particles",
+    "fluid_mass",
+    "emitted_mass",
+    "removed_mass",
 ];
 
 /// What a scene will allocate, counted exactly as `sim::setup` and the neighbour grid
@@ -73,7 +77,7 @@ impl SceneSizes {
 
 /// A scene number: f32 fields are compared with the bounds rounded to f32 (so `dx = 1e-6`
 /// meets a bound of 1e-6) and shown as written (`0.1`, not `0.10000000149011612`).
-trait Num: Copy {
+pub(super) trait Num: Copy {
     fn get(self) -> f64;
     fn show(self) -> String;
     fn bound(b: f64) -> f64;
@@ -109,7 +113,7 @@ impl Num for f64 {
     }
 }
 
-fn check_positive<T: Num>(field: &str, v: T) -> Result<(), SceneError> {
+pub(super) fn check_positive<T: Num>(field: &str, v: T) -> Result<(), SceneError> {
     let x = v.get();
     if !x.is_finite() || x <= 0.0 {
         return Err(invalid(field, v.show(), "must be a finite number > 0"));
@@ -126,14 +130,14 @@ fn check_range<T: Num>(field: &str, v: T, lo: f64, hi: f64) -> Result<(), SceneE
 }
 
 /// Two finite numbers, each within +-`limit` (`what` names them and their unit).
-fn check_pair(field: &str, v: [f32; 2], limit: f64, what: &str) -> Result<(), SceneError> {
+pub(super) fn check_pair(field: &str, v: [f32; 2], limit: f64, what: &str) -> Result<(), SceneError> {
     if v.iter().any(|c| !c.is_finite() || (*c as f64).abs() > limit) {
         return Err(invalid(field, format!("{v:?}"), format!("must be {what}, two finite numbers within +-{}", fmt_num(limit))));
     }
     Ok(())
 }
 
-fn check_rect(field: &str, min: [f32; 2], max: [f32; 2]) -> Result<(), SceneError> {
+pub(super) fn check_rect(field: &str, min: [f32; 2], max: [f32; 2]) -> Result<(), SceneError> {
     check_pair(&format!("{field}.min"), min, MAX_COORD, "[x, y] in m")?;
     check_pair(&format!("{field}.max"), max, MAX_COORD, "[x, y] in m")?;
     if max[0] <= min[0] || max[1] <= min[1] {
@@ -471,6 +475,7 @@ impl Scene {
                 ),
             ));
         }
+        self.check_flows(region, sizes.particles())?;
 
         match self.case {
             Case::Drop => {

@@ -22,6 +22,7 @@ pub mod boundary;
 pub mod density_rate;
 pub mod dynamic_boundary;
 pub mod eos;
+pub mod flow;
 pub mod forces;
 pub mod integrate;
 pub mod kernel;
@@ -198,6 +199,8 @@ pub struct Solver {
     last_cfl: Option<CflLimit>,
     /// The state before the step in progress, restored if it fails.
     backup: StepBackup,
+    /// The id the next particle added (`add_fluid`) takes.
+    next_id: u32,
 }
 
 impl Solver {
@@ -252,6 +255,7 @@ impl Solver {
             derivs_current: false,
             last_cfl: None,
             backup: StepBackup::default(),
+            next_id: n as u32,
         }
     }
 
@@ -276,6 +280,64 @@ impl Solver {
         (self.time_secs, self.steps) = (time_secs, steps);
         self.derivs_current = false;
         self.last_cfl = None;
+        self.next_id = n as u32;
+    }
+
+    /// Adds fluid particles between steps (an emitter's row, `sim::flow`): positions
+    /// m, velocities m/s, all at density `rho` kg/m^2 and mass `mass` kg/m, with new
+    /// ids. The next step evaluates every derivative afresh.
+    pub fn add_fluid(&mut self, pos: &[Vec2], vel: &[Vec2], rho: f32, mass: f32) {
+        assert_eq!(pos.len(), vel.len(), "one velocity per position");
+        let f = &mut self.fluid;
+        let had_xsph = !f.xsph.is_empty();
+        f.pos.extend_from_slice(pos);
+        f.vel.extend_from_slice(vel);
+        let n = f.pos.len();
+        f.rho.resize(n, rho);
+        f.mass.resize(n, mass);
+        f.id.extend(self.next_id..self.next_id + pos.len() as u32);
+        self.next_id += pos.len() as u32;
+        f.acc.resize(n, Vec2::ZERO);
+        f.drho.resize(n, 0.0);
+        f.mu_max.resize(n, 0.0);
+        if had_xsph {
+            f.xsph.resize(n, Vec2::ZERO);
+        }
+        self.derivs_current = false;
+    }
+
+    /// Removes the fluid particles at positions where `remove` holds (a sink's sweep,
+    /// `sim::flow`), between steps; returns how many and their mass, kg/m. The others
+    /// keep their order and ids; the next step evaluates every derivative afresh.
+    pub fn remove_fluid(&mut self, remove: impl Fn(Vec2) -> bool) -> (usize, f64) {
+        let f = &mut self.fluid;
+        let keep: Vec<bool> = f.pos.iter().map(|&p| !remove(p)).collect();
+        let gone = keep.iter().filter(|k| !**k).count();
+        if gone == 0 {
+            return (0, 0.0);
+        }
+        let mass: f64 = f.mass.iter().zip(&keep).filter(|(_, k)| !**k).map(|(&m, _)| m as f64).sum();
+        fn retain<T>(v: &mut Vec<T>, keep: &[bool]) {
+            if v.len() == keep.len() {
+                let mut k = keep.iter();
+                v.retain(|_| *k.next().expect("one flag per particle"));
+            }
+        }
+        retain(&mut f.pos, &keep);
+        retain(&mut f.vel, &keep);
+        retain(&mut f.rho, &keep);
+        retain(&mut f.mass, &keep);
+        retain(&mut f.id, &keep);
+        retain(&mut f.acc, &keep);
+        retain(&mut f.drho, &keep);
+        retain(&mut f.mu_max, &keep);
+        if f.xsph.len() == keep.len() {
+            retain(&mut f.xsph, &keep);
+        } else {
+            f.xsph.clear();
+        }
+        self.derivs_current = false;
+        (gone, mass)
     }
     pub fn steps(&self) -> u64 {
         self.steps

@@ -1,0 +1,223 @@
+//! The schedule of a scene's inflow and outflow (issue 12): when each emitter adds a
+//! row of particles and when the sinks are swept, and the mass bookkeeping
+//! (initial + emitted - removed) that every probe row is checked against. Solver-
+//! agnostic: `stepper::Stepper` stops either solver at each event and applies it
+//! (`Solver::add_fluid` / `remove_fluid` on the CPU; the GPU's twins).
+//!
+//! An emitter's row k is due at t_k = start + k dx / speed (k < rows: t_k < stop),
+//! so rows stand dx apart along the inflow and the rate is width x speed / dx^2
+//! particles per second. A row applied at t >= t_k is placed where it would be had it
+//! entered at t_k: speed (t - t_k) along the inflow. New particles carry the inflow
+//! velocity, the rest density rho0 and the lattice mass rho0 dx^2 (kg/m).
+//!
+//! Sinks are swept every `sink_interval` = 2 dx / v_ref s, v_ref the scene's expected
+//! largest speed (`Scene::expected_max_speed`): fluid moves at most about two
+//! spacings into a sink before it goes. Both solvers stop at the same events, so
+//! their particle counts agree step for step.
+
+use crate::scene::flow::{Emitter, Sink};
+use crate::scene::Scene;
+use glam::Vec2;
+use serde::Serialize;
+
+/// The mass bookkeeping of a run with inflow or outflow, kg/m (2D: per unit depth).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct Ledger {
+    pub initial_particles: usize,
+    pub initial_mass: f64,
+    pub emitted_particles: u64,
+    pub emitted_mass: f64,
+    pub removed_particles: u64,
+    pub removed_mass: f64,
+}
+
+impl Ledger {
+    /// What the fluid should weigh now: initial + emitted - removed, kg/m.
+    pub fn expected_mass(&self) -> f64 {
+        self.initial_mass + self.emitted_mass - self.removed_mass
+    }
+
+    /// What the fluid should count now.
+    pub fn expected_particles(&self) -> i64 {
+        self.initial_particles as i64 + self.emitted_particles as i64 - self.removed_particles as i64
+    }
+}
+
+/// Particles to add: positions m, velocities m/s, all at density `rho` kg/m^2 and mass `mass` kg/m.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Emission {
+    pub pos: Vec<Vec2>,
+    pub vel: Vec<Vec2>,
+    pub rho: f32,
+    pub mass: f32,
+}
+
+impl Emission {
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+}
+
+/// What is due at an event.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Due {
+    pub emission: Emission,
+    /// Sweep the sinks now.
+    pub sweep: bool,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+struct EmitterClock {
+    emitter: Emitter,
+    /// s between rows
+    interval: f64,
+    rows: u64,
+    done: u64,
+}
+
+impl EmitterClock {
+    fn next_due(&self) -> Option<f64> {
+        (self.done < self.rows).then(|| self.emitter.start + self.done as f64 * self.interval)
+    }
+}
+
+/// A scene's emitters and sinks, and what they have done so far.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlowSchedule {
+    emitters: Vec<EmitterClock>,
+    sinks: Vec<Sink>,
+    /// s between sink sweeps
+    sink_interval: f64,
+    sweeps: u64,
+    dx: f32,
+    rest_density: f32,
+    pub ledger: Ledger,
+}
+
+/// Slack on "due at or before t", s: the solvers land on an event's time to about
+/// f32's resolution of the time step (the GPU's clock), never further.
+fn slack(t: f64) -> f64 {
+    1e-7 * (1.0 + t.abs())
+}
+
+impl FlowSchedule {
+    /// The schedule of `scene`'s flows (None: it has none), starting at t = 0 from
+    /// `initial_particles` of `initial_mass` kg/m.
+    pub fn new(scene: &Scene, initial_particles: usize, initial_mass: f64) -> Option<Self> {
+        if !scene.has_flows() {
+            return None;
+        }
+        let dx = scene.dx;
+        let emitters = scene
+            .emitter
+            .iter()
+            .map(|e| EmitterClock { emitter: e.clone(), interval: e.row_interval(dx), rows: e.rows(dx, scene.time.end) as u64, done: 0 })
+            .collect();
+        let v_ref = scene.expected_max_speed().max(f32::MIN_POSITIVE) as f64;
+        Some(Self {
+            emitters,
+            sinks: scene.sink.clone(),
+            sink_interval: 2.0 * dx as f64 / v_ref,
+            sweeps: 0,
+            dx,
+            rest_density: scene.rest_density,
+            ledger: Ledger { initial_particles, initial_mass, ..Ledger::default() },
+        })
+    }
+
+    pub fn sinks(&self) -> &[Sink] {
+        &self.sinks
+    }
+
+    /// s between sink sweeps.
+    pub fn sink_interval(&self) -> f64 {
+        self.sink_interval
+    }
+
+    /// When the next event falls (it may be now or past: then it is due), or None.
+    pub fn next_due(&self) -> Option<f64> {
+        let rows = self.emitters.iter().filter_map(EmitterClock::next_due);
+        let sweep = (!self.sinks.is_empty()).then(|| self.sweeps as f64 * self.sink_interval);
+        rows.chain(sweep).reduce(f64::min)
+    }
+
+    /// Whether an event is due at `t` s.
+    pub fn is_due(&self, t: f64) -> bool {
+        self.next_due().is_some_and(|e| e <= t + slack(t))
+    }
+
+    /// Takes what is due at `t` s: every emitter row with t_k <= t (placed as if it
+    /// entered at t_k), and a sink sweep if one is due. The emission is counted in the
+    /// ledger here; the sweep's removals by [`FlowSchedule::record_removed`].
+    pub fn take_due(&mut self, t: f64) -> Due {
+        let mut due = Due { emission: Emission { rho: self.rest_density, mass: self.rest_density * self.dx * self.dx, ..Emission::default() }, sweep: false };
+        for c in &mut self.emitters {
+            while let Some(tk) = c.next_due().filter(|&tk| tk <= t + slack(t)) {
+                let d = c.emitter.unit_direction();
+                let travelled = (c.emitter.speed as f64 * (t - tk)).max(0.0) as f32;
+                for p in c.emitter.row_positions(self.dx) {
+                    due.emission.pos.push(p + d * travelled);
+                    due.emission.vel.push(d * c.emitter.speed);
+                }
+                c.done += 1;
+            }
+        }
+        if !self.sinks.is_empty() {
+            while self.sweeps as f64 * self.sink_interval <= t + slack(t) {
+                self.sweeps += 1;
+                due.sweep = true;
+            }
+        }
+        self.ledger.emitted_particles += due.emission.len() as u64;
+        self.ledger.emitted_mass += due.emission.len() as f64 * due.emission.mass as f64;
+        due
+    }
+
+    /// Whether a sink holds `p`.
+    pub fn in_sink(&self, p: Vec2) -> bool {
+        self.sinks.iter().any(|s| s.contains(p))
+    }
+
+    /// Counts a sweep's removals: `count` particles of `mass` kg/m in all.
+    pub fn record_removed(&mut self, count: usize, mass: f64) {
+        self.ledger.removed_particles += count as u64;
+        self.ledger.removed_mass += mass;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene() -> Scene {
+        let mut s = crate::scene::load("dam-break", &[]).unwrap();
+        s.emitter.push(Emitter { at: [0.5, 1.5], direction: [0.0, -1.0], width: 0.1, speed: 1.0, start: 0.1, stop: Some(0.3) });
+        s
+    }
+
+    #[test]
+    fn rows_fall_due_dx_over_speed_apart_and_are_placed_where_they_would_be() {
+        let s = scene();
+        let dx = s.dx;
+        let mut f = FlowSchedule::new(&s, 10, 1.0).unwrap();
+        assert_eq!(f.next_due(), Some(0.1));
+        assert!(f.take_due(0.05).emission.is_empty());
+        // Two rows are due by 0.1 + dx: the second just entered, the first moved dx on.
+        let due = f.take_due(0.1 + dx as f64);
+        let per_row = s.emitter[0].per_row(dx) as usize;
+        assert_eq!(due.emission.len(), 2 * per_row);
+        assert!((due.emission.pos[0].y - (1.5 - dx)).abs() < 1e-5, "{:?}", due.emission.pos[0]);
+        assert!((due.emission.pos[per_row].y - 1.5).abs() < 1e-5);
+        assert_eq!(due.emission.vel[0], Vec2::new(0.0, -1.0));
+        // By the end: (stop - start) speed / dx rows, and the ledger counts them.
+        let rest = f.take_due(10.0);
+        let rows = (0.2 / dx as f64).round() as usize;
+        assert_eq!(2 * per_row + rest.emission.len(), rows * per_row);
+        assert_eq!(f.ledger.emitted_particles as usize, rows * per_row);
+        assert!((f.ledger.expected_mass() - (1.0 + (rows * per_row) as f64 * (1000.0 * dx * dx) as f64)).abs() < 1e-9);
+        assert_eq!(f.next_due(), None);
+    }
+}
