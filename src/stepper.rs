@@ -9,7 +9,10 @@
 #[cfg(feature = "gpu")]
 use crate::gpu::{solver::GpuSolver, GpuContext, GpuError};
 use crate::scene::DensityMode;
-use crate::sim::flow::{FlowSchedule, Ledger};
+use crate::scene::flow::Emitter;
+use crate::scene::Scene;
+use crate::sim::flow::{Emission, FlowSchedule, Ledger, Region};
+use crate::sim::pointer::PointerForce;
 use crate::sim::{DtLimit, SimError, SimParams, Solver};
 use serde::Serialize;
 use std::time::{Duration, Instant};
@@ -333,23 +336,115 @@ impl Stepper {
     fn apply_flows(&mut self, t: f64) -> Result<(), StepError> {
         let Some(flows) = self.flows.as_mut() else { return Ok(()) };
         let due = flows.take_due(t);
-        if due.emission.is_empty() && !due.sweep {
-            return Ok(());
-        }
-        #[cfg(feature = "gpu")]
-        if let Some(g) = &mut self.gpu {
-            let removed = g.solver.apply_flows(&g.ctx, &due, flows.sinks())?;
-            flows.record_removed(removed.0, removed.1);
-            g.host_current = false;
-            return Ok(());
-        }
-        let e = &due.emission;
-        self.host.add_fluid(&e.pos, &e.vel, e.rho, e.mass);
-        if due.sweep {
-            let (count, mass) = self.host.remove_fluid(|p| flows.in_sink(p));
+        let regions = if due.sweep { flows.sink_regions() } else { Vec::new() };
+        self.add_fluid(&due.emission)?;
+        let (count, mass) = self.remove_fluid(&regions)?;
+        if let Some(flows) = self.flows.as_mut() {
             flows.record_removed(count, mass);
         }
         Ok(())
+    }
+
+    /// Adds `e`'s particles to the solver that runs the steps (the GPU's buffers grow
+    /// when they are full: see [`Stepper::grow_gpu`]).
+    fn add_fluid(&mut self, e: &Emission) -> Result<(), StepError> {
+        if e.is_empty() {
+            return Ok(());
+        }
+        #[cfg(feature = "gpu")]
+        if self.gpu.is_some() {
+            let need = self.num_fluid() + e.len();
+            if need > self.gpu.as_ref().map_or(0, |g| g.solver.capacity()) {
+                self.grow_gpu(need)?;
+            }
+            let g = self.gpu.as_mut().expect("the GPU run");
+            g.solver.append_fluid(&g.ctx, e)?;
+            g.host_current = false;
+            return Ok(());
+        }
+        self.host.add_fluid(&e.pos, &e.vel, e.rho, e.mass);
+        Ok(())
+    }
+
+    /// Removes the fluid inside any of `regions` from the solver that runs the steps;
+    /// returns how many particles and their mass, kg/m.
+    fn remove_fluid(&mut self, regions: &[Region]) -> Result<(usize, f64), StepError> {
+        if regions.is_empty() {
+            return Ok((0, 0.0));
+        }
+        #[cfg(feature = "gpu")]
+        if let Some(g) = &mut self.gpu {
+            let removed = g.solver.remove_fluid_in(&g.ctx, regions)?;
+            if removed.0 > 0 {
+                g.host_current = false;
+            }
+            return Ok(removed);
+        }
+        Ok(self.host.remove_fluid(|p| regions.iter().any(|r| r.contains(p))))
+    }
+
+    /// Rebuilds the GPU solver from its state with room for at least `need` fluid
+    /// particles (twice what it held, at least), checked against the device's limits
+    /// before anything is allocated ([`GpuError::TooManyParticles`]).
+    #[cfg(feature = "gpu")]
+    fn grow_gpu(&mut self, need: usize) -> Result<(), StepError> {
+        let Some(g) = &self.gpu else { return Ok(()) };
+        let capacity = need.max(2 * g.solver.capacity());
+        let ctx = g.ctx.clone();
+        self.state()?;
+        let solver = GpuSolver::with_capacity(&ctx, &self.host, capacity)?;
+        self.gpu = Some(GpuRun { ctx, solver: Box::new(solver), host_current: true });
+        Ok(())
+    }
+
+    /// The schedule of the inflow and outflow, begun now (from the state now) where
+    /// the run had none: the app's pour and erase tools count in its ledger.
+    fn flows_or_begin(&mut self, scene: &Scene) -> Result<&mut FlowSchedule, StepError> {
+        if self.flows.is_none() {
+            let now = self.time_secs();
+            let s = self.state()?;
+            self.flows = Some(FlowSchedule::empty(scene, s.num_fluid(), s.fluid.total_mass(), now));
+        }
+        Ok(self.flows.as_mut().expect("just begun"))
+    }
+
+    /// Holds the app's push/pull tool on the fluid (None: lets go); see
+    /// `sim::pointer`. Taken by the next step on either solver.
+    pub fn set_pointer(&mut self, pointer: Option<PointerForce>) -> Result<(), StepError> {
+        if self.host.params.pointer == pointer {
+            return Ok(());
+        }
+        let mut params = self.host.params.clone();
+        params.pointer = pointer;
+        self.set_params(params)
+    }
+
+    /// Starts pouring now (the app's pour tool): `emitter` runs from now until its
+    /// `stop`, or until [`Stepper::stop_pour`]; its first row enters at once.
+    /// Returns the emitter's index.
+    pub fn start_pour(&mut self, scene: &Scene, emitter: Emitter) -> Result<usize, StepError> {
+        let now = self.time_secs();
+        let index = self.flows_or_begin(scene)?.start_emitter(emitter, now);
+        self.apply_flows(now)?;
+        Ok(index)
+    }
+
+    /// Stops the pour `index` started by [`Stepper::start_pour`].
+    pub fn stop_pour(&mut self, index: usize) {
+        if let Some(f) = self.flows.as_mut() {
+            f.stop_emitter(index);
+        }
+    }
+
+    /// Removes the fluid within `radius` m of `centre` now (the app's erase tool),
+    /// counted in the ledger as removed; returns how many particles went.
+    pub fn erase(&mut self, scene: &Scene, centre: glam::Vec2, radius: f32) -> Result<usize, StepError> {
+        self.flows_or_begin(scene)?;
+        let (count, mass) = self.remove_fluid(&[Region::Disc { centre, radius }])?;
+        if let Some(f) = self.flows.as_mut() {
+            f.record_removed(count, mass);
+        }
+        Ok(count)
     }
 
     fn advance_solver(&mut self, until_secs: Option<f64>, max_steps: u64, deadline: Option<Instant>) -> Result<Advanced, StepError> {

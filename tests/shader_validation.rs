@@ -350,3 +350,13 @@ fn the_mls_conditioning_threshold_is_the_cpus() {
     let value: f64 = line.split('=').nth(1).unwrap().split(';').next().unwrap().trim().parse().unwrap();
     assert_eq!(value, sphlab::sim::mls::SINGULAR_FIT, "{line}");
 }
+
+#[test]
+fn flow_layouts_match_naga() {
+    use sphlab::gpu::flow::{GpuFlowParams, GpuRegion, FLOW_WGSL};
+    let module = parse_and_validate("flow.wgsl", &FLOW_WGSL.composed());
+    let rust = rust_layout!(GpuFlowParams { n, n_regions, n_keep, _pad0 });
+    assert_same_layout(&module, "FlowParams", size_of::<GpuFlowParams>(), &rust);
+    let rust = rust_layout!(GpuRegion { a, b, kind, _pad });
+    assert_same_layout(&module, "Region", size_of::<GpuRegion>(), &rust);
+}

@@ -15,6 +15,7 @@ pub mod bin;
 pub mod buffers;
 pub mod density_rate;
 pub mod dynamic_walls;
+pub mod flow;
 pub mod forces;
 pub mod integrate;
 pub mod params;
@@ -75,6 +76,7 @@ pub const SHADERS: &[ShaderFile] = &[
     integrate::INTEGRATE_WGSL,
     solver::SOLVER_WGSL,
     probe::PROBE_WGSL,
+    flow::FLOW_WGSL,
 ];
 
 /// A pass's module source: `shaders/common.wgsl` followed by the pass.

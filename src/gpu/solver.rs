@@ -64,7 +64,6 @@
 //! With a fixed dt the time is counted on the host in f64 (steps x dt) as the CPU
 //! counts it; with an adaptive dt it is the batch's compensated f32 sum added to an f64.
 
-mod flow;
 
 use super::buffers::{GpuVec, Uniform};
 use super::density_rate::{DensityRateBindings, DensityRateGroup, DensityWallBindings, GpuDensityRate};
@@ -1222,5 +1221,21 @@ impl GpuSolver {
         let pos = self.pos.read_to_vec(ctx)?.into_iter().map(Vec2::from_array).collect();
         let vel = self.vel.read_to_vec(ctx)?.into_iter().map(Vec2::from_array).collect();
         Ok((pos, vel, self.rho.read_to_vec(ctx)?, self.mass.read_to_vec(ctx)?))
+    }
+}
+
+// Inflow and outflow (issue 12): built on the merged solver next.
+impl GpuSolver {
+    pub fn capacity(&self) -> usize {
+        self.n as usize
+    }
+    pub fn with_capacity(ctx: &GpuContext, solver: &Solver, _capacity: usize) -> Result<Self, GpuError> {
+        Self::new(ctx, solver)
+    }
+    pub fn append_fluid(&mut self, _ctx: &GpuContext, _e: &crate::sim::flow::Emission) -> Result<(), GpuError> {
+        Err(GpuError::Unsupported { what: "inflow is not built on the GPU solver yet".into() })
+    }
+    pub fn remove_fluid_in(&mut self, _ctx: &GpuContext, _r: &[crate::sim::flow::Region]) -> Result<(usize, f64), GpuError> {
+        Err(GpuError::Unsupported { what: "outflow is not built on the GPU solver yet".into() })
     }
 }

@@ -8,6 +8,10 @@ use super::{de, invalid, Scene, SceneError, MAX_PARTICLES};
 use glam::Vec2;
 use serde::{Deserialize, Serialize};
 
+/// The most `[[sink]]`s a scene may have (each is a region every sweep tests each
+/// particle against; the GPU's sweep takes them in one small buffer).
+pub const MAX_SINKS: usize = 16;
+
 /// Fluid enters across the segment of `width` centred on `at`, perpendicular to
 /// `direction`, at `speed`, from `start` to `stop` s: rows of particles on the scene's
 /// dx lattice, one row each dx / speed s, width x speed / dx^2 particles per second.
@@ -112,6 +116,9 @@ impl Scene {
     /// within the particle limit. `resident` is the particles the scene starts with.
     pub(super) fn check_flows(&self, region: ([f32; 2], [f32; 2]), resident: f64) -> Result<(), SceneError> {
         let inside = |p: Vec2| p.x >= region.0[0] && p.x <= region.1[0] && p.y >= region.0[1] && p.y <= region.1[1];
+        if self.sink.len() > MAX_SINKS {
+            return Err(invalid("sink", format!("{} sinks", self.sink.len()), format!("at most {MAX_SINKS}")));
+        }
         for (i, s) in self.sink.iter().enumerate() {
             let field = format!("sink.{i}");
             check_rect(&field, s.min, s.max)?;

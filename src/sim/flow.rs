@@ -61,6 +61,28 @@ impl Emission {
     }
 }
 
+/// Where fluid is removed: a sink's box, or the app's erase disc. m.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Region {
+    Box { min: Vec2, max: Vec2 },
+    Disc { centre: Vec2, radius: f32 },
+}
+
+impl Region {
+    pub fn contains(&self, p: Vec2) -> bool {
+        match *self {
+            Region::Box { min, max } => p.x >= min.x && p.x <= max.x && p.y >= min.y && p.y <= max.y,
+            Region::Disc { centre, radius } => p.distance_squared(centre) <= radius * radius,
+        }
+    }
+}
+
+impl From<&Sink> for Region {
+    fn from(s: &Sink) -> Self {
+        Region::Box { min: Vec2::from(s.min), max: Vec2::from(s.max) }
+    }
+}
+
 /// What is due at an event.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Due {
@@ -128,8 +150,49 @@ impl FlowSchedule {
         })
     }
 
-    pub fn sinks(&self) -> &[Sink] {
-        &self.sinks
+    /// A schedule with no emitter or sink yet, at `now` s (the app's pour and erase
+    /// tools add to it).
+    pub fn empty(scene: &Scene, initial_particles: usize, initial_mass: f64, now: f64) -> Self {
+        let v_ref = scene.expected_max_speed().max(f32::MIN_POSITIVE) as f64;
+        Self {
+            emitters: Vec::new(),
+            sinks: Vec::new(),
+            sink_interval: 2.0 * scene.dx as f64 / v_ref,
+            sweeps: (now / (2.0 * scene.dx as f64 / v_ref)).ceil() as u64,
+            dx: scene.dx,
+            rest_density: scene.rest_density,
+            ledger: Ledger { initial_particles, initial_mass, ..Ledger::default() },
+        }
+    }
+
+    /// Starts `emitter` at `now` s (its `start` is set to now), running until its
+    /// `stop` or, without one, until [`FlowSchedule::stop_emitter`]; returns its index.
+    pub fn start_emitter(&mut self, mut emitter: Emitter, now: f64) -> usize {
+        emitter.start = now;
+        let interval = emitter.row_interval(self.dx);
+        let rows = match emitter.stop {
+            Some(_) => emitter.rows(self.dx, f64::INFINITY) as u64,
+            None => u64::MAX,
+        };
+        self.emitters.push(EmitterClock { emitter, interval, rows, done: 0 });
+        self.emitters.len() - 1
+    }
+
+    /// Stops emitter `index` now: no row after those already due.
+    pub fn stop_emitter(&mut self, index: usize) {
+        if let Some(c) = self.emitters.get_mut(index) {
+            c.rows = c.done;
+        }
+    }
+
+    /// Emitters still to emit a row.
+    pub fn active_emitters(&self) -> usize {
+        self.emitters.iter().filter(|c| c.done < c.rows).count()
+    }
+
+    /// The sinks, as regions to remove fluid from.
+    pub fn sink_regions(&self) -> Vec<Region> {
+        self.sinks.iter().map(Region::from).collect()
     }
 
     /// s between sink sweeps.
@@ -174,11 +237,6 @@ impl FlowSchedule {
         self.ledger.emitted_particles += due.emission.len() as u64;
         self.ledger.emitted_mass += due.emission.len() as f64 * due.emission.mass as f64;
         due
-    }
-
-    /// Whether a sink holds `p`.
-    pub fn in_sink(&self, p: Vec2) -> bool {
-        self.sinks.iter().any(|s| s.contains(p))
     }
 
     /// Counts a sweep's removals: `count` particles of `mass` kg/m in all.

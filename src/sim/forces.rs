@@ -28,6 +28,8 @@ pub struct ForceParams {
     pub eta2: f32,
     /// Body acceleration, m/s^2 (zero when the scene has none).
     pub gravity: Vec2,
+    /// The app's push/pull tool, while it is held (`pointer.rs`).
+    pub pointer: Option<super::pointer::PointerForce>,
 }
 
 /// What the force pass writes for one particle.
@@ -62,6 +64,9 @@ fn derivs_at<K: Kernel, const XSPH: bool>(
         pair_sums_scalar::<K, XSPH>(k, &pa, pack, fp, neighbours)
     };
     acc += fp.gravity;
+    if let Some(pf) = fp.pointer {
+        acc += pf.accel(pa.pos, pa.vel);
+    }
     if let Some(w) = walls {
         let cell = if w.same_cells { grid.cell_of[a] } else { w.set.grid.cell_index(pa.pos) };
         acc += w.set.lennard_jones_in_cell(pa.pos, cell, w.lj);
@@ -373,7 +378,7 @@ mod tests {
     fn check<K: Kernel, const XSPH: bool>(k: K) {
         let (grid, pos, pack, list) = test_state(k.support());
         let support2 = k.support() * k.support();
-        let fp = ForceParams { alpha: 0.1, beta: 0.2, h: k.support() / 2.0, eta2: 1e-4, gravity: Vec2::ZERO };
+        let fp = ForceParams { alpha: 0.1, beta: 0.2, h: k.support() / 2.0, eta2: 1e-4, gravity: Vec2::ZERO, pointer: None };
         let mut lists = 0;
         for a in 0..pack.len() {
             let nb = list.of(a, &grid, &pos, support2);

@@ -28,6 +28,7 @@ pub mod integrate;
 pub mod kernel;
 pub mod mls;
 pub mod params;
+pub mod pointer;
 pub mod setup;
 pub mod time_step;
 pub mod xsph;
@@ -523,7 +524,14 @@ impl Solver {
                     }
                 },
             );
-            let fp = forces::ForceParams { alpha: p.alpha, beta: p.beta, h: p.h, eta2: p.eta2, gravity: p.gravity.unwrap_or(Vec2::ZERO) };
+            let fp = forces::ForceParams {
+                alpha: p.alpha,
+                beta: p.beta,
+                h: p.h,
+                eta2: p.eta2,
+                gravity: p.gravity.unwrap_or(Vec2::ZERO),
+                pointer: p.pointer,
+            };
             let walls = forces::ForceWalls {
                 lj: match (&self.walls, &p.walls) {
                     (Some(w), Some(lj)) => Some(forces::LjWalls::new(w, lj, grid)),

@@ -60,6 +60,9 @@ pub struct SimParams {
     /// A fluid particle outside [min, max] has escaped, m.
     pub region_min: Vec2,
     pub region_max: Vec2,
+    /// The app's push/pull tool while it is held (None: no such force; never from a
+    /// scene file).
+    pub pointer: Option<super::pointer::PointerForce>,
 }
 
 impl SimParams {
@@ -132,6 +135,7 @@ impl SimParams {
             max_density_error: scene.time.max_density_error,
             region_min,
             region_max,
+            pointer: None,
         })
     }
 
