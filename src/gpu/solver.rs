@@ -120,36 +120,11 @@ pub struct GpuSolver {
     dispatch: (u32, u32),
     summation: bool,
     integrator: Integrator,
-    bin: GpuBin,
-    density: GpuDensityRate,
-    forces: GpuForces,
-    xsph: GpuXsph,
-    time_step: GpuTimeStep,
-    integrate: GpuIntegrate,
-    pack_pipeline: wgpu::ComputePipeline,
-    pack_predict_pipeline: wgpu::ComputePipeline,
-    predict_density_pipeline: wgpu::ComputePipeline,
-    unpack_pipeline: wgpu::ComputePipeline,
-    begin_pipeline: wgpu::ComputePipeline,
-    end_pipeline: wgpu::ComputePipeline,
-    commit_pipeline: wgpu::ComputePipeline,
+    pipelines: Pipelines,
     params: Uniform<GpuSimParams>,
     host_params: GpuSimParams,
     grid: CellGrid,
-    // The state, in the order of the previous step's sort.
-    pos: GpuVec<[f32; 2]>,
-    vel: GpuVec<[f32; 2]>,
-    rho: GpuVec<f32>,
-    mass: GpuVec<f32>,
-    // Sorted copies and derivatives.
-    pos_s: GpuVec<[f32; 2]>,
-    vel_s: GpuVec<[f32; 2]>,
-    rho_s: GpuVec<f32>,
-    mass_s: GpuVec<f32>,
-    rho_out: GpuVec<f32>,
-    step_prev: GpuVec<GpuStep>,
-    step_next: GpuVec<GpuStep>,
-    clock: GpuVec<GpuClock>,
+    state: State,
     /// What a step reads from the step before, copied aside at the start of the batch
     /// in flight: restored on a failure.
     backup: Backup,
@@ -160,17 +135,7 @@ pub struct GpuSolver {
     // Bound to the passes, never read by the host.
     _scratch: Scratch,
     bin_buffers: BinBuffers,
-    density_group: DensityRateGroup,
-    advance_group: Option<IntegrateGroup>,
-    forces_group: ForcesGroup,
-    xsph_group: XsphGroup,
-    time_group: TimeStepGroup,
-    kick_group: IntegrateGroup,
-    pack_group: wgpu::BindGroup,
-    unpack_group: wgpu::BindGroup,
-    clock_group: wgpu::BindGroup,
-    end_group: wgpu::BindGroup,
-    commit_group: wgpu::BindGroup,
+    groups: Groups,
     /// s: 1e-6 h / c0, below which an adaptive step has collapsed (as on the CPU).
     dt_floor: f32,
     /// The most steps one submission holds (bounds a submission's length).
@@ -183,6 +148,108 @@ pub struct GpuSolver {
     fixed_dt: Option<f64>,
     time_secs: f64,
     steps: u64,
+}
+
+/// The pipelines of every pass a step records (immutable; the buffers live apart).
+#[derive(Debug)]
+struct Pipelines {
+    bin: GpuBin,
+    density: GpuDensityRate,
+    forces: GpuForces,
+    xsph: GpuXsph,
+    time_step: GpuTimeStep,
+    integrate: GpuIntegrate,
+    // solver.wgsl's glue.
+    pack: wgpu::ComputePipeline,
+    pack_predict: wgpu::ComputePipeline,
+    predict_density: wgpu::ComputePipeline,
+    unpack: wgpu::ComputePipeline,
+    begin: wgpu::ComputePipeline,
+    end: wgpu::ComputePipeline,
+    commit: wgpu::ComputePipeline,
+}
+
+impl Pipelines {
+    fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
+        let module = ctx.shader_module(&SOLVER_WGSL)?;
+        Ok(Self {
+            bin: GpuBin::new(ctx)?,
+            density: GpuDensityRate::new(ctx)?,
+            forces: GpuForces::new(ctx)?,
+            xsph: GpuXsph::new(ctx)?,
+            time_step: GpuTimeStep::new(ctx)?,
+            integrate: GpuIntegrate::new(ctx)?,
+            pack: ctx.compute_pipeline("sph.pack", &module, "pack")?,
+            pack_predict: ctx.compute_pipeline("sph.pack_predict", &module, "pack_predict")?,
+            predict_density: ctx.compute_pipeline("sph.predict_density", &module, "predict_density")?,
+            unpack: ctx.compute_pipeline("sph.unpack", &module, "unpack")?,
+            begin: ctx.compute_pipeline("sph.begin_step", &module, "begin_step")?,
+            end: ctx.compute_pipeline("sph.end_step", &module, "end_step")?,
+            commit: ctx.compute_pipeline("sph.commit_step", &module, "commit_step")?,
+        })
+    }
+}
+
+/// The fluid's state (in the order of the previous step's sort), its sorted copies,
+/// the summation density, the stored and next steps and the batch's clock.
+#[derive(Debug)]
+struct State {
+    pos: GpuVec<[f32; 2]>,
+    vel: GpuVec<[f32; 2]>,
+    rho: GpuVec<f32>,
+    mass: GpuVec<f32>,
+    pos_s: GpuVec<[f32; 2]>,
+    vel_s: GpuVec<[f32; 2]>,
+    rho_s: GpuVec<f32>,
+    mass_s: GpuVec<f32>,
+    rho_out: GpuVec<f32>,
+    step_prev: GpuVec<GpuStep>,
+    step_next: GpuVec<GpuStep>,
+    clock: GpuVec<GpuClock>,
+}
+
+impl State {
+    fn new(ctx: &GpuContext, f: &crate::sim::Fluid, dt_floor: f32) -> Result<Self, GpuError> {
+        let n = f.len();
+        Ok(Self {
+            pos: GpuVec::from_slice(ctx, "sph.pos", &v2(&f.pos))?,
+            vel: GpuVec::from_slice(ctx, "sph.vel", &v2(&f.vel))?,
+            rho: GpuVec::from_slice(ctx, "sph.rho", &f.rho)?,
+            mass: GpuVec::from_slice(ctx, "sph.mass", &f.mass)?,
+            pos_s: GpuVec::zeroed(ctx, "sph.pos_sorted", n)?,
+            vel_s: GpuVec::zeroed(ctx, "sph.vel_sorted", n)?,
+            rho_s: GpuVec::zeroed(ctx, "sph.rho_sorted", n)?,
+            mass_s: GpuVec::zeroed(ctx, "sph.mass_sorted", n)?,
+            rho_out: GpuVec::zeroed(ctx, "sph.rho_out", n)?,
+            step_prev: GpuVec::zeroed(ctx, "sph.step_prev", 1)?,
+            step_next: GpuVec::zeroed(ctx, "sph.step_next", 1)?,
+            clock: GpuVec::from_slice(ctx, "sph.clock", &[GpuClock::start(f32::MAX, dt_floor)])?,
+        })
+    }
+
+    /// The state's buffers gathered by each binning into their sorted copies.
+    fn add_gathers(&self, ctx: &GpuContext, bin: &GpuBin, params: &Uniform<GpuSimParams>, buffers: &mut BinBuffers) {
+        buffers.add_gather(ctx, bin, params, &self.pos, &self.pos_s);
+        buffers.add_gather(ctx, bin, params, &self.vel, &self.vel_s);
+        buffers.add_gather(ctx, bin, params, &self.rho, &self.rho_s);
+        buffers.add_gather(ctx, bin, params, &self.mass, &self.mass_s);
+    }
+}
+
+/// The bind groups of the passes every step records.
+#[derive(Debug)]
+struct Groups {
+    density: DensityRateGroup,
+    advance: Option<IntegrateGroup>,
+    forces: ForcesGroup,
+    xsph: XsphGroup,
+    time: TimeStepGroup,
+    kick: IntegrateGroup,
+    pack: wgpu::BindGroup,
+    unpack: wgpu::BindGroup,
+    begin: wgpu::BindGroup,
+    end: wgpu::BindGroup,
+    commit: wgpu::BindGroup,
 }
 
 /// Kept in sync with `Clock` in `shaders/common.wgsl` (checked by
@@ -285,12 +352,7 @@ impl Backup {
 /// The leapfrog's own buffers and bound passes.
 #[derive(Debug)]
 struct Leapfrog {
-    /// The sorted copies of the stored derivatives (gathered by each binning), and
-    /// the predicted density (continuity).
-    _acc_s: GpuVec<[f32; 2]>,
-    _drho_s: GpuVec<f32>,
-    _xsph_s: Option<GpuVec<[f32; 2]>>,
-    _rho_pred: Option<GpuVec<f32>>,
+    buffers: LeapfrogBuffers,
     kick_drift: IntegrateGroup,
     kick: IntegrateGroup,
     kick_density: Option<IntegrateGroup>,
@@ -323,13 +385,13 @@ impl DynamicWalls {
 
 #[derive(Debug)]
 struct Scratch {
-    _pos_vel: GpuVec<[f32; 4]>,
-    _drho: GpuVec<f32>,
-    _props: GpuVec<[f32; 4]>,
-    _acc: GpuVec<[f32; 2]>,
-    _mu_max: GpuVec<f32>,
-    _xsph: GpuVec<[f32; 2]>,
-    _walls: Option<(GpuVec<[f32; 2]>, GpuVec<u32>)>,
+    pos_vel: GpuVec<[f32; 4]>,
+    drho: GpuVec<f32>,
+    props: GpuVec<[f32; 4]>,
+    acc: GpuVec<[f32; 2]>,
+    mu_max: GpuVec<f32>,
+    xsph: GpuVec<[f32; 2]>,
+    lj_walls: Option<(GpuVec<[f32; 2]>, GpuVec<u32>)>,
 }
 
 fn v2(v: &[Vec2]) -> Vec<[f32; 2]> {
@@ -378,29 +440,349 @@ fn bind_group(
     })
 }
 
+/// The particle count and the cell grid against the device, before anything is
+/// allocated: [`GpuError::TooManyParticles`] or [`GpuError::TooLarge`].
+fn check_capacity(ctx: &GpuContext, n: usize, grid: &CellGrid) -> Result<(), GpuError> {
+    let (max, limit, limit_bytes) = max_particles(&ctx.limits);
+    if n as u64 > max {
+        return Err(GpuError::TooManyParticles { particles: n as u64, max_particles: max, limit, limit_bytes });
+    }
+    let cells = grid.nx as u64 * grid.ny as u64 + 1;
+    if cells * 4 > limit_bytes.min(ctx.limits.max_storage_buffer_binding_size) {
+        return Err(GpuError::TooLarge {
+            label: "sph.bin.cell_start".into(),
+            bytes: cells * 4,
+            limit: ctx.limits.max_storage_buffer_binding_size,
+            what: "the cell grid: a smaller domain or a larger h",
+        });
+    }
+    Ok(())
+}
+
+impl Scratch {
+    /// The per-particle buffers the passes write and read within a step, and the LJ
+    /// wall particles (sorted by cell on the fluid's grid) when the scene has them.
+    fn new(ctx: &GpuContext, n: usize, lj_walls: Option<&crate::sim::boundary::WallSet>) -> Result<Self, GpuError> {
+        let lj_walls = match lj_walls {
+            Some(w) => Some((
+                GpuVec::from_slice(ctx, "sph.wall_pos", &v2(&w.pos))?,
+                GpuVec::from_slice(ctx, "sph.wall_cell_start", &w.grid.cell_start)?,
+            )),
+            None => None,
+        };
+        Ok(Self {
+            pos_vel: GpuVec::zeroed(ctx, "sph.pos_vel", n)?,
+            drho: GpuVec::zeroed(ctx, "sph.drho", n)?,
+            props: GpuVec::zeroed(ctx, "sph.props", n)?,
+            acc: GpuVec::zeroed(ctx, "sph.acc", n)?,
+            mu_max: GpuVec::zeroed(ctx, "sph.mu_max", n)?,
+            xsph: GpuVec::zeroed(ctx, "sph.xsph", n)?,
+            lj_walls,
+        })
+    }
+}
+
+/// The leapfrog's stored derivatives' sorted copies (gathered with the state for the
+/// predictor, and kept for a step not taken) and the predicted density (continuity).
+#[derive(Debug)]
+struct LeapfrogBuffers {
+    acc_s: GpuVec<[f32; 2]>,
+    drho_s: GpuVec<f32>,
+    xsph_s: Option<GpuVec<[f32; 2]>>,
+    rho_pred: Option<GpuVec<f32>>,
+}
+
+impl LeapfrogBuffers {
+    fn new(ctx: &GpuContext, n: usize, xsph_on: bool, summation: bool) -> Result<Self, GpuError> {
+        Ok(Self {
+            acc_s: GpuVec::zeroed(ctx, "sph.acc_sorted", n)?,
+            drho_s: GpuVec::zeroed(ctx, "sph.drho_sorted", n)?,
+            xsph_s: if xsph_on { Some(GpuVec::zeroed(ctx, "sph.xsph_sorted", n)?) } else { None },
+            rho_pred: if summation { None } else { Some(GpuVec::zeroed(ctx, "sph.rho_predicted", n)?) },
+        })
+    }
+
+    fn add_gathers(&self, ctx: &GpuContext, bin: &GpuBin, params: &Uniform<GpuSimParams>, scratch: &Scratch, buffers: &mut BinBuffers) {
+        buffers.add_gather(ctx, bin, params, &scratch.acc, &self.acc_s);
+        buffers.add_gather(ctx, bin, params, &scratch.drho, &self.drho_s);
+        if let Some(xs) = &self.xsph_s {
+            buffers.add_gather(ctx, bin, params, &scratch.xsph, xs);
+        }
+    }
+}
+
+impl DynamicWalls {
+    /// Uploads `w` in the CPU's order (sorted by cell of its grid, the same as the
+    /// fluid's), with its cell starts, and binds the walls' passes; `rho_seen` is the
+    /// fluid density mDBC reads.
+    fn new(
+        ctx: &GpuContext,
+        w: &crate::sim::dynamic_boundary::DynamicWalls,
+        params: &Uniform<GpuSimParams>,
+        state: &State,
+        scratch: &Scratch,
+        cell_start: &GpuVec<u32>,
+        rho_seen: &GpuVec<f32>,
+    ) -> Result<Self, GpuError> {
+        let particles: Vec<GpuWallParticle> =
+            (0..w.len()).map(|i| GpuWallParticle { pos: w.pos[i].to_array(), rho: w.rho[i], mass: w.mass[i] }).collect();
+        assert_eq!(w.grid.cell_start.len(), cell_start.len(), "the dynamic walls are binned on the fluid's grid");
+        let walls = GpuVec::from_slice(ctx, "sph.walls", &particles)?;
+        let wall_cell_start = GpuVec::from_slice(ctx, "sph.walls.cell_start", &w.grid.cell_start)?;
+        let drho = GpuVec::from_slice(ctx, "sph.walls.drho", &w.drho)?;
+        let drho_prev = GpuVec::<f32>::zeroed(ctx, "sph.walls.drho_prev", w.len())?;
+        let props = GpuVec::<[f32; 4]>::zeroed(ctx, "sph.walls.props", w.len())?;
+        let mdbc = match w.is_mdbc() {
+            true => Some(GpuVec::from_slice(ctx, "sph.walls.ghosts", &v2(&w.ghost))?),
+            false => None,
+        };
+        let passes = GpuDynamicWalls::new(ctx)?;
+        let group = passes.bind(
+            ctx,
+            params,
+            DynamicWallBindings {
+                walls: &walls,
+                wall_cell_start: &wall_cell_start,
+                drho: &drho,
+                drho_prev: &drho_prev,
+                props: &props,
+                pos_vel: &scratch.pos_vel,
+                mass: &state.mass_s,
+                cell_start,
+                step: &state.step_prev,
+                mdbc: mdbc.as_ref().map(|g| (rho_seen, g)),
+            },
+        );
+        Ok(Self { passes, group, n: w.len(), walls, drho, _drho_prev: drho_prev, props, cell_start: wall_cell_start, mdbc })
+    }
+}
+
+/// What the passes read for the fluid's density: the sorted state's (advanced in place
+/// by the symplectic Euler step), the leapfrog's predicted one (continuity); and what
+/// the forces see, the summation's in summation mode.
+struct SeenDensity<'a> {
+    rho_seen: &'a GpuVec<f32>,
+    rho_forces: &'a GpuVec<f32>,
+}
+
+impl<'a> SeenDensity<'a> {
+    fn new(state: &'a State, lf: Option<&'a LeapfrogBuffers>, summation: bool) -> Self {
+        let rho_seen = lf.and_then(|lf| lf.rho_pred.as_ref()).unwrap_or(&state.rho_s);
+        Self { rho_seen, rho_forces: if summation { &state.rho_out } else { rho_seen } }
+    }
+}
+
+/// What [`Groups::bind`] binds the passes to.
+struct StepBuffers<'a> {
+    params: &'a Uniform<GpuSimParams>,
+    host: &'a GpuSimParams,
+    state: &'a State,
+    scratch: &'a Scratch,
+    cell_start: &'a GpuVec<u32>,
+    seen: SeenDensity<'a>,
+    walls: Option<&'a DynamicWalls>,
+    summation: bool,
+    leapfrog: bool,
+}
+
+impl Groups {
+    fn bind(ctx: &GpuContext, p: &Pipelines, b: &StepBuffers<'_>) -> Result<Self, GpuError> {
+        let (params, state, scratch, cell_start) = (b.params, b.state, b.scratch, b.cell_start);
+        let density = p.density.bind(
+            ctx,
+            params,
+            DensityRateBindings {
+                pos_vel: &scratch.pos_vel,
+                rho: b.seen.rho_seen,
+                mass: &state.mass_s,
+                cell_start,
+                drho: &scratch.drho,
+                rho_out: &state.rho_out,
+                walls: b.walls.map(|w| DensityWallBindings { walls: &w.walls, cell_start: &w.cell_start }),
+            },
+        );
+        let advance = (!b.summation && !b.leapfrog).then(|| {
+            p.integrate.bind_advance_density(ctx, params, AdvanceDensityBindings { step: &state.step_prev, rho: &state.rho_s, drho: &scratch.drho })
+        });
+        let forces = p.forces.bind(
+            ctx,
+            params,
+            ForcesBindings {
+                pos_vel: &scratch.pos_vel,
+                rho: b.seen.rho_forces,
+                mass: &state.mass_s,
+                props: &scratch.props,
+                cell_start,
+                acc: &scratch.acc,
+                mu_max: &scratch.mu_max,
+                walls: scratch.lj_walls.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
+                dynamic_walls: b.walls.map(|w| DynamicWallForceBindings { walls: &w.walls, props: &w.props, cell_start: &w.cell_start }),
+            },
+        );
+        let xsph = p.xsph.bind(
+            ctx,
+            params,
+            b.host,
+            XsphBindings { pos_vel: &scratch.pos_vel, props: &scratch.props, cell_start, xsph: &scratch.xsph },
+        );
+        let time = p.time_step.bind(
+            ctx,
+            params,
+            TimeStepBindings {
+                acc: &scratch.acc,
+                drho: &scratch.drho,
+                mu_max: &scratch.mu_max,
+                rho: b.seen.rho_forces,
+                pos_vel: &scratch.pos_vel,
+                step: &state.step_next,
+            },
+        )?;
+        let kick = p.integrate.bind_kick_drift(
+            ctx,
+            params,
+            KickDriftBindings {
+                step: &state.step_prev,
+                pos_vel: &scratch.pos_vel,
+                acc: &scratch.acc,
+                xsph: xsph.enabled.then_some(&scratch.xsph),
+            },
+        );
+        let pack = bind_group(
+            ctx,
+            &p.pack,
+            "sph.pack",
+            vec![(0, params.binding()), (1, state.pos_s.binding()), (2, state.vel_s.binding()), (3, scratch.pos_vel.binding())],
+        );
+        let unpack = bind_group(
+            ctx,
+            &p.unpack,
+            "sph.unpack",
+            vec![(0, params.binding()), (1, state.pos.binding()), (2, state.vel.binding()), (3, scratch.pos_vel.binding())],
+        );
+        // begin_step reads params, step_prev and the clock; end_step also step_next:
+        // one layout would not fit both, so each entry point gets its own group.
+        let (step_prev, step_next, clock) = (&state.step_prev, &state.step_next, &state.clock);
+        let begin = bind_group(ctx, &p.begin, "sph.begin_step", vec![(0, params.binding()), (4, step_prev.binding()), (5, clock.binding())]);
+        let end = bind_group(ctx, &p.end, "sph.end_step", vec![(4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())]);
+        let commit =
+            bind_group(ctx, &p.commit, "sph.commit_step", vec![(0, params.binding()), (4, step_prev.binding()), (6, step_next.binding())]);
+        Ok(Self { density, advance, forces, xsph, time, kick, pack, unpack, begin, end, commit })
+    }
+}
+
+impl Leapfrog {
+    /// Binds the leapfrog's kicks and predictor to `lf` and the step's buffers; the
+    /// buffers join them in [`Leapfrog::with_buffers`].
+    fn bind(ctx: &GpuContext, p: &Pipelines, b: &StepBuffers<'_>, lf: &LeapfrogBuffers) -> LeapfrogGroups {
+        let (params, state, scratch) = (b.params, b.state, b.scratch);
+        let step = &state.step_prev;
+        let xsph_stored = lf.xsph_s.is_some().then_some(&scratch.xsph);
+        let kick_drift = p.integrate.bind_leapfrog_kick_drift(
+            ctx,
+            params,
+            LeapfrogKickDriftBindings {
+                step,
+                pos: &state.pos,
+                vel: &state.vel,
+                rho: &state.rho,
+                acc: &scratch.acc,
+                drho: &scratch.drho,
+                xsph: xsph_stored,
+            },
+        );
+        let kick = p.integrate.bind_leapfrog_kick(
+            ctx,
+            params,
+            LeapfrogKickBindings {
+                step,
+                vel_sorted: &state.vel_s,
+                vel: &state.vel,
+                acc: &scratch.acc,
+                acc_sorted: &lf.acc_s,
+                xsph: lf.xsph_s.as_ref().map(|xs| (&scratch.xsph, xs)),
+            },
+        );
+        let kick_density = (!b.summation).then(|| {
+            p.integrate.bind_leapfrog_kick_density(
+                ctx,
+                params,
+                LeapfrogDensityBindings { step, rho_sorted: &state.rho_s, rho: &state.rho, drho: &scratch.drho, drho_sorted: &lf.drho_s },
+            )
+        });
+        let pack_predict_group = bind_group(
+            ctx,
+            &p.pack_predict,
+            "sph.pack_predict",
+            vec![
+                (0, params.binding()),
+                (1, state.pos_s.binding()),
+                (2, state.vel_s.binding()),
+                (3, scratch.pos_vel.binding()),
+                (4, step.binding()),
+                (7, lf.acc_s.binding()),
+            ],
+        );
+        let predict_density_group = lf.rho_pred.as_ref().map(|rp| {
+            bind_group(
+                ctx,
+                &p.predict_density,
+                "sph.predict_density",
+                vec![(0, params.binding()), (4, step.binding()), (8, state.rho_s.binding()), (9, lf.drho_s.binding()), (10, rp.binding())],
+            )
+        });
+        LeapfrogGroups { kick_drift, kick, kick_density, pack_predict_group, predict_density_group }
+    }
+
+    fn with_buffers(buffers: LeapfrogBuffers, g: LeapfrogGroups) -> Self {
+        let LeapfrogGroups { kick_drift, kick, kick_density, pack_predict_group, predict_density_group } = g;
+        Self { buffers, kick_drift, kick, kick_density, pack_predict_group, predict_density_group }
+    }
+}
+
+/// [`Leapfrog`]'s bind groups, bound before its buffers move into it.
+struct LeapfrogGroups {
+    kick_drift: IntegrateGroup,
+    kick: IntegrateGroup,
+    kick_density: Option<IntegrateGroup>,
+    pack_predict_group: wgpu::BindGroup,
+    predict_density_group: Option<wgpu::BindGroup>,
+}
+
+impl Backup {
+    /// Copies of everything a step reads from the step before (see [`Backup`]).
+    fn new(ctx: &GpuContext, state: &State, scratch: &Scratch, walls: Option<&DynamicWalls>, leapfrog: Option<&Leapfrog>) -> Result<Self, GpuError> {
+        let mut backup = Backup { pairs: Vec::new() };
+        backup.add(ctx, &state.pos)?;
+        backup.add(ctx, &state.vel)?;
+        backup.add(ctx, &state.rho)?;
+        backup.add(ctx, &state.mass)?;
+        backup.add(ctx, &state.step_prev)?;
+        if let Some(w) = walls {
+            backup.add(ctx, &w.walls)?;
+        }
+        if let Some(lf) = leapfrog {
+            backup.add(ctx, &scratch.acc)?;
+            backup.add(ctx, &scratch.drho)?;
+            if lf.buffers.xsph_s.is_some() {
+                backup.add(ctx, &scratch.xsph)?;
+            }
+            if let Some(w) = walls {
+                backup.add(ctx, &w.drho)?;
+            }
+        }
+        Ok(backup)
+    }
+}
+
 impl GpuSolver {
     /// Uploads `solver`'s particles, parameters, grid and walls (LJ or dynamic), for
     /// either integrator and density mode. Fails only where the device cannot hold the
     /// scene ([`GpuError::TooManyParticles`], [`GpuError::TooLarge`]), a pipeline does
     /// not build, or the initial state has a non-finite derivative.
     pub fn new(ctx: &GpuContext, solver: &Solver) -> Result<Self, GpuError> {
-        let f = &solver.fluid;
-        let n = f.len();
+        let n = solver.fluid.len();
         let grid = solver.grid();
-        // Refuse before allocating anything: the particle count against the device.
-        let (max, limit, limit_bytes) = max_particles(&ctx.limits);
-        if n as u64 > max {
-            return Err(GpuError::TooManyParticles { particles: n as u64, max_particles: max, limit, limit_bytes });
-        }
-        let cells = grid.nx as u64 * grid.ny as u64 + 1;
-        if cells * 4 > limit_bytes.min(ctx.limits.max_storage_buffer_binding_size) {
-            return Err(GpuError::TooLarge {
-                label: "sph.bin.cell_start".into(),
-                bytes: cells * 4,
-                limit: ctx.limits.max_storage_buffer_binding_size,
-                what: "the cell grid: a smaller domain or a larger h",
-            });
-        }
+        check_capacity(ctx, n, grid)?;
         let mut host = GpuSimParams::from_params(&solver.params, grid, n as u32);
         host.dt = match solver.params.time_step {
             TimeStepMode::Fixed => solver.params.fixed_dt.unwrap_or(0.0) as f32,
@@ -409,347 +791,59 @@ impl GpuSolver {
         let params = Uniform::new(ctx, "sph.params", &host);
         let summation = solver.params.density_mode == DensityMode::Summation;
         let integrator = solver.params.integrator;
-        let leapfrog = integrator == Integrator::Leapfrog;
         let xsph_on = host.xsph_eps > 0.0;
 
-        let bin = GpuBin::new(ctx)?;
-        let density = GpuDensityRate::new(ctx)?;
-        let forces = GpuForces::new(ctx)?;
-        let xsph_p = GpuXsph::new(ctx)?;
-        let time_step = GpuTimeStep::new(ctx)?;
-        let integrate = GpuIntegrate::new(ctx)?;
-        let module = ctx.shader_module(&SOLVER_WGSL)?;
-        let pack_pipeline = ctx.compute_pipeline("sph.pack", &module, "pack")?;
-        let pack_predict_pipeline = ctx.compute_pipeline("sph.pack_predict", &module, "pack_predict")?;
-        let predict_density_pipeline = ctx.compute_pipeline("sph.predict_density", &module, "predict_density")?;
-        let unpack_pipeline = ctx.compute_pipeline("sph.unpack", &module, "unpack")?;
-        let begin_pipeline = ctx.compute_pipeline("sph.begin_step", &module, "begin_step")?;
-        let end_pipeline = ctx.compute_pipeline("sph.end_step", &module, "end_step")?;
-        let commit_pipeline = ctx.compute_pipeline("sph.commit_step", &module, "commit_step")?;
-
-        let pos = GpuVec::from_slice(ctx, "sph.pos", &v2(&f.pos))?;
-        let vel = GpuVec::from_slice(ctx, "sph.vel", &v2(&f.vel))?;
-        let rho = GpuVec::from_slice(ctx, "sph.rho", &f.rho)?;
-        let mass = GpuVec::from_slice(ctx, "sph.mass", &f.mass)?;
-        let pos_s = GpuVec::<[f32; 2]>::zeroed(ctx, "sph.pos_sorted", n)?;
-        let vel_s = GpuVec::<[f32; 2]>::zeroed(ctx, "sph.vel_sorted", n)?;
-        let rho_s = GpuVec::<f32>::zeroed(ctx, "sph.rho_sorted", n)?;
-        let mass_s = GpuVec::<f32>::zeroed(ctx, "sph.mass_sorted", n)?;
-        let pos_vel = GpuVec::<[f32; 4]>::zeroed(ctx, "sph.pos_vel", n)?;
-        let drho = GpuVec::<f32>::zeroed(ctx, "sph.drho", n)?;
-        let rho_out = GpuVec::<f32>::zeroed(ctx, "sph.rho_out", n)?;
-        let props = GpuVec::<[f32; 4]>::zeroed(ctx, "sph.props", n)?;
-        let acc = GpuVec::<[f32; 2]>::zeroed(ctx, "sph.acc", n)?;
-        let mu_max = GpuVec::<f32>::zeroed(ctx, "sph.mu_max", n)?;
-        let xsph = GpuVec::<[f32; 2]>::zeroed(ctx, "sph.xsph", n)?;
-        let step_prev = GpuVec::<GpuStep>::zeroed(ctx, "sph.step_prev", 1)?;
-        let step_next = GpuVec::<GpuStep>::zeroed(ctx, "sph.step_next", 1)?;
+        let pipelines = Pipelines::new(ctx)?;
         let dt_floor = 1e-6 * solver.params.h / solver.params.eos.c0;
-        let clock = GpuVec::from_slice(ctx, "sph.clock", &[GpuClock::start(f32::MAX, dt_floor)])?;
-        let lj_walls = match solver.walls.as_ref() {
-            Some(w) => Some((
-                GpuVec::from_slice(ctx, "sph.wall_pos", &v2(&w.pos))?,
-                GpuVec::from_slice(ctx, "sph.wall_cell_start", &w.grid.cell_start)?,
-            )),
-            None => None,
+        let state = State::new(ctx, &solver.fluid, dt_floor)?;
+        let scratch = Scratch::new(ctx, n, solver.walls.as_ref())?;
+        let mut bin_buffers = BinBuffers::new(ctx, &pipelines.bin, &params, &state.pos, host.num_cells)?;
+        state.add_gathers(ctx, &pipelines.bin, &params, &mut bin_buffers);
+        let lf_buffers = match integrator {
+            Integrator::Leapfrog => Some(LeapfrogBuffers::new(ctx, n, xsph_on, summation)?),
+            Integrator::SymplecticEuler => None,
         };
-
-        let num_cells = host.num_cells;
-        let mut bin_buffers = BinBuffers::new(ctx, &bin, &params, &pos, num_cells)?;
-        bin_buffers.add_gather(ctx, &bin, &params, &pos, &pos_s);
-        bin_buffers.add_gather(ctx, &bin, &params, &vel, &vel_s);
-        bin_buffers.add_gather(ctx, &bin, &params, &rho, &rho_s);
-        bin_buffers.add_gather(ctx, &bin, &params, &mass, &mass_s);
-        // The leapfrog's stored derivatives, sorted with the state for the predictor
-        // (and kept for a step not taken).
-        let lf_buffers = if leapfrog {
-            let acc_s = GpuVec::<[f32; 2]>::zeroed(ctx, "sph.acc_sorted", n)?;
-            let drho_s = GpuVec::<f32>::zeroed(ctx, "sph.drho_sorted", n)?;
-            let xsph_s = if xsph_on { Some(GpuVec::<[f32; 2]>::zeroed(ctx, "sph.xsph_sorted", n)?) } else { None };
-            let rho_pred = if summation { None } else { Some(GpuVec::<f32>::zeroed(ctx, "sph.rho_predicted", n)?) };
-            bin_buffers.add_gather(ctx, &bin, &params, &acc, &acc_s);
-            bin_buffers.add_gather(ctx, &bin, &params, &drho, &drho_s);
-            if let Some(xs) = &xsph_s {
-                bin_buffers.add_gather(ctx, &bin, &params, &xsph, xs);
-            }
-            Some((acc_s, drho_s, xsph_s, rho_pred))
-        } else {
-            None
-        };
+        if let Some(lf) = &lf_buffers {
+            lf.add_gathers(ctx, &pipelines.bin, &params, &scratch, &mut bin_buffers);
+        }
         let cell_start = &bin_buffers.cell_start;
-
-        // The density the passes see: the sorted state's (advanced in place by the
-        // symplectic Euler step), the leapfrog's predicted one, or the summation's.
-        let rho_seen = match &lf_buffers {
-            Some((_, _, _, Some(rho_pred))) => rho_pred,
-            _ => &rho_s,
-        };
-        // The dynamic walls: uploaded in the CPU's order (sorted by cell of its grid,
-        // the same as this one), with their cell starts.
+        let seen = SeenDensity::new(&state, lf_buffers.as_ref(), summation);
         let walls = match solver.dynamic_walls.as_ref().filter(|w| !w.is_empty()) {
-            Some(w) => {
-                let particles: Vec<GpuWallParticle> =
-                    (0..w.len()).map(|i| GpuWallParticle { pos: w.pos[i].to_array(), rho: w.rho[i], mass: w.mass[i] }).collect();
-                assert_eq!(w.grid.cell_start.len(), cells as usize, "the dynamic walls are binned on the fluid's grid");
-                let wall_buf = GpuVec::from_slice(ctx, "sph.walls", &particles)?;
-                let wall_cell_start = GpuVec::from_slice(ctx, "sph.walls.cell_start", &w.grid.cell_start)?;
-                let wall_drho = GpuVec::from_slice(ctx, "sph.walls.drho", &w.drho)?;
-                let wall_drho_prev = GpuVec::<f32>::zeroed(ctx, "sph.walls.drho_prev", w.len())?;
-                let wall_props = GpuVec::<[f32; 4]>::zeroed(ctx, "sph.walls.props", w.len())?;
-                let ghosts = match w.is_mdbc() {
-                    true => Some(GpuVec::from_slice(ctx, "sph.walls.ghosts", &v2(&w.ghost))?),
-                    false => None,
-                };
-                let passes = GpuDynamicWalls::new(ctx)?;
-                let group = passes.bind(
-                    ctx,
-                    &params,
-                    DynamicWallBindings {
-                        walls: &wall_buf,
-                        wall_cell_start: &wall_cell_start,
-                        drho: &wall_drho,
-                        drho_prev: &wall_drho_prev,
-                        props: &wall_props,
-                        pos_vel: &pos_vel,
-                        mass: &mass_s,
-                        cell_start,
-                        step: &step_prev,
-                        mdbc: ghosts.as_ref().map(|g| (rho_seen, g)),
-                    },
-                );
-                Some(DynamicWalls {
-                    mdbc: ghosts,
-                    passes,
-                    group,
-                    n: w.len(),
-                    walls: wall_buf,
-                    drho: wall_drho,
-                    _drho_prev: wall_drho_prev,
-                    props: wall_props,
-                    cell_start: wall_cell_start,
-                })
-            }
+            Some(w) => Some(DynamicWalls::new(ctx, w, &params, &state, &scratch, cell_start, seen.rho_seen)?),
             None => None,
         };
-
-        let density_group = density.bind(
-            ctx,
-            &params,
-            DensityRateBindings {
-                pos_vel: &pos_vel,
-                rho: rho_seen,
-                mass: &mass_s,
-                cell_start,
-                drho: &drho,
-                rho_out: &rho_out,
-                walls: walls.as_ref().map(|w| DensityWallBindings { walls: &w.walls, cell_start: &w.cell_start }),
-            },
-        );
-        let advance_group = (!summation && !leapfrog)
-            .then(|| integrate.bind_advance_density(ctx, &params, AdvanceDensityBindings { step: &step_prev, rho: &rho_s, drho: &drho }));
-        let rho_forces = if summation { &rho_out } else { rho_seen };
-        let forces_group = forces.bind(
-            ctx,
-            &params,
-            ForcesBindings {
-                pos_vel: &pos_vel,
-                rho: rho_forces,
-                mass: &mass_s,
-                props: &props,
-                cell_start,
-                acc: &acc,
-                mu_max: &mu_max,
-                walls: lj_walls.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
-                dynamic_walls: walls.as_ref().map(|w| DynamicWallForceBindings {
-                    walls: &w.walls,
-                    props: &w.props,
-                    cell_start: &w.cell_start,
-                }),
-            },
-        );
-        let xsph_group = xsph_p.bind(ctx, &params, &host, XsphBindings { pos_vel: &pos_vel, props: &props, cell_start, xsph: &xsph });
-        let time_group = time_step.bind(
-            ctx,
-            &params,
-            TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: rho_forces, pos_vel: &pos_vel, step: &step_next },
-        )?;
-        let kick_group = integrate.bind_kick_drift(
-            ctx,
-            &params,
-            KickDriftBindings { step: &step_prev, pos_vel: &pos_vel, acc: &acc, xsph: xsph_group.enabled.then_some(&xsph) },
-        );
-        let pack_group = bind_group(
-            ctx,
-            &pack_pipeline,
-            "sph.pack",
-            vec![(0, params.binding()), (1, pos_s.binding()), (2, vel_s.binding()), (3, pos_vel.binding())],
-        );
-        let unpack_group = bind_group(
-            ctx,
-            &unpack_pipeline,
-            "sph.unpack",
-            vec![(0, params.binding()), (1, pos.binding()), (2, vel.binding()), (3, pos_vel.binding())],
-        );
-        // begin_step reads params, step_prev and the clock; end_step also step_next:
-        // one layout would not fit both, so each entry point gets its own group.
-        let begin_group =
-            bind_group(ctx, &begin_pipeline, "sph.begin_step", vec![(0, params.binding()), (4, step_prev.binding()), (5, clock.binding())]);
-        let end_group =
-            bind_group(ctx, &end_pipeline, "sph.end_step", vec![(4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())]);
-        let commit_group = bind_group(
-            ctx,
-            &commit_pipeline,
-            "sph.commit_step",
-            vec![(0, params.binding()), (4, step_prev.binding()), (6, step_next.binding())],
-        );
-
-        let leapfrog = match lf_buffers {
-            Some((acc_s, drho_s, xsph_s, rho_pred)) => {
-                let xsph_stored = xsph_on.then_some(&xsph);
-                let kick_drift = integrate.bind_leapfrog_kick_drift(
-                    ctx,
-                    &params,
-                    LeapfrogKickDriftBindings {
-                        step: &step_prev,
-                        pos: &pos,
-                        vel: &vel,
-                        rho: &rho,
-                        acc: &acc,
-                        drho: &drho,
-                        xsph: xsph_stored,
-                    },
-                );
-                let kick = integrate.bind_leapfrog_kick(
-                    ctx,
-                    &params,
-                    LeapfrogKickBindings {
-                        step: &step_prev,
-                        vel_sorted: &vel_s,
-                        vel: &vel,
-                        acc: &acc,
-                        acc_sorted: &acc_s,
-                        xsph: xsph_s.as_ref().map(|xs| (&xsph, xs)),
-                    },
-                );
-                let kick_density = (!summation).then(|| {
-                    integrate.bind_leapfrog_kick_density(
-                        ctx,
-                        &params,
-                        LeapfrogDensityBindings { step: &step_prev, rho_sorted: &rho_s, rho: &rho, drho: &drho, drho_sorted: &drho_s },
-                    )
-                });
-                let pack_predict_group = bind_group(
-                    ctx,
-                    &pack_predict_pipeline,
-                    "sph.pack_predict",
-                    vec![
-                        (0, params.binding()),
-                        (1, pos_s.binding()),
-                        (2, vel_s.binding()),
-                        (3, pos_vel.binding()),
-                        (4, step_prev.binding()),
-                        (7, acc_s.binding()),
-                    ],
-                );
-                let predict_density_group = rho_pred.as_ref().map(|rp| {
-                    bind_group(
-                        ctx,
-                        &predict_density_pipeline,
-                        "sph.predict_density",
-                        vec![
-                            (0, params.binding()),
-                            (4, step_prev.binding()),
-                            (8, rho_s.binding()),
-                            (9, drho_s.binding()),
-                            (10, rp.binding()),
-                        ],
-                    )
-                });
-                Some(Leapfrog {
-                    _acc_s: acc_s,
-                    _drho_s: drho_s,
-                    _xsph_s: xsph_s,
-                    _rho_pred: rho_pred,
-                    kick_drift,
-                    kick,
-                    kick_density,
-                    pack_predict_group,
-                    predict_density_group,
-                })
-            }
-            None => None,
+        let b = StepBuffers {
+            params: &params,
+            host: &host,
+            state: &state,
+            scratch: &scratch,
+            cell_start,
+            seen,
+            walls: walls.as_ref(),
+            summation,
+            leapfrog: lf_buffers.is_some(),
         };
+        let groups = Groups::bind(ctx, &pipelines, &b)?;
+        let lf_groups = lf_buffers.as_ref().map(|lf| Leapfrog::bind(ctx, &pipelines, &b, lf));
+        let leapfrog = lf_buffers.zip(lf_groups).map(|(lf, g)| Leapfrog::with_buffers(lf, g));
+        let backup = Backup::new(ctx, &state, &scratch, walls.as_ref(), leapfrog.as_ref())?;
 
-        let mut backup = Backup { pairs: Vec::new() };
-        backup.add(ctx, &pos)?;
-        backup.add(ctx, &vel)?;
-        backup.add(ctx, &rho)?;
-        backup.add(ctx, &mass)?;
-        backup.add(ctx, &step_prev)?;
-        if let Some(w) = &walls {
-            backup.add(ctx, &w.walls)?;
-        }
-        if leapfrog.is_some() {
-            backup.add(ctx, &acc)?;
-            backup.add(ctx, &drho)?;
-            if xsph_on {
-                backup.add(ctx, &xsph)?;
-            }
-            if let Some(w) = &walls {
-                backup.add(ctx, &w.drho)?;
-            }
-        }
-
-        let scratch = Scratch { _pos_vel: pos_vel, _drho: drho, _props: props, _acc: acc, _mu_max: mu_max, _xsph: xsph, _walls: lj_walls };
         let mut s = Self {
             n: n as u32,
             dispatch: ctx.dispatch_size(n as u32),
             summation,
             integrator,
-            bin,
-            density,
-            forces,
-            xsph: xsph_p,
-            time_step,
-            integrate,
-            pack_pipeline,
-            pack_predict_pipeline,
-            predict_density_pipeline,
-            unpack_pipeline,
-            begin_pipeline,
-            end_pipeline,
-            commit_pipeline,
+            pipelines,
             params,
             host_params: host,
             grid: grid.clone(),
-            pos,
-            vel,
-            rho,
-            mass,
-            pos_s,
-            vel_s,
-            rho_s,
-            mass_s,
-            rho_out,
-            step_prev,
-            step_next,
-            clock,
+            state,
             backup,
             leapfrog,
             walls,
             _scratch: scratch,
             bin_buffers,
-            density_group,
-            advance_group,
-            forces_group,
-            xsph_group,
-            time_group,
-            kick_group,
-            pack_group,
-            unpack_group,
-            clock_group: begin_group,
-            end_group,
-            commit_group,
+            groups,
             dt_floor,
             max_batch: (20_000_000 / n.max(1) as u64).clamp(8, 500) as u32,
             last_dt: 0.0,
@@ -763,17 +857,23 @@ impl GpuSolver {
             time_secs: solver.time_secs(),
             steps: solver.steps(),
         };
-        // The first dt: one plain evaluation at the initial state. Symplectic Euler
-        // leaves the state as it is (the next binning sorts it the same way). The
-        // leapfrog records its predictor evaluation, with step_prev still zero (dt = 0:
-        // nothing is predicted), and then stores the state in that sort's order, the
-        // order of the derivatives it reuses (the CPU's `bin` reorders its state too).
+        s.first_eval(ctx)?;
+        Ok(s)
+    }
+
+    /// The first dt: one plain evaluation at the initial state. Symplectic Euler
+    /// leaves the state as it is (the next binning sorts it the same way). The
+    /// leapfrog records its predictor evaluation, with step_prev still zero (dt = 0:
+    /// nothing is predicted), and then stores the state in that sort's order, the
+    /// order of the derivatives it reuses (the CPU's `bin` reorders its state too).
+    fn first_eval(&mut self, ctx: &GpuContext) -> Result<(), GpuError> {
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.first_eval") });
-        let kind = if s.leapfrog.is_some() { EvalKind::Predict } else { EvalKind::Plain };
-        s.record_eval(&mut encoder, kind);
+        let kind = if self.leapfrog.is_some() { EvalKind::Predict } else { EvalKind::Plain };
+        self.record_eval(&mut encoder, kind);
+        let s = &self.state;
         encoder.copy_buffer_to_buffer(s.step_next.buffer(), 0, s.step_prev.buffer(), 0, s.step_next.size_bytes());
-        if s.leapfrog.is_some() {
-            let rho_state = if s.summation { &s.rho_out } else { &s.rho_s };
+        if self.leapfrog.is_some() {
+            let rho_state = if self.summation { &s.rho_out } else { &s.rho_s };
             for (from, to, size) in [
                 (s.pos_s.buffer(), s.pos.buffer(), s.pos.size_bytes()),
                 (s.vel_s.buffer(), s.vel.buffer(), s.vel.size_bytes()),
@@ -785,20 +885,19 @@ impl GpuSolver {
         }
         let submission = ctx.queue.submit([encoder.finish()]);
         ctx.wait(Some(submission))?;
-        s.last_step = s.step_prev.read_to_vec(ctx)?[0];
-        if s.last_step.non_finite != NO_INDEX {
+        self.last_step = self.state.step_prev.read_to_vec(ctx)?[0];
+        if self.last_step.non_finite != NO_INDEX {
             return Err(SimError::NonFinite {
                 field: NON_FINITE_FIELD,
-                particle: s.last_step.non_finite,
-                step: s.steps,
-                time_secs: s.time_secs,
+                particle: self.last_step.non_finite,
+                step: self.steps,
+                time_secs: self.time_secs,
             }
             .into());
         }
-        s.last_dt = s.last_step.dt;
-        Ok(s)
+        self.last_dt = self.last_step.dt;
+        Ok(())
     }
-
     fn per_particle(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
         let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(pipeline);
@@ -821,15 +920,15 @@ impl GpuSolver {
     /// terms, the fluid's density (advanced with `step_prev` for [`EvalKind::Advance`]),
     /// EOS, forces, XSPH and the CFL limit into `step_next`: `Solver::eval`.
     fn record_eval(&self, encoder: &mut wgpu::CommandEncoder, kind: EvalKind) {
-        self.bin.record(encoder, &self.bin_buffers);
+        self.pipelines.bin.record(encoder, &self.bin_buffers);
         match (kind, &self.leapfrog) {
             (EvalKind::Predict, Some(lf)) => {
-                self.per_particle(encoder, "sph.pack_predict", &self.pack_predict_pipeline, &lf.pack_predict_group);
+                self.per_particle(encoder, "sph.pack_predict", &self.pipelines.pack_predict, &lf.pack_predict_group);
                 if let Some(g) = &lf.predict_density_group {
-                    self.per_particle(encoder, "sph.predict_density", &self.predict_density_pipeline, g);
+                    self.per_particle(encoder, "sph.predict_density", &self.pipelines.predict_density, g);
                 }
             }
-            _ => self.per_particle(encoder, "sph.pack", &self.pack_pipeline, &self.pack_group),
+            _ => self.per_particle(encoder, "sph.pack", &self.pipelines.pack, &self.groups.pack),
         }
         // The walls' density first, from the fluid as the passes see it (their EOS
         // terms before their rate overwrites the drho the predictor reads).
@@ -846,18 +945,18 @@ impl GpuSolver {
             }
             self.record_walls(encoder, WallPass::DensityRate);
         }
-        self.density.record(encoder, &self.density_group);
+        self.pipelines.density.record(encoder, &self.groups.density);
         if kind == EvalKind::Advance && !self.summation {
-            if let Some(g) = &self.advance_group {
-                self.integrate.record(encoder, g);
+            if let Some(g) = &self.groups.advance {
+                self.pipelines.integrate.record(encoder, g);
             }
             if !self.mdbc_walls() {
                 self.record_walls(encoder, WallPass::AdvanceEos);
             }
         }
-        self.forces.record(encoder, &self.forces_group);
-        self.xsph.record(encoder, &self.xsph_group);
-        self.time_step.record(encoder, &self.time_group);
+        self.pipelines.forces.record(encoder, &self.groups.forces);
+        self.pipelines.xsph.record(encoder, &self.groups.xsph);
+        self.pipelines.time_step.record(encoder, &self.groups.time);
     }
 
     fn single(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
@@ -882,44 +981,44 @@ impl GpuSolver {
     /// counted on the clock (see `solver.wgsl`), by the scene's integrator.
     pub fn record_steps(&self, encoder: &mut wgpu::CommandEncoder, n: u32) {
         for _ in 0..n {
-            self.single(encoder, "sph.begin_step", &self.begin_pipeline, &self.clock_group);
+            self.single(encoder, "sph.begin_step", &self.pipelines.begin, &self.groups.begin);
             match &self.leapfrog {
                 None => self.record_symplectic_euler(encoder),
                 Some(lf) => self.record_leapfrog(encoder, lf),
             }
-            self.single(encoder, "sph.commit_step", &self.commit_pipeline, &self.commit_group);
+            self.single(encoder, "sph.commit_step", &self.pipelines.commit, &self.groups.commit);
         }
     }
 
     /// One symplectic Euler step after "sph.begin_step" (`Solver::step`'s first branch).
     fn record_symplectic_euler(&self, encoder: &mut wgpu::CommandEncoder) {
-        let rho_forces = if self.summation { &self.rho_out } else { &self.rho_s };
+        let rho_forces = if self.summation { &self.state.rho_out } else { &self.state.rho_s };
         self.record_eval(encoder, EvalKind::Advance);
-        self.single(encoder, "sph.end_step", &self.end_pipeline, &self.end_group);
-        self.integrate.record(encoder, &self.kick_group);
-        self.per_particle(encoder, "sph.unpack", &self.unpack_pipeline, &self.unpack_group);
-        Self::copy(encoder, rho_forces.buffer(), self.rho.buffer(), self.rho.size_bytes());
-        Self::copy(encoder, self.mass_s.buffer(), self.mass.buffer(), self.mass.size_bytes());
+        self.single(encoder, "sph.end_step", &self.pipelines.end, &self.groups.end);
+        self.pipelines.integrate.record(encoder, &self.groups.kick);
+        self.per_particle(encoder, "sph.unpack", &self.pipelines.unpack, &self.groups.unpack);
+        Self::copy(encoder, rho_forces.buffer(), self.state.rho.buffer(), self.state.rho.size_bytes());
+        Self::copy(encoder, self.state.mass_s.buffer(), self.state.mass.buffer(), self.state.mass.size_bytes());
     }
 
     /// One leapfrog step after "sph.begin_step" (`Solver::step`'s second branch).
     fn record_leapfrog(&self, encoder: &mut wgpu::CommandEncoder, lf: &Leapfrog) {
         // Half kick and drift with the stored derivatives.
-        self.integrate.record(encoder, &lf.kick_drift);
+        self.pipelines.integrate.record(encoder, &lf.kick_drift);
         if !self.summation && !self.mdbc_walls() {
             self.record_walls(encoder, WallPass::HalfKick);
         }
         // The passes see v + dt/2 a and rho + dt/2 drho; the state holds the half step.
         self.record_eval(encoder, EvalKind::Predict);
-        self.single(encoder, "sph.end_step", &self.end_pipeline, &self.end_group);
+        self.single(encoder, "sph.end_step", &self.pipelines.end, &self.groups.end);
         // The second half kick with the new derivatives, into the state (this sort's order).
-        self.integrate.record(encoder, &lf.kick);
+        self.pipelines.integrate.record(encoder, &lf.kick);
         match &lf.kick_density {
-            Some(g) => self.integrate.record(encoder, g),
-            None => Self::copy(encoder, self.rho_out.buffer(), self.rho.buffer(), self.rho.size_bytes()),
+            Some(g) => self.pipelines.integrate.record(encoder, g),
+            None => Self::copy(encoder, self.state.rho_out.buffer(), self.state.rho.buffer(), self.state.rho.size_bytes()),
         }
-        Self::copy(encoder, self.pos_s.buffer(), self.pos.buffer(), self.pos.size_bytes());
-        Self::copy(encoder, self.mass_s.buffer(), self.mass.buffer(), self.mass.size_bytes());
+        Self::copy(encoder, self.state.pos_s.buffer(), self.state.pos.buffer(), self.state.pos.size_bytes());
+        Self::copy(encoder, self.state.mass_s.buffer(), self.state.mass.buffer(), self.state.mass.size_bytes());
         if !self.summation && !self.mdbc_walls() {
             self.record_walls(encoder, WallPass::LeapfrogKick);
         }
@@ -937,13 +1036,13 @@ impl GpuSolver {
 
     /// One submission: (backup or restore), `n` steps from a fresh clock; returns the clock.
     fn run_batch(&self, ctx: &GpuContext, remaining: f32, n: u32, restore_first: bool) -> Result<GpuClock, GpuError> {
-        self.clock.write(ctx, &[GpuClock::start(remaining, self.dt_floor)]);
+        self.state.clock.write(ctx, &[GpuClock::start(remaining, self.dt_floor)]);
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.steps") });
         self.copy_state(&mut encoder, !restore_first);
         self.record_steps(&mut encoder, n);
         let submission = ctx.queue.submit([encoder.finish()]);
         ctx.wait(Some(submission))?;
-        Ok(self.clock.read_to_vec(ctx)?[0])
+        Ok(self.state.clock.read_to_vec(ctx)?[0])
     }
 
     /// Steps until the simulated time reaches `until_secs` (landing on it exactly: the
@@ -1013,7 +1112,7 @@ impl GpuSolver {
             done.dt_max = done.dt_max.max(clock.dt_max as f64);
             self.last_dt = clock.dt_max;
         }
-        self.last_step = self.step_prev.read_to_vec(ctx)?[0];
+        self.last_step = self.state.step_prev.read_to_vec(ctx)?[0];
         done.last = self.last_step;
         Ok(())
     }
@@ -1069,7 +1168,7 @@ impl GpuSolver {
         let mut totals = Vec::new();
         let mut done = Advance { steps: 0, dt_min: f64::INFINITY, dt_max: 0.0, last: self.last_step };
         for _ in 0..steps {
-            self.clock.write(ctx, &[GpuClock::start(f32::MAX, self.dt_floor)]);
+            self.state.clock.write(ctx, &[GpuClock::start(f32::MAX, self.dt_floor)]);
             let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.profile") });
             self.copy_state(&mut encoder, true);
             super::profile::start(&query_set, capacity);
@@ -1082,7 +1181,7 @@ impl GpuSolver {
             }
             let submission = ctx.queue.submit([encoder.finish()]);
             ctx.wait(Some(submission))?;
-            let clock = self.clock.read_to_vec(ctx)?[0];
+            let clock = self.state.clock.read_to_vec(ctx)?[0];
             if clock.failure != CLOCK_OK {
                 // The failed step is the batch's only one: restore its start.
                 self.run_batch(ctx, f32::MAX, 0, true)?;
@@ -1125,22 +1224,22 @@ impl GpuSolver {
     /// Fluid positions (m), `[f32; 2]` per particle in the last sort's order: what a
     /// render pass draws from (bind as a read-only storage buffer or a vertex buffer).
     pub fn pos_buffer(&self) -> &GpuVec<[f32; 2]> {
-        &self.pos
+        &self.state.pos
     }
 
     /// Fluid velocities (m/s), in the order of [`GpuSolver::pos_buffer`].
     pub fn vel_buffer(&self) -> &GpuVec<[f32; 2]> {
-        &self.vel
+        &self.state.vel
     }
 
     /// Fluid densities (kg/m^2), in the order of [`GpuSolver::pos_buffer`].
     pub fn rho_buffer(&self) -> &GpuVec<f32> {
-        &self.rho
+        &self.state.rho
     }
 
     /// Fluid masses (kg/m), in the order of [`GpuSolver::pos_buffer`].
     pub fn mass_buffer(&self) -> &GpuVec<f32> {
-        &self.mass
+        &self.state.mass
     }
 
     /// The uniform the passes read the parameters from (other passes over this
@@ -1217,8 +1316,8 @@ impl GpuSolver {
     /// The fluid state (pos m, vel m/s, rho kg/m^2, mass kg/m), in the last sort's order.
     #[allow(clippy::type_complexity)]
     pub fn read_fluid(&self, ctx: &GpuContext) -> Result<(Vec<Vec2>, Vec<Vec2>, Vec<f32>, Vec<f32>), GpuError> {
-        let pos = self.pos.read_to_vec(ctx)?.into_iter().map(Vec2::from_array).collect();
-        let vel = self.vel.read_to_vec(ctx)?.into_iter().map(Vec2::from_array).collect();
-        Ok((pos, vel, self.rho.read_to_vec(ctx)?, self.mass.read_to_vec(ctx)?))
+        let pos = self.state.pos.read_to_vec(ctx)?.into_iter().map(Vec2::from_array).collect();
+        let vel = self.state.vel.read_to_vec(ctx)?.into_iter().map(Vec2::from_array).collect();
+        Ok((pos, vel, self.state.rho.read_to_vec(ctx)?, self.state.mass.read_to_vec(ctx)?))
     }
 }

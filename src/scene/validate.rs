@@ -287,6 +287,21 @@ impl Scene {
 
     /// Checks every field against its allowed range; the error names the first bad field.
     pub fn validate(&self) -> Result<(), SceneError> {
+        self.check_name()?;
+        self.check_physics()?;
+        self.check_time()?;
+        self.check_boundary()?;
+        let (region, region_name) = self.check_region()?;
+        self.check_point_probes(region, region_name)?;
+        self.check_fluid(region, region_name)?;
+        self.check_sound_speed()?;
+        self.check_obstacles()?;
+        self.check_sizes(region, region_name)?;
+        self.check_case()
+    }
+
+    /// `name`: it names the output folder out/<name>.
+    fn check_name(&self) -> Result<(), SceneError> {
         let name_ok = !self.name.is_empty()
             && self.name.len() <= 64
             && self.name.chars().all(|c| c.is_ascii_alphanumeric() || "-_.".contains(c))
@@ -298,6 +313,11 @@ impl Scene {
                 "must be 1 to 64 of the characters a-z, A-Z, 0-9, `-`, `_` and `.`, not starting with `.` or `-` (it names the output folder out/<name>)",
             ));
         }
+        Ok(())
+    }
+
+    /// The particle spacing, the kernel, the fluid and its equation of state, viscosity and XSPH.
+    fn check_physics(&self) -> Result<(), SceneError> {
         check_positive("dx", self.dx)?;
         if self.dx < MIN_DX as f32 {
             return Err(invalid("dx", self.dx.show(), format!("must be at least {} m", fmt_num(MIN_DX))));
@@ -322,6 +342,11 @@ impl Scene {
         check_range("viscosity.alpha", self.viscosity.alpha, 0.0, 100.0)?;
         check_range("viscosity.beta", self.viscosity.beta, 0.0, 100.0)?;
         check_range("xsph.eps", self.xsph.eps, 0.0, 1.0)?;
+        Ok(())
+    }
+
+    /// `[time]`: the step, its guard and the output rows.
+    fn check_time(&self) -> Result<(), SceneError> {
         check_range("time.courant", self.time.courant, 1e-3, 2.0)?;
         check_range("time.max_density_error", self.time.max_density_error, 1e-4, 100.0)?;
         check_positive("time.end", self.time.end)?;
@@ -345,6 +370,11 @@ impl Scene {
             (_, Some(dt)) => check_positive("time.dt", dt)?,
             _ => {}
         }
+        Ok(())
+    }
+
+    /// `[boundary]` and the probes' band.
+    fn check_boundary(&self) -> Result<(), SceneError> {
         let b = &self.boundary;
         check_range("boundary.spacing_over_dx", b.spacing_over_dx, 0.05, 2.0)?;
         let support_over_dx = self.support_over_dx();
@@ -367,7 +397,11 @@ impl Scene {
                 "must be [top, bottom] depths (m, finite) with 0 <= top < bottom",
             ));
         }
+        Ok(())
+    }
 
+    /// `[tank]` or `[domain]`: the region a particle must stay in, and its name.
+    fn check_region(&self) -> Result<(([f32; 2], [f32; 2]), &'static str), SceneError> {
         let region_name = if self.tank.is_some() { "tank" } else { "domain" };
         let region = match (&self.tank, &self.domain) {
             (Some(t), _) => {
@@ -398,9 +432,11 @@ impl Scene {
         if self.dx as f64 > side {
             return Err(invalid("dx", self.dx.show(), format!("must be at most the {region_name}'s smaller side, {} m", fmt_num(side))));
         }
+        Ok((region, region_name))
+    }
 
-        self.check_point_probes(region, region_name)?;
-
+    /// `[[fluid]]`: each block valid and inside the region; dx resolvable in f32 at the largest coordinate.
+    fn check_fluid(&self, region: ([f32; 2], [f32; 2]), region_name: &str) -> Result<(), SceneError> {
         if self.fluid.is_empty() {
             return Err(invalid("fluid", "[]", "needs at least 1 [[fluid]] block (shape = \"box\" or \"circle\")"));
         }
@@ -445,9 +481,12 @@ impl Scene {
                 ),
             ));
         }
-        self.check_sound_speed()?;
-        self.check_obstacles()?;
+        Ok(())
+    }
 
+    /// The particle count and the neighbour grid against their limits.
+    fn check_sizes(&self, region: ([f32; 2], [f32; 2]), region_name: &str) -> Result<(), SceneError> {
+        let support_over_dx = self.support_over_dx();
         let sizes = self.sizes();
         if sizes.particles().is_nan() || sizes.particles() > MAX_PARTICLES as f64 {
             return Err(invalid(
@@ -471,7 +510,11 @@ impl Scene {
                 ),
             ));
         }
+        Ok(())
+    }
 
+    /// `case`: the reference cases' shapes.
+    fn check_case(&self) -> Result<(), SceneError> {
         match self.case {
             Case::Drop => {
                 let ok = self.fluid.len() == 1 && matches!(self.fluid[0], FluidBlock::Circle { initial: Initial::EllipticDrop { .. }, .. });
