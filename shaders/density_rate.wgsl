@@ -10,12 +10,16 @@
 //   ddt_hydro . r_ab the hydrostatic part of Fourtakas et al. (2019), zero for
 //   Molteni & Colagrossi (2009); rho_out is not written;
 // - summation (eq 8): rho_out_a = sum_b m_b W_ab, drho_a = 0.
-// `density_rate_walls` adds the dynamic wall particles' part of the same sum (they are
+// With WITH_DYNAMIC_WALLS (the scene has dynamic walls) it adds the dynamic wall
+// particles' part of the same sum (they are
 // at rest and take no part in the diffusion term), found in their own cell starts on
 // the same grid: sum_w m_w v_a . grad_a W_aw (eq 25) or sum_w m_w W_aw (eq 8). Its
 // eight storage bindings are wgpu's default limit: the walls come as one array of
 // `WallParticle` (pos, rho, mass), not three.
 // The same f32 pair terms as the CPU's scalar loops; only the summation order differs.
+
+// The scene has dynamic walls (Rust: `density_rate::WITH_DYNAMIC_WALLS`).
+override WITH_DYNAMIC_WALLS: bool = false;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 // pos.xy (m), vel.xy (m/s) of each sorted particle.
@@ -25,7 +29,8 @@
 @group(0) @binding(4) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(5) var<storage, read_write> drho: array<f32>;     // kg/(m^2 s)
 @group(0) @binding(6) var<storage, read_write> rho_out: array<f32>;  // kg/m^2
-// `density_rate_walls` only: the dynamic wall particles, sorted by cell, and their cell starts.
+// Read only WITH_DYNAMIC_WALLS (else one-element placeholders): the dynamic wall
+// particles, sorted by cell, and their cell starts.
 @group(0) @binding(7) var<storage, read> walls: array<WallParticle>;
 @group(0) @binding(8) var<storage, read> wall_cell_start: array<u32>;
 
@@ -131,20 +136,10 @@ fn density_rate(
         return;
     }
     let scan = scan_box(cell_index(pos_vel[a].xy, params), params);
-    store(a, fluid_sum(a, scan));
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn density_rate_walls(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let a = linear_index(wid, nwg, lid);
-    if a >= params.n_particles {
-        return;
+    var value = fluid_sum(a, scan);
+    if WITH_DYNAMIC_WALLS {
+        // The fluid's sum, then the walls' (`rate + wall_terms[a]` on the CPU).
+        value += wall_sum(a, scan);
     }
-    let scan = scan_box(cell_index(pos_vel[a].xy, params), params);
-    // The fluid's sum, then the walls' (`rate + wall_terms[a]` on the CPU).
-    store(a, fluid_sum(a, scan) + wall_sum(a, scan));
+    store(a, value);
 }

@@ -2,23 +2,29 @@
 // `WallSet::lennard_jones` in src/sim/boundary.rs; Rust twin: src/gpu/forces.rs).
 // - `eos`: per particle, props = (rho, P/rho^2, m, c) from the EOS of common.wgsl
 //   (eq 35/36), the CPU's force pack, read by the neighbour loop below.
-// - `forces` / `forces_lj`: one thread per particle a on data sorted by cell, the
+// - `forces`: one thread per particle a on data sorted by cell, the
 //   neighbours b within the support in the (2 reach + 1)^2 cells around (self
 //   included, as the CPU's lists):
 //   acc_a = - sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab + g  (eq 32)
 //   Pi_ab = (-alpha cbar mu + beta mu^2) / rhobar for v_ab . r_ab < 0, else 0 (eq 33,
 //   evaluated for every pair and selected, as the CPU does), mu_ab = h v_ab . r_ab /
-//   (|r_ab|^2 + eta^2) (eq 34), and mu_max_a = max_b |mu_ab|. `forces_lj` adds the
-//   Lennard-Jones wall force (eq 41) from the wall particles, sorted into their own
-//   cell_start on the same grid; only it binds the wall buffers, so a scene without
-//   LJ walls records `forces` and binds none.
+//   (|r_ab|^2 + eta^2) (eq 34), and mu_max_a = max_b |mu_ab|. With WITH_LJ_WALLS it
+//   adds the Lennard-Jones wall force (eq 41) from the wall particles, sorted into
+//   their own cell_start on the same grid; without, the wall loop is compiled out and
+//   the wall bindings hold one-element placeholders.
 // - `forces_dynamic`: `forces` plus the dynamic wall particles' part of eq 32-34
 //   (CPU twin: `WallGeometry::force_term` in src/sim/dynamic_boundary.rs): the same
 //   pair term against particles at rest (v_aw = v_a), with the walls' (rho, P/rho^2,
 //   m, c) from dynamic_walls.wgsl; their max |mu_aw| joins mu_max. Summed apart and
 //   added after gravity, as the CPU does. It binds eight storage buffers, wgpu's
 //   default limit: the walls' positions come with their densities and masses in one
-//   `WallParticle` array, and their EOS terms in one vec4 array.
+//   `WallParticle` array, and their EOS terms in one vec4 array. (It stays an entry
+//   point of its own, not a third override of `forces`: the layout wgpu derives holds
+//   every binding an entry point can reach, and the LJ and dynamic walls' together
+//   would be nine storage buffers.)
+
+// The scene has LJ walls (Rust: `forces::WITH_LJ_WALLS`).
+override WITH_LJ_WALLS: bool = false;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 // pos.xy (m), vel.xy (m/s) of each sorted particle.
@@ -133,25 +139,14 @@ fn forces(
     if a >= params.n_particles {
         return;
     }
-    let d = fluid_forces(a, cell_index(pos_vel[a].xy, params));
-    acc[a] = d.xy;
-    mu_max[a] = d.z;
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn forces_lj(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let a = linear_index(wid, nwg, lid);
-    if a >= params.n_particles {
-        return;
-    }
     let pa = pos_vel[a].xy;
     let cell = cell_index(pa, params);
     let d = fluid_forces(a, cell);
-    acc[a] = d.xy + wall_force(pa, cell);
+    var acc_a = d.xy;
+    if WITH_LJ_WALLS {
+        acc_a += wall_force(pa, cell);
+    }
+    acc[a] = acc_a;
     mu_max[a] = d.z;
 }
 

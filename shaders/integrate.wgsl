@@ -3,14 +3,13 @@
 // src/gpu/integrate.rs), one thread per particle, with the dt that "sph.begin_step"
 // left in `step` (the CFL step of "sph.time_step", clamped to the target):
 // - the symplectic Euler step (eq 49):
-//   `kick_drift`: v += dt a, then x += dt v (XSPH off);
-//   `kick_drift_xsph`: v += dt a, then x += dt (v + xsph);
+//   `kick_drift`: v += dt a, then x += dt (v + xsph) (x += dt v with XSPH off);
 //   `advance_density`: rho += dt drho (the continuity density advance);
 // - the leapfrog, kick-drift-kick (src/sim/integrate.rs's module docs):
-//   `leapfrog_kick_drift[_xsph]`, on the state before the binning, with the stored
+//   `leapfrog_kick_drift`, on the state before the binning, with the stored
 //   derivatives (in the state's order, the last sort's): v += dt/2 a, rho += dt/2 drho
 //   (continuity), then x += dt (v + xsph);
-//   `leapfrog_kick[_xsph]` and `leapfrog_kick_density`, after the evaluation, on the
+//   `leapfrog_kick` and `leapfrog_kick_density`, after the evaluation, on the
 //   sorted arrays into the state: v = v_sorted + dt/2 a, rho = rho_sorted + dt/2 drho.
 //   For a step not taken (dt = 0: past the target time, or after a failure) they
 //   instead restore the derivatives from their sorted copies (gathered before the
@@ -18,6 +17,11 @@
 //   the derivatives stored between steps stay those of the last step taken, as on
 //   the CPU.
 // The same f32 operations as the CPU (a compiler may fuse a multiply-add).
+
+// XSPH on (eps > 0): the pipelines of `kick_drift`, `leapfrog_kick_drift` and
+// `leapfrog_kick` set it (Rust: `integrate::WITH_XSPH`). Off, the XSPH bindings are
+// bound to one-element placeholders and never read.
+override WITH_XSPH: bool = false;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 @group(0) @binding(1) var<storage, read> step: Step;
@@ -53,23 +57,11 @@ fn kick_drift(
     let dt = step.dt;
     let pv = pos_vel[i];
     let v = pv.zw + acc[i] * dt;
-    pos_vel[i] = vec4<f32>(pv.xy + v * dt, v);
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn kick_drift_xsph(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let i = linear_index(wid, nwg, lid);
-    if i >= params.n_particles {
-        return;
+    var drift = v;
+    if WITH_XSPH {
+        drift += xsph[i];
     }
-    let dt = step.dt;
-    let pv = pos_vel[i];
-    let v = pv.zw + acc[i] * dt;
-    pos_vel[i] = vec4<f32>(pv.xy + (v + xsph[i]) * dt, v);
+    pos_vel[i] = vec4<f32>(pv.xy + drift * dt, v);
 }
 
 @compute @workgroup_size(WG_SIZE)
@@ -106,25 +98,12 @@ fn leapfrog_kick_drift(
         return;
     }
     let dt = step.dt;
-    let v = leapfrog_half_kick(i, 0.5 * dt);
-    // r^{n+1} = r^n + dt v^{n+1/2}
-    pos[i] = pos[i] + v * dt;
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn leapfrog_kick_drift_xsph(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let i = linear_index(wid, nwg, lid);
-    if i >= params.n_particles {
-        return;
-    }
-    let dt = step.dt;
-    let v = leapfrog_half_kick(i, 0.5 * dt);
+    var v = leapfrog_half_kick(i, 0.5 * dt);
     // r^{n+1} = r^n + dt (v^{n+1/2} + xsph^n)
-    pos[i] = pos[i] + (v + xsph[i]) * dt;
+    if WITH_XSPH {
+        v += xsph[i];
+    }
+    pos[i] = pos[i] + v * dt;
 }
 
 // v^{n+1} = v^{n+1/2} + dt/2 a^{n+1} into the state; for a step not taken, a^n kept.
@@ -149,20 +128,7 @@ fn leapfrog_kick(
     if i >= params.n_particles {
         return;
     }
-    leapfrog_second_kick(i);
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn leapfrog_kick_xsph(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let i = linear_index(wid, nwg, lid);
-    if i >= params.n_particles {
-        return;
-    }
-    if !leapfrog_second_kick(i) {
+    if !leapfrog_second_kick(i) && WITH_XSPH {
         xsph_new[i] = xsph_sorted[i];
     }
 }

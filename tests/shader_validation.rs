@@ -82,7 +82,7 @@ fn every_wgsl_file_is_a_pass_the_runtime_knows() {
 
 #[test]
 fn entry_points_and_workgroup_sizes_match_the_rust_side() {
-    for ShaderFile { file, source, entry_points } in SHADERS {
+    for ShaderFile { file, source, entry_points, .. } in SHADERS {
         let module = parse_and_validate(file, &compose(source));
         for (name, size) in *entry_points {
             let ep = module.entry_points.iter().find(|ep| ep.name == *name).unwrap_or_else(|| {
@@ -93,6 +93,40 @@ fn entry_points_and_workgroup_sizes_match_the_rust_side() {
             assert_eq!(ep.workgroup_size, *size, "{file}::{name}: workgroup size");
         }
         assert_eq!(module.entry_points.len(), entry_points.len(), "{file}: entry points the Rust side does not know");
+    }
+}
+
+/// The variants of an entry point are WGSL `override` constants the Rust side sets per
+/// pipeline (STYLE.md "Specialise, don't copy"): every constant a pass's Rust twin
+/// names exists in its WGSL as a `bool` override defaulting to false (the plain
+/// variant), and every override of the WGSL is one the Rust side knows.
+#[test]
+fn override_constants_match_the_rust_side() {
+    use sphlab::gpu::{density_rate, forces, integrate};
+    for (shader, constant) in [
+        (&integrate::INTEGRATE_WGSL, integrate::WITH_XSPH),
+        (&density_rate::DENSITY_RATE_WGSL, density_rate::WITH_DYNAMIC_WALLS),
+        (&forces::FORCES_WGSL, forces::WITH_LJ_WALLS),
+    ] {
+        assert!(shader.overrides.contains(&constant), "{}: `{constant}` is not in its ShaderFile::overrides", shader.file);
+    }
+    for shader in SHADERS {
+        let module = parse_and_validate(shader.file, &shader.composed());
+        let mut have: Vec<&str> = module.overrides.iter().filter_map(|(_, o)| o.name.as_deref()).collect();
+        have.sort_unstable();
+        let mut want = shader.overrides.to_vec();
+        want.sort_unstable();
+        assert_eq!(have, want, "{}: the WGSL overrides and the Rust side's", shader.file);
+        for (_, o) in module.overrides.iter() {
+            let name = o.name.as_deref().unwrap_or("?");
+            assert_eq!(
+                module.types[o.ty].inner,
+                naga::TypeInner::Scalar(naga::Scalar::BOOL),
+                "{}: override `{name}` is not a bool",
+                shader.file
+            );
+            assert!(o.init.is_some(), "{}: override `{name}` has no default (the plain variant)", shader.file);
+        }
     }
 }
 
@@ -299,7 +333,7 @@ fn the_passes_reading_the_dynamic_walls_fit_the_default_limit() {
     // them) from one vec4 array.
     use sphlab::gpu::{density_rate::DENSITY_RATE_WGSL, dynamic_walls::DYNAMIC_WALLS_WGSL, forces::FORCES_WGSL};
     for (shader, entry, expected) in [
-        (&DENSITY_RATE_WGSL, "density_rate_walls", 8),
+        (&DENSITY_RATE_WGSL, "density_rate", 8),
         (&FORCES_WGSL, "forces_dynamic", 8),
         (&DYNAMIC_WALLS_WGSL, "wall_summation", 7),
         (&DYNAMIC_WALLS_WGSL, "wall_density_rate", 5),

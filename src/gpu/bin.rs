@@ -24,6 +24,7 @@ pub const BIN_COUNT_WGSL: ShaderFile = ShaderFile {
     file: "bin_count.wgsl",
     source: include_str!("../../shaders/bin_count.wgsl"),
     entry_points: &[("bin_count", [WORKGROUP_SIZE, 1, 1])],
+    overrides: &[],
 };
 
 pub const SCATTER_WGSL: ShaderFile = ShaderFile {
@@ -35,6 +36,7 @@ pub const SCATTER_WGSL: ShaderFile = ShaderFile {
         ("gather_b32", [WORKGROUP_SIZE, 1, 1]),
         ("gather_b64", [WORKGROUP_SIZE, 1, 1]),
     ],
+    overrides: &[],
 };
 
 /// The binning pipelines, built once.

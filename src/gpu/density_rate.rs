@@ -13,8 +13,13 @@ use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 pub const DENSITY_RATE_WGSL: ShaderFile = ShaderFile {
     file: "density_rate.wgsl",
     source: include_str!("../../shaders/density_rate.wgsl"),
-    entry_points: &[("density_rate", [WORKGROUP_SIZE, 1, 1]), ("density_rate_walls", [WORKGROUP_SIZE, 1, 1])],
+    entry_points: &[("density_rate", [WORKGROUP_SIZE, 1, 1])],
+    overrides: &[WITH_DYNAMIC_WALLS],
 };
+
+/// The override constant that adds the dynamic walls' part of the sum
+/// (`override WITH_DYNAMIC_WALLS` in `shaders/density_rate.wgsl`).
+pub const WITH_DYNAMIC_WALLS: &str = "WITH_DYNAMIC_WALLS";
 
 /// Dynamic wall particles as the density pass reads them: sorted by cell of the
 /// fluid's grid, with their cell starts (num_cells + 1).
@@ -56,6 +61,10 @@ pub struct DensityRateGroup {
 pub struct GpuDensityRate {
     pipeline: wgpu::ComputePipeline,
     walls_pipeline: wgpu::ComputePipeline,
+    /// One-element stand-ins for the wall bindings of the pipeline without walls (in
+    /// its layout, never read).
+    no_walls: GpuVec<GpuWallParticle>,
+    no_wall_cell_start: GpuVec<u32>,
     max_workgroups_per_dim: u32,
 }
 
@@ -64,7 +73,9 @@ impl GpuDensityRate {
         let module = ctx.shader_module(&DENSITY_RATE_WGSL)?;
         Ok(Self {
             pipeline: ctx.compute_pipeline("sph.density_rate", &module, "density_rate")?,
-            walls_pipeline: ctx.compute_pipeline("sph.density_rate_walls", &module, "density_rate_walls")?,
+            walls_pipeline: ctx.specialised_pipeline("sph.density_rate_walls", &module, "density_rate", &[(WITH_DYNAMIC_WALLS, 1.0)])?,
+            no_walls: GpuVec::zeroed(ctx, "sph.density_rate.no_walls", 1)?,
+            no_wall_cell_start: GpuVec::zeroed(ctx, "sph.density_rate.no_wall_cell_start", 1)?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
@@ -92,15 +103,15 @@ impl GpuDensityRate {
             (5, b.drho.binding()),
             (6, b.rho_out.binding()),
         ];
-        let pipeline = match b.walls {
+        let (pipeline, walls, wall_cell_start) = match b.walls {
             Some(w) => {
                 assert_eq!(w.cell_start.len(), b.cell_start.len(), "density pass: the walls' cell starts are not on the fluid's grid");
-                entries.push((7, w.walls.binding()));
-                entries.push((8, w.cell_start.binding()));
-                &self.walls_pipeline
+                (&self.walls_pipeline, w.walls, w.cell_start)
             }
-            None => &self.pipeline,
+            None => (&self.pipeline, &self.no_walls, &self.no_wall_cell_start),
         };
+        entries.push((7, walls.binding()));
+        entries.push((8, wall_cell_start.binding()));
         let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource }).collect();
         let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("sph.density_rate"),

@@ -29,6 +29,7 @@ pub const DYNAMIC_WALLS_WGSL: ShaderFile = ShaderFile {
         ("wall_leapfrog_kick", [WORKGROUP_SIZE, 1, 1]),
         ("wall_mdbc", [WORKGROUP_SIZE, 1, 1]),
     ],
+    overrides: &[],
 };
 
 /// Kept in sync with `WallParticle` in `shaders/common.wgsl` (checked by

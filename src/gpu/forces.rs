@@ -6,8 +6,8 @@
 //!    the CPU's force pack;
 //! 2. "sph.forces": the acceleration (eq 32-34 with gravity) and max_b |mu_ab| per
 //!    particle, plus the Lennard-Jones wall force (eq 41) when walls are bound (the
-//!    `forces_lj` entry point; without walls `forces` runs and the wall loop is not
-//!    recorded at all), or with dynamic wall particles bound instead (`forces_dynamic`)
+//!    `forces` entry point specialised with [`WITH_LJ_WALLS`]; without walls the wall
+//!    loop is compiled out), or with dynamic wall particles bound instead (`forces_dynamic`)
 //!    their part of eq 32-34 against particles at rest, as `WallGeometry::force_term`
 //!    (src/sim/dynamic_boundary.rs), with the walls' EOS terms from
 //!    [`super::dynamic_walls`].
@@ -27,10 +27,14 @@ pub const FORCES_WGSL: ShaderFile = ShaderFile {
     entry_points: &[
         ("eos", [WORKGROUP_SIZE, 1, 1]),
         ("forces", [WORKGROUP_SIZE, 1, 1]),
-        ("forces_lj", [WORKGROUP_SIZE, 1, 1]),
         ("forces_dynamic", [WORKGROUP_SIZE, 1, 1]),
     ],
+    overrides: &[WITH_LJ_WALLS],
 };
+
+/// The override constant that adds the Lennard-Jones wall force to `forces`
+/// (`override WITH_LJ_WALLS` in `shaders/forces.wgsl`).
+pub const WITH_LJ_WALLS: &str = "WITH_LJ_WALLS";
 
 /// Static wall particles on the GPU: positions sorted by cell and their cell starts
 /// (num_cells + 1) on the fluid's grid.
@@ -96,6 +100,10 @@ pub struct GpuForces {
     forces: wgpu::ComputePipeline,
     forces_lj: wgpu::ComputePipeline,
     forces_dynamic: wgpu::ComputePipeline,
+    /// One-element stand-ins for the LJ wall bindings of `forces` without LJ walls
+    /// (in its layout, never read).
+    no_wall_pos: GpuVec<[f32; 2]>,
+    no_wall_cell_start: GpuVec<u32>,
     max_workgroups_per_dim: u32,
 }
 
@@ -105,8 +113,10 @@ impl GpuForces {
         Ok(Self {
             eos: ctx.compute_pipeline("sph.eos", &module, "eos")?,
             forces: ctx.compute_pipeline("sph.forces", &module, "forces")?,
-            forces_lj: ctx.compute_pipeline("sph.forces_lj", &module, "forces_lj")?,
+            forces_lj: ctx.specialised_pipeline("sph.forces_lj", &module, "forces", &[(WITH_LJ_WALLS, 1.0)])?,
             forces_dynamic: ctx.compute_pipeline("sph.forces_dynamic", &module, "forces_dynamic")?,
+            no_wall_pos: GpuVec::zeroed(ctx, "sph.forces.no_wall_pos", 1)?,
+            no_wall_cell_start: GpuVec::zeroed(ctx, "sph.forces.no_wall_cell_start", 1)?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
@@ -164,7 +174,11 @@ impl GpuForces {
                 entries.push((12, w.props.binding()));
                 Walls::Dynamic
             }
-            (None, None) => Walls::None,
+            (None, None) => {
+                entries.push((6, self.no_wall_pos.binding()));
+                entries.push((7, self.no_wall_cell_start.binding()));
+                Walls::None
+            }
             (Some(_), Some(_)) => panic!("force pass: LJ and dynamic walls bound together"),
         };
         let forces = group("sph.forces", self.forces_pipeline(walls), entries);

@@ -24,15 +24,18 @@ pub const INTEGRATE_WGSL: ShaderFile = ShaderFile {
     source: include_str!("../../shaders/integrate.wgsl"),
     entry_points: &[
         ("kick_drift", [WORKGROUP_SIZE, 1, 1]),
-        ("kick_drift_xsph", [WORKGROUP_SIZE, 1, 1]),
         ("advance_density", [WORKGROUP_SIZE, 1, 1]),
         ("leapfrog_kick_drift", [WORKGROUP_SIZE, 1, 1]),
-        ("leapfrog_kick_drift_xsph", [WORKGROUP_SIZE, 1, 1]),
         ("leapfrog_kick", [WORKGROUP_SIZE, 1, 1]),
-        ("leapfrog_kick_xsph", [WORKGROUP_SIZE, 1, 1]),
         ("leapfrog_kick_density", [WORKGROUP_SIZE, 1, 1]),
     ],
+    overrides: &[WITH_XSPH],
 };
+
+/// The override constant that turns XSPH on in `kick_drift`, `leapfrog_kick_drift` and
+/// `leapfrog_kick` (`override WITH_XSPH` in `shaders/integrate.wgsl`): one entry point
+/// each, specialised per pipeline rather than copied.
+pub const WITH_XSPH: &str = "WITH_XSPH";
 
 /// The buffers of one kick-drift, one value per particle except `step`.
 #[derive(Debug, Clone, Copy)]
@@ -135,21 +138,30 @@ pub struct GpuIntegrate {
     leapfrog_kick: wgpu::ComputePipeline,
     leapfrog_kick_xsph: wgpu::ComputePipeline,
     leapfrog_kick_density: wgpu::ComputePipeline,
+    /// One-element stand-ins for the XSPH bindings of the pipelines with XSPH off
+    /// (they are part of the entry point's layout, but never read): the correction,
+    /// and its sorted copy (a buffer cannot be bound read-write and read at once).
+    no_xsph: GpuVec<[f32; 2]>,
+    no_xsph_sorted: GpuVec<[f32; 2]>,
     max_workgroups_per_dim: u32,
 }
 
 impl GpuIntegrate {
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
         let module = ctx.shader_module(&INTEGRATE_WGSL)?;
+        let plain = |label: &str, entry: &str| ctx.compute_pipeline(label, &module, entry);
+        let xsph = |label: &str, entry: &str| ctx.specialised_pipeline(label, &module, entry, &[(WITH_XSPH, 1.0)]);
         Ok(Self {
-            kick_drift: ctx.compute_pipeline("sph.integrate", &module, "kick_drift")?,
-            kick_drift_xsph: ctx.compute_pipeline("sph.integrate_xsph", &module, "kick_drift_xsph")?,
-            advance_density: ctx.compute_pipeline("sph.advance_density", &module, "advance_density")?,
-            leapfrog_kick_drift: ctx.compute_pipeline("sph.leapfrog_kick_drift", &module, "leapfrog_kick_drift")?,
-            leapfrog_kick_drift_xsph: ctx.compute_pipeline("sph.leapfrog_kick_drift_xsph", &module, "leapfrog_kick_drift_xsph")?,
-            leapfrog_kick: ctx.compute_pipeline("sph.leapfrog_kick", &module, "leapfrog_kick")?,
-            leapfrog_kick_xsph: ctx.compute_pipeline("sph.leapfrog_kick_xsph", &module, "leapfrog_kick_xsph")?,
-            leapfrog_kick_density: ctx.compute_pipeline("sph.leapfrog_kick_density", &module, "leapfrog_kick_density")?,
+            kick_drift: plain("sph.integrate", "kick_drift")?,
+            kick_drift_xsph: xsph("sph.integrate_xsph", "kick_drift")?,
+            advance_density: plain("sph.advance_density", "advance_density")?,
+            leapfrog_kick_drift: plain("sph.leapfrog_kick_drift", "leapfrog_kick_drift")?,
+            leapfrog_kick_drift_xsph: xsph("sph.leapfrog_kick_drift_xsph", "leapfrog_kick_drift")?,
+            leapfrog_kick: plain("sph.leapfrog_kick", "leapfrog_kick")?,
+            leapfrog_kick_xsph: xsph("sph.leapfrog_kick_xsph", "leapfrog_kick")?,
+            leapfrog_kick_density: plain("sph.leapfrog_kick_density", "leapfrog_kick_density")?,
+            no_xsph: GpuVec::zeroed(ctx, "sph.integrate.no_xsph", 1)?,
+            no_xsph_sorted: GpuVec::zeroed(ctx, "sph.integrate.no_xsph_sorted", 1)?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
@@ -191,7 +203,10 @@ impl GpuIntegrate {
                 entries.push((4, x.binding()));
                 Which::KickDriftXsph
             }
-            None => Which::KickDrift,
+            None => {
+                entries.push((4, self.no_xsph.binding()));
+                Which::KickDrift
+            }
         };
         IntegrateGroup { n: n as u32, which, group: self.group(ctx, which, "sph.integrate", entries) }
     }
@@ -241,7 +256,10 @@ impl GpuIntegrate {
                 entries.push((4, x.binding()));
                 Which::LeapfrogKickDriftXsph
             }
-            None => Which::LeapfrogKickDrift,
+            None => {
+                entries.push((4, self.no_xsph.binding()));
+                Which::LeapfrogKickDrift
+            }
         };
         IntegrateGroup { n: n as u32, which, group: self.group(ctx, which, "sph.leapfrog_kick_drift", entries) }
     }
@@ -269,14 +287,12 @@ impl GpuIntegrate {
             (10, b.acc.binding()),
             (11, b.acc_sorted.binding()),
         ];
-        let which = match b.xsph {
-            Some((x, xs)) => {
-                entries.push((12, x.binding()));
-                entries.push((13, xs.binding()));
-                Which::LeapfrogKickXsph
-            }
-            None => Which::LeapfrogKick,
+        let (which, (x, xs)) = match b.xsph {
+            Some(pair) => (Which::LeapfrogKickXsph, pair),
+            None => (Which::LeapfrogKick, (&self.no_xsph, &self.no_xsph_sorted)),
         };
+        entries.push((12, x.binding()));
+        entries.push((13, xs.binding()));
         IntegrateGroup { n: n as u32, which, group: self.group(ctx, which, "sph.leapfrog_kick", entries) }
     }
 

@@ -53,6 +53,9 @@ pub struct ShaderFile {
     /// The pass's own source (without the common part).
     pub source: &'static str,
     pub entry_points: &'static [(&'static str, [u32; 3])],
+    /// The WGSL `override` constants the Rust twin sets per pipeline
+    /// ([`GpuContext::specialised_pipeline`]): the variants of an entry point.
+    pub overrides: &'static [&'static str],
 }
 
 impl ShaderFile {
@@ -238,13 +241,27 @@ impl GpuContext {
     /// A compute pipeline with the layout wgpu derives from the shader, labelled
     /// `label` (e.g. "sph.bin_count").
     pub fn compute_pipeline(&self, label: &str, module: &wgpu::ShaderModule, entry_point: &str) -> Result<wgpu::ComputePipeline, GpuError> {
+        self.specialised_pipeline(label, module, entry_point, &[])
+    }
+
+    /// [`GpuContext::compute_pipeline`] with the WGSL `override` constants set to
+    /// `constants` (name, value; a bool is 0 or 1): one entry point, specialised per
+    /// pipeline. The layout is derived before specialisation, so a binding read only
+    /// under an override that is off must still be bound.
+    pub fn specialised_pipeline(
+        &self,
+        label: &str,
+        module: &wgpu::ShaderModule,
+        entry_point: &str,
+        constants: &[(&str, f64)],
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let pipeline = self.device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
             label: Some(label),
             layout: None,
             module,
             entry_point: Some(entry_point),
-            compilation_options: Default::default(),
+            compilation_options: wgpu::PipelineCompilationOptions { constants, ..Default::default() },
             cache: None,
         });
         match pollster::block_on(scope.pop()) {

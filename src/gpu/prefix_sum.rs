@@ -18,6 +18,7 @@ pub const PREFIX_SUM_WGSL: ShaderFile = ShaderFile {
     file: "prefix_sum.wgsl",
     source: include_str!("../../shaders/prefix_sum.wgsl"),
     entry_points: &[("scan_blocks", [WORKGROUP_SIZE, 1, 1]), ("scan_add", [WORKGROUP_SIZE, 1, 1])],
+    overrides: &[],
 };
 
 /// Kept in sync with `ScanParams` in `shaders/common.wgsl` (a uniform, padded to 16 bytes).

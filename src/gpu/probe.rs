@@ -23,6 +23,7 @@ pub const PROBE_WGSL: ShaderFile = ShaderFile {
         ("centre", [PROBE_WORKGROUP_SIZE, 1, 1]),
         ("points", [PROBE_WORKGROUP_SIZE, 1, 1]),
     ],
+    overrides: &[],
 };
 
 /// Kept in sync with `ProbeParams` in `shaders/probe.wgsl` (a uniform; checked by

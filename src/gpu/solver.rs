@@ -99,6 +99,7 @@ pub const SOLVER_WGSL: ShaderFile = ShaderFile {
         ("end_step", [1, 1, 1]),
         ("commit_step", [1, 1, 1]),
     ],
+    overrides: &[],
 };
 
 /// How one recorded evaluation treats the state it reads (the CPU's `Eval`).

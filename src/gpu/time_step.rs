@@ -19,6 +19,7 @@ pub const TIME_STEP_WGSL: ShaderFile = ShaderFile {
     file: "time_step.wgsl",
     source: include_str!("../../shaders/time_step.wgsl"),
     entry_points: &[("cfl_reduce", [WORKGROUP_SIZE, 1, 1]), ("cfl_finish", [WORKGROUP_SIZE, 1, 1])],
+    overrides: &[],
 };
 
 /// `GpuStep::non_finite` when every derivative is finite.

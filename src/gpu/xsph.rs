@@ -13,6 +13,7 @@ pub const XSPH_WGSL: ShaderFile = ShaderFile {
     file: "xsph.wgsl",
     source: include_str!("../../shaders/xsph.wgsl"),
     entry_points: &[("xsph_correction", [WORKGROUP_SIZE, 1, 1])],
+    overrides: &[],
 };
 
 /// The buffers one XSPH pass reads and writes, in sorted (cell) order.
