@@ -21,6 +21,7 @@ pub const FLOW_WGSL: ShaderFile = ShaderFile {
         ("compact_motion", [WORKGROUP_SIZE, 1, 1]),
         ("compact_scalars", [WORKGROUP_SIZE, 1, 1]),
     ],
+    overrides: &[],
 };
 
 /// The most regions one sweep removes from (`scene::flow::MAX_SINKS` sinks, or the
