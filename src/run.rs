@@ -209,6 +209,9 @@ struct Engine {
     /// The probes reduced on the GPU: a row reads back a few KB, not the state.
     #[cfg(feature = "gpu")]
     gpu_probes: Option<crate::gpu::probe::GpuProbes>,
+    /// The GPU solver the probes are bound to (`Stepper::gpu_generation`).
+    #[cfg(feature = "gpu")]
+    probes_generation: u64,
 }
 
 impl Engine {
@@ -230,7 +233,8 @@ impl Engine {
                 Some((ctx, gpu)) => Some(crate::gpu::probe::GpuProbes::new(ctx, gpu, probes).map_err(|e| RunError::Gpu(e.to_string()))?),
                 None => None,
             };
-            Ok(Engine { stepper, choice, gpu_probes })
+            let probes_generation = stepper.gpu_generation();
+            Ok(Engine { stepper, choice, gpu_probes, probes_generation })
         }
         #[cfg(not(feature = "gpu"))]
         {
@@ -266,7 +270,16 @@ impl Engine {
     fn probe_row(&mut self, probes: &Probes) -> Result<Vec<f64>, RunError> {
         let t = self.stepper.time_secs();
         #[cfg(feature = "gpu")]
+        if self.gpu_probes.is_some() && self.probes_generation != self.stepper.gpu_generation() {
+            // The GPU solver was rebuilt (its buffers grew for inflow): bind anew.
+            let (ctx, gpu) = self.stepper.gpu_solver().expect("GPU probes go with the GPU solver");
+            self.gpu_probes = Some(crate::gpu::probe::GpuProbes::new(ctx, gpu, probes).map_err(|e| RunError::Gpu(e.to_string()))?);
+            self.probes_generation = self.stepper.gpu_generation();
+        }
         if let Some(gpu_probes) = &mut self.gpu_probes {
+            if let Some((ctx, gpu)) = self.stepper.gpu_solver() {
+                gpu_probes.follow_count(ctx, gpu);
+            }
             let noise = probes.noise(view(self.stepper.state()?));
             let ledger = self.stepper.ledger().copied();
             let (ctx, _) = self.stepper.gpu_solver().expect("GPU probes go with the GPU solver");

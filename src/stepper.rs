@@ -145,6 +145,9 @@ pub struct Stepper {
     last_time_step: Option<TimeStepReadout>,
     /// The scene's emitters and sinks, applied between steps (`sim::flow`).
     flows: Option<FlowSchedule>,
+    /// Counts the GPU solvers built (a rebuild rebinds its buffers: what binds them,
+    /// the GPU probes, the renderer, must bind again).
+    gpu_generation: u64,
 }
 
 impl Stepper {
@@ -157,6 +160,7 @@ impl Stepper {
             gpu: None,
             last_time_step,
             flows: None,
+            gpu_generation: 0,
         }
     }
 
@@ -166,11 +170,26 @@ impl Stepper {
     /// time t holds every row due by t.
     pub fn set_flows(&mut self, flows: Option<FlowSchedule>) -> Result<(), StepError> {
         self.flows = flows;
+        // Room on the GPU for all the scene's emitters will add, at once.
+        #[cfg(feature = "gpu")]
+        if let (Some(g), Some(f)) = (&self.gpu, &self.flows) {
+            let need = g.solver.num_fluid() + f.scheduled_particles() as usize;
+            if need > g.solver.capacity() && self.gpu_in_place_flows() == Some(true) {
+                self.grow_gpu(need)?;
+            }
+        }
         let now = self.time_secs();
         if self.flows.as_ref().is_some_and(|f| f.is_due(now)) {
             self.apply_flows(now)?;
         }
         Ok(())
+    }
+
+    /// Which GPU solver runs the steps: a new value after every rebuild (growth, a
+    /// live change it cannot take in place, a restore), when buffers bound to the old
+    /// one must be bound again.
+    pub fn gpu_generation(&self) -> u64 {
+        self.gpu_generation
     }
 
     /// The mass bookkeeping of the inflow and outflow (None: the scene has none).
@@ -209,6 +228,7 @@ impl Stepper {
         let solver = GpuSolver::new(ctx, &self.host)?;
         self.last_time_step = Some(gpu_time_step(&solver.last_step()));
         self.gpu = Some(GpuRun { ctx: ctx.clone(), solver: Box::new(solver), host_current: true });
+        self.gpu_generation += 1;
         Ok(())
     }
 
@@ -352,10 +372,19 @@ impl Stepper {
             return Ok(());
         }
         #[cfg(feature = "gpu")]
+        if self.gpu_in_place_flows() == Some(false) {
+            // The leapfrog's GPU state: through the host, rebuilt (see below).
+            let ctx = self.gpu.as_ref().expect("the GPU run").ctx.clone();
+            self.state()?;
+            self.host.add_fluid(&e.pos, &e.vel, e.rho, e.mass);
+            return self.start_gpu(&ctx);
+        }
+        #[cfg(feature = "gpu")]
         if self.gpu.is_some() {
             let need = self.num_fluid() + e.len();
-            if need > self.gpu.as_ref().map_or(0, |g| g.solver.capacity()) {
-                self.grow_gpu(need)?;
+            let capacity = self.gpu.as_ref().map_or(0, |g| g.solver.capacity());
+            if need > capacity {
+                self.grow_gpu(need.max(2 * capacity))?;
             }
             let g = self.gpu.as_mut().expect("the GPU run");
             g.solver.append_fluid(&g.ctx, e)?;
@@ -373,6 +402,16 @@ impl Stepper {
             return Ok((0, 0.0));
         }
         #[cfg(feature = "gpu")]
+        if self.gpu_in_place_flows() == Some(false) {
+            let ctx = self.gpu.as_ref().expect("the GPU run").ctx.clone();
+            self.state()?;
+            let removed = self.host.remove_fluid(|p| regions.iter().any(|r| r.contains(p)));
+            if removed.0 > 0 {
+                self.start_gpu(&ctx)?;
+            }
+            return Ok(removed);
+        }
+        #[cfg(feature = "gpu")]
         if let Some(g) = &mut self.gpu {
             let removed = g.solver.remove_fluid_in(&g.ctx, regions)?;
             if removed.0 > 0 {
@@ -383,17 +422,27 @@ impl Stepper {
         Ok(self.host.remove_fluid(|p| regions.iter().any(|r| r.contains(p))))
     }
 
-    /// Rebuilds the GPU solver from its state with room for at least `need` fluid
-    /// particles (twice what it held, at least), checked against the device's limits
-    /// before anything is allocated ([`GpuError::TooManyParticles`]).
+    /// Whether the GPU run adds and removes particles in its buffers (symplectic
+    /// Euler), or (the leapfrog, whose stored derivatives of the new set need an
+    /// evaluation of their own, as the CPU's `derivs_current`) is rebuilt from its
+    /// state read back through the host at each inflow or outflow event: slower, the
+    /// same answer. None: the CPU runs the steps.
     #[cfg(feature = "gpu")]
-    fn grow_gpu(&mut self, need: usize) -> Result<(), StepError> {
+    fn gpu_in_place_flows(&self) -> Option<bool> {
+        self.gpu.as_ref().map(|g| g.solver.integrator() == crate::scene::Integrator::SymplecticEuler)
+    }
+
+    /// Rebuilds the GPU solver from its state with room for `capacity` fluid
+    /// particles, checked against the device's limits before anything is allocated
+    /// ([`GpuError::TooManyParticles`]).
+    #[cfg(feature = "gpu")]
+    fn grow_gpu(&mut self, capacity: usize) -> Result<(), StepError> {
         let Some(g) = &self.gpu else { return Ok(()) };
-        let capacity = need.max(2 * g.solver.capacity());
         let ctx = g.ctx.clone();
         self.state()?;
         let solver = GpuSolver::with_capacity(&ctx, &self.host, capacity)?;
         self.gpu = Some(GpuRun { ctx, solver: Box::new(solver), host_current: true });
+        self.gpu_generation += 1;
         Ok(())
     }
 

@@ -55,15 +55,16 @@ fn col(r: &RunResult, name: &str) -> Vec<f64> {
     r.column(name)
 }
 
-/// At every row: fluid_mass = initial + emitted - removed, and the count x the one
+/// At every row: fluid_mass = initial + emitted - removed (to `rel`: 1e-9 for the
+/// CPU's f64 sum, 1e-6 for the GPU's f32 partial sums), and the count x the one
 /// particle mass (pool and jet share rho0 dx^2) is that mass.
-fn bookkeeping_holds(r: &RunResult, particle_mass: f64) {
+fn bookkeeping_holds(r: &RunResult, particle_mass: f64, rel: f64) {
     let initial = r.summary.flows.expect("the ledger").initial_mass;
     let (mass, emitted, removed, count) = (col(r, "fluid_mass"), col(r, "emitted_mass"), col(r, "removed_mass"), col(r, "fluid_particles"));
     assert!(!mass.is_empty());
     for k in 0..mass.len() {
         let expected = initial + emitted[k] - removed[k];
-        assert!((mass[k] - expected).abs() <= 1e-9 * initial, "row {k}: fluid mass {} but the ledger says {expected}", mass[k]);
+        assert!((mass[k] - expected).abs() <= rel * initial, "row {k}: fluid mass {} but the ledger says {expected}", mass[k]);
         assert!((count[k] * particle_mass - mass[k]).abs() <= 1e-4 * initial, "row {k}: {} particles do not weigh {}", count[k], mass[k]);
     }
     let l = r.summary.flows.unwrap();
@@ -75,7 +76,7 @@ fn bookkeeping_holds(r: &RunResult, particle_mass: f64) {
 fn pour_and_drain_keeps_its_books_at_every_row() {
     let s = load("pour-and-drain", &[]).unwrap();
     let r = run_cpu(&s, s.time.end);
-    bookkeeping_holds(&r, (s.rest_density * s.dx * s.dx) as f64);
+    bookkeeping_holds(&r, (s.rest_density * s.dx * s.dx) as f64, 1e-9);
     let l = r.summary.flows.unwrap();
     // 125 rows of 6 (0.12 m / 0.02 m), one each 0.02 s over 2.5 s: 300 per second.
     assert_eq!(l.emitted_particles, 750);
@@ -151,16 +152,17 @@ fn the_gpu_keeps_the_same_books() {
         return;
     }
     let s = load("pour-and-drain", &[]).unwrap();
-    let end = 1.0;
+    // 0.4 s: 120 particles poured, the drain's first sweeps (lavapipe steps it slowly).
+    let end = 0.4;
     let cpu = run_cpu(&s, end);
     let gpu = run(&s, &RunOptions { backend: Backend::Gpu, end_secs: Some(end), ..Default::default() }).expect("GPU run");
     assert!(gpu.error.is_none(), "{:?}", gpu.error);
-    bookkeeping_holds(&gpu, (s.rest_density * s.dx * s.dx) as f64);
+    bookkeeping_holds(&gpu, (s.rest_density * s.dx * s.dx) as f64, 1e-6);
     let (lc, lg) = (cpu.summary.flows.unwrap(), gpu.summary.flows.unwrap());
     // Emission is a schedule: the same rows at the same times.
     assert_eq!(lc.emitted_particles, lg.emitted_particles);
     // Removal follows the flow, which the two solvers round differently.
     let (rc, rg) = (lc.removed_particles as f64, lg.removed_particles as f64);
-    println!("removed by 1 s: CPU {rc}, GPU {rg}");
+    println!("removed by {end} s: CPU {rc}, GPU {rg}");
     assert!((rc - rg).abs() <= 0.05 * rc.max(20.0), "removed: CPU {rc}, GPU {rg}");
 }

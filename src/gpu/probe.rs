@@ -108,6 +108,8 @@ impl GpuProbes {
     /// The probes of `probes` over `solver`'s fluid buffers, with its parameters.
     pub fn new(ctx: &GpuContext, solver: &GpuSolver, probes: &Probes) -> Result<Self, GpuError> {
         let params = solver.params_uniform();
+        // Sized and dispatched for the buffers' capacity; `n` (the count now) guards.
+        let capacity = solver.capacity() as u32;
         let n = solver.num_fluid() as u32;
         let setup = probes.setup();
         let (surface, band_min, band_max) = setup.band.unwrap_or((0.0, 0.0, 0.0));
@@ -129,7 +131,7 @@ impl GpuProbes {
             _pad3: 0,
         };
         let uniform = Uniform::new(ctx, "sph.probe.params", &host);
-        let groups = n.div_ceil(PROBE_WORKGROUP_SIZE).max(1) as usize;
+        let groups = capacity.div_ceil(PROBE_WORKGROUP_SIZE).max(1) as usize;
         let partials = GpuVec::<[f32; 16]>::zeroed(ctx, "sph.probe.partials", groups)?;
         let module = ctx.shader_module(&PROBE_WGSL)?;
         let sums_pipeline = ctx.compute_pipeline("sph.probe_sums", &module, "sums")?;
@@ -165,7 +167,7 @@ impl GpuProbes {
             let point_probes = GpuVec::from_slice(ctx, "sph.probe.points", &specs)?;
             // Thread i reads fluid particle i and wall particle i.
             let n_walls = host.n_walls;
-            let threads = n.max(n_walls);
+            let threads = capacity.max(n_walls);
             let point_groups = threads.div_ceil(PROBE_WORKGROUP_SIZE).max(1) as usize;
             let point_partials = GpuVec::<[f32; 16]>::zeroed(ctx, "sph.probe.point_partials", point_groups * specs.len())?;
             let no_walls = match solver.wall_buffer() {
@@ -190,7 +192,7 @@ impl GpuProbes {
             let dispatch = dispatch_size(threads, PROBE_WORKGROUP_SIZE, ctx.limits.max_compute_workgroups_per_dimension);
             Some(PointPass { pipeline, group, partials: point_partials, dispatch, _probes: point_probes, _no_walls: no_walls })
         };
-        let dispatch = dispatch_size(n, PROBE_WORKGROUP_SIZE, ctx.limits.max_compute_workgroups_per_dimension);
+        let dispatch = dispatch_size(capacity, PROBE_WORKGROUP_SIZE, ctx.limits.max_compute_workgroups_per_dimension);
         Ok(Self {
             probes: probes.clone(),
             host,
@@ -203,6 +205,16 @@ impl GpuProbes {
             points,
             dispatch,
         })
+    }
+
+    /// Follows the solver's particle count (inflow and outflow change it; the buffers
+    /// bound are the same while the solver is).
+    pub fn follow_count(&mut self, ctx: &GpuContext, solver: &GpuSolver) {
+        let n = solver.num_fluid() as u32;
+        if n != self.host.n {
+            self.host.n = n;
+            self.uniform.write(ctx, &self.host);
+        }
     }
 
     fn run(&self, ctx: &GpuContext, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) -> Result<Vec<[f32; 16]>, GpuError> {

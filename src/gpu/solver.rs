@@ -150,6 +150,8 @@ pub struct GpuSolver {
     fixed_dt: Option<f64>,
     time_secs: f64,
     steps: u64,
+    /// The outflow's compaction, built at the first removal (`flow.rs`).
+    compaction: Option<super::flow::GpuCompaction>,
 }
 
 /// The pipelines of every pass a step records (immutable; the buffers live apart).
@@ -211,13 +213,18 @@ struct State {
 }
 
 impl State {
-    fn new(ctx: &GpuContext, f: &crate::sim::Fluid, dt_floor: f32) -> Result<Self, GpuError> {
-        let n = f.len();
+    /// `f`'s state in buffers of `n` >= its length (the room past it is for inflow).
+    fn new(ctx: &GpuContext, f: &crate::sim::Fluid, n: usize, dt_floor: f32) -> Result<Self, GpuError> {
+        fn padded<T: Copy + Default>(v: &[T], n: usize) -> Vec<T> {
+            let mut out = v.to_vec();
+            out.resize(n, T::default());
+            out
+        }
         Ok(Self {
-            pos: GpuVec::from_slice(ctx, "sph.pos", &v2(&f.pos))?,
-            vel: GpuVec::from_slice(ctx, "sph.vel", &v2(&f.vel))?,
-            rho: GpuVec::from_slice(ctx, "sph.rho", &f.rho)?,
-            mass: GpuVec::from_slice(ctx, "sph.mass", &f.mass)?,
+            pos: GpuVec::from_slice(ctx, "sph.pos", &padded(&v2(&f.pos), n))?,
+            vel: GpuVec::from_slice(ctx, "sph.vel", &padded(&v2(&f.vel), n))?,
+            rho: GpuVec::from_slice(ctx, "sph.rho", &padded(&f.rho, n))?,
+            mass: GpuVec::from_slice(ctx, "sph.mass", &padded(&f.mass, n))?,
             pos_s: GpuVec::zeroed(ctx, "sph.pos_sorted", n)?,
             vel_s: GpuVec::zeroed(ctx, "sph.vel_sorted", n)?,
             rho_s: GpuVec::zeroed(ctx, "sph.rho_sorted", n)?,
@@ -782,9 +789,18 @@ impl GpuSolver {
     /// scene ([`GpuError::TooManyParticles`], [`GpuError::TooLarge`]), a pipeline does
     /// not build, or the initial state has a non-finite derivative.
     pub fn new(ctx: &GpuContext, solver: &Solver) -> Result<Self, GpuError> {
+        Self::with_capacity(ctx, solver, solver.fluid.len())
+    }
+
+    /// [`GpuSolver::new`] with buffers for `capacity` fluid particles (at least the
+    /// solver's): room for inflow ([`GpuSolver::append_fluid`]). Every per-particle
+    /// pass is dispatched over the capacity and skips the slots past the count in
+    /// `params.n_particles`.
+    pub fn with_capacity(ctx: &GpuContext, solver: &Solver, capacity: usize) -> Result<Self, GpuError> {
         let n = solver.fluid.len();
+        let capacity = capacity.max(n).max(1);
         let grid = solver.grid();
-        check_capacity(ctx, n, grid)?;
+        check_capacity(ctx, capacity, grid)?;
         let mut host = GpuSimParams::from_params(&solver.params, grid, n as u32);
         host.dt = match solver.params.time_step {
             TimeStepMode::Fixed => solver.params.fixed_dt.unwrap_or(0.0) as f32,
@@ -797,12 +813,12 @@ impl GpuSolver {
 
         let pipelines = Pipelines::new(ctx)?;
         let dt_floor = 1e-6 * solver.params.h / solver.params.eos.c0;
-        let state = State::new(ctx, &solver.fluid, dt_floor)?;
-        let scratch = Scratch::new(ctx, n, solver.walls.as_ref())?;
+        let state = State::new(ctx, &solver.fluid, capacity, dt_floor)?;
+        let scratch = Scratch::new(ctx, capacity, solver.walls.as_ref())?;
         let mut bin_buffers = BinBuffers::new(ctx, &pipelines.bin, &params, &state.pos, host.num_cells)?;
         state.add_gathers(ctx, &pipelines.bin, &params, &mut bin_buffers);
         let lf_buffers = match integrator {
-            Integrator::Leapfrog => Some(LeapfrogBuffers::new(ctx, n, xsph_on, summation)?),
+            Integrator::Leapfrog => Some(LeapfrogBuffers::new(ctx, capacity, xsph_on, summation)?),
             Integrator::SymplecticEuler => None,
         };
         if let Some(lf) = &lf_buffers {
@@ -832,7 +848,7 @@ impl GpuSolver {
 
         let mut s = Self {
             n: n as u32,
-            dispatch: ctx.dispatch_size(n as u32),
+            dispatch: ctx.dispatch_size(capacity as u32),
             summation,
             integrator,
             pipelines,
@@ -858,6 +874,7 @@ impl GpuSolver {
             // switch from the CPU solver, a restore).
             time_secs: solver.time_secs(),
             steps: solver.steps(),
+            compaction: None,
         };
         s.first_eval(ctx)?;
         Ok(s)
@@ -1318,24 +1335,78 @@ impl GpuSolver {
     /// The fluid state (pos m, vel m/s, rho kg/m^2, mass kg/m), in the last sort's order.
     #[allow(clippy::type_complexity)]
     pub fn read_fluid(&self, ctx: &GpuContext) -> Result<(Vec<Vec2>, Vec<Vec2>, Vec<f32>, Vec<f32>), GpuError> {
-        let pos = self.state.pos.read_to_vec(ctx)?.into_iter().map(Vec2::from_array).collect();
-        let vel = self.state.vel.read_to_vec(ctx)?.into_iter().map(Vec2::from_array).collect();
-        Ok((pos, vel, self.state.rho.read_to_vec(ctx)?, self.state.mass.read_to_vec(ctx)?))
+        let n = self.n as usize;
+        let first = |mut v: Vec<f32>| {
+            v.truncate(n);
+            v
+        };
+        let pos = self.state.pos.read_to_vec(ctx)?.into_iter().take(n).map(Vec2::from_array).collect();
+        let vel = self.state.vel.read_to_vec(ctx)?.into_iter().take(n).map(Vec2::from_array).collect();
+        Ok((pos, vel, first(self.state.rho.read_to_vec(ctx)?), first(self.state.mass.read_to_vec(ctx)?)))
     }
 }
 
-// Inflow and outflow (issue 12): built on the merged solver next.
+// Inflow and outflow (issue 12, `sim::flow`; the compaction in `flow.rs`).
 impl GpuSolver {
+    /// Fluid particles the buffers hold room for.
     pub fn capacity(&self) -> usize {
-        self.n as usize
+        self.state.pos.len()
     }
-    pub fn with_capacity(ctx: &GpuContext, solver: &Solver, _capacity: usize) -> Result<Self, GpuError> {
-        Self::new(ctx, solver)
+
+    /// A new particle count: the passes' uniform and the batch length follow it.
+    fn set_count(&mut self, ctx: &GpuContext, n: u32) {
+        self.n = n;
+        self.host_params.n_particles = n;
+        self.params.write(ctx, &self.host_params);
+        self.max_batch = (20_000_000 / n.max(1) as u64).clamp(8, 500) as u32;
     }
-    pub fn append_fluid(&mut self, _ctx: &GpuContext, _e: &crate::sim::flow::Emission) -> Result<(), GpuError> {
-        Err(GpuError::Unsupported { what: "inflow is not built on the GPU solver yet".into() })
+
+    /// Appends `e`'s particles after the last, between steps (the caller makes room:
+    /// [`GpuSolver::capacity`]). Symplectic Euler only: the leapfrog's stored
+    /// derivatives would need an evaluation of their own (the stepper rebuilds it).
+    pub fn append_fluid(&mut self, ctx: &GpuContext, e: &crate::sim::flow::Emission) -> Result<(), GpuError> {
+        let (n, k) = (self.n as usize, e.len());
+        if n + k > self.capacity() {
+            return Err(GpuError::Unsupported { what: format!("{k} particles more than the {} the GPU buffers hold room for", self.capacity() - n) });
+        }
+        if self.leapfrog.is_some() {
+            return Err(GpuError::Unsupported { what: "adding particles in place to the leapfrog's GPU state".into() });
+        }
+        use super::flow::write_at;
+        write_at(ctx, &self.state.pos, n, &v2(&e.pos));
+        write_at(ctx, &self.state.vel, n, &v2(&e.vel));
+        write_at(ctx, &self.state.rho, n, &vec![e.rho; k]);
+        write_at(ctx, &self.state.mass, n, &vec![e.mass; k]);
+        self.set_count(ctx, (n + k) as u32);
+        Ok(())
     }
-    pub fn remove_fluid_in(&mut self, _ctx: &GpuContext, _r: &[crate::sim::flow::Region]) -> Result<(usize, f64), GpuError> {
-        Err(GpuError::Unsupported { what: "outflow is not built on the GPU solver yet".into() })
+
+    /// Removes the fluid inside any of `regions`, between steps, keeping the others'
+    /// order; returns how many went and their mass, kg/m.
+    pub fn remove_fluid_in(&mut self, ctx: &GpuContext, regions: &[crate::sim::flow::Region]) -> Result<(usize, f64), GpuError> {
+        if self.leapfrog.is_some() {
+            return Err(GpuError::Unsupported { what: "removing particles in place from the leapfrog's GPU state".into() });
+        }
+        let s = &self.state;
+        let b = super::flow::FlowBindings {
+            pos: &s.pos,
+            vel: &s.vel,
+            rho: &s.rho,
+            mass: &s.mass,
+            pos_out: &s.pos_s,
+            vel_out: &s.vel_s,
+            rho_out: &s.rho_s,
+            mass_out: &s.mass_s,
+        };
+        if self.compaction.is_none() {
+            let c = super::flow::GpuCompaction::new(ctx, &b, self.capacity() as u32)?;
+            self.compaction = Some(c);
+        }
+        let (kept, gone) = self.compaction.as_ref().expect("just built").remove(ctx, &b, self.n, regions)?;
+        let removed = (self.n - kept) as usize;
+        if removed > 0 {
+            self.set_count(ctx, kept);
+        }
+        Ok((removed, gone.iter().map(|&m| m as f64).sum()))
     }
 }

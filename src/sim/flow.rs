@@ -185,6 +185,15 @@ impl FlowSchedule {
         }
     }
 
+    /// Particles the emitters with an end are still to add.
+    pub fn scheduled_particles(&self) -> u64 {
+        self.emitters
+            .iter()
+            .filter(|c| c.rows < u64::MAX)
+            .map(|c| (c.rows - c.done) * c.emitter.per_row(self.dx) as u64)
+            .sum()
+    }
+
     /// Emitters still to emit a row.
     pub fn active_emitters(&self) -> usize {
         self.emitters.iter().filter(|c| c.done < c.rows).count()
