@@ -28,8 +28,8 @@
 //   fluid within the support (weights V_b W, offsets in units of half the support),
 //   extrapolated to r_w; the Shepard sum where the fit is singular; rho0 with no fluid;
 //   then its EOS terms. It replaces eq 25 for the walls (drho_w stays 0).
-// The walls' part of the fluid's density and forces: `density_rate_walls` in
-// density_rate.wgsl and `forces_dynamic` in forces.wgsl. Same f32 expressions as the CPU.
+// The walls' part of the fluid's density and forces: `density_rate` with
+// WITH_DYNAMIC_WALLS in density_rate.wgsl and `forces_dynamic` in forces.wgsl. Same f32 expressions as the CPU.
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 // The fluid, sorted by cell: pos.xy (m), vel.xy (m/s) the passes see, mass (kg/m).
@@ -54,6 +54,32 @@ fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
     return vec4<f32>(r, p / (r * r), m, eos_sound_speed(r, params));
 }
 
+// The fluid's part of a wall particle's density at pw: sum_b m_b W_wb (eq 8,
+// `summation`) or its rate sum_b m_b (0 - v_b) . grad_w W_wb (eq 25, the wall at rest),
+// over the fluid b within the support in the scan box `bx`.
+fn fluid_sum(pw: vec2<f32>, bx: vec4<u32>, summation: bool) -> f32 {
+    let support2 = params.support * params.support;
+    var sum = 0.0;
+    for (var y = bx.z; y <= bx.w; y++) {
+        let row = y * params.grid_dims.x;
+        let end = cell_start[row + bx.y + 1u];
+        for (var b = cell_start[row + bx.x]; b < end; b++) {
+            let pvb = pos_vel[b];
+            let r_wb = pw - pvb.xy;
+            let r2 = r_wb.x * r_wb.x + r_wb.y * r_wb.y;
+            if r2 < support2 {
+                if summation {
+                    sum += mass[b] * kernel_w(sqrt(r2), params);
+                } else {
+                    let grad = r_wb * kernel_grad_factor(sqrt(r2), params);
+                    sum -= mass[b] * (pvb.z * grad.x + pvb.w * grad.y);
+                }
+            }
+        }
+    }
+    return sum;
+}
+
 @compute @workgroup_size(WG_SIZE)
 fn wall_density_rate(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -65,24 +91,7 @@ fn wall_density_rate(
         return;
     }
     let pw = walls[w].pos;
-    let support2 = params.support * params.support;
-    let bx = scan_box(cell_index(pw, params), params);
-    var sum = 0.0;
-    for (var y = bx.z; y <= bx.w; y++) {
-        let row = y * params.grid_dims.x;
-        let end = cell_start[row + bx.y + 1u];
-        for (var b = cell_start[row + bx.x]; b < end; b++) {
-            let pvb = pos_vel[b];
-            let r_wb = pw - pvb.xy;
-            let r2 = r_wb.x * r_wb.x + r_wb.y * r_wb.y;
-            if r2 < support2 {
-                // m_b (0 - v_b) . grad_w W_wb (eq 25)
-                let grad = r_wb * kernel_grad_factor(sqrt(r2), params);
-                sum -= mass[b] * (pvb.z * grad.x + pvb.w * grad.y);
-            }
-        }
-    }
-    wall_drho[w] = sum;
+    wall_drho[w] = fluid_sum(pw, scan_box(cell_index(pw, params), params), false);
 }
 
 @compute @workgroup_size(WG_SIZE)
@@ -98,19 +107,8 @@ fn wall_summation(
     let pw = walls[w].pos;
     let support2 = params.support * params.support;
     let bx = scan_box(cell_index(pw, params), params);
-    var sum = 0.0;
     // m_b W_wb over the fluid (eq 8) ...
-    for (var y = bx.z; y <= bx.w; y++) {
-        let row = y * params.grid_dims.x;
-        let end = cell_start[row + bx.y + 1u];
-        for (var b = cell_start[row + bx.x]; b < end; b++) {
-            let r_wb = pw - pos_vel[b].xy;
-            let r2 = r_wb.x * r_wb.x + r_wb.y * r_wb.y;
-            if r2 < support2 {
-                sum += mass[b] * kernel_w(sqrt(r2), params);
-            }
-        }
-    }
+    var sum = fluid_sum(pw, bx, true);
     // ... then over the walls, self included.
     for (var y = bx.z; y <= bx.w; y++) {
         let row = y * params.grid_dims.x;

@@ -61,6 +61,22 @@ fn eos(
     props_out[i] = vec4<f32>(r, eos_pressure(r, params) / (r * r), eos_mass[i], eos_sound_speed(r, params));
 }
 
+// One pair's term of eq 32-34, the CPU's `momentum_pair`: (m_b (P_a/rho_a^2 +
+// P_b/rho_b^2 + Pi_ab) grad_a W_ab, |mu_ab|) for r_ab = x_a - x_b (|r_ab|^2 = r2 within
+// the support), v_ab, the pack (rho, P/rho^2, m, c) of a and b and the viscosity's
+// alpha, beta. Pi_ab (eq 33) is evaluated for every pair and selected where the pair
+// approaches (v_ab . r_ab < 0), as the CPU does.
+fn momentum_pair(r_ab: vec2<f32>, r2: f32, v_ab: vec2<f32>, qa: vec4<f32>, qb: vec4<f32>, alpha: f32, beta: f32) -> vec3<f32> {
+    let grad = r_ab * kernel_grad_factor(sqrt(r2), params);
+    let vr = v_ab.x * r_ab.x + v_ab.y * r_ab.y;
+    let mu = params.h * vr / (r2 + params.eta2);   // eq 34
+    let c_bar = 0.5 * (qa.w + qb.w);
+    let rho_bar = 0.5 * (qa.x + qb.x);
+    let pi_approach = (-alpha * c_bar * mu + beta * mu * mu) / rho_bar;
+    let pi = select(0.0, pi_approach, vr < 0.0);
+    return vec3<f32>(grad * (qb.z * (qa.y + qb.y + pi)), abs(mu));
+}
+
 // (acc, mu_max) of particle a from the fluid pairs, with gravity.
 fn fluid_forces(a: u32, cell: u32) -> vec3<f32> {
     let pva = pos_vel[a];
@@ -81,17 +97,9 @@ fn fluid_forces(a: u32, cell: u32) -> vec3<f32> {
             if r2 >= support2 {
                 continue;
             }
-            let qb = props[b];
-            let grad = r_ab * kernel_grad_factor(sqrt(r2), params);
-            let v_ab = va - pvb.zw;
-            let vr = v_ab.x * r_ab.x + v_ab.y * r_ab.y;
-            let mu = params.h * vr / (r2 + params.eta2);
-            let c_bar = 0.5 * (qa.w + qb.w);
-            let rho_bar = 0.5 * (qa.x + qb.x);
-            let pi_approach = (-params.alpha * c_bar * mu + params.beta * mu * mu) / rho_bar;
-            let pi = select(0.0, pi_approach, vr < 0.0);
-            sum -= grad * (qb.z * (qa.y + qb.y + pi));
-            mu_abs_max = max(mu_abs_max, abs(mu));
+            let pair = momentum_pair(r_ab, r2, va - pvb.zw, qa, props[b], params.alpha, params.beta);
+            sum -= pair.xy;
+            mu_abs_max = max(mu_abs_max, pair.z);
         }
     }
     return vec3<f32>(sum + params.gravity, mu_abs_max);
@@ -151,13 +159,16 @@ fn forces(
 }
 
 // (acc, mu_max) of particle a from the dynamic wall particles near it: eq 32-34 with
-// v_w = 0, the same operations as `fluid_forces` (`momentum_pair` on the CPU).
+// v_w = 0, the same pair term as `fluid_forces` (`momentum_pair` on the CPU).
 fn dynamic_wall_forces(a: u32, cell: u32) -> vec3<f32> {
     let pva = pos_vel[a];
     let pa = pva.xy;
     let va = pva.zw;
     let qa = props[a];
     let support2 = params.support * params.support;
+    // DualSPHysics' ViscoBoundFactor: the walls' share of the viscosity.
+    let alpha = params.alpha * params.wall_viscosity_factor;
+    let beta = params.beta * params.wall_viscosity_factor;
     let bx = scan_box(cell, params);
     var sum = vec2<f32>(0.0);
     var mu_abs_max = 0.0;
@@ -170,20 +181,10 @@ fn dynamic_wall_forces(a: u32, cell: u32) -> vec3<f32> {
             if r2 >= support2 {
                 continue;
             }
-            let qw = wall_props[w];
-            let grad = r_aw * kernel_grad_factor(sqrt(r2), params);
             // Walls are at rest: v_aw = v_a.
-            let vr = va.x * r_aw.x + va.y * r_aw.y;
-            let mu = params.h * vr / (r2 + params.eta2);
-            let c_bar = 0.5 * (qa.w + qw.w);
-            let rho_bar = 0.5 * (qa.x + qw.x);
-            // DualSPHysics' ViscoBoundFactor: the walls' share of the viscosity.
-            let alpha = params.alpha * params.wall_viscosity_factor;
-            let beta = params.beta * params.wall_viscosity_factor;
-            let pi_approach = (-alpha * c_bar * mu + beta * mu * mu) / rho_bar;
-            let pi = select(0.0, pi_approach, vr < 0.0);
-            sum -= grad * (qw.z * (qa.y + qw.y + pi));
-            mu_abs_max = max(mu_abs_max, abs(mu));
+            let pair = momentum_pair(r_aw, r2, va, qa, wall_props[w], alpha, beta);
+            sum -= pair.xy;
+            mu_abs_max = max(mu_abs_max, pair.z);
         }
     }
     return vec3<f32>(sum, mu_abs_max);
