@@ -103,13 +103,7 @@ impl BinBuffers {
         let cell_of = GpuVec::zeroed(ctx, "sph.bin.cell_of", n)?;
         let scan = ScanPlan::new(ctx, &bin.prefix_sum, &cell_start, num_cells + 1)?;
         let group = |label: &str, pipeline: &wgpu::ComputePipeline, entries: &[(u32, wgpu::BindingResource<'_>)]| {
-            let entries: Vec<_> =
-                entries.iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() }).collect();
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(label),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &entries,
-            })
+            ctx.bind_group(label, pipeline, entries)
         };
         let count_group = group(
             "sph.bin_count",

@@ -112,12 +112,7 @@ impl GpuDensityRate {
         };
         entries.push((7, walls.binding()));
         entries.push((8, wall_cell_start.binding()));
-        let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource }).collect();
-        let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("sph.density_rate"),
-            layout: &pipeline.get_bind_group_layout(0),
-            entries: &entries,
-        });
+        let group = ctx.bind_group("sph.density_rate", pipeline, &entries);
         DensityRateGroup { n: n as u32, with_walls: b.walls.is_some(), group }
     }
 

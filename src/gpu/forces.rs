@@ -24,11 +24,7 @@ use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 pub const FORCES_WGSL: ShaderFile = ShaderFile {
     file: "forces.wgsl",
     source: include_str!("../../shaders/forces.wgsl"),
-    entry_points: &[
-        ("eos", [WORKGROUP_SIZE, 1, 1]),
-        ("forces", [WORKGROUP_SIZE, 1, 1]),
-        ("forces_dynamic", [WORKGROUP_SIZE, 1, 1]),
-    ],
+    entry_points: &[("eos", [WORKGROUP_SIZE, 1, 1]), ("forces", [WORKGROUP_SIZE, 1, 1]), ("forces_dynamic", [WORKGROUP_SIZE, 1, 1])],
     overrides: &[WITH_LJ_WALLS],
 };
 
@@ -136,16 +132,11 @@ impl GpuForces {
         ] {
             assert_eq!(len, n, "force pass: `{label}` holds {len} values for {n} particles");
         }
-        let group = |label: &str, pipeline: &wgpu::ComputePipeline, entries: Vec<(u32, wgpu::BindingResource<'_>)>| {
-            let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource }).collect();
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(label),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &entries,
-            })
-        };
-        let eos =
-            group("sph.eos", &self.eos, vec![(0, params.binding()), (8, b.rho.binding()), (9, b.mass.binding()), (10, b.props.binding())]);
+        let eos = ctx.bind_group(
+            "sph.eos",
+            &self.eos,
+            &[(0, params.binding()), (8, b.rho.binding()), (9, b.mass.binding()), (10, b.props.binding())],
+        );
         let mut entries = vec![
             (0, params.binding()),
             (1, b.pos_vel.binding()),
@@ -181,7 +172,7 @@ impl GpuForces {
             }
             (Some(_), Some(_)) => panic!("force pass: LJ and dynamic walls bound together"),
         };
-        let forces = group("sph.forces", self.forces_pipeline(walls), entries);
+        let forces = ctx.bind_group("sph.forces", self.forces_pipeline(walls), &entries);
         ForcesGroup { n: n as u32, walls, eos, forces }
     }
 

@@ -180,12 +180,7 @@ impl GpuIntegrate {
     }
 
     fn group(&self, ctx: &GpuContext, which: Which, label: &str, entries: Vec<(u32, wgpu::BindingResource<'_>)>) -> wgpu::BindGroup {
-        let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource }).collect();
-        ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(label),
-            layout: &self.pipeline(which).get_bind_group_layout(0),
-            entries: &entries,
-        })
+        ctx.bind_group(label, self.pipeline(which), &entries)
     }
 
     /// Binds a kick-drift with `params` (whose `n_particles` must be the arrays' length).

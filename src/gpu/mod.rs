@@ -270,6 +270,36 @@ impl GpuContext {
         }
     }
 
+    /// A bind group of `pipeline`'s derived layout (group 0) from (binding, resource)
+    /// pairs, labelled `label`.
+    pub fn bind_group(
+        &self,
+        label: &str,
+        pipeline: &wgpu::ComputePipeline,
+        entries: &[(u32, wgpu::BindingResource<'_>)],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<_> =
+            entries.iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() }).collect();
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(label),
+            layout: &pipeline.get_bind_group_layout(0),
+            entries: &entries,
+        })
+    }
+
+    /// [`GpuContext::bind_group`] with the entries of `all` whose binding is in `which`:
+    /// one list of a pass's bindings serving each entry point's layout.
+    pub fn bind_group_of(
+        &self,
+        label: &str,
+        pipeline: &wgpu::ComputePipeline,
+        all: &[(u32, wgpu::BindingResource<'_>)],
+        which: &[u32],
+    ) -> wgpu::BindGroup {
+        let entries: Vec<_> = all.iter().filter(|(binding, _)| which.contains(binding)).cloned().collect();
+        self.bind_group(label, pipeline, &entries)
+    }
+
     /// Workgroups (x, y) for `items` invocations of [`WORKGROUP_SIZE`] threads.
     pub fn dispatch_size(&self, items: u32) -> (u32, u32) {
         dispatch_size(items, WORKGROUP_SIZE, self.limits.max_compute_workgroups_per_dimension)

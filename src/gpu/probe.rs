@@ -143,18 +143,7 @@ impl GpuProbes {
             (5, partials.binding()),
             (6, uniform.binding()),
         ];
-        let make = |pipeline: &wgpu::ComputePipeline, which: &[u32]| {
-            let entries: Vec<_> = entries
-                .iter()
-                .filter(|(b, _)| which.contains(b))
-                .map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() })
-                .collect();
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("sph.probe"),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &entries,
-            })
-        };
+        let make = |pipeline: &wgpu::ComputePipeline, which: &[u32]| ctx.bind_group_of("sph.probe", pipeline, &entries, which);
         let sums_group = make(&sums_pipeline, &[0, 1, 2, 3, 4, 5, 6]);
         let centre_group = make(&centre_pipeline, &[0, 1, 3, 5, 6]);
         let points = if probes.points.is_empty() {

@@ -426,21 +426,6 @@ pub fn max_particles(limits: &wgpu::Limits) -> (u64, &'static str, u64) {
     }
 }
 
-/// A bind group of `pipeline`'s derived layout with `entries`.
-fn bind_group(
-    ctx: &GpuContext,
-    pipeline: &wgpu::ComputePipeline,
-    label: &str,
-    entries: Vec<(u32, wgpu::BindingResource<'_>)>,
-) -> wgpu::BindGroup {
-    let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource }).collect();
-    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-        label: Some(label),
-        layout: &pipeline.get_bind_group_layout(0),
-        entries: &entries,
-    })
-}
-
 /// The particle count and the cell grid against the device, before anything is
 /// allocated: [`GpuError::TooManyParticles`] or [`GpuError::TooLarge`].
 fn check_capacity(ctx: &GpuContext, n: usize, grid: &CellGrid) -> Result<(), GpuError> {
@@ -603,7 +588,11 @@ impl Groups {
             },
         );
         let advance = (!b.summation && !b.leapfrog).then(|| {
-            p.integrate.bind_advance_density(ctx, params, AdvanceDensityBindings { step: &state.step_prev, rho: &state.rho_s, drho: &scratch.drho })
+            p.integrate.bind_advance_density(
+                ctx,
+                params,
+                AdvanceDensityBindings { step: &state.step_prev, rho: &state.rho_s, drho: &scratch.drho },
+            )
         });
         let forces = p.forces.bind(
             ctx,
@@ -648,25 +637,23 @@ impl Groups {
                 xsph: xsph.enabled.then_some(&scratch.xsph),
             },
         );
-        let pack = bind_group(
-            ctx,
-            &p.pack,
+        let pack = ctx.bind_group(
             "sph.pack",
-            vec![(0, params.binding()), (1, state.pos_s.binding()), (2, state.vel_s.binding()), (3, scratch.pos_vel.binding())],
+            &p.pack,
+            &[(0, params.binding()), (1, state.pos_s.binding()), (2, state.vel_s.binding()), (3, scratch.pos_vel.binding())],
         );
-        let unpack = bind_group(
-            ctx,
-            &p.unpack,
+        let unpack = ctx.bind_group(
             "sph.unpack",
-            vec![(0, params.binding()), (1, state.pos.binding()), (2, state.vel.binding()), (3, scratch.pos_vel.binding())],
+            &p.unpack,
+            &[(0, params.binding()), (1, state.pos.binding()), (2, state.vel.binding()), (3, scratch.pos_vel.binding())],
         );
         // begin_step reads params, step_prev and the clock; end_step also step_next:
         // one layout would not fit both, so each entry point gets its own group.
         let (step_prev, step_next, clock) = (&state.step_prev, &state.step_next, &state.clock);
-        let begin = bind_group(ctx, &p.begin, "sph.begin_step", vec![(0, params.binding()), (4, step_prev.binding()), (5, clock.binding())]);
-        let end = bind_group(ctx, &p.end, "sph.end_step", vec![(4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())]);
+        let begin = ctx.bind_group("sph.begin_step", &p.begin, &[(0, params.binding()), (4, step_prev.binding()), (5, clock.binding())]);
+        let end = ctx.bind_group("sph.end_step", &p.end, &[(4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())]);
         let commit =
-            bind_group(ctx, &p.commit, "sph.commit_step", vec![(0, params.binding()), (4, step_prev.binding()), (6, step_next.binding())]);
+            ctx.bind_group("sph.commit_step", &p.commit, &[(0, params.binding()), (4, step_prev.binding()), (6, step_next.binding())]);
         Ok(Self { density, advance, forces, xsph, time, kick, pack, unpack, begin, end, commit })
     }
 }
@@ -710,11 +697,10 @@ impl Leapfrog {
                 LeapfrogDensityBindings { step, rho_sorted: &state.rho_s, rho: &state.rho, drho: &scratch.drho, drho_sorted: &lf.drho_s },
             )
         });
-        let pack_predict_group = bind_group(
-            ctx,
-            &p.pack_predict,
+        let pack_predict_group = ctx.bind_group(
             "sph.pack_predict",
-            vec![
+            &p.pack_predict,
+            &[
                 (0, params.binding()),
                 (1, state.pos_s.binding()),
                 (2, state.vel_s.binding()),
@@ -724,11 +710,10 @@ impl Leapfrog {
             ],
         );
         let predict_density_group = lf.rho_pred.as_ref().map(|rp| {
-            bind_group(
-                ctx,
-                &p.predict_density,
+            ctx.bind_group(
                 "sph.predict_density",
-                vec![(0, params.binding()), (4, step.binding()), (8, state.rho_s.binding()), (9, lf.drho_s.binding()), (10, rp.binding())],
+                &p.predict_density,
+                &[(0, params.binding()), (4, step.binding()), (8, state.rho_s.binding()), (9, lf.drho_s.binding()), (10, rp.binding())],
             )
         });
         LeapfrogGroups { kick_drift, kick, kick_density, pack_predict_group, predict_density_group }
@@ -751,7 +736,13 @@ struct LeapfrogGroups {
 
 impl Backup {
     /// Copies of everything a step reads from the step before (see [`Backup`]).
-    fn new(ctx: &GpuContext, state: &State, scratch: &Scratch, walls: Option<&DynamicWalls>, leapfrog: Option<&Leapfrog>) -> Result<Self, GpuError> {
+    fn new(
+        ctx: &GpuContext,
+        state: &State,
+        scratch: &Scratch,
+        walls: Option<&DynamicWalls>,
+        leapfrog: Option<&Leapfrog>,
+    ) -> Result<Self, GpuError> {
         let mut backup = Backup { pairs: Vec::new() };
         backup.add(ctx, &state.pos)?;
         backup.add(ctx, &state.vel)?;

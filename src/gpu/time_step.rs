@@ -133,18 +133,7 @@ impl GpuTimeStep {
             (6, b.rho.binding()),
             (7, b.pos_vel.binding()),
         ];
-        let make = |pipeline: &wgpu::ComputePipeline, which: &[u32]| {
-            let entries: Vec<_> = entries
-                .iter()
-                .filter(|(binding, _)| which.contains(binding))
-                .map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() })
-                .collect();
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("sph.time_step"),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &entries,
-            })
-        };
+        let make = |pipeline: &wgpu::ComputePipeline, which: &[u32]| ctx.bind_group_of("sph.time_step", pipeline, &entries, which);
         let reduce = make(&self.reduce, &[0, 1, 2, 3, 4, 6, 7]);
         let finish = make(&self.finish, &[0, 4, 5]);
         Ok(TimeStepGroup { n: n as u32, _partials: partials, reduce, finish })

@@ -64,12 +64,7 @@ impl GpuXsph {
         }
         let entries =
             [(0, params.binding()), (1, b.pos_vel.binding()), (2, b.props.binding()), (3, b.cell_start.binding()), (4, b.xsph.binding())];
-        let entries: Vec<_> = entries.into_iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding, resource }).collect();
-        let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some("sph.xsph"),
-            layout: &self.pipeline.get_bind_group_layout(0),
-            entries: &entries,
-        });
+        let group = ctx.bind_group("sph.xsph", &self.pipeline, &entries);
         XsphGroup { n: n as u32, enabled: host.xsph_eps > 0.0, group }
     }
 
