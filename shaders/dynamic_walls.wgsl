@@ -13,11 +13,10 @@
 //   (`dynamic_boundary::summation`);
 // - the EOS terms the force pass reads, wall_props = (rho, P/rho^2, m, c) (eq 35/36,
 //   P floored at 0: a wall never pulls fluid onto itself; `DynamicWalls::pack`), at
-//   `wall_eos`: rho_w (a plain evaluation);
-//   `wall_predict_eos`: rho_w + dt/2 drho_w (the leapfrog predictor; the stored drho_w
-//   is kept in `wall_drho_prev` before `wall_density_rate` overwrites it);
-//   `wall_advance_eos`: rho_w += dt drho_w first (the symplectic Euler density advance,
-//   `WallDensity::RateAdvance`);
+//   `wall_eos`, by WALL_DENSITY: rho_w (a plain evaluation); rho_w + dt/2 drho_w (the
+//   leapfrog predictor; the stored drho_w is kept in `wall_drho_prev` before
+//   `wall_density_rate` overwrites it); rho_w += dt drho_w first (the symplectic Euler
+//   density advance, `WallDensity::RateAdvance`);
 // - `wall_half_kick`: rho_w += dt/2 drho_w, the leapfrog's first half kick;
 //   `wall_leapfrog_kick`: the second, or, for a step not taken (dt = 0: past the
 //   target or after a failure), drho_w restored from `wall_drho_prev`, so the stored
@@ -139,6 +138,14 @@ fn wall_commit_density(
     walls[w].rho = wall_props[w].x;
 }
 
+// Where `wall_eos` takes the density it packs (Rust: `dynamic_walls::WALL_DENSITY`,
+// one pipeline each): rho_w as it is, the leapfrog predictor's rho_w + dt/2 drho_w
+// (keeping drho_w in `wall_drho_prev`), or the symplectic Euler advance rho_w += dt drho_w.
+const WALL_DENSITY_PLAIN: u32 = 0u;
+const WALL_DENSITY_PREDICT: u32 = 1u;
+const WALL_DENSITY_ADVANCE: u32 = 2u;
+override WALL_DENSITY: u32 = WALL_DENSITY_PLAIN;
+
 @compute @workgroup_size(WG_SIZE)
 fn wall_eos(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -150,39 +157,17 @@ fn wall_eos(
         return;
     }
     let p = walls[w];
-    wall_props[w] = wall_props_of(p.rho, p.mass);
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn wall_predict_eos(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let w = linear_index(wid, nwg, lid);
-    if w >= arrayLength(&walls) {
-        return;
+    var r = p.rho;
+    if WALL_DENSITY == WALL_DENSITY_PREDICT {
+        let d = wall_drho[w];
+        wall_drho_prev[w] = d;
+        let half = 0.5 * step.dt;
+        r = p.rho + half * d;
+    } else if WALL_DENSITY == WALL_DENSITY_ADVANCE {
+        r = p.rho + step.dt * wall_drho[w];
+        walls[w].rho = r;
     }
-    let p = walls[w];
-    let d = wall_drho[w];
-    wall_drho_prev[w] = d;
-    let half = 0.5 * step.dt;
-    wall_props[w] = wall_props_of(p.rho + half * d, p.mass);
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn wall_advance_eos(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let w = linear_index(wid, nwg, lid);
-    if w >= arrayLength(&walls) {
-        return;
-    }
-    let r = walls[w].rho + step.dt * wall_drho[w];
-    walls[w].rho = r;
-    wall_props[w] = wall_props_of(r, walls[w].mass);
+    wall_props[w] = wall_props_of(r, p.mass);
 }
 
 @compute @workgroup_size(WG_SIZE)

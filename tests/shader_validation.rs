@@ -98,17 +98,27 @@ fn entry_points_and_workgroup_sizes_match_the_rust_side() {
 
 /// The variants of an entry point are WGSL `override` constants the Rust side sets per
 /// pipeline (STYLE.md "Specialise, don't copy"): every constant a pass's Rust twin
-/// names exists in its WGSL as a `bool` override defaulting to false (the plain
+/// names exists in its WGSL as a `bool` or `u32` override with a default (the plain
 /// variant), and every override of the WGSL is one the Rust side knows.
 #[test]
 fn override_constants_match_the_rust_side() {
-    use sphlab::gpu::{density_rate, forces, integrate};
+    use sphlab::gpu::{density_rate, dynamic_walls, forces, integrate};
     for (shader, constant) in [
+        (&dynamic_walls::DYNAMIC_WALLS_WGSL, dynamic_walls::WALL_DENSITY),
         (&integrate::INTEGRATE_WGSL, integrate::WITH_XSPH),
         (&density_rate::DENSITY_RATE_WGSL, density_rate::WITH_DYNAMIC_WALLS),
         (&forces::FORCES_WGSL, forces::WITH_LJ_WALLS),
     ] {
         assert!(shader.overrides.contains(&constant), "{}: `{constant}` is not in its ShaderFile::overrides", shader.file);
+    }
+    // The values the Rust side gives WALL_DENSITY are the WGSL's.
+    let walls = parse_and_validate("dynamic_walls.wgsl", &dynamic_walls::DYNAMIC_WALLS_WGSL.composed());
+    for (name, value) in [
+        ("WALL_DENSITY_PLAIN", dynamic_walls::WALL_DENSITY_PLAIN),
+        ("WALL_DENSITY_PREDICT", dynamic_walls::WALL_DENSITY_PREDICT),
+        ("WALL_DENSITY_ADVANCE", dynamic_walls::WALL_DENSITY_ADVANCE),
+    ] {
+        assert_eq!(wgsl_u32_const(&walls, name) as f64, value, "dynamic_walls.wgsl: {name}");
     }
     for shader in SHADERS {
         let module = parse_and_validate(shader.file, &shader.composed());
@@ -119,10 +129,10 @@ fn override_constants_match_the_rust_side() {
         assert_eq!(have, want, "{}: the WGSL overrides and the Rust side's", shader.file);
         for (_, o) in module.overrides.iter() {
             let name = o.name.as_deref().unwrap_or("?");
-            assert_eq!(
-                module.types[o.ty].inner,
-                naga::TypeInner::Scalar(naga::Scalar::BOOL),
-                "{}: override `{name}` is not a bool",
+            let ty = &module.types[o.ty].inner;
+            assert!(
+                [naga::TypeInner::Scalar(naga::Scalar::BOOL), naga::TypeInner::Scalar(naga::Scalar::U32)].contains(ty),
+                "{}: override `{name}` is {ty:?}, not a bool or u32",
                 shader.file
             );
             assert!(o.init.is_some(), "{}: override `{name}` has no default (the plain variant)", shader.file);

@@ -2,8 +2,9 @@
 //! and of the CPU's `DynamicWalls` (src/sim/dynamic_boundary.rs; Crespo et al. 2007,
 //! PHYSICS.md "Boundaries"): wall layers at fixed positions whose density evolves by
 //! eq 25 from the fluid near them (or eq 8 in summation mode), advanced like the fluid's.
-//! Their part of the fluid's density sum is `density_rate_walls`
-//! ([`super::density_rate`]) and of its forces `forces_dynamic` ([`super::forces`]).
+//! Their part of the fluid's density sum is `density_rate` specialised with
+//! [`super::density_rate::WITH_DYNAMIC_WALLS`], and of its forces `forces_dynamic`
+//! ([`super::forces`]).
 //!
 //! The walls never move: they are sorted by cell of the fluid's grid once, on the host
 //! (`DynamicWalls::new` did it), and uploaded with their cell starts. Each pass below is
@@ -23,14 +24,22 @@ pub const DYNAMIC_WALLS_WGSL: ShaderFile = ShaderFile {
         ("wall_summation", [WORKGROUP_SIZE, 1, 1]),
         ("wall_commit_density", [WORKGROUP_SIZE, 1, 1]),
         ("wall_eos", [WORKGROUP_SIZE, 1, 1]),
-        ("wall_predict_eos", [WORKGROUP_SIZE, 1, 1]),
-        ("wall_advance_eos", [WORKGROUP_SIZE, 1, 1]),
         ("wall_half_kick", [WORKGROUP_SIZE, 1, 1]),
         ("wall_leapfrog_kick", [WORKGROUP_SIZE, 1, 1]),
         ("wall_mdbc", [WORKGROUP_SIZE, 1, 1]),
     ],
-    overrides: &[],
+    overrides: &[WALL_DENSITY],
 };
+
+/// The override constant that picks where `wall_eos` takes its density
+/// (`override WALL_DENSITY` in `shaders/dynamic_walls.wgsl`): the values below.
+pub const WALL_DENSITY: &str = "WALL_DENSITY";
+/// rho_w as it is.
+pub const WALL_DENSITY_PLAIN: f64 = 0.0;
+/// rho_w + dt/2 drho_w, the leapfrog predictor.
+pub const WALL_DENSITY_PREDICT: f64 = 1.0;
+/// rho_w += dt drho_w first, the symplectic Euler advance.
+pub const WALL_DENSITY_ADVANCE: f64 = 2.0;
 
 /// Kept in sync with `WallParticle` in `shaders/common.wgsl` (checked by
 /// `tests/shader_validation.rs`): one dynamic wall particle in 16 bytes. Position,
@@ -133,13 +142,14 @@ impl GpuDynamicWalls {
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
         let module = ctx.shader_module(&DYNAMIC_WALLS_WGSL)?;
         let p = |label: &str, entry: &str| ctx.compute_pipeline(label, &module, entry);
+        let eos = |label: &str, density: f64| ctx.specialised_pipeline(label, &module, "wall_eos", &[(WALL_DENSITY, density)]);
         Ok(Self {
             density_rate: p("sph.wall_density_rate", "wall_density_rate")?,
             summation: p("sph.wall_summation", "wall_summation")?,
             commit: p("sph.wall_commit_density", "wall_commit_density")?,
-            eos: p("sph.wall_eos", "wall_eos")?,
-            predict_eos: p("sph.wall_predict_eos", "wall_predict_eos")?,
-            advance_eos: p("sph.wall_advance_eos", "wall_advance_eos")?,
+            eos: eos("sph.wall_eos", WALL_DENSITY_PLAIN)?,
+            predict_eos: eos("sph.wall_predict_eos", WALL_DENSITY_PREDICT)?,
+            advance_eos: eos("sph.wall_advance_eos", WALL_DENSITY_ADVANCE)?,
             half_kick: p("sph.wall_half_kick", "wall_half_kick")?,
             leapfrog_kick: p("sph.wall_leapfrog_kick", "wall_leapfrog_kick")?,
             mdbc: p("sph.wall_mdbc", "wall_mdbc")?,
@@ -180,26 +190,16 @@ impl GpuDynamicWalls {
             all.push((10, rho.binding()));
             all.push((11, ghosts.binding()));
         }
-        let group = |label: &str, pipeline: &wgpu::ComputePipeline, which: &[u32]| {
-            let entries: Vec<_> = all
-                .iter()
-                .filter(|(binding, _)| which.contains(binding))
-                .map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() })
-                .collect();
-            ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some(label),
-                layout: &pipeline.get_bind_group_layout(0),
-                entries: &entries,
-            })
-        };
+        let group = |label: &str, pipeline: &wgpu::ComputePipeline, which: &[u32]| ctx.bind_group_of(label, pipeline, &all, which);
         DynamicWallGroup {
             n: n as u32,
             density_rate: group("sph.wall_density_rate", &self.density_rate, &[0, 1, 2, 3, 4, 6]),
             summation: group("sph.wall_summation", &self.summation, &[0, 1, 2, 3, 4, 5, 6, 7]),
             commit: group("sph.wall_commit_density", &self.commit, &[4, 7]),
-            eos: group("sph.wall_eos", &self.eos, &[0, 4, 7]),
+            // One entry point, one layout: the plain variant binds the rate and step too.
+            eos: group("sph.wall_eos", &self.eos, &[0, 4, 6, 7, 8, 9]),
             predict_eos: group("sph.wall_predict_eos", &self.predict_eos, &[0, 4, 6, 7, 8, 9]),
-            advance_eos: group("sph.wall_advance_eos", &self.advance_eos, &[0, 4, 6, 7, 8]),
+            advance_eos: group("sph.wall_advance_eos", &self.advance_eos, &[0, 4, 6, 7, 8, 9]),
             half_kick: group("sph.wall_half_kick", &self.half_kick, &[4, 6, 8]),
             leapfrog_kick: group("sph.wall_leapfrog_kick", &self.leapfrog_kick, &[4, 6, 8, 9]),
             mdbc: b.mdbc.map(|_| group("sph.wall_mdbc", &self.mdbc, &[0, 1, 2, 3, 4, 7, 10, 11])),
