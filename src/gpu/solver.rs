@@ -1290,15 +1290,15 @@ impl GpuSolver {
         self.walls.as_ref().map_or(0, |w| w.n)
     }
 
-    /// The dynamic wall particles' densities (kg/m^2) and density rates (kg/(m^2 s)),
-    /// in the order of `DynamicWalls::pos` (they never move, so never reorder); None
-    /// without dynamic walls.
-    #[allow(clippy::type_complexity)]
     /// The dynamic wall particles' buffer (None without them).
     pub fn wall_buffer(&self) -> Option<&GpuVec<super::dynamic_walls::GpuWallParticle>> {
         self.walls.as_ref().map(|w| &w.walls)
     }
 
+    /// The dynamic wall particles' densities (kg/m^2) and density rates (kg/(m^2 s)),
+    /// in the order of `DynamicWalls::pos` (they never move, so never reorder); None
+    /// without dynamic walls.
+    #[allow(clippy::type_complexity)]
     pub fn read_walls(&self, ctx: &GpuContext) -> Result<Option<(Vec<f32>, Vec<f32>)>, GpuError> {
         let Some(w) = &self.walls else { return Ok(None) };
         let rho = w.walls.read_to_vec(ctx)?.into_iter().map(|p| p.rho).collect();

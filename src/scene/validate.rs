@@ -109,6 +109,9 @@ impl Num for f64 {
     }
 }
 
+/// A region (min, max), m: the tank or domain a particle must stay in.
+type Region = ([f32; 2], [f32; 2]);
+
 fn check_positive<T: Num>(field: &str, v: T) -> Result<(), SceneError> {
     let x = v.get();
     if !x.is_finite() || x <= 0.0 {
@@ -401,7 +404,7 @@ impl Scene {
     }
 
     /// `[tank]` or `[domain]`: the region a particle must stay in, and its name.
-    fn check_region(&self) -> Result<(([f32; 2], [f32; 2]), &'static str), SceneError> {
+    fn check_region(&self) -> Result<(Region, &'static str), SceneError> {
         let region_name = if self.tank.is_some() { "tank" } else { "domain" };
         let region = match (&self.tank, &self.domain) {
             (Some(t), _) => {
@@ -436,7 +439,7 @@ impl Scene {
     }
 
     /// `[[fluid]]`: each block valid and inside the region; dx resolvable in f32 at the largest coordinate.
-    fn check_fluid(&self, region: ([f32; 2], [f32; 2]), region_name: &str) -> Result<(), SceneError> {
+    fn check_fluid(&self, region: Region, region_name: &str) -> Result<(), SceneError> {
         if self.fluid.is_empty() {
             return Err(invalid("fluid", "[]", "needs at least 1 [[fluid]] block (shape = \"box\" or \"circle\")"));
         }
@@ -485,7 +488,7 @@ impl Scene {
     }
 
     /// The particle count and the neighbour grid against their limits.
-    fn check_sizes(&self, region: ([f32; 2], [f32; 2]), region_name: &str) -> Result<(), SceneError> {
+    fn check_sizes(&self, region: Region, region_name: &str) -> Result<(), SceneError> {
         let support_over_dx = self.support_over_dx();
         let sizes = self.sizes();
         if sizes.particles().is_nan() || sizes.particles() > MAX_PARTICLES as f64 {
@@ -617,7 +620,7 @@ impl Scene {
 
     /// `[[probes.point]]`: names that make valid, unique CSV columns; points inside the
     /// tank or domain (a wall face counts as inside); at most [`MAX_POINT_PROBES`].
-    fn check_point_probes(&self, region: ([f32; 2], [f32; 2]), region_name: &str) -> Result<(), SceneError> {
+    fn check_point_probes(&self, region: Region, region_name: &str) -> Result<(), SceneError> {
         let points = &self.probes.point;
         if points.len() > MAX_POINT_PROBES {
             return Err(invalid(
