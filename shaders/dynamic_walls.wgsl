@@ -13,11 +13,10 @@
 //   (`dynamic_boundary::summation`);
 // - the EOS terms the force pass reads, wall_props = (rho, P/rho^2, m, c) (eq 35/36,
 //   P floored at 0: a wall never pulls fluid onto itself; `DynamicWalls::pack`), at
-//   `wall_eos`: rho_w (a plain evaluation);
-//   `wall_predict_eos`: rho_w + dt/2 drho_w (the leapfrog predictor; the stored drho_w
-//   is kept in `wall_drho_prev` before `wall_density_rate` overwrites it);
-//   `wall_advance_eos`: rho_w += dt drho_w first (the symplectic Euler density advance,
-//   `WallDensity::RateAdvance`);
+//   `wall_eos`, by WALL_DENSITY: rho_w (a plain evaluation); rho_w + dt/2 drho_w (the
+//   leapfrog predictor; the stored drho_w is kept in `wall_drho_prev` before
+//   `wall_density_rate` overwrites it); rho_w += dt drho_w first (the symplectic Euler
+//   density advance, `WallDensity::RateAdvance`);
 // - `wall_half_kick`: rho_w += dt/2 drho_w, the leapfrog's first half kick;
 //   `wall_leapfrog_kick`: the second, or, for a step not taken (dt = 0: past the
 //   target or after a failure), drho_w restored from `wall_drho_prev`, so the stored
@@ -28,8 +27,8 @@
 //   fluid within the support (weights V_b W, offsets in units of half the support),
 //   extrapolated to r_w; the Shepard sum where the fit is singular; rho0 with no fluid;
 //   then its EOS terms. It replaces eq 25 for the walls (drho_w stays 0).
-// The walls' part of the fluid's density and forces: `density_rate_walls` in
-// density_rate.wgsl and `forces_dynamic` in forces.wgsl. Same f32 expressions as the CPU.
+// The walls' part of the fluid's density and forces: `density_rate` with
+// WITH_DYNAMIC_WALLS in density_rate.wgsl and `forces_dynamic` in forces.wgsl. Same f32 expressions as the CPU.
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 // The fluid, sorted by cell: pos.xy (m), vel.xy (m/s) the passes see, mass (kg/m).
@@ -54,6 +53,32 @@ fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
     return vec4<f32>(r, p / (r * r), m, eos_sound_speed(r, params));
 }
 
+// The fluid's part of a wall particle's density at pw: sum_b m_b W_wb (eq 8,
+// `summation`) or its rate sum_b m_b (0 - v_b) . grad_w W_wb (eq 25, the wall at rest),
+// over the fluid b within the support in the scan box `bx`.
+fn fluid_sum(pw: vec2<f32>, bx: vec4<u32>, summation: bool) -> f32 {
+    let support2 = params.support * params.support;
+    var sum = 0.0;
+    for (var y = bx.z; y <= bx.w; y++) {
+        let row = y * params.grid_dims.x;
+        let end = cell_start[row + bx.y + 1u];
+        for (var b = cell_start[row + bx.x]; b < end; b++) {
+            let pvb = pos_vel[b];
+            let r_wb = pw - pvb.xy;
+            let r2 = r_wb.x * r_wb.x + r_wb.y * r_wb.y;
+            if r2 < support2 {
+                if summation {
+                    sum += mass[b] * kernel_w(sqrt(r2), params);
+                } else {
+                    let grad = r_wb * kernel_grad_factor(sqrt(r2), params);
+                    sum -= mass[b] * (pvb.z * grad.x + pvb.w * grad.y);
+                }
+            }
+        }
+    }
+    return sum;
+}
+
 @compute @workgroup_size(WG_SIZE)
 fn wall_density_rate(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -65,24 +90,7 @@ fn wall_density_rate(
         return;
     }
     let pw = walls[w].pos;
-    let support2 = params.support * params.support;
-    let bx = scan_box(cell_index(pw, params), params);
-    var sum = 0.0;
-    for (var y = bx.z; y <= bx.w; y++) {
-        let row = y * params.grid_dims.x;
-        let end = cell_start[row + bx.y + 1u];
-        for (var b = cell_start[row + bx.x]; b < end; b++) {
-            let pvb = pos_vel[b];
-            let r_wb = pw - pvb.xy;
-            let r2 = r_wb.x * r_wb.x + r_wb.y * r_wb.y;
-            if r2 < support2 {
-                // m_b (0 - v_b) . grad_w W_wb (eq 25)
-                let grad = r_wb * kernel_grad_factor(sqrt(r2), params);
-                sum -= mass[b] * (pvb.z * grad.x + pvb.w * grad.y);
-            }
-        }
-    }
-    wall_drho[w] = sum;
+    wall_drho[w] = fluid_sum(pw, scan_box(cell_index(pw, params), params), false);
 }
 
 @compute @workgroup_size(WG_SIZE)
@@ -98,19 +106,8 @@ fn wall_summation(
     let pw = walls[w].pos;
     let support2 = params.support * params.support;
     let bx = scan_box(cell_index(pw, params), params);
-    var sum = 0.0;
     // m_b W_wb over the fluid (eq 8) ...
-    for (var y = bx.z; y <= bx.w; y++) {
-        let row = y * params.grid_dims.x;
-        let end = cell_start[row + bx.y + 1u];
-        for (var b = cell_start[row + bx.x]; b < end; b++) {
-            let r_wb = pw - pos_vel[b].xy;
-            let r2 = r_wb.x * r_wb.x + r_wb.y * r_wb.y;
-            if r2 < support2 {
-                sum += mass[b] * kernel_w(sqrt(r2), params);
-            }
-        }
-    }
+    var sum = fluid_sum(pw, bx, true);
     // ... then over the walls, self included.
     for (var y = bx.z; y <= bx.w; y++) {
         let row = y * params.grid_dims.x;
@@ -141,6 +138,14 @@ fn wall_commit_density(
     walls[w].rho = wall_props[w].x;
 }
 
+// Where `wall_eos` takes the density it packs (Rust: `dynamic_walls::WALL_DENSITY`,
+// one pipeline each): rho_w as it is, the leapfrog predictor's rho_w + dt/2 drho_w
+// (keeping drho_w in `wall_drho_prev`), or the symplectic Euler advance rho_w += dt drho_w.
+const WALL_DENSITY_PLAIN: u32 = 0u;
+const WALL_DENSITY_PREDICT: u32 = 1u;
+const WALL_DENSITY_ADVANCE: u32 = 2u;
+override WALL_DENSITY: u32 = WALL_DENSITY_PLAIN;
+
 @compute @workgroup_size(WG_SIZE)
 fn wall_eos(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -152,39 +157,17 @@ fn wall_eos(
         return;
     }
     let p = walls[w];
-    wall_props[w] = wall_props_of(p.rho, p.mass);
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn wall_predict_eos(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let w = linear_index(wid, nwg, lid);
-    if w >= arrayLength(&walls) {
-        return;
+    var r = p.rho;
+    if WALL_DENSITY == WALL_DENSITY_PREDICT {
+        let d = wall_drho[w];
+        wall_drho_prev[w] = d;
+        let half = 0.5 * step.dt;
+        r = p.rho + half * d;
+    } else if WALL_DENSITY == WALL_DENSITY_ADVANCE {
+        r = p.rho + step.dt * wall_drho[w];
+        walls[w].rho = r;
     }
-    let p = walls[w];
-    let d = wall_drho[w];
-    wall_drho_prev[w] = d;
-    let half = 0.5 * step.dt;
-    wall_props[w] = wall_props_of(p.rho + half * d, p.mass);
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn wall_advance_eos(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let w = linear_index(wid, nwg, lid);
-    if w >= arrayLength(&walls) {
-        return;
-    }
-    let r = walls[w].rho + step.dt * wall_drho[w];
-    walls[w].rho = r;
-    wall_props[w] = wall_props_of(r, walls[w].mass);
+    wall_props[w] = wall_props_of(r, p.mass);
 }
 
 @compute @workgroup_size(WG_SIZE)

@@ -92,12 +92,6 @@ pub struct GpuCompaction {
     capacity: u32,
 }
 
-fn group(ctx: &GpuContext, label: &str, pipeline: &wgpu::ComputePipeline, entries: &[(u32, wgpu::BindingResource<'_>)]) -> wgpu::BindGroup {
-    let entries: Vec<wgpu::BindGroupEntry> =
-        entries.iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() }).collect();
-    ctx.device.create_bind_group(&wgpu::BindGroupDescriptor { label: Some(label), layout: &pipeline.get_bind_group_layout(0), entries: &entries })
-}
-
 impl GpuCompaction {
     /// For state buffers of `capacity` particles (`b`'s, which it binds).
     pub fn new(ctx: &GpuContext, b: &FlowBindings, capacity: u32) -> Result<Self, GpuError> {
@@ -112,15 +106,13 @@ impl GpuCompaction {
         let params = Uniform::new(ctx, "sph.flow.params", &GpuFlowParams { n: 0, n_regions: 0, n_keep, _pad0: 0 });
         let scan = PrefixSum::new(ctx)?;
         let plan = ScanPlan::new(ctx, &scan, &keep, n_keep)?;
-        let mark_group = group(ctx, "sph.flow.mark", &mark, &[(0, params.binding()), (1, regions.binding()), (2, b.pos.binding()), (3, keep.binding())]);
-        let motion_group = group(
-            ctx,
+        let mark_group = ctx.bind_group("sph.flow.mark", &mark, &[(0, params.binding()), (1, regions.binding()), (2, b.pos.binding()), (3, keep.binding())]);
+        let motion_group = ctx.bind_group(
             "sph.flow.compact_motion",
             &compact_motion,
             &[(0, params.binding()), (2, b.pos.binding()), (3, keep.binding()), (4, b.vel.binding()), (5, b.pos_out.binding()), (6, b.vel_out.binding())],
         );
-        let scalars_group = group(
-            ctx,
+        let scalars_group = ctx.bind_group(
             "sph.flow.compact_scalars",
             &compact_scalars,
             &[
