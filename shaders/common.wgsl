@@ -82,6 +82,10 @@ struct SimParams {
     // Fourtakas et al. (2019) density diffusion: rho0 g / c0^2 (kg/m^3), so a pair's
     // hydrostatic density difference is dot(ddt_hydro, r_ab); zero: Molteni-Colagrossi.
     ddt_hydro: vec2<f32>,
+    // The app's push/pull tool (src/sim/pointer.rs): strength 0 when none is held.
+    pointer_centre: vec2<f32>,  // m
+    pointer_radius: f32,        // m
+    pointer_strength: f32,      // m/s^2, > 0 pulls, < 0 pushes
 }
 
 // Kept in sync with `src/gpu/prefix_sum.rs` (`ScanParams`).

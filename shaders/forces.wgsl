@@ -77,7 +77,24 @@ fn momentum_pair(r_ab: vec2<f32>, r2: f32, v_ab: vec2<f32>, qa: vec4<f32>, qb: v
     return vec3<f32>(grad * (qb.z * (qa.y + qb.y + pi)), abs(mu));
 }
 
-// (acc, mu_max) of particle a from the fluid pairs, with gravity.
+// The app's push/pull tool (src/sim/pointer.rs, after Lague 2023): inside radius R of
+// the centre c, w = 1 - r / R and a = w (S (c - x) / r - gamma v), gamma = sqrt(|S| / R).
+fn pointer_accel(p: vec2<f32>, v: vec2<f32>) -> vec2<f32> {
+    let strength = params.pointer_strength;
+    let radius = params.pointer_radius;
+    let d = params.pointer_centre - p;
+    let r2 = d.x * d.x + d.y * d.y;
+    if strength == 0.0 || r2 >= radius * radius {
+        return vec2<f32>(0.0);
+    }
+    let r = sqrt(r2);
+    let w = 1.0 - r / radius;
+    let towards = select(vec2<f32>(0.0), d / r, r > 0.0);
+    let gamma = sqrt(abs(strength) / radius);
+    return w * (strength * towards - gamma * v);
+}
+
+// (acc, mu_max) of particle a from the fluid pairs, with gravity and the pointer tool.
 fn fluid_forces(a: u32, cell: u32) -> vec3<f32> {
     let pva = pos_vel[a];
     let pa = pva.xy;
@@ -102,7 +119,7 @@ fn fluid_forces(a: u32, cell: u32) -> vec3<f32> {
             mu_abs_max = max(mu_abs_max, pair.z);
         }
     }
-    return vec3<f32>(sum + params.gravity, mu_abs_max);
+    return vec3<f32>(sum + params.gravity + pointer_accel(pa, va), mu_abs_max);
 }
 
 // Eq 41 summed over the wall particles near p:

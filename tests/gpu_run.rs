@@ -393,7 +393,7 @@ fn the_gpu_probe_reduction_matches_the_cpu_probes_on_the_same_state() {
         let view = sphlab::probe::ParticleView { pos: &pos, vel: &vel, rho: &rho, mass: &mass };
         let noise = probes.noise(view);
         let mut gp = sphlab::gpu::probe::GpuProbes::new(&ctx, &gpu, &probes).unwrap();
-        let row_gpu = gp.measure(&ctx, gpu.time_secs(), noise).unwrap();
+        let row_gpu = gp.measure(&ctx, gpu.time_secs(), noise, None).unwrap();
         let wall_rho = gpu.read_walls(&ctx).unwrap().map(|(rho, _)| rho);
         let walls = match (&solver.dynamic_walls, &wall_rho) {
             (Some(w), Some(rho)) => Some(sphlab::probe::WallView { pos: &w.pos, rho, mass: &w.mass }),

@@ -249,6 +249,9 @@ fn sim_params_layout_matches_naga() {
         max_density_error,
         wall_viscosity_factor,
         ddt_hydro,
+        pointer_centre,
+        pointer_radius,
+        pointer_strength,
     });
     assert_same_layout(&module, "SimParams", size_of::<GpuSimParams>(), &rust);
     // A uniform struct's size is a multiple of 16 (WGSL alignment of uniform structs).

@@ -27,7 +27,7 @@ pub const FLAG_MDBC: u32 = 8;
 /// the same order; `tests/shader_validation.rs` checks every offset against naga.
 /// Vectors are `[f32; 2]` placed at multiples of 8 bytes, because WGSL's `vec2<f32>`
 /// aligns to 8 where glam's `Vec2` aligns to 4; the field order needs no padding, and
-/// the size (176, padded after the guard's bound) is a multiple of 16 as a uniform struct's must be.
+/// the size (192, padded after the guard's bound) is a multiple of 16 as a uniform struct's must be.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct GpuSimParams {
@@ -97,9 +97,14 @@ pub struct GpuSimParams {
     pub wall_viscosity_factor: f32,
     /// Fourtakas et al. (2019): rho0 g / c0^2, kg/m^3 (`SimParams::ddt_hydro`).
     pub ddt_hydro: [f32; 2],
+    /// The app's push/pull tool (`sim::pointer`): centre m, radius m, strength m/s^2
+    /// (0: no tool held).
+    pub pointer_centre: [f32; 2],
+    pub pointer_radius: f32,
+    pub pointer_strength: f32,
 }
 
-const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 176);
+const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 192);
 
 /// Kernel constants, computed with the expressions of src/sim/kernel.rs (whose fields
 /// are private), so the GPU kernels use the CPU's very numbers.
@@ -207,6 +212,9 @@ impl GpuSimParams {
             max_density_error: params.max_density_error,
             wall_viscosity_factor: params.wall_viscosity_factor,
             ddt_hydro: params.ddt_hydro().to_array(),
+            pointer_centre: params.pointer.map_or([0.0; 2], |p| p.centre.to_array()),
+            pointer_radius: params.pointer.map_or(1.0, |p| p.radius),
+            pointer_strength: params.pointer.map_or(0.0, |p| p.strength),
         }
     }
 }
