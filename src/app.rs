@@ -10,6 +10,7 @@
 
 mod headless;
 pub mod lab;
+pub mod pinned;
 
 pub use headless::{render_scene, render_scene_on, RenderOptions, MAX_SIZE};
 
@@ -18,7 +19,8 @@ use crate::render::particles::ParticleStyle;
 use crate::render::{self, ColorField, ColorRange, HostParticles, OffscreenTarget, ParticleRenderer, ParticleUniforms, View};
 use crate::stepper::{Backend, SolverKind, SolverRates};
 use crate::ui::color_bar::color_bar_ui;
-use crate::ui::plots::probe_plots_ui;
+use crate::ui::plots::{pinned_probes_ui, probe_plots_ui};
+use crate::ui::tools::{pointer_to_world, world_to_pointer, PointerTool};
 use crate::ui::{Panel, RangeMode, Readouts, StepsPerFrame, UiCommand};
 use anyhow::{anyhow, Context as _};
 use glam::Vec2;
@@ -514,8 +516,17 @@ impl WindowState {
             self.egui_ctx.run_ui(raw_input, |ui| {
                 egui::Panel::left("controls").resizable(true).default_size(340.0).show(ui, |ui| panel.ui(ui, &readouts));
                 egui::Panel::right("plots").resizable(true).default_size(400.0).show(ui, |ui| {
-                    ui.heading("Against the reference");
-                    egui::ScrollArea::vertical().show(ui, |ui| probe_plots_ui(ui, &lab.history));
+                    egui::ScrollArea::vertical().show(ui, |ui| {
+                        if !lab.pinned.is_empty() {
+                            pinned_probes_ui(ui, &lab.pinned, panel);
+                            ui.separator();
+                        } else if panel.tool == PointerTool::Probe {
+                            ui.label("Click in the scene to pin a probe: its pressure, density and speed are plotted here.");
+                            ui.separator();
+                        }
+                        ui.heading("Against the reference");
+                        probe_plots_ui(ui, &lab.history);
+                    });
                 });
                 egui::CentralPanel::no_frame().show(ui, |ui| {
                     central_rect = ui.max_rect();
@@ -532,16 +543,7 @@ impl WindowState {
 
         // The panel's commands.
         for command in self.panel.take_commands() {
-            match command {
-                UiCommand::Screenshot => self.screenshot_request = Some(screenshot_path(self.lab.source())),
-                UiCommand::FitView => self.view.reset(),
-                command => {
-                    if self.lab.apply(command) {
-                        self.panel.show_scene(self.lab.source(), self.lab.scene(), self.lab.params());
-                        self.view = scene_view(&self.lab);
-                    }
-                }
-            }
+            self.apply(command);
         }
 
         // The particles to draw.
@@ -632,6 +634,20 @@ impl WindowState {
         Ok(())
     }
 
+    /// Applies one command of the panel, the pointer or a script.
+    fn apply(&mut self, command: UiCommand) {
+        match command {
+            UiCommand::Screenshot => self.screenshot_request = Some(screenshot_path(self.lab.source())),
+            UiCommand::FitView => self.view.reset(),
+            command => {
+                if self.lab.apply(command) {
+                    self.panel.show_scene(self.lab.source(), self.lab.scene(), self.lab.params());
+                    self.view = scene_view(&self.lab);
+                }
+            }
+        }
+    }
+
     /// The surface's next texture; None (the frame is skipped) when it cannot be had
     /// now. An outdated surface is reconfigured and a lost one recreated.
     fn acquire(&mut self) -> Option<wgpu::SurfaceTexture> {
@@ -706,6 +722,7 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
     if response.double_clicked() {
         view.reset();
     }
+    pointer_tool_ui(ui, &response, panel, lab, view, size_px);
     if !ui.ctx().egui_wants_keyboard_input() {
         let pressed = |key| ui.input(|i| i.key_pressed(key));
         if pressed(egui::Key::Space) {
@@ -719,6 +736,14 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
         }
         if pressed(egui::Key::F) {
             panel.send(UiCommand::FitView);
+        }
+        for tool in PointerTool::ALL {
+            if pressed(tool.key()) {
+                panel.tool = tool;
+            }
+        }
+        if pressed(egui::Key::Escape) {
+            panel.tool = PointerTool::View;
         }
     }
     if ui.input(|i| i.key_pressed(egui::Key::F12)) {
@@ -789,4 +814,55 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
         egui::FontId::monospace(14.0),
         ui.visuals().text_color(),
     );
+}
+
+/// The pointer tool in the scene area: a click (or right-click) sends what the tool
+/// sends at the world point under the pointer; the pinned probes' markers; with the
+/// probe tool, the world point under the pointer.
+fn pointer_tool_ui(ui: &mut egui::Ui, response: &egui::Response, panel: &mut Panel, lab: &Lab, view: &View, size_px: [f32; 2]) {
+    let rect = response.rect;
+    let ppp = ui.ctx().pixels_per_point();
+    let to_world = |p: egui::Pos2| pointer_to_world(view, rect.min, p, ppp, size_px);
+    // Markers are picked within 8 points of the pointer.
+    let pick_radius = 8.0 * ppp / view.pixels_per_metre(size_px);
+    if let Some(pos) = response.interact_pointer_pos() {
+        if response.clicked() {
+            if let Some(command) = panel.tool.click(to_world(pos)) {
+                panel.send(command);
+            }
+        } else if response.secondary_clicked() {
+            if let Some(command) = panel.tool.secondary_click(lab.pinned.nearest(to_world(pos), pick_radius)) {
+                panel.send(command);
+            }
+        }
+    }
+    let painter = ui.painter_at(rect);
+    let stroke = egui::Stroke::new(1.5, egui::Color32::WHITE);
+    for probe in &lab.pinned.probes {
+        let at = world_to_pointer(view, rect.min, probe.at, ppp, size_px);
+        painter.circle_stroke(at, 5.0, egui::Stroke::new(3.0, egui::Color32::BLACK));
+        painter.circle_stroke(at, 5.0, stroke);
+        painter.line_segment([at - egui::vec2(8.0, 0.0), at + egui::vec2(8.0, 0.0)], stroke);
+        painter.line_segment([at - egui::vec2(0.0, 8.0), at + egui::vec2(0.0, 8.0)], stroke);
+        painter.text(
+            at + egui::vec2(8.0, -8.0),
+            egui::Align2::LEFT_BOTTOM,
+            format!("#{}", probe.id),
+            egui::FontId::proportional(13.0),
+            egui::Color32::WHITE,
+        );
+    }
+    if panel.tool == PointerTool::Probe {
+        if let Some(hover) = response.hover_pos() {
+            ui.ctx().set_cursor_icon(egui::CursorIcon::Crosshair);
+            let w = to_world(hover);
+            painter.text(
+                hover + egui::vec2(12.0, 12.0),
+                egui::Align2::LEFT_TOP,
+                format!("({:.3}, {:.3}) m", w.x, w.y),
+                egui::FontId::monospace(12.0),
+                egui::Color32::WHITE,
+            );
+        }
+    }
 }

@@ -3,6 +3,7 @@
 //! steps a frame runs, the probes and the blow-up guard. `sphlab render` and the unit
 //! tests drive it directly.
 
+use super::pinned::{self, PinnedProbes, MAX_PINNED};
 use crate::gpu::GpuContext;
 use crate::probe::{ParticleView, Probes, WallView};
 use crate::render::{ColorField, ColorRange, FluidInstances};
@@ -126,6 +127,8 @@ pub struct Lab {
     choice: SolverChoice,
     probes: Probes,
     pub history: ProbeHistory,
+    /// The probes pinned with the pointer (or a script), read at each measurement.
+    pub pinned: PinnedProbes,
     /// Wall particle positions (LJ or dynamic), for drawing, m.
     wall_pos: Vec<Vec2>,
     /// The last state found sound.
@@ -171,6 +174,7 @@ impl Lab {
             running_scene: scene.clone(),
             history: ProbeHistory::for_probes(scene.case, &probes),
             probes,
+            pinned: PinnedProbes::default(),
             params,
             stepper: Stepper::cpu(solver),
             gpu,
@@ -215,6 +219,8 @@ impl Lab {
         self.running_scene = scene;
         self.generation += 1;
         self.history = ProbeHistory::for_probes(self.running_scene.case, &self.probes);
+        // The probes stay where they are pinned; their readings start again at t = 0.
+        self.pinned.clear_rows();
         self.good = Good::default();
         // A fresh state is the last good one by definition.
         self.measure_and_guard(false)?;
@@ -297,6 +303,24 @@ impl Lab {
 
     pub fn time_step(&self) -> Option<TimeStepReadout> {
         self.stepper.time_step()
+    }
+
+    /// The state of the latest measurement (what the probes and plots read), on the host.
+    pub fn measured_state(&self) -> &SavedState {
+        &self.good.state
+    }
+
+    /// The dynamic wall particles as measured with [`Lab::measured_state`] (None with
+    /// Lennard-Jones walls or none): what the point probes read with the fluid.
+    pub fn measured_walls(&self) -> Option<WallView<'_>> {
+        let walls = self.stepper.host().dynamic_walls.as_ref()?;
+        let (rho, _) = self.good.state.wall_densities.as_ref()?;
+        Some(WallView { pos: &walls.pos, rho, mass: &walls.mass })
+    }
+
+    /// The density error bound of the blow-up guard.
+    pub fn guard_bound(&self) -> f32 {
+        self.guard_bound
     }
 
     pub fn max_density_error(&self) -> Option<f32> {
@@ -462,8 +486,57 @@ impl Lab {
                 }
                 false
             }
+            UiCommand::PinProbe(at) => {
+                self.pin_probe(at);
+                false
+            }
+            UiCommand::RemoveProbe(id) => {
+                if !self.pinned.remove(id) {
+                    self.message = Some(format!("no probe #{id} to remove"));
+                }
+                false
+            }
+            UiCommand::ClearProbes => {
+                self.pinned.clear();
+                false
+            }
+            UiCommand::ExportProbes(path) => {
+                self.export_probes(path.unwrap_or_else(|| pinned::default_export_path(&self.source)));
+                false
+            }
             UiCommand::Screenshot | UiCommand::FitView => false,
         }
+    }
+
+    /// Pins a probe at `at` (m), inside the domain, and reads it at once on the state now.
+    fn pin_probe(&mut self, at: Vec2) {
+        let (lo, hi) = (self.params.region_min, self.params.region_max);
+        let inside = at.is_finite() && at.cmpge(lo).all() && at.cmple(hi).all();
+        if !inside {
+            self.message =
+                Some(format!("probe at ({}, {}) m refused: outside the domain [{}, {}]..[{}, {}] m", at.x, at.y, lo.x, lo.y, hi.x, hi.y));
+        } else if self.pinned.len() >= MAX_PINNED {
+            self.message = Some(format!("probe refused: {MAX_PINNED} are pinned already (remove one first)"));
+        } else if self.pinned.probes.iter().any(|p| p.at == at) {
+            // A double-click pins once.
+        } else {
+            self.pinned.pin(at);
+            self.measure_or_trip();
+        }
+    }
+
+    /// Writes the pinned probes' readings as CSV to `path`, saying where (and printing it).
+    fn export_probes(&mut self, path: std::path::PathBuf) {
+        self.message = Some(match self.pinned.write_csv(&path) {
+            Ok(rows) => {
+                println!("wrote {} ({rows} rows of {} probes)", path.display(), self.pinned.len());
+                format!("probes exported: {} ({rows} rows)", path.display())
+            }
+            Err(e) => {
+                eprintln!("cannot write {}: {e}", path.display());
+                format!("cannot write {}: {e}", path.display())
+            }
+        });
     }
 
     /// Applies live settings to the running solver (a GPU solver that cannot take a
@@ -598,6 +671,8 @@ impl Lab {
         }
         self.max_density_error = Some(density_error);
         self.history.push(t, &row);
+        let view = ParticleView { pos: &state.pos, vel: &state.vel, rho: &state.rho, mass: &state.mass };
+        self.pinned.measure(t, &self.params, view, walls);
         self.measured_vel = state.vel.clone();
         self.measured_rho = state.rho.clone();
         self.measurement += 1;
@@ -616,6 +691,10 @@ impl Lab {
         match scene::load(&source, sets) {
             Ok(scene) => {
                 let old = (self.source.clone(), self.base_scene.clone());
+                if source != self.source {
+                    // Another scene: its domain is another one.
+                    self.pinned.clear();
+                }
                 self.source = source;
                 self.base_scene = scene.clone();
                 match self.build(scene) {
@@ -649,6 +728,7 @@ impl Lab {
         self.choice.kind = kind;
         self.generation += 1;
         self.history.truncate_after(self.time_secs());
+        self.pinned.truncate_after(self.time_secs());
         self.message = Some(why);
         Ok(())
     }
@@ -659,6 +739,7 @@ impl Lab {
             self.message = Some(format!("restoring the last good state failed: {e:#}"));
         }
         self.history.truncate_after(self.time_secs());
+        self.pinned.truncate_after(self.time_secs());
         self.trip(problem);
     }
 }

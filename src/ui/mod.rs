@@ -6,11 +6,13 @@
 //! - [`plots`]: the live probe plots against each scene's reference.
 //! - [`color_bar`]: the colour bar drawn over the particles.
 //! - [`line_plot`]: the small plot widget the plots are drawn with.
+//! - [`tools`]: the pointer tools (what a click in the scene does).
 
 pub mod color_bar;
 pub mod line_plot;
 pub mod overlay;
 pub mod plots;
+pub mod tools;
 
 use crate::render::{ColorField, ColorRange};
 use crate::scene::{Case, DensityMode, Scene, TimeStepMode};
@@ -152,6 +154,15 @@ pub enum UiCommand {
     Screenshot,
     /// Back to the view that fits the scene.
     FitView,
+    /// Pin a probe at this world point, m (the probe tool's click, a script's `probe`).
+    PinProbe(glam::Vec2),
+    /// Remove the pinned probe with this id.
+    RemoveProbe(u32),
+    /// Remove every pinned probe.
+    ClearProbes,
+    /// Write the pinned probes' readings as CSV to this file (None: beside the
+    /// screenshots, `app::pinned::default_export_path`).
+    ExportProbes(Option<std::path::PathBuf>),
 }
 
 /// How the colour map's range is chosen.
@@ -257,6 +268,8 @@ pub struct Panel {
     pub scene_choice: String,
     /// The preset the picker shows ("" = the scene file's own settings).
     pub preset_choice: String,
+    /// What a click in the scene does.
+    pub tool: tools::PointerTool,
     /// EOS constants for B from c0 (kind, rho0, gamma of the running scene).
     eos: Eos,
     /// The scene's own c0, the centre of the sliders' ranges, m/s.
@@ -282,6 +295,7 @@ impl Panel {
             scene_choices,
             scene_choice,
             preset_choice: String::new(),
+            tool: tools::PointerTool::default(),
             eos: params.eos,
             scene_c0: params.eos.c0,
             scene_dx: scene.dx,
@@ -359,6 +373,7 @@ impl Panel {
             self.scene_ui(ui, readouts);
             ui.separator();
             self.run_ui(ui, readouts);
+            self.tool_ui(ui);
             readouts_ui(ui, readouts);
             self.solver_ui(ui, readouts);
             ui.separator();
@@ -656,6 +671,27 @@ impl Panel {
 }
 
 impl Panel {
+    /// The pointer tool picker, with each tool's key and what the picked one does.
+    fn tool_ui(&mut self, ui: &mut egui::Ui) {
+        ui.horizontal(|ui| {
+            ui.label("Pointer:");
+            for tool in tools::PointerTool::ALL {
+                let label = format!("{} {}", tool.key_name(), tool.label());
+                if ui.selectable_label(self.tool == tool, label).on_hover_text(tool.help()).clicked() {
+                    self.tool = tool;
+                }
+            }
+        });
+        ui.label(egui::RichText::new(format!("{}: {} (Esc: back to View)", self.tool.label(), self.tool.help())).small());
+    }
+
+    /// After commands the panel did not send (a `--script`'s): show what the lab runs.
+    pub fn show_running(&mut self, live: LiveSettings, steps_per_frame: StepsPerFrame, guard_bound: f32) {
+        self.live = live;
+        self.steps_per_frame = steps_per_frame;
+        self.guard_bound = guard_bound;
+    }
+
     /// The solver switch (auto, CPU, GPU: the state carries over) and each solver's
     /// measured rate.
     fn solver_ui(&mut self, ui: &mut egui::Ui, r: &Readouts) {

@@ -167,6 +167,47 @@ fn point_plot_ui(ui: &mut egui::Ui, h: &ProbeHistory, name: &str, quantity: Poin
     }
 }
 
+/// The pinned probes: for each, its position, latest reading and a remove button, then
+/// its pressure, density and speed against t; an export button for all.
+pub fn pinned_probes_ui(ui: &mut egui::Ui, pinned: &crate::app::pinned::PinnedProbes, panel: &mut super::Panel) {
+    ui.horizontal(|ui| {
+        ui.strong(format!("Pinned probes ({})", pinned.len()));
+        if ui
+            .button("Export CSV")
+            .on_hover_text("Every reading of every probe, beside the screenshots (sphlab-SCENE-TIME-probes.csv)")
+            .clicked()
+        {
+            panel.send(super::UiCommand::ExportProbes(None));
+        }
+        if ui.button("Remove all").clicked() {
+            panel.send(super::UiCommand::ClearProbes);
+        }
+    });
+    for probe in &pinned.probes {
+        ui.add_space(4.0);
+        ui.horizontal(|ui| {
+            ui.label(format!("#{} at ({:.3}, {:.3}) m", probe.id, probe.at.x, probe.at.y));
+            if ui.small_button("x").on_hover_text("Remove this probe (or right-click it with the probe tool)").clicked() {
+                panel.send(super::UiCommand::RemoveProbe(probe.id));
+            }
+        });
+        if let Some(r) = probe.last() {
+            ui.label(
+                egui::RichText::new(format!("p {:.3} kPa, rho {:.2} kg/m^2, |v| {:.3} m/s", r.pressure * 1e-3, r.density, r.speed)).small(),
+            );
+        }
+        let series = |f: fn(&crate::app::pinned::PinnedRow) -> f64| probe.rows.iter().map(|r| [r.t_secs, f(r)]).collect::<Vec<_>>();
+        let name = format!("#{}", probe.id);
+        for (unit, points, color) in [
+            ("p (kPa)", series(|r| r.pressure * 1e-3), SIM_COLOR),
+            ("rho (kg/m^2)", series(|r| r.density), SIM_COLOR_2),
+            ("|v| (m/s)", series(|r| r.speed), REF_COLOR),
+        ] {
+            line_plot(ui, 80.0, "t (s)", unit, &[Series::new(name.clone(), points, color, Style::Solid)]);
+        }
+    }
+}
+
 /// Times in ms, for the drop's millisecond run.
 fn in_ms(v: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     v.into_iter().map(|[t, y]| [t * 1e3, y]).collect()
