@@ -11,6 +11,7 @@
 mod headless;
 pub mod lab;
 pub mod pinned;
+pub mod script;
 
 pub use headless::{render_scene, render_scene_on, RenderOptions, MAX_SIZE};
 
@@ -50,6 +51,8 @@ pub struct AppOptions {
     pub solver: Backend,
     /// Write what the session ran (solver, rates, frames, steps...) to this JSON file at exit.
     pub report: Option<PathBuf>,
+    /// Timed panel and pointer actions to replay (`--script`, checked before the window opens).
+    pub script: Option<script::Script>,
 }
 
 /// What `--report FILE.json` holds, written when the app exits.
@@ -138,14 +141,16 @@ impl ApplicationHandler for App {
                     event_loop.exit();
                     return;
                 }
-                let last_frame = self.options.frames.is_some_and(|n| state.frames + 1 >= n);
+                // A script's actions fire at the frame boundary, before the frame's steps.
+                let quit = state.fire_script();
+                let last_frame = quit || self.options.frames.is_some_and(|n| state.frames + 1 >= n);
                 let screenshot = if last_frame { self.options.screenshot.clone() } else { state.screenshot_request.take() };
                 if let Err(e) = state.frame(true, screenshot) {
                     self.error = Some(e);
                     event_loop.exit();
                     return;
                 }
-                if self.options.frames.is_some_and(|n| state.frames >= n) {
+                if quit || self.options.frames.is_some_and(|n| state.frames >= n) {
                     event_loop.exit();
                 }
             }
@@ -206,6 +211,10 @@ struct WindowState {
     /// The frame at which to destroy the device (`SPHLAB_TEST_LOSE_DEVICE_AT_FRAME`), to
     /// test the recovery.
     lose_device_at: Option<u64>,
+    /// `--script`'s actions not yet fired.
+    script: Option<script::ScriptRunner>,
+    /// A script's `quit` fired: the last frame is drawn without stepping.
+    quitting: bool,
 }
 
 /// The GPU objects of a window: made at start, and again after a lost device.
@@ -372,6 +381,8 @@ impl WindowState {
             gpu_errors,
             device_lost,
             lose_device_at: std::env::var("SPHLAB_TEST_LOSE_DEVICE_AT_FRAME").ok().and_then(|v| v.parse().ok()),
+            script: options.script.clone().map(script::ScriptRunner::new),
+            quitting: false,
         })
     }
 
@@ -503,7 +514,9 @@ impl WindowState {
         let now = Instant::now();
         self.frame_millis = 0.9 * self.frame_millis + 0.1 * (now - self.last_frame).as_secs_f32() * 1e3;
         self.last_frame = now;
-        self.lab.frame();
+        if !self.quitting {
+            self.lab.frame();
+        }
 
         // The panel, from this frame's readouts.
         let readouts = self.readouts();
@@ -632,6 +645,19 @@ impl WindowState {
             self.lab.message = Some(format!("screenshot saved: {}", path.display()));
         }
         Ok(())
+    }
+
+    /// Fires the script's actions due now; true when one asks to quit.
+    fn fire_script(&mut self) -> bool {
+        let Some(mut runner) = self.script.take() else { return false };
+        let quit = runner.fire(self);
+        self.quitting |= quit;
+        if !runner.finished() {
+            self.script = Some(runner);
+        }
+        // The panel shows what the script set.
+        self.panel.show_running(self.lab.live_settings(), self.lab.controller.mode, self.lab.guard_bound());
+        quit
     }
 
     /// Applies one command of the panel, the pointer or a script.
@@ -864,5 +890,15 @@ fn pointer_tool_ui(ui: &mut egui::Ui, response: &egui::Response, panel: &mut Pan
                 egui::Color32::WHITE,
             );
         }
+    }
+}
+
+impl script::ScriptTarget for WindowState {
+    fn lab(&self) -> &Lab {
+        &self.lab
+    }
+
+    fn apply(&mut self, command: UiCommand) {
+        WindowState::apply(self, command);
     }
 }

@@ -47,6 +47,10 @@ pub struct AppArgs {
     /// pause) to this JSON file.
     #[arg(long, value_name = "FILE.json")]
     pub report: Option<PathBuf>,
+    /// Replay timed panel and pointer actions from this TOML file (checked before the
+    /// window opens; see the README's app section).
+    #[arg(long, value_name = "FILE.toml")]
+    pub script: Option<PathBuf>,
 }
 
 #[derive(Debug, Subcommand)]
@@ -231,6 +235,7 @@ fn open_app(args: AppArgs) -> anyhow::Result<()> {
     if args.steps_per_frame == Some(0) {
         bail!("--steps-per-frame 0: must be at least 1");
     }
+    let script = args.script.as_deref().map(crate::app::script::Script::load).transpose()?;
     crate::app::run(crate::app::AppOptions {
         scene: args.scene,
         frames: args.frames,
@@ -239,6 +244,7 @@ fn open_app(args: AppArgs) -> anyhow::Result<()> {
         preset: args.preset,
         solver: args.solver,
         report: args.report,
+        script,
     })
 }
 

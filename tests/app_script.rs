@@ -130,3 +130,152 @@ fn the_export_writes_every_reading_of_every_probe() {
     lab.apply(UiCommand::ExportProbes(Some(dir.path().join("no/such/dir/p.csv"))));
     assert!(lab.message.as_deref().is_some_and(|m| m.starts_with("cannot write")), "{:?}", lab.message);
 }
+
+// `--script`: parsed and checked whole, then replayed at frame boundaries.
+
+use sphlab::app::script::{Action, Script, ScriptRunner};
+
+/// Frames of `steps` steps with the script firing at each boundary (as the app does,
+/// before the frame's steps), until simulated time `until` or a `quit`; calls `at_boundary`
+/// after each firing with the lab. Returns whether the script asked to quit.
+fn replay(lab: &mut Lab, text: &str, until: f64, mut at_boundary: impl FnMut(&Lab)) -> bool {
+    let mut runner = ScriptRunner::new(Script::parse(text, "test.toml").expect("a valid script"));
+    while lab.time_secs() < until {
+        if runner.fire(lab) {
+            return true;
+        }
+        at_boundary(lab);
+        lab.frame();
+    }
+    false
+}
+
+#[test]
+fn a_set_action_changes_the_live_parameter_at_the_first_frame_boundary_at_or_after_its_time() {
+    let mut lab = Lab::new("dam-break", None, Backend::Cpu).expect("lab");
+    lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(4)));
+    let (alpha0, b0) = (lab.params().alpha, lab.params().eos.stiffness_b());
+    assert!(alpha0 != 0.3 && (b0 - 2.0e5).abs() > 1.0);
+    let script = "[[action]]\nat = 0.02\nset = { alpha = 0.3 }\n[[action]]\nat = 0.04\nset = { b = 2.0e5, steps_per_frame = 2 }\n";
+    let mut boundaries = Vec::new();
+    replay(&mut lab, script, 0.06, |lab| {
+        boundaries.push((lab.time_secs(), lab.params().alpha, lab.params().eos.stiffness_b(), lab.controller.batch()))
+    });
+    assert!(boundaries.len() > 4, "{boundaries:?}");
+    assert!(boundaries.iter().any(|b| b.0 < 0.02) && boundaries.iter().any(|b| (0.02..0.04).contains(&b.0)));
+    for &(t, alpha, b, batch) in &boundaries {
+        assert_eq!(alpha, if t >= 0.02 { 0.3 } else { alpha0 }, "alpha at t = {t}");
+        if t >= 0.04 {
+            assert!((b - 2.0e5).abs() < 2.0e5 * 1e-5 && batch == 2, "B {b} and {batch} steps per frame at t = {t}");
+        } else {
+            assert!(b == b0 && batch == 4, "B {b} and {batch} steps per frame at t = {t}");
+        }
+    }
+    // The running solver has them, not only the lab's copy.
+    assert_eq!(lab.live_settings().alpha, 0.3);
+}
+
+#[test]
+fn script_probes_and_exports_go_through_the_pointer_and_the_panel_commands() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let csv = dir.path().join("probes.csv");
+    let script = format!(
+        "[[action]]\nat = 0\nprobe = [10, 10]\n[[action]]\nat = 0\nprobe = [5.0, 2.5]\n[[action]]\nat = 0.01\nremove_probe = 1\n\
+         [[action]]\nat = 0.03\nexport_probes = {:?}\n[[action]]\nat = 0.03\nquit = true\n",
+        csv.display().to_string()
+    );
+    let parsed = Script::parse(&script, "test.toml").expect("valid");
+    assert_eq!(parsed.actions[0].action, Action::Probe(Vec2::new(10.0, 10.0)));
+    let mut lab = Lab::new("dam-break", None, Backend::Cpu).expect("lab");
+    lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(3)));
+    assert!(replay(&mut lab, &script, 1.0, |_| {}), "the script quits");
+    assert!(lab.time_secs() >= 0.03);
+    assert_eq!(lab.pinned.probes.iter().map(|p| (p.id, p.at)).collect::<Vec<_>>(), vec![(2, Vec2::new(5.0, 2.5))]);
+    let text = std::fs::read_to_string(&csv).unwrap_or_else(|e| panic!("no CSV ({e}): {:?}", lab.message));
+    let rows = lab.pinned.probes[0].rows.len();
+    assert!(rows >= 2, "{text}");
+    assert_eq!(text.lines().count(), 1 + rows, "{text}");
+    assert!(text.lines().skip(1).all(|l| l.starts_with("2,5,2.5,")), "{text}");
+}
+
+#[test]
+fn bad_scripts_are_refused_naming_the_action_and_the_field() {
+    let cases = [
+        ("[[action]]\nat = 0.5\nset = { alpah = 0.2 }\n", &["action[0].set", "unknown field `alpah`", "`alpha`"][..]),
+        ("[[action]]\nat = 0.5\nset = { alpha = 0.1 }\n[[action]]\nat = 1\npoke = [1, 2]\n", &["action[1]", "unknown field `poke`"]),
+        ("[[action]]\nprobe = [1.0, 0.5]\n", &["action[0].at", "missing"]),
+        ("[[action]]\nat = nan\nquit = true\n", &["action[0].at", "finite"]),
+        ("[[action]]\nat = -1\nquit = true\n", &["action[0].at", ">= 0"]),
+        ("[[action]]\nat = 2\nquit = true\n[[action]]\nat = 1\nquit = true\n", &["action[1].at", "before action[0]", "time order"]),
+        ("[[action]]\nat = 0\nprobe = [1.0, inf]\n", &["action[0].probe", "finite"]),
+        ("[[action]]\nat = 0\nprobe = [1.0]\n", &["action[0].probe", "[x, y]"]),
+        ("[[action]]\nat = 0\nprobe = [1, 2]\nquit = true\n", &["action[0]", "`probe` and `quit`", "one per"]),
+        ("[[action]]\nat = 0\n", &["action[0]", "no action"]),
+        ("[[action]]\nat = 0\nset = { c0 = -1 }\n", &["action[0].set.c0", "> 0"]),
+        ("[[action]]\nat = 0\nset = { c0 = 100, b = 1e5 }\n", &["action[0].set", "c0 and b"]),
+        ("[[action]]\nat = 0\nset = { solver = \"tpu\" }\n", &["action[0].set", "tpu"]),
+        ("[[action]]\nat = 0\nset = {}\n", &["action[0].set", "empty"]),
+        ("[[action]]\nat = 0\nreset = { dx = 0 }\n", &["action[0].reset.dx", "> 0"]),
+        ("[[action]]\nat = 0\nstep = 0\n", &["action[0].step", ">= 1"]),
+        ("[[action]]\nat = 0\nquit = false\n", &["action[0].quit", "true"]),
+        ("[[actions]]\nat = 0\nquit = true\n", &["unknown field `actions`"]),
+        ("[[action]\nat = 0\n", &["not valid TOML"]),
+    ];
+    for (text, expected) in cases {
+        let e = Script::parse(text, "bad.toml").expect_err(text).to_string();
+        assert!(e.starts_with("script bad.toml: "), "{e}");
+        for want in expected {
+            assert!(e.contains(want), "the error for\n{text}\nis `{e}`, without `{want}`");
+        }
+    }
+}
+
+#[test]
+fn the_app_refuses_a_bad_script_before_opening_a_window() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let path = dir.path().join("bad.toml");
+    std::fs::write(&path, "[[action]]\nat = 0.5\nset = { alpha = 0.1 }\n[[action]]\nat = 0.2\nquit = true\n").expect("write");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sphlab")).arg("--script").arg(&path).output().expect("run sphlab");
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(stderr.contains("action[1].at") && stderr.contains("bad.toml"), "{stderr}");
+    let missing = std::process::Command::new(env!("CARGO_BIN_EXE_sphlab")).args(["--script", "no/such/script.toml"]).output().expect("run");
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("cannot read it"), "{missing:?}");
+}
+
+#[test]
+fn the_app_replays_a_script_pins_a_probe_exports_it_and_quits() {
+    let has_display = ["DISPLAY", "WAYLAND_DISPLAY"].iter().any(|v| std::env::var_os(v).is_some_and(|d| !d.is_empty()));
+    if !has_display {
+        assert!(std::env::var("SPHLAB_REQUIRE_GPU").map_or(true, |v| v != "1"), "SPHLAB_REQUIRE_GPU=1 but no display: use xvfb-run -a");
+        println!("skipping: no display (try `xvfb-run -a cargo test`)");
+        return;
+    }
+    let dir = tempfile::tempdir().expect("tempdir");
+    let (script, csv, report) = (dir.path().join("s.toml"), dir.path().join("p.csv"), dir.path().join("r.json"));
+    let text = format!(
+        "[[action]]\nat = 0\nprobe = [10.0, 10.0]\n[[action]]\nat = 0.01\nset = {{ alpha = 0.3 }}\n\
+         [[action]]\nat = 0.02\nexport_probes = {:?}\n[[action]]\nat = 0.02\nquit = true\n",
+        csv.display().to_string()
+    );
+    std::fs::write(&script, text).expect("write");
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_sphlab"))
+        .args(["--scene", "dam-break", "--steps-per-frame", "3", "--frames", "2000", "--script"])
+        .arg(&script)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .expect("run sphlab");
+    let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "stdout:\n{stdout}\nstderr:\n{stderr}");
+    for i in 0..4 {
+        assert!(stdout.contains(&format!("action[{i}]")), "action[{i}] not logged:\n{stdout}");
+    }
+    let rows = std::fs::read_to_string(&csv).unwrap_or_else(|e| panic!("no CSV ({e}); stdout:\n{stdout}\nstderr:\n{stderr}"));
+    assert!(rows.starts_with(CSV_HEADER) && rows.lines().count() >= 3, "{rows}");
+    let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).expect("report")).expect("JSON");
+    assert!(json["frames"].as_u64().is_some_and(|f| f < 2000), "quit before --frames: {json}");
+    let t = json["sim_time"].as_f64().expect("sim_time");
+    let last_row_t: f64 = rows.lines().last().and_then(|l| l.split(',').nth(3)).and_then(|t| t.parse().ok()).expect("t");
+    assert_eq!(t, last_row_t, "the quitting frame runs no steps: the app stops at the time of the export");
+}

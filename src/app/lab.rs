@@ -525,8 +525,13 @@ impl Lab {
         }
     }
 
-    /// Writes the pinned probes' readings as CSV to `path`, saying where (and printing it).
+    /// Writes the pinned probes' readings, to the state now, as CSV to `path`, saying
+    /// where (and printing it).
     fn export_probes(&mut self, path: std::path::PathBuf) {
+        if !self.pinned.is_empty() && self.good.state.time_secs < self.time_secs() {
+            // The file ends with what the probes read now.
+            self.measure_or_trip();
+        }
         self.message = Some(match self.pinned.write_csv(&path) {
             Ok(rows) => {
                 println!("wrote {} ({rows} rows of {} probes)", path.display(), self.pinned.len());
