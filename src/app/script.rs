@@ -252,7 +252,7 @@ fn parse_kind(key: &str, value: toml::Value) -> Result<Action, String> {
 }
 
 fn parse_set(value: toml::Value) -> Result<SetAction, String> {
-    let s: SetAction = value.try_into().map_err(|e: toml::de::Error| format!(": {}", e.message()))?;
+    let s: SetAction = table_into(value)?;
     if s == SetAction::default() {
         return Err(": empty: give at least one setting".into());
     }
@@ -293,11 +293,23 @@ fn parse_reset(value: toml::Value) -> Result<ResetAction, String> {
     if !value.is_table() {
         return Err(format!(" = {value}: expected true or a table of dx, kernel, density"));
     }
-    let r: ResetAction = value.try_into().map_err(|e: toml::de::Error| format!(": {}", e.message()))?;
+    let r: ResetAction = table_into(value)?;
     match r.dx {
         Some(dx) if !(dx.is_finite() && dx > 0.0) => Err(format!(".dx = {dx}: must be a finite number > 0")),
         _ => Ok(r),
     }
+}
+
+/// A table as `T`, an error naming the field that does not fit (`.alpha: invalid type ...`).
+fn table_into<T: serde::de::DeserializeOwned>(value: toml::Value) -> Result<T, String> {
+    let message = |e: toml::de::Error| e.message().to_string();
+    let toml::Value::Table(table) = value else { return Err(format!(" = {value}: expected a table {{ key = value, ... }}")) };
+    // Field by field first, so that the error says which.
+    for (key, v) in &table {
+        let one: toml::Table = [(key.clone(), v.clone())].into_iter().collect();
+        toml::Value::Table(one).try_into::<T>().map_err(|e| format!(".{key}: {}", message(e)))?;
+    }
+    toml::Value::Table(table).try_into().map_err(|e| format!(": {}", message(e)))
 }
 
 fn parse_point(value: &toml::Value) -> Option<Vec2> {
