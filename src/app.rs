@@ -870,13 +870,11 @@ fn pointer_tool_ui(ui: &mut egui::Ui, response: &egui::Response, panel: &mut Pan
         painter.circle_stroke(at, 5.0, stroke);
         painter.line_segment([at - egui::vec2(8.0, 0.0), at + egui::vec2(8.0, 0.0)], stroke);
         painter.line_segment([at - egui::vec2(0.0, 8.0), at + egui::vec2(0.0, 8.0)], stroke);
-        painter.text(
-            at + egui::vec2(8.0, -8.0),
-            egui::Align2::LEFT_BOTTOM,
-            format!("#{}", probe.id),
-            egui::FontId::proportional(13.0),
-            egui::Color32::WHITE,
-        );
+        // White on a black shadow: legible over any colour of the map.
+        for (offset, color) in [(egui::vec2(1.0, 1.0), egui::Color32::BLACK), (egui::Vec2::ZERO, egui::Color32::WHITE)] {
+            let label = format!("#{}", probe.id);
+            painter.text(at + egui::vec2(8.0, -8.0) + offset, egui::Align2::LEFT_BOTTOM, label, egui::FontId::proportional(14.0), color);
+        }
     }
     if panel.tool == PointerTool::Probe {
         if let Some(hover) = response.hover_pos() {

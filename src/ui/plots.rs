@@ -292,6 +292,26 @@ mod tests {
     use super::*;
 
     #[test]
+    fn the_pinned_probes_draw_headless_and_send_nothing_untouched() {
+        let scene = crate::scene::load("dam-break", &[]).expect("scene");
+        let params = crate::sim::SimParams::from_scene(&scene).expect("params");
+        let mut panel = super::super::Panel::new(vec!["dam-break".into()], "dam-break".into(), &scene, &params);
+        let mut pinned = crate::app::pinned::PinnedProbes::default();
+        pinned.pin(glam::Vec2::new(1.0, 2.0));
+        pinned.probes[0].rows =
+            (0..4).map(|i| crate::app::pinned::PinnedRow { t_secs: i as f64, pressure: 1e3, density: 1000.0, speed: 0.5 }).collect();
+        let ctx = egui::Context::default();
+        super::super::install_fonts(&ctx);
+        for _ in 0..2 {
+            let _ = ctx.run_ui(egui::RawInput::default(), |ui| {
+                panel.ui(ui, &super::super::Readouts::default());
+                pinned_probes_ui(ui, &pinned, &mut panel);
+            });
+        }
+        assert!(panel.take_commands().is_empty());
+    }
+
+    #[test]
     fn history_keeps_time_order_after_a_restore() {
         let mut h = ProbeHistory::new(Case::Hydrostatic, vec!["band_pressure".into(), "band_pressure_ref".into()]);
         for i in 0..5 {
