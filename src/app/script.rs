@@ -18,8 +18,8 @@
 //!
 //! Each `[[action]]` has `at` (s, finite, >= 0, not before the action above it) and
 //! exactly one action key (see [`ACTION_KEYS`] and the README's app section). An action
-//! fires at the first frame boundary (before that frame's steps) whose simulated time is
-//! >= `at`; actions due together fire in the file's order. A script is checked whole
+//! fires at the first frame boundary (before that frame's steps) whose simulated time
+//! is at least `at`; actions due together fire in the file's order. A script is checked whole
 //! before the window opens: an error names the action (`action[2]`, counted from 0) and
 //! the field.
 
