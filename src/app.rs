@@ -144,7 +144,8 @@ impl ApplicationHandler for App {
                 // A script's actions fire at the frame boundary, before the frame's steps.
                 let quit = state.fire_script();
                 let last_frame = quit || self.options.frames.is_some_and(|n| state.frames + 1 >= n);
-                let screenshot = if last_frame { self.options.screenshot.clone() } else { state.screenshot_request.take() };
+                // `--screenshot` on the last frame; else one asked for (F12, the panel, a script).
+                let screenshot = last_frame.then(|| self.options.screenshot.clone()).flatten().or_else(|| state.screenshot_request.take());
                 if let Err(e) = state.frame(true, screenshot) {
                     self.error = Some(e);
                     event_loop.exit();
@@ -663,7 +664,7 @@ impl WindowState {
     /// Applies one command of the panel, the pointer or a script.
     fn apply(&mut self, command: UiCommand) {
         match command {
-            UiCommand::Screenshot => self.screenshot_request = Some(screenshot_path(self.lab.source())),
+            UiCommand::Screenshot(path) => self.screenshot_request = Some(path.unwrap_or_else(|| screenshot_path(self.lab.source()))),
             UiCommand::FitView => self.view.reset(),
             command => {
                 if self.lab.apply(command) {
@@ -773,7 +774,7 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
         }
     }
     if ui.input(|i| i.key_pressed(egui::Key::F12)) {
-        panel.send(UiCommand::Screenshot);
+        panel.send(UiCommand::Screenshot(None));
     }
     let to_points = |world: Vec2| {
         let s = view.world_to_screen(world, size_px);

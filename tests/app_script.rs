@@ -255,10 +255,12 @@ fn the_app_replays_a_script_pins_a_probe_exports_it_and_quits() {
     }
     let dir = tempfile::tempdir().expect("tempdir");
     let (script, csv, report) = (dir.path().join("s.toml"), dir.path().join("p.csv"), dir.path().join("r.json"));
+    let shot = dir.path().join("shot.png");
     let text = format!(
         "[[action]]\nat = 0\nprobe = [10.0, 10.0]\n[[action]]\nat = 0.01\nset = {{ alpha = 0.3 }}\n\
-         [[action]]\nat = 0.02\nexport_probes = {:?}\n[[action]]\nat = 0.02\nquit = true\n",
-        csv.display().to_string()
+         [[action]]\nat = 0.02\nexport_probes = {:?}\n[[action]]\nat = 0.02\nscreenshot = {:?}\n[[action]]\nat = 0.02\nquit = true\n",
+        csv.display().to_string(),
+        shot.display().to_string()
     );
     std::fs::write(&script, text).expect("write");
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_sphlab"))
@@ -270,11 +272,13 @@ fn the_app_replays_a_script_pins_a_probe_exports_it_and_quits() {
         .expect("run sphlab");
     let (stdout, stderr) = (String::from_utf8_lossy(&out.stdout), String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success(), "stdout:\n{stdout}\nstderr:\n{stderr}");
-    for i in 0..4 {
+    for i in 0..5 {
         assert!(stdout.contains(&format!("action[{i}]")), "action[{i}] not logged:\n{stdout}");
     }
     let rows = std::fs::read_to_string(&csv).unwrap_or_else(|e| panic!("no CSV ({e}); stdout:\n{stdout}\nstderr:\n{stderr}"));
     assert!(rows.starts_with(CSV_HEADER) && rows.lines().count() >= 3, "{rows}");
+    let img = image::open(&shot).unwrap_or_else(|e| panic!("no screenshot ({e}); stdout:\n{stdout}\nstderr:\n{stderr}"));
+    assert!(img.width() >= 400, "{}x{}", img.width(), img.height());
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&report).expect("report")).expect("JSON");
     assert!(json["frames"].as_u64().is_some_and(|f| f < 2000), "quit before --frames: {json}");
     let t = json["sim_time"].as_f64().expect("sim_time");

@@ -504,7 +504,7 @@ impl Lab {
                 self.export_probes(path.unwrap_or_else(|| pinned::default_export_path(&self.source)));
                 false
             }
-            UiCommand::Screenshot | UiCommand::FitView => false,
+            UiCommand::Screenshot(_) | UiCommand::FitView => false,
         }
     }
 

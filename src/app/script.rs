@@ -35,8 +35,8 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// The keys of an action besides `at`: exactly one per `[[action]]`.
-pub const ACTION_KEYS: [&str; 10] =
-    ["set", "step", "reset", "load", "preset", "probe", "remove_probe", "clear_probes", "export_probes", "quit"];
+pub const ACTION_KEYS: [&str; 11] =
+    ["set", "step", "reset", "load", "preset", "probe", "remove_probe", "clear_probes", "export_probes", "screenshot", "quit"];
 
 /// A script that cannot be read or is not valid: the file, and what is wrong where.
 #[derive(Debug, thiserror::Error)]
@@ -122,6 +122,9 @@ pub enum Action {
     ClearProbes,
     /// Export the pinned probes to this CSV (None: beside the screenshots).
     ExportProbes(Option<PathBuf>),
+    /// Save a screenshot of this frame to this PNG (None: `sphlab-SCENE-TIME.png`); the
+    /// lab alone, without a window, ignores it.
+    Screenshot(Option<PathBuf>),
     /// Close the app (after drawing this frame).
     Quit,
 }
@@ -243,6 +246,10 @@ fn parse_kind(key: &str, value: toml::Value) -> Result<Action, String> {
             Some(true) => Action::ExportProbes(None),
             _ => Action::ExportProbes(Some(PathBuf::from(text("a CSV file to write (or true: beside the screenshots)")?))),
         },
+        "screenshot" => match value.as_bool() {
+            Some(true) => Action::Screenshot(None),
+            _ => Action::Screenshot(Some(PathBuf::from(text("a PNG file to write (or true: sphlab-SCENE-TIME.png)")?))),
+        },
         "quit" => {
             flag("close the app")?;
             Action::Quit
@@ -348,6 +355,7 @@ impl Action {
             Action::RemoveProbe(id) => vec![UiCommand::RemoveProbe(*id)],
             Action::ClearProbes => vec![UiCommand::ClearProbes],
             Action::ExportProbes(path) => vec![UiCommand::ExportProbes(path.clone())],
+            Action::Screenshot(path) => vec![UiCommand::Screenshot(path.clone())],
             Action::Quit => Vec::new(),
         }
     }

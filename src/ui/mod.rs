@@ -150,8 +150,9 @@ pub enum UiCommand {
     /// Run the steps on this solver from now on, the state carried over (auto: time
     /// both on the state now and take the faster).
     SetSolver(crate::stepper::Backend),
-    /// Save a screenshot (PNG) of the next frame.
-    Screenshot,
+    /// Save a screenshot (PNG) of the next frame, to this file (None: `sphlab-SCENE-TIME.png`
+    /// in the current folder).
+    Screenshot(Option<std::path::PathBuf>),
     /// Back to the view that fits the scene.
     FitView,
     /// Pin a probe at this world point, m (the probe tool's click, a script's `probe`).
@@ -656,7 +657,7 @@ impl Panel {
                 self.send(UiCommand::FitView);
             }
             if ui.button("Screenshot").on_hover_text("F12").clicked() {
-                self.send(UiCommand::Screenshot);
+                self.send(UiCommand::Screenshot(None));
             }
         });
         ui.horizontal(|ui| {
