@@ -877,6 +877,21 @@ fn pointer_tool_ui(ui: &mut egui::Ui, response: &egui::Response, panel: &mut Pan
             painter.text(at + egui::vec2(8.0, -8.0) + offset, egui::Align2::LEFT_BOTTOM, label, egui::FontId::proportional(14.0), color);
         }
     }
+    // A probe under the pointer shows its latest reading.
+    if let Some(hover) = response.hover_pos() {
+        let reading =
+            lab.pinned.nearest(to_world(hover), pick_radius).and_then(|id| lab.pinned.get(id)).and_then(|p| Some((p.id, *p.last()?)));
+        if let Some((id, r)) = reading {
+            let text = format!("#{id}: p {:.3} kPa, rho {:.2} kg/m^2, |v| {:.3} m/s", r.pressure * 1e-3, r.density, r.speed);
+            painter.text(
+                hover + egui::vec2(12.0, -14.0),
+                egui::Align2::LEFT_BOTTOM,
+                text,
+                egui::FontId::monospace(12.0),
+                egui::Color32::WHITE,
+            );
+        }
+    }
     if panel.tool == PointerTool::Probe {
         if let Some(hover) = response.hover_pos() {
             ui.ctx().set_cursor_icon(egui::CursorIcon::Crosshair);
