@@ -10,6 +10,8 @@
 
 mod headless;
 pub mod lab;
+pub mod pinned;
+pub mod script;
 
 pub use headless::{render_scene, render_scene_on, RenderOptions, MAX_SIZE};
 
@@ -18,7 +20,8 @@ use crate::render::particles::ParticleStyle;
 use crate::render::{self, ColorField, ColorRange, HostParticles, OffscreenTarget, ParticleRenderer, ParticleUniforms, View};
 use crate::stepper::{Backend, SolverKind, SolverRates};
 use crate::ui::color_bar::color_bar_ui;
-use crate::ui::plots::probe_plots_ui;
+use crate::ui::plots::{pinned_probes_ui, probe_plots_ui};
+use crate::ui::tools::{pointer_to_world, world_to_pointer, PointerTool};
 use crate::ui::{Panel, RangeMode, Readouts, StepsPerFrame, UiCommand};
 use anyhow::{anyhow, Context as _};
 use glam::Vec2;
@@ -48,6 +51,8 @@ pub struct AppOptions {
     pub solver: Backend,
     /// Write what the session ran (solver, rates, frames, steps...) to this JSON file at exit.
     pub report: Option<PathBuf>,
+    /// Timed panel and pointer actions to replay (`--script`, checked before the window opens).
+    pub script: Option<script::Script>,
 }
 
 /// What `--report FILE.json` holds, written when the app exits.
@@ -136,14 +141,17 @@ impl ApplicationHandler for App {
                     event_loop.exit();
                     return;
                 }
-                let last_frame = self.options.frames.is_some_and(|n| state.frames + 1 >= n);
-                let screenshot = if last_frame { self.options.screenshot.clone() } else { state.screenshot_request.take() };
+                // A script's actions fire at the frame boundary, before the frame's steps.
+                let quit = state.fire_script();
+                let last_frame = quit || self.options.frames.is_some_and(|n| state.frames + 1 >= n);
+                // `--screenshot` on the last frame; else one asked for (F12, the panel, a script).
+                let screenshot = last_frame.then(|| self.options.screenshot.clone()).flatten().or_else(|| state.screenshot_request.take());
                 if let Err(e) = state.frame(true, screenshot) {
                     self.error = Some(e);
                     event_loop.exit();
                     return;
                 }
-                if self.options.frames.is_some_and(|n| state.frames >= n) {
+                if quit || self.options.frames.is_some_and(|n| state.frames >= n) {
                     event_loop.exit();
                 }
             }
@@ -204,6 +212,10 @@ struct WindowState {
     /// The frame at which to destroy the device (`SPHLAB_TEST_LOSE_DEVICE_AT_FRAME`), to
     /// test the recovery.
     lose_device_at: Option<u64>,
+    /// `--script`'s actions not yet fired.
+    script: Option<script::ScriptRunner>,
+    /// A script's `quit` fired: the last frame is drawn without stepping.
+    quitting: bool,
 }
 
 /// The GPU objects of a window: made at start, and again after a lost device.
@@ -370,6 +382,8 @@ impl WindowState {
             gpu_errors,
             device_lost,
             lose_device_at: std::env::var("SPHLAB_TEST_LOSE_DEVICE_AT_FRAME").ok().and_then(|v| v.parse().ok()),
+            script: options.script.clone().map(script::ScriptRunner::new),
+            quitting: false,
         })
     }
 
@@ -501,7 +515,9 @@ impl WindowState {
         let now = Instant::now();
         self.frame_millis = 0.9 * self.frame_millis + 0.1 * (now - self.last_frame).as_secs_f32() * 1e3;
         self.last_frame = now;
-        self.lab.frame();
+        if !self.quitting {
+            self.lab.frame();
+        }
 
         // The panel, from this frame's readouts.
         let readouts = self.readouts();
@@ -514,8 +530,17 @@ impl WindowState {
             self.egui_ctx.run_ui(raw_input, |ui| {
                 egui::Panel::left("controls").resizable(true).default_size(340.0).show(ui, |ui| panel.ui(ui, &readouts));
                 egui::Panel::right("plots").resizable(true).default_size(400.0).show(ui, |ui| {
-                    ui.heading("Against the reference");
-                    egui::ScrollArea::vertical().show(ui, |ui| probe_plots_ui(ui, &lab.history));
+                    egui::ScrollArea::vertical().show(ui, |ui| {
+                        if !lab.pinned.is_empty() {
+                            pinned_probes_ui(ui, &lab.pinned, panel);
+                            ui.separator();
+                        } else if panel.tool == PointerTool::Probe {
+                            ui.label("Click in the scene to pin a probe: its pressure, density and speed are plotted here.");
+                            ui.separator();
+                        }
+                        ui.heading("Against the reference");
+                        probe_plots_ui(ui, &lab.history);
+                    });
                 });
                 egui::CentralPanel::no_frame().show(ui, |ui| {
                     central_rect = ui.max_rect();
@@ -532,16 +557,7 @@ impl WindowState {
 
         // The panel's commands.
         for command in self.panel.take_commands() {
-            match command {
-                UiCommand::Screenshot => self.screenshot_request = Some(screenshot_path(self.lab.source())),
-                UiCommand::FitView => self.view.reset(),
-                command => {
-                    if self.lab.apply(command) {
-                        self.panel.show_scene(self.lab.source(), self.lab.scene(), self.lab.params());
-                        self.view = scene_view(&self.lab);
-                    }
-                }
-            }
+            self.apply(command);
         }
 
         // The particles to draw.
@@ -632,6 +648,33 @@ impl WindowState {
         Ok(())
     }
 
+    /// Fires the script's actions due now; true when one asks to quit.
+    fn fire_script(&mut self) -> bool {
+        let Some(mut runner) = self.script.take() else { return false };
+        let quit = runner.fire(self);
+        self.quitting |= quit;
+        if !runner.finished() {
+            self.script = Some(runner);
+        }
+        // The panel shows what the script set.
+        self.panel.show_running(self.lab.live_settings(), self.lab.controller.mode, self.lab.guard_bound());
+        quit
+    }
+
+    /// Applies one command of the panel, the pointer or a script.
+    fn apply(&mut self, command: UiCommand) {
+        match command {
+            UiCommand::Screenshot(path) => self.screenshot_request = Some(path.unwrap_or_else(|| screenshot_path(self.lab.source()))),
+            UiCommand::FitView => self.view.reset(),
+            command => {
+                if self.lab.apply(command) {
+                    self.panel.show_scene(self.lab.source(), self.lab.scene(), self.lab.params());
+                    self.view = scene_view(&self.lab);
+                }
+            }
+        }
+    }
+
     /// The surface's next texture; None (the frame is skipped) when it cannot be had
     /// now. An outdated surface is reconfigured and a lost one recreated.
     fn acquire(&mut self) -> Option<wgpu::SurfaceTexture> {
@@ -706,6 +749,7 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
     if response.double_clicked() {
         view.reset();
     }
+    pointer_tool_ui(ui, &response, panel, lab, view, size_px);
     if !ui.ctx().egui_wants_keyboard_input() {
         let pressed = |key| ui.input(|i| i.key_pressed(key));
         if pressed(egui::Key::Space) {
@@ -720,9 +764,17 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
         if pressed(egui::Key::F) {
             panel.send(UiCommand::FitView);
         }
+        for tool in PointerTool::ALL {
+            if pressed(tool.key()) {
+                panel.tool = tool;
+            }
+        }
+        if pressed(egui::Key::Escape) {
+            panel.tool = PointerTool::View;
+        }
     }
     if ui.input(|i| i.key_pressed(egui::Key::F12)) {
-        panel.send(UiCommand::Screenshot);
+        panel.send(UiCommand::Screenshot(None));
     }
     let to_points = |world: Vec2| {
         let s = view.world_to_screen(world, size_px);
@@ -789,4 +841,78 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
         egui::FontId::monospace(14.0),
         ui.visuals().text_color(),
     );
+}
+
+/// The pointer tool in the scene area: a click (or right-click) sends what the tool
+/// sends at the world point under the pointer; the pinned probes' markers; with the
+/// probe tool, the world point under the pointer.
+fn pointer_tool_ui(ui: &mut egui::Ui, response: &egui::Response, panel: &mut Panel, lab: &Lab, view: &View, size_px: [f32; 2]) {
+    let rect = response.rect;
+    let ppp = ui.ctx().pixels_per_point();
+    let to_world = |p: egui::Pos2| pointer_to_world(view, rect.min, p, ppp, size_px);
+    // Markers are picked within 8 points of the pointer.
+    let pick_radius = 8.0 * ppp / view.pixels_per_metre(size_px);
+    if let Some(pos) = response.interact_pointer_pos() {
+        if response.clicked() {
+            if let Some(command) = panel.tool.click(to_world(pos)) {
+                panel.send(command);
+            }
+        } else if response.secondary_clicked() {
+            if let Some(command) = panel.tool.secondary_click(lab.pinned.nearest(to_world(pos), pick_radius)) {
+                panel.send(command);
+            }
+        }
+    }
+    let painter = ui.painter_at(rect);
+    let stroke = egui::Stroke::new(1.5, egui::Color32::WHITE);
+    for probe in &lab.pinned.probes {
+        let at = world_to_pointer(view, rect.min, probe.at, ppp, size_px);
+        painter.circle_stroke(at, 5.0, egui::Stroke::new(3.0, egui::Color32::BLACK));
+        painter.circle_stroke(at, 5.0, stroke);
+        painter.line_segment([at - egui::vec2(8.0, 0.0), at + egui::vec2(8.0, 0.0)], stroke);
+        painter.line_segment([at - egui::vec2(0.0, 8.0), at + egui::vec2(0.0, 8.0)], stroke);
+        // White on a black shadow: legible over any colour of the map.
+        for (offset, color) in [(egui::vec2(1.0, 1.0), egui::Color32::BLACK), (egui::Vec2::ZERO, egui::Color32::WHITE)] {
+            let label = format!("#{}", probe.id);
+            painter.text(at + egui::vec2(8.0, -8.0) + offset, egui::Align2::LEFT_BOTTOM, label, egui::FontId::proportional(14.0), color);
+        }
+    }
+    // A probe under the pointer shows its latest reading.
+    if let Some(hover) = response.hover_pos() {
+        let reading =
+            lab.pinned.nearest(to_world(hover), pick_radius).and_then(|id| lab.pinned.get(id)).and_then(|p| Some((p.id, *p.last()?)));
+        if let Some((id, r)) = reading {
+            let text = format!("#{id}: p {:.3} kPa, rho {:.2} kg/m^2, |v| {:.3} m/s", r.pressure * 1e-3, r.density, r.speed);
+            painter.text(
+                hover + egui::vec2(12.0, -14.0),
+                egui::Align2::LEFT_BOTTOM,
+                text,
+                egui::FontId::monospace(12.0),
+                egui::Color32::WHITE,
+            );
+        }
+    }
+    if panel.tool == PointerTool::Probe {
+        if let Some(hover) = response.hover_pos() {
+            ui.ctx().set_cursor_icon(egui::CursorIcon::Crosshair);
+            let w = to_world(hover);
+            painter.text(
+                hover + egui::vec2(12.0, 12.0),
+                egui::Align2::LEFT_TOP,
+                format!("({:.3}, {:.3}) m", w.x, w.y),
+                egui::FontId::monospace(12.0),
+                egui::Color32::WHITE,
+            );
+        }
+    }
+}
+
+impl script::ScriptTarget for WindowState {
+    fn lab(&self) -> &Lab {
+        &self.lab
+    }
+
+    fn apply(&mut self, command: UiCommand) {
+        WindowState::apply(self, command);
+    }
 }

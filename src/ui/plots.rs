@@ -167,6 +167,47 @@ fn point_plot_ui(ui: &mut egui::Ui, h: &ProbeHistory, name: &str, quantity: Poin
     }
 }
 
+/// The pinned probes: for each, its position, latest reading and a remove button, then
+/// its pressure, density and speed against t; an export button for all.
+pub fn pinned_probes_ui(ui: &mut egui::Ui, pinned: &crate::app::pinned::PinnedProbes, panel: &mut super::Panel) {
+    ui.horizontal(|ui| {
+        ui.strong(format!("Pinned probes ({})", pinned.len()));
+        if ui
+            .button("Export CSV")
+            .on_hover_text("Every reading of every probe, beside the screenshots (sphlab-SCENE-TIME-probes.csv)")
+            .clicked()
+        {
+            panel.send(super::UiCommand::ExportProbes(None));
+        }
+        if ui.button("Remove all").clicked() {
+            panel.send(super::UiCommand::ClearProbes);
+        }
+    });
+    for probe in &pinned.probes {
+        ui.add_space(4.0);
+        ui.horizontal(|ui| {
+            ui.label(format!("#{} at ({:.3}, {:.3}) m", probe.id, probe.at.x, probe.at.y));
+            if ui.small_button("x").on_hover_text("Remove this probe (or right-click it with the probe tool)").clicked() {
+                panel.send(super::UiCommand::RemoveProbe(probe.id));
+            }
+        });
+        if let Some(r) = probe.last() {
+            ui.label(
+                egui::RichText::new(format!("p {:.3} kPa, rho {:.2} kg/m^2, |v| {:.3} m/s", r.pressure * 1e-3, r.density, r.speed)).small(),
+            );
+        }
+        let series = |f: fn(&crate::app::pinned::PinnedRow) -> f64| probe.rows.iter().map(|r| [r.t_secs, f(r)]).collect::<Vec<_>>();
+        let name = format!("#{}", probe.id);
+        for (unit, points, color) in [
+            ("p (kPa)", series(|r| r.pressure * 1e-3), SIM_COLOR),
+            ("rho (kg/m^2)", series(|r| r.density), SIM_COLOR_2),
+            ("|v| (m/s)", series(|r| r.speed), REF_COLOR),
+        ] {
+            line_plot(ui, 80.0, "t (s)", unit, &[Series::new(name.clone(), points, color, Style::Solid)]);
+        }
+    }
+}
+
 /// Times in ms, for the drop's millisecond run.
 fn in_ms(v: Vec<[f64; 2]>) -> Vec<[f64; 2]> {
     v.into_iter().map(|[t, y]| [t * 1e3, y]).collect()
@@ -249,6 +290,26 @@ fn dam_break_plot_ui(ui: &mut egui::Ui, h: &ProbeHistory, height: f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_pinned_probes_draw_headless_and_send_nothing_untouched() {
+        let scene = crate::scene::load("dam-break", &[]).expect("scene");
+        let params = crate::sim::SimParams::from_scene(&scene).expect("params");
+        let mut panel = super::super::Panel::new(vec!["dam-break".into()], "dam-break".into(), &scene, &params);
+        let mut pinned = crate::app::pinned::PinnedProbes::default();
+        pinned.pin(glam::Vec2::new(1.0, 2.0));
+        pinned.probes[0].rows =
+            (0..4).map(|i| crate::app::pinned::PinnedRow { t_secs: i as f64, pressure: 1e3, density: 1000.0, speed: 0.5 }).collect();
+        let ctx = egui::Context::default();
+        super::super::install_fonts(&ctx);
+        for _ in 0..2 {
+            let _ = ctx.run_ui(egui::RawInput::default(), |ui| {
+                panel.ui(ui, &super::super::Readouts::default());
+                pinned_probes_ui(ui, &pinned, &mut panel);
+            });
+        }
+        assert!(panel.take_commands().is_empty());
+    }
 
     #[test]
     fn history_keeps_time_order_after_a_restore() {
