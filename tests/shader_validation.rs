@@ -404,6 +404,6 @@ fn flow_layouts_match_naga() {
     let module = parse_and_validate("flow.wgsl", &FLOW_WGSL.composed());
     let rust = rust_layout!(GpuFlowParams { n, n_regions, n_keep, _pad0 });
     assert_same_layout(&module, "FlowParams", size_of::<GpuFlowParams>(), &rust);
-    let rust = rust_layout!(GpuRegion { a, b, kind, _pad });
+    let rust = rust_layout!(GpuRegion { a, b, kind, _pad0, _pad1, _pad2 });
     assert_same_layout(&module, "Region", size_of::<GpuRegion>(), &rust);
 }

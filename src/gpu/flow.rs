@@ -48,14 +48,16 @@ pub struct GpuRegion {
     pub a: [f32; 2],
     pub b: [f32; 2],
     pub kind: u32,
-    pub _pad: [u32; 3],
+    pub _pad0: u32,
+    pub _pad1: u32,
+    pub _pad2: u32,
 }
 
 impl From<&Region> for GpuRegion {
     fn from(r: &Region) -> Self {
         match *r {
-            Region::Box { min, max } => GpuRegion { a: min.to_array(), b: max.to_array(), kind: 0, _pad: [0; 3] },
-            Region::Disc { centre, radius } => GpuRegion { a: centre.to_array(), b: [radius, 0.0], kind: 1, _pad: [0; 3] },
+            Region::Box { min, max } => GpuRegion { a: min.to_array(), b: max.to_array(), kind: 0, _pad0: 0, _pad1: 0, _pad2: 0 },
+            Region::Disc { centre, radius } => GpuRegion { a: centre.to_array(), b: [radius, 0.0], kind: 1, _pad0: 0, _pad1: 0, _pad2: 0 },
         }
     }
 }
