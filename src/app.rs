@@ -733,7 +733,8 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
     let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
     let ppp = ui.ctx().pixels_per_point();
     let size_px = [viewport_px[2].max(1.0), viewport_px[3].max(1.0)];
-    if response.dragged() {
+    // A held tool acts with the primary button: then the middle button pans.
+    if response.dragged() && (!panel.tool.holds() || response.dragged_by(egui::PointerButton::Middle)) {
         let d = response.drag_delta() * ppp;
         view.pan_by_pixels(Vec2::new(d.x, d.y), size_px);
     }
@@ -863,7 +864,15 @@ fn pointer_tool_ui(ui: &mut egui::Ui, response: &egui::Response, panel: &mut Pan
             }
         }
     }
+    held_tool_ui(ui, response, panel, &to_world);
     let painter = ui.painter_at(rect);
+    if panel.tool.holds() {
+        if let Some(hover) = response.hover_pos() {
+            // The tool's reach: its radius (the pour's half width).
+            let r_points = panel.tool_settings.radius * view.pixels_per_metre(size_px) / ppp;
+            painter.circle_stroke(hover, r_points, egui::Stroke::new(1.5, egui::Color32::from_white_alpha(180)));
+        }
+    }
     let stroke = egui::Stroke::new(1.5, egui::Color32::WHITE);
     for probe in &lab.pinned.probes {
         let at = world_to_pointer(view, rect.min, probe.at, ppp, size_px);
@@ -903,6 +912,26 @@ fn pointer_tool_ui(ui: &mut egui::Ui, response: &egui::Response, panel: &mut Pan
                 egui::FontId::monospace(12.0),
                 egui::Color32::WHITE,
             );
+        }
+    }
+}
+
+/// A held tool (push, pull, pour, erase): while the primary button is down on the
+/// scene it sends the tool's command at the pointer every frame; on release (or a
+/// change of tool) what letting go sends.
+fn held_tool_ui(ui: &egui::Ui, response: &egui::Response, panel: &mut Panel, to_world: &dyn Fn(egui::Pos2) -> Vec2) {
+    let down = panel.tool.holds() && response.is_pointer_button_down_on() && ui.input(|i| i.pointer.primary_down());
+    let at = response.interact_pointer_pos().or(response.hover_pos());
+    if let Some(held) = panel.held_tool.filter(|t| !down || *t != panel.tool) {
+        if let Some(command) = held.released() {
+            panel.send(command);
+        }
+        panel.held_tool = None;
+    }
+    if let (true, Some(pos)) = (down, at) {
+        if let Some(command) = panel.tool.held(to_world(pos), &panel.tool_settings) {
+            panel.send(command);
+            panel.held_tool = Some(panel.tool);
         }
     }
 }

@@ -192,6 +192,12 @@ impl Stepper {
         self.gpu_generation
     }
 
+    /// Takes the inflow and outflow away (to hand them to another stepper: the app's
+    /// solver switch).
+    pub fn take_flows(&mut self) -> Option<FlowSchedule> {
+        self.flows.take()
+    }
+
     /// The mass bookkeeping of the inflow and outflow (None: the scene has none).
     pub fn ledger(&self) -> Option<&Ledger> {
         self.flows.as_ref().map(|f| &f.ledger)
@@ -604,9 +610,8 @@ impl Stepper {
             (w.rho, w.drho) = (rho.clone(), drho.clone());
         }
         self.last_time_step = None;
-        if s.flows.is_some() {
-            self.flows = s.flows.clone();
-        }
+        // The books go back with the particles (None: there were no flows then).
+        self.flows = s.flows.clone();
         #[cfg(feature = "gpu")]
         if let Some(g) = self.gpu.take() {
             return self.start_gpu(&g.ctx);
@@ -633,8 +638,8 @@ pub struct SavedState {
     pub wall_densities: Option<(Vec<f32>, Vec<f32>)>,
     pub time_secs: f64,
     pub steps: u64,
-    /// The inflow and outflow's schedule and ledger then (a state saved by a stepper
-    /// that has them).
+    /// The inflow and outflow's schedule and ledger then (None: none had begun, or a
+    /// state taken from a bare solver): [`Stepper::restore`] puts them back too.
     pub flows: Option<FlowSchedule>,
 }
 

@@ -8,6 +8,8 @@ use crate::gpu::GpuContext;
 use crate::probe::{ParticleView, Probes, WallView};
 use crate::render::{ColorField, ColorRange, FluidInstances};
 use crate::scene::{self, BoundaryModel, Scene, TimeStepMode};
+use crate::scene::flow::Emitter;
+use crate::sim::flow::FlowSchedule;
 use crate::sim::{SimParams, Solver};
 use crate::stepper::{self, Backend, SavedState, SolverChoice, SolverKind, SolverRates, StepError, Stepper};
 use crate::ui::plots::ProbeHistory;
@@ -151,6 +153,8 @@ pub struct Lab {
     steps_last_frame: u32,
     /// Increases whenever the solver is rebuilt (the walls to draw may change).
     pub generation: u64,
+    /// The pour tool's emitter (the stepper's index) and where it stands, while poured.
+    pouring: Option<(usize, Vec2)>,
 }
 
 impl Lab {
@@ -196,6 +200,7 @@ impl Lab {
             throughput: Throughput::new(),
             steps_last_frame: 0,
             generation: 0,
+            pouring: None,
         };
         lab.build(scene)?;
         Ok(lab)
@@ -211,8 +216,11 @@ impl Lab {
             (Some(w), None) => w.pos.clone(),
             (None, None) => Vec::new(),
         };
+        let flows = FlowSchedule::new(&scene, solver.num_fluid(), solver.fluid.total_mass());
         let (stepper, choice) = choose_solver(solver, self.requested, self.gpu.as_ref())?;
         self.stepper = stepper;
+        self.stepper.set_flows(flows)?;
+        self.pouring = None;
         self.choice = choice;
         self.probes = Probes::new(&scene, &params);
         self.params = params;
@@ -231,8 +239,13 @@ impl Lab {
     /// both on it first).
     pub fn set_solver(&mut self, requested: Backend) -> anyhow::Result<()> {
         let solver = self.stepper.state()?.clone();
+        let flows = self.stepper.take_flows();
+        let pointer = solver.params.pointer;
         let old_rates = self.choice.rates;
-        let (stepper, mut choice) = choose_solver(solver, requested, self.gpu.as_ref())?;
+        let (mut stepper, mut choice) = choose_solver(solver, requested, self.gpu.as_ref())?;
+        // The inflow and outflow, their books and the push/pull tool go on as they were.
+        stepper.set_flows(flows)?;
+        stepper.set_pointer(pointer)?;
         if choice.rates == SolverRates::default() {
             // An explicit choice measures nothing: the last measurement still stands.
             choice.rates = old_rates;
@@ -262,6 +275,17 @@ impl Lab {
 
     pub fn steps(&self) -> u64 {
         self.stepper.steps()
+    }
+
+    /// The state now, read back from the GPU where it runs (tests and tools).
+    pub fn state_now(&mut self) -> anyhow::Result<&Solver> {
+        Ok(self.stepper.state()?)
+    }
+
+    /// The inflow and outflow's books (the scene's emitters and sinks, the pour and
+    /// erase tools), once there are any.
+    pub fn ledger(&self) -> Option<&crate::sim::flow::Ledger> {
+        self.stepper.ledger()
     }
 
     pub fn num_fluid(&self) -> usize {
@@ -504,8 +528,75 @@ impl Lab {
                 self.export_probes(path.unwrap_or_else(|| pinned::default_export_path(&self.source)));
                 false
             }
+            UiCommand::HoldPointer(pointer) => {
+                if let Err(e) = self.stepper.set_pointer(pointer) {
+                    self.message = Some(format!("push/pull: {e}"));
+                }
+                false
+            }
+            UiCommand::Pour(pour) => {
+                self.pour(pour);
+                false
+            }
+            UiCommand::Erase { centre, radius } => {
+                match self.stepper.erase(&self.running_scene, centre, radius) {
+                    Ok(0) => {}
+                    Ok(_) => self.measured_state_changed(),
+                    Err(e) => self.message = Some(format!("erase: {e}")),
+                }
+                false
+            }
             UiCommand::Screenshot(_) | UiCommand::FitView => false,
         }
+    }
+
+    /// Starts, moves or stops the pour tool's emitter. It moves by stopping and
+    /// starting again once the pointer is a spacing away. A pour whose segment leaves
+    /// the region or enters an obstacle is refused, saying why.
+    fn pour(&mut self, pour: Option<crate::ui::tools::Pour>) {
+        let dx = self.running_scene.dx;
+        if let (Some(p), Some((_, at))) = (pour, self.pouring) {
+            if p.at.distance(at) < dx {
+                return;
+            }
+        }
+        if let Some((index, _)) = self.pouring.take() {
+            self.stepper.stop_pour(index);
+        }
+        let Some(p) = pour else { return };
+        let emitter = Emitter {
+            at: p.at.to_array(),
+            direction: p.direction.to_array(),
+            width: p.width.max(dx),
+            speed: p.speed,
+            start: 0.0,
+            stop: None,
+        };
+        let (lo, hi) = (self.params.region_min, self.params.region_max);
+        let blocked = emitter.row_positions(dx).find_map(|q| {
+            if !(q.cmpge(lo).all() && q.cmple(hi).all()) {
+                Some("it leaves the tank".to_string())
+            } else {
+                self.running_scene.obstacle.iter().position(|o| o.contains(q)).map(|k| format!("it enters obstacle.{k}"))
+            }
+        });
+        if let Some(why) = blocked {
+            self.message = Some(format!("pour at ({:.3}, {:.3}) m refused: {why}", p.at.x, p.at.y));
+            return;
+        }
+        match self.stepper.start_pour(&self.running_scene, emitter) {
+            Ok(index) => {
+                self.pouring = Some((index, p.at));
+                self.measured_state_changed();
+            }
+            Err(e) => self.message = Some(format!("pour: {e}")),
+        }
+    }
+
+    /// The particle set changed between steps (pour, erase): what was measured of the
+    /// old one is stale.
+    fn measured_state_changed(&mut self) {
+        self.frames_since_probe = u32::MAX / 2;
     }
 
     /// Pins a probe at `at` (m), inside the domain, and reads it at once on the state now.
@@ -730,6 +821,7 @@ impl Lab {
         let kind = if self.gpu.is_some() { self.stepper.kind() } else { SolverKind::Cpu };
         self.stepper = Stepper::new(Solver::new(&self.running_scene)?, kind, self.gpu.as_ref())?;
         self.stepper.restore(&self.good.state)?;
+        self.pouring = None;
         self.choice.kind = kind;
         self.generation += 1;
         self.history.truncate_after(self.time_secs());
@@ -740,6 +832,8 @@ impl Lab {
 
     /// Goes back to the last good state and pauses, saying why.
     fn restore_good(&mut self, problem: String) {
+        // The pour in progress went with the state (its books too): a held pour starts again.
+        self.pouring = None;
         if let Err(e) = self.stepper.restore(&self.good.state) {
             self.message = Some(format!("restoring the last good state failed: {e:#}"));
         }

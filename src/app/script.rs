@@ -28,15 +28,57 @@ use crate::scene::{DensityMode, TimeStepMode};
 use crate::sim::eos::Eos;
 use crate::sim::kernel::KernelKind;
 use crate::stepper::Backend;
-use crate::ui::tools::PointerTool;
+use crate::ui::tools::{PointerTool, ToolSettings};
 use crate::ui::{StepsPerFrame, UiCommand};
 use glam::Vec2;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// The keys of an action besides `at`: exactly one per `[[action]]`.
-pub const ACTION_KEYS: [&str; 11] =
-    ["set", "step", "reset", "load", "preset", "probe", "remove_probe", "clear_probes", "export_probes", "screenshot", "quit"];
+pub const ACTION_KEYS: [&str; 17] = [
+    "set",
+    "step",
+    "reset",
+    "load",
+    "preset",
+    "probe",
+    "remove_probe",
+    "clear_probes",
+    "export_probes",
+    "screenshot",
+    "push",
+    "pull",
+    "release",
+    "pour",
+    "stop_pour",
+    "erase",
+    "quit",
+];
+
+/// A held tool's action: `[x, y]`, or `{ at = [x, y], radius = .., strength = .. }`
+/// (`speed` for a pour; absent fields take the panel's defaults for the scene,
+/// `ToolSettings::for_scene`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ToolAction {
+    #[serde(deserialize_with = "point")]
+    pub at: Vec2,
+    /// m
+    pub radius: Option<f32>,
+    /// m/s^2 (push, pull)
+    pub strength: Option<f32>,
+    /// m/s (pour)
+    pub speed: Option<f32>,
+}
+
+fn point<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec2, D::Error> {
+    let v = <[f64; 2]>::deserialize(d)?;
+    let p = Vec2::new(v[0] as f32, v[1] as f32);
+    if !p.is_finite() {
+        return Err(serde::de::Error::custom("expected [x, y] in m, two finite numbers"));
+    }
+    Ok(p)
+}
 
 /// A script that cannot be read or is not valid: the file, and what is wrong where.
 #[derive(Debug, thiserror::Error)]
@@ -125,6 +167,16 @@ pub enum Action {
     /// Save a screenshot of this frame to this PNG (None: `sphlab-SCENE-TIME.png`); the
     /// lab alone, without a window, ignores it.
     Screenshot(Option<PathBuf>),
+    /// Hold the push tool (pull: `Pull`) at a point until `Release`.
+    Push(ToolAction),
+    Pull(ToolAction),
+    /// Let go of push or pull.
+    Release,
+    /// Pour under a point until `StopPour` (a later `pour` moves it).
+    Pour(ToolAction),
+    StopPour,
+    /// Erase the fluid within the radius of a point, once.
+    Erase(ToolAction),
     /// Close the app (after drawing this frame).
     Quit,
 }
@@ -250,12 +302,54 @@ fn parse_kind(key: &str, value: toml::Value) -> Result<Action, String> {
             Some(true) => Action::Screenshot(None),
             _ => Action::Screenshot(Some(PathBuf::from(text("a PNG file to write (or true: sphlab-SCENE-TIME.png)")?))),
         },
+        "push" | "pull" | "pour" | "erase" => {
+            let tool = parse_tool(value.clone())?;
+            let positive = |v: Option<f32>, name: &str| match v {
+                Some(x) if !(x.is_finite() && x > 0.0) => Err(format!(".{name} = {x}: must be a finite number > 0")),
+                _ => Ok(()),
+            };
+            positive(tool.radius, "radius")?;
+            positive(tool.strength, "strength")?;
+            positive(tool.speed, "speed")?;
+            match key {
+                "push" => Action::Push(tool),
+                "pull" => Action::Pull(tool),
+                "pour" => Action::Pour(tool),
+                _ => Action::Erase(tool),
+            }
+        }
+        "release" => {
+            flag("let go of push or pull")?;
+            Action::Release
+        }
+        "stop_pour" => {
+            flag("stop pouring")?;
+            Action::StopPour
+        }
         "quit" => {
             flag("close the app")?;
             Action::Quit
         }
         _ => unreachable!("parse_action passes only ACTION_KEYS"),
     })
+}
+
+/// `[x, y]`, or a table of [`ToolAction`].
+fn parse_tool(value: toml::Value) -> Result<ToolAction, String> {
+    if let Some(at) = parse_point(&value) {
+        return Ok(ToolAction { at, radius: None, strength: None, speed: None });
+    }
+    let toml::Value::Table(table) = &value else {
+        return Err(format!(" = {value}: expected [x, y] in m (two finite numbers) or {{ at = [x, y], radius = .. }}"));
+    };
+    let Some(at) = table.get("at") else { return Err(".at: missing: the point [x, y] in m the tool acts at".into()) };
+    // Field by field (each beside `at`), so that the error says which.
+    let message = |e: toml::de::Error| e.message().to_string();
+    for (key, v) in table {
+        let one: toml::Table = [("at".to_string(), at.clone()), (key.clone(), v.clone())].into_iter().collect();
+        toml::Value::Table(one).try_into::<ToolAction>().map_err(|e| format!(".{key}: {}", message(e)))?;
+    }
+    value.try_into().map_err(|e| format!(": {}", message(e)))
 }
 
 fn parse_set(value: toml::Value) -> Result<SetAction, String> {
@@ -356,6 +450,21 @@ impl Action {
             Action::ClearProbes => vec![UiCommand::ClearProbes],
             Action::ExportProbes(path) => vec![UiCommand::ExportProbes(path.clone())],
             Action::Screenshot(path) => vec![UiCommand::Screenshot(path.clone())],
+            Action::Push(t) | Action::Pull(t) | Action::Pour(t) | Action::Erase(t) => {
+                let mut settings = ToolSettings::for_scene(lab.scene());
+                settings.radius = t.radius.unwrap_or(settings.radius);
+                settings.strength = t.strength.unwrap_or(settings.strength);
+                settings.pour_speed = t.speed.unwrap_or(settings.pour_speed);
+                let tool = match self {
+                    Action::Push(_) => PointerTool::Push,
+                    Action::Pull(_) => PointerTool::Pull,
+                    Action::Pour(_) => PointerTool::Pour,
+                    _ => PointerTool::Erase,
+                };
+                tool.held(t.at, &settings).into_iter().collect()
+            }
+            Action::Release => vec![UiCommand::HoldPointer(None)],
+            Action::StopPour => vec![UiCommand::Pour(None)],
             Action::Quit => Vec::new(),
         }
     }

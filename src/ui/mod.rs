@@ -164,6 +164,12 @@ pub enum UiCommand {
     /// Write the pinned probes' readings as CSV to this file (None: beside the
     /// screenshots, `app::pinned::default_export_path`).
     ExportProbes(Option<std::path::PathBuf>),
+    /// Hold the push/pull tool on the fluid (None: let go), `sim::pointer`.
+    HoldPointer(Option<crate::sim::pointer::PointerForce>),
+    /// Pour under this point (m), a `pour` emitter following it; None stops pouring.
+    Pour(Option<tools::Pour>),
+    /// Remove the fluid within `radius` m of `centre` (the erase tool).
+    Erase { centre: glam::Vec2, radius: f32 },
 }
 
 /// How the colour map's range is chosen.
@@ -271,6 +277,10 @@ pub struct Panel {
     pub preset_choice: String,
     /// What a click in the scene does.
     pub tool: tools::PointerTool,
+    /// The held tools' radius, strength and pour speed.
+    pub tool_settings: tools::ToolSettings,
+    /// The held tool whose button is down (its release is still to send).
+    pub held_tool: Option<tools::PointerTool>,
     /// EOS constants for B from c0 (kind, rho0, gamma of the running scene).
     eos: Eos,
     /// The scene's own c0, the centre of the sliders' ranges, m/s.
@@ -297,6 +307,8 @@ impl Panel {
             scene_choice,
             preset_choice: String::new(),
             tool: tools::PointerTool::default(),
+            tool_settings: tools::ToolSettings::for_scene(scene),
+            held_tool: None,
             eos: params.eos,
             scene_c0: params.eos.c0,
             scene_dx: scene.dx,
@@ -315,6 +327,7 @@ impl Panel {
         self.eos = params.eos;
         self.scene_c0 = params.eos.c0;
         self.scene_dx = scene.dx;
+        self.tool_settings = tools::ToolSettings::for_scene(scene);
         self.scene_choice = scene_choice.to_string();
         if !self.scene_choices.iter().any(|s| s == scene_choice) {
             self.scene_choices.push(scene_choice.to_string());
@@ -674,7 +687,7 @@ impl Panel {
 impl Panel {
     /// The pointer tool picker, with each tool's key and what the picked one does.
     fn tool_ui(&mut self, ui: &mut egui::Ui) {
-        ui.horizontal(|ui| {
+        ui.horizontal_wrapped(|ui| {
             ui.label("Pointer:");
             for tool in tools::PointerTool::ALL {
                 let label = format!("{} {}", tool.key_name(), tool.label());
@@ -684,6 +697,28 @@ impl Panel {
             }
         });
         ui.label(egui::RichText::new(format!("{}: {} (Esc: back to View)", self.tool.label(), self.tool.help())).small());
+        if self.tool.holds() {
+            let t = &mut self.tool_settings;
+            let dx = self.scene_dx;
+            ui.horizontal(|ui| {
+                ui.label("radius");
+                let speed = 0.01 * t.radius;
+                ui.add(egui::DragValue::new(&mut t.radius).range(dx..=1e4 * dx).speed(speed).suffix(" m"));
+                match self.tool {
+                    tools::PointerTool::Push | tools::PointerTool::Pull => {
+                        ui.label("strength");
+                        let speed = 0.01 * t.strength.max(1.0);
+                        ui.add(egui::DragValue::new(&mut t.strength).range(0.0..=1e7).speed(speed).suffix(" m/s^2"));
+                    }
+                    tools::PointerTool::Pour => {
+                        ui.label("speed");
+                        let speed = 0.01 * t.pour_speed;
+                        ui.add(egui::DragValue::new(&mut t.pour_speed).range(1e-3..=1e4).speed(speed).suffix(" m/s"));
+                    }
+                    _ => {}
+                }
+            });
+        }
     }
 
     /// After commands the panel did not send (a `--script`'s): show what the lab runs.

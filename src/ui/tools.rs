@@ -3,12 +3,66 @@
 //! sends. A tool is picked in the panel or by its key; a `--script`'s pointer actions
 //! go through [`PointerTool::click`] too, so they send what a click would.
 //!
-//! A tool appears here only once it works: push/pull, pour, erase and dragging an
-//! obstacle join as the solvers gain emitters, sinks and moving obstacles (a variant,
-//! its key, and its arm in `click`).
+//! Push, pull, pour and erase act while the button is held (`held`, every frame; a
+//! drag moves them, the middle button pans): the stepper's pointer force, pour and
+//! erase (`sim::pointer`, `sim::flow`), on either solver. Dragging an obstacle joins
+//! once obstacles move.
 
 use super::UiCommand;
+use crate::sim::pointer::PointerForce;
 use glam::Vec2;
+
+/// A pour: an emitter under the pointer, `width` m wide, at `speed` m/s along `direction`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pour {
+    pub at: Vec2,
+    pub direction: Vec2,
+    pub width: f32,
+    pub speed: f32,
+}
+
+/// The held tools' sizes, set in the panel (defaults from the scene's size).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ToolSettings {
+    /// m: the push/pull and erase radius; the pour is twice it wide.
+    pub radius: f32,
+    /// m/s^2: the push/pull strength S (`sim::pointer`).
+    pub strength: f32,
+    /// m/s: the pour's speed.
+    pub pour_speed: f32,
+    /// The pour's direction: along gravity (down without it).
+    pub pour_direction: Vec2,
+}
+
+impl ToolSettings {
+    /// For `scene`: a radius of 4 % of its larger side (at least 2 dx), a strength of
+    /// 20 |g| (20 m/s^2 without gravity), a pour of sqrt(|g| radius) (1 m/s without).
+    pub fn for_scene(scene: &crate::scene::Scene) -> Self {
+        let (lo, hi) = match (&scene.tank, &scene.domain) {
+            (Some(t), _) => (t.min, t.max),
+            (None, Some(d)) => (d.min, d.max),
+            (None, None) => ([0.0; 2], [1.0; 2]),
+        };
+        let side = (hi[0] - lo[0]).max(hi[1] - lo[1]);
+        let radius = (0.04 * side).max(2.0 * scene.dx);
+        let g = Vec2::from(scene.gravity);
+        let (strength, pour_speed) = if g.length() > 0.0 { (20.0 * g.length(), (g.length() * radius).sqrt()) } else { (20.0, 1.0) };
+        let pour_direction = if g.length() > 0.0 { g.normalize() } else { Vec2::new(0.0, -1.0) };
+        Self { radius, strength, pour_speed, pour_direction }
+    }
+
+    pub fn push(&self, at: Vec2) -> PointerForce {
+        PointerForce { centre: at, radius: self.radius, strength: -self.strength }
+    }
+
+    pub fn pull(&self, at: Vec2) -> PointerForce {
+        PointerForce { centre: at, radius: self.radius, strength: self.strength }
+    }
+
+    pub fn pour(&self, at: Vec2) -> Pour {
+        Pour { at, direction: self.pour_direction, width: 2.0 * self.radius, speed: self.pour_speed }
+    }
+}
 
 /// The tool the pointer acts with.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -19,16 +73,54 @@ pub enum PointerTool {
     /// A click pins a probe there (pressure, density, speed plotted live); a right-click
     /// on a probe's marker removes it.
     Probe,
+    /// Held: pushes the fluid away from the pointer.
+    Push,
+    /// Held: pulls the fluid towards the pointer.
+    Pull,
+    /// Held: pours fluid under the pointer.
+    Pour,
+    /// Held: removes the fluid under the pointer.
+    Erase,
 }
 
 impl PointerTool {
     /// In the panel's order; each tool's key is its place, from 1.
-    pub const ALL: [PointerTool; 2] = [PointerTool::View, PointerTool::Probe];
+    pub const ALL: [PointerTool; 6] =
+        [PointerTool::View, PointerTool::Probe, PointerTool::Push, PointerTool::Pull, PointerTool::Pour, PointerTool::Erase];
 
     pub fn label(self) -> &'static str {
         match self {
             PointerTool::View => "View",
             PointerTool::Probe => "Probe",
+            PointerTool::Push => "Push",
+            PointerTool::Pull => "Pull",
+            PointerTool::Pour => "Pour",
+            PointerTool::Erase => "Erase",
+        }
+    }
+
+    /// Whether it acts while the button is held (then the middle button pans).
+    pub fn holds(self) -> bool {
+        matches!(self, PointerTool::Push | PointerTool::Pull | PointerTool::Pour | PointerTool::Erase)
+    }
+
+    /// What holding the button at `world` (m) sends this frame.
+    pub fn held(self, world: Vec2, settings: &ToolSettings) -> Option<UiCommand> {
+        match self {
+            PointerTool::Push => Some(UiCommand::HoldPointer(Some(settings.push(world)))),
+            PointerTool::Pull => Some(UiCommand::HoldPointer(Some(settings.pull(world)))),
+            PointerTool::Pour => Some(UiCommand::Pour(Some(settings.pour(world)))),
+            PointerTool::Erase => Some(UiCommand::Erase { centre: world, radius: settings.radius }),
+            PointerTool::View | PointerTool::Probe => None,
+        }
+    }
+
+    /// What letting the button go sends.
+    pub fn released(self) -> Option<UiCommand> {
+        match self {
+            PointerTool::Push | PointerTool::Pull => Some(UiCommand::HoldPointer(None)),
+            PointerTool::Pour => Some(UiCommand::Pour(None)),
+            _ => None,
         }
     }
 
@@ -37,6 +129,10 @@ impl PointerTool {
         match self {
             PointerTool::View => egui::Key::Num1,
             PointerTool::Probe => egui::Key::Num2,
+            PointerTool::Push => egui::Key::Num3,
+            PointerTool::Pull => egui::Key::Num4,
+            PointerTool::Pour => egui::Key::Num5,
+            PointerTool::Erase => egui::Key::Num6,
         }
     }
 
@@ -45,6 +141,10 @@ impl PointerTool {
         match self {
             PointerTool::View => "1",
             PointerTool::Probe => "2",
+            PointerTool::Push => "3",
+            PointerTool::Pull => "4",
+            PointerTool::Pour => "5",
+            PointerTool::Erase => "6",
         }
     }
 
@@ -52,22 +152,26 @@ impl PointerTool {
         match self {
             PointerTool::View => "drag to pan, scroll to zoom, double-click to fit",
             PointerTool::Probe => "click to pin a probe (pressure, density, speed, plotted on the right); right-click a probe to remove it",
+            PointerTool::Push => "hold to push the fluid away from the pointer (middle button pans)",
+            PointerTool::Pull => "hold to pull the fluid towards the pointer (middle button pans)",
+            PointerTool::Pour => "hold to pour fluid under the pointer, along gravity (middle button pans)",
+            PointerTool::Erase => "hold to remove the fluid within the radius of the pointer (middle button pans)",
         }
     }
 
     /// What a click at `world` (m) sends.
     pub fn click(self, world: Vec2) -> Option<UiCommand> {
         match self {
-            PointerTool::View => None,
             PointerTool::Probe => Some(UiCommand::PinProbe(world)),
+            _ => None,
         }
     }
 
     /// What a right-click sends, given the probe under the pointer (if any).
     pub fn secondary_click(self, probe_under_pointer: Option<u32>) -> Option<UiCommand> {
         match self {
-            PointerTool::View => None,
             PointerTool::Probe => probe_under_pointer.map(UiCommand::RemoveProbe),
+            _ => None,
         }
     }
 }

@@ -1,0 +1,151 @@
+//! The app's held pointer tools driven by `--script` (issue 12, items 3 and 4): push
+//! moves the fluid's centroid the pushed way, pull the other; pour adds width x speed
+//! / dx^2 particles a second while held; erase removes only inside its radius; pouring
+//! fast into a full tank never puts NaN on screen (the guard pauses, or the run holds).
+//! On the CPU solver, and on the GPU's where an adapter exists.
+#![cfg(feature = "app")]
+
+use glam::Vec2;
+use sphlab::app::lab::Lab;
+use sphlab::app::script::{Script, ScriptRunner};
+use sphlab::stepper::Backend;
+use sphlab::ui::{StepsPerFrame, UiCommand};
+
+/// The pour-and-drain tank without its jet and drain: a still 0.3 m pool, 2 m wide.
+fn pool(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) -> Lab {
+    let sets: Vec<String> = ["emitter=[]", "sink=[]"].iter().map(|s| s.to_string()).collect();
+    let scene = sphlab::scene::load("pour-and-drain", &sets).expect("scene");
+    let mut lab = Lab::with_scene("pour-and-drain", scene, gpu, backend).expect("lab");
+    lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(10)));
+    lab
+}
+
+/// Replays `script` frame by frame until simulated time `until`, calling `each` after
+/// every boundary's firing.
+fn replay(lab: &mut Lab, script: &str, until: f64, mut each: impl FnMut(&mut Lab)) {
+    let mut runner = ScriptRunner::new(Script::parse(script, "tools.toml").expect("a valid script"));
+    while lab.time_secs() < until {
+        runner.fire(lab);
+        each(lab);
+        lab.frame();
+        assert!(lab.blow_up.is_none(), "the guard tripped: {:?}", lab.blow_up);
+    }
+}
+
+fn centroid(lab: &mut Lab) -> Vec2 {
+    let f = &lab.state_now().expect("state").fluid;
+    let m: f32 = f.mass.iter().sum();
+    f.pos.iter().zip(&f.mass).map(|(p, m)| *p * *m).sum::<Vec2>() / m
+}
+
+fn push_and_pull(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) {
+    for (tool, sign) in [("push", 1.0f32), ("pull", -1.0)] {
+        let mut lab = pool(gpu.clone(), backend);
+        let start = centroid(&mut lab);
+        let script = format!(
+            "[[action]]\nat = 0.0\n{tool} = {{ at = [0.3, 0.25], radius = 0.25, strength = 200.0 }}\n[[action]]\nat = 0.2\nrelease = true\n"
+        );
+        replay(&mut lab, &script, 0.25, |_| {});
+        assert_eq!(lab.params().pointer, None, "released");
+        let moved = centroid(&mut lab) - start;
+        println!("{backend:?} {tool}: the centroid moved {moved}");
+        assert!(sign * moved.x > 1e-3, "{tool}: the centroid moved {moved}");
+    }
+}
+
+#[test]
+fn push_moves_the_centroid_away_from_the_pointer_and_pull_towards_it() {
+    push_and_pull(None, Backend::Cpu);
+}
+
+fn pour_counts(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) {
+    let mut lab = pool(gpu, backend);
+    let n0 = lab.num_fluid();
+    // radius 0.05 m: a 0.1 m pour, 5 particles a row (dx = 0.02 m), a row each 0.02 s at 1 m/s.
+    let script = "[[action]]\nat = 0.1\npour = { at = [1.0, 1.0], radius = 0.05, speed = 1.0 }\n[[action]]\nat = 0.3\nstop_pour = true\n";
+    let (mut started, mut stopped) = (None, None);
+    replay(&mut lab, script, 0.4, |lab| {
+        let t = lab.time_secs();
+        if started.is_none() && lab.ledger().is_some_and(|l| l.emitted_particles > 0) {
+            started = Some(t);
+        }
+        if stopped.is_none() && t >= 0.3 {
+            stopped = Some(t);
+        }
+    });
+    let (t0, t1) = (started.expect("poured"), stopped.expect("stopped"));
+    let rows = ((t1 - t0) / 0.02 + 1e-6).floor() as usize + 1;
+    let l = *lab.ledger().expect("books");
+    assert_eq!(l.emitted_particles as usize, 5 * rows, "pour from t = {t0} to {t1}");
+    assert_eq!(lab.num_fluid(), n0 + 5 * rows);
+    assert_eq!(l.removed_particles, 0);
+}
+
+#[test]
+fn a_pour_adds_width_times_speed_over_dx_squared_a_second_while_held() {
+    pour_counts(None, Backend::Cpu);
+}
+
+fn erase_inside(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) {
+    let mut lab = pool(gpu, backend);
+    replay(&mut lab, "", 0.05, |_| {});
+    let (centre, radius) = (Vec2::new(1.0, 0.15), 0.1);
+    let before = lab.state_now().unwrap().fluid.pos.clone();
+    let inside = before.iter().filter(|p| p.distance(centre) <= radius).count();
+    assert!(inside > 50);
+    let mut runner = ScriptRunner::new(Script::parse("[[action]]\nat = 0.0\nerase = { at = [1.0, 0.15], radius = 0.1 }\n", "e.toml").unwrap());
+    runner.fire(&mut lab);
+    let after = lab.state_now().unwrap().fluid.pos.clone();
+    assert_eq!(after.len(), before.len() - inside);
+    assert!(after.iter().all(|p| p.distance(centre) > radius));
+    // Exactly the others are left (the GPU keeps their order; compare as sets).
+    let key = |p: &Vec2| (p.x.to_bits(), p.y.to_bits());
+    let mut kept: Vec<_> = before.iter().filter(|p| p.distance(centre) > radius).map(key).collect();
+    let mut left: Vec<_> = after.iter().map(key).collect();
+    kept.sort_unstable();
+    left.sort_unstable();
+    assert_eq!(kept, left);
+    assert_eq!(lab.ledger().unwrap().removed_particles as usize, inside);
+}
+
+#[test]
+fn an_erase_removes_only_inside_its_radius() {
+    erase_inside(None, Backend::Cpu);
+}
+
+fn brutal_pour(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) {
+    // A full tank (the pool 1.3 m deep), poured into at 20 m/s just under its surface.
+    let sets: Vec<String> = ["emitter=[]", "sink=[]", "fluid.0.max=[2.0, 1.3]"].iter().map(|s| s.to_string()).collect();
+    let scene = sphlab::scene::load("pour-and-drain", &sets).expect("scene");
+    let mut lab = Lab::with_scene("pour-and-drain", scene, gpu, backend).expect("lab");
+    lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(10)));
+    let mut runner = ScriptRunner::new(Script::parse("[[action]]\nat = 0.0\npour = { at = [1.0, 1.2], radius = 0.2, speed = 20.0 }\n", "p.toml").unwrap());
+    for _ in 0..60 {
+        runner.fire(&mut lab);
+        lab.frame();
+        if lab.paused {
+            break;
+        }
+    }
+    let f = &lab.state_now().unwrap().fluid;
+    assert!(f.pos.iter().chain(&f.vel).all(|v| v.is_finite()) && f.rho.iter().all(|r| r.is_finite()), "NaN in the state");
+    println!("{backend:?}: paused {}, guard: {:?}, t = {}", lab.paused, lab.blow_up, lab.time_secs());
+    assert!(lab.paused == lab.blow_up.is_some(), "paused only by the guard here");
+    // The books went back with the state the guard restored.
+    let n = lab.num_fluid() as i64;
+    assert_eq!(lab.ledger().map_or(n, |l| l.expected_particles()), n, "the ledger after the guard");
+}
+
+#[test]
+fn pouring_fast_into_a_full_tank_never_gives_nan() {
+    brutal_pour(None, Backend::Cpu);
+}
+
+#[test]
+fn the_tools_on_the_gpu_solver() {
+    let Some(ctx) = sphlab::gpu::gpu_for_tests() else { return };
+    push_and_pull(Some(ctx.clone()), Backend::Gpu);
+    pour_counts(Some(ctx.clone()), Backend::Gpu);
+    erase_inside(Some(ctx.clone()), Backend::Gpu);
+    brutal_pour(Some(ctx), Backend::Gpu);
+}
