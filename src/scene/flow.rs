@@ -208,9 +208,10 @@ mod tests {
         let row: Vec<Vec2> = e.row_positions(0.1).collect();
         assert_eq!(row.len(), 4);
         assert!(row.iter().all(|p| (p.y - 2.0).abs() < 1e-6));
-        assert!((row[0].x - 1.15).abs() < 1e-6 && (row[3].x - 0.85).abs() < 1e-6, "{row:?}");
+        // Along the tangent (-d.y, d.x) = (1, 0) for a downward inflow.
+        assert!((row[0].x - 0.85).abs() < 1e-6 && (row[3].x - 1.15).abs() < 1e-6, "{row:?}");
         // width x speed / dx^2 = 0.4 x 2 / 0.01 = 80 per second, over 1 s.
         assert_eq!(e.total_particles(0.1, 5.0), 80.0);
-        assert_eq!(e.row_interval(0.1), 0.05);
+        assert!((e.row_interval(0.1) - 0.05).abs() < 1e-9);
     }
 }

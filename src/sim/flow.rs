@@ -260,7 +260,7 @@ mod tests {
     use super::*;
 
     fn scene() -> Scene {
-        let mut s = crate::scene::load("dam-break", &[]).unwrap();
+        let mut s = crate::scene::load("pour-and-drain", &["emitter=[]".into(), "sink=[]".into()]).unwrap();
         s.emitter.push(Emitter { at: [0.5, 1.5], direction: [0.0, -1.0], width: 0.1, speed: 1.0, start: 0.1, stop: Some(0.3) });
         s
     }
