@@ -175,7 +175,9 @@ impl Stepper {
         if let (Some(g), Some(f)) = (&self.gpu, &self.flows) {
             let need = g.solver.num_fluid() + f.scheduled_particles() as usize;
             if need > g.solver.capacity() && self.gpu_in_place_flows() == Some(true) {
-                self.grow_gpu(need)?;
+                // A device too small for all of it at once grows as the rows come
+                // (`add_fluid`), and says so when it cannot.
+                let _ = self.grow_gpu(need);
             }
         }
         let now = self.time_secs();
@@ -192,10 +194,10 @@ impl Stepper {
         self.gpu_generation
     }
 
-    /// Takes the inflow and outflow away (to hand them to another stepper: the app's
+    /// The inflow and outflow's schedule (to hand a copy to another stepper: the app's
     /// solver switch).
-    pub fn take_flows(&mut self) -> Option<FlowSchedule> {
-        self.flows.take()
+    pub fn flows(&self) -> Option<&FlowSchedule> {
+        self.flows.as_ref()
     }
 
     /// The mass bookkeeping of the inflow and outflow (None: the scene has none).
@@ -363,7 +365,12 @@ impl Stepper {
         let Some(flows) = self.flows.as_mut() else { return Ok(()) };
         let due = flows.take_due(t);
         let regions = if due.sweep { flows.sink_regions() } else { Vec::new() };
-        self.add_fluid(&due.emission)?;
+        if let Err(e) = self.add_fluid(&due.emission) {
+            if let Some(f) = self.flows.as_mut() {
+                f.uncount(&due.emission);
+            }
+            return Err(e);
+        }
         let (count, mass) = self.remove_fluid(&regions)?;
         if let Some(flows) = self.flows.as_mut() {
             flows.record_removed(count, mass);
@@ -388,9 +395,11 @@ impl Stepper {
         #[cfg(feature = "gpu")]
         if self.gpu.is_some() {
             let need = self.num_fluid() + e.len();
-            let capacity = self.gpu.as_ref().map_or(0, |g| g.solver.capacity());
+            let g = self.gpu.as_ref().expect("the GPU run");
+            let (capacity, device_max) = (g.solver.capacity(), crate::gpu::solver::max_particles(&g.ctx.limits).0 as usize);
             if need > capacity {
-                self.grow_gpu(need.max(2 * capacity))?;
+                // Twice the room, within what the device holds (need itself is checked).
+                self.grow_gpu(need.max((2 * capacity).min(device_max)))?;
             }
             let g = self.gpu.as_mut().expect("the GPU run");
             g.solver.append_fluid(&g.ctx, e)?;
@@ -480,8 +489,18 @@ impl Stepper {
     pub fn start_pour(&mut self, scene: &Scene, emitter: Emitter) -> Result<usize, StepError> {
         let now = self.time_secs();
         let index = self.flows_or_begin(scene)?.start_emitter(emitter, now);
-        self.apply_flows(now)?;
+        if let Err(e) = self.apply_flows(now) {
+            self.stop_pour(index);
+            return Err(e);
+        }
         Ok(index)
+    }
+
+    /// Moves the pour `index` to `at` (m), its rows keeping their cadence.
+    pub fn move_pour(&mut self, index: usize, at: glam::Vec2) {
+        if let Some(f) = self.flows.as_mut() {
+            f.move_emitter(index, at);
+        }
     }
 
     /// Stops the pour `index` started by [`Stepper::start_pour`].
@@ -610,8 +629,12 @@ impl Stepper {
             (w.rho, w.drho) = (rho.clone(), drho.clone());
         }
         self.last_time_step = None;
-        // The books go back with the particles (None: there were no flows then).
+        // The books go back with the particles (None: there were no flows then); a pour
+        // running then has no one holding it now.
         self.flows = s.flows.clone();
+        if let Some(f) = self.flows.as_mut() {
+            f.stop_open_emitters();
+        }
         #[cfg(feature = "gpu")]
         if let Some(g) = self.gpu.take() {
             return self.start_gpu(&g.ctx);

@@ -134,6 +134,14 @@ fn brutal_pour(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) {
     // The books went back with the state the guard restored.
     let n = lab.num_fluid() as i64;
     assert_eq!(lab.ledger().map_or(n, |l| l.expected_particles()), n, "the ledger after the guard");
+    if lab.paused {
+        // The pour went with the state: resumed, nothing pours on by itself.
+        lab.apply(UiCommand::SetPaused(false));
+        for _ in 0..3 {
+            lab.frame();
+        }
+        assert_eq!(lab.num_fluid() as i64, n, "a pour nobody holds kept pouring");
+    }
 }
 
 #[test]

@@ -66,7 +66,7 @@ fn steps_set_and_snapshots() {
     assert_eq!(s["particles"], 800, "dx = 1 m: 20 x 40 particles");
     assert_eq!(s["settings"]["alpha"].as_f64().unwrap() as f32, 0.2);
     let header = std::fs::read_to_string(out.join("probes.csv")).unwrap();
-    assert!(header.lines().next().unwrap().ends_with("front,column_height,T,front_over_width"));
+    assert!(header.lines().next().unwrap().ends_with("front,column_height,T,front_over_width,fluid_particles,fluid_mass"));
     let pvd = std::fs::read_to_string(out.join("snapshots.pvd")).unwrap();
     assert!(pvd.matches("<DataSet").count() >= 2, "{pvd}");
 }
@@ -103,7 +103,7 @@ fn hydrostatic_probe_header_and_user_scene_file() {
     let o = sphlab(&["run", scene_path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let header = std::fs::read_to_string(out.join("probes.csv")).unwrap();
-    assert_eq!(header.lines().next().unwrap(), "t,kinetic_energy,max_speed,max_density_error,escaped,pressure_noise,min_interior_pressure");
+    assert_eq!(header.lines().next().unwrap(), "t,kinetic_energy,max_speed,max_density_error,escaped,pressure_noise,min_interior_pressure,fluid_particles,fluid_mass");
     assert_eq!(read_summary(&out)["scene"], "pool");
 }
 

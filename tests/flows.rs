@@ -166,3 +166,22 @@ fn the_gpu_keeps_the_same_books() {
     println!("removed by {end} s: CPU {rc}, GPU {rg}");
     assert!((rc - rg).abs() <= 0.05 * rc.max(20.0), "removed: CPU {rc}, GPU {rg}");
 }
+
+/// The leapfrog's GPU state goes through the host at each event (its stored
+/// derivatives of the new particle set need an evaluation of their own): slower, the
+/// same books, the same rows as the CPU's.
+#[cfg(feature = "gpu")]
+#[test]
+fn the_gpu_leapfrog_keeps_the_books_through_the_host() {
+    if sphlab::gpu::gpu_for_tests().is_none() {
+        return;
+    }
+    let s = load("pour-and-drain", &["time.integrator=\"leapfrog\""]).unwrap();
+    let end = 0.1;
+    let cpu = run_cpu(&s, end);
+    let gpu = run(&s, &RunOptions { backend: Backend::Gpu, end_secs: Some(end), ..Default::default() }).expect("GPU run");
+    assert!(gpu.error.is_none(), "{:?}", gpu.error);
+    bookkeeping_holds(&gpu, (s.rest_density * s.dx * s.dx) as f64, 1e-6);
+    assert_eq!(cpu.summary.flows.unwrap().emitted_particles, gpu.summary.flows.unwrap().emitted_particles);
+    assert!(gpu.summary.flows.unwrap().removed_particles > 0, "the drain starts under water");
+}

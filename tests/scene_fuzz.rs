@@ -293,6 +293,8 @@ const SCHEMA_KEYS: &[&str] = &[
     "probes",
     "fluid",
     "obstacle",
+    "emitter",
+    "sink",
     "mode",
     "diffusion",
     "kind",
@@ -323,6 +325,14 @@ const SCHEMA_KEYS: &[&str] = &[
     "initial",
     "velocity",
     "a0",
+    "at",
+    "direction",
+    "width",
+    "speed",
+    "start",
+    "stop",
+    "motion",
+    "points",
 ];
 
 const UNKNOWN_KEYS: &[&str] = &[
@@ -536,6 +546,8 @@ const TOP_KEYS: &[&str] = &[
     "probes",
     "fluid",
     "obstacle",
+    "emitter",
+    "sink",
 ];
 
 fn run_case(case: &Case, tally: &mut Tally, rng: &mut Rng) {

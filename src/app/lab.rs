@@ -239,7 +239,7 @@ impl Lab {
     /// both on it first).
     pub fn set_solver(&mut self, requested: Backend) -> anyhow::Result<()> {
         let solver = self.stepper.state()?.clone();
-        let flows = self.stepper.take_flows();
+        let flows = self.stepper.flows().cloned();
         let pointer = solver.params.pointer;
         let old_rates = self.choice.rates;
         let (mut stepper, mut choice) = choose_solver(solver, requested, self.gpu.as_ref())?;
@@ -555,10 +555,13 @@ impl Lab {
     /// the region or enters an obstacle is refused, saying why.
     fn pour(&mut self, pour: Option<crate::ui::tools::Pour>) {
         let dx = self.running_scene.dx;
-        if let (Some(p), Some((_, at))) = (pour, self.pouring) {
-            if p.at.distance(at) < dx {
-                return;
+        if let (Some(p), Some((index, at))) = (pour, self.pouring) {
+            // Dragged: the emitter moves, its rows keep their cadence.
+            if p.at.distance(at) >= dx && self.pour_blocked(&p).is_none() {
+                self.stepper.move_pour(index, p.at);
+                self.pouring = Some((index, p.at));
             }
+            return;
         }
         if let Some((index, _)) = self.pouring.take() {
             self.stepper.stop_pour(index);
@@ -572,15 +575,7 @@ impl Lab {
             start: 0.0,
             stop: None,
         };
-        let (lo, hi) = (self.params.region_min, self.params.region_max);
-        let blocked = emitter.row_positions(dx).find_map(|q| {
-            if !(q.cmpge(lo).all() && q.cmple(hi).all()) {
-                Some("it leaves the tank".to_string())
-            } else {
-                self.running_scene.obstacle.iter().position(|o| o.contains(q)).map(|k| format!("it enters obstacle.{k}"))
-            }
-        });
-        if let Some(why) = blocked {
+        if let Some(why) = self.pour_blocked(&p) {
             self.message = Some(format!("pour at ({:.3}, {:.3}) m refused: {why}", p.at.x, p.at.y));
             return;
         }
@@ -591,6 +586,22 @@ impl Lab {
             }
             Err(e) => self.message = Some(format!("pour: {e}")),
         }
+    }
+
+    /// Why a pour at `p` cannot work (its segment leaves the region or enters an
+    /// obstacle), or None.
+    fn pour_blocked(&self, p: &crate::ui::tools::Pour) -> Option<String> {
+        let dx = self.running_scene.dx;
+        let emitter = Emitter { at: p.at.to_array(), direction: p.direction.to_array(), width: p.width.max(dx), speed: p.speed, start: 0.0, stop: None };
+        let (lo, hi) = (self.params.region_min, self.params.region_max);
+        let why = emitter.row_positions(dx).find_map(|q| {
+            if !(q.cmpge(lo).all() && q.cmple(hi).all()) {
+                Some("it leaves the tank".to_string())
+            } else {
+                self.running_scene.obstacle.iter().position(|o| o.contains(q)).map(|k| format!("it enters obstacle.{k}"))
+            }
+        });
+        why
     }
 
     /// The particle set changed between steps (pour, erase): what was measured of the
@@ -640,13 +651,15 @@ impl Lab {
     fn set_live(&mut self, live: LiveSettings) {
         let mut scene = self.running_scene.clone();
         live.apply_to(&mut scene);
-        let params = match scene.validate().and_then(|_| SimParams::from_scene(&scene)) {
+        let mut params = match scene.validate().and_then(|_| SimParams::from_scene(&scene)) {
             Ok(p) => p,
             Err(e) => {
                 self.message = Some(format!("setting refused: {e}"));
                 return;
             }
         };
+        // A push or pull held (a script's, until its release) stays held.
+        params.pointer = self.stepper.params().pointer;
         if let Err(e) = self.stepper.set_params(params.clone()) {
             self.message = Some(format!("setting refused by the {} solver: {e}", self.stepper.kind().name()));
             return;

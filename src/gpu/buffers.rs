@@ -103,10 +103,17 @@ impl<T: Pod> GpuVec<T> {
     /// Copies the contents back to the host: through a staging buffer, submitted on
     /// its own and waited for (for tests and output times, not for every step).
     pub fn read_to_vec(&self, ctx: &GpuContext) -> Result<Vec<T>, GpuError> {
-        if self.len == 0 {
+        self.read_first(ctx, self.len)
+    }
+
+    /// [`GpuVec::read_to_vec`] of the first `len` elements only (a buffer with room to
+    /// spare: the GPU solver's past its particle count).
+    pub fn read_first(&self, ctx: &GpuContext, len: usize) -> Result<Vec<T>, GpuError> {
+        assert!(len <= self.len, "reading {len} elements of `{}` ({} long)", self.label, self.len);
+        if len == 0 {
             return Ok(Vec::new());
         }
-        let size = padded_size::<T>(self.len);
+        let size = padded_size::<T>(len);
         let staging = ctx.device.create_buffer(&wgpu::BufferDescriptor {
             label: Some(&format!("{}.readback", self.label)),
             size,
@@ -131,7 +138,7 @@ impl<T: Pod> GpuVec<T> {
         let out = {
             let view = staging.get_mapped_range(..).map_err(|e| readback_error(e.to_string()))?;
             // pod_collect_to_vec copies, so the mapped bytes need not be aligned for T.
-            bytemuck::pod_collect_to_vec(&view[..self.len * std::mem::size_of::<T>()])
+            bytemuck::pod_collect_to_vec(&view[..len * std::mem::size_of::<T>()])
         };
         staging.unmap();
         Ok(out)

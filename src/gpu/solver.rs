@@ -1326,14 +1326,11 @@ impl GpuSolver {
     /// The fluid state (pos m, vel m/s, rho kg/m^2, mass kg/m), in the last sort's order.
     #[allow(clippy::type_complexity)]
     pub fn read_fluid(&self, ctx: &GpuContext) -> Result<(Vec<Vec2>, Vec<Vec2>, Vec<f32>, Vec<f32>), GpuError> {
-        let n = self.n as usize;
-        let first = |mut v: Vec<f32>| {
-            v.truncate(n);
-            v
-        };
-        let pos = self.state.pos.read_to_vec(ctx)?.into_iter().take(n).map(Vec2::from_array).collect();
-        let vel = self.state.vel.read_to_vec(ctx)?.into_iter().take(n).map(Vec2::from_array).collect();
-        Ok((pos, vel, first(self.state.rho.read_to_vec(ctx)?), first(self.state.mass.read_to_vec(ctx)?)))
+        // The count's worth, not the capacity's.
+        let (s, n) = (&self.state, self.n as usize);
+        let pos = s.pos.read_first(ctx, n)?.into_iter().map(Vec2::from_array).collect();
+        let vel = s.vel.read_first(ctx, n)?.into_iter().map(Vec2::from_array).collect();
+        Ok((pos, vel, s.rho.read_first(ctx, n)?, s.mass.read_first(ctx, n)?))
     }
 }
 

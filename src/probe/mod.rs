@@ -250,9 +250,21 @@ impl Probes {
 
     /// Column names, in order (after `t`): the common probes, the case's, then the
     /// point probes by their names.
+    /// The particle count and mass (and, with flows, the books) come last, after the
+    /// point probes, so that the columns scripts know keep their places.
     pub fn names(&self) -> Vec<String> {
         let mut n: Vec<String> = self.builtin_names().into_iter().map(String::from).collect();
         n.extend(self.points.probes.iter().map(|p| p.name.clone()));
+        n.extend(self.count_names().into_iter().map(String::from));
+        n
+    }
+
+    /// The last columns: the fluid's count and mass, and the books with flows.
+    fn count_names(&self) -> Vec<&'static str> {
+        let mut n = vec!["fluid_particles", "fluid_mass"];
+        if self.flows {
+            n.extend(["emitted_mass", "removed_mass"]);
+        }
         n
     }
 
@@ -264,12 +276,7 @@ impl Probes {
             "escaped",
             "pressure_noise",
             "min_interior_pressure",
-            "fluid_particles",
-            "fluid_mass",
         ];
-        if self.flows {
-            n.extend(["emitted_mass", "removed_mass"]);
-        }
         match self.case {
             Case::Drop => {
                 n.extend(["semi_major", "semi_minor", "centre_pressure", "semi_major_exact", "semi_minor_exact", "centre_pressure_exact"])
@@ -360,8 +367,9 @@ impl Probes {
     }
 
     /// Measures every probe at time `t_secs`; values in the order of [`Probes::names`].
-    /// Units: J/m, m/s, 1, count, Pa, Pa, count, kg/m (and kg/m, kg/m emitted and removed, with inflow or outflow), then m, m, Pa (drop); Pa (hydrostatic); m, m, 1,
-    /// 1 (dam); then each point probe in its quantity's unit.
+    /// Units: J/m, m/s, 1, count, Pa, Pa, then m, m, Pa (drop); Pa (hydrostatic); m, m, 1,
+    /// 1 (dam); then each point probe in its quantity's unit; then count, kg/m (the fluid), and
+    /// kg/m, kg/m (emitted, removed) with inflow or outflow.
     /// `walls`: the dynamic wall particles, which the point probes read with the fluid.
     pub fn measure(&self, t_secs: f64, view: ParticleView, walls: Option<WallView>) -> Vec<f64> {
         self.measure_with(t_secs, view, walls, None)
@@ -393,13 +401,7 @@ impl Probes {
             s.escaped,
             extra.field.noise,
             extra.field.min_interior,
-            extra.particles as f64,
-            s.mass,
         ];
-        if self.flows {
-            let l = extra.ledger.unwrap_or_default();
-            out.extend([l.emitted_mass, l.removed_mass]);
-        }
         if let (Some((exact, _)), Some([_, _, a, b])) = (&self.drop, self.drop_ellipse(s)) {
             let pc = if centre.1 > 0.0 { centre.0 / centre.1 } else { 0.0 };
             let e = match &self.drop_cursor {
@@ -425,6 +427,11 @@ impl Probes {
         }
         assert_eq!(extra.points.len(), self.points.probes.len(), "one value per point probe");
         out.extend(&extra.points);
+        out.extend([extra.particles as f64, s.mass]);
+        if self.flows {
+            let l = extra.ledger.unwrap_or_default();
+            out.extend([l.emitted_mass, l.removed_mass]);
+        }
         // Never write NaN: an empty selection reads as 0 (the escape and finiteness
         // probes say what happened).
         out.iter_mut().for_each(|v| {
@@ -635,7 +642,7 @@ mod tests {
         for (name, _) in crate::scene::BUILTIN_SCENES {
             let scene = crate::scene::load(name, &[]).unwrap();
             let probes = Probes::new(&scene, &SimParams::from_scene(&scene).unwrap());
-            for column in probes.builtin_names() {
+            for column in probes.builtin_names().into_iter().chain(probes.count_names()) {
                 assert!(crate::scene::RESERVED_COLUMNS.contains(&column), "{name}: `{column}` is not in RESERVED_COLUMNS");
             }
         }

@@ -74,7 +74,7 @@ impl Emitter {
     }
 
     /// Rows emitted over its whole life: those at start + k dx / speed < stop, by more
-    /// than a millionth of the span (so that dx = 0.02 m, not exact in f32, gives
+    /// than 1e-7 of the span (f32's dx is within 6e-8 of the decimal) (so that dx = 0.02 m, not exact in f32, gives
     /// 2.5 s / 0.02 s = 125 rows, not 126).
     pub fn rows(&self, dx: f32, end: f64) -> f64 {
         let span = self.stop_secs(end) - self.start;
@@ -82,7 +82,7 @@ impl Emitter {
             return 0.0;
         }
         let rows = span / self.row_interval(dx);
-        (rows - 1e-6 * rows.max(1.0)).ceil().max(0.0)
+        (rows - 1e-7 * rows.max(1.0)).ceil().max(0.0)
     }
 
     /// Particles emitted over its whole life.

@@ -194,6 +194,24 @@ impl FlowSchedule {
             .sum()
     }
 
+    /// Moves emitter `index` to `at` (m), keeping its cadence: the next row comes when
+    /// it would have (the pour tool dragged).
+    pub fn move_emitter(&mut self, index: usize, at: Vec2) {
+        if let Some(c) = self.emitters.get_mut(index) {
+            c.emitter.at = at.to_array();
+        }
+    }
+
+    /// Stops every emitter without an end (the pour tool's, once its owner lets go of
+    /// it, e.g. after restoring a state saved mid-pour).
+    pub fn stop_open_emitters(&mut self) {
+        for c in &mut self.emitters {
+            if c.rows == u64::MAX {
+                c.rows = c.done;
+            }
+        }
+    }
+
     /// Emitters still to emit a row.
     pub fn active_emitters(&self) -> usize {
         self.emitters.iter().filter(|c| c.done < c.rows).count()
@@ -246,6 +264,13 @@ impl FlowSchedule {
         self.ledger.emitted_particles += due.emission.len() as u64;
         self.ledger.emitted_mass += due.emission.len() as f64 * due.emission.mass as f64;
         due
+    }
+
+    /// Takes back an emission counted by [`FlowSchedule::take_due`] that the solver
+    /// could not add (its rows are gone: the books count only what entered).
+    pub fn uncount(&mut self, e: &Emission) {
+        self.ledger.emitted_particles -= e.len() as u64;
+        self.ledger.emitted_mass -= e.len() as f64 * e.mass as f64;
     }
 
     /// Counts a sweep's removals: `count` particles of `mass` kg/m in all.
