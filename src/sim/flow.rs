@@ -102,7 +102,7 @@ struct EmitterClock {
 
 impl EmitterClock {
     fn next_due(&self) -> Option<f64> {
-        (self.done < self.rows).then(|| self.emitter.start + self.done as f64 * self.interval)
+        (self.done < self.rows).then_some(self.emitter.start + self.done as f64 * self.interval)
     }
 }
 
@@ -230,7 +230,7 @@ impl FlowSchedule {
     /// When the next event falls (it may be now or past: then it is due), or None.
     pub fn next_due(&self) -> Option<f64> {
         let rows = self.emitters.iter().filter_map(EmitterClock::next_due);
-        let sweep = (!self.sinks.is_empty()).then(|| self.sweeps as f64 * self.sink_interval);
+        let sweep = (!self.sinks.is_empty()).then_some(self.sweeps as f64 * self.sink_interval);
         rows.chain(sweep).reduce(f64::min)
     }
 
