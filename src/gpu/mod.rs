@@ -153,6 +153,18 @@ pub struct GpuContext {
     pub adapter_info: wgpu::AdapterInfo,
     /// The limits the device was created with (the adapter's own storage buffer sizes).
     pub limits: wgpu::Limits,
+    /// The shader modules and pipelines built on this device, shared by its clones: a
+    /// solver rebuilt from its state (growth for inflow, a live change it cannot take
+    /// in place, a restore, the leapfrog's inflow) compiles nothing again.
+    cache: std::sync::Arc<std::sync::Mutex<PipelineCache>>,
+}
+
+/// [`GpuContext`]'s compiled shaders, by file, and pipelines, by module, entry point
+/// and override constants (their bits).
+#[derive(Debug, Default)]
+struct PipelineCache {
+    modules: std::collections::HashMap<&'static str, wgpu::ShaderModule>,
+    pipelines: std::collections::HashMap<(wgpu::ShaderModule, String, Vec<(String, u64)>), wgpu::ComputePipeline>,
 }
 
 impl GpuContext {
@@ -189,14 +201,14 @@ impl GpuContext {
             ..Default::default()
         }))
         .map_err(|source| GpuError::RequestDevice { adapter: describe(&adapter_info), source })?;
-        Ok(Self { device, queue, adapter_info, limits })
+        Ok(Self { device, queue, adapter_info, limits, cache: Default::default() })
     }
 
     /// A context around a device created elsewhere (the app creates its device for
     /// the window's surface). `limits` must be the limits the device was created with.
     pub fn from_device(device: wgpu::Device, queue: wgpu::Queue, adapter_info: wgpu::AdapterInfo) -> Self {
         let limits = device.limits();
-        Self { device, queue, adapter_info, limits }
+        Self { device, queue, adapter_info, limits, cache: Default::default() }
     }
 
     /// The limits [`GpuContext::new`] requests from `adapter`: the defaults (or the
@@ -229,6 +241,17 @@ impl GpuContext {
 
     /// A shader module from a pass's WGSL, common part prepended.
     pub fn shader_module(&self, shader: &ShaderFile) -> Result<wgpu::ShaderModule, GpuError> {
+        if let Some(m) = self.cache.lock().ok().and_then(|c| c.modules.get(shader.file).cloned()) {
+            return Ok(m);
+        }
+        let module = self.compile_module(shader)?;
+        if let Ok(mut c) = self.cache.lock() {
+            c.modules.insert(shader.file, module.clone());
+        }
+        Ok(module)
+    }
+
+    fn compile_module(&self, shader: &ShaderFile) -> Result<wgpu::ShaderModule, GpuError> {
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = self.device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(shader.file),
@@ -251,6 +274,24 @@ impl GpuContext {
     /// pipeline. The layout is derived before specialisation, so a binding read only
     /// under an override that is off must still be bound.
     pub fn specialised_pipeline(
+        &self,
+        label: &str,
+        module: &wgpu::ShaderModule,
+        entry_point: &str,
+        constants: &[(&str, f64)],
+    ) -> Result<wgpu::ComputePipeline, GpuError> {
+        let key = (module.clone(), entry_point.to_string(), constants.iter().map(|(k, v)| (k.to_string(), v.to_bits())).collect::<Vec<_>>());
+        if let Some(p) = self.cache.lock().ok().and_then(|c| c.pipelines.get(&key).cloned()) {
+            return Ok(p);
+        }
+        let pipeline = self.build_pipeline(label, module, entry_point, constants)?;
+        if let Ok(mut c) = self.cache.lock() {
+            c.pipelines.insert(key, pipeline.clone());
+        }
+        Ok(pipeline)
+    }
+
+    fn build_pipeline(
         &self,
         label: &str,
         module: &wgpu::ShaderModule,

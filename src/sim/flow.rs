@@ -11,8 +11,8 @@
 //! velocity, the rest density rho0 and the lattice mass rho0 dx^2 (kg/m).
 //!
 //! Sinks are swept every `sink_interval` = 2 dx / v_ref s, v_ref the scene's expected
-//! largest speed (`Scene::expected_max_speed`): fluid moves at most about two
-//! spacings into a sink before it goes. Both solvers stop at the same events, so
+//! largest speed (`Scene::expected_max_speed`, or c0 / 10 where larger): fluid moves
+//! at most about two spacings into a sink before it goes. Both solvers stop at the same events, so
 //! their particle counts agree step for step.
 
 use crate::scene::flow::{Emitter, Sink};
@@ -125,6 +125,14 @@ fn slack(t: f64) -> f64 {
     1e-7 * (1.0 + t.abs())
 }
 
+/// The speed the sinks' sweep interval is set by, m/s: the scene's expected largest
+/// speed, or the one its sound speed was chosen for (c0 / 10, eq 37) where that is
+/// larger (a still scene with an explicit c0, or one the tools stir).
+fn reference_speed(scene: &Scene) -> f64 {
+    let designed = crate::sim::SimParams::from_scene(scene).map_or(0.0, |p| 0.1 * p.eos.c0 as f64);
+    (scene.expected_max_speed() as f64).max(designed).max(1e-9)
+}
+
 impl FlowSchedule {
     /// The schedule of `scene`'s flows (None: it has none), starting at t = 0 from
     /// `initial_particles` of `initial_mass` kg/m.
@@ -138,7 +146,7 @@ impl FlowSchedule {
             .iter()
             .map(|e| EmitterClock { emitter: e.clone(), interval: e.row_interval(dx), rows: e.rows(dx, scene.time.end) as u64, done: 0 })
             .collect();
-        let v_ref = scene.expected_max_speed().max(f32::MIN_POSITIVE) as f64;
+        let v_ref = reference_speed(scene);
         Some(Self {
             emitters,
             sinks: scene.sink.clone(),
@@ -153,7 +161,7 @@ impl FlowSchedule {
     /// A schedule with no emitter or sink yet, at `now` s (the app's pour and erase
     /// tools add to it).
     pub fn empty(scene: &Scene, initial_particles: usize, initial_mass: f64, now: f64) -> Self {
-        let v_ref = scene.expected_max_speed().max(f32::MIN_POSITIVE) as f64;
+        let v_ref = reference_speed(scene);
         Self {
             emitters: Vec::new(),
             sinks: Vec::new(),
