@@ -3,7 +3,8 @@
 // src/gpu/integrate.rs), one thread per particle, with the dt that "sph.begin_step"
 // left in `step` (the CFL step of "sph.time_step", clamped to the target):
 // - the symplectic Euler step (eq 49):
-//   `kick_drift`: v += dt a, then x += dt (v + xsph) (x += dt v with XSPH off);
+//   `kick_drift`: v += dt a, then x += dt (v + xsph) (x += dt v with XSPH off), from
+//   the packed sorted state into the state (pos, vel; the old "sph.unpack" fused in);
 //   `advance_density`: rho += dt drho (the continuity density advance);
 // - the leapfrog, kick-drift-kick (src/sim/integrate.rs's module docs):
 //   `leapfrog_kick_drift`, on the state before the binning, with the stored
@@ -25,14 +26,15 @@ override WITH_XSPH: bool = false;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 @group(0) @binding(1) var<storage, read> step: Step;
-// pos.xy (m), vel.xy (m/s), updated in place.
+// pos.xy (m), vel.xy (m/s): the packed sorted state (read by `kick_drift`).
 @group(0) @binding(2) var<storage, read_write> pos_vel: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> acc: array<vec2<f32>>;     // m/s^2
 @group(0) @binding(4) var<storage, read> xsph: array<vec2<f32>>;    // m/s
 @group(0) @binding(5) var<storage, read_write> rho: array<f32>;     // kg/m^2
 @group(0) @binding(6) var<storage, read> drho: array<f32>;          // kg/(m^2 s)
-// The leapfrog's: the state (m, m/s), the sorted copies (the gathers of the bin), and
-// the derivatives the evaluation wrote (restored for a step not taken).
+// The state (m, m/s: `kick_drift` writes it, the leapfrog's kicks update it), the
+// leapfrog's sorted copies (the gathers of the bin), and the derivatives the
+// evaluation wrote (restored for a step not taken).
 @group(0) @binding(7) var<storage, read_write> pos: array<vec2<f32>>;
 @group(0) @binding(8) var<storage, read_write> vel: array<vec2<f32>>;
 @group(0) @binding(9) var<storage, read> vel_sorted: array<vec2<f32>>;
@@ -61,7 +63,8 @@ fn kick_drift(
     if WITH_XSPH {
         drift += xsph[i];
     }
-    pos_vel[i] = vec4<f32>(pv.xy + drift * dt, v);
+    pos[i] = pv.xy + drift * dt;
+    vel[i] = v;
 }
 
 @compute @workgroup_size(WG_SIZE)

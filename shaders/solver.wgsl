@@ -5,8 +5,6 @@
 // - `pack_predict` (the leapfrog's `Eval::Predict(dt/2)`): pos_vel = (pos, v + dt/2 a)
 //   from the sorted state and the sorted stored a; `predict_density` (continuity):
 //   rho_pred = rho + dt/2 drho, the density the passes see. The state is not changed;
-// - `unpack`: pos_vel after "sph.integrate" back into pos and vel, the arrays the next
-//   binning sorts;
 // - `begin_step` (before the density advance reads `step.dt`): the dt-collapse check
 //   (an adaptive CFL step below `clock.dt_floor`, 1e-6 h / c0 as on the CPU), then
 //   dt = min(dt, remaining time to the target), the GPU twin of `Solver::step`'s
@@ -80,21 +78,6 @@ fn predict_density(
     }
     let half = 0.5 * step.dt;
     rho_pred[i] = rho_sorted[i] + half * drho_sorted[i];
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn unpack(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let i = linear_index(wid, nwg, lid);
-    if i >= params.n_particles {
-        return;
-    }
-    let pv = pos_vel[i];
-    pos[i] = pv.xy;
-    vel[i] = pv.zw;
 }
 
 @compute @workgroup_size(1)

@@ -356,7 +356,6 @@ fn the_profile_times_every_pass_a_step_records() {
         "sph.time_step",
         "sph.end_step",
         "sph.integrate",
-        "sph.unpack",
         "sph.commit_step",
     ] {
         let secs = passes.iter().find(|(l, _)| l == label).unwrap_or_else(|| panic!("no {label} in {passes:?}")).1;

@@ -229,7 +229,14 @@ fn dam_break_integrate_matches_kick_and_drift() {
         .bind(&ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: &rho, pos_vel: &pos_vel, step: &step })
         .unwrap();
     let dgroup = integ.bind_advance_density(&ctx, &uniform, AdvanceDensityBindings { step: &step, rho: &rho, drho: &drho });
-    let kgroup = integ.bind_kick_drift(&ctx, &uniform, KickDriftBindings { step: &step, pos_vel: &pos_vel, acc: &acc, xsph: Some(&xsph) });
+    // The kick and drift read the packed pos_vel and write the state's pos and vel.
+    let gpos = GpuVec::<[f32; 2]>::zeroed(&ctx, "pos", f.pos.len()).unwrap();
+    let gvel = GpuVec::<[f32; 2]>::zeroed(&ctx, "vel", f.pos.len()).unwrap();
+    let kgroup = integ.bind_kick_drift(
+        &ctx,
+        &uniform,
+        KickDriftBindings { step: &step, pos_vel: &pos_vel, pos: &gpos, vel: &gvel, acc: &acc, xsph: Some(&xsph) },
+    );
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     ts.record(&mut encoder, &tgroup);
     integ.record(&mut encoder, &dgroup);
@@ -244,7 +251,7 @@ fn dam_break_integrate_matches_kick_and_drift() {
     let (mut pos, mut vel, mut rho_cpu) = (f.pos.clone(), f.vel.clone(), f.rho.clone());
     integrate::kick(&mut vel, &mut rho_cpu, &f.acc, &f.drho, dt);
     integrate::drift(&mut pos, &vel, &f.xsph, dt);
-    let pv = pos_vel.read_to_vec(&ctx).unwrap();
+    let (pos_gpu, vel_gpu) = (gpos.read_to_vec(&ctx).unwrap(), gvel.read_to_vec(&ctx).unwrap());
     let rho_gpu = rho.read_to_vec(&ctx).unwrap();
     let what = "dam-break integrate";
     for (c, field) in [(0, "pos.x"), (1, "pos.y")] {
@@ -253,7 +260,7 @@ fn dam_break_integrate_matches_kick_and_drift() {
             "sph.integrate",
             field,
             &pos.iter().map(|p| p[c]).collect::<Vec<_>>(),
-            &pv.iter().map(|q| q[c]).collect::<Vec<_>>(),
+            &col(&pos_gpu, c),
             1e-6,
         );
     }
@@ -263,7 +270,7 @@ fn dam_break_integrate_matches_kick_and_drift() {
             "sph.integrate",
             field,
             &vel.iter().map(|v| v[c]).collect::<Vec<_>>(),
-            &pv.iter().map(|q| q[2 + c]).collect::<Vec<_>>(),
+            &col(&vel_gpu, c),
             1e-6,
         );
     }
@@ -463,9 +470,9 @@ fn a_dam_break_step_records_the_counted_dispatches() {
     for (sets, dispatches, passes) in [
         // Dynamic walls and Fourtakas diffusion (the default): the wall density pass
         // and its reduction come on top of the fluid's.
-        (vec!["dx=1.0".to_string()], 25, 20),
+        (vec!["dx=1.0".to_string()], 24, 19),
         // The seed's method: Lennard-Jones walls, no diffusion.
-        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 23, 18),
+        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 22, 17),
     ] {
         let scene = scene::load("dam-break", &sets).expect("scene");
         let gpu = sphlab::gpu::solver::GpuSolver::new(&ctx, &Solver::new(&scene).expect("solver")).expect("gpu");

@@ -42,8 +42,11 @@ pub const WITH_XSPH: &str = "WITH_XSPH";
 pub struct KickDriftBindings<'a> {
     /// The dt to use (`GpuStep::dt`), written by "sph.time_step".
     pub step: &'a GpuVec<GpuStep>,
-    /// (pos.x, pos.y, vel.x, vel.y), m and m/s, updated in place.
+    /// (pos.x, pos.y, vel.x, vel.y), m and m/s: the packed sorted state, read.
     pub pos_vel: &'a GpuVec<[f32; 4]>,
+    /// The state the kick and drift write, m and m/s, in the same (sorted) order.
+    pub pos: &'a GpuVec<[f32; 2]>,
+    pub vel: &'a GpuVec<[f32; 2]>,
     /// m/s^2
     pub acc: &'a GpuVec<[f32; 2]>,
     /// m/s; None when XSPH is off (eps = 0).
@@ -191,7 +194,15 @@ impl GpuIntegrate {
         let n = b.pos_vel.len();
         assert_eq!(b.step.len(), 1, "integrate: `{}` must hold one value", b.step.label());
         assert_eq!(b.acc.len(), n, "integrate: `{}` holds {} values for {n} particles", b.acc.label(), b.acc.len());
-        let mut entries = vec![(0, params.binding()), (1, b.step.binding()), (2, b.pos_vel.binding()), (3, b.acc.binding())];
+        assert!(b.pos.len() == n && b.vel.len() == n, "integrate: the state's arrays hold {} and {} values for {n} particles", b.pos.len(), b.vel.len());
+        let mut entries = vec![
+            (0, params.binding()),
+            (1, b.step.binding()),
+            (2, b.pos_vel.binding()),
+            (3, b.acc.binding()),
+            (7, b.pos.binding()),
+            (8, b.vel.binding()),
+        ];
         let which = match b.xsph {
             Some(x) => {
                 assert_eq!(x.len(), n, "integrate: `{}` holds {} values for {n} particles", x.label(), x.len());

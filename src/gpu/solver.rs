@@ -22,9 +22,9 @@
 //!    reduced by "sph.time_step") fails the batch at this step; else the dt joins the
 //!    batch's clock (time, steps, dt range);
 //! 7. "sph.integrate" with the previous step's dt (`step_prev`): v += dt a,
-//!    x += dt (v + xsph);
-//! 8. "sph.unpack" and buffer copies: the sorted, advanced arrays become the state
-//!    the next binning sorts;
+//!    x += dt (v + xsph), from `pos_vel` into the state's pos and vel (sorted order);
+//! 8. buffer copies: the sorted, advanced density and mass become the state the next
+//!    binning sorts;
 //! 9. "sph.commit_step": `step_next` becomes `step_prev` (for a step taken).
 //!
 //! The leapfrog (kick-drift-kick), whose dt comes from the CFL limit of the stored
@@ -95,7 +95,6 @@ pub const SOLVER_WGSL: ShaderFile = ShaderFile {
         ("pack", [WORKGROUP_SIZE, 1, 1]),
         ("pack_predict", [WORKGROUP_SIZE, 1, 1]),
         ("predict_density", [WORKGROUP_SIZE, 1, 1]),
-        ("unpack", [WORKGROUP_SIZE, 1, 1]),
         ("begin_step", [1, 1, 1]),
         ("end_step", [1, 1, 1]),
         ("commit_step", [1, 1, 1]),
@@ -167,7 +166,6 @@ struct Pipelines {
     pack: wgpu::ComputePipeline,
     pack_predict: wgpu::ComputePipeline,
     predict_density: wgpu::ComputePipeline,
-    unpack: wgpu::ComputePipeline,
     begin: wgpu::ComputePipeline,
     end: wgpu::ComputePipeline,
     commit: wgpu::ComputePipeline,
@@ -186,7 +184,6 @@ impl Pipelines {
             pack: ctx.compute_pipeline("sph.pack", &module, "pack")?,
             pack_predict: ctx.compute_pipeline("sph.pack_predict", &module, "pack_predict")?,
             predict_density: ctx.compute_pipeline("sph.predict_density", &module, "predict_density")?,
-            unpack: ctx.compute_pipeline("sph.unpack", &module, "unpack")?,
             begin: ctx.compute_pipeline("sph.begin_step", &module, "begin_step")?,
             end: ctx.compute_pipeline("sph.end_step", &module, "end_step")?,
             commit: ctx.compute_pipeline("sph.commit_step", &module, "commit_step")?,
@@ -255,7 +252,6 @@ struct Groups {
     time: TimeStepGroup,
     kick: IntegrateGroup,
     pack: wgpu::BindGroup,
-    unpack: wgpu::BindGroup,
     begin: wgpu::BindGroup,
     end: wgpu::BindGroup,
     commit: wgpu::BindGroup,
@@ -641,6 +637,8 @@ impl Groups {
             KickDriftBindings {
                 step: &state.step_prev,
                 pos_vel: &scratch.pos_vel,
+                pos: &state.pos,
+                vel: &state.vel,
                 acc: &scratch.acc,
                 xsph: xsph.enabled.then_some(&scratch.xsph),
             },
@@ -650,11 +648,6 @@ impl Groups {
             &p.pack,
             &[(0, params.binding()), (1, state.pos_s.binding()), (2, state.vel_s.binding()), (3, scratch.pos_vel.binding())],
         );
-        let unpack = ctx.bind_group(
-            "sph.unpack",
-            &p.unpack,
-            &[(0, params.binding()), (1, state.pos.binding()), (2, state.vel.binding()), (3, scratch.pos_vel.binding())],
-        );
         // begin_step reads params, step_prev and the clock; end_step also step_next:
         // one layout would not fit both, so each entry point gets its own group.
         let (step_prev, step_next, clock) = (&state.step_prev, &state.step_next, &state.clock);
@@ -662,7 +655,7 @@ impl Groups {
         let end = ctx.bind_group("sph.end_step", &p.end, &[(4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())]);
         let commit =
             ctx.bind_group("sph.commit_step", &p.commit, &[(0, params.binding()), (4, step_prev.binding()), (6, step_next.binding())]);
-        Ok(Self { density, advance, forces, xsph, time, kick, pack, unpack, begin, end, commit })
+        Ok(Self { density, advance, forces, xsph, time, kick, pack, begin, end, commit })
     }
 }
 
@@ -1006,7 +999,6 @@ impl GpuSolver {
         self.record_eval(encoder, EvalKind::Advance);
         self.single(encoder, "sph.end_step", &self.pipelines.end, &self.groups.end);
         self.pipelines.integrate.record(encoder, &self.groups.kick);
-        self.per_particle(encoder, "sph.unpack", &self.pipelines.unpack, &self.groups.unpack);
         Self::copy(encoder, rho_forces.buffer(), self.state.rho.buffer(), self.state.rho.size_bytes());
         Self::copy(encoder, self.state.mass_s.buffer(), self.state.mass.buffer(), self.state.mass.size_bytes());
     }
