@@ -6,9 +6,9 @@
 //! (written to a temporary file and renamed, so it is never half written) and, with
 //! snapshots on, `DIR/snapshots.pvd` + `DIR/snapshots/*.vtu`.
 
-use crate::sim::flow::FlowSchedule;
 use crate::probe::{ParticleView, Probes, WallView};
 use crate::scene::Scene;
+use crate::sim::flow::FlowSchedule;
 use crate::sim::{SimError, Solver};
 use crate::stepper::{SolverChoice, SolverKind, SolverRates, StepError, Stepper};
 use crate::vtk::{SnapshotData, SnapshotSeries};
@@ -229,10 +229,7 @@ impl Engine {
             let flows = FlowSchedule::new(scene, solver.num_fluid(), solver.fluid.total_mass());
             let (mut stepper, choice) = crate::stepper::choose(solver, backend, ctx.as_ref())?;
             stepper.set_flows(flows)?;
-            let gpu_probes = match stepper.gpu_solver() {
-                Some((ctx, gpu)) => Some(crate::gpu::probe::GpuProbes::new(ctx, gpu, probes).map_err(|e| RunError::Gpu(e.to_string()))?),
-                None => None,
-            };
+            let gpu_probes = gpu_probes_for(&stepper, probes)?;
             let probes_generation = stepper.gpu_generation();
             Ok(Engine { stepper, choice, gpu_probes, probes_generation })
         }
@@ -272,8 +269,7 @@ impl Engine {
         #[cfg(feature = "gpu")]
         if self.gpu_probes.is_some() && self.probes_generation != self.stepper.gpu_generation() {
             // The GPU solver was rebuilt (its buffers grew for inflow): bind anew.
-            let (ctx, gpu) = self.stepper.gpu_solver().expect("GPU probes go with the GPU solver");
-            self.gpu_probes = Some(crate::gpu::probe::GpuProbes::new(ctx, gpu, probes).map_err(|e| RunError::Gpu(e.to_string()))?);
+            self.gpu_probes = gpu_probes_for(&self.stepper, probes)?;
             self.probes_generation = self.stepper.gpu_generation();
         }
         if let Some(gpu_probes) = &mut self.gpu_probes {
@@ -288,6 +284,16 @@ impl Engine {
         let ledger = self.stepper.ledger().copied();
         let s = self.stepper.state()?;
         Ok(probes.measure_with(t, view(s), WallView::of(s), ledger.as_ref()))
+    }
+}
+
+/// The probes reduced on the GPU solver `stepper` runs, bound to its buffers (None: the
+/// CPU runs the steps).
+#[cfg(feature = "gpu")]
+fn gpu_probes_for(stepper: &Stepper, probes: &Probes) -> Result<Option<crate::gpu::probe::GpuProbes>, RunError> {
+    match stepper.gpu_solver() {
+        Some((ctx, gpu)) => Ok(Some(crate::gpu::probe::GpuProbes::new(ctx, gpu, probes).map_err(|e| RunError::Gpu(e.to_string()))?)),
+        None => Ok(None),
     }
 }
 

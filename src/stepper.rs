@@ -8,8 +8,8 @@
 
 #[cfg(feature = "gpu")]
 use crate::gpu::{solver::GpuSolver, GpuContext, GpuError};
-use crate::scene::DensityMode;
 use crate::scene::flow::Emitter;
+use crate::scene::DensityMode;
 use crate::scene::Scene;
 use crate::sim::flow::{Emission, FlowSchedule, Ledger, Region};
 use crate::sim::pointer::PointerForce;

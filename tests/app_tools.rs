@@ -93,7 +93,8 @@ fn erase_inside(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) {
     let before = lab.state_now().unwrap().fluid.pos.clone();
     let inside = before.iter().filter(|p| p.distance(centre) <= radius).count();
     assert!(inside > 50);
-    let mut runner = ScriptRunner::new(Script::parse("[[action]]\nat = 0.0\nerase = { at = [1.0, 0.15], radius = 0.1 }\n", "e.toml").unwrap());
+    let mut runner =
+        ScriptRunner::new(Script::parse("[[action]]\nat = 0.0\nerase = { at = [1.0, 0.15], radius = 0.1 }\n", "e.toml").unwrap());
     runner.fire(&mut lab);
     let after = lab.state_now().unwrap().fluid.pos.clone();
     assert_eq!(after.len(), before.len() - inside);
@@ -119,7 +120,9 @@ fn brutal_pour(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) {
     let scene = sphlab::scene::load("pour-and-drain", &sets).expect("scene");
     let mut lab = Lab::with_scene("pour-and-drain", scene, gpu, backend).expect("lab");
     lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(10)));
-    let mut runner = ScriptRunner::new(Script::parse("[[action]]\nat = 0.0\npour = { at = [1.0, 1.2], radius = 0.2, speed = 20.0 }\n", "p.toml").unwrap());
+    let mut runner = ScriptRunner::new(
+        Script::parse("[[action]]\nat = 0.0\npour = { at = [1.0, 1.2], radius = 0.2, speed = 20.0 }\n", "p.toml").unwrap(),
+    );
     for _ in 0..60 {
         runner.fire(&mut lab);
         lab.frame();

@@ -103,7 +103,10 @@ fn hydrostatic_probe_header_and_user_scene_file() {
     let o = sphlab(&["run", scene_path.to_str().unwrap(), "--out", out.to_str().unwrap()]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let header = std::fs::read_to_string(out.join("probes.csv")).unwrap();
-    assert_eq!(header.lines().next().unwrap(), "t,kinetic_energy,max_speed,max_density_error,escaped,pressure_noise,min_interior_pressure,fluid_particles,fluid_mass");
+    assert_eq!(
+        header.lines().next().unwrap(),
+        "t,kinetic_energy,max_speed,max_density_error,escaped,pressure_noise,min_interior_pressure,fluid_particles,fluid_mass"
+    );
     assert_eq!(read_summary(&out)["scene"], "pool");
 }
 

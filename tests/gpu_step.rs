@@ -255,24 +255,10 @@ fn dam_break_integrate_matches_kick_and_drift() {
     let rho_gpu = rho.read_to_vec(&ctx).unwrap();
     let what = "dam-break integrate";
     for (c, field) in [(0, "pos.x"), (1, "pos.y")] {
-        compare(
-            what,
-            "sph.integrate",
-            field,
-            &pos.iter().map(|p| p[c]).collect::<Vec<_>>(),
-            &col(&pos_gpu, c),
-            1e-6,
-        );
+        compare(what, "sph.integrate", field, &pos.iter().map(|p| p[c]).collect::<Vec<_>>(), &col(&pos_gpu, c), 1e-6);
     }
     for (c, field) in [(0, "vel.x"), (1, "vel.y")] {
-        compare(
-            what,
-            "sph.integrate",
-            field,
-            &vel.iter().map(|v| v[c]).collect::<Vec<_>>(),
-            &col(&vel_gpu, c),
-            1e-6,
-        );
+        compare(what, "sph.integrate", field, &vel.iter().map(|v| v[c]).collect::<Vec<_>>(), &col(&vel_gpu, c), 1e-6);
     }
     compare(what, "sph.advance_density", "rho", &rho_cpu, &rho_gpu, 1e-6);
     // The step moved something: not a trivial comparison.

@@ -7,8 +7,8 @@ use super::pinned::{self, PinnedProbes, MAX_PINNED};
 use crate::gpu::GpuContext;
 use crate::probe::{ParticleView, Probes, WallView};
 use crate::render::{ColorField, ColorRange, FluidInstances};
-use crate::scene::{self, BoundaryModel, Scene, TimeStepMode};
 use crate::scene::flow::Emitter;
+use crate::scene::{self, BoundaryModel, Scene, TimeStepMode};
 use crate::sim::flow::FlowSchedule;
 use crate::sim::{SimParams, Solver};
 use crate::stepper::{self, Backend, SavedState, SolverChoice, SolverKind, SolverRates, StepError, Stepper};
@@ -557,7 +557,7 @@ impl Lab {
         let dx = self.running_scene.dx;
         if let (Some(p), Some((index, at))) = (pour, self.pouring) {
             // Dragged: the emitter moves, its rows keep their cadence.
-            if p.at.distance(at) >= dx && self.pour_blocked(&p).is_none() {
+            if p.at.distance(at) >= dx && self.pour_blocked(&p.emitter(dx)).is_none() {
                 self.stepper.move_pour(index, p.at);
                 self.pouring = Some((index, p.at));
             }
@@ -567,15 +567,8 @@ impl Lab {
             self.stepper.stop_pour(index);
         }
         let Some(p) = pour else { return };
-        let emitter = Emitter {
-            at: p.at.to_array(),
-            direction: p.direction.to_array(),
-            width: p.width.max(dx),
-            speed: p.speed,
-            start: 0.0,
-            stop: None,
-        };
-        if let Some(why) = self.pour_blocked(&p) {
+        let emitter = p.emitter(dx);
+        if let Some(why) = self.pour_blocked(&emitter) {
             self.message = Some(format!("pour at ({:.3}, {:.3}) m refused: {why}", p.at.x, p.at.y));
             return;
         }
@@ -588,20 +581,17 @@ impl Lab {
         }
     }
 
-    /// Why a pour at `p` cannot work (its segment leaves the region or enters an
-    /// obstacle), or None.
-    fn pour_blocked(&self, p: &crate::ui::tools::Pour) -> Option<String> {
-        let dx = self.running_scene.dx;
-        let emitter = Emitter { at: p.at.to_array(), direction: p.direction.to_array(), width: p.width.max(dx), speed: p.speed, start: 0.0, stop: None };
+    /// Why the pour tool's `emitter` cannot work (its segment leaves the region or
+    /// enters an obstacle), or None.
+    fn pour_blocked(&self, emitter: &Emitter) -> Option<String> {
         let (lo, hi) = (self.params.region_min, self.params.region_max);
-        let why = emitter.row_positions(dx).find_map(|q| {
+        emitter.row_positions(self.running_scene.dx).find_map(|q| {
             if !(q.cmpge(lo).all() && q.cmple(hi).all()) {
                 Some("it leaves the tank".to_string())
             } else {
                 self.running_scene.obstacle.iter().position(|o| o.contains(q)).map(|k| format!("it enters obstacle.{k}"))
             }
-        });
-        why
+        })
     }
 
     /// The particle set changed between steps (pour, erase): what was measured of the

@@ -342,14 +342,10 @@ fn parse_tool(value: toml::Value) -> Result<ToolAction, String> {
     let toml::Value::Table(table) = &value else {
         return Err(format!(" = {value}: expected [x, y] in m (two finite numbers) or {{ at = [x, y], radius = .. }}"));
     };
-    let Some(at) = table.get("at") else { return Err(".at: missing: the point [x, y] in m the tool acts at".into()) };
-    // Field by field (each beside `at`), so that the error says which.
-    let message = |e: toml::de::Error| e.message().to_string();
-    for (key, v) in table {
-        let one: toml::Table = [("at".to_string(), at.clone()), (key.clone(), v.clone())].into_iter().collect();
-        toml::Value::Table(one).try_into::<ToolAction>().map_err(|e| format!(".{key}: {}", message(e)))?;
+    if !table.contains_key("at") {
+        return Err(".at: missing: the point [x, y] in m the tool acts at".into());
     }
-    value.try_into().map_err(|e| format!(": {}", message(e)))
+    table_into_beside(value, &["at"])
 }
 
 fn parse_set(value: toml::Value) -> Result<SetAction, String> {
@@ -403,11 +399,18 @@ fn parse_reset(value: toml::Value) -> Result<ResetAction, String> {
 
 /// A table as `T`, an error naming the field that does not fit (`.alpha: invalid type ...`).
 fn table_into<T: serde::de::DeserializeOwned>(value: toml::Value) -> Result<T, String> {
+    table_into_beside(value, &[])
+}
+
+/// [`table_into`] for a table whose `required` fields (present: the caller checked)
+/// go with each field checked alone.
+fn table_into_beside<T: serde::de::DeserializeOwned>(value: toml::Value, required: &[&str]) -> Result<T, String> {
     let message = |e: toml::de::Error| e.message().to_string();
     let toml::Value::Table(table) = value else { return Err(format!(" = {value}: expected a table {{ key = value, ... }}")) };
-    // Field by field first, so that the error says which.
+    // Field by field first (each beside the required ones), so that the error says which.
     for (key, v) in &table {
-        let one: toml::Table = [(key.clone(), v.clone())].into_iter().collect();
+        let mut one: toml::Table = required.iter().filter_map(|r| Some((r.to_string(), table.get(*r)?.clone()))).collect();
+        one.insert(key.clone(), v.clone());
         toml::Value::Table(one).try_into::<T>().map_err(|e| format!(".{key}: {}", message(e)))?;
     }
     toml::Value::Table(table).try_into().map_err(|e| format!(": {}", message(e)))

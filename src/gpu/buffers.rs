@@ -100,6 +100,13 @@ impl<T: Pod> GpuVec<T> {
         self.buffer.as_entire_binding()
     }
 
+    /// Overwrites the elements from `at` on with `values` (queued, as [`GpuVec::write`]):
+    /// an emitter's rows after the last particle.
+    pub fn write_at(&self, ctx: &GpuContext, at: usize, values: &[T]) {
+        assert!(at + values.len() <= self.len, "writing {} elements at {at} of `{}` ({} long)", values.len(), self.label, self.len);
+        ctx.queue.write_buffer(&self.buffer, (at * std::mem::size_of::<T>()) as u64, bytemuck::cast_slice(values));
+    }
+
     /// Copies the contents back to the host: through a staging buffer, submitted on
     /// its own and waited for (for tests and output times, not for every step).
     pub fn read_to_vec(&self, ctx: &GpuContext) -> Result<Vec<T>, GpuError> {

@@ -86,7 +86,8 @@ pub struct GpuCompaction {
     plan: ScanPlan,
     params: Uniform<GpuFlowParams>,
     regions: GpuVec<GpuRegion>,
-    keep: GpuVec<u32>,
+    /// Bound to the passes, never read by the host.
+    _keep: GpuVec<u32>,
     gone: GpuVec<f32>,
     mark_group: wgpu::BindGroup,
     motion_group: wgpu::BindGroup,
@@ -108,11 +109,22 @@ impl GpuCompaction {
         let params = Uniform::new(ctx, "sph.flow.params", &GpuFlowParams { n: 0, n_regions: 0, n_keep, _pad0: 0 });
         let scan = PrefixSum::new(ctx)?;
         let plan = ScanPlan::new(ctx, &scan, &keep, n_keep)?;
-        let mark_group = ctx.bind_group("sph.flow.mark", &mark, &[(0, params.binding()), (1, regions.binding()), (2, b.pos.binding()), (3, keep.binding())]);
+        let mark_group = ctx.bind_group(
+            "sph.flow.mark",
+            &mark,
+            &[(0, params.binding()), (1, regions.binding()), (2, b.pos.binding()), (3, keep.binding())],
+        );
         let motion_group = ctx.bind_group(
             "sph.flow.compact_motion",
             &compact_motion,
-            &[(0, params.binding()), (2, b.pos.binding()), (3, keep.binding()), (4, b.vel.binding()), (5, b.pos_out.binding()), (6, b.vel_out.binding())],
+            &[
+                (0, params.binding()),
+                (2, b.pos.binding()),
+                (3, keep.binding()),
+                (4, b.vel.binding()),
+                (5, b.pos_out.binding()),
+                (6, b.vel_out.binding()),
+            ],
         );
         let scalars_group = ctx.bind_group(
             "sph.flow.compact_scalars",
@@ -127,10 +139,31 @@ impl GpuCompaction {
                 (11, gone.binding()),
             ],
         );
-        Ok(Self { mark, compact_motion, compact_scalars, scan, plan, params, regions, keep, gone, mark_group, motion_group, scalars_group, capacity })
+        Ok(Self {
+            mark,
+            compact_motion,
+            compact_scalars,
+            scan,
+            plan,
+            params,
+            regions,
+            _keep: keep,
+            gone,
+            mark_group,
+            motion_group,
+            scalars_group,
+            capacity,
+        })
     }
 
-    fn dispatch(ctx: &GpuContext, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, items: u32) {
+    fn dispatch(
+        ctx: &GpuContext,
+        encoder: &mut wgpu::CommandEncoder,
+        label: &str,
+        pipeline: &wgpu::ComputePipeline,
+        group: &wgpu::BindGroup,
+        items: u32,
+    ) {
         let (x, y) = ctx.dispatch_size(items);
         let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(pipeline);
@@ -143,7 +176,9 @@ impl GpuCompaction {
     /// removed (kg/m).
     pub fn remove(&self, ctx: &GpuContext, b: &FlowBindings, n: u32, regions: &[Region]) -> Result<(u32, Vec<f32>), GpuError> {
         if regions.len() > MAX_REGIONS {
-            return Err(GpuError::Unsupported { what: format!("{} regions to remove fluid from; the GPU sweep takes at most {MAX_REGIONS}", regions.len()) });
+            return Err(GpuError::Unsupported {
+                what: format!("{} regions to remove fluid from; the GPU sweep takes at most {MAX_REGIONS}", regions.len()),
+            });
         }
         assert!(n <= self.capacity, "{n} particles in buffers of {}", self.capacity);
         let gpu_regions: Vec<GpuRegion> = regions.iter().map(GpuRegion::from).collect();
@@ -171,13 +206,6 @@ impl GpuCompaction {
         let gone = GpuVec::<f32>::zeroed(ctx, "sph.flow.gone_read", removed)?;
         encoder.copy_buffer_to_buffer(self.gone.buffer(), 0, gone.buffer(), 0, 4 * removed as u64);
         ctx.queue.submit([encoder.finish()]);
-        let _ = &self.keep;
         Ok((kept, gone.read_to_vec(ctx)?))
     }
-}
-
-/// Writes `values` into `buffer` from element `at` on (the emitter's rows after the last particle).
-pub fn write_at<T: Pod>(ctx: &GpuContext, buffer: &GpuVec<T>, at: usize, values: &[T]) {
-    assert!(at + values.len() <= buffer.len(), "writing {} elements at {at} of `{}` ({} long)", values.len(), buffer.label(), buffer.len());
-    ctx.queue.write_buffer(buffer.buffer(), (at * std::mem::size_of::<T>()) as u64, bytemuck::cast_slice(values));
 }

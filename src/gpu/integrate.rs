@@ -194,7 +194,12 @@ impl GpuIntegrate {
         let n = b.pos_vel.len();
         assert_eq!(b.step.len(), 1, "integrate: `{}` must hold one value", b.step.label());
         assert_eq!(b.acc.len(), n, "integrate: `{}` holds {} values for {n} particles", b.acc.label(), b.acc.len());
-        assert!(b.pos.len() == n && b.vel.len() == n, "integrate: the state's arrays hold {} and {} values for {n} particles", b.pos.len(), b.vel.len());
+        assert!(
+            b.pos.len() == n && b.vel.len() == n,
+            "integrate: the state's arrays hold {} and {} values for {n} particles",
+            b.pos.len(),
+            b.vel.len()
+        );
         let mut entries = vec![
             (0, params.binding()),
             (1, b.step.binding()),

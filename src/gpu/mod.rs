@@ -241,14 +241,25 @@ impl GpuContext {
 
     /// A shader module from a pass's WGSL, common part prepended.
     pub fn shader_module(&self, shader: &ShaderFile) -> Result<wgpu::ShaderModule, GpuError> {
-        if let Some(m) = self.cache.lock().ok().and_then(|c| c.modules.get(shader.file).cloned()) {
-            return Ok(m);
+        self.cached(|c| &mut c.modules, shader.file, || self.compile_module(shader))
+    }
+
+    /// What `key` holds in the part of the cache `part` picks, built by `build` (and
+    /// kept) the first time; the lock is not held while building.
+    fn cached<K: Eq + std::hash::Hash, V: Clone>(
+        &self,
+        part: fn(&mut PipelineCache) -> &mut std::collections::HashMap<K, V>,
+        key: K,
+        build: impl FnOnce() -> Result<V, GpuError>,
+    ) -> Result<V, GpuError> {
+        if let Some(v) = self.cache.lock().ok().and_then(|mut c| part(&mut c).get(&key).cloned()) {
+            return Ok(v);
         }
-        let module = self.compile_module(shader)?;
+        let v = build()?;
         if let Ok(mut c) = self.cache.lock() {
-            c.modules.insert(shader.file, module.clone());
+            part(&mut c).insert(key, v.clone());
         }
-        Ok(module)
+        Ok(v)
     }
 
     fn compile_module(&self, shader: &ShaderFile) -> Result<wgpu::ShaderModule, GpuError> {
@@ -280,15 +291,9 @@ impl GpuContext {
         entry_point: &str,
         constants: &[(&str, f64)],
     ) -> Result<wgpu::ComputePipeline, GpuError> {
-        let key = (module.clone(), entry_point.to_string(), constants.iter().map(|(k, v)| (k.to_string(), v.to_bits())).collect::<Vec<_>>());
-        if let Some(p) = self.cache.lock().ok().and_then(|c| c.pipelines.get(&key).cloned()) {
-            return Ok(p);
-        }
-        let pipeline = self.build_pipeline(label, module, entry_point, constants)?;
-        if let Ok(mut c) = self.cache.lock() {
-            c.pipelines.insert(key, pipeline.clone());
-        }
-        Ok(pipeline)
+        let key =
+            (module.clone(), entry_point.to_string(), constants.iter().map(|(k, v)| (k.to_string(), v.to_bits())).collect::<Vec<_>>());
+        self.cached(|c| &mut c.pipelines, key, || self.build_pipeline(label, module, entry_point, constants))
     }
 
     fn build_pipeline(

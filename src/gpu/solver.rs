@@ -64,7 +64,6 @@
 //! With a fixed dt the time is counted on the host in f64 (steps x dt) as the CPU
 //! counts it; with an adaptive dt it is the batch's compensated f32 sum added to an f64.
 
-
 use super::buffers::{GpuVec, Uniform};
 use super::density_rate::{DensityRateBindings, DensityRateGroup, DensityWallBindings, GpuDensityRate};
 use super::dynamic_walls::{DynamicWallBindings, DynamicWallGroup, GpuDynamicWalls, GpuWallParticle, WallPass};
@@ -112,6 +111,12 @@ enum EvalKind {
     /// The passes see v + dt/2 a and rho + dt/2 drho of the stored derivatives, dt from
     /// `step_prev` (the leapfrog predictor).
     Predict,
+}
+
+/// The most steps one submission holds for `n` fluid particles: about 2e7
+/// particle-steps, 8 to 500 steps (bounds a submission's length).
+fn max_batch(n: u32) -> u32 {
+    (20_000_000 / n.max(1) as u64).clamp(8, 500) as u32
 }
 
 /// A GPU simulation of one scene: buffers, pipelines and bound passes.
@@ -847,7 +852,7 @@ impl GpuSolver {
             bin_buffers,
             groups,
             dt_floor,
-            max_batch: (20_000_000 / n.max(1) as u64).clamp(8, 500) as u32,
+            max_batch: max_batch(n as u32),
             last_dt: 0.0,
             last_step: GpuStep::zeroed(),
             fixed_dt: match solver.params.time_step {
@@ -1338,7 +1343,7 @@ impl GpuSolver {
         self.n = n;
         self.host_params.n_particles = n;
         self.params.write(ctx, &self.host_params);
-        self.max_batch = (20_000_000 / n.max(1) as u64).clamp(8, 500) as u32;
+        self.max_batch = max_batch(n);
     }
 
     /// Appends `e`'s particles after the last, between steps (the caller makes room:
@@ -1347,16 +1352,18 @@ impl GpuSolver {
     pub fn append_fluid(&mut self, ctx: &GpuContext, e: &crate::sim::flow::Emission) -> Result<(), GpuError> {
         let (n, k) = (self.n as usize, e.len());
         if n + k > self.capacity() {
-            return Err(GpuError::Unsupported { what: format!("{k} particles more than the {} the GPU buffers hold room for", self.capacity() - n) });
+            return Err(GpuError::Unsupported {
+                what: format!("{k} particles more than the {} the GPU buffers hold room for", self.capacity() - n),
+            });
         }
         if self.leapfrog.is_some() {
             return Err(GpuError::Unsupported { what: "adding particles in place to the leapfrog's GPU state".into() });
         }
-        use super::flow::write_at;
-        write_at(ctx, &self.state.pos, n, &v2(&e.pos));
-        write_at(ctx, &self.state.vel, n, &v2(&e.vel));
-        write_at(ctx, &self.state.rho, n, &vec![e.rho; k]);
-        write_at(ctx, &self.state.mass, n, &vec![e.mass; k]);
+        let s = &self.state;
+        s.pos.write_at(ctx, n, &v2(&e.pos));
+        s.vel.write_at(ctx, n, &v2(&e.vel));
+        s.rho.write_at(ctx, n, &vec![e.rho; k]);
+        s.mass.write_at(ctx, n, &vec![e.mass; k]);
         self.set_count(ctx, (n + k) as u32);
         Ok(())
     }

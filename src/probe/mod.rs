@@ -5,10 +5,10 @@
 pub mod noise;
 pub mod point;
 
-use crate::sim::flow::Ledger;
 use crate::scene::reference::{interpolate, point_reference, DropCursor, DropExact, MARTIN_MOYCE_N2_2};
 use crate::scene::{Case, FluidBlock, Initial, Scene};
 use crate::sim::eos::Eos;
+use crate::sim::flow::Ledger;
 use crate::sim::SimParams;
 use glam::Vec2;
 use point::PointProbes;
@@ -269,14 +269,7 @@ impl Probes {
     }
 
     fn builtin_names(&self) -> Vec<&'static str> {
-        let mut n = vec![
-            "kinetic_energy",
-            "max_speed",
-            "max_density_error",
-            "escaped",
-            "pressure_noise",
-            "min_interior_pressure",
-        ];
+        let mut n = vec!["kinetic_energy", "max_speed", "max_density_error", "escaped", "pressure_noise", "min_interior_pressure"];
         match self.case {
             Case::Drop => {
                 n.extend(["semi_major", "semi_minor", "centre_pressure", "semi_major_exact", "semi_minor_exact", "centre_pressure_exact"])
@@ -394,14 +387,7 @@ impl Probes {
     /// 0.2 of the centre in the ellipse's normalised radius; the exact field is
     /// p_c (1 - x^2/a^2 - y^2/b^2), so this is unbiased where a plain mean would read low.
     pub fn finish(&self, t_secs: f64, s: &ProbeSums, centre: (f64, f64), extra: &RowExtras) -> Vec<f64> {
-        let mut out = vec![
-            s.kinetic,
-            s.max_speed2.sqrt(),
-            s.max_density_error,
-            s.escaped,
-            extra.field.noise,
-            extra.field.min_interior,
-        ];
+        let mut out = vec![s.kinetic, s.max_speed2.sqrt(), s.max_density_error, s.escaped, extra.field.noise, extra.field.min_interior];
         if let (Some((exact, _)), Some([_, _, a, b])) = (&self.drop, self.drop_ellipse(s)) {
             let pc = if centre.1 > 0.0 { centre.0 / centre.1 } else { 0.0 };
             let e = match &self.drop_cursor {

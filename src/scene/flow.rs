@@ -127,7 +127,10 @@ impl Scene {
                 return Err(invalid(
                     format!("{field}.min"),
                     format!("{:?}", s.min),
-                    format!("the box {:?}..{:?} lies outside the region {:?}..{:?}: no fluid can enter it", s.min, s.max, region.0, region.1),
+                    format!(
+                        "the box {:?}..{:?} lies outside the region {:?}..{:?}: no fluid can enter it",
+                        s.min, s.max, region.0, region.1
+                    ),
                 ));
             }
         }
@@ -136,7 +139,11 @@ impl Scene {
             check_pair(&format!("{field}.at"), e.at, MAX_COORD, "[x, y] in m")?;
             check_pair(&format!("{field}.direction"), e.direction, MAX_COORD, "[dx, dy], a direction")?;
             if Vec2::from(e.direction).length() == 0.0 {
-                return Err(invalid(format!("{field}.direction"), format!("{:?}", e.direction), "must not be [0, 0]: it is the inflow direction"));
+                return Err(invalid(
+                    format!("{field}.direction"),
+                    format!("{:?}", e.direction),
+                    "must not be [0, 0]: it is the inflow direction",
+                ));
             }
             check_positive(&format!("{field}.width"), e.width)?;
             if e.width < self.dx {
@@ -148,14 +155,22 @@ impl Scene {
             }
             check_positive(&format!("{field}.speed"), e.speed)?;
             if e.speed as f64 > MAX_INITIAL_SPEED {
-                return Err(invalid(format!("{field}.speed"), fmt_num(e.speed as f64), format!("must be at most {} m/s", fmt_num(MAX_INITIAL_SPEED))));
+                return Err(invalid(
+                    format!("{field}.speed"),
+                    fmt_num(e.speed as f64),
+                    format!("must be at most {} m/s", fmt_num(MAX_INITIAL_SPEED)),
+                ));
             }
             if !e.start.is_finite() || e.start < 0.0 {
                 return Err(invalid(format!("{field}.start"), fmt_num(e.start), "must be a finite time >= 0 s"));
             }
             if let Some(stop) = e.stop {
                 if !stop.is_finite() || stop <= e.start {
-                    return Err(invalid(format!("{field}.stop"), fmt_num(stop), format!("must be a finite time after start = {} s", fmt_num(e.start))));
+                    return Err(invalid(
+                        format!("{field}.stop"),
+                        fmt_num(stop),
+                        format!("must be a finite time after start = {} s", fmt_num(e.start)),
+                    ));
                 }
             }
             for p in e.row_positions(self.dx) {
@@ -167,10 +182,18 @@ impl Scene {
                     ));
                 }
                 if let Some(k) = self.obstacle.iter().position(|o| o.contains(p)) {
-                    return Err(invalid(format!("{field}.at"), format!("{:?}", e.at), format!("its segment enters obstacle.{k}: fluid cannot be emitted inside a wall")));
+                    return Err(invalid(
+                        format!("{field}.at"),
+                        format!("{:?}", e.at),
+                        format!("its segment enters obstacle.{k}: fluid cannot be emitted inside a wall"),
+                    ));
                 }
                 if let Some(k) = self.sink.iter().position(|s| s.contains(p)) {
-                    return Err(invalid(format!("{field}.at"), format!("{:?}", e.at), format!("its segment lies in sink.{k}, which would remove the fluid as it enters")));
+                    return Err(invalid(
+                        format!("{field}.at"),
+                        format!("{:?}", e.at),
+                        format!("its segment lies in sink.{k}, which would remove the fluid as it enters"),
+                    ));
                 }
             }
         }

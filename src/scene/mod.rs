@@ -2,8 +2,8 @@
 //! name the field and the allowed range. The README documents every key.
 
 mod de;
-mod locate;
 pub mod flow;
+mod locate;
 pub mod obstacle;
 pub mod presets;
 pub mod reference;

@@ -140,33 +140,26 @@ impl FlowSchedule {
         if !scene.has_flows() {
             return None;
         }
+        let mut flows = Self::empty(scene, initial_particles, initial_mass, 0.0);
         let dx = scene.dx;
-        let emitters = scene
+        flows.emitters = scene
             .emitter
             .iter()
             .map(|e| EmitterClock { emitter: e.clone(), interval: e.row_interval(dx), rows: e.rows(dx, scene.time.end) as u64, done: 0 })
             .collect();
-        let v_ref = reference_speed(scene);
-        Some(Self {
-            emitters,
-            sinks: scene.sink.clone(),
-            sink_interval: 2.0 * dx as f64 / v_ref,
-            sweeps: 0,
-            dx,
-            rest_density: scene.rest_density,
-            ledger: Ledger { initial_particles, initial_mass, ..Ledger::default() },
-        })
+        flows.sinks = scene.sink.clone();
+        Some(flows)
     }
 
     /// A schedule with no emitter or sink yet, at `now` s (the app's pour and erase
     /// tools add to it).
     pub fn empty(scene: &Scene, initial_particles: usize, initial_mass: f64, now: f64) -> Self {
-        let v_ref = reference_speed(scene);
+        let sink_interval = 2.0 * scene.dx as f64 / reference_speed(scene);
         Self {
             emitters: Vec::new(),
             sinks: Vec::new(),
-            sink_interval: 2.0 * scene.dx as f64 / v_ref,
-            sweeps: (now / (2.0 * scene.dx as f64 / v_ref)).ceil() as u64,
+            sink_interval,
+            sweeps: (now / sink_interval).ceil() as u64,
             dx: scene.dx,
             rest_density: scene.rest_density,
             ledger: Ledger { initial_particles, initial_mass, ..Ledger::default() },
@@ -195,11 +188,7 @@ impl FlowSchedule {
 
     /// Particles the emitters with an end are still to add.
     pub fn scheduled_particles(&self) -> u64 {
-        self.emitters
-            .iter()
-            .filter(|c| c.rows < u64::MAX)
-            .map(|c| (c.rows - c.done) * c.emitter.per_row(self.dx) as u64)
-            .sum()
+        self.emitters.iter().filter(|c| c.rows < u64::MAX).map(|c| (c.rows - c.done) * c.emitter.per_row(self.dx) as u64).sum()
     }
 
     /// Moves emitter `index` to `at` (m), keeping its cadence: the next row comes when
@@ -251,7 +240,10 @@ impl FlowSchedule {
     /// entered at t_k), and a sink sweep if one is due. The emission is counted in the
     /// ledger here; the sweep's removals by [`FlowSchedule::record_removed`].
     pub fn take_due(&mut self, t: f64) -> Due {
-        let mut due = Due { emission: Emission { rho: self.rest_density, mass: self.rest_density * self.dx * self.dx, ..Emission::default() }, sweep: false };
+        let mut due = Due {
+            emission: Emission { rho: self.rest_density, mass: self.rest_density * self.dx * self.dx, ..Emission::default() },
+            sweep: false,
+        };
         for c in &mut self.emitters {
             while let Some(tk) = c.next_due().filter(|&tk| tk <= t + slack(t)) {
                 let d = c.emitter.unit_direction();

@@ -169,7 +169,10 @@ pub enum UiCommand {
     /// Pour under this point (m), a `pour` emitter following it; None stops pouring.
     Pour(Option<tools::Pour>),
     /// Remove the fluid within `radius` m of `centre` (the erase tool).
-    Erase { centre: glam::Vec2, radius: f32 },
+    Erase {
+        centre: glam::Vec2,
+        radius: f32,
+    },
 }
 
 /// How the colour map's range is chosen.

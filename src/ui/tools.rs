@@ -21,6 +21,20 @@ pub struct Pour {
     pub speed: f32,
 }
 
+impl Pour {
+    /// The open-ended emitter it stands for on a dx lattice (at least one particle wide).
+    pub fn emitter(&self, dx: f32) -> crate::scene::flow::Emitter {
+        crate::scene::flow::Emitter {
+            at: self.at.to_array(),
+            direction: self.direction.to_array(),
+            width: self.width.max(dx),
+            speed: self.speed,
+            start: 0.0,
+            stop: None,
+        }
+    }
+}
+
 /// The held tools' sizes, set in the panel (defaults from the scene's size).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ToolSettings {
