@@ -561,6 +561,18 @@ impl Stepper {
         Ok(done)
     }
 
+    /// Drives obstacle `k` from now (the app's drag tool; None: its scene motion
+    /// again). Moving walls run on the CPU solver only: on the GPU this fails, naming
+    /// why, and the caller switches solvers first.
+    pub fn drive_obstacle(&mut self, k: usize, drive: Option<crate::sim::dynamic_boundary::Drive>) -> Result<(), StepError> {
+        #[cfg(feature = "gpu")]
+        if self.gpu.is_some() {
+            return Err(StepError::Gpu("moving an obstacle needs the CPU solver: the GPU solver's walls are sorted once".into()));
+        }
+        self.host.drive_obstacle(k, drive);
+        Ok(())
+    }
+
     /// The state now, on the host: the GPU run reads its fluid (and its dynamic walls'
     /// densities) back, once per state.
     pub fn state(&mut self) -> Result<&Solver, StepError> {
@@ -626,7 +638,7 @@ impl Stepper {
         let s = state;
         self.host.replace_state(s.pos.clone(), s.vel.clone(), s.rho.clone(), s.mass.clone(), s.time_secs, s.steps);
         if let (Some((rho, drho)), Some(w)) = (&s.wall_densities, self.host.dynamic_walls.as_mut()) {
-            (w.rho, w.drho) = (rho.clone(), drho.clone());
+            w.set_densities(rho, drho);
         }
         self.last_time_step = None;
         // The books go back with the particles (None: there were no flows then); a pour
@@ -657,7 +669,8 @@ pub struct SavedState {
     pub vel: Vec<glam::Vec2>,
     pub rho: Vec<f32>,
     pub mass: Vec<f32>,
-    /// The dynamic walls' densities and their rates, where the scene has such walls.
+    /// The dynamic walls' densities and their rates, where the scene has such walls, in
+    /// their generation order (`DynamicWalls::densities`: moving obstacles re-sort them).
     pub wall_densities: Option<(Vec<f32>, Vec<f32>)>,
     pub time_secs: f64,
     pub steps: u64,
@@ -675,7 +688,7 @@ impl SavedState {
             vel: f.vel.clone(),
             rho: f.rho.clone(),
             mass: f.mass.clone(),
-            wall_densities: solver.dynamic_walls.as_ref().map(|w| (w.rho.clone(), w.drho.clone())),
+            wall_densities: solver.dynamic_walls.as_ref().map(|w| w.densities()),
             time_secs: solver.time_secs(),
             steps: solver.steps(),
             flows: None,

@@ -26,7 +26,7 @@ fn bad_obstacles_are_refused_naming_the_field() {
     refused(&["obstacle.0.max=[90.0, 4.0]"], &["obstacle.0", "inside the tank"]);
     refused(&["obstacle.0.max=[50.2, 4.0]"], &["obstacle.0", "at least dx"]);
     refused(&["obstacle.0.radius=2.0"], &["radius", "box"]);
-    refused(&["obstacle.0.motion={ kind = \"linear\", velocity = [1.0, 0.0] }"], &["linear", "fixed"]);
+    refused(&["obstacle.0.motion={ kind = \"linear\", velocity = [10.0, 0.0] }"], &["obstacle.0.motion", "inside the tank"]);
     refused(&["boundary.model=\"lennard-jones\""], &["boundary.model", "obstacle.0", "dynamic"]);
     refused(&["obstacle.0={ shape = \"circle\", centre = [50.0, 3.0], radius = -1.0 }"], &["obstacle.0.radius", "> 0"]);
     refused(&["obstacle.0={ shape = \"polygon\", points = [[50.0, 1.0], [50.0, 5.0], [55.0, 1.0]] }"], &["obstacle.0.points", "clockwise"]);

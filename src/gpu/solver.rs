@@ -786,6 +786,13 @@ impl GpuSolver {
     /// pass is dispatched over the capacity and skips the slots past the count in
     /// `params.n_particles`.
     pub fn with_capacity(ctx: &GpuContext, solver: &Solver, capacity: usize) -> Result<Self, GpuError> {
+        if solver.dynamic_walls.as_ref().is_some_and(|w| w.moving()) {
+            // Its walls are sorted by cell once, on the host; a moving obstacle re-sorts
+            // them every step (sim::dynamic_boundary), which has no GPU pass yet.
+            return Err(GpuError::Unsupported {
+                what: "moving obstacles (obstacle.N.motion, or one dragged): the CPU solver runs them".into(),
+            });
+        }
         let n = solver.fluid.len();
         let capacity = capacity.max(n).max(1);
         let grid = solver.grid();

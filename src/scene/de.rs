@@ -140,9 +140,70 @@ struct RawObstacle {
     #[serde(default)]
     radius: Option<f32>,
     #[serde(default)]
-    points: Option<Vec<[f32; 2]>>,
-    #[serde(default, deserialize_with = "table")]
-    motion: Motion,
+    points: Option<Vec<Point>>,
+    #[serde(default, deserialize_with = "opt_table")]
+    motion: Option<RawMotion>,
+}
+
+/// One `[x, y]` of a list, two numbers exactly (serde's own arrays take a longer one).
+#[derive(Deserialize)]
+struct Point(#[serde(deserialize_with = "pair")] [f32; 2]);
+
+#[derive(Deserialize, Clone, Copy, PartialEq)]
+#[serde(rename_all = "kebab-case")]
+enum MotionKind {
+    Fixed,
+    Linear,
+    Oscillate,
+}
+
+/// `motion = { kind = ..., ... }` as written: every key of every kind, checked after
+/// (a tagged enum would lose the path of a bad value inside it).
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMotion {
+    kind: MotionKind,
+    #[serde(default, deserialize_with = "opt_pair")]
+    velocity: Option<[f32; 2]>,
+    #[serde(default)]
+    start: Option<f64>,
+    #[serde(default)]
+    stop: Option<f64>,
+    #[serde(default, deserialize_with = "opt_pair")]
+    amplitude: Option<[f32; 2]>,
+    #[serde(default)]
+    period: Option<f64>,
+}
+
+impl RawMotion {
+    fn into_motion<E: de::Error>(self) -> Result<Motion, E> {
+        let foreign =
+            |keys: &str, kind: &str| E::custom(format!("{keys} belong to another motion than \"{kind}\"; remove them or change `kind`"));
+        match self.kind {
+            MotionKind::Fixed => match (self.velocity, self.start, self.stop, self.amplitude, self.period) {
+                (None, None, None, None, None) => Ok(Motion::Fixed),
+                _ => Err(foreign("`velocity`, `start`, `stop`, `amplitude` and `period`", "fixed")),
+            },
+            MotionKind::Linear => {
+                if self.amplitude.is_some() || self.period.is_some() {
+                    return Err(foreign("`amplitude` and `period`", "linear"));
+                }
+                match self.velocity {
+                    Some(velocity) => Ok(Motion::Linear { velocity, start: self.start.unwrap_or(0.0), stop: self.stop }),
+                    None => Err(E::custom("kind = \"linear\" needs `velocity` = [vx, vy] (m/s); `start` and `stop` (s) are optional")),
+                }
+            }
+            MotionKind::Oscillate => {
+                if self.velocity.is_some() || self.start.is_some() || self.stop.is_some() {
+                    return Err(foreign("`velocity`, `start` and `stop`", "oscillate"));
+                }
+                match (self.amplitude, self.period) {
+                    (Some(amplitude), Some(period)) => Ok(Motion::Oscillate { amplitude, period }),
+                    _ => Err(E::custom("kind = \"oscillate\" needs `amplitude` = [ax, ay] (m) and `period` (s)")),
+                }
+            }
+        }
+    }
 }
 
 impl<'de> Deserialize<'de> for Obstacle {
@@ -151,7 +212,10 @@ impl<'de> Deserialize<'de> for Obstacle {
         let foreign = |keys: &str, shape: &str| {
             de::Error::custom(format!("{keys} belong to another shape than \"{shape}\"; remove them or change `shape`"))
         };
-        let motion = raw.motion;
+        let motion = match raw.motion {
+            Some(m) => m.into_motion()?,
+            None => Motion::Fixed,
+        };
         match raw.shape {
             ObstacleShape::Box => {
                 if raw.centre.is_some() || raw.radius.is_some() || raw.points.is_some() {
@@ -176,7 +240,7 @@ impl<'de> Deserialize<'de> for Obstacle {
                     return Err(foreign("`min`, `max`, `centre` and `radius`", "polygon"));
                 }
                 match raw.points {
-                    Some(points) => Ok(Obstacle::Polygon { points, motion }),
+                    Some(points) => Ok(Obstacle::Polygon { points: points.into_iter().map(|p| p.0).collect(), motion }),
                     None => Err(de::Error::custom("shape = \"polygon\" needs `points` = [[x, y], ...] (m), counter-clockwise")),
                 }
             }

@@ -20,13 +20,14 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Built-in scenes, embedded so the binary works from any directory.
-pub const BUILTIN_SCENES: [(&str, &str); 6] = [
+pub const BUILTIN_SCENES: [(&str, &str); 7] = [
     ("drop", include_str!("../../assets/scenes/drop.toml")),
     ("hydrostatic", include_str!("../../assets/scenes/hydrostatic.toml")),
     ("dam-break", include_str!("../../assets/scenes/dam-break.toml")),
     ("dam-break-lobovsky", include_str!("../../assets/scenes/dam-break-lobovsky.toml")),
     ("dam-break-obstacle", include_str!("../../assets/scenes/dam-break-obstacle.toml")),
     ("pour-and-drain", include_str!("../../assets/scenes/pour-and-drain.toml")),
+    ("wave-tank", include_str!("../../assets/scenes/wave-tank.toml")),
 ];
 
 /// The most particles a scene may ask for on the CPU (fluid + boundary). Each
@@ -724,6 +725,10 @@ impl Scene {
         for e in &self.emitter {
             let drop = (e.at[1] - floor).max(0.0);
             v = v.max((e.speed * e.speed + 2.0 * g * drop).sqrt());
+        }
+        // A moving obstacle drives the fluid at its own speed.
+        for o in &self.obstacle {
+            v = v.max(o.motion().max_speed());
         }
         v
     }

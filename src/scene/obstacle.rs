@@ -34,17 +34,98 @@ pub enum Obstacle {
     },
 }
 
-/// How an obstacle moves. Only fixed obstacles are built so far: a moving one needs its
-/// wall particles advected and their velocity in the viscous and wall terms on both
-/// solvers (issue 12), and is refused by name until then.
+/// How an obstacle moves: a rigid translation of its wall particles, whose velocity
+/// enters the viscous and wall terms (the walls' eq 25 reads v_w - v_b, the fluid's
+/// v_a - v_w, and the wall pressure's pair term the relative velocity). Positions are a
+/// function of time, evaluated at each evaluation's time (`sim::dynamic_boundary`).
 #[derive(Debug, Clone, Copy, Default, Serialize, Deserialize, PartialEq)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum Motion {
     #[default]
     Fixed,
+    /// Moves at `velocity` (m/s) from `start` to `stop` (s; `stop` defaults to the
+    /// scene's `time.end`), at rest before and after.
+    Linear {
+        velocity: [f32; 2],
+        #[serde(default)]
+        start: f64,
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        stop: Option<f64>,
+    },
+    /// Offset a sin(2 pi t / period) from its place: `amplitude` = a (m), `period` (s);
+    /// it starts at its place moving at 2 pi a / period (a piston or paddle).
+    Oscillate { amplitude: [f32; 2], period: f64 },
+}
+
+impl Motion {
+    pub fn is_fixed(&self) -> bool {
+        matches!(self, Motion::Fixed)
+    }
+
+    /// The offset from its place at t = `t` s, m; `end` stands for a linear motion's
+    /// missing `stop`.
+    pub fn offset(&self, t: f64, end: f64) -> Vec2 {
+        match *self {
+            Motion::Fixed => Vec2::ZERO,
+            Motion::Linear { velocity, start, stop } => {
+                let moving = (t.min(stop.unwrap_or(end)) - start).max(0.0);
+                Vec2::from(velocity) * moving as f32
+            }
+            Motion::Oscillate { amplitude, period } => Vec2::from(amplitude) * (std::f64::consts::TAU * t / period).sin() as f32,
+        }
+    }
+
+    /// The velocity at t = `t` s, m/s (the derivative of [`Motion::offset`]).
+    pub fn velocity(&self, t: f64, end: f64) -> Vec2 {
+        match *self {
+            Motion::Fixed => Vec2::ZERO,
+            Motion::Linear { velocity, start, stop } => {
+                if t >= start && t < stop.unwrap_or(end) {
+                    Vec2::from(velocity)
+                } else {
+                    Vec2::ZERO
+                }
+            }
+            Motion::Oscillate { amplitude, period } => {
+                let w = std::f64::consts::TAU / period;
+                Vec2::from(amplitude) * (w * (w * t).cos()) as f32
+            }
+        }
+    }
+
+    /// The smallest and largest offsets over t in [0, end] (per axis), m: where
+    /// validation checks that the obstacle stays inside the tank.
+    pub fn offset_range(&self, end: f64) -> (Vec2, Vec2) {
+        match *self {
+            Motion::Fixed => (Vec2::ZERO, Vec2::ZERO),
+            Motion::Linear { .. } => {
+                let last = self.offset(end, end);
+                (last.min(Vec2::ZERO), last.max(Vec2::ZERO))
+            }
+            Motion::Oscillate { amplitude, .. } => {
+                let a = Vec2::from(amplitude).abs();
+                (-a, a)
+            }
+        }
+    }
+
+    /// The largest speed it reaches, m/s (for the sound speed and the CFL limit).
+    pub fn max_speed(&self) -> f32 {
+        match *self {
+            Motion::Fixed => 0.0,
+            Motion::Linear { velocity, .. } => Vec2::from(velocity).length(),
+            Motion::Oscillate { amplitude, period } => Vec2::from(amplitude).length() * (std::f64::consts::TAU / period) as f32,
+        }
+    }
 }
 
 impl Obstacle {
+    pub fn motion(&self) -> &Motion {
+        match self {
+            Obstacle::Box { motion, .. } | Obstacle::Circle { motion, .. } | Obstacle::Polygon { motion, .. } => motion,
+        }
+    }
+
     pub fn shape_name(&self) -> &'static str {
         match self {
             Obstacle::Box { .. } => "box",
@@ -140,7 +221,27 @@ impl Obstacle {
 /// visited. The wall set-up (`sim::setup`) and the size estimate (`Scene::sizes`)
 /// both count with it.
 pub fn lattice_inside(obstacles: &[Obstacle], origin: Vec2, step: Vec2, n: (i64, i64), depth: f32) -> Vec<Vec2> {
+    lattice_inside_owned(obstacles, origin, step, n, depth).into_iter().map(|(p, _)| p).collect()
+}
+
+/// As [`lattice_inside`], each point with the index of the first obstacle holding it
+/// (the body its wall particle moves with).
+pub fn lattice_inside_owned(obstacles: &[Obstacle], origin: Vec2, step: Vec2, n: (i64, i64), depth: f32) -> Vec<(Vec2, usize)> {
     let mut out = Vec::new();
+    for_each_lattice_inside(obstacles, origin, step, n, depth, |p, k| out.push((p, k)));
+    out
+}
+
+/// How many points [`lattice_inside`] finds, counted without storing them (the size
+/// check before a scene's particles are made).
+pub fn lattice_count_inside(obstacles: &[Obstacle], origin: Vec2, step: Vec2, n: (i64, i64), depth: f32) -> usize {
+    let mut count = 0;
+    for_each_lattice_inside(obstacles, origin, step, n, depth, |_, _| count += 1);
+    count
+}
+
+/// Calls `f(point, obstacle)` for each point of [`lattice_inside_owned`], in its order.
+fn for_each_lattice_inside(obstacles: &[Obstacle], origin: Vec2, step: Vec2, n: (i64, i64), depth: f32, mut f: impl FnMut(Vec2, usize)) {
     let (mut ilo, mut jlo, mut ihi, mut jhi) = (i64::MAX, i64::MAX, i64::MIN, i64::MIN);
     for o in obstacles {
         let (lo, hi) = o.bounds();
@@ -152,12 +253,13 @@ pub fn lattice_inside(obstacles: &[Obstacle], origin: Vec2, step: Vec2, n: (i64,
     for j in jlo.max(0)..=jhi.min(n.1 - 1) {
         for i in ilo.max(0)..=ihi.min(n.0 - 1) {
             let p = origin + Vec2::new((i as f32 + 0.5) * step.x, (j as f32 + 0.5) * step.y);
-            if obstacles.iter().any(|o| o.contains(p) && (depth.is_infinite() || o.nearest_surface(p).distance(p) <= depth)) {
-                out.push(p);
+            if let Some(k) =
+                obstacles.iter().position(|o| o.contains(p) && (depth.is_infinite() || o.nearest_surface(p).distance(p) <= depth))
+            {
+                f(p, k);
             }
         }
     }
-    out
 }
 
 /// The nearest point to `p` on the closed polygon `c`'s edges.

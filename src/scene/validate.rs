@@ -22,6 +22,11 @@ pub const REST_DENSITY_RANGE: (f64, f64) = (1e-3, 1e6);
 pub const MAX_GRAVITY: f64 = 1e5;
 /// Largest initial velocity component and drop rate a0 (m/s, 1/s).
 pub const MAX_INITIAL_SPEED: f64 = 1e6;
+/// Largest obstacle speed, m/s (of a linear motion's velocity components, or an
+/// oscillation's peak).
+pub const MAX_OBSTACLE_SPEED: f64 = 1e3;
+/// Largest time in a motion (start, stop, period), s.
+pub const MAX_TIME_SECS: f64 = 1e6;
 /// Range of the sound speed c0, given or derived (m/s).
 pub const SOUND_SPEED_RANGE: (f64, f64) = (1e-3, 1e7);
 /// Largest Lennard-Jones strength D, m^2/s^2.
@@ -259,7 +264,7 @@ impl Scene {
     /// (wall, fluid) particles with the obstacles' walls added and the fluid they
     /// displace taken off, as `sim::setup` makes them.
     fn obstacle_counts(&self, t: &super::Tank, support: f32, walls: f64, fluid: f64) -> (f64, f64) {
-        use super::obstacle::lattice_inside;
+        use super::obstacle::lattice_count_inside;
         use glam::Vec2;
         let dx = self.dx;
         let boxes: f64 = self
@@ -278,7 +283,7 @@ impl Scene {
         let ny = ((hi.y - lo.y) / dx).round() as i64;
         let step = Vec2::new((hi.x - lo.x) / nx.max(1) as f32, (hi.y - lo.y) / ny.max(1) as f32);
         let layers = (support / dx).ceil();
-        let walls = walls + lattice_inside(&self.obstacle, lo, step, (nx, ny), layers * dx).len() as f64;
+        let walls = walls + lattice_count_inside(&self.obstacle, lo, step, (nx, ny), layers * dx) as f64;
         // The fluid lattice of each box block, less its points inside an obstacle.
         let mut displaced = 0.0;
         for block in &self.fluid {
@@ -286,7 +291,7 @@ impl Scene {
                 let (w, h) = (max[0] - min[0], max[1] - min[1]);
                 let bn = (((w / dx).round() as i64).max(1), ((h / dx).round() as i64).max(1));
                 let bstep = Vec2::new(w / bn.0 as f32, h / bn.1 as f32);
-                displaced += lattice_inside(&self.obstacle, Vec2::from(*min), bstep, bn, f32::INFINITY).len() as f64;
+                displaced += lattice_count_inside(&self.obstacle, Vec2::from(*min), bstep, bn, f32::INFINITY) as f64;
             }
         }
         (walls, fluid - displaced)
@@ -301,8 +306,9 @@ impl Scene {
         let (region, region_name) = self.check_region()?;
         self.check_point_probes(region, region_name)?;
         self.check_fluid(region, region_name)?;
-        self.check_sound_speed()?;
+        // The obstacles first: a moving one's speed enters the derived sound speed.
         self.check_obstacles()?;
+        self.check_sound_speed()?;
         self.check_sizes(region, region_name)?;
         self.check_case()
     }
@@ -597,7 +603,14 @@ impl Scene {
                         return Err(invalid(
                             format!("{field}.points"),
                             format!("{points:?}"),
-                            if area2 < 0.0 { "are clockwise: give the corners counter-clockwise" } else { "enclose no area" },
+                            if area2 < 0.0 {
+                                format!(
+                                    "are clockwise (signed area {} m^2 < 0): give the corners counter-clockwise",
+                                    fmt_num(0.5 * area2 as f64)
+                                )
+                            } else {
+                                "enclose no area (signed area 0 m^2): give 3 or more corners around an area".to_string()
+                            },
                         ));
                     }
                 }
@@ -617,6 +630,72 @@ impl Scene {
                     field,
                     format!("spanning {:?}..{:?}", lo.to_array(), hi.to_array()),
                     format!("must lie inside the tank {:?}..{:?}", tank.min, tank.max),
+                ));
+            }
+            self.check_motion(i, o, (tlo, thi))?;
+        }
+        Ok(())
+    }
+
+    /// `obstacle.N.motion`: finite numbers, a positive period, a stop after the start;
+    /// the obstacle inside the tank wherever the motion takes it up to `time.end`; a
+    /// moving obstacle clear of every other (their wall particles would be one body).
+    fn check_motion(&self, i: usize, o: &super::obstacle::Obstacle, tank: (glam::Vec2, glam::Vec2)) -> Result<(), SceneError> {
+        use super::obstacle::Motion;
+        let field = format!("obstacle.{i}.motion");
+        match *o.motion() {
+            Motion::Fixed => return Ok(()),
+            Motion::Linear { velocity, start, stop } => {
+                check_pair(&format!("{field}.velocity"), velocity, MAX_OBSTACLE_SPEED, "[vx, vy] in m/s")?;
+                check_range(&format!("{field}.start"), start, 0.0, MAX_TIME_SECS)?;
+                if let Some(stop) = stop {
+                    check_range(&format!("{field}.stop"), stop, 0.0, MAX_TIME_SECS)?;
+                    if stop <= start {
+                        return Err(invalid(
+                            format!("{field}.stop"),
+                            fmt_num(stop),
+                            format!("must come after start = {} s", fmt_num(start)),
+                        ));
+                    }
+                }
+            }
+            Motion::Oscillate { amplitude, period } => {
+                check_pair(&format!("{field}.amplitude"), amplitude, MAX_COORD, "[ax, ay] in m")?;
+                check_range(&format!("{field}.period"), period, 1e-4, MAX_TIME_SECS)?;
+                let speed = o.motion().max_speed() as f64;
+                if speed > MAX_OBSTACLE_SPEED {
+                    return Err(invalid(
+                        format!("{field}.period"),
+                        fmt_num(period),
+                        format!(
+                            "moves the obstacle at up to {} m/s, past {} m/s: lengthen the period",
+                            fmt_num(speed),
+                            fmt_num(MAX_OBSTACLE_SPEED)
+                        ),
+                    ));
+                }
+            }
+        }
+        let (lo, hi) = o.bounds();
+        let (dlo, dhi) = o.motion().offset_range(self.time.end);
+        let (slo, shi) = (lo + dlo, hi + dhi);
+        let eps = 1e-4 * self.dx;
+        if slo.x < tank.0.x - eps || slo.y < tank.0.y - eps || shi.x > tank.1.x + eps || shi.y > tank.1.y + eps {
+            return Err(invalid(
+                field,
+                format!("sweeping {:?}..{:?} up to time.end = {} s", slo.to_array(), shi.to_array(), fmt_num(self.time.end)),
+                format!("must keep the obstacle inside the tank {:?}..{:?}", tank.0.to_array(), tank.1.to_array()),
+            ));
+        }
+        for (j, other) in self.obstacle.iter().enumerate().filter(|(j, _)| *j != i) {
+            let (olo, ohi) = other.bounds();
+            if lo.x < ohi.x && olo.x < hi.x && lo.y < ohi.y && olo.y < hi.y {
+                return Err(invalid(
+                    field,
+                    format!("{:?}", o.motion()),
+                    format!(
+                        "moves obstacle.{i}, whose bounding box overlaps obstacle.{j}'s: a moving obstacle must stand clear of the others"
+                    ),
                 ));
             }
         }

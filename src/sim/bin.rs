@@ -159,7 +159,15 @@ impl CellGrid {
     /// Per cell: whether any particle sorted into this grid lies in the cells its scan
     /// covers (most cells of a wall's grid are far from every wall particle).
     pub fn occupied_scans(&self) -> Vec<bool> {
-        (0..self.num_cells() as u32).map(|c| self.neighbour_ranges(c).any(|r| !r.is_empty())).collect()
+        let mut out = Vec::new();
+        self.occupied_scans_into(&mut out);
+        out
+    }
+
+    /// [`CellGrid::occupied_scans`] into `out`, its allocation kept.
+    pub fn occupied_scans_into(&self, out: &mut Vec<bool>) {
+        out.clear();
+        out.extend((0..self.num_cells() as u32).map(|c| self.neighbour_ranges(c).any(|r| !r.is_empty())));
     }
 
     /// Neighbour ranges of an arbitrary position (used for the static wall grid).

@@ -12,14 +12,18 @@ use super::eos::Eos;
 use super::forces::{momentum_pair, ForceParams};
 use super::kernel::Kernel;
 use super::mls::MlsSums;
+use super::setup::TANK_BODY;
 use super::NeighbourData;
+use crate::scene::obstacle::Motion;
 use glam::Vec2;
 use rayon::prelude::*;
 
 #[derive(Debug, Clone)]
 pub struct DynamicWalls {
-    /// Fixed positions, sorted by cell of `grid`, m.
+    /// Positions now, sorted by cell of `grid`, m.
     pub pos: Vec<Vec2>,
+    /// Velocities now (0 but on a moving obstacle), m/s.
+    pub vel: Vec<Vec2>,
     /// kg/m
     pub mass: Vec<f32>,
     /// kg/m^2, evolved by eq 25.
@@ -27,7 +31,7 @@ pub struct DynamicWalls {
     /// kg/(m^2 s)
     pub drho: Vec<f32>,
     pub grid: CellGrid,
-    /// What fluid particles read of walls (velocity 0).
+    /// What fluid particles read of walls (their velocity included).
     pub pack: Vec<NeighbourData>,
     /// mDBC: each wall particle's ghost node, its mirror image across the tank's
     /// face (through the corner for corner particles), m; empty for plain DBC.
@@ -35,6 +39,87 @@ pub struct DynamicWalls {
     /// Per cell of `grid`: whether any wall particle lies in the cells its scan covers.
     /// Most fluid particles are far from every wall and skip the walls on this lookup.
     near: Vec<bool>,
+    /// The obstacles' rigid motion (None: a scene without obstacles; its walls never move).
+    bodies: Option<Bodies>,
+}
+
+/// The obstacles of a scene as rigid bodies of wall particles (issue 12): each
+/// particle's place at t = 0 in generation order ("rest order"), the body it belongs
+/// to, and each body's motion. [`DynamicWalls::place`] puts every particle at its
+/// body's offset for a time and re-sorts the walls by cell from the rest order, so the
+/// order at a time depends on that time alone (a failed step's densities, saved in
+/// that order, go back in place).
+#[derive(Debug, Clone)]
+struct Bodies {
+    rest_pos: Vec<Vec2>,
+    rest_mass: Vec<f32>,
+    /// mDBC ghost nodes at rest (empty for plain DBC).
+    rest_ghost: Vec<Vec2>,
+    /// Per particle: its obstacle, or `setup::TANK_BODY`.
+    body: Vec<u32>,
+    /// Per obstacle.
+    motion: Vec<BodyMotion>,
+    /// Per sorted slot: the rest index of the particle there.
+    rest_index: Vec<u32>,
+    /// The time the walls stand at (None: to be placed).
+    placed_at: Option<f64>,
+    /// Scratch: positions in rest order, densities carried through rest order.
+    scratch_pos: Vec<Vec2>,
+    scratch: Vec<f32>,
+}
+
+/// One obstacle's motion: its scene motion, or a drive that overrides it (the app's
+/// drag tool: from `since`, offset + velocity (t - since)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyMotion {
+    pub motion: Motion,
+    /// The scene's time.end, s: a linear motion's stop where it names none.
+    pub end: f64,
+    pub drive: Option<Drive>,
+}
+
+/// A body moved by hand: from `since` (s) its offset is `offset` (m) + `velocity` (m/s)
+/// x the time since, for `duration` s, then it stands (at `offset` before `since`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drive {
+    pub since: f64,
+    pub offset: Vec2,
+    pub velocity: Vec2,
+    pub duration: f64,
+}
+
+impl Drive {
+    /// A body standing at `offset` from `since`.
+    pub fn standing(since: f64, offset: Vec2) -> Self {
+        Drive { since, offset, velocity: Vec2::ZERO, duration: 0.0 }
+    }
+}
+
+impl BodyMotion {
+    /// The offset from the body's place at t = 0, m.
+    pub fn offset(&self, t: f64) -> Vec2 {
+        match self.drive {
+            Some(d) => d.offset + d.velocity * (t - d.since).clamp(0.0, d.duration) as f32,
+            None => self.motion.offset(t, self.end),
+        }
+    }
+
+    /// The body's velocity, m/s.
+    pub fn velocity(&self, t: f64) -> Vec2 {
+        match self.drive {
+            Some(d) if t >= d.since && t < d.since + d.duration => d.velocity,
+            Some(_) => Vec2::ZERO,
+            None => self.motion.velocity(t, self.end),
+        }
+    }
+
+    /// Whether its offset changes with time.
+    pub fn moves(&self) -> bool {
+        match self.drive {
+            Some(d) => d.velocity != Vec2::ZERO && d.duration > 0.0,
+            None => !self.motion.is_fixed(),
+        }
+    }
 }
 
 /// How an evaluation updates the walls' density, beside the fluid's density pass
@@ -56,6 +141,8 @@ pub enum WallDensity {
 #[derive(Clone, Copy)]
 pub struct WallGeometry<'a> {
     pub pos: &'a [Vec2],
+    /// m/s (0 but on a moving obstacle)
+    pub vel: &'a [Vec2],
     pub mass: &'a [f32],
     pub grid: &'a CellGrid,
     near: &'a [bool],
@@ -74,15 +161,16 @@ pub struct WallState<'a> {
     pack: &'a mut [NeighbourData],
 }
 
-/// What fluid particles read of wall particle at `pos` (m) of mass `mass` (kg/m) and
-/// density rho + predict_secs drho (kg/m^2): velocity 0, the EOS terms. Wall pressure is
+/// What fluid particles read of wall particle at `pos` (m) moving at `vel` (m/s; 0 but
+/// on a moving obstacle) of mass `mass` (kg/m) and density rho + predict_secs drho
+/// (kg/m^2): its velocity, the EOS terms. Wall pressure is
 /// floored at 0: a wall particle never pulls fluid onto itself (DualSPHysics floors the
 /// wall density at rho0 for the same reason).
 #[inline(always)]
-fn pack_entry(eos: &Eos, pos: Vec2, mass: f32, rho: f32, drho: f32, predict_secs: f32) -> NeighbourData {
+fn pack_entry(eos: &Eos, pos: Vec2, vel: Vec2, mass: f32, rho: f32, drho: f32, predict_secs: f32) -> NeighbourData {
     let r = rho + predict_secs * drho;
     let p = eos.pressure(r).max(0.0);
-    NeighbourData { pos, vel: Vec2::ZERO, rho: r, p_over_rho2: p / (r * r), mass, sound_speed: eos.sound_speed(r) }
+    NeighbourData { pos, vel, rho: r, p_over_rho2: p / (r * r), mass, sound_speed: eos.sound_speed(r) }
 }
 
 impl DynamicWalls {
@@ -95,16 +183,159 @@ impl DynamicWalls {
         let rho: Vec<f32> = perm.iter().map(|&o| rho[o as usize]).collect();
         let n = pos.len();
         let near = grid.occupied_scans();
-        Self { pos, mass, rho, drho: vec![0.0; n], grid, pack: Vec::new(), ghost: Vec::new(), near }
+        Self { pos, vel: vec![Vec2::ZERO; n], mass, rho, drho: vec![0.0; n], grid, pack: Vec::new(), ghost: Vec::new(), near, bodies: None }
+    }
+
+    /// Walls with obstacles as rigid bodies: `pos`, `mass`, `rho` and `body` (each
+    /// particle's obstacle or `setup::TANK_BODY`) in generation order, `motion` per
+    /// obstacle. Placed at t = 0.
+    pub fn with_bodies(
+        pos: Vec<Vec2>,
+        mass: Vec<f32>,
+        rho: Vec<f32>,
+        body: Vec<u32>,
+        motion: Vec<BodyMotion>,
+        grid_template: &CellGrid,
+    ) -> Self {
+        let mut walls = Self::new(pos.clone(), mass.clone(), rho, grid_template);
+        let n = pos.len();
+        walls.bodies = Some(Bodies {
+            rest_pos: pos,
+            rest_mass: mass,
+            rest_ghost: Vec::new(),
+            body,
+            motion,
+            rest_index: walls.grid.perm.clone(),
+            placed_at: None,
+            scratch_pos: Vec::with_capacity(n),
+            scratch: Vec::with_capacity(n),
+        });
+        // At t = 0 a body may already move (an oscillation starts at full speed).
+        walls.place(0.0, true);
+        walls
     }
 
     /// Switches the walls to mDBC with each wall particle's ghost node `ghost_of(r_w)`:
     /// its mirror across the nearest boundary (`setup::mdbc_ghost`: for a tank wall
     /// 2 clamp(r_w, min, max) - r_w, across the nearest face or through the corner
     /// behind a corner; for an obstacle's, across its surface; English et al. 2022,
-    /// section 2.3).
+    /// section 2.3). Taken at the bodies' places at t = 0; a ghost moves with its body.
     pub fn use_mdbc(&mut self, ghost_of: impl Fn(Vec2) -> Vec2) {
-        self.ghost = self.pos.iter().map(|&p| ghost_of(p)).collect();
+        if let Some(b) = self.bodies.as_mut() {
+            b.rest_ghost = b.rest_pos.iter().map(|&p| ghost_of(p)).collect();
+            b.placed_at = None;
+            self.ghost = vec![Vec2::ZERO; self.pos.len()];
+            self.place(0.0, true);
+        } else {
+            self.ghost = self.pos.iter().map(|&p| ghost_of(p)).collect();
+        }
+    }
+
+    /// The obstacles' motions (empty without obstacles).
+    pub fn body_motions(&self) -> &[BodyMotion] {
+        self.bodies.as_ref().map_or(&[], |b| &b.motion)
+    }
+
+    /// Sets obstacle `k`'s drive (None: back to its scene motion); the walls are
+    /// placed again at the next [`DynamicWalls::place`].
+    pub fn set_drive(&mut self, k: usize, drive: Option<Drive>) {
+        if let Some(m) = self.bodies.as_mut().and_then(|b| {
+            b.placed_at = None;
+            b.motion.get_mut(k)
+        }) {
+            m.drive = drive;
+        }
+    }
+
+    /// Whether any wall particle moves with time.
+    pub fn moving(&self) -> bool {
+        self.bodies.as_ref().is_some_and(|b| b.motion.iter().any(BodyMotion::moves))
+    }
+
+    /// Puts every obstacle's particles where their body stands at `t` (s), with its
+    /// velocity, and re-sorts the walls by cell, the mDBC ghost nodes moved along.
+    /// With `carry` the densities and their rates follow their particles; without,
+    /// they are taken to be in `t`'s order already (a restored backup). Does nothing
+    /// where nothing moves and the walls stand placed.
+    pub fn place(&mut self, t: f64, carry: bool) {
+        let moving = self.moving();
+        let Some(b) = self.bodies.as_mut() else { return };
+        if b.placed_at == Some(t) || (!moving && b.placed_at.is_some()) {
+            return;
+        }
+        let offset = |b: &Bodies, r: usize| match b.body[r] {
+            TANK_BODY => (Vec2::ZERO, Vec2::ZERO),
+            k => (b.motion[k as usize].offset(t), b.motion[k as usize].velocity(t)),
+        };
+        let mut scratch_pos = std::mem::take(&mut b.scratch_pos);
+        scratch_pos.clear();
+        scratch_pos.extend((0..b.rest_pos.len()).map(|r| b.rest_pos[r] + offset(b, r).0));
+        self.grid.sort(&scratch_pos);
+        let perm = &self.grid.perm;
+        if carry {
+            for v in [&mut self.rho, &mut self.drho] {
+                b.scratch.resize(v.len(), 0.0);
+                for (i, &r) in b.rest_index.iter().enumerate() {
+                    b.scratch[r as usize] = v[i];
+                }
+                for (i, &r) in perm.iter().enumerate() {
+                    v[i] = b.scratch[r as usize];
+                }
+            }
+        }
+        let mdbc = !b.rest_ghost.is_empty();
+        for (i, &r) in perm.iter().enumerate() {
+            let r = r as usize;
+            let (d, v) = offset(b, r);
+            self.pos[i] = scratch_pos[r];
+            self.vel[i] = v;
+            self.mass[i] = b.rest_mass[r];
+            if mdbc {
+                self.ghost[i] = b.rest_ghost[r] + d;
+            }
+        }
+        b.rest_index.clone_from(perm);
+        b.scratch_pos = scratch_pos;
+        b.placed_at = Some(t);
+        self.grid.occupied_scans_into(&mut self.near);
+    }
+
+    /// Forgets where the walls stand, so the next [`DynamicWalls::place`] places them
+    /// (after a failed step puts back densities saved in an earlier order).
+    pub fn unplace(&mut self) {
+        if let Some(b) = self.bodies.as_mut() {
+            b.placed_at = None;
+        }
+    }
+
+    /// The densities and their rates in generation order (a state to save; the sorted
+    /// order changes as obstacles move).
+    pub fn densities(&self) -> (Vec<f32>, Vec<f32>) {
+        match &self.bodies {
+            Some(b) => {
+                let (mut rho, mut drho) = (vec![0.0; self.len()], vec![0.0; self.len()]);
+                for (i, &r) in b.rest_index.iter().enumerate() {
+                    (rho[r as usize], drho[r as usize]) = (self.rho[i], self.drho[i]);
+                }
+                (rho, drho)
+            }
+            None => (self.rho.clone(), self.drho.clone()),
+        }
+    }
+
+    /// Sets the densities and rates from [`DynamicWalls::densities`]' order.
+    pub fn set_densities(&mut self, rho: &[f32], drho: &[f32]) {
+        match &self.bodies {
+            Some(b) => {
+                for (i, &r) in b.rest_index.iter().enumerate() {
+                    (self.rho[i], self.drho[i]) = (rho[r as usize], drho[r as usize]);
+                }
+            }
+            None => {
+                self.rho.copy_from_slice(rho);
+                self.drho.copy_from_slice(drho);
+            }
+        }
     }
 
     pub fn is_mdbc(&self) -> bool {
@@ -121,7 +352,14 @@ impl DynamicWalls {
 
     /// The fixed arrays, for a fluid binned in `fluid_grid`.
     pub fn geometry(&self, fluid_grid: &CellGrid) -> WallGeometry<'_> {
-        WallGeometry { pos: &self.pos, mass: &self.mass, grid: &self.grid, near: &self.near, same_cells: self.grid.same_cells(fluid_grid) }
+        WallGeometry {
+            pos: &self.pos,
+            vel: &self.vel,
+            mass: &self.mass,
+            grid: &self.grid,
+            near: &self.near,
+            same_cells: self.grid.same_cells(fluid_grid),
+        }
     }
 
     /// The fixed arrays to read and the evolving ones to update, at once (the walls'
@@ -130,6 +368,7 @@ impl DynamicWalls {
         self.pack.resize(self.pos.len(), NeighbourData::default());
         let geometry = WallGeometry {
             pos: &self.pos,
+            vel: &self.vel,
             mass: &self.mass,
             grid: &self.grid,
             near: &self.near,
@@ -143,9 +382,9 @@ impl DynamicWalls {
     pub fn pack(&mut self, eos: &Eos, predict_secs: f32) {
         let n = self.len();
         self.pack.resize(n, NeighbourData::default());
-        let (pos, mass, rho, drho) = (&self.pos, &self.mass, &self.rho, &self.drho);
+        let (pos, vel, mass, rho, drho) = (&self.pos, &self.vel, &self.mass, &self.rho, &self.drho);
         self.pack.par_iter_mut().enumerate().with_min_len(PAR_MIN_LEN).for_each(|(i, d)| {
-            *d = pack_entry(eos, pos[i], mass[i], rho[i], drho[i], predict_secs);
+            *d = pack_entry(eos, pos[i], vel[i], mass[i], rho[i], drho[i], predict_secs);
         });
     }
 
@@ -169,39 +408,40 @@ impl WallState<'_> {
             .enumerate()
             .with_min_len(PAR_MIN_LEN)
             .for_each(|(w, (rho, drho, pack))| {
-                let (pw, mass) = (g.pos[w], g.mass[w]);
+                let (pw, vw, mass) = (g.pos[w], g.vel[w], g.mass[w]);
                 // The wall particle's cell of the fluid's grid.
                 let cell = if g.same_cells { g.grid.cell_of[w] } else { fluid_grid.cell_index(pw) };
                 match mode {
                     WallDensity::Rate { predict_secs } => {
                         // The pack first: the predictor reads the rate from before.
-                        *pack = pack_entry(eos, pw, mass, *rho, *drho, predict_secs);
-                        *drho = continuity_rate(k, pw, fluid_grid, cell, fluid);
+                        *pack = pack_entry(eos, pw, vw, mass, *rho, *drho, predict_secs);
+                        *drho = continuity_rate(k, pw, vw, fluid_grid, cell, fluid);
                     }
                     WallDensity::RateAdvance { dt } => {
-                        *drho = continuity_rate(k, pw, fluid_grid, cell, fluid);
+                        *drho = continuity_rate(k, pw, vw, fluid_grid, cell, fluid);
                         *rho += dt * *drho;
-                        *pack = pack_entry(eos, pw, mass, *rho, *drho, 0.0);
+                        *pack = pack_entry(eos, pw, vw, mass, *rho, *drho, 0.0);
                     }
                     WallDensity::Summation => {
                         *rho = summation(k, w, g, fluid_grid, cell, fluid);
                         *drho = 0.0;
-                        *pack = pack_entry(eos, pw, mass, *rho, *drho, 0.0);
+                        *pack = pack_entry(eos, pw, vw, mass, *rho, *drho, 0.0);
                     }
                     WallDensity::Mdbc => {
                         *rho = mdbc_density(k, pw, ghost[w], fluid_grid, fluid, eos);
                         *drho = 0.0;
-                        *pack = pack_entry(eos, pw, mass, *rho, *drho, 0.0);
+                        *pack = pack_entry(eos, pw, vw, mass, *rho, *drho, 0.0);
                     }
                 }
             });
     }
 }
 
-/// The walls' own eq 25 at wall particle `pw` (its cell `cell` of `fluid_grid`):
-/// d rho_w/dt = sum_b m_b (0 - v_b) . grad_w W_wb over fluid b, kg/(m^2 s).
+/// The walls' own eq 25 at wall particle `pw` moving at `vw` (its cell `cell` of
+/// `fluid_grid`): d rho_w/dt = sum_b m_b (v_w - v_b) . grad_w W_wb over fluid b,
+/// kg/(m^2 s).
 #[inline(always)]
-fn continuity_rate<K: Kernel>(k: K, pw: Vec2, fluid_grid: &CellGrid, cell: u32, fluid: &[NeighbourData]) -> f32 {
+fn continuity_rate<K: Kernel>(k: K, pw: Vec2, vw: Vec2, fluid_grid: &CellGrid, cell: u32, fluid: &[NeighbourData]) -> f32 {
     let support2 = k.support() * k.support();
     let mut sum = 0.0f32;
     for range in fluid_grid.neighbour_ranges(cell) {
@@ -209,7 +449,7 @@ fn continuity_rate<K: Kernel>(k: K, pw: Vec2, fluid_grid: &CellGrid, cell: u32, 
             let r_wb = pw - b.pos;
             let r2 = r_wb.length_squared();
             if r2 < support2 {
-                sum -= b.mass * b.vel.dot(r_wb * k.grad_factor(r2.sqrt()));
+                sum += b.mass * (vw - b.vel).dot(r_wb * k.grad_factor(r2.sqrt()));
             }
         }
     }
@@ -285,7 +525,7 @@ impl WallGeometry<'_> {
     }
 
     /// The walls' part of fluid particle a's density (a at `pa`, in `cell` of the walls'
-    /// grid): of eq 25, sum_w m_w (v_a - 0) . grad_a W_aw (kg/(m^2 s)); or with
+    /// grid): of eq 25, sum_w m_w (v_a - v_w) . grad_a W_aw (kg/(m^2 s)); or with
     /// `summation`, of eq 8, sum_w m_w W_aw (kg/m^2). The density pass adds it to the
     /// fluid's own sum.
     #[inline(always)]
@@ -296,11 +536,11 @@ impl WallGeometry<'_> {
         }
         let support2 = k.support() * k.support();
         for range in self.grid.neighbour_ranges(cell) {
-            for (pw, &mw) in self.pos[range.clone()].iter().zip(&self.mass[range]) {
+            for ((pw, vw), &mw) in self.pos[range.clone()].iter().zip(&self.vel[range.clone()]).zip(&self.mass[range]) {
                 let r_aw = pa.pos - *pw;
                 let r2 = r_aw.length_squared();
                 if r2 < support2 {
-                    sum += if summation { mw * k.w(r2.sqrt()) } else { mw * pa.vel.dot(r_aw * k.grad_factor(r2.sqrt())) };
+                    sum += if summation { mw * k.w(r2.sqrt()) } else { mw * (pa.vel - *vw).dot(r_aw * k.grad_factor(r2.sqrt())) };
                 }
             }
         }
@@ -308,8 +548,8 @@ impl WallGeometry<'_> {
     }
 
     /// The walls' part of eq 32-34 on fluid particle a (at `pa`, in `cell` of the walls'
-    /// grid): pressure and artificial viscosity against particles at rest, read from
-    /// the walls' `pack`. Returns the acceleration, m/s^2, and raises `mu_max` (m/s).
+    /// grid): pressure and artificial viscosity against the wall particles as the walls'
+    /// `pack` has them (their velocity 0, or a moving obstacle's). Returns the acceleration, m/s^2, and raises `mu_max` (m/s).
     #[inline(always)]
     pub fn force_term<K: Kernel>(
         &self,
@@ -332,7 +572,7 @@ impl WallGeometry<'_> {
                 if r2 >= support2 {
                     continue;
                 }
-                // Walls are at rest: v_aw = v_a. The same pair term as fluid pairs.
+                // The same pair term as fluid pairs, v_aw = v_a - v_w.
                 let (acc_aw, mu_abs) = momentum_pair(pa, w, r_aw, r2, k.grad_factor(r2.sqrt()), fp);
                 sum += acc_aw;
                 *mu_max = mu_max.max(mu_abs);

@@ -210,10 +210,19 @@ impl Solver {
         let init = setup::fluid_particles(scene, &params);
         let wall_pos = setup::wall_particles(scene, &params);
         let mut solver = Self::from_parts(params, init.pos, init.vel, init.rho, init.mass, wall_pos);
-        let (pos, mass, rho) = setup::dynamic_wall_particles(scene, &solver.params);
+        let setup::WallInit { pos, mass, rho, body } = setup::dynamic_wall_particles(scene, &solver.params);
         if !pos.is_empty() {
             // The layers reach at most the support past the region: inside the grid's margin.
-            let mut walls = dynamic_boundary::DynamicWalls::new(pos, mass, rho, &solver.grid);
+            let mut walls = if scene.obstacle.is_empty() {
+                dynamic_boundary::DynamicWalls::new(pos, mass, rho, &solver.grid)
+            } else {
+                let motion = scene
+                    .obstacle
+                    .iter()
+                    .map(|o| dynamic_boundary::BodyMotion { motion: *o.motion(), end: scene.time.end, drive: None })
+                    .collect();
+                dynamic_boundary::DynamicWalls::with_bodies(pos, mass, rho, body, motion, &solver.grid)
+            };
             if let Some((lo, hi)) = solver.params.mdbc {
                 walls.use_mdbc(|p| setup::mdbc_ghost(p, lo, hi, &scene.obstacle));
             }
@@ -267,7 +276,9 @@ impl Solver {
     /// Takes a fluid state from outside (read back from the GPU solver, or a state
     /// saved earlier) as the state at `time_secs` s after `steps` steps. Particles are
     /// renumbered in the given order; the next step evaluates every derivative afresh.
-    /// The dynamic walls' densities, where the scene has them, are the caller's to set.
+    /// Moving obstacles are placed at `time_secs` (their densities left as they are);
+    /// the dynamic walls' densities, where the scene has them, are the caller's to set
+    /// after this.
     pub fn replace_state(&mut self, pos: Vec<Vec2>, vel: Vec<Vec2>, rho: Vec<f32>, mass: Vec<f32>, time_secs: f64, steps: u64) {
         let n = pos.len();
         assert!(vel.len() == n && rho.len() == n && mass.len() == n, "particle arrays differ in length");
@@ -282,6 +293,33 @@ impl Solver {
         self.derivs_current = false;
         self.last_cfl = None;
         self.next_id = n as u32;
+        self.place_walls(time_secs, false);
+    }
+
+    /// Puts moving obstacles where they stand at `t_secs` (`DynamicWalls::place`):
+    /// before each evaluation, at the time of the positions it evaluates. With `carry`
+    /// their densities follow their particles through the re-sort.
+    fn place_walls(&mut self, t_secs: f64, carry: bool) {
+        if let Some(w) = self.dynamic_walls.as_mut() {
+            w.place(t_secs, carry);
+        }
+    }
+
+    /// Sets obstacle `k`'s drive (`DynamicWalls::set_drive`; the app's drag tool), or
+    /// with None gives it back its scene motion; the walls are placed anew. The stored
+    /// derivatives (the leapfrog's) saw the walls' old velocity: the next step
+    /// evaluates afresh.
+    pub fn drive_obstacle(&mut self, k: usize, drive: Option<dynamic_boundary::Drive>) {
+        if let Some(w) = self.dynamic_walls.as_mut() {
+            w.set_drive(k, drive);
+        }
+        self.place_walls(self.time_secs, true);
+        self.derivs_current = false;
+    }
+
+    /// Obstacle `k`'s offset from its scene place now, m (0 without obstacles).
+    pub fn obstacle_offset(&self, k: usize) -> Vec2 {
+        self.dynamic_walls.as_ref().and_then(|w| w.body_motions().get(k)).map_or(Vec2::ZERO, |m| m.offset(self.time_secs))
     }
 
     /// Adds fluid particles between steps (an emitter's row, `sim::flow`): positions
@@ -659,10 +697,18 @@ impl Solver {
             Ok(info) => {
                 self.time_secs += info.dt_secs;
                 self.steps += 1;
+                // The state is at the new time; so are the walls (probes and the picture
+                // read them).
+                self.place_walls(self.time_secs, true);
                 Ok(info)
             }
             Err(e) => {
                 self.restore_backup(state == FluidBackup::Saved);
+                // The walls' densities are back in the order of the step's start.
+                if let Some(w) = self.dynamic_walls.as_mut() {
+                    w.unplace();
+                }
+                self.place_walls(self.time_secs, false);
                 Err(e)
             }
         }
@@ -765,6 +811,7 @@ impl Solver {
     /// One step of the scene's integrator; `step` commits its time or, on error,
     /// restores the state before it.
     fn advance(&mut self, max_dt_secs: Option<f64>) -> Result<StepInfo, SimError> {
+        self.place_walls(self.time_secs, true);
         let info = match self.params.integrator {
             Integrator::SymplecticEuler => {
                 // dt comes from the CFL limit of the previous step's forces (the first
@@ -798,6 +845,8 @@ impl Solver {
                 if let (Some(w), true) = (self.dynamic_walls.as_mut(), continuity) {
                     w.kick_density(half);
                 }
+                // The drift put the fluid at t + dt: the walls go there too.
+                self.place_walls(self.time_secs + info.dt_secs, true);
                 // vel and rho hold the half-step values; the passes see v^n + dt a^n,
                 // and the force pass ends with the closing half kick.
                 let checks = self.eval_with(Eval::Predict(half), Finish::Kick { dt: half, density: continuity });

@@ -135,12 +135,14 @@ pub fn wall_particles(scene: &Scene, params: &SimParams) -> Vec<Vec2> {
 /// layers behind every wall the tank has (corners filled where both walls exist).
 /// Mass rho0 dx^2; density rho0, or for a pre-pressurised (hydrostatic) fluid the
 /// hydrostatic density at the particle's depth below the highest such block's top.
-pub fn dynamic_wall_particles(scene: &Scene, params: &SimParams) -> (Vec<Vec2>, Vec<f32>, Vec<f32>) {
-    let (mut pos, mut mass, mut rho) = (Vec::new(), Vec::new(), Vec::new());
-    let Some(tank) = &scene.tank else { return (pos, mass, rho) };
+/// Each obstacle's particles follow the tank's, tagged with the obstacle's index.
+pub fn dynamic_wall_particles(scene: &Scene, params: &SimParams) -> WallInit {
+    let mut out = WallInit::default();
+    let Some(tank) = &scene.tank else { return out };
     if !params.dynamic_walls {
-        return (pos, mass, rho);
+        return out;
     }
+    let WallInit { pos, mass, rho, body } = &mut out;
     let dx = scene.dx;
     let layers = (params.support() / dx).ceil() as i64;
     let (lo, hi) = (Vec2::from(tank.min), Vec2::from(tank.max));
@@ -176,19 +178,37 @@ pub fn dynamic_wall_particles(scene: &Scene, params: &SimParams) -> (Vec<Vec2>, 
             pos.push(p);
             mass.push(scene.rest_density * sx * sy);
             rho.push(params.eos.density_for_pressure(pressure));
+            body.push(TANK_BODY);
         }
     }
     // Obstacles: the same lattice inside each, to the support's depth below its
     // surface (deeper particles have no fluid within reach); a lattice point inside
     // two overlapping obstacles is one particle.
     let depth = layers as f32 * dx;
-    for p in crate::scene::obstacle::lattice_inside(&scene.obstacle, lo, Vec2::new(sx, sy), (nx, ny), depth) {
+    for (p, k) in crate::scene::obstacle::lattice_inside_owned(&scene.obstacle, lo, Vec2::new(sx, sy), (nx, ny), depth) {
         let pressure = if surface.is_finite() { scene.rest_density * g * (surface - p.y).max(0.0) } else { 0.0 };
         pos.push(p);
         mass.push(scene.rest_density * sx * sy);
         rho.push(params.eos.density_for_pressure(pressure));
+        body.push(k as u32);
     }
-    (pos, mass, rho)
+    out
+}
+
+/// The body of a tank wall particle ([`WallInit::body`]): it never moves.
+pub const TANK_BODY: u32 = u32::MAX;
+
+/// Dynamic wall particles as generated (unsorted), SoA.
+#[derive(Debug, Clone, Default)]
+pub struct WallInit {
+    pub pos: Vec<Vec2>,
+    /// kg/m
+    pub mass: Vec<f32>,
+    /// kg/m^2
+    pub rho: Vec<f32>,
+    /// The obstacle (index into `scene.obstacle`) each particle belongs to, or
+    /// [`TANK_BODY`].
+    pub body: Vec<u32>,
 }
 
 /// The mDBC ghost node of the wall particle at `p` (English et al. 2022): its mirror
@@ -219,7 +239,7 @@ mod tests {
         let s = scene::load("hydrostatic", &["dx=0.1".into()]).unwrap();
         let p = SimParams::from_scene(&s).unwrap();
         assert!(p.dynamic_walls && p.walls.is_none());
-        let (pos, mass, rho) = dynamic_wall_particles(&s, &p);
+        let WallInit { pos, mass, rho, .. } = dynamic_wall_particles(&s, &p);
         let layers = (p.support() / s.dx).ceil() as usize; // 3 at h = 1.5 dx
         assert_eq!(layers, 3);
         // Bottom: (20 + 2 * 3) x 3; left and right: 50 x 3 each (open top).
