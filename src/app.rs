@@ -190,7 +190,8 @@ struct WindowState {
     egui_renderer: egui_wgpu::Renderer,
     host_fluid: HostParticles,
     host_walls: HostParticles,
-    walls_generation: u64,
+    /// The walls uploaded: `Lab::walls_key` then.
+    walls_generation: (u64, u64),
     lab: Lab,
     panel: Panel,
     view: View,
@@ -356,7 +357,7 @@ impl WindowState {
         Ok(Self {
             host_fluid: HostParticles::new(&device),
             host_walls: HostParticles::new(&device),
-            walls_generation: u64::MAX,
+            walls_generation: (u64::MAX, 0),
             window,
             instance,
             surface,
@@ -407,7 +408,7 @@ impl WindowState {
         );
         self.host_fluid = HostParticles::new(&gpu.device);
         self.host_walls = HostParticles::new(&gpu.device);
-        self.walls_generation = u64::MAX;
+        self.walls_generation = (u64::MAX, 0);
         let ctx = gpu.computes.then(|| GpuContext::from_device(gpu.device.clone(), gpu.queue.clone(), gpu.adapter_info.clone()));
         self.adapter_text = format!("{} ({:?}, {:?})", gpu.adapter_info.name, gpu.adapter_info.backend, gpu.adapter_info.device_type);
         self.instance = gpu.instance;
@@ -561,9 +562,9 @@ impl WindowState {
         }
 
         // The particles to draw.
-        if self.walls_generation != self.lab.generation {
+        if self.walls_generation != self.lab.walls_key() {
             self.host_walls.upload(&self.device, &self.queue, self.lab.wall_positions(), &[], &[]);
-            self.walls_generation = self.lab.generation;
+            self.walls_generation = self.lab.walls_key();
         }
         if let Some((pos, vel, rho)) = self.lab.host_fluid() {
             // The CPU solver's state: uploaded every frame (the GPU solver's never is).

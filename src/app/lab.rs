@@ -9,6 +9,7 @@ use crate::probe::{ParticleView, Probes, WallView};
 use crate::render::{ColorField, ColorRange, FluidInstances};
 use crate::scene::flow::Emitter;
 use crate::scene::{self, BoundaryModel, Scene, TimeStepMode};
+use crate::sim::dynamic_boundary::Drive;
 use crate::sim::flow::FlowSchedule;
 use crate::sim::{SimParams, Solver};
 use crate::stepper::{self, Backend, SavedState, SolverChoice, SolverKind, SolverRates, StepError, Stepper};
@@ -155,7 +156,23 @@ pub struct Lab {
     pub generation: u64,
     /// The pour tool's emitter (the stepper's index) and where it stands, while poured.
     pouring: Option<(usize, Vec2)>,
+    /// The obstacle the drag tool holds, while held.
+    drag: Option<Drag>,
 }
+
+/// The drag tool's hold on an obstacle: which, the pointer's point in the obstacle's
+/// scene frame, and where the pointer is now (m).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Drag {
+    obstacle: usize,
+    anchor: Vec2,
+    target: Vec2,
+}
+
+/// How fast a dragged obstacle closes on the pointer: the simulated time it takes to
+/// cover the distance (s), at most c0/10 (eq 37: the flow speed the sound speed is
+/// sized for).
+const DRAG_RESPONSE_SECS: f64 = 0.05;
 
 impl Lab {
     /// Loads a scene (a built-in name or a path) and builds the solver `requested`
@@ -201,6 +218,7 @@ impl Lab {
             steps_last_frame: 0,
             generation: 0,
             pouring: None,
+            drag: None,
         };
         lab.build(scene)?;
         Ok(lab)
@@ -221,6 +239,7 @@ impl Lab {
         self.stepper = stepper;
         self.stepper.set_flows(flows)?;
         self.pouring = None;
+        self.drag = None;
         self.choice = choice;
         self.probes = Probes::new(&scene, &params);
         self.params = params;
@@ -316,8 +335,20 @@ impl Lab {
         self.gpu.as_ref().map(|g| g.describe())
     }
 
+    /// Wall particle positions (LJ or dynamic) now, for drawing, m: a moving obstacle's
+    /// stand where the solver has them.
     pub fn wall_positions(&self) -> &[Vec2] {
-        &self.wall_pos
+        match &self.stepper.host().dynamic_walls {
+            Some(w) if !w.body_motions().is_empty() => &w.pos,
+            _ => &self.wall_pos,
+        }
+    }
+
+    /// Changes whenever the walls to draw change: a rebuilt solver, or a step of a
+    /// scene whose obstacles move (the app uploads them again).
+    pub fn walls_key(&self) -> (u64, u64) {
+        let moving = self.stepper.host().dynamic_walls.as_ref().is_some_and(|w| !w.body_motions().is_empty());
+        (self.generation, if moving { self.stepper.steps() } else { 0 })
     }
 
     /// Fluid positions of the latest measurement (the host's copy), m.
@@ -538,6 +569,10 @@ impl Lab {
                 self.pour(pour);
                 false
             }
+            UiCommand::Drag(at) => {
+                self.drag(at);
+                false
+            }
             UiCommand::Erase { centre, radius } => {
                 match self.stepper.erase(&self.running_scene, centre, radius) {
                     Ok(0) => {}
@@ -589,9 +624,87 @@ impl Lab {
             if !(q.cmpge(lo).all() && q.cmple(hi).all()) {
                 Some("it leaves the tank".to_string())
             } else {
-                self.running_scene.obstacle.iter().position(|o| o.contains(q)).map(|k| format!("it enters obstacle.{k}"))
+                self.obstacle_at(q).map(|k| format!("it enters obstacle.{k}"))
             }
         })
+    }
+
+    /// The obstacle covering the world point `q` (m) where it stands now, if any.
+    pub fn obstacle_at(&self, q: Vec2) -> Option<usize> {
+        let host = self.stepper.host();
+        self.running_scene.obstacle.iter().enumerate().position(|(k, o)| o.contains(q - host.obstacle_offset(k)))
+    }
+
+    /// The drag tool: grabs the obstacle under `at` (m), moves its target, or with None
+    /// lets go (the obstacle stands where it is). Moving walls run on the CPU solver: a
+    /// grab on the GPU solver hands the run to the CPU, saying so.
+    fn drag(&mut self, at: Option<Vec2>) {
+        let Some(at) = at else {
+            if let Some(d) = self.drag.take() {
+                let now = self.time_secs();
+                let offset = self.stepper.host().obstacle_offset(d.obstacle);
+                if let Err(e) = self.stepper.drive_obstacle(d.obstacle, Some(Drive::standing(now, offset))) {
+                    self.message = Some(format!("drag: {e}"));
+                }
+            }
+            return;
+        };
+        if let Some(d) = self.drag.as_mut() {
+            d.target = at;
+            return;
+        }
+        let Some(k) = self.obstacle_at(at) else {
+            self.message = Some(format!("nothing to drag at ({:.3}, {:.3}) m: no obstacle there", at.x, at.y));
+            return;
+        };
+        let (lo, hi) = self.running_scene.obstacle[k].bounds();
+        let overlapped = self.running_scene.obstacle.iter().enumerate().any(|(j, o)| {
+            let (olo, ohi) = o.bounds();
+            j != k && lo.x < ohi.x && olo.x < hi.x && lo.y < ohi.y && olo.y < hi.y
+        });
+        if overlapped {
+            self.message = Some(format!("obstacle.{k} overlaps another obstacle: their shared wall particles cannot move apart"));
+            return;
+        }
+        if self.on_gpu() {
+            if let Err(e) = self.stepper.switch_to(SolverKind::Cpu, None) {
+                self.message = Some(format!("drag: switching to the CPU solver failed: {e}"));
+                return;
+            }
+            self.choice.kind = SolverKind::Cpu;
+            self.choice.reason = "an obstacle was dragged: the CPU solver runs moving walls (the GPU solver's are sorted once)".into();
+            self.generation += 1;
+            self.message = Some("dragging an obstacle: the run goes on on the CPU solver".into());
+        }
+        let offset = self.stepper.host().obstacle_offset(k);
+        self.drag = Some(Drag { obstacle: k, anchor: at - offset, target: at });
+    }
+
+    /// Each frame while an obstacle is dragged: its velocity towards the pointer,
+    /// covering the distance in [`DRAG_RESPONSE_SECS`] at up to c0/10, for as long as
+    /// it takes to get there (so it never passes the pointer or leaves the tank).
+    fn steer_drag(&mut self) {
+        let Some(d) = self.drag else { return };
+        let Some(tank) = &self.running_scene.tank else { return };
+        let (lo, hi) = self.running_scene.obstacle[d.obstacle].bounds();
+        // The offsets that keep the obstacle inside the tank.
+        let (min_offset, max_offset) = (Vec2::from(tank.min) - lo, Vec2::from(tank.max) - hi);
+        let target = (d.target - d.anchor).clamp(min_offset, max_offset);
+        let now = self.time_secs();
+        let offset = self.stepper.host().obstacle_offset(d.obstacle);
+        let gap = target - offset;
+        let distance = gap.length() as f64;
+        let cap = 0.1 * self.params.eos.c0 as f64;
+        let speed = (distance / DRAG_RESPONSE_SECS).min(cap);
+        let drive = if distance < 1e-6 || speed <= 0.0 {
+            Drive::standing(now, offset)
+        } else {
+            Drive { since: now, offset, velocity: gap / distance as f32 * speed as f32, duration: distance / speed }
+        };
+        if let Err(e) = self.stepper.drive_obstacle(d.obstacle, Some(drive)) {
+            self.message = Some(format!("drag: {e}"));
+            self.drag = None;
+        }
     }
 
     /// The particle set changed between steps (pour, erase): what was measured of the
@@ -667,6 +780,7 @@ impl Lab {
             self.throughput.add(0);
             return;
         }
+        self.steer_drag();
         let n = self.controller.batch();
         let budget = self.controller.budget();
         let started = Instant::now();
@@ -825,6 +939,7 @@ impl Lab {
         self.stepper = Stepper::new(Solver::new(&self.running_scene)?, kind, self.gpu.as_ref())?;
         self.stepper.restore(&self.good.state)?;
         self.pouring = None;
+        self.drag = None;
         self.choice.kind = kind;
         self.generation += 1;
         self.history.truncate_after(self.time_secs());

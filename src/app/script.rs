@@ -35,7 +35,7 @@ use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
 /// The keys of an action besides `at`: exactly one per `[[action]]`.
-pub const ACTION_KEYS: [&str; 17] = [
+pub const ACTION_KEYS: [&str; 19] = [
     "set",
     "step",
     "reset",
@@ -52,6 +52,8 @@ pub const ACTION_KEYS: [&str; 17] = [
     "pour",
     "stop_pour",
     "erase",
+    "drag",
+    "drop",
     "quit",
 ];
 
@@ -177,6 +179,11 @@ pub enum Action {
     StopPour,
     /// Erase the fluid within the radius of a point, once.
     Erase(ToolAction),
+    /// Hold the drag tool at a point: the first grabs the obstacle there, later ones
+    /// move it (until `Drop`).
+    Drag(Vec2),
+    /// Let go of the dragged obstacle.
+    Drop,
     /// Close the app (after drawing this frame).
     Quit,
 }
@@ -326,6 +333,11 @@ fn parse_kind(key: &str, value: toml::Value) -> Result<Action, String> {
             flag("stop pouring")?;
             Action::StopPour
         }
+        "drag" => Action::Drag(parse_point(&value).ok_or_else(|| format!(" = {value}: expected [x, y] in m (two finite numbers)"))?),
+        "drop" => {
+            flag("let go of the dragged obstacle")?;
+            Action::Drop
+        }
         "quit" => {
             flag("close the app")?;
             Action::Quit
@@ -468,6 +480,8 @@ impl Action {
             }
             Action::Release => vec![UiCommand::HoldPointer(None)],
             Action::StopPour => vec![UiCommand::Pour(None)],
+            Action::Drag(at) => PointerTool::Drag.held(*at, &ToolSettings::for_scene(lab.scene())).into_iter().collect(),
+            Action::Drop => PointerTool::Drag.released().into_iter().collect(),
             Action::Quit => Vec::new(),
         }
     }

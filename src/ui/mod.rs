@@ -168,6 +168,9 @@ pub enum UiCommand {
     HoldPointer(Option<crate::sim::pointer::PointerForce>),
     /// Pour under this point (m), a `pour` emitter following it; None stops pouring.
     Pour(Option<tools::Pour>),
+    /// Drag the obstacle under this point (m; the first command grabs it, later ones
+    /// move the target); None lets go, the obstacle staying where it stands.
+    Drag(Option<glam::Vec2>),
     /// Remove the fluid within `radius` m of `centre` (the erase tool).
     Erase {
         centre: glam::Vec2,

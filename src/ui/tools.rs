@@ -95,12 +95,21 @@ pub enum PointerTool {
     Pour,
     /// Held: removes the fluid under the pointer.
     Erase,
+    /// Held on an obstacle: drags it, its velocity following the pointer.
+    Drag,
 }
 
 impl PointerTool {
     /// In the panel's order; each tool's key is its place, from 1.
-    pub const ALL: [PointerTool; 6] =
-        [PointerTool::View, PointerTool::Probe, PointerTool::Push, PointerTool::Pull, PointerTool::Pour, PointerTool::Erase];
+    pub const ALL: [PointerTool; 7] = [
+        PointerTool::View,
+        PointerTool::Probe,
+        PointerTool::Push,
+        PointerTool::Pull,
+        PointerTool::Pour,
+        PointerTool::Erase,
+        PointerTool::Drag,
+    ];
 
     pub fn label(self) -> &'static str {
         match self {
@@ -110,12 +119,13 @@ impl PointerTool {
             PointerTool::Pull => "Pull",
             PointerTool::Pour => "Pour",
             PointerTool::Erase => "Erase",
+            PointerTool::Drag => "Drag",
         }
     }
 
     /// Whether it acts while the button is held (then the middle button pans).
     pub fn holds(self) -> bool {
-        matches!(self, PointerTool::Push | PointerTool::Pull | PointerTool::Pour | PointerTool::Erase)
+        matches!(self, PointerTool::Push | PointerTool::Pull | PointerTool::Pour | PointerTool::Erase | PointerTool::Drag)
     }
 
     /// What holding the button at `world` (m) sends this frame.
@@ -125,6 +135,7 @@ impl PointerTool {
             PointerTool::Pull => Some(UiCommand::HoldPointer(Some(settings.pull(world)))),
             PointerTool::Pour => Some(UiCommand::Pour(Some(settings.pour(world)))),
             PointerTool::Erase => Some(UiCommand::Erase { centre: world, radius: settings.radius }),
+            PointerTool::Drag => Some(UiCommand::Drag(Some(world))),
             PointerTool::View | PointerTool::Probe => None,
         }
     }
@@ -134,6 +145,7 @@ impl PointerTool {
         match self {
             PointerTool::Push | PointerTool::Pull => Some(UiCommand::HoldPointer(None)),
             PointerTool::Pour => Some(UiCommand::Pour(None)),
+            PointerTool::Drag => Some(UiCommand::Drag(None)),
             _ => None,
         }
     }
@@ -147,6 +159,7 @@ impl PointerTool {
             PointerTool::Pull => egui::Key::Num4,
             PointerTool::Pour => egui::Key::Num5,
             PointerTool::Erase => egui::Key::Num6,
+            PointerTool::Drag => egui::Key::Num7,
         }
     }
 
@@ -159,6 +172,7 @@ impl PointerTool {
             PointerTool::Pull => "4",
             PointerTool::Pour => "5",
             PointerTool::Erase => "6",
+            PointerTool::Drag => "7",
         }
     }
 
@@ -170,6 +184,9 @@ impl PointerTool {
             PointerTool::Pull => "hold to pull the fluid towards the pointer (middle button pans)",
             PointerTool::Pour => "hold to pour fluid under the pointer, along gravity (middle button pans)",
             PointerTool::Erase => "hold to remove the fluid within the radius of the pointer (middle button pans)",
+            PointerTool::Drag => {
+                "hold on an obstacle to drag it: it follows the pointer inside the tank at up to c0/10, and stays where you let go (middle button pans)"
+            }
         }
     }
 
