@@ -144,13 +144,15 @@ const CLOCK_ESCAPED: u32 = 4u;   // a fluid particle left the region
 
 // A dynamic boundary particle (src/sim/dynamic_boundary.rs; Rust twin `GpuWallParticle`
 // in src/gpu/dynamic_walls.rs; `tests/shader_validation.rs` checks the layout): its fixed
-// position, its density (evolved like the fluid's) and mass in one 16-byte element, so
-// the fluid's density pass reads the walls through one storage binding and stays within
-// wgpu's default 8 storage buffers per stage (pos, rho and mass apart would need 9).
+// position, its density (evolved like the fluid's), mass and velocity in one 32-byte
+// element, so the fluid's density pass reads the walls through one storage binding and
+// stays within wgpu's default 8 storage buffers per stage (apart they would need 10).
 struct WallParticle {
-    pos: vec2<f32>,     // m, fixed
+    pos: vec2<f32>,     // m; a moving obstacle's placed by the host each step
     rho: f32,           // kg/m^2
     mass: f32,          // kg/m
+    vel: vec2<f32>,     // m/s: 0 but on a moving obstacle
+    pad: vec2<f32>,
 }
 
 // A linear invocation index from a (possibly 2D) dispatch: the host splits counts

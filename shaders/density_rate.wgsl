@@ -87,7 +87,7 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
 }
 
 // The dynamic walls' part of particle a's sum (`WallGeometry::fluid_term`):
-// sum_w m_w W_aw (eq 8) or sum_w m_w (v_a - 0) . grad_a W_aw (eq 25).
+// sum_w m_w W_aw (eq 8) or sum_w m_w (v_a - v_w) . grad_a W_aw (eq 25).
 fn wall_sum(a: u32, scan: vec4<u32>) -> f32 {
     let pva = pos_vel[a];
     let pa = pva.xy;
@@ -108,7 +108,7 @@ fn wall_sum(a: u32, scan: vec4<u32>) -> f32 {
                     sum += pw.mass * kernel_w(r, params);
                 } else {
                     let grad = r_aw * kernel_grad_factor(r, params);
-                    sum += pw.mass * (va.x * grad.x + va.y * grad.y);
+                    sum += pw.mass * ((va.x - pw.vel.x) * grad.x + (va.y - pw.vel.y) * grad.y);
                 }
             }
         }

@@ -53,10 +53,10 @@ fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
     return vec4<f32>(r, p / (r * r), m, eos_sound_speed(r, params));
 }
 
-// The fluid's part of a wall particle's density at pw: sum_b m_b W_wb (eq 8,
-// `summation`) or its rate sum_b m_b (0 - v_b) . grad_w W_wb (eq 25, the wall at rest),
-// over the fluid b within the support in the scan box `bx`.
-fn fluid_sum(pw: vec2<f32>, bx: vec4<u32>, summation: bool) -> f32 {
+// The fluid's part of a wall particle's density at pw moving at vw: sum_b m_b W_wb
+// (eq 8, `summation`) or its rate sum_b m_b (v_w - v_b) . grad_w W_wb (eq 25), over the
+// fluid b within the support in the scan box `bx`.
+fn fluid_sum(pw: vec2<f32>, vw: vec2<f32>, bx: vec4<u32>, summation: bool) -> f32 {
     let support2 = params.support * params.support;
     var sum = 0.0;
     for (var y = bx.z; y <= bx.w; y++) {
@@ -71,7 +71,7 @@ fn fluid_sum(pw: vec2<f32>, bx: vec4<u32>, summation: bool) -> f32 {
                     sum += mass[b] * kernel_w(sqrt(r2), params);
                 } else {
                     let grad = r_wb * kernel_grad_factor(sqrt(r2), params);
-                    sum -= mass[b] * (pvb.z * grad.x + pvb.w * grad.y);
+                    sum += mass[b] * ((vw.x - pvb.z) * grad.x + (vw.y - pvb.w) * grad.y);
                 }
             }
         }
@@ -90,7 +90,7 @@ fn wall_density_rate(
         return;
     }
     let pw = walls[w].pos;
-    wall_drho[w] = fluid_sum(pw, scan_box(cell_index(pw, params), params), false);
+    wall_drho[w] = fluid_sum(pw, walls[w].vel, scan_box(cell_index(pw, params), params), false);
 }
 
 @compute @workgroup_size(WG_SIZE)
@@ -107,7 +107,7 @@ fn wall_summation(
     let support2 = params.support * params.support;
     let bx = scan_box(cell_index(pw, params), params);
     // m_b W_wb over the fluid (eq 8) ...
-    var sum = fluid_sum(pw, bx, true);
+    var sum = fluid_sum(pw, vec2<f32>(0.0), bx, true);
     // ... then over the walls, self included.
     for (var y = bx.z; y <= bx.w; y++) {
         let row = y * params.grid_dims.x;

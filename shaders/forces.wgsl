@@ -193,13 +193,14 @@ fn dynamic_wall_forces(a: u32, cell: u32) -> vec3<f32> {
         let row = y * params.grid_dims.x;
         let end = wall_cell_start[row + bx.y + 1u];
         for (var w = wall_cell_start[row + bx.x]; w < end; w++) {
-            let r_aw = pa - walls[w].pos;
+            let pw = walls[w];
+            let r_aw = pa - pw.pos;
             let r2 = r_aw.x * r_aw.x + r_aw.y * r_aw.y;
             if r2 >= support2 {
                 continue;
             }
-            // Walls are at rest: v_aw = v_a.
-            let pair = momentum_pair(r_aw, r2, va, qa, wall_props[w], alpha, beta);
+            // v_aw = v_a - v_w (0 but on a moving obstacle).
+            let pair = momentum_pair(r_aw, r2, va - pw.vel, qa, wall_props[w], alpha, beta);
             sum -= pair.xy;
             mu_abs_max = max(mu_abs_max, pair.z);
         }

@@ -523,6 +523,10 @@ impl Stepper {
 
     fn advance_solver(&mut self, until_secs: Option<f64>, max_steps: u64, deadline: Option<Instant>) -> Result<Advanced, StepError> {
         #[cfg(feature = "gpu")]
+        if self.gpu.is_some() && self.host.dynamic_walls.as_ref().is_some_and(|w| w.moving()) {
+            return self.advance_gpu_moving_walls(until_secs, max_steps, deadline);
+        }
+        #[cfg(feature = "gpu")]
         if let Some(g) = &mut self.gpu {
             let done = g.solver.advance(&g.ctx, until_secs, max_steps);
             if !matches!(&done, Ok(a) if a.steps == 0) {
@@ -561,16 +565,76 @@ impl Stepper {
         Ok(done)
     }
 
+    /// The GPU run of a scene whose obstacles move: one step a batch, the walls placed
+    /// on the host between steps. After each step the walls' densities come back (in
+    /// the order they went up), the host places them at the new time (re-sorted, the
+    /// densities carried) and they go up again, so every step evaluates with the walls
+    /// where the motion has them at its start, as the CPU's symplectic Euler step does.
+    /// Costs a wait and a walls-sized copy each way per step.
+    #[cfg(feature = "gpu")]
+    fn advance_gpu_moving_walls(
+        &mut self,
+        until_secs: Option<f64>,
+        max_steps: u64,
+        deadline: Option<Instant>,
+    ) -> Result<Advanced, StepError> {
+        let mut done = Advanced { steps: 0, dt_min: f64::INFINITY, dt_max: 0.0, max_density_error: 0.0 };
+        while done.steps < max_steps {
+            let g = self.gpu.as_mut().expect("the GPU run");
+            let a = g.solver.advance(&g.ctx, until_secs, 1)?;
+            if a.steps == 0 {
+                break;
+            }
+            g.host_current = false;
+            done.steps += a.steps;
+            done.dt_min = done.dt_min.min(a.dt_min);
+            done.dt_max = done.dt_max.max(a.dt_max);
+            done.max_density_error = a.last.max_density_error;
+            self.last_time_step = Some(gpu_time_step(&a.last));
+            let t = g.solver.time_secs();
+            if let (Some((rho, drho)), Some(w)) = (g.solver.read_walls(&g.ctx)?, self.host.dynamic_walls.as_mut()) {
+                (w.rho, w.drho) = (rho, drho);
+                w.place(t, true);
+                g.solver.upload_walls(&g.ctx, w);
+            }
+            if deadline.is_some_and(|d| Instant::now() >= d) {
+                break;
+            }
+        }
+        Ok(done)
+    }
+
     /// Drives obstacle `k` from now (the app's drag tool; None: its scene motion
-    /// again). Moving walls run on the CPU solver only: on the GPU this fails, naming
-    /// why, and the caller switches solvers first.
+    /// again). On the GPU the walls' densities come back first, the host places the
+    /// walls and they go up again; the leapfrog's GPU run cannot move walls
+    /// ([`crate::gpu::GpuError::Unsupported`]) and the caller switches solvers first.
     pub fn drive_obstacle(&mut self, k: usize, drive: Option<crate::sim::dynamic_boundary::Drive>) -> Result<(), StepError> {
         #[cfg(feature = "gpu")]
-        if self.gpu.is_some() {
-            return Err(StepError::Gpu("moving an obstacle needs the CPU solver: the GPU solver's walls are sorted once".into()));
+        if let Some(g) = &self.gpu {
+            if self.host.params.integrator == crate::scene::Integrator::Leapfrog {
+                return Err(StepError::Gpu(
+                    "moving an obstacle with the leapfrog integrator needs the CPU solver (the GPU's leapfrog step cannot place walls inside it)".into(),
+                ));
+            }
+            // The host's walls stand where the GPU's do, at the GPU's time (the host's
+            // clock lags until the state is read back).
+            let t = g.solver.time_secs();
+            if let (Some((rho, drho)), Some(w)) = (g.solver.read_walls(&g.ctx)?, self.host.dynamic_walls.as_mut()) {
+                (w.rho, w.drho) = (rho, drho);
+                w.set_drive(k, drive);
+                w.place(t, true);
+                g.solver.upload_walls(&g.ctx, w);
+            }
+            return Ok(());
         }
         self.host.drive_obstacle(k, drive);
         Ok(())
+    }
+
+    /// Obstacle `k`'s offset from its scene place now, m (either solver's clock).
+    pub fn obstacle_offset(&self, k: usize) -> glam::Vec2 {
+        let motion = self.host.dynamic_walls.as_ref().and_then(|w| w.body_motions().get(k));
+        motion.map_or(glam::Vec2::ZERO, |m| m.offset(self.time_secs()))
     }
 
     /// The state now, on the host: the GPU run reads its fluid (and its dynamic walls'

@@ -211,7 +211,7 @@ fn drag_through_the_pool(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend)
         }
         worst = worst.max(n)
     });
-    assert!(!lab.on_gpu(), "the drag handed the run to the CPU solver");
+    assert_eq!(lab.on_gpu(), backend == Backend::Gpu, "the drag runs on the solver it found");
     let offset = lab.state_now().unwrap().obstacle_offset(0);
     println!("{backend:?}: the box moved by {offset}; at most {worst} fluid particles inside it on the way");
     assert!((offset - Vec2::new(1.0, -0.4)).length() < 0.01, "the box followed the pointer: offset {offset}");

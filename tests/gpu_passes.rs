@@ -72,7 +72,7 @@ impl Input {
     fn of(solver: &Solver) -> Self {
         let f = &solver.fluid;
         let walls = solver.dynamic_walls.as_ref().map(|w| {
-            let particles = (0..w.len()).map(|i| GpuWallParticle { pos: w.pos[i].to_array(), rho: w.rho[i], mass: w.mass[i] }).collect();
+            let particles = GpuWallParticle::all(w);
             (particles, w.drho.clone(), w.grid.cell_start.clone())
         });
         Self {

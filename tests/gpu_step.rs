@@ -401,8 +401,7 @@ fn dynamic_wall_kicks_match_kick_density() {
     for taken in [true, false] {
         let what = format!("wall kicks (step {})", if taken { "taken" } else { "not taken" });
         let step_dt = if taken { dt } else { 0.0 };
-        let particles: Vec<GpuWallParticle> =
-            (0..w.len()).map(|i| GpuWallParticle { pos: w.pos[i].to_array(), rho: w.rho[i], mass: w.mass[i] }).collect();
+        let particles: Vec<GpuWallParticle> = GpuWallParticle::all(w);
         let walls = GpuVec::from_slice(&ctx, "walls", &particles).unwrap();
         let drho = GpuVec::from_slice(&ctx, "walls.drho", &w.drho).unwrap();
         let drho_prev = GpuVec::from_slice(&ctx, "walls.drho_prev", &prev).unwrap();

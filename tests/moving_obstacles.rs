@@ -2,7 +2,8 @@
 //! obstacle's wall particles, linear or oscillating, validated by name; the walls stand
 //! where the motion puts them at every step, sorted, with the body's velocity; a failed
 //! step and a saved state put them back; the paddle of `wave-tank` makes waves; the GPU
-//! solver refuses a moving obstacle by name and `auto` runs it on the CPU.
+//! solver runs it as the CPU does (the walls placed on the host between steps), and
+//! refuses it by name with the leapfrog, where `auto` runs it on the CPU.
 
 use glam::Vec2;
 use sphlab::scene::{self, obstacle::Motion};
@@ -210,17 +211,44 @@ fn the_wave_tanks_paddle_makes_waves_over_the_still_level() {
 }
 
 #[test]
-fn the_gpu_refuses_a_moving_obstacle_by_name_and_auto_runs_it_on_the_cpu() {
+fn the_gpu_runs_the_moving_paddle_as_the_cpu_does() {
     let Some(ctx) = sphlab::gpu::gpu_for_tests() else { return };
-    let s = paddle("{ kind = \"oscillate\", amplitude = [0.025, 0.0], period = 1.0 }", &[]);
+    let s = load("wave-tank", &["dx=0.04"]).expect("scene");
+    let opts = |backend| sphlab::run::RunOptions { end_secs: Some(0.6), backend, ..Default::default() };
+    let cpu = sphlab::run::run(&s, &opts(sphlab::run::Backend::Cpu)).expect("cpu");
+    let gpu = sphlab::run::run(&s, &opts(sphlab::run::Backend::Gpu)).expect("gpu");
+    for probe in ["floor_1m", "block_face"] {
+        let (c, g) = (cpu.summary.final_probes[probe], gpu.summary.final_probes[probe]);
+        println!("{probe} at 0.6 s: CPU {c:.2} Pa, GPU {g:.2} Pa");
+        assert!((c - g).abs() < 1e-3 * c.abs().max(100.0), "{probe}: CPU {c} against GPU {g}");
+    }
+    // The walls stand in the same place on both, in the same order, at the same time.
+    let mut cpu_stepper = Stepper::cpu(Solver::new(&s).unwrap());
+    let mut gpu_stepper = Stepper::gpu(&ctx, Solver::new(&s).unwrap()).expect("gpu");
+    cpu_stepper.advance(None, 40, None).expect("cpu steps");
+    gpu_stepper.advance(None, 40, None).expect("gpu steps");
+    let (c, g) = (cpu_stepper.state().unwrap().clone(), gpu_stepper.state().unwrap().clone());
+    let (cw, gw) = (c.dynamic_walls.as_ref().unwrap(), g.dynamic_walls.as_ref().unwrap());
+    println!("after 40 steps: t = {} s on the CPU, {} s on the GPU", c.time_secs(), g.time_secs());
+    assert!((c.time_secs() - g.time_secs()).abs() < 1e-6 * c.time_secs());
+    let worst = cw.pos.iter().zip(&gw.pos).map(|(a, b)| a.distance(*b)).fold(0.0f32, f32::max);
+    assert!(worst < 1e-5, "the walls differ by up to {worst} m");
+    let drho = cw.rho.iter().zip(&gw.rho).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+    assert!(drho < 0.05, "the walls' densities differ by up to {drho} kg/m^2");
+}
+
+#[test]
+fn the_gpu_refuses_a_moving_obstacle_with_the_leapfrog_and_auto_runs_it_on_the_cpu() {
+    let Some(ctx) = sphlab::gpu::gpu_for_tests() else { return };
+    let s = paddle("{ kind = \"oscillate\", amplitude = [0.025, 0.0], period = 1.0 }", &["time.integrator=\"leapfrog\""]);
     let solver = Solver::new(&s).expect("solver");
-    let err = sphlab::gpu::solver::GpuSolver::new(&ctx, &solver).map(|_| ()).expect_err("the GPU took a moving obstacle");
-    assert!(err.to_string().contains("moving obstacles"), "{err}");
+    let err = sphlab::gpu::solver::GpuSolver::new(&ctx, &solver).map(|_| ()).expect_err("the GPU took a moving obstacle with the leapfrog");
+    assert!(err.to_string().contains("moving obstacles with the leapfrog"), "{err}");
     let (stepper, choice) = sphlab::stepper::choose(solver, Backend::Auto, Some(&ctx)).expect("auto");
     assert_eq!(stepper.kind(), sphlab::stepper::SolverKind::Cpu);
     assert!(choice.reason.contains("moving obstacles"), "{}", choice.reason);
-    // With the paddle fixed the GPU runs the tank.
-    let fixed = paddle("{ kind = \"fixed\" }", &[]);
+    // With the paddle fixed the GPU runs the leapfrog tank.
+    let fixed = paddle("{ kind = \"fixed\" }", &["time.integrator=\"leapfrog\""]);
     assert!(sphlab::gpu::solver::GpuSolver::new(&ctx, &Solver::new(&fixed).unwrap()).is_ok());
 }
 
@@ -274,4 +302,13 @@ fn a_box_carried_along_with_the_water_leaves_it_undisturbed() {
     println!("after 0.3 s: max |v - v_box| {dv:.2e} m/s, max density error fluid {drho:.2e}, walls {wall_drho:.2e}");
     assert!(dv < 1e-4, "the water was disturbed: |v - 0.2| up to {dv} m/s");
     assert!(drho < 1e-5 && wall_drho < 1e-5, "densities moved: fluid {drho}, walls {wall_drho}");
+    // The same on the GPU solver (the walls' velocity in its density, wall and force passes).
+    let Some(ctx) = sphlab::gpu::gpu_for_tests() else { return };
+    let mut gpu = Stepper::gpu(&ctx, Solver::new(&s).expect("solver")).expect("gpu");
+    gpu.advance(Some(0.3), u64::MAX, None).expect("gpu steps");
+    let g = gpu.state().expect("state");
+    let dv = g.fluid.vel.iter().map(|v| (*v - Vec2::new(0.2, 0.0)).length()).fold(0.0f32, f32::max);
+    let wall_drho = g.dynamic_walls.as_ref().unwrap().rho.iter().map(|r| (r - rho0).abs() / rho0).fold(0.0f32, f32::max);
+    println!("GPU after {} s: max |v - v_box| {dv:.2e} m/s, walls' density error {wall_drho:.2e}", g.time_secs());
+    assert!(dv < 1e-4 && wall_drho < 1e-5, "the GPU disturbed the water: |v - 0.2| up to {dv} m/s, walls {wall_drho}");
 }

@@ -319,10 +319,10 @@ fn clock_layout_matches_naga() {
 fn wall_particle_layout_matches_naga() {
     use sphlab::gpu::dynamic_walls::GpuWallParticle;
     let module = parse_and_validate("common.wgsl", COMMON_WGSL);
-    let rust = rust_layout!(GpuWallParticle { pos, rho, mass });
+    let rust = rust_layout!(GpuWallParticle { pos, rho, mass, vel, pad });
     assert_same_layout(&module, "WallParticle", size_of::<GpuWallParticle>(), &rust);
-    // 16 bytes: the array stride of `array<WallParticle>` equals the Rust element size.
-    assert_eq!(size_of::<GpuWallParticle>(), 16);
+    // 32 bytes: the array stride of `array<WallParticle>` equals the Rust element size.
+    assert_eq!(size_of::<GpuWallParticle>(), 32);
 }
 
 /// Storage buffers `entry` of `shader` uses.

@@ -631,8 +631,7 @@ impl Lab {
 
     /// The obstacle covering the world point `q` (m) where it stands now, if any.
     pub fn obstacle_at(&self, q: Vec2) -> Option<usize> {
-        let host = self.stepper.host();
-        self.running_scene.obstacle.iter().enumerate().position(|(k, o)| o.contains(q - host.obstacle_offset(k)))
+        self.running_scene.obstacle.iter().enumerate().position(|(k, o)| o.contains(q - self.stepper.obstacle_offset(k)))
     }
 
     /// The drag tool: grabs the obstacle under `at` (m), moves its target, or with None
@@ -642,7 +641,7 @@ impl Lab {
         let Some(at) = at else {
             if let Some(d) = self.drag.take() {
                 let now = self.time_secs();
-                let offset = self.stepper.host().obstacle_offset(d.obstacle);
+                let offset = self.stepper.obstacle_offset(d.obstacle);
                 if let Err(e) = self.stepper.drive_obstacle(d.obstacle, Some(Drive::standing(now, offset))) {
                     self.message = Some(format!("drag: {e}"));
                 }
@@ -666,17 +665,19 @@ impl Lab {
             self.message = Some(format!("obstacle.{k} overlaps another obstacle: their shared wall particles cannot move apart"));
             return;
         }
-        if self.on_gpu() {
+        if self.on_gpu() && self.params.integrator == crate::scene::Integrator::Leapfrog {
             if let Err(e) = self.stepper.switch_to(SolverKind::Cpu, None) {
                 self.message = Some(format!("drag: switching to the CPU solver failed: {e}"));
                 return;
             }
             self.choice.kind = SolverKind::Cpu;
-            self.choice.reason = "an obstacle was dragged: the CPU solver runs moving walls (the GPU solver's are sorted once)".into();
+            self.choice.reason =
+                "an obstacle was dragged: the CPU solver runs moving walls with the leapfrog (the GPU's places them between steps only)"
+                    .into();
             self.generation += 1;
-            self.message = Some("dragging an obstacle: the run goes on on the CPU solver".into());
+            self.message = Some("dragging an obstacle with the leapfrog: the run goes on on the CPU solver".into());
         }
-        let offset = self.stepper.host().obstacle_offset(k);
+        let offset = self.stepper.obstacle_offset(k);
         self.drag = Some(Drag { obstacle: k, anchor: at - offset, target: at });
     }
 
@@ -691,7 +692,7 @@ impl Lab {
         let (min_offset, max_offset) = (Vec2::from(tank.min) - lo, Vec2::from(tank.max) - hi);
         let target = (d.target - d.anchor).clamp(min_offset, max_offset);
         let now = self.time_secs();
-        let offset = self.stepper.host().obstacle_offset(d.obstacle);
+        let offset = self.stepper.obstacle_offset(d.obstacle);
         let gap = target - offset;
         let distance = gap.length() as f64;
         let cap = 0.1 * self.params.eos.c0 as f64;

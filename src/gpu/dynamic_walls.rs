@@ -42,21 +42,36 @@ pub const WALL_DENSITY_PREDICT: f64 = 1.0;
 pub const WALL_DENSITY_ADVANCE: f64 = 2.0;
 
 /// Kept in sync with `WallParticle` in `shaders/common.wgsl` (checked by
-/// `tests/shader_validation.rs`): one dynamic wall particle in 16 bytes. Position,
-/// density and mass share one array so the passes that read the walls beside the fluid
-/// stay within wgpu's default 8 storage buffers per stage.
+/// `tests/shader_validation.rs`): one dynamic wall particle in 32 bytes. Position,
+/// density, mass and velocity share one array so the passes that read the walls beside
+/// the fluid stay within wgpu's default 8 storage buffers per stage.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct GpuWallParticle {
-    /// m, fixed
+    /// m (a moving obstacle's placed by the host each step)
     pub pos: [f32; 2],
     /// kg/m^2, evolved
     pub rho: f32,
     /// kg/m
     pub mass: f32,
+    /// m/s: 0 but on a moving obstacle
+    pub vel: [f32; 2],
+    pub pad: [f32; 2],
 }
 
-const _: () = assert!(std::mem::size_of::<GpuWallParticle>() == 16);
+const _: () = assert!(std::mem::size_of::<GpuWallParticle>() == 32);
+
+impl GpuWallParticle {
+    /// Wall particle `i` of the CPU's walls, as it stands now.
+    pub fn of(w: &crate::sim::dynamic_boundary::DynamicWalls, i: usize) -> Self {
+        GpuWallParticle { pos: w.pos[i].to_array(), rho: w.rho[i], mass: w.mass[i], vel: w.vel[i].to_array(), pad: [0.0; 2] }
+    }
+
+    /// All of `w`'s, in its order.
+    pub fn all(w: &crate::sim::dynamic_boundary::DynamicWalls) -> Vec<Self> {
+        (0..w.len()).map(|i| Self::of(w, i)).collect()
+    }
+}
 
 /// The wall passes, by their labels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

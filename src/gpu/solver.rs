@@ -416,10 +416,10 @@ pub const BYTES_PER_PARTICLE: u64 = 152;
 /// What the leapfrog adds per fluid particle, bytes: the sorted copies of the stored
 /// acc, drho and xsph (20), the predicted density (4) and their backup (20).
 pub const LEAPFROG_BYTES_PER_PARTICLE: u64 = 44;
-/// GPU memory per dynamic wall particle, bytes: pos/rho/mass (16), drho and its
-/// predictor copy (8), the EOS terms (16), and their backup (16, and 4 more for the
+/// GPU memory per dynamic wall particle, bytes: pos/rho/mass/vel (32), drho and its
+/// predictor copy (8), the EOS terms (16), and their backup (32, and 4 more for the
 /// leapfrog's stored drho).
-pub const BYTES_PER_WALL_PARTICLE: u64 = 60;
+pub const BYTES_PER_WALL_PARTICLE: u64 = 92;
 /// The widest per-particle array (pos_vel, props: `vec4<f32>`), bytes per particle.
 pub const WIDEST_ARRAY_BYTES: u64 = 16;
 
@@ -519,8 +519,7 @@ impl DynamicWalls {
         cell_start: &GpuVec<u32>,
         rho_seen: &GpuVec<f32>,
     ) -> Result<Self, GpuError> {
-        let particles: Vec<GpuWallParticle> =
-            (0..w.len()).map(|i| GpuWallParticle { pos: w.pos[i].to_array(), rho: w.rho[i], mass: w.mass[i] }).collect();
+        let particles = GpuWallParticle::all(w);
         assert_eq!(w.grid.cell_start.len(), cell_start.len(), "the dynamic walls are binned on the fluid's grid");
         let walls = GpuVec::from_slice(ctx, "sph.walls", &particles)?;
         let wall_cell_start = GpuVec::from_slice(ctx, "sph.walls.cell_start", &w.grid.cell_start)?;
@@ -786,11 +785,12 @@ impl GpuSolver {
     /// pass is dispatched over the capacity and skips the slots past the count in
     /// `params.n_particles`.
     pub fn with_capacity(ctx: &GpuContext, solver: &Solver, capacity: usize) -> Result<Self, GpuError> {
-        if solver.dynamic_walls.as_ref().is_some_and(|w| w.moving()) {
-            // Its walls are sorted by cell once, on the host; a moving obstacle re-sorts
-            // them every step (sim::dynamic_boundary), which has no GPU pass yet.
+        if solver.params.integrator == Integrator::Leapfrog && solver.dynamic_walls.as_ref().is_some_and(|w| w.moving()) {
+            // The walls are placed on the host between steps (the stepper runs a moving
+            // obstacle one step a batch); the leapfrog's predictor would need them
+            // placed again inside its step, at t + dt.
             return Err(GpuError::Unsupported {
-                what: "moving obstacles (obstacle.N.motion, or one dragged): the CPU solver runs them".into(),
+                what: "moving obstacles with the leapfrog integrator (obstacle.N.motion, or one dragged): the CPU solver runs them, or use time.integrator = \"symplectic-euler\"".into(),
             });
         }
         let n = solver.fluid.len();
@@ -1325,6 +1325,21 @@ impl GpuSolver {
         let Some(w) = &self.walls else { return Ok(None) };
         let rho = w.walls.read_to_vec(ctx)?.into_iter().map(|p| p.rho).collect();
         Ok(Some((rho, w.drho.read_to_vec(ctx)?)))
+    }
+
+    /// Replaces the dynamic walls' state with `w`'s as it stands (positions,
+    /// velocities, densities and rates, mDBC ghost nodes, cell starts): a moving
+    /// obstacle placed and re-sorted on the host before a step (`Stepper`). The count
+    /// and the grid are the ones the solver was built with.
+    pub fn upload_walls(&self, ctx: &GpuContext, w: &crate::sim::dynamic_boundary::DynamicWalls) {
+        let Some(g) = &self.walls else { return };
+        assert_eq!(g.n, w.len(), "the walls' count is fixed");
+        g.walls.write(ctx, &GpuWallParticle::all(w));
+        g.drho.write(ctx, &w.drho);
+        g.cell_start.write(ctx, &w.grid.cell_start);
+        if let Some(ghosts) = &g.mdbc {
+            ghosts.write(ctx, &v2(&w.ghost));
+        }
     }
 
     /// The fluid state (pos m, vel m/s, rho kg/m^2, mass kg/m), in the last sort's order.
