@@ -1,7 +1,8 @@
 //! Moving obstacles (`obstacle.N.motion`, issue 12 item 1): a rigid translation of the
 //! obstacle's wall particles, linear or oscillating, validated by name; the walls stand
 //! where the motion puts them at every step, sorted, with the body's velocity; a failed
-//! step and a saved state put them back; the paddle of `wave-tank` makes waves; the GPU
+//! step and a saved state put them back; the paddle of `wave-tank` makes waves, as high
+//! as Biesel's piston theory says within 10 % (measured 3.8 % under); the GPU
 //! solver runs it as the CPU does (the walls placed on the host between steps), and
 //! refuses it by name with the leapfrog, where `auto` runs it on the CPU.
 
@@ -311,4 +312,51 @@ fn a_box_carried_along_with_the_water_leaves_it_undisturbed() {
     let wall_drho = g.dynamic_walls.as_ref().unwrap().rho.iter().map(|r| (r - rho0).abs() / rho0).fold(0.0f32, f32::max);
     println!("GPU after {} s: max |v - v_box| {dv:.2e} m/s, walls' density error {wall_drho:.2e}", g.time_secs());
     assert!(dv < 1e-4 && wall_drho < 1e-5, "the GPU disturbed the water: |v - 0.2| up to {dv} m/s, walls {wall_drho}");
+}
+
+/// The free surface at x0 (m): the top of the highest fluid particle within dx/2 of x0
+/// (its centre + dx/2), m.
+fn surface_at(solver: &Solver, x0: f32, dx: f32) -> f32 {
+    solver.fluid.pos.iter().filter(|p| (p.x - x0).abs() < 0.5 * dx).map(|p| p.y + 0.5 * dx).fold(0.0f32, f32::max)
+}
+
+#[test]
+fn the_wave_tanks_waves_are_as_high_as_biesels_piston_theory_says() {
+    // Linear wavemaker theory for a piston (Biesel; Dean & Dalrymple 1991, ch. 6):
+    // H/S = 2 (cosh 2kd - 1) / (sinh 2kd + 2kd), with k from w^2 = g k tanh(kd).
+    let (d, period, stroke) = (0.4f64, 1.0f64, 0.05f64);
+    let w = std::f64::consts::TAU / period;
+    let mut k = w * w / 9.81;
+    for _ in 0..100 {
+        k = w * w / (9.81 * (k * d).tanh());
+    }
+    let kd = k * d;
+    let biesel = stroke * 2.0 * ((2.0 * kd).cosh() - 1.0) / ((2.0 * kd).sinh() + 2.0 * kd);
+    let s = load("wave-tank", &[]).expect("scene");
+    let mut solver = Solver::new(&s).expect("solver");
+    // A gauge 0.8 m from the paddle's face: past its evanescent modes (~d), before the
+    // beach's reflection returns (about 6 s).
+    let (x0, dx) = (1.0f32, s.dx);
+    let (mut top, mut bottom) = (f32::MIN, f32::MAX);
+    let mut heights = Vec::new();
+    let mut next = 2.0;
+    while solver.time_secs() < 4.5 {
+        solver.step(Some(0.01)).expect("the run stays sound");
+        if solver.time_secs() >= 2.0 {
+            let eta = surface_at(&solver, x0, dx);
+            (top, bottom) = (top.max(eta), bottom.min(eta));
+            if solver.time_secs() >= next + period {
+                heights.push((top - bottom) as f64);
+                (top, bottom, next) = (f32::MIN, f32::MAX, next + period);
+            }
+        }
+    }
+    let measured = heights.iter().sum::<f64>() / heights.len() as f64;
+    println!(
+        "wave height at x = {x0} m over t = 2-4.5 s: {:.4} m (periods: {heights:.4?}); Biesel: {biesel:.4} m (kd = {kd:.3}); ratio {:.3}",
+        measured,
+        measured / biesel
+    );
+    // Measured: 0.962 (7.39 cm against 7.67 cm, dx = 2 cm).
+    assert!((measured / biesel - 1.0).abs() < 0.1, "the waves are {measured} m high against Biesel's {biesel} m");
 }
