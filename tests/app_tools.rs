@@ -165,9 +165,10 @@ fn the_tools_on_the_gpu_solver() {
     brutal_drag(Some(ctx), Backend::Gpu);
 }
 
-/// The still pool with a 0.2 m box standing above the water; dynamic walls (with mDBC,
-/// the scene's model, the sweep below ends with 9 fluid particles inside the box, one
-/// 2.5 dx deep: measured, a known gap).
+/// The still pool with a 0.2 m box standing above the water; dynamic walls. (With mDBC,
+/// the scene's model, the film of water the sweep leaves on the box's top sinks into it
+/// at about 0.05 m/s, past the first layer after 0.9 s: mDBC puts no pressure under a
+/// free-surface film. Measured; a known gap of the wall model, not of the motion.)
 fn pool_with_box(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) -> Lab {
     let sets: Vec<String> =
         ["emitter=[]", "sink=[]", "boundary.model=\"dynamic\"", "obstacle=[{ shape = \"box\", min = [0.3, 0.6], max = [0.5, 0.8] }]"]
