@@ -66,6 +66,11 @@ pub struct BenchRow {
     /// recording of a step (`GpuSolver::recorded_per_step`), not written down by hand.
     pub dispatches_per_step: Option<u32>,
     pub compute_passes_per_step: Option<u32>,
+    /// GPU rows: the bytes of the buffers bound to each of a step's dispatches, summed
+    /// and divided by the fluid particles (`RecordedCounts::bytes_bound`, counted from
+    /// the same recording): what one step may read and write per particle, an upper
+    /// bound on its memory traffic.
+    pub bytes_per_particle_step: Option<f64>,
     /// The process's user-mode CPU seconds over the timed steps, all threads
     /// (`getrusage(RUSAGE_SELF)`; null where the platform has none).
     pub user_secs: Option<f64>,
@@ -212,6 +217,7 @@ fn time_cpu(scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<Bench
         passes: None,
         dispatches_per_step: None,
         compute_passes_per_step: None,
+        bytes_per_particle_step: None,
         user_secs,
         sys_secs,
         voluntary_context_switches,
@@ -252,6 +258,7 @@ fn time_gpu(ctx: &crate::gpu::GpuContext, scene: &Scene, seconds: f64, min_steps
         passes,
         dispatches_per_step: counts.map(|c| c.dispatches),
         compute_passes_per_step: counts.map(|c| c.compute_passes),
+        bytes_per_particle_step: counts.map(|c| c.bytes_bound as f64 / n.max(1) as f64),
         user_secs,
         sys_secs,
         voluntary_context_switches,
@@ -365,7 +372,8 @@ fn print_row(r: &BenchRow) {
     );
     if r.backend == SolverKind::Gpu {
         if let (Some(d), Some(p)) = (r.dispatches_per_step, r.compute_passes_per_step) {
-            println!("         {d} dispatches in {p} compute passes per step (counted from a recorded step)");
+            let bytes = r.bytes_per_particle_step.map_or(String::new(), |b| format!(", binding {b:.0} bytes per particle"));
+            println!("         {d} dispatches in {p} compute passes per step{bytes} (counted from a recorded step)");
         }
         print_passes(r);
     }

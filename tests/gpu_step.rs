@@ -466,3 +466,28 @@ fn a_dam_break_step_records_the_counted_dispatches() {
         assert_eq!((c.dispatches, c.compute_passes), (dispatches, passes), "{sets:?}");
     }
 }
+
+/// The bytes a step binds (`bytes_per_particle_step` of `sphlab bench`), counted from
+/// the same recording: each dispatch's bound buffers. A pass taken out takes its
+/// bytes with it.
+#[test]
+fn a_steps_bound_bytes_are_counted_per_dispatch() {
+    let Some(ctx) = gpu_for_tests() else { return };
+    let count = |sets: &[&str]| {
+        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
+        let scene = scene::load("dam-break", &sets).expect("scene");
+        let solver = Solver::new(&scene).expect("solver");
+        let n = solver.num_fluid();
+        let gpu = sphlab::gpu::solver::GpuSolver::new(&ctx, &solver).expect("gpu");
+        let c = gpu.recorded_per_step(&ctx);
+        (c.bytes_bound as f64 / n as f64, c.dispatches)
+    };
+    let (with_xsph, d_with) = count(&["dx=0.25"]);
+    let (without, d_without) = count(&["dx=0.25", "xsph.eps=0.0"]);
+    println!("bytes bound per particle and step: {with_xsph:.0} with XSPH ({d_with} dispatches), {without:.0} without ({d_without})");
+    assert_eq!(d_with, d_without + 1, "XSPH is one dispatch");
+    // The XSPH pass binds at least pos/vel (16 B) and its output (8 B) per particle.
+    assert!(with_xsph - without >= 24.0, "{with_xsph} against {without}");
+    // Every step's passes bind at least the state's arrays once: 152 B per particle.
+    assert!(without >= sphlab::gpu::solver::BYTES_PER_PARTICLE as f64, "{without} bytes per particle");
+}

@@ -17,6 +17,7 @@
 use super::buffers::{GpuVec, Uniform};
 use super::params::GpuSimParams;
 use super::prefix_sum::{PrefixSum, ScanPlan};
+use super::profile::BindCounted;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::Pod;
 
@@ -161,16 +162,18 @@ impl BinBuffers {
         );
         let wide = size == 8;
         let (pipeline, src_binding) = if wide { (&bin.gather_b64, 8) } else { (&bin.gather_b32, 6) };
+        let entries = [
+            wgpu::BindGroupEntry { binding: 0, resource: params.binding() },
+            wgpu::BindGroupEntry { binding: 4, resource: self.perm.binding() },
+            wgpu::BindGroupEntry { binding: src_binding, resource: src.binding() },
+            wgpu::BindGroupEntry { binding: src_binding + 1, resource: dst.binding() },
+        ];
         let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(&format!("sph.gather.{}", dst.label())),
             layout: &pipeline.get_bind_group_layout(0),
-            entries: &[
-                wgpu::BindGroupEntry { binding: 0, resource: params.binding() },
-                wgpu::BindGroupEntry { binding: 4, resource: self.perm.binding() },
-                wgpu::BindGroupEntry { binding: src_binding, resource: src.binding() },
-                wgpu::BindGroupEntry { binding: src_binding + 1, resource: dst.binding() },
-            ],
+            entries: &entries,
         });
+        super::profile::register(&group, &entries);
         self.gathers.push(Gather { wide, group });
     }
 }
@@ -203,7 +206,7 @@ impl GpuBin {
     fn record_sort_cells(&self, encoder: &mut wgpu::CommandEncoder, buffers: &BinBuffers) {
         let mut pass = Self::begin(encoder, "sph.sort_cells");
         pass.set_pipeline(&self.sort_cells);
-        pass.set_bind_group(0, &buffers.sort_group, &[]);
+        pass.bind_counted(&buffers.sort_group);
         self.dispatch(&mut pass, buffers.n);
     }
 
@@ -215,14 +218,14 @@ impl GpuBin {
         {
             let mut pass = Self::begin(encoder, "sph.bin_count");
             pass.set_pipeline(&self.bin_count);
-            pass.set_bind_group(0, &buffers.count_group, &[]);
+            pass.bind_counted(&buffers.count_group);
             self.dispatch(&mut pass, buffers.n);
         }
         self.prefix_sum.record(encoder, &buffers.scan);
         {
             let mut pass = Self::begin(encoder, "sph.scatter");
             pass.set_pipeline(&self.scatter);
-            pass.set_bind_group(0, &buffers.scatter_group, &[]);
+            pass.bind_counted(&buffers.scatter_group);
             self.dispatch(&mut pass, buffers.n);
         }
         self.record_sort_cells(encoder, buffers);
@@ -230,7 +233,7 @@ impl GpuBin {
             let mut pass = Self::begin(encoder, "sph.gather");
             for g in &buffers.gathers {
                 pass.set_pipeline(if g.wide { &self.gather_b64 } else { &self.gather_b32 });
-                pass.set_bind_group(0, &g.group, &[]);
+                pass.bind_counted(&g.group);
                 self.dispatch(&mut pass, buffers.n);
             }
         }

@@ -8,6 +8,7 @@
 use super::buffers::{GpuVec, Uniform};
 use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
+use super::profile::BindCounted;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const DENSITY_RATE_WGSL: ShaderFile = ShaderFile {
@@ -120,7 +121,7 @@ impl GpuDensityRate {
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &DensityRateGroup) {
         let mut pass = super::profile::compute_pass(encoder, "sph.density_rate");
         pass.set_pipeline(if group.with_walls { &self.walls_pipeline } else { &self.pipeline });
-        pass.set_bind_group(0, &group.group, &[]);
+        pass.bind_counted(&group.group);
         let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
         super::profile::dispatch(&mut pass, x, y, 1);
     }

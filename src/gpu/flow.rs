@@ -9,6 +9,7 @@
 
 use super::buffers::{GpuVec, Uniform};
 use super::prefix_sum::{PrefixSum, ScanPlan};
+use super::profile::BindCounted;
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use crate::sim::flow::Region;
 use bytemuck::{Pod, Zeroable};
@@ -167,7 +168,7 @@ impl GpuCompaction {
         let (x, y) = ctx.dispatch_size(items);
         let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, group, &[]);
+        pass.bind_counted(group);
         super::profile::dispatch(&mut pass, x, y, 1);
     }
 

@@ -19,6 +19,7 @@
 use super::buffers::{GpuVec, Uniform};
 use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
+use super::profile::BindCounted;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const FORCES_WGSL: ShaderFile = ShaderFile {
@@ -190,12 +191,12 @@ impl GpuForces {
         {
             let mut pass = super::profile::compute_pass(encoder, "sph.eos");
             pass.set_pipeline(&self.eos);
-            pass.set_bind_group(0, &group.eos, &[]);
+            pass.bind_counted(&group.eos);
             super::profile::dispatch(&mut pass, x, y, 1);
         }
         let mut pass = super::profile::compute_pass(encoder, "sph.forces");
         pass.set_pipeline(self.forces_pipeline(group.walls));
-        pass.set_bind_group(0, &group.forces, &[]);
+        pass.bind_counted(&group.forces);
         super::profile::dispatch(&mut pass, x, y, 1);
     }
 }

@@ -16,6 +16,7 @@
 
 use super::buffers::{GpuVec, Uniform};
 use super::params::GpuSimParams;
+use super::profile::BindCounted;
 use super::time_step::GpuStep;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
@@ -348,7 +349,7 @@ impl GpuIntegrate {
         };
         let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(self.pipeline(group.which));
-        pass.set_bind_group(0, &group.group, &[]);
+        pass.bind_counted(&group.group);
         let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
         super::profile::dispatch(&mut pass, x, y, 1);
     }

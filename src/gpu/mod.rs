@@ -328,11 +328,13 @@ impl GpuContext {
     ) -> wgpu::BindGroup {
         let entries: Vec<_> =
             entries.iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() }).collect();
-        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+        let group = self.device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some(label),
             layout: &pipeline.get_bind_group_layout(0),
             entries: &entries,
-        })
+        });
+        profile::register(&group, &entries);
+        group
     }
 
     /// [`GpuContext::bind_group`] with the entries of `all` whose binding is in `which`:

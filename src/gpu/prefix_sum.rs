@@ -8,6 +8,7 @@
 //! Three levels cover 2^30 elements.
 
 use super::buffers::{GpuVec, Uniform};
+use super::profile::BindCounted;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::{Pod, Zeroable};
 
@@ -71,15 +72,18 @@ impl ScanPlan {
             let sums = GpuVec::<u32>::zeroed(ctx, &format!("sph.prefix_sum.block_sums{i}"), blocks as usize)?;
             let input = levels.last().map_or(data.buffer(), |l| l.sums.buffer());
             let group = |pipeline: &wgpu::ComputePipeline, name: &str| {
-                ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
+                let entries = [
+                    wgpu::BindGroupEntry { binding: 0, resource: params.binding() },
+                    wgpu::BindGroupEntry { binding: 1, resource: input.as_entire_binding() },
+                    wgpu::BindGroupEntry { binding: 2, resource: sums.binding() },
+                ];
+                let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
                     label: Some(&format!("sph.prefix_sum.{name}{i}")),
                     layout: &pipeline.get_bind_group_layout(0),
-                    entries: &[
-                        wgpu::BindGroupEntry { binding: 0, resource: params.binding() },
-                        wgpu::BindGroupEntry { binding: 1, resource: input.as_entire_binding() },
-                        wgpu::BindGroupEntry { binding: 2, resource: sums.binding() },
-                    ],
-                })
+                    entries: &entries,
+                });
+                super::profile::register(&group, &entries);
+                group
             };
             let (scan_group, add_group) = (group(&scan.scan_blocks, "scan_blocks"), group(&scan.scan_add, "scan_add"));
             levels.push(Level { blocks, _params: params, sums, scan_group, add_group });
@@ -124,7 +128,7 @@ impl PrefixSum {
         pass.set_pipeline(&self.scan_blocks);
         for level in &plan.levels {
             let (x, y) = dispatch_size(level.blocks, 1, self.max_workgroups_per_dim);
-            pass.set_bind_group(0, &level.scan_group, &[]);
+            pass.bind_counted(&level.scan_group);
             super::profile::dispatch(&mut pass, x, y, 1);
         }
         // Down: the top level is one block, complete; every level below adds the
@@ -132,7 +136,7 @@ impl PrefixSum {
         pass.set_pipeline(&self.scan_add);
         for level in plan.levels.iter().rev().skip(1) {
             let (x, y) = dispatch_size(level.blocks, 1, self.max_workgroups_per_dim);
-            pass.set_bind_group(0, &level.add_group, &[]);
+            pass.bind_counted(&level.add_group);
             super::profile::dispatch(&mut pass, x, y, 1);
         }
     }

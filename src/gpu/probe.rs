@@ -5,6 +5,7 @@
 
 use super::buffers::{GpuVec, Uniform};
 use super::dynamic_walls::GpuWallParticle;
+use super::profile::BindCounted;
 use super::solver::GpuSolver;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile};
 use crate::probe::{ProbeSums, Probes, RowExtras};
@@ -176,6 +177,7 @@ impl GpuProbes {
                 layout: &pipeline.get_bind_group_layout(0),
                 entries: &entries,
             });
+            super::profile::register(&group, &entries);
             drop(entries);
             drop(list);
             let dispatch = dispatch_size(threads, PROBE_WORKGROUP_SIZE, ctx.limits.max_compute_workgroups_per_dimension);
@@ -222,7 +224,7 @@ impl GpuProbes {
         {
             let mut pass = encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some("sph.probe"), timestamp_writes: None });
             pass.set_pipeline(pipeline);
-            pass.set_bind_group(0, group, &[]);
+            pass.bind_counted(group);
             super::profile::dispatch(&mut pass, dispatch.0, dispatch.1, 1);
         }
         let submission = ctx.queue.submit([encoder.finish()]);

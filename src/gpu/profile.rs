@@ -5,6 +5,9 @@
 //! step path) a pass is begun exactly as before, with no timestamp writes.
 
 use std::cell::{Cell, RefCell};
+use std::collections::HashMap;
+use std::hash::{Hash, Hasher};
+use std::sync::{Mutex, OnceLock};
 
 /// What a recording encoded, counted (`GpuSolver::recorded_per_step`, `sphlab bench`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
@@ -13,6 +16,52 @@ pub struct RecordedCounts {
     pub compute_passes: u32,
     /// Dispatches recorded in them.
     pub dispatches: u32,
+    /// The bytes of the buffers bound to each dispatch (its bind group's storage and
+    /// uniform buffers, whole or the bound range), summed over the dispatches: what
+    /// they may read and write, an upper bound on the memory traffic.
+    pub bytes_bound: u64,
+}
+
+/// The bytes each bind group the solver made binds ([`register`]), by the group's
+/// identity. A group freed and its identity reused is registered again when made.
+fn bound_bytes() -> &'static Mutex<HashMap<u64, u64>> {
+    static REGISTRY: OnceLock<Mutex<HashMap<u64, u64>>> = OnceLock::new();
+    REGISTRY.get_or_init(Default::default)
+}
+
+fn identity(group: &wgpu::BindGroup) -> u64 {
+    let mut h = std::collections::hash_map::DefaultHasher::new();
+    group.hash(&mut h);
+    h.finish()
+}
+
+/// Notes the bytes `group`, made of `entries`, binds (every bind group goes through
+/// here, most through `GpuContext::bind_group`).
+pub(crate) fn register(group: &wgpu::BindGroup, entries: &[wgpu::BindGroupEntry<'_>]) {
+    let bytes = entries
+        .iter()
+        .map(|e| match &e.resource {
+            wgpu::BindingResource::Buffer(b) => b.size.map_or(b.buffer.size() - b.offset, |s| s.get()),
+            _ => 0,
+        })
+        .sum();
+    bound_bytes().lock().unwrap_or_else(|e| e.into_inner()).insert(identity(group), bytes);
+}
+
+/// Binds group 0 of a compute pass, noting its bytes while [`count`] runs (every
+/// solver pass binds through here, so [`RecordedCounts::bytes_bound`] sees each).
+pub trait BindCounted {
+    fn bind_counted(&mut self, group: &wgpu::BindGroup);
+}
+
+impl BindCounted for wgpu::ComputePass<'_> {
+    fn bind_counted(&mut self, group: &wgpu::BindGroup) {
+        if COUNTING.get().is_some() {
+            let bytes = bound_bytes().lock().unwrap_or_else(|e| e.into_inner()).get(&identity(group)).copied().unwrap_or(0);
+            BOUND.set(bytes);
+        }
+        self.set_bind_group(0, group, &[]);
+    }
 }
 
 /// The passes of one recording: the query set, its size, and the label of each pass
@@ -27,6 +76,8 @@ pub(crate) struct Recording {
 thread_local! {
     static ACTIVE: RefCell<Option<Recording>> = const { RefCell::new(None) };
     static COUNTING: Cell<Option<RecordedCounts>> = const { Cell::new(None) };
+    /// The bytes of the group bound last (while counting).
+    static BOUND: Cell<u64> = const { Cell::new(0) };
 }
 
 /// Runs `record` counting the compute passes and dispatches it begins on this thread
@@ -41,6 +92,7 @@ pub(crate) fn count<R>(record: impl FnOnce() -> R) -> (R, RecordedCounts) {
 pub fn dispatch(pass: &mut wgpu::ComputePass<'_>, x: u32, y: u32, z: u32) {
     if let Some(mut c) = COUNTING.get() {
         c.dispatches += 1;
+        c.bytes_bound += BOUND.get();
         COUNTING.set(Some(c));
     }
     pass.dispatch_workgroups(x, y, z);

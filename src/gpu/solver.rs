@@ -73,6 +73,7 @@ use super::integrate::{
     LeapfrogKickDriftBindings,
 };
 use super::params::{GpuSimParams, FLAG_GRAVITY};
+use super::profile::BindCounted;
 use super::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, TimeStepGroup, LIMIT_FORCE, NO_INDEX};
 use super::xsph::{GpuXsph, XsphBindings, XsphGroup};
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
@@ -916,7 +917,7 @@ impl GpuSolver {
     fn per_particle(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
         let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, group, &[]);
+        pass.bind_counted(group);
         super::profile::dispatch(&mut pass, self.dispatch.0, self.dispatch.1, 1);
     }
 
@@ -977,7 +978,7 @@ impl GpuSolver {
     fn single(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
         let mut pass = super::profile::compute_pass(encoder, label);
         pass.set_pipeline(pipeline);
-        pass.set_bind_group(0, group, &[]);
+        pass.bind_counted(group);
         super::profile::dispatch(&mut pass, 1, 1, 1);
     }
 

@@ -12,6 +12,7 @@
 
 use super::buffers::{GpuVec, Uniform};
 use super::params::GpuSimParams;
+use super::profile::BindCounted;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::{Pod, Zeroable};
 
@@ -144,13 +145,13 @@ impl GpuTimeStep {
         {
             let mut pass = super::profile::compute_pass(encoder, "sph.time_step_reduce");
             pass.set_pipeline(&self.reduce);
-            pass.set_bind_group(0, &group.reduce, &[]);
+            pass.bind_counted(&group.reduce);
             let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
             super::profile::dispatch(&mut pass, x, y, 1);
         }
         let mut pass = super::profile::compute_pass(encoder, "sph.time_step");
         pass.set_pipeline(&self.finish);
-        pass.set_bind_group(0, &group.finish, &[]);
+        pass.bind_counted(&group.finish);
         super::profile::dispatch(&mut pass, 1, 1, 1);
     }
 }

@@ -7,6 +7,7 @@
 
 use super::buffers::{GpuVec, Uniform};
 use super::params::GpuSimParams;
+use super::profile::BindCounted;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const XSPH_WGSL: ShaderFile = ShaderFile {
@@ -75,7 +76,7 @@ impl GpuXsph {
         }
         let mut pass = super::profile::compute_pass(encoder, "sph.xsph");
         pass.set_pipeline(&self.pipeline);
-        pass.set_bind_group(0, &group.group, &[]);
+        pass.bind_counted(&group.group);
         let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
         super::profile::dispatch(&mut pass, x, y, 1);
     }
