@@ -267,19 +267,21 @@ impl Engine {
     fn probe_row(&mut self, probes: &Probes) -> Result<Vec<f64>, RunError> {
         let t = self.stepper.time_secs();
         #[cfg(feature = "gpu")]
-        if self.gpu_probes.is_some() && self.probes_generation != self.stepper.gpu_generation() {
-            // The GPU solver was rebuilt (its buffers grew for inflow): bind anew.
-            self.gpu_probes = gpu_probes_for(&self.stepper, probes)?;
-            self.probes_generation = self.stepper.gpu_generation();
-        }
-        if let Some(gpu_probes) = &mut self.gpu_probes {
-            if let Some((ctx, gpu)) = self.stepper.gpu_solver() {
-                gpu_probes.follow_count(ctx, gpu);
+        {
+            if self.gpu_probes.is_some() && self.probes_generation != self.stepper.gpu_generation() {
+                // The GPU solver was rebuilt (its buffers grew for inflow): bind anew.
+                self.gpu_probes = gpu_probes_for(&self.stepper, probes)?;
+                self.probes_generation = self.stepper.gpu_generation();
             }
-            let noise = probes.noise(view(self.stepper.state()?));
-            let ledger = self.stepper.ledger().copied();
-            let (ctx, _) = self.stepper.gpu_solver().expect("GPU probes go with the GPU solver");
-            return gpu_probes.measure(ctx, t, noise, ledger.as_ref()).map_err(|e| RunError::Gpu(e.to_string()));
+            if let Some(gpu_probes) = &mut self.gpu_probes {
+                if let Some((ctx, gpu)) = self.stepper.gpu_solver() {
+                    gpu_probes.follow_count(ctx, gpu);
+                }
+                let noise = probes.noise(view(self.stepper.state()?));
+                let ledger = self.stepper.ledger().copied();
+                let (ctx, _) = self.stepper.gpu_solver().expect("GPU probes go with the GPU solver");
+                return gpu_probes.measure(ctx, t, noise, ledger.as_ref()).map_err(|e| RunError::Gpu(e.to_string()));
+            }
         }
         let ledger = self.stepper.ledger().copied();
         let s = self.stepper.state()?;

@@ -800,7 +800,9 @@ pub struct SolverChoice {
 }
 
 /// Times `solver`'s scene on a clone of it for about `budget`: a first step untimed
-/// (it sizes the neighbour lists), then whole steps. Particle-steps/s.
+/// (it sizes the neighbour lists), then whole steps. Particle-steps/s. (Only `auto`
+/// with a GPU times the CPU.)
+#[cfg(feature = "gpu")]
 fn time_cpu(solver: &Solver, budget: Duration) -> Result<f64, StepError> {
     let started = Instant::now();
     let mut s = Stepper::cpu(solver.clone());
