@@ -7,6 +7,8 @@
 //! - [`run`]: headless runs writing `probes.csv`, `summary.json` and VTK snapshots.
 //! - [`sweep`]: speed/accuracy sweeps over scene keys (`sphlab sweep`).
 //! - [`render`], [`ui`], [`app`]: the desktop app's render pass, panel and window.
+// `!(x <= bound)` is how a check refuses NaN together with an out-of-range value.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 #[cfg(feature = "app")]
 pub mod app;

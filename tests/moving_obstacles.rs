@@ -75,7 +75,7 @@ fn a_motion_offset_and_velocity_agree() {
                 m.velocity(t, 2.5)
             );
         }
-        assert_eq!(m.offset(0.0, 2.5).length() < 1e-7, true, "{m:?} starts at its place");
+        assert!(m.offset(0.0, 2.5).length() < 1e-7, "{m:?} starts at its place");
     }
     let stopped = Motion::Linear { velocity: [0.3, 0.0], start: 0.5, stop: Some(2.0) };
     assert!((stopped.offset(5.0, 9.0) - Vec2::new(0.45, 0.0)).length() < 1e-6, "stops at stop");

@@ -164,8 +164,11 @@ pub struct GpuContext {
 #[derive(Debug, Default)]
 struct PipelineCache {
     modules: std::collections::HashMap<&'static str, wgpu::ShaderModule>,
-    pipelines: std::collections::HashMap<(wgpu::ShaderModule, String, Vec<(String, u64)>), wgpu::ComputePipeline>,
+    pipelines: std::collections::HashMap<PipelineKey, wgpu::ComputePipeline>,
 }
+
+/// A specialised pipeline: its module, entry point and override constants (name, bits).
+type PipelineKey = (wgpu::ShaderModule, String, Vec<(String, u64)>);
 
 impl GpuContext {
     /// Enumerates the adapters, picks one by `prefer`, and requests a device with the

@@ -150,7 +150,7 @@ fn point_plot_ui(ui: &mut egui::Ui, h: &ProbeHistory, name: &str, quantity: Poin
                 "t sqrt(g/H)",
                 "p / (rho g H)",
                 &[
-                    Series::new(&format!("{name} (SPH)"), sim, SIM_COLOR, Style::Solid),
+                    Series::new(format!("{name} (SPH)"), sim, SIM_COLOR, Style::Solid),
                     Series::new("experiment", curve, REF_COLOR, Style::Dashed),
                 ],
             );
