@@ -360,3 +360,14 @@ fn the_wave_tanks_waves_are_as_high_as_biesels_piston_theory_says() {
     // Measured: 0.962 (7.39 cm against 7.67 cm, dx = 2 cm).
     assert!((measured / biesel - 1.0).abs() < 0.1, "the waves are {measured} m high against Biesel's {biesel} m");
 }
+
+#[test]
+fn an_emitter_in_a_moving_obstacles_path_is_refused() {
+    // The paddle sweeps x in [0.075, 0.225]: an emitter beside it at rest, in its path
+    // (the box reaches 0.7 m up), is refused; one clear of the path is taken.
+    let emitter =
+        |x: f32| format!("emitter=[{{ at = [{x}, 0.6], direction = [0.0, -1.0], width = 0.02, speed = 0.5, start = 0.0, stop = 1.0 }}]");
+    let m = load("wave-tank", &[&emitter(0.215)]).expect_err("an emitter in the paddle's path");
+    assert!(m.contains("emitter.0.at") && m.contains("path of obstacle.0"), "{m}");
+    load("wave-tank", &[&emitter(1.0)]).expect("an emitter clear of it");
+}

@@ -188,6 +188,29 @@ impl Scene {
                         format!("its segment enters obstacle.{k}: fluid cannot be emitted inside a wall"),
                     ));
                 }
+                // A moving obstacle's path: its bounding box swept up to time.end.
+                let swept = |o: &super::obstacle::Obstacle| {
+                    let ((lo, hi), (dlo, dhi)) = (o.bounds(), o.motion().offset_range(self.time.end));
+                    (lo + dlo, hi + dhi)
+                };
+                if let Some((k, (lo, hi))) = self
+                    .obstacle
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, o)| !o.motion().is_fixed())
+                    .map(|(k, o)| (k, swept(o)))
+                    .find(|(_, (lo, hi))| p.cmpge(*lo).all() && p.cmple(*hi).all())
+                {
+                    return Err(invalid(
+                        format!("{field}.at"),
+                        format!("{:?}", e.at),
+                        format!(
+                            "its segment lies in the path of obstacle.{k}, which sweeps {:?}..{:?} up to time.end: keep emitters clear of moving walls",
+                            lo.to_array(),
+                            hi.to_array()
+                        ),
+                    ));
+                }
                 if let Some(k) = self.sink.iter().position(|s| s.contains(p)) {
                     return Err(invalid(
                         format!("{field}.at"),
