@@ -570,7 +570,10 @@ impl Stepper {
     /// the order they went up), the host places them at the new time (re-sorted, the
     /// densities carried) and they go up again, so every step evaluates with the walls
     /// where the motion has them at its start, as the CPU's symplectic Euler step does.
-    /// Costs a wait and a walls-sized copy each way per step.
+    /// The leapfrog evaluates at the end of its step: before it the walls go up placed
+    /// at t + dt, dt being the one the GPU's clock will take (its last CFL step or the
+    /// fixed dt, clamped to the target), as the CPU's leapfrog places them. Costs a wait
+    /// and a walls-sized copy each way per step.
     #[cfg(feature = "gpu")]
     fn advance_gpu_moving_walls(
         &mut self,
@@ -578,9 +581,24 @@ impl Stepper {
         max_steps: u64,
         deadline: Option<Instant>,
     ) -> Result<Advanced, StepError> {
+        let leapfrog = self.host.params.integrator == crate::scene::Integrator::Leapfrog;
         let mut done = Advanced { steps: 0, dt_min: f64::INFINITY, dt_max: 0.0, max_density_error: 0.0 };
         while done.steps < max_steps {
             let g = self.gpu.as_mut().expect("the GPU run");
+            if let (true, Some(w)) = (leapfrog, self.host.dynamic_walls.as_mut()) {
+                if done.steps == 0 {
+                    // The GPU's walls evolved since the host last saw them (its first
+                    // evaluation, a rebuild): their densities first, in the order they
+                    // went up.
+                    if let Some((rho, drho)) = g.solver.read_walls(&g.ctx)? {
+                        (w.rho, w.drho) = (rho, drho);
+                    }
+                }
+                let t = g.solver.time_secs();
+                let dt = until_secs.map_or(g.solver.next_dt(), |u| g.solver.next_dt().min(u - t)).max(0.0);
+                w.place(t + dt, true);
+                g.solver.upload_walls(&g.ctx, w);
+            }
             let a = g.solver.advance(&g.ctx, until_secs, 1)?;
             if a.steps == 0 {
                 break;
@@ -606,16 +624,10 @@ impl Stepper {
 
     /// Drives obstacle `k` from now (the app's drag tool; None: its scene motion
     /// again). On the GPU the walls' densities come back first, the host places the
-    /// walls and they go up again; the leapfrog's GPU run cannot move walls
-    /// ([`crate::gpu::GpuError::Unsupported`]) and the caller switches solvers first.
+    /// walls and they go up again.
     pub fn drive_obstacle(&mut self, k: usize, drive: Option<crate::sim::dynamic_boundary::Drive>) -> Result<(), StepError> {
         #[cfg(feature = "gpu")]
         if let Some(g) = &self.gpu {
-            if self.host.params.integrator == crate::scene::Integrator::Leapfrog {
-                return Err(StepError::Gpu(
-                    "moving an obstacle with the leapfrog integrator needs the CPU solver (the GPU's leapfrog step cannot place walls inside it)".into(),
-                ));
-            }
             // The host's walls stand where the GPU's do, at the GPU's time (the host's
             // clock lags until the state is read back).
             let t = g.solver.time_secs();

@@ -3,13 +3,13 @@
 //! where the motion puts them at every step, sorted, with the body's velocity; a failed
 //! step and a saved state put them back; the paddle of `wave-tank` makes waves, as high
 //! as Biesel's piston theory says within 10 % (measured 3.8 % under); the GPU
-//! solver runs it as the CPU does (the walls placed on the host between steps), and
-//! refuses it by name with the leapfrog, where `auto` runs it on the CPU.
+//! solver runs it as the CPU does with either integrator (the walls placed on the host
+//! between steps).
 
 use glam::Vec2;
 use sphlab::scene::{self, obstacle::Motion};
 use sphlab::sim::Solver;
-use sphlab::stepper::{Backend, SavedState, Stepper};
+use sphlab::stepper::{SavedState, Stepper};
 
 fn load(name: &str, sets: &[&str]) -> Result<scene::Scene, String> {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
@@ -221,7 +221,8 @@ fn the_gpu_runs_the_moving_paddle_as_the_cpu_does() {
     for probe in ["floor_1m", "block_face"] {
         let (c, g) = (cpu.summary.final_probes[probe], gpu.summary.final_probes[probe]);
         println!("{probe} at 0.6 s: CPU {c:.2} Pa, GPU {g:.2} Pa");
-        assert!((c - g).abs() < 1e-3 * c.abs().max(100.0), "{probe}: CPU {c} against GPU {g}");
+        // Observed within 3e-5.
+        assert!((c - g).abs() < 3e-4 * c.abs().max(100.0), "{probe}: CPU {c} against GPU {g}");
     }
     // The walls stand in the same place on both, in the same order, at the same time.
     let mut cpu_stepper = Stepper::cpu(Solver::new(&s).unwrap());
@@ -239,18 +240,39 @@ fn the_gpu_runs_the_moving_paddle_as_the_cpu_does() {
 }
 
 #[test]
-fn the_gpu_refuses_a_moving_obstacle_with_the_leapfrog_and_auto_runs_it_on_the_cpu() {
+fn the_gpu_runs_the_moving_paddle_with_the_leapfrog_as_the_cpu_does() {
+    // The leapfrog evaluates at the end of its step: the walls go up placed at t + dt.
     let Some(ctx) = sphlab::gpu::gpu_for_tests() else { return };
-    let s = paddle("{ kind = \"oscillate\", amplitude = [0.025, 0.0], period = 1.0 }", &["time.integrator=\"leapfrog\""]);
-    let solver = Solver::new(&s).expect("solver");
-    let err = sphlab::gpu::solver::GpuSolver::new(&ctx, &solver).map(|_| ()).expect_err("the GPU took a moving obstacle with the leapfrog");
-    assert!(err.to_string().contains("moving obstacles with the leapfrog"), "{err}");
-    let (stepper, choice) = sphlab::stepper::choose(solver, Backend::Auto, Some(&ctx)).expect("auto");
-    assert_eq!(stepper.kind(), sphlab::stepper::SolverKind::Cpu);
-    assert!(choice.reason.contains("moving obstacles"), "{}", choice.reason);
-    // With the paddle fixed the GPU runs the leapfrog tank.
-    let fixed = paddle("{ kind = \"fixed\" }", &["time.integrator=\"leapfrog\""]);
-    assert!(sphlab::gpu::solver::GpuSolver::new(&ctx, &Solver::new(&fixed).unwrap()).is_ok());
+    let s = load("wave-tank", &["dx=0.04", "time.integrator=\"leapfrog\""]).expect("scene");
+    let opts = |backend| sphlab::run::RunOptions { end_secs: Some(0.6), backend, ..Default::default() };
+    let cpu = sphlab::run::run(&s, &opts(sphlab::run::Backend::Cpu)).expect("cpu");
+    let gpu = sphlab::run::run(&s, &opts(sphlab::run::Backend::Gpu)).expect("gpu");
+    for probe in ["floor_1m", "block_face"] {
+        let (c, g) = (cpu.summary.final_probes[probe], gpu.summary.final_probes[probe]);
+        println!("leapfrog {probe} at 0.6 s: CPU {c:.2} Pa, GPU {g:.2} Pa");
+        // Observed within 1e-5 (the GPU's first walls' densities once went up stale
+        // from the host: 3e-4 then).
+        assert!((c - g).abs() < 1e-4 * c.abs().max(100.0), "{probe}: CPU {c} against GPU {g}");
+    }
+    let mut cpu_stepper = Stepper::cpu(Solver::new(&s).unwrap());
+    let mut gpu_stepper = Stepper::gpu(&ctx, Solver::new(&s).unwrap()).expect("gpu");
+    for k in 0..4 {
+        let n = if k == 0 { 1 } else { 10 };
+        cpu_stepper.advance(None, n, None).expect("cpu steps");
+        gpu_stepper.advance(None, n, None).expect("gpu steps");
+        let (c, g) = (cpu_stepper.state().unwrap().clone(), gpu_stepper.state().unwrap().clone());
+        let (cw, gw) = (c.dynamic_walls.as_ref().unwrap(), g.dynamic_walls.as_ref().unwrap());
+        let worst = cw.pos.iter().zip(&gw.pos).map(|(a, b)| a.distance(*b)).fold(0.0f32, f32::max);
+        let drho = cw.rho.iter().zip(&gw.rho).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        let ddrho = cw.drho.iter().zip(&gw.drho).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+        println!(
+            "after {} steps: t {} / {}, walls pos {worst:.2e}, rho {drho:.2e}, drho {ddrho:.2e}",
+            c.steps(),
+            c.time_secs(),
+            g.time_secs()
+        );
+        assert!(worst < 1e-5 && drho < 1e-3, "after {} steps the walls differ: {worst} m, {drho} kg/m^2", c.steps());
+    }
 }
 
 #[test]

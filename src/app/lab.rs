@@ -635,8 +635,7 @@ impl Lab {
     }
 
     /// The drag tool: grabs the obstacle under `at` (m), moves its target, or with None
-    /// lets go (the obstacle stands where it is). Moving walls run on the CPU solver: a
-    /// grab on the GPU solver hands the run to the CPU, saying so.
+    /// lets go (the obstacle stands where it is), on either solver.
     fn drag(&mut self, at: Option<Vec2>) {
         let Some(at) = at else {
             if let Some(d) = self.drag.take() {
@@ -664,18 +663,6 @@ impl Lab {
         if overlapped {
             self.message = Some(format!("obstacle.{k} overlaps another obstacle: their shared wall particles cannot move apart"));
             return;
-        }
-        if self.on_gpu() && self.params.integrator == crate::scene::Integrator::Leapfrog {
-            if let Err(e) = self.stepper.switch_to(SolverKind::Cpu, None) {
-                self.message = Some(format!("drag: switching to the CPU solver failed: {e}"));
-                return;
-            }
-            self.choice.kind = SolverKind::Cpu;
-            self.choice.reason =
-                "an obstacle was dragged: the CPU solver runs moving walls with the leapfrog (the GPU's places them between steps only)"
-                    .into();
-            self.generation += 1;
-            self.message = Some("dragging an obstacle with the leapfrog: the run goes on on the CPU solver".into());
         }
         let offset = self.stepper.obstacle_offset(k);
         self.drag = Some(Drag { obstacle: k, anchor: at - offset, target: at });

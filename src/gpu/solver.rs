@@ -786,14 +786,6 @@ impl GpuSolver {
     /// pass is dispatched over the capacity and skips the slots past the count in
     /// `params.n_particles`.
     pub fn with_capacity(ctx: &GpuContext, solver: &Solver, capacity: usize) -> Result<Self, GpuError> {
-        if solver.params.integrator == Integrator::Leapfrog && solver.dynamic_walls.as_ref().is_some_and(|w| w.moving()) {
-            // The walls are placed on the host between steps (the stepper runs a moving
-            // obstacle one step a batch); the leapfrog's predictor would need them
-            // placed again inside its step, at t + dt.
-            return Err(GpuError::Unsupported {
-                what: "moving obstacles with the leapfrog integrator (obstacle.N.motion, or one dragged): the CPU solver runs them, or use time.integrator = \"symplectic-euler\"".into(),
-            });
-        }
         let n = solver.fluid.len();
         let capacity = capacity.max(n).max(1);
         let grid = solver.grid();
@@ -1326,6 +1318,12 @@ impl GpuSolver {
         let Some(w) = &self.walls else { return Ok(None) };
         let rho = w.walls.read_to_vec(ctx)?.into_iter().map(|p| p.rho).collect();
         Ok(Some((rho, w.drho.read_to_vec(ctx)?)))
+    }
+
+    /// The dt the next step takes before the clamp to a target, s: the fixed dt, else
+    /// the CFL step of the last evaluation (what "sph.begin_step" reads).
+    pub fn next_dt(&self) -> f64 {
+        self.last_step.dt as f64
     }
 
     /// Replaces the dynamic walls' state with `w`'s as it stands (positions,
