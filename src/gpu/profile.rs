@@ -7,7 +7,6 @@
 use std::cell::{Cell, RefCell};
 use std::collections::HashMap;
 use std::hash::{Hash, Hasher};
-use std::sync::{Mutex, OnceLock};
 
 /// What a recording encoded, counted (`GpuSolver::recorded_per_step`, `sphlab bench`).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
@@ -20,13 +19,6 @@ pub struct RecordedCounts {
     /// uniform buffers, whole or the bound range), summed over the dispatches: what
     /// they may read and write, an upper bound on the memory traffic.
     pub bytes_bound: u64,
-}
-
-/// The bytes each bind group the solver made binds ([`register`]), by the group's
-/// identity. A group freed and its identity reused is registered again when made.
-fn bound_bytes() -> &'static Mutex<HashMap<u64, u64>> {
-    static REGISTRY: OnceLock<Mutex<HashMap<u64, u64>>> = OnceLock::new();
-    REGISTRY.get_or_init(Default::default)
 }
 
 fn identity(group: &wgpu::BindGroup) -> u64 {
@@ -45,7 +37,7 @@ pub(crate) fn register(group: &wgpu::BindGroup, entries: &[wgpu::BindGroupEntry<
             _ => 0,
         })
         .sum();
-    bound_bytes().lock().unwrap_or_else(|e| e.into_inner()).insert(identity(group), bytes);
+    BOUND_BYTES.with_borrow_mut(|r| r.insert(identity(group), bytes));
 }
 
 /// Binds group 0 of a compute pass, noting its bytes while [`count`] runs (every
@@ -57,7 +49,7 @@ pub trait BindCounted {
 impl BindCounted for wgpu::ComputePass<'_> {
     fn bind_counted(&mut self, group: &wgpu::BindGroup) {
         if COUNTING.get().is_some() {
-            let bytes = bound_bytes().lock().unwrap_or_else(|e| e.into_inner()).get(&identity(group)).copied().unwrap_or(0);
+            let bytes = BOUND_BYTES.with_borrow(|r| r.get(&identity(group)).copied().unwrap_or(0));
             BOUND.set(bytes);
         }
         self.set_bind_group(0, group, &[]);
@@ -78,6 +70,12 @@ thread_local! {
     static COUNTING: Cell<Option<RecordedCounts>> = const { Cell::new(None) };
     /// The bytes of the group bound last (while counting).
     static BOUND: Cell<u64> = const { Cell::new(0) };
+    /// The bytes each bind group made on this thread binds ([`register`]), by the
+    /// group's identity (a group freed and its identity reused is registered again when
+    /// made). Per thread: identities of different instances (tests side by side, each
+    /// with its own device) may coincide, and a solver is made and recorded on one
+    /// thread.
+    static BOUND_BYTES: RefCell<HashMap<u64, u64>> = RefCell::new(HashMap::new());
 }
 
 /// Runs `record` counting the compute passes and dispatches it begins on this thread
