@@ -599,7 +599,21 @@ impl Stepper {
                 w.place(t + dt, true);
                 g.solver.upload_walls(&g.ctx, w);
             }
-            let a = g.solver.advance(&g.ctx, until_secs, 1)?;
+            let a = match g.solver.advance(&g.ctx, until_secs, 1) {
+                Ok(a) => a,
+                Err(e) => {
+                    // The GPU kept the state before the step, its walls as they went up
+                    // (the leapfrog's at t + dt): back to its time with their densities.
+                    g.host_current = false;
+                    let t = g.solver.time_secs();
+                    if let (Some((rho, drho)), Some(w)) = (g.solver.read_walls(&g.ctx)?, self.host.dynamic_walls.as_mut()) {
+                        (w.rho, w.drho) = (rho, drho);
+                        w.place(t, true);
+                        g.solver.upload_walls(&g.ctx, w);
+                    }
+                    return Err(e.into());
+                }
+            };
             if a.steps == 0 {
                 break;
             }

@@ -393,3 +393,31 @@ fn an_emitter_in_a_moving_obstacles_path_is_refused() {
     assert!(m.contains("emitter.0.at") && m.contains("path of obstacle.0"), "{m}");
     load("wave-tank", &[&emitter(1.0)]).expect("an emitter clear of it");
 }
+
+/// The GPU's replay keeps the state before a failed step; the host puts its walls back
+/// at that time (the leapfrog's went up placed at t + dt). (A wall particle rarely
+/// changes cell in one step, so the order's part of this is the CPU test's above.)
+#[test]
+fn a_failed_gpu_step_leaves_the_moving_walls_as_they_were() {
+    let Some(ctx) = sphlab::gpu::gpu_for_tests() else { return };
+    for integrator in ["symplectic-euler", "leapfrog"] {
+        let i = format!("time.integrator=\"{integrator}\"");
+        let s = load("wave-tank", &["dx=0.04", &i]).expect("scene");
+        let mut stepper = Stepper::gpu(&ctx, Solver::new(&s).unwrap()).expect("gpu");
+        stepper.advance(None, 20, None).expect("steps");
+        let snapshot = |st: &mut Stepper| {
+            let h = st.state().unwrap();
+            let w = h.dynamic_walls.as_ref().unwrap();
+            (w.pos.clone(), w.rho.clone(), h.time_secs())
+        };
+        let before = snapshot(&mut stepper);
+        let mut params = stepper.params().clone();
+        params.max_density_error = 1e-9;
+        stepper.set_params(params).expect("the guard's bound in place");
+        stepper.advance(None, 1, None).expect_err("the guard fails the step");
+        let after = snapshot(&mut stepper);
+        assert!(before.2 == after.2, "{integrator}: the clock moved");
+        assert!(before.0 == after.0, "{integrator}: a failed step moved the walls");
+        assert!(before.1 == after.1, "{integrator}: a failed step changed the walls' densities");
+    }
+}
