@@ -211,19 +211,25 @@ fn the_wave_tanks_paddle_makes_waves_over_the_still_level() {
     );
 }
 
+/// `sphlab run` of `s` to 0.6 s on both solvers: the wave tank's probes agree within
+/// `bound` (relative, at least 100 Pa's worth).
+fn probes_agree(s: &scene::Scene, bound: f64, what: &str) {
+    let opts = |backend| sphlab::run::RunOptions { end_secs: Some(0.6), backend, ..Default::default() };
+    let cpu = sphlab::run::run(s, &opts(sphlab::run::Backend::Cpu)).expect("cpu");
+    let gpu = sphlab::run::run(s, &opts(sphlab::run::Backend::Gpu)).expect("gpu");
+    for probe in ["floor_1m", "block_face"] {
+        let (c, g) = (cpu.summary.final_probes[probe], gpu.summary.final_probes[probe]);
+        println!("{what}: {probe} at 0.6 s: CPU {c:.2} Pa, GPU {g:.2} Pa");
+        assert!((c - g).abs() < bound * c.abs().max(100.0), "{what}: {probe}: CPU {c} against GPU {g}");
+    }
+}
+
 #[test]
 fn the_gpu_runs_the_moving_paddle_as_the_cpu_does() {
     let Some(ctx) = sphlab::gpu::gpu_for_tests() else { return };
     let s = load("wave-tank", &["dx=0.04"]).expect("scene");
-    let opts = |backend| sphlab::run::RunOptions { end_secs: Some(0.6), backend, ..Default::default() };
-    let cpu = sphlab::run::run(&s, &opts(sphlab::run::Backend::Cpu)).expect("cpu");
-    let gpu = sphlab::run::run(&s, &opts(sphlab::run::Backend::Gpu)).expect("gpu");
-    for probe in ["floor_1m", "block_face"] {
-        let (c, g) = (cpu.summary.final_probes[probe], gpu.summary.final_probes[probe]);
-        println!("{probe} at 0.6 s: CPU {c:.2} Pa, GPU {g:.2} Pa");
-        // Observed within 3e-5.
-        assert!((c - g).abs() < 3e-4 * c.abs().max(100.0), "{probe}: CPU {c} against GPU {g}");
-    }
+    // Observed within 3e-5.
+    probes_agree(&s, 3e-4, "symplectic Euler");
     // The walls stand in the same place on both, in the same order, at the same time.
     let mut cpu_stepper = Stepper::cpu(Solver::new(&s).unwrap());
     let mut gpu_stepper = Stepper::gpu(&ctx, Solver::new(&s).unwrap()).expect("gpu");
@@ -244,16 +250,9 @@ fn the_gpu_runs_the_moving_paddle_with_the_leapfrog_as_the_cpu_does() {
     // The leapfrog evaluates at the end of its step: the walls go up placed at t + dt.
     let Some(ctx) = sphlab::gpu::gpu_for_tests() else { return };
     let s = load("wave-tank", &["dx=0.04", "time.integrator=\"leapfrog\""]).expect("scene");
-    let opts = |backend| sphlab::run::RunOptions { end_secs: Some(0.6), backend, ..Default::default() };
-    let cpu = sphlab::run::run(&s, &opts(sphlab::run::Backend::Cpu)).expect("cpu");
-    let gpu = sphlab::run::run(&s, &opts(sphlab::run::Backend::Gpu)).expect("gpu");
-    for probe in ["floor_1m", "block_face"] {
-        let (c, g) = (cpu.summary.final_probes[probe], gpu.summary.final_probes[probe]);
-        println!("leapfrog {probe} at 0.6 s: CPU {c:.2} Pa, GPU {g:.2} Pa");
-        // Observed within 1e-5 (the GPU's first walls' densities once went up stale
-        // from the host: 3e-4 then).
-        assert!((c - g).abs() < 1e-4 * c.abs().max(100.0), "{probe}: CPU {c} against GPU {g}");
-    }
+    // Observed within 1e-5 (the GPU's first walls' densities once went up stale from
+    // the host: 3e-4 then).
+    probes_agree(&s, 1e-4, "leapfrog");
     let mut cpu_stepper = Stepper::cpu(Solver::new(&s).unwrap());
     let mut gpu_stepper = Stepper::gpu(&ctx, Solver::new(&s).unwrap()).expect("gpu");
     for k in 0..4 {

@@ -352,28 +352,14 @@ impl DynamicWalls {
 
     /// The fixed arrays, for a fluid binned in `fluid_grid`.
     pub fn geometry(&self, fluid_grid: &CellGrid) -> WallGeometry<'_> {
-        WallGeometry {
-            pos: &self.pos,
-            vel: &self.vel,
-            mass: &self.mass,
-            grid: &self.grid,
-            near: &self.near,
-            same_cells: self.grid.same_cells(fluid_grid),
-        }
+        WallGeometry::of(&self.pos, &self.vel, &self.mass, &self.grid, &self.near, fluid_grid)
     }
 
     /// The fixed arrays to read and the evolving ones to update, at once (the walls'
     /// update runs beside the fluid's density pass, which reads the geometry).
     pub fn split(&mut self, fluid_grid: &CellGrid) -> (WallGeometry<'_>, WallState<'_>) {
         self.pack.resize(self.pos.len(), NeighbourData::default());
-        let geometry = WallGeometry {
-            pos: &self.pos,
-            vel: &self.vel,
-            mass: &self.mass,
-            grid: &self.grid,
-            near: &self.near,
-            same_cells: self.grid.same_cells(fluid_grid),
-        };
+        let geometry = WallGeometry::of(&self.pos, &self.vel, &self.mass, &self.grid, &self.near, fluid_grid);
         (geometry, WallState { geometry, ghost: &self.ghost, rho: &mut self.rho, drho: &mut self.drho, pack: &mut self.pack })
     }
 
@@ -509,6 +495,13 @@ fn mdbc_density<K: Kernel>(k: K, pw: Vec2, g: Vec2, fluid_grid: &CellGrid, fluid
             (rho0 + f0 + (grad[0] * d.x as f64 + grad[1] * d.y as f64) / h) as f32
         }
         None => eos.rest_density,
+    }
+}
+
+impl<'a> WallGeometry<'a> {
+    /// The walls' arrays as the fluid's passes read them (binned in `fluid_grid`).
+    fn of(pos: &'a [Vec2], vel: &'a [Vec2], mass: &'a [f32], grid: &'a CellGrid, near: &'a [bool], fluid_grid: &CellGrid) -> Self {
+        WallGeometry { pos, vel, mass, grid, near, same_cells: grid.same_cells(fluid_grid) }
     }
 }
 
