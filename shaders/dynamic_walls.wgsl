@@ -35,7 +35,8 @@
 @group(0) @binding(1) var<storage, read> pos_vel: array<vec4<f32>>;
 @group(0) @binding(2) var<storage, read> mass: array<f32>;
 @group(0) @binding(3) var<storage, read> cell_start: array<u32>;
-// The wall particles, sorted by cell once, and their cell starts on the fluid's grid.
+// The wall particles, sorted by cell on the host (again between steps where an
+// obstacle moves), and their cell starts on the fluid's grid.
 @group(0) @binding(4) var<storage, read_write> walls: array<WallParticle>;
 @group(0) @binding(5) var<storage, read> wall_cell_start: array<u32>;
 @group(0) @binding(6) var<storage, read_write> wall_drho: array<f32>;      // kg/(m^2 s)

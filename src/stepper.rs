@@ -586,18 +586,12 @@ impl Stepper {
         while done.steps < max_steps {
             let g = self.gpu.as_mut().expect("the GPU run");
             if let (true, Some(w)) = (leapfrog, self.host.dynamic_walls.as_mut()) {
-                if done.steps == 0 {
-                    // The GPU's walls evolved since the host last saw them (its first
-                    // evaluation, a rebuild): their densities first, in the order they
-                    // went up.
-                    if let Some((rho, drho)) = g.solver.read_walls(&g.ctx)? {
-                        (w.rho, w.drho) = (rho, drho);
-                    }
-                }
                 let t = g.solver.time_secs();
                 let dt = until_secs.map_or(g.solver.next_dt(), |u| g.solver.next_dt().min(u - t)).max(0.0);
-                w.place(t + dt, true);
-                g.solver.upload_walls(&g.ctx, w);
+                // The GPU's walls evolved since the host last saw them on the first step
+                // (its first evaluation, a rebuild); after a step the host has them.
+                let fresh = done.steps > 0;
+                resync_gpu_walls(g, w, t + dt, fresh, |_| {})?;
             }
             let a = match g.solver.advance(&g.ctx, until_secs, 1) {
                 Ok(a) => a,
@@ -605,11 +599,8 @@ impl Stepper {
                     // The GPU kept the state before the step, its walls as they went up
                     // (the leapfrog's at t + dt): back to its time with their densities.
                     g.host_current = false;
-                    let t = g.solver.time_secs();
-                    if let (Some((rho, drho)), Some(w)) = (g.solver.read_walls(&g.ctx)?, self.host.dynamic_walls.as_mut()) {
-                        (w.rho, w.drho) = (rho, drho);
-                        w.place(t, true);
-                        g.solver.upload_walls(&g.ctx, w);
+                    if let Some(w) = self.host.dynamic_walls.as_mut() {
+                        resync_gpu_walls(g, w, g.solver.time_secs(), false, |_| {})?;
                     }
                     return Err(e.into());
                 }
@@ -623,11 +614,8 @@ impl Stepper {
             done.dt_max = done.dt_max.max(a.dt_max);
             done.max_density_error = a.last.max_density_error;
             self.last_time_step = Some(gpu_time_step(&a.last));
-            let t = g.solver.time_secs();
-            if let (Some((rho, drho)), Some(w)) = (g.solver.read_walls(&g.ctx)?, self.host.dynamic_walls.as_mut()) {
-                (w.rho, w.drho) = (rho, drho);
-                w.place(t, true);
-                g.solver.upload_walls(&g.ctx, w);
+            if let Some(w) = self.host.dynamic_walls.as_mut() {
+                resync_gpu_walls(g, w, g.solver.time_secs(), false, |_| {})?;
             }
             if deadline.is_some_and(|d| Instant::now() >= d) {
                 break;
@@ -644,12 +632,8 @@ impl Stepper {
         if let Some(g) = &self.gpu {
             // The host's walls stand where the GPU's do, at the GPU's time (the host's
             // clock lags until the state is read back).
-            let t = g.solver.time_secs();
-            if let (Some((rho, drho)), Some(w)) = (g.solver.read_walls(&g.ctx)?, self.host.dynamic_walls.as_mut()) {
-                (w.rho, w.drho) = (rho, drho);
-                w.set_drive(k, drive);
-                w.place(t, true);
-                g.solver.upload_walls(&g.ctx, w);
+            if let Some(w) = self.host.dynamic_walls.as_mut() {
+                resync_gpu_walls(g, w, g.solver.time_secs(), false, |w| w.set_drive(k, drive))?;
             }
             return Ok(());
         }
@@ -659,8 +643,7 @@ impl Stepper {
 
     /// Obstacle `k`'s offset from its scene place now, m (either solver's clock).
     pub fn obstacle_offset(&self, k: usize) -> glam::Vec2 {
-        let motion = self.host.dynamic_walls.as_ref().and_then(|w| w.body_motions().get(k));
-        motion.map_or(glam::Vec2::ZERO, |m| m.offset(self.time_secs()))
+        self.host.dynamic_walls.as_ref().map_or(glam::Vec2::ZERO, |w| w.body_offset(k, self.time_secs()))
     }
 
     /// The state now, on the host: the GPU run reads its fluid (and its dynamic walls'
@@ -784,6 +767,29 @@ impl SavedState {
             flows: None,
         }
     }
+}
+
+/// The host's walls `w` brought to the GPU run `g`'s and back: the GPU's densities and
+/// rates read into `w` (in the order they went up; skipped with `host_fresh`, where
+/// the host has them already), `adjust` applied (a new drive), `w` placed at `t` s with
+/// the densities carried, and uploaded again (`GpuSolver::upload_walls`).
+#[cfg(feature = "gpu")]
+fn resync_gpu_walls(
+    g: &GpuRun,
+    w: &mut crate::sim::dynamic_boundary::DynamicWalls,
+    t: f64,
+    host_fresh: bool,
+    adjust: impl FnOnce(&mut crate::sim::dynamic_boundary::DynamicWalls),
+) -> Result<(), StepError> {
+    if !host_fresh {
+        if let Some((rho, drho)) = g.solver.read_walls(&g.ctx)? {
+            (w.rho, w.drho) = (rho, drho);
+        }
+    }
+    adjust(w);
+    w.place(t, true);
+    g.solver.upload_walls(&g.ctx, w);
+    Ok(())
 }
 
 #[cfg(feature = "gpu")]

@@ -132,8 +132,6 @@ pub struct Lab {
     pub history: ProbeHistory,
     /// The probes pinned with the pointer (or a script), read at each measurement.
     pub pinned: PinnedProbes,
-    /// Wall particle positions (LJ or dynamic), for drawing, m.
-    wall_pos: Vec<Vec2>,
     /// The last state found sound.
     good: Good,
     pub paused: bool,
@@ -201,7 +199,6 @@ impl Lab {
             gpu,
             requested,
             choice: SolverChoice { requested, kind: SolverKind::Cpu, reason: String::new(), rates: SolverRates::default() },
-            wall_pos: Vec::new(),
             good: Good::default(),
             paused: false,
             blow_up: None,
@@ -229,11 +226,6 @@ impl Lab {
     fn build(&mut self, scene: Scene) -> anyhow::Result<()> {
         let params = SimParams::from_scene(&scene)?;
         let solver = Solver::new(&scene)?;
-        self.wall_pos = match (&solver.walls, &solver.dynamic_walls) {
-            (_, Some(d)) => d.pos.clone(),
-            (Some(w), None) => w.pos.clone(),
-            (None, None) => Vec::new(),
-        };
         let flows = FlowSchedule::new(&scene, solver.num_fluid(), solver.fluid.total_mass());
         let (stepper, choice) = choose_solver(solver, self.requested, self.gpu.as_ref())?;
         self.stepper = stepper;
@@ -335,19 +327,21 @@ impl Lab {
         self.gpu.as_ref().map(|g| g.describe())
     }
 
-    /// Wall particle positions (LJ or dynamic) now, for drawing, m: a moving obstacle's
-    /// stand where the solver has them.
+    /// Wall particle positions (LJ or dynamic) now, for drawing, m: the solver's own
+    /// (the host's copy on the GPU, where the stepper places moving obstacles too).
     pub fn wall_positions(&self) -> &[Vec2] {
-        match &self.stepper.host().dynamic_walls {
-            Some(w) if !w.body_motions().is_empty() => &w.pos,
-            _ => &self.wall_pos,
+        let host = self.stepper.host();
+        match (&host.walls, &host.dynamic_walls) {
+            (_, Some(d)) => &d.pos,
+            (Some(w), None) => &w.pos,
+            (None, None) => &[],
         }
     }
 
-    /// Changes whenever the walls to draw change: a rebuilt solver, or a step of a
-    /// scene whose obstacles move (the app uploads them again).
+    /// Changes whenever the walls to draw change: a rebuilt solver, or a step while an
+    /// obstacle moves (the app uploads them again).
     pub fn walls_key(&self) -> (u64, u64) {
-        let moving = self.stepper.host().dynamic_walls.as_ref().is_some_and(|w| !w.body_motions().is_empty());
+        let moving = self.stepper.host().dynamic_walls.as_ref().is_some_and(|w| w.moving());
         (self.generation, if moving { self.stepper.steps() } else { 0 })
     }
 
@@ -655,12 +649,8 @@ impl Lab {
             self.message = Some(format!("nothing to drag at ({:.3}, {:.3}) m: no obstacle there", at.x, at.y));
             return;
         };
-        let (lo, hi) = self.running_scene.obstacle[k].bounds();
-        let overlapped = self.running_scene.obstacle.iter().enumerate().any(|(j, o)| {
-            let (olo, ohi) = o.bounds();
-            j != k && lo.x < ohi.x && olo.x < hi.x && lo.y < ohi.y && olo.y < hi.y
-        });
-        if overlapped {
+        let held = &self.running_scene.obstacle[k];
+        if self.running_scene.obstacle.iter().enumerate().any(|(j, o)| j != k && held.bounds_overlap(o)) {
             self.message = Some(format!("obstacle.{k} overlaps another obstacle: their shared wall particles cannot move apart"));
             return;
         }

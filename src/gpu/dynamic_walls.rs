@@ -6,9 +6,11 @@
 //! [`super::density_rate::WITH_DYNAMIC_WALLS`], and of its forces `forces_dynamic`
 //! ([`super::forces`]).
 //!
-//! The walls never move: they are sorted by cell of the fluid's grid once, on the host
-//! (`DynamicWalls::new` did it), and uploaded with their cell starts. Each pass below is
-//! one labelled compute pass, one thread per wall particle ([`WallPass`]).
+//! The walls are sorted by cell of the fluid's grid on the host (`DynamicWalls::new`
+//! did it) and uploaded with their cell starts; where an obstacle moves, the stepper
+//! places and re-sorts them on the host between steps and uploads them again
+//! (`GpuSolver::upload_walls`). Each pass below is one labelled compute pass, one
+//! thread per wall particle ([`WallPass`]).
 
 use super::buffers::{GpuVec, Uniform};
 use super::params::GpuSimParams;

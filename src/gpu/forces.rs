@@ -14,7 +14,8 @@
 //!
 //! Reads particle data sorted by cell (after a binning) and the grid's `cell_start`;
 //! the wall particles are sorted into their own `cell_start` on the same grid
-//! (`WallSet::grid`, `DynamicWalls::grid`), once: they never move.
+//! (`WallSet::grid`, `DynamicWalls::grid`) on the host: the LJ walls once, the dynamic
+//! walls again between steps where an obstacle moves.
 
 use super::buffers::{GpuVec, Uniform};
 use super::dynamic_walls::GpuWallParticle;

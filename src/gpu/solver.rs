@@ -371,8 +371,8 @@ struct Leapfrog {
     predict_density_group: Option<wgpu::BindGroup>,
 }
 
-/// The dynamic boundary particles: fixed positions sorted by cell once, their state
-/// and their passes.
+/// The dynamic boundary particles: positions sorted by cell on the host (again between
+/// steps where an obstacle moves, `upload_walls`), their state and their passes.
 #[derive(Debug)]
 struct DynamicWalls {
     passes: GpuDynamicWalls,
@@ -1311,8 +1311,8 @@ impl GpuSolver {
     }
 
     /// The dynamic wall particles' densities (kg/m^2) and density rates (kg/(m^2 s)),
-    /// in the order of `DynamicWalls::pos` (they never move, so never reorder); None
-    /// without dynamic walls.
+    /// in the order they last went up (the host's `DynamicWalls` then); None without
+    /// dynamic walls.
     #[allow(clippy::type_complexity)]
     pub fn read_walls(&self, ctx: &GpuContext) -> Result<Option<(Vec<f32>, Vec<f32>)>, GpuError> {
         let Some(w) = &self.walls else { return Ok(None) };

@@ -189,16 +189,12 @@ impl Scene {
                     ));
                 }
                 // A moving obstacle's path: its bounding box swept up to time.end.
-                let swept = |o: &super::obstacle::Obstacle| {
-                    let ((lo, hi), (dlo, dhi)) = (o.bounds(), o.motion().offset_range(self.time.end));
-                    (lo + dlo, hi + dhi)
-                };
                 if let Some((k, (lo, hi))) = self
                     .obstacle
                     .iter()
                     .enumerate()
                     .filter(|(_, o)| !o.motion().is_fixed())
-                    .map(|(k, o)| (k, swept(o)))
+                    .map(|(k, o)| (k, o.swept_bounds(self.time.end)))
                     .find(|(_, (lo, hi))| p.cmpge(*lo).all() && p.cmple(*hi).all())
                 {
                     return Err(invalid(

@@ -146,6 +146,19 @@ impl Obstacle {
         }
     }
 
+    /// Whether its bounding box and `other`'s overlap (a moving obstacle must stand
+    /// clear of the others: their shared wall particles would be one body).
+    pub fn bounds_overlap(&self, other: &Obstacle) -> bool {
+        let ((lo, hi), (olo, ohi)) = (self.bounds(), other.bounds());
+        lo.x < ohi.x && olo.x < hi.x && lo.y < ohi.y && olo.y < hi.y
+    }
+
+    /// The bounding box its motion sweeps up to `end` s (its `bounds` for a fixed one), m.
+    pub fn swept_bounds(&self, end: f64) -> (Vec2, Vec2) {
+        let ((lo, hi), (dlo, dhi)) = (self.bounds(), self.motion().offset_range(end));
+        (lo + dlo, hi + dhi)
+    }
+
     /// The bounding box (min, max), m.
     pub fn bounds(&self) -> (Vec2, Vec2) {
         match self {
@@ -217,22 +230,17 @@ impl Obstacle {
 
 /// The points of the lattice `origin + ((i + 1/2) sx, (j + 1/2) sy)`, 0 <= i < nx,
 /// 0 <= j < ny, inside any of `obstacles` and no deeper than `depth` below its surface
-/// (`f32::INFINITY`: all inside), each once. Only the obstacles' bounding boxes are
-/// visited. The wall set-up (`sim::setup`) and the size estimate (`Scene::sizes`)
-/// both count with it.
-pub fn lattice_inside(obstacles: &[Obstacle], origin: Vec2, step: Vec2, n: (i64, i64), depth: f32) -> Vec<Vec2> {
-    lattice_inside_owned(obstacles, origin, step, n, depth).into_iter().map(|(p, _)| p).collect()
-}
-
-/// As [`lattice_inside`], each point with the index of the first obstacle holding it
-/// (the body its wall particle moves with).
+/// (`f32::INFINITY`: all inside), each once, with the index of the first obstacle
+/// holding it (the body its wall particle moves with). Only the obstacles' bounding
+/// boxes are visited. The wall set-up (`sim::setup`) makes them; the size estimate
+/// (`Scene::sizes`) counts them ([`lattice_count_inside`]).
 pub fn lattice_inside_owned(obstacles: &[Obstacle], origin: Vec2, step: Vec2, n: (i64, i64), depth: f32) -> Vec<(Vec2, usize)> {
     let mut out = Vec::new();
     for_each_lattice_inside(obstacles, origin, step, n, depth, |p, k| out.push((p, k)));
     out
 }
 
-/// How many points [`lattice_inside`] finds, counted without storing them (the size
+/// How many points [`lattice_inside_owned`] finds, counted without storing them (the size
 /// check before a scene's particles are made).
 pub fn lattice_count_inside(obstacles: &[Obstacle], origin: Vec2, step: Vec2, n: (i64, i64), depth: f32) -> usize {
     let mut count = 0;

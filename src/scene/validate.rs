@@ -676,9 +676,7 @@ impl Scene {
                 }
             }
         }
-        let (lo, hi) = o.bounds();
-        let (dlo, dhi) = o.motion().offset_range(self.time.end);
-        let (slo, shi) = (lo + dlo, hi + dhi);
+        let (slo, shi) = o.swept_bounds(self.time.end);
         let eps = 1e-4 * self.dx;
         if slo.x < tank.0.x - eps || slo.y < tank.0.y - eps || shi.x > tank.1.x + eps || shi.y > tank.1.y + eps {
             return Err(invalid(
@@ -688,8 +686,7 @@ impl Scene {
             ));
         }
         for (j, other) in self.obstacle.iter().enumerate().filter(|(j, _)| *j != i) {
-            let (olo, ohi) = other.bounds();
-            if lo.x < ohi.x && olo.x < hi.x && lo.y < ohi.y && olo.y < hi.y {
+            if o.bounds_overlap(other) {
                 return Err(invalid(
                     field,
                     format!("{:?}", o.motion()),

@@ -236,6 +236,11 @@ impl DynamicWalls {
         self.bodies.as_ref().map_or(&[], |b| &b.motion)
     }
 
+    /// Obstacle `k`'s offset from its scene place at `t` s, m (0 for no such obstacle).
+    pub fn body_offset(&self, k: usize, t: f64) -> Vec2 {
+        self.body_motions().get(k).map_or(Vec2::ZERO, |m| m.offset(t))
+    }
+
     /// Sets obstacle `k`'s drive (None: back to its scene motion); the walls are
     /// placed again at the next [`DynamicWalls::place`].
     pub fn set_drive(&mut self, k: usize, drive: Option<Drive>) {
@@ -298,14 +303,6 @@ impl DynamicWalls {
         b.scratch_pos = scratch_pos;
         b.placed_at = Some(t);
         self.grid.occupied_scans_into(&mut self.near);
-    }
-
-    /// Forgets where the walls stand, so the next [`DynamicWalls::place`] places them
-    /// (after a failed step puts back densities saved in an earlier order).
-    pub fn unplace(&mut self) {
-        if let Some(b) = self.bodies.as_mut() {
-            b.placed_at = None;
-        }
     }
 
     /// The densities and their rates in generation order (a state to save; the sorted

@@ -319,7 +319,7 @@ impl Solver {
 
     /// Obstacle `k`'s offset from its scene place now, m (0 without obstacles).
     pub fn obstacle_offset(&self, k: usize) -> Vec2 {
-        self.dynamic_walls.as_ref().and_then(|w| w.body_motions().get(k)).map_or(Vec2::ZERO, |m| m.offset(self.time_secs))
+        self.dynamic_walls.as_ref().map_or(Vec2::ZERO, |w| w.body_offset(k, self.time_secs))
     }
 
     /// Adds fluid particles between steps (an emitter's row, `sim::flow`): positions
@@ -704,10 +704,8 @@ impl Solver {
             }
             Err(e) => {
                 self.restore_backup(state == FluidBackup::Saved);
-                // The walls' densities are back in the order of the step's start.
-                if let Some(w) = self.dynamic_walls.as_mut() {
-                    w.unplace();
-                }
+                // The walls' densities are back in the order of the step's start, where
+                // the walls stood when it began (the leapfrog's had gone on to t + dt).
                 self.place_walls(self.time_secs, false);
                 Err(e)
             }
