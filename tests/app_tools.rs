@@ -13,13 +13,20 @@ use sphlab::app::script::{Script, ScriptRunner};
 use sphlab::stepper::Backend;
 use sphlab::ui::{StepsPerFrame, UiCommand};
 
-/// The pour-and-drain tank without its jet and drain: a still 0.3 m pool, 2 m wide.
-fn pool(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) -> Lab {
-    let sets: Vec<String> = ["emitter=[]", "sink=[]"].iter().map(|s| s.to_string()).collect();
-    let scene = sphlab::scene::load("pour-and-drain", &sets).expect("scene");
+/// The pour-and-drain tank without its jet and drain, with `sets` applied, stepping 10
+/// steps a frame.
+fn tank(sets: &[&str], gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) -> Lab {
+    let mut all: Vec<String> = vec!["emitter=[]".into(), "sink=[]".into()];
+    all.extend(sets.iter().map(|s| s.to_string()));
+    let scene = sphlab::scene::load("pour-and-drain", &all).expect("scene");
     let mut lab = Lab::with_scene("pour-and-drain", scene, gpu, backend).expect("lab");
     lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(10)));
     lab
+}
+
+/// The still 0.3 m pool, 2 m wide.
+fn pool(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) -> Lab {
+    tank(&[], gpu, backend)
 }
 
 /// Replays `script` frame by frame until simulated time `until`, calling `each` after
@@ -118,10 +125,7 @@ fn an_erase_removes_only_inside_its_radius() {
 
 fn brutal_pour(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) {
     // A full tank (the pool 1.3 m deep), poured into at 20 m/s just under its surface.
-    let sets: Vec<String> = ["emitter=[]", "sink=[]", "fluid.0.max=[2.0, 1.3]"].iter().map(|s| s.to_string()).collect();
-    let scene = sphlab::scene::load("pour-and-drain", &sets).expect("scene");
-    let mut lab = Lab::with_scene("pour-and-drain", scene, gpu, backend).expect("lab");
-    lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(10)));
+    let mut lab = tank(&["fluid.0.max=[2.0, 1.3]"], gpu, backend);
     let mut runner = ScriptRunner::new(
         Script::parse("[[action]]\nat = 0.0\npour = { at = [1.0, 1.2], radius = 0.2, speed = 20.0 }\n", "p.toml").unwrap(),
     );
@@ -170,15 +174,7 @@ fn the_tools_on_the_gpu_solver() {
 /// at about 0.05 m/s, past the first layer after 0.9 s: mDBC puts no pressure under a
 /// free-surface film. Measured; a known gap of the wall model, not of the motion.)
 fn pool_with_box(gpu: Option<sphlab::gpu::GpuContext>, backend: Backend) -> Lab {
-    let sets: Vec<String> =
-        ["emitter=[]", "sink=[]", "boundary.model=\"dynamic\"", "obstacle=[{ shape = \"box\", min = [0.3, 0.6], max = [0.5, 0.8] }]"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect();
-    let scene = sphlab::scene::load("pour-and-drain", &sets).expect("scene");
-    let mut lab = Lab::with_scene("pour-and-drain", scene, gpu, backend).expect("lab");
-    lab.apply(UiCommand::SetStepsPerFrame(StepsPerFrame::Fixed(10)));
-    lab
+    tank(&["boundary.model=\"dynamic\"", "obstacle=[{ shape = \"box\", min = [0.3, 0.6], max = [0.5, 0.8] }]"], gpu, backend)
 }
 
 /// Fluid particles inside obstacle 0 where it stands now, past its first layer of
@@ -262,16 +258,11 @@ fn dragging_nothing_or_an_overlapping_obstacle_is_refused_saying_why() {
     let mut lab = pool_with_box(None, Backend::Cpu);
     lab.apply(UiCommand::Drag(Some(Vec2::new(1.5, 1.2))));
     assert!(lab.message.as_deref().is_some_and(|m| m.contains("no obstacle")), "{:?}", lab.message);
-    let sets: Vec<String> = [
-        "emitter=[]",
-        "sink=[]",
-        "obstacle=[{ shape = \"box\", min = [0.3, 0.6], max = [0.5, 0.8] }, { shape = \"box\", min = [0.45, 0.6], max = [0.6, 0.8] }]",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    let scene = sphlab::scene::load("pour-and-drain", &sets).expect("scene");
-    let mut lab = Lab::with_scene("pour-and-drain", scene, None, Backend::Cpu).expect("lab");
+    let mut lab = tank(
+        &["obstacle=[{ shape = \"box\", min = [0.3, 0.6], max = [0.5, 0.8] }, { shape = \"box\", min = [0.45, 0.6], max = [0.6, 0.8] }]"],
+        None,
+        Backend::Cpu,
+    );
     lab.apply(UiCommand::Drag(Some(Vec2::new(0.35, 0.7))));
     assert!(lab.message.as_deref().is_some_and(|m| m.contains("overlaps")), "{:?}", lab.message);
     lab.frame();
