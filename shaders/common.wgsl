@@ -25,6 +25,7 @@ const FLAG_GRAVITY: u32 = 1u;
 const FLAG_LJ_WALLS: u32 = 2u;
 const FLAG_DYNAMIC_WALLS: u32 = 4u;
 const FLAG_MDBC: u32 = 8u;          // dynamic walls take their density from ghost nodes (mDBC)
+const FLAG_SHIFT_NEAR_WALLS: u32 = 16u;  // particle shifting moves the fluid near walls too
 
 // exp(-9) in f32, the Gaussian's truncation (seed eq 17); the CPU computes
 // (-9.0f32).exp(), which rounds to this value.
@@ -32,7 +33,7 @@ const EXP_MINUS_9: f32 = 1.2340980e-4;
 
 // Kept in sync with `src/gpu/params.rs` (`GpuSimParams`): same fields, same order;
 // `tests/shader_validation.rs` compares naga's layout of this struct with the Rust
-// offsets. Uniform layout: vec2 aligns to 8, the struct to 16 (its size is 176, padded after max_density_error).
+// offsets. Uniform layout: vec2 aligns to 8, the struct to 16 (its size is 208, padded at the end).
 struct SimParams {
     // Particles and the cell grid (src/sim/bin.rs `CellGrid`).
     n_particles: u32,
@@ -86,6 +87,12 @@ struct SimParams {
     pointer_centre: vec2<f32>,  // m
     pointer_radius: f32,        // m
     pointer_strength: f32,      // m/s^2, > 0 pulls, < 0 pushes
+    // Particle shifting (docs/pressure.md; S1, S4): A (0 when off) and the free-surface
+    // threshold T on div r.
+    shift_coefficient: f32,
+    shift_free_surface: f32,
+    _pad0: f32,
+    _pad1: f32,
 }
 
 // Kept in sync with `src/gpu/prefix_sum.rs` (`ScanParams`).

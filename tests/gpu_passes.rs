@@ -32,7 +32,7 @@ use sphlab::gpu::forces::{DynamicWallForceBindings, ForcesBindings, GpuForces, W
 use sphlab::gpu::integrate::{AdvanceDensityBindings, GpuIntegrate};
 use sphlab::gpu::solver::SOLVER_WGSL;
 use sphlab::gpu::time_step::GpuStep;
-use sphlab::gpu::xsph::{GpuXsph, XsphBindings};
+use sphlab::gpu::xsph::{GpuXsph, XsphBindings, XsphWallBindings};
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene::{self, DensityMode};
 use sphlab::sim::{Eval, Solver};
@@ -251,8 +251,20 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
             }),
         },
     );
-    let xgroup =
-        xsph_pass.bind(ctx, &uniform, &params, XsphBindings { pos_vel: &pos_vel, props: &props, cell_start: &cell_start, xsph: &xsph });
+    let xgroup = xsph_pass
+        .bind(
+            ctx,
+            &uniform,
+            &params,
+            XsphBindings {
+                pos_vel: &pos_vel,
+                props: &props,
+                cell_start: &cell_start,
+                xsph: &xsph,
+                walls: dynamic.as_ref().map(|(w, _, _, wprops, wcells)| XsphWallBindings { walls: w, props: wprops, cell_start: wcells }),
+            },
+        )
+        .expect("xsph pipeline");
 
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let nn = n as u32;
@@ -464,8 +476,8 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
     }
     assert!(f.mu_max.iter().any(|&m| m > 0.0), "{what}: the CPU mu_max is all zero: a trivial state");
     compare(what, "sph.forces", "mu_max", &f.mu_max, &gpu.mu_max, REL_TOL);
-    if solver.params.xsph_eps > 0.0 {
-        assert_eq!(f.xsph.len(), f.len(), "{what}: the CPU computed no XSPH correction with eps > 0");
+    if solver.params.drift_corrected() {
+        assert_eq!(f.xsph.len(), f.len(), "{what}: the CPU computed no drift correction with eps > 0 or shifting on");
         assert!(f.xsph.iter().any(|c| *c != Vec2::ZERO), "{what}: the CPU xsph is all zero: a trivial state");
         compare(what, "sph.xsph", "xsph.x", &split(&f.xsph, 0), &split_gpu(&gpu.xsph, 0), REL_TOL);
         compare(what, "sph.xsph", "xsph.y", &split(&f.xsph, 1), &split_gpu(&gpu.xsph, 1), REL_TOL);
@@ -614,4 +626,39 @@ fn dam_break_default_dynamic_walls_with_fourtakas_match_the_cpu() {
     let solver = solver_after("dam-break", &[], 300);
     assert!(solver.params.ddt_hydro() != Vec2::ZERO && solver.dynamic_walls.is_some());
     check("dam-break default", solver, "dynamic");
+}
+
+// Particle shifting (src/sim/shifting.rs, S1-S4): the drift correction's shifting part,
+// with and without XSPH, with dynamic and mDBC walls and at a free surface without walls.
+const SHIFTING: &str = "shifting.coefficient=2";
+
+#[test]
+fn dam_break_shifting_with_xsph_and_dynamic_walls_matches_the_cpu() {
+    // Near the walls too: the walls' part of the sums (S2-S3) enters.
+    let solver = solver_after("dam-break", &[SHIFTING, "shifting.near_walls=true"], 300);
+    assert!(solver.params.shifting.is_some_and(|s| s.near_walls) && solver.params.xsph_eps > 0.0 && solver.dynamic_walls.is_some());
+    check("dam-break shifting + XSPH", solver, "dynamic");
+}
+
+#[test]
+fn lobovsky_shifting_with_mdbc_walls_matches_the_cpu() {
+    // XSPH off: the correction is the shift alone; the fluid near the mDBC walls kept
+    // in place (the default).
+    let solver = solver_after("dam-break-lobovsky", &["dx=0.01", SHIFTING], 300);
+    assert!(solver.params.shifting.is_some() && solver.params.xsph_eps == 0.0);
+    check("lobovsky shifting", solver, "dynamic");
+}
+
+#[test]
+fn drop_shifting_at_a_free_surface_matches_the_cpu() {
+    // No walls: the free-surface ramp (S4) decides at the whole rim.
+    let solver = solver_after("drop", &[SHIFTING, "shifting.free_surface=1.7"], 20);
+    check("drop shifting", solver, "none");
+}
+
+#[test]
+fn dam_break_shifting_leapfrog_predictor_matches_the_cpu() {
+    let solver = solver_after("dam-break", &[SHIFTING, "time.integrator=leapfrog"], 300);
+    let half = half_step(&solver);
+    check_eval("dam-break shifting leapfrog predictor", solver, Eval::Predict(half), "dynamic");
 }

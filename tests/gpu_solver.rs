@@ -451,3 +451,40 @@ fn the_remaining_refusals_name_what_they_refuse() {
     assert_eq!(gpu.params().alpha, 0.2);
     gpu.step(&ctx, 3).expect("steps after the refusals");
 }
+
+#[test]
+fn shifting_dam_break_matches_the_cpu_over_a_run() {
+    // Particle shifting (src/sim/shifting.rs) rides in the drift of both integrators,
+    // with the dynamic walls in its sums and XSPH beside it.
+    // The leapfrog run shifts the fluid near the walls too.
+    for (integrator, near_walls) in [("symplectic-euler", false), ("leapfrog", true)] {
+        let scene = load(
+            "dam-break",
+            &["dx=1.0", "shifting.coefficient=2", &format!("time.integrator={integrator}"), &format!("shifting.near_walls={near_walls}")],
+        );
+        let Some(r) = run_both(&scene, 150, 50) else { return };
+        let what = format!("shifting dam-break {integrator}");
+        let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
+        println!("{what}: time relative {rel:.2e}");
+        // Observed (lavapipe): time 5.2e-8 / 6.5e-8, front 0; state 3.8e-6 / 7.6e-6 m,
+        // 1.1e-5 / 2.1e-5, 1.8e-7 / 3.1e-7; walls 2.4e-7 / 4.3e-7 (symplectic Euler /
+        // leapfrog). Bounds about 10x.
+        assert!(rel <= 7e-7, "{what}: time CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+        check(&what, &r, "front", 1e-6);
+        check_state(&what, &r, (8e-5, 2e-4, 3e-6), 4e-6);
+        // The shift moved the particles by far more than the bounds: the test sees it.
+        let mut plain = Solver::new(&load("dam-break", &["dx=1.0", &format!("time.integrator={integrator}")])).expect("solver");
+        let mut shifted = Solver::new(&scene).expect("solver");
+        for _ in 0..150 {
+            plain.step(None).expect("step");
+            shifted.step(None).expect("step");
+        }
+        let by_id = |s: &Solver| {
+            let mut v: Vec<(u32, Vec2)> = s.fluid.id.iter().copied().zip(s.fluid.pos.iter().copied()).collect();
+            v.sort_by_key(|p| p.0);
+            v
+        };
+        let moved = by_id(&plain).iter().zip(by_id(&shifted)).map(|(a, b)| (a.1 - b.1).length()).fold(0.0f32, f32::max);
+        assert!(moved > 1e-3, "{what}: shifting moved the particles by at most {moved} m");
+    }
+}

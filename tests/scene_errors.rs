@@ -27,8 +27,21 @@ fn negative_zero_and_nan_lengths_name_the_field() {
     assert_names(&err(&["h_over_dx=9"]), &["h_over_dx", "[0.5, 4]"]);
     assert_names(&err(&["viscosity.alpha=-1"]), &["viscosity.alpha", "[0, 100]"]);
     assert_names(&err(&["xsph.eps=2"]), &["xsph.eps", "[0, 1]"]);
+    assert_names(&err(&["shifting.coefficient=-1"]), &["shifting.coefficient", "[0, 10]"]);
+    assert_names(&err(&["shifting.coefficient=nan"]), &["shifting.coefficient", "NaN"]);
+    assert_names(&err(&["shifting.free_surface=2.5"]), &["shifting.free_surface", "[0, 2]"]);
+    assert_names(&err(&["shifting.coeficient=2"]), &["coeficient", "coefficient", "free_surface"]);
     assert_names(&err(&["time.courant=0"]), &["time.courant"]);
     assert_names(&err(&["eos.c0=-3"]), &["eos.c0"]);
+}
+
+#[test]
+fn shifting_with_lennard_jones_walls_is_refused_by_name() {
+    let m = err(&["boundary.model=lennard-jones", "shifting.coefficient=2"]);
+    assert_names(&m, &["shifting.coefficient", "particle walls", "dynamic", "mdbc"]);
+    // Without a tank (the drop) or with particle walls it is taken.
+    assert!(scene::load("drop", &["shifting.coefficient=2".into()]).is_ok());
+    assert!(scene::load("dam-break", &["shifting.coefficient=2".into()]).is_ok());
 }
 
 #[test]

@@ -252,6 +252,10 @@ fn sim_params_layout_matches_naga() {
         pointer_centre,
         pointer_radius,
         pointer_strength,
+        shift_coefficient,
+        shift_free_surface,
+        _pad0,
+        _pad1,
     });
     assert_same_layout(&module, "SimParams", size_of::<GpuSimParams>(), &rust);
     // A uniform struct's size is a multiple of 16 (WGSL alignment of uniform structs).

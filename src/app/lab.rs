@@ -1022,6 +1022,25 @@ mod tests {
     }
 
     #[test]
+    fn the_shifting_slider_reaches_the_solver_and_is_refused_by_name_with_lj_walls() {
+        let mut lab = cpu_lab("dam-break");
+        lab.frame();
+        let mut live = lab.live_settings();
+        live.shifting = 2.0;
+        lab.apply(UiCommand::SetLive(live));
+        assert_eq!(lab.params().shifting.map(|s| s.coefficient), Some(2.0));
+        lab.apply(UiCommand::Step);
+        assert_eq!(lab.stepper.host().fluid.xsph.len(), lab.stepper.host().fluid.len(), "the drift carries the shift");
+        // Lennard-Jones walls are lines: shifting there is refused, the run unchanged.
+        assert!(lab.apply(UiCommand::LoadPreset { scene: "dam-break".into(), preset: "seed".into() }));
+        let mut live = lab.live_settings();
+        live.shifting = 2.0;
+        lab.apply(UiCommand::SetLive(live));
+        assert!(lab.params().shifting.is_none());
+        assert!(lab.message.as_deref().is_some_and(|m| m.contains("shifting.coefficient")), "{:?}", lab.message);
+    }
+
+    #[test]
     fn live_settings_reach_the_running_solver() {
         let mut lab = cpu_lab("dam-break");
         lab.frame();

@@ -107,6 +107,8 @@ pub struct SetAction {
     /// Courant number of the adaptive step.
     pub courant: Option<f32>,
     pub xsph_eps: Option<f32>,
+    /// Particle shifting's A (`shifting.coefficient`; 0 = off).
+    pub shifting: Option<f32>,
     pub delta_sph: Option<bool>,
     /// delta-SPH's delta (switches it on unless `delta_sph = false`).
     pub delta: Option<f32>,
@@ -381,6 +383,7 @@ fn parse_set(value: toml::Value) -> Result<SetAction, String> {
     positive("guard", s.guard.map(f64::from))?;
     non_negative("alpha", s.alpha)?;
     non_negative("xsph_eps", s.xsph_eps)?;
+    non_negative("shifting", s.shifting)?;
     non_negative("delta", s.delta)?;
     if s.courant.is_some_and(|c| c > 1.0) {
         return Err(format!(".courant = {}: must be at most 1", s.courant.unwrap_or_default()));
@@ -496,6 +499,7 @@ fn set_commands(s: &SetAction, lab: &Lab) -> Vec<UiCommand> {
     live.alpha = s.alpha.unwrap_or(live.alpha);
     live.courant = s.courant.unwrap_or(live.courant);
     live.xsph_eps = s.xsph_eps.unwrap_or(live.xsph_eps);
+    live.shifting = s.shifting.unwrap_or(live.shifting);
     if let Some(dt) = s.dt {
         live.fixed_dt_secs = dt;
         live.time_mode = TimeStepMode::Fixed;

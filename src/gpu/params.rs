@@ -22,12 +22,14 @@ pub const FLAG_GRAVITY: u32 = 1;
 pub const FLAG_LJ_WALLS: u32 = 2;
 pub const FLAG_DYNAMIC_WALLS: u32 = 4;
 pub const FLAG_MDBC: u32 = 8;
+/// Particle shifting moves the fluid near the walls too (`shifting.near_walls`).
+pub const FLAG_SHIFT_NEAR_WALLS: u32 = 16;
 
 /// Kept in sync with `SimParams` in `shaders/common.wgsl` (a uniform): same fields in
 /// the same order; `tests/shader_validation.rs` checks every offset against naga.
 /// Vectors are `[f32; 2]` placed at multiples of 8 bytes, because WGSL's `vec2<f32>`
 /// aligns to 8 where glam's `Vec2` aligns to 4; the field order needs no padding, and
-/// the size (192, padded after the guard's bound) is a multiple of 16 as a uniform struct's must be.
+/// the size (208, padded at the end) is a multiple of 16 as a uniform struct's must be.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct GpuSimParams {
@@ -102,9 +104,15 @@ pub struct GpuSimParams {
     pub pointer_centre: [f32; 2],
     pub pointer_radius: f32,
     pub pointer_strength: f32,
+    /// Particle shifting (`sim::shifting`): A, 0 when off, and the free-surface
+    /// threshold T on div r.
+    pub shift_coefficient: f32,
+    pub shift_free_surface: f32,
+    pub _pad0: f32,
+    pub _pad1: f32,
 }
 
-const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 192);
+const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 208);
 
 /// Kernel constants, computed with the expressions of src/sim/kernel.rs (whose fields
 /// are private), so the GPU kernels use the CPU's very numbers.
@@ -167,6 +175,9 @@ impl GpuSimParams {
         if params.mdbc.is_some() {
             flags |= FLAG_MDBC;
         }
+        if params.shifting.is_some_and(|s| s.near_walls) {
+            flags |= FLAG_SHIFT_NEAR_WALLS;
+        }
         let walls = params.walls.unwrap_or(crate::sim::params::LennardJones { strength: 0.0, r0: 0.0, p1: 0.0, p2: 0.0 });
         Self {
             n_particles: n,
@@ -215,6 +226,10 @@ impl GpuSimParams {
             pointer_centre: params.pointer.map_or([0.0; 2], |p| p.centre.to_array()),
             pointer_radius: params.pointer.map_or(1.0, |p| p.radius),
             pointer_strength: params.pointer.map_or(0.0, |p| p.strength),
+            shift_coefficient: params.shifting.map_or(0.0, |s| s.coefficient),
+            shift_free_surface: params.shifting.map_or(0.0, |s| s.free_surface),
+            _pad0: 0.0,
+            _pad1: 0.0,
         }
     }
 }

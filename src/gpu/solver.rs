@@ -72,10 +72,10 @@ use super::integrate::{
     AdvanceDensityBindings, GpuIntegrate, IntegrateGroup, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings,
     LeapfrogKickDriftBindings,
 };
-use super::params::{GpuSimParams, FLAG_GRAVITY};
+use super::params::{GpuSimParams, FLAG_GRAVITY, FLAG_SHIFT_NEAR_WALLS};
 use super::profile::BindCounted;
 use super::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, TimeStepGroup, LIMIT_FORCE, NO_INDEX};
-use super::xsph::{GpuXsph, XsphBindings, XsphGroup};
+use super::xsph::{GpuXsph, XsphBindings, XsphGroup, XsphWallBindings};
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use crate::gpu::bin::{BinBuffers, GpuBin};
 use crate::scene::{DensityMode, Integrator, TimeStepMode};
@@ -622,8 +622,14 @@ impl Groups {
             ctx,
             params,
             b.host,
-            XsphBindings { pos_vel: &scratch.pos_vel, props: &scratch.props, cell_start, xsph: &scratch.xsph },
-        );
+            XsphBindings {
+                pos_vel: &scratch.pos_vel,
+                props: &scratch.props,
+                cell_start,
+                xsph: &scratch.xsph,
+                walls: b.walls.map(|w| XsphWallBindings { walls: &w.walls, props: &w.props, cell_start: &w.cell_start }),
+            },
+        )?;
         let time = p.time_step.bind(
             ctx,
             params,
@@ -798,7 +804,7 @@ impl GpuSolver {
         let params = Uniform::new(ctx, "sph.params", &host);
         let summation = solver.params.density_mode == DensityMode::Summation;
         let integrator = solver.params.integrator;
-        let xsph_on = host.xsph_eps > 0.0;
+        let xsph_on = host.xsph_eps > 0.0 || host.shift_coefficient > 0.0;
 
         let pipelines = Pipelines::new(ctx)?;
         let dt_floor = 1e-6 * solver.params.h / solver.params.eos.c0;
@@ -1269,6 +1275,8 @@ impl GpuSolver {
     /// [`GpuSolver::read_walls`] for the dynamic walls' densities; a leapfrog solver
     /// re-evaluates its derivatives when built).
     pub fn set_params(&mut self, ctx: &GpuContext, params: &SimParams) -> Result<(), GpuError> {
+        // Flags the shaders read per step: changing them records nothing new.
+        const LIVE_FLAGS: u32 = FLAG_GRAVITY | FLAG_SHIFT_NEAR_WALLS;
         let mut next = GpuSimParams::from_params(params, &self.grid, self.n);
         next.dt = match params.time_step {
             TimeStepMode::Fixed => params.fixed_dt.unwrap_or(0.0) as f32,
@@ -1280,7 +1288,8 @@ impl GpuSolver {
             ("the density mode", next.density_mode != old.density_mode),
             ("the time-step mode", (next.dt > 0.0) != (old.dt > 0.0)),
             ("XSPH on/off", (next.xsph_eps > 0.0) != (old.xsph_eps > 0.0)),
-            ("the wall model", (next.flags & !FLAG_GRAVITY) != (old.flags & !FLAG_GRAVITY)),
+            ("particle shifting on/off", (next.shift_coefficient > 0.0) != (old.shift_coefficient > 0.0)),
+            ("the wall model", (next.flags & !LIVE_FLAGS) != (old.flags & !LIVE_FLAGS)),
             ("the integrator", params.integrator != self.integrator),
         ];
         if let Some((what, _)) = structural.iter().find(|(_, changed)| *changed) {

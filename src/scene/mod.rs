@@ -223,6 +223,36 @@ pub struct XsphSection {
     pub eps: f32,
 }
 
+/// Particle shifting (Lind et al. 2012, J. Comput. Phys. 231; the diffusion coefficient
+/// of Skillen et al. 2013, CMAME 265; the free-surface ramp of DualSPHysics, Crespo et
+/// al. 2015): each fluid particle drifts by dr = -A h |v| dt grad C, down its
+/// neighbours' concentration gradient (docs/pressure.md "Particle shifting").
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ShiftingSection {
+    /// A, dimensionless (Skillen et al.: 1-6; DualSPHysics recommends 2); 0 = off.
+    #[serde(default)]
+    pub coefficient: f32,
+    /// The particle-position divergence div r below which a particle is at the free
+    /// surface and is not shifted (2 inside a 2D fluid; DualSPHysics' ShiftTFS, 1.5 in 2D).
+    #[serde(default = "default_free_surface")]
+    pub free_surface: f32,
+    /// Shift the fluid within a support of the walls too (DualSPHysics' ShiftMode
+    /// "full"); false (default): it stays in place there ("nofixed").
+    #[serde(default)]
+    pub near_walls: bool,
+}
+
+fn default_free_surface() -> f32 {
+    1.5
+}
+
+impl Default for ShiftingSection {
+    fn default() -> Self {
+        Self { coefficient: 0.0, free_surface: default_free_surface(), near_walls: false }
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TimeSection {
@@ -510,6 +540,8 @@ pub struct Scene {
     pub viscosity: ViscositySection,
     #[serde(default, deserialize_with = "de::table")]
     pub xsph: XsphSection,
+    #[serde(default, deserialize_with = "de::table")]
+    pub shifting: ShiftingSection,
     #[serde(deserialize_with = "de::table")]
     pub time: TimeSection,
     /// Walls; absent means the scene has none (and no wall pass).

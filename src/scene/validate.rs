@@ -33,6 +33,9 @@ pub const SOUND_SPEED_RANGE: (f64, f64) = (1e-3, 1e7);
 pub const MAX_STRENGTH: f64 = 1e15;
 /// Most probe rows a run may write (time.end / time.output_every): the run keeps them.
 pub const MAX_OUTPUT_ROWS: f64 = 1e6;
+/// The largest particle-shifting coefficient A (`shifting.coefficient`): Skillen et
+/// al. (2013) found 1-6 useful; past 10 a particle moves a large part of dx per step.
+pub const MAX_SHIFTING_COEFFICIENT: f64 = 10.0;
 /// The most `[[probes.point]]` a scene may have (each is a reduction over the fluid).
 pub const MAX_POINT_PROBES: usize = 16;
 /// probes.csv columns the built-in probes write (`probe::Probes::names`, pinned by a
@@ -355,6 +358,15 @@ impl Scene {
         check_range("viscosity.alpha", self.viscosity.alpha, 0.0, 100.0)?;
         check_range("viscosity.beta", self.viscosity.beta, 0.0, 100.0)?;
         check_range("xsph.eps", self.xsph.eps, 0.0, 1.0)?;
+        check_range("shifting.coefficient", self.shifting.coefficient, 0.0, MAX_SHIFTING_COEFFICIENT)?;
+        check_range("shifting.free_surface", self.shifting.free_surface, 0.0, 2.0)?;
+        if self.shifting.coefficient > 0.0 && self.tank.is_some() && self.boundary.model == super::BoundaryModel::LennardJones {
+            return Err(invalid(
+                "shifting.coefficient",
+                fmt_num(self.shifting.coefficient as f64),
+                "needs particle walls (boundary.model = \"dynamic\" or \"mdbc\"): Lennard-Jones walls are lines, so next to one the shifting would see a free surface and push the fluid into the wall",
+            ));
+        }
         Ok(())
     }
 

@@ -13,6 +13,7 @@ use super::forces::{momentum_pair, ForceParams};
 use super::kernel::Kernel;
 use super::mls::MlsSums;
 use super::setup::TANK_BODY;
+use super::shifting::Concentration;
 use super::NeighbourData;
 use crate::scene::obstacle::Motion;
 use glam::Vec2;
@@ -569,6 +570,30 @@ impl WallGeometry<'_> {
             }
         }
         sum
+    }
+
+    /// The walls' part of fluid particle a's shifting sums (S2-S3, `shifting.rs`):
+    /// sum_w (m_w / rho_w) grad_a W_aw and its div r, with the walls' pack densities
+    /// (those the force pass reads). Walls count as fluid does, so a particle beside a
+    /// wall sees a full support and is neither pushed into it nor taken for a surface.
+    #[inline(always)]
+    pub fn concentration_term<K: Kernel>(&self, k: K, cell: u32, pa: &NeighbourData, pack: &[NeighbourData]) -> Concentration {
+        let mut c = Concentration::default();
+        if !self.near[cell as usize] {
+            return c;
+        }
+        let support2 = k.support() * k.support();
+        for range in self.grid.neighbour_ranges(cell) {
+            for w in &pack[range] {
+                let r_aw = pa.pos - w.pos;
+                let r2 = r_aw.length_squared();
+                if r2 < support2 {
+                    c.add(r_aw, r2, k.grad_factor(r2.sqrt()), w.mass / w.rho);
+                    c.near_wall = true;
+                }
+            }
+        }
+        c
     }
 }
 

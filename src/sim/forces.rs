@@ -2,8 +2,10 @@
 //! (eq 32-34 and 41, PHYSICS.md "Momentum"):
 //! dv_a/dt = - sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab + g + f_wall.
 //!
-//! The XSPH sum (eq 40, `xsph.rs`) is fused into this loop when it is on: it reads
-//! the same neighbours and the same pack, so one pass over the pairs serves both.
+//! The XSPH sum (eq 40, `xsph.rs`) and particle shifting's sums (S2-S3,
+//! `shifting.rs`) are fused into this loop when they are on: they read the same
+//! neighbours and the same pack, so one pass over the pairs serves all three. Their
+//! sum, the drift correction, is what the integrator adds to v in the drift.
 
 use super::bin::{optional, CellGrid, NeighbourList, Neighbours, PAR_MIN_LEN};
 use super::boundary::WallSet;
@@ -11,6 +13,7 @@ use super::dynamic_boundary::WallGeometry;
 use super::kernel::x4::F4;
 use super::kernel::Kernel;
 use super::params::LennardJones;
+use super::shifting::{self, Concentration, ShiftParams};
 use super::time_step::{CflReduce, GuardBounds, GuardScan};
 use super::xsph;
 use super::NeighbourData;
@@ -36,15 +39,26 @@ pub struct ForceParams {
 struct Derivs {
     acc: Vec2,
     mu_max: f32,
+    /// eps sum_b (...) of eq 40 (zero without XSPH), m/s.
     xsph: Vec2,
+    /// The fluid's part of the shifting sums (zero without shifting).
+    concentration: Concentration,
 }
 
-/// The momentum equation (and, with `XSPH`, the XSPH sum) of particle a: four
-/// pairs at a time from the list ([`pair_sums_x4`]), one at a time when the list
-/// overflowed ([`pair_sums_scalar`]); then gravity and the walls.
+/// The corrections the drift adds to v: XSPH (eq 40) and particle shifting (S1).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct DriftCorrection {
+    /// XSPH epsilon; 0 = off.
+    pub xsph_eps: f32,
+    pub shifting: Option<ShiftParams>,
+}
+
+/// The momentum equation (and, with `XSPH`, the XSPH sum; with `SHIFT`, the shifting
+/// sums) of particle a: four pairs at a time from the list ([`pair_sums_x4`]), one at
+/// a time when the list overflowed ([`pair_sums_scalar`]); then gravity and the walls.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn derivs_at<K: Kernel, const XSPH: bool>(
+fn derivs_at<K: Kernel, const XSPH: bool, const SHIFT: bool>(
     k: K,
     a: usize,
     grid: &CellGrid,
@@ -58,10 +72,10 @@ fn derivs_at<K: Kernel, const XSPH: bool>(
     let support2 = k.support() * k.support();
     let pa = pack[a];
     let neighbours = list.of(a, grid, pos, support2);
-    let PairSums { mut acc, mu_abs_max, xsph_sum } = if neighbours.is_list() {
-        pair_sums_x4::<K, XSPH>(k, &pa, pack, fp, neighbours)
+    let PairSums { mut acc, mu_abs_max, xsph_sum, concentration } = if neighbours.is_list() {
+        pair_sums_x4::<K, XSPH, SHIFT>(k, &pa, pack, fp, neighbours)
     } else {
-        pair_sums_scalar::<K, XSPH>(k, &pa, pack, fp, neighbours)
+        pair_sums_scalar::<K, XSPH, SHIFT>(k, &pa, pack, fp, neighbours)
     };
     acc += fp.gravity;
     if let Some(pf) = fp.pointer {
@@ -71,7 +85,7 @@ fn derivs_at<K: Kernel, const XSPH: bool>(
         let cell = if w.same_cells { grid.cell_of[a] } else { w.set.grid.cell_index(pa.pos) };
         acc += w.set.lennard_jones_in_cell(pa.pos, cell, w.lj);
     }
-    Derivs { acc, mu_max: mu_abs_max, xsph: xsph::correction(xsph_sum, xsph_eps) }
+    Derivs { acc, mu_max: mu_abs_max, xsph: xsph::correction(xsph_sum, xsph_eps), concentration }
 }
 
 /// The sums over the neighbours b of particle a.
@@ -82,6 +96,8 @@ struct PairSums {
     mu_abs_max: f32,
     /// sum_b (m_b / rhobar_ab) (v_b - v_a) W_ab (eq 40, without eps), m/s; zero without `XSPH`.
     xsph_sum: Vec2,
+    /// grad C and div r over the fluid (S2-S3); zero without `SHIFT`.
+    concentration: Concentration,
 }
 
 /// One pair's part of the momentum equation (eq 32, with Pi_ab of eq 33 and mu_ab of
@@ -114,7 +130,7 @@ pub(crate) fn momentum_pair(
 
 /// The pair sums one pair at a time.
 #[inline(always)]
-fn pair_sums_scalar<K: Kernel, const XSPH: bool>(
+fn pair_sums_scalar<K: Kernel, const XSPH: bool, const SHIFT: bool>(
     k: K,
     pa: &NeighbourData,
     pack: &[NeighbourData],
@@ -123,6 +139,7 @@ fn pair_sums_scalar<K: Kernel, const XSPH: bool>(
 ) -> PairSums {
     let mut sum = Vec2::ZERO;
     let mut xsph_sum = Vec2::ZERO;
+    let mut concentration = Concentration::default();
     let mut mu_abs_max = 0.0f32;
     neighbours.for_each(|b| {
         let pb = &pack[b];
@@ -135,19 +152,23 @@ fn pair_sums_scalar<K: Kernel, const XSPH: bool>(
         if XSPH {
             xsph_sum += xsph::pair_term(pa, pb, w);
         }
+        if SHIFT {
+            concentration.add(r_ab, r2, grad_factor, pb.mass / pb.rho);
+        }
     });
-    PairSums { acc: sum, mu_abs_max, xsph_sum }
+    PairSums { acc: sum, mu_abs_max, xsph_sum, concentration }
 }
 
 /// The pair sums four neighbours b at a time. Lane i evaluates the scalar pair terms
 /// with the same f32 operations in the same order (exact sqrt and division), so bit
 /// for bit: grad_a W_ab, mu_ab (eq 34), Pi_ab (eq 33, approaching pairs selected),
 /// the momentum term m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab (eq 32) and
-/// the XSPH term (m_b / rhobar_ab) (v_b - v_a) W_ab (eq 40). They are summed per
+/// the XSPH term (m_b / rhobar_ab) (v_b - v_a) W_ab (eq 40), the shifting terms
+/// (m_b / rho_b) grad_a W_ab and its r_ab . (S2-S3). They are summed per
 /// lane and the four lane sums added at the end (only the summation order differs
 /// from the scalar loop). The padding lanes of the last group are masked off.
 #[inline(always)]
-fn pair_sums_x4<K: Kernel, const XSPH: bool>(
+fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool>(
     k: K,
     pa: &NeighbourData,
     pack: &[NeighbourData],
@@ -160,6 +181,7 @@ fn pair_sums_x4<K: Kernel, const XSPH: bool>(
     let (h, eta2, neg_alpha, beta, half) = (F4::splat(fp.h), F4::splat(fp.eta2), F4::splat(-fp.alpha), F4::splat(fp.beta), F4::splat(0.5));
     let (mut sum_x, mut sum_y) = (F4::zero(), F4::zero());
     let (mut xsph_x, mut xsph_y) = (F4::zero(), F4::zero());
+    let (mut grad_c_x, mut grad_c_y, mut div_r) = (F4::zero(), F4::zero(), F4::zero());
     let mut mu_abs_max = F4::zero();
     neighbours.for_each4(pack, |pb| {
         let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
@@ -186,11 +208,23 @@ fn pair_sums_x4<K: Kernel, const XSPH: bool>(
             xsph_x = xsph_x + (pb.vel_x - vax) * f;
             xsph_y = xsph_y + (pb.vel_y - vay) * f;
         }
+        if SHIFT {
+            // grad_factor (m_b / rho_b), as Concentration::add                 (S2-S3)
+            let g = pb.valid.keep(grad_factor * (pb.mass / pb.rho));
+            grad_c_x = grad_c_x + rx * g;
+            grad_c_y = grad_c_y + ry * g;
+            div_r = div_r - r2 * g;
+        }
     });
     PairSums {
         acc: Vec2::new(sum_x.sum(), sum_y.sum()),
         mu_abs_max: mu_abs_max.max_lane(),
         xsph_sum: if XSPH { Vec2::new(xsph_x.sum(), xsph_y.sum()) } else { Vec2::ZERO },
+        concentration: if SHIFT {
+            Concentration { grad: Vec2::new(grad_c_x.sum(), grad_c_y.sum()), div_r: div_r.sum(), near_wall: false }
+        } else {
+            Concentration::default()
+        },
     }
 }
 
@@ -226,7 +260,7 @@ pub struct ForceWalls<'a> {
 pub enum Finish {
     /// Only the derivatives (a plain evaluation, or one whose kicks come later).
     Store,
-    /// v += dt a, then r += dt (v + xsph) into `pos_next` (the symplectic Euler step,
+    /// v += dt a, then r += dt (v + correction) into `pos_next` (the symplectic Euler step,
     /// eq 49, as `integrate::kick` then `integrate::drift`).
     KickDrift { dt: f32 },
     /// v += dt a and, with `density`, rho += dt drho (the leapfrog's closing half kick).
@@ -239,7 +273,8 @@ pub struct ForceOut<'a> {
     pub acc: &'a mut [Vec2],
     /// max_b |mu_ab|, m/s
     pub mu_max: &'a mut [f32],
-    /// The XSPH correction (eq 40), m/s; empty: XSPH off.
+    /// The drift correction: XSPH (eq 40) plus the shifting velocity (S1), m/s;
+    /// empty: both off.
     pub xsph: &'a mut [Vec2],
     /// Kicked by [`Finish::KickDrift`] and [`Finish::Kick`], m/s.
     pub vel: &'a mut [Vec2],
@@ -269,7 +304,8 @@ impl PassChecks {
 /// and max_b |mu_ab| (m/s), the latter for the viscous time-step limit dt_cv, over
 /// the neighbour lists the density pass built (`pos` are the positions they were
 /// built from), with the walls' terms; with `out.xsph` non-empty (one entry per
-/// particle) also the XSPH correction eps sum_b (...) (eq 40), m/s. In the same loop:
+/// particle) also the drift correction (m/s): the XSPH term eps sum_b (...) (eq 40)
+/// and the shifting velocity (S1, fluid and particle walls). In the same loop:
 /// the CFL reduction of the derivatives (with `drho`, the density pass's rates), the
 /// guard's scan of `pos` and `out.rho`, then `finish`.
 #[allow(clippy::too_many_arguments)]
@@ -282,20 +318,25 @@ pub fn forces<K: Kernel>(
     drho: &[f32],
     fp: ForceParams,
     walls: ForceWalls,
-    xsph_eps: f32,
+    drift: DriftCorrection,
     bounds: &GuardBounds,
     finish: Finish,
     out: ForceOut,
 ) -> PassChecks {
     if out.xsph.is_empty() {
-        force_loop::<K, false>(k, grid, list, pos, pack, drho, fp, walls, 0.0, bounds, finish, out)
-    } else {
-        force_loop::<K, true>(k, grid, list, pos, pack, drho, fp, walls, xsph_eps, bounds, finish, out)
+        return force_loop::<K, false, false>(k, grid, list, pos, pack, drho, fp, walls, DriftCorrection::default(), bounds, finish, out);
+    }
+    match (drift.xsph_eps > 0.0, drift.shifting.is_some()) {
+        (true, false) => force_loop::<K, true, false>(k, grid, list, pos, pack, drho, fp, walls, drift, bounds, finish, out),
+        (false, true) => force_loop::<K, false, true>(k, grid, list, pos, pack, drho, fp, walls, drift, bounds, finish, out),
+        (true, true) => force_loop::<K, true, true>(k, grid, list, pos, pack, drho, fp, walls, drift, bounds, finish, out),
+        // A correction array with neither on: written with zeros.
+        (false, false) => force_loop::<K, true, false>(k, grid, list, pos, pack, drho, fp, walls, drift, bounds, finish, out),
     }
 }
 
 #[allow(clippy::too_many_arguments)]
-fn force_loop<K: Kernel, const XSPH: bool>(
+fn force_loop<K: Kernel, const XSPH: bool, const SHIFT: bool>(
     k: K,
     grid: &CellGrid,
     list: &NeighbourList,
@@ -304,7 +345,7 @@ fn force_loop<K: Kernel, const XSPH: bool>(
     drho: &[f32],
     fp: ForceParams,
     walls: ForceWalls,
-    xsph_eps: f32,
+    drift: DriftCorrection,
     bounds: &GuardBounds,
     finish: Finish,
     out: ForceOut,
@@ -328,16 +369,24 @@ fn force_loop<K: Kernel, const XSPH: bool>(
         .fold(
             || PassChecks::EMPTY,
             |mut checks, (a, (acc_a, mu_a, xsph_a, vel_a, rho_a, pos_next_a))| {
-                let d = derivs_at::<K, XSPH>(k, a, grid, list, pack, pos, fp, walls.lj, xsph_eps);
+                let d = derivs_at::<K, XSPH, SHIFT>(k, a, grid, list, pack, pos, fp, walls.lj, drift.xsph_eps);
                 let (mut acc, mut mu) = (d.acc, d.mu_max);
+                let mut correction = d.xsph;
                 if let Some((w, wall_pack, wall_fp)) = &walls.dynamic {
                     let pa = &pack[a];
-                    acc += w.force_term(k, w.cell(grid.cell_of[a], pa.pos), pa, wall_pack, wall_fp, &mut mu);
+                    let cell = w.cell(grid.cell_of[a], pa.pos);
+                    acc += w.force_term(k, cell, pa, wall_pack, wall_fp, &mut mu);
+                    if SHIFT {
+                        let c = d.concentration.merge(w.concentration_term(k, cell, pa, wall_pack));
+                        correction += shifting::velocity(c, pa.vel, drift.shifting.expect("SHIFT is set with shifting"));
+                    }
+                } else if SHIFT {
+                    correction += shifting::velocity(d.concentration, pack[a].vel, drift.shifting.expect("SHIFT is set with shifting"));
                 }
                 *acc_a = acc;
                 *mu_a = mu;
                 if let Some(x) = xsph_a {
-                    *x = d.xsph;
+                    *x = correction;
                 }
                 checks.cfl.add(a, acc, drho[a], mu);
                 checks.guard.add(a, pos[a], *rho_a, bounds);
@@ -347,8 +396,8 @@ fn force_loop<K: Kernel, const XSPH: bool>(
                         *vel_a += acc * dt;
                         let p = pos_next_a.expect("checked above");
                         *p = pos[a];
-                        if XSPH {
-                            *p += (*vel_a + d.xsph) * dt;
+                        if XSPH || SHIFT {
+                            *p += (*vel_a + correction) * dt;
                         } else {
                             *p += *vel_a * dt;
                         }
@@ -386,20 +435,25 @@ mod tests {
                 continue;
             }
             lists += 1;
-            let s = pair_sums_scalar::<K, XSPH>(k, &pack[a], &pack, fp, nb);
-            let v = pair_sums_x4::<K, XSPH>(k, &pack[a], &pack, fp, nb);
+            let s = pair_sums_scalar::<K, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
+            let v = pair_sums_x4::<K, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
             // Scales: the sums of the pair terms' magnitudes (the terms themselves, as
             // one-pair scalar sums).
-            let (mut acc_scale, mut xsph_scale) = (0.0f32, 0.0f32);
+            let (mut acc_scale, mut xsph_scale, mut grad_c_scale, mut div_scale) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
             nb.for_each(|b| {
                 let one = Neighbours { list: &[b as u32], count: 1, ..nb };
-                let t = pair_sums_scalar::<K, XSPH>(k, &pack[a], &pack, fp, one);
+                let t = pair_sums_scalar::<K, XSPH, XSPH>(k, &pack[a], &pack, fp, one);
                 acc_scale += t.acc.abs().max_element();
                 xsph_scale += t.xsph_sum.abs().max_element();
+                grad_c_scale += t.concentration.grad.abs().max_element();
+                div_scale += t.concentration.div_r.abs();
             });
             let tol = |scale: f32| 8.0 * f32::EPSILON * scale * NEIGHBOUR_CAP as f32 + f32::MIN_POSITIVE;
             assert!((s.acc - v.acc).abs().max_element() <= tol(acc_scale), "particle {a}: scalar {}, x4 {}", s.acc, v.acc);
             assert!((s.xsph_sum - v.xsph_sum).abs().max_element() <= tol(xsph_scale), "particle {a}: {} vs {}", s.xsph_sum, v.xsph_sum);
+            let (cs, cv) = (s.concentration, v.concentration);
+            assert!((cs.grad - cv.grad).abs().max_element() <= tol(grad_c_scale), "particle {a}: grad C {} vs {}", cs.grad, cv.grad);
+            assert!((cs.div_r - cv.div_r).abs() <= tol(div_scale), "particle {a}: div r {} vs {}", cs.div_r, cv.div_r);
             assert_eq!(s.mu_abs_max, v.mu_abs_max, "particle {a}");
         }
         assert!(lists > 1000, "{lists} lists");

@@ -30,6 +30,7 @@ pub mod mls;
 pub mod params;
 pub mod pointer;
 pub mod setup;
+pub mod shifting;
 pub mod time_step;
 pub mod xsph;
 
@@ -515,7 +516,7 @@ impl Solver {
         };
         self.pack_forces.resize(n, NeighbourData::default());
         f.mu_max.resize(n, 0.0);
-        if p.xsph_eps > 0.0 {
+        if p.drift_corrected() {
             f.xsph.resize(n, Vec2::ZERO);
         } else {
             f.xsph.clear();
@@ -590,7 +591,8 @@ impl Solver {
                 rho: &mut f.rho,
                 pos_next: if drift { &mut self.pos_next } else { &mut [] },
             };
-            forces::forces(k, grid, &self.neighbours, &f.pos, &self.pack_forces, &f.drho, fp, walls, p.xsph_eps, &bounds, finish, out)
+            let drift = forces::DriftCorrection { xsph_eps: p.xsph_eps, shifting: p.shifting };
+            forces::forces(k, grid, &self.neighbours, &f.pos, &self.pack_forces, &f.drho, fp, walls, drift, &bounds, finish, out)
         });
         if drift {
             std::mem::swap(&mut self.fluid.pos, &mut self.pos_next);

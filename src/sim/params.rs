@@ -38,6 +38,8 @@ pub struct SimParams {
     pub eta2: f32,
     /// XSPH epsilon; 0 = the pass is skipped.
     pub xsph_eps: f32,
+    /// Particle shifting (`shifting.rs`); None = off (`shifting.coefficient = 0`).
+    pub shifting: Option<super::shifting::ShiftParams>,
     pub time_step: TimeStepMode,
     pub fixed_dt: Option<f64>,
     pub courant: f32,
@@ -119,6 +121,12 @@ impl SimParams {
             beta: scene.viscosity.beta,
             eta2: 0.01 * h * h,
             xsph_eps: scene.xsph.eps,
+            shifting: (scene.shifting.coefficient > 0.0).then_some(super::shifting::ShiftParams {
+                coefficient: scene.shifting.coefficient,
+                free_surface: scene.shifting.free_surface,
+                near_walls: scene.shifting.near_walls,
+                h,
+            }),
             time_step: scene.time.mode,
             fixed_dt: scene.time.dt,
             courant: scene.time.courant,
@@ -150,6 +158,12 @@ impl SimParams {
             (crate::scene::DiffusionKind::Fourtakas, Some(g)) => g * (self.eos.rest_density / (self.eos.c0 * self.eos.c0)),
             _ => Vec2::ZERO,
         }
+    }
+
+    /// The drift carries a correction besides v (XSPH, eq 40, or particle shifting):
+    /// the force pass writes it per particle and the integrator adds it.
+    pub fn drift_corrected(&self) -> bool {
+        self.xsph_eps > 0.0 || self.shifting.is_some()
     }
 
     /// Kernel support kappa h, m: the neighbour radius and the grid cell size.

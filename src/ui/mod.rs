@@ -50,6 +50,8 @@ pub struct LiveSettings {
     pub courant: f32,
     /// XSPH epsilon (eq 40); 0 = off.
     pub xsph_eps: f32,
+    /// Particle shifting's coefficient A (`sim::shifting`, S1); 0 = off.
+    pub shifting: f32,
     /// delta-SPH density diffusion (Molteni & Colagrossi 2009) on or off ...
     pub delta_sph: bool,
     /// ... and its delta when on.
@@ -71,6 +73,7 @@ impl LiveSettings {
             fixed_dt_secs: scene.time.dt.unwrap_or(acoustic_dt),
             courant: scene.time.courant,
             xsph_eps: scene.xsph.eps,
+            shifting: scene.shifting.coefficient,
             delta_sph: scene.density.diffusion > 0.0,
             delta: if scene.density.diffusion > 0.0 { scene.density.diffusion } else { DEFAULT_DELTA },
         }
@@ -87,6 +90,7 @@ impl LiveSettings {
         }
         scene.time.courant = self.courant;
         scene.xsph.eps = self.xsph_eps;
+        scene.shifting.coefficient = self.shifting;
         scene.density.diffusion = if self.delta_sph { self.delta } else { 0.0 };
     }
 }
@@ -575,6 +579,10 @@ impl Panel {
             .on_hover_text("Monaghan artificial viscosity (eq 33-34)")
             .changed();
         changed |= ui.add(egui::Slider::new(&mut self.live.xsph_eps, 0.0..=1.0).text("XSPH eps")).on_hover_text("XSPH (eq 40)").changed();
+        changed |= ui
+            .add(egui::Slider::new(&mut self.live.shifting, 0.0..=6.0).text("shifting A"))
+            .on_hover_text("Particle shifting (Lind et al. 2012, D = A h |v| dt after Skillen et al. 2013; docs/pressure.md); 0 = off")
+            .changed();
         ui.horizontal(|ui| {
             changed |= ui.checkbox(&mut self.live.delta_sph, "delta-SPH").on_hover_text("Molteni & Colagrossi 2009").changed();
             if self.live.delta_sph {
