@@ -33,7 +33,7 @@ const EXP_MINUS_9: f32 = 1.2340980e-4;
 
 // Kept in sync with `src/gpu/params.rs` (`GpuSimParams`): same fields, same order;
 // `tests/shader_validation.rs` compares naga's layout of this struct with the Rust
-// offsets. Uniform layout: vec2 aligns to 8, the struct to 16 (its size is 208, padded at the end).
+// offsets. Uniform layout: vec2 aligns to 8, the struct to 16 (its size is 224, padded at the end).
 struct SimParams {
     // Particles and the cell grid (src/sim/bin.rs `CellGrid`).
     n_particles: u32,
@@ -91,8 +91,14 @@ struct SimParams {
     // threshold T on div r.
     shift_coefficient: f32,
     shift_free_surface: f32,
+    // Monaghan's (2000) artificial pressure (src/sim/tensile.rs, T1-T3): eps for P < 0
+    // (0 when off), eps+ for P > 0, and 1 / W(dx) (m^2).
+    tensile_negative: f32,
+    tensile_positive: f32,
+    tensile_inv_w_dx: f32,
     _pad0: f32,
     _pad1: f32,
+    _pad2: f32,
 }
 
 // Kept in sync with `src/gpu/prefix_sum.rs` (`ScanParams`).

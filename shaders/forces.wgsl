@@ -25,6 +25,8 @@
 
 // The scene has LJ walls (Rust: `forces::WITH_LJ_WALLS`).
 override WITH_LJ_WALLS: bool = false;
+// Monaghan's (2000) artificial pressure, `tensile.epsilon` > 0 (Rust: `forces::WITH_TENSILE`).
+override WITH_TENSILE: bool = false;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 // pos.xy (m), vel.xy (m/s) of each sorted particle.
@@ -61,11 +63,20 @@ fn eos(
     props_out[i] = vec4<f32>(r, eos_pressure(r, params) / (r * r), eos_mass[i], eos_sound_speed(r, params));
 }
 
+// R_a of the artificial pressure (T3, src/sim/tensile.rs `Tensile::r`) from P_a/rho_a^2.
+fn tensile_r(p_over_rho2: f32) -> f32 {
+    if p_over_rho2 > 0.0 {
+        return params.tensile_positive * p_over_rho2;
+    }
+    return (-params.tensile_negative) * p_over_rho2;
+}
+
 // One pair's term of eq 32-34, the CPU's `momentum_pair`: (m_b (P_a/rho_a^2 +
 // P_b/rho_b^2 + Pi_ab) grad_a W_ab, |mu_ab|) for r_ab = x_a - x_b (|r_ab|^2 = r2 within
 // the support), v_ab, the pack (rho, P/rho^2, m, c) of a and b and the viscosity's
 // alpha, beta. Pi_ab (eq 33) is evaluated for every pair and selected where the pair
-// approaches (v_ab . r_ab < 0), as the CPU does.
+// approaches (v_ab . r_ab < 0), as the CPU does. With WITH_TENSILE the pressure term
+// gains R_ab (W_ab / W(dx))^4 (T1-T3, `Tensile::term`).
 fn momentum_pair(r_ab: vec2<f32>, r2: f32, v_ab: vec2<f32>, qa: vec4<f32>, qb: vec4<f32>, alpha: f32, beta: f32) -> vec3<f32> {
     let grad = r_ab * kernel_grad_factor(sqrt(r2), params);
     let vr = v_ab.x * r_ab.x + v_ab.y * r_ab.y;
@@ -74,7 +85,13 @@ fn momentum_pair(r_ab: vec2<f32>, r2: f32, v_ab: vec2<f32>, qa: vec4<f32>, qb: v
     let rho_bar = 0.5 * (qa.x + qb.x);
     let pi_approach = (-alpha * c_bar * mu + beta * mu * mu) / rho_bar;
     let pi = select(0.0, pi_approach, vr < 0.0);
-    return vec3<f32>(grad * (qb.z * (qa.y + qb.y + pi)), abs(mu));
+    var s = qa.y + qb.y + pi;
+    if WITH_TENSILE {
+        let f = kernel_w(sqrt(r2), params) * params.tensile_inv_w_dx;
+        let f2 = f * f;
+        s += (tensile_r(qa.y) + tensile_r(qb.y)) * (f2 * f2);
+    }
+    return vec3<f32>(grad * (qb.z * s), abs(mu));
 }
 
 // The app's push/pull tool (src/sim/pointer.rs, after Lague 2023): inside radius R of

@@ -85,6 +85,10 @@ pub struct Settings {
     pub alpha: f32,
     pub beta: f32,
     pub xsph_eps: f32,
+    /// Particle shifting's A (0: off).
+    pub shifting_coefficient: f32,
+    /// The artificial pressure's eps (0: off).
+    pub tensile_epsilon: f32,
     pub time_step: crate::scene::TimeStepMode,
     pub fixed_dt: Option<f64>,
     pub courant: f32,
@@ -339,6 +343,50 @@ fn progress_steps(particles: usize) -> u64 {
     (5_000_000 / particles.max(1) as u64).max(1)
 }
 
+/// Bounds the rows and snapshots a run to `end` s writes: every row is kept in memory
+/// (the errors need the series), so their number is bounded as the scene's own
+/// time.output_every is; one VTK file per snapshot is bounded likewise (a --steps run
+/// has no end time to divide, as for --every; its snapshots stop with its steps).
+fn check_output_counts(end: f64, every: f64, snapshot_every: Option<f64>) -> Result<(), RunError> {
+    let max_rows = crate::scene::validate::MAX_OUTPUT_ROWS;
+    if end.is_finite() && end / every > max_rows {
+        return Err(RunError::TooManyRows { end, every, max_rows });
+    }
+    if let Some(snap) = snapshot_every {
+        if end.is_finite() && end / snap > MAX_SNAPSHOTS {
+            return Err(RunError::TooManySnapshots { end, every: snap, max: MAX_SNAPSHOTS });
+        }
+    }
+    Ok(())
+}
+
+impl Settings {
+    /// The settings `solver` runs with.
+    pub fn of(solver: &crate::sim::Solver) -> Self {
+        let p = &solver.params;
+        Self {
+            kernel: p.kernel.name(),
+            dx: p.dx,
+            h: p.h,
+            c0: p.eos.c0,
+            b: p.eos.stiffness_b(),
+            density_mode: p.density_mode,
+            density_diffusion: p.density_diffusion,
+            alpha: p.alpha,
+            beta: p.beta,
+            xsph_eps: p.xsph_eps,
+            shifting_coefficient: p.shifting.map_or(0.0, |s| s.coefficient),
+            tensile_epsilon: p.tensile.map_or(0.0, |t| t.negative),
+            time_step: p.time_step,
+            fixed_dt: p.fixed_dt,
+            courant: p.courant,
+            integrator: p.integrator,
+            gravity: p.gravity.is_some(),
+            walls: solver.walls.is_some(),
+        }
+    }
+}
+
 /// Runs `scene` headless. A solver failure (blow-up) is not an `Err`: the run stops,
 /// the rows of every output time before the failure are written (no row of the failed
 /// state), and `RunResult::error` says why.
@@ -357,19 +405,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     };
     let max_steps = opts.steps.unwrap_or(u64::MAX);
     let every = opts.every_secs.unwrap_or(scene.time.output_every);
-    // Every row is kept in memory (the errors need the series): bound their number as
-    // the scene's own time.output_every is bounded.
-    let max_rows = crate::scene::validate::MAX_OUTPUT_ROWS;
-    if end.is_finite() && end / every > max_rows {
-        return Err(RunError::TooManyRows { end, every, max_rows });
-    }
-    // One VTK file per snapshot: bounded as the rows are (a --steps run has no end time
-    // to divide, as for --every; its snapshots stop with its steps).
-    if let Some(snap) = opts.snapshot_every_secs {
-        if end.is_finite() && end / snap > MAX_SNAPSHOTS {
-            return Err(RunError::TooManySnapshots { end, every: snap, max: MAX_SNAPSHOTS });
-        }
-    }
+    check_output_counts(end, every, opts.snapshot_every_secs)?;
     let mut outputs = match &opts.out_dir {
         Some(dir) => Some(Outputs::open(dir, opts.force, &columns, opts.snapshot_every_secs.is_some())?),
         None => None,
@@ -457,25 +493,7 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     let time_secs = engine.stepper.time_secs();
     let steps = engine.stepper.steps();
     let solver = engine.stepper.host();
-    let p = &solver.params;
-    let settings = Settings {
-        kernel: p.kernel.name(),
-        dx: p.dx,
-        h: p.h,
-        c0: p.eos.c0,
-        b: p.eos.stiffness_b(),
-        density_mode: p.density_mode,
-        density_diffusion: p.density_diffusion,
-        alpha: p.alpha,
-        beta: p.beta,
-        xsph_eps: p.xsph_eps,
-        time_step: p.time_step,
-        fixed_dt: p.fixed_dt,
-        courant: p.courant,
-        integrator: p.integrator,
-        gravity: p.gravity.is_some(),
-        walls: solver.walls.is_some(),
-    };
+    let settings = Settings::of(solver);
     let last = rows.last().expect("the initial row is always recorded");
     let final_probes = columns.iter().skip(1).cloned().zip(last[1..].iter().copied()).collect();
     let summary = Summary {

@@ -232,25 +232,28 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
         },
     );
     let agroup = integrate.bind_advance_density(ctx, &uniform, AdvanceDensityBindings { step: &step, rho: &rho_s, drho: &drho });
-    let fgroup = forces.bind(
-        ctx,
-        &uniform,
-        ForcesBindings {
-            pos_vel: &pos_vel,
-            rho: rho_forces,
-            mass: &mass,
-            props: &props,
-            cell_start: &cell_start,
-            acc: &acc,
-            mu_max: &mu_max,
-            walls: lj.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
-            dynamic_walls: dynamic.as_ref().map(|(w, _, _, wprops, wcells)| DynamicWallForceBindings {
-                walls: w,
-                props: wprops,
-                cell_start: wcells,
-            }),
-        },
-    );
+    let fgroup = forces
+        .bind(
+            ctx,
+            &uniform,
+            &params,
+            ForcesBindings {
+                pos_vel: &pos_vel,
+                rho: rho_forces,
+                mass: &mass,
+                props: &props,
+                cell_start: &cell_start,
+                acc: &acc,
+                mu_max: &mu_max,
+                walls: lj.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
+                dynamic_walls: dynamic.as_ref().map(|(w, _, _, wprops, wcells)| DynamicWallForceBindings {
+                    walls: w,
+                    props: wprops,
+                    cell_start: wcells,
+                }),
+            },
+        )
+        .expect("force pipeline");
     let xgroup = xsph_pass
         .bind(
             ctx,
@@ -661,4 +664,24 @@ fn dam_break_shifting_leapfrog_predictor_matches_the_cpu() {
     let solver = solver_after("dam-break", &[SHIFTING, "time.integrator=leapfrog"], 300);
     let half = half_step(&solver);
     check_eval("dam-break shifting leapfrog predictor", solver, Eval::Predict(half), "dynamic");
+}
+
+// Monaghan's (2000) artificial pressure (src/sim/tensile.rs, T1-T3): in the pair term of
+// the fluid and of the dynamic walls, with LJ walls and with none.
+const TENSILE: &str = "tensile.epsilon=0.2";
+
+#[test]
+fn dam_break_artificial_pressure_matches_the_cpu() {
+    let solver = solver_after("dam-break", &[TENSILE], 300);
+    assert!(solver.params.tensile.is_some() && solver.dynamic_walls.is_some());
+    check("dam-break artificial pressure", solver, "dynamic");
+    check("dam-break artificial pressure, LJ", solver_after("dam-break", &[TENSILE, LJ], 300), "lj");
+}
+
+#[test]
+fn drop_artificial_pressure_and_leapfrog_predictor_match_the_cpu() {
+    check("drop artificial pressure", solver_after("drop", &[TENSILE], 20), "none");
+    let solver = solver_after("dam-break", &[TENSILE, "time.integrator=leapfrog"], 300);
+    let half = half_step(&solver);
+    check_eval("dam-break artificial pressure leapfrog predictor", solver, Eval::Predict(half), "dynamic");
 }

@@ -479,12 +479,41 @@ fn shifting_dam_break_matches_the_cpu_over_a_run() {
             plain.step(None).expect("step");
             shifted.step(None).expect("step");
         }
-        let by_id = |s: &Solver| {
-            let mut v: Vec<(u32, Vec2)> = s.fluid.id.iter().copied().zip(s.fluid.pos.iter().copied()).collect();
-            v.sort_by_key(|p| p.0);
-            v
-        };
-        let moved = by_id(&plain).iter().zip(by_id(&shifted)).map(|(a, b)| (a.1 - b.1).length()).fold(0.0f32, f32::max);
+        let moved = max_moved(&plain, &shifted);
         assert!(moved > 1e-3, "{what}: shifting moved the particles by at most {moved} m");
     }
+}
+
+#[test]
+fn artificial_pressure_dam_break_matches_the_cpu_over_a_run() {
+    let scene = load("dam-break", &["dx=1.0", "tensile.epsilon=0.2"]);
+    let Some(r) = run_both(&scene, 150, 50) else { return };
+    let what = "artificial pressure dam-break";
+    let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
+    println!("{what}: time relative {rel:.2e}");
+    // Observed (lavapipe): time 9.0e-8, front 0; state 3.8e-6 m, 1.2e-5, 1.2e-7; walls
+    // 1.8e-7. Bounds about 10x.
+    assert!(rel <= 1e-6, "{what}: time CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+    check(what, &r, "front", 1e-6);
+    check_state(what, &r, (4e-5, 2e-4, 2e-6), 2e-6);
+    // The term changed the run by more than 5x the positions' bound (observed 3.4e-4 m):
+    // the test sees it.
+    let mut plain = Solver::new(&load("dam-break", &["dx=1.0"])).expect("solver");
+    let mut repelled = Solver::new(&scene).expect("solver");
+    for _ in 0..150 {
+        plain.step(None).expect("step");
+        repelled.step(None).expect("step");
+    }
+    let moved = max_moved(&plain, &repelled);
+    assert!(moved > 2e-4, "{what}: the artificial pressure moved the particles by at most {moved} m");
+}
+
+/// The largest distance between the same particle (by id) in two solvers, m.
+fn max_moved(a: &Solver, b: &Solver) -> f32 {
+    let by_id = |s: &Solver| {
+        let mut v: Vec<(u32, Vec2)> = s.fluid.id.iter().copied().zip(s.fluid.pos.iter().copied()).collect();
+        v.sort_by_key(|p| p.0);
+        v
+    };
+    by_id(a).iter().zip(by_id(b)).map(|(p, q)| (p.1 - q.1).length()).fold(0.0f32, f32::max)
 }

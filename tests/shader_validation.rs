@@ -254,8 +254,12 @@ fn sim_params_layout_matches_naga() {
         pointer_strength,
         shift_coefficient,
         shift_free_surface,
+        tensile_negative,
+        tensile_positive,
+        tensile_inv_w_dx,
         _pad0,
         _pad1,
+        _pad2,
     });
     assert_same_layout(&module, "SimParams", size_of::<GpuSimParams>(), &rust);
     // A uniform struct's size is a multiple of 16 (WGSL alignment of uniform structs).

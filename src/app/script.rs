@@ -109,6 +109,8 @@ pub struct SetAction {
     pub xsph_eps: Option<f32>,
     /// Particle shifting's A (`shifting.coefficient`; 0 = off).
     pub shifting: Option<f32>,
+    /// The artificial pressure's eps (`tensile.epsilon`; 0 = off).
+    pub tensile: Option<f32>,
     pub delta_sph: Option<bool>,
     /// delta-SPH's delta (switches it on unless `delta_sph = false`).
     pub delta: Option<f32>,
@@ -384,6 +386,7 @@ fn parse_set(value: toml::Value) -> Result<SetAction, String> {
     non_negative("alpha", s.alpha)?;
     non_negative("xsph_eps", s.xsph_eps)?;
     non_negative("shifting", s.shifting)?;
+    non_negative("tensile", s.tensile)?;
     non_negative("delta", s.delta)?;
     if s.courant.is_some_and(|c| c > 1.0) {
         return Err(format!(".courant = {}: must be at most 1", s.courant.unwrap_or_default()));
@@ -500,6 +503,7 @@ fn set_commands(s: &SetAction, lab: &Lab) -> Vec<UiCommand> {
     live.courant = s.courant.unwrap_or(live.courant);
     live.xsph_eps = s.xsph_eps.unwrap_or(live.xsph_eps);
     live.shifting = s.shifting.unwrap_or(live.shifting);
+    live.tensile = s.tensile.unwrap_or(live.tensile);
     if let Some(dt) = s.dt {
         live.fixed_dt_secs = dt;
         live.time_mode = TimeStepMode::Fixed;

@@ -27,8 +27,12 @@ pub const FORCES_WGSL: ShaderFile = ShaderFile {
     file: "forces.wgsl",
     source: include_str!("../../shaders/forces.wgsl"),
     entry_points: &[("eos", [WORKGROUP_SIZE, 1, 1]), ("forces", [WORKGROUP_SIZE, 1, 1]), ("forces_dynamic", [WORKGROUP_SIZE, 1, 1])],
-    overrides: &[WITH_LJ_WALLS],
+    overrides: &[WITH_LJ_WALLS, WITH_TENSILE],
 };
+
+/// The override constant that adds Monaghan's artificial pressure (`sim::tensile`) to
+/// the pair term of `forces` and `forces_dynamic` (`override WITH_TENSILE`).
+pub const WITH_TENSILE: &str = "WITH_TENSILE";
 
 /// The override constant that adds the Lennard-Jones wall force to `forces`
 /// (`override WITH_LJ_WALLS` in `shaders/forces.wgsl`).
@@ -79,7 +83,8 @@ pub struct ForcesBindings<'a> {
 #[derive(Debug)]
 pub struct ForcesGroup {
     pub n: u32,
-    walls: Walls,
+    /// The force pipeline for the scene's walls and artificial pressure.
+    pipeline: wgpu::ComputePipeline,
     eos: wgpu::BindGroup,
     forces: wgpu::BindGroup,
 }
@@ -91,13 +96,12 @@ enum Walls {
     Dynamic,
 }
 
-/// The force pipelines, built once.
+/// The force pipelines: the EOS built once, the force pass specialised per scene at
+/// [`GpuForces::bind`] (the context caches each variant).
 #[derive(Debug)]
 pub struct GpuForces {
+    module: wgpu::ShaderModule,
     eos: wgpu::ComputePipeline,
-    forces: wgpu::ComputePipeline,
-    forces_lj: wgpu::ComputePipeline,
-    forces_dynamic: wgpu::ComputePipeline,
     /// One-element stand-ins for the LJ wall bindings of `forces` without LJ walls
     /// (in its layout, never read).
     no_wall_pos: GpuVec<[f32; 2]>,
@@ -110,20 +114,25 @@ impl GpuForces {
         let module = ctx.shader_module(&FORCES_WGSL)?;
         Ok(Self {
             eos: ctx.compute_pipeline("sph.eos", &module, "eos")?,
-            forces: ctx.compute_pipeline("sph.forces", &module, "forces")?,
-            forces_lj: ctx.specialised_pipeline("sph.forces_lj", &module, "forces", &[(WITH_LJ_WALLS, 1.0)])?,
-            forces_dynamic: ctx.compute_pipeline("sph.forces_dynamic", &module, "forces_dynamic")?,
+            module,
             no_wall_pos: GpuVec::zeroed(ctx, "sph.forces.no_wall_pos", 1)?,
             no_wall_cell_start: GpuVec::zeroed(ctx, "sph.forces.no_wall_cell_start", 1)?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
 
-    /// Binds `b` with `params` (whose `n_particles` must be the arrays' length).
+    /// Binds `b` with `params` (whose `n_particles` must be the arrays' length; `host`,
+    /// its contents, decides whether the artificial pressure is compiled in).
     ///
     /// # Panics
     /// If the per-particle arrays differ in length, or both wall models are bound.
-    pub fn bind(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: ForcesBindings<'_>) -> ForcesGroup {
+    pub fn bind(
+        &self,
+        ctx: &GpuContext,
+        params: &Uniform<GpuSimParams>,
+        host: &GpuSimParams,
+        b: ForcesBindings<'_>,
+    ) -> Result<ForcesGroup, GpuError> {
         let n = b.pos_vel.len();
         for (label, len) in [
             (b.rho.label(), b.rho.len()),
@@ -174,15 +183,17 @@ impl GpuForces {
             }
             (Some(_), Some(_)) => panic!("force pass: LJ and dynamic walls bound together"),
         };
-        let forces = ctx.bind_group("sph.forces", self.forces_pipeline(walls), &entries);
-        ForcesGroup { n: n as u32, walls, eos, forces }
+        let pipeline = self.forces_pipeline(ctx, walls, host.tensile_negative > 0.0)?;
+        let forces = ctx.bind_group("sph.forces", &pipeline, &entries);
+        Ok(ForcesGroup { n: n as u32, pipeline, eos, forces })
     }
 
-    fn forces_pipeline(&self, walls: Walls) -> &wgpu::ComputePipeline {
+    fn forces_pipeline(&self, ctx: &GpuContext, walls: Walls, tensile: bool) -> Result<wgpu::ComputePipeline, GpuError> {
+        let tensile = (WITH_TENSILE, tensile as u8 as f64);
         match walls {
-            Walls::None => &self.forces,
-            Walls::LennardJones => &self.forces_lj,
-            Walls::Dynamic => &self.forces_dynamic,
+            Walls::None => ctx.specialised_pipeline("sph.forces", &self.module, "forces", &[tensile]),
+            Walls::LennardJones => ctx.specialised_pipeline("sph.forces_lj", &self.module, "forces", &[(WITH_LJ_WALLS, 1.0), tensile]),
+            Walls::Dynamic => ctx.specialised_pipeline("sph.forces_dynamic", &self.module, "forces_dynamic", &[tensile]),
         }
     }
 
@@ -196,7 +207,7 @@ impl GpuForces {
             super::profile::dispatch(&mut pass, x, y, 1);
         }
         let mut pass = super::profile::compute_pass(encoder, "sph.forces");
-        pass.set_pipeline(self.forces_pipeline(group.walls));
+        pass.set_pipeline(&group.pipeline);
         pass.bind_counted(&group.forces);
         super::profile::dispatch(&mut pass, x, y, 1);
     }

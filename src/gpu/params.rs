@@ -29,7 +29,7 @@ pub const FLAG_SHIFT_NEAR_WALLS: u32 = 16;
 /// the same order; `tests/shader_validation.rs` checks every offset against naga.
 /// Vectors are `[f32; 2]` placed at multiples of 8 bytes, because WGSL's `vec2<f32>`
 /// aligns to 8 where glam's `Vec2` aligns to 4; the field order needs no padding, and
-/// the size (208, padded at the end) is a multiple of 16 as a uniform struct's must be.
+/// the size (224, padded at the end) is a multiple of 16 as a uniform struct's must be.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]
 pub struct GpuSimParams {
@@ -108,11 +108,17 @@ pub struct GpuSimParams {
     /// threshold T on div r.
     pub shift_coefficient: f32,
     pub shift_free_surface: f32,
+    /// Monaghan's artificial pressure (`sim::tensile`): eps for P < 0 (0 when off),
+    /// eps+ for P > 0, 1 / W(dx) in m^2.
+    pub tensile_negative: f32,
+    pub tensile_positive: f32,
+    pub tensile_inv_w_dx: f32,
     pub _pad0: f32,
     pub _pad1: f32,
+    pub _pad2: f32,
 }
 
-const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 208);
+const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 224);
 
 /// Kernel constants, computed with the expressions of src/sim/kernel.rs (whose fields
 /// are private), so the GPU kernels use the CPU's very numbers.
@@ -228,8 +234,12 @@ impl GpuSimParams {
             pointer_strength: params.pointer.map_or(0.0, |p| p.strength),
             shift_coefficient: params.shifting.map_or(0.0, |s| s.coefficient),
             shift_free_surface: params.shifting.map_or(0.0, |s| s.free_surface),
+            tensile_negative: params.tensile.map_or(0.0, |t| t.negative),
+            tensile_positive: params.tensile.map_or(0.0, |t| t.positive),
+            tensile_inv_w_dx: params.tensile.map_or(0.0, |t| t.inv_w_dx),
             _pad0: 0.0,
             _pad1: 0.0,
+            _pad2: 0.0,
         }
     }
 }

@@ -606,6 +606,7 @@ impl Groups {
         let forces = p.forces.bind(
             ctx,
             params,
+            b.host,
             ForcesBindings {
                 pos_vel: &scratch.pos_vel,
                 rho: b.seen.rho_forces,
@@ -617,7 +618,7 @@ impl Groups {
                 walls: scratch.lj_walls.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
                 dynamic_walls: b.walls.map(|w| DynamicWallForceBindings { walls: &w.walls, props: &w.props, cell_start: &w.cell_start }),
             },
-        );
+        )?;
         let xsph = p.xsph.bind(
             ctx,
             params,
@@ -1289,6 +1290,7 @@ impl GpuSolver {
             ("the time-step mode", (next.dt > 0.0) != (old.dt > 0.0)),
             ("XSPH on/off", (next.xsph_eps > 0.0) != (old.xsph_eps > 0.0)),
             ("particle shifting on/off", (next.shift_coefficient > 0.0) != (old.shift_coefficient > 0.0)),
+            ("the artificial pressure on/off", (next.tensile_negative > 0.0) != (old.tensile_negative > 0.0)),
             ("the wall model", (next.flags & !LIVE_FLAGS) != (old.flags & !LIVE_FLAGS)),
             ("the integrator", params.integrator != self.integrator),
         ];

@@ -253,6 +253,31 @@ impl Default for ShiftingSection {
     }
 }
 
+/// Artificial pressure against the tensile instability (Monaghan 2000; Gray, Monaghan &
+/// Swift 2001): a repulsion R_ab (W_ab / W(dx))^4 in the momentum equation's pressure
+/// term (docs/pressure.md "Artificial pressure").
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct TensileSection {
+    /// eps of R_a = eps |P_a| / rho_a^2 where P_a < 0 (Monaghan: 0.2); 0 = off.
+    #[serde(default)]
+    pub epsilon: f32,
+    /// eps+ of R_a = eps+ P_a / rho_a^2 where P_a > 0 (Gray et al.: 0.01); read only
+    /// when `epsilon` > 0.
+    #[serde(default = "default_epsilon_positive")]
+    pub epsilon_positive: f32,
+}
+
+fn default_epsilon_positive() -> f32 {
+    0.01
+}
+
+impl Default for TensileSection {
+    fn default() -> Self {
+        Self { epsilon: 0.0, epsilon_positive: default_epsilon_positive() }
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TimeSection {
@@ -542,6 +567,8 @@ pub struct Scene {
     pub xsph: XsphSection,
     #[serde(default, deserialize_with = "de::table")]
     pub shifting: ShiftingSection,
+    #[serde(default, deserialize_with = "de::table")]
+    pub tensile: TensileSection,
     #[serde(deserialize_with = "de::table")]
     pub time: TimeSection,
     /// Walls; absent means the scene has none (and no wall pass).

@@ -360,6 +360,8 @@ impl Scene {
         check_range("xsph.eps", self.xsph.eps, 0.0, 1.0)?;
         check_range("shifting.coefficient", self.shifting.coefficient, 0.0, MAX_SHIFTING_COEFFICIENT)?;
         check_range("shifting.free_surface", self.shifting.free_surface, 0.0, 2.0)?;
+        check_range("tensile.epsilon", self.tensile.epsilon, 0.0, 1.0)?;
+        check_range("tensile.epsilon_positive", self.tensile.epsilon_positive, 0.0, 1.0)?;
         if self.shifting.coefficient > 0.0 && self.tank.is_some() && self.boundary.model == super::BoundaryModel::LennardJones {
             return Err(invalid(
                 "shifting.coefficient",

@@ -564,7 +564,9 @@ impl WallGeometry<'_> {
                     continue;
                 }
                 // The same pair term as fluid pairs, v_aw = v_a - v_w.
-                let (acc_aw, mu_abs) = momentum_pair(pa, w, r_aw, r2, k.grad_factor(r2.sqrt()), fp);
+                let r = r2.sqrt();
+                let (kw, grad_factor) = if fp.tensile.is_some() { k.w_and_grad_factor(r) } else { (0.0, k.grad_factor(r)) };
+                let (acc_aw, mu_abs) = momentum_pair(pa, w, r_aw, r2, grad_factor, kw, fp);
                 sum += acc_aw;
                 *mu_max = mu_max.max(mu_abs);
             }

@@ -14,6 +14,7 @@ use super::kernel::x4::F4;
 use super::kernel::Kernel;
 use super::params::LennardJones;
 use super::shifting::{self, Concentration, ShiftParams};
+use super::tensile::Tensile;
 use super::time_step::{CflReduce, GuardBounds, GuardScan};
 use super::xsph;
 use super::NeighbourData;
@@ -33,6 +34,8 @@ pub struct ForceParams {
     pub gravity: Vec2,
     /// The app's push/pull tool, while it is held (`pointer.rs`).
     pub pointer: Option<super::pointer::PointerForce>,
+    /// Monaghan's (2000) artificial pressure (`tensile.rs`, T1-T3); None = off.
+    pub tensile: Option<Tensile>,
 }
 
 /// What the force pass writes for one particle.
@@ -101,9 +104,11 @@ struct PairSums {
 }
 
 /// One pair's part of the momentum equation (eq 32, with Pi_ab of eq 33 and mu_ab of
-/// eq 34): returns (-m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab, |mu_ab|), in
-/// m/s^2 and m/s. `grad_factor` is (dW/dr)/r at r = sqrt(r2). Shared by the scalar
-/// fluid loop and the dynamic walls; the four-lane loop does the same operations.
+/// eq 34, and with `fp.tensile` the artificial pressure R_ab f_ab^4 of T1): returns
+/// (-m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab [+ R_ab f_ab^4]) grad_a W_ab, |mu_ab|), in
+/// m/s^2 and m/s. `grad_factor` is (dW/dr)/r at r = sqrt(r2), `w` is W_ab (read only
+/// with `fp.tensile`). Shared by the scalar fluid loop and the dynamic walls; the
+/// four-lane loop does the same operations.
 #[inline(always)]
 pub(crate) fn momentum_pair(
     pa: &NeighbourData,
@@ -111,6 +116,7 @@ pub(crate) fn momentum_pair(
     r_ab: Vec2,
     r2: f32,
     grad_factor: f32,
+    w: f32,
     fp: &ForceParams,
 ) -> (Vec2, f32) {
     let grad = r_ab * grad_factor;
@@ -125,7 +131,11 @@ pub(crate) fn momentum_pair(
     let rho_bar = 0.5 * (pa.rho + pb.rho);
     let pi_approach = (-fp.alpha * c_bar * mu + fp.beta * mu * mu) / rho_bar;
     let pi = if vr < 0.0 { pi_approach } else { 0.0 };
-    (-(grad * (pb.mass * (pa.p_over_rho2 + pb.p_over_rho2 + pi))), mu.abs())
+    let mut s = pa.p_over_rho2 + pb.p_over_rho2 + pi;
+    if let Some(t) = &fp.tensile {
+        s += t.term(pa.p_over_rho2, pb.p_over_rho2, w);
+    }
+    (-(grad * (pb.mass * s)), mu.abs())
 }
 
 /// The pair sums one pair at a time.
@@ -145,8 +155,8 @@ fn pair_sums_scalar<K: Kernel, const XSPH: bool, const SHIFT: bool>(
         let pb = &pack[b];
         let r_ab = pa.pos - pb.pos;
         let r2 = r_ab.length_squared();
-        let (w, grad_factor) = if XSPH { k.w_and_grad_factor(r2.sqrt()) } else { (0.0, k.grad_factor(r2.sqrt())) };
-        let (acc_ab, mu_abs) = momentum_pair(pa, pb, r_ab, r2, grad_factor, &fp);
+        let (w, grad_factor) = if XSPH || fp.tensile.is_some() { k.w_and_grad_factor(r2.sqrt()) } else { (0.0, k.grad_factor(r2.sqrt())) };
+        let (acc_ab, mu_abs) = momentum_pair(pa, pb, r_ab, r2, grad_factor, w, &fp);
         sum += acc_ab;
         mu_abs_max = mu_abs_max.max(mu_abs);
         if XSPH {
@@ -186,7 +196,8 @@ fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool>(
     neighbours.for_each4(pack, |pb| {
         let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
         let r2 = rx * rx + ry * ry;
-        let (w, grad_factor) = if XSPH { k.w_and_grad_factor_x4(r2.sqrt()) } else { (F4::zero(), k.grad_factor_x4(r2.sqrt())) };
+        let (w, grad_factor) =
+            if XSPH || fp.tensile.is_some() { k.w_and_grad_factor_x4(r2.sqrt()) } else { (F4::zero(), k.grad_factor_x4(r2.sqrt())) };
         let (gx, gy) = (rx * grad_factor, ry * grad_factor);
         let (vx, vy) = (vax - pb.vel_x, vay - pb.vel_y);
         let vr = vx * rx + vy * ry;
@@ -198,8 +209,12 @@ fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool>(
         let rho_bar = half * (rho_a + pb.rho);
         let pi_approach = (neg_alpha * c_bar * mu + beta * mu * mu) / rho_bar;
         let pi = vr.lt(F4::zero()).keep(pi_approach);
-        // - m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab           (eq 32)
-        let s = pb.valid.keep(pb.mass * (p_a + pb.p_over_rho2 + pi));
+        // - m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab [+ R_ab f_ab^4]) grad_a W_ab  (eq 32, T1)
+        let mut p_sum = p_a + pb.p_over_rho2 + pi;
+        if let Some(t) = &fp.tensile {
+            p_sum = p_sum + t.term_x4(p_a, pb.p_over_rho2, w);
+        }
+        let s = pb.valid.keep(pb.mass * p_sum);
         sum_x = sum_x - gx * s;
         sum_y = sum_y - gy * s;
         if XSPH {
@@ -427,7 +442,8 @@ mod tests {
     fn check<K: Kernel, const XSPH: bool>(k: K) {
         let (grid, pos, pack, list) = test_state(k.support());
         let support2 = k.support() * k.support();
-        let fp = ForceParams { alpha: 0.1, beta: 0.2, h: k.support() / 2.0, eta2: 1e-4, gravity: Vec2::ZERO, pointer: None };
+        let tensile = Some(Tensile { negative: 0.2, positive: 0.01, inv_w_dx: 1.0 / k.w(0.1) });
+        let fp = ForceParams { alpha: 0.1, beta: 0.2, h: k.support() / 2.0, eta2: 1e-4, gravity: Vec2::ZERO, pointer: None, tensile };
         let mut lists = 0;
         for a in 0..pack.len() {
             let nb = list.of(a, &grid, &pos, support2);

@@ -31,6 +31,7 @@ pub mod params;
 pub mod pointer;
 pub mod setup;
 pub mod shifting;
+pub mod tensile;
 pub mod time_step;
 pub mod xsph;
 
@@ -570,6 +571,7 @@ impl Solver {
                 eta2: p.eta2,
                 gravity: p.gravity.unwrap_or(Vec2::ZERO),
                 pointer: p.pointer,
+                tensile: p.tensile,
             };
             let walls = forces::ForceWalls {
                 lj: match (&self.walls, &p.walls) {

@@ -40,6 +40,8 @@ pub struct SimParams {
     pub xsph_eps: f32,
     /// Particle shifting (`shifting.rs`); None = off (`shifting.coefficient = 0`).
     pub shifting: Option<super::shifting::ShiftParams>,
+    /// Monaghan's artificial pressure (`tensile.rs`); None = off (`tensile.epsilon = 0`).
+    pub tensile: Option<super::tensile::Tensile>,
     pub time_step: TimeStepMode,
     pub fixed_dt: Option<f64>,
     pub courant: f32,
@@ -126,6 +128,12 @@ impl SimParams {
                 free_surface: scene.shifting.free_surface,
                 near_walls: scene.shifting.near_walls,
                 h,
+            }),
+            tensile: (scene.tensile.epsilon > 0.0).then(|| super::tensile::Tensile {
+                negative: scene.tensile.epsilon,
+                positive: scene.tensile.epsilon_positive,
+                // (T2): 1 / W(dx) with the scene's kernel.
+                inv_w_dx: 1.0 / crate::with_kernel!(scene.kernel, h, |k| super::kernel::Kernel::w(&k, dx)),
             }),
             time_step: scene.time.mode,
             fixed_dt: scene.time.dt,

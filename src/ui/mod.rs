@@ -52,6 +52,8 @@ pub struct LiveSettings {
     pub xsph_eps: f32,
     /// Particle shifting's coefficient A (`sim::shifting`, S1); 0 = off.
     pub shifting: f32,
+    /// The artificial pressure's eps (`sim::tensile`, T3); 0 = off.
+    pub tensile: f32,
     /// delta-SPH density diffusion (Molteni & Colagrossi 2009) on or off ...
     pub delta_sph: bool,
     /// ... and its delta when on.
@@ -74,6 +76,7 @@ impl LiveSettings {
             courant: scene.time.courant,
             xsph_eps: scene.xsph.eps,
             shifting: scene.shifting.coefficient,
+            tensile: scene.tensile.epsilon,
             delta_sph: scene.density.diffusion > 0.0,
             delta: if scene.density.diffusion > 0.0 { scene.density.diffusion } else { DEFAULT_DELTA },
         }
@@ -91,6 +94,7 @@ impl LiveSettings {
         scene.time.courant = self.courant;
         scene.xsph.eps = self.xsph_eps;
         scene.shifting.coefficient = self.shifting;
+        scene.tensile.epsilon = self.tensile;
         scene.density.diffusion = if self.delta_sph { self.delta } else { 0.0 };
     }
 }
@@ -582,6 +586,10 @@ impl Panel {
         changed |= ui
             .add(egui::Slider::new(&mut self.live.shifting, 0.0..=6.0).text("shifting A"))
             .on_hover_text("Particle shifting (Lind et al. 2012, D = A h |v| dt after Skillen et al. 2013; docs/pressure.md); 0 = off")
+            .changed();
+        changed |= ui
+            .add(egui::Slider::new(&mut self.live.tensile, 0.0..=1.0).text("artificial pressure eps"))
+            .on_hover_text("Monaghan (2000) artificial pressure against the tensile instability (docs/pressure.md); 0 = off")
             .changed();
         ui.horizontal(|ui| {
             changed |= ui.checkbox(&mut self.live.delta_sph, "delta-SPH").on_hover_text("Molteni & Colagrossi 2009").changed();
