@@ -61,7 +61,7 @@ pub struct DriftCorrection {
 /// a time when the list overflowed ([`pair_sums_scalar`]); then gravity and the walls.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn derivs_at<K: Kernel, const XSPH: bool, const SHIFT: bool>(
+fn derivs_at<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool>(
     k: K,
     a: usize,
     grid: &CellGrid,
@@ -76,9 +76,9 @@ fn derivs_at<K: Kernel, const XSPH: bool, const SHIFT: bool>(
     let pa = pack[a];
     let neighbours = list.of(a, grid, pos, support2);
     let PairSums { mut acc, mu_abs_max, xsph_sum, concentration } = if neighbours.is_list() {
-        pair_sums_x4::<K, XSPH, SHIFT>(k, &pa, pack, fp, neighbours)
+        pair_sums_x4::<K, XSPH, SHIFT, TENSILE>(k, &pa, pack, fp, neighbours)
     } else {
-        pair_sums_scalar::<K, XSPH, SHIFT>(k, &pa, pack, fp, neighbours)
+        pair_sums_scalar::<K, XSPH, SHIFT, TENSILE>(k, &pa, pack, fp, neighbours)
     };
     acc += fp.gravity;
     if let Some(pf) = fp.pointer {
@@ -140,7 +140,7 @@ pub(crate) fn momentum_pair(
 
 /// The pair sums one pair at a time.
 #[inline(always)]
-fn pair_sums_scalar<K: Kernel, const XSPH: bool, const SHIFT: bool>(
+fn pair_sums_scalar<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool>(
     k: K,
     pa: &NeighbourData,
     pack: &[NeighbourData],
@@ -155,7 +155,7 @@ fn pair_sums_scalar<K: Kernel, const XSPH: bool, const SHIFT: bool>(
         let pb = &pack[b];
         let r_ab = pa.pos - pb.pos;
         let r2 = r_ab.length_squared();
-        let (w, grad_factor) = if XSPH || fp.tensile.is_some() { k.w_and_grad_factor(r2.sqrt()) } else { (0.0, k.grad_factor(r2.sqrt())) };
+        let (w, grad_factor) = if XSPH || TENSILE { k.w_and_grad_factor(r2.sqrt()) } else { (0.0, k.grad_factor(r2.sqrt())) };
         let (acc_ab, mu_abs) = momentum_pair(pa, pb, r_ab, r2, grad_factor, w, &fp);
         sum += acc_ab;
         mu_abs_max = mu_abs_max.max(mu_abs);
@@ -178,7 +178,7 @@ fn pair_sums_scalar<K: Kernel, const XSPH: bool, const SHIFT: bool>(
 /// lane and the four lane sums added at the end (only the summation order differs
 /// from the scalar loop). The padding lanes of the last group are masked off.
 #[inline(always)]
-fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool>(
+fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool>(
     k: K,
     pa: &NeighbourData,
     pack: &[NeighbourData],
@@ -193,11 +193,11 @@ fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool>(
     let (mut xsph_x, mut xsph_y) = (F4::zero(), F4::zero());
     let (mut grad_c_x, mut grad_c_y, mut div_r) = (F4::zero(), F4::zero(), F4::zero());
     let mut mu_abs_max = F4::zero();
+    let tensile = fp.tensile.unwrap_or(Tensile::OFF);
     neighbours.for_each4(pack, |pb| {
         let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
         let r2 = rx * rx + ry * ry;
-        let (w, grad_factor) =
-            if XSPH || fp.tensile.is_some() { k.w_and_grad_factor_x4(r2.sqrt()) } else { (F4::zero(), k.grad_factor_x4(r2.sqrt())) };
+        let (w, grad_factor) = if XSPH || TENSILE { k.w_and_grad_factor_x4(r2.sqrt()) } else { (F4::zero(), k.grad_factor_x4(r2.sqrt())) };
         let (gx, gy) = (rx * grad_factor, ry * grad_factor);
         let (vx, vy) = (vax - pb.vel_x, vay - pb.vel_y);
         let vr = vx * rx + vy * ry;
@@ -211,8 +211,8 @@ fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool>(
         let pi = vr.lt(F4::zero()).keep(pi_approach);
         // - m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab [+ R_ab f_ab^4]) grad_a W_ab  (eq 32, T1)
         let mut p_sum = p_a + pb.p_over_rho2 + pi;
-        if let Some(t) = &fp.tensile {
-            p_sum = p_sum + t.term_x4(p_a, pb.p_over_rho2, w);
+        if TENSILE {
+            p_sum = p_sum + tensile.term_x4(p_a, pb.p_over_rho2, w);
         }
         let s = pb.valid.keep(pb.mass * p_sum);
         sum_x = sum_x - gx * s;
@@ -338,20 +338,24 @@ pub fn forces<K: Kernel>(
     finish: Finish,
     out: ForceOut,
 ) -> PassChecks {
-    if out.xsph.is_empty() {
-        return force_loop::<K, false, false>(k, grid, list, pos, pack, drho, fp, walls, DriftCorrection::default(), bounds, finish, out);
+    // Each switch a const parameter of the loop, so a pass off costs nothing per pair.
+    // A correction array with neither XSPH nor shifting on is written with zeros.
+    let corrected = !out.xsph.is_empty();
+    let shift = corrected && drift.shifting.is_some();
+    let xsph = corrected && (drift.xsph_eps > 0.0 || !shift);
+    macro_rules! run {
+        ($($x:literal, $s:literal, $t:literal);*) => {
+            match (xsph, shift, fp.tensile.is_some()) {
+                $(($x, $s, $t) => force_loop::<K, $x, $s, $t>(k, grid, list, pos, pack, drho, fp, walls, drift, bounds, finish, out),)*
+            }
+        };
     }
-    match (drift.xsph_eps > 0.0, drift.shifting.is_some()) {
-        (true, false) => force_loop::<K, true, false>(k, grid, list, pos, pack, drho, fp, walls, drift, bounds, finish, out),
-        (false, true) => force_loop::<K, false, true>(k, grid, list, pos, pack, drho, fp, walls, drift, bounds, finish, out),
-        (true, true) => force_loop::<K, true, true>(k, grid, list, pos, pack, drho, fp, walls, drift, bounds, finish, out),
-        // A correction array with neither on: written with zeros.
-        (false, false) => force_loop::<K, true, false>(k, grid, list, pos, pack, drho, fp, walls, drift, bounds, finish, out),
-    }
+    run!(false, false, false; true, false, false; false, true, false; true, true, false;
+         false, false, true; true, false, true; false, true, true; true, true, true)
 }
 
 #[allow(clippy::too_many_arguments)]
-fn force_loop<K: Kernel, const XSPH: bool, const SHIFT: bool>(
+fn force_loop<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool>(
     k: K,
     grid: &CellGrid,
     list: &NeighbourList,
@@ -384,7 +388,7 @@ fn force_loop<K: Kernel, const XSPH: bool, const SHIFT: bool>(
         .fold(
             || PassChecks::EMPTY,
             |mut checks, (a, (acc_a, mu_a, xsph_a, vel_a, rho_a, pos_next_a))| {
-                let d = derivs_at::<K, XSPH, SHIFT>(k, a, grid, list, pack, pos, fp, walls.lj, drift.xsph_eps);
+                let d = derivs_at::<K, XSPH, SHIFT, TENSILE>(k, a, grid, list, pack, pos, fp, walls.lj, drift.xsph_eps);
                 let (mut acc, mut mu) = (d.acc, d.mu_max);
                 let mut correction = d.xsph;
                 if let Some((w, wall_pack, wall_fp)) = &walls.dynamic {
@@ -442,7 +446,7 @@ mod tests {
     fn check<K: Kernel, const XSPH: bool>(k: K) {
         let (grid, pos, pack, list) = test_state(k.support());
         let support2 = k.support() * k.support();
-        let tensile = Some(Tensile { negative: 0.2, positive: 0.01, inv_w_dx: 1.0 / k.w(0.1) });
+        let tensile = XSPH.then_some(Tensile { negative: 0.2, positive: 0.01, inv_w_dx: 1.0 / k.w(0.1) });
         let fp = ForceParams { alpha: 0.1, beta: 0.2, h: k.support() / 2.0, eta2: 1e-4, gravity: Vec2::ZERO, pointer: None, tensile };
         let mut lists = 0;
         for a in 0..pack.len() {
@@ -451,14 +455,14 @@ mod tests {
                 continue;
             }
             lists += 1;
-            let s = pair_sums_scalar::<K, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
-            let v = pair_sums_x4::<K, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
+            let s = pair_sums_scalar::<K, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
+            let v = pair_sums_x4::<K, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
             // Scales: the sums of the pair terms' magnitudes (the terms themselves, as
             // one-pair scalar sums).
             let (mut acc_scale, mut xsph_scale, mut grad_c_scale, mut div_scale) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
             nb.for_each(|b| {
                 let one = Neighbours { list: &[b as u32], count: 1, ..nb };
-                let t = pair_sums_scalar::<K, XSPH, XSPH>(k, &pack[a], &pack, fp, one);
+                let t = pair_sums_scalar::<K, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, one);
                 acc_scale += t.acc.abs().max_element();
                 xsph_scale += t.xsph_sum.abs().max_element();
                 grad_c_scale += t.concentration.grad.abs().max_element();

@@ -33,6 +33,9 @@ pub struct Tensile {
 }
 
 impl Tensile {
+    /// All zero: adds nothing (a stand-in where the term is compiled out).
+    pub const OFF: Self = Self { negative: 0.0, positive: 0.0, inv_w_dx: 0.0 };
+
     /// R_a of (T3) from P_a / rho_a^2 (m^4/(kg s^2)).
     #[inline(always)]
     pub fn r(&self, p_over_rho2: f32) -> f32 {
