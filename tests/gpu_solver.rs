@@ -431,12 +431,18 @@ fn the_remaining_refusals_name_what_they_refuse() {
     gpu.set_params(&ctx, &live).expect("live changes");
     assert_eq!(gpu.params().alpha, 0.2);
     type Change = fn(&mut SimParams);
-    let refusals: [(&str, Change); 5] = [
+    let refusals: [(&str, Change); 7] = [
         ("the integrator", |p| p.integrator = Integrator::Leapfrog),
         ("the density mode", |p| p.density_mode = DensityMode::Summation),
         ("the support", |p| p.h *= 1.5),
         ("XSPH on/off", |p| p.xsph_eps = 0.0),
         ("the wall model", |p| p.dynamic_walls = false),
+        ("particle shifting on/off", |p| {
+            p.shifting = Some(sphlab::sim::shifting::ShiftParams { coefficient: 2.0, free_surface: 1.5, h: p.h, near_walls: false })
+        }),
+        ("the artificial pressure on/off", |p| {
+            p.tensile = Some(sphlab::sim::tensile::Tensile { negative: 0.2, positive: 0.01, inv_w_dx: 1.0 })
+        }),
     ];
     for (what, change) in refusals {
         let mut p = base.clone();
