@@ -8,7 +8,7 @@
 // (2 reach + 1)^2 cells around a's cell (self included, whose terms are zero):
 //   xsph_a = eps sum_b (m_b / rhobar_ab) (v_b - v_a) W_ab,  rhobar_ab = (rho_a + rho_b) / 2
 //   grad C_a = sum_b (m_b / rho_b) grad_a W_ab,  div r_a = - sum_b (m_b / rho_b) r_ab . grad_a W_ab
-//   u_s = -A h |v_a| f(div r_a) grad C_a,  f = 0 below T, (div r - T) / (2 - T) above
+//   u_s = -A h |v_a| f(div r_a) grad C_a,  f = 0 below T, min(1, (div r - T) / (2 - T)) above
 // written as their sum, the velocity the drift adds to v. The shifting sums take the
 // dynamic wall particles too (WITH_WALLS), with their (rho, m) from dynamic_walls.wgsl;
 // a particle with a wall particle within its support is shifted only with
@@ -69,7 +69,7 @@ fn shift_velocity(c: vec3<f32>, va: vec2<f32>) -> vec2<f32> {
     let t = params.shift_free_surface;
     var f = 0.0;
     if c.z >= t {
-        f = (c.z - t) / (2.0 - t);
+        f = min((c.z - t) / (2.0 - t), 1.0);
     }
     return c.xy * (-params.shift_coefficient * params.h * length(va) * f);
 }

@@ -664,8 +664,9 @@ impl Stepper {
     }
 
     /// New parameters for the running solver. The CPU's passes read them next step;
-    /// the GPU solver takes them in place or, for a change to what it records (XSPH
-    /// or the time-step mode switched on or off), is rebuilt from its state. The
+    /// the GPU solver takes them in place or, for a change to what it records (XSPH,
+    /// particle shifting, the artificial pressure or the time-step mode switched on or
+    /// off), is rebuilt from its state. The
     /// kernel, h and walls must be those the solver was built with.
     pub fn set_params(&mut self, params: SimParams) -> Result<(), StepError> {
         #[cfg(feature = "gpu")]
@@ -675,13 +676,13 @@ impl Stepper {
                 Err(GpuError::Unsupported { .. }) => {
                     let ctx = g.ctx.clone();
                     self.state()?;
-                    self.host.params = params;
+                    self.host.set_params(params);
                     return self.start_gpu(&ctx);
                 }
                 Err(e) => return Err(e.into()),
             }
         }
-        self.host.params = params;
+        self.host.set_params(params);
         Ok(())
     }
 

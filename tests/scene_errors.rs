@@ -29,10 +29,13 @@ fn negative_zero_and_nan_lengths_name_the_field() {
     assert_names(&err(&["xsph.eps=2"]), &["xsph.eps", "[0, 1]"]);
     assert_names(&err(&["shifting.coefficient=-1"]), &["shifting.coefficient", "[0, 10]"]);
     assert_names(&err(&["shifting.coefficient=nan"]), &["shifting.coefficient", "NaN"]);
-    assert_names(&err(&["shifting.free_surface=2.5"]), &["shifting.free_surface", "[0, 2]"]);
+    assert_names(&err(&["shifting.free_surface=2.5"]), &["shifting.free_surface", "[0, 1.9]"]);
     assert_names(&err(&["shifting.coeficient=2"]), &["coeficient", "coefficient", "free_surface"]);
     assert_names(&err(&["tensile.epsilon=-0.2"]), &["tensile.epsilon", "[0, 1]"]);
     assert_names(&err(&["tensile.epsilon_positive=inf"]), &["tensile.epsilon_positive", "finite"]);
+    assert_names(&err(&["shifting.free_surface=2"]), &["shifting.free_surface", "[0, 1.9]"]);
+    // W(dx) = 0 at h = dx / 2 for a support of 2h: refused before a division by it.
+    assert_names(&err(&["tensile.epsilon=0.2", "h_over_dx=0.5"]), &["tensile.epsilon", "W(dx)", "h_over_dx"]);
     assert_names(&err(&["time.courant=0"]), &["time.courant"]);
     assert_names(&err(&["eos.c0=-3"]), &["eos.c0"]);
 }

@@ -238,7 +238,7 @@ pub struct ShiftingSection {
     #[serde(default = "default_free_surface")]
     pub free_surface: f32,
     /// Shift the fluid within a support of the walls too (DualSPHysics' ShiftMode
-    /// "full"); false (default): it stays in place there ("nofixed").
+    /// "full"); false (default): it stays in place there ("nobound").
     #[serde(default)]
     pub near_walls: bool,
 }

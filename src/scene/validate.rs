@@ -36,6 +36,13 @@ pub const MAX_OUTPUT_ROWS: f64 = 1e6;
 /// The largest particle-shifting coefficient A (`shifting.coefficient`): Skillen et
 /// al. (2013) found 1-6 useful; past 10 a particle moves a large part of dx per step.
 pub const MAX_SHIFTING_COEFFICIENT: f64 = 10.0;
+/// The largest free-surface threshold T on div r (`shifting.free_surface`): below the
+/// 2 of a full 2D support, which the ramp (div r - T) / (2 - T) divides by.
+pub const MAX_FREE_SURFACE: f64 = 1.9;
+/// The smallest W(dx) / W(0) the artificial pressure takes (`tensile.epsilon`): its
+/// f = W(r) / W(dx) grows without bound as W(dx) goes to 0 (h / dx down to half the
+/// support in units of h).
+pub const MIN_TENSILE_W_RATIO: f64 = 1e-2;
 /// The most `[[probes.point]]` a scene may have (each is a reduction over the fluid).
 pub const MAX_POINT_PROBES: usize = 16;
 /// probes.csv columns the built-in probes write (`probe::Probes::names`, pinned by a
@@ -359,9 +366,28 @@ impl Scene {
         check_range("viscosity.beta", self.viscosity.beta, 0.0, 100.0)?;
         check_range("xsph.eps", self.xsph.eps, 0.0, 1.0)?;
         check_range("shifting.coefficient", self.shifting.coefficient, 0.0, MAX_SHIFTING_COEFFICIENT)?;
-        check_range("shifting.free_surface", self.shifting.free_surface, 0.0, 2.0)?;
+        // Below 2, div r inside a 2D fluid: the ramp (S4) divides by 2 - T.
+        check_range("shifting.free_surface", self.shifting.free_surface, 0.0, MAX_FREE_SURFACE)?;
         check_range("tensile.epsilon", self.tensile.epsilon, 0.0, 1.0)?;
         check_range("tensile.epsilon_positive", self.tensile.epsilon_positive, 0.0, 1.0)?;
+        if self.tensile.epsilon > 0.0 {
+            use crate::sim::kernel::Kernel;
+            let h = self.h_over_dx * self.dx;
+            let ratio = crate::with_kernel!(self.kernel, h, |k| k.w(self.dx) / k.w(0.0)) as f64;
+            if ratio.is_nan() || ratio < MIN_TENSILE_W_RATIO {
+                return Err(invalid(
+                    "tensile.epsilon",
+                    fmt_num(self.tensile.epsilon as f64),
+                    format!(
+                        "needs W(dx) / W(0) >= {}: the {} kernel at h_over_dx = {} gives {} (the artificial pressure divides by W(dx)); raise h_over_dx",
+                        fmt_num(MIN_TENSILE_W_RATIO),
+                        self.kernel.name(),
+                        fmt_num(self.h_over_dx as f64),
+                        fmt_num(ratio)
+                    ),
+                ));
+            }
+        }
         if self.shifting.coefficient > 0.0 && self.tank.is_some() && self.boundary.model == super::BoundaryModel::LennardJones {
             return Err(invalid(
                 "shifting.coefficient",

@@ -307,6 +307,18 @@ impl Solver {
         }
     }
 
+    /// New parameters for the next step. A change to what the stored derivatives hold
+    /// (the drift correction switched on or off, the shifting or the artificial
+    /// pressure changed) makes the next step evaluate afresh, so the leapfrog's opening
+    /// kick and drift never use a correction of the old settings.
+    pub fn set_params(&mut self, params: SimParams) {
+        let old = &self.params;
+        if old.drift_corrected() != params.drift_corrected() || old.shifting != params.shifting || old.tensile != params.tensile {
+            self.derivs_current = false;
+        }
+        self.params = params;
+    }
+
     /// Sets obstacle `k`'s drive (`DynamicWalls::set_drive`; the app's drag tool), or
     /// with None gives it back its scene motion; the walls are placed anew. The stored
     /// derivatives (the leapfrog's) saw the walls' old velocity: the next step

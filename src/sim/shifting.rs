@@ -7,22 +7,23 @@
 //!   dr_a = -A h |v_a| dt f_a grad C_a                                       (S1)
 //!   grad C_a = sum_b (m_b / rho_b) grad_a W_ab                              (S2)
 //!   div r_a = - sum_b (m_b / rho_b) r_ab . grad_a W_ab                      (S3)
-//!   f_a = 0 for div r_a < T, else (div r_a - T) / (2 - T)                   (S4)
+//!   f_a = 0 for div r_a < T, else min(1, (div r_a - T) / (2 - T))           (S4)
 //!
 //! over the fluid and the particle walls within the support (b = a adds nothing).
 //! A particle with a wall particle within its support is shifted only with
 //! `shifting.near_walls = true` (DualSPHysics' ShiftMode "full"); by default it is
-//! kept in place ("nofixed"): the walls' density, and so their volume m / rho, follows
-//! the fluid's pressure rather than its spacing, so near a wall grad C reads the
-//! walls' compression as a gap and pulls the fluid into the corner under an impact
-//! (measured: the Lobovsky dam break at dx = 5 mm crushes a particle at t = 0.73 s).
+//! kept in place (its "nobound": near any wall particle, a moving obstacle's too):
+//! the walls' density, and so their volume m / rho, follows the fluid's pressure
+//! rather than its spacing, so near a wall grad C reads the walls' compression as a
+//! gap and pulls the fluid against the wall under an impact (measured on the Lobovsky
+//! dam break at dx = 5 mm: P1's plateau 30 % high shifted there, 11 % kept in place).
 //! grad C (1/m) points up the particles' concentration: the shift moves a particle
 //! out of clusters and into gaps, which keeps the distribution regular where the flow
 //! stretches it (the disorder behind WCSPH's pressure noise and its tensile clumping).
 //! div r (S3, Lee et al. 2008) is 2 inside a 2D fluid and falls towards 1 at a free
 //! surface, where grad C points into the fluid and a shift would pull the surface
 //! outwards: (S4) switches it off below T (`shifting.free_surface`, 1.5) and ramps
-//! it in above. A = `shifting.coefficient` (Skillen et al.: 1-6; DualSPHysics
+//! it in above (capped at 1 where compression takes div r past 2). A = `shifting.coefficient` (Skillen et al.: 1-6; DualSPHysics
 //! recommends 2), h the smoothing length.
 //!
 //! The shift rides as a velocity, u_s = dr / dt = -A h |v_a| f_a grad C_a (m/s), added
@@ -43,7 +44,7 @@ pub struct ShiftParams {
     pub free_surface: f32,
     /// Whether a particle with a wall particle within its support is shifted
     /// (`shifting.near_walls`; DualSPHysics' ShiftMode full) or kept in place (its
-    /// ShiftMode nofixed).
+    /// ShiftMode nobound).
     pub near_walls: bool,
     /// h, m.
     pub h: f32,
@@ -84,7 +85,7 @@ pub fn surface_factor(div_r: f32, free_surface: f32) -> f32 {
     if div_r < free_surface {
         0.0
     } else {
-        (div_r - free_surface) / (INTERIOR_DIV_R - free_surface)
+        ((div_r - free_surface) / (INTERIOR_DIV_R - free_surface)).min(1.0)
     }
 }
 

@@ -584,7 +584,7 @@ impl Panel {
             .changed();
         changed |= ui.add(egui::Slider::new(&mut self.live.xsph_eps, 0.0..=1.0).text("XSPH eps")).on_hover_text("XSPH (eq 40)").changed();
         changed |= ui
-            .add(egui::Slider::new(&mut self.live.shifting, 0.0..=6.0).text("shifting A"))
+            .add(egui::Slider::new(&mut self.live.shifting, 0.0..=10.0).text("shifting A"))
             .on_hover_text("Particle shifting (Lind et al. 2012, D = A h |v| dt after Skillen et al. 2013; docs/pressure.md); 0 = off")
             .changed();
         changed |= ui
