@@ -863,6 +863,25 @@ fn progress_line(plan: &Plan, rows: &[SweepRow], total: usize, elapsed: f64) -> 
 }
 
 /// A number in four significant figures, for tables.
+/// `text` broken at spaces into lines of at most `max` characters (a word longer than
+/// that gets a line of its own, clipped by the caller); continuation lines indented.
+fn wrap_words(text: &str, max: usize) -> Vec<String> {
+    let mut lines: Vec<String> = Vec::new();
+    let mut line = String::new();
+    for word in text.split(' ') {
+        let len = line.chars().count();
+        if len > 0 && len + 1 + word.chars().count() > max {
+            lines.push(std::mem::take(&mut line));
+            line.push_str("   ");
+        } else if len > 0 {
+            line.push(' ');
+        }
+        line.push_str(word);
+    }
+    lines.push(line);
+    lines
+}
+
 fn short(v: f64) -> String {
     if v == 0.0 {
         "0".into()
@@ -1009,7 +1028,7 @@ pub fn command(args: SweepArgs) -> anyhow::Result<()> {
 /// is not in this build's offline registry): log-log axes, one marker per run coloured
 /// by a varied key, the Pareto front ringed and joined, a legend on the right.
 pub mod plot {
-    use super::{describe, short, Plan, SweepRow};
+    use super::{describe, short, wrap_words, Plan, SweepRow};
     use crate::run::Backend;
 
     const W: usize = 1120;
@@ -1306,20 +1325,28 @@ pub mod plot {
         ly += 16.0;
         c.text(LEGEND_X + 22.0, ly, "is both faster and more accurate", INK);
         ly += 22.0;
-        let room = ((H as f64 - 40.0 - ly) / 34.0).max(0.0) as usize;
+        // Each front point's settings, wrapped at the legend's width (a long key list
+        // would lose its last values to a clip), then its cost and error.
+        let bottom = H as f64 - 40.0;
         for (n, &i) in front.iter().enumerate() {
-            if n == room.saturating_sub(1) && front.len() > room {
-                c.text(LEGEND_X, ly, &format!("... and {} more: see pareto.csv", front.len() - n), INK);
-                break;
-            }
             let r = &rows[i];
             let mut what = describe(&plan.keys, &r.values);
             if plan.backends.len() > 1 {
                 what.push(' ');
                 what.push_str(r.backend.name());
             }
-            c.text(LEGEND_X, ly, &clip(format!("P{} {what}", n + 1)), INK);
-            ly += 15.0;
+            let lines = wrap_words(&format!("P{} {what}", n + 1), max_chars);
+            let height = 15.0 * lines.len() as f64 + 19.0;
+            // Room for this entry and, unless it is the last, the "more" line after it.
+            let needed = if n + 1 == front.len() { height } else { height + 16.0 };
+            if ly + needed > bottom {
+                c.text(LEGEND_X, ly, &format!("... and {} more: see pareto.csv", front.len() - n), INK);
+                break;
+            }
+            for line in &lines {
+                c.text(LEGEND_X, ly, &clip(line.clone()), INK);
+                ly += 15.0;
+            }
             let cost = format!("   {:.2} s, error {}", r.wall_secs, short(r.error(error).unwrap_or(0.0)));
             c.text(LEGEND_X, ly, &clip(cost), FAINT);
             ly += 19.0;
@@ -1434,4 +1461,18 @@ pub mod plot {
         "000000007c6000002e000000f100000e100000b8200005eb1000d300000f100000f000038d000045100000000000000000",
         "0000000000000000000000000000000000006710523b7a0b27607ea0000000000000000000000000000000000000000000",
     ];
+}
+
+#[cfg(test)]
+mod legend_tests {
+    use super::wrap_words;
+
+    #[test]
+    fn legend_labels_wrap_at_spaces_and_keep_every_value() {
+        let text = "P1 dx=0.02 shifting.coefficient=0 tensile.epsilon=0.2";
+        let lines = wrap_words(text, 36);
+        assert_eq!(lines, ["P1 dx=0.02 shifting.coefficient=0", "   tensile.epsilon=0.2"]);
+        assert!(lines.iter().all(|l| l.chars().count() <= 36));
+        assert_eq!(wrap_words("P2 dx=0.1", 36), ["P2 dx=0.1"]);
+    }
 }
