@@ -515,6 +515,27 @@ impl WallGeometry<'_> {
         }
     }
 
+    /// The one scan of the wall particles around a fluid particle at `p` (in `cell` of
+    /// the walls' grid): `f(w, r_aw, |r_aw|^2)` for each wall particle w (an index into
+    /// the walls' sorted arrays and pack) within the support of kernel `k`, r_aw = p - x_w.
+    /// Nothing when no wall particle lies in the cells the scan covers.
+    #[inline(always)]
+    fn for_each_near<K: Kernel>(&self, k: K, cell: u32, p: Vec2, mut f: impl FnMut(usize, Vec2, f32)) {
+        if !self.near[cell as usize] {
+            return;
+        }
+        let support2 = k.support() * k.support();
+        for range in self.grid.neighbour_ranges(cell) {
+            for w in range {
+                let r_aw = p - self.pos[w];
+                let r2 = r_aw.length_squared();
+                if r2 < support2 {
+                    f(w, r_aw, r2);
+                }
+            }
+        }
+    }
+
     /// The walls' part of fluid particle a's density (a at `pa`, in `cell` of the walls'
     /// grid): of eq 25, sum_w m_w (v_a - v_w) . grad_a W_aw (kg/(m^2 s)); or with
     /// `summation`, of eq 8, sum_w m_w W_aw (kg/m^2). The density pass adds it to the
@@ -522,19 +543,10 @@ impl WallGeometry<'_> {
     #[inline(always)]
     pub fn fluid_term<K: Kernel>(&self, k: K, cell: u32, pa: &NeighbourData, summation: bool) -> f32 {
         let mut sum = 0.0f32;
-        if !self.near[cell as usize] {
-            return sum;
-        }
-        let support2 = k.support() * k.support();
-        for range in self.grid.neighbour_ranges(cell) {
-            for ((pw, vw), &mw) in self.pos[range.clone()].iter().zip(&self.vel[range.clone()]).zip(&self.mass[range]) {
-                let r_aw = pa.pos - *pw;
-                let r2 = r_aw.length_squared();
-                if r2 < support2 {
-                    sum += if summation { mw * k.w(r2.sqrt()) } else { mw * (pa.vel - *vw).dot(r_aw * k.grad_factor(r2.sqrt())) };
-                }
-            }
-        }
+        self.for_each_near(k, cell, pa.pos, |w, r_aw, r2| {
+            let mw = self.mass[w];
+            sum += if summation { mw * k.w(r2.sqrt()) } else { mw * (pa.vel - self.vel[w]).dot(r_aw * k.grad_factor(r2.sqrt())) };
+        });
         sum
     }
 
@@ -552,25 +564,14 @@ impl WallGeometry<'_> {
         mu_max: &mut f32,
     ) -> Vec2 {
         let mut sum = Vec2::ZERO;
-        if !self.near[cell as usize] {
-            return sum;
-        }
-        let support2 = k.support() * k.support();
-        for range in self.grid.neighbour_ranges(cell) {
-            for w in &pack[range] {
-                let r_aw = pa.pos - w.pos;
-                let r2 = r_aw.length_squared();
-                if r2 >= support2 {
-                    continue;
-                }
-                // The same pair term as fluid pairs, v_aw = v_a - v_w.
-                let r = r2.sqrt();
-                let (kw, grad_factor) = if fp.tensile.is_some() { k.w_and_grad_factor(r) } else { (0.0, k.grad_factor(r)) };
-                let (acc_aw, mu_abs) = momentum_pair(pa, w, r_aw, r2, grad_factor, kw, fp);
-                sum += acc_aw;
-                *mu_max = mu_max.max(mu_abs);
-            }
-        }
+        self.for_each_near(k, cell, pa.pos, |w, r_aw, r2| {
+            // The same pair term as fluid pairs, v_aw = v_a - v_w.
+            let r = r2.sqrt();
+            let (kw, grad_factor) = if fp.tensile.is_some() { k.w_and_grad_factor(r) } else { (0.0, k.grad_factor(r)) };
+            let (acc_aw, mu_abs) = momentum_pair(pa, &pack[w], r_aw, r2, grad_factor, kw, fp);
+            sum += acc_aw;
+            *mu_max = mu_max.max(mu_abs);
+        });
         sum
     }
 
@@ -581,20 +582,10 @@ impl WallGeometry<'_> {
     #[inline(always)]
     pub fn concentration_term<K: Kernel>(&self, k: K, cell: u32, pa: &NeighbourData, pack: &[NeighbourData]) -> Concentration {
         let mut c = Concentration::default();
-        if !self.near[cell as usize] {
-            return c;
-        }
-        let support2 = k.support() * k.support();
-        for range in self.grid.neighbour_ranges(cell) {
-            for w in &pack[range] {
-                let r_aw = pa.pos - w.pos;
-                let r2 = r_aw.length_squared();
-                if r2 < support2 {
-                    c.add(r_aw, r2, k.grad_factor(r2.sqrt()), w.mass / w.rho);
-                    c.near_wall = true;
-                }
-            }
-        }
+        self.for_each_near(k, cell, pa.pos, |w, r_aw, r2| {
+            c.add(r_aw, r2, k.grad_factor(r2.sqrt()), pack[w].mass / pack[w].rho);
+            c.near_wall = true;
+        });
         c
     }
 }
