@@ -371,9 +371,8 @@ impl Scene {
         check_range("tensile.epsilon", self.tensile.epsilon, 0.0, 1.0)?;
         check_range("tensile.epsilon_positive", self.tensile.epsilon_positive, 0.0, 1.0)?;
         if self.tensile.epsilon > 0.0 {
-            use crate::sim::kernel::Kernel;
             let h = self.h_over_dx * self.dx;
-            let ratio = crate::with_kernel!(self.kernel, h, |k| k.w(self.dx) / k.w(0.0)) as f64;
+            let ratio = (self.kernel.w_at(h, self.dx) / self.kernel.w_at(h, 0.0)) as f64;
             if ratio.is_nan() || ratio < MIN_TENSILE_W_RATIO {
                 return Err(invalid(
                     "tensile.epsilon",

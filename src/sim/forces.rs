@@ -390,17 +390,18 @@ fn force_loop<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: boo
             |mut checks, (a, (acc_a, mu_a, xsph_a, vel_a, rho_a, pos_next_a))| {
                 let d = derivs_at::<K, XSPH, SHIFT, TENSILE>(k, a, grid, list, pack, pos, fp, walls.lj, drift.xsph_eps);
                 let (mut acc, mut mu) = (d.acc, d.mu_max);
-                let mut correction = d.xsph;
+                let pa = &pack[a];
+                let mut concentration = d.concentration;
                 if let Some((w, wall_pack, wall_fp)) = &walls.dynamic {
-                    let pa = &pack[a];
                     let cell = w.cell(grid.cell_of[a], pa.pos);
                     acc += w.force_term(k, cell, pa, wall_pack, wall_fp, &mut mu);
                     if SHIFT {
-                        let c = d.concentration.merge(w.concentration_term(k, cell, pa, wall_pack));
-                        correction += shifting::velocity(c, pa.vel, drift.shifting.expect("SHIFT is set with shifting"));
+                        concentration = concentration.merge(w.concentration_term(k, cell, pa, wall_pack));
                     }
-                } else if SHIFT {
-                    correction += shifting::velocity(d.concentration, pack[a].vel, drift.shifting.expect("SHIFT is set with shifting"));
+                }
+                let mut correction = d.xsph;
+                if SHIFT {
+                    correction += shifting::velocity(concentration, pa.vel, drift.shifting.expect("SHIFT is set with shifting"));
                 }
                 *acc_a = acc;
                 *mu_a = mu;

@@ -33,6 +33,12 @@ impl KernelKind {
         }
     }
 
+    /// W(r) in 1/m^2 of this kernel at smoothing length `h` (m), for a single value
+    /// outside the passes (they build the kernel once, `with_kernel!`).
+    pub fn w_at(self, h: f32, r: f32) -> f32 {
+        crate::with_kernel!(self, h, |k| k.w(r))
+    }
+
     pub fn name(self) -> &'static str {
         match self {
             KernelKind::Gaussian => "gaussian",

@@ -133,7 +133,7 @@ impl SimParams {
                 negative: scene.tensile.epsilon,
                 positive: scene.tensile.epsilon_positive,
                 // (T2): 1 / W(dx) with the scene's kernel.
-                inv_w_dx: 1.0 / crate::with_kernel!(scene.kernel, h, |k| super::kernel::Kernel::w(&k, dx)),
+                inv_w_dx: 1.0 / scene.kernel.w_at(h, dx),
             }),
             time_step: scene.time.mode,
             fixed_dt: scene.time.dt,

@@ -23,15 +23,16 @@
 //! div r (S3, Lee et al. 2008) is 2 inside a 2D fluid and falls towards 1 at a free
 //! surface, where grad C points into the fluid and a shift would pull the surface
 //! outwards: (S4) switches it off below T (`shifting.free_surface`, 1.5) and ramps
-//! it in above (capped at 1 where compression takes div r past 2). A = `shifting.coefficient` (Skillen et al.: 1-6; DualSPHysics
-//! recommends 2), h the smoothing length.
+//! it in above (capped at 1 where compression takes div r past 2). A =
+//! `shifting.coefficient` (Skillen et al.: 1-6; DualSPHysics recommends 2), h the
+//! smoothing length.
 //!
 //! The shift rides as a velocity, u_s = dr / dt = -A h |v_a| f_a grad C_a (m/s), added
 //! to the XSPH correction: the drift is r += dt (v + xsph + u_s) and the momentum
 //! equation keeps v, as with XSPH. Like DualSPHysics, the fields are not corrected by
-//! a Taylor expansion for the move (Lind et al.'s optional step): the shift is below
-//! dx / 100 per step in the dam breaks here. The sums run in the force pass, fused with
-//! the momentum equation (`forces::forces`), over the force pack's densities.
+//! a Taylor expansion for the move (Lind et al.'s optional step). The sums run in the
+//! force pass, fused with the momentum equation (`forces::forces`), over the force
+//! pack's densities.
 
 use glam::Vec2;
 
