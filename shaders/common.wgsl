@@ -96,9 +96,11 @@ struct SimParams {
     tensile_negative: f32,
     tensile_positive: f32,
     tensile_inv_w_dx: f32,
+    // The Riemann solver (src/sim/riemann.rs): on (1) / off (0), read by the host to
+    // pick WITH_RIEMANN, and the limiter eta of R2.
+    riemann_on: u32,
+    riemann_limiter: f32,
     _pad0: f32,
-    _pad1: f32,
-    _pad2: f32,
 }
 
 // Kept in sync with `src/gpu/prefix_sum.rs` (`ScanParams`).

@@ -20,6 +20,9 @@
 
 // The scene has dynamic walls (Rust: `density_rate::WITH_DYNAMIC_WALLS`).
 override WITH_DYNAMIC_WALLS: bool = false;
+// The Riemann solver's pressure-jump term (R4 of src/sim/riemann.rs), continuity only
+// (Rust: `density_rate::WITH_RIEMANN`).
+override WITH_RIEMANN: bool = false;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 // pos.xy (m), vel.xy (m/s) of each sorted particle.
@@ -34,8 +37,15 @@ override WITH_DYNAMIC_WALLS: bool = false;
 @group(0) @binding(7) var<storage, read> walls: array<WallParticle>;
 @group(0) @binding(8) var<storage, read> wall_cell_start: array<u32>;
 
+// P from the EOS as the CPU's pack holds it: (P / rho^2) rho^2 (eq 35/36).
+fn pack_pressure(rho: f32) -> f32 {
+    let q = eos_pressure(rho, params) / (rho * rho);
+    return q * (rho * rho);
+}
+
 // The fluid pairs' sum of particle a: eq 8 (summation) or eq 25 with the delta-SPH
-// term (continuity).
+// term and, WITH_RIEMANN, the Riemann solver's rho_a / (rho0 c0) sum_b (m_b / rho_b)
+// (P_a - P_b) dW/dr (R4, `Riemann::continuity_pair`) (continuity).
 fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
     let pva = pos_vel[a];
     let pa = pva.xy;
@@ -51,6 +61,11 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
     let y1 = scan.w;
     var sum = 0.0;
     var diff = 0.0;
+    var jump = 0.0;
+    var p_a = 0.0;
+    if WITH_RIEMANN {
+        p_a = pack_pressure(rho_a);
+    }
     for (var y = y0; y <= y1; y++) {
         let row = y * params.grid_dims.x;
         let end = cell_start[row + x1 + 1u];
@@ -66,7 +81,8 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
             if summation {
                 sum += m_b * kernel_w(r, params);
             } else {
-                let grad = r_ab * kernel_grad_factor(r, params);
+                let grad_factor = kernel_grad_factor(r, params);
+                let grad = r_ab * grad_factor;
                 let v_ab = va - pvb.zw;
                 sum += m_b * (v_ab.x * grad.x + v_ab.y * grad.y);
                 if diffusion > 0.0 {
@@ -77,11 +93,18 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
                     let psi_dot_grad = 2.0 * rho_ab * (r_ab.x * grad.x + r_ab.y * grad.y) / (r2 + params.eta2);
                     diff += psi_dot_grad * m_b / rho_b;
                 }
+                if WITH_RIEMANN {
+                    let rho_b = rho[b];
+                    jump += m_b / rho_b * (p_a - pack_pressure(rho_b)) * (r * grad_factor);
+                }
             }
         }
     }
     if summation {
         return sum;
+    }
+    if WITH_RIEMANN {
+        return sum + diffusion * diff + rho_a / (params.rest_density * params.c0) * jump;
     }
     return sum + diffusion * diff;
 }

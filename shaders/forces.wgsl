@@ -27,6 +27,9 @@
 override WITH_LJ_WALLS: bool = false;
 // Monaghan's (2000) artificial pressure, `tensile.epsilon` > 0 (Rust: `forces::WITH_TENSILE`).
 override WITH_TENSILE: bool = false;
+// Zhang, Hu & Adams' (2017) Riemann-solver pressure, `riemann.enabled` (Rust:
+// `forces::WITH_RIEMANN`).
+override WITH_RIEMANN: bool = false;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 // pos.xy (m), vel.xy (m/s) of each sorted particle.
@@ -71,13 +74,28 @@ fn tensile_r(p_over_rho2: f32) -> f32 {
     return (-params.tensile_negative) * p_over_rho2;
 }
 
+// (P_a + P_b - dP_ab) / (rho_a rho_b) of the Riemann solver (R1-R3 of
+// src/sim/riemann.rs, `Riemann::momentum_term`) for the packs (rho, P/rho^2, m, c),
+// v_ab . r_ab = vr, |r_ab|^2 = r2 and the limiter eta (0 for fluid-wall pairs):
+// u_ab = vr / |r_ab| (0 at r = 0), dP_ab = rho0 c0 u_ab min(eta max(u_ab / c0, 0), 1).
+fn riemann_pressure(qa: vec4<f32>, qb: vec4<f32>, vr: f32, r2: f32, limiter: f32) -> f32 {
+    let r = sqrt(r2);
+    let u = select(0.0, vr / r, r > 0.0);
+    let p_a = qa.y * (qa.x * qa.x);
+    let p_b = qb.y * (qb.x * qb.x);
+    let impedance = params.rest_density * params.c0;
+    let jump = impedance * u * min(limiter * max(u / params.c0, 0.0), 1.0);
+    return (p_a + p_b - jump) / (qa.x * qb.x);
+}
+
 // One pair's term of eq 32-34, the CPU's `momentum_pair`: (m_b (P_a/rho_a^2 +
 // P_b/rho_b^2 + Pi_ab) grad_a W_ab, |mu_ab|) for r_ab = x_a - x_b (|r_ab|^2 = r2 within
 // the support), v_ab, the pack (rho, P/rho^2, m, c) of a and b and the viscosity's
 // alpha, beta. Pi_ab (eq 33) is evaluated for every pair and selected where the pair
 // approaches (v_ab . r_ab < 0), as the CPU does. With WITH_TENSILE the pressure term
-// gains R_ab (W_ab / W(dx))^4 (T1-T3, `Tensile::term`).
-fn momentum_pair(r_ab: vec2<f32>, r2: f32, v_ab: vec2<f32>, qa: vec4<f32>, qb: vec4<f32>, alpha: f32, beta: f32) -> vec3<f32> {
+// gains R_ab (W_ab / W(dx))^4 (T1-T3, `Tensile::term`); with WITH_RIEMANN the pressure
+// sum is the Riemann solver's (`riemann_pressure`, limiter eta).
+fn momentum_pair(r_ab: vec2<f32>, r2: f32, v_ab: vec2<f32>, qa: vec4<f32>, qb: vec4<f32>, alpha: f32, beta: f32, limiter: f32) -> vec3<f32> {
     let grad = r_ab * kernel_grad_factor(sqrt(r2), params);
     let vr = v_ab.x * r_ab.x + v_ab.y * r_ab.y;
     let mu = params.h * vr / (r2 + params.eta2);   // eq 34
@@ -85,7 +103,11 @@ fn momentum_pair(r_ab: vec2<f32>, r2: f32, v_ab: vec2<f32>, qa: vec4<f32>, qb: v
     let rho_bar = 0.5 * (qa.x + qb.x);
     let pi_approach = (-alpha * c_bar * mu + beta * mu * mu) / rho_bar;
     let pi = select(0.0, pi_approach, vr < 0.0);
-    var s = qa.y + qb.y + pi;
+    var pressure = qa.y + qb.y;
+    if WITH_RIEMANN {
+        pressure = riemann_pressure(qa, qb, vr, r2, limiter);
+    }
+    var s = pressure + pi;
     if WITH_TENSILE {
         let f = kernel_w(sqrt(r2), params) * params.tensile_inv_w_dx;
         let f2 = f * f;
@@ -131,7 +153,7 @@ fn fluid_forces(a: u32, cell: u32) -> vec3<f32> {
             if r2 >= support2 {
                 continue;
             }
-            let pair = momentum_pair(r_ab, r2, va - pvb.zw, qa, props[b], params.alpha, params.beta);
+            let pair = momentum_pair(r_ab, r2, va - pvb.zw, qa, props[b], params.alpha, params.beta, params.riemann_limiter);
             sum -= pair.xy;
             mu_abs_max = max(mu_abs_max, pair.z);
         }
@@ -217,7 +239,8 @@ fn dynamic_wall_forces(a: u32, cell: u32) -> vec3<f32> {
                 continue;
             }
             // v_aw = v_a - v_w (0 but on a moving obstacle).
-            let pair = momentum_pair(r_aw, r2, va - pw.vel, qa, wall_props[w], alpha, beta);
+            // The Riemann solver's fluid-wall pairs: no dissipation (`Riemann::for_walls`).
+            let pair = momentum_pair(r_aw, r2, va - pw.vel, qa, wall_props[w], alpha, beta, 0.0);
             sum -= pair.xy;
             mu_abs_max = max(mu_abs_max, pair.z);
         }

@@ -89,6 +89,8 @@ pub struct Settings {
     pub shifting_coefficient: f32,
     /// The artificial pressure's eps (0: off).
     pub tensile_epsilon: f32,
+    /// The Riemann solver's limiter eta (null: the solver is off).
+    pub riemann_limiter: Option<f32>,
     pub time_step: crate::scene::TimeStepMode,
     pub fixed_dt: Option<f64>,
     pub courant: f32,
@@ -377,6 +379,7 @@ impl Settings {
             xsph_eps: p.xsph_eps,
             shifting_coefficient: p.shifting.map_or(0.0, |s| s.coefficient),
             tensile_epsilon: p.tensile.map_or(0.0, |t| t.negative),
+            riemann_limiter: p.riemann.map(|r| r.limiter),
             time_step: p.time_step,
             fixed_dt: p.fixed_dt,
             courant: p.courant,

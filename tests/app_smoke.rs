@@ -141,12 +141,14 @@ fn the_lab_steers_the_gpu_solver_live_and_rebuilds_it_for_structural_changes() {
     assert!(lab.on_gpu() && lab.message.is_none(), "{:?}", lab.message);
     assert_eq!(lab.params().xsph_eps, 0.0);
     assert!((lab.time_secs() - t).abs() < 1e-9 && lab.steps() == steps, "the rebuild keeps the time and the step count");
-    // So are particle shifting and the artificial pressure on: rebuilt, and they run.
+    // So are particle shifting, the artificial pressure and the Riemann solver on:
+    // rebuilt, and they run.
     live.shifting = 2.0;
     live.tensile = 0.2;
+    live.riemann = true;
     lab.apply(UiCommand::SetLive(live));
     assert!(lab.on_gpu() && lab.message.is_none(), "{:?}", lab.message);
-    assert!(lab.params().shifting.is_some() && lab.params().tensile.is_some());
+    assert!(lab.params().shifting.is_some() && lab.params().tensile.is_some() && lab.params().riemann.is_some());
     assert!((lab.time_secs() - t).abs() < 1e-9 && lab.steps() == steps, "the rebuild keeps the time and the step count");
     lab.apply(UiCommand::Step);
     assert!(lab.paused && lab.steps() == steps + 1 && lab.time_secs() > t);

@@ -218,19 +218,22 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
             },
         )
     });
-    let dgroup = density.bind(
-        ctx,
-        &uniform,
-        DensityRateBindings {
-            pos_vel: &pos_vel,
-            rho: rho_seen,
-            mass: &mass,
-            cell_start: &cell_start,
-            drho: &drho,
-            rho_out: &rho_out,
-            walls: dynamic.as_ref().map(|(w, _, _, _, wcells)| DensityWallBindings { walls: w, cell_start: wcells }),
-        },
-    );
+    let dgroup = density
+        .bind(
+            ctx,
+            &uniform,
+            &params,
+            DensityRateBindings {
+                pos_vel: &pos_vel,
+                rho: rho_seen,
+                mass: &mass,
+                cell_start: &cell_start,
+                drho: &drho,
+                rho_out: &rho_out,
+                walls: dynamic.as_ref().map(|(w, _, _, _, wcells)| DensityWallBindings { walls: w, cell_start: wcells }),
+            },
+        )
+        .expect("density pass bind");
     let agroup = integrate.bind_advance_density(ctx, &uniform, AdvanceDensityBindings { step: &step, rho: &rho_s, drho: &drho });
     let fgroup = forces
         .bind(
@@ -684,4 +687,34 @@ fn drop_artificial_pressure_and_leapfrog_predictor_match_the_cpu() {
     let solver = solver_after("dam-break", &[TENSILE, "time.integrator=leapfrog"], 300);
     let half = half_step(&solver);
     check_eval("dam-break artificial pressure leapfrog predictor", solver, Eval::Predict(half), "dynamic");
+}
+
+// Zhang, Hu & Adams' (2017) Riemann-solver pressure (src/sim/riemann.rs, R1-R4): the
+// pair's pressure sum in the force pass (fluid pairs with the limiter, wall pairs
+// without) and the pressure-jump term in the density pass.
+const RIEMANN: &str = "riemann.enabled=true";
+
+#[test]
+fn dam_break_riemann_solver_matches_the_cpu() {
+    let solver = solver_after("dam-break", &[RIEMANN, "viscosity.alpha=0"], 300);
+    assert!(solver.params.riemann.is_some() && solver.dynamic_walls.is_some());
+    check("dam-break Riemann", solver, "dynamic");
+    check("dam-break Riemann, LJ", solver_after("dam-break", &[RIEMANN, LJ], 300), "lj");
+    check("dam-break Riemann, limiter 10", solver_after("dam-break", &[RIEMANN, "riemann.limiter=10"], 300), "dynamic");
+}
+
+#[test]
+fn lobovsky_riemann_solver_with_mdbc_walls_matches_the_cpu() {
+    let solver = solver_after("dam-break-lobovsky", &[RIEMANN, "dx=0.01"], 400);
+    assert!(solver.dynamic_walls.as_ref().is_some_and(|w| w.is_mdbc()));
+    check("lobovsky Riemann mDBC", solver, "dynamic");
+}
+
+#[test]
+fn drop_riemann_solver_summation_and_leapfrog_predictor_match_the_cpu() {
+    check("drop Riemann", solver_after("drop", &[RIEMANN], 20), "none");
+    check("drop Riemann, summation", solver_after("drop", &[RIEMANN, "density.mode=summation"], 20), "none");
+    let solver = solver_after("dam-break", &[RIEMANN, "time.integrator=leapfrog"], 300);
+    let half = half_step(&solver);
+    check_eval("dam-break Riemann leapfrog predictor", solver, Eval::Predict(half), "dynamic");
 }

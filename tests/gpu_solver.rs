@@ -431,7 +431,7 @@ fn the_remaining_refusals_name_what_they_refuse() {
     gpu.set_params(&ctx, &live).expect("live changes");
     assert_eq!(gpu.params().alpha, 0.2);
     type Change = fn(&mut SimParams);
-    let refusals: [(&str, Change); 7] = [
+    let refusals: [(&str, Change); 8] = [
         ("the integrator", |p| p.integrator = Integrator::Leapfrog),
         ("the density mode", |p| p.density_mode = DensityMode::Summation),
         ("the support", |p| p.h *= 1.5),
@@ -442,6 +442,9 @@ fn the_remaining_refusals_name_what_they_refuse() {
         }),
         ("the artificial pressure on/off", |p| {
             p.tensile = Some(sphlab::sim::tensile::Tensile { negative: 0.2, positive: 0.01, inv_w_dx: 1.0 })
+        }),
+        ("the Riemann solver on/off", |p| {
+            p.riemann = Some(sphlab::sim::riemann::Riemann { limiter: 3.0, rest_density: 1000.0, c0: p.eos.c0 })
         }),
     ];
     for (what, change) in refusals {
@@ -512,6 +515,37 @@ fn artificial_pressure_dam_break_matches_the_cpu_over_a_run() {
     }
     let moved = max_moved(&plain, &repelled);
     assert!(moved > 2e-4, "{what}: the artificial pressure moved the particles by at most {moved} m");
+}
+
+#[test]
+fn riemann_solver_dam_break_matches_the_cpu_over_a_run() {
+    // The Riemann-solver pressure (src/sim/riemann.rs) in place of the viscosity, both
+    // integrators.
+    for integrator in ["symplectic-euler", "leapfrog"] {
+        let sets = ["dx=1.0", "riemann.enabled=true", "viscosity.alpha=0", &format!("time.integrator={integrator}")];
+        let scene = load("dam-break", &sets);
+        let Some(r) = run_both(&scene, 150, 50) else { return };
+        let what = format!("Riemann dam-break {integrator}");
+        let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
+        println!("{what}: time relative {rel:.2e}");
+        // Observed (lavapipe): time 4.3e-8 / 3.7e-8, front 0; state 7.6e-6 / 1.5e-5 m,
+        // 1.1e-5 / 2.6e-5, 1.2e-7 / 2.4e-7; walls 3.1e-7 / 5.5e-7 (symplectic Euler /
+        // leapfrog). Bounds about 10x.
+        assert!(rel <= 5e-7, "{what}: time CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+        check(&what, &r, "front", 1e-6);
+        check_state(&what, &r, (1.5e-4, 2.6e-4, 2.5e-6), 5e-6);
+        // The solver changed the run by far more than the bounds: the test sees it.
+        let mut plain =
+            Solver::new(&load("dam-break", &["dx=1.0", "viscosity.alpha=0", &format!("time.integrator={integrator}")])).expect("solver");
+        let mut riemann = Solver::new(&scene).expect("solver");
+        for _ in 0..150 {
+            plain.step(None).expect("step");
+            riemann.step(None).expect("step");
+        }
+        let moved = max_moved(&plain, &riemann);
+        // Observed 8.6e-3 / 8.5e-3 m.
+        assert!(moved > 2e-3, "{what}: the Riemann solver moved the particles by at most {moved} m");
+    }
 }
 
 /// The largest distance between the same particle (by id) in two solvers, m.

@@ -111,6 +111,8 @@ pub struct SetAction {
     pub shifting: Option<f32>,
     /// The artificial pressure's eps (`tensile.epsilon`; 0 = off).
     pub tensile: Option<f32>,
+    /// The Riemann-solver pressure (`riemann.enabled`).
+    pub riemann: Option<bool>,
     pub delta_sph: Option<bool>,
     /// delta-SPH's delta (switches it on unless `delta_sph = false`).
     pub delta: Option<f32>,
@@ -504,6 +506,7 @@ fn set_commands(s: &SetAction, lab: &Lab) -> Vec<UiCommand> {
     live.xsph_eps = s.xsph_eps.unwrap_or(live.xsph_eps);
     live.shifting = s.shifting.unwrap_or(live.shifting);
     live.tensile = s.tensile.unwrap_or(live.tensile);
+    live.riemann = s.riemann.unwrap_or(live.riemann);
     if let Some(dt) = s.dt {
         live.fixed_dt_secs = dt;
         live.time_mode = TimeStepMode::Fixed;

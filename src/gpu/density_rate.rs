@@ -15,8 +15,12 @@ pub const DENSITY_RATE_WGSL: ShaderFile = ShaderFile {
     file: "density_rate.wgsl",
     source: include_str!("../../shaders/density_rate.wgsl"),
     entry_points: &[("density_rate", [WORKGROUP_SIZE, 1, 1])],
-    overrides: &[WITH_DYNAMIC_WALLS],
+    overrides: &[WITH_DYNAMIC_WALLS, WITH_RIEMANN],
 };
+
+/// The override constant that adds the Riemann solver's pressure-jump term (R4 of
+/// `sim::riemann`; `override WITH_RIEMANN` in `shaders/density_rate.wgsl`).
+pub const WITH_RIEMANN: &str = "WITH_RIEMANN";
 
 /// The override constant that adds the dynamic walls' part of the sum
 /// (`override WITH_DYNAMIC_WALLS` in `shaders/density_rate.wgsl`).
@@ -49,19 +53,19 @@ pub struct DensityRateBindings<'a> {
     pub walls: Option<DensityWallBindings<'a>>,
 }
 
-/// A bound density pass for `n` particles.
+/// A bound density pass for `n` particles, with the pipeline specialised for it.
 #[derive(Debug)]
 pub struct DensityRateGroup {
     pub n: u32,
-    with_walls: bool,
+    pipeline: wgpu::ComputePipeline,
     group: wgpu::BindGroup,
 }
 
-/// The density pipeline, built once.
+/// The density pass's shader; its pipelines are specialised at [`GpuDensityRate::bind`]
+/// (the context caches each variant).
 #[derive(Debug)]
 pub struct GpuDensityRate {
-    pipeline: wgpu::ComputePipeline,
-    walls_pipeline: wgpu::ComputePipeline,
+    module: wgpu::ShaderModule,
     /// One-element stand-ins for the wall bindings of the pipeline without walls (in
     /// its layout, never read).
     no_walls: GpuVec<GpuWallParticle>,
@@ -73,19 +77,25 @@ impl GpuDensityRate {
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
         let module = ctx.shader_module(&DENSITY_RATE_WGSL)?;
         Ok(Self {
-            pipeline: ctx.compute_pipeline("sph.density_rate", &module, "density_rate")?,
-            walls_pipeline: ctx.specialised_pipeline("sph.density_rate_walls", &module, "density_rate", &[(WITH_DYNAMIC_WALLS, 1.0)])?,
+            module,
             no_walls: GpuVec::zeroed(ctx, "sph.density_rate.no_walls", 1)?,
             no_wall_cell_start: GpuVec::zeroed(ctx, "sph.density_rate.no_wall_cell_start", 1)?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
 
-    /// Binds `b` with `params` (whose `n_particles` must be the arrays' length).
+    /// Binds `b` with `params` (whose `n_particles` must be the arrays' length; `host`,
+    /// its contents, decides whether the Riemann solver's term is compiled in).
     ///
     /// # Panics
     /// If the per-particle arrays differ in length.
-    pub fn bind(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: DensityRateBindings<'_>) -> DensityRateGroup {
+    pub fn bind(
+        &self,
+        ctx: &GpuContext,
+        params: &Uniform<GpuSimParams>,
+        host: &GpuSimParams,
+        b: DensityRateBindings<'_>,
+    ) -> Result<DensityRateGroup, GpuError> {
         let n = b.pos_vel.len();
         for (label, len) in [
             (b.rho.label(), b.rho.len()),
@@ -104,23 +114,25 @@ impl GpuDensityRate {
             (5, b.drho.binding()),
             (6, b.rho_out.binding()),
         ];
-        let (pipeline, walls, wall_cell_start) = match b.walls {
+        let (walls, wall_cell_start) = match b.walls {
             Some(w) => {
                 assert_eq!(w.cell_start.len(), b.cell_start.len(), "density pass: the walls' cell starts are not on the fluid's grid");
-                (&self.walls_pipeline, w.walls, w.cell_start)
+                (w.walls, w.cell_start)
             }
-            None => (&self.pipeline, &self.no_walls, &self.no_wall_cell_start),
+            None => (&self.no_walls, &self.no_wall_cell_start),
         };
         entries.push((7, walls.binding()));
         entries.push((8, wall_cell_start.binding()));
-        let group = ctx.bind_group("sph.density_rate", pipeline, &entries);
-        DensityRateGroup { n: n as u32, with_walls: b.walls.is_some(), group }
+        let constants = [(WITH_DYNAMIC_WALLS, b.walls.is_some() as u8 as f64), (WITH_RIEMANN, host.riemann_on as f64)];
+        let pipeline = ctx.specialised_pipeline("sph.density_rate", &self.module, "density_rate", &constants)?;
+        let group = ctx.bind_group("sph.density_rate", &pipeline, &entries);
+        Ok(DensityRateGroup { n: n as u32, pipeline, group })
     }
 
     /// Encodes the labelled pass "sph.density_rate".
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &DensityRateGroup) {
         let mut pass = super::profile::compute_pass(encoder, "sph.density_rate");
-        pass.set_pipeline(if group.with_walls { &self.walls_pipeline } else { &self.pipeline });
+        pass.set_pipeline(&group.pipeline);
         pass.bind_counted(&group.group);
         let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
         super::profile::dispatch(&mut pass, x, y, 1);

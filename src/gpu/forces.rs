@@ -27,8 +27,12 @@ pub const FORCES_WGSL: ShaderFile = ShaderFile {
     file: "forces.wgsl",
     source: include_str!("../../shaders/forces.wgsl"),
     entry_points: &[("eos", [WORKGROUP_SIZE, 1, 1]), ("forces", [WORKGROUP_SIZE, 1, 1]), ("forces_dynamic", [WORKGROUP_SIZE, 1, 1])],
-    overrides: &[WITH_LJ_WALLS, WITH_TENSILE],
+    overrides: &[WITH_LJ_WALLS, WITH_TENSILE, WITH_RIEMANN],
 };
+
+/// The override constant that puts the Riemann solver's pressure (`sim::riemann`,
+/// R1-R3) in the pair term of `forces` and `forces_dynamic` (`override WITH_RIEMANN`).
+pub const WITH_RIEMANN: &str = "WITH_RIEMANN";
 
 /// The override constant that adds Monaghan's artificial pressure (`sim::tensile`) to
 /// the pair term of `forces` and `forces_dynamic` (`override WITH_TENSILE`).
@@ -122,7 +126,8 @@ impl GpuForces {
     }
 
     /// Binds `b` with `params` (whose `n_particles` must be the arrays' length; `host`,
-    /// its contents, decides whether the artificial pressure is compiled in).
+    /// its contents, decides whether the artificial pressure and the Riemann solver
+    /// are compiled in).
     ///
     /// # Panics
     /// If the per-particle arrays differ in length, or both wall models are bound.
@@ -183,17 +188,20 @@ impl GpuForces {
             }
             (Some(_), Some(_)) => panic!("force pass: LJ and dynamic walls bound together"),
         };
-        let pipeline = self.forces_pipeline(ctx, walls, host.tensile_negative > 0.0)?;
+        let pipeline = self.forces_pipeline(ctx, walls, host.tensile_negative > 0.0, host.riemann_on != 0)?;
         let forces = ctx.bind_group("sph.forces", &pipeline, &entries);
         Ok(ForcesGroup { n: n as u32, pipeline, eos, forces })
     }
 
-    fn forces_pipeline(&self, ctx: &GpuContext, walls: Walls, tensile: bool) -> Result<wgpu::ComputePipeline, GpuError> {
+    fn forces_pipeline(&self, ctx: &GpuContext, walls: Walls, tensile: bool, riemann: bool) -> Result<wgpu::ComputePipeline, GpuError> {
         let tensile = (WITH_TENSILE, tensile as u8 as f64);
+        let riemann = (WITH_RIEMANN, riemann as u8 as f64);
         match walls {
-            Walls::None => ctx.specialised_pipeline("sph.forces", &self.module, "forces", &[tensile]),
-            Walls::LennardJones => ctx.specialised_pipeline("sph.forces_lj", &self.module, "forces", &[(WITH_LJ_WALLS, 1.0), tensile]),
-            Walls::Dynamic => ctx.specialised_pipeline("sph.forces_dynamic", &self.module, "forces_dynamic", &[tensile]),
+            Walls::None => ctx.specialised_pipeline("sph.forces", &self.module, "forces", &[tensile, riemann]),
+            Walls::LennardJones => {
+                ctx.specialised_pipeline("sph.forces_lj", &self.module, "forces", &[(WITH_LJ_WALLS, 1.0), tensile, riemann])
+            }
+            Walls::Dynamic => ctx.specialised_pipeline("sph.forces_dynamic", &self.module, "forces_dynamic", &[tensile, riemann]),
         }
     }
 

@@ -113,9 +113,11 @@ pub struct GpuSimParams {
     pub tensile_negative: f32,
     pub tensile_positive: f32,
     pub tensile_inv_w_dx: f32,
+    /// The Riemann solver (`sim::riemann`): 1 when on, else 0 (it selects the
+    /// pipelines' WITH_RIEMANN; the shaders never read it), and its limiter eta.
+    pub riemann_on: u32,
+    pub riemann_limiter: f32,
     pub _pad0: f32,
-    pub _pad1: f32,
-    pub _pad2: f32,
 }
 
 const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 224);
@@ -237,9 +239,9 @@ impl GpuSimParams {
             tensile_negative: params.tensile.map_or(0.0, |t| t.negative),
             tensile_positive: params.tensile.map_or(0.0, |t| t.positive),
             tensile_inv_w_dx: params.tensile.map_or(0.0, |t| t.inv_w_dx),
+            riemann_on: params.riemann.is_some() as u32,
+            riemann_limiter: params.riemann.map_or(0.0, |r| r.limiter),
             _pad0: 0.0,
-            _pad1: 0.0,
-            _pad2: 0.0,
         }
     }
 }

@@ -586,6 +586,7 @@ impl Groups {
         let density = p.density.bind(
             ctx,
             params,
+            b.host,
             DensityRateBindings {
                 pos_vel: &scratch.pos_vel,
                 rho: b.seen.rho_seen,
@@ -595,7 +596,7 @@ impl Groups {
                 rho_out: &state.rho_out,
                 walls: b.walls.map(|w| DensityWallBindings { walls: &w.walls, cell_start: &w.cell_start }),
             },
-        );
+        )?;
         let advance = (!b.summation && !b.leapfrog).then(|| {
             p.integrate.bind_advance_density(
                 ctx,
@@ -1291,6 +1292,7 @@ impl GpuSolver {
             ("XSPH on/off", (next.xsph_eps > 0.0) != (old.xsph_eps > 0.0)),
             ("particle shifting on/off", (next.shift_coefficient > 0.0) != (old.shift_coefficient > 0.0)),
             ("the artificial pressure on/off", (next.tensile_negative > 0.0) != (old.tensile_negative > 0.0)),
+            ("the Riemann solver on/off", next.riemann_on != old.riemann_on),
             ("the wall model", (next.flags & !LIVE_FLAGS) != (old.flags & !LIVE_FLAGS)),
             ("the integrator", params.integrator != self.integrator),
         ];

@@ -278,6 +278,32 @@ impl Default for TensileSection {
     }
 }
 
+/// A Riemann-solver pressure (Zhang, Hu & Adams 2017, J. Comput. Phys. 335, in the
+/// form of its authors' SPHinXsys): each pair's pressure sum becomes the acoustic
+/// Riemann solution 2 P* with a low-dissipation limiter, and the continuity equation
+/// gains the pressure jump's density diffusion (docs/pressure.md "Riemann solver").
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RiemannSection {
+    /// Switches the solver on (default off).
+    #[serde(default)]
+    pub enabled: bool,
+    /// eta of the limiter min(eta max(u_ab / c0, 0), 1) on the pressure dissipation
+    /// (the paper's and SPHinXsys' 3); 0 keeps only the continuity term.
+    #[serde(default = "default_riemann_limiter")]
+    pub limiter: f32,
+}
+
+fn default_riemann_limiter() -> f32 {
+    3.0
+}
+
+impl Default for RiemannSection {
+    fn default() -> Self {
+        Self { enabled: false, limiter: default_riemann_limiter() }
+    }
+}
+
 #[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct TimeSection {
@@ -569,6 +595,8 @@ pub struct Scene {
     pub shifting: ShiftingSection,
     #[serde(default, deserialize_with = "de::table")]
     pub tensile: TensileSection,
+    #[serde(default, deserialize_with = "de::table")]
+    pub riemann: RiemannSection,
     #[serde(deserialize_with = "de::table")]
     pub time: TimeSection,
     /// Walls; absent means the scene has none (and no wall pass).

@@ -39,6 +39,11 @@ pub const MAX_SHIFTING_COEFFICIENT: f64 = 10.0;
 /// The largest free-surface threshold T on div r (`shifting.free_surface`): below the
 /// 2 of a full 2D support, which the ramp (div r - T) / (2 - T) divides by.
 pub const MAX_FREE_SURFACE: f64 = 1.9;
+/// The largest limiter eta of the Riemann solver (`riemann.limiter`): at 10 the
+/// dissipation is acoustic from u_ab = c0 / 10 on, beyond which a larger eta changes
+/// only pairs separating at under a tenth of the sound speed.
+pub const MAX_RIEMANN_LIMITER: f64 = 10.0;
+
 /// The smallest W(dx) / W(0) the artificial pressure takes (`tensile.epsilon`): its
 /// f = W(r) / W(dx) grows without bound as W(dx) goes to 0 (h / dx down to half the
 /// support in units of h).
@@ -370,6 +375,7 @@ impl Scene {
         check_range("shifting.free_surface", self.shifting.free_surface, 0.0, MAX_FREE_SURFACE)?;
         check_range("tensile.epsilon", self.tensile.epsilon, 0.0, 1.0)?;
         check_range("tensile.epsilon_positive", self.tensile.epsilon_positive, 0.0, 1.0)?;
+        check_range("riemann.limiter", self.riemann.limiter, 0.0, MAX_RIEMANN_LIMITER)?;
         if self.tensile.epsilon > 0.0 {
             let h = self.h_over_dx * self.dx;
             let ratio = (self.kernel.w_at(h, self.dx) / self.kernel.w_at(h, 0.0)) as f64;

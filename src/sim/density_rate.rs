@@ -13,6 +13,7 @@ use super::dynamic_boundary::WallGeometry;
 use super::eos::Eos;
 use super::kernel::x4::F4;
 use super::kernel::Kernel;
+use super::riemann::Riemann;
 use super::NeighbourData;
 use glam::Vec2;
 use rayon::prelude::*;
@@ -32,6 +33,9 @@ pub struct DensityParams {
     /// Commit rho += dt drho before the forces see it (the symplectic Euler step).
     pub advance_dt: Option<f32>,
     pub eos: Eos,
+    /// The Riemann solver's pressure-jump term (R4, `riemann.rs`); None = off. It reads
+    /// the pack's P/rho^2.
+    pub riemann: Option<Riemann>,
 }
 
 /// d rho_a / dt = sum_b m_b v_ab . grad_a W_ab                              (eq 25)
@@ -50,12 +54,13 @@ fn continuity_rate<K: Kernel>(
     diffusion: f32,
     eta2: f32,
     hydro: Vec2,
+    riemann: Option<Riemann>,
     neighbours: Neighbours,
 ) -> f32 {
     if neighbours.is_list() {
-        continuity_rate_x4(k, pa, pack, diffusion, eta2, hydro, neighbours)
+        continuity_rate_x4(k, pa, pack, diffusion, eta2, hydro, riemann, neighbours)
     } else {
-        continuity_rate_scalar(k, pa, pack, diffusion, eta2, hydro, neighbours)
+        continuity_rate_scalar(k, pa, pack, diffusion, eta2, hydro, riemann, neighbours)
     }
 }
 
@@ -68,15 +73,19 @@ fn continuity_rate_scalar<K: Kernel>(
     diffusion: f32,
     eta2: f32,
     hydro: Vec2,
+    riemann: Option<Riemann>,
     neighbours: Neighbours,
 ) -> f32 {
     let mut sum = 0.0f32;
     let mut diff = 0.0f32;
+    let mut jump = 0.0f32;
     neighbours.for_each(|b| {
         let pb = &pack[b];
         let r_ab = pa.pos - pb.pos;
         let r2 = r_ab.length_squared();
-        let grad = r_ab * k.grad_factor(r2.sqrt());
+        let r = r2.sqrt();
+        let grad_factor = k.grad_factor(r);
+        let grad = r_ab * grad_factor;
         sum += pb.mass * (pa.vel - pb.vel).dot(grad);
         if diffusion > 0.0 {
             // Fourtakas et al. (2019) eq 14: the dynamic part rho_ab - rho_ab^H.
@@ -84,8 +93,11 @@ fn continuity_rate_scalar<K: Kernel>(
             let psi_dot_grad = 2.0 * rho_ab * r_ab.dot(grad) / (r2 + eta2);
             diff += psi_dot_grad * pb.mass / pb.rho;
         }
+        if riemann.is_some() {
+            jump += Riemann::continuity_pair(pa, pb, r, grad_factor);
+        }
     });
-    sum + diffusion * diff
+    sum + diffusion * diff + riemann.map_or(0.0, |rm| rm.continuity_scale(pa.rho) * jump)
 }
 
 /// The continuity rate (eq 25, with the delta-SPH term) four neighbours b at a
@@ -101,19 +113,23 @@ fn continuity_rate_x4<K: Kernel>(
     diffusion: f32,
     eta2: f32,
     hydro: Vec2,
+    riemann: Option<Riemann>,
     neighbours: Neighbours,
 ) -> f32 {
     let (pax, pay) = (F4::splat(pa.pos.x), F4::splat(pa.pos.y));
     let (vax, vay) = (F4::splat(pa.vel.x), F4::splat(pa.vel.y));
     let (rho_a, eta2) = (F4::splat(pa.rho), F4::splat(eta2));
     let (hx, hy) = (F4::splat(hydro.x), F4::splat(hydro.y));
+    let p_a = F4::splat(pa.p_over_rho2);
     let mut sum = F4::zero();
     let mut diff = F4::zero();
+    let mut jump = F4::zero();
     neighbours.for_each4(pack, |pb| {
         // r_ab, |r_ab|^2 and grad_a W_ab = r_ab (dW/dr)/r.
         let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
         let r2 = rx * rx + ry * ry;
-        let gf = k.grad_factor_x4(r2.sqrt());
+        let r = r2.sqrt();
+        let gf = k.grad_factor_x4(r);
         let (gx, gy) = (rx * gf, ry * gf);
         // m_b v_ab . grad_a W_ab (eq 25).
         let v_dot_grad = (vax - pb.vel_x) * gx + (vay - pb.vel_y) * gy;
@@ -125,8 +141,12 @@ fn continuity_rate_x4<K: Kernel>(
             let psi_dot_grad = F4::splat(2.0) * rho_ab * (rx * gx + ry * gy) / (r2 + eta2);
             diff = diff + pb.valid.keep(psi_dot_grad * pb.mass / pb.rho);
         }
+        if riemann.is_some() {
+            // (m_b / rho_b) (P_a - P_b) dW/dr, as Riemann::continuity_pair      (R4)
+            jump = jump + pb.valid.keep(Riemann::continuity_pair_x4(p_a, rho_a, pb.p_over_rho2, pb.rho, pb.mass, r, gf));
+        }
     });
-    sum.sum() + diffusion * diff.sum()
+    sum.sum() + diffusion * diff.sum() + riemann.map_or(0.0, |rm| rm.continuity_scale(pa.rho) * jump.sum())
 }
 
 /// rho_a = sum_b m_b W_ab, self included (eq 8). Units kg/m^2. Four pairs at a
@@ -209,7 +229,7 @@ pub fn density_pass<K: Kernel>(
                 *drho_a = 0.0;
                 s
             } else {
-                let rate = continuity_rate(k, pa, pack, dp.diffusion, dp.eta2, dp.hydro, neighbours) + wall_term;
+                let rate = continuity_rate(k, pa, pack, dp.diffusion, dp.eta2, dp.hydro, dp.riemann, neighbours) + wall_term;
                 *drho_a = rate;
                 match dp.advance_dt {
                     // rho^{n+1} = rho^n + dt drho^n before the forces see it: with the
@@ -254,9 +274,13 @@ mod tests {
             lists += 1;
             let tol = |scale: f32| 8.0 * f32::EPSILON * scale * NEIGHBOUR_CAP as f32;
             // Molteni (hydro = 0) and Fourtakas (rho0 g / c0^2 of water at c0 = 30 m/s).
-            for (diffusion, hydro) in [(0.0f32, Vec2::ZERO), (0.3, Vec2::ZERO), (0.3, Vec2::new(0.0, -10.9))] {
-                let s = continuity_rate_scalar(k, &pack[a], &pack, diffusion, 1e-4, hydro, nb);
-                let v = continuity_rate_x4(k, &pack[a], &pack, diffusion, 1e-4, hydro, nb);
+            // With and without the Riemann solver's pressure-jump term (R4).
+            let rm = Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0 };
+            for (diffusion, hydro, riemann) in
+                [(0.0f32, Vec2::ZERO, None), (0.3, Vec2::ZERO, None), (0.3, Vec2::new(0.0, -10.9), None), (0.0, Vec2::ZERO, Some(rm))]
+            {
+                let s = continuity_rate_scalar(k, &pack[a], &pack, diffusion, 1e-4, hydro, riemann, nb);
+                let v = continuity_rate_x4(k, &pack[a], &pack, diffusion, 1e-4, hydro, riemann, nb);
                 // The scale: the same sum of absolute pair terms.
                 let mut scale = 0.0f32;
                 nb.for_each(|b| {
@@ -265,6 +289,11 @@ mod tests {
                     let g = r * k.grad_factor(r.length());
                     scale += (pb.mass * (pack[a].vel - pb.vel).dot(g)).abs();
                     scale += diffusion * (2.0 * (pack[a].rho - pb.rho) * r.dot(g) / (r.length_squared() + 1e-4) * pb.mass / pb.rho).abs();
+                    if let Some(rm) = riemann {
+                        scale += (rm.continuity_scale(pack[a].rho)
+                            * Riemann::continuity_pair(&pack[a], pb, r.length(), k.grad_factor(r.length())))
+                        .abs();
+                    }
                 });
                 assert!((s - v).abs() <= tol(scale) + f32::MIN_POSITIVE, "particle {a}, diffusion {diffusion}: scalar {s}, x4 {v}");
             }

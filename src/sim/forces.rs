@@ -13,6 +13,7 @@ use super::dynamic_boundary::WallGeometry;
 use super::kernel::x4::F4;
 use super::kernel::Kernel;
 use super::params::LennardJones;
+use super::riemann::Riemann;
 use super::shifting::{self, Concentration, ShiftParams};
 use super::tensile::Tensile;
 use super::time_step::{CflReduce, GuardBounds, GuardScan};
@@ -36,6 +37,9 @@ pub struct ForceParams {
     pub pointer: Option<super::pointer::PointerForce>,
     /// Monaghan's (2000) artificial pressure (`tensile.rs`, T1-T3); None = off.
     pub tensile: Option<Tensile>,
+    /// Zhang, Hu & Adams' (2017) Riemann-solver pressure (`riemann.rs`, R1-R3) in
+    /// place of P_a/rho_a^2 + P_b/rho_b^2; None = off.
+    pub riemann: Option<Riemann>,
 }
 
 /// What the force pass writes for one particle.
@@ -61,7 +65,7 @@ pub struct DriftCorrection {
 /// a time when the list overflowed ([`pair_sums_scalar`]); then gravity and the walls.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn derivs_at<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool>(
+fn derivs_at<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool, const RIEMANN: bool>(
     k: K,
     a: usize,
     grid: &CellGrid,
@@ -76,9 +80,9 @@ fn derivs_at<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool
     let pa = pack[a];
     let neighbours = list.of(a, grid, pos, support2);
     let PairSums { mut acc, mu_abs_max, xsph_sum, concentration } = if neighbours.is_list() {
-        pair_sums_x4::<K, XSPH, SHIFT, TENSILE>(k, &pa, pack, fp, neighbours)
+        pair_sums_x4::<K, XSPH, SHIFT, TENSILE, RIEMANN>(k, &pa, pack, fp, neighbours)
     } else {
-        pair_sums_scalar::<K, XSPH, SHIFT, TENSILE>(k, &pa, pack, fp, neighbours)
+        pair_sums_scalar::<K, XSPH, SHIFT, TENSILE, RIEMANN>(k, &pa, pack, fp, neighbours)
     };
     acc += fp.gravity;
     if let Some(pf) = fp.pointer {
@@ -131,7 +135,12 @@ pub(crate) fn momentum_pair(
     let rho_bar = 0.5 * (pa.rho + pb.rho);
     let pi_approach = (-fp.alpha * c_bar * mu + fp.beta * mu * mu) / rho_bar;
     let pi = if vr < 0.0 { pi_approach } else { 0.0 };
-    let mut s = pa.p_over_rho2 + pb.p_over_rho2 + pi;
+    // P_a/rho_a^2 + P_b/rho_b^2 (eq 32), or the Riemann solver's 2 P* / (rho_a rho_b) (R3).
+    let pressure = match &fp.riemann {
+        Some(rm) => rm.momentum_term(pa, pb, vr, r2.sqrt()),
+        None => pa.p_over_rho2 + pb.p_over_rho2,
+    };
+    let mut s = pressure + pi;
     if let Some(t) = &fp.tensile {
         s += t.term(pa.p_over_rho2, pb.p_over_rho2, w);
     }
@@ -140,7 +149,7 @@ pub(crate) fn momentum_pair(
 
 /// The pair sums one pair at a time.
 #[inline(always)]
-fn pair_sums_scalar<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool>(
+fn pair_sums_scalar<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool, const RIEMANN: bool>(
     k: K,
     pa: &NeighbourData,
     pack: &[NeighbourData],
@@ -178,7 +187,7 @@ fn pair_sums_scalar<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSIL
 /// lane and the four lane sums added at the end (only the summation order differs
 /// from the scalar loop). The padding lanes of the last group are masked off.
 #[inline(always)]
-fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool>(
+fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool, const RIEMANN: bool>(
     k: K,
     pa: &NeighbourData,
     pack: &[NeighbourData],
@@ -194,10 +203,12 @@ fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: b
     let (mut grad_c_x, mut grad_c_y, mut div_r) = (F4::zero(), F4::zero(), F4::zero());
     let mut mu_abs_max = F4::zero();
     let tensile = fp.tensile.unwrap_or(Tensile::OFF);
+    let riemann = fp.riemann.unwrap_or(Riemann { limiter: 0.0, rest_density: 1.0, c0: 1.0 });
     neighbours.for_each4(pack, |pb| {
         let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
         let r2 = rx * rx + ry * ry;
-        let (w, grad_factor) = if XSPH || TENSILE { k.w_and_grad_factor_x4(r2.sqrt()) } else { (F4::zero(), k.grad_factor_x4(r2.sqrt())) };
+        let r = r2.sqrt();
+        let (w, grad_factor) = if XSPH || TENSILE { k.w_and_grad_factor_x4(r) } else { (F4::zero(), k.grad_factor_x4(r)) };
         let (gx, gy) = (rx * grad_factor, ry * grad_factor);
         let (vx, vy) = (vax - pb.vel_x, vay - pb.vel_y);
         let vr = vx * rx + vy * ry;
@@ -210,7 +221,9 @@ fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: b
         let pi_approach = (neg_alpha * c_bar * mu + beta * mu * mu) / rho_bar;
         let pi = vr.lt(F4::zero()).keep(pi_approach);
         // - m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab [+ R_ab f_ab^4]) grad_a W_ab  (eq 32, T1)
-        let mut p_sum = p_a + pb.p_over_rho2 + pi;
+        // P_a/rho_a^2 + P_b/rho_b^2, or the Riemann solver's (R3) as Riemann::momentum_term.
+        let pressure = if RIEMANN { riemann.momentum_term_x4(p_a, rho_a, pb.p_over_rho2, pb.rho, vr, r) } else { p_a + pb.p_over_rho2 };
+        let mut p_sum = pressure + pi;
         if TENSILE {
             p_sum = p_sum + tensile.term_x4(p_a, pb.p_over_rho2, w);
         }
@@ -344,18 +357,20 @@ pub fn forces<K: Kernel>(
     let shift = corrected && drift.shifting.is_some();
     let xsph = corrected && (drift.xsph_eps > 0.0 || !shift);
     macro_rules! run {
-        ($($x:literal, $s:literal, $t:literal);*) => {
-            match (xsph, shift, fp.tensile.is_some()) {
-                $(($x, $s, $t) => force_loop::<K, $x, $s, $t>(k, grid, list, pos, pack, drho, fp, walls, drift, bounds, finish, out),)*
+        ($($x:literal, $s:literal, $t:literal, $r:literal);*) => {
+            match (xsph, shift, fp.tensile.is_some(), fp.riemann.is_some()) {
+                $(($x, $s, $t, $r) => force_loop::<K, $x, $s, $t, $r>(k, grid, list, pos, pack, drho, fp, walls, drift, bounds, finish, out),)*
             }
         };
     }
-    run!(false, false, false; true, false, false; false, true, false; true, true, false;
-         false, false, true; true, false, true; false, true, true; true, true, true)
+    run!(false, false, false, false; true, false, false, false; false, true, false, false; true, true, false, false;
+         false, false, true, false; true, false, true, false; false, true, true, false; true, true, true, false;
+         false, false, false, true; true, false, false, true; false, true, false, true; true, true, false, true;
+         false, false, true, true; true, false, true, true; false, true, true, true; true, true, true, true)
 }
 
 #[allow(clippy::too_many_arguments)]
-fn force_loop<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool>(
+fn force_loop<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool, const RIEMANN: bool>(
     k: K,
     grid: &CellGrid,
     list: &NeighbourList,
@@ -388,7 +403,7 @@ fn force_loop<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: boo
         .fold(
             || PassChecks::EMPTY,
             |mut checks, (a, (acc_a, mu_a, xsph_a, vel_a, rho_a, pos_next_a))| {
-                let d = derivs_at::<K, XSPH, SHIFT, TENSILE>(k, a, grid, list, pack, pos, fp, walls.lj, drift.xsph_eps);
+                let d = derivs_at::<K, XSPH, SHIFT, TENSILE, RIEMANN>(k, a, grid, list, pack, pos, fp, walls.lj, drift.xsph_eps);
                 let (mut acc, mut mu) = (d.acc, d.mu_max);
                 let pa = &pack[a];
                 let mut concentration = d.concentration;
@@ -448,7 +463,9 @@ mod tests {
         let (grid, pos, pack, list) = test_state(k.support());
         let support2 = k.support() * k.support();
         let tensile = XSPH.then_some(Tensile { negative: 0.2, positive: 0.01, inv_w_dx: 1.0 / k.w(0.1) });
-        let fp = ForceParams { alpha: 0.1, beta: 0.2, h: k.support() / 2.0, eta2: 1e-4, gravity: Vec2::ZERO, pointer: None, tensile };
+        let riemann = XSPH.then_some(Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0 });
+        let fp =
+            ForceParams { alpha: 0.1, beta: 0.2, h: k.support() / 2.0, eta2: 1e-4, gravity: Vec2::ZERO, pointer: None, tensile, riemann };
         let mut lists = 0;
         for a in 0..pack.len() {
             let nb = list.of(a, &grid, &pos, support2);
@@ -456,14 +473,14 @@ mod tests {
                 continue;
             }
             lists += 1;
-            let s = pair_sums_scalar::<K, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
-            let v = pair_sums_x4::<K, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
+            let s = pair_sums_scalar::<K, XSPH, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
+            let v = pair_sums_x4::<K, XSPH, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
             // Scales: the sums of the pair terms' magnitudes (the terms themselves, as
             // one-pair scalar sums).
             let (mut acc_scale, mut xsph_scale, mut grad_c_scale, mut div_scale) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
             nb.for_each(|b| {
                 let one = Neighbours { list: &[b as u32], count: 1, ..nb };
-                let t = pair_sums_scalar::<K, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, one);
+                let t = pair_sums_scalar::<K, XSPH, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, one);
                 acc_scale += t.acc.abs().max_element();
                 xsph_scale += t.xsph_sum.abs().max_element();
                 grad_c_scale += t.concentration.grad.abs().max_element();

@@ -342,6 +342,11 @@ pub mod x4 {
                 // MAXPS returns its second operand when either is NaN.
                 Self(unsafe { _mm_max_ps(self.0, acc.0) })
             }
+            /// Lane-wise `f32::min(self, o)` for lanes that are not NaN.
+            #[inline(always)]
+            pub fn min(self, o: Self) -> Self {
+                Self(unsafe { _mm_min_ps(self.0, o.0) })
+            }
             #[inline(always)]
             pub fn lt(self, o: Self) -> M4 {
                 M4(unsafe { _mm_cmplt_ps(self.0, o.0) })
@@ -446,6 +451,10 @@ pub mod x4 {
             #[inline(always)]
             pub fn max_into(self, acc: Self) -> Self {
                 Self(std::array::from_fn(|i| acc.0[i].max(self.0[i])))
+            }
+            #[inline(always)]
+            pub fn min(self, o: Self) -> Self {
+                Self(std::array::from_fn(|i| self.0[i].min(o.0[i])))
             }
             #[inline(always)]
             pub fn lt(self, o: Self) -> M4 {

@@ -29,6 +29,7 @@ pub mod kernel;
 pub mod mls;
 pub mod params;
 pub mod pointer;
+pub mod riemann;
 pub mod setup;
 pub mod shifting;
 pub mod tensile;
@@ -308,12 +309,16 @@ impl Solver {
     }
 
     /// New parameters for the next step. A change to what the stored derivatives hold
-    /// (the drift correction switched on or off, the shifting or the artificial
-    /// pressure changed) makes the next step evaluate afresh, so the leapfrog's opening
+    /// (the drift correction switched on or off, the shifting, the artificial
+    /// pressure or the Riemann solver changed) makes the next step evaluate afresh, so the leapfrog's opening
     /// kick and drift never use a correction of the old settings.
     pub fn set_params(&mut self, params: SimParams) {
         let old = &self.params;
-        if old.drift_corrected() != params.drift_corrected() || old.shifting != params.shifting || old.tensile != params.tensile {
+        if old.drift_corrected() != params.drift_corrected()
+            || old.shifting != params.shifting
+            || old.tensile != params.tensile
+            || old.riemann != params.riemann
+        {
             self.derivs_current = false;
         }
         self.params = params;
@@ -451,6 +456,8 @@ impl Solver {
         f.id.resize(n, 0);
         self.pack.resize(n, NeighbourData::default());
         let continuity = self.params.density_mode == DensityMode::Continuity;
+        // The Riemann solver's density term (R4) reads each neighbour's pressure.
+        let eos = (continuity && self.params.riemann.is_some()).then_some(self.params.eos);
         let src = &*src;
         (
             f.pos.par_iter_mut(),
@@ -475,7 +482,8 @@ impl Solver {
                     pos: *pos,
                     vel: *vel + *acc * predict_secs,
                     rho: rho_seen,
-                    p_over_rho2: 0.0,
+                    // P / rho^2 (eq 35/36), read only by the Riemann solver's (R4).
+                    p_over_rho2: eos.map_or(0.0, |e| e.pressure(rho_seen) / (rho_seen * rho_seen)),
                     mass: *mass,
                     sound_speed: 0.0,
                 };
@@ -518,6 +526,7 @@ impl Solver {
                 _ => None,
             },
             eos: p.eos,
+            riemann: p.riemann,
         };
         // Dynamic walls: their density (eq 25 from the fluid near them, or eq 8, or
         // mDBC's fit), advanced like the fluid's.
@@ -584,6 +593,7 @@ impl Solver {
                 gravity: p.gravity.unwrap_or(Vec2::ZERO),
                 pointer: p.pointer,
                 tensile: p.tensile,
+                riemann: p.riemann,
             };
             let walls = forces::ForceWalls {
                 lj: match (&self.walls, &p.walls) {
@@ -592,8 +602,12 @@ impl Solver {
                 },
                 // DualSPHysics' ViscoBoundFactor: the walls' share of the viscosity.
                 dynamic: self.dynamic_walls.as_ref().map(|w| {
-                    let wall_fp =
-                        forces::ForceParams { alpha: fp.alpha * p.wall_viscosity_factor, beta: fp.beta * p.wall_viscosity_factor, ..fp };
+                    let wall_fp = forces::ForceParams {
+                        alpha: fp.alpha * p.wall_viscosity_factor,
+                        beta: fp.beta * p.wall_viscosity_factor,
+                        riemann: fp.riemann.map(riemann::Riemann::for_walls),
+                        ..fp
+                    };
                     (w.geometry(grid), &w.pack[..], wall_fp)
                 }),
             };

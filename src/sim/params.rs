@@ -42,6 +42,8 @@ pub struct SimParams {
     pub shifting: Option<super::shifting::ShiftParams>,
     /// Monaghan's artificial pressure (`tensile.rs`); None = off (`tensile.epsilon = 0`).
     pub tensile: Option<super::tensile::Tensile>,
+    /// Zhang, Hu & Adams' Riemann-solver pressure (`riemann.rs`); None = off.
+    pub riemann: Option<super::riemann::Riemann>,
     pub time_step: TimeStepMode,
     pub fixed_dt: Option<f64>,
     pub courant: f32,
@@ -134,6 +136,11 @@ impl SimParams {
                 positive: scene.tensile.epsilon_positive,
                 // (T2): 1 / W(dx) with the scene's kernel.
                 inv_w_dx: 1.0 / scene.kernel.w_at(h, dx),
+            }),
+            riemann: scene.riemann.enabled.then_some(super::riemann::Riemann {
+                limiter: scene.riemann.limiter,
+                rest_density: scene.rest_density,
+                c0,
             }),
             time_step: scene.time.mode,
             fixed_dt: scene.time.dt,

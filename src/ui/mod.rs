@@ -54,6 +54,8 @@ pub struct LiveSettings {
     pub shifting: f32,
     /// The artificial pressure's eps (`sim::tensile`, T3); 0 = off.
     pub tensile: f32,
+    /// Zhang, Hu & Adams' Riemann-solver pressure (`sim::riemann`) on or off.
+    pub riemann: bool,
     /// delta-SPH density diffusion (Molteni & Colagrossi 2009) on or off ...
     pub delta_sph: bool,
     /// ... and its delta when on.
@@ -77,6 +79,7 @@ impl LiveSettings {
             xsph_eps: scene.xsph.eps,
             shifting: scene.shifting.coefficient,
             tensile: scene.tensile.epsilon,
+            riemann: scene.riemann.enabled,
             delta_sph: scene.density.diffusion > 0.0,
             delta: if scene.density.diffusion > 0.0 { scene.density.diffusion } else { DEFAULT_DELTA },
         }
@@ -95,6 +98,7 @@ impl LiveSettings {
         scene.xsph.eps = self.xsph_eps;
         scene.shifting.coefficient = self.shifting;
         scene.tensile.epsilon = self.tensile;
+        scene.riemann.enabled = self.riemann;
         scene.density.diffusion = if self.delta_sph { self.delta } else { 0.0 };
     }
 }
@@ -590,6 +594,10 @@ impl Panel {
         changed |= ui
             .add(egui::Slider::new(&mut self.live.tensile, 0.0..=1.0).text("artificial pressure eps"))
             .on_hover_text("Monaghan (2000) artificial pressure against the tensile instability (docs/pressure.md); 0 = off")
+            .changed();
+        changed |= ui
+            .checkbox(&mut self.live.riemann, "Riemann solver")
+            .on_hover_text("Zhang, Hu & Adams (2017): each pair's pressure from an acoustic Riemann solver with a low-dissipation limiter, and its density diffusion (docs/pressure.md); set alpha to 0 with it")
             .changed();
         ui.horizontal(|ui| {
             changed |= ui.checkbox(&mut self.live.delta_sph, "delta-SPH").on_hover_text("Molteni & Colagrossi 2009").changed();
