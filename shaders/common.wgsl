@@ -96,8 +96,8 @@ struct SimParams {
     tensile_negative: f32,
     tensile_positive: f32,
     tensile_inv_w_dx: f32,
-    // The Riemann solver (src/sim/riemann.rs): on (1) / off (0), read by the host to
-    // pick WITH_RIEMANN, and the limiter eta of R2.
+    // The Riemann solver (src/sim/riemann.rs): off (0), on (1), on with the hydrostatic
+    // correction R5 (2); the host picks WITH_RIEMANN by it. And the limiter eta of R2.
     riemann_on: u32,
     riemann_limiter: f32,
     _pad0: f32,

@@ -45,7 +45,7 @@ fn pack_pressure(rho: f32) -> f32 {
 
 // The fluid pairs' sum of particle a: eq 8 (summation) or eq 25 with the delta-SPH
 // term and, WITH_RIEMANN, the Riemann solver's rho_a / (rho0 c0) sum_b (m_b / rho_b)
-// (P_a - P_b) dW/dr (R4, `Riemann::continuity_pair`) (continuity).
+// (P_a - P_b - rho0 g . r_ab) dW/dr (R4-R5, `Riemann::continuity_pair`) (continuity).
 fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
     let pva = pos_vel[a];
     let pa = pva.xy;
@@ -63,8 +63,13 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
     var diff = 0.0;
     var jump = 0.0;
     var p_a = 0.0;
+    // (R5): rho0 g, Pa/m, when the hydrostatic correction is on.
+    var hydro = vec2<f32>(0.0);
     if WITH_RIEMANN {
         p_a = pack_pressure(rho_a);
+        if params.riemann_on == 2u {
+            hydro = params.gravity * params.rest_density;
+        }
     }
     for (var y = y0; y <= y1; y++) {
         let row = y * params.grid_dims.x;
@@ -95,7 +100,8 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
                 }
                 if WITH_RIEMANN {
                     let rho_b = rho[b];
-                    jump += m_b / rho_b * (p_a - pack_pressure(rho_b)) * (r * grad_factor);
+                    let hydrostatic = hydro.x * r_ab.x + hydro.y * r_ab.y;
+                    jump += m_b / rho_b * ((p_a - pack_pressure(rho_b)) - hydrostatic) * (r * grad_factor);
                 }
             }
         }

@@ -36,6 +36,8 @@ fn negative_zero_and_nan_lengths_name_the_field() {
     assert_names(&err(&["shifting.free_surface=2"]), &["shifting.free_surface", "[0, 1.9]"]);
     // W(dx) = 0 at h = dx / 2 for a support of 2h: refused before a division by it.
     assert_names(&err(&["tensile.epsilon=0.2", "h_over_dx=0.5"]), &["tensile.epsilon", "W(dx)", "h_over_dx"]);
+    assert_names(&err(&["riemann.limiter=12"]), &["riemann.limiter", "[0, 10]"]);
+    assert_names(&err(&["riemann.limitr=3"]), &["limitr", "limiter", "hydrostatic_correction"]);
     assert_names(&err(&["time.courant=0"]), &["time.courant"]);
     assert_names(&err(&["eos.c0=-3"]), &["eos.c0"]);
 }

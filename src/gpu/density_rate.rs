@@ -123,7 +123,7 @@ impl GpuDensityRate {
         };
         entries.push((7, walls.binding()));
         entries.push((8, wall_cell_start.binding()));
-        let constants = [(WITH_DYNAMIC_WALLS, b.walls.is_some() as u8 as f64), (WITH_RIEMANN, host.riemann_on as f64)];
+        let constants = [(WITH_DYNAMIC_WALLS, b.walls.is_some() as u8 as f64), (WITH_RIEMANN, (host.riemann_on != 0) as u8 as f64)];
         let pipeline = ctx.specialised_pipeline("sph.density_rate", &self.module, "density_rate", &constants)?;
         let group = ctx.bind_group("sph.density_rate", &pipeline, &entries);
         Ok(DensityRateGroup { n: n as u32, pipeline, group })

@@ -113,8 +113,9 @@ pub struct GpuSimParams {
     pub tensile_negative: f32,
     pub tensile_positive: f32,
     pub tensile_inv_w_dx: f32,
-    /// The Riemann solver (`sim::riemann`): 1 when on, else 0 (it selects the
-    /// pipelines' WITH_RIEMANN; the shaders never read it), and its limiter eta.
+    /// The Riemann solver (`sim::riemann`): 0 off, 1 on, 2 on with the hydrostatic
+    /// correction (R5: rho0 g from `gravity` and `rest_density`); nonzero selects the
+    /// pipelines' WITH_RIEMANN. And its limiter eta.
     pub riemann_on: u32,
     pub riemann_limiter: f32,
     pub _pad0: f32,
@@ -239,7 +240,7 @@ impl GpuSimParams {
             tensile_negative: params.tensile.map_or(0.0, |t| t.negative),
             tensile_positive: params.tensile.map_or(0.0, |t| t.positive),
             tensile_inv_w_dx: params.tensile.map_or(0.0, |t| t.inv_w_dx),
-            riemann_on: params.riemann.is_some() as u32,
+            riemann_on: params.riemann.map_or(0, |r| if r.hydro != glam::Vec2::ZERO { 2 } else { 1 }),
             riemann_limiter: params.riemann.map_or(0.0, |r| r.limiter),
             _pad0: 0.0,
         }

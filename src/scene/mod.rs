@@ -292,6 +292,14 @@ pub struct RiemannSection {
     /// (the paper's and SPHinXsys' 3); 0 keeps only the continuity term.
     #[serde(default = "default_riemann_limiter")]
     pub limiter: f32,
+    /// Leave the hydrostatic pressure difference rho0 g . r_ab out of the density term
+    /// (R5, after Fourtakas et al. 2019; default true; false is the paper's form).
+    #[serde(default = "default_hydrostatic_correction")]
+    pub hydrostatic_correction: bool,
+}
+
+fn default_hydrostatic_correction() -> bool {
+    true
 }
 
 fn default_riemann_limiter() -> f32 {
@@ -300,7 +308,7 @@ fn default_riemann_limiter() -> f32 {
 
 impl Default for RiemannSection {
     fn default() -> Self {
-        Self { enabled: false, limiter: default_riemann_limiter() }
+        Self { enabled: false, limiter: default_riemann_limiter(), hydrostatic_correction: true }
     }
 }
 

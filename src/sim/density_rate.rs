@@ -47,6 +47,7 @@ pub struct DensityParams {
 /// Four pairs at a time from the list ([`continuity_rate_x4`]), one at a time when
 /// the list overflowed ([`continuity_rate_scalar`]).
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn continuity_rate<K: Kernel>(
     k: K,
     pa: &NeighbourData,
@@ -66,6 +67,7 @@ fn continuity_rate<K: Kernel>(
 
 /// The continuity rate (eq 25, with the delta-SPH term), one pair at a time.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn continuity_rate_scalar<K: Kernel>(
     k: K,
     pa: &NeighbourData,
@@ -93,8 +95,8 @@ fn continuity_rate_scalar<K: Kernel>(
             let psi_dot_grad = 2.0 * rho_ab * r_ab.dot(grad) / (r2 + eta2);
             diff += psi_dot_grad * pb.mass / pb.rho;
         }
-        if riemann.is_some() {
-            jump += Riemann::continuity_pair(pa, pb, r, grad_factor);
+        if let Some(rm) = &riemann {
+            jump += rm.continuity_pair(pa, pb, r_ab, r, grad_factor);
         }
     });
     sum + diffusion * diff + riemann.map_or(0.0, |rm| rm.continuity_scale(pa.rho) * jump)
@@ -106,6 +108,7 @@ fn continuity_rate_scalar<K: Kernel>(
 /// (so bit for bit), summed per lane; the four lane sums are added at the end.
 /// The padding lanes of the last group are masked off.
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn continuity_rate_x4<K: Kernel>(
     k: K,
     pa: &NeighbourData,
@@ -141,9 +144,9 @@ fn continuity_rate_x4<K: Kernel>(
             let psi_dot_grad = F4::splat(2.0) * rho_ab * (rx * gx + ry * gy) / (r2 + eta2);
             diff = diff + pb.valid.keep(psi_dot_grad * pb.mass / pb.rho);
         }
-        if riemann.is_some() {
-            // (m_b / rho_b) (P_a - P_b) dW/dr, as Riemann::continuity_pair      (R4)
-            jump = jump + pb.valid.keep(Riemann::continuity_pair_x4(p_a, rho_a, pb.p_over_rho2, pb.rho, pb.mass, r, gf));
+        if let Some(rm) = &riemann {
+            // (m_b / rho_b) (P_a - P_b - P_ab^H) dW/dr, as Riemann::continuity_pair  (R4-R5)
+            jump = jump + pb.valid.keep(rm.continuity_pair_x4(p_a, rho_a, pb.p_over_rho2, pb.rho, pb.mass, (rx, ry), r, gf));
         }
     });
     sum.sum() + diffusion * diff.sum() + riemann.map_or(0.0, |rm| rm.continuity_scale(pa.rho) * jump.sum())
@@ -275,7 +278,7 @@ mod tests {
             let tol = |scale: f32| 8.0 * f32::EPSILON * scale * NEIGHBOUR_CAP as f32;
             // Molteni (hydro = 0) and Fourtakas (rho0 g / c0^2 of water at c0 = 30 m/s).
             // With and without the Riemann solver's pressure-jump term (R4).
-            let rm = Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0 };
+            let rm = Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0, hydro: Vec2::new(0.0, -9810.0) };
             for (diffusion, hydro, riemann) in
                 [(0.0f32, Vec2::ZERO, None), (0.3, Vec2::ZERO, None), (0.3, Vec2::new(0.0, -10.9), None), (0.0, Vec2::ZERO, Some(rm))]
             {
@@ -291,7 +294,7 @@ mod tests {
                     scale += diffusion * (2.0 * (pack[a].rho - pb.rho) * r.dot(g) / (r.length_squared() + 1e-4) * pb.mass / pb.rho).abs();
                     if let Some(rm) = riemann {
                         scale += (rm.continuity_scale(pack[a].rho)
-                            * Riemann::continuity_pair(&pack[a], pb, r.length(), k.grad_factor(r.length())))
+                            * rm.continuity_pair(&pack[a], pb, r, r.length(), k.grad_factor(r.length())))
                         .abs();
                     }
                 });

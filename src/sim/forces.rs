@@ -203,7 +203,7 @@ fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: b
     let (mut grad_c_x, mut grad_c_y, mut div_r) = (F4::zero(), F4::zero(), F4::zero());
     let mut mu_abs_max = F4::zero();
     let tensile = fp.tensile.unwrap_or(Tensile::OFF);
-    let riemann = fp.riemann.unwrap_or(Riemann { limiter: 0.0, rest_density: 1.0, c0: 1.0 });
+    let riemann = fp.riemann.unwrap_or(Riemann { limiter: 0.0, rest_density: 1.0, c0: 1.0, hydro: Vec2::ZERO });
     neighbours.for_each4(pack, |pb| {
         let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
         let r2 = rx * rx + ry * ry;
@@ -463,7 +463,7 @@ mod tests {
         let (grid, pos, pack, list) = test_state(k.support());
         let support2 = k.support() * k.support();
         let tensile = XSPH.then_some(Tensile { negative: 0.2, positive: 0.01, inv_w_dx: 1.0 / k.w(0.1) });
-        let riemann = XSPH.then_some(Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0 });
+        let riemann = XSPH.then_some(Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0, hydro: Vec2::ZERO });
         let fp =
             ForceParams { alpha: 0.1, beta: 0.2, h: k.support() / 2.0, eta2: 1e-4, gravity: Vec2::ZERO, pointer: None, tensile, riemann };
         let mut lists = 0;

@@ -141,6 +141,8 @@ impl SimParams {
                 limiter: scene.riemann.limiter,
                 rest_density: scene.rest_density,
                 c0,
+                // (R5): rho0 g, as the GPU forms it from its gravity and rho0.
+                hydro: if scene.riemann.hydrostatic_correction { g * scene.rest_density } else { Vec2::ZERO },
             }),
             time_step: scene.time.mode,
             fixed_dt: scene.time.dt,

@@ -11,7 +11,8 @@
 //!   dP_ab = rho0 c0 u_ab min(eta max(u_ab / c0, 0), 1)                             (R2)
 //!   dv_a/dt = - sum_b m_b (P_a + P_b - dP_ab) / (rho_a rho_b) grad_a W_ab          (R3)
 //!   drho_a/dt = sum_b m_b v_ab . grad_a W_ab                                 (eq 25)
-//!             + rho_a sum_b (m_b / rho_b) (P_a - P_b) / (rho0 c0) dW/dr(r_ab)      (R4)
+//!             + rho_a sum_b (m_b / rho_b) (P_a - P_b - P_ab^H) / (rho0 c0) dW/dr   (R4)
+//!   P_ab^H = rho0 g . (x_a - x_b)   (`riemann.hydrostatic_correction`, else 0)     (R5)
 //!
 //! (R2) is the acoustic solver's dissipation rho0 c0 u_ab with the paper's
 //! low-dissipation limiter eta = `riemann.limiter` (3 in the paper and SPHinXsys): it
@@ -23,7 +24,11 @@
 //! diffusion driven by pressure differences (for the linear EOS, c0 (rho_a - rho_b) /
 //! rho0 dW/dr per neighbour volume; about four times delta-SPH's 0.1 at r = dx,
 //! h = 1.3 dx); its velocity part stays eq 25 (the paper weights it by rho_a / rho_b,
-//! a difference of the density error, about 1 %).
+//! a difference of the density error, about 1 %). (R5) is Fourtakas et al.'s (2019)
+//! correction of delta-SPH carried over to (R4): the hydrostatic pressure difference
+//! of a pair is not diffused, only the dynamic part. Without it, (R4) diffuses the
+//! hydrostatic gradient at the free surface, where the kernel is cut off, and the
+//! hydrostatic column settles 9.7 % off rho0 g depth (0.3 % with it).
 //!
 //! Dynamic walls (the paper's dummy particles, Adami et al. 2012): a fluid-wall pair
 //! takes the wall particle's own pressure (DBC or mDBC) in (R3) without the
@@ -45,6 +50,8 @@ pub struct Riemann {
     /// rho0, kg/m^2 (2D), and c0, m/s: the reference impedance rho0 c0 of (R2), (R4).
     pub rest_density: f32,
     pub c0: f32,
+    /// rho0 g of (R5), Pa/m; zero without the correction or without gravity.
+    pub hydro: glam::Vec2,
 }
 
 impl Riemann {
@@ -87,18 +94,22 @@ impl Riemann {
     }
 
     /// One pair's part of (R4) before its factor rho_a / (rho0 c0): (m_b / rho_b)
-    /// (P_a - P_b) dW/dr, for `r` = |r_ab| and `grad_factor` = (dW/dr) / r.
+    /// (P_a - P_b - P_ab^H) dW/dr, for r_ab = x_a - x_b, `r` = |r_ab| and `grad_factor`
+    /// = (dW/dr) / r.
     #[inline(always)]
-    pub fn continuity_pair(pa: &NeighbourData, pb: &NeighbourData, r: f32, grad_factor: f32) -> f32 {
+    pub fn continuity_pair(&self, pa: &NeighbourData, pb: &NeighbourData, r_ab: glam::Vec2, r: f32, grad_factor: f32) -> f32 {
         let (p_a, p_b) = (pa.p_over_rho2 * (pa.rho * pa.rho), pb.p_over_rho2 * (pb.rho * pb.rho));
-        pb.mass / pb.rho * (p_a - p_b) * (r * grad_factor)
+        let hydrostatic = self.hydro.x * r_ab.x + self.hydro.y * r_ab.y;
+        pb.mass / pb.rho * ((p_a - p_b) - hydrostatic) * (r * grad_factor)
     }
 
-    /// `continuity_pair` of four pairs (P/rho^2 and rho of each side), lane by lane.
+    /// `continuity_pair` of four pairs (P/rho^2 and rho of each side, r_ab), lane by lane.
     #[inline(always)]
-    pub fn continuity_pair_x4(p_a: F4, rho_a: F4, p_b: F4, rho_b: F4, mass_b: F4, r: F4, grad_factor: F4) -> F4 {
+    #[allow(clippy::too_many_arguments)]
+    pub fn continuity_pair_x4(&self, p_a: F4, rho_a: F4, p_b: F4, rho_b: F4, mass_b: F4, r_ab: (F4, F4), r: F4, grad_factor: F4) -> F4 {
         let (pa, pb) = (p_a * (rho_a * rho_a), p_b * (rho_b * rho_b));
-        mass_b / rho_b * (pa - pb) * (r * grad_factor)
+        let hydrostatic = F4::splat(self.hydro.x) * r_ab.0 + F4::splat(self.hydro.y) * r_ab.1;
+        mass_b / rho_b * ((pa - pb) - hydrostatic) * (r * grad_factor)
     }
 
     /// The factor rho_a / (rho0 c0) of (R4)'s sum, s/m.
@@ -113,7 +124,7 @@ mod tests {
     use super::*;
     use glam::Vec2;
 
-    const R: Riemann = Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0 };
+    const R: Riemann = Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0, hydro: Vec2::ZERO };
 
     fn pack(rho: f32, p: f32) -> NeighbourData {
         NeighbourData { pos: Vec2::ZERO, vel: Vec2::ZERO, rho, p_over_rho2: p / (rho * rho), mass: 0.1, sound_speed: 30.0 }
@@ -153,13 +164,16 @@ mod tests {
                 F4::splat(r),
             );
             assert_eq!(v.to_array(), [s; 4], "vr {vr}, r {r}");
-            let c = Riemann::continuity_pair(&a, &b, r, -2.0e4);
-            let cv = Riemann::continuity_pair_x4(
+            let g = Riemann { hydro: Vec2::new(0.0, -9810.0), ..R };
+            let r_ab = Vec2::new(0.6, 0.8) * r;
+            let c = g.continuity_pair(&a, &b, r_ab, r, -2.0e4);
+            let cv = g.continuity_pair_x4(
                 F4::splat(a.p_over_rho2),
                 F4::splat(a.rho),
                 F4::splat(b.p_over_rho2),
                 F4::splat(b.rho),
                 F4::splat(b.mass),
+                (F4::splat(r_ab.x), F4::splat(r_ab.y)),
                 F4::splat(r),
                 F4::splat(-2.0e4),
             );
@@ -171,7 +185,16 @@ mod tests {
     fn the_continuity_term_lowers_the_density_of_the_higher_pressure() {
         // dW/dr < 0: a particle at higher pressure than its neighbour loses density.
         let (hi, lo) = (pack(1010.0, 3000.0), pack(1000.0, 0.0));
-        assert!(Riemann::continuity_pair(&hi, &lo, 0.01, -2.0e4) < 0.0);
-        assert!(Riemann::continuity_pair(&lo, &hi, 0.01, -2.0e4) > 0.0);
+        let r_ab = Vec2::new(0.01, 0.0);
+        assert!(R.continuity_pair(&hi, &lo, r_ab, 0.01, -2.0e4) < 0.0);
+        assert!(R.continuity_pair(&lo, &hi, -r_ab, 0.01, -2.0e4) > 0.0);
+        // (R5): a hydrostatic difference (P_b = P_a + rho0 |g| dy below a) diffuses nothing.
+        let g = Riemann { hydro: Vec2::new(0.0, -9810.0), ..R };
+        let (above, below) = (pack(1000.0, 1000.0), pack(1000.0, 1000.0 + 9810.0 * 0.01));
+        let (corrected, plain) = (
+            g.continuity_pair(&above, &below, Vec2::new(0.0, 0.01), 0.01, -2.0e4),
+            R.continuity_pair(&above, &below, Vec2::new(0.0, 0.01), 0.01, -2.0e4),
+        );
+        assert!(plain > 0.0 && corrected.abs() < 1e-4 * plain, "corrected {corrected}, plain {plain}");
     }
 }
