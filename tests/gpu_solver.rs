@@ -535,8 +535,11 @@ fn riemann_solver_dam_break_matches_the_cpu_over_a_run() {
         check(&what, &r, "front", 1e-6);
         check_state(&what, &r, (1.5e-4, 2.6e-4, 2.5e-6), 5e-6);
         // The solver changed the run by far more than the bounds: the test sees it.
-        let mut plain =
-            Solver::new(&load("dam-break", &["dx=1.0", "viscosity.alpha=0", &format!("time.integrator={integrator}")])).expect("solver");
+        let mut plain = Solver::new(&load(
+            "dam-break",
+            &["dx=1.0", "viscosity.alpha=0", "riemann.enabled=false", &format!("time.integrator={integrator}")],
+        ))
+        .expect("solver");
         let mut riemann = Solver::new(&scene).expect("solver");
         for _ in 0..150 {
             plain.step(None).expect("step");

@@ -62,19 +62,21 @@ fn point_probes_read_a_hydrostatic_field_inside_and_on_the_floor() {
 
 #[test]
 fn lobovsky_wall_pressure_at_the_fast_preset() {
-    // Measured (`run dam-break-lobovsky --preset fast`, dx = 0.01 m): plateau errors
-    // P1 0.145, P3 0.048, P4 0.323; P1 onset 0.100; pressure noise 0.052 rho g H. The
-    // bounds sit about 1.5x above, so a treatment that stops working fails them (the seed's
-    // method reads P3's plateau 80 % low and P4's 100 %).
+    // Measured (`run dam-break-lobovsky --preset fast`, dx = 0.01 m, with the scene's
+    // Riemann solver): plateau errors P1 0.100, P3 0.001, P4 0.385; onsets P1 0.104, P3
+    // 0.059; pressure noise 0.018 rho g H (0.052 without the Riemann solver). The bounds
+    // sit about 1.5x above (P3's plateau, near 0, at the 0.048 measured without the
+    // solver), so a treatment that stops working fails them (the seed's method reads P3's
+    // plateau 80 % low and P4's 100 %).
     let r = run_scene("dam-break-lobovsky", Some("fast"), &[]);
     let e = &r.summary.errors;
     for (name, measured, bound) in [
-        ("P1_plateau_rel_err", 0.145, 0.25),
-        ("P3_plateau_rel_err", 0.048, 0.15),
-        ("P4_plateau_rel_err", 0.323, 0.45),
-        ("P1_onset_rel_err", 0.100, 0.15),
-        ("P3_onset_rel_err", 0.060, 0.10),
-        ("pressure_noise_rel", 0.052, 0.08),
+        ("P1_plateau_rel_err", 0.100, 0.15),
+        ("P3_plateau_rel_err", 0.001, 0.05),
+        ("P4_plateau_rel_err", 0.385, 0.55),
+        ("P1_onset_rel_err", 0.104, 0.15),
+        ("P3_onset_rel_err", 0.059, 0.09),
+        ("pressure_noise_rel", 0.018, 0.027),
     ] {
         let v = e[name];
         println!("{name}: {v:.4} (measured {measured}, bound {bound})");

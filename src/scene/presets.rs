@@ -30,6 +30,7 @@ const SEED: &[&str] = &[
     "density.diffusion=0",
     "density.diffusion_kind=molteni",
     "viscosity.alpha=0.1",
+    "riemann.enabled=false",
 ];
 
 /// The built-in scenes' presets (docs/sweeps.md: the drop to 3.8 ms, the hydrostatic
@@ -123,14 +124,14 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
             Preset {
                 name: "fast",
                 sets: &["dx=0.01"],
-                cost: "1800 particles, 16 s to t sqrt(g/H) = 7 (one thread)",
-                error: "wall-pressure plateaus P1 +15 %, P3 +5 %, P4 -32 %; P1 onset +10 % (Lobovsky 2014)",
+                cost: "1800 particles, 7 s to t sqrt(g/H) = 7 (one thread)",
+                error: "wall-pressure plateaus P1 +10 %, P3 -0.1 %, P4 -38 %; P1 onset +10 % (Lobovsky 2014)",
             },
             Preset {
                 name: "balanced",
                 sets: &["dx=0.005"],
-                cost: "7200 particles, 60-130 s to t sqrt(g/H) = 7 (one thread)",
-                error: "wall-pressure plateaus P1 +13 %, P3 -3 %, P4 -27 %; P1 onset +8 % (Lobovsky 2014)",
+                cost: "7200 particles, 47 s to t sqrt(g/H) = 7 (one thread)",
+                error: "wall-pressure plateaus P1 +6 %, P3 -5 %, P4 -32 %; P1 onset +7 % (Lobovsky 2014)",
             },
             Preset { name: "seed", sets: SEED, cost: "7200 particles, as the scene", error: "SEEDLOB" },
         ],
