@@ -71,6 +71,10 @@ fn momentum_is_conserved_without_walls() {
         vec!["kernel=gaussian", "viscosity.alpha=1.0", "viscosity.beta=1.0"],
         vec!["kernel=cubic-spline", "density.mode=summation", "xsph.eps=0.5"],
         vec!["density.diffusion=0.1", "time.integrator=leapfrog"],
+        // The pressure treatments' pair terms are antisymmetric too: the Riemann solver's
+        // 2 P* (R3, in place of the viscosity) and the artificial pressure (T1).
+        vec!["riemann.enabled=true", "viscosity.alpha=0", "riemann.limiter=10"],
+        vec!["tensile.epsilon=0.2"],
     ] {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         let mut scene = scene::load("drop", &sets).unwrap();

@@ -17,10 +17,11 @@
 //! (R2) is the acoustic solver's dissipation rho0 c0 u_ab with the paper's
 //! low-dissipation limiter eta = `riemann.limiter` (3 in the paper and SPHinXsys): it
 //! acts on separating pairs only, growing as u_ab^2 for slow ones and reaching the
-//! full acoustic value at u_ab = c0 / eta. It takes the place of the artificial
-//! viscosity (eq 33), which a scene with this term sets to alpha = 0. (R3) is the
-//! symmetric form 2 P* / (rho_a rho_b) of the paper's eq 11, so momentum stays exactly
-//! conserved. (R4) is the pressure jump's part of the paper's eq 10, a density
+//! full acoustic value at u_ab = c0 / eta. The paper uses it in place of the artificial
+//! viscosity (eq 33); here both can run (the Lobovsky dam break keeps its alpha = 0.1:
+//! without any viscosity its floor is frictionless and P1 reads 54 % high). (R3) is the
+//! symmetric form 2 P* / (rho_a rho_b) of the paper's momentum equation, so momentum
+//! stays exactly conserved. (R4) is the pressure jump's part of its continuity equation, a density
 //! diffusion driven by pressure differences (for the linear EOS, c0 (rho_a - rho_b) /
 //! rho0 dW/dr per neighbour volume; about four times delta-SPH's 0.1 at r = dx,
 //! h = 1.3 dx); its velocity part stays eq 25 (the paper weights it by rho_a / rho_b,
@@ -28,7 +29,7 @@
 //! correction of delta-SPH carried over to (R4): the hydrostatic pressure difference
 //! of a pair is not diffused, only the dynamic part. Without it, (R4) diffuses the
 //! hydrostatic gradient at the free surface, where the kernel is cut off, and the
-//! hydrostatic column settles 9.7 % off rho0 g depth (0.3 % with it).
+//! hydrostatic column settles 9.7 % off rho0 g depth (0.2 % with it).
 //!
 //! Dynamic walls (the paper's dummy particles, Adami et al. 2012): a fluid-wall pair
 //! takes the wall particle's own pressure (DBC or mDBC) in (R3) without the

@@ -597,7 +597,7 @@ impl Panel {
             .changed();
         changed |= ui
             .checkbox(&mut self.live.riemann, "Riemann solver")
-            .on_hover_text("Zhang, Hu & Adams (2017): each pair's pressure from an acoustic Riemann solver with a low-dissipation limiter, and its density diffusion (docs/pressure.md); set alpha to 0 with it")
+            .on_hover_text("Zhang, Hu & Adams (2017): each pair's pressure from an acoustic Riemann solver with a low-dissipation limiter, and its density diffusion (docs/pressure.md)")
             .changed();
         ui.horizontal(|ui| {
             changed |= ui.checkbox(&mut self.live.delta_sph, "delta-SPH").on_hover_text("Molteni & Colagrossi 2009").changed();
