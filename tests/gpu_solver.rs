@@ -482,13 +482,7 @@ fn shifting_dam_break_matches_the_cpu_over_a_run() {
         check(&what, &r, "front", 1e-6);
         check_state(&what, &r, (8e-5, 2e-4, 3e-6), 4e-6);
         // The shift moved the particles by far more than the bounds: the test sees it.
-        let mut plain = Solver::new(&load("dam-break", &["dx=1.0", &format!("time.integrator={integrator}")])).expect("solver");
-        let mut shifted = Solver::new(&scene).expect("solver");
-        for _ in 0..150 {
-            plain.step(None).expect("step");
-            shifted.step(None).expect("step");
-        }
-        let moved = max_moved(&plain, &shifted);
+        let moved = max_moved(&load("dam-break", &["dx=1.0", &format!("time.integrator={integrator}")]), &scene, 150);
         assert!(moved > 1e-3, "{what}: shifting moved the particles by at most {moved} m");
     }
 }
@@ -507,13 +501,7 @@ fn artificial_pressure_dam_break_matches_the_cpu_over_a_run() {
     check_state(what, &r, (4e-5, 2e-4, 2e-6), 2e-6);
     // The term changed the run by more than 5x the positions' bound (observed 3.4e-4 m):
     // the test sees it.
-    let mut plain = Solver::new(&load("dam-break", &["dx=1.0"])).expect("solver");
-    let mut repelled = Solver::new(&scene).expect("solver");
-    for _ in 0..150 {
-        plain.step(None).expect("step");
-        repelled.step(None).expect("step");
-    }
-    let moved = max_moved(&plain, &repelled);
+    let moved = max_moved(&load("dam-break", &["dx=1.0"]), &scene, 150);
     assert!(moved > 2e-4, "{what}: the artificial pressure moved the particles by at most {moved} m");
 }
 
@@ -535,28 +523,25 @@ fn riemann_solver_dam_break_matches_the_cpu_over_a_run() {
         check(&what, &r, "front", 1e-6);
         check_state(&what, &r, (1.5e-4, 2.6e-4, 2.5e-6), 5e-6);
         // The solver changed the run by far more than the bounds: the test sees it.
-        let mut plain = Solver::new(&load(
-            "dam-break",
-            &["dx=1.0", "viscosity.alpha=0", "riemann.enabled=false", &format!("time.integrator={integrator}")],
-        ))
-        .expect("solver");
-        let mut riemann = Solver::new(&scene).expect("solver");
-        for _ in 0..150 {
-            plain.step(None).expect("step");
-            riemann.step(None).expect("step");
-        }
-        let moved = max_moved(&plain, &riemann);
+        let plain = load("dam-break", &["dx=1.0", "viscosity.alpha=0", "riemann.enabled=false", &format!("time.integrator={integrator}")]);
+        let moved = max_moved(&plain, &scene, 150);
         // Observed 8.6e-3 / 8.5e-3 m.
         assert!(moved > 2e-3, "{what}: the Riemann solver moved the particles by at most {moved} m");
     }
 }
 
-/// The largest distance between the same particle (by id) in two solvers, m.
-fn max_moved(a: &Solver, b: &Solver) -> f32 {
+/// The largest distance between the same particle (by id) after `steps` CPU steps of
+/// scene `a` and of scene `b`, m: how far a treatment that `b` adds moved the fluid.
+fn max_moved(a: &Scene, b: &Scene, steps: usize) -> f32 {
+    let (mut a, mut b) = (Solver::new(a).expect("solver"), Solver::new(b).expect("solver"));
+    for _ in 0..steps {
+        a.step(None).expect("step");
+        b.step(None).expect("step");
+    }
     let by_id = |s: &Solver| {
         let mut v: Vec<(u32, Vec2)> = s.fluid.id.iter().copied().zip(s.fluid.pos.iter().copied()).collect();
         v.sort_by_key(|p| p.0);
         v
     };
-    by_id(a).iter().zip(by_id(b)).map(|(p, q)| (p.1 - q.1).length()).fold(0.0f32, f32::max)
+    by_id(&a).iter().zip(by_id(&b)).map(|(p, q)| (p.1 - q.1).length()).fold(0.0f32, f32::max)
 }

@@ -203,7 +203,7 @@ fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: b
     let (mut grad_c_x, mut grad_c_y, mut div_r) = (F4::zero(), F4::zero(), F4::zero());
     let mut mu_abs_max = F4::zero();
     let tensile = fp.tensile.unwrap_or(Tensile::OFF);
-    let riemann = fp.riemann.unwrap_or(Riemann { limiter: 0.0, rest_density: 1.0, c0: 1.0, hydro: Vec2::ZERO });
+    let riemann = fp.riemann.unwrap_or(Riemann::OFF);
     neighbours.for_each4(pack, |pb| {
         let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
         let r2 = rx * rx + ry * ry;

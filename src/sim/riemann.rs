@@ -55,7 +55,22 @@ pub struct Riemann {
     pub hydro: glam::Vec2,
 }
 
+/// P = (P/rho^2) rho^2 of a pack entry, Pa: the pressure the pack's EOS terms hold.
+#[inline(always)]
+fn pressure(p: &NeighbourData) -> f32 {
+    p.p_over_rho2 * (p.rho * p.rho)
+}
+
+/// `pressure` of four pack entries from their P/rho^2 and rho.
+#[inline(always)]
+fn pressure_x4(p_over_rho2: F4, rho: F4) -> F4 {
+    p_over_rho2 * (rho * rho)
+}
+
 impl Riemann {
+    /// A stand-in where the solver is compiled out (never evaluated).
+    pub const OFF: Self = Self { limiter: 0.0, rest_density: 1.0, c0: 1.0, hydro: glam::Vec2::ZERO };
+
     /// The fluid-wall pairs' constants: (R3) without the dissipation dP.
     pub fn for_walls(self) -> Self {
         Self { limiter: 0.0, ..self }
@@ -79,8 +94,7 @@ impl Riemann {
     #[inline(always)]
     pub fn momentum_term(&self, pa: &NeighbourData, pb: &NeighbourData, vr: f32, r: f32) -> f32 {
         let u = if r > 0.0 { vr / r } else { 0.0 };
-        let (p_a, p_b) = (pa.p_over_rho2 * (pa.rho * pa.rho), pb.p_over_rho2 * (pb.rho * pb.rho));
-        (p_a + p_b - self.pressure_jump(u)) / (pa.rho * pb.rho)
+        (pressure(pa) + pressure(pb) - self.pressure_jump(u)) / (pa.rho * pb.rho)
     }
 
     /// `momentum_term` of four pairs, lane by lane with the same operations.
@@ -88,7 +102,7 @@ impl Riemann {
     #[allow(clippy::too_many_arguments)]
     pub fn momentum_term_x4(&self, p_a: F4, rho_a: F4, p_b: F4, rho_b: F4, vr: F4, r: F4) -> F4 {
         let u = F4::zero().lt(r).keep(vr / r);
-        let (pa, pb) = (p_a * (rho_a * rho_a), p_b * (rho_b * rho_b));
+        let (pa, pb) = (pressure_x4(p_a, rho_a), pressure_x4(p_b, rho_b));
         let limit = (F4::splat(self.limiter) * (u / F4::splat(self.c0)).max_into(F4::zero())).min(F4::splat(1.0));
         let jump = F4::splat(self.impedance()) * u * limit;
         (pa + pb - jump) / (rho_a * rho_b)
@@ -99,16 +113,15 @@ impl Riemann {
     /// = (dW/dr) / r.
     #[inline(always)]
     pub fn continuity_pair(&self, pa: &NeighbourData, pb: &NeighbourData, r_ab: glam::Vec2, r: f32, grad_factor: f32) -> f32 {
-        let (p_a, p_b) = (pa.p_over_rho2 * (pa.rho * pa.rho), pb.p_over_rho2 * (pb.rho * pb.rho));
         let hydrostatic = self.hydro.x * r_ab.x + self.hydro.y * r_ab.y;
-        pb.mass / pb.rho * ((p_a - p_b) - hydrostatic) * (r * grad_factor)
+        pb.mass / pb.rho * ((pressure(pa) - pressure(pb)) - hydrostatic) * (r * grad_factor)
     }
 
     /// `continuity_pair` of four pairs (P/rho^2 and rho of each side, r_ab), lane by lane.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     pub fn continuity_pair_x4(&self, p_a: F4, rho_a: F4, p_b: F4, rho_b: F4, mass_b: F4, r_ab: (F4, F4), r: F4, grad_factor: F4) -> F4 {
-        let (pa, pb) = (p_a * (rho_a * rho_a), p_b * (rho_b * rho_b));
+        let (pa, pb) = (pressure_x4(p_a, rho_a), pressure_x4(p_b, rho_b));
         let hydrostatic = F4::splat(self.hydro.x) * r_ab.0 + F4::splat(self.hydro.y) * r_ab.1;
         mass_b / rho_b * ((pa - pb) - hydrostatic) * (r * grad_factor)
     }
