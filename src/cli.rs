@@ -24,7 +24,7 @@ pub struct Cli {
 /// The desktop app's options (`sphlab` without a subcommand).
 #[derive(Debug, Args)]
 pub struct AppArgs {
-    /// The scene to open: a built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky, dam-break-obstacle) or a TOML file (default: dam-break).
+    /// The scene to open: a built-in name (drop, hydrostatic, dam-break, dam-break-square, dam-break-lobovsky, dam-break-obstacle, pour-and-drain, wave-tank) or a TOML file (default: dam-break).
     #[arg(long, value_name = "NAME|FILE")]
     pub scene: Option<String>,
     /// Quit after N frames.
@@ -63,7 +63,7 @@ pub enum Command {
     Scenes,
     /// Print a scene as resolved (after --set), as TOML.
     Show {
-        /// A built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky, dam-break-obstacle) or a path to a TOML file.
+        /// A built-in name (drop, hydrostatic, dam-break, dam-break-square, dam-break-lobovsky, dam-break-obstacle, pour-and-drain, wave-tank) or a path to a TOML file.
         scene: String,
         /// A preset of a built-in scene (fast, balanced, accurate; seed for a tank scene),
         /// applied before --set.
@@ -83,7 +83,7 @@ pub enum Command {
 #[cfg(feature = "app")]
 #[derive(Debug, Args)]
 pub struct RenderArgs {
-    /// A built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky, dam-break-obstacle) or a path to a TOML scene file.
+    /// A built-in name (drop, hydrostatic, dam-break, dam-break-square, dam-break-lobovsky, dam-break-obstacle, pour-and-drain, wave-tank) or a path to a TOML scene file.
     pub scene: String,
     /// Simulated end time, s (default: the scene's time.end).
     #[arg(long, value_name = "SECONDS")]
@@ -120,7 +120,7 @@ fn parse_size(text: &str) -> Result<(u32, u32), String> {
 
 #[derive(Debug, Args)]
 pub struct RunArgs {
-    /// A built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky, dam-break-obstacle) or a path to a TOML scene file.
+    /// A built-in name (drop, hydrostatic, dam-break, dam-break-square, dam-break-lobovsky, dam-break-obstacle, pour-and-drain, wave-tank) or a path to a TOML scene file.
     pub scene: String,
     /// The solver: cpu, gpu, or auto (times both on the scene for at most 0.5 s and
     /// takes the faster; summary.json says which ran and why).

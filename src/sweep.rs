@@ -31,7 +31,7 @@ use std::time::Instant;
 /// `sphlab sweep`'s arguments.
 #[derive(Debug, clap::Args)]
 pub struct SweepArgs {
-    /// A built-in name (drop, hydrostatic, dam-break) or a path to a TOML scene file.
+    /// A built-in name (drop, hydrostatic, dam-break, dam-break-square, dam-break-lobovsky, dam-break-obstacle, pour-and-drain, wave-tank) or a path to a TOML scene file.
     pub scene: String,
     /// A scene key (dotted, as for --set) and its values: --vary dx=0.1,0.05 --vary kernel=wendland-c2,cubic-spline.
     /// Every combination of the varied keys runs.

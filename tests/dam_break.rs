@@ -39,3 +39,30 @@ fn surge_front_tracks_martin_and_moyce_and_no_particle_leaves_the_tank() {
     let h = result.column("column_height");
     assert!(h[h.len() - 1] < 0.75 * h[0], "column height {} -> {}", h[0], h[h.len() - 1]);
 }
+
+/// Martin & Moyce's square column (n^2 = 1): the residual column at the left wall
+/// within issue 10's 5 % of their measurement on average over tau = t sqrt(g/a) =
+/// 0.56-3.06 (measured 2.5 %, README "Dam break"), and the front within 20 % as above.
+/// Reproduce: `cargo run --release -- run dam-break-square`.
+#[test]
+fn square_column_drains_as_martin_and_moyce_measured() {
+    let scene = scene::load("dam-break-square", &[]).unwrap();
+    let result = run(&scene, &RunOptions::default()).expect("run");
+    assert!(result.error.is_none(), "{:?}", result.error);
+    assert!(result.column("escaped").iter().all(|&e| e == 0.0), "a particle left the tank");
+    let (tau, h) = (result.column("tau"), result.column("column_over_height"));
+    let table: Vec<(f64, f64)> = tau.iter().copied().zip(h.iter().copied()).collect();
+    for &(te, he) in &reference::MARTIN_MOYCE_N2_1_COLUMN {
+        if let Some(hs) = reference::interpolate(&table, te) {
+            println!("tau = {te:.2}: column eta/a = {hs:.3}, Martin & Moyce {he:.3} ({:+.1} %)", (hs / he - 1.0) * 100.0);
+        }
+    }
+    let e = &result.summary.errors;
+    assert_eq!(e["column_height_points_compared"], 5.0, "the run covers tau = 0.56-3.06");
+    let mean = e["column_height_mean_rel_err"];
+    assert!(mean < 0.05, "column height {:.1} % off Martin & Moyce on average", mean * 100.0);
+    assert!(e["column_height_max_rel_err"] < 0.15, "{}", e["column_height_max_rel_err"]);
+    // The front leads the experiment as for n^2 = 2 (its gate's release time).
+    assert!(e["front_max_rel_err"] < 0.20, "front {} off", e["front_max_rel_err"]);
+    assert_eq!(e["front_points_compared"], 20.0);
+}

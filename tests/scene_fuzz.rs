@@ -676,7 +676,10 @@ fn check_error(e: &SceneError, case: &Case) -> Result<(), String> {
 
 struct Counts {
     fluid: f64,
+    /// At most this many wall particles (obstacles counted by their bounding boxes) ...
     walls: f64,
+    /// ... and at least this many (the tank's own, without the obstacles').
+    walls_min: f64,
     cells: f64,
 }
 
@@ -746,6 +749,7 @@ fn counts(s: &Scene) -> Counts {
         (None, None) => ([0.0; 2], [0.0; 2]),
     };
     let mut walls = 0.0;
+    let mut walls_min = 0.0;
     if let Some(t) = &s.tank {
         let off = if dynamic { 0.5 * dx } else { (s.boundary.r0_over_dx * dx - 0.5 * dx).max(0.0) };
         for k in 0..2 {
@@ -757,6 +761,7 @@ fn counts(s: &Scene) -> Counts {
             let nx = (((t.max[0] - t.min[0]) / dx).round() as f64).max(0.0);
             let ny = (((t.max[1] - t.min[1]) / dx).round() as f64).max(0.0);
             walls = (nx + 2.0 * layers) * (ny + 2.0 * layers) - nx * ny;
+            walls_min = walls;
             // Obstacles: at most the lattice under each one's bounding box.
             for o in &s.obstacle {
                 let (olo, ohi) = o.bounds();
@@ -767,6 +772,7 @@ fn counts(s: &Scene) -> Counts {
             for (len, n) in [(hi[0] - lo[0], 2.0), (hi[1] - lo[1], 2.0)] {
                 walls += n * (((len / spacing).ceil() as f64).max(1.0) + 1.0);
             }
+            walls_min = walls;
         }
     }
     // CellGrid::with_reach(region, support, 2): cells of support / 2 over the region
@@ -774,7 +780,7 @@ fn counts(s: &Scene) -> Counts {
     let cell = support / 2.0;
     let nx = (((hi[0] - lo[0] + 2.0 * support) / cell).ceil() as f64).max(1.0);
     let ny = (((hi[1] - lo[1] + 2.0 * support) / cell).ceil() as f64).max(1.0);
-    Counts { fluid, walls, cells: nx * ny }
+    Counts { fluid, walls, walls_min, cells: nx * ny }
 }
 
 fn finite(name: &str, v: f64) -> Result<(), String> {
@@ -905,8 +911,11 @@ fn check_valid(s: &Scene) -> Result<(), String> {
         }
     }
     let c = counts(s);
-    if c.fluid + c.walls > MAX_PARTICLES as f64 {
-        return Err(format!("{} fluid and {} wall particles exceed MAX_PARTICLES", c.fluid, c.walls));
+    // Invalid only where even the fewest walls the scene can have overflow (an obstacle's
+    // walls are known here only as a bound: wave-tank at dx = 0.27 mm holds 18.6 M fluid
+    // particles and at most 4.9 M walls, and is valid when its true walls fit).
+    if c.fluid + c.walls_min > MAX_PARTICLES as f64 {
+        return Err(format!("{} fluid and at least {} wall particles exceed MAX_PARTICLES", c.fluid, c.walls_min));
     }
     if c.cells > MAX_GRID_CELLS as f64 {
         return Err(format!("the solver's grid has {} cells, over MAX_GRID_CELLS", c.cells));

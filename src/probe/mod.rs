@@ -5,7 +5,7 @@
 pub mod noise;
 pub mod point;
 
-use crate::scene::reference::{interpolate, point_reference, DropCursor, DropExact, MARTIN_MOYCE_N2_2};
+use crate::scene::reference::{interpolate, martin_moyce, point_reference, DropCursor, DropExact, MartinMoyce, COLUMN_HEIGHT_WINDOW};
 use crate::scene::{Case, FluidBlock, Initial, Scene};
 use crate::sim::eos::Eos;
 use crate::sim::flow::Ledger;
@@ -185,8 +185,8 @@ pub struct Probes {
     drop_cursor: Option<Arc<Mutex<DropCursor>>>,
     /// Hydrostatic: floor y, free-surface y, band depths, |g|.
     hydrostatic: Option<(f64, f64, [f64; 2], f64)>,
-    /// Dam break: left wall x, floor y, column width, |g|.
-    dam: Option<(f64, f64, f64, f64)>,
+    /// Dam break: the column's geometry and its Martin & Moyce data.
+    dam: Option<DamColumn>,
     pub points: PointProbes,
     /// The pressure scale rho0 |g| H (H: the first fluid block's height), Pa; 0 without
     /// gravity. Point-probe references and the noise measure are made relative to it.
@@ -195,6 +195,36 @@ pub struct Probes {
     time_scale: f64,
     /// The scene has emitters or sinks: the rows carry the mass bookkeeping.
     flows: bool,
+}
+
+/// A dam-break column: left wall x and floor y (m), the column's width a and height
+/// n^2 a (m), |g| (m/s^2), and Martin & Moyce's measurements for its shape (None for a
+/// shape they did not measure or this project does not hold).
+#[derive(Debug, Clone, Copy)]
+struct DamColumn {
+    left: f64,
+    floor: f64,
+    width: f64,
+    height: f64,
+    g: f64,
+    data: Option<MartinMoyce>,
+}
+
+impl DamColumn {
+    /// n = sqrt(height / width): Martin & Moyce's front time is T = n t sqrt(g/a).
+    fn n(&self) -> f64 {
+        (self.height / self.width).sqrt()
+    }
+}
+
+/// (sim - experiment, experiment) at each experimental point (x, y) with x inside
+/// `window` that the simulated table covers.
+fn compare(experiment: &[(f64, f64)], sim: &[(f64, f64)], window: (f64, f64)) -> Vec<(f64, f64)> {
+    experiment
+        .iter()
+        .filter(|(x, _)| *x >= window.0 && *x <= window.1)
+        .filter_map(|&(x, y)| interpolate(sim, x).map(|s| (s - y, y)))
+        .collect()
 }
 
 impl Probes {
@@ -241,7 +271,10 @@ impl Probes {
                 let _ = min;
             }
             (Case::DamBreak, Some(FluidBlock::Box { max, .. }), Some(tank)) => {
-                probes.dam = Some((tank.min[0] as f64, tank.min[1] as f64, (max[0] - tank.min[0]) as f64, g));
+                let (left, floor) = (tank.min[0] as f64, tank.min[1] as f64);
+                let (width, height) = (max[0] as f64 - left, max[1] as f64 - floor);
+                let data = martin_moyce(height / width);
+                probes.dam = Some(DamColumn { left, floor, width, height, g, data });
             }
             _ => {}
         }
@@ -275,7 +308,7 @@ impl Probes {
                 n.extend(["semi_major", "semi_minor", "centre_pressure", "semi_major_exact", "semi_minor_exact", "centre_pressure_exact"])
             }
             Case::Hydrostatic => n.extend(["band_pressure", "band_pressure_ref"]),
-            Case::DamBreak => n.extend(["front", "column_height", "T", "front_over_width"]),
+            Case::DamBreak => n.extend(["front", "column_height", "T", "front_over_width", "tau", "column_over_height"]),
             Case::Custom => {}
         }
         n
@@ -288,7 +321,7 @@ impl Probes {
             reference: self.drop.map_or(Vec2::ZERO, |(_, c)| c),
             region_min: self.region_min,
             region_max: self.region_max,
-            column_x: self.dam.map_or(f32::NEG_INFINITY, |(left, ..)| (left + self.dx) as f32),
+            column_x: self.dam.map_or(f32::NEG_INFINITY, |d| (d.left + self.dx) as f32),
             band: self.hydrostatic.map(|(_, surface, band, _)| (surface as f32, band[0] as f32, band[1] as f32)),
             drop: self.drop.is_some(),
         }
@@ -353,6 +386,11 @@ impl Probes {
         (self.pressure_scale, self.time_scale)
     }
 
+    /// Martin & Moyce's measurements for a dam-break scene's column shape, if held.
+    pub fn martin_moyce(&self) -> Option<MartinMoyce> {
+        self.dam.and_then(|d| d.data)
+    }
+
     /// The pressure noise and lowest interior pressure of the state (`noise`), Pa.
     pub fn noise(&self, view: ParticleView) -> noise::PressureField {
         // The point probes hold the kernel and h they share with the noise measure.
@@ -404,12 +442,12 @@ impl Probes {
             };
             out.extend([p, p_ref]);
         }
-        if let Some((left, floor, width, g)) = self.dam {
+        if let Some(d) = self.dam {
             let half = 0.5 * self.dx;
-            let front = s.front_x + half - left;
-            let column = if s.column_y.is_finite() { (s.column_y + half - floor).max(0.0) } else { 0.0 };
-            let big_t = t_secs * (2.0 * g / width).sqrt();
-            out.extend([front, column, big_t, front / width]);
+            let front = s.front_x + half - d.left;
+            let column = if s.column_y.is_finite() { (s.column_y + half - d.floor).max(0.0) } else { 0.0 };
+            let tau = t_secs * (d.g / d.width).sqrt();
+            out.extend([front, column, d.n() * tau, front / d.width, tau, column / d.height]);
         }
         assert_eq!(extra.points.len(), self.points.probes.len(), "one value per point probe");
         out.extend(&extra.points);
@@ -461,6 +499,11 @@ impl Probes {
                 add("front_rms_err", Error);
                 add("front_max_rel_err", Error);
                 add("front_points_compared", Value);
+                if self.dam.and_then(|d| d.data).is_some_and(|m| m.column.is_some()) {
+                    add("column_height_mean_rel_err", Error);
+                    add("column_height_max_rel_err", Error);
+                    add("column_height_points_compared", Value);
+                }
             }
             Case::Custom => {}
         }
@@ -533,15 +576,27 @@ impl Probes {
                 }
             }
             Case::DamBreak => {
-                let (t, z) = (series("T"), series("front_over_width"));
-                let table: Vec<(f64, f64)> = t.iter().copied().zip(z.iter().copied()).collect();
-                let diffs: Vec<(f64, f64)> =
-                    MARTIN_MOYCE_N2_2.iter().filter_map(|&(te, ze)| interpolate(&table, te).map(|zs| (zs - ze, ze))).collect();
-                if !diffs.is_empty() {
-                    let rms = (diffs.iter().map(|(d, _)| d * d).sum::<f64>() / diffs.len() as f64).sqrt();
-                    e.insert("front_rms_err".into(), rms);
-                    e.insert("front_max_rel_err".into(), diffs.iter().map(|(d, z)| (d / z).abs()).fold(0.0, f64::max));
-                    e.insert("front_points_compared".into(), diffs.len() as f64);
+                let data = self.dam.and_then(|d| d.data);
+                let table = |x: &str, y: &str| -> Vec<(f64, f64)> { series(x).into_iter().zip(series(y)).collect() };
+                if let Some(m) = data {
+                    let diffs = compare(m.front, &table("T", "front_over_width"), (f64::NEG_INFINITY, f64::INFINITY));
+                    if !diffs.is_empty() {
+                        let rms = (diffs.iter().map(|(d, _)| d * d).sum::<f64>() / diffs.len() as f64).sqrt();
+                        e.insert("front_rms_err".into(), rms);
+                        e.insert("front_max_rel_err".into(), diffs.iter().map(|(d, z)| (d / z).abs()).fold(0.0, f64::max));
+                        e.insert("front_points_compared".into(), diffs.len() as f64);
+                    }
+                }
+                if let Some(column) = data.and_then(|m| m.column) {
+                    let rel: Vec<f64> = compare(column, &table("tau", "column_over_height"), COLUMN_HEIGHT_WINDOW)
+                        .into_iter()
+                        .map(|(d, h)| (d / h).abs())
+                        .collect();
+                    if !rel.is_empty() {
+                        e.insert("column_height_mean_rel_err".into(), rel.iter().sum::<f64>() / rel.len() as f64);
+                        e.insert("column_height_max_rel_err".into(), rel.iter().copied().fold(0.0, f64::max));
+                        e.insert("column_height_points_compared".into(), rel.len() as f64);
+                    }
                 }
             }
             Case::Custom => {}
@@ -621,6 +676,35 @@ mod tests {
         sorted.sort();
         assert_eq!(sorted, reported, "error_names and errors disagree");
         assert!(listed.contains(&"P1_plateau_rel_err".to_string()));
+    }
+
+    #[test]
+    fn column_height_errors_score_the_window_only() {
+        // A fake square-column run whose column stands 10 % above Martin & Moyce inside
+        // tau = 0.56-3.06 and 50 % below outside it: the errors see the 10 % only.
+        let scene = crate::scene::load("dam-break-square", &[]).unwrap();
+        let probes = Probes::new(&scene, &SimParams::from_scene(&scene).unwrap());
+        let names = probes.names();
+        let (ci, ti) = (names.iter().position(|n| n == "column_over_height").unwrap(), names.iter().position(|n| n == "tau").unwrap());
+        let table = crate::scene::reference::MARTIN_MOYCE_N2_1_COLUMN;
+        let rows: Vec<Vec<f64>> = (0..=400)
+            .map(|i| {
+                let tau = i as f64 * 0.01;
+                let h = interpolate(&table, tau).unwrap();
+                let mut r = vec![0.0; names.len() + 1];
+                r[1 + ti] = tau;
+                r[1 + ci] = if (0.56..=3.06).contains(&tau) { 1.1 * h } else { 0.5 * h };
+                r
+            })
+            .collect();
+        let e = probes.errors(&rows);
+        assert_eq!(e["column_height_points_compared"], 5.0);
+        assert!((e["column_height_mean_rel_err"] - 0.1).abs() < 1e-9, "{}", e["column_height_mean_rel_err"]);
+        assert!((e["column_height_max_rel_err"] - 0.1).abs() < 1e-9);
+        // The n^2 = 2 dam break has no column data: no such error, listed or reported.
+        let tall = crate::scene::load("dam-break", &[]).unwrap();
+        let tall = Probes::new(&tall, &SimParams::from_scene(&tall).unwrap());
+        assert!(!tall.error_names().iter().any(|(n, _)| n.starts_with("column_height")));
     }
 
     #[test]

@@ -20,10 +20,11 @@ use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Built-in scenes, embedded so the binary works from any directory.
-pub const BUILTIN_SCENES: [(&str, &str); 7] = [
+pub const BUILTIN_SCENES: [(&str, &str); 8] = [
     ("drop", include_str!("../../assets/scenes/drop.toml")),
     ("hydrostatic", include_str!("../../assets/scenes/hydrostatic.toml")),
     ("dam-break", include_str!("../../assets/scenes/dam-break.toml")),
+    ("dam-break-square", include_str!("../../assets/scenes/dam-break-square.toml")),
     ("dam-break-lobovsky", include_str!("../../assets/scenes/dam-break-lobovsky.toml")),
     ("dam-break-obstacle", include_str!("../../assets/scenes/dam-break-obstacle.toml")),
     ("pour-and-drain", include_str!("../../assets/scenes/pour-and-drain.toml")),
@@ -38,7 +39,7 @@ pub const MAX_GRID_CELLS: usize = 64_000_000;
 
 #[derive(Debug, thiserror::Error)]
 pub enum SceneError {
-    #[error("unknown scene `{0}`: give a built-in name (drop, hydrostatic, dam-break, dam-break-lobovsky, dam-break-obstacle) or a path to a .toml file")]
+    #[error("unknown scene `{0}`: give a built-in name (drop, hydrostatic, dam-break, dam-break-square, dam-break-lobovsky, dam-break-obstacle, pour-and-drain, wave-tank) or a path to a .toml file")]
     UnknownScene(String),
     #[error("cannot read scene file {path}: {source}")]
     Io { path: String, source: std::io::Error },

@@ -119,6 +119,35 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
         ],
     ),
     (
+        "dam-break-square",
+        &[
+            Preset {
+                name: "fast",
+                sets: &["dx=1.0", "time.courant=0.4"],
+                cost: "400 particles, 0.4 s to tau = 3.36",
+                error: "residual column 2.6 % off Martin & Moyce on average (tau = 0.56-3.06); front rms 0.171 (Z); noise 0.12 rho g H",
+            },
+            Preset {
+                name: "balanced",
+                sets: &["dx=0.5", "time.courant=0.4"],
+                cost: "1600 particles, 1.7 s to tau = 3.36",
+                error: "residual column 3.2 %; front rms 0.299 (Z); noise 0.063 rho g H",
+            },
+            Preset {
+                name: "accurate",
+                sets: &["dx=0.25", "time.courant=0.4"],
+                cost: "6400 particles, 13 s to tau = 3.36",
+                error: "residual column 3.0 %, front rms 0.357 (Z): no closer to the experiment than fast (the front leads it more as dx falls); noise 0.032 rho g H",
+            },
+            Preset {
+                name: "seed",
+                sets: SEED,
+                cost: "1600 particles, 1.8 s to tau = 3.36 (two threads)",
+                error: "residual column 8.8 % (the repulsive walls hold it up: 22 % at tau = 3.06); front rms 0.337 (Z); suction to -11.6 rho g H, noise 0.36 rho g H",
+            },
+        ],
+    ),
+    (
         "dam-break-lobovsky",
         &[
             Preset {
@@ -133,7 +162,12 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
                 cost: "7200 particles, 47 s to t sqrt(g/H) = 7 (one thread)",
                 error: "wall-pressure plateaus P1 +6 %, P3 -5 %, P4 -32 %; P1 onset +7 % (Lobovsky 2014)",
             },
-            Preset { name: "seed", sets: SEED, cost: "7200 particles, as the scene", error: "SEEDLOB" },
+            Preset {
+                name: "seed",
+                sets: SEED,
+                cost: "7200 particles, 19 s to t sqrt(g/H) = 7 (two threads)",
+                error: "the method before the pressure treatments: plateaus P1 +90 %, P3 +4 %, P4 -93 %; P1 onset +3 %; noise 0.26 rho g H, suction to -10 rho g H",
+            },
         ],
     ),
 ];

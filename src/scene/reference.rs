@@ -1,5 +1,6 @@
-//! The built-in scenes' reference answers: the drop's exact ODE, rho0 g depth, and
-//! Martin & Moyce's (1952) measured surge front.
+//! The built-in scenes' reference answers: the drop's exact ODE, rho0 g depth,
+//! Martin & Moyce's (1952) measured surge fronts and residual column height, and
+//! Lobovsky et al.'s (2014) wall pressures.
 
 /// Exact solution of Monaghan's (1994) elliptical drop (PHYSICS.md, "Validation cases"):
 /// da/dt = -A a, db/dt = A b, dA/dt = A^2 (a^2 - b^2) / (a^2 + b^2), a along x, b along y,
@@ -111,6 +112,70 @@ pub fn hydrostatic_pressure(rest_density: f64, g: f64, depth: f64) -> f64 {
 /// `pysph/examples/db_exp_data.py`, `mm_data_2`), kept up to Z ~ 4, the far wall here.
 pub const MARTIN_MOYCE_N2_2: [(f64, f64); 6] =
     [(0.832, 1.217), (1.219, 1.474), (1.997, 2.292), (2.547, 2.995), (3.345, 4.134), (4.034, 4.944)];
+
+/// Martin & Moyce (1952), the square column (n^2 = 1, a = 2.25 in): the surge front,
+/// pairs (T, Z) with T = n t sqrt(g/a) = t sqrt(g/a) and Z = x/a. Their measurement
+/// lists the times at which the front passed marks a quarter inch apart (Z = 1 + k/9,
+/// a = 2.25 in). Values as tabulated in JAX-SPH's validation data (tumaer/jax-sph,
+/// `validation/ref/dambreak_data.py`, `time_front`, `y_front`).
+pub const MARTIN_MOYCE_N2_1: [(f64, f64); 20] = [
+    (0.43, 1.11),
+    (0.62, 1.22),
+    (0.80, 1.44),
+    (0.97, 1.67),
+    (1.14, 1.89),
+    (1.29, 2.11),
+    (1.45, 2.33),
+    (1.62, 2.56),
+    (1.76, 2.78),
+    (1.93, 3.00),
+    (2.07, 3.22),
+    (2.24, 3.44),
+    (2.40, 3.67),
+    (2.54, 3.89),
+    (2.71, 4.11),
+    (2.87, 4.33),
+    (3.04, 4.56),
+    (3.21, 4.78),
+    (3.29, 4.89),
+    (3.32, 5.00),
+];
+
+/// Martin & Moyce (1952), the square column (n^2 = 1, a = 2.25 in): the residual column
+/// height at the wall behind it, pairs (tau, H) with tau = t sqrt(g/a) and
+/// H = eta / (n^2 a) (eta: the water's height at that wall), the times at which it fell
+/// past quarter-inch marks (H = 1 - k/9). Same source as [`MARTIN_MOYCE_N2_1`]
+/// (`time_height`, `y_height`; the ninths there rounded to 0.11).
+pub const MARTIN_MOYCE_N2_1_COLUMN: [(f64, f64); 9] =
+    [(0.0, 1.0), (0.80, 0.89), (1.29, 0.78), (1.74, 0.67), (2.15, 0.56), (2.57, 0.44), (3.08, 0.33), (4.27, 0.22), (6.29, 0.11)];
+
+/// The window of tau = t sqrt(g/a) over which the residual column is scored (issue 10's
+/// target: within 5 % on average over tau = 0.56-3.06).
+pub const COLUMN_HEIGHT_WINDOW: (f64, f64) = (0.56, 3.06);
+
+/// Martin & Moyce's measurements for one column shape.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MartinMoyce {
+    /// n^2 = height / width of the column.
+    pub n2: f64,
+    /// (T = n t sqrt(g/a), Z = x/a).
+    pub front: &'static [(f64, f64)],
+    /// (tau = t sqrt(g/a), eta / (n^2 a)), where digitised.
+    pub column: Option<&'static [(f64, f64)]>,
+}
+
+/// Martin & Moyce's data for a column of height/width `n2`, where this project holds
+/// them (n^2 = 1 and 2, to 0.1 %); None for any other shape.
+pub fn martin_moyce(n2: f64) -> Option<MartinMoyce> {
+    let near = |x: f64| (n2 / x - 1.0).abs() < 1e-3;
+    if near(2.0) {
+        Some(MartinMoyce { n2: 2.0, front: &MARTIN_MOYCE_N2_2, column: None })
+    } else if near(1.0) {
+        Some(MartinMoyce { n2: 1.0, front: &MARTIN_MOYCE_N2_1, column: Some(&MARTIN_MOYCE_N2_1_COLUMN) })
+    } else {
+        None
+    }
+}
 
 /// Lobovsky, Botia-Vera, Castellana, Mas-Soler & Souto-Iglesias (2014), "Experimental
 /// investigation of dynamic pressure loads during dam break", J. Fluids Struct. 48,
@@ -472,6 +537,28 @@ mod tests {
         // Asking for an earlier time starts again from 0 and is still exact.
         let back = cursor.at(0.0008);
         assert!((back.b - 1.0831).abs() < 2e-4, "b(0.8 ms) = {}", back.b);
+    }
+
+    #[test]
+    fn martin_moyce_square_column_is_their_quarter_inch_marks() {
+        // a = 2.25 in: the front passed marks a quarter inch apart (Z = 1 + k/9) and the
+        // column fell past them (H = 1 - k/9); the tables round the ninths to 0.01.
+        for &(_, z) in &MARTIN_MOYCE_N2_1 {
+            let k = (z - 1.0) * 9.0;
+            assert!((k - k.round()).abs() * (1.0 / 9.0) < 0.006, "Z = {z} is no quarter-inch mark");
+        }
+        for (k, &(_, h)) in MARTIN_MOYCE_N2_1_COLUMN.iter().enumerate() {
+            assert!((h - (1.0 - k as f64 / 9.0)).abs() < 0.006, "H = {h} is not 1 - {k}/9");
+        }
+        for table in [&MARTIN_MOYCE_N2_1[..], &MARTIN_MOYCE_N2_1_COLUMN[..], &MARTIN_MOYCE_N2_2[..]] {
+            assert!(table.windows(2).all(|w| w[1].0 > w[0].0), "times increase");
+        }
+        let square = martin_moyce(1.0).expect("n^2 = 1 held");
+        assert_eq!(square.front.len(), 20);
+        assert!(square.column.is_some());
+        let tall = martin_moyce(40.0 / 20.0).expect("n^2 = 2 held");
+        assert_eq!((tall.front.len(), tall.column), (6, None));
+        assert!(martin_moyce(0.5).is_none() && martin_moyce(1.01).is_none());
     }
 
     #[test]

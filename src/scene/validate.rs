@@ -72,6 +72,8 @@ pub const RESERVED_COLUMNS: &[&str] = &[
     "column_height",
     "T",
     "front_over_width",
+    "tau",
+    "column_over_height",
     "fluid_particles",
     "fluid_mass",
     "emitted_mass",

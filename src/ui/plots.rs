@@ -9,7 +9,7 @@
 //! frame, and appends one row here each time (see `app::lab::PROBE_EVERY_FRAMES`).
 
 use super::line_plot::{line_plot, Series, Style};
-use crate::scene::reference::{interpolate, point_reference, MARTIN_MOYCE_N2_2};
+use crate::scene::reference::{interpolate, point_reference, MartinMoyce};
 use crate::scene::{Case, PointQuantity, PointReference};
 use egui::Color32;
 
@@ -24,6 +24,8 @@ pub struct ProbeHistory {
     pub points: Vec<(String, PointQuantity, Option<PointReference>)>,
     /// rho0 |g| H (Pa) and sqrt(H/|g|) (s), `Probes::scales` (0 without gravity).
     pub scales: (f64, f64),
+    /// A dam break's Martin & Moyce data for its column shape (`Probes::martin_moyce`).
+    pub martin_moyce: Option<MartinMoyce>,
 }
 
 /// Colours of the simulated and the reference series.
@@ -34,13 +36,13 @@ const WARN_COLOR: Color32 = Color32::from_rgb(220, 90, 90);
 
 impl ProbeHistory {
     pub fn new(case: Case, names: Vec<String>) -> Self {
-        Self { case, names, rows: Vec::new(), points: Vec::new(), scales: (0.0, 0.0) }
+        Self { case, names, rows: Vec::new(), points: Vec::new(), scales: (0.0, 0.0), martin_moyce: None }
     }
 
     /// The history of a scene's probes, point probes and their references included.
     pub fn for_probes(case: Case, probes: &crate::probe::Probes) -> Self {
         let points = probes.points.probes.iter().map(|p| (p.name.clone(), p.quantity, p.reference)).collect();
-        Self { points, scales: probes.scales(), ..Self::new(case, probes.names()) }
+        Self { points, scales: probes.scales(), martin_moyce: probes.martin_moyce(), ..Self::new(case, probes.names()) }
     }
 
     /// Appends a row measured at `t_secs` (values in the order of `names`). A row at
@@ -94,7 +96,8 @@ impl ProbeHistory {
     /// covered, and how many (the run's `front_rms_err`, so far).
     pub fn dam_front_rms(&self) -> Option<(f64, usize)> {
         let table: Vec<(f64, f64)> = self.pairs("T", "front_over_width", 1.0).into_iter().map(|[t, z]| (t, z)).collect();
-        let diffs: Vec<f64> = MARTIN_MOYCE_N2_2.iter().filter_map(|&(te, ze)| interpolate(&table, te).map(|zs| zs - ze)).collect();
+        let front = self.martin_moyce?.front;
+        let diffs: Vec<f64> = front.iter().filter_map(|&(te, ze)| interpolate(&table, te).map(|zs| zs - ze)).collect();
         (!diffs.is_empty()).then(|| ((diffs.iter().map(|d| d * d).sum::<f64>() / diffs.len() as f64).sqrt(), diffs.len()))
     }
 }
@@ -270,21 +273,45 @@ fn hydrostatic_plot_ui(ui: &mut egui::Ui, h: &ProbeHistory, height: f32) {
 
 fn dam_break_plot_ui(ui: &mut egui::Ui, h: &ProbeHistory, height: f32) {
     ui.strong("Dam break: surge front against Martin & Moyce (1952)");
-    match h.dam_front_rms() {
-        Some((rms, n)) => ui.label(format!("rms(Z - Z_exp) = {rms:.3} over {n} of {} points", MARTIN_MOYCE_N2_2.len())),
-        None => ui.label("Z = x/a against T = t sqrt(2g/a); the first point is at T = 0.83"),
+    let Some(m) = h.martin_moyce else {
+        ui.label("Martin & Moyce measured columns of height/width n^2 = 1 and 2 (held here); this column has no data: the front alone.");
+        line_plot(
+            ui,
+            height,
+            "T = n t sqrt(g/a)",
+            "Z = front/a",
+            &[Series::new("SPH", h.pairs("T", "front_over_width", 1.0), SIM_COLOR, Style::Solid)],
+        );
+        return;
     };
-    let experiment: Vec<[f64; 2]> = MARTIN_MOYCE_N2_2.iter().map(|&(t, z)| [t, z]).collect();
+    match h.dam_front_rms() {
+        Some((rms, n)) => ui.label(format!("n^2 = {}: rms(Z - Z_exp) = {rms:.3} over {n} of {} points", m.n2, m.front.len())),
+        None => ui.label(format!("n^2 = {}: Z = x/a against T = n t sqrt(g/a); the first point is at T = {}", m.n2, m.front[0].0)),
+    };
+    let points = |table: &[(f64, f64)]| -> Vec<[f64; 2]> { table.iter().map(|&(t, z)| [t, z]).collect() };
     line_plot(
         ui,
         height,
-        "T = t sqrt(2g/a)",
+        "T = n t sqrt(g/a)",
         "Z = front/a",
         &[
             Series::new("SPH", h.pairs("T", "front_over_width", 1.0), SIM_COLOR, Style::Solid),
-            Series::new("Martin & Moyce", experiment, REF_COLOR, Style::Markers(4.0)),
+            Series::new("Martin & Moyce", points(m.front), REF_COLOR, Style::Markers(4.0)),
         ],
     );
+    if let Some(column) = m.column {
+        ui.strong("Residual column at the left wall");
+        line_plot(
+            ui,
+            height,
+            "tau = t sqrt(g/a)",
+            "eta / (n^2 a)",
+            &[
+                Series::new("SPH", h.pairs("tau", "column_over_height", 1.0), SIM_COLOR, Style::Solid),
+                Series::new("Martin & Moyce", points(column), REF_COLOR, Style::Markers(4.0)),
+            ],
+        );
+    }
 }
 
 #[cfg(test)]
@@ -327,10 +354,11 @@ mod tests {
     #[test]
     fn dam_front_rms_compares_the_covered_points() {
         let mut h = ProbeHistory::new(Case::DamBreak, vec!["T".into(), "front_over_width".into()]);
+        h.martin_moyce = crate::scene::reference::martin_moyce(2.0);
         assert!(h.dam_front_rms().is_none());
         // The experiment plus 0.1 from T = 0.832 to 1.219: its first two points covered.
         for t in [0.832, 1.0, 1.219] {
-            let z = interpolate(&MARTIN_MOYCE_N2_2, t).expect("inside the table") + 0.1;
+            let z = interpolate(&crate::scene::reference::MARTIN_MOYCE_N2_2, t).expect("inside the table") + 0.1;
             h.push(t, &[t, z]);
         }
         let (rms, n) = h.dam_front_rms().expect("covered");
