@@ -66,7 +66,11 @@ fn steps_set_and_snapshots() {
     assert_eq!(s["particles"], 800, "dx = 1 m: 20 x 40 particles");
     assert_eq!(s["settings"]["alpha"].as_f64().unwrap() as f32, 0.2);
     let header = std::fs::read_to_string(out.join("probes.csv")).unwrap();
-    assert!(header.lines().next().unwrap().ends_with("front,column_height,T,front_over_width,fluid_particles,fluid_mass"));
+    assert!(header
+        .lines()
+        .next()
+        .unwrap()
+        .ends_with("front,column_height,T,front_over_width,tau,column_over_height,fluid_particles,fluid_mass"));
     let pvd = std::fs::read_to_string(out.join("snapshots.pvd")).unwrap();
     assert!(pvd.matches("<DataSet").count() >= 2, "{pvd}");
 }

@@ -35,6 +35,10 @@ fn surge_front_tracks_martin_and_moyce_and_no_particle_leaves_the_tank() {
     assert!(compared >= 3, "only {compared} experimental points inside the run");
     let rms = result.summary.errors["front_rms_err"];
     println!("front rms error (x/a) = {rms:.3}");
+    // Issue 10's target: no suction below -0.2 rho g H away from the free surface and the
+    // walls (measured -0.063 with the scene's Riemann solver; -0.26 before it).
+    let suction = result.summary.errors["min_interior_pressure_rel"];
+    assert!(suction > -0.2, "interior suction {suction} rho g H");
     // The column's height at the wall falls as it collapses.
     let h = result.column("column_height");
     assert!(h[h.len() - 1] < 0.75 * h[0], "column height {} -> {}", h[0], h[h.len() - 1]);

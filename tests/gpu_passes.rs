@@ -507,13 +507,13 @@ fn half_step(solver: &Solver) -> f32 {
 fn dam_break_passes_match_the_cpu() {
     // Continuity, no delta-SPH; gravity and LJ walls. 300 steps (about 0.1 s): the
     // column has started to fall, so velocities, densities and wall forces are not trivial.
-    check("dam-break", solver_after("dam-break", &[LJ, NO_DIFFUSION], 300), "lj");
+    check("dam-break", solver_after("dam-break", &[NO_RIEMANN, LJ, NO_DIFFUSION], 300), "lj");
 }
 
 #[test]
 fn dam_break_xsph_matches_the_cpu() {
     // eps = 0.5 (the scene's own, set here so the test does not depend on the default).
-    let solver = solver_after("dam-break", &[LJ, NO_DIFFUSION, "xsph.eps=0.5"], 300);
+    let solver = solver_after("dam-break", &[NO_RIEMANN, LJ, NO_DIFFUSION, "xsph.eps=0.5"], 300);
     assert_eq!(solver.params.xsph_eps, 0.5);
     check("dam-break xsph", solver, "lj");
 }
@@ -525,7 +525,7 @@ fn drop_without_xsph_records_no_xsph_pass() {
 
 #[test]
 fn dam_break_with_delta_sph_matches_the_cpu() {
-    check("dam-break delta-SPH", solver_after("dam-break", &[LJ, NO_DIFFUSION, "density.diffusion=0.1"], 300), "lj");
+    check("dam-break delta-SPH", solver_after("dam-break", &[NO_RIEMANN, LJ, NO_DIFFUSION, "density.diffusion=0.1"], 300), "lj");
 }
 
 #[test]
@@ -594,7 +594,7 @@ fn hydrostatic_leapfrog_predictor_summation_matches_the_cpu() {
 #[test]
 fn dam_break_leapfrog_predictor_matches_the_cpu() {
     // LJ walls, XSPH with the predicted velocities.
-    let solver = solver_after("dam-break", &[LJ, NO_DIFFUSION, "time.integrator=leapfrog"], 300);
+    let solver = solver_after("dam-break", &[NO_RIEMANN, "xsph.eps=0.5", LJ, NO_DIFFUSION, "time.integrator=leapfrog"], 300);
     let half = half_step(&solver);
     check_eval("dam-break leapfrog predictor", solver, Eval::Predict(half), "lj");
 }
@@ -621,16 +621,18 @@ fn hydrostatic_mdbc_leapfrog_and_summation_match_the_cpu() {
 #[test]
 fn dam_break_fourtakas_diffusion_matches_the_cpu() {
     // LJ walls and gravity: the hydrostatic part rho0 g . r_ab / c0^2 is non-zero.
-    let solver = solver_after("dam-break", &[LJ, NO_DIFFUSION, "density.diffusion=0.1", "density.diffusion_kind=fourtakas"], 300);
+    let solver =
+        solver_after("dam-break", &[NO_RIEMANN, LJ, NO_DIFFUSION, "density.diffusion=0.1", "density.diffusion_kind=fourtakas"], 300);
     assert!(solver.params.ddt_hydro() != Vec2::ZERO);
     check("dam-break Fourtakas", solver, "lj");
 }
 
 #[test]
 fn dam_break_default_dynamic_walls_with_fourtakas_match_the_cpu() {
-    // The scene as shipped: dynamic walls, Fourtakas diffusion, XSPH.
+    // The scene as shipped: dynamic walls, Fourtakas diffusion, the Riemann solver
+    // (limiter 10), no XSPH.
     let solver = solver_after("dam-break", &[], 300);
-    assert!(solver.params.ddt_hydro() != Vec2::ZERO && solver.dynamic_walls.is_some());
+    assert!(solver.params.ddt_hydro() != Vec2::ZERO && solver.dynamic_walls.is_some() && solver.params.riemann.is_some());
     check("dam-break default", solver, "dynamic");
 }
 
@@ -641,7 +643,7 @@ const SHIFTING: &str = "shifting.coefficient=2";
 #[test]
 fn dam_break_shifting_with_xsph_and_dynamic_walls_matches_the_cpu() {
     // Near the walls too: the walls' part of the sums (S2-S3) enters.
-    let solver = solver_after("dam-break", &[SHIFTING, "shifting.near_walls=true"], 300);
+    let solver = solver_after("dam-break", &[NO_RIEMANN, SHIFTING, "shifting.near_walls=true", "xsph.eps=0.5"], 300);
     assert!(solver.params.shifting.is_some_and(|s| s.near_walls) && solver.params.xsph_eps > 0.0 && solver.dynamic_walls.is_some());
     check("dam-break shifting + XSPH", solver, "dynamic");
 }
@@ -664,7 +666,7 @@ fn drop_shifting_at_a_free_surface_matches_the_cpu() {
 
 #[test]
 fn dam_break_shifting_leapfrog_predictor_matches_the_cpu() {
-    let solver = solver_after("dam-break", &[SHIFTING, "time.integrator=leapfrog"], 300);
+    let solver = solver_after("dam-break", &[NO_RIEMANN, "xsph.eps=0.5", SHIFTING, "time.integrator=leapfrog"], 300);
     let half = half_step(&solver);
     check_eval("dam-break shifting leapfrog predictor", solver, Eval::Predict(half), "dynamic");
 }
@@ -675,16 +677,16 @@ const TENSILE: &str = "tensile.epsilon=0.2";
 
 #[test]
 fn dam_break_artificial_pressure_matches_the_cpu() {
-    let solver = solver_after("dam-break", &[TENSILE], 300);
+    let solver = solver_after("dam-break", &[NO_RIEMANN, "xsph.eps=0.5", TENSILE], 300);
     assert!(solver.params.tensile.is_some() && solver.dynamic_walls.is_some());
     check("dam-break artificial pressure", solver, "dynamic");
-    check("dam-break artificial pressure, LJ", solver_after("dam-break", &[TENSILE, LJ], 300), "lj");
+    check("dam-break artificial pressure, LJ", solver_after("dam-break", &[NO_RIEMANN, "xsph.eps=0.5", TENSILE, LJ], 300), "lj");
 }
 
 #[test]
 fn drop_artificial_pressure_and_leapfrog_predictor_match_the_cpu() {
     check("drop artificial pressure", solver_after("drop", &[TENSILE], 20), "none");
-    let solver = solver_after("dam-break", &[TENSILE, "time.integrator=leapfrog"], 300);
+    let solver = solver_after("dam-break", &[NO_RIEMANN, "xsph.eps=0.5", TENSILE, "time.integrator=leapfrog"], 300);
     let half = half_step(&solver);
     check_eval("dam-break artificial pressure leapfrog predictor", solver, Eval::Predict(half), "dynamic");
 }
@@ -693,13 +695,16 @@ fn drop_artificial_pressure_and_leapfrog_predictor_match_the_cpu() {
 // pair's pressure sum in the force pass (fluid pairs with the limiter, wall pairs
 // without) and the pressure-jump term in the density pass.
 const RIEMANN: &str = "riemann.enabled=true";
+/// The dam break runs the Riemann solver by default; the other treatments' tests take
+/// it out, as they were written.
+const NO_RIEMANN: &str = "riemann.enabled=false";
 
 #[test]
 fn dam_break_riemann_solver_matches_the_cpu() {
-    let solver = solver_after("dam-break", &[RIEMANN, "viscosity.alpha=0"], 300);
+    let solver = solver_after("dam-break", &[RIEMANN, "riemann.limiter=3", "viscosity.alpha=0"], 300);
     assert!(solver.params.riemann.is_some() && solver.dynamic_walls.is_some());
     check("dam-break Riemann", solver, "dynamic");
-    check("dam-break Riemann, LJ", solver_after("dam-break", &[RIEMANN, LJ], 300), "lj");
+    check("dam-break Riemann, LJ", solver_after("dam-break", &[RIEMANN, "riemann.limiter=3", LJ], 300), "lj");
     check("dam-break Riemann, limiter 10", solver_after("dam-break", &[RIEMANN, "riemann.limiter=10"], 300), "dynamic");
 }
 
@@ -714,7 +719,7 @@ fn lobovsky_riemann_solver_with_mdbc_walls_matches_the_cpu() {
 fn drop_riemann_solver_summation_and_leapfrog_predictor_match_the_cpu() {
     check("drop Riemann", solver_after("drop", &[RIEMANN], 20), "none");
     check("drop Riemann, summation", solver_after("drop", &[RIEMANN, "density.mode=summation"], 20), "none");
-    let solver = solver_after("dam-break", &[RIEMANN, "time.integrator=leapfrog"], 300);
+    let solver = solver_after("dam-break", &[RIEMANN, "riemann.limiter=3", "time.integrator=leapfrog"], 300);
     let half = half_step(&solver);
     check_eval("dam-break Riemann leapfrog predictor", solver, Eval::Predict(half), "dynamic");
 }

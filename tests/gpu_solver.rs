@@ -177,8 +177,9 @@ fn dam_break_matches_the_cpu_after_200_steps() {
 
 #[test]
 fn dam_break_adaptive_time_matches_the_cpu() {
-    // Adaptive dt: the step chosen from the previous step's CFL limit, on the GPU.
-    let scene = load("dam-break", &["dx=1.0"]);
+    // Adaptive dt: the step chosen from the previous step's CFL limit, on the GPU. The
+    // scene's earlier default (XSPH, no Riemann solver), whose bound was measured first.
+    let scene = load("dam-break", &["dx=1.0", "xsph.eps=0.5", "riemann.enabled=false"]);
     let Some(r) = run_both(&scene, 100, 100) else { return };
     let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
     println!("dam-break adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
@@ -186,6 +187,14 @@ fn dam_break_adaptive_time_matches_the_cpu() {
     // the dt), front 0 (the same leading particle, to the bit).
     assert!(rel <= ONE_ROUNDING, "time after 100 adaptive steps: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
     check("dam-break adaptive", &r, "front", rounding_per_step(100));
+    // The default: the Riemann solver (limiter 10) without XSPH. Observed (lavapipe):
+    // time 1.8e-7, 22x the plain scheme's (its extra pair terms, rounded differently).
+    let scene = load("dam-break", &["dx=1.0"]);
+    let Some(r) = run_both(&scene, 100, 100) else { return };
+    let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
+    println!("dam-break adaptive, Riemann solver: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
+    assert!(rel <= 2e-6, "time after 100 adaptive steps with the Riemann solver: CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+    check("dam-break adaptive, Riemann solver", &r, "front", rounding_per_step(100));
 }
 
 // Dynamic boundary particles (the hydrostatic scene's default), symplectic Euler.

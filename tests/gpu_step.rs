@@ -453,9 +453,12 @@ fn dynamic_wall_kicks_match_kick_density() {
 fn a_dam_break_step_records_the_counted_dispatches() {
     let Some(ctx) = gpu_for_tests() else { return };
     for (sets, dispatches, passes) in [
-        // Dynamic walls and Fourtakas diffusion (the default): the wall density pass
-        // and its reduction come on top of the fluid's.
-        (vec!["dx=1.0".to_string()], 24, 19),
+        // Dynamic walls, Fourtakas diffusion and the Riemann solver without XSPH (the
+        // default): the wall density pass and its reduction come on top of the fluid's;
+        // the Riemann terms ride in the density and force passes.
+        (vec!["dx=1.0".to_string()], 23, 18),
+        // The same with XSPH: its pass on top.
+        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 24, 19),
         // The seed's method: Lennard-Jones walls, no diffusion.
         (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 22, 17),
     ] {
@@ -482,7 +485,7 @@ fn a_steps_bound_bytes_are_counted_per_dispatch() {
         let c = gpu.recorded_per_step(&ctx);
         (c.bytes_bound as f64 / n as f64, c.dispatches)
     };
-    let (with_xsph, d_with) = count(&["dx=0.25"]);
+    let (with_xsph, d_with) = count(&["dx=0.25", "xsph.eps=0.5"]);
     let (without, d_without) = count(&["dx=0.25", "xsph.eps=0.0"]);
     println!("bytes bound per particle and step: {with_xsph:.0} with XSPH ({d_with} dispatches), {without:.0} without ({d_without})");
     assert_eq!(d_with, d_without + 1, "XSPH is one dispatch");

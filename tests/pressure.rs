@@ -92,20 +92,21 @@ fn lobovsky_wall_pressure_at_the_fast_preset() {
 
 #[test]
 fn dam_break_pressure_noise_and_suction_stay_low_against_the_seed() {
-    // Measured (`run dam-break --preset fast`): noise 0.059 rho g H, lowest interior
-    // pressure -0.28 rho g H, front rms 0.198; the seed's method at the same dx: noise
-    // 0.34, suction -2.8 rho g H.
+    // Measured (`run dam-break --preset fast`, the Riemann solver with limiter 10, no
+    // XSPH): noise 0.018 rho g H, lowest interior pressure -0.11 rho g H (issue 10's
+    // target: above -0.2), front rms 0.177; the seed's method at the same dx: noise 0.34,
+    // suction -2.8 rho g H.
     let r = run_scene("dam-break", Some("fast"), &[]);
     let e = &r.summary.errors;
     let (noise, suction, front) = (e["pressure_noise_rel"], e["min_interior_pressure_rel"], e["front_rms_err"]);
     println!("default: noise {noise:.4}, lowest interior pressure {suction:.4} rho g H, front rms {front:.4}");
-    assert!(noise < 0.09, "pressure noise {noise} rho g H (measured 0.059)");
-    assert!(suction > -0.45, "interior suction {suction} rho g H (measured -0.28)");
-    assert!(front < 0.25, "front rms {front} (measured 0.198; the seed's method 0.229 at this dx)");
+    assert!(noise < 0.027, "pressure noise {noise} rho g H (measured 0.018)");
+    assert!(suction > -0.2, "interior suction {suction} rho g H (measured -0.11; the target -0.2)");
+    assert!(front < 0.21, "front rms {front} (measured 0.177; the seed's method 0.229 at this dx)");
     let seed = run_scene("dam-break", Some("seed"), &["dx=1.0", "time.courant=0.4"]);
     let seed_noise = seed.summary.errors["pressure_noise_rel"];
     let seed_suction = seed.summary.errors["min_interior_pressure_rel"];
     println!("seed: noise {seed_noise:.4}, lowest interior pressure {seed_suction:.4} rho g H");
-    assert!(seed_noise > 4.0 * noise, "the seed's method is not noisier: {seed_noise} vs {noise}");
-    assert!(seed_suction < 3.0 * suction, "the seed's method has not far more suction: {seed_suction} vs {suction}");
+    assert!(seed_noise > 10.0 * noise, "the seed's method is not noisier: {seed_noise} vs {noise}");
+    assert!(seed_suction < 10.0 * suction, "the seed's method has not far more suction: {seed_suction} vs {suction}");
 }

@@ -33,6 +33,17 @@ const SEED: &[&str] = &[
     "riemann.enabled=false",
 ];
 
+/// [`SEED`] with the seed's XSPH (eq 40, eps = 0.5), for the scenes that run without it.
+const SEED_XSPH: &[&str] = &[
+    "boundary.model=lennard-jones",
+    "boundary.viscosity_factor=1",
+    "density.diffusion=0",
+    "density.diffusion_kind=molteni",
+    "viscosity.alpha=0.1",
+    "riemann.enabled=false",
+    "xsph.eps=0.5",
+];
+
 /// The built-in scenes' presets (docs/sweeps.md: the drop to 3.8 ms, the hydrostatic
 /// column pre-pressurised for 1 s, the dam break to 3 s; README "Pressure": the
 /// Lobovsky dam break to t sqrt(g/H) = 7).
@@ -95,24 +106,24 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
             Preset {
                 name: "fast",
                 sets: &["dx=1.0", "time.courant=0.4"],
-                cost: "800 particles, 0.8 s to t = 3 s",
-                error: "front rms 0.198 (Z) against Martin & Moyce; pressure noise 0.059 rho g H",
+                cost: "800 particles, 0.7 s to t = 3 s",
+                error: "front rms 0.177 (Z) against Martin & Moyce; pressure noise 0.018 rho g H, suction to -0.11 rho g H",
             },
             Preset {
                 name: "balanced",
                 sets: &["dx=0.5", "time.courant=0.4"],
-                cost: "3200 particles, 6 s to t = 3 s (one thread)",
-                error: "front rms 0.258 (Z) against Martin & Moyce; pressure noise 0.028 rho g H",
+                cost: "3200 particles, 2.6 s to t = 3 s (two threads)",
+                error: "front rms 0.246 (Z) against Martin & Moyce; pressure noise 0.0078 rho g H, suction to -0.062 rho g H",
             },
             Preset {
                 name: "accurate",
                 sets: &["dx=0.25", "time.courant=0.4"],
-                cost: "12800 particles, 46 s to t = 3 s (one thread)",
-                error: "front rms 0.286 (Z) against Martin & Moyce; pressure noise 0.014 rho g H",
+                cost: "12800 particles, 19 s to t = 3 s (two threads)",
+                error: "front rms 0.281 (Z) against Martin & Moyce (the front leads it more as dx falls); pressure noise 0.0037 rho g H, suction to -0.076 rho g H",
             },
             Preset {
                 name: "seed",
-                sets: SEED,
+                sets: SEED_XSPH,
                 cost: "3200 particles, 8 s to t = 3 s (one thread)",
                 error: "front rms 0.276 (Z); suction to -1.97 rho g H inside the water, pressure noise 0.21 rho g H",
             },
