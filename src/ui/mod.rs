@@ -586,7 +586,9 @@ impl Panel {
             .add(egui::Slider::new(&mut self.live.alpha, 0.0..=1.0).text("alpha"))
             .on_hover_text("Monaghan artificial viscosity (eq 33-34)")
             .changed();
-        changed |= ui.add(egui::Slider::new(&mut self.live.xsph_eps, 0.0..=1.0).text("XSPH eps")).on_hover_text("XSPH (eq 40)").changed();
+        changed |= ui.add(egui::Slider::new(&mut self.live.xsph_eps, 0.0..=1.0).text("XSPH eps"))
+            .on_hover_text("XSPH (eq 40): moves each particle with its neighbours' mean velocity. With particle walls the walls' density does not follow that motion, so over a long run the water settles into them (README, Pressure); the dam break runs without it")
+            .changed();
         changed |= ui
             .add(egui::Slider::new(&mut self.live.shifting, 0.0..=10.0).text("shifting A"))
             .on_hover_text("Particle shifting (Lind et al. 2012, D = A h |v| dt after Skillen et al. 2013; docs/pressure.md); 0 = off")
