@@ -119,8 +119,10 @@ pub fn line_plot(ui: &mut egui::Ui, height: f32, x_label: &str, y_label: &str, s
         painter.text(Pos2::new(plot.left() - 3.0, s.y), egui::Align2::RIGHT_CENTER, fmt_tick(*y, y_step), font.clone(), text_color);
     }
     let clipped = painter.with_clip_rect(plot);
+    let mut drawn: Vec<Pos2> = Vec::new();
     for s in series {
         let pts: Vec<Pos2> = s.points.iter().filter(|p| p[0].is_finite() && p[1].is_finite()).map(|p| to_screen(*p)).collect();
+        drawn.extend(&pts);
         match s.style {
             Style::Solid if pts.len() > 1 => {
                 clipped.add(Shape::line(pts, Stroke::new(1.8, s.color)));
@@ -136,10 +138,14 @@ pub fn line_plot(ui: &mut egui::Ui, height: f32, x_label: &str, y_label: &str, s
             _ => {}
         }
     }
-    // Legend, top left inside the plot.
-    let mut y = plot.top() + 4.0;
-    for s in series.iter().filter(|s| !s.name.is_empty()) {
-        let x = plot.left() + 6.0;
+    // Legend, in the inside corner the data cover least.
+    let named: Vec<&Series> = series.iter().filter(|s| !s.name.is_empty()).collect();
+    let longest = named.iter().map(|s| s.name.chars().count()).max().unwrap_or(0);
+    let size = Vec2::new(24.0 + 6.5 * longest as f32, 4.0 + 14.0 * named.len() as f32);
+    let corner = legend_corner(&drawn, plot, size);
+    let mut y = corner.y + 4.0;
+    for s in named {
+        let x = corner.x + 6.0;
         match s.style {
             Style::Markers(_) => {
                 painter.circle_stroke(Pos2::new(x + 7.0, y + 6.0), 3.5, Stroke::new(1.5, s.color));
@@ -174,9 +180,38 @@ pub fn line_plot(ui: &mut egui::Ui, height: f32, x_label: &str, y_label: &str, s
     }
 }
 
+/// The top-left corner of a legend of `size` in whichever inside corner of `plot` holds
+/// the fewest of the drawn `points` (top left, bottom left, bottom right, top right on
+/// a tie; the top right last: the cursor's readout goes there).
+fn legend_corner(points: &[Pos2], plot: Rect, size: Vec2) -> Pos2 {
+    let corners = [
+        plot.left_top(),
+        Pos2::new(plot.left(), plot.bottom() - size.y),
+        Pos2::new(plot.right() - size.x, plot.bottom() - size.y),
+        Pos2::new(plot.right() - size.x, plot.top()),
+    ];
+    let covered = |c: &Pos2| points.iter().filter(|p| Rect::from_min_size(*c, size).contains(**p)).count();
+    corners.iter().copied().min_by_key(covered).unwrap_or(plot.left_top())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_legend_avoids_the_data() {
+        let plot = Rect::from_min_max(Pos2::new(0.0, 0.0), Pos2::new(200.0, 100.0));
+        let size = Vec2::new(60.0, 30.0);
+        // Empty: top left. A curve falling from the top left: bottom left is free.
+        assert_eq!(legend_corner(&[], plot, size), plot.left_top());
+        let falling: Vec<Pos2> = (0..=20).map(|i| Pos2::new(10.0 * i as f32, 5.0 * i as f32)).collect();
+        assert_eq!(legend_corner(&falling, plot, size), Pos2::new(0.0, 70.0));
+        // Every corner covered but the top right: there.
+        let mut three = vec![Pos2::new(5.0, 5.0), Pos2::new(5.0, 95.0), Pos2::new(195.0, 95.0)];
+        assert_eq!(legend_corner(&three, plot, size), Pos2::new(140.0, 0.0));
+        three.push(Pos2::new(195.0, 5.0));
+        assert_eq!(legend_corner(&three, plot, size), plot.left_top(), "a tie goes to the top left");
+    }
 
     #[test]
     fn ticks_are_round_and_inside_the_range() {
