@@ -496,10 +496,14 @@ impl Probes {
                 }
             }
             Case::DamBreak => {
-                add("front_rms_err", Error);
-                add("front_max_rel_err", Error);
-                add("front_points_compared", Value);
-                if self.dam.and_then(|d| d.data).is_some_and(|m| m.column.is_some()) {
+                // Martin & Moyce's errors where their data for this column's shape are held.
+                let data = self.dam.and_then(|d| d.data);
+                if data.is_some() {
+                    add("front_rms_err", Error);
+                    add("front_max_rel_err", Error);
+                    add("front_points_compared", Value);
+                }
+                if data.is_some_and(|m| m.column.is_some()) {
                     add("column_height_mean_rel_err", Error);
                     add("column_height_max_rel_err", Error);
                     add("column_height_points_compared", Value);
@@ -705,6 +709,14 @@ mod tests {
         let tall = crate::scene::load("dam-break", &[]).unwrap();
         let tall = Probes::new(&tall, &SimParams::from_scene(&tall).unwrap());
         assert!(!tall.error_names().iter().any(|(n, _)| n.starts_with("column_height")));
+        // A column Martin & Moyce did not measure (n^2 = 1.5): no front errors either,
+        // listed or reported.
+        let odd = crate::scene::load("dam-break", &["fluid.0.max=[20.0, 30.0]".to_string()]).unwrap();
+        let odd = Probes::new(&odd, &SimParams::from_scene(&odd).unwrap());
+        assert!(odd.martin_moyce().is_none());
+        assert!(!odd.error_names().iter().any(|(n, _)| n.starts_with("front")));
+        let rows: Vec<Vec<f64>> = (0..50).map(|i| vec![i as f64 * 0.1; odd.names().len() + 1]).collect();
+        assert!(!odd.errors(&rows).keys().any(|n| n.starts_with("front")));
     }
 
     #[test]
