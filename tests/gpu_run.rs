@@ -84,7 +84,8 @@ fn dam_break_front_at_t_2_matches_the_cpu() {
     let scene = load("dam-break", &["dx=1.0"]);
     let t2 = 2.0 / (2.0f64 * 9.81 / 20.0).sqrt();
     let Some((cpu, gpu)) = both(&scene, t2, t2 / 4.0) else { return };
-    // Observed 5.3e-7 (lavapipe, main 51637c2).
+    // Observed 3.8e-7 (lavapipe, the default: the Riemann solver without XSPH; 5.3e-7 at
+    // main 51637c2 with XSPH and without the solver).
     compare_at("dam-break", &cpu, &gpu, "front", t2, 6e-6);
     assert!(gpu.summary.final_probes["escaped"] == 0.0, "GPU: particles escaped");
 }

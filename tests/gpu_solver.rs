@@ -28,6 +28,17 @@ use sphlab::probe::{ParticleView, Probes};
 use sphlab::scene::{self, DensityMode, Integrator, Scene};
 use sphlab::sim::{SimError, SimParams, Solver};
 
+/// The dam break's earlier default (XSPH, no Riemann solver), which the whole-run bounds
+/// below were measured on; the tests written for it pin it (the scene now runs the
+/// Riemann solver without XSPH, `dam_break_adaptive_time_matches_the_cpu` runs both).
+const EARLIER_DAM_BREAK: [&str; 2] = ["xsph.eps=0.5", "riemann.enabled=false"];
+
+/// `load("dam-break", sets)` with [`EARLIER_DAM_BREAK`] first (`sets` still win).
+fn load_earlier_dam_break(sets: &[&str]) -> Scene {
+    let all: Vec<&str> = EARLIER_DAM_BREAK.iter().copied().chain(sets.iter().copied()).collect();
+    load("dam-break", &all)
+}
+
 fn load(name: &str, sets: &[&str]) -> Scene {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     scene::load(name, &sets).expect("scene")
@@ -166,7 +177,7 @@ fn drop_matches_the_cpu_at_0_8_ms() {
 
 #[test]
 fn dam_break_matches_the_cpu_after_200_steps() {
-    let scene = load("dam-break", &["dx=1.0", "time.mode=fixed", "time.dt=1e-3"]);
+    let scene = load_earlier_dam_break(&["dx=1.0", "time.mode=fixed", "time.dt=1e-3"]);
     let Some(r) = run_both(&scene, 200, 64) else { return };
     check_fixed_time("dam-break", &r, 200);
     // Observed (lavapipe, main 51637c2): front 0 (the same leading particle, to the
@@ -179,7 +190,7 @@ fn dam_break_matches_the_cpu_after_200_steps() {
 fn dam_break_adaptive_time_matches_the_cpu() {
     // Adaptive dt: the step chosen from the previous step's CFL limit, on the GPU. The
     // scene's earlier default (XSPH, no Riemann solver), whose bound was measured first.
-    let scene = load("dam-break", &["dx=1.0", "xsph.eps=0.5", "riemann.enabled=false"]);
+    let scene = load_earlier_dam_break(&["dx=1.0"]);
     let Some(r) = run_both(&scene, 100, 100) else { return };
     let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
     println!("dam-break adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
@@ -271,10 +282,14 @@ fn leapfrog_drop_matches_the_cpu() {
 #[test]
 fn leapfrog_dam_break_matches_the_cpu() {
     // LJ walls, XSPH, fixed dt.
-    let scene = load(
-        "dam-break",
-        &["dx=1.0", "time.mode=fixed", "time.dt=1e-3", "time.integrator=leapfrog", "boundary.model=lennard-jones", "density.diffusion=0"],
-    );
+    let scene = load_earlier_dam_break(&[
+        "dx=1.0",
+        "time.mode=fixed",
+        "time.dt=1e-3",
+        "time.integrator=leapfrog",
+        "boundary.model=lennard-jones",
+        "density.diffusion=0",
+    ]);
     let Some(r) = run_both(&scene, 200, 64) else { return };
     check_fixed_time("leapfrog dam-break", &r, 200);
     // Observed (lavapipe, main 51637c2): front 1.9e-7, kinetic energy 7.1e-8; state
@@ -287,8 +302,13 @@ fn leapfrog_dam_break_matches_the_cpu() {
 #[test]
 fn leapfrog_dam_break_adaptive_without_xsph_matches_the_cpu() {
     // The leapfrog's dt from the CFL limit of the stored derivatives (no lag).
-    let scene =
-        load("dam-break", &["dx=1.0", "time.integrator=leapfrog", "xsph.eps=0", "boundary.model=lennard-jones", "density.diffusion=0"]);
+    let scene = load_earlier_dam_break(&[
+        "dx=1.0",
+        "time.integrator=leapfrog",
+        "xsph.eps=0",
+        "boundary.model=lennard-jones",
+        "density.diffusion=0",
+    ]);
     let Some(r) = run_both(&scene, 150, 150) else { return };
     let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
     println!("leapfrog dam-break adaptive: time CPU {:.6e} s, GPU {:.6e} s, relative {rel:.2e}", r.t_cpu, r.t_gpu);
@@ -476,10 +496,12 @@ fn shifting_dam_break_matches_the_cpu_over_a_run() {
     // with the dynamic walls in its sums and XSPH beside it.
     // The leapfrog run shifts the fluid near the walls too.
     for (integrator, near_walls) in [("symplectic-euler", false), ("leapfrog", true)] {
-        let scene = load(
-            "dam-break",
-            &["dx=1.0", "shifting.coefficient=2", &format!("time.integrator={integrator}"), &format!("shifting.near_walls={near_walls}")],
-        );
+        let scene = load_earlier_dam_break(&[
+            "dx=1.0",
+            "shifting.coefficient=2",
+            &format!("time.integrator={integrator}"),
+            &format!("shifting.near_walls={near_walls}"),
+        ]);
         let Some(r) = run_both(&scene, 150, 50) else { return };
         let what = format!("shifting dam-break {integrator}");
         let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
@@ -491,14 +513,14 @@ fn shifting_dam_break_matches_the_cpu_over_a_run() {
         check(&what, &r, "front", 1e-6);
         check_state(&what, &r, (8e-5, 2e-4, 3e-6), 4e-6);
         // The shift moved the particles by far more than the bounds: the test sees it.
-        let moved = max_moved(&load("dam-break", &["dx=1.0", &format!("time.integrator={integrator}")]), &scene, 150);
+        let moved = max_moved(&load_earlier_dam_break(&["dx=1.0", &format!("time.integrator={integrator}")]), &scene, 150);
         assert!(moved > 1e-3, "{what}: shifting moved the particles by at most {moved} m");
     }
 }
 
 #[test]
 fn artificial_pressure_dam_break_matches_the_cpu_over_a_run() {
-    let scene = load("dam-break", &["dx=1.0", "tensile.epsilon=0.2"]);
+    let scene = load_earlier_dam_break(&["dx=1.0", "tensile.epsilon=0.2"]);
     let Some(r) = run_both(&scene, 150, 50) else { return };
     let what = "artificial pressure dam-break";
     let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
@@ -510,17 +532,17 @@ fn artificial_pressure_dam_break_matches_the_cpu_over_a_run() {
     check_state(what, &r, (4e-5, 2e-4, 2e-6), 2e-6);
     // The term changed the run by more than 5x the positions' bound (observed 3.4e-4 m):
     // the test sees it.
-    let moved = max_moved(&load("dam-break", &["dx=1.0"]), &scene, 150);
+    let moved = max_moved(&load_earlier_dam_break(&["dx=1.0"]), &scene, 150);
     assert!(moved > 2e-4, "{what}: the artificial pressure moved the particles by at most {moved} m");
 }
 
 #[test]
 fn riemann_solver_dam_break_matches_the_cpu_over_a_run() {
     // The Riemann-solver pressure (src/sim/riemann.rs) in place of the viscosity, both
-    // integrators.
+    // integrators, with the paper's limiter 3 and XSPH (as measured).
     for integrator in ["symplectic-euler", "leapfrog"] {
-        let sets = ["dx=1.0", "riemann.enabled=true", "viscosity.alpha=0", &format!("time.integrator={integrator}")];
-        let scene = load("dam-break", &sets);
+        let sets = ["dx=1.0", "riemann.enabled=true", "riemann.limiter=3", "viscosity.alpha=0", &format!("time.integrator={integrator}")];
+        let scene = load_earlier_dam_break(&sets);
         let Some(r) = run_both(&scene, 150, 50) else { return };
         let what = format!("Riemann dam-break {integrator}");
         let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
@@ -532,7 +554,7 @@ fn riemann_solver_dam_break_matches_the_cpu_over_a_run() {
         check(&what, &r, "front", 1e-6);
         check_state(&what, &r, (1.5e-4, 2.6e-4, 2.5e-6), 5e-6);
         // The solver changed the run by far more than the bounds: the test sees it.
-        let plain = load("dam-break", &["dx=1.0", "viscosity.alpha=0", "riemann.enabled=false", &format!("time.integrator={integrator}")]);
+        let plain = load_earlier_dam_break(&["dx=1.0", "viscosity.alpha=0", &format!("time.integrator={integrator}")]);
         let moved = max_moved(&plain, &scene, 150);
         // Observed 8.6e-3 / 8.5e-3 m.
         assert!(moved > 2e-3, "{what}: the Riemann solver moved the particles by at most {moved} m");

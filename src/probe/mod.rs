@@ -219,12 +219,17 @@ impl DamColumn {
 
 /// (sim - experiment, experiment) at each experimental point (x, y) with x inside
 /// `window` that the simulated table covers.
-fn compare(experiment: &[(f64, f64)], sim: &[(f64, f64)], window: (f64, f64)) -> Vec<(f64, f64)> {
+pub fn compare(experiment: &[(f64, f64)], sim: &[(f64, f64)], window: (f64, f64)) -> Vec<(f64, f64)> {
     experiment
         .iter()
         .filter(|(x, _)| *x >= window.0 && *x <= window.1)
         .filter_map(|&(x, y)| interpolate(sim, x).map(|s| (s - y, y)))
         .collect()
+}
+
+/// The rms of the differences `compare` found (None without any).
+pub fn rms_difference(diffs: &[(f64, f64)]) -> Option<f64> {
+    (!diffs.is_empty()).then(|| (diffs.iter().map(|(d, _)| d * d).sum::<f64>() / diffs.len() as f64).sqrt())
 }
 
 impl Probes {
@@ -584,8 +589,7 @@ impl Probes {
                 let table = |x: &str, y: &str| -> Vec<(f64, f64)> { series(x).into_iter().zip(series(y)).collect() };
                 if let Some(m) = data {
                     let diffs = compare(m.front, &table("T", "front_over_width"), (f64::NEG_INFINITY, f64::INFINITY));
-                    if !diffs.is_empty() {
-                        let rms = (diffs.iter().map(|(d, _)| d * d).sum::<f64>() / diffs.len() as f64).sqrt();
+                    if let Some(rms) = rms_difference(&diffs) {
                         e.insert("front_rms_err".into(), rms);
                         e.insert("front_max_rel_err".into(), diffs.iter().map(|(d, z)| (d / z).abs()).fold(0.0, f64::max));
                         e.insert("front_points_compared".into(), diffs.len() as f64);

@@ -23,26 +23,26 @@ pub const PRESET_NAMES: [&str; 3] = ["fast", "balanced", "accurate"];
 
 /// The seed thesis's method for a tank scene (PHYSICS.md): Monaghan's repulsive walls,
 /// no density diffusion, alpha = 0.1; what the scenes were before the pressure
-/// treatments (docs/pressure.md) became their defaults.
-const SEED: &[&str] = &[
-    "boundary.model=lennard-jones",
-    "boundary.viscosity_factor=1",
-    "density.diffusion=0",
-    "density.diffusion_kind=molteni",
-    "viscosity.alpha=0.1",
-    "riemann.enabled=false",
-];
+/// treatments (docs/pressure.md) became their defaults; then any `extra` settings.
+macro_rules! seed_method {
+    ($($extra:literal),*) => {
+        &[
+            "boundary.model=lennard-jones",
+            "boundary.viscosity_factor=1",
+            "density.diffusion=0",
+            "density.diffusion_kind=molteni",
+            "viscosity.alpha=0.1",
+            "riemann.enabled=false",
+            $($extra),*
+        ]
+    };
+}
 
-/// [`SEED`] with the seed's XSPH (eq 40, eps = 0.5), for the scenes that run without it.
-const SEED_XSPH: &[&str] = &[
-    "boundary.model=lennard-jones",
-    "boundary.viscosity_factor=1",
-    "density.diffusion=0",
-    "density.diffusion_kind=molteni",
-    "viscosity.alpha=0.1",
-    "riemann.enabled=false",
-    "xsph.eps=0.5",
-];
+/// [`seed_method`] on the scene's own XSPH.
+const SEED: &[&str] = seed_method!();
+
+/// [`seed_method`] with the seed's XSPH (eq 40, eps = 0.5), for the scenes that run without it.
+const SEED_XSPH: &[&str] = seed_method!("xsph.eps=0.5");
 
 /// The built-in scenes' presets (docs/sweeps.md: the drop to 3.8 ms, the hydrostatic
 /// column pre-pressurised for 1 s, the dam break to 3 s; README "Pressure": the

@@ -9,7 +9,7 @@
 //! frame, and appends one row here each time (see `app::lab::PROBE_EVERY_FRAMES`).
 
 use super::line_plot::{line_plot, Series, Style};
-use crate::scene::reference::{interpolate, point_reference, MartinMoyce};
+use crate::scene::reference::{point_reference, MartinMoyce};
 use crate::scene::{Case, PointQuantity, PointReference};
 use egui::Color32;
 
@@ -96,9 +96,8 @@ impl ProbeHistory {
     /// covered, and how many (the run's `front_rms_err`, so far).
     pub fn dam_front_rms(&self) -> Option<(f64, usize)> {
         let table: Vec<(f64, f64)> = self.pairs("T", "front_over_width", 1.0).into_iter().map(|[t, z]| (t, z)).collect();
-        let front = self.martin_moyce?.front;
-        let diffs: Vec<f64> = front.iter().filter_map(|&(te, ze)| interpolate(&table, te).map(|zs| zs - ze)).collect();
-        (!diffs.is_empty()).then(|| ((diffs.iter().map(|d| d * d).sum::<f64>() / diffs.len() as f64).sqrt(), diffs.len()))
+        let diffs = crate::probe::compare(self.martin_moyce?.front, &table, (f64::NEG_INFINITY, f64::INFINITY));
+        crate::probe::rms_difference(&diffs).map(|rms| (rms, diffs.len()))
     }
 }
 
@@ -358,7 +357,7 @@ mod tests {
         assert!(h.dam_front_rms().is_none());
         // The experiment plus 0.1 from T = 0.832 to 1.219: its first two points covered.
         for t in [0.832, 1.0, 1.219] {
-            let z = interpolate(&crate::scene::reference::MARTIN_MOYCE_N2_2, t).expect("inside the table") + 0.1;
+            let z = crate::scene::reference::interpolate(&crate::scene::reference::MARTIN_MOYCE_N2_2, t).expect("inside the table") + 0.1;
             h.push(t, &[t, z]);
         }
         let (rms, n) = h.dam_front_rms().expect("covered");
