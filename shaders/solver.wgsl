@@ -1,7 +1,9 @@
 // The glue between the passes of one GPU step (Rust twin: src/gpu/solver.rs; CPU twin:
 // `Solver::step` and the pack of `Solver::eval` in src/sim/mod.rs), one thread per
 // particle except the clock's single-thread entry points:
-// - `pack`: the gathered (sorted) pos and vel into the pos_vel the neighbour passes read;
+// - `gather_pack` (symplectic Euler): the binning's gather and the pack in one pass,
+//   slot i of the sorted order from particle perm[i] of the state: pos and vel into
+//   the pos_vel the neighbour passes read, rho and mass into their sorted copies;
 // - `pack_predict` (the leapfrog's `Eval::Predict(dt/2)`): pos_vel = (pos, v + dt/2 a)
 //   from the sorted state and the sorted stored a; `predict_density` (continuity):
 //   rho_pred = rho + dt/2 drho, the density the passes see. The state is not changed;
@@ -10,17 +12,15 @@
 //   dt = min(dt, remaining time to the target), the GPU twin of `Solver::step`'s
 //   `max_dt`, so a batch lands on an output time exactly; after a failure, or once
 //   the target is reached, dt = 0 (the rest of the batch changes nothing);
-// - `end_step` (after "sph.time_step" checked this step's derivatives into
-//   `step_next`): a non-finite derivative, a density error past
-//   params.max_density_error (CLOCK_DENSITY) or a fluid particle out of the region
-//   (CLOCK_ESCAPED), checked in the CPU's order, marks the batch failed at this step
-//   (which is then not taken); only a step that would be taken (dt > 0) is checked;
-//   else the step's dt joins the compensated (Kahan) f32
-//   sum of the batch's time, its min/max, and the count of steps taken;
+// - the step's end (its failure checks and the clock) is `end_step` in
+//   time_step.wgsl, fused into "sph.time_step";
 // - `commit_step` (last): a step taken (dt > 0) makes `step_next` the stored step, the
 //   CFL check the next step's dt comes from; a step not taken keeps the stored one
 //   (with its dt unclamped again), so steps recorded past the target change nothing
-//   the CPU would not have.
+//   the CPU would not have;
+// - `commit_begin_step`: between two steps of a batch, the first's commit and the
+//   second's begin in one dispatch (a batch of n steps records n + 1 of these
+//   single-thread passes, not 2n).
 // The host reads the clock once per batch; on a failure it restores the batch's
 // starting state and replays `failed_step` steps (the passes are deterministic), so
 // the state it keeps is the last good one.
@@ -38,9 +38,16 @@
 @group(0) @binding(8) var<storage, read> rho_sorted: array<f32>;
 @group(0) @binding(9) var<storage, read> drho_sorted: array<f32>;
 @group(0) @binding(10) var<storage, read_write> rho_pred: array<f32>;
+// `gather_pack`'s: the sort's permutation (perm[slot] = index in the state), the
+// state's density (kg/m^2) and mass (kg/m), and their sorted copies it writes.
+@group(0) @binding(11) var<storage, read> perm: array<u32>;
+@group(0) @binding(12) var<storage, read> rho_state: array<f32>;
+@group(0) @binding(13) var<storage, read> mass_state: array<f32>;
+@group(0) @binding(14) var<storage, read_write> rho_gathered: array<f32>;
+@group(0) @binding(15) var<storage, read_write> mass_gathered: array<f32>;
 
 @compute @workgroup_size(WG_SIZE)
-fn pack(
+fn gather_pack(
     @builtin(workgroup_id) wid: vec3<u32>,
     @builtin(num_workgroups) nwg: vec3<u32>,
     @builtin(local_invocation_index) lid: u32,
@@ -49,7 +56,10 @@ fn pack(
     if i >= params.n_particles {
         return;
     }
-    pos_vel[i] = vec4<f32>(pos[i], vel[i]);
+    let j = perm[i];
+    pos_vel[i] = vec4<f32>(pos[j], vel[j]);
+    rho_gathered[i] = rho_state[j];
+    mass_gathered[i] = mass_state[j];
 }
 
 @compute @workgroup_size(WG_SIZE)
@@ -80,8 +90,7 @@ fn predict_density(
     rho_pred[i] = rho_sorted[i] + half * drho_sorted[i];
 }
 
-@compute @workgroup_size(1)
-fn begin_step() {
+fn begin() {
     var dt = step.dt;
     let adaptive = params.dt <= 0.0;
     if clock.failure == CLOCK_OK && adaptive && step.cfl_dt < clock.dt_floor {
@@ -95,51 +104,27 @@ fn begin_step() {
     step.dt = min(dt, clock.remaining);
 }
 
-@compute @workgroup_size(1)
-fn end_step() {
-    // The CPU's order: the non-finite check, then `Solver::guard` (density, escape).
-    if clock.failure == CLOCK_OK && step.dt > 0.0 {
-        if step_next.non_finite != NO_INDEX {
-            clock.failure = CLOCK_NON_FINITE;
-            clock.failed_particle = step_next.non_finite;
-        } else if step_next.over_bound != NO_INDEX {
-            clock.failure = CLOCK_DENSITY;
-            clock.failed_particle = step_next.over_bound;
-            clock.failed_value = step_next.over_bound_error;
-        } else if step_next.first_escaped != NO_INDEX {
-            clock.failure = CLOCK_ESCAPED;
-            clock.failed_particle = step_next.first_escaped;
-            clock.failed_count = step_next.escaped;
-        }
-        if clock.failure != CLOCK_OK {
-            clock.failed_step = clock.index;
-        }
-    }
-    if clock.failure != CLOCK_OK {
-        step.dt = 0.0;
-    }
-    let dt = step.dt;
-    if dt > 0.0 {
-        // Kahan: elapsed + dt with the running error carried.
-        let y = dt - clock.compensation;
-        let t = clock.elapsed + y;
-        clock.compensation = (t - clock.elapsed) - y;
-        clock.elapsed = t;
-        // Exact when dt was clamped to it: the target is then reached at 0.
-        clock.remaining = clock.remaining - dt;
-        clock.steps = clock.steps + 1u;
-        clock.dt_min = min(clock.dt_min, dt);
-        clock.dt_max = max(clock.dt_max, dt);
-    }
-    clock.index = clock.index + 1u;
-}
-
-@compute @workgroup_size(1)
-fn commit_step() {
+fn commit() {
     if step.dt > 0.0 {
         step = step_next;
     } else {
         // As "sph.time_step" wrote it: the fixed dt, else the CFL step.
         step.dt = select(step.cfl_dt, params.dt, params.dt > 0.0);
     }
+}
+
+@compute @workgroup_size(1)
+fn begin_step() {
+    begin();
+}
+
+@compute @workgroup_size(1)
+fn commit_step() {
+    commit();
+}
+
+@compute @workgroup_size(1)
+fn commit_begin_step() {
+    commit();
+    begin();
 }

@@ -5,7 +5,9 @@
 //   per workgroup: (max |acc|^2, max mu_max, first non-finite index, 0) as u32 bits;
 // - `cfl_finish`: one workgroup folds the partials and its thread 0 writes
 //   dt = C min(sqrt(h / max|a|), h / (c0 + max mu)) (or the fixed dt when
-//   params.dt > 0) with the reduced values into `step`.
+//   params.dt > 0) with the reduced values into `step`; with WITH_END_STEP (every
+//   step's evaluation, not the first one's) it then ends the step being taken
+//   (`end_step` below, once its own single-thread pass "sph.end_step").
 // The same reduction is the blow-up guard of `Solver::guard` (src/sim/mod.rs,
 // `guard_scan` in src/sim/time_step.rs), every step on the device:
 // - the density error e = rho / rho0 - 1 of the density the forces saw, |e| (in
@@ -38,6 +40,14 @@ struct Partial {
 @group(0) @binding(5) var<storage, read_write> step: Step;
 @group(0) @binding(6) var<storage, read> rho: array<f32>;         // kg/m^2
 @group(0) @binding(7) var<storage, read> pos_vel: array<vec4<f32>>;  // m, m/s (sorted)
+// `end_step`'s: the batch's clock and the step being taken (`step_prev` of
+// src/gpu/solver.rs, whose dt the integrator then reads). The layout is derived
+// before specialisation: bound even where WITH_END_STEP is off.
+@group(0) @binding(8) var<storage, read_write> clock: Clock;
+@group(0) @binding(9) var<storage, read_write> taken: Step;
+
+// `cfl_finish` ends the step (Rust: `time_step::WITH_END_STEP`).
+override WITH_END_STEP: bool = false;
 
 var<workgroup> s_acc2: array<f32, WG_SIZE>;
 var<workgroup> s_mu: array<f32, WG_SIZE>;
@@ -196,6 +206,54 @@ fn cfl_finish(@builtin(local_invocation_index) lid: u32) {
         if params.dt > 0.0 {
             dt = params.dt;
         }
-        step = Step(dt, cfl, max_acc2, max_mu, s_bad[0], limit, s_rho_err[0], s_over[0], s_over_err[0], s_escaped[0], s_escaped_first[0], 0u);
+        let next = Step(dt, cfl, max_acc2, max_mu, s_bad[0], limit, s_rho_err[0], s_over[0], s_over_err[0], s_escaped[0], s_escaped_first[0], 0u);
+        step = next;
+        if WITH_END_STEP {
+            end_step(next);
+        }
     }
+}
+
+// The end of the step being taken (`taken`), once this step's derivatives are checked
+// into `next`: a non-finite derivative, a density error past params.max_density_error
+// (CLOCK_DENSITY) or a fluid particle out of the region (CLOCK_ESCAPED), checked in
+// the CPU's order (the non-finite check, then `Solver::guard`), marks the batch failed
+// at this step, which is then not taken (dt = 0); only a step that would be taken
+// (dt > 0) is checked. Else the step's dt joins the compensated (Kahan) f32 sum of the
+// batch's time, its min/max, and the count of steps taken.
+fn end_step(next: Step) {
+    if clock.failure == CLOCK_OK && taken.dt > 0.0 {
+        if next.non_finite != NO_INDEX {
+            clock.failure = CLOCK_NON_FINITE;
+            clock.failed_particle = next.non_finite;
+        } else if next.over_bound != NO_INDEX {
+            clock.failure = CLOCK_DENSITY;
+            clock.failed_particle = next.over_bound;
+            clock.failed_value = next.over_bound_error;
+        } else if next.first_escaped != NO_INDEX {
+            clock.failure = CLOCK_ESCAPED;
+            clock.failed_particle = next.first_escaped;
+            clock.failed_count = next.escaped;
+        }
+        if clock.failure != CLOCK_OK {
+            clock.failed_step = clock.index;
+        }
+    }
+    if clock.failure != CLOCK_OK {
+        taken.dt = 0.0;
+    }
+    let dt = taken.dt;
+    if dt > 0.0 {
+        // Kahan: elapsed + dt with the running error carried.
+        let y = dt - clock.compensation;
+        let t = clock.elapsed + y;
+        clock.compensation = (t - clock.elapsed) - y;
+        clock.elapsed = t;
+        // Exact when dt was clamped to it: the target is then reached at 0.
+        clock.remaining = clock.remaining - dt;
+        clock.steps = clock.steps + 1u;
+        clock.dt_min = min(clock.dt_min, dt);
+        clock.dt_max = max(clock.dt_max, dt);
+    }
+    clock.index = clock.index + 1u;
 }

@@ -49,12 +49,28 @@ fn gpu_step(ctx: &GpuContext, params: &GpuSimParams, acc: &[Vec2], drho: &[f32],
     let mu_max = GpuVec::from_slice(ctx, "mu_max", mu_max).unwrap();
     let rho = GpuVec::from_slice(ctx, "rho", rho).unwrap();
     let step = GpuVec::<GpuStep>::zeroed(ctx, "step", 1).unwrap();
+    // The step's end is not recorded here: its clock and taken step stay unread.
+    let taken = GpuVec::<GpuStep>::zeroed(ctx, "taken", 1).unwrap();
+    let clock = GpuVec::<sphlab::gpu::solver::GpuClock>::zeroed(ctx, "clock", 1).unwrap();
     let ts = GpuTimeStep::new(ctx).expect("time-step pipelines");
     let group = ts
-        .bind(ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: &rho, pos_vel: &pos_vel, step: &step })
+        .bind(
+            ctx,
+            &uniform,
+            TimeStepBindings {
+                acc: &acc,
+                drho: &drho,
+                mu_max: &mu_max,
+                rho: &rho,
+                pos_vel: &pos_vel,
+                step: &step,
+                taken: &taken,
+                clock: &clock,
+            },
+        )
         .unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    ts.record(&mut encoder, &group);
+    ts.record(&mut encoder, &group, false);
     let submission = ctx.queue.submit([encoder.finish()]);
     ctx.wait(Some(submission)).unwrap();
     step.read_to_vec(ctx).unwrap()[0]
@@ -223,10 +239,26 @@ fn dam_break_integrate_matches_kick_and_drift() {
     let drho = GpuVec::from_slice(&ctx, "drho", &f.drho).unwrap();
     let mu_max = GpuVec::from_slice(&ctx, "mu_max", &f.mu_max).unwrap();
     let step = GpuVec::<GpuStep>::zeroed(&ctx, "step", 1).unwrap();
+    // The step's end is not recorded here: its clock and taken step stay unread.
+    let taken = GpuVec::<GpuStep>::zeroed(&ctx, "taken", 1).unwrap();
+    let clock = GpuVec::<sphlab::gpu::solver::GpuClock>::zeroed(&ctx, "clock", 1).unwrap();
     let ts = GpuTimeStep::new(&ctx).expect("time-step pipelines");
     let integ = GpuIntegrate::new(&ctx).expect("integrate pipelines");
     let tgroup = ts
-        .bind(&ctx, &uniform, TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: &rho, pos_vel: &pos_vel, step: &step })
+        .bind(
+            &ctx,
+            &uniform,
+            TimeStepBindings {
+                acc: &acc,
+                drho: &drho,
+                mu_max: &mu_max,
+                rho: &rho,
+                pos_vel: &pos_vel,
+                step: &step,
+                taken: &taken,
+                clock: &clock,
+            },
+        )
         .unwrap();
     let dgroup = integ.bind_advance_density(&ctx, &uniform, AdvanceDensityBindings { step: &step, rho: &rho, drho: &drho });
     // The kick and drift read the packed pos_vel and write the state's pos and vel.
@@ -238,7 +270,7 @@ fn dam_break_integrate_matches_kick_and_drift() {
         KickDriftBindings { step: &step, pos_vel: &pos_vel, pos: &gpos, vel: &gvel, acc: &acc, xsph: Some(&xsph) },
     );
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    ts.record(&mut encoder, &tgroup);
+    ts.record(&mut encoder, &tgroup, false);
     integ.record(&mut encoder, &dgroup);
     integ.record(&mut encoder, &kgroup);
     let submission = ctx.queue.submit([encoder.finish()]);
@@ -447,8 +479,14 @@ fn dynamic_wall_kicks_match_kick_density() {
     }
 }
 
-/// What one GPU step records, counted from a recording (the figure `sphlab bench`
-/// reports as `dispatches_per_step`): pinned, so a fusion or a new pass shows here.
+/// What one GPU step adds to a batch, counted from a recording (the figure
+/// `sphlab bench` reports as `dispatches_per_step`): pinned, so a fusion or a new pass
+/// shows here. The symplectic Euler step: one single-thread pass between steps
+/// (commit and begin), the sort (bin count, three scan passes, scatter, in-cell
+/// sort), one gather writing the packed state, the walls' density pass and its
+/// EOS after the advance, the density rate, the density advance, the forces, XSPH
+/// where on, the time-step reduction and its last pass (with the step's end), the
+/// integration.
 #[test]
 fn a_dam_break_step_records_the_counted_dispatches() {
     let Some(ctx) = gpu_for_tests() else { return };
@@ -456,11 +494,11 @@ fn a_dam_break_step_records_the_counted_dispatches() {
         // Dynamic walls, Fourtakas diffusion and the Riemann solver without XSPH (the
         // default): the wall density pass and its reduction come on top of the fluid's;
         // the Riemann terms ride in the density and force passes.
-        (vec!["dx=1.0".to_string()], 23, 18),
+        (vec!["dx=1.0".to_string()], 17, 15),
         // The same with XSPH: its pass on top.
-        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 24, 19),
+        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 18, 16),
         // The seed's method: Lennard-Jones walls, no diffusion.
-        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 22, 17),
+        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 16, 14),
     ] {
         let scene = scene::load("dam-break", &sets).expect("scene");
         let gpu = sphlab::gpu::solver::GpuSolver::new(&ctx, &Solver::new(&scene).expect("solver")).expect("gpu");

@@ -4,23 +4,26 @@
 //!
 //! The symplectic Euler step (eq 49):
 //!
-//! 0. "sph.begin_step": the dt-collapse check, then dt = min(dt, time left to the
-//!    target) (the CPU's `max_dt`, so a batch lands on an output time exactly);
-//! 1. "sph.bin_count" .. "sph.gather": sort the state (`pos`, `vel`, `rho`, `mass`)
-//!    by cell into the sorted copies;
-//! 2. "sph.pack": the sorted pos and vel into `pos_vel`;
+//! 0. "sph.begin_step" (between two steps of a batch "sph.commit_begin_step", the
+//!    last step's 9. and this one's 0. in one dispatch): the dt-collapse check, then
+//!    dt = min(dt, time left to the target) (the CPU's `max_dt`, so a batch lands on
+//!    an output time exactly);
+//! 1. "sph.bin_count" .. "sph.sort_cells": sort the particles by cell (the permutation);
+//! 2. "sph.gather_pack": the state (`pos`, `vel`, `rho`, `mass`) in that order, pos
+//!    and vel into `pos_vel`, rho and mass into their sorted copies (one pass where
+//!    the binning's gathers and a pack were five);
 //! 3. the dynamic walls' density ("sph.wall_density_rate", or "sph.wall_summation"),
 //!    "sph.density_rate" (with the walls' part of the sum), then "sph.advance_density"
 //!    and "sph.wall_advance_eos" (continuity: rho += dt drho with the previous step's
 //!    dt, before the forces see it);
 //! 4. "sph.eos", "sph.forces" (with the LJ or dynamic walls and gravity), "sph.xsph"
 //!    (eps > 0);
-//! 5. "sph.time_step": the new CFL limit (and the non-finite check, the max density
-//!    error) into `step_next`;
-//! 6. "sph.end_step": a non-finite derivative, then the blow-up guard (a density
-//!    error past `max_density_error`, a fluid particle out of the region, both
-//!    reduced by "sph.time_step") fails the batch at this step; else the dt joins the
-//!    batch's clock (time, steps, dt range);
+//! 5. "sph.time_step_reduce", "sph.time_step": the new CFL limit (and the non-finite
+//!    check, the max density error) into `step_next`;
+//! 6. in "sph.time_step"'s last thread, the step's end: a non-finite derivative, then
+//!    the blow-up guard (a density error past `max_density_error`, a fluid particle
+//!    out of the region, both just reduced) fails the batch at this step; else the dt
+//!    joins the batch's clock (time, steps, dt range);
 //! 7. "sph.integrate" with the previous step's dt (`step_prev`): v += dt a,
 //!    x += dt (v + xsph), from `pos_vel` into the state's pos and vel (sorted order);
 //! 8. buffer copies: the sorted, advanced density and mass become the state the next
@@ -34,13 +37,14 @@
 //! 1. "sph.leapfrog_kick_drift" (and "sph.wall_half_kick"): v += dt/2 a,
 //!    rho += dt/2 drho (continuity), x += dt (v + xsph), on the state with the stored
 //!    derivatives; both are in the last sort's order;
-//! 2. the binning, which also gathers the stored acc, drho (and xsph) into sorted copies;
+//! 2. the binning, which also gathers the state and the stored acc, drho (and xsph)
+//!    into sorted copies ("sph.gather");
 //! 3. "sph.pack_predict" and "sph.predict_density": the passes see v + dt/2 a and
 //!    rho + dt/2 drho (`Eval::Predict`), the state is not changed;
 //!    "sph.wall_predict_eos" likewise for the walls;
 //! 4. the density, force, XSPH and time-step passes as above, writing the new
 //!    derivatives (in the new sort's order) and their CFL limit;
-//! 5. "sph.end_step";
+//! 5. the step's end, in "sph.time_step" as above;
 //! 6. "sph.leapfrog_kick", "sph.leapfrog_kick_density", "sph.wall_leapfrog_kick": the
 //!    second half kick from the sorted arrays into the state (positions and masses
 //!    copied), which is now in this sort's order, as the new derivatives are;
@@ -92,12 +96,12 @@ pub const SOLVER_WGSL: ShaderFile = ShaderFile {
     file: "solver.wgsl",
     source: include_str!("../../shaders/solver.wgsl"),
     entry_points: &[
-        ("pack", [WORKGROUP_SIZE, 1, 1]),
+        ("gather_pack", [WORKGROUP_SIZE, 1, 1]),
         ("pack_predict", [WORKGROUP_SIZE, 1, 1]),
         ("predict_density", [WORKGROUP_SIZE, 1, 1]),
         ("begin_step", [1, 1, 1]),
-        ("end_step", [1, 1, 1]),
         ("commit_step", [1, 1, 1]),
+        ("commit_begin_step", [1, 1, 1]),
     ],
     overrides: &[],
 };
@@ -169,12 +173,12 @@ struct Pipelines {
     time_step: GpuTimeStep,
     integrate: GpuIntegrate,
     // solver.wgsl's glue.
-    pack: wgpu::ComputePipeline,
+    gather_pack: wgpu::ComputePipeline,
     pack_predict: wgpu::ComputePipeline,
     predict_density: wgpu::ComputePipeline,
     begin: wgpu::ComputePipeline,
-    end: wgpu::ComputePipeline,
     commit: wgpu::ComputePipeline,
+    commit_begin: wgpu::ComputePipeline,
 }
 
 impl Pipelines {
@@ -187,12 +191,12 @@ impl Pipelines {
             xsph: GpuXsph::new(ctx)?,
             time_step: GpuTimeStep::new(ctx)?,
             integrate: GpuIntegrate::new(ctx)?,
-            pack: ctx.compute_pipeline("sph.pack", &module, "pack")?,
+            gather_pack: ctx.compute_pipeline("sph.gather_pack", &module, "gather_pack")?,
             pack_predict: ctx.compute_pipeline("sph.pack_predict", &module, "pack_predict")?,
             predict_density: ctx.compute_pipeline("sph.predict_density", &module, "predict_density")?,
             begin: ctx.compute_pipeline("sph.begin_step", &module, "begin_step")?,
-            end: ctx.compute_pipeline("sph.end_step", &module, "end_step")?,
             commit: ctx.compute_pipeline("sph.commit_step", &module, "commit_step")?,
+            commit_begin: ctx.compute_pipeline("sph.commit_begin_step", &module, "commit_begin_step")?,
         })
     }
 }
@@ -239,7 +243,8 @@ impl State {
         })
     }
 
-    /// The state's buffers gathered by each binning into their sorted copies.
+    /// The state's buffers gathered by each binning into their sorted copies (the
+    /// leapfrog's; the symplectic Euler step gathers them in "sph.gather_pack").
     fn add_gathers(&self, ctx: &GpuContext, bin: &GpuBin, params: &Uniform<GpuSimParams>, buffers: &mut BinBuffers) {
         buffers.add_gather(ctx, bin, params, &self.pos, &self.pos_s);
         buffers.add_gather(ctx, bin, params, &self.vel, &self.vel_s);
@@ -257,10 +262,10 @@ struct Groups {
     xsph: XsphGroup,
     time: TimeStepGroup,
     kick: IntegrateGroup,
-    pack: wgpu::BindGroup,
+    gather_pack: wgpu::BindGroup,
     begin: wgpu::BindGroup,
-    end: wgpu::BindGroup,
     commit: wgpu::BindGroup,
+    commit_begin: wgpu::BindGroup,
 }
 
 /// Kept in sync with `Clock` in `shaders/common.wgsl` (checked by
@@ -574,6 +579,8 @@ struct StepBuffers<'a> {
     state: &'a State,
     scratch: &'a Scratch,
     cell_start: &'a GpuVec<u32>,
+    /// The sort's permutation, perm[slot] = index in the state.
+    perm: &'a GpuVec<u32>,
     seen: SeenDensity<'a>,
     walls: Option<&'a DynamicWalls>,
     summation: bool,
@@ -642,6 +649,8 @@ impl Groups {
                 rho: b.seen.rho_forces,
                 pos_vel: &scratch.pos_vel,
                 step: &state.step_next,
+                taken: &state.step_prev,
+                clock: &state.clock,
             },
         )?;
         let kick = p.integrate.bind_kick_drift(
@@ -656,19 +665,33 @@ impl Groups {
                 xsph: xsph.enabled.then_some(&scratch.xsph),
             },
         );
-        let pack = ctx.bind_group(
-            "sph.pack",
-            &p.pack,
-            &[(0, params.binding()), (1, state.pos_s.binding()), (2, state.vel_s.binding()), (3, scratch.pos_vel.binding())],
+        let gather_pack = ctx.bind_group(
+            "sph.gather_pack",
+            &p.gather_pack,
+            &[
+                (0, params.binding()),
+                (1, state.pos.binding()),
+                (2, state.vel.binding()),
+                (3, scratch.pos_vel.binding()),
+                (11, b.perm.binding()),
+                (12, state.rho.binding()),
+                (13, state.mass.binding()),
+                (14, state.rho_s.binding()),
+                (15, state.mass_s.binding()),
+            ],
         );
-        // begin_step reads params, step_prev and the clock; end_step also step_next:
-        // one layout would not fit both, so each entry point gets its own group.
+        // begin_step reads params, step_prev and the clock; commit_step step_next
+        // instead of the clock: each entry point's derived layout gets its own group.
         let (step_prev, step_next, clock) = (&state.step_prev, &state.step_next, &state.clock);
         let begin = ctx.bind_group("sph.begin_step", &p.begin, &[(0, params.binding()), (4, step_prev.binding()), (5, clock.binding())]);
-        let end = ctx.bind_group("sph.end_step", &p.end, &[(4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())]);
         let commit =
             ctx.bind_group("sph.commit_step", &p.commit, &[(0, params.binding()), (4, step_prev.binding()), (6, step_next.binding())]);
-        Ok(Self { density, advance, forces, xsph, time, kick, pack, begin, end, commit })
+        let commit_begin = ctx.bind_group(
+            "sph.commit_begin_step",
+            &p.commit_begin,
+            &[(0, params.binding()), (4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())],
+        );
+        Ok(Self { density, advance, forces, xsph, time, kick, gather_pack, begin, commit, commit_begin })
     }
 }
 
@@ -813,12 +836,12 @@ impl GpuSolver {
         let state = State::new(ctx, &solver.fluid, capacity, dt_floor)?;
         let scratch = Scratch::new(ctx, capacity, solver.walls.as_ref())?;
         let mut bin_buffers = BinBuffers::new(ctx, &pipelines.bin, &params, &state.pos, host.num_cells)?;
-        state.add_gathers(ctx, &pipelines.bin, &params, &mut bin_buffers);
         let lf_buffers = match integrator {
             Integrator::Leapfrog => Some(LeapfrogBuffers::new(ctx, capacity, xsph_on, summation)?),
             Integrator::SymplecticEuler => None,
         };
         if let Some(lf) = &lf_buffers {
+            state.add_gathers(ctx, &pipelines.bin, &params, &mut bin_buffers);
             lf.add_gathers(ctx, &pipelines.bin, &params, &scratch, &mut bin_buffers);
         }
         let cell_start = &bin_buffers.cell_start;
@@ -833,6 +856,7 @@ impl GpuSolver {
             state: &state,
             scratch: &scratch,
             cell_start,
+            perm: &bin_buffers.perm,
             seen,
             walls: walls.as_ref(),
             summation,
@@ -885,7 +909,7 @@ impl GpuSolver {
     fn first_eval(&mut self, ctx: &GpuContext) -> Result<(), GpuError> {
         let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.first_eval") });
         let kind = if self.leapfrog.is_some() { EvalKind::Predict } else { EvalKind::Plain };
-        self.record_eval(&mut encoder, kind);
+        self.record_eval(&mut encoder, kind, false);
         let s = &self.state;
         encoder.copy_buffer_to_buffer(s.step_next.buffer(), 0, s.step_prev.buffer(), 0, s.step_next.size_bytes());
         if self.leapfrog.is_some() {
@@ -935,7 +959,9 @@ impl GpuSolver {
     /// Bin, pack (predicted for [`EvalKind::Predict`]), the walls' density and EOS
     /// terms, the fluid's density (advanced with `step_prev` for [`EvalKind::Advance`]),
     /// EOS, forces, XSPH and the CFL limit into `step_next`: `Solver::eval`.
-    fn record_eval(&self, encoder: &mut wgpu::CommandEncoder, kind: EvalKind) {
+    /// With `end_step` the time step's last pass also ends the step being taken (every
+    /// step's evaluation; the first evaluation's takes no step).
+    fn record_eval(&self, encoder: &mut wgpu::CommandEncoder, kind: EvalKind, end_step: bool) {
         self.pipelines.bin.record(encoder, &self.bin_buffers);
         match (kind, &self.leapfrog) {
             (EvalKind::Predict, Some(lf)) => {
@@ -944,7 +970,7 @@ impl GpuSolver {
                     self.per_particle(encoder, "sph.predict_density", &self.pipelines.predict_density, g);
                 }
             }
-            _ => self.per_particle(encoder, "sph.pack", &self.pipelines.pack, &self.groups.pack),
+            _ => self.per_particle(encoder, "sph.gather_pack", &self.pipelines.gather_pack, &self.groups.gather_pack),
         }
         // The walls' density first, from the fluid as the passes see it (their EOS
         // terms before their rate overwrites the drho the predictor reads).
@@ -972,7 +998,7 @@ impl GpuSolver {
         }
         self.pipelines.forces.record(encoder, &self.groups.forces);
         self.pipelines.xsph.record(encoder, &self.groups.xsph);
-        self.pipelines.time_step.record(encoder, &self.groups.time);
+        self.pipelines.time_step.record(encoder, &self.groups.time, end_step);
     }
 
     fn single(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
@@ -986,22 +1012,37 @@ impl GpuSolver {
         encoder.copy_buffer_to_buffer(from, 0, to, 0, size);
     }
 
-    /// The compute passes and dispatches one step records, counted from a recording
-    /// of one step (never submitted).
+    /// The compute passes and dispatches one step adds to a batch, counted from
+    /// recordings of two steps and of one (never submitted): a batch of n steps
+    /// records n times this, and one single-thread pass more (its last commit).
     pub fn recorded_per_step(&self, ctx: &GpuContext) -> super::profile::RecordedCounts {
-        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.count") });
-        super::profile::count(|| self.record_steps(&mut encoder, 1)).1
+        let counted = |n| {
+            let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.count") });
+            super::profile::count(|| self.record_steps(&mut encoder, n)).1
+        };
+        let (one, two) = (counted(1), counted(2));
+        super::profile::RecordedCounts {
+            compute_passes: two.compute_passes - one.compute_passes,
+            dispatches: two.dispatches - one.dispatches,
+            bytes_bound: two.bytes_bound - one.bytes_bound,
+        }
     }
 
     /// Encodes `n` whole steps (no host round trip between them), each clamped by and
-    /// counted on the clock (see `solver.wgsl`), by the scene's integrator.
+    /// counted on the clock (see `solver.wgsl`), by the scene's integrator. Between two
+    /// steps one single-thread pass commits the first and begins the second.
     pub fn record_steps(&self, encoder: &mut wgpu::CommandEncoder, n: u32) {
-        for _ in 0..n {
-            self.single(encoder, "sph.begin_step", &self.pipelines.begin, &self.groups.begin);
+        for k in 0..n {
+            match k {
+                0 => self.single(encoder, "sph.begin_step", &self.pipelines.begin, &self.groups.begin),
+                _ => self.single(encoder, "sph.commit_begin_step", &self.pipelines.commit_begin, &self.groups.commit_begin),
+            }
             match &self.leapfrog {
                 None => self.record_symplectic_euler(encoder),
                 Some(lf) => self.record_leapfrog(encoder, lf),
             }
+        }
+        if n > 0 {
             self.single(encoder, "sph.commit_step", &self.pipelines.commit, &self.groups.commit);
         }
     }
@@ -1009,8 +1050,7 @@ impl GpuSolver {
     /// One symplectic Euler step after "sph.begin_step" (`Solver::step`'s first branch).
     fn record_symplectic_euler(&self, encoder: &mut wgpu::CommandEncoder) {
         let rho_forces = if self.summation { &self.state.rho_out } else { &self.state.rho_s };
-        self.record_eval(encoder, EvalKind::Advance);
-        self.single(encoder, "sph.end_step", &self.pipelines.end, &self.groups.end);
+        self.record_eval(encoder, EvalKind::Advance, true);
         self.pipelines.integrate.record(encoder, &self.groups.kick);
         Self::copy(encoder, rho_forces.buffer(), self.state.rho.buffer(), self.state.rho.size_bytes());
         Self::copy(encoder, self.state.mass_s.buffer(), self.state.mass.buffer(), self.state.mass.size_bytes());
@@ -1024,8 +1064,7 @@ impl GpuSolver {
             self.record_walls(encoder, WallPass::HalfKick);
         }
         // The passes see v + dt/2 a and rho + dt/2 drho; the state holds the half step.
-        self.record_eval(encoder, EvalKind::Predict);
-        self.single(encoder, "sph.end_step", &self.pipelines.end, &self.groups.end);
+        self.record_eval(encoder, EvalKind::Predict, true);
         // The second half kick with the new derivatives, into the state (this sort's order).
         self.pipelines.integrate.record(encoder, &lf.kick);
         match &lf.kick_density {
@@ -1156,7 +1195,7 @@ impl GpuSolver {
     /// Times every labelled compute pass over `steps` real steps (one submission each,
     /// the state advancing as [`GpuSolver::step`] advances it) with GPU timestamp
     /// queries: (pass label, seconds per step), the passes sharing a label summed
-    /// ("sph.bin_count" .. "sph.gather", "sph.density_rate", "sph.forces", "sph.xsph",
+    /// ("sph.bin_count" .. "sph.sort_cells", "sph.gather_pack", "sph.density_rate", "sph.forces", "sph.xsph",
     /// "sph.time_step", "sph.integrate", ...), in the order a step first runs them.
     /// Off the normal step path: only this records timestamps. Fails with
     /// [`GpuError::Unsupported`] where the device has no `TIMESTAMP_QUERY`, and as

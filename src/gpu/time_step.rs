@@ -4,7 +4,10 @@
 //! when the params carry one, with the same non-finite check (acc, drho, mu_max).
 //! Two labelled passes, "sph.time_step_reduce" (one partial per workgroup) and
 //! "sph.time_step" (one workgroup folds them and writes [`GpuStep`] into a small
-//! storage buffer), so the integrator reads dt on the GPU with no round trip.
+//! storage buffer), so the integrator reads dt on the GPU with no round trip. Every
+//! step's reduction (not the first evaluation's) also ends the step being taken in
+//! its last pass ([`WITH_END_STEP`]: the failure checks and the batch's clock, once a
+//! single-thread pass of their own, "sph.end_step").
 //! The same reduction is the CPU's per-step blow-up guard (`guard_scan`): the density
 //! error e = rho / rho0 - 1 (|e|; summation mode max(e, 0)) against
 //! `GpuSimParams::max_density_error`, and the positions of `pos_vel` against
@@ -20,8 +23,12 @@ pub const TIME_STEP_WGSL: ShaderFile = ShaderFile {
     file: "time_step.wgsl",
     source: include_str!("../../shaders/time_step.wgsl"),
     entry_points: &[("cfl_reduce", [WORKGROUP_SIZE, 1, 1]), ("cfl_finish", [WORKGROUP_SIZE, 1, 1])],
-    overrides: &[],
+    overrides: &[WITH_END_STEP],
 };
+
+/// `time_step.wgsl`'s override: "sph.time_step" also ends the step being taken
+/// (`end_step`: the failure checks, the batch's clock).
+pub const WITH_END_STEP: &str = "WITH_END_STEP";
 
 /// `GpuStep::non_finite` when every derivative is finite.
 pub const NO_INDEX: u32 = u32::MAX;
@@ -77,6 +84,10 @@ pub struct TimeStepBindings<'a> {
     pub pos_vel: &'a GpuVec<[f32; 4]>,
     /// One [`GpuStep`], written by "sph.time_step".
     pub step: &'a GpuVec<GpuStep>,
+    /// The step being taken (one [`GpuStep`]: its dt is set to 0 where it fails) and
+    /// the batch's clock, which [`GpuTimeStep::record`] with `end_step` updates.
+    pub taken: &'a GpuVec<GpuStep>,
+    pub clock: &'a GpuVec<super::solver::GpuClock>,
 }
 
 /// A bound time-step reduction for `n` particles, with its partials scratch.
@@ -86,6 +97,7 @@ pub struct TimeStepGroup {
     _partials: GpuVec<[u32; 8]>,
     reduce: wgpu::BindGroup,
     finish: wgpu::BindGroup,
+    finish_end: wgpu::BindGroup,
 }
 
 /// The time-step pipelines, built once.
@@ -93,6 +105,7 @@ pub struct TimeStepGroup {
 pub struct GpuTimeStep {
     reduce: wgpu::ComputePipeline,
     finish: wgpu::ComputePipeline,
+    finish_end: wgpu::ComputePipeline,
     max_workgroups_per_dim: u32,
 }
 
@@ -102,6 +115,7 @@ impl GpuTimeStep {
         Ok(Self {
             reduce: ctx.compute_pipeline("sph.time_step_reduce", &module, "cfl_reduce")?,
             finish: ctx.compute_pipeline("sph.time_step", &module, "cfl_finish")?,
+            finish_end: ctx.specialised_pipeline("sph.time_step_end", &module, "cfl_finish", &[(WITH_END_STEP, 1.0)])?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
@@ -120,7 +134,9 @@ impl GpuTimeStep {
         ] {
             assert_eq!(len, n, "time step: `{label}` holds {len} values for {n} particles");
         }
-        assert_eq!(b.step.len(), 1, "time step: `{}` must hold one value", b.step.label());
+        for (label, len) in [(b.step.label(), b.step.len()), (b.taken.label(), b.taken.len()), (b.clock.label(), b.clock.len())] {
+            assert_eq!(len, 1, "time step: `{label}` must hold one value");
+        }
         let groups = (n as u32).div_ceil(WORKGROUP_SIZE).max(1) as usize;
         // One `Partial` (two vec4<u32>) per workgroup.
         let partials = GpuVec::<[u32; 8]>::zeroed(ctx, "sph.time_step.partials", groups)?;
@@ -133,15 +149,19 @@ impl GpuTimeStep {
             (5, b.step.binding()),
             (6, b.rho.binding()),
             (7, b.pos_vel.binding()),
+            (8, b.clock.binding()),
+            (9, b.taken.binding()),
         ];
         let make = |pipeline: &wgpu::ComputePipeline, which: &[u32]| ctx.bind_group_of("sph.time_step", pipeline, &entries, which);
         let reduce = make(&self.reduce, &[0, 1, 2, 3, 4, 6, 7]);
-        let finish = make(&self.finish, &[0, 4, 5]);
-        Ok(TimeStepGroup { n: n as u32, _partials: partials, reduce, finish })
+        let finish = make(&self.finish, &[0, 4, 5, 8, 9]);
+        let finish_end = make(&self.finish_end, &[0, 4, 5, 8, 9]);
+        Ok(TimeStepGroup { n: n as u32, _partials: partials, reduce, finish, finish_end })
     }
 
-    /// Encodes the labelled passes "sph.time_step_reduce" and "sph.time_step".
-    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &TimeStepGroup) {
+    /// Encodes the labelled passes "sph.time_step_reduce" and "sph.time_step", the
+    /// latter also ending the step being taken with `end_step`.
+    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &TimeStepGroup, end_step: bool) {
         {
             let mut pass = super::profile::compute_pass(encoder, "sph.time_step_reduce");
             pass.set_pipeline(&self.reduce);
@@ -150,8 +170,9 @@ impl GpuTimeStep {
             super::profile::dispatch(&mut pass, x, y, 1);
         }
         let mut pass = super::profile::compute_pass(encoder, "sph.time_step");
-        pass.set_pipeline(&self.finish);
-        pass.bind_counted(&group.finish);
+        let (pipeline, bound) = if end_step { (&self.finish_end, &group.finish_end) } else { (&self.finish, &group.finish) };
+        pass.set_pipeline(pipeline);
+        pass.bind_counted(bound);
         super::profile::dispatch(&mut pass, 1, 1, 1);
     }
 }
