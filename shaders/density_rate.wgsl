@@ -10,12 +10,21 @@
 //   ddt_hydro . r_ab the hydrostatic part of Fourtakas et al. (2019), zero for
 //   Molteni & Colagrossi (2009); rho_out is not written;
 // - summation (eq 8): rho_out_a = sum_b m_b W_ab, drho_a = 0.
+// With WITH_ADVANCE (continuity, the symplectic Euler step's `Eval::AdvanceDensity`,
+// once the pass "sph.advance_density") it also advances a's own density with the
+// rate just summed and the dt of the step being taken, rho_out_a = rho_a + dt drho_a
+// (eq 49's density; into rho_out, not rho: the other threads read rho_b). The first
+// evaluation, before any step, runs with the stored step's dt = 0 (rho_out = rho).
+// In every mode it then packs the EOS terms of the density the forces see
+// (rho_out_a where written, else rho_a: the leapfrog's predicted or the state's),
+// props_a = (rho, P/rho^2, m, c) (eq 35/36, the CPU's force pack; once the pass
+// "sph.eos").
 // With WITH_DYNAMIC_WALLS (the scene has dynamic walls) it adds the dynamic wall
 // particles' part of the same sum (they are
 // at rest and take no part in the diffusion term), found in their own cell starts on
-// the same grid: sum_w m_w v_a . grad_a W_aw (eq 25) or sum_w m_w W_aw (eq 8). Its
-// eight storage bindings are wgpu's default limit: the walls come as one array of
-// `WallParticle` (pos, rho, mass), not three.
+// the same grid: sum_w m_w v_a . grad_a W_aw (eq 25) or sum_w m_w W_aw (eq 8). It
+// binds ten storage buffers (`gpu::STORAGE_BUFFERS_NEEDED`, the solver's most): the
+// walls come as one array of `WallParticle` (pos, rho, mass), not three.
 // The same f32 pair terms as the CPU's scalar loops; only the summation order differs.
 
 // The scene has dynamic walls (Rust: `density_rate::WITH_DYNAMIC_WALLS`).
@@ -23,6 +32,8 @@ override WITH_DYNAMIC_WALLS: bool = false;
 // The Riemann solver's pressure-jump term (R4 of src/sim/riemann.rs), continuity only
 // (Rust: `density_rate::WITH_RIEMANN`).
 override WITH_RIEMANN: bool = false;
+// The density advance (Rust: `density_rate::WITH_ADVANCE`), continuity only.
+override WITH_ADVANCE: bool = false;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 // pos.xy (m), vel.xy (m/s) of each sorted particle.
@@ -36,6 +47,10 @@ override WITH_RIEMANN: bool = false;
 // particles, sorted by cell, and their cell starts.
 @group(0) @binding(7) var<storage, read> walls: array<WallParticle>;
 @group(0) @binding(8) var<storage, read> wall_cell_start: array<u32>;
+// The step being taken (its dt, s, read WITH_ADVANCE) and the EOS terms this pass
+// packs for the forces, (rho kg/m^2, P/rho^2 m^4/(kg s^2), m kg/m, c m/s).
+@group(0) @binding(9) var<storage, read> taken: Step;
+@group(0) @binding(10) var<storage, read_write> props: array<vec4<f32>>;
 
 // P from the EOS as the CPU's pack holds it: (P / rho^2) rho^2 (eq 35/36).
 fn pack_pressure(rho: f32) -> f32 {
@@ -146,12 +161,19 @@ fn wall_sum(a: u32, scan: vec4<u32>) -> f32 {
 }
 
 fn store(a: u32, value: f32) {
+    var seen = rho[a];
     if params.density_mode == DENSITY_SUMMATION {
-        rho_out[a] = value;
+        seen = value;
+        rho_out[a] = seen;
         drho[a] = 0.0;
     } else {
         drho[a] = value;
+        if WITH_ADVANCE {
+            seen = rho[a] + value * taken.dt;
+            rho_out[a] = seen;
+        }
     }
+    props[a] = vec4<f32>(seen, eos_pressure(seen, params) / (seen * seen), mass[a], eos_sound_speed(seen, params));
 }
 
 @compute @workgroup_size(WG_SIZE)

@@ -6,7 +6,11 @@
 // move); the fluid is the sorted state of this step (`pos_vel`, `mass`, `cell_start`).
 // One thread per wall particle w (the count is the length of `walls`):
 // - `wall_density_rate` (eq 25, the walls at rest): drho_w = sum_b m_b (0 - v_b) . grad_w W_wb
-//   over the fluid b within the support (`dynamic_boundary::continuity_rate`);
+//   over the fluid b within the support (`dynamic_boundary::continuity_rate`); with
+//   WALL_RATE_ADVANCE (the symplectic Euler step's `Eval::AdvanceDensity`) it then
+//   advances the wall's own density with it, rho_w += dt drho_w, and packs its EOS
+//   terms (once a pass "sph.wall_advance_eos" of its own, after the fluid's density
+//   pass, which reads the walls' positions, velocities and masses, not their density);
 // - `wall_summation` (eq 8): rho_w = sum_b m_b W_wb over the fluid, then over the walls
 //   (self included), with its EOS terms into `wall_props` and drho_w = 0; committed
 //   into `walls` by `wall_commit_density` (a second pass: `walls` is what this one reads)
@@ -15,8 +19,7 @@
 //   P floored at 0: a wall never pulls fluid onto itself; `DynamicWalls::pack`), at
 //   `wall_eos`, by WALL_DENSITY: rho_w (a plain evaluation); rho_w + dt/2 drho_w (the
 //   leapfrog predictor; the stored drho_w is kept in `wall_drho_prev` before
-//   `wall_density_rate` overwrites it); rho_w += dt drho_w first (the symplectic Euler
-//   density advance, `WallDensity::RateAdvance`);
+//   `wall_density_rate` overwrites it);
 // - `wall_half_kick`: rho_w += dt/2 drho_w, the leapfrog's first half kick;
 //   `wall_leapfrog_kick`: the second, or, for a step not taken (dt = 0: past the
 //   target or after a failure), drho_w restored from `wall_drho_prev`, so the stored
@@ -47,6 +50,9 @@
 // `wall_mdbc` only: the fluid's density as the passes see it, and each wall's ghost node.
 @group(0) @binding(10) var<storage, read> fluid_rho: array<f32>;          // kg/m^2
 @group(0) @binding(11) var<storage, read> ghosts: array<vec2<f32>>;       // m
+
+// `wall_density_rate` advances the density (Rust: `dynamic_walls::WALL_RATE_ADVANCE`).
+override WALL_RATE_ADVANCE: bool = false;
 
 // (rho, P/rho^2, m, c) of a wall particle of density r (kg/m^2) and mass m (kg/m).
 fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
@@ -91,7 +97,13 @@ fn wall_density_rate(
         return;
     }
     let pw = walls[w].pos;
-    wall_drho[w] = fluid_sum(pw, walls[w].vel, scan_box(cell_index(pw, params), params), false);
+    let rate = fluid_sum(pw, walls[w].vel, scan_box(cell_index(pw, params), params), false);
+    wall_drho[w] = rate;
+    if WALL_RATE_ADVANCE {
+        let r = walls[w].rho + step.dt * rate;
+        walls[w].rho = r;
+        wall_props[w] = wall_props_of(r, walls[w].mass);
+    }
 }
 
 @compute @workgroup_size(WG_SIZE)
@@ -140,11 +152,10 @@ fn wall_commit_density(
 }
 
 // Where `wall_eos` takes the density it packs (Rust: `dynamic_walls::WALL_DENSITY`,
-// one pipeline each): rho_w as it is, the leapfrog predictor's rho_w + dt/2 drho_w
-// (keeping drho_w in `wall_drho_prev`), or the symplectic Euler advance rho_w += dt drho_w.
+// one pipeline each): rho_w as it is, or the leapfrog predictor's rho_w + dt/2 drho_w
+// (keeping drho_w in `wall_drho_prev`).
 const WALL_DENSITY_PLAIN: u32 = 0u;
 const WALL_DENSITY_PREDICT: u32 = 1u;
-const WALL_DENSITY_ADVANCE: u32 = 2u;
 override WALL_DENSITY: u32 = WALL_DENSITY_PLAIN;
 
 @compute @workgroup_size(WG_SIZE)
@@ -164,9 +175,6 @@ fn wall_eos(
         wall_drho_prev[w] = d;
         let half = 0.5 * step.dt;
         r = p.rho + half * d;
-    } else if WALL_DENSITY == WALL_DENSITY_ADVANCE {
-        r = p.rho + step.dt * wall_drho[w];
-        walls[w].rho = r;
     }
     wall_props[w] = wall_props_of(r, p.mass);
 }

@@ -1,7 +1,8 @@
 // Force pass (PHYSICS.md "Momentum"; CPU twin: `forces` in src/sim/forces.rs and
 // `WallSet::lennard_jones` in src/sim/boundary.rs; Rust twin: src/gpu/forces.rs).
-// - `eos`: per particle, props = (rho, P/rho^2, m, c) from the EOS of common.wgsl
-//   (eq 35/36), the CPU's force pack, read by the neighbour loop below.
+// The neighbour loops read props = (rho, P/rho^2, m, c) per particle, the EOS of
+// common.wgsl (eq 35/36), the CPU's force pack, written by the density pass
+// (density_rate.wgsl, once a pass "sph.eos" of its own here).
 // - `forces`: one thread per particle a on data sorted by cell, the
 //   neighbours b within the support in the (2 reach + 1)^2 cells around (self
 //   included, as the CPU's lists):
@@ -16,12 +17,11 @@
 //   (CPU twin: `WallGeometry::force_term` in src/sim/dynamic_boundary.rs): the same
 //   pair term against particles at rest (v_aw = v_a), with the walls' (rho, P/rho^2,
 //   m, c) from dynamic_walls.wgsl; their max |mu_aw| joins mu_max. Summed apart and
-//   added after gravity, as the CPU does. It binds eight storage buffers, wgpu's
-//   default limit: the walls' positions come with their densities and masses in one
-//   `WallParticle` array, and their EOS terms in one vec4 array. (It stays an entry
-//   point of its own, not a third override of `forces`: the layout wgpu derives holds
-//   every binding an entry point can reach, and the LJ and dynamic walls' together
-//   would be nine storage buffers.)
+//   added after gravity, as the CPU does. It binds eight storage buffers: the walls'
+//   positions come with their densities and masses in one `WallParticle` array, and
+//   their EOS terms in one vec4 array. (It stays an entry point of its own, not a
+//   third override of `forces`: the layout wgpu derives holds every binding an entry
+//   point can reach, so the LJ walls' would be bound, as placeholders, here too.)
 
 // The scene has LJ walls (Rust: `forces::WITH_LJ_WALLS`).
 override WITH_LJ_WALLS: bool = false;
@@ -34,7 +34,7 @@ override WITH_RIEMANN: bool = false;
 @group(0) @binding(0) var<uniform> params: SimParams;
 // pos.xy (m), vel.xy (m/s) of each sorted particle.
 @group(0) @binding(1) var<storage, read> pos_vel: array<vec4<f32>>;
-// (rho kg/m^2, P/rho^2 m^4/(kg s^2), m kg/m, c m/s), written by `eos`.
+// (rho kg/m^2, P/rho^2 m^4/(kg s^2), m kg/m, c m/s), written by the density pass.
 @group(0) @binding(2) var<storage, read> props: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(4) var<storage, read_write> acc: array<vec2<f32>>;  // m/s^2
@@ -43,28 +43,10 @@ override WITH_RIEMANN: bool = false;
 // the wall particles bound (LJ or, for `forces_dynamic`, dynamic).
 @group(0) @binding(6) var<storage, read> wall_pos: array<vec2<f32>>;
 @group(0) @binding(7) var<storage, read> wall_cell_start: array<u32>;
-// `eos` only: the density the forces see and the (constant) mass.
-@group(0) @binding(8) var<storage, read> eos_rho: array<f32>;
-@group(0) @binding(9) var<storage, read> eos_mass: array<f32>;
-@group(0) @binding(10) var<storage, read_write> props_out: array<vec4<f32>>;
 // `forces_dynamic` only (with `wall_cell_start` above): the dynamic wall particles
 // sorted by cell, and their (rho kg/m^2, P/rho^2, m kg/m, c m/s) from dynamic_walls.wgsl.
 @group(0) @binding(11) var<storage, read> walls: array<WallParticle>;
 @group(0) @binding(12) var<storage, read> wall_props: array<vec4<f32>>;
-
-@compute @workgroup_size(WG_SIZE)
-fn eos(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let i = linear_index(wid, nwg, lid);
-    if i >= params.n_particles {
-        return;
-    }
-    let r = eos_rho[i];
-    props_out[i] = vec4<f32>(r, eos_pressure(r, params) / (r * r), eos_mass[i], eos_sound_speed(r, params));
-}
 
 // R_a of the artificial pressure (T3, src/sim/tensile.rs `Tensile::r`) from P_a/rho_a^2.
 fn tensile_r(p_over_rho2: f32) -> f32 {

@@ -5,7 +5,8 @@
 // - the symplectic Euler step (eq 49):
 //   `kick_drift`: v += dt a, then x += dt (v + xsph) (x += dt v with XSPH off), from
 //   the packed sorted state into the state (pos, vel; the old "sph.unpack" fused in);
-//   `advance_density`: rho += dt drho (the continuity density advance);
+//   (its continuity density advance, rho += dt drho before the forces, is the
+//   density pass's: WITH_ADVANCE in density_rate.wgsl);
 // - the leapfrog, kick-drift-kick (src/sim/integrate.rs's module docs):
 //   `leapfrog_kick_drift`, on the state before the binning, with the stored
 //   derivatives (in the state's order, the last sort's): v += dt/2 a, rho += dt/2 drho
@@ -65,19 +66,6 @@ fn kick_drift(
     }
     pos[i] = pv.xy + drift * dt;
     vel[i] = v;
-}
-
-@compute @workgroup_size(WG_SIZE)
-fn advance_density(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let i = linear_index(wid, nwg, lid);
-    if i >= params.n_particles {
-        return;
-    }
-    rho[i] = rho[i] + drho[i] * step.dt;
 }
 
 // v^{n+1/2} = v^n + dt/2 a^n, rho^{n+1/2} = rho^n + dt/2 drho^n (continuity); returns v.

@@ -29,7 +29,7 @@ use glam::Vec2;
 use sphlab::gpu::density_rate::{DensityRateBindings, DensityWallBindings, GpuDensityRate};
 use sphlab::gpu::dynamic_walls::{DynamicWallBindings, GpuDynamicWalls, GpuWallParticle, WallPass};
 use sphlab::gpu::forces::{DynamicWallForceBindings, ForcesBindings, GpuForces, WallBindings};
-use sphlab::gpu::integrate::{AdvanceDensityBindings, GpuIntegrate};
+
 use sphlab::gpu::solver::SOLVER_WGSL;
 use sphlab::gpu::time_step::GpuStep;
 use sphlab::gpu::xsph::{GpuXsph, XsphBindings, XsphWallBindings};
@@ -97,6 +97,9 @@ struct GpuOut {
     rho_out: Vec<f32>,
     /// The sorted state's density after the pass chain (advanced in `Eval::AdvanceDensity`).
     rho_state: Vec<f32>,
+    /// The density the forces saw, and the EOS terms the density pass packed of it.
+    rho_forces: Vec<f32>,
+    props: Vec<[f32; 4]>,
     acc: Vec<[f32; 2]>,
     mu_max: Vec<f32>,
     /// Empty when eps = 0 (the pass is not recorded).
@@ -193,14 +196,16 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
     // The density the passes see: the predicted one (leapfrog, continuity), else the state's.
     let predicted = matches!(eval, Eval::Predict(_)) && !summation;
     let rho_seen = if predicted { &rho_pred } else { &rho_s };
-    let rho_forces = if summation { &rho_out } else { rho_seen };
+    // The density pass writes what the forces see into rho_out where it sums it
+    // (summation) or advances it (the symplectic Euler step's continuity advance).
+    let advance = matches!(eval, Eval::AdvanceDensity(_)) && !summation;
+    let rho_forces = if summation || advance { &rho_out } else { rho_seen };
     let ghosts = input.ghosts.as_ref().map(|g| GpuVec::from_slice(ctx, "walls.ghosts", g).unwrap());
     let mdbc = ghosts.is_some();
 
     let density = GpuDensityRate::new(ctx).expect("density pipeline");
     let forces = GpuForces::new(ctx).expect("force pipelines");
     let xsph_pass = GpuXsph::new(ctx).expect("xsph pipeline");
-    let integrate = GpuIntegrate::new(ctx).expect("integrate pipelines");
     let walls_pass = GpuDynamicWalls::new(ctx).expect("wall pipelines");
     let glue = ctx.shader_module(&SOLVER_WGSL).expect("solver.wgsl");
     let wgroup = dynamic.as_ref().map(|(w, wdrho, wprev, wprops, wcells)| {
@@ -233,11 +238,13 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
                 cell_start: &cell_start,
                 drho: &drho,
                 rho_out: &rho_out,
+                props: &props,
+                taken: &step,
+                advance,
                 walls: dynamic.as_ref().map(|(w, _, _, _, wcells)| DensityWallBindings { walls: w, cell_start: wcells }),
             },
         )
         .expect("density pass bind");
-    let agroup = integrate.bind_advance_density(ctx, &uniform, AdvanceDensityBindings { step: &step, rho: &rho_s, drho: &drho });
     let fgroup = forces
         .bind(
             ctx,
@@ -245,8 +252,6 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
             &params,
             ForcesBindings {
                 pos_vel: &pos_vel,
-                rho: rho_forces,
-                mass: &mass,
                 props: &props,
                 cell_start: &cell_start,
                 acc: &acc,
@@ -340,17 +345,11 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
             Eval::Predict(_) => walls(&mut encoder, WallPass::PredictEos),
             Eval::AdvanceDensity(_) => {}
         }
-        walls(&mut encoder, WallPass::DensityRate);
+        walls(&mut encoder, if advance { WallPass::DensityRateAdvance } else { WallPass::DensityRate });
     }
     density.record(&mut encoder, &dgroup);
-    if let (Eval::AdvanceDensity(_), false) = (eval, summation) {
-        integrate.record(&mut encoder, &agroup);
-        if !mdbc {
-            walls(&mut encoder, WallPass::AdvanceEos);
-        }
-    }
     forces.record(&mut encoder, &fgroup);
-    // After sph.eos (inside forces.record), whose props it reads.
+    // After the density pass, whose props it reads.
     xsph_pass.record(&mut encoder, &xgroup);
     let submission = ctx.queue.submit([encoder.finish()]);
     ctx.wait(Some(submission)).unwrap();
@@ -360,6 +359,8 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
         drho: drho.read_to_vec(ctx).unwrap(),
         rho_out: rho_out.read_to_vec(ctx).unwrap(),
         rho_state: rho_s.read_to_vec(ctx).unwrap(),
+        rho_forces: rho_forces.read_to_vec(ctx).unwrap(),
+        props: props.read_to_vec(ctx).unwrap(),
         acc: acc.read_to_vec(ctx).unwrap(),
         mu_max: mu_max.read_to_vec(ctx).unwrap(),
         xsph: if xgroup.enabled { xsph.read_to_vec(ctx).unwrap() } else { Vec::new() },
@@ -447,7 +448,7 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
             assert!(w.drho.iter().any(|&d| d != 0.0), "{what}: the CPU wall drho is all zero: a trivial state");
             compare(what, "sph.wall_density_rate", "wall drho", &w.drho, g_drho, REL_TOL);
             if let Eval::AdvanceDensity(_) = eval {
-                compare(what, "sph.wall_advance_eos", "wall rho", &w.rho, g_rho, POINTWISE_TOL);
+                compare(what, "sph.wall_density_rate (advance)", "wall rho", &w.rho, g_rho, POINTWISE_TOL);
             }
         }
         let eos_pass = match (summation, eval) {
@@ -455,7 +456,7 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
             (true, _) => "sph.wall_summation",
             (false, Eval::Plain) => "sph.wall_eos",
             (false, Eval::Predict(_)) => "sph.wall_predict_eos",
-            (false, Eval::AdvanceDensity(_)) => "sph.wall_advance_eos",
+            (false, Eval::AdvanceDensity(_)) => "sph.wall_density_rate (advance)",
         };
         assert!(w.pack.iter().any(|d| d.p_over_rho2 > 0.0), "{what}: no wall particle has a pressure: a trivial state");
         let col = |c: usize| g_props.iter().map(|p| p[c]).collect::<Vec<f32>>();
@@ -475,11 +476,17 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
     } else {
         assert!(f.drho.iter().any(|&d| d.abs() > 0.0), "{what}: the CPU drho is all zero: a trivial state");
         compare(what, "sph.density_rate", "drho", &f.drho, &gpu.drho, REL_TOL);
-        match eval {
-            Eval::AdvanceDensity(_) => compare(what, "sph.advance_density", "rho", &f.rho, &gpu.rho_state, POINTWISE_TOL),
-            _ => compare(what, "sph.density_rate", "rho (unchanged)", &input.rho, &gpu.rho_state, 0.0),
+        if let Eval::AdvanceDensity(_) = eval {
+            compare(what, "sph.density_rate (advance)", "rho", &f.rho, &gpu.rho_out, POINTWISE_TOL);
         }
+        compare(what, "sph.density_rate", "rho (the state's, unchanged)", &input.rho, &gpu.rho_state, 0.0);
     }
+    // The EOS terms the forces read, of the density they see (the CPU's force pack).
+    let seen = &gpu.rho_forces;
+    compare(what, "sph.density_rate", "props rho", seen, &split_gpu(&gpu.props, 0), 0.0);
+    let p_over_rho2: Vec<f32> = seen.iter().map(|&r| solver.params.eos.pressure(r) / (r * r)).collect();
+    compare(what, "sph.density_rate", "props P/rho^2", &p_over_rho2, &split_gpu(&gpu.props, 1), REL_TOL);
+    compare(what, "sph.density_rate", "props m", &input.mass, &split_gpu(&gpu.props, 2), 0.0);
     if solver.dynamic_walls.as_ref().is_some_and(|w| w.is_mdbc()) {
         // mDBC recomputes each wall density from scratch (an f64 fit on the CPU, f32 on
         // the GPU), so some differ by an ulp of rho (6e-5 kg/m^2 at 1000), not by the

@@ -248,6 +248,22 @@ fn a_scene_too_large_for_the_device_is_refused_with_the_numbers() {
     assert!(msg.contains(&n.to_string()) && msg.contains(&(n - 1).to_string()) && msg.contains("max_storage_buffer_binding_size"), "{msg}");
 }
 
+#[test]
+fn a_device_with_too_few_storage_buffers_per_stage_is_refused_by_name() {
+    // The density pass binds ten storage buffers; a device at WebGPU's default 8
+    // (what the context would get from an adapter without more) is refused before
+    // any pipeline is built, so the app and `--backend auto` fall back to the CPU.
+    let Some(mut ctx) = gpu_for_tests() else { return };
+    assert!(ctx.limits.max_storage_buffers_per_shader_stage >= sphlab::gpu::STORAGE_BUFFERS_NEEDED, "{:?}", ctx.limits);
+    let solver = Solver::new(&load("dam-break", &["dx=1.0"])).unwrap();
+    ctx.limits.max_storage_buffers_per_shader_stage = 8;
+    let err = GpuSolver::new(&ctx, &solver).expect_err("8 storage buffers");
+    let msg = err.to_string();
+    println!("{msg}");
+    assert!(matches!(err, GpuError::Unsupported { .. }), "{err:?}");
+    assert!(msg.contains("max_storage_buffers_per_shader_stage") && msg.contains(" 8 ") && msg.contains("10"), "{msg}");
+}
+
 /// The raw (Courant 1) CFL limit at the start, s (as tests/extremes.rs measures it).
 fn cfl_limit_at_start(scene: &Scene) -> f64 {
     let mut s = Solver::new(scene).expect("solver");
@@ -350,7 +366,6 @@ fn the_profile_times_every_pass_a_step_records() {
         "sph.prefix_sum",
         "sph.gather_pack",
         "sph.density_rate",
-        "sph.advance_density",
         "sph.forces",
         "sph.xsph",
         "sph.time_step_reduce",

@@ -15,9 +15,7 @@
 use bytemuck::Zeroable;
 use glam::Vec2;
 use sphlab::gpu::dynamic_walls::{DynamicWallBindings, GpuDynamicWalls, GpuWallParticle, WallPass};
-use sphlab::gpu::integrate::{
-    AdvanceDensityBindings, GpuIntegrate, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings, LeapfrogKickDriftBindings,
-};
+use sphlab::gpu::integrate::{GpuIntegrate, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings, LeapfrogKickDriftBindings};
 use sphlab::gpu::params::DENSITY_SUMMATION;
 use sphlab::gpu::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, LIMIT_ACOUSTIC, LIMIT_FORCE, NO_INDEX};
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
@@ -260,7 +258,6 @@ fn dam_break_integrate_matches_kick_and_drift() {
             },
         )
         .unwrap();
-    let dgroup = integ.bind_advance_density(&ctx, &uniform, AdvanceDensityBindings { step: &step, rho: &rho, drho: &drho });
     // The kick and drift read the packed pos_vel and write the state's pos and vel.
     let gpos = GpuVec::<[f32; 2]>::zeroed(&ctx, "pos", f.pos.len()).unwrap();
     let gvel = GpuVec::<[f32; 2]>::zeroed(&ctx, "vel", f.pos.len()).unwrap();
@@ -271,7 +268,6 @@ fn dam_break_integrate_matches_kick_and_drift() {
     );
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     ts.record(&mut encoder, &tgroup, false);
-    integ.record(&mut encoder, &dgroup);
     integ.record(&mut encoder, &kgroup);
     let submission = ctx.queue.submit([encoder.finish()]);
     ctx.wait(Some(submission)).unwrap();
@@ -280,11 +276,11 @@ fn dam_break_integrate_matches_kick_and_drift() {
     assert_rel("dam-break integrate", "dt", cpu_cfl.dt, gstep.dt as f64, 1e-5);
     // The CPU step with the GPU's very dt.
     let dt = gstep.dt;
+    // (The kick's density advance is the density pass's on the GPU: tests/gpu_passes.rs.)
     let (mut pos, mut vel, mut rho_cpu) = (f.pos.clone(), f.vel.clone(), f.rho.clone());
     integrate::kick(&mut vel, &mut rho_cpu, &f.acc, &f.drho, dt);
     integrate::drift(&mut pos, &vel, &f.xsph, dt);
     let (pos_gpu, vel_gpu) = (gpos.read_to_vec(&ctx).unwrap(), gvel.read_to_vec(&ctx).unwrap());
-    let rho_gpu = rho.read_to_vec(&ctx).unwrap();
     let what = "dam-break integrate";
     for (c, field) in [(0, "pos.x"), (1, "pos.y")] {
         compare(what, "sph.integrate", field, &pos.iter().map(|p| p[c]).collect::<Vec<_>>(), &col(&pos_gpu, c), 1e-6);
@@ -292,7 +288,6 @@ fn dam_break_integrate_matches_kick_and_drift() {
     for (c, field) in [(0, "vel.x"), (1, "vel.y")] {
         compare(what, "sph.integrate", field, &vel.iter().map(|v| v[c]).collect::<Vec<_>>(), &col(&vel_gpu, c), 1e-6);
     }
-    compare(what, "sph.advance_density", "rho", &rho_cpu, &rho_gpu, 1e-6);
     // The step moved something: not a trivial comparison.
     assert!(pos.iter().zip(&f.pos).any(|(a, b)| a != b), "{what}: the CPU drift moved nothing");
 }
@@ -483,10 +478,10 @@ fn dynamic_wall_kicks_match_kick_density() {
 /// `sphlab bench` reports as `dispatches_per_step`): pinned, so a fusion or a new pass
 /// shows here. The symplectic Euler step: one single-thread pass between steps
 /// (commit and begin), the sort (bin count, three scan passes, scatter, in-cell
-/// sort), one gather writing the packed state, the walls' density pass and its
-/// EOS after the advance, the density rate, the density advance, the forces, XSPH
-/// where on, the time-step reduction and its last pass (with the step's end), the
-/// integration.
+/// sort), one gather writing the packed state, the walls' density rate with their
+/// advance and EOS, the fluid's density rate with its advance and EOS, the forces,
+/// XSPH where on, the time-step reduction and its last pass (with the step's end),
+/// the integration.
 #[test]
 fn a_dam_break_step_records_the_counted_dispatches() {
     let Some(ctx) = gpu_for_tests() else { return };
@@ -494,11 +489,11 @@ fn a_dam_break_step_records_the_counted_dispatches() {
         // Dynamic walls, Fourtakas diffusion and the Riemann solver without XSPH (the
         // default): the wall density pass and its reduction come on top of the fluid's;
         // the Riemann terms ride in the density and force passes.
-        (vec!["dx=1.0".to_string()], 17, 15),
+        (vec!["dx=1.0".to_string()], 14, 12),
         // The same with XSPH: its pass on top.
-        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 18, 16),
+        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 15, 13),
         // The seed's method: Lennard-Jones walls, no diffusion.
-        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 16, 14),
+        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 14, 12),
     ] {
         let scene = scene::load("dam-break", &sets).expect("scene");
         let gpu = sphlab::gpu::solver::GpuSolver::new(&ctx, &Solver::new(&scene).expect("solver")).expect("gpu");

@@ -24,12 +24,12 @@ fn parse_and_validate(name: &str, source: &str) -> naga::Module {
     parse_and_validate_with_info(name, source).0
 }
 
-/// wgpu's default `max_storage_buffers_per_shader_stage`, which every pass stays within
-/// (the device is requested with the default limits there).
-const MAX_STORAGE_BUFFERS: usize = 8;
+/// The storage buffers per shader stage the solver refuses a device without
+/// (`gpu::STORAGE_BUFFERS_NEEDED`): every pass stays within it.
+const MAX_STORAGE_BUFFERS: usize = sphlab::gpu::STORAGE_BUFFERS_NEEDED as usize;
 
 #[test]
-fn every_entry_point_uses_at_most_the_default_storage_buffers() {
+fn every_entry_point_uses_at_most_the_storage_buffers_the_solver_needs() {
     for shader in SHADERS {
         let (module, info) = parse_and_validate_with_info(shader.file, &shader.composed());
         for (i, ep) in module.entry_points.iter().enumerate() {
@@ -41,7 +41,7 @@ fn every_entry_point_uses_at_most_the_default_storage_buffers() {
                 .count();
             assert!(
                 used <= MAX_STORAGE_BUFFERS,
-                "{}::{} binds {used} storage buffers, above wgpu's default {MAX_STORAGE_BUFFERS}",
+                "{}::{} binds {used} storage buffers, above the {MAX_STORAGE_BUFFERS} the solver asks of a device",
                 shader.file,
                 ep.name
             );
@@ -102,22 +102,23 @@ fn entry_points_and_workgroup_sizes_match_the_rust_side() {
 /// variant), and every override of the WGSL is one the Rust side knows.
 #[test]
 fn override_constants_match_the_rust_side() {
-    use sphlab::gpu::{density_rate, dynamic_walls, forces, integrate};
+    use sphlab::gpu::{density_rate, dynamic_walls, forces, integrate, time_step};
     for (shader, constant) in [
         (&dynamic_walls::DYNAMIC_WALLS_WGSL, dynamic_walls::WALL_DENSITY),
         (&integrate::INTEGRATE_WGSL, integrate::WITH_XSPH),
         (&density_rate::DENSITY_RATE_WGSL, density_rate::WITH_DYNAMIC_WALLS),
         (&forces::FORCES_WGSL, forces::WITH_LJ_WALLS),
+        (&density_rate::DENSITY_RATE_WGSL, density_rate::WITH_ADVANCE),
+        (&dynamic_walls::DYNAMIC_WALLS_WGSL, dynamic_walls::WALL_RATE_ADVANCE),
+        (&time_step::TIME_STEP_WGSL, time_step::WITH_END_STEP),
     ] {
         assert!(shader.overrides.contains(&constant), "{}: `{constant}` is not in its ShaderFile::overrides", shader.file);
     }
     // The values the Rust side gives WALL_DENSITY are the WGSL's.
     let walls = parse_and_validate("dynamic_walls.wgsl", &dynamic_walls::DYNAMIC_WALLS_WGSL.composed());
-    for (name, value) in [
-        ("WALL_DENSITY_PLAIN", dynamic_walls::WALL_DENSITY_PLAIN),
-        ("WALL_DENSITY_PREDICT", dynamic_walls::WALL_DENSITY_PREDICT),
-        ("WALL_DENSITY_ADVANCE", dynamic_walls::WALL_DENSITY_ADVANCE),
-    ] {
+    for (name, value) in
+        [("WALL_DENSITY_PLAIN", dynamic_walls::WALL_DENSITY_PLAIN), ("WALL_DENSITY_PREDICT", dynamic_walls::WALL_DENSITY_PREDICT)]
+    {
         assert_eq!(wgsl_u32_const(&walls, name) as f64, value, "dynamic_walls.wgsl: {name}");
     }
     for shader in SHADERS {
@@ -346,18 +347,19 @@ fn storage_buffers_used(shader: &ShaderFile, entry: &str) -> usize {
 }
 
 #[test]
-fn the_passes_reading_the_dynamic_walls_fit_the_default_limit() {
-    // The passes that read the walls beside the fluid are the ones at the limit: the
-    // walls' position, density and mass packed into one `WallParticle` array is what
-    // keeps the density pass within 8 (positions and masses apart would be 9); the
-    // force pass reads the walls' positions from it and their EOS terms (mass among
-    // them) from one vec4 array.
+fn the_passes_reading_the_dynamic_walls_fit_the_limit() {
+    // The passes that read the walls beside the fluid are the widest: the walls'
+    // position, density and mass packed into one `WallParticle` array keeps the
+    // density pass (which also advances the density and packs the EOS terms) at the
+    // solver's 10 (positions and masses apart would be 11); the force pass reads the
+    // walls' positions from it and their EOS terms (mass among them) from one vec4
+    // array, within WebGPU's default 8.
     use sphlab::gpu::{density_rate::DENSITY_RATE_WGSL, dynamic_walls::DYNAMIC_WALLS_WGSL, forces::FORCES_WGSL};
     for (shader, entry, expected) in [
-        (&DENSITY_RATE_WGSL, "density_rate", 8),
+        (&DENSITY_RATE_WGSL, "density_rate", 10),
         (&FORCES_WGSL, "forces_dynamic", 8),
         (&DYNAMIC_WALLS_WGSL, "wall_summation", 7),
-        (&DYNAMIC_WALLS_WGSL, "wall_density_rate", 5),
+        (&DYNAMIC_WALLS_WGSL, "wall_density_rate", 7),
     ] {
         let used = storage_buffers_used(shader, entry);
         println!("{}::{entry}: {used} storage buffers", shader.file);

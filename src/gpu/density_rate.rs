@@ -2,8 +2,11 @@
 //! the CPU's `density_pass` (src/sim/density_rate.rs) without its neighbour lists:
 //! the continuity rate (eq 25, with the delta-SPH term when the scene's delta > 0)
 //! into `drho`, or the summation density (eq 8) into `rho_out` (and `drho` = 0), by
-//! the params' density mode. Reads particle data sorted by cell (after a binning) and
-//! the grid's `cell_start`; one labelled pass, "sph.density_rate".
+//! the params' density mode; with `advance` (continuity) the density advanced by the
+//! step being taken into `rho_out` too; in every mode the EOS terms of the density
+//! the forces see into `props` (the CPU's force pack). Reads particle data sorted by
+//! cell (after a binning) and the grid's `cell_start`; one labelled pass,
+//! "sph.density_rate".
 
 use super::buffers::{GpuVec, Uniform};
 use super::dynamic_walls::GpuWallParticle;
@@ -15,8 +18,12 @@ pub const DENSITY_RATE_WGSL: ShaderFile = ShaderFile {
     file: "density_rate.wgsl",
     source: include_str!("../../shaders/density_rate.wgsl"),
     entry_points: &[("density_rate", [WORKGROUP_SIZE, 1, 1])],
-    overrides: &[WITH_DYNAMIC_WALLS, WITH_RIEMANN],
+    overrides: &[WITH_DYNAMIC_WALLS, WITH_RIEMANN, WITH_ADVANCE],
 };
+
+/// The override constant that advances the density by the step being taken,
+/// rho_out = rho + dt drho (`override WITH_ADVANCE` in `shaders/density_rate.wgsl`).
+pub const WITH_ADVANCE: &str = "WITH_ADVANCE";
 
 /// The override constant that adds the Riemann solver's pressure-jump term (R4 of
 /// `sim::riemann`; `override WITH_RIEMANN` in `shaders/density_rate.wgsl`).
@@ -47,8 +54,16 @@ pub struct DensityRateBindings<'a> {
     pub cell_start: &'a GpuVec<u32>,
     /// kg/(m^2 s): the continuity rate, or 0 in summation mode.
     pub drho: &'a GpuVec<f32>,
-    /// kg/m^2: the summation density (written in summation mode only; must not be `rho`).
+    /// kg/m^2: the summation density, or with `advance` the advanced one (written in
+    /// those cases only; must not be `rho`).
     pub rho_out: &'a GpuVec<f32>,
+    /// (rho, P/rho^2, m, c) of the density the forces see: `rho_out` where written,
+    /// else `rho`.
+    pub props: &'a GpuVec<[f32; 4]>,
+    /// The step being taken (one value): its dt advances the density with `advance`.
+    pub taken: &'a GpuVec<super::time_step::GpuStep>,
+    /// Continuity: rho_out = rho + dt drho (the symplectic Euler step).
+    pub advance: bool,
     /// The dynamic wall particles, when the scene has them.
     pub walls: Option<DensityWallBindings<'a>>,
 }
@@ -102,6 +117,7 @@ impl GpuDensityRate {
             (b.mass.label(), b.mass.len()),
             (b.drho.label(), b.drho.len()),
             (b.rho_out.label(), b.rho_out.len()),
+            (b.props.label(), b.props.len()),
         ] {
             assert_eq!(len, n, "density pass: `{label}` holds {len} values for {n} particles");
         }
@@ -123,7 +139,13 @@ impl GpuDensityRate {
         };
         entries.push((7, walls.binding()));
         entries.push((8, wall_cell_start.binding()));
-        let constants = [(WITH_DYNAMIC_WALLS, b.walls.is_some() as u8 as f64), (WITH_RIEMANN, (host.riemann_on != 0) as u8 as f64)];
+        entries.push((9, b.taken.binding()));
+        entries.push((10, b.props.binding()));
+        let constants = [
+            (WITH_DYNAMIC_WALLS, b.walls.is_some() as u8 as f64),
+            (WITH_RIEMANN, (host.riemann_on != 0) as u8 as f64),
+            (WITH_ADVANCE, b.advance as u8 as f64),
+        ];
         let pipeline = ctx.specialised_pipeline("sph.density_rate", &self.module, "density_rate", &constants)?;
         let group = ctx.bind_group("sph.density_rate", &pipeline, &entries);
         Ok(DensityRateGroup { n: n as u32, pipeline, group })

@@ -31,8 +31,13 @@ pub const DYNAMIC_WALLS_WGSL: ShaderFile = ShaderFile {
         ("wall_leapfrog_kick", [WORKGROUP_SIZE, 1, 1]),
         ("wall_mdbc", [WORKGROUP_SIZE, 1, 1]),
     ],
-    overrides: &[WALL_DENSITY],
+    overrides: &[WALL_DENSITY, WALL_RATE_ADVANCE],
 };
+
+/// The override constant with which `wall_density_rate` also advances the walls'
+/// density by the step being taken and packs their EOS terms (the symplectic Euler
+/// step; `override WALL_RATE_ADVANCE` in `shaders/dynamic_walls.wgsl`).
+pub const WALL_RATE_ADVANCE: &str = "WALL_RATE_ADVANCE";
 
 /// The override constant that picks where `wall_eos` takes its density
 /// (`override WALL_DENSITY` in `shaders/dynamic_walls.wgsl`): the values below.
@@ -41,8 +46,6 @@ pub const WALL_DENSITY: &str = "WALL_DENSITY";
 pub const WALL_DENSITY_PLAIN: f64 = 0.0;
 /// rho_w + dt/2 drho_w, the leapfrog predictor.
 pub const WALL_DENSITY_PREDICT: f64 = 1.0;
-/// rho_w += dt drho_w first, the symplectic Euler advance.
-pub const WALL_DENSITY_ADVANCE: f64 = 2.0;
 
 /// Kept in sync with `WallParticle` in `shaders/common.wgsl` (checked by
 /// `tests/shader_validation.rs`): one dynamic wall particle in 32 bytes. Position,
@@ -81,6 +84,9 @@ impl GpuWallParticle {
 pub enum WallPass {
     /// "sph.wall_density_rate": drho_w = sum_b m_b (0 - v_b) . grad_w W_wb (eq 25).
     DensityRate,
+    /// "sph.wall_density_rate" with the symplectic Euler advance: drho_w as above, then
+    /// rho_w += dt drho_w and the EOS terms.
+    DensityRateAdvance,
     /// "sph.wall_summation": rho_w = sum_b m_b W_wb over fluid and walls (eq 8) with its
     /// EOS terms, drho_w = 0; then "sph.wall_commit_density" stores rho_w.
     Summation,
@@ -89,8 +95,6 @@ pub enum WallPass {
     /// "sph.wall_predict_eos": the EOS terms at rho_w + dt/2 drho_w (leapfrog predictor;
     /// keeps drho_w in `drho_prev`).
     PredictEos,
-    /// "sph.wall_advance_eos": rho_w += dt drho_w, then the EOS terms (symplectic Euler).
-    AdvanceEos,
     /// "sph.wall_half_kick": rho_w += dt/2 drho_w (the leapfrog's first half kick).
     HalfKick,
     /// "sph.wall_leapfrog_kick": the second half kick, or for a step not taken
@@ -131,11 +135,11 @@ pub struct DynamicWallGroup {
     /// Wall particles.
     pub n: u32,
     density_rate: wgpu::BindGroup,
+    density_rate_advance: wgpu::BindGroup,
     summation: wgpu::BindGroup,
     commit: wgpu::BindGroup,
     eos: wgpu::BindGroup,
     predict_eos: wgpu::BindGroup,
-    advance_eos: wgpu::BindGroup,
     half_kick: wgpu::BindGroup,
     leapfrog_kick: wgpu::BindGroup,
     mdbc: Option<wgpu::BindGroup>,
@@ -145,11 +149,11 @@ pub struct DynamicWallGroup {
 #[derive(Debug)]
 pub struct GpuDynamicWalls {
     density_rate: wgpu::ComputePipeline,
+    density_rate_advance: wgpu::ComputePipeline,
     summation: wgpu::ComputePipeline,
     commit: wgpu::ComputePipeline,
     eos: wgpu::ComputePipeline,
     predict_eos: wgpu::ComputePipeline,
-    advance_eos: wgpu::ComputePipeline,
     half_kick: wgpu::ComputePipeline,
     leapfrog_kick: wgpu::ComputePipeline,
     mdbc: wgpu::ComputePipeline,
@@ -163,11 +167,16 @@ impl GpuDynamicWalls {
         let eos = |label: &str, density: f64| ctx.specialised_pipeline(label, &module, "wall_eos", &[(WALL_DENSITY, density)]);
         Ok(Self {
             density_rate: p("sph.wall_density_rate", "wall_density_rate")?,
+            density_rate_advance: ctx.specialised_pipeline(
+                "sph.wall_density_rate_advance",
+                &module,
+                "wall_density_rate",
+                &[(WALL_RATE_ADVANCE, 1.0)],
+            )?,
             summation: p("sph.wall_summation", "wall_summation")?,
             commit: p("sph.wall_commit_density", "wall_commit_density")?,
             eos: eos("sph.wall_eos", WALL_DENSITY_PLAIN)?,
             predict_eos: eos("sph.wall_predict_eos", WALL_DENSITY_PREDICT)?,
-            advance_eos: eos("sph.wall_advance_eos", WALL_DENSITY_ADVANCE)?,
             half_kick: p("sph.wall_half_kick", "wall_half_kick")?,
             leapfrog_kick: p("sph.wall_leapfrog_kick", "wall_leapfrog_kick")?,
             mdbc: p("sph.wall_mdbc", "wall_mdbc")?,
@@ -211,13 +220,14 @@ impl GpuDynamicWalls {
         let group = |label: &str, pipeline: &wgpu::ComputePipeline, which: &[u32]| ctx.bind_group_of(label, pipeline, &all, which);
         DynamicWallGroup {
             n: n as u32,
-            density_rate: group("sph.wall_density_rate", &self.density_rate, &[0, 1, 2, 3, 4, 6]),
+            // One entry point, one layout: the plain variant binds the EOS terms and step too.
+            density_rate: group("sph.wall_density_rate", &self.density_rate, &[0, 1, 2, 3, 4, 6, 7, 8]),
+            density_rate_advance: group("sph.wall_density_rate", &self.density_rate_advance, &[0, 1, 2, 3, 4, 6, 7, 8]),
             summation: group("sph.wall_summation", &self.summation, &[0, 1, 2, 3, 4, 5, 6, 7]),
             commit: group("sph.wall_commit_density", &self.commit, &[4, 7]),
             // One entry point, one layout: the plain variant binds the rate and step too.
             eos: group("sph.wall_eos", &self.eos, &[0, 4, 6, 7, 8, 9]),
             predict_eos: group("sph.wall_predict_eos", &self.predict_eos, &[0, 4, 6, 7, 8, 9]),
-            advance_eos: group("sph.wall_advance_eos", &self.advance_eos, &[0, 4, 6, 7, 8, 9]),
             half_kick: group("sph.wall_half_kick", &self.half_kick, &[4, 6, 8]),
             leapfrog_kick: group("sph.wall_leapfrog_kick", &self.leapfrog_kick, &[4, 6, 8, 9]),
             mdbc: b.mdbc.map(|_| group("sph.wall_mdbc", &self.mdbc, &[0, 1, 2, 3, 4, 7, 10, 11])),
@@ -237,13 +247,15 @@ impl GpuDynamicWalls {
         let n = group.n;
         match which {
             WallPass::DensityRate => self.dispatch(encoder, "sph.wall_density_rate", &self.density_rate, &group.density_rate, n),
+            WallPass::DensityRateAdvance => {
+                self.dispatch(encoder, "sph.wall_density_rate", &self.density_rate_advance, &group.density_rate_advance, n)
+            }
             WallPass::Summation => {
                 self.dispatch(encoder, "sph.wall_summation", &self.summation, &group.summation, n);
                 self.dispatch(encoder, "sph.wall_commit_density", &self.commit, &group.commit, n);
             }
             WallPass::Eos => self.dispatch(encoder, "sph.wall_eos", &self.eos, &group.eos, n),
             WallPass::PredictEos => self.dispatch(encoder, "sph.wall_predict_eos", &self.predict_eos, &group.predict_eos, n),
-            WallPass::AdvanceEos => self.dispatch(encoder, "sph.wall_advance_eos", &self.advance_eos, &group.advance_eos, n),
             WallPass::HalfKick => self.dispatch(encoder, "sph.wall_half_kick", &self.half_kick, &group.half_kick, n),
             WallPass::LeapfrogKick => self.dispatch(encoder, "sph.wall_leapfrog_kick", &self.leapfrog_kick, &group.leapfrog_kick, n),
             WallPass::Mdbc => {

@@ -1,16 +1,16 @@
 //! The force pass on the GPU: the Rust twin of `shaders/forces.wgsl`, and of the CPU's
 //! `forces` (src/sim/forces.rs, without XSPH) and `WallSet::lennard_jones`
-//! (src/sim/boundary.rs). Two labelled passes:
+//! (src/sim/boundary.rs). It reads props = (rho, P/rho^2, m, c) per particle, the
+//! EOS (eq 35/36) of the density the forces see, the CPU's force pack, as the density
+//! pass wrote it ([`super::density_rate`]). One labelled pass:
 //!
-//! 1. "sph.eos": props = (rho, P/rho^2, m, c) per particle from the EOS (eq 35/36),
-//!    the CPU's force pack;
-//! 2. "sph.forces": the acceleration (eq 32-34 with gravity) and max_b |mu_ab| per
-//!    particle, plus the Lennard-Jones wall force (eq 41) when walls are bound (the
-//!    `forces` entry point specialised with [`WITH_LJ_WALLS`]; without walls the wall
-//!    loop is compiled out), or with dynamic wall particles bound instead (`forces_dynamic`)
-//!    their part of eq 32-34 against particles at rest, as `WallGeometry::force_term`
-//!    (src/sim/dynamic_boundary.rs), with the walls' EOS terms from
-//!    [`super::dynamic_walls`].
+//! "sph.forces": the acceleration (eq 32-34 with gravity) and max_b |mu_ab| per
+//! particle, plus the Lennard-Jones wall force (eq 41) when walls are bound (the
+//! `forces` entry point specialised with [`WITH_LJ_WALLS`]; without walls the wall
+//! loop is compiled out), or with dynamic wall particles bound instead (`forces_dynamic`)
+//! their part of eq 32-34 against particles at rest, as `WallGeometry::force_term`
+//! (src/sim/dynamic_boundary.rs), with the walls' EOS terms from
+//! [`super::dynamic_walls`].
 //!
 //! Reads particle data sorted by cell (after a binning) and the grid's `cell_start`;
 //! the wall particles are sorted into their own `cell_start` on the same grid
@@ -26,7 +26,7 @@ use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 pub const FORCES_WGSL: ShaderFile = ShaderFile {
     file: "forces.wgsl",
     source: include_str!("../../shaders/forces.wgsl"),
-    entry_points: &[("eos", [WORKGROUP_SIZE, 1, 1]), ("forces", [WORKGROUP_SIZE, 1, 1]), ("forces_dynamic", [WORKGROUP_SIZE, 1, 1])],
+    entry_points: &[("forces", [WORKGROUP_SIZE, 1, 1]), ("forces_dynamic", [WORKGROUP_SIZE, 1, 1])],
     overrides: &[WITH_LJ_WALLS, WITH_TENSILE, WITH_RIEMANN],
 };
 
@@ -66,11 +66,8 @@ pub struct DynamicWallForceBindings<'a> {
 pub struct ForcesBindings<'a> {
     /// (pos.x, pos.y, vel.x, vel.y), m and m/s.
     pub pos_vel: &'a GpuVec<[f32; 4]>,
-    /// The density the forces see, kg/m^2.
-    pub rho: &'a GpuVec<f32>,
-    /// kg/m
-    pub mass: &'a GpuVec<f32>,
-    /// Scratch written by "sph.eos": (rho, P/rho^2, m, c).
+    /// (rho, P/rho^2, m, c) of the density the forces see, written by the density
+    /// pass (`density_rate::DensityRateBindings::props`).
     pub props: &'a GpuVec<[f32; 4]>,
     pub cell_start: &'a GpuVec<u32>,
     /// m/s^2
@@ -89,7 +86,6 @@ pub struct ForcesGroup {
     pub n: u32,
     /// The force pipeline for the scene's walls and artificial pressure.
     pipeline: wgpu::ComputePipeline,
-    eos: wgpu::BindGroup,
     forces: wgpu::BindGroup,
 }
 
@@ -105,7 +101,6 @@ enum Walls {
 #[derive(Debug)]
 pub struct GpuForces {
     module: wgpu::ShaderModule,
-    eos: wgpu::ComputePipeline,
     /// One-element stand-ins for the LJ wall bindings of `forces` without LJ walls
     /// (in its layout, never read).
     no_wall_pos: GpuVec<[f32; 2]>,
@@ -117,7 +112,6 @@ impl GpuForces {
     pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
         let module = ctx.shader_module(&FORCES_WGSL)?;
         Ok(Self {
-            eos: ctx.compute_pipeline("sph.eos", &module, "eos")?,
             module,
             no_wall_pos: GpuVec::zeroed(ctx, "sph.forces.no_wall_pos", 1)?,
             no_wall_cell_start: GpuVec::zeroed(ctx, "sph.forces.no_wall_cell_start", 1)?,
@@ -139,20 +133,9 @@ impl GpuForces {
         b: ForcesBindings<'_>,
     ) -> Result<ForcesGroup, GpuError> {
         let n = b.pos_vel.len();
-        for (label, len) in [
-            (b.rho.label(), b.rho.len()),
-            (b.mass.label(), b.mass.len()),
-            (b.props.label(), b.props.len()),
-            (b.acc.label(), b.acc.len()),
-            (b.mu_max.label(), b.mu_max.len()),
-        ] {
+        for (label, len) in [(b.props.label(), b.props.len()), (b.acc.label(), b.acc.len()), (b.mu_max.label(), b.mu_max.len())] {
             assert_eq!(len, n, "force pass: `{label}` holds {len} values for {n} particles");
         }
-        let eos = ctx.bind_group(
-            "sph.eos",
-            &self.eos,
-            &[(0, params.binding()), (8, b.rho.binding()), (9, b.mass.binding()), (10, b.props.binding())],
-        );
         let mut entries = vec![
             (0, params.binding()),
             (1, b.pos_vel.binding()),
@@ -190,7 +173,7 @@ impl GpuForces {
         };
         let pipeline = self.forces_pipeline(ctx, walls, host.tensile_negative > 0.0, host.riemann_on != 0)?;
         let forces = ctx.bind_group("sph.forces", &pipeline, &entries);
-        Ok(ForcesGroup { n: n as u32, pipeline, eos, forces })
+        Ok(ForcesGroup { n: n as u32, pipeline, forces })
     }
 
     fn forces_pipeline(&self, ctx: &GpuContext, walls: Walls, tensile: bool, riemann: bool) -> Result<wgpu::ComputePipeline, GpuError> {
@@ -205,15 +188,9 @@ impl GpuForces {
         }
     }
 
-    /// Encodes the labelled passes "sph.eos" and "sph.forces".
+    /// Encodes the labelled pass "sph.forces".
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &ForcesGroup) {
         let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        {
-            let mut pass = super::profile::compute_pass(encoder, "sph.eos");
-            pass.set_pipeline(&self.eos);
-            pass.bind_counted(&group.eos);
-            super::profile::dispatch(&mut pass, x, y, 1);
-        }
         let mut pass = super::profile::compute_pass(encoder, "sph.forces");
         pass.set_pipeline(&group.pipeline);
         pass.bind_counted(&group.forces);

@@ -4,9 +4,9 @@
 //! wrote (and "sph.begin_step" clamped), so no value comes back to the host between steps:
 //!
 //! - the symplectic Euler step (eq 49): v += dt a, x += dt (v + xsph) (labelled pass
-//!   "sph.integrate"), and the continuity density advance rho += dt drho
-//!   ("sph.advance_density"). As in `Solver::step`, the density advance is recorded
-//!   before the forces that should see it, and the kick-drift after them;
+//!   "sph.integrate", after the forces); its continuity density advance
+//!   rho += dt drho, which the forces must see, is the density pass's
+//!   (`density_rate::WITH_ADVANCE`);
 //! - the leapfrog (kick-drift-kick): "sph.leapfrog_kick_drift" (v += dt/2 a,
 //!   rho += dt/2 drho, x += dt (v + xsph), on the state with the stored derivatives,
 //!   before the binning), then after the evaluation "sph.leapfrog_kick" (v = v_sorted +
@@ -25,7 +25,6 @@ pub const INTEGRATE_WGSL: ShaderFile = ShaderFile {
     source: include_str!("../../shaders/integrate.wgsl"),
     entry_points: &[
         ("kick_drift", [WORKGROUP_SIZE, 1, 1]),
-        ("advance_density", [WORKGROUP_SIZE, 1, 1]),
         ("leapfrog_kick_drift", [WORKGROUP_SIZE, 1, 1]),
         ("leapfrog_kick", [WORKGROUP_SIZE, 1, 1]),
         ("leapfrog_kick_density", [WORKGROUP_SIZE, 1, 1]),
@@ -52,16 +51,6 @@ pub struct KickDriftBindings<'a> {
     pub acc: &'a GpuVec<[f32; 2]>,
     /// m/s; None when XSPH is off (eps = 0).
     pub xsph: Option<&'a GpuVec<[f32; 2]>>,
-}
-
-/// The buffers of one density advance.
-#[derive(Debug, Clone, Copy)]
-pub struct AdvanceDensityBindings<'a> {
-    pub step: &'a GpuVec<GpuStep>,
-    /// kg/m^2, updated in place.
-    pub rho: &'a GpuVec<f32>,
-    /// kg/(m^2 s)
-    pub drho: &'a GpuVec<f32>,
 }
 
 /// The buffers of the leapfrog's first half kick and drift, on the state (in the last
@@ -123,7 +112,6 @@ pub struct IntegrateGroup {
 enum Which {
     KickDrift,
     KickDriftXsph,
-    AdvanceDensity,
     LeapfrogKickDrift,
     LeapfrogKickDriftXsph,
     LeapfrogKick,
@@ -136,7 +124,6 @@ enum Which {
 pub struct GpuIntegrate {
     kick_drift: wgpu::ComputePipeline,
     kick_drift_xsph: wgpu::ComputePipeline,
-    advance_density: wgpu::ComputePipeline,
     leapfrog_kick_drift: wgpu::ComputePipeline,
     leapfrog_kick_drift_xsph: wgpu::ComputePipeline,
     leapfrog_kick: wgpu::ComputePipeline,
@@ -158,7 +145,6 @@ impl GpuIntegrate {
         Ok(Self {
             kick_drift: plain("sph.integrate", "kick_drift")?,
             kick_drift_xsph: xsph("sph.integrate_xsph", "kick_drift")?,
-            advance_density: plain("sph.advance_density", "advance_density")?,
             leapfrog_kick_drift: plain("sph.leapfrog_kick_drift", "leapfrog_kick_drift")?,
             leapfrog_kick_drift_xsph: xsph("sph.leapfrog_kick_drift_xsph", "leapfrog_kick_drift")?,
             leapfrog_kick: plain("sph.leapfrog_kick", "leapfrog_kick")?,
@@ -174,7 +160,6 @@ impl GpuIntegrate {
         match which {
             Which::KickDrift => &self.kick_drift,
             Which::KickDriftXsph => &self.kick_drift_xsph,
-            Which::AdvanceDensity => &self.advance_density,
             Which::LeapfrogKickDrift => &self.leapfrog_kick_drift,
             Which::LeapfrogKickDriftXsph => &self.leapfrog_kick_drift_xsph,
             Which::LeapfrogKick => &self.leapfrog_kick,
@@ -221,19 +206,6 @@ impl GpuIntegrate {
             }
         };
         IntegrateGroup { n: n as u32, which, group: self.group(ctx, which, "sph.integrate", entries) }
-    }
-
-    /// Binds a density advance with `params`.
-    ///
-    /// # Panics
-    /// If `rho` and `drho` differ in length or `step` does not hold one value.
-    pub fn bind_advance_density(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: AdvanceDensityBindings<'_>) -> IntegrateGroup {
-        let n = b.rho.len();
-        assert_eq!(b.step.len(), 1, "advance density: `{}` must hold one value", b.step.label());
-        assert_eq!(b.drho.len(), n, "advance density: `{}` holds {} values for {n} particles", b.drho.label(), b.drho.len());
-        let which = Which::AdvanceDensity;
-        let entries = vec![(0, params.binding()), (1, b.step.binding()), (5, b.rho.binding()), (6, b.drho.binding())];
-        IntegrateGroup { n: n as u32, which, group: self.group(ctx, which, "sph.advance_density", entries) }
     }
 
     /// Binds the leapfrog's first half kick and drift.
@@ -337,12 +309,11 @@ impl GpuIntegrate {
         IntegrateGroup { n: n as u32, which, group: self.group(ctx, which, "sph.leapfrog_kick_density", entries) }
     }
 
-    /// Encodes the bound pass, labelled "sph.integrate", "sph.advance_density",
-    /// "sph.leapfrog_kick_drift", "sph.leapfrog_kick" or "sph.leapfrog_kick_density".
+    /// Encodes the bound pass, labelled "sph.integrate", "sph.leapfrog_kick_drift",
+    /// "sph.leapfrog_kick" or "sph.leapfrog_kick_density".
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &IntegrateGroup) {
         let label = match group.which {
             Which::KickDrift | Which::KickDriftXsph => "sph.integrate",
-            Which::AdvanceDensity => "sph.advance_density",
             Which::LeapfrogKickDrift | Which::LeapfrogKickDriftXsph => "sph.leapfrog_kick_drift",
             Which::LeapfrogKick | Which::LeapfrogKickXsph => "sph.leapfrog_kick",
             Which::LeapfrogKickDensity => "sph.leapfrog_kick_density",

@@ -38,6 +38,18 @@ use std::time::Duration;
 /// (`WG_SIZE` in `shaders/common.wgsl`).
 pub const WORKGROUP_SIZE: u32 = 256;
 
+/// The most storage buffers one pass of the solver binds (the density pass with
+/// dynamic walls: the fluid's pos_vel, rho, mass, cell starts, drho, the density it
+/// hands the forces, their EOS terms and the step's dt; the walls and their cell
+/// starts): [`solver::GpuSolver::new`] refuses a device with fewer, by name, so the
+/// app and `--backend auto` fall back to the CPU solver. Checked against every entry
+/// point by `tests/shader_validation.rs`.
+pub const STORAGE_BUFFERS_NEEDED: u32 = 10;
+/// The storage buffers per shader stage a device is requested with where its adapter
+/// has them: room above [`STORAGE_BUFFERS_NEEDED`] without asking for an unusual
+/// limit.
+pub const STORAGE_BUFFERS_WANTED: u32 = 16;
+
 /// How long a wait for the GPU may take before it is reported as an error. Generous:
 /// lavapipe runs the shaders on the CPU, and a test machine may be busy.
 pub const POLL_TIMEOUT: Duration = Duration::from_secs(300);
@@ -173,10 +185,11 @@ type PipelineKey = (wgpu::ShaderModule, String, Vec<(String, u64)>);
 impl GpuContext {
     /// Enumerates the adapters, picks one by `prefer`, and requests a device with the
     /// default (WebGPU) limits, raised to the adapter's own maximum buffer and storage
-    /// binding sizes (millions of particles need more than the default 128 MiB). The
-    /// other limits stay at the defaults, among them 8 storage buffers per shader
-    /// stage, which every pass is designed within. `wgpu::Features::TIMESTAMP_QUERY`
-    /// is requested where the adapter has it (see [`GpuContext::has_timestamps`]).
+    /// binding sizes (millions of particles need more than the default 128 MiB) and
+    /// to [`STORAGE_BUFFERS_WANTED`] storage buffers per shader stage where the
+    /// adapter has them (see [`GpuContext::limits_for`]). The other limits stay at the
+    /// defaults. `wgpu::Features::TIMESTAMP_QUERY` is requested where the adapter has
+    /// it (see [`GpuContext::has_timestamps`]).
     pub fn new(prefer: AdapterPreference) -> Result<Self, GpuError> {
         let desc = wgpu::InstanceDescriptor::new_without_display_handle_from_env();
         let backends = desc.backends;
@@ -216,13 +229,18 @@ impl GpuContext {
 
     /// The limits [`GpuContext::new`] requests from `adapter`: the defaults (or the
     /// downlevel defaults where the adapter cannot meet them), with the adapter's own
-    /// maximum buffer and storage-binding sizes. The app requests the same.
+    /// maximum buffer and storage-binding sizes and up to [`STORAGE_BUFFERS_WANTED`]
+    /// storage buffers per shader stage (the WebGPU default is 8; Vulkan, Metal and
+    /// DX12 adapters offer 16 or more, lavapipe 32, llvmpipe's GL 16). The app
+    /// requests the same.
     pub fn limits_for(adapter: &wgpu::Adapter) -> wgpu::Limits {
         let supported = adapter.limits();
         let mut limits =
             if wgpu::Limits::defaults().check_limits(&supported) { wgpu::Limits::defaults() } else { wgpu::Limits::downlevel_defaults() };
         limits.max_storage_buffer_binding_size = limits.max_storage_buffer_binding_size.max(supported.max_storage_buffer_binding_size);
         limits.max_buffer_size = limits.max_buffer_size.max(supported.max_buffer_size);
+        limits.max_storage_buffers_per_shader_stage =
+            limits.max_storage_buffers_per_shader_stage.max(supported.max_storage_buffers_per_shader_stage.min(STORAGE_BUFFERS_WANTED));
         limits
     }
 

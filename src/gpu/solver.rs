@@ -13,11 +13,11 @@
 //!    and vel into `pos_vel`, rho and mass into their sorted copies (one pass where
 //!    the binning's gathers and a pack were five);
 //! 3. the dynamic walls' density ("sph.wall_density_rate", or "sph.wall_summation"),
-//!    "sph.density_rate" (with the walls' part of the sum), then "sph.advance_density"
-//!    and "sph.wall_advance_eos" (continuity: rho += dt drho with the previous step's
-//!    dt, before the forces see it);
-//! 4. "sph.eos", "sph.forces" (with the LJ or dynamic walls and gravity), "sph.xsph"
-//!    (eps > 0);
+//!    "sph.density_rate" (with the walls' part of the sum; in continuity mode it also
+//!    advances the density, rho_out = rho + dt drho with the previous step's dt, before
+//!    the forces see it, and packs the EOS terms the forces read; the walls' pass
+//!    advances theirs likewise);
+//! 4. "sph.forces" (with the LJ or dynamic walls and gravity), "sph.xsph" (eps > 0);
 //! 5. "sph.time_step_reduce", "sph.time_step": the new CFL limit (and the non-finite
 //!    check, the max density error) into `step_next`;
 //! 6. in "sph.time_step"'s last thread, the step's end: a non-finite derivative, then
@@ -26,8 +26,8 @@
 //!    joins the batch's clock (time, steps, dt range);
 //! 7. "sph.integrate" with the previous step's dt (`step_prev`): v += dt a,
 //!    x += dt (v + xsph), from `pos_vel` into the state's pos and vel (sorted order);
-//! 8. buffer copies: the sorted, advanced density and mass become the state the next
-//!    binning sorts;
+//! 8. buffer copies: the advanced (or summed) density `rho_out` and the sorted mass
+//!    become the state the next binning sorts;
 //! 9. "sph.commit_step": `step_next` becomes `step_prev` (for a step taken).
 //!
 //! The leapfrog (kick-drift-kick), whose dt comes from the CFL limit of the stored
@@ -73,8 +73,7 @@ use super::density_rate::{DensityRateBindings, DensityRateGroup, DensityWallBind
 use super::dynamic_walls::{DynamicWallBindings, DynamicWallGroup, GpuDynamicWalls, GpuWallParticle, WallPass};
 use super::forces::{DynamicWallForceBindings, ForcesBindings, ForcesGroup, GpuForces, WallBindings};
 use super::integrate::{
-    AdvanceDensityBindings, GpuIntegrate, IntegrateGroup, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings,
-    LeapfrogKickDriftBindings,
+    GpuIntegrate, IntegrateGroup, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings, LeapfrogKickDriftBindings,
 };
 use super::params::{GpuSimParams, FLAG_GRAVITY, FLAG_SHIFT_NEAR_WALLS};
 use super::profile::BindCounted;
@@ -257,7 +256,6 @@ impl State {
 #[derive(Debug)]
 struct Groups {
     density: DensityRateGroup,
-    advance: Option<IntegrateGroup>,
     forces: ForcesGroup,
     xsph: XsphGroup,
     time: TimeStepGroup,
@@ -444,6 +442,16 @@ pub fn max_particles(limits: &wgpu::Limits) -> (u64, &'static str, u64) {
 /// The particle count and the cell grid against the device, before anything is
 /// allocated: [`GpuError::TooManyParticles`] or [`GpuError::TooLarge`].
 fn check_capacity(ctx: &GpuContext, n: usize, grid: &CellGrid) -> Result<(), GpuError> {
+    let storage = ctx.limits.max_storage_buffers_per_shader_stage;
+    if storage < super::STORAGE_BUFFERS_NEEDED {
+        return Err(GpuError::Unsupported {
+            what: format!(
+                "a device with {storage} storage buffers per shader stage (max_storage_buffers_per_shader_stage): the solver's \
+                 passes bind up to {}",
+                super::STORAGE_BUFFERS_NEEDED
+            ),
+        });
+    }
     let (max, limit, limit_bytes) = max_particles(&ctx.limits);
     if n as u64 > max {
         return Err(GpuError::TooManyParticles { particles: n as u64, max_particles: max, limit, limit_bytes });
@@ -557,9 +565,10 @@ impl DynamicWalls {
     }
 }
 
-/// What the passes read for the fluid's density: the sorted state's (advanced in place
-/// by the symplectic Euler step), the leapfrog's predicted one (continuity); and what
-/// the forces see, the summation's in summation mode.
+/// What the passes read for the fluid's density: the sorted state's, the leapfrog's
+/// predicted one (continuity); and what the forces see, `rho_out` as the density pass
+/// writes it (the summation's, or the symplectic Euler step's advanced density),
+/// else the density read.
 struct SeenDensity<'a> {
     rho_seen: &'a GpuVec<f32>,
     rho_forces: &'a GpuVec<f32>,
@@ -568,7 +577,7 @@ struct SeenDensity<'a> {
 impl<'a> SeenDensity<'a> {
     fn new(state: &'a State, lf: Option<&'a LeapfrogBuffers>, summation: bool) -> Self {
         let rho_seen = lf.and_then(|lf| lf.rho_pred.as_ref()).unwrap_or(&state.rho_s);
-        Self { rho_seen, rho_forces: if summation { &state.rho_out } else { rho_seen } }
+        Self { rho_seen, rho_forces: if summation || lf.is_none() { &state.rho_out } else { rho_seen } }
     }
 }
 
@@ -601,24 +610,18 @@ impl Groups {
                 cell_start,
                 drho: &scratch.drho,
                 rho_out: &state.rho_out,
+                props: &scratch.props,
+                taken: &state.step_prev,
+                advance: !b.summation && !b.leapfrog,
                 walls: b.walls.map(|w| DensityWallBindings { walls: &w.walls, cell_start: &w.cell_start }),
             },
         )?;
-        let advance = (!b.summation && !b.leapfrog).then(|| {
-            p.integrate.bind_advance_density(
-                ctx,
-                params,
-                AdvanceDensityBindings { step: &state.step_prev, rho: &state.rho_s, drho: &scratch.drho },
-            )
-        });
         let forces = p.forces.bind(
             ctx,
             params,
             b.host,
             ForcesBindings {
                 pos_vel: &scratch.pos_vel,
-                rho: b.seen.rho_forces,
-                mass: &state.mass_s,
                 props: &scratch.props,
                 cell_start,
                 acc: &scratch.acc,
@@ -691,7 +694,7 @@ impl Groups {
             &p.commit_begin,
             &[(0, params.binding()), (4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())],
         );
-        Ok(Self { density, advance, forces, xsph, time, kick, gather_pack, begin, commit, commit_begin })
+        Ok(Self { density, forces, xsph, time, kick, gather_pack, begin, commit, commit_begin })
     }
 }
 
@@ -985,17 +988,13 @@ impl GpuSolver {
                 EvalKind::Predict => self.record_walls(encoder, WallPass::PredictEos),
                 EvalKind::Advance => {}
             }
-            self.record_walls(encoder, WallPass::DensityRate);
+            // The symplectic Euler step advances the walls' density with their new rate
+            // in the same pass (the fluid's density pass does not read it).
+            let rate = if kind == EvalKind::Advance { WallPass::DensityRateAdvance } else { WallPass::DensityRate };
+            self.record_walls(encoder, rate);
         }
+        // With the symplectic Euler step's advance (continuity), in the density pass.
         self.pipelines.density.record(encoder, &self.groups.density);
-        if kind == EvalKind::Advance && !self.summation {
-            if let Some(g) = &self.groups.advance {
-                self.pipelines.integrate.record(encoder, g);
-            }
-            if !self.mdbc_walls() {
-                self.record_walls(encoder, WallPass::AdvanceEos);
-            }
-        }
         self.pipelines.forces.record(encoder, &self.groups.forces);
         self.pipelines.xsph.record(encoder, &self.groups.xsph);
         self.pipelines.time_step.record(encoder, &self.groups.time, end_step);
@@ -1049,7 +1048,8 @@ impl GpuSolver {
 
     /// One symplectic Euler step after "sph.begin_step" (`Solver::step`'s first branch).
     fn record_symplectic_euler(&self, encoder: &mut wgpu::CommandEncoder) {
-        let rho_forces = if self.summation { &self.state.rho_out } else { &self.state.rho_s };
+        // What the forces saw: the summation density or the advanced one.
+        let rho_forces = &self.state.rho_out;
         self.record_eval(encoder, EvalKind::Advance, true);
         self.pipelines.integrate.record(encoder, &self.groups.kick);
         Self::copy(encoder, rho_forces.buffer(), self.state.rho.buffer(), self.state.rho.size_bytes());
