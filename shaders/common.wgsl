@@ -385,3 +385,130 @@ fn mls_fit(v: array<f32, 16>, count: u32) -> vec3<f32> {
         a * (d * fy - fx * e) - b * (b * fy - fx * c) + f * (b * e - d * c),
     ) / det;
 }
+
+// The step check's reduction (Rust twin: src/gpu/time_step.rs; CPU twin: `cfl_limit`
+// and `guard_scan` in src/sim/time_step.rs): each thread's particle values, reduced
+// over a workgroup to one partial, which "sph.time_step" folds into `Step`. The force
+// pass calls `step_check_partial` as it finishes each particle (so no pass of its own
+// re-reads the arrays), time_step.wgsl's `cfl_reduce` from the arrays.
+
+// One workgroup's partial: a = (max |acc|^2 bits, max mu bits, first non-finite index,
+// max density error bits); b = (first over-bound index, its density error bits, first
+// escaped index, escaped count).
+struct StepPartial {
+    a: vec4<u32>,
+    b: vec4<u32>,
+}
+
+// What the check reads of one particle: acc (m/s^2), drho (kg/(m^2 s)), mu_max (m/s),
+// the density the forces saw (kg/m^2) and the position (m) the step starts from.
+struct StepCheck {
+    acc: vec2<f32>,
+    drho: f32,
+    mu_max: f32,
+    rho: f32,
+    pos: vec2<f32>,
+}
+
+var<workgroup> check_acc2: array<f32, WG_SIZE>;
+var<workgroup> check_mu: array<f32, WG_SIZE>;
+var<workgroup> check_bad: array<u32, WG_SIZE>;
+var<workgroup> check_rho_err: array<f32, WG_SIZE>;
+var<workgroup> check_over: array<u32, WG_SIZE>;
+var<workgroup> check_over_err: array<f32, WG_SIZE>;
+var<workgroup> check_escaped_first: array<u32, WG_SIZE>;
+var<workgroup> check_escaped: array<u32, WG_SIZE>;
+
+fn is_finite(x: f32) -> bool {
+    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
+}
+
+// max that ignores a NaN operand, as f32::max.
+fn max_num(a: f32, b: f32) -> f32 {
+    if is_nan(b) {
+        return a;
+    }
+    if is_nan(a) {
+        return b;
+    }
+    return max(a, b);
+}
+
+fn step_check_reduce(lid: u32) {
+    for (var stride = WG_SIZE / 2u; stride > 0u; stride >>= 1u) {
+        workgroupBarrier();
+        if lid < stride {
+            let other = lid + stride;
+            check_acc2[lid] = max_num(check_acc2[lid], check_acc2[other]);
+            check_mu[lid] = max_num(check_mu[lid], check_mu[other]);
+            check_bad[lid] = min(check_bad[lid], check_bad[other]);
+            check_rho_err[lid] = max_num(check_rho_err[lid], check_rho_err[other]);
+            // The smaller index wins, carrying its error.
+            if check_over[other] < check_over[lid] {
+                check_over[lid] = check_over[other];
+                check_over_err[lid] = check_over_err[other];
+            }
+            check_escaped_first[lid] = min(check_escaped_first[lid], check_escaped_first[other]);
+            check_escaped[lid] = check_escaped[lid] + check_escaped[other];
+        }
+    }
+}
+
+
+// The partial of the workgroup of thread `lid` (meaningful in thread 0), particle i
+// when `valid` (else it adds nothing). Every thread of the workgroup must call it
+// (barriers). The density error e = rho / rho0 - 1, |e| (summation mode: max(e, 0),
+// compression only, as the CPU's rule) against p.max_density_error; a particle is
+// inside when region_min <= x <= region_max on both axes (a NaN is outside); a
+// non-finite |acc|^2, drho, mu_max or density error sets the non-finite flag.
+fn step_check_partial(lid: u32, i: u32, valid: bool, c: StepCheck, p: SimParams) -> StepPartial {
+    var a2 = 0.0;
+    var mu = 0.0;
+    var bad = NO_INDEX;
+    var rho_err = 0.0;
+    var over = NO_INDEX;
+    var escaped_first = NO_INDEX;
+    var escaped = 0u;
+    if valid {
+        a2 = c.acc.x * c.acc.x + c.acc.y * c.acc.y;
+        mu = c.mu_max;
+        // e = rho / rho0 - 1 (dimensionless); summation mode guards compression only.
+        let e = c.rho / p.rest_density - 1.0;
+        if p.density_mode == DENSITY_SUMMATION {
+            rho_err = max_num(e, 0.0);
+            if is_nan(e) {
+                rho_err = e;
+            }
+        } else {
+            rho_err = abs(e);
+        }
+        if !(is_finite(a2) && is_finite(c.drho) && is_finite(mu) && is_finite(rho_err)) {
+            bad = i;
+        }
+        if !(rho_err <= p.max_density_error) {
+            over = i;
+        }
+        let x = c.pos;
+        let inside = x.x >= p.region_min.x && x.y >= p.region_min.y && x.x <= p.region_max.x && x.y <= p.region_max.y;
+        if !inside {
+            escaped_first = i;
+            escaped = 1u;
+        }
+    }
+    check_acc2[lid] = max_num(0.0, a2);
+    check_mu[lid] = max_num(0.0, mu);
+    check_bad[lid] = bad;
+    check_rho_err[lid] = max_num(0.0, rho_err);
+    check_over[lid] = over;
+    check_over_err[lid] = rho_err;
+    check_escaped_first[lid] = escaped_first;
+    check_escaped[lid] = escaped;
+    step_check_reduce(lid);
+    // Every thread returns what thread 0's reduction left (none reads a slot another
+    // may still write).
+    workgroupBarrier();
+    return StepPartial(
+        vec4<u32>(bitcast<u32>(check_acc2[0]), bitcast<u32>(check_mu[0]), check_bad[0], bitcast<u32>(check_rho_err[0])),
+        vec4<u32>(check_over[0], bitcast<u32>(check_over_err[0]), check_escaped_first[0], check_escaped[0]),
+    );
+}

@@ -13,11 +13,14 @@
 //   adds the Lennard-Jones wall force (eq 41) from the wall particles, sorted into
 //   their own cell_start on the same grid; without, the wall loop is compiled out and
 //   the wall bindings hold one-element placeholders.
+// Both entry points end with the step check's workgroup partial of the acc and mu_max
+// they wrote (with the density rate, the density the forces saw and the position), so
+// "sph.time_step" folds it without a reduction pass of its own (time_step.wgsl).
 // - `forces_dynamic`: `forces` plus the dynamic wall particles' part of eq 32-34
 //   (CPU twin: `WallGeometry::force_term` in src/sim/dynamic_boundary.rs): the same
 //   pair term against particles at rest (v_aw = v_a), with the walls' (rho, P/rho^2,
 //   m, c) from dynamic_walls.wgsl; their max |mu_aw| joins mu_max. Summed apart and
-//   added after gravity, as the CPU does. It binds eight storage buffers: the walls'
+//   added after gravity, as the CPU does. It binds ten storage buffers: the walls'
 //   positions come with their densities and masses in one `WallParticle` array, and
 //   their EOS terms in one vec4 array. (It stays an entry point of its own, not a
 //   third override of `forces`: the layout wgpu derives holds every binding an entry
@@ -47,6 +50,11 @@ override WITH_RIEMANN: bool = false;
 // sorted by cell, and their (rho kg/m^2, P/rho^2, m kg/m, c m/s) from dynamic_walls.wgsl.
 @group(0) @binding(11) var<storage, read> walls: array<WallParticle>;
 @group(0) @binding(12) var<storage, read> wall_props: array<vec4<f32>>;
+// The step check's inputs this pass does not write (the density rate, kg/(m^2 s)) and
+// its output: one partial per workgroup (`step_check_partial`, common.wgsl), which
+// "sph.time_step" folds into the step's dt and guard.
+@group(0) @binding(13) var<storage, read> drho: array<f32>;
+@group(0) @binding(14) var<storage, read_write> partials: array<StepPartial>;
 
 // R_a of the artificial pressure (T3, src/sim/tensile.rs `Tensile::r`) from P_a/rho_a^2.
 fn tensile_r(p_over_rho2: f32) -> f32 {
@@ -182,18 +190,31 @@ fn forces(
     @builtin(local_invocation_index) lid: u32,
 ) {
     let a = linear_index(wid, nwg, lid);
-    if a >= params.n_particles {
-        return;
+    let valid = a < params.n_particles;
+    var check = StepCheck(vec2<f32>(0.0), 0.0, 0.0, params.rest_density, vec2<f32>(0.0));
+    if valid {
+        let pa = pos_vel[a].xy;
+        let cell = cell_index(pa, params);
+        let d = fluid_forces(a, cell);
+        var acc_a = d.xy;
+        if WITH_LJ_WALLS {
+            acc_a += wall_force(pa, cell);
+        }
+        acc[a] = acc_a;
+        mu_max[a] = d.z;
+        check = StepCheck(acc_a, drho[a], d.z, props[a].x, pa);
     }
-    let pa = pos_vel[a].xy;
-    let cell = cell_index(pa, params);
-    let d = fluid_forces(a, cell);
-    var acc_a = d.xy;
-    if WITH_LJ_WALLS {
-        acc_a += wall_force(pa, cell);
+    write_step_partial(wid, nwg, lid, a, valid, check);
+}
+
+// This workgroup's step-check partial (every thread calls it: barriers), of the
+// values just written; props.x is the density the forces saw.
+fn write_step_partial(wid: vec3<u32>, nwg: vec3<u32>, lid: u32, a: u32, valid: bool, check: StepCheck) {
+    let partial = step_check_partial(lid, a, valid, check, params);
+    let group = wid.y * nwg.x + wid.x;
+    if lid == 0u && group < arrayLength(&partials) {
+        partials[group] = partial;
     }
-    acc[a] = acc_a;
-    mu_max[a] = d.z;
 }
 
 // (acc, mu_max) of particle a from the dynamic wall particles near it: eq 32-34 with
@@ -237,12 +258,18 @@ fn forces_dynamic(
     @builtin(local_invocation_index) lid: u32,
 ) {
     let a = linear_index(wid, nwg, lid);
-    if a >= params.n_particles {
-        return;
+    let valid = a < params.n_particles;
+    var check = StepCheck(vec2<f32>(0.0), 0.0, 0.0, params.rest_density, vec2<f32>(0.0));
+    if valid {
+        let pa = pos_vel[a].xy;
+        let cell = cell_index(pa, params);
+        let d = fluid_forces(a, cell);
+        let w = dynamic_wall_forces(a, cell);
+        let acc_a = d.xy + w.xy;
+        let mu_a = max(d.z, w.z);
+        acc[a] = acc_a;
+        mu_max[a] = mu_a;
+        check = StepCheck(acc_a, drho[a], mu_a, props[a].x, pa);
     }
-    let cell = cell_index(pos_vel[a].xy, params);
-    let d = fluid_forces(a, cell);
-    let w = dynamic_wall_forces(a, cell);
-    acc[a] = d.xy + w.xy;
-    mu_max[a] = max(d.z, w.z);
+    write_step_partial(wid, nwg, lid, a, valid, check);
 }

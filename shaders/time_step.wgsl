@@ -1,8 +1,9 @@
 // Time step on the GPU (PHYSICS.md "Time stepping"; CPU twin: `cfl_limit` in
 // src/sim/time_step.rs; Rust twin: src/gpu/time_step.rs), so a step needs no round
 // trip to the host:
-// - `cfl_reduce`: one thread per particle, a workgroup tree reduction to one partial
-//   per workgroup: (max |acc|^2, max mu_max, first non-finite index, 0) as u32 bits;
+// - the partials: one thread per particle, a workgroup tree reduction to one partial
+//   per workgroup (`step_check_partial` in common.wgsl), written by the force pass as
+//   it finishes each particle (forces.wgsl), or by `cfl_reduce` from the arrays;
 // - `cfl_finish`: one workgroup folds the partials and its thread 0 writes
 //   dt = C min(sqrt(h / max|a|), h / (c0 + max mu)) (or the fixed dt when
 //   params.dt > 0) with the reduced values into `step`; with WITH_END_STEP (every
@@ -24,19 +25,11 @@
 
 // `Step` (common.wgsl): this pass's output.
 
-// One workgroup's partial: a = (max |acc|^2 bits, max mu bits, first non-finite index,
-// max density error bits); b = (first over-bound index, its density error bits, first
-// escaped index, escaped count).
-struct Partial {
-    a: vec4<u32>,
-    b: vec4<u32>,
-}
-
 @group(0) @binding(0) var<uniform> params: SimParams;
 @group(0) @binding(1) var<storage, read> acc: array<vec2<f32>>;   // m/s^2
 @group(0) @binding(2) var<storage, read> drho: array<f32>;        // kg/(m^2 s)
 @group(0) @binding(3) var<storage, read> mu_max: array<f32>;      // m/s
-@group(0) @binding(4) var<storage, read_write> partials: array<Partial>;
+@group(0) @binding(4) var<storage, read_write> partials: array<StepPartial>;
 @group(0) @binding(5) var<storage, read_write> step: Step;
 @group(0) @binding(6) var<storage, read> rho: array<f32>;         // kg/m^2
 @group(0) @binding(7) var<storage, read> pos_vel: array<vec4<f32>>;  // m, m/s (sorted)
@@ -49,50 +42,9 @@ struct Partial {
 // `cfl_finish` ends the step (Rust: `time_step::WITH_END_STEP`).
 override WITH_END_STEP: bool = false;
 
-var<workgroup> s_acc2: array<f32, WG_SIZE>;
-var<workgroup> s_mu: array<f32, WG_SIZE>;
-var<workgroup> s_bad: array<u32, WG_SIZE>;
-var<workgroup> s_rho_err: array<f32, WG_SIZE>;
-var<workgroup> s_over: array<u32, WG_SIZE>;
-var<workgroup> s_over_err: array<f32, WG_SIZE>;
-var<workgroup> s_escaped_first: array<u32, WG_SIZE>;
-var<workgroup> s_escaped: array<u32, WG_SIZE>;
-
-fn is_finite(x: f32) -> bool {
-    return (bitcast<u32>(x) & 0x7f800000u) != 0x7f800000u;
-}
-
-// max that ignores a NaN operand, as f32::max.
-fn max_num(a: f32, b: f32) -> f32 {
-    if is_nan(b) {
-        return a;
-    }
-    if is_nan(a) {
-        return b;
-    }
-    return max(a, b);
-}
-
-fn tree_reduce(lid: u32) {
-    for (var stride = WG_SIZE / 2u; stride > 0u; stride >>= 1u) {
-        workgroupBarrier();
-        if lid < stride {
-            let other = lid + stride;
-            s_acc2[lid] = max_num(s_acc2[lid], s_acc2[other]);
-            s_mu[lid] = max_num(s_mu[lid], s_mu[other]);
-            s_bad[lid] = min(s_bad[lid], s_bad[other]);
-            s_rho_err[lid] = max_num(s_rho_err[lid], s_rho_err[other]);
-            // The smaller index wins, carrying its error.
-            if s_over[other] < s_over[lid] {
-                s_over[lid] = s_over[other];
-                s_over_err[lid] = s_over_err[other];
-            }
-            s_escaped_first[lid] = min(s_escaped_first[lid], s_escaped_first[other]);
-            s_escaped[lid] = s_escaped[lid] + s_escaped[other];
-        }
-    }
-}
-
+// The reduction of arrays written elsewhere (the solver's steps take the partials
+// from the force pass instead: `forces.wgsl`; this entry point is the reduction on
+// its own, which tests/gpu_step.rs checks against the CPU on crafted arrays).
 @compute @workgroup_size(WG_SIZE)
 fn cfl_reduce(
     @builtin(workgroup_id) wid: vec3<u32>,
@@ -100,55 +52,15 @@ fn cfl_reduce(
     @builtin(local_invocation_index) lid: u32,
 ) {
     let i = linear_index(wid, nwg, lid);
-    var a2 = 0.0;
-    var mu = 0.0;
-    var bad = NO_INDEX;
-    var rho_err = 0.0;
-    var over = NO_INDEX;
-    var escaped_first = NO_INDEX;
-    var escaped = 0u;
-    if i < params.n_particles {
-        let a = acc[i];
-        a2 = a.x * a.x + a.y * a.y;
-        mu = mu_max[i];
-        // e = rho / rho0 - 1 (dimensionless); summation mode guards compression only.
-        let e = rho[i] / params.rest_density - 1.0;
-        if params.density_mode == DENSITY_SUMMATION {
-            rho_err = max_num(e, 0.0);
-            if is_nan(e) {
-                rho_err = e;
-            }
-        } else {
-            rho_err = abs(e);
-        }
-        if !(is_finite(a2) && is_finite(drho[i]) && is_finite(mu) && is_finite(rho_err)) {
-            bad = i;
-        }
-        if !(rho_err <= params.max_density_error) {
-            over = i;
-        }
-        let x = pos_vel[i].xy;
-        let inside = x.x >= params.region_min.x && x.y >= params.region_min.y && x.x <= params.region_max.x && x.y <= params.region_max.y;
-        if !inside {
-            escaped_first = i;
-            escaped = 1u;
-        }
+    let valid = i < params.n_particles;
+    var check = StepCheck(vec2<f32>(0.0), 0.0, 0.0, params.rest_density, vec2<f32>(0.0));
+    if valid {
+        check = StepCheck(acc[i], drho[i], mu_max[i], rho[i], pos_vel[i].xy);
     }
-    s_acc2[lid] = max_num(0.0, a2);
-    s_mu[lid] = max_num(0.0, mu);
-    s_bad[lid] = bad;
-    s_rho_err[lid] = max_num(0.0, rho_err);
-    s_over[lid] = over;
-    s_over_err[lid] = rho_err;
-    s_escaped_first[lid] = escaped_first;
-    s_escaped[lid] = escaped;
-    tree_reduce(lid);
+    let partial = step_check_partial(lid, i, valid, check, params);
     let group = wid.y * nwg.x + wid.x;
     if lid == 0u && group < arrayLength(&partials) {
-        partials[group] = Partial(
-            vec4<u32>(bitcast<u32>(s_acc2[0]), bitcast<u32>(s_mu[0]), s_bad[0], bitcast<u32>(s_rho_err[0])),
-            vec4<u32>(s_over[0], bitcast<u32>(s_over_err[0]), s_escaped_first[0], s_escaped[0]),
-        );
+        partials[group] = partial;
     }
 }
 
@@ -176,18 +88,18 @@ fn cfl_finish(@builtin(local_invocation_index) lid: u32) {
         escaped_first = min(escaped_first, p.b.z);
         escaped += p.b.w;
     }
-    s_acc2[lid] = a2;
-    s_mu[lid] = mu;
-    s_bad[lid] = bad;
-    s_rho_err[lid] = rho_err;
-    s_over[lid] = over;
-    s_over_err[lid] = over_err;
-    s_escaped_first[lid] = escaped_first;
-    s_escaped[lid] = escaped;
-    tree_reduce(lid);
+    check_acc2[lid] = a2;
+    check_mu[lid] = mu;
+    check_bad[lid] = bad;
+    check_rho_err[lid] = rho_err;
+    check_over[lid] = over;
+    check_over_err[lid] = over_err;
+    check_escaped_first[lid] = escaped_first;
+    check_escaped[lid] = escaped;
+    step_check_reduce(lid);
     if lid == 0u {
-        let max_acc2 = s_acc2[0];
-        let max_mu = s_mu[0];
+        let max_acc2 = check_acc2[0];
+        let max_mu = check_mu[0];
         let h = params.h;
         // dt_cv = h / (c0 + max mu); dt_f = sqrt(h / |a|_max), infinite (never the
         // limit) without forces.
@@ -206,7 +118,7 @@ fn cfl_finish(@builtin(local_invocation_index) lid: u32) {
         if params.dt > 0.0 {
             dt = params.dt;
         }
-        let next = Step(dt, cfl, max_acc2, max_mu, s_bad[0], limit, s_rho_err[0], s_over[0], s_over_err[0], s_escaped[0], s_escaped_first[0], 0u);
+        let next = Step(dt, cfl, max_acc2, max_mu, check_bad[0], limit, check_rho_err[0], check_over[0], check_over_err[0], check_escaped[0], check_escaped_first[0], 0u);
         step = next;
         if WITH_END_STEP {
             end_step(next);

@@ -31,7 +31,7 @@ use sphlab::gpu::dynamic_walls::{DynamicWallBindings, GpuDynamicWalls, GpuWallPa
 use sphlab::gpu::forces::{DynamicWallForceBindings, ForcesBindings, GpuForces, WallBindings};
 
 use sphlab::gpu::solver::SOLVER_WGSL;
-use sphlab::gpu::time_step::GpuStep;
+use sphlab::gpu::time_step::{GpuStep, GpuTimeStep, TimeStepBindings};
 use sphlab::gpu::xsph::{GpuXsph, XsphBindings, XsphWallBindings};
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene::{self, DensityMode};
@@ -100,6 +100,8 @@ struct GpuOut {
     /// The density the forces saw, and the EOS terms the density pass packed of it.
     rho_forces: Vec<f32>,
     props: Vec<[f32; 4]>,
+    /// "sph.time_step" of the force pass's partials, and of the arrays reduced apart.
+    steps: [GpuStep; 2],
     acc: Vec<[f32; 2]>,
     mu_max: Vec<f32>,
     /// Empty when eps = 0 (the pass is not recorded).
@@ -245,6 +247,25 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
             },
         )
         .expect("density pass bind");
+    // The step check: the partials the force pass writes, and (to compare) the same
+    // reduction from the arrays on its own, each folded by "sph.time_step".
+    let time_step = GpuTimeStep::new(ctx).expect("time-step pipelines");
+    let step_outs = [0, 1].map(|_| GpuVec::<GpuStep>::zeroed(ctx, "step_out", 1).unwrap());
+    let taken = GpuVec::<GpuStep>::zeroed(ctx, "taken", 1).unwrap();
+    let clock = GpuVec::<sphlab::gpu::solver::GpuClock>::zeroed(ctx, "clock", 1).unwrap();
+    let tgroups = step_outs.each_ref().map(|out| {
+        let b = TimeStepBindings {
+            acc: &acc,
+            drho: &drho,
+            mu_max: &mu_max,
+            rho: rho_forces,
+            pos_vel: &pos_vel,
+            step: out,
+            taken: &taken,
+            clock: &clock,
+        };
+        time_step.bind(ctx, &uniform, b).expect("time-step bind")
+    });
     let fgroup = forces
         .bind(
             ctx,
@@ -256,6 +277,8 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
                 cell_start: &cell_start,
                 acc: &acc,
                 mu_max: &mu_max,
+                drho: &drho,
+                partials: tgroups[0].partials(),
                 walls: lj.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
                 dynamic_walls: dynamic.as_ref().map(|(w, _, _, wprops, wcells)| DynamicWallForceBindings {
                     walls: w,
@@ -351,6 +374,9 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
     forces.record(&mut encoder, &fgroup);
     // After the density pass, whose props it reads.
     xsph_pass.record(&mut encoder, &xgroup);
+    time_step.record(&mut encoder, &tgroups[0], false);
+    time_step.record_reduction(&mut encoder, &tgroups[1]);
+    time_step.record(&mut encoder, &tgroups[1], false);
     let submission = ctx.queue.submit([encoder.finish()]);
     ctx.wait(Some(submission)).unwrap();
     GpuOut {
@@ -361,6 +387,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
         rho_state: rho_s.read_to_vec(ctx).unwrap(),
         rho_forces: rho_forces.read_to_vec(ctx).unwrap(),
         props: props.read_to_vec(ctx).unwrap(),
+        steps: step_outs.each_ref().map(|s| s.read_to_vec(ctx).unwrap()[0]),
         acc: acc.read_to_vec(ctx).unwrap(),
         mu_max: mu_max.read_to_vec(ctx).unwrap(),
         xsph: if xgroup.enabled { xsph.read_to_vec(ctx).unwrap() } else { Vec::new() },
@@ -504,6 +531,13 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
     }
     assert!(f.mu_max.iter().any(|&m| m > 0.0), "{what}: the CPU mu_max is all zero: a trivial state");
     compare(what, "sph.forces", "mu_max", &f.mu_max, &gpu.mu_max, REL_TOL);
+    // The step check's partials the force pass wrote fold to what the reduction of the
+    // arrays it wrote gives, bit for bit (tests/gpu_step.rs checks that one against
+    // the CPU's `cfl_limit` and `guard_scan`).
+    let [fused, apart] = gpu.steps;
+    println!("{what}: sph.forces step check: dt {:e} s, max |acc|^2 {:e}, max mu {:e}", fused.dt, fused.max_acc2, fused.max_mu);
+    assert!(fused.dt > 0.0 && fused.max_acc2 > 0.0, "{what}: a trivial step check {fused:?}");
+    assert_eq!(fused, apart, "{what}: pass sph.forces: the step check's partials differ from the arrays' reduction");
     if solver.params.drift_corrected() {
         assert_eq!(f.xsph.len(), f.len(), "{what}: the CPU computed no drift correction with eps > 0 or shifting on");
         assert!(f.xsph.iter().any(|c| *c != Vec2::ZERO), "{what}: the CPU xsph is all zero: a trivial state");

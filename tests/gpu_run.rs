@@ -368,7 +368,6 @@ fn the_profile_times_every_pass_a_step_records() {
         "sph.density_rate",
         "sph.forces",
         "sph.xsph",
-        "sph.time_step_reduce",
         "sph.time_step",
         "sph.integrate",
         "sph.commit_step",

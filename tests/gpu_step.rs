@@ -68,6 +68,7 @@ fn gpu_step(ctx: &GpuContext, params: &GpuSimParams, acc: &[Vec2], drho: &[f32],
         )
         .unwrap();
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    ts.record_reduction(&mut encoder, &group);
     ts.record(&mut encoder, &group, false);
     let submission = ctx.queue.submit([encoder.finish()]);
     ctx.wait(Some(submission)).unwrap();
@@ -267,6 +268,7 @@ fn dam_break_integrate_matches_kick_and_drift() {
         KickDriftBindings { step: &step, pos_vel: &pos_vel, pos: &gpos, vel: &gvel, acc: &acc, xsph: Some(&xsph) },
     );
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    ts.record_reduction(&mut encoder, &tgroup);
     ts.record(&mut encoder, &tgroup, false);
     integ.record(&mut encoder, &kgroup);
     let submission = ctx.queue.submit([encoder.finish()]);
@@ -480,8 +482,8 @@ fn dynamic_wall_kicks_match_kick_density() {
 /// (commit and begin), the sort (bin count, three scan passes, scatter, in-cell
 /// sort), one gather writing the packed state, the walls' density rate with their
 /// advance and EOS, the fluid's density rate with its advance and EOS, the forces,
-/// XSPH where on, the time-step reduction and its last pass (with the step's end),
-/// the integration.
+/// XSPH where on, the fold of the step check's partials the force pass wrote (with
+/// the step's end), the integration.
 #[test]
 fn a_dam_break_step_records_the_counted_dispatches() {
     let Some(ctx) = gpu_for_tests() else { return };
@@ -489,11 +491,11 @@ fn a_dam_break_step_records_the_counted_dispatches() {
         // Dynamic walls, Fourtakas diffusion and the Riemann solver without XSPH (the
         // default): the wall density pass and its reduction come on top of the fluid's;
         // the Riemann terms ride in the density and force passes.
-        (vec!["dx=1.0".to_string()], 14, 12),
+        (vec!["dx=1.0".to_string()], 13, 11),
         // The same with XSPH: its pass on top.
-        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 15, 13),
+        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 14, 12),
         // The seed's method: Lennard-Jones walls, no diffusion.
-        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 14, 12),
+        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 13, 11),
     ] {
         let scene = scene::load("dam-break", &sets).expect("scene");
         let gpu = sphlab::gpu::solver::GpuSolver::new(&ctx, &Solver::new(&scene).expect("solver")).expect("gpu");

@@ -351,13 +351,13 @@ fn the_passes_reading_the_dynamic_walls_fit_the_limit() {
     // The passes that read the walls beside the fluid are the widest: the walls'
     // position, density and mass packed into one `WallParticle` array keeps the
     // density pass (which also advances the density and packs the EOS terms) at the
-    // solver's 10 (positions and masses apart would be 11); the force pass reads the
-    // walls' positions from it and their EOS terms (mass among them) from one vec4
-    // array, within WebGPU's default 8.
+    // solver's 10 (positions and masses apart would be 11); the force pass (which also
+    // writes the step check's partials) reads the walls' positions from it and their
+    // EOS terms (mass among them) from one vec4 array, at 10 too.
     use sphlab::gpu::{density_rate::DENSITY_RATE_WGSL, dynamic_walls::DYNAMIC_WALLS_WGSL, forces::FORCES_WGSL};
     for (shader, entry, expected) in [
         (&DENSITY_RATE_WGSL, "density_rate", 10),
-        (&FORCES_WGSL, "forces_dynamic", 8),
+        (&FORCES_WGSL, "forces_dynamic", 10),
         (&DYNAMIC_WALLS_WGSL, "wall_summation", 7),
         (&DYNAMIC_WALLS_WGSL, "wall_density_rate", 7),
     ] {

@@ -12,6 +12,9 @@
 //! (src/sim/dynamic_boundary.rs), with the walls' EOS terms from
 //! [`super::dynamic_walls`].
 //!
+//! Each workgroup then writes the time step's check partial of what it wrote
+//! ([`super::time_step`]), so the step's dt needs no reduction pass of its own.
+//!
 //! Reads particle data sorted by cell (after a binning) and the grid's `cell_start`;
 //! the wall particles are sorted into their own `cell_start` on the same grid
 //! (`WallSet::grid`, `DynamicWalls::grid`) on the host: the LJ walls once, the dynamic
@@ -74,6 +77,11 @@ pub struct ForcesBindings<'a> {
     pub acc: &'a GpuVec<[f32; 2]>,
     /// m/s
     pub mu_max: &'a GpuVec<f32>,
+    /// kg/(m^2 s): the density rate the density pass wrote (read by the step check).
+    pub drho: &'a GpuVec<f32>,
+    /// The step check's partials, one per workgroup, which this pass writes and
+    /// "sph.time_step" folds ([`super::time_step::TimeStepGroup::partials`]).
+    pub partials: &'a GpuVec<[u32; 8]>,
     /// The LJ walls, when the scene has them.
     pub walls: Option<WallBindings<'a>>,
     /// The dynamic wall particles, when the scene has them (not with `walls`).
@@ -133,9 +141,20 @@ impl GpuForces {
         b: ForcesBindings<'_>,
     ) -> Result<ForcesGroup, GpuError> {
         let n = b.pos_vel.len();
-        for (label, len) in [(b.props.label(), b.props.len()), (b.acc.label(), b.acc.len()), (b.mu_max.label(), b.mu_max.len())] {
+        for (label, len) in [
+            (b.props.label(), b.props.len()),
+            (b.acc.label(), b.acc.len()),
+            (b.mu_max.label(), b.mu_max.len()),
+            (b.drho.label(), b.drho.len()),
+        ] {
             assert_eq!(len, n, "force pass: `{label}` holds {len} values for {n} particles");
         }
+        assert!(
+            b.partials.len() >= (n as u32).div_ceil(WORKGROUP_SIZE) as usize,
+            "force pass: `{}` holds {} partials for {n} particles",
+            b.partials.label(),
+            b.partials.len()
+        );
         let mut entries = vec![
             (0, params.binding()),
             (1, b.pos_vel.binding()),
@@ -143,6 +162,8 @@ impl GpuForces {
             (3, b.cell_start.binding()),
             (4, b.acc.binding()),
             (5, b.mu_max.binding()),
+            (13, b.drho.binding()),
+            (14, b.partials.binding()),
         ];
         let walls = match (b.walls, b.dynamic_walls) {
             (Some(w), None) => {

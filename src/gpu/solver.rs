@@ -616,6 +616,21 @@ impl Groups {
                 walls: b.walls.map(|w| DensityWallBindings { walls: &w.walls, cell_start: &w.cell_start }),
             },
         )?;
+        // The step check's partials come from the force pass, which binds them.
+        let time = p.time_step.bind(
+            ctx,
+            params,
+            TimeStepBindings {
+                acc: &scratch.acc,
+                drho: &scratch.drho,
+                mu_max: &scratch.mu_max,
+                rho: b.seen.rho_forces,
+                pos_vel: &scratch.pos_vel,
+                step: &state.step_next,
+                taken: &state.step_prev,
+                clock: &state.clock,
+            },
+        )?;
         let forces = p.forces.bind(
             ctx,
             params,
@@ -626,6 +641,8 @@ impl Groups {
                 cell_start,
                 acc: &scratch.acc,
                 mu_max: &scratch.mu_max,
+                drho: &scratch.drho,
+                partials: time.partials(),
                 walls: scratch.lj_walls.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
                 dynamic_walls: b.walls.map(|w| DynamicWallForceBindings { walls: &w.walls, props: &w.props, cell_start: &w.cell_start }),
             },
@@ -640,20 +657,6 @@ impl Groups {
                 cell_start,
                 xsph: &scratch.xsph,
                 walls: b.walls.map(|w| XsphWallBindings { walls: &w.walls, props: &w.props, cell_start: &w.cell_start }),
-            },
-        )?;
-        let time = p.time_step.bind(
-            ctx,
-            params,
-            TimeStepBindings {
-                acc: &scratch.acc,
-                drho: &scratch.drho,
-                mu_max: &scratch.mu_max,
-                rho: b.seen.rho_forces,
-                pos_vel: &scratch.pos_vel,
-                step: &state.step_next,
-                taken: &state.step_prev,
-                clock: &state.clock,
             },
         )?;
         let kick = p.integrate.bind_kick_drift(

@@ -2,9 +2,11 @@
 //! CPU's `cfl_limit` (src/sim/time_step.rs):
 //! dt = C min(sqrt(h / max_a |acc_a|), h / (c0 + max_a mu_max_a)), or the fixed dt
 //! when the params carry one, with the same non-finite check (acc, drho, mu_max).
-//! Two labelled passes, "sph.time_step_reduce" (one partial per workgroup) and
-//! "sph.time_step" (one workgroup folds them and writes [`GpuStep`] into a small
-//! storage buffer), so the integrator reads dt on the GPU with no round trip. Every
+//! One partial per workgroup (the force pass writes them as it finishes its
+//! particles; "sph.time_step_reduce", [`GpuTimeStep::record_reduction`], from the
+//! arrays on their own), then "sph.time_step" (one workgroup folds them and writes
+//! [`GpuStep`] into a small storage buffer), so the integrator reads dt on the GPU
+//! with no round trip. Every
 //! step's reduction (not the first evaluation's) also ends the step being taken in
 //! its last pass ([`WITH_END_STEP`]: the failure checks and the batch's clock, once a
 //! single-thread pass of their own, "sph.end_step").
@@ -94,10 +96,18 @@ pub struct TimeStepBindings<'a> {
 #[derive(Debug)]
 pub struct TimeStepGroup {
     pub n: u32,
-    _partials: GpuVec<[u32; 8]>,
+    partials: GpuVec<[u32; 8]>,
     reduce: wgpu::BindGroup,
     finish: wgpu::BindGroup,
     finish_end: wgpu::BindGroup,
+}
+
+impl TimeStepGroup {
+    /// The partials "sph.time_step" folds, one per workgroup of the particles: the
+    /// force pass binds them to write them.
+    pub fn partials(&self) -> &GpuVec<[u32; 8]> {
+        &self.partials
+    }
 }
 
 /// The time-step pipelines, built once.
@@ -156,19 +166,23 @@ impl GpuTimeStep {
         let reduce = make(&self.reduce, &[0, 1, 2, 3, 4, 6, 7]);
         let finish = make(&self.finish, &[0, 4, 5, 8, 9]);
         let finish_end = make(&self.finish_end, &[0, 4, 5, 8, 9]);
-        Ok(TimeStepGroup { n: n as u32, _partials: partials, reduce, finish, finish_end })
+        Ok(TimeStepGroup { n: n as u32, partials, reduce, finish, finish_end })
     }
 
-    /// Encodes the labelled passes "sph.time_step_reduce" and "sph.time_step", the
-    /// latter also ending the step being taken with `end_step`.
+    /// Encodes "sph.time_step_reduce": the partials from the bound arrays (the solver's
+    /// steps take them from the force pass instead).
+    pub fn record_reduction(&self, encoder: &mut wgpu::CommandEncoder, group: &TimeStepGroup) {
+        let mut pass = super::profile::compute_pass(encoder, "sph.time_step_reduce");
+        pass.set_pipeline(&self.reduce);
+        pass.bind_counted(&group.reduce);
+        let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+        super::profile::dispatch(&mut pass, x, y, 1);
+    }
+
+    /// Encodes "sph.time_step", the fold of the partials (written by the force pass or
+    /// [`GpuTimeStep::record_reduction`]), also ending the step being taken with
+    /// `end_step`.
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &TimeStepGroup, end_step: bool) {
-        {
-            let mut pass = super::profile::compute_pass(encoder, "sph.time_step_reduce");
-            pass.set_pipeline(&self.reduce);
-            pass.bind_counted(&group.reduce);
-            let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-            super::profile::dispatch(&mut pass, x, y, 1);
-        }
         let mut pass = super::profile::compute_pass(encoder, "sph.time_step");
         let (pipeline, bound) = if end_step { (&self.finish_end, &group.finish_end) } else { (&self.finish, &group.finish) };
         pass.set_pipeline(pipeline);
