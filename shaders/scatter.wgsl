@@ -8,6 +8,11 @@
 //   a particle's place in its cell is the number of the cell's particles with a
 //   smaller index. O(k) per slot for a cell of k particles (a handful), all slots in
 //   parallel, and out of place (perm_atomic -> perm), so no thread sees another's writes.
+// - `sort_cells_gather` (the symplectic Euler step's): `sort_cells` that also moves
+//   the particle's state to its final slot as it finds it, pos and vel packed into
+//   the pos_vel the neighbour passes read, rho and mass into their sorted copies
+//   (copied as bits), so no gather pass follows; the cell comes from the particle's
+//   position as bin_count computed it (`cell_index`), not from cell_of;
 // - `gather_b32` / `gather_b64`: dst[slot] = src[perm[slot]] for arrays of 4- and
 //   8-byte elements, copied as bits (f32, u32, vec2<f32> alike; no float rounding).
 
@@ -18,6 +23,15 @@
 @group(0) @binding(4) var<storage, read_write> perm: array<u32>;
 @group(0) @binding(5) var<storage, read_write> cell_of: array<u32>;
 @group(0) @binding(10) var<storage, read_write> perm_atomic: array<u32>;
+// `sort_cells_gather`'s: the state (m, m/s, kg/m^2, kg/m, in the order the binning
+// read it) and what it writes in sorted order.
+@group(0) @binding(11) var<storage, read> state_pos: array<vec2<f32>>;
+@group(0) @binding(12) var<storage, read> state_vel: array<vec2<f32>>;
+@group(0) @binding(13) var<storage, read> state_rho: array<f32>;
+@group(0) @binding(14) var<storage, read> state_mass: array<f32>;
+@group(0) @binding(15) var<storage, read_write> pos_vel: array<vec4<f32>>;
+@group(0) @binding(16) var<storage, read_write> rho_sorted: array<f32>;
+@group(0) @binding(17) var<storage, read_write> mass_sorted: array<f32>;
 
 @compute @workgroup_size(WG_SIZE)
 fn scatter(
@@ -45,15 +59,39 @@ fn sort_cells(
     if slot >= params.n_particles {
         return;
     }
-    let cell = cell_of[slot];
+    let key = perm_atomic[slot];
+    perm[stable_slot(key, cell_of[slot])] = key;
+}
+
+// The final slot of particle `key` of cell `cell`: the cell's start plus the count of
+// its particles with a smaller index (the CPU's stable order).
+fn stable_slot(key: u32, cell: u32) -> u32 {
     let start = cell_start[cell];
     let end = cell_start[cell + 1u];
-    let key = perm_atomic[slot];
     var before = 0u;
     for (var b = start; b < end; b++) {
         before += select(0u, 1u, perm_atomic[b] < key);
     }
-    perm[start + before] = key;
+    return start + before;
+}
+
+@compute @workgroup_size(WG_SIZE)
+fn sort_cells_gather(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let slot = linear_index(wid, nwg, lid);
+    if slot >= params.n_particles {
+        return;
+    }
+    let key = perm_atomic[slot];
+    let x = state_pos[key];
+    let to = stable_slot(key, cell_index(x, params));
+    perm[to] = key;
+    pos_vel[to] = vec4<f32>(x, state_vel[key]);
+    rho_sorted[to] = state_rho[key];
+    mass_sorted[to] = state_mass[key];
 }
 
 // The gathers read the permutation at binding 4 and use their own bindings for the

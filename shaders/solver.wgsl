@@ -1,9 +1,8 @@
 // The glue between the passes of one GPU step (Rust twin: src/gpu/solver.rs; CPU twin:
 // `Solver::step` and the pack of `Solver::eval` in src/sim/mod.rs), one thread per
-// particle except the clock's single-thread entry points:
-// - `gather_pack` (symplectic Euler): the binning's gather and the pack in one pass,
-//   slot i of the sorted order from particle perm[i] of the state: pos and vel into
-//   the pos_vel the neighbour passes read, rho and mass into their sorted copies;
+// particle except the clock's single-thread entry points (the symplectic Euler step's
+// pack is the binning's: `sort_cells_gather` in scatter.wgsl writes pos_vel and the
+// sorted rho and mass):
 // - `pack_predict` (the leapfrog's `Eval::Predict(dt/2)`): pos_vel = (pos, v + dt/2 a)
 //   from the sorted state and the sorted stored a; `predict_density` (continuity):
 //   rho_pred = rho + dt/2 drho, the density the passes see. The state is not changed;
@@ -38,30 +37,6 @@
 @group(0) @binding(8) var<storage, read> rho_sorted: array<f32>;
 @group(0) @binding(9) var<storage, read> drho_sorted: array<f32>;
 @group(0) @binding(10) var<storage, read_write> rho_pred: array<f32>;
-// `gather_pack`'s: the sort's permutation (perm[slot] = index in the state), the
-// state's density (kg/m^2) and mass (kg/m), and their sorted copies it writes.
-@group(0) @binding(11) var<storage, read> perm: array<u32>;
-@group(0) @binding(12) var<storage, read> rho_state: array<f32>;
-@group(0) @binding(13) var<storage, read> mass_state: array<f32>;
-@group(0) @binding(14) var<storage, read_write> rho_gathered: array<f32>;
-@group(0) @binding(15) var<storage, read_write> mass_gathered: array<f32>;
-
-@compute @workgroup_size(WG_SIZE)
-fn gather_pack(
-    @builtin(workgroup_id) wid: vec3<u32>,
-    @builtin(num_workgroups) nwg: vec3<u32>,
-    @builtin(local_invocation_index) lid: u32,
-) {
-    let i = linear_index(wid, nwg, lid);
-    if i >= params.n_particles {
-        return;
-    }
-    let j = perm[i];
-    pos_vel[i] = vec4<f32>(pos[j], vel[j]);
-    rho_gathered[i] = rho_state[j];
-    mass_gathered[i] = mass_state[j];
-}
-
 @compute @workgroup_size(WG_SIZE)
 fn pack_predict(
     @builtin(workgroup_id) wid: vec3<u32>,

@@ -7,7 +7,7 @@
 #![cfg(feature = "gpu")]
 
 use glam::Vec2;
-use sphlab::gpu::bin::{BinBuffers, GpuBin};
+use sphlab::gpu::bin::{BinBuffers, GpuBin, PackedGather};
 use sphlab::gpu::prefix_sum::{PrefixSum, ScanPlan, SCAN_BLOCK};
 use sphlab::gpu::{gpu_for_tests, wgpu, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene;
@@ -42,9 +42,12 @@ struct GpuSort {
     pos_sorted: Vec<[f32; 2]>,
     vel_sorted: Vec<[f32; 2]>,
     rho_sorted: Vec<f32>,
+    /// With the state bound for the sort (`sph.sort_gather`): pos_vel, rho and mass as
+    /// it moved them.
+    packed: Option<(Vec<[f32; 4]>, Vec<f32>, Vec<f32>)>,
 }
 
-fn sort_on_gpu(ctx: &GpuContext, params: &SimParams, grid: &CellGrid, pos: &[Vec2], vel: &[Vec2], rho: &[f32]) -> GpuSort {
+fn sort_on_gpu(ctx: &GpuContext, params: &SimParams, grid: &CellGrid, pos: &[Vec2], vel: &[Vec2], rho: &[f32], packed: bool) -> GpuSort {
     let n = pos.len() as u32;
     let bin = GpuBin::new(ctx).expect("binning pipelines");
     let gpu_params = Uniform::new(ctx, "sph.params", &GpuSimParams::from_params(params, grid, n));
@@ -59,6 +62,24 @@ fn sort_on_gpu(ctx: &GpuContext, params: &SimParams, grid: &CellGrid, pos: &[Vec
     buffers.add_gather(ctx, &bin, &gpu_params, &pos_in, &pos_out);
     buffers.add_gather(ctx, &bin, &gpu_params, &vel_in, &vel_out);
     buffers.add_gather(ctx, &bin, &gpu_params, &rho_in, &rho_out);
+    // The masses: another array with bits of its own.
+    let mass: Vec<f32> = rho.iter().map(|r| 0.5 * r + 3.0).collect();
+    let mass_in = GpuVec::from_slice(ctx, "mass", &mass).unwrap();
+    let pos_vel = GpuVec::<[f32; 4]>::zeroed(ctx, "pos_vel", pos.len()).unwrap();
+    let rho_packed = GpuVec::<f32>::zeroed(ctx, "rho.packed", pos.len()).unwrap();
+    let mass_packed = GpuVec::<f32>::zeroed(ctx, "mass.packed", pos.len()).unwrap();
+    if packed {
+        let g = PackedGather {
+            pos: &pos_in,
+            vel: &vel_in,
+            rho: &rho_in,
+            mass: &mass_in,
+            pos_vel: &pos_vel,
+            rho_sorted: &rho_packed,
+            mass_sorted: &mass_packed,
+        };
+        buffers.gather_packed(ctx, &bin, &gpu_params, g);
+    }
     // Twice, as a solver bins every step: the second run must not see the first's counts.
     for _ in 0..2 {
         let mut encoder = ctx.device.create_command_encoder(&Default::default());
@@ -75,6 +96,8 @@ fn sort_on_gpu(ctx: &GpuContext, params: &SimParams, grid: &CellGrid, pos: &[Vec
         pos_sorted: pos_out.read_to_vec(ctx).unwrap(),
         vel_sorted: vel_out.read_to_vec(ctx).unwrap(),
         rho_sorted: rho_out.read_to_vec(ctx).unwrap(),
+        packed: packed
+            .then(|| (pos_vel.read_to_vec(ctx).unwrap(), rho_packed.read_to_vec(ctx).unwrap(), mass_packed.read_to_vec(ctx).unwrap())),
     }
 }
 
@@ -85,7 +108,16 @@ fn assert_gpu_sort_matches_cpu(ctx: &GpuContext, what: &str, params: &SimParams,
     let rho: Vec<f32> = (0..n).map(|i| 1000.0 + i as f32 * 1e-3).collect();
     let mut cpu = grid.clone();
     cpu.sort(pos);
-    let gpu = sort_on_gpu(ctx, params, grid, pos, &vel, &rho);
+    for packed in [false, true] {
+        let gpu = sort_on_gpu(ctx, params, grid, pos, &vel, &rho, packed);
+        assert_passes_match(what, &cpu, grid, &gpu, pos, &vel, &rho);
+    }
+    println!("{what}: {n} particles, {} cells: GPU sort identical to the CPU's (sph.sort_cells and sph.sort_gather)", cpu.num_cells());
+}
+
+fn assert_passes_match(what: &str, cpu: &CellGrid, grid: &CellGrid, gpu: &GpuSort, pos: &[Vec2], vel: &[Vec2], rho: &[f32]) {
+    let n = pos.len();
+    let sort = if gpu.packed.is_some() { "sph.sort_gather" } else { "sph.sort_cells" };
 
     // sph.bin_count: the cell of every particle.
     for (i, p) in pos.iter().enumerate() {
@@ -112,7 +144,7 @@ fn assert_gpu_sort_matches_cpu(ctx: &GpuContext, what: &str, params: &SimParams,
     assert_eq!(gpu.cell_of, cpu.cell_of, "{what}: pass sph.scatter differs first: cell_of");
     // sph.sort_cells: the order within each cell is the CPU's (stable) order.
     if let Some(k) = (0..n).find(|&k| gpu.perm[k] != cpu.perm[k]) {
-        panic!("{what}: pass sph.sort_cells differs first: perm[{k}] GPU {} vs CPU {}", gpu.perm[k], cpu.perm[k]);
+        panic!("{what}: pass {sort} differs first: perm[{k}] GPU {} vs CPU {}", gpu.perm[k], cpu.perm[k]);
     }
     // sph.gather: the arrays in sorted order, bit for bit.
     for k in 0..n {
@@ -121,8 +153,21 @@ fn assert_gpu_sort_matches_cpu(ctx: &GpuContext, what: &str, params: &SimParams,
         assert!(same2(gpu.pos_sorted[k], pos[old]), "{what}: pass sph.gather differs first: pos of slot {k}");
         assert!(same2(gpu.vel_sorted[k], vel[old]), "{what}: pass sph.gather differs first: vel of slot {k}");
         assert_eq!(gpu.rho_sorted[k].to_bits(), rho[old].to_bits(), "{what}: pass sph.gather differs first: rho of slot {k}");
+        // sph.sort_gather: the state it moved, bit for bit.
+        if let Some((pos_vel, rho_packed, mass_packed)) = &gpu.packed {
+            let pv = pos_vel[k];
+            assert!(
+                same2([pv[0], pv[1]], pos[old]) && same2([pv[2], pv[3]], vel[old]),
+                "{what}: pass sph.sort_gather differs first: pos_vel of slot {k}"
+            );
+            assert_eq!(rho_packed[k].to_bits(), rho[old].to_bits(), "{what}: pass sph.sort_gather differs first: rho of slot {k}");
+            assert_eq!(
+                mass_packed[k].to_bits(),
+                (0.5 * rho[old] + 3.0).to_bits(),
+                "{what}: pass sph.sort_gather differs first: mass of slot {k}"
+            );
+        }
     }
-    println!("{what}: {n} particles, {} cells: GPU sort identical to the CPU's", cpu.num_cells());
 }
 
 fn dam_break() -> Solver {

@@ -168,9 +168,6 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
     let vel_s = GpuVec::from_slice(ctx, "vel_sorted", &v2(&input.vel)).unwrap();
     let rho_s = GpuVec::from_slice(ctx, "rho_sorted", &input.rho).unwrap();
     let mass = GpuVec::from_slice(ctx, "mass", &input.mass).unwrap();
-    let perm = GpuVec::from_slice(ctx, "perm", &(0..n as u32).collect::<Vec<u32>>()).unwrap();
-    let rho_state = GpuVec::from_slice(ctx, "rho_state", &input.rho).unwrap();
-    let mass_state = GpuVec::from_slice(ctx, "mass_state", &input.mass).unwrap();
     let acc_s = GpuVec::from_slice(ctx, "acc_sorted", &v2(&input.acc)).unwrap();
     let drho_s = GpuVec::from_slice(ctx, "drho_sorted", &input.drho).unwrap();
     let rho_pred = GpuVec::<f32>::zeroed(ctx, "rho_predicted", n).unwrap();
@@ -332,26 +329,10 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
             );
         }
     } else {
-        // The input is in sorted order: the gather's permutation is the identity, the
-        // state's rho and mass copies of the sorted ones it writes.
-        glue_pass(
-            ctx,
-            &mut encoder,
-            &glue,
-            "gather_pack",
-            vec![
-                (0, uniform.binding()),
-                (1, pos_s.binding()),
-                (2, vel_s.binding()),
-                (3, pos_vel.binding()),
-                (11, perm.binding()),
-                (12, rho_state.binding()),
-                (13, mass_state.binding()),
-                (14, rho_s.binding()),
-                (15, mass.binding()),
-            ],
-            nn,
-        );
+        // The symplectic Euler step's sort packs pos_vel as it moves the state
+        // (tests/gpu_bin.rs); the input is in sorted order already.
+        let packed: Vec<[f32; 4]> = input.pos.iter().zip(&input.vel).map(|(p, v)| [p.x, p.y, v.x, v.y]).collect();
+        pos_vel.write(ctx, &packed);
     }
     let walls = |encoder: &mut sphlab::gpu::wgpu::CommandEncoder, which: WallPass| {
         if let Some(g) = &wgroup {
@@ -457,8 +438,8 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
             compare(what, "sph.predict_density", "rho", &cpu_rho, &gpu.rho_seen, POINTWISE_TOL);
         }
     }
-    compare(what, "sph.gather_pack", "pos.x", &split(&input.pos, 0), &split_gpu(&gpu.pos_vel, 0), 0.0);
-    compare(what, "sph.gather_pack", "pos.y", &split(&input.pos, 1), &split_gpu(&gpu.pos_vel, 1), 0.0);
+    compare(what, "pos_vel", "pos.x", &split(&input.pos, 0), &split_gpu(&gpu.pos_vel, 0), 0.0);
+    compare(what, "pos_vel", "pos.y", &split(&input.pos, 1), &split_gpu(&gpu.pos_vel, 1), 0.0);
 
     // The dynamic walls' density, then their EOS terms (`DynamicWalls::pack`).
     if let (Some(w), Some((g_rho, g_drho, g_props))) = (&solver.dynamic_walls, &gpu.walls) {

@@ -364,7 +364,7 @@ fn the_profile_times_every_pass_a_step_records() {
         "sph.begin_step",
         "sph.bin_count",
         "sph.prefix_sum",
-        "sph.gather_pack",
+        "sph.sort_gather",
         "sph.density_rate",
         "sph.forces",
         "sph.xsph",

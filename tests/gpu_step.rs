@@ -479,8 +479,8 @@ fn dynamic_wall_kicks_match_kick_density() {
 /// What one GPU step adds to a batch, counted from a recording (the figure
 /// `sphlab bench` reports as `dispatches_per_step`): pinned, so a fusion or a new pass
 /// shows here. The symplectic Euler step: one single-thread pass between steps
-/// (commit and begin), the sort (bin count, three scan passes, scatter, in-cell
-/// sort), one gather writing the packed state, the walls' density rate with their
+/// (commit and begin), the sort (bin count, three scan passes, scatter), the in-cell
+/// sort moving the state into the packed arrays, the walls' density rate with their
 /// advance and EOS, the fluid's density rate with its advance and EOS, the forces,
 /// XSPH where on, the fold of the step check's partials the force pass wrote (with
 /// the step's end), the integration.
@@ -491,11 +491,11 @@ fn a_dam_break_step_records_the_counted_dispatches() {
         // Dynamic walls, Fourtakas diffusion and the Riemann solver without XSPH (the
         // default): the wall density pass and its reduction come on top of the fluid's;
         // the Riemann terms ride in the density and force passes.
-        (vec!["dx=1.0".to_string()], 13, 11),
+        (vec!["dx=1.0".to_string()], 12, 10),
         // The same with XSPH: its pass on top.
-        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 14, 12),
+        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 13, 11),
         // The seed's method: Lennard-Jones walls, no diffusion.
-        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 13, 11),
+        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 12, 10),
     ] {
         let scene = scene::load("dam-break", &sets).expect("scene");
         let gpu = sphlab::gpu::solver::GpuSolver::new(&ctx, &Solver::new(&scene).expect("solver")).expect("gpu");

@@ -13,6 +13,11 @@
 //!    makes the sort stable: `perm` equals the CPU's exactly and runs are deterministic
 //!    (one thread per slot, O(k) for a cell of k particles, out of place);
 //! 5. `sph.gather`: every registered array reordered, dst[slot] = src[perm[slot]].
+//!
+//! Where the state is bound for it ([`BinBuffers::gather_packed`], the symplectic
+//! Euler step), 4. is `sph.sort_gather` instead: the stable sort moves each particle's
+//! pos and vel (packed), rho and mass to their sorted slots itself, so one pass does
+//! what the in-cell sort and a gather per array did.
 
 use super::buffers::{GpuVec, Uniform};
 use super::params::GpuSimParams;
@@ -34,6 +39,7 @@ pub const SCATTER_WGSL: ShaderFile = ShaderFile {
     entry_points: &[
         ("scatter", [WORKGROUP_SIZE, 1, 1]),
         ("sort_cells", [WORKGROUP_SIZE, 1, 1]),
+        ("sort_cells_gather", [WORKGROUP_SIZE, 1, 1]),
         ("gather_b32", [WORKGROUP_SIZE, 1, 1]),
         ("gather_b64", [WORKGROUP_SIZE, 1, 1]),
     ],
@@ -46,6 +52,7 @@ pub struct GpuBin {
     bin_count: wgpu::ComputePipeline,
     scatter: wgpu::ComputePipeline,
     sort_cells: wgpu::ComputePipeline,
+    sort_cells_gather: wgpu::ComputePipeline,
     gather_b32: wgpu::ComputePipeline,
     gather_b64: wgpu::ComputePipeline,
     pub prefix_sum: PrefixSum,
@@ -77,6 +84,23 @@ pub struct BinBuffers {
     scatter_group: wgpu::BindGroup,
     sort_group: wgpu::BindGroup,
     gathers: Vec<Gather>,
+    /// `sph.sort_gather`'s group, where [`BinBuffers::gather_packed`] bound the state.
+    sort_gather_group: Option<wgpu::BindGroup>,
+}
+
+/// The state the in-cell sort moves into sorted order itself ([`BinBuffers::gather_packed`]):
+/// the arrays it reads (the binning's positions among them) and writes.
+#[derive(Debug, Clone, Copy)]
+pub struct PackedGather<'a> {
+    /// m, m/s, kg/m^2, kg/m, one per particle, in the order the binning reads them.
+    pub pos: &'a GpuVec<[f32; 2]>,
+    pub vel: &'a GpuVec<[f32; 2]>,
+    pub rho: &'a GpuVec<f32>,
+    pub mass: &'a GpuVec<f32>,
+    /// (pos, vel) in sorted order.
+    pub pos_vel: &'a GpuVec<[f32; 4]>,
+    pub rho_sorted: &'a GpuVec<f32>,
+    pub mass_sorted: &'a GpuVec<f32>,
 }
 
 #[derive(Debug)]
@@ -142,7 +166,42 @@ impl BinBuffers {
             scatter_group,
             sort_group,
             gathers: Vec::new(),
+            sort_gather_group: None,
         })
+    }
+
+    /// Makes the in-cell sort write `g`'s state in sorted order itself (pass
+    /// `sph.sort_gather` in place of `sph.sort_cells`). `g.pos` must be the positions
+    /// these buffers bin (the cell is recomputed from them).
+    ///
+    /// # Panics
+    /// If an array does not hold one value per particle.
+    pub fn gather_packed(&mut self, ctx: &GpuContext, bin: &GpuBin, params: &Uniform<GpuSimParams>, g: PackedGather<'_>) {
+        for (label, len) in [
+            (g.pos.label(), g.pos.len()),
+            (g.vel.label(), g.vel.len()),
+            (g.rho.label(), g.rho.len()),
+            (g.mass.label(), g.mass.len()),
+            (g.pos_vel.label(), g.pos_vel.len()),
+            (g.rho_sorted.label(), g.rho_sorted.len()),
+            (g.mass_sorted.label(), g.mass_sorted.len()),
+        ] {
+            assert_eq!(len, self.n as usize, "packed gather: `{label}` holds {len} values for {} particles", self.n);
+        }
+        let entries = [
+            (0, params.binding()),
+            (3, self.cell_start.binding()),
+            (4, self.perm.binding()),
+            (10, self.perm_atomic.binding()),
+            (11, g.pos.binding()),
+            (12, g.vel.binding()),
+            (13, g.rho.binding()),
+            (14, g.mass.binding()),
+            (15, g.pos_vel.binding()),
+            (16, g.rho_sorted.binding()),
+            (17, g.mass_sorted.binding()),
+        ];
+        self.sort_gather_group = Some(ctx.bind_group("sph.sort_gather", &bin.sort_cells_gather, &entries));
     }
 
     /// Registers an array to reorder into sorted order at every binning:
@@ -186,6 +245,7 @@ impl GpuBin {
             bin_count: ctx.compute_pipeline("sph.bin_count", &count_module, "bin_count")?,
             scatter: ctx.compute_pipeline("sph.scatter", &scatter_module, "scatter")?,
             sort_cells: ctx.compute_pipeline("sph.sort_cells", &scatter_module, "sort_cells")?,
+            sort_cells_gather: ctx.compute_pipeline("sph.sort_gather", &scatter_module, "sort_cells_gather")?,
             gather_b32: ctx.compute_pipeline("sph.gather_b32", &scatter_module, "gather_b32")?,
             gather_b64: ctx.compute_pipeline("sph.gather_b64", &scatter_module, "gather_b64")?,
             prefix_sum: PrefixSum::new(ctx)?,
@@ -202,16 +262,21 @@ impl GpuBin {
         super::profile::dispatch(pass, x, y, 1);
     }
 
-    /// Encodes the sph.sort_cells pass alone.
+    /// Encodes the sph.sort_cells pass alone (sph.sort_gather where the state is bound).
     fn record_sort_cells(&self, encoder: &mut wgpu::CommandEncoder, buffers: &BinBuffers) {
-        let mut pass = Self::begin(encoder, "sph.sort_cells");
-        pass.set_pipeline(&self.sort_cells);
-        pass.bind_counted(&buffers.sort_group);
+        let (label, pipeline, group) = match &buffers.sort_gather_group {
+            Some(g) => ("sph.sort_gather", &self.sort_cells_gather, g),
+            None => ("sph.sort_cells", &self.sort_cells, &buffers.sort_group),
+        };
+        let mut pass = Self::begin(encoder, label);
+        pass.set_pipeline(pipeline);
+        pass.bind_counted(group);
         self.dispatch(&mut pass, buffers.n);
     }
 
     /// Encodes one binning of `buffers`: the labelled passes sph.bin_count,
-    /// sph.prefix_sum, sph.scatter, sph.sort_cells and sph.gather.
+    /// sph.prefix_sum, sph.scatter, sph.sort_cells (or sph.sort_gather) and sph.gather
+    /// (where arrays are registered).
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, buffers: &BinBuffers) {
         // The counts accumulate with atomics: they start from zero every binning.
         encoder.clear_buffer(buffers.cell_start.buffer(), 0, None);

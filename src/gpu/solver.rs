@@ -8,10 +8,11 @@
 //!    last step's 9. and this one's 0. in one dispatch): the dt-collapse check, then
 //!    dt = min(dt, time left to the target) (the CPU's `max_dt`, so a batch lands on
 //!    an output time exactly);
-//! 1. "sph.bin_count" .. "sph.sort_cells": sort the particles by cell (the permutation);
-//! 2. "sph.gather_pack": the state (`pos`, `vel`, `rho`, `mass`) in that order, pos
-//!    and vel into `pos_vel`, rho and mass into their sorted copies (one pass where
-//!    the binning's gathers and a pack were five);
+//! 1. "sph.bin_count" .. "sph.scatter": bin the particles by cell;
+//! 2. "sph.sort_gather": the stable in-cell sort, which moves the state (`pos`, `vel`,
+//!    `rho`, `mass`) to its sorted slots as it goes, pos and vel into `pos_vel`, rho
+//!    and mass into their sorted copies (one pass where the sort, a gather per array
+//!    and a pack were six);
 //! 3. the dynamic walls' density ("sph.wall_density_rate", or "sph.wall_summation"),
 //!    "sph.density_rate" (with the walls' part of the sum; in continuity mode it also
 //!    advances the density, rho_out = rho + dt drho with the previous step's dt, before
@@ -80,7 +81,7 @@ use super::profile::BindCounted;
 use super::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, TimeStepGroup, LIMIT_FORCE, NO_INDEX};
 use super::xsph::{GpuXsph, XsphBindings, XsphGroup, XsphWallBindings};
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
-use crate::gpu::bin::{BinBuffers, GpuBin};
+use crate::gpu::bin::{BinBuffers, GpuBin, PackedGather};
 use crate::scene::{DensityMode, Integrator, TimeStepMode};
 use crate::sim::bin::CellGrid;
 use crate::sim::{DtLimit, SimError, SimParams, Solver};
@@ -95,7 +96,6 @@ pub const SOLVER_WGSL: ShaderFile = ShaderFile {
     file: "solver.wgsl",
     source: include_str!("../../shaders/solver.wgsl"),
     entry_points: &[
-        ("gather_pack", [WORKGROUP_SIZE, 1, 1]),
         ("pack_predict", [WORKGROUP_SIZE, 1, 1]),
         ("predict_density", [WORKGROUP_SIZE, 1, 1]),
         ("begin_step", [1, 1, 1]),
@@ -172,7 +172,6 @@ struct Pipelines {
     time_step: GpuTimeStep,
     integrate: GpuIntegrate,
     // solver.wgsl's glue.
-    gather_pack: wgpu::ComputePipeline,
     pack_predict: wgpu::ComputePipeline,
     predict_density: wgpu::ComputePipeline,
     begin: wgpu::ComputePipeline,
@@ -190,7 +189,6 @@ impl Pipelines {
             xsph: GpuXsph::new(ctx)?,
             time_step: GpuTimeStep::new(ctx)?,
             integrate: GpuIntegrate::new(ctx)?,
-            gather_pack: ctx.compute_pipeline("sph.gather_pack", &module, "gather_pack")?,
             pack_predict: ctx.compute_pipeline("sph.pack_predict", &module, "pack_predict")?,
             predict_density: ctx.compute_pipeline("sph.predict_density", &module, "predict_density")?,
             begin: ctx.compute_pipeline("sph.begin_step", &module, "begin_step")?,
@@ -243,7 +241,7 @@ impl State {
     }
 
     /// The state's buffers gathered by each binning into their sorted copies (the
-    /// leapfrog's; the symplectic Euler step gathers them in "sph.gather_pack").
+    /// leapfrog's; the symplectic Euler step's sort moves them itself, "sph.sort_gather").
     fn add_gathers(&self, ctx: &GpuContext, bin: &GpuBin, params: &Uniform<GpuSimParams>, buffers: &mut BinBuffers) {
         buffers.add_gather(ctx, bin, params, &self.pos, &self.pos_s);
         buffers.add_gather(ctx, bin, params, &self.vel, &self.vel_s);
@@ -260,7 +258,6 @@ struct Groups {
     xsph: XsphGroup,
     time: TimeStepGroup,
     kick: IntegrateGroup,
-    gather_pack: wgpu::BindGroup,
     begin: wgpu::BindGroup,
     commit: wgpu::BindGroup,
     commit_begin: wgpu::BindGroup,
@@ -588,8 +585,6 @@ struct StepBuffers<'a> {
     state: &'a State,
     scratch: &'a Scratch,
     cell_start: &'a GpuVec<u32>,
-    /// The sort's permutation, perm[slot] = index in the state.
-    perm: &'a GpuVec<u32>,
     seen: SeenDensity<'a>,
     walls: Option<&'a DynamicWalls>,
     summation: bool,
@@ -671,21 +666,6 @@ impl Groups {
                 xsph: xsph.enabled.then_some(&scratch.xsph),
             },
         );
-        let gather_pack = ctx.bind_group(
-            "sph.gather_pack",
-            &p.gather_pack,
-            &[
-                (0, params.binding()),
-                (1, state.pos.binding()),
-                (2, state.vel.binding()),
-                (3, scratch.pos_vel.binding()),
-                (11, b.perm.binding()),
-                (12, state.rho.binding()),
-                (13, state.mass.binding()),
-                (14, state.rho_s.binding()),
-                (15, state.mass_s.binding()),
-            ],
-        );
         // begin_step reads params, step_prev and the clock; commit_step step_next
         // instead of the clock: each entry point's derived layout gets its own group.
         let (step_prev, step_next, clock) = (&state.step_prev, &state.step_next, &state.clock);
@@ -697,7 +677,7 @@ impl Groups {
             &p.commit_begin,
             &[(0, params.binding()), (4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())],
         );
-        Ok(Self { density, forces, xsph, time, kick, gather_pack, begin, commit, commit_begin })
+        Ok(Self { density, forces, xsph, time, kick, begin, commit, commit_begin })
     }
 }
 
@@ -849,6 +829,17 @@ impl GpuSolver {
         if let Some(lf) = &lf_buffers {
             state.add_gathers(ctx, &pipelines.bin, &params, &mut bin_buffers);
             lf.add_gathers(ctx, &pipelines.bin, &params, &scratch, &mut bin_buffers);
+        } else {
+            let packed = PackedGather {
+                pos: &state.pos,
+                vel: &state.vel,
+                rho: &state.rho,
+                mass: &state.mass,
+                pos_vel: &scratch.pos_vel,
+                rho_sorted: &state.rho_s,
+                mass_sorted: &state.mass_s,
+            };
+            bin_buffers.gather_packed(ctx, &pipelines.bin, &params, packed);
         }
         let cell_start = &bin_buffers.cell_start;
         let seen = SeenDensity::new(&state, lf_buffers.as_ref(), summation);
@@ -862,7 +853,6 @@ impl GpuSolver {
             state: &state,
             scratch: &scratch,
             cell_start,
-            perm: &bin_buffers.perm,
             seen,
             walls: walls.as_ref(),
             summation,
@@ -962,21 +952,20 @@ impl GpuSolver {
         }
     }
 
-    /// Bin, pack (predicted for [`EvalKind::Predict`]), the walls' density and EOS
-    /// terms, the fluid's density (advanced with `step_prev` for [`EvalKind::Advance`]),
-    /// EOS, forces, XSPH and the CFL limit into `step_next`: `Solver::eval`.
+    /// Bin and pack (predicted for [`EvalKind::Predict`]), the walls' density and EOS
+    /// terms, the fluid's density (advanced with `step_prev` for [`EvalKind::Advance`])
+    /// and EOS, forces, XSPH and the CFL limit into `step_next`: `Solver::eval`.
     /// With `end_step` the time step's last pass also ends the step being taken (every
     /// step's evaluation; the first evaluation's takes no step).
     fn record_eval(&self, encoder: &mut wgpu::CommandEncoder, kind: EvalKind, end_step: bool) {
         self.pipelines.bin.record(encoder, &self.bin_buffers);
-        match (kind, &self.leapfrog) {
-            (EvalKind::Predict, Some(lf)) => {
-                self.per_particle(encoder, "sph.pack_predict", &self.pipelines.pack_predict, &lf.pack_predict_group);
-                if let Some(g) = &lf.predict_density_group {
-                    self.per_particle(encoder, "sph.predict_density", &self.pipelines.predict_density, g);
-                }
+        // The symplectic Euler step's sort wrote pos_vel and the sorted rho and mass; the
+        // leapfrog's predictor packs its own.
+        if let (EvalKind::Predict, Some(lf)) = (kind, &self.leapfrog) {
+            self.per_particle(encoder, "sph.pack_predict", &self.pipelines.pack_predict, &lf.pack_predict_group);
+            if let Some(g) = &lf.predict_density_group {
+                self.per_particle(encoder, "sph.predict_density", &self.pipelines.predict_density, g);
             }
-            _ => self.per_particle(encoder, "sph.gather_pack", &self.pipelines.gather_pack, &self.groups.gather_pack),
         }
         // The walls' density first, from the fluid as the passes see it (their EOS
         // terms before their rate overwrites the drho the predictor reads).
