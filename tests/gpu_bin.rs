@@ -44,8 +44,11 @@ struct GpuSort {
     rho_sorted: Vec<f32>,
     /// With the state bound for the sort (`sph.sort_gather`): pos_vel, rho and mass as
     /// it moved them.
-    packed: Option<(Vec<[f32; 4]>, Vec<f32>, Vec<f32>)>,
+    packed: Option<Packed>,
 }
+
+/// pos_vel, rho and mass in sorted order, as `sph.sort_gather` wrote them.
+type Packed = (Vec<[f32; 4]>, Vec<f32>, Vec<f32>);
 
 fn sort_on_gpu(ctx: &GpuContext, params: &SimParams, grid: &CellGrid, pos: &[Vec2], vel: &[Vec2], rho: &[f32], packed: bool) -> GpuSort {
     let n = pos.len() as u32;
