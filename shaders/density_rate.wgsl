@@ -169,7 +169,11 @@ fn store(a: u32, value: f32) {
     } else {
         drho[a] = value;
         if WITH_ADVANCE {
-            seen = rho[a] + value * taken.dt;
+            // dt = 0 (the first evaluation, a step not taken) keeps rho exactly, even
+            // where the rate is not finite (the step check reports that).
+            if taken.dt != 0.0 {
+                seen = rho[a] + value * taken.dt;
+            }
             rho_out[a] = seen;
         }
     }

@@ -12,7 +12,9 @@
 //   the particle's state to its final slot as it finds it, pos and vel packed into
 //   the pos_vel the neighbour passes read, rho and mass into their sorted copies
 //   (copied as bits), so no gather pass follows; the cell comes from the particle's
-//   position as bin_count computed it (`cell_index`), not from cell_of;
+//   position recomputed (`cell_index` of the same buffer, params and f32 operations
+//   as bin_count's, so the same cell), not from cell_of, which would be an eleventh
+//   storage buffer;
 // - `gather_b32` / `gather_b64`: dst[slot] = src[perm[slot]] for arrays of 4- and
 //   8-byte elements, copied as bits (f32, u32, vec2<f32> alike; no float rounding).
 

@@ -14,7 +14,7 @@
 // a particle with a wall particle within its support is shifted only with
 // FLAG_SHIFT_NEAR_WALLS (`shifting.near_walls`). Without walls the wall bindings hold
 // one-element placeholders.
-// The densities are those the forces see (props, written by "sph.eos").
+// The densities are those the forces see (props, written by the density pass).
 
 // eps > 0 (Rust: `xsph::WITH_XSPH`).
 override WITH_XSPH: bool = true;
@@ -26,7 +26,7 @@ override WITH_WALLS: bool = false;
 @group(0) @binding(0) var<uniform> params: SimParams;
 // pos.xy (m), vel.xy (m/s) of each sorted particle.
 @group(0) @binding(1) var<storage, read> pos_vel: array<vec4<f32>>;
-// (rho kg/m^2, P/rho^2, m kg/m, c m/s), written by "sph.eos".
+// (rho kg/m^2, P/rho^2, m kg/m, c m/s), written by the density pass.
 @group(0) @binding(2) var<storage, read> props: array<vec4<f32>>;
 @group(0) @binding(3) var<storage, read> cell_start: array<u32>;
 @group(0) @binding(4) var<storage, read_write> xsph: array<vec2<f32>>;  // m/s

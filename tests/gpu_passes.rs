@@ -95,7 +95,8 @@ struct GpuOut {
     rho_seen: Vec<f32>,
     drho: Vec<f32>,
     rho_out: Vec<f32>,
-    /// The sorted state's density after the pass chain (advanced in `Eval::AdvanceDensity`).
+    /// The sorted state's density after the pass chain (unchanged: the advance writes
+    /// `rho_out`).
     rho_state: Vec<f32>,
     /// The density the forces saw, and the EOS terms the density pass packed of it.
     rho_forces: Vec<f32>,
@@ -196,8 +197,9 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
     let predicted = matches!(eval, Eval::Predict(_)) && !summation;
     let rho_seen = if predicted { &rho_pred } else { &rho_s };
     // The density pass writes what the forces see into rho_out where it sums it
-    // (summation) or advances it (the symplectic Euler step's continuity advance).
-    let advance = matches!(eval, Eval::AdvanceDensity(_)) && !summation;
+    // (summation) or advances it (the symplectic Euler step's continuity advance, whose
+    // pipeline the solver's first, plain evaluation runs too, with dt = 0).
+    let advance = !matches!(eval, Eval::Predict(_)) && !summation;
     let rho_forces = if summation || advance { &rho_out } else { rho_seen };
     let ghosts = input.ghosts.as_ref().map(|g| GpuVec::from_slice(ctx, "walls.ghosts", g).unwrap());
     let mdbc = ghosts.is_some();
@@ -349,7 +351,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
             Eval::Predict(_) => walls(&mut encoder, WallPass::PredictEos),
             Eval::AdvanceDensity(_) => {}
         }
-        walls(&mut encoder, if advance { WallPass::DensityRateAdvance } else { WallPass::DensityRate });
+        walls(&mut encoder, if matches!(eval, Eval::AdvanceDensity(_)) { WallPass::DensityRateAdvance } else { WallPass::DensityRate });
     }
     density.record(&mut encoder, &dgroup);
     forces.record(&mut encoder, &fgroup);
@@ -484,8 +486,11 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
     } else {
         assert!(f.drho.iter().any(|&d| d.abs() > 0.0), "{what}: the CPU drho is all zero: a trivial state");
         compare(what, "sph.density_rate", "drho", &f.drho, &gpu.drho, REL_TOL);
-        if let Eval::AdvanceDensity(_) = eval {
-            compare(what, "sph.density_rate (advance)", "rho", &f.rho, &gpu.rho_out, POINTWISE_TOL);
+        match eval {
+            Eval::AdvanceDensity(_) => compare(what, "sph.density_rate (advance)", "rho", &f.rho, &gpu.rho_out, POINTWISE_TOL),
+            // The advance with dt = 0 hands the forces the state's density, bit for bit.
+            Eval::Plain => compare(what, "sph.density_rate (advance, dt = 0)", "rho", &input.rho, &gpu.rho_out, 0.0),
+            Eval::Predict(_) => {}
         }
         compare(what, "sph.density_rate", "rho (the state's, unchanged)", &input.rho, &gpu.rho_state, 0.0);
     }

@@ -479,7 +479,8 @@ fn dynamic_wall_kicks_match_kick_density() {
 /// What one GPU step adds to a batch, counted from a recording (the figure
 /// `sphlab bench` reports as `dispatches_per_step`): pinned, so a fusion or a new pass
 /// shows here. The symplectic Euler step: one single-thread pass between steps
-/// (commit and begin), the sort (bin count, three scan passes, scatter), the in-cell
+/// (commit and begin), the sort (bin count, three scan dispatches in one compute pass,
+/// scatter), the in-cell
 /// sort moving the state into the packed arrays, the walls' density rate with their
 /// advance and EOS, the fluid's density rate with its advance and EOS, the forces,
 /// XSPH where on, the fold of the step check's partials the force pass wrote (with

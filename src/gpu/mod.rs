@@ -41,7 +41,8 @@ pub const WORKGROUP_SIZE: u32 = 256;
 /// The most storage buffers one pass of the solver binds (the density pass with
 /// dynamic walls: the fluid's pos_vel, rho, mass, cell starts, drho, the density it
 /// hands the forces, their EOS terms and the step's dt; the walls and their cell
-/// starts; the force pass with dynamic walls as many, with the step check's partials):
+/// starts; the force pass with dynamic walls and the in-cell sort moving the state as
+/// many):
 /// [`solver::GpuSolver::new`] refuses a device with fewer, by name, so the
 /// app and `--backend auto` fall back to the CPU solver. Checked against every entry
 /// point by `tests/shader_validation.rs`.

@@ -18,10 +18,11 @@
 //!    advances the density, rho_out = rho + dt drho with the previous step's dt, before
 //!    the forces see it, and packs the EOS terms the forces read; the walls' pass
 //!    advances theirs likewise);
-//! 4. "sph.forces" (with the LJ or dynamic walls and gravity), "sph.xsph" (eps > 0);
-//! 5. "sph.time_step_reduce", "sph.time_step": the new CFL limit (and the non-finite
+//! 4. "sph.forces" (with the LJ or dynamic walls and gravity; each workgroup also
+//!    writes its partial of the step check), "sph.xsph" (eps > 0);
+//! 5. "sph.time_step": the partials folded into the new CFL limit (and the non-finite
 //!    check, the max density error) into `step_next`;
-//! 6. in "sph.time_step"'s last thread, the step's end: a non-finite derivative, then
+//! 6. in "sph.time_step"'s thread 0, the step's end: a non-finite derivative, then
 //!    the blow-up guard (a density error past `max_density_error`, a fluid particle
 //!    out of the region, both just reduced) fails the batch at this step; else the dt
 //!    joins the batch's clock (time, steps, dt range);
@@ -898,7 +899,9 @@ impl GpuSolver {
     }
 
     /// The first dt: one plain evaluation at the initial state. Symplectic Euler
-    /// leaves the state as it is (the next binning sorts it the same way). The
+    /// leaves the state as it is (the next binning sorts it the same way); its density
+    /// pass, specialised with the advance, reads step_prev's dt = 0 (still zero) and
+    /// so hands the forces the state's density unchanged. The
     /// leapfrog records its predictor evaluation, with step_prev still zero (dt = 0:
     /// nothing is predicted), and then stores the state in that sort's order, the
     /// order of the derivatives it reuses (the CPU's `bin` reorders its state too).
@@ -1187,8 +1190,9 @@ impl GpuSolver {
     /// Times every labelled compute pass over `steps` real steps (one submission each,
     /// the state advancing as [`GpuSolver::step`] advances it) with GPU timestamp
     /// queries: (pass label, seconds per step), the passes sharing a label summed
-    /// ("sph.bin_count" .. "sph.sort_cells", "sph.gather_pack", "sph.density_rate", "sph.forces", "sph.xsph",
-    /// "sph.time_step", "sph.integrate", ...), in the order a step first runs them.
+    /// ("sph.bin_count" .. "sph.sort_gather" (the leapfrog's "sph.sort_cells" and
+    /// "sph.gather"), "sph.density_rate", "sph.forces", "sph.xsph", "sph.time_step",
+    /// "sph.integrate", ...), in the order a step first runs them.
     /// Off the normal step path: only this records timestamps. Fails with
     /// [`GpuError::Unsupported`] where the device has no `TIMESTAMP_QUERY`, and as
     /// [`GpuSolver::advance`] on a failed step (the state then the last good one).

@@ -5,7 +5,7 @@
 //! f(div r_a) grad C_a. One labelled pass, "sph.xsph", recorded only when the scene's
 //! eps > 0 or shifting is on (else nothing is encoded and the integrator drifts with
 //! v alone); each is specialised in or out by an `override` constant. Reads the sorted
-//! `pos_vel`, the `props` that "sph.eos" wrote (rho, P/rho^2, m, c), the grid's
+//! `pos_vel`, the `props` the density pass wrote (rho, P/rho^2, m, c), the grid's
 //! `cell_start` and, for shifting with dynamic walls, the walls' particles, props and
 //! cell starts.
 
@@ -42,7 +42,7 @@ pub struct XsphWallBindings<'a> {
 pub struct XsphBindings<'a> {
     /// (pos.x, pos.y, vel.x, vel.y), m and m/s.
     pub pos_vel: &'a GpuVec<[f32; 4]>,
-    /// (rho, P/rho^2, m, c) from "sph.eos".
+    /// (rho, P/rho^2, m, c) from the density pass.
     pub props: &'a GpuVec<[f32; 4]>,
     pub cell_start: &'a GpuVec<u32>,
     /// m/s: the correction added to v in the drift.
