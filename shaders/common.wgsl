@@ -161,8 +161,8 @@ const CLOCK_ESCAPED: u32 = 4u;   // a fluid particle left the region
 // in src/gpu/dynamic_walls.rs; `tests/shader_validation.rs` checks the layout): its fixed
 // position, its density (evolved like the fluid's), mass and velocity in one 32-byte
 // element, so the fluid's density and force passes read the walls through one storage
-// binding and stay within the solver's 10 storage buffers per stage (apart they would
-// need 12; `gpu::STORAGE_BUFFERS_NEEDED`).
+// binding and stay within the solver's 11 storage buffers per stage (apart they would
+// need 13; `gpu::STORAGE_BUFFERS_NEEDED`).
 struct WallParticle {
     pos: vec2<f32>,     // m; a moving obstacle's placed by the host each step
     rho: f32,           // kg/m^2

@@ -23,7 +23,7 @@
 // particles' part of the same sum (they are
 // at rest and take no part in the diffusion term), found in their own cell starts on
 // the same grid: sum_w m_w v_a . grad_a W_aw (eq 25) or sum_w m_w W_aw (eq 8). It
-// binds ten storage buffers (`gpu::STORAGE_BUFFERS_NEEDED`, the solver's most): the
+// binds ten storage buffers (within `gpu::STORAGE_BUFFERS_NEEDED`): the
 // walls come as one array of `WallParticle` (pos, rho, mass), not three.
 // The same f32 pair terms as the CPU's scalar loops; only the summation order differs.
 

@@ -13,6 +13,19 @@
 //   adds the Lennard-Jones wall force (eq 41) from the wall particles, sorted into
 //   their own cell_start on the same grid; without, the wall loop is compiled out and
 //   the wall bindings hold one-element placeholders.
+// Both entry points also sum the drift correction where the scene has one (once a pass
+// "sph.xsph" of its own that re-scanned the same neighbours; CPU twin: `xsph::pair_term`
+// and `shifting::Concentration` summed in `forces` of src/sim/forces.rs, with
+// `WallGeometry::concentration_term` for the walls, `shifting::velocity`), written as
+// one velocity the drift adds to v (XSPH eq 40, PHYSICS.md "XSPH"; particle shifting
+// S1-S4, docs/pressure.md "Particle shifting", Lind et al. 2012, Skillen et al. 2013,
+// DualSPHysics' free-surface ramp):
+//   xsph_a = eps sum_b (m_b / rhobar_ab) (v_b - v_a) W_ab,  rhobar_ab = (rho_a + rho_b) / 2
+//   grad C_a = sum_b (m_b / rho_b) grad_a W_ab,  div r_a = - sum_b (m_b / rho_b) r_ab . grad_a W_ab
+//   u_s = -A h |v_a| f(div r_a) grad C_a,  f = 0 below T, min(1, (div r - T) / (2 - T)) above
+// The shifting sums take the dynamic wall particles too, with their (rho, m); a
+// particle with a wall particle within its support is shifted only with
+// FLAG_SHIFT_NEAR_WALLS (`shifting.near_walls`).
 // Both entry points end with the step check's workgroup partial of the acc and mu_max
 // they wrote (with the density rate, the density the forces saw and the position), so
 // "sph.time_step" folds it without a reduction pass of its own (time_step.wgsl).
@@ -20,7 +33,7 @@
 //   (CPU twin: `WallGeometry::force_term` in src/sim/dynamic_boundary.rs): the same
 //   pair term against particles at rest (v_aw = v_a), with the walls' (rho, P/rho^2,
 //   m, c) from dynamic_walls.wgsl; their max |mu_aw| joins mu_max. Summed apart and
-//   added after gravity, as the CPU does. It binds ten storage buffers: the walls'
+//   added after gravity, as the CPU does. It binds eleven storage buffers (`gpu::STORAGE_BUFFERS_NEEDED`, the solver's most): the walls'
 //   positions come with their densities and masses in one `WallParticle` array, and
 //   their EOS terms in one vec4 array. (It stays an entry point of its own, not a
 //   third override of `forces`: the layout wgpu derives holds every binding an entry
@@ -33,6 +46,10 @@ override WITH_TENSILE: bool = false;
 // Zhang, Hu & Adams' (2017) Riemann-solver pressure, `riemann.enabled` (Rust:
 // `forces::WITH_RIEMANN`).
 override WITH_RIEMANN: bool = false;
+// XSPH eps > 0 and shifting.coefficient > 0 (Rust: `forces::WITH_XSPH`,
+// `forces::WITH_SHIFTING`): the drift correction's sums, into `xsph`.
+override WITH_XSPH: bool = false;
+override WITH_SHIFTING: bool = false;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 // pos.xy (m), vel.xy (m/s) of each sorted particle.
@@ -55,6 +72,46 @@ override WITH_RIEMANN: bool = false;
 // "sph.time_step" folds into the step's dt and guard.
 @group(0) @binding(13) var<storage, read> drho: array<f32>;
 @group(0) @binding(14) var<storage, read_write> partials: array<StepPartial>;
+// The drift correction, m/s (written WITH_XSPH or WITH_SHIFTING; else a one-element
+// placeholder).
+@group(0) @binding(15) var<storage, read_write> xsph: array<vec2<f32>>;
+
+// The drift correction's sums of one particle: XSPH's sum_b (m_b / rhobar) (v_b - v_a)
+// W_ab, and the shifting's (grad C, div r) with (walls) the count of wall particles
+// within the support.
+struct DriftSums {
+    xsph: vec2<f32>,
+    conc: vec3<f32>,
+    near_walls: f32,
+}
+
+// (grad C.x, grad C.y, div r) of one neighbour (S2-S3), `Concentration::add`.
+fn concentration_term(r_ab: vec2<f32>, r2: f32, volume: f32) -> vec3<f32> {
+    let g = kernel_grad_factor(sqrt(r2), params) * volume;
+    return vec3<f32>(r_ab * g, -r2 * g);
+}
+
+// The shifting velocity (S1 over dt, S4), `shifting::velocity`.
+fn shift_velocity(c: vec3<f32>, va: vec2<f32>) -> vec2<f32> {
+    let t = params.shift_free_surface;
+    var f = 0.0;
+    if c.z >= t {
+        f = min((c.z - t) / (2.0 - t), 1.0);
+    }
+    return c.xy * (-params.shift_coefficient * params.h * length(va) * f);
+}
+
+// The velocity the drift adds to v_a from the sums: eps times XSPH's, plus the shift
+// unless a wall is within the support and `shifting.near_walls` is off.
+fn drift_correction(d: DriftSums, va: vec2<f32>) -> vec2<f32> {
+    var correction = d.xsph * params.xsph_eps;
+    if WITH_SHIFTING {
+        if d.near_walls == 0.0 || (params.flags & FLAG_SHIFT_NEAR_WALLS) != 0u {
+            correction += shift_velocity(d.conc, va);
+        }
+    }
+    return correction;
+}
 
 // R_a of the artificial pressure (T3, src/sim/tensile.rs `Tensile::r`) from P_a/rho_a^2.
 fn tensile_r(p_over_rho2: f32) -> f32 {
@@ -123,8 +180,9 @@ fn pointer_accel(p: vec2<f32>, v: vec2<f32>) -> vec2<f32> {
     return w * (strength * towards - gamma * v);
 }
 
-// (acc, mu_max) of particle a from the fluid pairs, with gravity and the pointer tool.
-fn fluid_forces(a: u32, cell: u32) -> vec3<f32> {
+// (acc, mu_max) of particle a from the fluid pairs, with gravity and the pointer tool;
+// the drift correction's fluid sums into `drift` (WITH_XSPH, WITH_SHIFTING).
+fn fluid_forces(a: u32, cell: u32, drift: ptr<function, DriftSums>) -> vec3<f32> {
     let pva = pos_vel[a];
     let pa = pva.xy;
     let va = pva.zw;
@@ -143,9 +201,18 @@ fn fluid_forces(a: u32, cell: u32) -> vec3<f32> {
             if r2 >= support2 {
                 continue;
             }
-            let pair = momentum_pair(r_ab, r2, va - pvb.zw, qa, props[b], params.alpha, params.beta, params.riemann_limiter);
+            let qb = props[b];
+            let pair = momentum_pair(r_ab, r2, va - pvb.zw, qa, qb, params.alpha, params.beta, params.riemann_limiter);
             sum -= pair.xy;
             mu_abs_max = max(mu_abs_max, pair.z);
+            if WITH_XSPH {
+                let rho_bar = 0.5 * (qa.x + qb.x);
+                let w = kernel_w(sqrt(r2), params);
+                (*drift).xsph += (pvb.zw - va) * (qb.z / rho_bar * w);
+            }
+            if WITH_SHIFTING {
+                (*drift).conc += concentration_term(r_ab, r2, qb.z / qb.x);
+            }
         }
     }
     return vec3<f32>(sum + params.gravity + pointer_accel(pa, va), mu_abs_max);
@@ -193,15 +260,20 @@ fn forces(
     let valid = a < params.n_particles;
     var check = StepCheck(vec2<f32>(0.0), 0.0, 0.0, params.rest_density, vec2<f32>(0.0));
     if valid {
-        let pa = pos_vel[a].xy;
+        let pva = pos_vel[a];
+        let pa = pva.xy;
         let cell = cell_index(pa, params);
-        let d = fluid_forces(a, cell);
+        var drift = DriftSums(vec2<f32>(0.0), vec3<f32>(0.0), 0.0);
+        let d = fluid_forces(a, cell, &drift);
         var acc_a = d.xy;
         if WITH_LJ_WALLS {
             acc_a += wall_force(pa, cell);
         }
         acc[a] = acc_a;
         mu_max[a] = d.z;
+        if WITH_XSPH || WITH_SHIFTING {
+            xsph[a] = drift_correction(drift, pva.zw);
+        }
         check = StepCheck(acc_a, drho[a], d.z, props[a].x, pa);
     }
     write_step_partial(wid, nwg, lid, a, valid, check);
@@ -218,8 +290,10 @@ fn write_step_partial(wid: vec3<u32>, nwg: vec3<u32>, lid: u32, a: u32, valid: b
 }
 
 // (acc, mu_max) of particle a from the dynamic wall particles near it: eq 32-34 with
-// v_w = 0, the same pair term as `fluid_forces` (`momentum_pair` on the CPU).
-fn dynamic_wall_forces(a: u32, cell: u32) -> vec3<f32> {
+// v_w = 0, the same pair term as `fluid_forces` (`momentum_pair` on the CPU); with
+// WITH_SHIFTING the walls' part of the concentration sums into `drift`
+// (`WallGeometry::concentration_term`) and their count within the support.
+fn dynamic_wall_forces(a: u32, cell: u32, drift: ptr<function, DriftSums>) -> vec3<f32> {
     let pva = pos_vel[a];
     let pa = pva.xy;
     let va = pva.zw;
@@ -231,6 +305,8 @@ fn dynamic_wall_forces(a: u32, cell: u32) -> vec3<f32> {
     let bx = scan_box(cell, params);
     var sum = vec2<f32>(0.0);
     var mu_abs_max = 0.0;
+    // Summed apart and added to the fluid's, as the CPU does.
+    var wall_conc = vec3<f32>(0.0);
     for (var y = bx.z; y <= bx.w; y++) {
         let row = y * params.grid_dims.x;
         let end = wall_cell_start[row + bx.y + 1u];
@@ -243,10 +319,18 @@ fn dynamic_wall_forces(a: u32, cell: u32) -> vec3<f32> {
             }
             // v_aw = v_a - v_w (0 but on a moving obstacle).
             // The Riemann solver's fluid-wall pairs: no dissipation (`Riemann::for_walls`).
-            let pair = momentum_pair(r_aw, r2, va - pw.vel, qa, wall_props[w], alpha, beta, 0.0);
+            let qw = wall_props[w];
+            let pair = momentum_pair(r_aw, r2, va - pw.vel, qa, qw, alpha, beta, 0.0);
             sum -= pair.xy;
             mu_abs_max = max(mu_abs_max, pair.z);
+            if WITH_SHIFTING {
+                wall_conc += concentration_term(r_aw, r2, qw.z / qw.x);
+                (*drift).near_walls += 1.0;
+            }
         }
+    }
+    if WITH_SHIFTING {
+        (*drift).conc += wall_conc;
     }
     return vec3<f32>(sum, mu_abs_max);
 }
@@ -261,14 +345,19 @@ fn forces_dynamic(
     let valid = a < params.n_particles;
     var check = StepCheck(vec2<f32>(0.0), 0.0, 0.0, params.rest_density, vec2<f32>(0.0));
     if valid {
-        let pa = pos_vel[a].xy;
+        let pva = pos_vel[a];
+        let pa = pva.xy;
         let cell = cell_index(pa, params);
-        let d = fluid_forces(a, cell);
-        let w = dynamic_wall_forces(a, cell);
+        var drift = DriftSums(vec2<f32>(0.0), vec3<f32>(0.0), 0.0);
+        let d = fluid_forces(a, cell, &drift);
+        let w = dynamic_wall_forces(a, cell, &drift);
         let acc_a = d.xy + w.xy;
         let mu_a = max(d.z, w.z);
         acc[a] = acc_a;
         mu_max[a] = mu_a;
+        if WITH_XSPH || WITH_SHIFTING {
+            xsph[a] = drift_correction(drift, pva.zw);
+        }
         check = StepCheck(acc_a, drho[a], mu_a, props[a].x, pa);
     }
     write_step_partial(wid, nwg, lid, a, valid, check);

@@ -1,5 +1,5 @@
 //! The GPU evaluation passes (`shaders/density_rate.wgsl`, `shaders/dynamic_walls.wgsl`,
-//! `shaders/forces.wgsl`, `shaders/xsph.wgsl`, the predictor of `shaders/solver.wgsl`)
+//! `shaders/forces.wgsl` with the drift correction, the predictor of `shaders/solver.wgsl`)
 //! against the CPU's `Solver::eval` from the same particle state, pass by pass and
 //! particle by particle, on a real adapter (lavapipe where present; skipped with a
 //! printed reason where no adapter exists, failing instead under `SPHLAB_REQUIRE_GPU=1`).
@@ -32,7 +32,6 @@ use sphlab::gpu::forces::{DynamicWallForceBindings, ForcesBindings, GpuForces, W
 
 use sphlab::gpu::solver::SOLVER_WGSL;
 use sphlab::gpu::time_step::{GpuStep, GpuTimeStep, TimeStepBindings};
-use sphlab::gpu::xsph::{GpuXsph, XsphBindings, XsphWallBindings};
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene::{self, DensityMode};
 use sphlab::sim::{Eval, Solver};
@@ -105,7 +104,7 @@ struct GpuOut {
     steps: [GpuStep; 2],
     acc: Vec<[f32; 2]>,
     mu_max: Vec<f32>,
-    /// Empty when eps = 0 (the pass is not recorded).
+    /// The drift correction the force pass wrote (its placeholder values where eps = 0 and shifting is off).
     xsph: Vec<[f32; 2]>,
     walls: Option<WallsOut>,
 }
@@ -180,7 +179,8 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
     let props = GpuVec::<[f32; 4]>::zeroed(ctx, "props", n).unwrap();
     let acc = GpuVec::<[f32; 2]>::zeroed(ctx, "acc", n).unwrap();
     let mu_max = GpuVec::<f32>::zeroed(ctx, "mu_max", n).unwrap();
-    let xsph = GpuVec::<[f32; 2]>::zeroed(ctx, "xsph", n).unwrap();
+    // A value no correction has: without XSPH and shifting the force pass must leave it.
+    let xsph = GpuVec::from_slice(ctx, "xsph", &vec![[7.0f32, 7.0]; n]).unwrap();
     let lj = solver.walls.as_ref().map(|w| {
         (GpuVec::from_slice(ctx, "wall_pos", &v2(&w.pos)).unwrap(), GpuVec::from_slice(ctx, "wall_cell_start", &w.grid.cell_start).unwrap())
     });
@@ -206,7 +206,6 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
 
     let density = GpuDensityRate::new(ctx).expect("density pipeline");
     let forces = GpuForces::new(ctx).expect("force pipelines");
-    let xsph_pass = GpuXsph::new(ctx).expect("xsph pipeline");
     let walls_pass = GpuDynamicWalls::new(ctx).expect("wall pipelines");
     let glue = ctx.shader_module(&SOLVER_WGSL).expect("solver.wgsl");
     let wgroup = dynamic.as_ref().map(|(w, wdrho, wprev, wprops, wcells)| {
@@ -278,6 +277,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
                 mu_max: &mu_max,
                 drho: &drho,
                 partials: tgroups[0].partials(),
+                xsph: &xsph,
                 walls: lj.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
                 dynamic_walls: dynamic.as_ref().map(|(w, _, _, wprops, wcells)| DynamicWallForceBindings {
                     walls: w,
@@ -287,20 +287,6 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
             },
         )
         .expect("force pipeline");
-    let xgroup = xsph_pass
-        .bind(
-            ctx,
-            &uniform,
-            &params,
-            XsphBindings {
-                pos_vel: &pos_vel,
-                props: &props,
-                cell_start: &cell_start,
-                xsph: &xsph,
-                walls: dynamic.as_ref().map(|(w, _, _, wprops, wcells)| XsphWallBindings { walls: w, props: wprops, cell_start: wcells }),
-            },
-        )
-        .expect("xsph pipeline");
 
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     let nn = n as u32;
@@ -355,8 +341,6 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
     }
     density.record(&mut encoder, &dgroup);
     forces.record(&mut encoder, &fgroup);
-    // After the density pass, whose props it reads.
-    xsph_pass.record(&mut encoder, &xgroup);
     time_step.record(&mut encoder, &tgroups[0], false);
     time_step.record_reduction(&mut encoder, &tgroups[1]);
     time_step.record(&mut encoder, &tgroups[1], false);
@@ -373,7 +357,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
         steps: step_outs.each_ref().map(|s| s.read_to_vec(ctx).unwrap()[0]),
         acc: acc.read_to_vec(ctx).unwrap(),
         mu_max: mu_max.read_to_vec(ctx).unwrap(),
-        xsph: if xgroup.enabled { xsph.read_to_vec(ctx).unwrap() } else { Vec::new() },
+        xsph: xsph.read_to_vec(ctx).unwrap(),
         walls: dynamic.as_ref().map(|(w, wdrho, _, wprops, _)| {
             let rho = w.read_to_vec(ctx).unwrap().into_iter().map(|p| p.rho).collect();
             (rho, wdrho.read_to_vec(ctx).unwrap(), wprops.read_to_vec(ctx).unwrap())
@@ -527,10 +511,10 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
     if solver.params.drift_corrected() {
         assert_eq!(f.xsph.len(), f.len(), "{what}: the CPU computed no drift correction with eps > 0 or shifting on");
         assert!(f.xsph.iter().any(|c| *c != Vec2::ZERO), "{what}: the CPU xsph is all zero: a trivial state");
-        compare(what, "sph.xsph", "xsph.x", &split(&f.xsph, 0), &split_gpu(&gpu.xsph, 0), REL_TOL);
-        compare(what, "sph.xsph", "xsph.y", &split(&f.xsph, 1), &split_gpu(&gpu.xsph, 1), REL_TOL);
+        compare(what, "sph.forces (drift correction)", "xsph.x", &split(&f.xsph, 0), &split_gpu(&gpu.xsph, 0), REL_TOL);
+        compare(what, "sph.forces (drift correction)", "xsph.y", &split(&f.xsph, 1), &split_gpu(&gpu.xsph, 1), REL_TOL);
     } else {
-        assert!(gpu.xsph.is_empty(), "{what}: pass sph.xsph recorded with eps = 0");
+        assert!(gpu.xsph.iter().all(|c| *c == [7.0, 7.0]), "{what}: pass sph.forces wrote a drift correction with eps = 0 and no shifting");
     }
 }
 
@@ -561,7 +545,7 @@ fn dam_break_xsph_matches_the_cpu() {
 }
 
 #[test]
-fn drop_without_xsph_records_no_xsph_pass() {
+fn drop_without_xsph_writes_no_drift_correction() {
     check("drop eps=0", solver_after("drop", &["xsph.eps=0"], 20), "none");
 }
 

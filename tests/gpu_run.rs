@@ -250,7 +250,7 @@ fn a_scene_too_large_for_the_device_is_refused_with_the_numbers() {
 
 #[test]
 fn a_device_with_too_few_storage_buffers_per_stage_is_refused_by_name() {
-    // The density pass binds ten storage buffers; a device at WebGPU's default 8
+    // The force pass binds eleven storage buffers; a device at WebGPU's default 8
     // (what the context would get from an adapter without more) is refused before
     // any pipeline is built, so the app and `--backend auto` fall back to the CPU.
     let Some(mut ctx) = gpu_for_tests() else { return };
@@ -261,7 +261,8 @@ fn a_device_with_too_few_storage_buffers_per_stage_is_refused_by_name() {
     let msg = err.to_string();
     println!("{msg}");
     assert!(matches!(err, GpuError::Unsupported { .. }), "{err:?}");
-    assert!(msg.contains("max_storage_buffers_per_shader_stage") && msg.contains(" 8 ") && msg.contains("10"), "{msg}");
+    let needed = sphlab::gpu::STORAGE_BUFFERS_NEEDED.to_string();
+    assert!(msg.contains("max_storage_buffers_per_shader_stage") && msg.contains(" 8 ") && msg.contains(&needed), "{msg}");
 }
 
 /// The raw (Courant 1) CFL limit at the start, s (as tests/extremes.rs measures it).
@@ -367,7 +368,6 @@ fn the_profile_times_every_pass_a_step_records() {
         "sph.sort_gather",
         "sph.density_rate",
         "sph.forces",
-        "sph.xsph",
         "sph.time_step",
         "sph.integrate",
         "sph.commit_step",
@@ -376,7 +376,7 @@ fn the_profile_times_every_pass_a_step_records() {
         assert!(secs.is_finite() && secs >= 0.0, "{label}: {secs} s");
     }
     // The neighbour loops take measurable time on any device.
-    for label in ["sph.density_rate", "sph.forces", "sph.xsph"] {
+    for label in ["sph.density_rate", "sph.forces"] {
         assert!(passes.iter().any(|(l, s)| l == label && *s > 0.0), "{label}: no time in {passes:?}");
     }
     // The normal path is unchanged afterwards.

@@ -483,7 +483,7 @@ fn dynamic_wall_kicks_match_kick_density() {
 /// scatter), the in-cell
 /// sort moving the state into the packed arrays, the walls' density rate with their
 /// advance and EOS, the fluid's density rate with its advance and EOS, the forces,
-/// XSPH where on, the fold of the step check's partials the force pass wrote (with
+/// the fold of the step check's partials the force pass wrote (with
 /// the step's end), the integration.
 #[test]
 fn a_dam_break_step_records_the_counted_dispatches() {
@@ -493,10 +493,10 @@ fn a_dam_break_step_records_the_counted_dispatches() {
         // default): the wall density pass and its reduction come on top of the fluid's;
         // the Riemann terms ride in the density and force passes.
         (vec!["dx=1.0".to_string()], 12, 10),
-        // The same with XSPH: its pass on top.
-        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 13, 11),
+        // The same with XSPH: its sums ride in the force pass.
+        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 12, 10),
         // The seed's method: Lennard-Jones walls, no diffusion.
-        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 12, 10),
+        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 11, 9),
     ] {
         let scene = scene::load("dam-break", &sets).expect("scene");
         let gpu = sphlab::gpu::solver::GpuSolver::new(&ctx, &Solver::new(&scene).expect("solver")).expect("gpu");
@@ -524,9 +524,10 @@ fn a_steps_bound_bytes_are_counted_per_dispatch() {
     let (with_xsph, d_with) = count(&["dx=0.25", "xsph.eps=0.5"]);
     let (without, d_without) = count(&["dx=0.25", "xsph.eps=0.0"]);
     println!("bytes bound per particle and step: {with_xsph:.0} with XSPH ({d_with} dispatches), {without:.0} without ({d_without})");
-    assert_eq!(d_with, d_without + 1, "XSPH is one dispatch");
-    // The XSPH pass binds at least pos/vel (16 B) and its output (8 B) per particle.
-    assert!(with_xsph - without >= 24.0, "{with_xsph} against {without}");
+    assert_eq!(d_with, d_without, "XSPH rides in the force pass");
+    // XSPH adds its correction to what the integrator binds (8 B per particle, less
+    // the one-element placeholder bound without it).
+    assert!(with_xsph - without >= 7.9, "{with_xsph} against {without}");
     // Every step's passes bind at least the state's arrays once: 152 B per particle.
     assert!(without >= sphlab::gpu::solver::BYTES_PER_PARTICLE as f64, "{without} bytes per particle");
 }

@@ -108,6 +108,8 @@ fn override_constants_match_the_rust_side() {
         (&integrate::INTEGRATE_WGSL, integrate::WITH_XSPH),
         (&density_rate::DENSITY_RATE_WGSL, density_rate::WITH_DYNAMIC_WALLS),
         (&forces::FORCES_WGSL, forces::WITH_LJ_WALLS),
+        (&forces::FORCES_WGSL, forces::WITH_XSPH),
+        (&forces::FORCES_WGSL, forces::WITH_SHIFTING),
         (&density_rate::DENSITY_RATE_WGSL, density_rate::WITH_ADVANCE),
         (&dynamic_walls::DYNAMIC_WALLS_WGSL, dynamic_walls::WALL_RATE_ADVANCE),
         (&time_step::TIME_STEP_WGSL, time_step::WITH_END_STEP),
@@ -350,14 +352,14 @@ fn storage_buffers_used(shader: &ShaderFile, entry: &str) -> usize {
 fn the_passes_reading_the_dynamic_walls_fit_the_limit() {
     // The passes that read the walls beside the fluid are the widest: the walls'
     // position, density and mass packed into one `WallParticle` array keeps the
-    // density pass (which also advances the density and packs the EOS terms) at the
-    // solver's 10 (positions and masses apart would be 11); the force pass (which also
-    // writes the step check's partials) reads the walls' positions from it and their
-    // EOS terms (mass among them) from one vec4 array, at 10 too.
+    // density pass (which also advances the density and packs the EOS terms) at 10
+    // (positions and masses apart would be 12); the force pass (which also writes the
+    // step check's partials and the drift correction) reads the walls' positions from
+    // it and their EOS terms (mass among them) from one vec4 array, at the solver's 11.
     use sphlab::gpu::{density_rate::DENSITY_RATE_WGSL, dynamic_walls::DYNAMIC_WALLS_WGSL, forces::FORCES_WGSL};
     for (shader, entry, expected) in [
         (&DENSITY_RATE_WGSL, "density_rate", 10),
-        (&FORCES_WGSL, "forces_dynamic", 10),
+        (&FORCES_WGSL, "forces_dynamic", 11),
         (&DYNAMIC_WALLS_WGSL, "wall_summation", 7),
         (&DYNAMIC_WALLS_WGSL, "wall_density_rate", 7),
     ] {

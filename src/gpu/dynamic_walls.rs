@@ -50,7 +50,7 @@ pub const WALL_DENSITY_PREDICT: f64 = 1.0;
 /// Kept in sync with `WallParticle` in `shaders/common.wgsl` (checked by
 /// `tests/shader_validation.rs`): one dynamic wall particle in 32 bytes. Position,
 /// density, mass and velocity share one array so the passes that read the walls beside
-/// the fluid stay within the solver's 10 storage buffers per stage
+/// the fluid stay within the solver's 11 storage buffers per stage
 /// ([`super::STORAGE_BUFFERS_NEEDED`]).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, PartialEq, Pod, Zeroable)]

@@ -30,7 +30,7 @@ pub const FORCES_WGSL: ShaderFile = ShaderFile {
     file: "forces.wgsl",
     source: include_str!("../../shaders/forces.wgsl"),
     entry_points: &[("forces", [WORKGROUP_SIZE, 1, 1]), ("forces_dynamic", [WORKGROUP_SIZE, 1, 1])],
-    overrides: &[WITH_LJ_WALLS, WITH_TENSILE, WITH_RIEMANN],
+    overrides: &[WITH_LJ_WALLS, WITH_TENSILE, WITH_RIEMANN, WITH_XSPH, WITH_SHIFTING],
 };
 
 /// The override constant that puts the Riemann solver's pressure (`sim::riemann`,
@@ -44,6 +44,12 @@ pub const WITH_TENSILE: &str = "WITH_TENSILE";
 /// The override constant that adds the Lennard-Jones wall force to `forces`
 /// (`override WITH_LJ_WALLS` in `shaders/forces.wgsl`).
 pub const WITH_LJ_WALLS: &str = "WITH_LJ_WALLS";
+
+/// The override constants that sum the drift correction in the force loop: XSPH
+/// (eq 40, eps > 0) and particle shifting (S1-S4, `shifting.coefficient` > 0), written
+/// into [`ForcesBindings::xsph`] (`override WITH_XSPH` / `WITH_SHIFTING`).
+pub const WITH_XSPH: &str = "WITH_XSPH";
+pub const WITH_SHIFTING: &str = "WITH_SHIFTING";
 
 /// Static wall particles on the GPU: positions sorted by cell and their cell starts
 /// (num_cells + 1) on the fluid's grid.
@@ -82,6 +88,9 @@ pub struct ForcesBindings<'a> {
     /// The step check's partials, one per workgroup, which this pass writes and
     /// "sph.time_step" folds ([`super::time_step::TimeStepGroup::partials`]).
     pub partials: &'a GpuVec<[u32; 8]>,
+    /// m/s: the drift correction (XSPH plus shifting) the integrator adds to v in the
+    /// drift, written where the params have eps > 0 or shifting on.
+    pub xsph: &'a GpuVec<[f32; 2]>,
     /// The LJ walls, when the scene has them.
     pub walls: Option<WallBindings<'a>>,
     /// The dynamic wall particles, when the scene has them (not with `walls`).
@@ -95,6 +104,15 @@ pub struct ForcesGroup {
     /// The force pipeline for the scene's walls and artificial pressure.
     pipeline: wgpu::ComputePipeline,
     forces: wgpu::BindGroup,
+}
+
+/// What the force pipeline is specialised with besides the walls.
+#[derive(Debug, Clone, Copy)]
+struct Variant {
+    tensile: bool,
+    riemann: bool,
+    xsph: bool,
+    shifting: bool,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -146,6 +164,7 @@ impl GpuForces {
             (b.acc.label(), b.acc.len()),
             (b.mu_max.label(), b.mu_max.len()),
             (b.drho.label(), b.drho.len()),
+            (b.xsph.label(), b.xsph.len()),
         ] {
             assert_eq!(len, n, "force pass: `{label}` holds {len} values for {n} particles");
         }
@@ -164,6 +183,7 @@ impl GpuForces {
             (5, b.mu_max.binding()),
             (13, b.drho.binding()),
             (14, b.partials.binding()),
+            (15, b.xsph.binding()),
         ];
         let walls = match (b.walls, b.dynamic_walls) {
             (Some(w), None) => {
@@ -192,20 +212,29 @@ impl GpuForces {
             }
             (Some(_), Some(_)) => panic!("force pass: LJ and dynamic walls bound together"),
         };
-        let pipeline = self.forces_pipeline(ctx, walls, host.tensile_negative > 0.0, host.riemann_on != 0)?;
+        let variant = Variant {
+            tensile: host.tensile_negative > 0.0,
+            riemann: host.riemann_on != 0,
+            xsph: host.xsph_eps > 0.0,
+            shifting: host.shift_coefficient > 0.0,
+        };
+        let pipeline = self.forces_pipeline(ctx, walls, variant)?;
         let forces = ctx.bind_group("sph.forces", &pipeline, &entries);
         Ok(ForcesGroup { n: n as u32, pipeline, forces })
     }
 
-    fn forces_pipeline(&self, ctx: &GpuContext, walls: Walls, tensile: bool, riemann: bool) -> Result<wgpu::ComputePipeline, GpuError> {
-        let tensile = (WITH_TENSILE, tensile as u8 as f64);
-        let riemann = (WITH_RIEMANN, riemann as u8 as f64);
+    fn forces_pipeline(&self, ctx: &GpuContext, walls: Walls, v: Variant) -> Result<wgpu::ComputePipeline, GpuError> {
+        let on = |name: &'static str, b: bool| (name, b as u8 as f64);
+        let [tensile, riemann, xsph, shifting] =
+            [on(WITH_TENSILE, v.tensile), on(WITH_RIEMANN, v.riemann), on(WITH_XSPH, v.xsph), on(WITH_SHIFTING, v.shifting)];
         match walls {
-            Walls::None => ctx.specialised_pipeline("sph.forces", &self.module, "forces", &[tensile, riemann]),
+            Walls::None => ctx.specialised_pipeline("sph.forces", &self.module, "forces", &[tensile, riemann, xsph, shifting]),
             Walls::LennardJones => {
-                ctx.specialised_pipeline("sph.forces_lj", &self.module, "forces", &[(WITH_LJ_WALLS, 1.0), tensile, riemann])
+                ctx.specialised_pipeline("sph.forces_lj", &self.module, "forces", &[(WITH_LJ_WALLS, 1.0), tensile, riemann, xsph, shifting])
             }
-            Walls::Dynamic => ctx.specialised_pipeline("sph.forces_dynamic", &self.module, "forces_dynamic", &[tensile, riemann]),
+            Walls::Dynamic => {
+                ctx.specialised_pipeline("sph.forces_dynamic", &self.module, "forces_dynamic", &[tensile, riemann, xsph, shifting])
+            }
         }
     }
 

@@ -4,7 +4,7 @@
 //! One WGSL file per pass in `shaders/`, each with a Rust twin here of the same name
 //! (`bin_count.wgsl` and `scatter.wgsl`: [`bin`]; `prefix_sum.wgsl`: [`prefix_sum`];
 //! `density_rate.wgsl`: [`density_rate`]; `dynamic_walls.wgsl`: [`dynamic_walls`];
-//! `forces.wgsl`: [`forces`]; `xsph.wgsl`: [`xsph`]; `time_step.wgsl`: [`time_step`];
+//! `forces.wgsl`: [`forces`] (with the drift correction); `time_step.wgsl`: [`time_step`];
 //! `integrate.wgsl`: [`integrate`]; `solver.wgsl`, the glue that chains them into whole
 //! steps of either integrator: [`solver`]);
 //! `shaders/common.wgsl` (structs, kernels, EOS) is prepended to each by [`compose`].
@@ -24,7 +24,6 @@ pub mod probe;
 pub mod profile;
 pub mod solver;
 pub mod time_step;
-pub mod xsph;
 
 pub use buffers::{GpuVec, Uniform};
 pub use params::GpuSimParams;
@@ -38,15 +37,14 @@ use std::time::Duration;
 /// (`WG_SIZE` in `shaders/common.wgsl`).
 pub const WORKGROUP_SIZE: u32 = 256;
 
-/// The most storage buffers one pass of the solver binds (the density pass with
-/// dynamic walls: the fluid's pos_vel, rho, mass, cell starts, drho, the density it
-/// hands the forces, their EOS terms and the step's dt; the walls and their cell
-/// starts; the force pass with dynamic walls and the in-cell sort moving the state as
-/// many):
-/// [`solver::GpuSolver::new`] refuses a device with fewer, by name, so the
-/// app and `--backend auto` fall back to the CPU solver. Checked against every entry
-/// point by `tests/shader_validation.rs`.
-pub const STORAGE_BUFFERS_NEEDED: u32 = 10;
+/// The most storage buffers one pass of the solver binds: the force pass with dynamic
+/// walls (the fluid's pos_vel, EOS terms, cell starts, acc, mu_max, drho, the step
+/// check's partials and the drift correction; the walls, their EOS terms and cell
+/// starts); the density pass and the in-cell sort moving the state bind 10.
+/// [`solver::GpuSolver::new`] refuses a device with fewer, by name, so the app and
+/// `--backend auto` fall back to the CPU solver. Checked against every entry point by
+/// `tests/shader_validation.rs`.
+pub const STORAGE_BUFFERS_NEEDED: u32 = 11;
 /// The storage buffers per shader stage a device is requested with where its adapter
 /// has them: room above [`STORAGE_BUFFERS_NEEDED`] without asking for an unusual
 /// limit.
@@ -88,7 +86,6 @@ pub const SHADERS: &[ShaderFile] = &[
     density_rate::DENSITY_RATE_WGSL,
     dynamic_walls::DYNAMIC_WALLS_WGSL,
     forces::FORCES_WGSL,
-    xsph::XSPH_WGSL,
     time_step::TIME_STEP_WGSL,
     integrate::INTEGRATE_WGSL,
     solver::SOLVER_WGSL,

@@ -19,7 +19,8 @@
 //!    the forces see it, and packs the EOS terms the forces read; the walls' pass
 //!    advances theirs likewise);
 //! 4. "sph.forces" (with the LJ or dynamic walls and gravity; each workgroup also
-//!    writes its partial of the step check), "sph.xsph" (eps > 0);
+//!    writes its partial of the step check, and sums the drift correction, XSPH and
+//!    shifting, where the scene has one);
 //! 5. "sph.time_step": the partials folded into the new CFL limit (and the non-finite
 //!    check, the max density error) into `step_next`;
 //! 6. in "sph.time_step"'s thread 0, the step's end: a non-finite derivative, then
@@ -80,7 +81,6 @@ use super::integrate::{
 use super::params::{GpuSimParams, FLAG_GRAVITY, FLAG_SHIFT_NEAR_WALLS};
 use super::profile::BindCounted;
 use super::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, TimeStepGroup, LIMIT_FORCE, NO_INDEX};
-use super::xsph::{GpuXsph, XsphBindings, XsphGroup, XsphWallBindings};
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use crate::gpu::bin::{BinBuffers, GpuBin, PackedGather};
 use crate::scene::{DensityMode, Integrator, TimeStepMode};
@@ -169,7 +169,6 @@ struct Pipelines {
     bin: GpuBin,
     density: GpuDensityRate,
     forces: GpuForces,
-    xsph: GpuXsph,
     time_step: GpuTimeStep,
     integrate: GpuIntegrate,
     // solver.wgsl's glue.
@@ -187,7 +186,6 @@ impl Pipelines {
             bin: GpuBin::new(ctx)?,
             density: GpuDensityRate::new(ctx)?,
             forces: GpuForces::new(ctx)?,
-            xsph: GpuXsph::new(ctx)?,
             time_step: GpuTimeStep::new(ctx)?,
             integrate: GpuIntegrate::new(ctx)?,
             pack_predict: ctx.compute_pipeline("sph.pack_predict", &module, "pack_predict")?,
@@ -256,7 +254,6 @@ impl State {
 struct Groups {
     density: DensityRateGroup,
     forces: ForcesGroup,
-    xsph: XsphGroup,
     time: TimeStepGroup,
     kick: IntegrateGroup,
     begin: wgpu::BindGroup,
@@ -639,22 +636,13 @@ impl Groups {
                 mu_max: &scratch.mu_max,
                 drho: &scratch.drho,
                 partials: time.partials(),
+                xsph: &scratch.xsph,
                 walls: scratch.lj_walls.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
                 dynamic_walls: b.walls.map(|w| DynamicWallForceBindings { walls: &w.walls, props: &w.props, cell_start: &w.cell_start }),
             },
         )?;
-        let xsph = p.xsph.bind(
-            ctx,
-            params,
-            b.host,
-            XsphBindings {
-                pos_vel: &scratch.pos_vel,
-                props: &scratch.props,
-                cell_start,
-                xsph: &scratch.xsph,
-                walls: b.walls.map(|w| XsphWallBindings { walls: &w.walls, props: &w.props, cell_start: &w.cell_start }),
-            },
-        )?;
+        // The force pass sums the drift correction where the scene has one.
+        let drift_on = b.host.xsph_eps > 0.0 || b.host.shift_coefficient > 0.0;
         let kick = p.integrate.bind_kick_drift(
             ctx,
             params,
@@ -664,7 +652,7 @@ impl Groups {
                 pos: &state.pos,
                 vel: &state.vel,
                 acc: &scratch.acc,
-                xsph: xsph.enabled.then_some(&scratch.xsph),
+                xsph: drift_on.then_some(&scratch.xsph),
             },
         );
         // begin_step reads params, step_prev and the clock; commit_step step_next
@@ -678,7 +666,7 @@ impl Groups {
             &p.commit_begin,
             &[(0, params.binding()), (4, step_prev.binding()), (5, clock.binding()), (6, step_next.binding())],
         );
-        Ok(Self { density, forces, xsph, time, kick, begin, commit, commit_begin })
+        Ok(Self { density, forces, time, kick, begin, commit, commit_begin })
     }
 }
 
@@ -991,7 +979,6 @@ impl GpuSolver {
         // With the symplectic Euler step's advance (continuity), in the density pass.
         self.pipelines.density.record(encoder, &self.groups.density);
         self.pipelines.forces.record(encoder, &self.groups.forces);
-        self.pipelines.xsph.record(encoder, &self.groups.xsph);
         self.pipelines.time_step.record(encoder, &self.groups.time, end_step);
     }
 
@@ -1191,7 +1178,7 @@ impl GpuSolver {
     /// the state advancing as [`GpuSolver::step`] advances it) with GPU timestamp
     /// queries: (pass label, seconds per step), the passes sharing a label summed
     /// ("sph.bin_count" .. "sph.sort_gather" (the leapfrog's "sph.sort_cells" and
-    /// "sph.gather"), "sph.density_rate", "sph.forces", "sph.xsph", "sph.time_step",
+    /// "sph.gather"), "sph.density_rate", "sph.forces", "sph.time_step",
     /// "sph.integrate", ...), in the order a step first runs them.
     /// Off the normal step path: only this records timestamps. Fails with
     /// [`GpuError::Unsupported`] where the device has no `TIMESTAMP_QUERY`, and as
