@@ -411,6 +411,9 @@ struct StepCheck {
     pos: vec2<f32>,
 }
 
+// What a thread past the particle count passes (`step_check_partial` adds nothing of it).
+const IDLE_STEP_CHECK = StepCheck(vec2<f32>(0.0), 0.0, 0.0, 0.0, vec2<f32>(0.0));
+
 var<workgroup> check_acc2: array<f32, WG_SIZE>;
 var<workgroup> check_mu: array<f32, WG_SIZE>;
 var<workgroup> check_bad: array<u32, WG_SIZE>;

@@ -258,10 +258,9 @@ fn forces(
 ) {
     let a = linear_index(wid, nwg, lid);
     let valid = a < params.n_particles;
-    var check = StepCheck(vec2<f32>(0.0), 0.0, 0.0, params.rest_density, vec2<f32>(0.0));
+    var check = IDLE_STEP_CHECK;
     if valid {
-        let pva = pos_vel[a];
-        let pa = pva.xy;
+        let pa = pos_vel[a].xy;
         let cell = cell_index(pa, params);
         var drift = DriftSums(vec2<f32>(0.0), vec3<f32>(0.0), 0.0);
         let d = fluid_forces(a, cell, &drift);
@@ -269,14 +268,22 @@ fn forces(
         if WITH_LJ_WALLS {
             acc_a += wall_force(pa, cell);
         }
-        acc[a] = acc_a;
-        mu_max[a] = d.z;
-        if WITH_XSPH || WITH_SHIFTING {
-            xsph[a] = drift_correction(drift, pva.zw);
-        }
-        check = StepCheck(acc_a, drho[a], d.z, props[a].x, pa);
+        check = store_particle(a, acc_a, d.z, drift);
     }
     write_step_partial(wid, nwg, lid, a, valid, check);
+}
+
+// Writes particle a's acc (m/s^2), mu_max (m/s) and, where the scene has one, its drift
+// correction (m/s); returns what the step check reads of it (props.x is the density
+// the forces saw).
+fn store_particle(a: u32, acc_a: vec2<f32>, mu_a: f32, drift: DriftSums) -> StepCheck {
+    let pva = pos_vel[a];
+    acc[a] = acc_a;
+    mu_max[a] = mu_a;
+    if WITH_XSPH || WITH_SHIFTING {
+        xsph[a] = drift_correction(drift, pva.zw);
+    }
+    return StepCheck(acc_a, drho[a], mu_a, props[a].x, pva.xy);
 }
 
 // This workgroup's step-check partial (every thread calls it: barriers), of the
@@ -343,22 +350,14 @@ fn forces_dynamic(
 ) {
     let a = linear_index(wid, nwg, lid);
     let valid = a < params.n_particles;
-    var check = StepCheck(vec2<f32>(0.0), 0.0, 0.0, params.rest_density, vec2<f32>(0.0));
+    var check = IDLE_STEP_CHECK;
     if valid {
-        let pva = pos_vel[a];
-        let pa = pva.xy;
+        let pa = pos_vel[a].xy;
         let cell = cell_index(pa, params);
         var drift = DriftSums(vec2<f32>(0.0), vec3<f32>(0.0), 0.0);
         let d = fluid_forces(a, cell, &drift);
         let w = dynamic_wall_forces(a, cell, &drift);
-        let acc_a = d.xy + w.xy;
-        let mu_a = max(d.z, w.z);
-        acc[a] = acc_a;
-        mu_max[a] = mu_a;
-        if WITH_XSPH || WITH_SHIFTING {
-            xsph[a] = drift_correction(drift, pva.zw);
-        }
-        check = StepCheck(acc_a, drho[a], mu_a, props[a].x, pa);
+        check = store_particle(a, d.xy + w.xy, max(d.z, w.z), drift);
     }
     write_step_partial(wid, nwg, lid, a, valid, check);
 }

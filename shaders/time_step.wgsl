@@ -53,7 +53,7 @@ fn cfl_reduce(
 ) {
     let i = linear_index(wid, nwg, lid);
     let valid = i < params.n_particles;
-    var check = StepCheck(vec2<f32>(0.0), 0.0, 0.0, params.rest_density, vec2<f32>(0.0));
+    var check = IDLE_STEP_CHECK;
     if valid {
         check = StepCheck(acc[i], drho[i], mu_max[i], rho[i], pos_vel[i].xy);
     }
