@@ -249,19 +249,8 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
     // reduction from the arrays on its own, each folded by "sph.time_step".
     let time_step = GpuTimeStep::new(ctx).expect("time-step pipelines");
     let step_outs = [0, 1].map(|_| GpuVec::<GpuStep>::zeroed(ctx, "step_out", 1).unwrap());
-    let taken = GpuVec::<GpuStep>::zeroed(ctx, "taken", 1).unwrap();
-    let clock = GpuVec::<sphlab::gpu::solver::GpuClock>::zeroed(ctx, "clock", 1).unwrap();
     let tgroups = step_outs.each_ref().map(|out| {
-        let b = TimeStepBindings {
-            acc: &acc,
-            drho: &drho,
-            mu_max: &mu_max,
-            rho: rho_forces,
-            pos_vel: &pos_vel,
-            step: out,
-            taken: &taken,
-            clock: &clock,
-        };
+        let b = TimeStepBindings { acc: &acc, drho: &drho, mu_max: &mu_max, rho: rho_forces, pos_vel: &pos_vel, step: out, end: None };
         time_step.bind(ctx, &uniform, b).expect("time-step bind")
     });
     let fgroup = forces

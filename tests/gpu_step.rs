@@ -47,9 +47,6 @@ fn gpu_step(ctx: &GpuContext, params: &GpuSimParams, acc: &[Vec2], drho: &[f32],
     let mu_max = GpuVec::from_slice(ctx, "mu_max", mu_max).unwrap();
     let rho = GpuVec::from_slice(ctx, "rho", rho).unwrap();
     let step = GpuVec::<GpuStep>::zeroed(ctx, "step", 1).unwrap();
-    // The step's end is not recorded here: its clock and taken step stay unread.
-    let taken = GpuVec::<GpuStep>::zeroed(ctx, "taken", 1).unwrap();
-    let clock = GpuVec::<sphlab::gpu::solver::GpuClock>::zeroed(ctx, "clock", 1).unwrap();
     let ts = GpuTimeStep::new(ctx).expect("time-step pipelines");
     let group = ts
         .bind(
@@ -62,8 +59,8 @@ fn gpu_step(ctx: &GpuContext, params: &GpuSimParams, acc: &[Vec2], drho: &[f32],
                 rho: &rho,
                 pos_vel: &pos_vel,
                 step: &step,
-                taken: &taken,
-                clock: &clock,
+                // The step's end is not recorded here.
+                end: None,
             },
         )
         .unwrap();
@@ -238,9 +235,6 @@ fn dam_break_integrate_matches_kick_and_drift() {
     let drho = GpuVec::from_slice(&ctx, "drho", &f.drho).unwrap();
     let mu_max = GpuVec::from_slice(&ctx, "mu_max", &f.mu_max).unwrap();
     let step = GpuVec::<GpuStep>::zeroed(&ctx, "step", 1).unwrap();
-    // The step's end is not recorded here: its clock and taken step stay unread.
-    let taken = GpuVec::<GpuStep>::zeroed(&ctx, "taken", 1).unwrap();
-    let clock = GpuVec::<sphlab::gpu::solver::GpuClock>::zeroed(&ctx, "clock", 1).unwrap();
     let ts = GpuTimeStep::new(&ctx).expect("time-step pipelines");
     let integ = GpuIntegrate::new(&ctx).expect("integrate pipelines");
     let tgroup = ts
@@ -254,8 +248,8 @@ fn dam_break_integrate_matches_kick_and_drift() {
                 rho: &rho,
                 pos_vel: &pos_vel,
                 step: &step,
-                taken: &taken,
-                clock: &clock,
+                // The step's end is not recorded here.
+                end: None,
             },
         )
         .unwrap();

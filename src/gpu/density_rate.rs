@@ -11,7 +11,6 @@
 use super::buffers::{GpuVec, Uniform};
 use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
-use super::profile::BindCounted;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const DENSITY_RATE_WGSL: ShaderFile = ShaderFile {
@@ -153,10 +152,7 @@ impl GpuDensityRate {
 
     /// Encodes the labelled pass "sph.density_rate".
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &DensityRateGroup) {
-        let mut pass = super::profile::compute_pass(encoder, "sph.density_rate");
-        pass.set_pipeline(&group.pipeline);
-        pass.bind_counted(&group.group);
-        let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        super::profile::dispatch(&mut pass, x, y, 1);
+        let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+        super::profile::single_dispatch(encoder, "sph.density_rate", &group.pipeline, &group.group, workgroups);
     }
 }

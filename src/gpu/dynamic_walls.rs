@@ -14,7 +14,6 @@
 
 use super::buffers::{GpuVec, Uniform};
 use super::params::GpuSimParams;
-use super::profile::BindCounted;
 use super::time_step::GpuStep;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::{Pod, Zeroable};
@@ -236,11 +235,7 @@ impl GpuDynamicWalls {
     }
 
     fn dispatch(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, n: u32) {
-        let mut pass = super::profile::compute_pass(encoder, label);
-        pass.set_pipeline(pipeline);
-        pass.bind_counted(group);
-        let (x, y) = dispatch_size(n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        super::profile::dispatch(&mut pass, x, y, 1);
+        super::profile::single_dispatch(encoder, label, pipeline, group, dispatch_size(n, WORKGROUP_SIZE, self.max_workgroups_per_dim));
     }
 
     /// Encodes `which` (two labelled passes for [`WallPass::Summation`]).

@@ -9,7 +9,6 @@
 
 use super::buffers::{GpuVec, Uniform};
 use super::prefix_sum::{PrefixSum, ScanPlan};
-use super::profile::BindCounted;
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use crate::sim::flow::Region;
 use bytemuck::{Pod, Zeroable};
@@ -165,11 +164,7 @@ impl GpuCompaction {
         group: &wgpu::BindGroup,
         items: u32,
     ) {
-        let (x, y) = ctx.dispatch_size(items);
-        let mut pass = super::profile::compute_pass(encoder, label);
-        pass.set_pipeline(pipeline);
-        pass.bind_counted(group);
-        super::profile::dispatch(&mut pass, x, y, 1);
+        super::profile::single_dispatch(encoder, label, pipeline, group, ctx.dispatch_size(items));
     }
 
     /// Removes, from the first `n` particles of `b`'s state, those inside any of

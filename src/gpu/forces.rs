@@ -23,7 +23,6 @@
 use super::buffers::{GpuVec, Uniform};
 use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
-use super::profile::BindCounted;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const FORCES_WGSL: ShaderFile = ShaderFile {
@@ -240,10 +239,7 @@ impl GpuForces {
 
     /// Encodes the labelled pass "sph.forces".
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &ForcesGroup) {
-        let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        let mut pass = super::profile::compute_pass(encoder, "sph.forces");
-        pass.set_pipeline(&group.pipeline);
-        pass.bind_counted(&group.forces);
-        super::profile::dispatch(&mut pass, x, y, 1);
+        let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+        super::profile::single_dispatch(encoder, "sph.forces", &group.pipeline, &group.forces, workgroups);
     }
 }

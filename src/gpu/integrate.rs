@@ -16,7 +16,6 @@
 
 use super::buffers::{GpuVec, Uniform};
 use super::params::GpuSimParams;
-use super::profile::BindCounted;
 use super::time_step::GpuStep;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
@@ -318,10 +317,7 @@ impl GpuIntegrate {
             Which::LeapfrogKick | Which::LeapfrogKickXsph => "sph.leapfrog_kick",
             Which::LeapfrogKickDensity => "sph.leapfrog_kick_density",
         };
-        let mut pass = super::profile::compute_pass(encoder, label);
-        pass.set_pipeline(self.pipeline(group.which));
-        pass.bind_counted(&group.group);
-        let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        super::profile::dispatch(&mut pass, x, y, 1);
+        let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+        super::profile::single_dispatch(encoder, label, self.pipeline(group.which), &group.group, workgroups);
     }
 }

@@ -156,6 +156,12 @@ fn kernel_consts(kind: KernelKind, h: f32) -> KernelConsts {
 }
 
 impl GpuSimParams {
+    /// The drift carries a correction (XSPH eps > 0 or particle shifting on): the
+    /// force pass sums it and the integrator adds it (`SimParams::drift_corrected`).
+    pub fn drift_corrected(&self) -> bool {
+        self.xsph_eps > 0.0 || self.shift_coefficient > 0.0
+    }
+
     /// The parameters of `params` on the grid `grid` with `n` fluid particles.
     pub fn from_params(params: &SimParams, grid: &CellGrid, n: u32) -> Self {
         let k = kernel_consts(params.kernel, params.h);

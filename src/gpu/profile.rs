@@ -130,6 +130,22 @@ pub fn compute_pass<'e>(encoder: &'e mut wgpu::CommandEncoder, label: &str) -> w
     })
 }
 
+/// One compute pass `label` (through [`compute_pass`]) holding one dispatch of
+/// `pipeline` with `group` bound (through [`BindCounted`]) over `workgroups` (x, y): the
+/// shape of most of the solver's passes.
+pub fn single_dispatch(
+    encoder: &mut wgpu::CommandEncoder,
+    label: &str,
+    pipeline: &wgpu::ComputePipeline,
+    group: &wgpu::BindGroup,
+    workgroups: (u32, u32),
+) {
+    let mut pass = compute_pass(encoder, label);
+    pass.set_pipeline(pipeline);
+    pass.bind_counted(group);
+    dispatch(&mut pass, workgroups.0, workgroups.1, 1);
+}
+
 /// Seconds of each pass from the resolved timestamps `ticks` (two per pass, in the
 /// order of `labels`) at `period_ns` nanoseconds per tick, added into `totals` by label
 /// (first-seen order kept; passes sharing a label are summed).

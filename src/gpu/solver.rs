@@ -79,8 +79,7 @@ use super::integrate::{
     GpuIntegrate, IntegrateGroup, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings, LeapfrogKickDriftBindings,
 };
 use super::params::{GpuSimParams, FLAG_GRAVITY, FLAG_SHIFT_NEAR_WALLS};
-use super::profile::BindCounted;
-use super::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, TimeStepGroup, LIMIT_FORCE, NO_INDEX};
+use super::time_step::{GpuStep, GpuTimeStep, StepEnd, TimeStepBindings, TimeStepGroup, LIMIT_FORCE, NO_INDEX};
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use crate::gpu::bin::{BinBuffers, GpuBin, PackedGather};
 use crate::scene::{DensityMode, Integrator, TimeStepMode};
@@ -620,8 +619,7 @@ impl Groups {
                 rho: b.seen.rho_forces,
                 pos_vel: &scratch.pos_vel,
                 step: &state.step_next,
-                taken: &state.step_prev,
-                clock: &state.clock,
+                end: Some(StepEnd { taken: &state.step_prev, clock: &state.clock }),
             },
         )?;
         let forces = p.forces.bind(
@@ -641,8 +639,6 @@ impl Groups {
                 dynamic_walls: b.walls.map(|w| DynamicWallForceBindings { walls: &w.walls, props: &w.props, cell_start: &w.cell_start }),
             },
         )?;
-        // The force pass sums the drift correction where the scene has one.
-        let drift_on = b.host.xsph_eps > 0.0 || b.host.shift_coefficient > 0.0;
         let kick = p.integrate.bind_kick_drift(
             ctx,
             params,
@@ -652,7 +648,8 @@ impl Groups {
                 pos: &state.pos,
                 vel: &state.vel,
                 acc: &scratch.acc,
-                xsph: drift_on.then_some(&scratch.xsph),
+                // The force pass sums the drift correction where the scene has one.
+                xsph: b.host.drift_corrected().then_some(&scratch.xsph),
             },
         );
         // begin_step reads params, step_prev and the clock; commit_step step_next
@@ -804,7 +801,7 @@ impl GpuSolver {
         let params = Uniform::new(ctx, "sph.params", &host);
         let summation = solver.params.density_mode == DensityMode::Summation;
         let integrator = solver.params.integrator;
-        let xsph_on = host.xsph_eps > 0.0 || host.shift_coefficient > 0.0;
+        let xsph_on = host.drift_corrected();
 
         let pipelines = Pipelines::new(ctx)?;
         let dt_floor = 1e-6 * solver.params.h / solver.params.eos.c0;
@@ -926,10 +923,7 @@ impl GpuSolver {
         Ok(())
     }
     fn per_particle(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
-        let mut pass = super::profile::compute_pass(encoder, label);
-        pass.set_pipeline(pipeline);
-        pass.bind_counted(group);
-        super::profile::dispatch(&mut pass, self.dispatch.0, self.dispatch.1, 1);
+        super::profile::single_dispatch(encoder, label, pipeline, group, self.dispatch);
     }
 
     /// The walls take their density from the fluid (mDBC), not by eq 25.
@@ -983,10 +977,7 @@ impl GpuSolver {
     }
 
     fn single(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
-        let mut pass = super::profile::compute_pass(encoder, label);
-        pass.set_pipeline(pipeline);
-        pass.bind_counted(group);
-        super::profile::dispatch(&mut pass, 1, 1, 1);
+        super::profile::single_dispatch(encoder, label, pipeline, group, (1, 1));
     }
 
     fn copy(encoder: &mut wgpu::CommandEncoder, from: &wgpu::Buffer, to: &wgpu::Buffer, size: u64) {

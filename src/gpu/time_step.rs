@@ -17,7 +17,6 @@
 
 use super::buffers::{GpuVec, Uniform};
 use super::params::GpuSimParams;
-use super::profile::BindCounted;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::{Pod, Zeroable};
 
@@ -86,8 +85,15 @@ pub struct TimeStepBindings<'a> {
     pub pos_vel: &'a GpuVec<[f32; 4]>,
     /// One [`GpuStep`], written by "sph.time_step".
     pub step: &'a GpuVec<GpuStep>,
-    /// The step being taken (one [`GpuStep`]: its dt is set to 0 where it fails) and
-    /// the batch's clock, which [`GpuTimeStep::record`] with `end_step` updates.
+    /// What the step's end updates, where [`GpuTimeStep::record`] is to end one
+    /// (None: one-element stand-ins are bound, never read).
+    pub end: Option<StepEnd<'a>>,
+}
+
+/// The step being taken (one [`GpuStep`]: its dt is set to 0 where it fails) and the
+/// batch's clock, which the step's end updates.
+#[derive(Debug, Clone, Copy)]
+pub struct StepEnd<'a> {
     pub taken: &'a GpuVec<GpuStep>,
     pub clock: &'a GpuVec<super::solver::GpuClock>,
 }
@@ -99,7 +105,8 @@ pub struct TimeStepGroup {
     partials: GpuVec<[u32; 8]>,
     reduce: wgpu::BindGroup,
     finish: wgpu::BindGroup,
-    finish_end: wgpu::BindGroup,
+    /// Bound where [`TimeStepBindings::end`] was given.
+    finish_end: Option<wgpu::BindGroup>,
 }
 
 impl TimeStepGroup {
@@ -116,6 +123,10 @@ pub struct GpuTimeStep {
     reduce: wgpu::ComputePipeline,
     finish: wgpu::ComputePipeline,
     finish_end: wgpu::ComputePipeline,
+    /// One-element stand-ins for the step's end bindings of a reduction that ends no
+    /// step (in `cfl_finish`'s layout, never read there).
+    no_taken: GpuVec<GpuStep>,
+    no_clock: GpuVec<super::solver::GpuClock>,
     max_workgroups_per_dim: u32,
 }
 
@@ -126,6 +137,8 @@ impl GpuTimeStep {
             reduce: ctx.compute_pipeline("sph.time_step_reduce", &module, "cfl_reduce")?,
             finish: ctx.compute_pipeline("sph.time_step", &module, "cfl_finish")?,
             finish_end: ctx.specialised_pipeline("sph.time_step_end", &module, "cfl_finish", &[(WITH_END_STEP, 1.0)])?,
+            no_taken: GpuVec::zeroed(ctx, "sph.time_step.no_taken", 1)?,
+            no_clock: GpuVec::zeroed(ctx, "sph.time_step.no_clock", 1)?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
@@ -144,7 +157,8 @@ impl GpuTimeStep {
         ] {
             assert_eq!(len, n, "time step: `{label}` holds {len} values for {n} particles");
         }
-        for (label, len) in [(b.step.label(), b.step.len()), (b.taken.label(), b.taken.len()), (b.clock.label(), b.clock.len())] {
+        let end = b.end.unwrap_or(StepEnd { taken: &self.no_taken, clock: &self.no_clock });
+        for (label, len) in [(b.step.label(), b.step.len()), (end.taken.label(), end.taken.len()), (end.clock.label(), end.clock.len())] {
             assert_eq!(len, 1, "time step: `{label}` must hold one value");
         }
         let groups = (n as u32).div_ceil(WORKGROUP_SIZE).max(1) as usize;
@@ -159,34 +173,34 @@ impl GpuTimeStep {
             (5, b.step.binding()),
             (6, b.rho.binding()),
             (7, b.pos_vel.binding()),
-            (8, b.clock.binding()),
-            (9, b.taken.binding()),
+            (8, end.clock.binding()),
+            (9, end.taken.binding()),
         ];
         let make = |pipeline: &wgpu::ComputePipeline, which: &[u32]| ctx.bind_group_of("sph.time_step", pipeline, &entries, which);
         let reduce = make(&self.reduce, &[0, 1, 2, 3, 4, 6, 7]);
         let finish = make(&self.finish, &[0, 4, 5, 8, 9]);
-        let finish_end = make(&self.finish_end, &[0, 4, 5, 8, 9]);
+        let finish_end = b.end.map(|_| make(&self.finish_end, &[0, 4, 5, 8, 9]));
         Ok(TimeStepGroup { n: n as u32, partials, reduce, finish, finish_end })
     }
 
     /// Encodes "sph.time_step_reduce": the partials from the bound arrays (the solver's
     /// steps take them from the force pass instead).
     pub fn record_reduction(&self, encoder: &mut wgpu::CommandEncoder, group: &TimeStepGroup) {
-        let mut pass = super::profile::compute_pass(encoder, "sph.time_step_reduce");
-        pass.set_pipeline(&self.reduce);
-        pass.bind_counted(&group.reduce);
-        let (x, y) = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        super::profile::dispatch(&mut pass, x, y, 1);
+        let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+        super::profile::single_dispatch(encoder, "sph.time_step_reduce", &self.reduce, &group.reduce, workgroups);
     }
 
     /// Encodes "sph.time_step", the fold of the partials (written by the force pass or
     /// [`GpuTimeStep::record_reduction`]), also ending the step being taken with
     /// `end_step`.
+    ///
+    /// # Panics
+    /// With `end_step` where the group was bound without [`TimeStepBindings::end`].
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &TimeStepGroup, end_step: bool) {
-        let mut pass = super::profile::compute_pass(encoder, "sph.time_step");
-        let (pipeline, bound) = if end_step { (&self.finish_end, &group.finish_end) } else { (&self.finish, &group.finish) };
-        pass.set_pipeline(pipeline);
-        pass.bind_counted(bound);
-        super::profile::dispatch(&mut pass, 1, 1, 1);
+        let (pipeline, bound) = match end_step {
+            true => (&self.finish_end, group.finish_end.as_ref().expect("time step: the step's end recorded on a group bound without it")),
+            false => (&self.finish, &group.finish),
+        };
+        super::profile::single_dispatch(encoder, "sph.time_step", pipeline, bound, (1, 1));
     }
 }
