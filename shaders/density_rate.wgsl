@@ -23,7 +23,7 @@
 // particles' part of the same sum (they are
 // at rest and take no part in the diffusion term), found in their own cell starts on
 // the same grid: sum_w m_w v_a . grad_a W_aw (eq 25) or sum_w m_w W_aw (eq 8). It
-// binds ten storage buffers (within `gpu::STORAGE_BUFFERS_NEEDED`): the
+// binds eleven storage buffers (within `gpu::STORAGE_BUFFERS_NEEDED`): the
 // walls come as one array of `WallParticle` (pos, rho, mass), not three.
 // The same f32 pair terms as the CPU's scalar loops; only the summation order differs.
 
@@ -34,6 +34,10 @@ override WITH_DYNAMIC_WALLS: bool = false;
 override WITH_RIEMANN: bool = false;
 // The density advance (Rust: `density_rate::WITH_ADVANCE`), continuity only.
 override WITH_ADVANCE: bool = false;
+// The continuity's velocity terms, fluid and walls, read the transport velocity
+// v + dv, dv the last evaluation's drift correction in `drift` (continuity with XSPH or
+// shifting: `sim::transport_continuity`; Rust: `density_rate::WITH_TRANSPORT`).
+override WITH_TRANSPORT: bool = false;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 // pos.xy (m), vel.xy (m/s) of each sorted particle.
@@ -51,6 +55,18 @@ override WITH_ADVANCE: bool = false;
 // packs for the forces, (rho kg/m^2, P/rho^2 m^4/(kg s^2), m kg/m, c m/s).
 @group(0) @binding(9) var<storage, read> taken: Step;
 @group(0) @binding(10) var<storage, read_write> props: array<vec4<f32>>;
+// Read only WITH_TRANSPORT (else a one-element placeholder): the last evaluation's
+// drift correction of each sorted particle, m/s.
+@group(0) @binding(11) var<storage, read> drift: array<vec2<f32>>;
+
+// The velocity particle i's continuity terms read, m/s: v, or v + dv WITH_TRANSPORT
+// (the CPU's `pack_transport`).
+fn moving_velocity(i: u32) -> vec2<f32> {
+    if WITH_TRANSPORT {
+        return pos_vel[i].zw + drift[i];
+    }
+    return pos_vel[i].zw;
+}
 
 // P from the EOS as the CPU's pack holds it: (P / rho^2) rho^2 (eq 35/36).
 fn pack_pressure(rho: f32) -> f32 {
@@ -62,9 +78,8 @@ fn pack_pressure(rho: f32) -> f32 {
 // term and, WITH_RIEMANN, the Riemann solver's rho_a / (rho0 c0) sum_b (m_b / rho_b)
 // (P_a - P_b - rho0 g . r_ab) dW/dr (R4-R5, `Riemann::continuity_pair`) (continuity).
 fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
-    let pva = pos_vel[a];
-    let pa = pva.xy;
-    let va = pva.zw;
+    let pa = pos_vel[a].xy;
+    let va = moving_velocity(a);
     let rho_a = rho[a];
     let support2 = params.support * params.support;
     let summation = params.density_mode == DENSITY_SUMMATION;
@@ -103,7 +118,7 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
             } else {
                 let grad_factor = kernel_grad_factor(r, params);
                 let grad = r_ab * grad_factor;
-                let v_ab = va - pvb.zw;
+                let v_ab = va - moving_velocity(b);
                 sum += m_b * (v_ab.x * grad.x + v_ab.y * grad.y);
                 if diffusion > 0.0 {
                     let rho_b = rho[b];
@@ -131,11 +146,11 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
 }
 
 // The dynamic walls' part of particle a's sum (`WallGeometry::fluid_term`):
-// sum_w m_w W_aw (eq 8) or sum_w m_w (v_a - v_w) . grad_a W_aw (eq 25).
+// sum_w m_w W_aw (eq 8) or sum_w m_w (v_a - v_w) . grad_a W_aw (eq 25), v_a the
+// transport velocity v_a + dv_a WITH_TRANSPORT.
 fn wall_sum(a: u32, scan: vec4<u32>) -> f32 {
-    let pva = pos_vel[a];
-    let pa = pva.xy;
-    let va = pva.zw;
+    let pa = pos_vel[a].xy;
+    let va = moving_velocity(a);
     let support2 = params.support * params.support;
     let summation = params.density_mode == DENSITY_SUMMATION;
     var sum = 0.0;

@@ -6,7 +6,8 @@
 // move); the fluid is the sorted state of this step (`pos_vel`, `mass`, `cell_start`).
 // One thread per wall particle w (the count is the length of `walls`):
 // - `wall_density_rate` (eq 25, the walls at rest): drho_w = sum_b m_b (0 - v_b) . grad_w W_wb
-//   over the fluid b within the support (`dynamic_boundary::continuity_rate`); with
+//   over the fluid b within the support (`dynamic_boundary::continuity_rate`; WALL_DRIFT:
+//   v_b + dv_b, the transport velocity of `sim::transport_continuity`); with
 //   WALL_RATE_ADVANCE (the symplectic Euler step's `Eval::AdvanceDensity`) it then
 //   advances the wall's own density with it, rho_w += dt drho_w, and packs its EOS
 //   terms (once a pass "sph.wall_advance_eos" of its own, after the fluid's density
@@ -53,6 +54,13 @@
 
 // `wall_density_rate` advances the density (Rust: `dynamic_walls::WALL_RATE_ADVANCE`).
 override WALL_RATE_ADVANCE: bool = false;
+// `wall_density_rate` reads the fluid's transport velocity v_b + dv_b, dv the last
+// evaluation's drift correction in `drift` (`sim::transport_continuity`; Rust:
+// `dynamic_walls::WALL_DRIFT`); without it v_b.
+override WALL_DRIFT: bool = false;
+// `wall_density_rate` only: the fluid's drift correction, sorted, m/s (read WALL_DRIFT,
+// else a one-element placeholder).
+@group(0) @binding(12) var<storage, read> drift: array<vec2<f32>>;
 
 // (rho, P/rho^2, m, c) of a wall particle of density r (kg/m^2) and mass m (kg/m).
 fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
@@ -62,8 +70,8 @@ fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
 
 // The fluid's part of a wall particle's density at pw moving at vw: sum_b m_b W_wb
 // (eq 8, `summation`) or its rate sum_b m_b (v_w - v_b) . grad_w W_wb (eq 25), over the
-// fluid b within the support in the scan box `bx`.
-fn fluid_sum(pw: vec2<f32>, vw: vec2<f32>, bx: vec4<u32>, summation: bool) -> f32 {
+// fluid b within the support in the scan box `bx`; v_b + dv_b with `with_drift`.
+fn fluid_sum(pw: vec2<f32>, vw: vec2<f32>, bx: vec4<u32>, summation: bool, with_drift: bool) -> f32 {
     let support2 = params.support * params.support;
     var sum = 0.0;
     for (var y = bx.z; y <= bx.w; y++) {
@@ -78,7 +86,11 @@ fn fluid_sum(pw: vec2<f32>, vw: vec2<f32>, bx: vec4<u32>, summation: bool) -> f3
                     sum += mass[b] * kernel_w(sqrt(r2), params);
                 } else {
                     let grad = r_wb * kernel_grad_factor(sqrt(r2), params);
-                    sum += mass[b] * ((vw.x - pvb.z) * grad.x + (vw.y - pvb.w) * grad.y);
+                    var vb = pvb.zw;
+                    if with_drift {
+                        vb = vb + drift[b];
+                    }
+                    sum += mass[b] * ((vw.x - vb.x) * grad.x + (vw.y - vb.y) * grad.y);
                 }
             }
         }
@@ -97,7 +109,7 @@ fn wall_density_rate(
         return;
     }
     let pw = walls[w].pos;
-    let rate = fluid_sum(pw, walls[w].vel, scan_box(cell_index(pw, params), params), false);
+    let rate = fluid_sum(pw, walls[w].vel, scan_box(cell_index(pw, params), params), false, WALL_DRIFT);
     wall_drho[w] = rate;
     if WALL_RATE_ADVANCE {
         let r = walls[w].rho + step.dt * rate;
@@ -120,7 +132,7 @@ fn wall_summation(
     let support2 = params.support * params.support;
     let bx = scan_box(cell_index(pw, params), params);
     // m_b W_wb over the fluid (eq 8) ...
-    var sum = fluid_sum(pw, vec2<f32>(0.0), bx, true);
+    var sum = fluid_sum(pw, vec2<f32>(0.0), bx, true, false);
     // ... then over the walls, self included.
     for (var y = bx.z; y <= bx.w; y++) {
         let row = y * params.grid_dims.x;

@@ -24,6 +24,12 @@
 // `leapfrog_kick` set it (Rust: `integrate::WITH_XSPH`). Off, the XSPH bindings are
 // bound to one-element placeholders and never read.
 override WITH_XSPH: bool = false;
+// With WITH_XSPH, where the continuity reads the last step's drift correction
+// (`sim::transport_continuity`; Rust: `integrate::RESTORE_DRIFT`): `kick_drift` reads
+// the drift from `xsph_new` (the evaluation's) and, for a step not taken, restores it
+// from `xsph_sorted` (the last one taken's, gathered before the evaluation), so steps
+// past the target leave the next step's drift as it was, as the leapfrog's kick does.
+override RESTORE_DRIFT: bool = false;
 
 @group(0) @binding(0) var<uniform> params: SimParams;
 @group(0) @binding(1) var<storage, read> step: Step;
@@ -62,7 +68,14 @@ fn kick_drift(
     let v = pv.zw + acc[i] * dt;
     var drift = v;
     if WITH_XSPH {
-        drift += xsph[i];
+        if RESTORE_DRIFT {
+            drift += xsph_new[i];
+            if dt == 0.0 {
+                xsph_new[i] = xsph_sorted[i];
+            }
+        } else {
+            drift += xsph[i];
+        }
     }
     pos[i] = pv.xy + drift * dt;
     vel[i] = v;

@@ -11,10 +11,11 @@
 // - `sort_cells_gather` (the symplectic Euler step's): `sort_cells` that also moves
 //   the particle's state to its final slot as it finds it, pos and vel packed into
 //   the pos_vel the neighbour passes read, rho and mass into their sorted copies
-//   (copied as bits), so no gather pass follows; the cell comes from the particle's
+//   (copied as bits), and with GATHER_DRIFT the last evaluation's drift correction
+//   into `drift_sorted`, so no gather pass follows; the cell comes from the particle's
 //   position recomputed (`cell_index` of the same buffer, params and f32 operations
-//   as bin_count's, so the same cell), not from cell_of, which would be an eleventh
-//   storage buffer;
+//   as bin_count's, so the same cell), not from cell_of, which would be one more
+//   storage buffer (twelve with GATHER_DRIFT);
 // - `gather_b32` / `gather_b64`: dst[slot] = src[perm[slot]] for arrays of 4- and
 //   8-byte elements, copied as bits (f32, u32, vec2<f32> alike; no float rounding).
 
@@ -34,6 +35,12 @@
 @group(0) @binding(15) var<storage, read_write> pos_vel: array<vec4<f32>>;
 @group(0) @binding(16) var<storage, read_write> rho_sorted: array<f32>;
 @group(0) @binding(17) var<storage, read_write> mass_sorted: array<f32>;
+// GATHER_DRIFT: the last evaluation's drift correction (m/s, in the state's order)
+// into the new order, for the continuity (`sim::transport_continuity`); else
+// one-element placeholders, never touched.
+override GATHER_DRIFT: bool = false;
+@group(0) @binding(18) var<storage, read> state_drift: array<vec2<f32>>;
+@group(0) @binding(19) var<storage, read_write> drift_sorted: array<vec2<f32>>;
 
 @compute @workgroup_size(WG_SIZE)
 fn scatter(
@@ -94,6 +101,9 @@ fn sort_cells_gather(
     pos_vel[to] = vec4<f32>(x, state_vel[key]);
     rho_sorted[to] = state_rho[key];
     mass_sorted[to] = state_mass[key];
+    if GATHER_DRIFT {
+        drift_sorted[to] = state_drift[key];
+    }
 }
 
 // The gathers read the permutation at binding 4 and use their own bindings for the

@@ -218,8 +218,15 @@ fn derived_comments(s: &scene::Scene) -> String {
     let _ = write!(out, "# memory: CPU about {:.1} MB", cpu / 1e6);
     #[cfg(feature = "gpu")]
     {
-        use crate::gpu::solver::{BYTES_PER_PARTICLE, BYTES_PER_WALL_PARTICLE, LEAPFROG_BYTES_PER_PARTICLE};
-        let per = BYTES_PER_PARTICLE + if s.time.integrator == scene::Integrator::Leapfrog { LEAPFROG_BYTES_PER_PARTICLE } else { 0 };
+        use crate::gpu::solver::{BYTES_PER_PARTICLE, BYTES_PER_WALL_PARTICLE, LEAPFROG_BYTES_PER_PARTICLE, TRANSPORT_BYTES_PER_PARTICLE};
+        let per = BYTES_PER_PARTICLE
+            + if s.time.integrator == scene::Integrator::Leapfrog {
+                LEAPFROG_BYTES_PER_PARTICLE
+            } else if crate::sim::SimParams::from_scene(s).is_ok_and(|p| crate::sim::transport_continuity(&p)) {
+                TRANSPORT_BYTES_PER_PARTICLE
+            } else {
+                0
+            };
         let gpu = per as f64 * sizes.fluid_particles + BYTES_PER_WALL_PARTICLE as f64 * sizes.wall_particles + 8.0 * sizes.grid_cells;
         let _ = write!(out, ", GPU about {:.1} MB", gpu / 1e6);
     }

@@ -45,12 +45,29 @@ struct GpuSort {
     /// With the state bound for the sort (`sph.sort_gather`): pos_vel, rho and mass as
     /// it moved them.
     packed: Option<Packed>,
+    /// With the drift correction bound too (GATHER_DRIFT): the drift it moved.
+    drift: Option<Vec<[f32; 2]>>,
 }
 
 /// pos_vel, rho and mass in sorted order, as `sph.sort_gather` wrote them.
 type Packed = (Vec<[f32; 4]>, Vec<f32>, Vec<f32>);
 
-fn sort_on_gpu(ctx: &GpuContext, params: &SimParams, grid: &CellGrid, pos: &[Vec2], vel: &[Vec2], rho: &[f32], packed: bool) -> GpuSort {
+/// How the state reaches sorted order: a gather per array after `sph.sort_cells`; or
+/// `sph.sort_gather` moving it, with or without the drift correction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Sort {
+    Gathers,
+    Packed,
+    PackedDrift,
+}
+
+/// A drift correction with bits of its own for particle i.
+fn drift_of(i: usize) -> [f32; 2] {
+    [0.25 - i as f32 * 1e-4, i as f32 * 3e-5]
+}
+
+fn sort_on_gpu(ctx: &GpuContext, params: &SimParams, grid: &CellGrid, pos: &[Vec2], vel: &[Vec2], rho: &[f32], sort: Sort) -> GpuSort {
+    let packed = sort != Sort::Gathers;
     let n = pos.len() as u32;
     let bin = GpuBin::new(ctx).expect("binning pipelines");
     let gpu_params = Uniform::new(ctx, "sph.params", &GpuSimParams::from_params(params, grid, n));
@@ -71,6 +88,8 @@ fn sort_on_gpu(ctx: &GpuContext, params: &SimParams, grid: &CellGrid, pos: &[Vec
     let pos_vel = GpuVec::<[f32; 4]>::zeroed(ctx, "pos_vel", pos.len()).unwrap();
     let rho_packed = GpuVec::<f32>::zeroed(ctx, "rho.packed", pos.len()).unwrap();
     let mass_packed = GpuVec::<f32>::zeroed(ctx, "mass.packed", pos.len()).unwrap();
+    let drift_in = GpuVec::from_slice(ctx, "drift", &(0..pos.len()).map(drift_of).collect::<Vec<_>>()).unwrap();
+    let drift_packed = GpuVec::<[f32; 2]>::zeroed(ctx, "drift.packed", pos.len()).unwrap();
     if packed {
         let g = PackedGather {
             pos: &pos_in,
@@ -80,6 +99,7 @@ fn sort_on_gpu(ctx: &GpuContext, params: &SimParams, grid: &CellGrid, pos: &[Vec
             pos_vel: &pos_vel,
             rho_sorted: &rho_packed,
             mass_sorted: &mass_packed,
+            drift: (sort == Sort::PackedDrift).then_some((&drift_in, &drift_packed)),
         };
         buffers.gather_packed(ctx, &bin, &gpu_params, g);
     }
@@ -101,6 +121,7 @@ fn sort_on_gpu(ctx: &GpuContext, params: &SimParams, grid: &CellGrid, pos: &[Vec
         rho_sorted: rho_out.read_to_vec(ctx).unwrap(),
         packed: packed
             .then(|| (pos_vel.read_to_vec(ctx).unwrap(), rho_packed.read_to_vec(ctx).unwrap(), mass_packed.read_to_vec(ctx).unwrap())),
+        drift: (sort == Sort::PackedDrift).then(|| drift_packed.read_to_vec(ctx).unwrap()),
     }
 }
 
@@ -111,11 +132,15 @@ fn assert_gpu_sort_matches_cpu(ctx: &GpuContext, what: &str, params: &SimParams,
     let rho: Vec<f32> = (0..n).map(|i| 1000.0 + i as f32 * 1e-3).collect();
     let mut cpu = grid.clone();
     cpu.sort(pos);
-    for packed in [false, true] {
-        let gpu = sort_on_gpu(ctx, params, grid, pos, &vel, &rho, packed);
+    for sort in [Sort::Gathers, Sort::Packed, Sort::PackedDrift] {
+        let gpu = sort_on_gpu(ctx, params, grid, pos, &vel, &rho, sort);
+        assert_eq!(gpu.drift.is_some(), sort == Sort::PackedDrift);
         assert_passes_match(what, &cpu, grid, &gpu, pos, &vel, &rho);
     }
-    println!("{what}: {n} particles, {} cells: GPU sort identical to the CPU's (sph.sort_cells and sph.sort_gather)", cpu.num_cells());
+    println!(
+        "{what}: {n} particles, {} cells: GPU sort identical to the CPU's (sph.sort_cells, sph.sort_gather with and without the drift)",
+        cpu.num_cells()
+    );
 }
 
 fn assert_passes_match(what: &str, cpu: &CellGrid, grid: &CellGrid, gpu: &GpuSort, pos: &[Vec2], vel: &[Vec2], rho: &[f32]) {
@@ -168,6 +193,13 @@ fn assert_passes_match(what: &str, cpu: &CellGrid, grid: &CellGrid, gpu: &GpuSor
                 mass_packed[k].to_bits(),
                 (0.5 * rho[old] + 3.0).to_bits(),
                 "{what}: pass sph.sort_gather differs first: mass of slot {k}"
+            );
+        }
+        if let Some(drift) = &gpu.drift {
+            let want = drift_of(old);
+            assert!(
+                drift[k][0].to_bits() == want[0].to_bits() && drift[k][1].to_bits() == want[1].to_bits(),
+                "{what}: pass sph.sort_gather (GATHER_DRIFT) differs first: drift of slot {k}"
             );
         }
     }

@@ -65,6 +65,10 @@ struct Input {
     walls: Option<(Vec<GpuWallParticle>, Vec<f32>, Vec<u32>)>,
     /// mDBC: the walls' ghost nodes.
     ghosts: Option<Vec<[f32; 2]>>,
+    /// The last drift correction, where the continuity reads the transport
+    /// velocity (`sim::transport_continuity`): the next evaluation's sort of the
+    /// sorted state is the identity, so it is already in the order the passes read.
+    drift: Option<Vec<[f32; 2]>>,
 }
 
 impl Input {
@@ -83,6 +87,10 @@ impl Input {
             drho: f.drho.clone(),
             walls,
             ghosts: solver.dynamic_walls.as_ref().filter(|w| w.is_mdbc()).map(|w| v2(&w.ghost)),
+            drift: sphlab::sim::transport_continuity(&solver.params).then(|| {
+                assert!(f.xsph.iter().any(|d| *d != Vec2::ZERO), "the continuity reads an all-zero drift: a trivial state");
+                v2(&f.xsph)
+            }),
         }
     }
 }
@@ -203,6 +211,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
     let rho_forces = if summation || advance { &rho_out } else { rho_seen };
     let ghosts = input.ghosts.as_ref().map(|g| GpuVec::from_slice(ctx, "walls.ghosts", g).unwrap());
     let mdbc = ghosts.is_some();
+    let drift = input.drift.as_ref().map(|d| GpuVec::from_slice(ctx, "drift_seen", d).unwrap());
 
     let density = GpuDensityRate::new(ctx).expect("density pipeline");
     let forces = GpuForces::new(ctx).expect("force pipelines");
@@ -223,6 +232,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
                 cell_start: &cell_start,
                 step: &step,
                 mdbc: ghosts.as_ref().map(|g| (rho_seen, g)),
+                drift: drift.as_ref(),
             },
         )
     });
@@ -242,6 +252,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
                 taken: &step,
                 advance,
                 walls: dynamic.as_ref().map(|(w, _, _, _, wcells)| DensityWallBindings { walls: w, cell_start: wcells }),
+                drift: drift.as_ref(),
             },
         )
         .expect("density pass bind");
@@ -473,7 +484,13 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
     let p_over_rho2: Vec<f32> = seen.iter().map(|&r| solver.params.eos.pressure(r) / (r * r)).collect();
     compare(what, "sph.density_rate", "props P/rho^2", &p_over_rho2, &split_gpu(&gpu.props, 1), REL_TOL);
     compare(what, "sph.density_rate", "props m", &input.mass, &split_gpu(&gpu.props, 2), 0.0);
-    if solver.dynamic_walls.as_ref().is_some_and(|w| w.is_mdbc()) {
+    let advanced = matches!(eval, Eval::AdvanceDensity(_));
+    if solver.dynamic_walls.as_ref().is_some_and(|w| w.is_mdbc()) || advanced {
+        // The same near-cancellation where the forces read a density this evaluation
+        // advanced (rho + dt drho, the symplectic Euler step): the GPU's rate sums in
+        // another order, so a fluid density can land an ulp of rho (6e-5 kg/m^2) off
+        // the CPU's (observed: 1 ulp, hydrostatic with dynamic walls and the walls'
+        // continuity at v + dv), which the EOS turns into 1e-4 of max |acc|.
         // mDBC recomputes each wall density from scratch (an f64 fit on the CPU, f32 on
         // the GPU), so some differ by an ulp of rho (6e-5 kg/m^2 at 1000), not by the
         // ulp of a small rate x dt as eq 25 walls do. The stiff EOS turns that into

@@ -259,7 +259,7 @@ fn dam_break_integrate_matches_kick_and_drift() {
     let kgroup = integ.bind_kick_drift(
         &ctx,
         &uniform,
-        KickDriftBindings { step: &step, pos_vel: &pos_vel, pos: &gpos, vel: &gvel, acc: &acc, xsph: Some(&xsph) },
+        KickDriftBindings { step: &step, pos_vel: &pos_vel, pos: &gpos, vel: &gvel, acc: &acc, xsph: Some(&xsph), drift_seen: None },
     );
     let mut encoder = ctx.device.create_command_encoder(&Default::default());
     ts.record_reduction(&mut encoder, &tgroup);
@@ -448,6 +448,7 @@ fn dynamic_wall_kicks_match_kick_density() {
                 cell_start: &cells,
                 step: &step,
                 mdbc: None,
+                drift: None,
             },
         );
         // First kick, then the second with the same drho (taken), or the restore.

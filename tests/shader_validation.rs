@@ -102,9 +102,13 @@ fn entry_points_and_workgroup_sizes_match_the_rust_side() {
 /// variant), and every override of the WGSL is one the Rust side knows.
 #[test]
 fn override_constants_match_the_rust_side() {
-    use sphlab::gpu::{density_rate, dynamic_walls, forces, integrate, time_step};
+    use sphlab::gpu::{bin, density_rate, dynamic_walls, forces, integrate, time_step};
     for (shader, constant) in [
         (&dynamic_walls::DYNAMIC_WALLS_WGSL, dynamic_walls::WALL_DENSITY),
+        (&dynamic_walls::DYNAMIC_WALLS_WGSL, dynamic_walls::WALL_DRIFT),
+        (&density_rate::DENSITY_RATE_WGSL, density_rate::WITH_TRANSPORT),
+        (&bin::SCATTER_WGSL, bin::GATHER_DRIFT),
+        (&integrate::INTEGRATE_WGSL, integrate::RESTORE_DRIFT),
         (&integrate::INTEGRATE_WGSL, integrate::WITH_XSPH),
         (&density_rate::DENSITY_RATE_WGSL, density_rate::WITH_DYNAMIC_WALLS),
         (&forces::FORCES_WGSL, forces::WITH_LJ_WALLS),
@@ -352,16 +356,19 @@ fn storage_buffers_used(shader: &ShaderFile, entry: &str) -> usize {
 fn the_passes_reading_the_dynamic_walls_fit_the_limit() {
     // The passes that read the walls beside the fluid are the widest: the walls'
     // position, density and mass packed into one `WallParticle` array keeps the
-    // density pass (which also advances the density and packs the EOS terms) at 10
-    // (positions and masses apart would be 12); the force pass (which also writes the
-    // step check's partials and the drift correction) reads the walls' positions from
-    // it and their EOS terms (mass among them) from one vec4 array, at the solver's 11.
-    use sphlab::gpu::{density_rate::DENSITY_RATE_WGSL, dynamic_walls::DYNAMIC_WALLS_WGSL, forces::FORCES_WGSL};
+    // density pass (which also advances the density, packs the EOS terms and reads the
+    // last drift correction for the continuity) at 11 (positions and masses
+    // apart would be 13); the force pass (which also writes the step check's partials
+    // and the drift correction) reads the walls' positions from it and their EOS terms
+    // (mass among them) from one vec4 array, at 11. The solver's 12 is the bin's gather
+    // with the drift (`bin::GATHER_DRIFT`).
+    use sphlab::gpu::{bin::SCATTER_WGSL, density_rate::DENSITY_RATE_WGSL, dynamic_walls::DYNAMIC_WALLS_WGSL, forces::FORCES_WGSL};
     for (shader, entry, expected) in [
-        (&DENSITY_RATE_WGSL, "density_rate", 10),
+        (&DENSITY_RATE_WGSL, "density_rate", 11),
         (&FORCES_WGSL, "forces_dynamic", 11),
-        (&DYNAMIC_WALLS_WGSL, "wall_summation", 7),
-        (&DYNAMIC_WALLS_WGSL, "wall_density_rate", 7),
+        (&DYNAMIC_WALLS_WGSL, "wall_summation", 8),
+        (&DYNAMIC_WALLS_WGSL, "wall_density_rate", 8),
+        (&SCATTER_WGSL, "sort_cells_gather", 12),
     ] {
         let used = storage_buffers_used(shader, entry);
         println!("{}::{entry}: {used} storage buffers", shader.file);

@@ -16,7 +16,8 @@
 //!
 //! Where the state is bound for it ([`BinBuffers::gather_packed`], the symplectic
 //! Euler step), 4. is `sph.sort_gather` instead: the stable sort moves each particle's
-//! pos and vel (packed), rho and mass to their sorted slots itself, so one pass does
+//! pos and vel (packed), rho and mass (and, where the continuity reads it, the
+//! last evaluation's drift correction) to their sorted slots itself, so one pass does
 //! what the in-cell sort and a gather per array did.
 
 use super::buffers::{GpuVec, Uniform};
@@ -43,8 +44,13 @@ pub const SCATTER_WGSL: ShaderFile = ShaderFile {
         ("gather_b32", [WORKGROUP_SIZE, 1, 1]),
         ("gather_b64", [WORKGROUP_SIZE, 1, 1]),
     ],
-    overrides: &[],
+    overrides: &[GATHER_DRIFT],
 };
+
+/// The override constant by which `sort_cells_gather` also moves the last
+/// evaluation's drift correction into sorted order (`override GATHER_DRIFT` in
+/// `shaders/scatter.wgsl`; the continuity reads it, `sim::transport_continuity`).
+pub const GATHER_DRIFT: &str = "GATHER_DRIFT";
 
 /// The binning pipelines, built once.
 #[derive(Debug)]
@@ -53,6 +59,11 @@ pub struct GpuBin {
     scatter: wgpu::ComputePipeline,
     sort_cells: wgpu::ComputePipeline,
     sort_cells_gather: wgpu::ComputePipeline,
+    /// `sort_cells_gather` with GATHER_DRIFT.
+    sort_cells_gather_drift: wgpu::ComputePipeline,
+    /// One-element stand-ins for the drift bindings of the variant without it.
+    no_drift: GpuVec<[f32; 2]>,
+    no_drift_sorted: GpuVec<[f32; 2]>,
     gather_b32: wgpu::ComputePipeline,
     gather_b64: wgpu::ComputePipeline,
     pub prefix_sum: PrefixSum,
@@ -86,6 +97,8 @@ pub struct BinBuffers {
     gathers: Vec<Gather>,
     /// `sph.sort_gather`'s group, where [`BinBuffers::gather_packed`] bound the state.
     sort_gather_group: Option<wgpu::BindGroup>,
+    /// That group's pipeline is the one with GATHER_DRIFT.
+    sort_gather_drift: bool,
 }
 
 /// The state the in-cell sort moves into sorted order itself ([`BinBuffers::gather_packed`]):
@@ -101,7 +114,13 @@ pub struct PackedGather<'a> {
     pub pos_vel: &'a GpuVec<[f32; 4]>,
     pub rho_sorted: &'a GpuVec<f32>,
     pub mass_sorted: &'a GpuVec<f32>,
+    /// (the last evaluation's drift correction in the binning's order, its sorted
+    /// copy), m/s, where the continuity reads it (`sim::transport_continuity`).
+    pub drift: Option<DriftGather<'a>>,
 }
+
+/// A drift correction to gather: (the binning's order, m/s; the sorted copy written).
+pub type DriftGather<'a> = (&'a GpuVec<[f32; 2]>, &'a GpuVec<[f32; 2]>);
 
 #[derive(Debug)]
 struct Gather {
@@ -167,6 +186,7 @@ impl BinBuffers {
             sort_group,
             gathers: Vec::new(),
             sort_gather_group: None,
+            sort_gather_drift: false,
         })
     }
 
@@ -185,9 +205,14 @@ impl BinBuffers {
             (g.pos_vel.label(), g.pos_vel.len()),
             (g.rho_sorted.label(), g.rho_sorted.len()),
             (g.mass_sorted.label(), g.mass_sorted.len()),
-        ] {
+        ]
+        .into_iter()
+        .chain(g.drift.into_iter().flat_map(|(d, ds)| [(d.label(), d.len()), (ds.label(), ds.len())]))
+        {
             assert_eq!(len, self.n as usize, "packed gather: `{label}` holds {len} values for {} particles", self.n);
         }
+        let (drift, drift_sorted) = g.drift.unwrap_or((&bin.no_drift, &bin.no_drift_sorted));
+        self.sort_gather_drift = g.drift.is_some();
         let entries = [
             (0, params.binding()),
             (3, self.cell_start.binding()),
@@ -200,8 +225,11 @@ impl BinBuffers {
             (15, g.pos_vel.binding()),
             (16, g.rho_sorted.binding()),
             (17, g.mass_sorted.binding()),
+            (18, drift.binding()),
+            (19, drift_sorted.binding()),
         ];
-        self.sort_gather_group = Some(ctx.bind_group("sph.sort_gather", &bin.sort_cells_gather, &entries));
+        let pipeline = if self.sort_gather_drift { &bin.sort_cells_gather_drift } else { &bin.sort_cells_gather };
+        self.sort_gather_group = Some(ctx.bind_group("sph.sort_gather", pipeline, &entries));
     }
 
     /// Registers an array to reorder into sorted order at every binning:
@@ -246,6 +274,14 @@ impl GpuBin {
             scatter: ctx.compute_pipeline("sph.scatter", &scatter_module, "scatter")?,
             sort_cells: ctx.compute_pipeline("sph.sort_cells", &scatter_module, "sort_cells")?,
             sort_cells_gather: ctx.compute_pipeline("sph.sort_gather", &scatter_module, "sort_cells_gather")?,
+            sort_cells_gather_drift: ctx.specialised_pipeline(
+                "sph.sort_gather_drift",
+                &scatter_module,
+                "sort_cells_gather",
+                &[(GATHER_DRIFT, 1.0)],
+            )?,
+            no_drift: GpuVec::zeroed(ctx, "sph.sort_gather.no_drift", 1)?,
+            no_drift_sorted: GpuVec::zeroed(ctx, "sph.sort_gather.no_drift_sorted", 1)?,
             gather_b32: ctx.compute_pipeline("sph.gather_b32", &scatter_module, "gather_b32")?,
             gather_b64: ctx.compute_pipeline("sph.gather_b64", &scatter_module, "gather_b64")?,
             prefix_sum: PrefixSum::new(ctx)?,
@@ -265,6 +301,7 @@ impl GpuBin {
     /// Encodes the sph.sort_cells pass alone (sph.sort_gather where the state is bound).
     fn record_sort_cells(&self, encoder: &mut wgpu::CommandEncoder, buffers: &BinBuffers) {
         let (label, pipeline, group) = match &buffers.sort_gather_group {
+            Some(g) if buffers.sort_gather_drift => ("sph.sort_gather", &self.sort_cells_gather_drift, g),
             Some(g) => ("sph.sort_gather", &self.sort_cells_gather, g),
             None => ("sph.sort_cells", &self.sort_cells, &buffers.sort_group),
         };

@@ -17,8 +17,13 @@ pub const DENSITY_RATE_WGSL: ShaderFile = ShaderFile {
     file: "density_rate.wgsl",
     source: include_str!("../../shaders/density_rate.wgsl"),
     entry_points: &[("density_rate", [WORKGROUP_SIZE, 1, 1])],
-    overrides: &[WITH_DYNAMIC_WALLS, WITH_RIEMANN, WITH_ADVANCE],
+    overrides: &[WITH_DYNAMIC_WALLS, WITH_RIEMANN, WITH_ADVANCE, WITH_TRANSPORT],
 };
+
+/// The override constant by which the continuity's velocity terms, fluid and walls,
+/// read the transport velocity v + dv (`sim::transport_continuity`; `override
+/// WITH_TRANSPORT` in `shaders/density_rate.wgsl`).
+pub const WITH_TRANSPORT: &str = "WITH_TRANSPORT";
 
 /// The override constant that advances the density by the step being taken,
 /// rho_out = rho + dt drho (`override WITH_ADVANCE` in `shaders/density_rate.wgsl`).
@@ -65,6 +70,9 @@ pub struct DensityRateBindings<'a> {
     pub advance: bool,
     /// The dynamic wall particles, when the scene has them.
     pub walls: Option<DensityWallBindings<'a>>,
+    /// m/s: the last evaluation's drift correction, sorted, where the continuity reads
+    /// the transport velocity (`sim::transport_continuity`).
+    pub drift: Option<&'a GpuVec<[f32; 2]>>,
 }
 
 /// A bound density pass for `n` particles, with the pipeline specialised for it.
@@ -84,6 +92,7 @@ pub struct GpuDensityRate {
     /// its layout, never read).
     no_walls: GpuVec<GpuWallParticle>,
     no_wall_cell_start: GpuVec<u32>,
+    no_drift: GpuVec<[f32; 2]>,
     max_workgroups_per_dim: u32,
 }
 
@@ -94,6 +103,7 @@ impl GpuDensityRate {
             module,
             no_walls: GpuVec::zeroed(ctx, "sph.density_rate.no_walls", 1)?,
             no_wall_cell_start: GpuVec::zeroed(ctx, "sph.density_rate.no_wall_cell_start", 1)?,
+            no_drift: GpuVec::zeroed(ctx, "sph.density_rate.no_drift", 1)?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
@@ -117,7 +127,10 @@ impl GpuDensityRate {
             (b.drho.label(), b.drho.len()),
             (b.rho_out.label(), b.rho_out.len()),
             (b.props.label(), b.props.len()),
-        ] {
+        ]
+        .into_iter()
+        .chain(b.drift.map(|d| (d.label(), d.len())))
+        {
             assert_eq!(len, n, "density pass: `{label}` holds {len} values for {n} particles");
         }
         let mut entries = vec![
@@ -140,10 +153,12 @@ impl GpuDensityRate {
         entries.push((8, wall_cell_start.binding()));
         entries.push((9, b.taken.binding()));
         entries.push((10, b.props.binding()));
+        entries.push((11, b.drift.unwrap_or(&self.no_drift).binding()));
         let constants = [
             (WITH_DYNAMIC_WALLS, b.walls.is_some() as u8 as f64),
             (WITH_RIEMANN, (host.riemann_on != 0) as u8 as f64),
             (WITH_ADVANCE, b.advance as u8 as f64),
+            (WITH_TRANSPORT, b.drift.is_some() as u8 as f64),
         ];
         let pipeline = ctx.specialised_pipeline("sph.density_rate", &self.module, "density_rate", &constants)?;
         let group = ctx.bind_group("sph.density_rate", &pipeline, &entries);

@@ -30,8 +30,12 @@ pub const DYNAMIC_WALLS_WGSL: ShaderFile = ShaderFile {
         ("wall_leapfrog_kick", [WORKGROUP_SIZE, 1, 1]),
         ("wall_mdbc", [WORKGROUP_SIZE, 1, 1]),
     ],
-    overrides: &[WALL_DENSITY, WALL_RATE_ADVANCE],
+    overrides: &[WALL_DENSITY, WALL_RATE_ADVANCE, WALL_DRIFT],
 };
+
+/// The override constant by which `wall_density_rate` reads the fluid's transport
+/// velocity v + dv (`sim::transport_continuity`; `override WALL_DRIFT`).
+pub const WALL_DRIFT: &str = "WALL_DRIFT";
 
 /// The override constant with which `wall_density_rate` also advances the walls'
 /// density by the step being taken and packs their EOS terms (the symplectic Euler
@@ -126,6 +130,9 @@ pub struct DynamicWallBindings<'a> {
     /// mDBC: the fluid's sorted density as the passes see it, and each wall particle's
     /// ghost node (m); None for plain DBC.
     pub mdbc: Option<(&'a GpuVec<f32>, &'a GpuVec<[f32; 2]>)>,
+    /// m/s: the fluid's last drift correction, sorted (one per fluid particle), where
+    /// the continuity reads the transport velocity (`sim::transport_continuity`).
+    pub drift: Option<&'a GpuVec<[f32; 2]>>,
 }
 
 /// The wall passes bound for one set of buffers (a group per entry point: each has
@@ -134,6 +141,8 @@ pub struct DynamicWallBindings<'a> {
 pub struct DynamicWallGroup {
     /// Wall particles.
     pub n: u32,
+    /// The rate passes read the fluid's drift correction (WALL_DRIFT pipelines).
+    drift: bool,
     density_rate: wgpu::BindGroup,
     density_rate_advance: wgpu::BindGroup,
     summation: wgpu::BindGroup,
@@ -150,6 +159,11 @@ pub struct DynamicWallGroup {
 pub struct GpuDynamicWalls {
     density_rate: wgpu::ComputePipeline,
     density_rate_advance: wgpu::ComputePipeline,
+    /// The two above with WALL_DRIFT.
+    density_rate_drift: wgpu::ComputePipeline,
+    density_rate_advance_drift: wgpu::ComputePipeline,
+    /// The one-element stand-in for the drift binding of the pipelines without it.
+    no_drift: GpuVec<[f32; 2]>,
     summation: wgpu::ComputePipeline,
     commit: wgpu::ComputePipeline,
     eos: wgpu::ComputePipeline,
@@ -165,14 +179,16 @@ impl GpuDynamicWalls {
         let module = ctx.shader_module(&DYNAMIC_WALLS_WGSL)?;
         let p = |label: &str, entry: &str| ctx.compute_pipeline(label, &module, entry);
         let eos = |label: &str, density: f64| ctx.specialised_pipeline(label, &module, "wall_eos", &[(WALL_DENSITY, density)]);
+        let rate = |label: &str, advance: bool, drift: bool| {
+            let constants = [(WALL_RATE_ADVANCE, advance as u8 as f64), (WALL_DRIFT, drift as u8 as f64)];
+            ctx.specialised_pipeline(label, &module, "wall_density_rate", &constants)
+        };
         Ok(Self {
-            density_rate: p("sph.wall_density_rate", "wall_density_rate")?,
-            density_rate_advance: ctx.specialised_pipeline(
-                "sph.wall_density_rate_advance",
-                &module,
-                "wall_density_rate",
-                &[(WALL_RATE_ADVANCE, 1.0)],
-            )?,
+            density_rate: rate("sph.wall_density_rate", false, false)?,
+            density_rate_advance: rate("sph.wall_density_rate_advance", true, false)?,
+            density_rate_drift: rate("sph.wall_density_rate_drift", false, true)?,
+            density_rate_advance_drift: rate("sph.wall_density_rate_advance_drift", true, true)?,
+            no_drift: GpuVec::zeroed(ctx, "sph.walls.no_drift", 1)?,
             summation: p("sph.wall_summation", "wall_summation")?,
             commit: p("sph.wall_commit_density", "wall_commit_density")?,
             eos: eos("sph.wall_eos", WALL_DENSITY_PLAIN)?,
@@ -217,13 +233,31 @@ impl GpuDynamicWalls {
             all.push((10, rho.binding()));
             all.push((11, ghosts.binding()));
         }
+        if let Some(d) = b.drift {
+            assert_eq!(
+                d.len(),
+                b.pos_vel.len(),
+                "dynamic walls: `{}` holds {} values for {} fluid particles",
+                d.label(),
+                d.len(),
+                b.pos_vel.len()
+            );
+        }
+        all.push((12, b.drift.unwrap_or(&self.no_drift).binding()));
+        let (rate, rate_advance) = match b.drift {
+            Some(_) => (&self.density_rate_drift, &self.density_rate_advance_drift),
+            None => (&self.density_rate, &self.density_rate_advance),
+        };
         let group = |label: &str, pipeline: &wgpu::ComputePipeline, which: &[u32]| ctx.bind_group_of(label, pipeline, &all, which);
         DynamicWallGroup {
             n: n as u32,
-            // One entry point, one layout: the plain variant binds the EOS terms and step too.
-            density_rate: group("sph.wall_density_rate", &self.density_rate, &[0, 1, 2, 3, 4, 6, 7, 8]),
-            density_rate_advance: group("sph.wall_density_rate", &self.density_rate_advance, &[0, 1, 2, 3, 4, 6, 7, 8]),
-            summation: group("sph.wall_summation", &self.summation, &[0, 1, 2, 3, 4, 5, 6, 7]),
+            drift: b.drift.is_some(),
+            // One entry point, one layout: the plain variant binds the EOS terms, step
+            // and drift too.
+            density_rate: group("sph.wall_density_rate", rate, &[0, 1, 2, 3, 4, 6, 7, 8, 12]),
+            density_rate_advance: group("sph.wall_density_rate", rate_advance, &[0, 1, 2, 3, 4, 6, 7, 8, 12]),
+            // The fluid's sum it shares with the rate binds the drift (never read here).
+            summation: group("sph.wall_summation", &self.summation, &[0, 1, 2, 3, 4, 5, 6, 7, 12]),
             commit: group("sph.wall_commit_density", &self.commit, &[4, 7]),
             // One entry point, one layout: the plain variant binds the rate and step too.
             eos: group("sph.wall_eos", &self.eos, &[0, 4, 6, 7, 8, 9]),
@@ -242,9 +276,13 @@ impl GpuDynamicWalls {
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &DynamicWallGroup, which: WallPass) {
         let n = group.n;
         match which {
-            WallPass::DensityRate => self.dispatch(encoder, "sph.wall_density_rate", &self.density_rate, &group.density_rate, n),
+            WallPass::DensityRate => {
+                let pipeline = if group.drift { &self.density_rate_drift } else { &self.density_rate };
+                self.dispatch(encoder, "sph.wall_density_rate", pipeline, &group.density_rate, n)
+            }
             WallPass::DensityRateAdvance => {
-                self.dispatch(encoder, "sph.wall_density_rate", &self.density_rate_advance, &group.density_rate_advance, n)
+                let pipeline = if group.drift { &self.density_rate_advance_drift } else { &self.density_rate_advance };
+                self.dispatch(encoder, "sph.wall_density_rate", pipeline, &group.density_rate_advance, n)
             }
             WallPass::Summation => {
                 self.dispatch(encoder, "sph.wall_summation", &self.summation, &group.summation, n);

@@ -28,13 +28,16 @@ pub const INTEGRATE_WGSL: ShaderFile = ShaderFile {
         ("leapfrog_kick", [WORKGROUP_SIZE, 1, 1]),
         ("leapfrog_kick_density", [WORKGROUP_SIZE, 1, 1]),
     ],
-    overrides: &[WITH_XSPH],
+    overrides: &[WITH_XSPH, RESTORE_DRIFT],
 };
 
 /// The override constant that turns XSPH on in `kick_drift`, `leapfrog_kick_drift` and
 /// `leapfrog_kick` (`override WITH_XSPH` in `shaders/integrate.wgsl`): one entry point
 /// each, specialised per pipeline rather than copied.
 pub const WITH_XSPH: &str = "WITH_XSPH";
+/// The override constant that makes `kick_drift` restore the drift correction for a
+/// step not taken (see `KickDriftBindings::drift_seen`).
+pub const RESTORE_DRIFT: &str = "RESTORE_DRIFT";
 
 /// The buffers of one kick-drift, one value per particle except `step`.
 #[derive(Debug, Clone, Copy)]
@@ -50,6 +53,11 @@ pub struct KickDriftBindings<'a> {
     pub acc: &'a GpuVec<[f32; 2]>,
     /// m/s; None when XSPH is off (eps = 0).
     pub xsph: Option<&'a GpuVec<[f32; 2]>>,
+    /// m/s, with `xsph`: where the continuity reads the last drift correction
+    /// (`sim::transport_continuity`), its copy gathered before this evaluation; a step
+    /// not taken (dt = 0) writes it back into `xsph`, so the next step reads the drift
+    /// of the last step taken, as it would had the batch ended on its target.
+    pub drift_seen: Option<&'a GpuVec<[f32; 2]>>,
 }
 
 /// The buffers of the leapfrog's first half kick and drift, on the state (in the last
@@ -111,6 +119,7 @@ pub struct IntegrateGroup {
 enum Which {
     KickDrift,
     KickDriftXsph,
+    KickDriftRestore,
     LeapfrogKickDrift,
     LeapfrogKickDriftXsph,
     LeapfrogKick,
@@ -123,6 +132,7 @@ enum Which {
 pub struct GpuIntegrate {
     kick_drift: wgpu::ComputePipeline,
     kick_drift_xsph: wgpu::ComputePipeline,
+    kick_drift_restore: wgpu::ComputePipeline,
     leapfrog_kick_drift: wgpu::ComputePipeline,
     leapfrog_kick_drift_xsph: wgpu::ComputePipeline,
     leapfrog_kick: wgpu::ComputePipeline,
@@ -133,6 +143,9 @@ pub struct GpuIntegrate {
     /// and its sorted copy (a buffer cannot be bound read-write and read at once).
     no_xsph: GpuVec<[f32; 2]>,
     no_xsph_sorted: GpuVec<[f32; 2]>,
+    /// `kick_drift`'s writable drift when it restores none (not `no_xsph`, which its
+    /// read-only binding may hold in the same dispatch).
+    no_drift_out: GpuVec<[f32; 2]>,
     max_workgroups_per_dim: u32,
 }
 
@@ -144,6 +157,12 @@ impl GpuIntegrate {
         Ok(Self {
             kick_drift: plain("sph.integrate", "kick_drift")?,
             kick_drift_xsph: xsph("sph.integrate_xsph", "kick_drift")?,
+            kick_drift_restore: ctx.specialised_pipeline(
+                "sph.integrate_xsph_restore",
+                &module,
+                "kick_drift",
+                &[(WITH_XSPH, 1.0), (RESTORE_DRIFT, 1.0)],
+            )?,
             leapfrog_kick_drift: plain("sph.leapfrog_kick_drift", "leapfrog_kick_drift")?,
             leapfrog_kick_drift_xsph: xsph("sph.leapfrog_kick_drift_xsph", "leapfrog_kick_drift")?,
             leapfrog_kick: plain("sph.leapfrog_kick", "leapfrog_kick")?,
@@ -151,6 +170,7 @@ impl GpuIntegrate {
             leapfrog_kick_density: plain("sph.leapfrog_kick_density", "leapfrog_kick_density")?,
             no_xsph: GpuVec::zeroed(ctx, "sph.integrate.no_xsph", 1)?,
             no_xsph_sorted: GpuVec::zeroed(ctx, "sph.integrate.no_xsph_sorted", 1)?,
+            no_drift_out: GpuVec::zeroed(ctx, "sph.integrate.no_drift_out", 1)?,
             max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
@@ -159,6 +179,7 @@ impl GpuIntegrate {
         match which {
             Which::KickDrift => &self.kick_drift,
             Which::KickDriftXsph => &self.kick_drift_xsph,
+            Which::KickDriftRestore => &self.kick_drift_restore,
             Which::LeapfrogKickDrift => &self.leapfrog_kick_drift,
             Which::LeapfrogKickDriftXsph => &self.leapfrog_kick_drift_xsph,
             Which::LeapfrogKick => &self.leapfrog_kick,
@@ -193,17 +214,16 @@ impl GpuIntegrate {
             (7, b.pos.binding()),
             (8, b.vel.binding()),
         ];
-        let which = match b.xsph {
-            Some(x) => {
-                assert_eq!(x.len(), n, "integrate: `{}` holds {} values for {n} particles", x.label(), x.len());
-                entries.push((4, x.binding()));
-                Which::KickDriftXsph
-            }
-            None => {
-                entries.push((4, self.no_xsph.binding()));
-                Which::KickDrift
-            }
+        for x in b.xsph.iter().chain(&b.drift_seen) {
+            assert_eq!(x.len(), n, "integrate: `{}` holds {} values for {n} particles", x.label(), x.len());
+        }
+        let (which, read, (out, seen)) = match (b.xsph, b.drift_seen) {
+            (Some(x), Some(seen)) => (Which::KickDriftRestore, &self.no_xsph, (x, seen)),
+            (Some(x), None) => (Which::KickDriftXsph, x, (&self.no_drift_out, &self.no_xsph_sorted)),
+            (None, None) => (Which::KickDrift, &self.no_xsph, (&self.no_drift_out, &self.no_xsph_sorted)),
+            (None, Some(seen)) => panic!("integrate: `{}` restores a drift correction the step does not have", seen.label()),
         };
+        entries.extend([(4, read.binding()), (12, out.binding()), (13, seen.binding())]);
         IntegrateGroup { n: n as u32, which, group: self.group(ctx, which, "sph.integrate", entries) }
     }
 
@@ -312,7 +332,7 @@ impl GpuIntegrate {
     /// "sph.leapfrog_kick" or "sph.leapfrog_kick_density".
     pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &IntegrateGroup) {
         let label = match group.which {
-            Which::KickDrift | Which::KickDriftXsph => "sph.integrate",
+            Which::KickDrift | Which::KickDriftXsph | Which::KickDriftRestore => "sph.integrate",
             Which::LeapfrogKickDrift | Which::LeapfrogKickDriftXsph => "sph.leapfrog_kick_drift",
             Which::LeapfrogKick | Which::LeapfrogKickXsph => "sph.leapfrog_kick",
             Which::LeapfrogKickDensity => "sph.leapfrog_kick_density",

@@ -37,14 +37,15 @@ use std::time::Duration;
 /// (`WG_SIZE` in `shaders/common.wgsl`).
 pub const WORKGROUP_SIZE: u32 = 256;
 
-/// The most storage buffers one pass of the solver binds: the force pass with dynamic
-/// walls (the fluid's pos_vel, EOS terms, cell starts, acc, mu_max, drho, the step
-/// check's partials and the drift correction; the walls, their EOS terms and cell
-/// starts); the density pass and the in-cell sort moving the state bind 10.
+/// The most storage buffers one pass of the solver binds: the in-cell sort moving the
+/// state with the drift correction the continuity reads (cell starts, the two
+/// permutations, pos, vel, rho, mass, drift and their sorted copies:
+/// `sim::transport_continuity`); the force pass with dynamic walls and the density
+/// pass bind 11.
 /// [`solver::GpuSolver::new`] refuses a device with fewer, by name, so the app and
 /// `--backend auto` fall back to the CPU solver. Checked against every entry point by
 /// `tests/shader_validation.rs`.
-pub const STORAGE_BUFFERS_NEEDED: u32 = 11;
+pub const STORAGE_BUFFERS_NEEDED: u32 = 12;
 /// The storage buffers per shader stage a device is requested with where its adapter
 /// has them: room above [`STORAGE_BUFFERS_NEEDED`] without asking for an unusual
 /// limit.

@@ -399,6 +399,10 @@ struct Scratch {
     acc: GpuVec<[f32; 2]>,
     mu_max: GpuVec<f32>,
     xsph: GpuVec<[f32; 2]>,
+    /// The symplectic Euler step's last drift correction in this binning's order, where
+    /// the continuity reads it (`sim::transport_continuity`; the leapfrog's
+    /// gathered `xsph_sorted` serves it there).
+    drift_seen: Option<GpuVec<[f32; 2]>>,
     lj_walls: Option<(GpuVec<[f32; 2]>, GpuVec<u32>)>,
 }
 
@@ -414,6 +418,10 @@ pub const BYTES_PER_PARTICLE: u64 = 152;
 /// What the leapfrog adds per fluid particle, bytes: the sorted copies of the stored
 /// acc, drho and xsph (20), the predicted density (4) and their backup (20).
 pub const LEAPFROG_BYTES_PER_PARTICLE: u64 = 44;
+/// What the continuity at v + dv adds per fluid particle with the symplectic
+/// Euler step (`sim::transport_continuity`), bytes: the last drift correction's sorted
+/// copy (8) and the drift's backup (8); the leapfrog's stored xsph already has both.
+pub const TRANSPORT_BYTES_PER_PARTICLE: u64 = 16;
 /// GPU memory per dynamic wall particle, bytes: pos/rho/mass/vel (32), drho and its
 /// predictor copy (8), the EOS terms (16), and their backup (32, and 4 more for the
 /// leapfrog's stored drho).
@@ -465,7 +473,7 @@ fn check_capacity(ctx: &GpuContext, n: usize, grid: &CellGrid) -> Result<(), Gpu
 impl Scratch {
     /// The per-particle buffers the passes write and read within a step, and the LJ
     /// wall particles (sorted by cell on the fluid's grid) when the scene has them.
-    fn new(ctx: &GpuContext, n: usize, lj_walls: Option<&crate::sim::boundary::WallSet>) -> Result<Self, GpuError> {
+    fn new(ctx: &GpuContext, n: usize, lj_walls: Option<&crate::sim::boundary::WallSet>, drift_seen: bool) -> Result<Self, GpuError> {
         let lj_walls = match lj_walls {
             Some(w) => Some((
                 GpuVec::from_slice(ctx, "sph.wall_pos", &v2(&w.pos))?,
@@ -480,6 +488,7 @@ impl Scratch {
             acc: GpuVec::zeroed(ctx, "sph.acc", n)?,
             mu_max: GpuVec::zeroed(ctx, "sph.mu_max", n)?,
             xsph: GpuVec::zeroed(ctx, "sph.xsph", n)?,
+            drift_seen: if drift_seen { Some(GpuVec::zeroed(ctx, "sph.drift_seen", n)?) } else { None },
             lj_walls,
         })
     }
@@ -518,6 +527,7 @@ impl DynamicWalls {
     /// Uploads `w` in the CPU's order (sorted by cell of its grid, the same as the
     /// fluid's), with its cell starts, and binds the walls' passes; `rho_seen` is the
     /// fluid density mDBC reads.
+    #[allow(clippy::too_many_arguments)]
     fn new(
         ctx: &GpuContext,
         w: &crate::sim::dynamic_boundary::DynamicWalls,
@@ -526,6 +536,7 @@ impl DynamicWalls {
         scratch: &Scratch,
         cell_start: &GpuVec<u32>,
         rho_seen: &GpuVec<f32>,
+        drift: Option<&GpuVec<[f32; 2]>>,
     ) -> Result<Self, GpuError> {
         let particles = GpuWallParticle::all(w);
         assert_eq!(w.grid.cell_start.len(), cell_start.len(), "the dynamic walls are binned on the fluid's grid");
@@ -553,6 +564,7 @@ impl DynamicWalls {
                 cell_start,
                 step: &state.step_prev,
                 mdbc: mdbc.as_ref().map(|g| (rho_seen, g)),
+                drift,
             },
         );
         Ok(Self { passes, group, n: w.len(), walls, drho, _drho_prev: drho_prev, props, cell_start: wall_cell_start, mdbc })
@@ -584,6 +596,8 @@ struct StepBuffers<'a> {
     cell_start: &'a GpuVec<u32>,
     seen: SeenDensity<'a>,
     walls: Option<&'a DynamicWalls>,
+    /// The last drift correction, sorted, that the continuity reads.
+    drift: Option<&'a GpuVec<[f32; 2]>>,
     summation: bool,
     leapfrog: bool,
 }
@@ -606,6 +620,7 @@ impl Groups {
                 taken: &state.step_prev,
                 advance: !b.summation && !b.leapfrog,
                 walls: b.walls.map(|w| DensityWallBindings { walls: &w.walls, cell_start: &w.cell_start }),
+                drift: b.drift,
             },
         )?;
         // The step check's partials come from the force pass, which binds them.
@@ -650,6 +665,7 @@ impl Groups {
                 acc: &scratch.acc,
                 // The force pass sums the drift correction where the scene has one.
                 xsph: b.host.drift_corrected().then_some(&scratch.xsph),
+                drift_seen: scratch.drift_seen.as_ref(),
             },
         );
         // begin_step reads params, step_prev and the clock; commit_step step_next
@@ -753,6 +769,11 @@ impl Backup {
         leapfrog: Option<&Leapfrog>,
     ) -> Result<Self, GpuError> {
         let mut backup = Backup { pairs: Vec::new() };
+        if scratch.drift_seen.is_some() {
+            // The next step's walls read the last drift correction (in the state's
+            // order): a restored state needs its own.
+            backup.add(ctx, &scratch.xsph)?;
+        }
         backup.add(ctx, &state.pos)?;
         backup.add(ctx, &state.vel)?;
         backup.add(ctx, &state.rho)?;
@@ -802,11 +823,16 @@ impl GpuSolver {
         let summation = solver.params.density_mode == DensityMode::Summation;
         let integrator = solver.params.integrator;
         let xsph_on = host.drift_corrected();
+        let transport = crate::sim::transport_continuity(&solver.params);
 
         let pipelines = Pipelines::new(ctx)?;
         let dt_floor = 1e-6 * solver.params.h / solver.params.eos.c0;
         let state = State::new(ctx, &solver.fluid, capacity, dt_floor)?;
-        let scratch = Scratch::new(ctx, capacity, solver.walls.as_ref())?;
+        let scratch = Scratch::new(ctx, capacity, solver.walls.as_ref(), transport && integrator == Integrator::SymplecticEuler)?;
+        if transport && solver.fluid.xsph.len() == n && n > 0 {
+            // Carried over from the CPU solver (its last correction, in the state's order).
+            scratch.xsph.write_at(ctx, 0, &v2(&solver.fluid.xsph));
+        }
         let mut bin_buffers = BinBuffers::new(ctx, &pipelines.bin, &params, &state.pos, host.num_cells)?;
         let lf_buffers = match integrator {
             Integrator::Leapfrog => Some(LeapfrogBuffers::new(ctx, capacity, xsph_on, summation)?),
@@ -824,13 +850,19 @@ impl GpuSolver {
                 pos_vel: &scratch.pos_vel,
                 rho_sorted: &state.rho_s,
                 mass_sorted: &state.mass_s,
+                drift: scratch.drift_seen.as_ref().map(|d| (&scratch.xsph, d)),
             };
             bin_buffers.gather_packed(ctx, &pipelines.bin, &params, packed);
         }
         let cell_start = &bin_buffers.cell_start;
         let seen = SeenDensity::new(&state, lf_buffers.as_ref(), summation);
+        let drift = match &lf_buffers {
+            Some(lf) => lf.xsph_s.as_ref(),
+            None => scratch.drift_seen.as_ref(),
+        }
+        .filter(|_| transport);
         let walls = match solver.dynamic_walls.as_ref().filter(|w| !w.is_empty()) {
-            Some(w) => Some(DynamicWalls::new(ctx, w, &params, &state, &scratch, cell_start, seen.rho_seen)?),
+            Some(w) => Some(DynamicWalls::new(ctx, w, &params, &state, &scratch, cell_start, seen.rho_seen, drift)?),
             None => None,
         };
         let b = StepBuffers {
@@ -841,6 +873,7 @@ impl GpuSolver {
             cell_start,
             seen,
             walls: walls.as_ref(),
+            drift,
             summation,
             leapfrog: lf_buffers.is_some(),
         };

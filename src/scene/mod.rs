@@ -151,11 +151,16 @@ pub struct DensitySection {
     /// Which density diffusion term `diffusion` scales (docs/pressure.md).
     #[serde(default)]
     pub diffusion_kind: DiffusionKind,
+    /// With a drift correction (XSPH, shifting) and `mode = "continuity"`: eq 25 reads
+    /// the velocity the particles move with, v + dv, in every pair, fluid and walls
+    /// (`sim::transport_continuity`). `false` reads v (the seed's method).
+    #[serde(default = "yes")]
+    pub transport_velocity: bool,
 }
 
 impl Default for DensitySection {
     fn default() -> Self {
-        Self { mode: DensityMode::Continuity, diffusion: 0.0, diffusion_kind: DiffusionKind::Molteni }
+        Self { mode: DensityMode::Continuity, diffusion: 0.0, diffusion_kind: DiffusionKind::Molteni, transport_velocity: true }
     }
 }
 
@@ -402,6 +407,9 @@ fn default_wall_spacing() -> f32 {
 }
 fn one() -> f32 {
     1.0
+}
+fn yes() -> bool {
+    true
 }
 fn default_p1() -> f32 {
     4.0

@@ -22,8 +22,9 @@ pub struct Preset {
 pub const PRESET_NAMES: [&str; 3] = ["fast", "balanced", "accurate"];
 
 /// The seed thesis's method for a tank scene (PHYSICS.md): Monaghan's repulsive walls,
-/// no density diffusion, alpha = 0.1; what the scenes were before the pressure
-/// treatments (docs/pressure.md) became their defaults; then any `extra` settings.
+/// no density diffusion, alpha = 0.1, eq 25 at the particles' own velocity v; what the
+/// scenes were before the pressure treatments (docs/pressure.md) became their defaults;
+/// then any `extra` settings.
 macro_rules! seed_method {
     ($($extra:literal),*) => {
         &[
@@ -33,6 +34,7 @@ macro_rules! seed_method {
             "density.diffusion_kind=molteni",
             "viscosity.alpha=0.1",
             "riemann.enabled=false",
+            "density.transport_velocity=false",
             $($extra),*
         ]
     };
@@ -94,7 +96,13 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
             },
             Preset {
                 name: "seed",
-                sets: &["boundary.model=dynamic", "density.diffusion=0", "density.diffusion_kind=molteni", "viscosity.alpha=0.1"],
+                sets: &[
+                    "boundary.model=dynamic",
+                    "density.diffusion=0",
+                    "density.diffusion_kind=molteni",
+                    "viscosity.alpha=0.1",
+                    "density.transport_velocity=false",
+                ],
                 cost: "5000 particles, as the scene",
                 error: "the column before the pressure treatments: swings 15 % of rho0 g depth at t = 8-10 s (today's 0.04 %)",
             },

@@ -208,8 +208,12 @@ pub fn density_pass<K: Kernel>(
     rho: &mut [f32],
     drho: &mut [f32],
     walls: Option<&WallGeometry>,
+    transport: &[NeighbourData],
     out: &mut [NeighbourData],
 ) {
+    // What the continuity's velocity terms read: `pack`, or its copy with the transport
+    // velocities v + dv (`sim::transport_continuity`).
+    let moving = if transport.is_empty() { pack } else { transport };
     let support2 = k.support() * k.support();
     list.resize(pack.len());
     let NeighbourList { count, idx } = list;
@@ -225,14 +229,15 @@ pub fn density_pass<K: Kernel>(
             *count_a = nb as u32;
             let neighbours = Neighbours { list: list_a, count: nb, grid, a, pos, support2 };
             let pa = &pack[a];
-            let wall_term = walls.map_or(0.0, |w| w.fluid_term(k, w.cell(grid.cell_of[a], pa.pos), pa, dp.summation));
+            let va = moving[a].vel;
+            let wall_term = walls.map_or(0.0, |w| w.fluid_term(k, w.cell(grid.cell_of[a], pa.pos), pa.pos, va, dp.summation));
             let rho_seen = if dp.summation {
                 let s = summation_density(k, pa, pack, neighbours) + wall_term;
                 *rho_a = s;
                 *drho_a = 0.0;
                 s
             } else {
-                let rate = continuity_rate(k, pa, pack, dp.diffusion, dp.eta2, dp.hydro, dp.riemann, neighbours) + wall_term;
+                let rate = continuity_rate(k, &moving[a], moving, dp.diffusion, dp.eta2, dp.hydro, dp.riemann, neighbours) + wall_term;
                 *drho_a = rate;
                 match dp.advance_dt {
                     // rho^{n+1} = rho^n + dt drho^n before the forces see it: with the

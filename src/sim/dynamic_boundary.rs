@@ -384,7 +384,19 @@ impl WallState<'_> {
     /// (binned in `fluid_grid`): eq 25, eq 8 or mDBC's fit for each wall particle,
     /// then its EOS terms. Nothing here reads another wall particle's density, so the
     /// loop can run beside the fluid's density pass.
-    pub fn update<K: Kernel>(self, k: K, fluid_grid: &CellGrid, fluid: &[NeighbourData], eos: &Eos, mode: WallDensity) {
+    ///
+    /// `moving` is the fluid as the walls' continuity (eq 25) reads it: `fluid`, or its
+    /// copy with the transport velocities v + dv (`sim::transport_continuity`).
+    #[allow(clippy::too_many_arguments)]
+    pub fn update<K: Kernel>(
+        self,
+        k: K,
+        fluid_grid: &CellGrid,
+        fluid: &[NeighbourData],
+        moving: &[NeighbourData],
+        eos: &Eos,
+        mode: WallDensity,
+    ) {
         let g = self.geometry;
         let ghost = self.ghost;
         (self.rho.par_iter_mut(), self.drho.par_iter_mut(), self.pack.par_iter_mut())
@@ -399,10 +411,10 @@ impl WallState<'_> {
                     WallDensity::Rate { predict_secs } => {
                         // The pack first: the predictor reads the rate from before.
                         *pack = pack_entry(eos, pw, vw, mass, *rho, *drho, predict_secs);
-                        *drho = continuity_rate(k, pw, vw, fluid_grid, cell, fluid);
+                        *drho = continuity_rate(k, pw, vw, fluid_grid, cell, moving);
                     }
                     WallDensity::RateAdvance { dt } => {
-                        *drho = continuity_rate(k, pw, vw, fluid_grid, cell, fluid);
+                        *drho = continuity_rate(k, pw, vw, fluid_grid, cell, moving);
                         *rho += dt * *drho;
                         *pack = pack_entry(eos, pw, vw, mass, *rho, *drho, 0.0);
                     }
@@ -423,7 +435,8 @@ impl WallState<'_> {
 
 /// The walls' own eq 25 at wall particle `pw` moving at `vw` (its cell `cell` of
 /// `fluid_grid`): d rho_w/dt = sum_b m_b (v_w - v_b) . grad_w W_wb over fluid b,
-/// kg/(m^2 s).
+/// kg/(m^2 s), v_b as `fluid` has it (the transport velocity where the continuity
+/// reads it, `sim::transport_continuity`).
 #[inline(always)]
 fn continuity_rate<K: Kernel>(k: K, pw: Vec2, vw: Vec2, fluid_grid: &CellGrid, cell: u32, fluid: &[NeighbourData]) -> f32 {
     let support2 = k.support() * k.support();
@@ -541,11 +554,11 @@ impl WallGeometry<'_> {
     /// `summation`, of eq 8, sum_w m_w W_aw (kg/m^2). The density pass adds it to the
     /// fluid's own sum.
     #[inline(always)]
-    pub fn fluid_term<K: Kernel>(&self, k: K, cell: u32, pa: &NeighbourData, summation: bool) -> f32 {
+    pub fn fluid_term<K: Kernel>(&self, k: K, cell: u32, pa: Vec2, va: Vec2, summation: bool) -> f32 {
         let mut sum = 0.0f32;
-        self.for_each_near(k, cell, pa.pos, |w, r_aw, r2| {
+        self.for_each_near(k, cell, pa, |w, r_aw, r2| {
             let mw = self.mass[w];
-            sum += if summation { mw * k.w(r2.sqrt()) } else { mw * (pa.vel - self.vel[w]).dot(r_aw * k.grad_factor(r2.sqrt())) };
+            sum += if summation { mw * k.w(r2.sqrt()) } else { mw * (va - self.vel[w]).dot(r_aw * k.grad_factor(r2.sqrt())) };
         });
         sum
     }

@@ -191,6 +191,11 @@ pub struct Solver {
     pack: Vec<NeighbourData>,
     /// What the force pass reads: `pack` with the density it sees and the EOS terms.
     pack_forces: Vec<NeighbourData>,
+    /// `pack` with each velocity v + dv, dv the last evaluation's drift correction
+    /// (XSPH, shifting) gathered into this one's order: what the continuity equation's
+    /// velocity terms read, fluid and walls ([`transport_continuity`]). Empty where they
+    /// read v.
+    pack_transport: Vec<NeighbourData>,
     neighbours: NeighbourList,
     /// The arrays a bin outside a step's first gathers from (scratch, kept sized).
     bin_src: Fluid,
@@ -205,6 +210,24 @@ pub struct Solver {
     backup: StepBackup,
     /// The id the next particle added (`add_fluid`) takes.
     next_id: u32,
+}
+
+/// Whether the continuity equation (eq 25) reads the transport velocity v~ = v + dv
+/// (dv the drift correction: XSPH eq 40, particle shifting) instead of v, in every
+/// pair: d rho_a/dt = sum_b m_b (v~_a - v~_b) . grad_a W_ab over fluid and wall
+/// particles b, and the walls' own rate likewise (a wall's v~ is its v). The particles
+/// move with v~ (x += dt (v + dv), eq 49), so the density then follows the kernel sum
+/// of the positions as they move, as it does without a drift correction; with v alone
+/// the fluid that drifts at the smoothed velocity compresses nothing: into a wall it
+/// settles unresisted (the dam break's bottom layer crossed dx/2 from the wall particles
+/// in the soak with XSPH 0.5, README "Pressure"), and beside its neighbours its
+/// density strays from its spacing. On where the scene corrects the drift and advances
+/// the density by eq 25; `density.transport_velocity = false` (the seed's method) reads
+/// v. dv is the last evaluation's (this one's comes from its force pass, after the
+/// density pass): one step behind, as the drift it describes (none yet at a run's first
+/// evaluation and after `replace_state`, a backend switch: those read v).
+pub fn transport_continuity(p: &SimParams) -> bool {
+    p.transport_velocity && p.drift_corrected() && p.density_mode == DensityMode::Continuity
 }
 
 impl Solver {
@@ -260,6 +283,7 @@ impl Solver {
             grid,
             pack: Vec::new(),
             pack_forces: Vec::new(),
+            pack_transport: Vec::new(),
             neighbours: NeighbourList::default(),
             bin_src: Fluid::default(),
             pos_next: Vec::new(),
@@ -443,9 +467,18 @@ impl Solver {
         std::mem::swap(&mut f.drho, &mut src.drho);
         std::mem::swap(&mut f.id, &mut src.id);
         if saving {
-            // Not binned: the force pass of this evaluation writes them whole.
+            // Not binned: the force pass of this evaluation writes them whole (the
+            // previous correction is gathered into `pack_transport` below).
             std::mem::swap(&mut f.xsph, &mut src.xsph);
             std::mem::swap(&mut f.mu_max, &mut src.mu_max);
+        }
+        // The last evaluation's drift correction, in the order the state had (empty
+        // before the first evaluation: no correction yet).
+        let drift_old: &[Vec2] = if saving { &src.xsph } else { &f.xsph };
+        if transport_continuity(&self.params) {
+            self.pack_transport.resize(n, NeighbourData::default());
+        } else {
+            self.pack_transport.clear();
         }
         f.pos.resize(n, Vec2::ZERO);
         f.vel.resize(n, Vec2::ZERO);
@@ -468,11 +501,12 @@ impl Solver {
             f.drho.par_iter_mut(),
             f.id.par_iter_mut(),
             self.pack.par_iter_mut(),
+            bin::optional(&mut self.pack_transport, n),
         )
             .into_par_iter()
             .zip(self.grid.perm.par_iter())
             .with_min_len(PAR_MIN_LEN)
-            .for_each(|((pos, vel, acc, rho, mass, drho, id, pack), &old)| {
+            .for_each(|((pos, vel, acc, rho, mass, drho, id, pack, transport), &old)| {
                 let o = old as usize;
                 (*pos, *vel, *acc, *rho, *mass, *drho, *id) =
                     (src.pos[o], src.vel[o], src.acc[o], src.rho[o], src.mass[o], src.drho[o], src.id[o]);
@@ -487,6 +521,10 @@ impl Solver {
                     mass: *mass,
                     sound_speed: 0.0,
                 };
+                if let Some(t) = transport {
+                    let drift = drift_old.get(o).copied().unwrap_or(Vec2::ZERO);
+                    *t = NeighbourData { vel: pack.vel + drift, ..*pack };
+                }
             });
     }
 
@@ -555,6 +593,8 @@ impl Solver {
         };
         let checks = with_kernel!(p.kernel, p.h, |k| {
             let pack = &self.pack;
+            let transport = &self.pack_transport[..];
+            let moving = if transport.is_empty() { pack } else { transport };
             let (geometry, walls_state) = match self.dynamic_walls.as_mut() {
                 Some(w) => {
                     let (g, s) = w.split(grid);
@@ -576,12 +616,13 @@ impl Solver {
                         &mut f.rho,
                         &mut f.drho,
                         geometry.as_ref(),
+                        transport,
                         &mut self.pack_forces,
                     )
                 },
                 || {
                     if let Some(s) = walls_state {
-                        s.update(k, grid, pack, &p.eos, wall_density);
+                        s.update(k, grid, pack, moving, &p.eos, wall_density);
                     }
                 },
             );

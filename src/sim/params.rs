@@ -58,6 +58,9 @@ pub struct SimParams {
     pub mdbc: Option<(Vec2, Vec2)>,
     /// The factor on alpha and beta for fluid-wall pairs of dynamic walls.
     pub wall_viscosity_factor: f32,
+    /// `density.transport_velocity`: may the continuity equation read v + dv
+    /// (`sim::transport_continuity` decides whether it does).
+    pub transport_velocity: bool,
     /// Which density diffusion term `density_diffusion` scales.
     pub diffusion_kind: crate::scene::DiffusionKind,
     /// The blow-up guard's bound on max |rho / rho0 - 1| (compression only in
@@ -157,6 +160,7 @@ impl SimParams {
                 .map(|t| (Vec2::from(t.min), Vec2::from(t.max))),
             diffusion_kind: scene.density.diffusion_kind,
             wall_viscosity_factor: scene.boundary.viscosity_factor,
+            transport_velocity: scene.density.transport_velocity,
             max_density_error: scene.time.max_density_error,
             region_min,
             region_max,
