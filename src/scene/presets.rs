@@ -79,20 +79,20 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
             Preset {
                 name: "fast",
                 sets: &["dx=0.16", "time.courant=0.4"],
-                cost: "325 particles, 0.3 s per simulated second",
-                error: "band pressure level 1.4 % (pre-pressurised)",
+                cost: "325 particles, 0.4 s to t = 4 s",
+                error: "band pressure level 0.16 % (pre-pressurised)",
             },
             Preset {
                 name: "balanced",
                 sets: &["dx=0.08", "time.courant=0.4"],
-                cost: "1250 particles, 1.7 s per simulated second",
-                error: "band pressure level 1.0 % (pre-pressurised)",
+                cost: "1250 particles, 1.3 s to t = 4 s",
+                error: "band pressure level 0.068 % (pre-pressurised)",
             },
             Preset {
                 name: "accurate",
                 sets: &["dx=0.04"],
-                cost: "5000 particles, 12-16 s per simulated second",
-                error: "band pressure level 1.1 %: the level plateaus at fixed h/dx (README, Hydrostatic)",
+                cost: "5000 particles, 16 s to t = 4 s",
+                error: "band pressure level 0.016 % (the scene's dx)",
             },
             Preset {
                 name: "seed",
@@ -143,20 +143,20 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
             Preset {
                 name: "fast",
                 sets: &["dx=1.0", "time.courant=0.4"],
-                cost: "400 particles, 0.4 s to tau = 3.36",
-                error: "residual column 2.6 % off Martin & Moyce on average (tau = 0.56-3.06); front rms 0.171 (Z); noise 0.12 rho g H",
+                cost: "400 particles, 0.24 s to tau = 3.36",
+                error: "residual column 3.3 % off Martin & Moyce on average (tau = 0.56-3.06); front rms 0.059 (Z); noise 0.11 rho g H",
             },
             Preset {
                 name: "balanced",
                 sets: &["dx=0.5", "time.courant=0.4"],
-                cost: "1600 particles, 1.7 s to tau = 3.36",
-                error: "residual column 3.2 %; front rms 0.299 (Z); noise 0.063 rho g H",
+                cost: "1600 particles, 0.84 s to tau = 3.36",
+                error: "residual column 1.9 %; front rms 0.250 (Z); noise 0.062 rho g H",
             },
             Preset {
                 name: "accurate",
                 sets: &["dx=0.25", "time.courant=0.4"],
-                cost: "6400 particles, 13 s to tau = 3.36",
-                error: "residual column 3.0 %, front rms 0.357 (Z): no closer to the experiment than fast (the front leads it more as dx falls); noise 0.032 rho g H",
+                cost: "6400 particles, 6 s to tau = 3.36",
+                error: "residual column 3.2 %, front rms 0.340 (Z): no closer to the experiment than fast (the front leads it more as dx falls); noise 0.031 rho g H",
             },
             Preset {
                 name: "seed",
