@@ -576,3 +576,42 @@ fn max_moved(a: &Scene, b: &Scene, steps: usize) -> f32 {
     };
     by_id(&a).iter().zip(by_id(&b)).map(|(p, q)| (p.1 - q.1).length()).fold(0.0f32, f32::max)
 }
+
+/// Fluid taken out and put in between steps, in place on the GPU (symplectic Euler, as
+/// a sink and an emitter do): the drift correction the next step's continuity reads
+/// (`sim::transport_continuity`) is compacted with the particles that stay and zero
+/// for the new ones, as the CPU's `remove_fluid` and `add_fluid` keep it. A drift left
+/// in its old slots reads another particle's for one step: the densities then differ
+/// by 4.5e-5 of rho0 here (observed with the drift's compaction or the new particles'
+/// zeros left out), against 1.2e-7 (lavapipe) with both. Bounds 10x the observed.
+#[test]
+fn fluid_removed_and_added_in_place_keeps_its_drift_correction() {
+    let Some(ctx) = gpu_for_tests() else { return };
+    let scene = load_earlier_dam_break(&["dx=1.0", "time.mode=fixed", "time.dt=2e-3"]);
+    let mut cpu = Solver::new(&scene).expect("solver");
+    assert!(sphlab::sim::transport_continuity(&cpu.params), "the continuity reads the drift correction here");
+    let mut gpu = GpuSolver::new(&ctx, &cpu).expect("GPU solver");
+    for _ in 0..100 {
+        cpu.step(None).expect("CPU step");
+    }
+    gpu.step(&ctx, 100).expect("GPU steps");
+    // The middle of the collapsing column goes, and a row of new particles comes in at
+    // the hole's floor, beside the fluid below.
+    let region = sphlab::sim::flow::Region::Box { min: Vec2::new(4.0, 8.0), max: Vec2::new(12.0, 16.0) };
+    let (gone_cpu, _) = cpu.remove_fluid(|p| region.contains(p));
+    let (gone_gpu, _) = gpu.remove_fluid_in(&ctx, &[region]).expect("GPU removal");
+    assert_eq!(gone_cpu, gone_gpu, "the same particles go");
+    assert!(gone_cpu > 20 && gone_cpu < cpu.num_fluid(), "{gone_cpu} removed");
+    let pos: Vec<Vec2> = (0..8).map(|i| Vec2::new(4.5 + i as f32, 8.6)).collect();
+    let e = sphlab::sim::flow::Emission { vel: vec![Vec2::ZERO; pos.len()], pos, rho: 1000.0, mass: cpu.fluid.mass[0] };
+    cpu.add_fluid(&e.pos, &e.vel, e.rho, e.mass);
+    gpu.append_fluid(&ctx, &e).expect("GPU append");
+    cpu.step(None).expect("CPU step");
+    gpu.step(&ctx, 1).expect("GPU step");
+    let (pos, vel, rho, _) = gpu.read_fluid(&ctx).expect("read back");
+    assert_eq!(pos.len(), cpu.num_fluid());
+    let (dx, dv, dr) = state_diff(&cpu, &pos, &vel, &rho);
+    println!("after the removal, the additions and a step: max |dx| {dx:.3e} m, |dv|/max|v| {dv:.3e}, |drho|/rho0 {dr:.3e}");
+    assert!(dr <= 1.2e-6, "densities differ by {dr:e} of rho0");
+    assert!(dx <= 6e-5 && dv <= 1.5e-4, "positions {dx:e} m, velocities {dv:e}");
+}

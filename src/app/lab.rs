@@ -1041,6 +1041,19 @@ mod tests {
     }
 
     #[test]
+    fn the_transport_velocity_checkbox_reaches_the_solver() {
+        let mut lab = cpu_lab("dam-break-square");
+        lab.frame();
+        assert!(crate::sim::transport_continuity(lab.params()), "the square column's XSPH reads v + dv by default");
+        let mut live = lab.live_settings();
+        live.transport_velocity = false;
+        lab.apply(UiCommand::SetLive(live));
+        assert!(!lab.params().transport_velocity && !crate::sim::transport_continuity(lab.params()));
+        lab.apply(UiCommand::Step);
+        assert!(lab.live_settings().xsph_eps > 0.0 && !lab.live_settings().transport_velocity);
+    }
+
+    #[test]
     fn live_settings_reach_the_running_solver() {
         let mut lab = cpu_lab("dam-break");
         lab.frame();

@@ -113,6 +113,8 @@ pub struct SetAction {
     pub tensile: Option<f32>,
     /// The Riemann-solver pressure (`riemann.enabled`).
     pub riemann: Option<bool>,
+    /// Eq 25 at v + dv with XSPH or shifting (`density.transport_velocity`).
+    pub transport_velocity: Option<bool>,
     pub delta_sph: Option<bool>,
     /// delta-SPH's delta (switches it on unless `delta_sph = false`).
     pub delta: Option<f32>,
@@ -507,6 +509,7 @@ fn set_commands(s: &SetAction, lab: &Lab) -> Vec<UiCommand> {
     live.shifting = s.shifting.unwrap_or(live.shifting);
     live.tensile = s.tensile.unwrap_or(live.tensile);
     live.riemann = s.riemann.unwrap_or(live.riemann);
+    live.transport_velocity = s.transport_velocity.unwrap_or(live.transport_velocity);
     if let Some(dt) = s.dt {
         live.fixed_dt_secs = dt;
         live.time_mode = TimeStepMode::Fixed;

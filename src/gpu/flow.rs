@@ -74,6 +74,10 @@ pub struct FlowBindings<'a> {
     pub vel_out: &'a GpuVec<[f32; 2]>,
     pub rho_out: &'a GpuVec<f32>,
     pub mass_out: &'a GpuVec<f32>,
+    /// The last drift correction (m/s, in the state's order), where the next step's
+    /// continuity reads it (`sim::transport_continuity`): compacted with the particles,
+    /// through `pos_out` and `vel_out` once they are copied back.
+    pub drift: Option<&'a GpuVec<[f32; 2]>>,
 }
 
 /// The compaction's pipelines, buffers and bind groups for one solver's buffers.
@@ -92,6 +96,9 @@ pub struct GpuCompaction {
     mark_group: wgpu::BindGroup,
     motion_group: wgpu::BindGroup,
     scalars_group: wgpu::BindGroup,
+    /// `compact_motion` on the drift correction (into `pos_out`; `vel_out` takes a
+    /// second copy, unread), where there is one to keep.
+    drift_group: Option<(wgpu::BindGroup, wgpu::Buffer)>,
     capacity: u32,
 }
 
@@ -139,7 +146,23 @@ impl GpuCompaction {
                 (11, gone.binding()),
             ],
         );
+        let drift_group = b.drift.map(|d| {
+            let group = ctx.bind_group(
+                "sph.flow.compact_drift",
+                &compact_motion,
+                &[
+                    (0, params.binding()),
+                    (2, d.binding()),
+                    (3, keep.binding()),
+                    (4, d.binding()),
+                    (5, b.pos_out.binding()),
+                    (6, b.vel_out.binding()),
+                ],
+            );
+            (group, d.buffer().clone())
+        });
         Ok(Self {
+            drift_group,
             mark,
             compact_motion,
             compact_scalars,
@@ -198,6 +221,13 @@ impl GpuCompaction {
             encoder.copy_buffer_to_buffer(b.vel_out.buffer(), 0, b.vel.buffer(), 0, 8 * k);
             encoder.copy_buffer_to_buffer(b.rho_out.buffer(), 0, b.rho.buffer(), 0, 4 * k);
             encoder.copy_buffer_to_buffer(b.mass_out.buffer(), 0, b.mass.buffer(), 0, 4 * k);
+        }
+        if let Some((group, drift)) = &self.drift_group {
+            // After the copies above: pos_out is free again.
+            Self::dispatch(ctx, &mut encoder, "sph.flow.compact_drift", &self.compact_motion, group, n);
+            if k > 0 {
+                encoder.copy_buffer_to_buffer(b.pos_out.buffer(), 0, drift, 0, 8 * k);
+            }
         }
         let gone = GpuVec::<f32>::zeroed(ctx, "sph.flow.gone_read", removed)?;
         encoder.copy_buffer_to_buffer(self.gone.buffer(), 0, gone.buffer(), 0, 4 * removed as u64);

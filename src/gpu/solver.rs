@@ -142,8 +142,9 @@ pub struct GpuSolver {
     leapfrog: Option<Leapfrog>,
     /// The dynamic boundary particles (None without them).
     walls: Option<DynamicWalls>,
-    // Bound to the passes, never read by the host.
-    _scratch: Scratch,
+    // Bound to the passes; the host reads none of it (it writes the drift correction
+    // of particles it adds, and the compaction binds it).
+    scratch: Scratch,
     bin_buffers: BinBuffers,
     groups: Groups,
     /// s: 1e-6 h / c0, below which an adaptive step has collapsed (as on the CPU).
@@ -160,6 +161,9 @@ pub struct GpuSolver {
     steps: u64,
     /// The outflow's compaction, built at the first removal (`flow.rs`).
     compaction: Option<super::flow::GpuCompaction>,
+    /// Whether the continuity reads v + dv (`sim::transport_continuity`): what the
+    /// passes were bound for.
+    transport: bool,
 }
 
 /// The pipelines of every pass a step records (immutable; the buffers live apart).
@@ -895,7 +899,7 @@ impl GpuSolver {
             backup,
             leapfrog,
             walls,
-            _scratch: scratch,
+            scratch,
             bin_buffers,
             groups,
             dt_floor,
@@ -911,6 +915,7 @@ impl GpuSolver {
             time_secs: solver.time_secs(),
             steps: solver.steps(),
             compaction: None,
+            transport,
         };
         s.first_eval(ctx)?;
         Ok(s)
@@ -1341,6 +1346,7 @@ impl GpuSolver {
             ("the Riemann solver on/off", next.riemann_on != old.riemann_on),
             ("the wall model", (next.flags & !LIVE_FLAGS) != (old.flags & !LIVE_FLAGS)),
             ("the integrator", params.integrator != self.integrator),
+            ("the continuity's transport velocity", crate::sim::transport_continuity(params) != self.transport),
         ];
         if let Some((what, _)) = structural.iter().find(|(_, changed)| *changed) {
             return Err(GpuError::Unsupported { what: format!("changing {what} needs the GPU solver rebuilt from its state") });
@@ -1444,6 +1450,10 @@ impl GpuSolver {
         s.vel.write_at(ctx, n, &v2(&e.vel));
         s.rho.write_at(ctx, n, &vec![e.rho; k]);
         s.mass.write_at(ctx, n, &vec![e.mass; k]);
+        if self.scratch.drift_seen.is_some() {
+            // No drift correction yet for the new particles (the CPU's `add_fluid`).
+            self.scratch.xsph.write_at(ctx, n, &vec![[0.0f32; 2]; k]);
+        }
         self.set_count(ctx, (n + k) as u32);
         Ok(())
     }
@@ -1464,6 +1474,7 @@ impl GpuSolver {
             vel_out: &s.vel_s,
             rho_out: &s.rho_s,
             mass_out: &s.mass_s,
+            drift: self.scratch.drift_seen.as_ref().map(|_| &self.scratch.xsph),
         };
         if self.compaction.is_none() {
             let c = super::flow::GpuCompaction::new(ctx, &b, self.capacity() as u32)?;

@@ -338,11 +338,13 @@ impl Solver {
     /// kick and drift never use a correction of the old settings.
     pub fn set_params(&mut self, params: SimParams) {
         let old = &self.params;
-        if old.drift_corrected() != params.drift_corrected()
-            || old.shifting != params.shifting
-            || old.tensile != params.tensile
-            || old.riemann != params.riemann
-        {
+        if transport_continuity(old) != transport_continuity(&params) || old.drift_corrected() != params.drift_corrected() {
+            // The continuity reads the last drift correction only where it was just
+            // written under these settings: the next evaluation reads v.
+            self.fluid.xsph.clear();
+            self.derivs_current = false;
+        }
+        if old.shifting != params.shifting || old.tensile != params.tensile || old.riemann != params.riemann {
             self.derivs_current = false;
         }
         self.params = params;

@@ -52,6 +52,9 @@ pub struct LiveSettings {
     pub xsph_eps: f32,
     /// Particle shifting's coefficient A (`sim::shifting`, S1); 0 = off.
     pub shifting: f32,
+    /// With XSPH or shifting: eq 25 reads v + dv, the velocity the particles move with
+    /// (`density.transport_velocity`, `sim::transport_continuity`).
+    pub transport_velocity: bool,
     /// The artificial pressure's eps (`sim::tensile`, T3); 0 = off.
     pub tensile: f32,
     /// Zhang, Hu & Adams' Riemann-solver pressure (`sim::riemann`) on or off.
@@ -78,6 +81,7 @@ impl LiveSettings {
             courant: scene.time.courant,
             xsph_eps: scene.xsph.eps,
             shifting: scene.shifting.coefficient,
+            transport_velocity: scene.density.transport_velocity,
             tensile: scene.tensile.epsilon,
             riemann: scene.riemann.enabled,
             delta_sph: scene.density.diffusion > 0.0,
@@ -97,6 +101,7 @@ impl LiveSettings {
         scene.time.courant = self.courant;
         scene.xsph.eps = self.xsph_eps;
         scene.shifting.coefficient = self.shifting;
+        scene.density.transport_velocity = self.transport_velocity;
         scene.tensile.epsilon = self.tensile;
         scene.riemann.enabled = self.riemann;
         scene.density.diffusion = if self.delta_sph { self.delta } else { 0.0 };
@@ -586,12 +591,19 @@ impl Panel {
             .add(egui::Slider::new(&mut self.live.alpha, 0.0..=1.0).text("alpha"))
             .on_hover_text("Monaghan artificial viscosity (eq 33-34)")
             .changed();
-        changed |= ui.add(egui::Slider::new(&mut self.live.xsph_eps, 0.0..=1.0).text("XSPH eps"))
-            .on_hover_text("XSPH (eq 40): moves each particle with its neighbours' mean velocity. With particle walls the walls' density does not follow that motion, so over a long run the water settles into them (README, Pressure); the dam break runs without it")
+        changed |= ui
+            .add(egui::Slider::new(&mut self.live.xsph_eps, 0.0..=1.0).text("XSPH eps"))
+            .on_hover_text("XSPH (eq 40): moves each particle with its neighbours' mean velocity")
             .changed();
         changed |= ui
             .add(egui::Slider::new(&mut self.live.shifting, 0.0..=10.0).text("shifting A"))
             .on_hover_text("Particle shifting (Lind et al. 2012, D = A h |v| dt after Skillen et al. 2013; docs/pressure.md); 0 = off")
+            .changed();
+        let drifting = self.live.xsph_eps > 0.0 || self.live.shifting > 0.0;
+        changed |= ui
+            .add_enabled(drifting, egui::Checkbox::new(&mut self.live.transport_velocity, "continuity at v + dv"))
+            .on_hover_text("With XSPH or shifting the particles move with v + dv; eq 25 then reads that velocity too, so the density follows the particles as they move (README, Pressure). Off: v, the seed's method, with which the water settles into particle walls")
+            .on_disabled_hover_text("Only with XSPH or particle shifting on")
             .changed();
         changed |= ui
             .add(egui::Slider::new(&mut self.live.tensile, 0.0..=1.0).text("artificial pressure eps"))
