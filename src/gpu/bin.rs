@@ -20,7 +20,7 @@
 //! last evaluation's drift correction) to their sorted slots itself, so one pass does
 //! what the in-cell sort and a gather per array did.
 
-use super::buffers::{GpuVec, Uniform};
+use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::params::GpuSimParams;
 use super::prefix_sum::{PrefixSum, ScanPlan};
 use super::profile::BindCounted;
@@ -197,20 +197,11 @@ impl BinBuffers {
     /// # Panics
     /// If an array does not hold one value per particle.
     pub fn gather_packed(&mut self, ctx: &GpuContext, bin: &GpuBin, params: &Uniform<GpuSimParams>, g: PackedGather<'_>) {
-        for (label, len) in [
-            (g.pos.label(), g.pos.len()),
-            (g.vel.label(), g.vel.len()),
-            (g.rho.label(), g.rho.len()),
-            (g.mass.label(), g.mass.len()),
-            (g.pos_vel.label(), g.pos_vel.len()),
-            (g.rho_sorted.label(), g.rho_sorted.len()),
-            (g.mass_sorted.label(), g.mass_sorted.len()),
-        ]
-        .into_iter()
-        .chain(g.drift.into_iter().flat_map(|(d, ds)| [(d.label(), d.len()), (ds.label(), ds.len())]))
-        {
-            assert_eq!(len, self.n as usize, "packed gather: `{label}` holds {len} values for {} particles", self.n);
+        let mut arrays: Vec<&dyn PerParticle> = vec![g.pos, g.vel, g.rho, g.mass, g.pos_vel, g.rho_sorted, g.mass_sorted];
+        if let Some((d, ds)) = g.drift {
+            arrays.extend([d as &dyn PerParticle, ds]);
         }
+        assert_per_particle("packed gather", self.n as usize, &arrays);
         let (drift, drift_sorted) = g.drift.unwrap_or((&bin.no_drift, &bin.no_drift_sorted));
         self.sort_gather_drift = g.drift.is_some();
         let entries = [

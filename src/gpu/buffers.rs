@@ -152,6 +152,31 @@ impl<T: Pod> GpuVec<T> {
     }
 }
 
+/// A per-particle array a pass binds, seen through its label and length (any
+/// [`GpuVec`]), for [`assert_per_particle`].
+pub trait PerParticle {
+    fn label(&self) -> &str;
+    /// The values it holds.
+    fn values(&self) -> usize;
+}
+
+impl<T: Pod> PerParticle for GpuVec<T> {
+    fn label(&self) -> &str {
+        &self.label
+    }
+    fn values(&self) -> usize {
+        self.len
+    }
+}
+
+/// Panics, naming `pass` and the array, unless each of `arrays` holds `n` values: every
+/// pass's per-particle bindings are one value per particle.
+pub fn assert_per_particle(pass: &str, n: usize, arrays: &[&dyn PerParticle]) {
+    for a in arrays {
+        assert_eq!(a.values(), n, "{pass}: `{}` holds {} values for {n} particles", a.label(), a.values());
+    }
+}
+
 /// A uniform buffer holding one `T` (e.g. [`super::GpuSimParams`]).
 #[derive(Debug)]
 pub struct Uniform<T: Pod> {
@@ -199,5 +224,27 @@ mod tests {
         assert_eq!(padded_size::<u32>(3), 12);
         assert_eq!(padded_size::<u16>(3), 8);
         assert_eq!(padded_size::<[f32; 2]>(5), 40);
+    }
+
+    struct Array(&'static str, usize);
+
+    impl PerParticle for Array {
+        fn label(&self) -> &str {
+            self.0
+        }
+        fn values(&self) -> usize {
+            self.1
+        }
+    }
+
+    #[test]
+    fn arrays_of_the_particle_count_pass() {
+        assert_per_particle("force pass", 4, &[&Array("acc", 4), &Array("xsph", 4)]);
+    }
+
+    #[test]
+    #[should_panic(expected = "force pass: `xsph` holds 3 values for 4 particles")]
+    fn a_short_array_is_named_with_its_pass() {
+        assert_per_particle("force pass", 4, &[&Array("acc", 4), &Array("xsph", 3)]);
     }
 }

@@ -8,7 +8,7 @@
 //! cell (after a binning) and the grid's `cell_start`; one labelled pass,
 //! "sph.density_rate".
 
-use super::buffers::{GpuVec, Uniform};
+use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
@@ -121,18 +121,9 @@ impl GpuDensityRate {
         b: DensityRateBindings<'_>,
     ) -> Result<DensityRateGroup, GpuError> {
         let n = b.pos_vel.len();
-        for (label, len) in [
-            (b.rho.label(), b.rho.len()),
-            (b.mass.label(), b.mass.len()),
-            (b.drho.label(), b.drho.len()),
-            (b.rho_out.label(), b.rho_out.len()),
-            (b.props.label(), b.props.len()),
-        ]
-        .into_iter()
-        .chain(b.drift.map(|d| (d.label(), d.len())))
-        {
-            assert_eq!(len, n, "density pass: `{label}` holds {len} values for {n} particles");
-        }
+        let mut arrays: Vec<&dyn PerParticle> = vec![b.rho, b.mass, b.drho, b.rho_out, b.props];
+        arrays.extend(b.drift.map(|d| d as &dyn PerParticle));
+        assert_per_particle("density pass", n, &arrays);
         let mut entries = vec![
             (0, params.binding()),
             (1, b.pos_vel.binding()),

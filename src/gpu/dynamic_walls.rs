@@ -12,7 +12,7 @@
 //! (`GpuSolver::upload_walls`). Each pass below is one labelled compute pass, one
 //! thread per wall particle ([`WallPass`]).
 
-use super::buffers::{GpuVec, Uniform};
+use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::params::GpuSimParams;
 use super::time_step::GpuStep;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
@@ -207,14 +207,14 @@ impl GpuDynamicWalls {
     /// `step` does not hold one value.
     pub fn bind(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: DynamicWallBindings<'_>) -> DynamicWallGroup {
         let n = b.walls.len();
-        for (label, len) in [(b.drho.label(), b.drho.len()), (b.drho_prev.label(), b.drho_prev.len()), (b.props.label(), b.props.len())] {
-            assert_eq!(len, n, "dynamic walls: `{label}` holds {len} values for {n} wall particles");
-        }
-        assert_eq!(b.mass.len(), b.pos_vel.len(), "dynamic walls: `{}` and `{}` differ in length", b.mass.label(), b.pos_vel.label());
+        assert_per_particle("dynamic walls (one value per wall particle)", n, &[b.drho, b.drho_prev, b.props]);
+        let mut fluid: Vec<&dyn PerParticle> = vec![b.mass];
+        fluid.extend(b.mdbc.map(|(rho, _)| rho as &dyn PerParticle));
+        fluid.extend(b.drift.map(|d| d as &dyn PerParticle));
+        assert_per_particle("dynamic walls (one value per fluid particle)", b.pos_vel.len(), &fluid);
         assert_eq!(b.step.len(), 1, "dynamic walls: `{}` must hold one value", b.step.label());
         assert_eq!(b.wall_cell_start.len(), b.cell_start.len(), "dynamic walls: the walls' cell starts are not on the fluid's grid");
-        if let Some((rho, ghosts)) = b.mdbc {
-            assert_eq!(rho.len(), b.pos_vel.len(), "dynamic walls: `{}` is not the fluid's density", rho.label());
+        if let Some((_, ghosts)) = b.mdbc {
             assert_eq!(ghosts.len(), n, "dynamic walls: `{}` holds {} ghost nodes for {n} wall particles", ghosts.label(), ghosts.len());
         }
         let mut all = vec![
@@ -232,16 +232,6 @@ impl GpuDynamicWalls {
         if let Some((rho, ghosts)) = b.mdbc {
             all.push((10, rho.binding()));
             all.push((11, ghosts.binding()));
-        }
-        if let Some(d) = b.drift {
-            assert_eq!(
-                d.len(),
-                b.pos_vel.len(),
-                "dynamic walls: `{}` holds {} values for {} fluid particles",
-                d.label(),
-                d.len(),
-                b.pos_vel.len()
-            );
         }
         all.push((12, b.drift.unwrap_or(&self.no_drift).binding()));
         let (rate, rate_advance) = match b.drift {

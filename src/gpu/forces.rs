@@ -20,7 +20,7 @@
 //! (`WallSet::grid`, `DynamicWalls::grid`) on the host: the LJ walls once, the dynamic
 //! walls again between steps where an obstacle moves.
 
-use super::buffers::{GpuVec, Uniform};
+use super::buffers::{assert_per_particle, GpuVec, Uniform};
 use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
@@ -158,15 +158,7 @@ impl GpuForces {
         b: ForcesBindings<'_>,
     ) -> Result<ForcesGroup, GpuError> {
         let n = b.pos_vel.len();
-        for (label, len) in [
-            (b.props.label(), b.props.len()),
-            (b.acc.label(), b.acc.len()),
-            (b.mu_max.label(), b.mu_max.len()),
-            (b.drho.label(), b.drho.len()),
-            (b.xsph.label(), b.xsph.len()),
-        ] {
-            assert_eq!(len, n, "force pass: `{label}` holds {len} values for {n} particles");
-        }
+        assert_per_particle("force pass", n, &[b.props, b.acc, b.mu_max, b.drho, b.xsph]);
         assert!(
             b.partials.len() >= (n as u32).div_ceil(WORKGROUP_SIZE) as usize,
             "force pass: `{}` holds {} partials for {n} particles",

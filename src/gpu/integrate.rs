@@ -14,7 +14,7 @@
 //!   for a step not taken (dt = 0) these two restore the derivatives from their
 //!   sorted copies instead (see the shader).
 
-use super::buffers::{GpuVec, Uniform};
+use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::params::GpuSimParams;
 use super::time_step::GpuStep;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
@@ -199,13 +199,9 @@ impl GpuIntegrate {
     pub fn bind_kick_drift(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: KickDriftBindings<'_>) -> IntegrateGroup {
         let n = b.pos_vel.len();
         assert_eq!(b.step.len(), 1, "integrate: `{}` must hold one value", b.step.label());
-        assert_eq!(b.acc.len(), n, "integrate: `{}` holds {} values for {n} particles", b.acc.label(), b.acc.len());
-        assert!(
-            b.pos.len() == n && b.vel.len() == n,
-            "integrate: the state's arrays hold {} and {} values for {n} particles",
-            b.pos.len(),
-            b.vel.len()
-        );
+        let mut arrays: Vec<&dyn PerParticle> = vec![b.acc, b.pos, b.vel];
+        arrays.extend(b.xsph.iter().chain(&b.drift_seen).map(|x| *x as &dyn PerParticle));
+        assert_per_particle("integrate", n, &arrays);
         let mut entries = vec![
             (0, params.binding()),
             (1, b.step.binding()),
@@ -214,9 +210,6 @@ impl GpuIntegrate {
             (7, b.pos.binding()),
             (8, b.vel.binding()),
         ];
-        for x in b.xsph.iter().chain(&b.drift_seen) {
-            assert_eq!(x.len(), n, "integrate: `{}` holds {} values for {n} particles", x.label(), x.len());
-        }
         let (which, read, (out, seen)) = match (b.xsph, b.drift_seen) {
             (Some(x), Some(seen)) => (Which::KickDriftRestore, &self.no_xsph, (x, seen)),
             (Some(x), None) => (Which::KickDriftXsph, x, (&self.no_drift_out, &self.no_xsph_sorted)),
@@ -239,12 +232,9 @@ impl GpuIntegrate {
     ) -> IntegrateGroup {
         let n = b.pos.len();
         assert_eq!(b.step.len(), 1, "leapfrog: `{}` must hold one value", b.step.label());
-        let mut lens =
-            vec![(b.vel.label(), b.vel.len()), (b.rho.label(), b.rho.len()), (b.acc.label(), b.acc.len()), (b.drho.label(), b.drho.len())];
-        lens.extend(b.xsph.map(|x| (x.label(), x.len())));
-        for (label, len) in lens {
-            assert_eq!(len, n, "leapfrog: `{label}` holds {len} values for {n} particles");
-        }
+        let mut arrays: Vec<&dyn PerParticle> = vec![b.vel, b.rho, b.acc, b.drho];
+        arrays.extend(b.xsph.map(|x| x as &dyn PerParticle));
+        assert_per_particle("leapfrog", n, &arrays);
         let mut entries = vec![
             (0, params.binding()),
             (1, b.step.binding()),
@@ -274,14 +264,11 @@ impl GpuIntegrate {
     pub fn bind_leapfrog_kick(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: LeapfrogKickBindings<'_>) -> IntegrateGroup {
         let n = b.vel.len();
         assert_eq!(b.step.len(), 1, "leapfrog: `{}` must hold one value", b.step.label());
-        let mut lens =
-            vec![(b.vel_sorted.label(), b.vel_sorted.len()), (b.acc.label(), b.acc.len()), (b.acc_sorted.label(), b.acc_sorted.len())];
+        let mut arrays: Vec<&dyn PerParticle> = vec![b.vel_sorted, b.acc, b.acc_sorted];
         if let Some((x, xs)) = b.xsph {
-            lens.extend([(x.label(), x.len()), (xs.label(), xs.len())]);
+            arrays.extend([x as &dyn PerParticle, xs]);
         }
-        for (label, len) in lens {
-            assert_eq!(len, n, "leapfrog: `{label}` holds {len} values for {n} particles");
-        }
+        assert_per_particle("leapfrog", n, &arrays);
         let mut entries = vec![
             (0, params.binding()),
             (1, b.step.binding()),
@@ -311,11 +298,7 @@ impl GpuIntegrate {
     ) -> IntegrateGroup {
         let n = b.rho.len();
         assert_eq!(b.step.len(), 1, "leapfrog: `{}` must hold one value", b.step.label());
-        for (label, len) in
-            [(b.rho_sorted.label(), b.rho_sorted.len()), (b.drho.label(), b.drho.len()), (b.drho_sorted.label(), b.drho_sorted.len())]
-        {
-            assert_eq!(len, n, "leapfrog: `{label}` holds {len} values for {n} particles");
-        }
+        assert_per_particle("leapfrog", n, &[b.rho_sorted, b.drho, b.drho_sorted]);
         let which = Which::LeapfrogKickDensity;
         let entries = vec![
             (0, params.binding()),

@@ -25,7 +25,7 @@ pub mod profile;
 pub mod solver;
 pub mod time_step;
 
-pub use buffers::{GpuVec, Uniform};
+pub use buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 pub use params::GpuSimParams;
 /// The wgpu this module is built on, for callers that encode their own passes.
 pub use wgpu;

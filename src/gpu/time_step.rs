@@ -15,7 +15,7 @@
 //! `GpuSimParams::max_density_error`, and the positions of `pos_vel` against
 //! [region_min, region_max], reporting the first (smallest sorted index) offender.
 
-use super::buffers::{GpuVec, Uniform};
+use super::buffers::{assert_per_particle, GpuVec, Uniform};
 use super::params::GpuSimParams;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::{Pod, Zeroable};
@@ -149,14 +149,7 @@ impl GpuTimeStep {
     /// If the per-particle arrays differ in length or `step` does not hold one value.
     pub fn bind(&self, ctx: &GpuContext, params: &Uniform<GpuSimParams>, b: TimeStepBindings<'_>) -> Result<TimeStepGroup, GpuError> {
         let n = b.acc.len();
-        for (label, len) in [
-            (b.drho.label(), b.drho.len()),
-            (b.mu_max.label(), b.mu_max.len()),
-            (b.rho.label(), b.rho.len()),
-            (b.pos_vel.label(), b.pos_vel.len()),
-        ] {
-            assert_eq!(len, n, "time step: `{label}` holds {len} values for {n} particles");
-        }
+        assert_per_particle("time step", n, &[b.drho, b.mu_max, b.rho, b.pos_vel]);
         let end = b.end.unwrap_or(StepEnd { taken: &self.no_taken, clock: &self.no_clock });
         for (label, len) in [(b.step.label(), b.step.len()), (end.taken.label(), end.taken.len()), (end.clock.label(), end.clock.len())] {
             assert_eq!(len, 1, "time step: `{label}` must hold one value");
