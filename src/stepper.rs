@@ -654,6 +654,10 @@ impl Stepper {
             if !g.host_current {
                 let (pos, vel, rho, mass) = g.solver.read_fluid(&g.ctx)?;
                 self.host.replace_state(pos, vel, rho, mass, g.solver.time_secs(), g.solver.steps());
+                if let Some(drift) = g.solver.read_drift(&g.ctx)? {
+                    // The continuity's next step reads it (a switch or a rebuild carries it).
+                    self.host.fluid.xsph = drift;
+                }
                 if let (Some((rho, drho)), Some(w)) = (g.solver.read_walls(&g.ctx)?, self.host.dynamic_walls.as_mut()) {
                     (w.rho, w.drho) = (rho, drho);
                 }

@@ -615,3 +615,46 @@ fn fluid_removed_and_added_in_place_keeps_its_drift_correction() {
     assert!(dr <= 1.2e-6, "densities differ by {dr:e} of rho0");
     assert!(dx <= 6e-5 && dv <= 1.5e-4, "positions {dx:e} m, velocities {dv:e}");
 }
+
+/// A GPU solver built from a running state (a switch, a rebuild) carries the drift
+/// correction the continuity reads (`sim::transport_continuity`), with either
+/// integrator: its first evaluation reads the state's last correction and its first
+/// step the drift in the state's order, as the CPU's do, and `read_drift` hands it
+/// back in the order of `read_fluid`. The state is handed over reversed, so the first
+/// sort moves every particle. Observed (lavapipe): positions and densities the same to
+/// the bit after the step; with the first evaluation's drift left in its sort's order
+/// (symplectic Euler) the densities differ by 2.9e-4 of rho0, and without the carried
+/// correction (the leapfrog) by 1.2e-4.
+#[test]
+fn a_solver_built_from_a_running_state_carries_its_drift_correction() {
+    let Some(ctx) = gpu_for_tests() else { return };
+    for integrator in ["symplectic-euler", "leapfrog"] {
+        let scene = load_earlier_dam_break(&["dx=1.0", "time.mode=fixed", "time.dt=2e-3", &format!("time.integrator={integrator}")]);
+        let mut cpu = Solver::new(&scene).expect("solver");
+        for _ in 0..100 {
+            cpu.step(None).expect("CPU step");
+        }
+        let f = &cpu.fluid;
+        let rev = |v: &[Vec2]| v.iter().rev().copied().collect::<Vec<_>>();
+        let (pos, vel, xsph) = (rev(&f.pos), rev(&f.vel), rev(&f.xsph));
+        let (rho, mass): (Vec<f32>, Vec<f32>) = (f.rho.iter().rev().copied().collect(), f.mass.iter().rev().copied().collect());
+        assert!(xsph.iter().any(|d| d.length() > 1e-3), "{integrator}: a drift correction to carry");
+        let (t, steps) = (cpu.time_secs(), cpu.steps());
+        cpu.replace_state(pos, vel, rho, mass, t, steps);
+        cpu.fluid.xsph = xsph;
+        let mut gpu = GpuSolver::new(&ctx, &cpu).expect("GPU solver");
+        cpu.step(None).expect("CPU step");
+        gpu.step(&ctx, 1).expect("GPU step");
+        let (pos, vel, rho, _) = gpu.read_fluid(&ctx).expect("read back");
+        let (dx, dv, dr) = state_diff(&cpu, &pos, &vel, &rho);
+        let drift = gpu.read_drift(&ctx).expect("read drift").expect("the continuity reads the drift here");
+        let scale = cpu.fluid.xsph.iter().map(|d| d.length()).fold(0.0f32, f32::max);
+        let d_drift = drift.iter().zip(&cpu.fluid.xsph).map(|(g, c)| (*g - *c).length()).fold(0.0f32, f32::max) / scale;
+        println!(
+            "{integrator}: a step from the reversed state: max |dx| {dx:.3e} m, |dv|/max|v| {dv:.3e}, |drho|/rho0 {dr:.3e}; drift {d_drift:.3e} of its max"
+        );
+        assert!(dr <= 1e-6, "{integrator}: densities differ by {dr:e} of rho0");
+        assert!(dx <= 1e-6 && dv <= 1e-6, "{integrator}: positions {dx:e} m, velocities {dv:e}");
+        assert!(d_drift <= 1e-6, "{integrator}: the drift read back differs by {d_drift:e} of its max (the same sort: the same order)");
+    }
+}

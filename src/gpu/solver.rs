@@ -834,7 +834,8 @@ impl GpuSolver {
         let state = State::new(ctx, &solver.fluid, capacity, dt_floor)?;
         let scratch = Scratch::new(ctx, capacity, solver.walls.as_ref(), transport && integrator == Integrator::SymplecticEuler)?;
         if transport && solver.fluid.xsph.len() == n && n > 0 {
-            // Carried over from the CPU solver (its last correction, in the state's order).
+            // Carried over from the solver (its last correction, in the state's order):
+            // the first evaluation's continuity reads it, as the CPU's does.
             scratch.xsph.write_at(ctx, 0, &v2(&solver.fluid.xsph));
         }
         let mut bin_buffers = BinBuffers::new(ctx, &pipelines.bin, &params, &state.pos, host.num_cells)?;
@@ -918,6 +919,19 @@ impl GpuSolver {
             transport,
         };
         s.first_eval(ctx)?;
+        if s.scratch.drift_seen.is_some() && n > 0 {
+            // The first evaluation's force pass wrote its drift correction in its sort's
+            // order, but symplectic Euler leaves the state in its own, from which the
+            // first step gathers the drift: put it in the state's order (the CPU's first
+            // evaluation reorders its state with it). Once, at the build.
+            let sorted = s.scratch.xsph.read_first(ctx, n)?;
+            let perm = s.bin_buffers.perm.read_first(ctx, n)?;
+            let mut drift = vec![[0.0f32; 2]; n];
+            for (slot, &i) in perm.iter().enumerate() {
+                drift[i as usize] = sorted[slot];
+            }
+            s.scratch.xsph.write_at(ctx, 0, &drift);
+        }
         Ok(s)
     }
 
@@ -1404,6 +1418,16 @@ impl GpuSolver {
         if let Some(ghosts) = &g.mdbc {
             ghosts.write(ctx, &v2(&w.ghost));
         }
+    }
+
+    /// The last drift correction, m/s, in the order of [`GpuSolver::read_fluid`], where
+    /// the continuity reads it (`sim::transport_continuity`); None elsewhere. A solver
+    /// built from the state carries it on.
+    pub fn read_drift(&self, ctx: &GpuContext) -> Result<Option<Vec<Vec2>>, GpuError> {
+        if !self.transport {
+            return Ok(None);
+        }
+        Ok(Some(self.scratch.xsph.read_first(ctx, self.n as usize)?.into_iter().map(Vec2::from_array).collect()))
     }
 
     /// The fluid state (pos m, vel m/s, rho kg/m^2, mass kg/m), in the last sort's order.
