@@ -225,7 +225,8 @@ pub struct Solver {
 /// the density by eq 25; `density.transport_velocity = false` (the seed's method) reads
 /// v. dv is the last evaluation's (this one's comes from its force pass, after the
 /// density pass): one step behind, as the drift it describes (none yet at a run's first
-/// evaluation and after `replace_state`, a backend switch: those read v).
+/// evaluation, which reads v; `replace_state` clears it, and a switch from the GPU
+/// solver hands the GPU's back, `GpuSolver::read_drift`).
 pub fn transport_continuity(p: &SimParams) -> bool {
     p.transport_velocity && p.drift_corrected() && p.density_mode == DensityMode::Continuity
 }
