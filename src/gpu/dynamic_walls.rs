@@ -200,6 +200,15 @@ impl GpuDynamicWalls {
         })
     }
 
+    /// The walls' density-rate pipelines (plain, with the advance), reading the fluid's
+    /// drift correction or not (WALL_DRIFT): the bind and the record pick the same.
+    fn rate_pipelines(&self, drift: bool) -> (&wgpu::ComputePipeline, &wgpu::ComputePipeline) {
+        match drift {
+            true => (&self.density_rate_drift, &self.density_rate_advance_drift),
+            false => (&self.density_rate, &self.density_rate_advance),
+        }
+    }
+
     /// Binds `b` with `params` (whose grid is the one the walls were sorted on).
     ///
     /// # Panics
@@ -234,10 +243,7 @@ impl GpuDynamicWalls {
             all.push((11, ghosts.binding()));
         }
         all.push((12, b.drift.unwrap_or(&self.no_drift).binding()));
-        let (rate, rate_advance) = match b.drift {
-            Some(_) => (&self.density_rate_drift, &self.density_rate_advance_drift),
-            None => (&self.density_rate, &self.density_rate_advance),
-        };
+        let (rate, rate_advance) = self.rate_pipelines(b.drift.is_some());
         let group = |label: &str, pipeline: &wgpu::ComputePipeline, which: &[u32]| ctx.bind_group_of(label, pipeline, &all, which);
         DynamicWallGroup {
             n: n as u32,
@@ -267,12 +273,10 @@ impl GpuDynamicWalls {
         let n = group.n;
         match which {
             WallPass::DensityRate => {
-                let pipeline = if group.drift { &self.density_rate_drift } else { &self.density_rate };
-                self.dispatch(encoder, "sph.wall_density_rate", pipeline, &group.density_rate, n)
+                self.dispatch(encoder, "sph.wall_density_rate", self.rate_pipelines(group.drift).0, &group.density_rate, n)
             }
             WallPass::DensityRateAdvance => {
-                let pipeline = if group.drift { &self.density_rate_advance_drift } else { &self.density_rate_advance };
-                self.dispatch(encoder, "sph.wall_density_rate", pipeline, &group.density_rate_advance, n)
+                self.dispatch(encoder, "sph.wall_density_rate", self.rate_pipelines(group.drift).1, &group.density_rate_advance, n)
             }
             WallPass::Summation => {
                 self.dispatch(encoder, "sph.wall_summation", &self.summation, &group.summation, n);

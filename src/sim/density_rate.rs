@@ -196,7 +196,8 @@ fn summation_density_x4<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourDa
 /// writes `out[a]`: `pack[a]` with the density the forces see and its EOS terms
 /// P/rho^2 (eq 35/36, for eq 32) and c. With `walls` (dynamic boundaries) the wall
 /// particles' part of the same sum is added before the commit
-/// ([`WallGeometry::fluid_term`]).
+/// ([`WallGeometry::fluid_term`]). The continuity's velocity terms read `moving`:
+/// `pack`, or its copy at the transport velocity v + dv (`sim::transport_continuity`).
 #[allow(clippy::too_many_arguments)]
 pub fn density_pass<K: Kernel>(
     k: K,
@@ -208,12 +209,9 @@ pub fn density_pass<K: Kernel>(
     rho: &mut [f32],
     drho: &mut [f32],
     walls: Option<&WallGeometry>,
-    transport: &[NeighbourData],
+    moving: &[NeighbourData],
     out: &mut [NeighbourData],
 ) {
-    // What the continuity's velocity terms read: `pack`, or its copy with the transport
-    // velocities v + dv (`sim::transport_continuity`).
-    let moving = if transport.is_empty() { pack } else { transport };
     let support2 = k.support() * k.support();
     list.resize(pack.len());
     let NeighbourList { count, idx } = list;

@@ -596,8 +596,9 @@ impl Solver {
         };
         let checks = with_kernel!(p.kernel, p.h, |k| {
             let pack = &self.pack;
-            let transport = &self.pack_transport[..];
-            let moving = if transport.is_empty() { pack } else { transport };
+            // What the continuity's velocity terms read, fluid and walls: the pack, or
+            // its copy at the transport velocity v + dv.
+            let moving = if self.pack_transport.is_empty() { pack } else { &self.pack_transport[..] };
             let (geometry, walls_state) = match self.dynamic_walls.as_mut() {
                 Some(w) => {
                     let (g, s) = w.split(grid);
@@ -619,7 +620,7 @@ impl Solver {
                         &mut f.rho,
                         &mut f.drho,
                         geometry.as_ref(),
-                        transport,
+                        moving,
                         &mut self.pack_forces,
                     )
                 },
