@@ -59,6 +59,17 @@ override WITH_TRANSPORT: bool = false;
 // drift correction of each sorted particle, m/s.
 @group(0) @binding(11) var<storage, read> drift: array<vec2<f32>>;
 
+// The sorted indices [start, end) of row y of the scan (common.wgsl's
+// `NeighbourScan`), from the fluid's or the wall particles' cell starts: this shader's
+// one neighbour-scan function.
+fn scan_row(scan: NeighbourScan, y: u32) -> vec2<u32> {
+    let at = scan_row_cells(scan, y, params);
+    if scan.walls {
+        return vec2<u32>(wall_cell_start[at.x], wall_cell_start[at.y]);
+    }
+    return vec2<u32>(cell_start[at.x], cell_start[at.y]);
+}
+
 // The velocity particle i's continuity terms read, m/s: v, or v + dv WITH_TRANSPORT
 // (the CPU's `pack_transport`).
 fn moving_velocity(i: u32) -> vec2<f32> {
@@ -77,7 +88,7 @@ fn pack_pressure(rho: f32) -> f32 {
 // The fluid pairs' sum of particle a: eq 8 (summation) or eq 25 with the delta-SPH
 // term and, WITH_RIEMANN, the Riemann solver's rho_a / (rho0 c0) sum_b (m_b / rho_b)
 // (P_a - P_b - rho0 g . r_ab) dW/dr (R4-R5, `Riemann::continuity_pair`) (continuity).
-fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
+fn fluid_sum(a: u32, cell: u32) -> f32 {
     let pa = pos_vel[a].xy;
     let va = moving_velocity(a);
     let rho_a = rho[a];
@@ -85,10 +96,6 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
     let summation = params.density_mode == DENSITY_SUMMATION;
     // delta h c0, as the CPU's `DensityParams::diffusion`.
     let diffusion = params.density_diffusion * params.h * params.c0;
-    let x0 = scan.x;
-    let x1 = scan.y;
-    let y0 = scan.z;
-    let y1 = scan.w;
     var sum = 0.0;
     var diff = 0.0;
     var jump = 0.0;
@@ -101,10 +108,10 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
             hydro = params.gravity * params.rest_density;
         }
     }
-    for (var y = y0; y <= y1; y++) {
-        let row = y * params.grid_dims.x;
-        let end = cell_start[row + x1 + 1u];
-        for (var b = cell_start[row + x0]; b < end; b++) {
+    let scan = fluid_scan(cell, params);
+    for (var y = scan.first_row; y <= scan.last_row; y++) {
+        let span = scan_row(scan, y);
+        for (var b = span.x; b < span.y; b++) {
             let pvb = pos_vel[b];
             let r_ab = pa - pvb.xy;
             let r2 = r_ab.x * r_ab.x + r_ab.y * r_ab.y;
@@ -148,16 +155,16 @@ fn fluid_sum(a: u32, scan: vec4<u32>) -> f32 {
 // The dynamic walls' part of particle a's sum (`WallGeometry::fluid_term`):
 // sum_w m_w W_aw (eq 8) or sum_w m_w (v_a - v_w) . grad_a W_aw (eq 25), v_a the
 // transport velocity v_a + dv_a WITH_TRANSPORT.
-fn wall_sum(a: u32, scan: vec4<u32>) -> f32 {
+fn wall_sum(a: u32, cell: u32) -> f32 {
     let pa = pos_vel[a].xy;
     let va = moving_velocity(a);
     let support2 = params.support * params.support;
     let summation = params.density_mode == DENSITY_SUMMATION;
     var sum = 0.0;
-    for (var y = scan.z; y <= scan.w; y++) {
-        let row = y * params.grid_dims.x;
-        let end = wall_cell_start[row + scan.y + 1u];
-        for (var w = wall_cell_start[row + scan.x]; w < end; w++) {
+    let scan = wall_scan(cell, params);
+    for (var y = scan.first_row; y <= scan.last_row; y++) {
+        let span = scan_row(scan, y);
+        for (var w = span.x; w < span.y; w++) {
             let pw = walls[w];
             let r_aw = pa - pw.pos;
             let r2 = r_aw.x * r_aw.x + r_aw.y * r_aw.y;
@@ -205,11 +212,11 @@ fn density_rate(
     if a >= params.n_particles {
         return;
     }
-    let scan = scan_box(cell_index(pos_vel[a].xy, params), params);
-    var value = fluid_sum(a, scan);
+    let cell = cell_index(pos_vel[a].xy, params);
+    var value = fluid_sum(a, cell);
     if WITH_DYNAMIC_WALLS {
         // The fluid's sum, then the walls' (`rate + wall_terms[a]` on the CPU).
-        value += wall_sum(a, scan);
+        value += wall_sum(a, cell);
     }
     store(a, value);
 }

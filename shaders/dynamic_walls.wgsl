@@ -62,6 +62,17 @@ override WALL_DRIFT: bool = false;
 // else a one-element placeholder).
 @group(0) @binding(12) var<storage, read> drift: array<vec2<f32>>;
 
+// The sorted indices [start, end) of row y of the scan (common.wgsl's
+// `NeighbourScan`), from the fluid's or the wall particles' cell starts: this shader's
+// one neighbour-scan function.
+fn scan_row(scan: NeighbourScan, y: u32) -> vec2<u32> {
+    let at = scan_row_cells(scan, y, params);
+    if scan.walls {
+        return vec2<u32>(wall_cell_start[at.x], wall_cell_start[at.y]);
+    }
+    return vec2<u32>(cell_start[at.x], cell_start[at.y]);
+}
+
 // (rho, P/rho^2, m, c) of a wall particle of density r (kg/m^2) and mass m (kg/m).
 fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
     let p = max(eos_pressure(r, params), 0.0);
@@ -70,14 +81,14 @@ fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
 
 // The fluid's part of a wall particle's density at pw moving at vw: sum_b m_b W_wb
 // (eq 8, `summation`) or its rate sum_b m_b (v_w - v_b) . grad_w W_wb (eq 25), over the
-// fluid b within the support in the scan box `bx`; v_b + dv_b with `with_drift`.
-fn fluid_sum(pw: vec2<f32>, vw: vec2<f32>, bx: vec4<u32>, summation: bool, with_drift: bool) -> f32 {
+// fluid b within the support in the cells around `cell`; v_b + dv_b with `with_drift`.
+fn fluid_sum(pw: vec2<f32>, vw: vec2<f32>, cell: u32, summation: bool, with_drift: bool) -> f32 {
     let support2 = params.support * params.support;
     var sum = 0.0;
-    for (var y = bx.z; y <= bx.w; y++) {
-        let row = y * params.grid_dims.x;
-        let end = cell_start[row + bx.y + 1u];
-        for (var b = cell_start[row + bx.x]; b < end; b++) {
+    let scan = fluid_scan(cell, params);
+    for (var y = scan.first_row; y <= scan.last_row; y++) {
+        let span = scan_row(scan, y);
+        for (var b = span.x; b < span.y; b++) {
             let pvb = pos_vel[b];
             let r_wb = pw - pvb.xy;
             let r2 = r_wb.x * r_wb.x + r_wb.y * r_wb.y;
@@ -109,7 +120,7 @@ fn wall_density_rate(
         return;
     }
     let pw = walls[w].pos;
-    let rate = fluid_sum(pw, walls[w].vel, scan_box(cell_index(pw, params), params), false, WALL_DRIFT);
+    let rate = fluid_sum(pw, walls[w].vel, cell_index(pw, params), false, WALL_DRIFT);
     wall_drho[w] = rate;
     if WALL_RATE_ADVANCE {
         let r = walls[w].rho + step.dt * rate;
@@ -130,14 +141,14 @@ fn wall_summation(
     }
     let pw = walls[w].pos;
     let support2 = params.support * params.support;
-    let bx = scan_box(cell_index(pw, params), params);
+    let cell = cell_index(pw, params);
     // m_b W_wb over the fluid (eq 8) ...
-    var sum = fluid_sum(pw, vec2<f32>(0.0), bx, true, false);
+    var sum = fluid_sum(pw, vec2<f32>(0.0), cell, true, false);
     // ... then over the walls, self included.
-    for (var y = bx.z; y <= bx.w; y++) {
-        let row = y * params.grid_dims.x;
-        let end = wall_cell_start[row + bx.y + 1u];
-        for (var b = wall_cell_start[row + bx.x]; b < end; b++) {
+    let scan = wall_scan(cell, params);
+    for (var y = scan.first_row; y <= scan.last_row; y++) {
+        let span = scan_row(scan, y);
+        for (var b = span.x; b < span.y; b++) {
             let wb = walls[b];
             let r_wb = pw - wb.pos;
             let r2 = r_wb.x * r_wb.x + r_wb.y * r_wb.y;
@@ -237,17 +248,16 @@ fn wall_mdbc(
     let g = ghosts[w];
     let support2 = params.support * params.support;
     let unit = 0.5 * params.support;
-    let bx = scan_box(cell_index(g, params), params);
     // The fit of rho_b - rho0 about the ghost node (common.wgsl's mls_add, mls_fit).
     var s: array<f32, 16>;
     for (var k = 0u; k < 16u; k++) {
         s[k] = 0.0;
     }
     var count = 0u;
-    for (var y = bx.z; y <= bx.w; y++) {
-        let row = y * params.grid_dims.x;
-        let end = cell_start[row + bx.y + 1u];
-        for (var i = cell_start[row + bx.x]; i < end; i++) {
+    let scan = fluid_scan(cell_index(g, params), params);
+    for (var y = scan.first_row; y <= scan.last_row; y++) {
+        let span = scan_row(scan, y);
+        for (var i = span.x; i < span.y; i++) {
             let d = pos_vel[i].xy - g;
             let r2 = d.x * d.x + d.y * d.y;
             if r2 < support2 {

@@ -180,6 +180,17 @@ fn pointer_accel(p: vec2<f32>, v: vec2<f32>) -> vec2<f32> {
     return w * (strength * towards - gamma * v);
 }
 
+// The sorted indices [start, end) of row y of the scan (common.wgsl's
+// `NeighbourScan`), from the fluid's or the wall particles' cell starts: this shader's
+// one neighbour-scan function.
+fn scan_row(scan: NeighbourScan, y: u32) -> vec2<u32> {
+    let at = scan_row_cells(scan, y, params);
+    if scan.walls {
+        return vec2<u32>(wall_cell_start[at.x], wall_cell_start[at.y]);
+    }
+    return vec2<u32>(cell_start[at.x], cell_start[at.y]);
+}
+
 // (acc, mu_max) of particle a from the fluid pairs, with gravity and the pointer tool;
 // the drift correction's fluid sums into `drift` (WITH_XSPH, WITH_SHIFTING).
 fn fluid_forces(a: u32, cell: u32, drift: ptr<function, DriftSums>) -> vec3<f32> {
@@ -188,13 +199,12 @@ fn fluid_forces(a: u32, cell: u32, drift: ptr<function, DriftSums>) -> vec3<f32>
     let va = pva.zw;
     let qa = props[a];
     let support2 = params.support * params.support;
-    let bx = scan_box(cell, params);
     var sum = vec2<f32>(0.0);
     var mu_abs_max = 0.0;
-    for (var y = bx.z; y <= bx.w; y++) {
-        let row = y * params.grid_dims.x;
-        let end = cell_start[row + bx.y + 1u];
-        for (var b = cell_start[row + bx.x]; b < end; b++) {
+    let scan = fluid_scan(cell, params);
+    for (var y = scan.first_row; y <= scan.last_row; y++) {
+        let span = scan_row(scan, y);
+        for (var b = span.x; b < span.y; b++) {
             let pvb = pos_vel[b];
             let r_ab = pa - pvb.xy;
             let r2 = r_ab.x * r_ab.x + r_ab.y * r_ab.y;
@@ -226,12 +236,11 @@ fn wall_force(p: vec2<f32>, cell: u32) -> vec2<f32> {
     let p2 = params.lj_p2;
     // Even whole exponents: (r0/r)^p = ((r0/r)^2)^(p/2), no square root (as the CPU).
     let even = p1 >= 2.0 && p1 <= 32.0 && fract(0.5 * p1) == 0.0 && p2 >= 2.0 && p2 <= 32.0 && fract(0.5 * p2) == 0.0;
-    let bx = scan_box(cell, params);
     var f = vec2<f32>(0.0);
-    for (var y = bx.z; y <= bx.w; y++) {
-        let row = y * params.grid_dims.x;
-        let end = wall_cell_start[row + bx.y + 1u];
-        for (var w = wall_cell_start[row + bx.x]; w < end; w++) {
+    let scan = wall_scan(cell, params);
+    for (var y = scan.first_row; y <= scan.last_row; y++) {
+        let span = scan_row(scan, y);
+        for (var w = span.x; w < span.y; w++) {
             let r_vec = p - wall_pos[w];
             let r2 = r_vec.x * r_vec.x + r_vec.y * r_vec.y;
             if r2 < r0_2 && r2 > 1e-12 * r0_2 {
@@ -309,15 +318,14 @@ fn dynamic_wall_forces(a: u32, cell: u32, drift: ptr<function, DriftSums>) -> ve
     // DualSPHysics' ViscoBoundFactor: the walls' share of the viscosity.
     let alpha = params.alpha * params.wall_viscosity_factor;
     let beta = params.beta * params.wall_viscosity_factor;
-    let bx = scan_box(cell, params);
     var sum = vec2<f32>(0.0);
     var mu_abs_max = 0.0;
     // Summed apart and added to the fluid's, as the CPU does.
     var wall_conc = vec3<f32>(0.0);
-    for (var y = bx.z; y <= bx.w; y++) {
-        let row = y * params.grid_dims.x;
-        let end = wall_cell_start[row + bx.y + 1u];
-        for (var w = wall_cell_start[row + bx.x]; w < end; w++) {
+    let scan = wall_scan(cell, params);
+    for (var y = scan.first_row; y <= scan.last_row; y++) {
+        let span = scan_row(scan, y);
+        for (var w = span.x; w < span.y; w++) {
             let pw = walls[w];
             let r_aw = pa - pw.pos;
             let r2 = r_aw.x * r_aw.x + r_aw.y * r_aw.y;

@@ -361,13 +361,14 @@ fn the_passes_reading_the_dynamic_walls_fit_the_limit() {
     // apart would be 13); the force pass (which also writes the step check's partials
     // and the drift correction) reads the walls' positions from it and their EOS terms
     // (mass among them) from one vec4 array, at 11. The solver's 12 is the bin's gather
-    // with the drift (`bin::GATHER_DRIFT`).
+    // with the drift (`bin::GATHER_DRIFT`). The walls' rate binds the walls' cell
+    // starts beside the fluid's, unread: its shader's one `scan_row` reads either.
     use sphlab::gpu::{bin::SCATTER_WGSL, density_rate::DENSITY_RATE_WGSL, dynamic_walls::DYNAMIC_WALLS_WGSL, forces::FORCES_WGSL};
     for (shader, entry, expected) in [
         (&DENSITY_RATE_WGSL, "density_rate", 11),
         (&FORCES_WGSL, "forces_dynamic", 11),
         (&DYNAMIC_WALLS_WGSL, "wall_summation", 8),
-        (&DYNAMIC_WALLS_WGSL, "wall_density_rate", 8),
+        (&DYNAMIC_WALLS_WGSL, "wall_density_rate", 9),
         (&SCATTER_WGSL, "sort_cells_gather", 12),
     ] {
         let used = storage_buffers_used(shader, entry);

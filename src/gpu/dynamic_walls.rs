@@ -249,9 +249,10 @@ impl GpuDynamicWalls {
             n: n as u32,
             drift: b.drift.is_some(),
             // One entry point, one layout: the plain variant binds the EOS terms, step
-            // and drift too.
-            density_rate: group("sph.wall_density_rate", rate, &[0, 1, 2, 3, 4, 6, 7, 8, 12]),
-            density_rate_advance: group("sph.wall_density_rate", rate_advance, &[0, 1, 2, 3, 4, 6, 7, 8, 12]),
+            // and drift too; every scan binds both cell starts (the shader's one
+            // `scan_row` reads either).
+            density_rate: group("sph.wall_density_rate", rate, &[0, 1, 2, 3, 4, 5, 6, 7, 8, 12]),
+            density_rate_advance: group("sph.wall_density_rate", rate_advance, &[0, 1, 2, 3, 4, 5, 6, 7, 8, 12]),
             // The fluid's sum it shares with the rate binds the drift (never read here).
             summation: group("sph.wall_summation", &self.summation, &[0, 1, 2, 3, 4, 5, 6, 7, 12]),
             commit: group("sph.wall_commit_density", &self.commit, &[4, 7]),
@@ -260,7 +261,7 @@ impl GpuDynamicWalls {
             predict_eos: group("sph.wall_predict_eos", &self.predict_eos, &[0, 4, 6, 7, 8, 9]),
             half_kick: group("sph.wall_half_kick", &self.half_kick, &[4, 6, 8]),
             leapfrog_kick: group("sph.wall_leapfrog_kick", &self.leapfrog_kick, &[4, 6, 8, 9]),
-            mdbc: b.mdbc.map(|_| group("sph.wall_mdbc", &self.mdbc, &[0, 1, 2, 3, 4, 7, 10, 11])),
+            mdbc: b.mdbc.map(|_| group("sph.wall_mdbc", &self.mdbc, &[0, 1, 2, 3, 4, 5, 7, 10, 11])),
         }
     }
 
