@@ -373,7 +373,8 @@ fn print_row(r: &BenchRow) {
     if r.backend == SolverKind::Gpu {
         if let (Some(d), Some(p)) = (r.dispatches_per_step, r.compute_passes_per_step) {
             let bytes = r.bytes_per_particle_step.map_or(String::new(), |b| format!(", binding {b:.0} bytes per particle"));
-            println!("         {d} dispatches in {p} compute passes per step{bytes} (counted from a recorded step)");
+            let passes = if p == 1 { "1 compute pass".to_string() } else { format!("{p} compute passes") };
+            println!("         {d} dispatches in {passes} per step{bytes} (counted from a recorded step)");
         }
         print_passes(r);
     }

@@ -9,6 +9,7 @@
 use glam::Vec2;
 use sphlab::gpu::bin::{BinBuffers, GpuBin, PackedGather};
 use sphlab::gpu::prefix_sum::{PrefixSum, ScanPlan, SCAN_BLOCK};
+use sphlab::gpu::Recorder;
 use sphlab::gpu::{gpu_for_tests, wgpu, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene;
 use sphlab::sim::bin::CellGrid;
@@ -105,9 +106,9 @@ fn sort_on_gpu(ctx: &GpuContext, params: &SimParams, grid: &CellGrid, pos: &[Vec
     }
     // Twice, as a solver bins every step: the second run must not see the first's counts.
     for _ in 0..2 {
-        let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        bin.record(&mut encoder, &buffers);
-        let submission = ctx.queue.submit([encoder.finish()]);
+        let mut rec = Recorder::new(ctx, "test");
+        bin.record(&mut rec, &buffers);
+        let submission = ctx.queue.submit([rec.finish()]);
         ctx.wait(Some(submission)).unwrap();
     }
     GpuSort {
@@ -291,9 +292,9 @@ fn prefix_sum_matches_a_cpu_scan() {
         let data: Vec<u32> = (0..len).map(|_| rng.next_u32() % 17).collect();
         let buf = GpuVec::from_slice(&ctx, "scan.data", &data).unwrap();
         let plan = ScanPlan::new(&ctx, &scan, &buf, len as u32).unwrap();
-        let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        scan.record(&mut encoder, &plan);
-        let submission = ctx.queue.submit([encoder.finish()]);
+        let mut rec = Recorder::new(&ctx, "test");
+        scan.record(&mut rec, &plan);
+        let submission = ctx.queue.submit([rec.finish()]);
         ctx.wait(Some(submission)).unwrap();
         let got = buf.read_to_vec(&ctx).unwrap();
         let (want, total) = cpu_exclusive_scan(&data);

@@ -29,6 +29,7 @@ use glam::Vec2;
 use sphlab::gpu::density_rate::{DensityRateBindings, DensityWallBindings, GpuDensityRate};
 use sphlab::gpu::dynamic_walls::{DynamicWallBindings, GpuDynamicWalls, GpuWallParticle, WallPass};
 use sphlab::gpu::forces::{DynamicWallForceBindings, ForcesBindings, GpuForces, WallBindings};
+use sphlab::gpu::Recorder;
 
 use sphlab::gpu::solver::SOLVER_WGSL;
 use sphlab::gpu::time_step::{GpuStep, GpuTimeStep, TimeStepBindings};
@@ -138,7 +139,7 @@ fn v2(v: &[Vec2]) -> Vec<[f32; 2]> {
 
 fn glue_pass(
     ctx: &GpuContext,
-    encoder: &mut sphlab::gpu::wgpu::CommandEncoder,
+    rec: &mut Recorder,
     module: &sphlab::gpu::wgpu::ShaderModule,
     entry: &str,
     entries: Vec<(u32, sphlab::gpu::wgpu::BindingResource<'_>)>,
@@ -151,7 +152,7 @@ fn glue_pass(
         layout: &pipeline.get_bind_group_layout(0),
         entries: &entries,
     });
-    let mut pass = encoder.begin_compute_pass(&Default::default());
+    let mut pass = rec.encoder().begin_compute_pass(&Default::default());
     pass.set_pipeline(&pipeline);
     pass.set_bind_group(0, &group, &[]);
     let (x, y) = ctx.dispatch_size(n);
@@ -288,12 +289,12 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
         )
         .expect("force pipeline");
 
-    let mut encoder = ctx.device.create_command_encoder(&Default::default());
+    let mut rec = Recorder::new(ctx, "test");
     let nn = n as u32;
     if let Eval::Predict(_) = eval {
         glue_pass(
             ctx,
-            &mut encoder,
+            &mut rec,
             &glue,
             "pack_predict",
             vec![
@@ -309,7 +310,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
         if predicted {
             glue_pass(
                 ctx,
-                &mut encoder,
+                &mut rec,
                 &glue,
                 "predict_density",
                 vec![(0, uniform.binding()), (4, step.binding()), (8, rho_s.binding()), (9, drho_s.binding()), (10, rho_pred.binding())],
@@ -322,29 +323,29 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
         let packed: Vec<[f32; 4]> = input.pos.iter().zip(&input.vel).map(|(p, v)| [p.x, p.y, v.x, v.y]).collect();
         pos_vel.write(ctx, &packed);
     }
-    let walls = |encoder: &mut sphlab::gpu::wgpu::CommandEncoder, which: WallPass| {
+    let walls = |rec: &mut Recorder, which: WallPass| {
         if let Some(g) = &wgroup {
-            walls_pass.record(encoder, g, which);
+            walls_pass.record(rec, g, which);
         }
     };
     if mdbc {
-        walls(&mut encoder, WallPass::Mdbc);
+        walls(&mut rec, WallPass::Mdbc);
     } else if summation {
-        walls(&mut encoder, WallPass::Summation);
+        walls(&mut rec, WallPass::Summation);
     } else {
         match eval {
-            Eval::Plain => walls(&mut encoder, WallPass::Eos),
-            Eval::Predict(_) => walls(&mut encoder, WallPass::PredictEos),
+            Eval::Plain => walls(&mut rec, WallPass::Eos),
+            Eval::Predict(_) => walls(&mut rec, WallPass::PredictEos),
             Eval::AdvanceDensity(_) => {}
         }
-        walls(&mut encoder, if matches!(eval, Eval::AdvanceDensity(_)) { WallPass::DensityRateAdvance } else { WallPass::DensityRate });
+        walls(&mut rec, if matches!(eval, Eval::AdvanceDensity(_)) { WallPass::DensityRateAdvance } else { WallPass::DensityRate });
     }
-    density.record(&mut encoder, &dgroup);
-    forces.record(&mut encoder, &fgroup);
-    time_step.record(&mut encoder, &tgroups[0], false);
-    time_step.record_reduction(&mut encoder, &tgroups[1]);
-    time_step.record(&mut encoder, &tgroups[1], false);
-    let submission = ctx.queue.submit([encoder.finish()]);
+    density.record(&mut rec, &dgroup);
+    forces.record(&mut rec, &fgroup);
+    time_step.record(&mut rec, &tgroups[0], false);
+    time_step.record_reduction(&mut rec, &tgroups[1]);
+    time_step.record(&mut rec, &tgroups[1], false);
+    let submission = ctx.queue.submit([rec.finish()]);
     ctx.wait(Some(submission)).unwrap();
     GpuOut {
         pos_vel: pos_vel.read_to_vec(ctx).unwrap(),

@@ -18,6 +18,7 @@ use sphlab::gpu::dynamic_walls::{DynamicWallBindings, GpuDynamicWalls, GpuWallPa
 use sphlab::gpu::integrate::{GpuIntegrate, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings, LeapfrogKickDriftBindings};
 use sphlab::gpu::params::DENSITY_SUMMATION;
 use sphlab::gpu::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, LIMIT_ACOUSTIC, LIMIT_FORCE, NO_INDEX};
+use sphlab::gpu::Recorder;
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene;
 use sphlab::sim::time_step::{cfl_limit, guard_scan, DtLimit};
@@ -64,10 +65,10 @@ fn gpu_step(ctx: &GpuContext, params: &GpuSimParams, acc: &[Vec2], drho: &[f32],
             },
         )
         .unwrap();
-    let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    ts.record_reduction(&mut encoder, &group);
-    ts.record(&mut encoder, &group, false);
-    let submission = ctx.queue.submit([encoder.finish()]);
+    let mut rec = Recorder::new(ctx, "test");
+    ts.record_reduction(&mut rec, &group);
+    ts.record(&mut rec, &group, false);
+    let submission = ctx.queue.submit([rec.finish()]);
     ctx.wait(Some(submission)).unwrap();
     step.read_to_vec(ctx).unwrap()[0]
 }
@@ -261,11 +262,11 @@ fn dam_break_integrate_matches_kick_and_drift() {
         &uniform,
         KickDriftBindings { step: &step, pos_vel: &pos_vel, pos: &gpos, vel: &gvel, acc: &acc, xsph: Some(&xsph), drift_seen: None },
     );
-    let mut encoder = ctx.device.create_command_encoder(&Default::default());
-    ts.record_reduction(&mut encoder, &tgroup);
-    ts.record(&mut encoder, &tgroup, false);
-    integ.record(&mut encoder, &kgroup);
-    let submission = ctx.queue.submit([encoder.finish()]);
+    let mut rec = Recorder::new(&ctx, "test");
+    ts.record_reduction(&mut rec, &tgroup);
+    ts.record(&mut rec, &tgroup, false);
+    integ.record(&mut rec, &kgroup);
+    let submission = ctx.queue.submit([rec.finish()]);
     ctx.wait(Some(submission)).unwrap();
     let gstep = step.read_to_vec(&ctx).unwrap()[0];
     let cpu_cfl = cfl_limit(&f.acc, &f.drho, &f.mu_max, p.h, p.eos.c0, p.courant);
@@ -343,9 +344,9 @@ fn leapfrog_kicks_match_kick_and_drift() {
             let (mut pos_c, mut vel_c, mut rho_c) = (f.pos.clone(), f.vel.clone(), f.rho.clone());
             integrate::kick(&mut vel_c, &mut rho_c, &f.acc, &f.drho, 0.5 * step_dt);
             integrate::drift(&mut pos_c, &vel_c, if with_xsph { &f.xsph } else { &[] }, step_dt);
-            let mut encoder = ctx.device.create_command_encoder(&Default::default());
-            integ.record(&mut encoder, &first);
-            ctx.wait(Some(ctx.queue.submit([encoder.finish()]))).unwrap();
+            let mut rec = Recorder::new(&ctx, "test");
+            integ.record(&mut rec, &first);
+            ctx.wait(Some(ctx.queue.submit([rec.finish()]))).unwrap();
             let pass = "sph.leapfrog_kick_drift";
             for (c, xy) in [(0, "x"), (1, "y")] {
                 compare(&what, pass, &format!("pos.{xy}"), &col_cpu(&pos_c, c), &col(&pos.read_to_vec(&ctx).unwrap(), c), 1e-6);
@@ -381,10 +382,10 @@ fn leapfrog_kicks_match_kick_and_drift() {
                 &uniform,
                 LeapfrogDensityBindings { step: &step, rho_sorted: &rho_sorted, rho: &rho_out, drho: &drho_n, drho_sorted: &drho },
             );
-            let mut encoder = ctx.device.create_command_encoder(&Default::default());
-            integ.record(&mut encoder, &kick);
-            integ.record(&mut encoder, &kick_density);
-            ctx.wait(Some(ctx.queue.submit([encoder.finish()]))).unwrap();
+            let mut rec = Recorder::new(&ctx, "test");
+            integ.record(&mut rec, &kick);
+            integ.record(&mut rec, &kick_density);
+            ctx.wait(Some(ctx.queue.submit([rec.finish()]))).unwrap();
             let (mut vel2, mut rho2) = (vel_c.clone(), rho_c.clone());
             integrate::kick(&mut vel2, &mut rho2, &acc_new, &drho_new, 0.5 * step_dt);
             for (c, xy) in [(0, "x"), (1, "y")] {
@@ -452,10 +453,10 @@ fn dynamic_wall_kicks_match_kick_density() {
             },
         );
         // First kick, then the second with the same drho (taken), or the restore.
-        let mut encoder = ctx.device.create_command_encoder(&Default::default());
-        passes.record(&mut encoder, &group, WallPass::HalfKick);
-        passes.record(&mut encoder, &group, WallPass::LeapfrogKick);
-        ctx.wait(Some(ctx.queue.submit([encoder.finish()]))).unwrap();
+        let mut rec = Recorder::new(&ctx, "test");
+        passes.record(&mut rec, &group, WallPass::HalfKick);
+        passes.record(&mut rec, &group, WallPass::LeapfrogKick);
+        ctx.wait(Some(ctx.queue.submit([rec.finish()]))).unwrap();
         let mut cpu = w.clone();
         cpu.kick_density(0.5 * step_dt);
         if taken {
@@ -479,7 +480,8 @@ fn dynamic_wall_kicks_match_kick_density() {
 /// sort moving the state into the packed arrays, the walls' density rate with their
 /// advance and EOS, the fluid's density rate with its advance and EOS, the forces,
 /// the fold of the step check's partials the force pass wrote (with
-/// the step's end), the integration.
+/// the step's end), the integration; in one compute pass where the step's buffer
+/// operations allow.
 #[test]
 fn a_dam_break_step_records_the_counted_dispatches() {
     let Some(ctx) = gpu_for_tests() else { return };
@@ -487,11 +489,17 @@ fn a_dam_break_step_records_the_counted_dispatches() {
         // Dynamic walls, Fourtakas diffusion and the Riemann solver without XSPH (the
         // default): the wall density pass and its reduction come on top of the fluid's;
         // the Riemann terms ride in the density and force passes.
-        (vec!["dx=1.0".to_string()], 12, 10),
+        // A step's dispatches share one compute pass: its buffer operations (the clear
+        // of the cell counts, the copies of the density and mass the forces saw) sit
+        // together between two steps (`Recorder`).
+        (vec!["dx=1.0".to_string()], 12, 1),
         // The same with XSPH: its sums ride in the force pass.
-        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 12, 10),
+        (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 12, 1),
         // The seed's method: Lennard-Jones walls, no diffusion.
-        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 11, 9),
+        (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 11, 1),
+        // The leapfrog: its copies of the second kick's state come before the walls'
+        // last kick, so a step is two compute passes.
+        (vec!["dx=1.0".to_string(), "time.integrator=leapfrog".to_string()], 25, 2),
     ] {
         let scene = scene::load("dam-break", &sets).expect("scene");
         let gpu = sphlab::gpu::solver::GpuSolver::new(&ctx, &Solver::new(&scene).expect("solver")).expect("gpu");

@@ -24,6 +24,7 @@ use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::params::GpuSimParams;
 use super::prefix_sum::{PrefixSum, ScanPlan};
 use super::profile::BindCounted;
+use super::recorder::Recorder;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::Pod;
 
@@ -280,55 +281,52 @@ impl GpuBin {
         })
     }
 
-    fn begin<'e>(encoder: &'e mut wgpu::CommandEncoder, label: &str) -> wgpu::ComputePass<'e> {
-        super::profile::compute_pass(encoder, label)
-    }
-
-    fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, items: u32) {
-        let (x, y) = dispatch_size(items, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        super::profile::dispatch(pass, x, y, 1);
+    /// One labelled pass of one dispatch over the particles.
+    fn dispatch_one(&self, rec: &mut Recorder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, n: u32) {
+        rec.dispatch_one(label, pipeline, group, dispatch_size(n, WORKGROUP_SIZE, self.max_workgroups_per_dim));
     }
 
     /// Encodes the sph.sort_cells pass alone (sph.sort_gather where the state is bound).
-    fn record_sort_cells(&self, encoder: &mut wgpu::CommandEncoder, buffers: &BinBuffers) {
+    fn record_sort_cells(&self, rec: &mut Recorder, buffers: &BinBuffers) {
         let (label, pipeline, group) = match &buffers.sort_gather_group {
             Some(g) if buffers.sort_gather_drift => ("sph.sort_gather", &self.sort_cells_gather_drift, g),
             Some(g) => ("sph.sort_gather", &self.sort_cells_gather, g),
             None => ("sph.sort_cells", &self.sort_cells, &buffers.sort_group),
         };
-        let mut pass = Self::begin(encoder, label);
-        pass.set_pipeline(pipeline);
-        pass.bind_counted(group);
-        self.dispatch(&mut pass, buffers.n);
+        self.dispatch_one(rec, label, pipeline, group, buffers.n);
     }
 
-    /// Encodes one binning of `buffers`: the labelled passes sph.bin_count,
-    /// sph.prefix_sum, sph.scatter, sph.sort_cells (or sph.sort_gather) and sph.gather
-    /// (where arrays are registered).
-    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, buffers: &BinBuffers) {
+    /// Encodes the clearing of the cell counts a binning starts from. The solver
+    /// records it at the start of each step, with the last step's copies, so a step's
+    /// dispatches share one compute pass (nothing between reads `cell_start`).
+    pub fn record_clear(&self, rec: &mut Recorder, buffers: &BinBuffers) {
         // The counts accumulate with atomics: they start from zero every binning.
-        encoder.clear_buffer(buffers.cell_start.buffer(), 0, None);
-        {
-            let mut pass = Self::begin(encoder, "sph.bin_count");
-            pass.set_pipeline(&self.bin_count);
-            pass.bind_counted(&buffers.count_group);
-            self.dispatch(&mut pass, buffers.n);
-        }
-        self.prefix_sum.record(encoder, &buffers.scan);
-        {
-            let mut pass = Self::begin(encoder, "sph.scatter");
-            pass.set_pipeline(&self.scatter);
-            pass.bind_counted(&buffers.scatter_group);
-            self.dispatch(&mut pass, buffers.n);
-        }
-        self.record_sort_cells(encoder, buffers);
+        rec.encoder().clear_buffer(buffers.cell_start.buffer(), 0, None);
+    }
+
+    /// Encodes one binning of `buffers`, whose cell counts [`Self::record_clear`]
+    /// cleared: the labelled passes sph.bin_count, sph.prefix_sum, sph.scatter,
+    /// sph.sort_cells (or sph.sort_gather) and sph.gather (where arrays are registered).
+    pub fn record_cleared(&self, rec: &mut Recorder, buffers: &BinBuffers) {
+        self.dispatch_one(rec, "sph.bin_count", &self.bin_count, &buffers.count_group, buffers.n);
+        self.prefix_sum.record(rec, &buffers.scan);
+        self.dispatch_one(rec, "sph.scatter", &self.scatter, &buffers.scatter_group, buffers.n);
+        self.record_sort_cells(rec, buffers);
         if !buffers.gathers.is_empty() {
-            let mut pass = Self::begin(encoder, "sph.gather");
-            for g in &buffers.gathers {
-                pass.set_pipeline(if g.wide { &self.gather_b64 } else { &self.gather_b32 });
-                pass.bind_counted(&g.group);
-                self.dispatch(&mut pass, buffers.n);
-            }
+            let (x, y) = dispatch_size(buffers.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+            rec.pass("sph.gather", |pass| {
+                for g in &buffers.gathers {
+                    pass.set_pipeline(if g.wide { &self.gather_b64 } else { &self.gather_b32 });
+                    pass.bind_counted(&g.group);
+                    super::profile::dispatch(pass, x, y, 1);
+                }
+            });
         }
+    }
+
+    /// Encodes one whole binning: [`Self::record_clear`], [`Self::record_cleared`].
+    pub fn record(&self, rec: &mut Recorder, buffers: &BinBuffers) {
+        self.record_clear(rec, buffers);
+        self.record_cleared(rec, buffers);
     }
 }

@@ -11,6 +11,7 @@
 use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
+use super::recorder::Recorder;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const DENSITY_RATE_WGSL: ShaderFile = ShaderFile {
@@ -157,8 +158,8 @@ impl GpuDensityRate {
     }
 
     /// Encodes the labelled pass "sph.density_rate".
-    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &DensityRateGroup) {
+    pub fn record(&self, rec: &mut Recorder, group: &DensityRateGroup) {
         let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        super::profile::single_dispatch(encoder, "sph.density_rate", &group.pipeline, &group.group, workgroups);
+        rec.dispatch_one("sph.density_rate", &group.pipeline, &group.group, workgroups);
     }
 }

@@ -14,6 +14,7 @@
 
 use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::params::GpuSimParams;
+use super::recorder::Recorder;
 use super::time_step::GpuStep;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::{Pod, Zeroable};
@@ -265,31 +266,31 @@ impl GpuDynamicWalls {
         }
     }
 
-    fn dispatch(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, n: u32) {
-        super::profile::single_dispatch(encoder, label, pipeline, group, dispatch_size(n, WORKGROUP_SIZE, self.max_workgroups_per_dim));
+    fn dispatch(&self, rec: &mut Recorder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, n: u32) {
+        rec.dispatch_one(label, pipeline, group, dispatch_size(n, WORKGROUP_SIZE, self.max_workgroups_per_dim));
     }
 
     /// Encodes `which` (two labelled passes for [`WallPass::Summation`]).
-    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &DynamicWallGroup, which: WallPass) {
+    pub fn record(&self, rec: &mut Recorder, group: &DynamicWallGroup, which: WallPass) {
         let n = group.n;
         match which {
             WallPass::DensityRate => {
-                self.dispatch(encoder, "sph.wall_density_rate", self.rate_pipelines(group.drift).0, &group.density_rate, n)
+                self.dispatch(rec, "sph.wall_density_rate", self.rate_pipelines(group.drift).0, &group.density_rate, n)
             }
             WallPass::DensityRateAdvance => {
-                self.dispatch(encoder, "sph.wall_density_rate", self.rate_pipelines(group.drift).1, &group.density_rate_advance, n)
+                self.dispatch(rec, "sph.wall_density_rate", self.rate_pipelines(group.drift).1, &group.density_rate_advance, n)
             }
             WallPass::Summation => {
-                self.dispatch(encoder, "sph.wall_summation", &self.summation, &group.summation, n);
-                self.dispatch(encoder, "sph.wall_commit_density", &self.commit, &group.commit, n);
+                self.dispatch(rec, "sph.wall_summation", &self.summation, &group.summation, n);
+                self.dispatch(rec, "sph.wall_commit_density", &self.commit, &group.commit, n);
             }
-            WallPass::Eos => self.dispatch(encoder, "sph.wall_eos", &self.eos, &group.eos, n),
-            WallPass::PredictEos => self.dispatch(encoder, "sph.wall_predict_eos", &self.predict_eos, &group.predict_eos, n),
-            WallPass::HalfKick => self.dispatch(encoder, "sph.wall_half_kick", &self.half_kick, &group.half_kick, n),
-            WallPass::LeapfrogKick => self.dispatch(encoder, "sph.wall_leapfrog_kick", &self.leapfrog_kick, &group.leapfrog_kick, n),
+            WallPass::Eos => self.dispatch(rec, "sph.wall_eos", &self.eos, &group.eos, n),
+            WallPass::PredictEos => self.dispatch(rec, "sph.wall_predict_eos", &self.predict_eos, &group.predict_eos, n),
+            WallPass::HalfKick => self.dispatch(rec, "sph.wall_half_kick", &self.half_kick, &group.half_kick, n),
+            WallPass::LeapfrogKick => self.dispatch(rec, "sph.wall_leapfrog_kick", &self.leapfrog_kick, &group.leapfrog_kick, n),
             WallPass::Mdbc => {
                 let g = group.mdbc.as_ref().expect("the walls were bound with mDBC's buffers (GpuSolver checks)");
-                self.dispatch(encoder, "sph.wall_mdbc", &self.mdbc, g, n)
+                self.dispatch(rec, "sph.wall_mdbc", &self.mdbc, g, n)
             }
         }
     }

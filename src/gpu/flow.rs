@@ -9,6 +9,7 @@
 
 use super::buffers::{GpuVec, Uniform};
 use super::prefix_sum::{PrefixSum, ScanPlan};
+use super::recorder::Recorder;
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use crate::sim::flow::Region;
 use bytemuck::{Pod, Zeroable};
@@ -179,15 +180,8 @@ impl GpuCompaction {
         })
     }
 
-    fn dispatch(
-        ctx: &GpuContext,
-        encoder: &mut wgpu::CommandEncoder,
-        label: &str,
-        pipeline: &wgpu::ComputePipeline,
-        group: &wgpu::BindGroup,
-        items: u32,
-    ) {
-        super::profile::single_dispatch(encoder, label, pipeline, group, ctx.dispatch_size(items));
+    fn dispatch(ctx: &GpuContext, rec: &mut Recorder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, items: u32) {
+        rec.dispatch_one(label, pipeline, group, ctx.dispatch_size(items));
     }
 
     /// Removes, from the first `n` particles of `b`'s state, those inside any of
@@ -203,20 +197,21 @@ impl GpuCompaction {
         let gpu_regions: Vec<GpuRegion> = regions.iter().map(GpuRegion::from).collect();
         ctx.queue.write_buffer(self.regions.buffer(), 0, bytemuck::cast_slice(&gpu_regions));
         self.params.write(ctx, &GpuFlowParams { n, n_regions: regions.len() as u32, n_keep: self.capacity + 1, _pad0: 0 });
-        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.flow.mark") });
-        Self::dispatch(ctx, &mut encoder, "sph.flow.mark", &self.mark, &self.mark_group, self.capacity + 1);
-        self.scan.record(&mut encoder, &self.plan);
-        ctx.queue.submit([encoder.finish()]);
+        let mut rec = Recorder::new(ctx, "sph.flow.mark");
+        Self::dispatch(ctx, &mut rec, "sph.flow.mark", &self.mark, &self.mark_group, self.capacity + 1);
+        self.scan.record(&mut rec, &self.plan);
+        ctx.queue.submit([rec.finish()]);
         let kept = self.plan.total().read_to_vec(ctx)?[0];
         if kept == n {
             return Ok((n, Vec::new()));
         }
         let removed = (n - kept) as usize;
-        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.flow.compact") });
-        Self::dispatch(ctx, &mut encoder, "sph.flow.compact_motion", &self.compact_motion, &self.motion_group, n);
-        Self::dispatch(ctx, &mut encoder, "sph.flow.compact_scalars", &self.compact_scalars, &self.scalars_group, n);
+        let mut rec = Recorder::new(ctx, "sph.flow.compact");
+        Self::dispatch(ctx, &mut rec, "sph.flow.compact_motion", &self.compact_motion, &self.motion_group, n);
+        Self::dispatch(ctx, &mut rec, "sph.flow.compact_scalars", &self.compact_scalars, &self.scalars_group, n);
         let k = kept as u64;
         if k > 0 {
+            let encoder = rec.encoder();
             encoder.copy_buffer_to_buffer(b.pos_out.buffer(), 0, b.pos.buffer(), 0, 8 * k);
             encoder.copy_buffer_to_buffer(b.vel_out.buffer(), 0, b.vel.buffer(), 0, 8 * k);
             encoder.copy_buffer_to_buffer(b.rho_out.buffer(), 0, b.rho.buffer(), 0, 4 * k);
@@ -224,14 +219,14 @@ impl GpuCompaction {
         }
         if let Some((group, drift)) = &self.drift_group {
             // After the copies above: pos_out is free again.
-            Self::dispatch(ctx, &mut encoder, "sph.flow.compact_drift", &self.compact_motion, group, n);
+            Self::dispatch(ctx, &mut rec, "sph.flow.compact_drift", &self.compact_motion, group, n);
             if k > 0 {
-                encoder.copy_buffer_to_buffer(b.pos_out.buffer(), 0, drift, 0, 8 * k);
+                rec.encoder().copy_buffer_to_buffer(b.pos_out.buffer(), 0, drift, 0, 8 * k);
             }
         }
         let gone = GpuVec::<f32>::zeroed(ctx, "sph.flow.gone_read", removed)?;
-        encoder.copy_buffer_to_buffer(self.gone.buffer(), 0, gone.buffer(), 0, 4 * removed as u64);
-        ctx.queue.submit([encoder.finish()]);
+        rec.encoder().copy_buffer_to_buffer(self.gone.buffer(), 0, gone.buffer(), 0, 4 * removed as u64);
+        ctx.queue.submit([rec.finish()]);
         Ok((kept, gone.read_to_vec(ctx)?))
     }
 }

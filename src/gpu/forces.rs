@@ -23,6 +23,7 @@
 use super::buffers::{assert_per_particle, GpuVec, Uniform};
 use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
+use super::recorder::Recorder;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const FORCES_WGSL: ShaderFile = ShaderFile {
@@ -230,8 +231,8 @@ impl GpuForces {
     }
 
     /// Encodes the labelled pass "sph.forces".
-    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &ForcesGroup) {
+    pub fn record(&self, rec: &mut Recorder, group: &ForcesGroup) {
         let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        super::profile::single_dispatch(encoder, "sph.forces", &group.pipeline, &group.forces, workgroups);
+        rec.dispatch_one("sph.forces", &group.pipeline, &group.forces, workgroups);
     }
 }

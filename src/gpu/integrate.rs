@@ -16,6 +16,7 @@
 
 use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::params::GpuSimParams;
+use super::recorder::Recorder;
 use super::time_step::GpuStep;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
@@ -313,7 +314,7 @@ impl GpuIntegrate {
 
     /// Encodes the bound pass, labelled "sph.integrate", "sph.leapfrog_kick_drift",
     /// "sph.leapfrog_kick" or "sph.leapfrog_kick_density".
-    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &IntegrateGroup) {
+    pub fn record(&self, rec: &mut Recorder, group: &IntegrateGroup) {
         let label = match group.which {
             Which::KickDrift | Which::KickDriftXsph | Which::KickDriftRestore => "sph.integrate",
             Which::LeapfrogKickDrift | Which::LeapfrogKickDriftXsph => "sph.leapfrog_kick_drift",
@@ -321,6 +322,6 @@ impl GpuIntegrate {
             Which::LeapfrogKickDensity => "sph.leapfrog_kick_density",
         };
         let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        super::profile::single_dispatch(encoder, label, self.pipeline(group.which), &group.group, workgroups);
+        rec.dispatch_one(label, self.pipeline(group.which), &group.group, workgroups);
     }
 }

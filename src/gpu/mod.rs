@@ -22,11 +22,13 @@ pub mod params;
 pub mod prefix_sum;
 pub mod probe;
 pub mod profile;
+pub mod recorder;
 pub mod solver;
 pub mod time_step;
 
 pub use buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 pub use params::GpuSimParams;
+pub use recorder::Recorder;
 /// The wgpu this module is built on, for callers that encode their own passes.
 pub use wgpu;
 

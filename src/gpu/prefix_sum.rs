@@ -9,6 +9,7 @@
 
 use super::buffers::{GpuVec, Uniform};
 use super::profile::BindCounted;
+use super::recorder::Recorder;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::{Pod, Zeroable};
 
@@ -122,22 +123,23 @@ impl PrefixSum {
 
     /// Encodes the scan of `plan`'s buffer as one labelled pass ("sph.prefix_sum");
     /// wgpu orders the dispatches of a compute pass, so each level sees the last.
-    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, plan: &ScanPlan) {
-        let mut pass = super::profile::compute_pass(encoder, "sph.prefix_sum");
-        // Up: scan every level's blocks, writing their totals one level up.
-        pass.set_pipeline(&self.scan_blocks);
-        for level in &plan.levels {
-            let (x, y) = dispatch_size(level.blocks, 1, self.max_workgroups_per_dim);
-            pass.bind_counted(&level.scan_group);
-            super::profile::dispatch(&mut pass, x, y, 1);
-        }
-        // Down: the top level is one block, complete; every level below adds the
-        // scanned totals of the level above to its blocks.
-        pass.set_pipeline(&self.scan_add);
-        for level in plan.levels.iter().rev().skip(1) {
-            let (x, y) = dispatch_size(level.blocks, 1, self.max_workgroups_per_dim);
-            pass.bind_counted(&level.add_group);
-            super::profile::dispatch(&mut pass, x, y, 1);
-        }
+    pub fn record(&self, rec: &mut Recorder, plan: &ScanPlan) {
+        rec.pass("sph.prefix_sum", |pass| {
+            // Up: scan every level's blocks, writing their totals one level up.
+            pass.set_pipeline(&self.scan_blocks);
+            for level in &plan.levels {
+                let (x, y) = dispatch_size(level.blocks, 1, self.max_workgroups_per_dim);
+                pass.bind_counted(&level.scan_group);
+                super::profile::dispatch(pass, x, y, 1);
+            }
+            // Down: the top level is one block, complete; every level below adds the
+            // scanned totals of the level above to its blocks.
+            pass.set_pipeline(&self.scan_add);
+            for level in plan.levels.iter().rev().skip(1) {
+                let (x, y) = dispatch_size(level.blocks, 1, self.max_workgroups_per_dim);
+                pass.bind_counted(&level.add_group);
+                super::profile::dispatch(pass, x, y, 1);
+            }
+        });
     }
 }

@@ -1,8 +1,9 @@
 //! Per-pass GPU timings (`GpuSolver::profile`, `sphlab bench`): while a recording is
-//! active on this thread, every compute pass the solver begins through
-//! [`compute_pass`] writes a timestamp at its start and end into the recording's
-//! query set (`wgpu::Features::TIMESTAMP_QUERY`). With no recording active (the normal
-//! step path) a pass is begun exactly as before, with no timestamp writes.
+//! active on this thread, every labelled pass the solver records (`Recorder::pass`) is
+//! a compute pass of its own, begun through [`compute_pass`], which writes a timestamp
+//! at its start and end into the recording's query set
+//! (`wgpu::Features::TIMESTAMP_QUERY`). With no recording active (the normal step
+//! path) the labelled passes share compute passes and no timestamps are written.
 
 use std::cell::{Cell, RefCell};
 use std::collections::HashMap;
@@ -107,6 +108,12 @@ pub(crate) fn stop() -> Vec<String> {
     ACTIVE.with_borrow_mut(|a| a.take().map_or_else(Vec::new, |r| r.labels))
 }
 
+/// Whether a recording is active on this thread: the solver's labelled passes are then
+/// compute passes of their own (`Recorder::pass`).
+pub(crate) fn timing() -> bool {
+    ACTIVE.with_borrow(Option::is_some)
+}
+
 /// Begins the compute pass `label` on `encoder`, timed when a recording is active.
 pub fn compute_pass<'e>(encoder: &'e mut wgpu::CommandEncoder, label: &str) -> wgpu::ComputePass<'e> {
     if let Some(mut c) = COUNTING.get() {
@@ -128,22 +135,6 @@ pub fn compute_pass<'e>(encoder: &'e mut wgpu::CommandEncoder, label: &str) -> w
         });
         encoder.begin_compute_pass(&wgpu::ComputePassDescriptor { label: Some(label), timestamp_writes })
     })
-}
-
-/// One compute pass `label` (through [`compute_pass`]) holding one dispatch of
-/// `pipeline` with `group` bound (through [`BindCounted`]) over `workgroups` (x, y): the
-/// shape of most of the solver's passes.
-pub fn single_dispatch(
-    encoder: &mut wgpu::CommandEncoder,
-    label: &str,
-    pipeline: &wgpu::ComputePipeline,
-    group: &wgpu::BindGroup,
-    workgroups: (u32, u32),
-) {
-    let mut pass = compute_pass(encoder, label);
-    pass.set_pipeline(pipeline);
-    pass.bind_counted(group);
-    dispatch(&mut pass, workgroups.0, workgroups.1, 1);
 }
 
 /// Seconds of each pass from the resolved timestamps `ticks` (two per pass, in the

@@ -79,6 +79,7 @@ use super::integrate::{
     GpuIntegrate, IntegrateGroup, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings, LeapfrogKickDriftBindings,
 };
 use super::params::{GpuSimParams, FLAG_GRAVITY, FLAG_SHIFT_NEAR_WALLS};
+use super::recorder::Recorder;
 use super::time_step::{GpuStep, GpuTimeStep, StepEnd, TimeStepBindings, TimeStepGroup, LIMIT_FORCE, NO_INDEX};
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use crate::gpu::bin::{BinBuffers, GpuBin, PackedGather};
@@ -943,10 +944,12 @@ impl GpuSolver {
     /// nothing is predicted), and then stores the state in that sort's order, the
     /// order of the derivatives it reuses (the CPU's `bin` reorders its state too).
     fn first_eval(&mut self, ctx: &GpuContext) -> Result<(), GpuError> {
-        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.first_eval") });
+        let mut rec = Recorder::new(ctx, "sph.first_eval");
         let kind = if self.leapfrog.is_some() { EvalKind::Predict } else { EvalKind::Plain };
-        self.record_eval(&mut encoder, kind, false);
+        self.pipelines.bin.record_clear(&mut rec, &self.bin_buffers);
+        self.record_eval(&mut rec, kind, false);
         let s = &self.state;
+        let encoder = rec.encoder();
         encoder.copy_buffer_to_buffer(s.step_next.buffer(), 0, s.step_prev.buffer(), 0, s.step_next.size_bytes());
         if self.leapfrog.is_some() {
             let rho_state = if self.summation { &s.rho_out } else { &s.rho_s };
@@ -959,7 +962,7 @@ impl GpuSolver {
                 encoder.copy_buffer_to_buffer(from, 0, to, 0, size);
             }
         }
-        let submission = ctx.queue.submit([encoder.finish()]);
+        let submission = ctx.queue.submit([rec.finish()]);
         ctx.wait(Some(submission))?;
         self.last_step = self.state.step_prev.read_to_vec(ctx)?[0];
         if self.last_step.non_finite != NO_INDEX {
@@ -974,8 +977,8 @@ impl GpuSolver {
         self.last_dt = self.last_step.dt;
         Ok(())
     }
-    fn per_particle(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
-        super::profile::single_dispatch(encoder, label, pipeline, group, self.dispatch);
+    fn per_particle(&self, rec: &mut Recorder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
+        rec.dispatch_one(label, pipeline, group, self.dispatch);
     }
 
     /// The walls take their density from the fluid (mDBC), not by eq 25.
@@ -983,57 +986,58 @@ impl GpuSolver {
         self.walls.as_ref().is_some_and(DynamicWalls::is_mdbc)
     }
 
-    fn record_walls(&self, encoder: &mut wgpu::CommandEncoder, which: WallPass) {
+    fn record_walls(&self, rec: &mut Recorder, which: WallPass) {
         if let Some(w) = &self.walls {
-            w.passes.record(encoder, &w.group, which);
+            w.passes.record(rec, &w.group, which);
         }
     }
 
-    /// Bin and pack (predicted for [`EvalKind::Predict`]), the walls' density and EOS
+    /// Bin (the cell counts cleared before: `BinPipelines::record_clear`) and pack
+    /// (predicted for [`EvalKind::Predict`]), the walls' density and EOS
     /// terms, the fluid's density (advanced with `step_prev` for [`EvalKind::Advance`])
     /// and EOS, forces, XSPH and the CFL limit into `step_next`: `Solver::eval`.
     /// With `end_step` the time step's last pass also ends the step being taken (every
     /// step's evaluation; the first evaluation's takes no step).
-    fn record_eval(&self, encoder: &mut wgpu::CommandEncoder, kind: EvalKind, end_step: bool) {
-        self.pipelines.bin.record(encoder, &self.bin_buffers);
+    fn record_eval(&self, rec: &mut Recorder, kind: EvalKind, end_step: bool) {
+        self.pipelines.bin.record_cleared(rec, &self.bin_buffers);
         // The symplectic Euler step's sort wrote pos_vel and the sorted rho and mass; the
         // leapfrog's predictor packs its own.
         if let (EvalKind::Predict, Some(lf)) = (kind, &self.leapfrog) {
-            self.per_particle(encoder, "sph.pack_predict", &self.pipelines.pack_predict, &lf.pack_predict_group);
+            self.per_particle(rec, "sph.pack_predict", &self.pipelines.pack_predict, &lf.pack_predict_group);
             if let Some(g) = &lf.predict_density_group {
-                self.per_particle(encoder, "sph.predict_density", &self.pipelines.predict_density, g);
+                self.per_particle(rec, "sph.predict_density", &self.pipelines.predict_density, g);
             }
         }
         // The walls' density first, from the fluid as the passes see it (their EOS
         // terms before their rate overwrites the drho the predictor reads).
         if self.mdbc_walls() {
             // mDBC: the walls' density from the fluid at their ghost nodes.
-            self.record_walls(encoder, WallPass::Mdbc);
+            self.record_walls(rec, WallPass::Mdbc);
         } else if self.summation {
-            self.record_walls(encoder, WallPass::Summation);
+            self.record_walls(rec, WallPass::Summation);
         } else {
             match kind {
-                EvalKind::Plain => self.record_walls(encoder, WallPass::Eos),
-                EvalKind::Predict => self.record_walls(encoder, WallPass::PredictEos),
+                EvalKind::Plain => self.record_walls(rec, WallPass::Eos),
+                EvalKind::Predict => self.record_walls(rec, WallPass::PredictEos),
                 EvalKind::Advance => {}
             }
             // The symplectic Euler step advances the walls' density with their new rate
             // in the same pass (the fluid's density pass does not read it).
             let rate = if kind == EvalKind::Advance { WallPass::DensityRateAdvance } else { WallPass::DensityRate };
-            self.record_walls(encoder, rate);
+            self.record_walls(rec, rate);
         }
         // With the symplectic Euler step's advance (continuity), in the density pass.
-        self.pipelines.density.record(encoder, &self.groups.density);
-        self.pipelines.forces.record(encoder, &self.groups.forces);
-        self.pipelines.time_step.record(encoder, &self.groups.time, end_step);
+        self.pipelines.density.record(rec, &self.groups.density);
+        self.pipelines.forces.record(rec, &self.groups.forces);
+        self.pipelines.time_step.record(rec, &self.groups.time, end_step);
     }
 
-    fn single(&self, encoder: &mut wgpu::CommandEncoder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
-        super::profile::single_dispatch(encoder, label, pipeline, group, (1, 1));
+    fn single(&self, rec: &mut Recorder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup) {
+        rec.dispatch_one(label, pipeline, group, (1, 1));
     }
 
-    fn copy(encoder: &mut wgpu::CommandEncoder, from: &wgpu::Buffer, to: &wgpu::Buffer, size: u64) {
-        encoder.copy_buffer_to_buffer(from, 0, to, 0, size);
+    fn copy(rec: &mut Recorder, from: &wgpu::Buffer, to: &wgpu::Buffer, size: u64) {
+        rec.encoder().copy_buffer_to_buffer(from, 0, to, 0, size);
     }
 
     /// The compute passes and dispatches one step adds to a batch, counted from
@@ -1041,8 +1045,8 @@ impl GpuSolver {
     /// records n times this, and one single-thread pass more (its last commit).
     pub fn recorded_per_step(&self, ctx: &GpuContext) -> super::profile::RecordedCounts {
         let counted = |n| {
-            let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.count") });
-            super::profile::count(|| self.record_steps(&mut encoder, n)).1
+            let mut rec = Recorder::new(ctx, "sph.count");
+            super::profile::count(|| self.record_steps(&mut rec, n)).1
         };
         let (one, two) = (counted(1), counted(2));
         super::profile::RecordedCounts {
@@ -1055,60 +1059,63 @@ impl GpuSolver {
     /// Encodes `n` whole steps (no host round trip between them), each clamped by and
     /// counted on the clock (see `solver.wgsl`), by the scene's integrator. Between two
     /// steps one single-thread pass commits the first and begins the second.
-    pub fn record_steps(&self, encoder: &mut wgpu::CommandEncoder, n: u32) {
+    pub fn record_steps(&self, rec: &mut Recorder, n: u32) {
         for k in 0..n {
+            // First, with the last step's copies: the step's dispatches then share one
+            // compute pass (symplectic Euler; the leapfrog's copies split it in two).
+            self.pipelines.bin.record_clear(rec, &self.bin_buffers);
             match k {
-                0 => self.single(encoder, "sph.begin_step", &self.pipelines.begin, &self.groups.begin),
-                _ => self.single(encoder, "sph.commit_begin_step", &self.pipelines.commit_begin, &self.groups.commit_begin),
+                0 => self.single(rec, "sph.begin_step", &self.pipelines.begin, &self.groups.begin),
+                _ => self.single(rec, "sph.commit_begin_step", &self.pipelines.commit_begin, &self.groups.commit_begin),
             }
             match &self.leapfrog {
-                None => self.record_symplectic_euler(encoder),
-                Some(lf) => self.record_leapfrog(encoder, lf),
+                None => self.record_symplectic_euler(rec),
+                Some(lf) => self.record_leapfrog(rec, lf),
             }
         }
         if n > 0 {
-            self.single(encoder, "sph.commit_step", &self.pipelines.commit, &self.groups.commit);
+            self.single(rec, "sph.commit_step", &self.pipelines.commit, &self.groups.commit);
         }
     }
 
     /// One symplectic Euler step after "sph.begin_step" (`Solver::step`'s first branch).
-    fn record_symplectic_euler(&self, encoder: &mut wgpu::CommandEncoder) {
+    fn record_symplectic_euler(&self, rec: &mut Recorder) {
         // What the forces saw: the summation density or the advanced one.
         let rho_forces = &self.state.rho_out;
-        self.record_eval(encoder, EvalKind::Advance, true);
-        self.pipelines.integrate.record(encoder, &self.groups.kick);
-        Self::copy(encoder, rho_forces.buffer(), self.state.rho.buffer(), self.state.rho.size_bytes());
-        Self::copy(encoder, self.state.mass_s.buffer(), self.state.mass.buffer(), self.state.mass.size_bytes());
+        self.record_eval(rec, EvalKind::Advance, true);
+        self.pipelines.integrate.record(rec, &self.groups.kick);
+        Self::copy(rec, rho_forces.buffer(), self.state.rho.buffer(), self.state.rho.size_bytes());
+        Self::copy(rec, self.state.mass_s.buffer(), self.state.mass.buffer(), self.state.mass.size_bytes());
     }
 
     /// One leapfrog step after "sph.begin_step" (`Solver::step`'s second branch).
-    fn record_leapfrog(&self, encoder: &mut wgpu::CommandEncoder, lf: &Leapfrog) {
+    fn record_leapfrog(&self, rec: &mut Recorder, lf: &Leapfrog) {
         // Half kick and drift with the stored derivatives.
-        self.pipelines.integrate.record(encoder, &lf.kick_drift);
+        self.pipelines.integrate.record(rec, &lf.kick_drift);
         if !self.summation && !self.mdbc_walls() {
-            self.record_walls(encoder, WallPass::HalfKick);
+            self.record_walls(rec, WallPass::HalfKick);
         }
         // The passes see v + dt/2 a and rho + dt/2 drho; the state holds the half step.
-        self.record_eval(encoder, EvalKind::Predict, true);
+        self.record_eval(rec, EvalKind::Predict, true);
         // The second half kick with the new derivatives, into the state (this sort's order).
-        self.pipelines.integrate.record(encoder, &lf.kick);
+        self.pipelines.integrate.record(rec, &lf.kick);
         match &lf.kick_density {
-            Some(g) => self.pipelines.integrate.record(encoder, g),
-            None => Self::copy(encoder, self.state.rho_out.buffer(), self.state.rho.buffer(), self.state.rho.size_bytes()),
+            Some(g) => self.pipelines.integrate.record(rec, g),
+            None => Self::copy(rec, self.state.rho_out.buffer(), self.state.rho.buffer(), self.state.rho.size_bytes()),
         }
-        Self::copy(encoder, self.state.pos_s.buffer(), self.state.pos.buffer(), self.state.pos.size_bytes());
-        Self::copy(encoder, self.state.mass_s.buffer(), self.state.mass.buffer(), self.state.mass.size_bytes());
+        Self::copy(rec, self.state.pos_s.buffer(), self.state.pos.buffer(), self.state.pos.size_bytes());
+        Self::copy(rec, self.state.mass_s.buffer(), self.state.mass.buffer(), self.state.mass.size_bytes());
         if !self.summation && !self.mdbc_walls() {
-            self.record_walls(encoder, WallPass::LeapfrogKick);
+            self.record_walls(rec, WallPass::LeapfrogKick);
         }
     }
 
-    fn copy_state(&self, encoder: &mut wgpu::CommandEncoder, to_backup: bool) {
+    fn copy_state(&self, rec: &mut Recorder, to_backup: bool) {
         for (state, backup, size) in &self.backup.pairs {
             if to_backup {
-                Self::copy(encoder, state, backup, *size);
+                Self::copy(rec, state, backup, *size);
             } else {
-                Self::copy(encoder, backup, state, *size);
+                Self::copy(rec, backup, state, *size);
             }
         }
     }
@@ -1116,10 +1123,10 @@ impl GpuSolver {
     /// One submission: (backup or restore), `n` steps from a fresh clock; returns the clock.
     fn run_batch(&self, ctx: &GpuContext, remaining: f32, n: u32, restore_first: bool) -> Result<GpuClock, GpuError> {
         self.state.clock.write(ctx, &[GpuClock::start(remaining, self.dt_floor)]);
-        let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.steps") });
-        self.copy_state(&mut encoder, !restore_first);
-        self.record_steps(&mut encoder, n);
-        let submission = ctx.queue.submit([encoder.finish()]);
+        let mut rec = Recorder::new(ctx, "sph.steps");
+        self.copy_state(&mut rec, !restore_first);
+        self.record_steps(&mut rec, n);
+        let submission = ctx.queue.submit([rec.finish()]);
         ctx.wait(Some(submission))?;
         Ok(self.state.clock.read_to_vec(ctx)?[0])
     }
@@ -1249,17 +1256,18 @@ impl GpuSolver {
         let mut done = Advance { steps: 0, dt_min: f64::INFINITY, dt_max: 0.0, last: self.last_step };
         for _ in 0..steps {
             self.state.clock.write(ctx, &[GpuClock::start(f32::MAX, self.dt_floor)]);
-            let mut encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some("sph.profile") });
-            self.copy_state(&mut encoder, true);
+            let mut rec = Recorder::new(ctx, "sph.profile");
+            self.copy_state(&mut rec, true);
             super::profile::start(&query_set, capacity);
-            self.record_steps(&mut encoder, 1);
+            self.record_steps(&mut rec, 1);
             let labels = super::profile::stop();
             let count = 2 * labels.len() as u32;
             if count > 0 {
+                let encoder = rec.encoder();
                 encoder.resolve_query_set(&query_set, 0..count, &resolve, 0);
                 encoder.copy_buffer_to_buffer(&resolve, 0, ticks.buffer(), 0, count as u64 * 8);
             }
-            let submission = ctx.queue.submit([encoder.finish()]);
+            let submission = ctx.queue.submit([rec.finish()]);
             ctx.wait(Some(submission))?;
             let clock = self.state.clock.read_to_vec(ctx)?[0];
             if clock.failure != CLOCK_OK {

@@ -17,6 +17,7 @@
 
 use super::buffers::{assert_per_particle, GpuVec, Uniform};
 use super::params::GpuSimParams;
+use super::recorder::Recorder;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::{Pod, Zeroable};
 
@@ -178,9 +179,9 @@ impl GpuTimeStep {
 
     /// Encodes "sph.time_step_reduce": the partials from the bound arrays (the solver's
     /// steps take them from the force pass instead).
-    pub fn record_reduction(&self, encoder: &mut wgpu::CommandEncoder, group: &TimeStepGroup) {
+    pub fn record_reduction(&self, rec: &mut Recorder, group: &TimeStepGroup) {
         let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        super::profile::single_dispatch(encoder, "sph.time_step_reduce", &self.reduce, &group.reduce, workgroups);
+        rec.dispatch_one("sph.time_step_reduce", &self.reduce, &group.reduce, workgroups);
     }
 
     /// Encodes "sph.time_step", the fold of the partials (written by the force pass or
@@ -189,11 +190,11 @@ impl GpuTimeStep {
     ///
     /// # Panics
     /// With `end_step` where the group was bound without [`TimeStepBindings::end`].
-    pub fn record(&self, encoder: &mut wgpu::CommandEncoder, group: &TimeStepGroup, end_step: bool) {
+    pub fn record(&self, rec: &mut Recorder, group: &TimeStepGroup, end_step: bool) {
         let (pipeline, bound) = match end_step {
             true => (&self.finish_end, group.finish_end.as_ref().expect("time step: the step's end recorded on a group bound without it")),
             false => (&self.finish, &group.finish),
         };
-        super::profile::single_dispatch(encoder, "sph.time_step", pipeline, bound, (1, 1));
+        rec.dispatch_one("sph.time_step", pipeline, bound, (1, 1));
     }
 }
