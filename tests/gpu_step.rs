@@ -497,9 +497,8 @@ fn a_dam_break_step_records_the_counted_dispatches() {
         (vec!["dx=1.0".to_string(), "xsph.eps=0.5".to_string()], 12, 1),
         // The seed's method: Lennard-Jones walls, no diffusion.
         (sphlab::scene::presets::with_preset("dam-break", Some("seed"), &["dx=1.0".to_string()]).expect("preset"), 11, 1),
-        // The leapfrog: its copies of the second kick's state come before the walls'
-        // last kick, so a step is two compute passes.
-        (vec!["dx=1.0".to_string(), "time.integrator=leapfrog".to_string()], 25, 2),
+        // The leapfrog (its predictor's pack and density, both kicks, the walls' too).
+        (vec!["dx=1.0".to_string(), "time.integrator=leapfrog".to_string()], 25, 1),
     ] {
         let scene = scene::load("dam-break", &sets).expect("scene");
         let gpu = sphlab::gpu::solver::GpuSolver::new(&ctx, &Solver::new(&scene).expect("solver")).expect("gpu");

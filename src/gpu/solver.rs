@@ -1099,15 +1099,17 @@ impl GpuSolver {
         self.record_eval(rec, EvalKind::Predict, true);
         // The second half kick with the new derivatives, into the state (this sort's order).
         self.pipelines.integrate.record(rec, &lf.kick);
+        // The walls' second kick before the fluid's copies (it binds none of their
+        // buffers), so the step's dispatches share one compute pass.
+        if !self.summation && !self.mdbc_walls() {
+            self.record_walls(rec, WallPass::LeapfrogKick);
+        }
         match &lf.kick_density {
             Some(g) => self.pipelines.integrate.record(rec, g),
             None => Self::copy(rec, self.state.rho_out.buffer(), self.state.rho.buffer(), self.state.rho.size_bytes()),
         }
         Self::copy(rec, self.state.pos_s.buffer(), self.state.pos.buffer(), self.state.pos.size_bytes());
         Self::copy(rec, self.state.mass_s.buffer(), self.state.mass.buffer(), self.state.mass.size_bytes());
-        if !self.summation && !self.mdbc_walls() {
-            self.record_walls(rec, WallPass::LeapfrogKick);
-        }
     }
 
     fn copy_state(&self, rec: &mut Recorder, to_backup: bool) {
