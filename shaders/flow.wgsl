@@ -8,7 +8,8 @@
 // - `compact_motion` and `compact_scalars`: a kept particle i goes to slot keep[i] of
 //   the scratch arrays (pos, vel; rho, mass: two passes, to stay within eight storage
 //   buffers a stage); a removed one writes its mass to gone[i - keep[i]], so the host
-//   sums the mass removed exactly. The host copies the scratch arrays back.
+//   sums the mass removed exactly; `compact_vec2` moves one more array (the drift
+//   correction) through pos_out. The host copies the scratch arrays back.
 // Appending an emitter's rows needs no shader: the host writes them after the last.
 
 struct FlowParams {
@@ -92,6 +93,21 @@ fn compact_motion(
     }
     pos_out[keep[i]] = pos[i];
     vel_out[keep[i]] = vel[i];
+}
+
+// One array of two components alone (`pos` bound to it, into `pos_out`): the drift
+// correction the continuity reads where there is one to keep.
+@compute @workgroup_size(WG_SIZE)
+fn compact_vec2(
+    @builtin(workgroup_id) wid: vec3<u32>,
+    @builtin(num_workgroups) nwg: vec3<u32>,
+    @builtin(local_invocation_index) lid: u32,
+) {
+    let i = linear_index(wid, nwg, lid);
+    if i >= flow.n || !kept(i) {
+        return;
+    }
+    pos_out[keep[i]] = pos[i];
 }
 
 @compute @workgroup_size(WG_SIZE)

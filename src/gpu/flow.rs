@@ -21,6 +21,7 @@ pub const FLOW_WGSL: ShaderFile = ShaderFile {
         ("mark", [WORKGROUP_SIZE, 1, 1]),
         ("compact_motion", [WORKGROUP_SIZE, 1, 1]),
         ("compact_scalars", [WORKGROUP_SIZE, 1, 1]),
+        ("compact_vec2", [WORKGROUP_SIZE, 1, 1]),
     ],
     overrides: &[],
 };
@@ -87,6 +88,7 @@ pub struct GpuCompaction {
     mark: wgpu::ComputePipeline,
     compact_motion: wgpu::ComputePipeline,
     compact_scalars: wgpu::ComputePipeline,
+    compact_vec2: wgpu::ComputePipeline,
     scan: PrefixSum,
     plan: ScanPlan,
     params: Uniform<GpuFlowParams>,
@@ -97,8 +99,8 @@ pub struct GpuCompaction {
     mark_group: wgpu::BindGroup,
     motion_group: wgpu::BindGroup,
     scalars_group: wgpu::BindGroup,
-    /// `compact_motion` on the drift correction (into `pos_out`; `vel_out` takes a
-    /// second copy, unread), where there is one to keep.
+    /// `compact_vec2` on the drift correction (into `pos_out`), where there is one to
+    /// keep.
     drift_group: Option<(wgpu::BindGroup, wgpu::Buffer)>,
     capacity: u32,
 }
@@ -110,6 +112,7 @@ impl GpuCompaction {
         let mark = ctx.compute_pipeline("sph.flow.mark", &module, "mark")?;
         let compact_motion = ctx.compute_pipeline("sph.flow.compact_motion", &module, "compact_motion")?;
         let compact_scalars = ctx.compute_pipeline("sph.flow.compact_scalars", &module, "compact_scalars")?;
+        let compact_vec2 = ctx.compute_pipeline("sph.flow.compact_vec2", &module, "compact_vec2")?;
         let n_keep = capacity + 1;
         let keep = GpuVec::<u32>::zeroed(ctx, "sph.flow.keep", n_keep as usize)?;
         let gone = GpuVec::<f32>::zeroed(ctx, "sph.flow.gone", capacity as usize)?;
@@ -150,15 +153,8 @@ impl GpuCompaction {
         let drift_group = b.drift.map(|d| {
             let group = ctx.bind_group(
                 "sph.flow.compact_drift",
-                &compact_motion,
-                &[
-                    (0, params.binding()),
-                    (2, d.binding()),
-                    (3, keep.binding()),
-                    (4, d.binding()),
-                    (5, b.pos_out.binding()),
-                    (6, b.vel_out.binding()),
-                ],
+                &compact_vec2,
+                &[(0, params.binding()), (2, d.binding()), (3, keep.binding()), (5, b.pos_out.binding())],
             );
             (group, d.buffer().clone())
         });
@@ -167,6 +163,7 @@ impl GpuCompaction {
             mark,
             compact_motion,
             compact_scalars,
+            compact_vec2,
             scan,
             plan,
             params,
@@ -219,7 +216,7 @@ impl GpuCompaction {
         }
         if let Some((group, drift)) = &self.drift_group {
             // After the copies above: pos_out is free again.
-            Self::dispatch(ctx, &mut rec, "sph.flow.compact_drift", &self.compact_motion, group, n);
+            Self::dispatch(ctx, &mut rec, "sph.flow.compact_drift", &self.compact_vec2, group, n);
             if k > 0 {
                 rec.encoder().copy_buffer_to_buffer(b.pos_out.buffer(), 0, drift, 0, 8 * k);
             }
