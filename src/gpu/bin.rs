@@ -53,6 +53,13 @@ pub const SCATTER_WGSL: ShaderFile = ShaderFile {
 /// `shaders/scatter.wgsl`; the continuity reads it, `sim::transport_continuity`).
 pub const GATHER_DRIFT: &str = "GATHER_DRIFT";
 
+/// Proof that a binning's cell counts were cleared ([`GpuBin::record_clear`]), which
+/// [`GpuBin::record_cleared`] takes: the clear is recorded apart (at a step's start,
+/// beside the last step's copies), and no binning is recorded without one.
+#[must_use = "the binning it permits takes it (GpuBin::record_cleared)"]
+#[derive(Debug)]
+pub struct CountsCleared(());
+
 /// The binning pipelines, built once.
 #[derive(Debug)]
 pub struct GpuBin {
@@ -299,15 +306,17 @@ impl GpuBin {
     /// Encodes the clearing of the cell counts a binning starts from. The solver
     /// records it at the start of each step, with the last step's copies, so a step's
     /// dispatches share one compute pass (nothing between reads `cell_start`).
-    pub fn record_clear(&self, rec: &mut Recorder, buffers: &BinBuffers) {
+    pub fn record_clear(&self, rec: &mut Recorder, buffers: &BinBuffers) -> CountsCleared {
         // The counts accumulate with atomics: they start from zero every binning.
         rec.encoder().clear_buffer(buffers.cell_start.buffer(), 0, None);
+        CountsCleared(())
     }
 
     /// Encodes one binning of `buffers`, whose cell counts [`Self::record_clear`]
-    /// cleared: the labelled passes sph.bin_count, sph.prefix_sum, sph.scatter,
-    /// sph.sort_cells (or sph.sort_gather) and sph.gather (where arrays are registered).
-    pub fn record_cleared(&self, rec: &mut Recorder, buffers: &BinBuffers) {
+    /// cleared (`_cleared`, its token): the labelled passes sph.bin_count,
+    /// sph.prefix_sum, sph.scatter, sph.sort_cells (or sph.sort_gather) and sph.gather
+    /// (where arrays are registered).
+    pub fn record_cleared(&self, rec: &mut Recorder, buffers: &BinBuffers, _cleared: CountsCleared) {
         self.dispatch_one(rec, "sph.bin_count", &self.bin_count, &buffers.count_group, buffers.n);
         self.prefix_sum.record(rec, &buffers.scan);
         self.dispatch_one(rec, "sph.scatter", &self.scatter, &buffers.scatter_group, buffers.n);
@@ -326,7 +335,7 @@ impl GpuBin {
 
     /// Encodes one whole binning: [`Self::record_clear`], [`Self::record_cleared`].
     pub fn record(&self, rec: &mut Recorder, buffers: &BinBuffers) {
-        self.record_clear(rec, buffers);
-        self.record_cleared(rec, buffers);
+        let cleared = self.record_clear(rec, buffers);
+        self.record_cleared(rec, buffers, cleared);
     }
 }

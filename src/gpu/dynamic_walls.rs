@@ -9,8 +9,9 @@
 //! The walls are sorted by cell of the fluid's grid on the host (`DynamicWalls::new`
 //! did it) and uploaded with their cell starts; where an obstacle moves, the stepper
 //! places and re-sorts them on the host between steps and uploads them again
-//! (`GpuSolver::upload_walls`). Each pass below is one labelled compute pass, one
-//! thread per wall particle ([`WallPass`]).
+//! (`GpuSolver::upload_walls`). Each pass below is one labelled pass (a compute pass
+//! of its own only while a profile times it: `Recorder`), one thread per wall particle
+//! ([`WallPass`]).
 
 use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::params::GpuSimParams;

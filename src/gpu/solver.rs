@@ -4,6 +4,10 @@
 //!
 //! The symplectic Euler step (eq 49):
 //!
+//! Recorded before it, with the last step's buffer copies (8.), the clear of the cell
+//! counts the binning (1.) starts from, so the step's dispatches share one compute pass
+//! (`Recorder`; each its own while a profile times them).
+//!
 //! 0. "sph.begin_step" (between two steps of a batch "sph.commit_begin_step", the
 //!    last step's 9. and this one's 0. in one dispatch): the dt-collapse check, then
 //!    dt = min(dt, time left to the target) (the CPU's `max_dt`, so a batch lands on
@@ -36,7 +40,7 @@
 //! The leapfrog (kick-drift-kick), whose dt comes from the CFL limit of the stored
 //! derivatives, those of the state (no lag):
 //!
-//! 0. "sph.begin_step" as above;
+//! 0. "sph.begin_step" as above (the clear of the cell counts before it);
 //! 1. "sph.leapfrog_kick_drift" (and "sph.wall_half_kick"): v += dt/2 a,
 //!    rho += dt/2 drho (continuity), x += dt (v + xsph), on the state with the stored
 //!    derivatives; both are in the last sort's order;
@@ -48,9 +52,10 @@
 //! 4. the density, force, XSPH and time-step passes as above, writing the new
 //!    derivatives (in the new sort's order) and their CFL limit;
 //! 5. the step's end, in "sph.time_step" as above;
-//! 6. "sph.leapfrog_kick", "sph.leapfrog_kick_density", "sph.wall_leapfrog_kick": the
+//! 6. "sph.leapfrog_kick", "sph.wall_leapfrog_kick", "sph.leapfrog_kick_density": the
 //!    second half kick from the sorted arrays into the state (positions and masses
-//!    copied), which is now in this sort's order, as the new derivatives are;
+//!    copied, after the walls' kick, which binds none of them), which is now in this
+//!    sort's order, as the new derivatives are;
 //! 7. "sph.commit_step".
 //!
 //! A step recorded past the target time (or after a failure) has dt = 0: it moves
@@ -82,7 +87,7 @@ use super::params::{GpuSimParams, FLAG_GRAVITY, FLAG_SHIFT_NEAR_WALLS};
 use super::recorder::Recorder;
 use super::time_step::{GpuStep, GpuTimeStep, StepEnd, TimeStepBindings, TimeStepGroup, LIMIT_FORCE, NO_INDEX};
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
-use crate::gpu::bin::{BinBuffers, GpuBin, PackedGather};
+use crate::gpu::bin::{BinBuffers, CountsCleared, GpuBin, PackedGather};
 use crate::scene::{DensityMode, Integrator, TimeStepMode};
 use crate::sim::bin::CellGrid;
 use crate::sim::{DtLimit, SimError, SimParams, Solver};
@@ -946,8 +951,8 @@ impl GpuSolver {
     fn first_eval(&mut self, ctx: &GpuContext) -> Result<(), GpuError> {
         let mut rec = Recorder::new(ctx, "sph.first_eval");
         let kind = if self.leapfrog.is_some() { EvalKind::Predict } else { EvalKind::Plain };
-        self.pipelines.bin.record_clear(&mut rec, &self.bin_buffers);
-        self.record_eval(&mut rec, kind, false);
+        let cleared = self.pipelines.bin.record_clear(&mut rec, &self.bin_buffers);
+        self.record_eval(&mut rec, kind, false, cleared);
         let s = &self.state;
         let encoder = rec.encoder();
         encoder.copy_buffer_to_buffer(s.step_next.buffer(), 0, s.step_prev.buffer(), 0, s.step_next.size_bytes());
@@ -992,14 +997,14 @@ impl GpuSolver {
         }
     }
 
-    /// Bin (the cell counts cleared before: `BinPipelines::record_clear`) and pack
+    /// Bin (the cell counts cleared before: `GpuBin::record_clear`, its token) and pack
     /// (predicted for [`EvalKind::Predict`]), the walls' density and EOS
     /// terms, the fluid's density (advanced with `step_prev` for [`EvalKind::Advance`])
     /// and EOS, forces, XSPH and the CFL limit into `step_next`: `Solver::eval`.
     /// With `end_step` the time step's last pass also ends the step being taken (every
     /// step's evaluation; the first evaluation's takes no step).
-    fn record_eval(&self, rec: &mut Recorder, kind: EvalKind, end_step: bool) {
-        self.pipelines.bin.record_cleared(rec, &self.bin_buffers);
+    fn record_eval(&self, rec: &mut Recorder, kind: EvalKind, end_step: bool, cleared: CountsCleared) {
+        self.pipelines.bin.record_cleared(rec, &self.bin_buffers, cleared);
         // The symplectic Euler step's sort wrote pos_vel and the sorted rho and mass; the
         // leapfrog's predictor packs its own.
         if let (EvalKind::Predict, Some(lf)) = (kind, &self.leapfrog) {
@@ -1042,7 +1047,7 @@ impl GpuSolver {
 
     /// The compute passes and dispatches one step adds to a batch, counted from
     /// recordings of two steps and of one (never submitted): a batch of n steps
-    /// records n times this, and one single-thread pass more (its last commit).
+    /// records n times this, and one single-thread dispatch more (its last commit).
     pub fn recorded_per_step(&self, ctx: &GpuContext) -> super::profile::RecordedCounts {
         let counted = |n| {
             let mut rec = Recorder::new(ctx, "sph.count");
@@ -1058,19 +1063,19 @@ impl GpuSolver {
 
     /// Encodes `n` whole steps (no host round trip between them), each clamped by and
     /// counted on the clock (see `solver.wgsl`), by the scene's integrator. Between two
-    /// steps one single-thread pass commits the first and begins the second.
+    /// steps one single-thread dispatch commits the first and begins the second.
     pub fn record_steps(&self, rec: &mut Recorder, n: u32) {
         for k in 0..n {
             // First, with the last step's copies: the step's dispatches then share one
-            // compute pass (symplectic Euler; the leapfrog's copies split it in two).
-            self.pipelines.bin.record_clear(rec, &self.bin_buffers);
+            // compute pass.
+            let cleared = self.pipelines.bin.record_clear(rec, &self.bin_buffers);
             match k {
                 0 => self.single(rec, "sph.begin_step", &self.pipelines.begin, &self.groups.begin),
                 _ => self.single(rec, "sph.commit_begin_step", &self.pipelines.commit_begin, &self.groups.commit_begin),
             }
             match &self.leapfrog {
-                None => self.record_symplectic_euler(rec),
-                Some(lf) => self.record_leapfrog(rec, lf),
+                None => self.record_symplectic_euler(rec, cleared),
+                Some(lf) => self.record_leapfrog(rec, lf, cleared),
             }
         }
         if n > 0 {
@@ -1079,24 +1084,24 @@ impl GpuSolver {
     }
 
     /// One symplectic Euler step after "sph.begin_step" (`Solver::step`'s first branch).
-    fn record_symplectic_euler(&self, rec: &mut Recorder) {
+    fn record_symplectic_euler(&self, rec: &mut Recorder, cleared: CountsCleared) {
         // What the forces saw: the summation density or the advanced one.
         let rho_forces = &self.state.rho_out;
-        self.record_eval(rec, EvalKind::Advance, true);
+        self.record_eval(rec, EvalKind::Advance, true, cleared);
         self.pipelines.integrate.record(rec, &self.groups.kick);
         Self::copy(rec, rho_forces.buffer(), self.state.rho.buffer(), self.state.rho.size_bytes());
         Self::copy(rec, self.state.mass_s.buffer(), self.state.mass.buffer(), self.state.mass.size_bytes());
     }
 
     /// One leapfrog step after "sph.begin_step" (`Solver::step`'s second branch).
-    fn record_leapfrog(&self, rec: &mut Recorder, lf: &Leapfrog) {
+    fn record_leapfrog(&self, rec: &mut Recorder, lf: &Leapfrog, cleared: CountsCleared) {
         // Half kick and drift with the stored derivatives.
         self.pipelines.integrate.record(rec, &lf.kick_drift);
         if !self.summation && !self.mdbc_walls() {
             self.record_walls(rec, WallPass::HalfKick);
         }
         // The passes see v + dt/2 a and rho + dt/2 drho; the state holds the half step.
-        self.record_eval(rec, EvalKind::Predict, true);
+        self.record_eval(rec, EvalKind::Predict, true, cleared);
         // The second half kick with the new derivatives, into the state (this sort's order).
         self.pipelines.integrate.record(rec, &lf.kick);
         // The walls' second kick before the fluid's copies (it binds none of their
