@@ -212,52 +212,6 @@ fn scan_box(cell: u32, params: SimParams) -> vec4<u32> {
     );
 }
 
-// A neighbour scan (PHYSICS.md "Particles and neighbours"): sorted by cell, the
-// particles of one row of the scan box's cells are one range of indices, so a scan is
-// at most 2 reach + 1 ranges, visited row by row and cell by cell, the order of the
-// CPU's `CellGrid::neighbour_ranges` (the sums' order is the same). Every neighbour
-// loop of the solver reads
-//     let scan = fluid_scan(cell, params);  // wall_scan: the wall particles' cell starts
-//     for (var y = scan.first_row; y <= scan.last_row; y++) {
-//         let span = scan_row(scan, y);
-//         for (var b = span.x; b < span.y; b++) { .. }
-//     }
-// with its shader's one `scan_row`, which reads its own cell starts at the indices
-// `scan_row_cells` gives (WGSL passes no storage array to a function: naga 30 lacks
-// `unrestricted_pointer_parameters`). The nested loops stay: one flat loop stepping
-// the rows itself (a `next_neighbour(&scan)` iterator) ran the dam break about 15 %
-// slower on lavapipe (`sphlab bench dam-break --backend gpu --particles 20000`).
-struct NeighbourScan {
-    // The box's rows, and its first column and one past its last.
-    first_row: u32,
-    last_row: u32,
-    first_col: u32,
-    past_col: u32,
-    // The wall particles' cell starts (true) or the fluid's.
-    walls: bool,
-}
-
-fn scan_of_box(bx: vec4<u32>, walls: bool) -> NeighbourScan {
-    return NeighbourScan(bx.z, bx.w, bx.x, bx.y + 1u, walls);
-}
-
-// The fluid particles, or the wall particles (sorted on the fluid's grid), in the
-// (2 reach + 1)^2 cells around `cell`.
-fn fluid_scan(cell: u32, params: SimParams) -> NeighbourScan {
-    return scan_of_box(scan_box(cell, params), false);
-}
-
-fn wall_scan(cell: u32, params: SimParams) -> NeighbourScan {
-    return scan_of_box(scan_box(cell, params), true);
-}
-
-// The cell-start indices (first, one past the last) of the scan's row y: row y's
-// particles are cell_start[first] .. cell_start[past].
-fn scan_row_cells(scan: NeighbourScan, y: u32, params: SimParams) -> vec2<u32> {
-    let row = y * params.grid_dims.x;
-    return vec2<u32>(row + scan.first_col, row + scan.past_col);
-}
-
 // Kernels (PHYSICS.md "Kernels"). `kernel_w(r)` is W in 1/m^2; `kernel_grad_factor(r)`
 // is (dW/dr) / r in 1/m^4, finite at r = 0, so grad_a W_ab = factor * r_ab.
 

@@ -59,17 +59,6 @@ override WITH_TRANSPORT: bool = false;
 // drift correction of each sorted particle, m/s.
 @group(0) @binding(11) var<storage, read> drift: array<vec2<f32>>;
 
-// The sorted indices [start, end) of row y of the scan (common.wgsl's
-// `NeighbourScan`), from the fluid's or the wall particles' cell starts: this shader's
-// one neighbour-scan function.
-fn scan_row(scan: NeighbourScan, y: u32) -> vec2<u32> {
-    let at = scan_row_cells(scan, y, params);
-    if scan.walls {
-        return vec2<u32>(wall_cell_start[at.x], wall_cell_start[at.y]);
-    }
-    return vec2<u32>(cell_start[at.x], cell_start[at.y]);
-}
-
 // The velocity particle i's continuity terms read, m/s: v, or v + dv WITH_TRANSPORT
 // (the CPU's `pack_transport`).
 fn moving_velocity(i: u32) -> vec2<f32> {
@@ -108,7 +97,7 @@ fn fluid_sum(a: u32, cell: u32) -> f32 {
             hydro = params.gravity * params.rest_density;
         }
     }
-    let scan = fluid_scan(cell, params);
+    let scan = fluid_scan(cell);
     for (var y = scan.first_row; y <= scan.last_row; y++) {
         let span = scan_row(scan, y);
         for (var b = span.x; b < span.y; b++) {
@@ -161,7 +150,7 @@ fn wall_sum(a: u32, cell: u32) -> f32 {
     let support2 = params.support * params.support;
     let summation = params.density_mode == DENSITY_SUMMATION;
     var sum = 0.0;
-    let scan = wall_scan(cell, params);
+    let scan = wall_scan(cell);
     for (var y = scan.first_row; y <= scan.last_row; y++) {
         let span = scan_row(scan, y);
         for (var w = span.x; w < span.y; w++) {

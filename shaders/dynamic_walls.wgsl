@@ -62,17 +62,6 @@ override WALL_DRIFT: bool = false;
 // else a one-element placeholder).
 @group(0) @binding(12) var<storage, read> drift: array<vec2<f32>>;
 
-// The sorted indices [start, end) of row y of the scan (common.wgsl's
-// `NeighbourScan`), from the fluid's or the wall particles' cell starts: this shader's
-// one neighbour-scan function.
-fn scan_row(scan: NeighbourScan, y: u32) -> vec2<u32> {
-    let at = scan_row_cells(scan, y, params);
-    if scan.walls {
-        return vec2<u32>(wall_cell_start[at.x], wall_cell_start[at.y]);
-    }
-    return vec2<u32>(cell_start[at.x], cell_start[at.y]);
-}
-
 // (rho, P/rho^2, m, c) of a wall particle of density r (kg/m^2) and mass m (kg/m).
 fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
     let p = max(eos_pressure(r, params), 0.0);
@@ -85,7 +74,7 @@ fn wall_props_of(r: f32, m: f32) -> vec4<f32> {
 fn fluid_sum(pw: vec2<f32>, vw: vec2<f32>, cell: u32, summation: bool, with_drift: bool) -> f32 {
     let support2 = params.support * params.support;
     var sum = 0.0;
-    let scan = fluid_scan(cell, params);
+    let scan = fluid_scan(cell);
     for (var y = scan.first_row; y <= scan.last_row; y++) {
         let span = scan_row(scan, y);
         for (var b = span.x; b < span.y; b++) {
@@ -145,7 +134,7 @@ fn wall_summation(
     // m_b W_wb over the fluid (eq 8) ...
     var sum = fluid_sum(pw, vec2<f32>(0.0), cell, true, false);
     // ... then over the walls, self included.
-    let scan = wall_scan(cell, params);
+    let scan = wall_scan(cell);
     for (var y = scan.first_row; y <= scan.last_row; y++) {
         let span = scan_row(scan, y);
         for (var b = span.x; b < span.y; b++) {
@@ -254,7 +243,7 @@ fn wall_mdbc(
         s[k] = 0.0;
     }
     var count = 0u;
-    let scan = fluid_scan(cell_index(g, params), params);
+    let scan = fluid_scan(cell_index(g, params));
     for (var y = scan.first_row; y <= scan.last_row; y++) {
         let span = scan_row(scan, y);
         for (var i = span.x; i < span.y; i++) {

@@ -180,17 +180,6 @@ fn pointer_accel(p: vec2<f32>, v: vec2<f32>) -> vec2<f32> {
     return w * (strength * towards - gamma * v);
 }
 
-// The sorted indices [start, end) of row y of the scan (common.wgsl's
-// `NeighbourScan`), from the fluid's or the wall particles' cell starts: this shader's
-// one neighbour-scan function.
-fn scan_row(scan: NeighbourScan, y: u32) -> vec2<u32> {
-    let at = scan_row_cells(scan, y, params);
-    if scan.walls {
-        return vec2<u32>(wall_cell_start[at.x], wall_cell_start[at.y]);
-    }
-    return vec2<u32>(cell_start[at.x], cell_start[at.y]);
-}
-
 // (acc, mu_max) of particle a from the fluid pairs, with gravity and the pointer tool;
 // the drift correction's fluid sums into `drift` (WITH_XSPH, WITH_SHIFTING).
 fn fluid_forces(a: u32, cell: u32, drift: ptr<function, DriftSums>) -> vec3<f32> {
@@ -201,7 +190,7 @@ fn fluid_forces(a: u32, cell: u32, drift: ptr<function, DriftSums>) -> vec3<f32>
     let support2 = params.support * params.support;
     var sum = vec2<f32>(0.0);
     var mu_abs_max = 0.0;
-    let scan = fluid_scan(cell, params);
+    let scan = fluid_scan(cell);
     for (var y = scan.first_row; y <= scan.last_row; y++) {
         let span = scan_row(scan, y);
         for (var b = span.x; b < span.y; b++) {
@@ -237,7 +226,7 @@ fn wall_force(p: vec2<f32>, cell: u32) -> vec2<f32> {
     // Even whole exponents: (r0/r)^p = ((r0/r)^2)^(p/2), no square root (as the CPU).
     let even = p1 >= 2.0 && p1 <= 32.0 && fract(0.5 * p1) == 0.0 && p2 >= 2.0 && p2 <= 32.0 && fract(0.5 * p2) == 0.0;
     var f = vec2<f32>(0.0);
-    let scan = wall_scan(cell, params);
+    let scan = wall_scan(cell);
     for (var y = scan.first_row; y <= scan.last_row; y++) {
         let span = scan_row(scan, y);
         for (var w = span.x; w < span.y; w++) {
@@ -322,7 +311,7 @@ fn dynamic_wall_forces(a: u32, cell: u32, drift: ptr<function, DriftSums>) -> ve
     var mu_abs_max = 0.0;
     // Summed apart and added to the fluid's, as the CPU does.
     var wall_conc = vec3<f32>(0.0);
-    let scan = wall_scan(cell, params);
+    let scan = wall_scan(cell);
     for (var y = scan.first_row; y <= scan.last_row; y++) {
         let span = scan_row(scan, y);
         for (var w = span.x; w < span.y; w++) {

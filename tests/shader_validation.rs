@@ -1,6 +1,6 @@
 //! Every shader parses and validates with naga, as the runtime composes it (common
-//! part prepended), without a GPU; the entry points and workgroup sizes the Rust side
-//! creates pipelines for exist; and the structs shared with Rust have the same layout
+//! part and the shared includes prepended), without a GPU; the entry points and
+//! workgroup sizes the Rust side creates pipelines for exist; and the structs shared with Rust have the same layout
 //! on both sides (STYLE.md "Shaders", "Host and GPU data").
 #![cfg(feature = "gpu")]
 
@@ -8,7 +8,7 @@ use naga::proc::Layouter;
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 use sphlab::gpu::params::{self as gp, GpuSimParams};
 use sphlab::gpu::prefix_sum::{ScanParams, SCAN_BLOCK};
-use sphlab::gpu::{compose, ShaderFile, COMMON_WGSL, SHADERS, WORKGROUP_SIZE};
+use sphlab::gpu::{ShaderFile, COMMON_WGSL, NEIGHBOUR_SCAN_WGSL, SHADERS, WORKGROUP_SIZE};
 use std::mem::{offset_of, size_of};
 use std::path::Path;
 
@@ -72,6 +72,11 @@ fn every_wgsl_file_is_a_pass_the_runtime_knows() {
             assert_eq!(text, COMMON_WGSL);
             continue;
         }
+        if file == "neighbour_scan.wgsl" {
+            assert_eq!(text, NEIGHBOUR_SCAN_WGSL);
+            assert!(SHADERS.iter().any(|s| s.includes.contains(&NEIGHBOUR_SCAN_WGSL)), "no pass includes {file}");
+            continue;
+        }
         let shader = SHADERS.iter().find(|s| s.file == file).unwrap_or_else(|| panic!("shaders/{file} is not in gpu::SHADERS"));
         assert_eq!(shader.source, text, "{file}: the compiled-in source differs from the file");
     }
@@ -82,8 +87,8 @@ fn every_wgsl_file_is_a_pass_the_runtime_knows() {
 
 #[test]
 fn entry_points_and_workgroup_sizes_match_the_rust_side() {
-    for ShaderFile { file, source, entry_points, .. } in SHADERS {
-        let module = parse_and_validate(file, &compose(source));
+    for shader @ ShaderFile { file, entry_points, .. } in SHADERS {
+        let module = parse_and_validate(file, &shader.composed());
         for (name, size) in *entry_points {
             let ep = module.entry_points.iter().find(|ep| ep.name == *name).unwrap_or_else(|| {
                 let have: Vec<_> = module.entry_points.iter().map(|ep| ep.name.as_str()).collect();
@@ -362,7 +367,7 @@ fn the_passes_reading_the_dynamic_walls_fit_the_limit() {
     // and the drift correction) reads the walls' positions from it and their EOS terms
     // (mass among them) from one vec4 array, at 11. The solver's 12 is the bin's gather
     // with the drift (`bin::GATHER_DRIFT`). The walls' rate binds the walls' cell
-    // starts beside the fluid's, unread: its shader's one `scan_row` reads either.
+    // starts beside the fluid's, unread: the one `scan_row` reads either.
     use sphlab::gpu::{bin::SCATTER_WGSL, density_rate::DENSITY_RATE_WGSL, dynamic_walls::DYNAMIC_WALLS_WGSL, forces::FORCES_WGSL};
     for (shader, entry, expected) in [
         (&DENSITY_RATE_WGSL, "density_rate", 11),

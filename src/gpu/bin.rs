@@ -31,6 +31,7 @@ use bytemuck::Pod;
 pub const BIN_COUNT_WGSL: ShaderFile = ShaderFile {
     file: "bin_count.wgsl",
     source: include_str!("../../shaders/bin_count.wgsl"),
+    includes: &[],
     entry_points: &[("bin_count", [WORKGROUP_SIZE, 1, 1])],
     overrides: &[],
 };
@@ -38,6 +39,7 @@ pub const BIN_COUNT_WGSL: ShaderFile = ShaderFile {
 pub const SCATTER_WGSL: ShaderFile = ShaderFile {
     file: "scatter.wgsl",
     source: include_str!("../../shaders/scatter.wgsl"),
+    includes: &[],
     entry_points: &[
         ("scatter", [WORKGROUP_SIZE, 1, 1]),
         ("sort_cells", [WORKGROUP_SIZE, 1, 1]),

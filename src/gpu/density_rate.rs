@@ -17,6 +17,7 @@ use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 pub const DENSITY_RATE_WGSL: ShaderFile = ShaderFile {
     file: "density_rate.wgsl",
     source: include_str!("../../shaders/density_rate.wgsl"),
+    includes: &[super::NEIGHBOUR_SCAN_WGSL],
     entry_points: &[("density_rate", [WORKGROUP_SIZE, 1, 1])],
     overrides: &[WITH_DYNAMIC_WALLS, WITH_RIEMANN, WITH_ADVANCE, WITH_TRANSPORT],
 };

@@ -23,6 +23,7 @@ use bytemuck::{Pod, Zeroable};
 pub const DYNAMIC_WALLS_WGSL: ShaderFile = ShaderFile {
     file: "dynamic_walls.wgsl",
     source: include_str!("../../shaders/dynamic_walls.wgsl"),
+    includes: &[super::NEIGHBOUR_SCAN_WGSL],
     entry_points: &[
         ("wall_density_rate", [WORKGROUP_SIZE, 1, 1]),
         ("wall_summation", [WORKGROUP_SIZE, 1, 1]),
@@ -251,8 +252,8 @@ impl GpuDynamicWalls {
             n: n as u32,
             drift: b.drift.is_some(),
             // One entry point, one layout: the plain variant binds the EOS terms, step
-            // and drift too; every scan binds both cell starts (the shader's one
-            // `scan_row` reads either).
+            // and drift too; every scan binds both cell starts (the one `scan_row`,
+            // shaders/neighbour_scan.wgsl, reads either).
             density_rate: group("sph.wall_density_rate", rate, &[0, 1, 2, 3, 4, 5, 6, 7, 8, 12]),
             density_rate_advance: group("sph.wall_density_rate", rate_advance, &[0, 1, 2, 3, 4, 5, 6, 7, 8, 12]),
             // The fluid's sum it shares with the rate binds the drift (never read here).

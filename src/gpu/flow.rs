@@ -17,6 +17,7 @@ use bytemuck::{Pod, Zeroable};
 pub const FLOW_WGSL: ShaderFile = ShaderFile {
     file: "flow.wgsl",
     source: include_str!("../../shaders/flow.wgsl"),
+    includes: &[],
     entry_points: &[
         ("mark", [WORKGROUP_SIZE, 1, 1]),
         ("compact_motion", [WORKGROUP_SIZE, 1, 1]),

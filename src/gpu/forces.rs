@@ -29,6 +29,7 @@ use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 pub const FORCES_WGSL: ShaderFile = ShaderFile {
     file: "forces.wgsl",
     source: include_str!("../../shaders/forces.wgsl"),
+    includes: &[super::NEIGHBOUR_SCAN_WGSL],
     entry_points: &[("forces", [WORKGROUP_SIZE, 1, 1]), ("forces_dynamic", [WORKGROUP_SIZE, 1, 1])],
     overrides: &[WITH_LJ_WALLS, WITH_TENSILE, WITH_RIEMANN, WITH_XSPH, WITH_SHIFTING],
 };

@@ -23,6 +23,7 @@ use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 pub const INTEGRATE_WGSL: ShaderFile = ShaderFile {
     file: "integrate.wgsl",
     source: include_str!("../../shaders/integrate.wgsl"),
+    includes: &[],
     entry_points: &[
         ("kick_drift", [WORKGROUP_SIZE, 1, 1]),
         ("leapfrog_kick_drift", [WORKGROUP_SIZE, 1, 1]),

@@ -59,6 +59,10 @@ pub const POLL_TIMEOUT: Duration = Duration::from_secs(300);
 
 /// `shaders/common.wgsl`, prepended to every pass.
 pub const COMMON_WGSL: &str = include_str!("../../shaders/common.wgsl");
+/// `shaders/neighbour_scan.wgsl`, the one neighbour scan of the passes that list it in
+/// [`ShaderFile::includes`] (they declare the `params`, `cell_start` and
+/// `wall_cell_start` it reads).
+pub const NEIGHBOUR_SCAN_WGSL: &str = include_str!("../../shaders/neighbour_scan.wgsl");
 
 /// A pass's WGSL file and the entry points (with workgroup sizes) its Rust twin
 /// creates pipelines for; `tests/shader_validation.rs` checks both with naga.
@@ -68,6 +72,8 @@ pub struct ShaderFile {
     pub file: &'static str,
     /// The pass's own source (without the common part).
     pub source: &'static str,
+    /// Shared parts composed between common.wgsl and the pass ([`NEIGHBOUR_SCAN_WGSL`]).
+    pub includes: &'static [&'static str],
     pub entry_points: &'static [(&'static str, [u32; 3])],
     /// The WGSL `override` constants the Rust twin sets per pipeline
     /// ([`GpuContext::specialised_pipeline`]): the variants of an entry point.
@@ -75,9 +81,10 @@ pub struct ShaderFile {
 }
 
 impl ShaderFile {
-    /// The full module source: common part first, as the runtime compiles it.
+    /// The full module source: common part first, then the included parts, as the
+    /// runtime compiles it.
     pub fn composed(&self) -> String {
-        compose(self.source)
+        compose_with(self.includes, self.source)
     }
 }
 
@@ -98,10 +105,16 @@ pub const SHADERS: &[ShaderFile] = &[
 
 /// A pass's module source: `shaders/common.wgsl` followed by the pass.
 pub fn compose(pass_source: &str) -> String {
-    let mut out = String::with_capacity(COMMON_WGSL.len() + pass_source.len() + 1);
-    out.push_str(COMMON_WGSL);
-    out.push('\n');
-    out.push_str(pass_source);
+    compose_with(&[], pass_source)
+}
+
+/// `shaders/common.wgsl`, then `includes`, then the pass, a line break between parts.
+fn compose_with(includes: &[&str], pass_source: &str) -> String {
+    let mut out = String::from(COMMON_WGSL);
+    for part in includes.iter().chain([&pass_source]) {
+        out.push('\n');
+        out.push_str(part);
+    }
     out
 }
 

@@ -19,6 +19,7 @@ pub const SCAN_BLOCK: u32 = 1024;
 pub const PREFIX_SUM_WGSL: ShaderFile = ShaderFile {
     file: "prefix_sum.wgsl",
     source: include_str!("../../shaders/prefix_sum.wgsl"),
+    includes: &[],
     entry_points: &[("scan_blocks", [WORKGROUP_SIZE, 1, 1]), ("scan_add", [WORKGROUP_SIZE, 1, 1])],
     overrides: &[],
 };

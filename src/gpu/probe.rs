@@ -19,6 +19,7 @@ pub const PROBE_WORKGROUP_SIZE: u32 = 128;
 pub const PROBE_WGSL: ShaderFile = ShaderFile {
     file: "probe.wgsl",
     source: include_str!("../../shaders/probe.wgsl"),
+    includes: &[],
     entry_points: &[
         ("sums", [PROBE_WORKGROUP_SIZE, 1, 1]),
         ("centre", [PROBE_WORKGROUP_SIZE, 1, 1]),

@@ -101,6 +101,7 @@ use glam::Vec2;
 pub const SOLVER_WGSL: ShaderFile = ShaderFile {
     file: "solver.wgsl",
     source: include_str!("../../shaders/solver.wgsl"),
+    includes: &[],
     entry_points: &[
         ("pack_predict", [WORKGROUP_SIZE, 1, 1]),
         ("predict_density", [WORKGROUP_SIZE, 1, 1]),

@@ -24,6 +24,7 @@ use bytemuck::{Pod, Zeroable};
 pub const TIME_STEP_WGSL: ShaderFile = ShaderFile {
     file: "time_step.wgsl",
     source: include_str!("../../shaders/time_step.wgsl"),
+    includes: &[],
     entry_points: &[("cfl_reduce", [WORKGROUP_SIZE, 1, 1]), ("cfl_finish", [WORKGROUP_SIZE, 1, 1])],
     overrides: &[WITH_END_STEP],
 };
