@@ -25,7 +25,7 @@ use super::params::GpuSimParams;
 use super::prefix_sum::{PrefixSum, ScanPlan};
 use super::profile::BindCounted;
 use super::recorder::Recorder;
-use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
+use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::Pod;
 
 pub const BIN_COUNT_WGSL: ShaderFile = ShaderFile {
@@ -77,7 +77,6 @@ pub struct GpuBin {
     gather_b32: wgpu::ComputePipeline,
     gather_b64: wgpu::ComputePipeline,
     pub prefix_sum: PrefixSum,
-    max_workgroups_per_dim: u32,
 }
 
 /// What one binning writes, for `n` particles on a grid of `num_cells` cells; the
@@ -286,13 +285,7 @@ impl GpuBin {
             gather_b32: ctx.compute_pipeline("sph.gather_b32", &scatter_module, "gather_b32")?,
             gather_b64: ctx.compute_pipeline("sph.gather_b64", &scatter_module, "gather_b64")?,
             prefix_sum: PrefixSum::new(ctx)?,
-            max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
-    }
-
-    /// One labelled pass of one dispatch over the particles.
-    fn dispatch_one(&self, rec: &mut Recorder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, n: u32) {
-        rec.dispatch_one(label, pipeline, group, dispatch_size(n, WORKGROUP_SIZE, self.max_workgroups_per_dim));
     }
 
     /// Encodes the sph.sort_cells pass alone (sph.sort_gather where the state is bound).
@@ -302,7 +295,7 @@ impl GpuBin {
             Some(g) => ("sph.sort_gather", &self.sort_cells_gather, g),
             None => ("sph.sort_cells", &self.sort_cells, &buffers.sort_group),
         };
-        self.dispatch_one(rec, label, pipeline, group, buffers.n);
+        rec.dispatch_items(label, pipeline, group, buffers.n);
     }
 
     /// Encodes the clearing of the cell counts a binning starts from. The solver
@@ -319,12 +312,12 @@ impl GpuBin {
     /// sph.prefix_sum, sph.scatter, sph.sort_cells (or sph.sort_gather) and sph.gather
     /// (where arrays are registered).
     pub fn record_cleared(&self, rec: &mut Recorder, buffers: &BinBuffers, _cleared: CountsCleared) {
-        self.dispatch_one(rec, "sph.bin_count", &self.bin_count, &buffers.count_group, buffers.n);
+        rec.dispatch_items("sph.bin_count", &self.bin_count, &buffers.count_group, buffers.n);
         self.prefix_sum.record(rec, &buffers.scan);
-        self.dispatch_one(rec, "sph.scatter", &self.scatter, &buffers.scatter_group, buffers.n);
+        rec.dispatch_items("sph.scatter", &self.scatter, &buffers.scatter_group, buffers.n);
         self.record_sort_cells(rec, buffers);
         if !buffers.gathers.is_empty() {
-            let (x, y) = dispatch_size(buffers.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
+            let (x, y) = rec.workgroups(buffers.n);
             rec.pass("sph.gather", |pass| {
                 for g in &buffers.gathers {
                     pass.set_pipeline(if g.wide { &self.gather_b64 } else { &self.gather_b32 });

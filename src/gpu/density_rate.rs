@@ -12,7 +12,7 @@ use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
 use super::recorder::Recorder;
-use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
+use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const DENSITY_RATE_WGSL: ShaderFile = ShaderFile {
     file: "density_rate.wgsl",
@@ -95,7 +95,6 @@ pub struct GpuDensityRate {
     no_walls: GpuVec<GpuWallParticle>,
     no_wall_cell_start: GpuVec<u32>,
     no_drift: GpuVec<[f32; 2]>,
-    max_workgroups_per_dim: u32,
 }
 
 impl GpuDensityRate {
@@ -106,7 +105,6 @@ impl GpuDensityRate {
             no_walls: GpuVec::zeroed(ctx, "sph.density_rate.no_walls", 1)?,
             no_wall_cell_start: GpuVec::zeroed(ctx, "sph.density_rate.no_wall_cell_start", 1)?,
             no_drift: GpuVec::zeroed(ctx, "sph.density_rate.no_drift", 1)?,
-            max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
 
@@ -160,7 +158,6 @@ impl GpuDensityRate {
 
     /// Encodes the labelled pass "sph.density_rate".
     pub fn record(&self, rec: &mut Recorder, group: &DensityRateGroup) {
-        let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        rec.dispatch_one("sph.density_rate", &group.pipeline, &group.group, workgroups);
+        rec.dispatch_items("sph.density_rate", &group.pipeline, &group.group, group.n);
     }
 }

@@ -17,7 +17,7 @@ use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::params::GpuSimParams;
 use super::recorder::Recorder;
 use super::time_step::GpuStep;
-use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
+use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::{Pod, Zeroable};
 
 pub const DYNAMIC_WALLS_WGSL: ShaderFile = ShaderFile {
@@ -174,7 +174,6 @@ pub struct GpuDynamicWalls {
     half_kick: wgpu::ComputePipeline,
     leapfrog_kick: wgpu::ComputePipeline,
     mdbc: wgpu::ComputePipeline,
-    max_workgroups_per_dim: u32,
 }
 
 impl GpuDynamicWalls {
@@ -199,7 +198,6 @@ impl GpuDynamicWalls {
             half_kick: p("sph.wall_half_kick", "wall_half_kick")?,
             leapfrog_kick: p("sph.wall_leapfrog_kick", "wall_leapfrog_kick")?,
             mdbc: p("sph.wall_mdbc", "wall_mdbc")?,
-            max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
 
@@ -268,31 +266,27 @@ impl GpuDynamicWalls {
         }
     }
 
-    fn dispatch(&self, rec: &mut Recorder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, n: u32) {
-        rec.dispatch_one(label, pipeline, group, dispatch_size(n, WORKGROUP_SIZE, self.max_workgroups_per_dim));
-    }
-
     /// Encodes `which` (two labelled passes for [`WallPass::Summation`]).
     pub fn record(&self, rec: &mut Recorder, group: &DynamicWallGroup, which: WallPass) {
         let n = group.n;
         match which {
             WallPass::DensityRate => {
-                self.dispatch(rec, "sph.wall_density_rate", self.rate_pipelines(group.drift).0, &group.density_rate, n)
+                rec.dispatch_items("sph.wall_density_rate", self.rate_pipelines(group.drift).0, &group.density_rate, n)
             }
             WallPass::DensityRateAdvance => {
-                self.dispatch(rec, "sph.wall_density_rate", self.rate_pipelines(group.drift).1, &group.density_rate_advance, n)
+                rec.dispatch_items("sph.wall_density_rate", self.rate_pipelines(group.drift).1, &group.density_rate_advance, n)
             }
             WallPass::Summation => {
-                self.dispatch(rec, "sph.wall_summation", &self.summation, &group.summation, n);
-                self.dispatch(rec, "sph.wall_commit_density", &self.commit, &group.commit, n);
+                rec.dispatch_items("sph.wall_summation", &self.summation, &group.summation, n);
+                rec.dispatch_items("sph.wall_commit_density", &self.commit, &group.commit, n);
             }
-            WallPass::Eos => self.dispatch(rec, "sph.wall_eos", &self.eos, &group.eos, n),
-            WallPass::PredictEos => self.dispatch(rec, "sph.wall_predict_eos", &self.predict_eos, &group.predict_eos, n),
-            WallPass::HalfKick => self.dispatch(rec, "sph.wall_half_kick", &self.half_kick, &group.half_kick, n),
-            WallPass::LeapfrogKick => self.dispatch(rec, "sph.wall_leapfrog_kick", &self.leapfrog_kick, &group.leapfrog_kick, n),
+            WallPass::Eos => rec.dispatch_items("sph.wall_eos", &self.eos, &group.eos, n),
+            WallPass::PredictEos => rec.dispatch_items("sph.wall_predict_eos", &self.predict_eos, &group.predict_eos, n),
+            WallPass::HalfKick => rec.dispatch_items("sph.wall_half_kick", &self.half_kick, &group.half_kick, n),
+            WallPass::LeapfrogKick => rec.dispatch_items("sph.wall_leapfrog_kick", &self.leapfrog_kick, &group.leapfrog_kick, n),
             WallPass::Mdbc => {
                 let g = group.mdbc.as_ref().expect("the walls were bound with mDBC's buffers (GpuSolver checks)");
-                self.dispatch(rec, "sph.wall_mdbc", &self.mdbc, g, n)
+                rec.dispatch_items("sph.wall_mdbc", &self.mdbc, g, n)
             }
         }
     }

@@ -178,10 +178,6 @@ impl GpuCompaction {
         })
     }
 
-    fn dispatch(ctx: &GpuContext, rec: &mut Recorder, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, items: u32) {
-        rec.dispatch_one(label, pipeline, group, ctx.dispatch_size(items));
-    }
-
     /// Removes, from the first `n` particles of `b`'s state, those inside any of
     /// `regions`, keeping the others' order. Returns the count kept and the masses
     /// removed (kg/m).
@@ -196,7 +192,7 @@ impl GpuCompaction {
         ctx.queue.write_buffer(self.regions.buffer(), 0, bytemuck::cast_slice(&gpu_regions));
         self.params.write(ctx, &GpuFlowParams { n, n_regions: regions.len() as u32, n_keep: self.capacity + 1, _pad0: 0 });
         let mut rec = Recorder::new(ctx, "sph.flow.mark");
-        Self::dispatch(ctx, &mut rec, "sph.flow.mark", &self.mark, &self.mark_group, self.capacity + 1);
+        rec.dispatch_items("sph.flow.mark", &self.mark, &self.mark_group, self.capacity + 1);
         self.scan.record(&mut rec, &self.plan);
         ctx.queue.submit([rec.finish()]);
         let kept = self.plan.total().read_to_vec(ctx)?[0];
@@ -205,8 +201,8 @@ impl GpuCompaction {
         }
         let removed = (n - kept) as usize;
         let mut rec = Recorder::new(ctx, "sph.flow.compact");
-        Self::dispatch(ctx, &mut rec, "sph.flow.compact_motion", &self.compact_motion, &self.motion_group, n);
-        Self::dispatch(ctx, &mut rec, "sph.flow.compact_scalars", &self.compact_scalars, &self.scalars_group, n);
+        rec.dispatch_items("sph.flow.compact_motion", &self.compact_motion, &self.motion_group, n);
+        rec.dispatch_items("sph.flow.compact_scalars", &self.compact_scalars, &self.scalars_group, n);
         let k = kept as u64;
         if k > 0 {
             let encoder = rec.encoder();
@@ -217,7 +213,7 @@ impl GpuCompaction {
         }
         if let Some((group, drift)) = &self.drift_group {
             // After the copies above: pos_out is free again.
-            Self::dispatch(ctx, &mut rec, "sph.flow.compact_drift", &self.compact_vec2, group, n);
+            rec.dispatch_items("sph.flow.compact_drift", &self.compact_vec2, group, n);
             if k > 0 {
                 rec.encoder().copy_buffer_to_buffer(b.pos_out.buffer(), 0, drift, 0, 8 * k);
             }

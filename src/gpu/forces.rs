@@ -24,7 +24,7 @@ use super::buffers::{assert_per_particle, GpuVec, Uniform};
 use super::dynamic_walls::GpuWallParticle;
 use super::params::GpuSimParams;
 use super::recorder::Recorder;
-use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
+use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const FORCES_WGSL: ShaderFile = ShaderFile {
     file: "forces.wgsl",
@@ -132,7 +132,6 @@ pub struct GpuForces {
     /// (in its layout, never read).
     no_wall_pos: GpuVec<[f32; 2]>,
     no_wall_cell_start: GpuVec<u32>,
-    max_workgroups_per_dim: u32,
 }
 
 impl GpuForces {
@@ -142,7 +141,6 @@ impl GpuForces {
             module,
             no_wall_pos: GpuVec::zeroed(ctx, "sph.forces.no_wall_pos", 1)?,
             no_wall_cell_start: GpuVec::zeroed(ctx, "sph.forces.no_wall_cell_start", 1)?,
-            max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
 
@@ -233,7 +231,6 @@ impl GpuForces {
 
     /// Encodes the labelled pass "sph.forces".
     pub fn record(&self, rec: &mut Recorder, group: &ForcesGroup) {
-        let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        rec.dispatch_one("sph.forces", &group.pipeline, &group.forces, workgroups);
+        rec.dispatch_items("sph.forces", &group.pipeline, &group.forces, group.n);
     }
 }

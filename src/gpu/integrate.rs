@@ -18,7 +18,7 @@ use super::buffers::{assert_per_particle, GpuVec, PerParticle, Uniform};
 use super::params::GpuSimParams;
 use super::recorder::Recorder;
 use super::time_step::GpuStep;
-use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
+use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 
 pub const INTEGRATE_WGSL: ShaderFile = ShaderFile {
     file: "integrate.wgsl",
@@ -148,7 +148,6 @@ pub struct GpuIntegrate {
     /// `kick_drift`'s writable drift when it restores none (not `no_xsph`, which its
     /// read-only binding may hold in the same dispatch).
     no_drift_out: GpuVec<[f32; 2]>,
-    max_workgroups_per_dim: u32,
 }
 
 impl GpuIntegrate {
@@ -173,7 +172,6 @@ impl GpuIntegrate {
             no_xsph: GpuVec::zeroed(ctx, "sph.integrate.no_xsph", 1)?,
             no_xsph_sorted: GpuVec::zeroed(ctx, "sph.integrate.no_xsph_sorted", 1)?,
             no_drift_out: GpuVec::zeroed(ctx, "sph.integrate.no_drift_out", 1)?,
-            max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
 
@@ -322,7 +320,6 @@ impl GpuIntegrate {
             Which::LeapfrogKick | Which::LeapfrogKickXsph => "sph.leapfrog_kick",
             Which::LeapfrogKickDensity => "sph.leapfrog_kick_density",
         };
-        let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        rec.dispatch_one(label, self.pipeline(group.which), &group.group, workgroups);
+        rec.dispatch_items(label, self.pipeline(group.which), &group.group, group.n);
     }
 }

@@ -10,7 +10,7 @@
 //! its timestamps, as before.
 
 use super::profile::{self, BindCounted};
-use super::GpuContext;
+use super::{dispatch_size, GpuContext, WORKGROUP_SIZE};
 
 /// The label of a compute pass that holds the dispatches of several labelled passes
 /// (each a debug group of its own label inside it).
@@ -22,12 +22,20 @@ pub struct Recorder {
     // Declared first, so dropped before the encoder it records on.
     pass: Option<wgpu::ComputePass<'static>>,
     encoder: wgpu::CommandEncoder,
+    /// The device's `max_compute_workgroups_per_dimension` ([`Self::workgroups`]).
+    max_per_dim: u32,
 }
 
 impl Recorder {
     pub fn new(ctx: &GpuContext, label: &str) -> Self {
         let encoder = ctx.device.create_command_encoder(&wgpu::CommandEncoderDescriptor { label: Some(label) });
-        Self { pass: None, encoder }
+        Self { pass: None, encoder, max_per_dim: ctx.limits.max_compute_workgroups_per_dimension }
+    }
+
+    /// The workgroups (x, y) of a dispatch over `items` invocations of
+    /// [`WORKGROUP_SIZE`] threads on this device (`gpu::dispatch_size`).
+    pub fn workgroups(&self, items: u32) -> (u32, u32) {
+        dispatch_size(items, WORKGROUP_SIZE, self.max_per_dim)
     }
 
     /// The encoder, for a copy, a clear or a query resolve: ends the open compute pass
@@ -69,5 +77,11 @@ impl Recorder {
             pass.bind_counted(group);
             profile::dispatch(pass, workgroups.0, workgroups.1, 1);
         });
+    }
+
+    /// [`Self::dispatch_one`] over `items` invocations, one thread each.
+    pub fn dispatch_items(&mut self, label: &str, pipeline: &wgpu::ComputePipeline, group: &wgpu::BindGroup, items: u32) {
+        let workgroups = self.workgroups(items);
+        self.dispatch_one(label, pipeline, group, workgroups);
     }
 }

@@ -18,7 +18,7 @@
 use super::buffers::{assert_per_particle, GpuVec, Uniform};
 use super::params::GpuSimParams;
 use super::recorder::Recorder;
-use super::{dispatch_size, GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
+use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
 use bytemuck::{Pod, Zeroable};
 
 pub const TIME_STEP_WGSL: ShaderFile = ShaderFile {
@@ -129,7 +129,6 @@ pub struct GpuTimeStep {
     /// step (in `cfl_finish`'s layout, never read there).
     no_taken: GpuVec<GpuStep>,
     no_clock: GpuVec<super::solver::GpuClock>,
-    max_workgroups_per_dim: u32,
 }
 
 impl GpuTimeStep {
@@ -141,7 +140,6 @@ impl GpuTimeStep {
             finish_end: ctx.specialised_pipeline("sph.time_step_end", &module, "cfl_finish", &[(WITH_END_STEP, 1.0)])?,
             no_taken: GpuVec::zeroed(ctx, "sph.time_step.no_taken", 1)?,
             no_clock: GpuVec::zeroed(ctx, "sph.time_step.no_clock", 1)?,
-            max_workgroups_per_dim: ctx.limits.max_compute_workgroups_per_dimension,
         })
     }
 
@@ -181,8 +179,7 @@ impl GpuTimeStep {
     /// Encodes "sph.time_step_reduce": the partials from the bound arrays (the solver's
     /// steps take them from the force pass instead).
     pub fn record_reduction(&self, rec: &mut Recorder, group: &TimeStepGroup) {
-        let workgroups = dispatch_size(group.n, WORKGROUP_SIZE, self.max_workgroups_per_dim);
-        rec.dispatch_one("sph.time_step_reduce", &self.reduce, &group.reduce, workgroups);
+        rec.dispatch_items("sph.time_step_reduce", &self.reduce, &group.reduce, group.n);
     }
 
     /// Encodes "sph.time_step", the fold of the partials (written by the force pass or
