@@ -26,6 +26,7 @@ pub mod flow;
 pub mod forces;
 pub mod integrate;
 pub mod kernel;
+pub mod lanes;
 pub mod mls;
 pub mod params;
 pub mod pointer;
