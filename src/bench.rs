@@ -207,7 +207,7 @@ fn time_cpu(scene: &Scene, seconds: f64, min_steps: u64) -> anyhow::Result<Bench
     let n = stepper.num_fluid();
     Ok(BenchRow {
         backend: SolverKind::Cpu,
-        device: format!("CPU, {} threads, {} lanes", rayon::current_num_threads(), crate::sim::lanes::width()),
+        device: format!("CPU, {} threads", rayon::current_num_threads()),
         particles: n,
         dx: initial.params.dx,
         steps,

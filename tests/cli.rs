@@ -220,36 +220,3 @@ fn run_with_backend_auto_says_which_solver_ran_and_why() {
     assert!(s["backend_reason"].as_str().is_some_and(|r| r.contains("asked")), "{s}");
     assert!(s["backend_rates"]["cpu"].is_null());
 }
-
-/// The pair loops run eight lanes wide where the CPU has AVX and four otherwise
-/// (`SPHLAB_CPU_LANES=4` asks for four): the same results bit for bit, over a run that
-/// takes every lane path (Riemann solver, Fourtakas diffusion, mDBC, XSPH, shifting,
-/// the artificial pressure).
-#[test]
-fn the_cpu_lane_width_changes_no_result() {
-    let dir = tempfile::tempdir().unwrap();
-    let run = |lanes: Option<&str>, name: &str| {
-        let out = dir.path().join(name);
-        let mut cmd = Command::new(env!("CARGO_BIN_EXE_sphlab"));
-        cmd.args(["run", "dam-break-lobovsky", "--preset", "fast", "--steps", "300", "--every", "0.002"]);
-        for set in ["xsph.eps=0.3", "shifting.coefficient=2", "tensile.epsilon=0.2"] {
-            cmd.args(["--set", set]);
-        }
-        cmd.args(["--out", out.to_str().unwrap()]);
-        if let Some(l) = lanes {
-            cmd.env("SPHLAB_CPU_LANES", l);
-        } else {
-            cmd.env_remove("SPHLAB_CPU_LANES");
-        }
-        let o = cmd.output().expect("run sphlab");
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        std::fs::read_to_string(out.join("probes.csv")).unwrap()
-    };
-    let (four, native) = (run(Some("4"), "four"), run(None, "native"));
-    assert!(four.lines().count() > 5, "{four}");
-    assert_eq!(four, native, "probes.csv differs between four lanes and this CPU's width");
-    #[cfg(target_arch = "x86_64")]
-    if !std::arch::is_x86_feature_detected!("avx") {
-        eprintln!("SKIP: no AVX on this CPU, both runs took four lanes");
-    }
-}

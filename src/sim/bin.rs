@@ -6,9 +6,7 @@
 //! scanned area is 25 h^2 instead of 36 h^2 with cells of 2h, so about 30 % fewer
 //! candidates are tested per neighbour found.
 
-use super::lanes::{Lanes, F4, M4};
-#[cfg(target_arch = "x86_64")]
-use super::lanes::{F8, M8};
+use super::kernel::x4::{F4, M4};
 use super::NeighbourData;
 use glam::Vec2;
 use rayon::prelude::*;
@@ -248,29 +246,22 @@ impl Neighbours<'_> {
     }
 }
 
-/// A group of neighbours' [`NeighbourData`] (four or eight), one lane vector per field
-/// (structure of arrays), for the pair loops that take a group of pairs at a time.
+/// Four neighbours' [`NeighbourData`], one lane vector per field (structure of
+/// arrays), for the pair loops that take four pairs at a time.
 #[derive(Clone, Copy)]
-pub struct Pack<S: Lanes> {
-    pub pos_x: S,
-    pub pos_y: S,
-    pub vel_x: S,
-    pub vel_y: S,
-    pub rho: S,
-    pub p_over_rho2: S,
-    pub mass: S,
-    pub sound_speed: S,
+pub struct Pack4 {
+    pub pos_x: F4,
+    pub pos_y: F4,
+    pub vel_x: F4,
+    pub vel_y: F4,
+    pub rho: F4,
+    pub p_over_rho2: F4,
+    pub mass: F4,
+    pub sound_speed: F4,
     /// The lanes that hold a neighbour; the others (the last group's padding) hold
     /// particle a itself and must be masked off (or contribute exactly zero).
-    pub valid: S::Mask,
-    /// Whether lanes 4-7 hold any neighbour (eight lanes; always false for four):
-    /// the pair loops add them to their four-lane sums only then ([`Lanes::add_to`]),
-    /// so the sums are the four-lane loop's bit for bit.
-    pub high: bool,
+    pub valid: M4,
 }
-
-/// Four neighbours' pack.
-pub type Pack4 = Pack<F4>;
 
 // `NeighbourData` is read as two rows of four f32 (see `Pack4::gather`).
 const _: () = {
@@ -302,71 +293,7 @@ impl Pack4 {
         let (a3, b3) = rows(&pack[b[3]]);
         let [pos_x, pos_y, vel_x, vel_y] = F4::transpose(a0, a1, a2, a3);
         let [rho, p_over_rho2, mass, sound_speed] = F4::transpose(b0, b1, b2, b3);
-        Self { pos_x, pos_y, vel_x, vel_y, rho, p_over_rho2, mass, sound_speed, valid, high: false }
-    }
-
-    /// Up to four list entries, padded with particle `a` (those lanes not valid).
-    #[inline(always)]
-    fn gather_padded(pack: &[NeighbourData], group: &[u32], a: usize) -> Self {
-        let at = |i: usize| group.get(i).map_or(a, |&b| b as usize);
-        Self::gather(pack, [at(0), at(1), at(2), at(3)], M4::first(group.len()))
-    }
-}
-
-/// Lane vectors a neighbour group can be gathered into.
-pub trait GatherLanes: Lanes {
-    /// `pack[b]` for a full group of [`Lanes::WIDTH`] list entries.
-    fn gather_full(pack: &[NeighbourData], group: &[u32]) -> Pack<Self>;
-    /// A last group of fewer entries, padded with particle `a`.
-    fn gather_rest(pack: &[NeighbourData], group: &[u32], a: usize) -> Pack<Self>;
-}
-
-impl GatherLanes for F4 {
-    #[inline(always)]
-    fn gather_full(pack: &[NeighbourData], g: &[u32]) -> Pack4 {
-        Pack4::gather(pack, [g[0] as usize, g[1] as usize, g[2] as usize, g[3] as usize], M4::first(4))
-    }
-    #[inline(always)]
-    fn gather_rest(pack: &[NeighbourData], group: &[u32], a: usize) -> Pack4 {
-        Pack4::gather_padded(pack, group, a)
-    }
-}
-
-/// Eight lanes from two four-lane gathers (lanes 0-3 the first four entries, 4-7 the
-/// next four): the same groups of four the four-lane loop takes, side by side.
-#[cfg(target_arch = "x86_64")]
-impl GatherLanes for F8 {
-    #[inline(always)]
-    fn gather_full(pack: &[NeighbourData], g: &[u32]) -> Pack<F8> {
-        let (lo, hi) = (F4::gather_full(pack, &g[..4]), F4::gather_full(pack, &g[4..8]));
-        Pack::halves(lo, hi, true)
-    }
-    #[inline(always)]
-    fn gather_rest(pack: &[NeighbourData], group: &[u32], a: usize) -> Pack<F8> {
-        let split = group.len().min(4);
-        let lo = Pack4::gather_padded(pack, &group[..split], a);
-        let hi = Pack4::gather_padded(pack, &group[split..], a);
-        Pack::halves(lo, hi, group.len() > 4)
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl Pack<F8> {
-    #[inline(always)]
-    fn halves(lo: Pack4, hi: Pack4, high: bool) -> Self {
-        let f = F8::from_halves;
-        Self {
-            pos_x: f(lo.pos_x, hi.pos_x),
-            pos_y: f(lo.pos_y, hi.pos_y),
-            vel_x: f(lo.vel_x, hi.vel_x),
-            vel_y: f(lo.vel_y, hi.vel_y),
-            rho: f(lo.rho, hi.rho),
-            p_over_rho2: f(lo.p_over_rho2, hi.p_over_rho2),
-            mass: f(lo.mass, hi.mass),
-            sound_speed: f(lo.sound_speed, hi.sound_speed),
-            valid: M8::from_halves(lo.valid, hi.valid),
-            high,
-        }
+        Self { pos_x, pos_y, vel_x, vel_y, rho, p_over_rho2, mass, sound_speed, valid }
     }
 }
 
@@ -378,40 +305,21 @@ impl Neighbours<'_> {
         self.count <= NEIGHBOUR_CAP
     }
 
-    /// The list's neighbours a group of `S::WIDTH` at a time, in list order, gathered
+    /// Calls `f` with the list's neighbours four at a time, in list order, gathered
     /// from `pack`; the last group is padded with particle a (lanes not `valid`).
-    /// Eight lanes take the four-lane groups two at a time. Only for a list that did
-    /// not overflow ([`Neighbours::is_list`]). An iterator, not a closure, so the loop
-    /// body is compiled inside the pair loop's function (with its target features:
-    /// a closure is a function of its own, compiled without AVX).
+    /// Only for a list that did not overflow ([`Neighbours::is_list`]).
     #[inline(always)]
-    pub fn groups<'p, S: GatherLanes>(&self, pack: &'p [NeighbourData]) -> Groups<'_, 'p, S> {
+    pub fn for_each4(self, pack: &[NeighbourData], mut f: impl FnMut(Pack4)) {
         debug_assert!(self.is_list());
-        Groups { list: &self.list[..self.count.min(NEIGHBOUR_CAP)], pack, a: self.a, lanes: std::marker::PhantomData }
-    }
-}
-
-/// [`Neighbours::groups`].
-pub struct Groups<'l, 'p, S> {
-    list: &'l [u32],
-    pack: &'p [NeighbourData],
-    a: usize,
-    lanes: std::marker::PhantomData<S>,
-}
-
-impl<S: GatherLanes> Iterator for Groups<'_, '_, S> {
-    type Item = Pack<S>;
-    #[inline(always)]
-    fn next(&mut self) -> Option<Pack<S>> {
-        if self.list.len() >= S::WIDTH {
-            let (group, rest) = self.list.split_at(S::WIDTH);
-            self.list = rest;
-            Some(S::gather_full(self.pack, group))
-        } else if !self.list.is_empty() {
-            let group = std::mem::take(&mut self.list);
-            Some(S::gather_rest(self.pack, group, self.a))
-        } else {
-            None
+        let list = &self.list[..self.count.min(NEIGHBOUR_CAP)];
+        let mut groups = list.chunks_exact(4);
+        for g in &mut groups {
+            f(Pack4::gather(pack, [g[0] as usize, g[1] as usize, g[2] as usize, g[3] as usize], M4::first(4)));
+        }
+        let rest = groups.remainder();
+        if !rest.is_empty() {
+            let at = |i: usize| rest.get(i).map_or(self.a, |&b| b as usize);
+            f(Pack4::gather(pack, [at(0), at(1), at(2), at(3)], M4::first(rest.len())));
         }
     }
 }

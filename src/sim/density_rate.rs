@@ -8,11 +8,11 @@
 //! into the pack this pass reads: a neighbour's old rho is read by the diffusion
 //! term while the pass runs.)
 
-use super::bin::{build_neighbours, CellGrid, GatherLanes, NeighbourList, Neighbours, NEIGHBOUR_STRIDE, PAR_MIN_LEN};
+use super::bin::{build_neighbours, CellGrid, NeighbourList, Neighbours, NEIGHBOUR_STRIDE, PAR_MIN_LEN};
 use super::dynamic_boundary::WallGeometry;
 use super::eos::Eos;
+use super::kernel::x4::F4;
 use super::kernel::Kernel;
-use super::lanes::{self, LaneMask, F4};
 use super::riemann::Riemann;
 use super::NeighbourData;
 use glam::Vec2;
@@ -44,9 +44,8 @@ pub struct DensityParams {
 /// with Fourtakas et al. (2019) psi_ab = 2 (rho_ab - rho_ab^H) r_ab / (|r_ab|^2 + eta^2),
 /// rho_ab^H = `hydro` . r_ab the hydrostatic part (zero `hydro`: Molteni). Units
 /// kg/(m^2 s). `diffusion` is delta h c0 (m^2/s), 0 to switch the term off.
-/// A group of pairs at a time from the list ([`continuity_rate_lanes`], eight lanes
-/// where the CPU has AVX, else four), one at a time when the list overflowed
-/// ([`continuity_rate_scalar`]).
+/// Four pairs at a time from the list ([`continuity_rate_x4`]), one at a time when
+/// the list overflowed ([`continuity_rate_scalar`]).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn continuity_rate<K: Kernel>(
@@ -60,12 +59,7 @@ fn continuity_rate<K: Kernel>(
     neighbours: Neighbours,
 ) -> f32 {
     if neighbours.is_list() {
-        #[cfg(target_arch = "x86_64")]
-        if lanes::wide() {
-            // SAFETY: `wide` found AVX on this CPU.
-            return unsafe { continuity_rate_avx(k, pa, pack, diffusion, eta2, hydro, riemann, neighbours) };
-        }
-        continuity_rate_lanes::<F4, K>(k, pa, pack, diffusion, eta2, hydro, riemann, neighbours)
+        continuity_rate_x4(k, pa, pack, diffusion, eta2, hydro, riemann, neighbours)
     } else {
         continuity_rate_scalar(k, pa, pack, diffusion, eta2, hydro, riemann, neighbours)
     }
@@ -108,15 +102,14 @@ fn continuity_rate_scalar<K: Kernel>(
     sum + diffusion * diff + riemann.map_or(0.0, |rm| rm.continuity_scale(pa.rho) * jump)
 }
 
-/// The continuity rate (eq 25, with the delta-SPH term) a group of neighbours b at a
-/// time (four lanes, or eight): lane i evaluates the scalar pair terms m_b v_ab .
-/// grad_a W_ab and psi_ab . grad_a W_ab m_b / rho_b with the same f32 operations in
-/// the same order (so bit for bit), summed into four-lane sums (`Lanes::add_to`: the
-/// same bits at either width); the four lane sums are added at the end. The padding
-/// lanes of the last group are masked off.
+/// The continuity rate (eq 25, with the delta-SPH term) four neighbours b at a
+/// time: lane i evaluates the scalar pair terms m_b v_ab . grad_a W_ab and
+/// psi_ab . grad_a W_ab m_b / rho_b with the same f32 operations in the same order
+/// (so bit for bit), summed per lane; the four lane sums are added at the end.
+/// The padding lanes of the last group are masked off.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn continuity_rate_lanes<S: GatherLanes, K: Kernel>(
+fn continuity_rate_x4<K: Kernel>(
     k: K,
     pa: &NeighbourData,
     pack: &[NeighbourData],
@@ -126,58 +119,37 @@ fn continuity_rate_lanes<S: GatherLanes, K: Kernel>(
     riemann: Option<Riemann>,
     neighbours: Neighbours,
 ) -> f32 {
-    let (pax, pay) = (S::splat(pa.pos.x), S::splat(pa.pos.y));
-    let (vax, vay) = (S::splat(pa.vel.x), S::splat(pa.vel.y));
-    let (rho_a, eta2) = (S::splat(pa.rho), S::splat(eta2));
-    let (hx, hy) = (S::splat(hydro.x), S::splat(hydro.y));
-    let p_a = S::splat(pa.p_over_rho2);
+    let (pax, pay) = (F4::splat(pa.pos.x), F4::splat(pa.pos.y));
+    let (vax, vay) = (F4::splat(pa.vel.x), F4::splat(pa.vel.y));
+    let (rho_a, eta2) = (F4::splat(pa.rho), F4::splat(eta2));
+    let (hx, hy) = (F4::splat(hydro.x), F4::splat(hydro.y));
+    let p_a = F4::splat(pa.p_over_rho2);
     let mut sum = F4::zero();
     let mut diff = F4::zero();
     let mut jump = F4::zero();
-    for pb in neighbours.groups::<S>(pack) {
+    neighbours.for_each4(pack, |pb| {
         // r_ab, |r_ab|^2 and grad_a W_ab = r_ab (dW/dr)/r.
         let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
         let r2 = rx * rx + ry * ry;
         let r = r2.sqrt();
-        let gf = k.grad_factor_lanes(r);
+        let gf = k.grad_factor_x4(r);
         let (gx, gy) = (rx * gf, ry * gf);
         // m_b v_ab . grad_a W_ab (eq 25).
         let v_dot_grad = (vax - pb.vel_x) * gx + (vay - pb.vel_y) * gy;
-        sum = pb.valid.keep(pb.mass * v_dot_grad).add_to(sum, pb.high);
+        sum = sum + pb.valid.keep(pb.mass * v_dot_grad);
         if diffusion > 0.0 {
             // psi_ab . grad_a W_ab m_b / rho_b (delta-SPH).
             // Fourtakas et al. (2019) eq 14: the dynamic part rho_ab - rho_ab^H.
             let rho_ab = (rho_a - pb.rho) - (hx * rx + hy * ry);
-            let psi_dot_grad = S::splat(2.0) * rho_ab * (rx * gx + ry * gy) / (r2 + eta2);
-            diff = pb.valid.keep(psi_dot_grad * pb.mass / pb.rho).add_to(diff, pb.high);
+            let psi_dot_grad = F4::splat(2.0) * rho_ab * (rx * gx + ry * gy) / (r2 + eta2);
+            diff = diff + pb.valid.keep(psi_dot_grad * pb.mass / pb.rho);
         }
         if let Some(rm) = &riemann {
             // (m_b / rho_b) (P_a - P_b - P_ab^H) dW/dr, as Riemann::continuity_pair  (R4-R5)
-            let term = rm.continuity_pair_lanes(p_a, rho_a, pb.p_over_rho2, pb.rho, pb.mass, (rx, ry), r, gf);
-            jump = pb.valid.keep(term).add_to(jump, pb.high);
+            jump = jump + pb.valid.keep(rm.continuity_pair_x4(p_a, rho_a, pb.p_over_rho2, pb.rho, pb.mass, (rx, ry), r, gf));
         }
-    }
+    });
     sum.sum() + diffusion * diff.sum() + riemann.map_or(0.0, |rm| rm.continuity_scale(pa.rho) * jump.sum())
-}
-
-/// [`continuity_rate_lanes`] eight lanes wide, compiled for AVX.
-///
-/// # Safety
-/// The CPU has AVX ([`lanes::wide`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn continuity_rate_avx<K: Kernel>(
-    k: K,
-    pa: &NeighbourData,
-    pack: &[NeighbourData],
-    diffusion: f32,
-    eta2: f32,
-    hydro: Vec2,
-    riemann: Option<Riemann>,
-    neighbours: Neighbours,
-) -> f32 {
-    continuity_rate_lanes::<lanes::F8, K>(k, pa, pack, diffusion, eta2, hydro, riemann, neighbours)
 }
 
 /// rho_a = sum_b m_b W_ab, self included (eq 8). Units kg/m^2. Four pairs at a
@@ -185,12 +157,7 @@ unsafe fn continuity_rate_avx<K: Kernel>(
 #[inline(always)]
 fn summation_density<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourData], neighbours: Neighbours) -> f32 {
     if neighbours.is_list() {
-        #[cfg(target_arch = "x86_64")]
-        if lanes::wide() {
-            // SAFETY: `wide` found AVX on this CPU.
-            return unsafe { summation_density_avx(k, pa, pack, neighbours) };
-        }
-        summation_density_lanes::<F4, K>(k, pa, pack, neighbours)
+        summation_density_x4(k, pa, pack, neighbours)
     } else {
         summation_density_scalar(k, pa, pack, neighbours)
     }
@@ -208,30 +175,19 @@ fn summation_density_scalar<K: Kernel>(k: K, pa: &NeighbourData, pack: &[Neighbo
     sum
 }
 
-/// The summation density (eq 8) a group of neighbours b at a time: lane i is the
-/// scalar m_b W_ab bit for bit, summed into four-lane sums (`Lanes::add_to`), the lane
-/// sums added at the end. The padding lanes (particle a itself, W(0) != 0) are masked
-/// off.
+/// The summation density (eq 8) four neighbours b at a time: lane i is the scalar
+/// m_b W_ab bit for bit, summed per lane, the lane sums added at the end. The padding
+/// lanes (particle a itself, W(0) != 0) are masked off.
 #[inline(always)]
-fn summation_density_lanes<S: GatherLanes, K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourData], neighbours: Neighbours) -> f32 {
-    let (pax, pay) = (S::splat(pa.pos.x), S::splat(pa.pos.y));
+fn summation_density_x4<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourData], neighbours: Neighbours) -> f32 {
+    let (pax, pay) = (F4::splat(pa.pos.x), F4::splat(pa.pos.y));
     let mut sum = F4::zero();
-    for pb in neighbours.groups::<S>(pack) {
+    neighbours.for_each4(pack, |pb| {
         let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
         let r2 = rx * rx + ry * ry;
-        sum = pb.valid.keep(pb.mass * k.w_lanes(r2.sqrt())).add_to(sum, pb.high);
-    }
+        sum = sum + pb.valid.keep(pb.mass * k.w_x4(r2.sqrt()));
+    });
     sum.sum()
-}
-
-/// [`summation_density_lanes`] eight lanes wide, compiled for AVX.
-///
-/// # Safety
-/// The CPU has AVX ([`lanes::wide`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn summation_density_avx<K: Kernel>(k: K, pa: &NeighbourData, pack: &[NeighbourData], neighbours: Neighbours) -> f32 {
-    summation_density_lanes::<lanes::F8, K>(k, pa, pack, neighbours)
 }
 
 /// The density pass. For each particle a: builds its neighbour list (into `list`),
@@ -310,19 +266,11 @@ mod tests {
     use crate::sim::kernel::{CubicSpline, Gaussian, WendlandC2};
 
     /// The four-lane loops give the scalar loops' sums up to the summation order:
-    /// within a few f32 roundings of the sum of the terms' magnitudes; the eight-lane
-    /// loops (where the CPU has AVX) give the four-lane loops' bits.
+    /// within a few f32 roundings of the sum of the terms' magnitudes.
     fn check<K: Kernel>(k: K) {
         let (grid, pos, pack, list) = test_state(k.support());
         let support2 = k.support() * k.support();
         let (mut lists, mut overflowed) = (0, 0);
-        #[cfg(target_arch = "x86_64")]
-        let avx = std::arch::is_x86_feature_detected!("avx");
-        #[cfg(not(target_arch = "x86_64"))]
-        let avx = false;
-        if !avx {
-            eprintln!("SKIP: no AVX, the eight-lane loops are not compared");
-        }
         for a in 0..pack.len() {
             let nb = list.of(a, &grid, &pos, support2);
             if !nb.is_list() {
@@ -338,15 +286,7 @@ mod tests {
                 [(0.0f32, Vec2::ZERO, None), (0.3, Vec2::ZERO, None), (0.3, Vec2::new(0.0, -10.9), None), (0.0, Vec2::ZERO, Some(rm))]
             {
                 let s = continuity_rate_scalar(k, &pack[a], &pack, diffusion, 1e-4, hydro, riemann, nb);
-                let v = continuity_rate_lanes::<F4, K>(k, &pack[a], &pack, diffusion, 1e-4, hydro, riemann, nb);
-                if avx {
-                    // SAFETY: the CPU has AVX.
-                    #[cfg(target_arch = "x86_64")]
-                    let v8 = unsafe { continuity_rate_avx(k, &pack[a], &pack, diffusion, 1e-4, hydro, riemann, nb) };
-                    #[cfg(not(target_arch = "x86_64"))]
-                    let v8 = v;
-                    assert_eq!(v8.to_bits(), v.to_bits(), "particle {a}, diffusion {diffusion}: eight lanes {v8}, four {v}");
-                }
+                let v = continuity_rate_x4(k, &pack[a], &pack, diffusion, 1e-4, hydro, riemann, nb);
                 // The scale: the same sum of absolute pair terms.
                 let mut scale = 0.0f32;
                 nb.for_each(|b| {
@@ -364,15 +304,7 @@ mod tests {
                 assert!((s - v).abs() <= tol(scale) + f32::MIN_POSITIVE, "particle {a}, diffusion {diffusion}: scalar {s}, x4 {v}");
             }
             let s = summation_density_scalar(k, &pack[a], &pack, nb);
-            let v = summation_density_lanes::<F4, K>(k, &pack[a], &pack, nb);
-            if avx {
-                // SAFETY: the CPU has AVX.
-                #[cfg(target_arch = "x86_64")]
-                let v8 = unsafe { summation_density_avx(k, &pack[a], &pack, nb) };
-                #[cfg(not(target_arch = "x86_64"))]
-                let v8 = v;
-                assert_eq!(v8.to_bits(), v.to_bits(), "particle {a}: eight lanes {v8}, four {v}");
-            }
+            let v = summation_density_x4(k, &pack[a], &pack, nb);
             assert!((s - v).abs() <= tol(s), "particle {a}: scalar {s}, x4 {v}");
         }
         assert!(lists > 1000 && overflowed > 0, "{lists} lists, {overflowed} overflowed");

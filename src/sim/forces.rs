@@ -7,11 +7,11 @@
 //! neighbours and the same pack, so one pass over the pairs serves all three. Their
 //! sum, the drift correction, is what the integrator adds to v in the drift.
 
-use super::bin::{optional, CellGrid, GatherLanes, NeighbourList, Neighbours, PAR_MIN_LEN};
+use super::bin::{optional, CellGrid, NeighbourList, Neighbours, PAR_MIN_LEN};
 use super::boundary::WallSet;
 use super::dynamic_boundary::WallGeometry;
+use super::kernel::x4::F4;
 use super::kernel::Kernel;
-use super::lanes::{self, LaneMask, F4};
 use super::params::LennardJones;
 use super::riemann::Riemann;
 use super::shifting::{self, Concentration, ShiftParams};
@@ -61,7 +61,7 @@ pub struct DriftCorrection {
 }
 
 /// The momentum equation (and, with `XSPH`, the XSPH sum; with `SHIFT`, the shifting
-/// sums) of particle a: a group of pairs at a time from the list ([`pair_sums_list`]), one at
+/// sums) of particle a: four pairs at a time from the list ([`pair_sums_x4`]), one at
 /// a time when the list overflowed ([`pair_sums_scalar`]); then gravity and the walls.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -80,7 +80,7 @@ fn derivs_at<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool
     let pa = pack[a];
     let neighbours = list.of(a, grid, pos, support2);
     let PairSums { mut acc, mu_abs_max, xsph_sum, concentration } = if neighbours.is_list() {
-        pair_sums_list::<K, XSPH, SHIFT, TENSILE, RIEMANN>(k, &pa, pack, fp, neighbours)
+        pair_sums_x4::<K, XSPH, SHIFT, TENSILE, RIEMANN>(k, &pa, pack, fp, neighbours)
     } else {
         pair_sums_scalar::<K, XSPH, SHIFT, TENSILE, RIEMANN>(k, &pa, pack, fp, neighbours)
     };
@@ -178,75 +178,72 @@ fn pair_sums_scalar<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSIL
     PairSums { acc: sum, mu_abs_max, xsph_sum, concentration }
 }
 
-/// The pair sums a group of neighbours b at a time (four lanes, or eight with AVX):
-/// lane i evaluates the scalar pair terms with the same f32 operations in the same
-/// order (exact sqrt and division), so bit for bit: grad_a W_ab, mu_ab (eq 34), Pi_ab
-/// (eq 33, approaching pairs selected), the momentum term m_b (P_a/rho_a^2 +
-/// P_b/rho_b^2 + Pi_ab) grad_a W_ab (eq 32) and the XSPH term (m_b / rhobar_ab) (v_b -
-/// v_a) W_ab (eq 40), the shifting terms (m_b / rho_b) grad_a W_ab and its r_ab .
-/// (S2-S3). They are summed into four-lane sums (an eight-lane group low half then
-/// high half, `Lanes::add_to`, so both widths give the same bits) and the four lane
-/// sums added at the end (only the summation order differs from the scalar loop). The
-/// padding lanes of the last group are masked off.
+/// The pair sums four neighbours b at a time. Lane i evaluates the scalar pair terms
+/// with the same f32 operations in the same order (exact sqrt and division), so bit
+/// for bit: grad_a W_ab, mu_ab (eq 34), Pi_ab (eq 33, approaching pairs selected),
+/// the momentum term m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab (eq 32) and
+/// the XSPH term (m_b / rhobar_ab) (v_b - v_a) W_ab (eq 40), the shifting terms
+/// (m_b / rho_b) grad_a W_ab and its r_ab . (S2-S3). They are summed per
+/// lane and the four lane sums added at the end (only the summation order differs
+/// from the scalar loop). The padding lanes of the last group are masked off.
 #[inline(always)]
-fn pair_sums_lanes<S: GatherLanes, K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool, const RIEMANN: bool>(
+fn pair_sums_x4<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool, const RIEMANN: bool>(
     k: K,
     pa: &NeighbourData,
     pack: &[NeighbourData],
     fp: ForceParams,
     neighbours: Neighbours,
 ) -> PairSums {
-    let (pax, pay) = (S::splat(pa.pos.x), S::splat(pa.pos.y));
-    let (vax, vay) = (S::splat(pa.vel.x), S::splat(pa.vel.y));
-    let (rho_a, c_a, p_a) = (S::splat(pa.rho), S::splat(pa.sound_speed), S::splat(pa.p_over_rho2));
-    let (h, eta2, neg_alpha, beta, half) = (S::splat(fp.h), S::splat(fp.eta2), S::splat(-fp.alpha), S::splat(fp.beta), S::splat(0.5));
+    let (pax, pay) = (F4::splat(pa.pos.x), F4::splat(pa.pos.y));
+    let (vax, vay) = (F4::splat(pa.vel.x), F4::splat(pa.vel.y));
+    let (rho_a, c_a, p_a) = (F4::splat(pa.rho), F4::splat(pa.sound_speed), F4::splat(pa.p_over_rho2));
+    let (h, eta2, neg_alpha, beta, half) = (F4::splat(fp.h), F4::splat(fp.eta2), F4::splat(-fp.alpha), F4::splat(fp.beta), F4::splat(0.5));
     let (mut sum_x, mut sum_y) = (F4::zero(), F4::zero());
     let (mut xsph_x, mut xsph_y) = (F4::zero(), F4::zero());
     let (mut grad_c_x, mut grad_c_y, mut div_r) = (F4::zero(), F4::zero(), F4::zero());
     let mut mu_abs_max = F4::zero();
     let tensile = fp.tensile.unwrap_or(Tensile::OFF);
     let riemann = fp.riemann.unwrap_or(Riemann::OFF);
-    for pb in neighbours.groups::<S>(pack) {
-        let high = pb.high;
+    neighbours.for_each4(pack, |pb| {
         let (rx, ry) = (pax - pb.pos_x, pay - pb.pos_y);
         let r2 = rx * rx + ry * ry;
         let r = r2.sqrt();
-        let (w, grad_factor) = if XSPH || TENSILE { k.w_and_grad_factor_lanes(r) } else { (S::zero(), k.grad_factor_lanes(r)) };
+        let (w, grad_factor) = if XSPH || TENSILE { k.w_and_grad_factor_x4(r) } else { (F4::zero(), k.grad_factor_x4(r)) };
         let (gx, gy) = (rx * grad_factor, ry * grad_factor);
         let (vx, vy) = (vax - pb.vel_x, vay - pb.vel_y);
         let vr = vx * rx + vy * ry;
         // mu_ab = h v_ab . r_ab / (|r_ab|^2 + eta^2)                      (eq 34)
         let mu = h * vr / (r2 + eta2);
-        mu_abs_max = pb.valid.keep(mu.abs()).max_into4(mu_abs_max, high);
+        mu_abs_max = pb.valid.keep(mu.abs()).max_into(mu_abs_max);
         // Pi_ab = (-alpha cbar mu + beta mu^2) / rhobar for v_ab . r_ab < 0, else 0 (eq 33).
         let c_bar = half * (c_a + pb.sound_speed);
         let rho_bar = half * (rho_a + pb.rho);
         let pi_approach = (neg_alpha * c_bar * mu + beta * mu * mu) / rho_bar;
-        let pi = vr.lt(S::zero()).keep(pi_approach);
+        let pi = vr.lt(F4::zero()).keep(pi_approach);
         // - m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab [+ R_ab f_ab^4]) grad_a W_ab  (eq 32, T1)
         // P_a/rho_a^2 + P_b/rho_b^2, or the Riemann solver's (R3) as Riemann::momentum_term.
-        let pressure = if RIEMANN { riemann.momentum_term_lanes(p_a, rho_a, pb.p_over_rho2, pb.rho, vr, r) } else { p_a + pb.p_over_rho2 };
+        let pressure = if RIEMANN { riemann.momentum_term_x4(p_a, rho_a, pb.p_over_rho2, pb.rho, vr, r) } else { p_a + pb.p_over_rho2 };
         let mut p_sum = pressure + pi;
         if TENSILE {
-            p_sum = p_sum + tensile.term_lanes(p_a, pb.p_over_rho2, w);
+            p_sum = p_sum + tensile.term_x4(p_a, pb.p_over_rho2, w);
         }
         let s = pb.valid.keep(pb.mass * p_sum);
-        sum_x = (gx * s).sub_from(sum_x, high);
-        sum_y = (gy * s).sub_from(sum_y, high);
+        sum_x = sum_x - gx * s;
+        sum_y = sum_y - gy * s;
         if XSPH {
             // (m_b / rhobar_ab) (v_b - v_a) W_ab, as xsph::pair_term         (eq 40)
             let f = pb.valid.keep(pb.mass / rho_bar * w);
-            xsph_x = ((pb.vel_x - vax) * f).add_to(xsph_x, high);
-            xsph_y = ((pb.vel_y - vay) * f).add_to(xsph_y, high);
+            xsph_x = xsph_x + (pb.vel_x - vax) * f;
+            xsph_y = xsph_y + (pb.vel_y - vay) * f;
         }
         if SHIFT {
             // grad_factor (m_b / rho_b), as Concentration::add                 (S2-S3)
             let g = pb.valid.keep(grad_factor * (pb.mass / pb.rho));
-            grad_c_x = (rx * g).add_to(grad_c_x, high);
-            grad_c_y = (ry * g).add_to(grad_c_y, high);
-            div_r = (r2 * g).sub_from(div_r, high);
+            grad_c_x = grad_c_x + rx * g;
+            grad_c_y = grad_c_y + ry * g;
+            div_r = div_r - r2 * g;
         }
-    }
+    });
     PairSums {
         acc: Vec2::new(sum_x.sum(), sum_y.sum()),
         mu_abs_max: mu_abs_max.max_lane(),
@@ -257,40 +254,6 @@ fn pair_sums_lanes<S: GatherLanes, K: Kernel, const XSPH: bool, const SHIFT: boo
             Concentration::default()
         },
     }
-}
-
-/// [`pair_sums_lanes`] four lanes wide, or eight where the CPU has AVX
-/// ([`lanes::wide`]): the same bits either way.
-#[inline(always)]
-fn pair_sums_list<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool, const RIEMANN: bool>(
-    k: K,
-    pa: &NeighbourData,
-    pack: &[NeighbourData],
-    fp: ForceParams,
-    neighbours: Neighbours,
-) -> PairSums {
-    #[cfg(target_arch = "x86_64")]
-    if lanes::wide() {
-        // SAFETY: `wide` found AVX on this CPU.
-        return unsafe { pair_sums_avx::<K, XSPH, SHIFT, TENSILE, RIEMANN>(k, pa, pack, fp, neighbours) };
-    }
-    pair_sums_lanes::<F4, K, XSPH, SHIFT, TENSILE, RIEMANN>(k, pa, pack, fp, neighbours)
-}
-
-/// [`pair_sums_lanes`] eight lanes wide, compiled for AVX.
-///
-/// # Safety
-/// The CPU has AVX ([`lanes::wide`]).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx")]
-unsafe fn pair_sums_avx<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool, const RIEMANN: bool>(
-    k: K,
-    pa: &NeighbourData,
-    pack: &[NeighbourData],
-    fp: ForceParams,
-    neighbours: Neighbours,
-) -> PairSums {
-    pair_sums_lanes::<lanes::F8, K, XSPH, SHIFT, TENSILE, RIEMANN>(k, pa, pack, fp, neighbours)
 }
 
 /// Monaghan's repulsive walls (eq 41) as the force pass reads them.
@@ -495,8 +458,7 @@ mod tests {
 
     /// The four-lane loop gives the scalar loop's sums up to the summation order
     /// (within a few f32 roundings of the sum of the terms' magnitudes), and the same
-    /// max |mu_ab| exactly (the lanes' mu are the scalar mu bit for bit); the
-    /// eight-lane loop (where the CPU has AVX) gives the four-lane loop's bits.
+    /// max |mu_ab| exactly (the lanes' mu are the scalar mu bit for bit).
     fn check<K: Kernel, const XSPH: bool>(k: K) {
         let (grid, pos, pack, list) = test_state(k.support());
         let support2 = k.support() * k.support();
@@ -505,8 +467,6 @@ mod tests {
         let fp =
             ForceParams { alpha: 0.1, beta: 0.2, h: k.support() / 2.0, eta2: 1e-4, gravity: Vec2::ZERO, pointer: None, tensile, riemann };
         let mut lists = 0;
-        #[allow(unused_mut)]
-        let mut eight = 0;
         for a in 0..pack.len() {
             let nb = list.of(a, &grid, &pos, support2);
             if !nb.is_list() {
@@ -514,18 +474,7 @@ mod tests {
             }
             lists += 1;
             let s = pair_sums_scalar::<K, XSPH, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
-            let v = pair_sums_lanes::<F4, K, XSPH, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
-            #[cfg(target_arch = "x86_64")]
-            if std::arch::is_x86_feature_detected!("avx") {
-                // SAFETY: the CPU has AVX.
-                let v8 = unsafe { pair_sums_avx::<K, XSPH, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, nb) };
-                let bits = |p: &PairSums| {
-                    let c = p.concentration;
-                    [p.acc.x, p.acc.y, p.mu_abs_max, p.xsph_sum.x, p.xsph_sum.y, c.grad.x, c.grad.y, c.div_r].map(f32::to_bits)
-                };
-                assert_eq!(bits(&v8), bits(&v), "particle {a}: eight lanes differ from four");
-                eight += 1;
-            }
+            let v = pair_sums_x4::<K, XSPH, XSPH, XSPH, XSPH>(k, &pack[a], &pack, fp, nb);
             // Scales: the sums of the pair terms' magnitudes (the terms themselves, as
             // one-pair scalar sums).
             let (mut acc_scale, mut xsph_scale, mut grad_c_scale, mut div_scale) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
@@ -546,12 +495,6 @@ mod tests {
             assert_eq!(s.mu_abs_max, v.mu_abs_max, "particle {a}");
         }
         assert!(lists > 1000, "{lists} lists");
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            assert_eq!(eight, lists);
-        } else {
-            eprintln!("SKIP: no AVX, the eight-lane loop is not compared");
-        }
     }
 
     #[test]

@@ -26,7 +26,6 @@ pub mod flow;
 pub mod forces;
 pub mod integrate;
 pub mod kernel;
-pub mod lanes;
 pub mod mls;
 pub mod params;
 pub mod pointer;

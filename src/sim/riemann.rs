@@ -40,7 +40,7 @@
 //! 49 % late at dx = 10 mm, 12 % without it). The walls take no part in (R4), as in
 //! delta-SPH.
 
-use super::lanes::{LaneMask, Lanes};
+use super::kernel::x4::F4;
 use super::NeighbourData;
 
 /// The constants of (R1)-(R4).
@@ -61,9 +61,9 @@ fn pressure(p: &NeighbourData) -> f32 {
     p.p_over_rho2 * (p.rho * p.rho)
 }
 
-/// `pressure` of a lane vector of pack entries from their P/rho^2 and rho.
+/// `pressure` of four pack entries from their P/rho^2 and rho.
 #[inline(always)]
-fn pressure_lanes<S: Lanes>(p_over_rho2: S, rho: S) -> S {
+fn pressure_x4(p_over_rho2: F4, rho: F4) -> F4 {
     p_over_rho2 * (rho * rho)
 }
 
@@ -97,14 +97,14 @@ impl Riemann {
         (pressure(pa) + pressure(pb) - self.pressure_jump(u)) / (pa.rho * pb.rho)
     }
 
-    /// `momentum_term` of a lane vector of pairs, lane by lane with the same operations.
+    /// `momentum_term` of four pairs, lane by lane with the same operations.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub fn momentum_term_lanes<S: Lanes>(&self, p_a: S, rho_a: S, p_b: S, rho_b: S, vr: S, r: S) -> S {
-        let u = S::zero().lt(r).keep(vr / r);
-        let (pa, pb) = (pressure_lanes(p_a, rho_a), pressure_lanes(p_b, rho_b));
-        let limit = (S::splat(self.limiter) * (u / S::splat(self.c0)).max_into(S::zero())).min(S::splat(1.0));
-        let jump = S::splat(self.impedance()) * u * limit;
+    pub fn momentum_term_x4(&self, p_a: F4, rho_a: F4, p_b: F4, rho_b: F4, vr: F4, r: F4) -> F4 {
+        let u = F4::zero().lt(r).keep(vr / r);
+        let (pa, pb) = (pressure_x4(p_a, rho_a), pressure_x4(p_b, rho_b));
+        let limit = (F4::splat(self.limiter) * (u / F4::splat(self.c0)).max_into(F4::zero())).min(F4::splat(1.0));
+        let jump = F4::splat(self.impedance()) * u * limit;
         (pa + pb - jump) / (rho_a * rho_b)
     }
 
@@ -117,13 +117,12 @@ impl Riemann {
         pb.mass / pb.rho * ((pressure(pa) - pressure(pb)) - hydrostatic) * (r * grad_factor)
     }
 
-    /// `continuity_pair` of a lane vector of pairs (P/rho^2 and rho of each side,
-    /// r_ab), lane by lane.
+    /// `continuity_pair` of four pairs (P/rho^2 and rho of each side, r_ab), lane by lane.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    pub fn continuity_pair_lanes<S: Lanes>(&self, p_a: S, rho_a: S, p_b: S, rho_b: S, mass_b: S, r_ab: (S, S), r: S, grad_factor: S) -> S {
-        let (pa, pb) = (pressure_lanes(p_a, rho_a), pressure_lanes(p_b, rho_b));
-        let hydrostatic = S::splat(self.hydro.x) * r_ab.0 + S::splat(self.hydro.y) * r_ab.1;
+    pub fn continuity_pair_x4(&self, p_a: F4, rho_a: F4, p_b: F4, rho_b: F4, mass_b: F4, r_ab: (F4, F4), r: F4, grad_factor: F4) -> F4 {
+        let (pa, pb) = (pressure_x4(p_a, rho_a), pressure_x4(p_b, rho_b));
+        let hydrostatic = F4::splat(self.hydro.x) * r_ab.0 + F4::splat(self.hydro.y) * r_ab.1;
         mass_b / rho_b * ((pa - pb) - hydrostatic) * (r * grad_factor)
     }
 
@@ -137,7 +136,6 @@ impl Riemann {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::lanes::F4;
     use glam::Vec2;
 
     const R: Riemann = Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0, hydro: Vec2::ZERO };
@@ -171,7 +169,7 @@ mod tests {
         assert!(R.momentum_term(&a, &a, 0.0, 0.0).is_finite());
         for (vr, r) in [(-0.02f32, 0.01f32), (0.0, 0.0), (0.001, 0.012), (0.3, 0.01)] {
             let s = R.momentum_term(&a, &b, vr, r);
-            let v = R.momentum_term_lanes(
+            let v = R.momentum_term_x4(
                 F4::splat(a.p_over_rho2),
                 F4::splat(a.rho),
                 F4::splat(b.p_over_rho2),
@@ -183,7 +181,7 @@ mod tests {
             let g = Riemann { hydro: Vec2::new(0.0, -9810.0), ..R };
             let r_ab = Vec2::new(0.6, 0.8) * r;
             let c = g.continuity_pair(&a, &b, r_ab, r, -2.0e4);
-            let cv = g.continuity_pair_lanes(
+            let cv = g.continuity_pair_x4(
                 F4::splat(a.p_over_rho2),
                 F4::splat(a.rho),
                 F4::splat(b.p_over_rho2),

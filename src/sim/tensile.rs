@@ -19,7 +19,7 @@
 //! (Monaghan: 0.2 for fluids), eps+ = `tensile.epsilon_positive` (Gray et al.: 0.01).
 //! Fluid-fluid and fluid-wall pairs alike (the walls' P from their own density).
 
-use super::lanes::{LaneMask, Lanes};
+use super::kernel::x4::{F4, M4};
 
 /// The constants of (T1)-(T3).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -54,14 +54,14 @@ impl Tensile {
         (self.r(p_a) + self.r(p_b)) * (f2 * f2)
     }
 
-    /// `term` of a lane vector of pairs, lane by lane with the same operations.
+    /// `term` of four pairs, lane by lane with the same operations.
     #[inline(always)]
-    pub fn term_lanes<S: Lanes>(&self, p_a: S, p_b: S, w: S) -> S {
-        let r = |p: S| -> S {
-            let positive = S::zero().lt(p);
-            positive.select(S::splat(self.positive) * p, S::splat(-self.negative) * p)
+    pub fn term_x4(&self, p_a: F4, p_b: F4, w: F4) -> F4 {
+        let r = |p: F4| -> F4 {
+            let positive: M4 = F4::zero().lt(p);
+            positive.select(F4::splat(self.positive) * p, F4::splat(-self.negative) * p)
         };
-        let f = w * S::splat(self.inv_w_dx);
+        let f = w * F4::splat(self.inv_w_dx);
         let f2 = f * f;
         (r(p_a) + r(p_b)) * (f2 * f2)
     }
@@ -70,7 +70,6 @@ impl Tensile {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::sim::lanes::F4;
 
     #[test]
     fn the_term_repels_only_below_the_spacing_and_mostly_under_tension() {
@@ -82,7 +81,7 @@ mod tests {
         // Always a repulsion (R >= 0), twenty times weaker for compression.
         let (compressed, tension) = (t.term(1.0, 1.0, 2.0), t.term(-1.0, -1.0, 2.0));
         assert!(compressed > 0.0 && (tension - 20.0 * compressed).abs() < 1e-6, "{compressed} {tension}");
-        let lanes = t.term_lanes(F4::from_array([-3.0, 1.0, 0.0, -1.0]), F4::from_array([1.0, 1.0, 0.0, -1.0]), F4::splat(2.0));
+        let lanes = t.term_x4(F4::from_array([-3.0, 1.0, 0.0, -1.0]), F4::from_array([1.0, 1.0, 0.0, -1.0]), F4::splat(2.0));
         let scalar = [t.term(-3.0, 1.0, 2.0), t.term(1.0, 1.0, 2.0), t.term(0.0, 0.0, 2.0), t.term(-1.0, -1.0, 2.0)];
         assert_eq!(lanes.to_array(), scalar);
     }
