@@ -26,6 +26,7 @@ const FLAG_LJ_WALLS: u32 = 2u;
 const FLAG_DYNAMIC_WALLS: u32 = 4u;
 const FLAG_MDBC: u32 = 8u;          // dynamic walls take their density from ghost nodes (mDBC)
 const FLAG_SHIFT_NEAR_WALLS: u32 = 16u;  // particle shifting moves the fluid near walls too
+const FLAG_RIEMANN_SEPARATING: u32 = 32u;  // the Riemann solver's dissipation (R2) acts on separating pairs
 
 // exp(-9) in f32, the Gaussian's truncation (seed eq 17); the CPU computes
 // (-9.0f32).exp(), which rounds to this value.

@@ -124,14 +124,16 @@ fn tensile_r(p_over_rho2: f32) -> f32 {
 // (P_a + P_b - dP_ab) / (rho_a rho_b) of the Riemann solver (R1-R3 of
 // src/sim/riemann.rs, `Riemann::momentum_term`) for the packs (rho, P/rho^2, m, c),
 // v_ab . r_ab = vr, |r_ab|^2 = r2 and the limiter eta (0 for fluid-wall pairs):
-// u_ab = vr / |r_ab| (0 at r = 0), dP_ab = rho0 c0 u_ab min(eta max(u_ab / c0, 0), 1).
+// u_ab = vr / |r_ab| (0 at r = 0), dP_ab = rho0 c0 u_ab min(eta max(u_ab / c0, 0), 1)
+// with FLAG_RIEMANN_SEPARATING (the default), max(-u_ab / c0, 0) without (the paper's form).
 fn riemann_pressure(qa: vec4<f32>, qb: vec4<f32>, vr: f32, r2: f32, limiter: f32) -> f32 {
     let r = sqrt(r2);
     let u = select(0.0, vr / r, r > 0.0);
     let p_a = qa.y * (qa.x * qa.x);
     let p_b = qb.y * (qb.x * qb.x);
     let impedance = params.rest_density * params.c0;
-    let jump = impedance * u * min(limiter * max(u / params.c0, 0.0), 1.0);
+    let closing = select(-u, u, (params.flags & FLAG_RIEMANN_SEPARATING) != 0u);
+    let jump = impedance * u * min(limiter * max(closing / params.c0, 0.0), 1.0);
     return (p_a + p_b - jump) / (qa.x * qb.x);
 }
 

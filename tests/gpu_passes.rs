@@ -739,6 +739,10 @@ fn dam_break_riemann_solver_matches_the_cpu() {
     check("dam-break Riemann", solver, "dynamic");
     check("dam-break Riemann, LJ", solver_after("dam-break", &[RIEMANN, "riemann.limiter=3", LJ], 300), "lj");
     check("dam-break Riemann, limiter 10", solver_after("dam-break", &[RIEMANN, "riemann.limiter=10"], 300), "dynamic");
+    // The paper's form: the limiter on approaching pairs (FLAG_RIEMANN_SEPARATING clear).
+    let approaching = solver_after("dam-break", &[RIEMANN, "riemann.limiter=10", "riemann.dissipation=approaching"], 300);
+    assert!(approaching.params.riemann.is_some_and(|r| r.approaching));
+    check("dam-break Riemann, approaching", approaching, "dynamic");
 }
 
 #[test]

@@ -473,7 +473,13 @@ fn the_remaining_refusals_name_what_they_refuse() {
             p.tensile = Some(sphlab::sim::tensile::Tensile { negative: 0.2, positive: 0.01, inv_w_dx: 1.0 })
         }),
         ("the Riemann solver on/off", |p| {
-            p.riemann = Some(sphlab::sim::riemann::Riemann { limiter: 3.0, rest_density: 1000.0, c0: p.eos.c0, hydro: Vec2::ZERO })
+            p.riemann = Some(sphlab::sim::riemann::Riemann {
+                limiter: 3.0,
+                rest_density: 1000.0,
+                c0: p.eos.c0,
+                hydro: Vec2::ZERO,
+                approaching: true,
+            })
         }),
     ];
     for (what, change) in refusals {

@@ -24,6 +24,8 @@ pub const FLAG_DYNAMIC_WALLS: u32 = 4;
 pub const FLAG_MDBC: u32 = 8;
 /// Particle shifting moves the fluid near the walls too (`shifting.near_walls`).
 pub const FLAG_SHIFT_NEAR_WALLS: u32 = 16;
+/// The Riemann solver's limited dissipation (R2) acts on separating pairs (else approaching).
+pub const FLAG_RIEMANN_SEPARATING: u32 = 32;
 
 /// Kept in sync with `SimParams` in `shaders/common.wgsl` (a uniform): same fields in
 /// the same order; `tests/shader_validation.rs` checks every offset against naga.
@@ -192,6 +194,9 @@ impl GpuSimParams {
         }
         if params.shifting.is_some_and(|s| s.near_walls) {
             flags |= FLAG_SHIFT_NEAR_WALLS;
+        }
+        if params.riemann.is_some_and(|r| !r.approaching) {
+            flags |= FLAG_RIEMANN_SEPARATING;
         }
         let walls = params.walls.unwrap_or(crate::sim::params::LennardJones { strength: 0.0, r0: 0.0, p1: 0.0, p2: 0.0 });
         Self {

@@ -302,6 +302,25 @@ pub struct RiemannSection {
     /// (R5, after Fourtakas et al. 2019; default true; false is the paper's form).
     #[serde(default = "default_hydrostatic_correction")]
     pub hydrostatic_correction: bool,
+    /// Which pairs the limited dissipation of (R2) acts on: "separating" (the default:
+    /// sphlab's first reading of the paper, which every figure here was measured with)
+    /// or "approaching" (the paper's and SPHinXsys' form; README "Pressure" compares them).
+    #[serde(default)]
+    pub dissipation: RiemannDissipation,
+}
+
+/// `riemann.dissipation`: the pairs whose pressure the limiter (R2) changes.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize, PartialEq, Eq, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum RiemannDissipation {
+    /// Pairs closing in (u_ab < 0): their pressure is raised by rho0 c0 |u_ab| times the
+    /// limiter, a repulsion like the artificial viscosity's (Zhang, Hu & Adams 2017;
+    /// SPHinXsys' `AcousticRiemannSolver`).
+    Approaching,
+    /// Pairs moving apart (u_ab > 0): their pressure is lowered, an attraction that
+    /// resists the separation (sphlab's default).
+    #[default]
+    Separating,
 }
 
 fn default_hydrostatic_correction() -> bool {
@@ -314,7 +333,12 @@ fn default_riemann_limiter() -> f32 {
 
 impl Default for RiemannSection {
     fn default() -> Self {
-        Self { enabled: false, limiter: default_riemann_limiter(), hydrostatic_correction: true }
+        Self {
+            enabled: false,
+            limiter: default_riemann_limiter(),
+            hydrostatic_correction: true,
+            dissipation: RiemannDissipation::default(),
+        }
     }
 }
 

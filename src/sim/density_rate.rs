@@ -281,7 +281,7 @@ mod tests {
             let tol = |scale: f32| 8.0 * f32::EPSILON * scale * NEIGHBOUR_CAP as f32;
             // Molteni (hydro = 0) and Fourtakas (rho0 g / c0^2 of water at c0 = 30 m/s).
             // With and without the Riemann solver's pressure-jump term (R4).
-            let rm = Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0, hydro: Vec2::new(0.0, -9810.0) };
+            let rm = Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0, hydro: Vec2::new(0.0, -9810.0), approaching: true };
             for (diffusion, hydro, riemann) in
                 [(0.0f32, Vec2::ZERO, None), (0.3, Vec2::ZERO, None), (0.3, Vec2::new(0.0, -10.9), None), (0.0, Vec2::ZERO, Some(rm))]
             {

@@ -463,7 +463,7 @@ mod tests {
         let (grid, pos, pack, list) = test_state(k.support());
         let support2 = k.support() * k.support();
         let tensile = XSPH.then_some(Tensile { negative: 0.2, positive: 0.01, inv_w_dx: 1.0 / k.w(0.1) });
-        let riemann = XSPH.then_some(Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0, hydro: Vec2::ZERO });
+        let riemann = XSPH.then_some(Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0, hydro: Vec2::ZERO, approaching: true });
         let fp =
             ForceParams { alpha: 0.1, beta: 0.2, h: k.support() / 2.0, eta2: 1e-4, gravity: Vec2::ZERO, pointer: None, tensile, riemann };
         let mut lists = 0;

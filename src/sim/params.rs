@@ -146,6 +146,7 @@ impl SimParams {
                 c0,
                 // (R5): rho0 g, as the GPU forms it from its gravity and rho0.
                 hydro: if scene.riemann.hydrostatic_correction { g * scene.rest_density } else { Vec2::ZERO },
+                approaching: scene.riemann.dissipation == crate::scene::RiemannDissipation::Approaching,
             }),
             time_step: scene.time.mode,
             fixed_dt: scene.time.dt,

@@ -8,7 +8,7 @@
 //! velocity jump to the continuity equation:
 //!
 //!   u_ab  = (v_a - v_b) . (x_a - x_b) / |x_a - x_b|    (> 0: the pair separates)   (R1)
-//!   dP_ab = rho0 c0 u_ab min(eta max(u_ab / c0, 0), 1)                             (R2)
+//!   dP_ab = rho0 c0 u_ab min(eta max(s u_ab / c0, 0), 1)                           (R2)
 //!   dv_a/dt = - sum_b m_b (P_a + P_b - dP_ab) / (rho_a rho_b) grad_a W_ab          (R3)
 //!   drho_a/dt = sum_b m_b v_ab . grad_a W_ab                                 (eq 25)
 //!             + rho_a sum_b (m_b / rho_b) (P_a - P_b - P_ab^H) / (rho0 c0) dW/dr   (R4)
@@ -16,8 +16,17 @@
 //!
 //! (R2) is the acoustic solver's dissipation rho0 c0 u_ab with the paper's
 //! low-dissipation limiter eta = `riemann.limiter` (3 in the paper and SPHinXsys): it
-//! acts on separating pairs only, growing as u_ab^2 for slow ones and reaching the
-//! full acoustic value at u_ab = c0 / eta. The paper uses it in place of the artificial
+//! grows as u_ab^2 for slow pairs and reaches the full acoustic value at |u_ab| = c0 /
+//! eta. In the paper it acts on approaching pairs only (s = -1: its U_L > U_R;
+//! SPHinXsys' `SMAX((ul - ur) / c, 0)` with ul - ur = -u_ab), raising their pressure (a
+//! repulsion) and leaving expanding flow undamped, which is what makes it
+//! low-dissipation: `riemann.dissipation = "approaching"`. sphlab first read it the
+//! other way round, on separating pairs (s = +1, lowering their pressure: an attraction
+//! that resists the separation), and every figure here was measured with that form,
+//! which stays the default (`"separating"`) until the scenes are measured again with
+//! the paper's: on the Lobovsky dam break at 2.5 mm the paper's form lets the run-up
+//! jet clump and stops at t = 0.68 s where this one runs through (README "Pressure").
+//! The paper uses it in place of the artificial
 //! viscosity (eq 33); here both can run (the Lobovsky dam break keeps its alpha = 0.1:
 //! without any viscosity its floor is frictionless and P1 reads 54 % high). (R3) is the
 //! symmetric form 2 P* / (rho_a rho_b) of the paper's momentum equation, so momentum
@@ -53,6 +62,9 @@ pub struct Riemann {
     pub c0: f32,
     /// rho0 g of (R5), Pa/m; zero without the correction or without gravity.
     pub hydro: glam::Vec2,
+    /// (R2) acts on approaching pairs (the paper's form), else on separating ones
+    /// (`riemann.dissipation`).
+    pub approaching: bool,
 }
 
 /// P = (P/rho^2) rho^2 of a pack entry, Pa: the pressure the pack's EOS terms hold.
@@ -69,7 +81,7 @@ fn pressure_x4(p_over_rho2: F4, rho: F4) -> F4 {
 
 impl Riemann {
     /// A stand-in where the solver is compiled out (never evaluated).
-    pub const OFF: Self = Self { limiter: 0.0, rest_density: 1.0, c0: 1.0, hydro: glam::Vec2::ZERO };
+    pub const OFF: Self = Self { limiter: 0.0, rest_density: 1.0, c0: 1.0, hydro: glam::Vec2::ZERO, approaching: true };
 
     /// The fluid-wall pairs' constants: (R3) without the dissipation dP.
     pub fn for_walls(self) -> Self {
@@ -82,10 +94,12 @@ impl Riemann {
         self.rest_density * self.c0
     }
 
-    /// dP_ab of (R2) for u_ab (m/s), Pa.
+    /// dP_ab of (R2) for u_ab (m/s), Pa: the limiter reads -u_ab with `approaching`
+    /// (the paper's form), u_ab without.
     #[inline(always)]
     pub fn pressure_jump(&self, u: f32) -> f32 {
-        self.impedance() * u * (self.limiter * (u / self.c0).max(0.0)).min(1.0)
+        let closing = if self.approaching { -u } else { u };
+        self.impedance() * u * (self.limiter * (closing / self.c0).max(0.0)).min(1.0)
     }
 
     /// (P_a + P_b - dP_ab) / (rho_a rho_b) of (R3), m^4/(kg s^2), for the pair's packs
@@ -103,7 +117,8 @@ impl Riemann {
     pub fn momentum_term_x4(&self, p_a: F4, rho_a: F4, p_b: F4, rho_b: F4, vr: F4, r: F4) -> F4 {
         let u = F4::zero().lt(r).keep(vr / r);
         let (pa, pb) = (pressure_x4(p_a, rho_a), pressure_x4(p_b, rho_b));
-        let limit = (F4::splat(self.limiter) * (u / F4::splat(self.c0)).max_into(F4::zero())).min(F4::splat(1.0));
+        let closing = if self.approaching { F4::zero() - u } else { u };
+        let limit = (F4::splat(self.limiter) * (closing / F4::splat(self.c0)).max_into(F4::zero())).min(F4::splat(1.0));
         let jump = F4::splat(self.impedance()) * u * limit;
         (pa + pb - jump) / (rho_a * rho_b)
     }
@@ -138,26 +153,32 @@ mod tests {
     use super::*;
     use glam::Vec2;
 
-    const R: Riemann = Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0, hydro: Vec2::ZERO };
+    const R: Riemann = Riemann { limiter: 3.0, rest_density: 1000.0, c0: 30.0, hydro: Vec2::ZERO, approaching: true };
 
     fn pack(rho: f32, p: f32) -> NeighbourData {
         NeighbourData { pos: Vec2::ZERO, vel: Vec2::ZERO, rho, p_over_rho2: p / (rho * rho), mass: 0.1, sound_speed: 30.0 }
     }
 
     #[test]
-    fn dissipation_acts_on_separating_pairs_and_saturates_at_the_acoustic_value() {
-        // Approaching pairs (u < 0) and pairs at rest: none.
-        assert_eq!(R.pressure_jump(-5.0), 0.0);
+    fn dissipation_acts_on_approaching_pairs_and_saturates_at_the_acoustic_value() {
+        // Separating pairs (u > 0) and pairs at rest: none.
+        assert_eq!(R.pressure_jump(5.0), 0.0);
         assert_eq!(R.pressure_jump(0.0), 0.0);
-        // Slow separation: rho0 c0 u (eta u / c0) = rho0 eta u^2.
-        let u = 0.5;
-        assert!((R.pressure_jump(u) - 1000.0 * 3.0 * u * u).abs() < 1e-2);
-        // From u = c0 / eta on: the acoustic rho0 c0 u.
-        assert!((R.pressure_jump(20.0) - 1000.0 * 30.0 * 20.0).abs() < 1.0);
-        // Fluid-wall pairs: none.
+        // Slow approach: rho0 c0 u (eta |u| / c0) = -rho0 eta u^2, a raised pressure.
+        let u = -0.5;
+        assert!((R.pressure_jump(u) + 1000.0 * 3.0 * u * u).abs() < 1e-2);
+        // From |u| = c0 / eta on: the acoustic rho0 c0 u.
+        assert!((R.pressure_jump(-20.0) + 1000.0 * 30.0 * 20.0).abs() < 1.0);
+        // The form before 2026-12-24 (`riemann.dissipation = "separating"`): the mirror.
+        let sep = Riemann { approaching: false, ..R };
+        assert_eq!(sep.pressure_jump(-5.0), 0.0);
+        assert!((sep.pressure_jump(0.5) - 1000.0 * 3.0 * 0.25).abs() < 1e-2);
+        // Fluid-wall pairs: none; an approaching fluid pair repels more than P_a + P_b.
         let (a, w) = (pack(1000.0, 200.0), pack(1000.0, 100.0));
-        assert_eq!(R.for_walls().momentum_term(&a, &w, 0.5 * 0.01, 0.01), 300.0 / 1e6);
-        assert!(R.momentum_term(&a, &w, 0.5 * 0.01, 0.01) < 300.0 / 1e6);
+        assert_eq!(R.for_walls().momentum_term(&a, &w, -0.5 * 0.01, 0.01), 300.0 / 1e6);
+        assert!(R.momentum_term(&a, &w, -0.5 * 0.01, 0.01) > 300.0 / 1e6);
+        assert_eq!(R.momentum_term(&a, &w, 0.5 * 0.01, 0.01), 300.0 / 1e6);
+        assert!(sep.momentum_term(&a, &w, 0.5 * 0.01, 0.01) < 300.0 / 1e6);
     }
 
     #[test]
@@ -167,9 +188,12 @@ mod tests {
         assert!((plain - (3000.0 - 800.0) / (1010.0 * 995.0)).abs() < 1e-9);
         // The self pair (r = 0) stays finite.
         assert!(R.momentum_term(&a, &a, 0.0, 0.0).is_finite());
-        for (vr, r) in [(-0.02f32, 0.01f32), (0.0, 0.0), (0.001, 0.012), (0.3, 0.01)] {
-            let s = R.momentum_term(&a, &b, vr, r);
-            let v = R.momentum_term_x4(
+        for (vr, r, rm) in [(-0.02f32, 0.01f32, R), (0.0, 0.0, R), (0.001, 0.012, R), (0.3, 0.01, R), (-0.3, 0.01, R)]
+            .into_iter()
+            .chain([(0.3, 0.01, Riemann { approaching: false, ..R }), (-0.3, 0.01, Riemann { approaching: false, ..R })])
+        {
+            let s = rm.momentum_term(&a, &b, vr, r);
+            let v = rm.momentum_term_x4(
                 F4::splat(a.p_over_rho2),
                 F4::splat(a.rho),
                 F4::splat(b.p_over_rho2),
