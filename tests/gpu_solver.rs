@@ -497,6 +497,24 @@ fn the_remaining_refusals_name_what_they_refuse() {
 }
 
 #[test]
+fn the_riemann_limiters_direction_changes_live() {
+    // `riemann.dissipation` is a flag the force pass reads per pair (the panel's
+    // "limiter on approaching pairs"): set_params takes it without a rebuild.
+    use sphlab::gpu::params::FLAG_RIEMANN_SEPARATING;
+    let Some(ctx) = gpu_for_tests() else { return };
+    let scene = load("dam-break", &["dx=1.0"]);
+    let solver = Solver::new(&scene).unwrap();
+    assert!(solver.params.riemann.is_some_and(|r| !r.approaching), "the dam break runs the default, separating form");
+    let mut gpu = GpuSolver::new(&ctx, &solver).unwrap();
+    assert_ne!(gpu.params().flags & FLAG_RIEMANN_SEPARATING, 0);
+    let mut p = solver.params.clone();
+    p.riemann = p.riemann.map(|r| sphlab::sim::riemann::Riemann { approaching: true, ..r });
+    gpu.set_params(&ctx, &p).expect("the limiter's direction is a live change");
+    assert_eq!(gpu.params().flags & FLAG_RIEMANN_SEPARATING, 0);
+    gpu.step(&ctx, 3).expect("steps with the paper's form");
+}
+
+#[test]
 fn shifting_dam_break_matches_the_cpu_over_a_run() {
     // Particle shifting (src/sim/shifting.rs) rides in the drift of both integrators,
     // with the dynamic walls in its sums and XSPH beside it.

@@ -59,6 +59,8 @@ pub struct LiveSettings {
     pub tensile: f32,
     /// Zhang, Hu & Adams' Riemann-solver pressure (`sim::riemann`) on or off.
     pub riemann: bool,
+    /// Its limiter on approaching pairs, the paper's form (`riemann.dissipation`).
+    pub riemann_approaching: bool,
     /// delta-SPH density diffusion (Molteni & Colagrossi 2009) on or off ...
     pub delta_sph: bool,
     /// ... and its delta when on.
@@ -84,6 +86,7 @@ impl LiveSettings {
             transport_velocity: scene.density.transport_velocity,
             tensile: scene.tensile.epsilon,
             riemann: scene.riemann.enabled,
+            riemann_approaching: scene.riemann.dissipation == crate::scene::RiemannDissipation::Approaching,
             delta_sph: scene.density.diffusion > 0.0,
             delta: if scene.density.diffusion > 0.0 { scene.density.diffusion } else { DEFAULT_DELTA },
         }
@@ -104,6 +107,11 @@ impl LiveSettings {
         scene.density.transport_velocity = self.transport_velocity;
         scene.tensile.epsilon = self.tensile;
         scene.riemann.enabled = self.riemann;
+        scene.riemann.dissipation = if self.riemann_approaching {
+            crate::scene::RiemannDissipation::Approaching
+        } else {
+            crate::scene::RiemannDissipation::Separating
+        };
         scene.density.diffusion = if self.delta_sph { self.delta } else { 0.0 };
     }
 }
@@ -613,6 +621,12 @@ impl Panel {
             .checkbox(&mut self.live.riemann, "Riemann solver")
             .on_hover_text("Zhang, Hu & Adams (2017): each pair's pressure from an acoustic Riemann solver with a low-dissipation limiter, and its density diffusion (docs/pressure.md)")
             .changed();
+        if self.live.riemann {
+            changed |= ui
+                .checkbox(&mut self.live.riemann_approaching, "limiter on approaching pairs")
+                .on_hover_text("The paper's form: the limited dissipation raises the pressure of pairs closing in. Off: sphlab's default, on separating pairs, which lowers theirs (README, Pressure)")
+                .changed();
+        }
         ui.horizontal(|ui| {
             changed |= ui.checkbox(&mut self.live.delta_sph, "delta-SPH").on_hover_text("Molteni & Colagrossi 2009").changed();
             if self.live.delta_sph {

@@ -83,7 +83,7 @@ use super::forces::{DynamicWallForceBindings, ForcesBindings, ForcesGroup, GpuFo
 use super::integrate::{
     GpuIntegrate, IntegrateGroup, KickDriftBindings, LeapfrogDensityBindings, LeapfrogKickBindings, LeapfrogKickDriftBindings,
 };
-use super::params::{GpuSimParams, FLAG_GRAVITY, FLAG_SHIFT_NEAR_WALLS};
+use super::params::{GpuSimParams, FLAG_GRAVITY, FLAG_RIEMANN_SEPARATING, FLAG_SHIFT_NEAR_WALLS};
 use super::recorder::Recorder;
 use super::time_step::{GpuStep, GpuTimeStep, StepEnd, TimeStepBindings, TimeStepGroup, LIMIT_FORCE, NO_INDEX};
 use super::{GpuContext, GpuError, ShaderFile, WORKGROUP_SIZE};
@@ -814,7 +814,7 @@ impl GpuSolver {
     /// re-evaluates its derivatives when built).
     pub fn set_params(&mut self, ctx: &GpuContext, params: &SimParams) -> Result<(), GpuError> {
         // Flags the shaders read per step: changing them records nothing new.
-        const LIVE_FLAGS: u32 = FLAG_GRAVITY | FLAG_SHIFT_NEAR_WALLS;
+        const LIVE_FLAGS: u32 = FLAG_GRAVITY | FLAG_SHIFT_NEAR_WALLS | FLAG_RIEMANN_SEPARATING;
         let mut next = GpuSimParams::from_params(params, &self.grid, self.n);
         next.dt = match params.time_step {
             TimeStepMode::Fixed => params.fixed_dt.unwrap_or(0.0) as f32,
