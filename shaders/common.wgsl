@@ -78,7 +78,7 @@ struct SimParams {
     flags: u32,
     courant: f32,
     // The blow-up guard (the CPU's `Solver::guard`): max |rho / rho0 - 1| allowed
-    // (compression only, max(rho / rho0 - 1, 0), in summation mode).
+    // of the density raised to guard_floor_density (below).
     max_density_error: f32,
     wall_viscosity_factor: f32,  // dynamic walls: factor on alpha, beta of fluid-wall pairs
     // Fourtakas et al. (2019) density diffusion: rho0 g / c0^2 (kg/m^3), so a pair's
@@ -101,7 +101,14 @@ struct SimParams {
     // correction R5 (2); the host picks WITH_RIEMANN by it. And the limiter eta of R2.
     riemann_on: u32,
     riemann_limiter: f32,
+    // The pressure floor P_min of F1 (docs/pressure.md), Pa: -3.4e38 (f32::MIN) without
+    // one. The guard reads a density below guard_floor_density as that density (rho0
+    // in summation mode: compression only; the floor's density with a floor; else 0).
+    pressure_floor: f32,
+    guard_floor_density: f32,
     _pad0: f32,
+    _pad1: f32,
+    _pad2: f32,
 }
 
 // Kept in sync with `src/gpu/prefix_sum.rs` (`ScanParams`).
@@ -331,12 +338,14 @@ fn pow_exponent(x: f32, e: f32) -> f32 {
     return pow(x, e);
 }
 
-// Pressure P(rho), Pa: Tait (eq 35) or linear (eq 36).
+// Pressure P(rho), Pa: Tait (eq 35) or linear (eq 36), raised to the floor P_min
+// (F1, docs/pressure.md "Pressure floor"; `Eos::pressure`).
 fn eos_pressure(rho: f32, params: SimParams) -> f32 {
+    var p = params.c0 * params.c0 * (rho - params.rest_density);
     if params.eos_kind == EOS_TAIT {
-        return params.eos_b * (pow_exponent(rho / params.rest_density, params.gamma) - 1.0);
+        p = params.eos_b * (pow_exponent(rho / params.rest_density, params.gamma) - 1.0);
     }
-    return params.c0 * params.c0 * (rho - params.rest_density);
+    return max(p, params.pressure_floor);
 }
 
 // Local sound speed c = sqrt(dP/drho), m/s. Tait: c0 (rho/rho0)^((gamma-1)/2).
@@ -462,8 +471,10 @@ fn step_check_reduce(lid: u32) {
 
 // The partial of the workgroup of thread `lid` (meaningful in thread 0), particle i
 // when `valid` (else it adds nothing). Every thread of the workgroup must call it
-// (barriers). The density error e = rho / rho0 - 1, |e| (summation mode: max(e, 0),
-// compression only, as the CPU's rule) against p.max_density_error; a particle is
+// (barriers). The density error |e|, e = max(rho, guard_floor_density) / rho0 - 1
+// (summation mode: compression only; with a pressure floor, none below the floor's
+// density; `time_step::density_error`, the CPU's rule; a NaN stays NaN) against
+// p.max_density_error; a particle is
 // inside when region_min <= x <= region_max on both axes (a NaN is outside); a
 // non-finite |acc|^2, drho, mu_max or density error sets the non-finite flag.
 fn step_check_partial(lid: u32, i: u32, valid: bool, c: StepCheck, p: SimParams) -> StepPartial {
@@ -477,16 +488,9 @@ fn step_check_partial(lid: u32, i: u32, valid: bool, c: StepCheck, p: SimParams)
     if valid {
         a2 = c.acc.x * c.acc.x + c.acc.y * c.acc.y;
         mu = c.mu_max;
-        // e = rho / rho0 - 1 (dimensionless); summation mode guards compression only.
-        let e = c.rho / p.rest_density - 1.0;
-        if p.density_mode == DENSITY_SUMMATION {
-            rho_err = max_num(e, 0.0);
-            if is_nan(e) {
-                rho_err = e;
-            }
-        } else {
-            rho_err = abs(e);
-        }
+        // e = rho / rho0 - 1 (dimensionless) of rho raised to the guard's floor density.
+        let r = select(c.rho, p.guard_floor_density, c.rho < p.guard_floor_density);
+        rho_err = abs(r / p.rest_density - 1.0);
         if !(is_finite(a2) && is_finite(c.drho) && is_finite(mu) && is_finite(rho_err)) {
             bad = i;
         }

@@ -9,7 +9,6 @@
 #[cfg(feature = "gpu")]
 use crate::gpu::{solver::GpuSolver, GpuContext, GpuError};
 use crate::scene::flow::Emitter;
-use crate::scene::DensityMode;
 use crate::scene::Scene;
 use crate::sim::flow::{Emission, FlowSchedule, Ledger, Region};
 use crate::sim::pointer::PointerForce;
@@ -111,20 +110,10 @@ pub struct Advanced {
 }
 
 /// The guard's density error of `rho` (kg/m^2): what both solvers' guards bound
-/// (`time.max_density_error`), compression only in summation mode.
+/// (`time.max_density_error`): `time_step::density_error` of each.
 pub fn guard_density_error(params: &SimParams, rho: &[f32]) -> f32 {
-    let rho0 = params.eos.rest_density;
-    let compression_only = params.density_mode == DensityMode::Summation;
-    rho.iter()
-        .map(|&r| {
-            let e = r / rho0 - 1.0;
-            if compression_only {
-                e.max(0.0)
-            } else {
-                e.abs()
-            }
-        })
-        .fold(0.0f32, f32::max)
+    let (rho0, floor) = (params.eos.rest_density, params.guard_floor_density());
+    rho.iter().map(|&r| crate::sim::time_step::density_error(r, rho0, floor)).fold(0.0f32, f32::max)
 }
 
 #[cfg(feature = "gpu")]

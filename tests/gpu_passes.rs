@@ -35,6 +35,7 @@ use sphlab::gpu::solver::SOLVER_WGSL;
 use sphlab::gpu::time_step::{GpuStep, GpuTimeStep, TimeStepBindings};
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene::{self, DensityMode};
+use sphlab::sim::eos::Eos;
 use sphlab::sim::{Eval, Solver};
 
 /// Relative to the field's largest magnitude (see the module docs).
@@ -759,4 +760,23 @@ fn drop_riemann_solver_summation_and_leapfrog_predictor_match_the_cpu() {
     let solver = solver_after("dam-break", &[RIEMANN, "riemann.limiter=3", "time.integrator=leapfrog"], 300);
     let half = half_step(&solver);
     check_eval("dam-break Riemann leapfrog predictor", solver, Eval::Predict(half), "dynamic");
+}
+
+/// The pressure floor (F1, `eos.pressure_floor`) in every pass that reads a pressure:
+/// the fluid's and the walls' (DBC, mDBC) EOS, the Riemann solver's pair pressure and
+/// its density term, on states with particles under tension, so the floor acts.
+#[test]
+fn the_pressure_floor_matches_the_cpu() {
+    let tension = |s: &Solver| {
+        let free = Eos { floor: Eos::NO_FLOOR, ..s.params.eos };
+        s.fluid.rho.iter().filter(|&&r| free.pressure(r) < s.params.eos.floor).count()
+    };
+    let dam = solver_after("dam-break", &["eos.pressure_floor=0"], 300);
+    assert!(dam.params.eos.has_floor() && tension(&dam) > 0, "the dam break has particles under the floor");
+    check("dam-break pressure floor", dam, "dynamic");
+    let lobovsky = solver_after("dam-break-lobovsky", &["dx=0.01", "eos.pressure_floor=-20"], 400);
+    assert!(lobovsky.params.riemann.is_some() && tension(&lobovsky) > 0, "Lobovsky has particles under the floor");
+    check("lobovsky pressure floor, mDBC, Riemann", lobovsky, "dynamic");
+    let drop = solver_after("drop", &["eos.pressure_floor=0", "density.mode=summation"], 20);
+    check("drop pressure floor, summation", drop, "none");
 }

@@ -323,16 +323,16 @@ fn fixed_dt_at_10x_the_cfl_limit_stops_at_the_cpus_step_with_the_last_good_state
         let (pos, vel, rho, _) = g.read_fluid(&ctx).unwrap();
         assert!(pos.iter().chain(&vel).all(|v| v.is_finite()) && rho.iter().all(|r| r.is_finite()), "{name}: kept state finite");
         let p = &solver.params;
-        let compression_only = p.density_mode == sphlab::scene::DensityMode::Summation;
+        let floor = p.guard_floor_density();
         let region = (p.region_min, p.region_max);
-        let scan = guard_scan(&pos, &rho, p.eos.rest_density, compression_only, p.max_density_error, region);
+        let scan = guard_scan(&pos, &rho, p.eos.rest_density, floor, p.max_density_error, region);
         assert!(scan.over_bound.is_none(), "{name}: the kept state's densities pass the bound");
         // The escape check reads the positions a step starts from (as the CPU's guard
         // reads `pos` before the drift), after the density check: the kept state may
         // hold escaped particles, as the CPU's kept state at that step does.
         let mut c = Solver::new(&scene).unwrap();
         while c.step(None).is_ok() {}
-        let cpu_scan = guard_scan(&c.fluid.pos, &c.fluid.rho, p.eos.rest_density, compression_only, p.max_density_error, region);
+        let cpu_scan = guard_scan(&c.fluid.pos, &c.fluid.rho, p.eos.rest_density, floor, p.max_density_error, region);
         println!("{name}: kept state at step {gs}: GPU {} escaped, CPU (step {}) {}", scan.escaped, c.steps(), cpu_scan.escaped);
         if c.steps() == gs {
             assert_eq!(scan.escaped, cpu_scan.escaped, "{name}: escaped in the kept state, GPU vs CPU");

@@ -682,3 +682,31 @@ fn a_solver_built_from_a_running_state_carries_its_drift_correction() {
         assert!(d_drift <= 1e-6, "{integrator}: the drift read back differs by {d_drift:e} of its max (the same sort: the same order)");
     }
 }
+
+#[test]
+fn the_pressure_floor_matches_the_cpu_over_a_run_and_changes_live() {
+    // `eos.pressure_floor` (F1, docs/pressure.md): every EOS evaluation of the step and
+    // the guard's floor density, a plain uniform, so set_params takes it live (the
+    // panel's "no tension").
+    let scene = load("dam-break", &["dx=1.0", "eos.pressure_floor=0"]);
+    let Some(r) = run_both(&scene, 150, 50) else { return };
+    let what = "pressure floor dam-break";
+    let rel = (r.t_gpu - r.t_cpu).abs() / r.t_cpu;
+    println!("{what}: time relative {rel:.2e}");
+    assert!(rel <= 5e-7, "{what}: time CPU {}, GPU {}", r.t_cpu, r.t_gpu);
+    check(what, &r, "front", 1e-6);
+    check_state(what, &r, (1.5e-4, 2.6e-4, 2.5e-6), 5e-6);
+    // The floor changed the run by more than the bounds: the test sees it.
+    let moved = max_moved(&load("dam-break", &["dx=1.0"]), &scene, 150);
+    println!("{what}: moved {moved:.2e} m");
+    assert!(moved > 1e-3, "{what}: the floor moved the particles by at most {moved} m");
+    let Some(ctx) = gpu_for_tests() else { return };
+    let solver = Solver::new(&load("dam-break", &["dx=1.0"])).unwrap();
+    let mut gpu = GpuSolver::new(&ctx, &solver).unwrap();
+    assert_eq!(gpu.params().guard_floor_density, 0.0);
+    let mut p = solver.params.clone();
+    p.eos.floor = 0.0;
+    gpu.set_params(&ctx, &p).expect("the pressure floor is a live change");
+    assert_eq!((gpu.params().pressure_floor, gpu.params().guard_floor_density), (0.0, p.eos.rest_density));
+    gpu.step(&ctx, 3).expect("steps with the floor");
+}

@@ -21,7 +21,7 @@ use sphlab::gpu::time_step::{GpuStep, GpuTimeStep, TimeStepBindings, LIMIT_ACOUS
 use sphlab::gpu::Recorder;
 use sphlab::gpu::{gpu_for_tests, GpuContext, GpuSimParams, GpuVec, Uniform};
 use sphlab::scene;
-use sphlab::sim::time_step::{cfl_limit, guard_scan, DtLimit};
+use sphlab::sim::time_step::{cfl_limit, density_error, guard_scan, DtLimit};
 use sphlab::sim::{integrate, Eval, Solver};
 
 fn dam_break_after(steps: usize) -> Solver {
@@ -97,9 +97,9 @@ fn check_step(
     let cpu = cfl_limit(acc, drho, mu, h, c0, courant);
     let gpu = gpu_step(ctx, params, acc, drho, mu, rho, pos);
     let rho0 = params.rest_density;
-    let compression_only = params.density_mode == DENSITY_SUMMATION;
+    let floor = params.guard_floor_density;
     let region = (Vec2::from_array(params.region_min), Vec2::from_array(params.region_max));
-    let guard = guard_scan(pos, rho, rho0, compression_only, params.max_density_error, region);
+    let guard = guard_scan(pos, rho, rho0, floor, params.max_density_error, region);
     let max_rho_err = guard.max_density_error;
     assert!(
         (gpu.max_density_error - max_rho_err).abs() <= 1e-6 * max_rho_err.max(1e-6),
@@ -108,8 +108,7 @@ fn check_step(
     );
     assert_eq!(gpu.over_bound, guard.over_bound.map_or(NO_INDEX, |i| i as u32), "{what}: pass sph.time_step: first over-bound particle");
     if let Some(i) = guard.over_bound {
-        let e = rho[i] / rho0 - 1.0;
-        let e = if compression_only { e.max(0.0) } else { e.abs() };
+        let e = density_error(rho[i], rho0, floor);
         assert!(
             (gpu.over_bound_error - e).abs() <= 1e-6 * e.max(1e-6),
             "{what}: pass sph.time_step: density error of the over-bound particle {i}: CPU {e}, GPU {}",
@@ -173,7 +172,13 @@ fn dam_break_time_step_matches_cfl_limit() {
     // Summation mode guards compression only: the expanded particle 901 passes.
     let mut summation = params;
     summation.density_mode = DENSITY_SUMMATION;
+    summation.guard_floor_density = rho0;
     check_step("dam-break guard, summation", &ctx, &summation, hcc, &f.acc, &f.drho, &f.mu_max, &rho, &pos);
+    // Under a pressure floor the guard reads a density below the floor's as the
+    // floor's: 901 (1.5 bounds below rho0) reads half a bound and passes.
+    let mut floored = params;
+    floored.guard_floor_density = rho0 * (1.0 - 0.5 * params.max_density_error);
+    check_step("dam-break guard, pressure floor", &ctx, &floored, hcc, &f.acc, &f.drho, &f.mu_max, &rho, &pos);
     // A bound above every error: nothing over it.
     let mut loose = params;
     loose.max_density_error = 10.0;

@@ -72,3 +72,23 @@ fn c0_and_b_are_linked_by_eq_48() {
     let d = lj.params.walls.unwrap().strength;
     assert!((d - 5.0 * 9.81 * 40.0).abs() < 0.1, "D = {d}");
 }
+
+/// `eos.pressure_floor` (F1, docs/pressure.md) reaches the solver's EOS and sets the
+/// density below which the blow-up guard reads a particle at the floor's density.
+#[test]
+fn the_pressure_floor_reaches_the_eos_and_the_guard() {
+    let params = |s: &[&str]| Solver::new(&scene::load("dam-break", &sets(s)).unwrap()).unwrap().params;
+    let free = params(&[]);
+    assert!(!free.eos.has_floor() && free.guard_floor_density() == 0.0);
+    let rho0 = free.eos.rest_density;
+    let zero = params(&["eos.pressure_floor=0"]);
+    assert_eq!((zero.eos.floor, zero.guard_floor_density()), (0.0, rho0));
+    assert_eq!(zero.eos.pressure(0.8 * rho0), 0.0);
+    let deep = params(&["eos.pressure_floor=-5e4"]);
+    let rho_f = deep.guard_floor_density();
+    assert!(rho_f > 0.5 * rho0 && rho_f < rho0 && (deep.eos.pressure(rho_f) + 5e4).abs() < 50.0, "floor density {rho_f}");
+    assert_eq!(deep.eos.pressure(0.5 * rho0), -5e4);
+    // Summation mode guards compression only, with a deeper floor or without.
+    assert_eq!(params(&["density.mode=summation"]).guard_floor_density(), rho0);
+    assert_eq!(params(&["density.mode=summation", "eos.pressure_floor=-5e4"]).guard_floor_density(), rho0);
+}

@@ -64,7 +64,7 @@ fn particle_uniforms_layout_matches_naga() {
         ("eos_b", offset_of!(ParticleUniforms, eos_b), 4),
         ("gamma", offset_of!(ParticleUniforms, gamma), 4),
         ("srgb_target", offset_of!(ParticleUniforms, srgb_target), 4),
-        ("_pad0", offset_of!(ParticleUniforms, _pad0), 4),
+        ("pressure_floor", offset_of!(ParticleUniforms, pressure_floor), 4),
         ("wall_color", offset_of!(ParticleUniforms, wall_color), 16),
     ];
     assert_eq!(members.len(), rust.len());
@@ -82,7 +82,7 @@ const DX: f32 = 0.1;
 /// along x (so its Tait pressure spans the colour map), on a floor and a left wall of
 /// wall particles at dx / 2.
 fn fixed_state() -> (Vec<Vec2>, Vec<Vec2>, Vec<f32>, Vec<Vec2>, Eos) {
-    let eos = Eos { kind: EosKind::Tait, rest_density: 1000.0, c0: 20.0, gamma: 7.0 };
+    let eos = Eos { kind: EosKind::Tait, rest_density: 1000.0, c0: 20.0, gamma: 7.0, floor: Eos::NO_FLOOR };
     let (mut pos, mut vel, mut rho) = (Vec::new(), Vec::new(), Vec::new());
     for j in 0..10 {
         for i in 0..20 {
@@ -107,9 +107,15 @@ fn fixed_view() -> View {
 
 /// Draws the fixed state offscreen (RGBA8 sRGB) and reads it back; None without an adapter.
 fn render_fixed_state() -> Option<Vec<u8>> {
+    render_fixed_state_with_floor(Eos::NO_FLOOR)
+}
+
+/// [`render_fixed_state`] with the EOS's pressure floor at `floor` (Pa).
+fn render_fixed_state_with_floor(floor: f32) -> Option<Vec<u8>> {
     let ctx = gpu_for_tests()?;
     let (device, queue) = (&ctx.device, &ctx.queue);
     let (pos, vel, rho, walls, eos) = fixed_state();
+    let eos = Eos { floor, ..eos };
     let target = OffscreenTarget::new(device, WIDTH, HEIGHT, OffscreenTarget::DEFAULT_FORMAT).expect("offscreen target");
     let renderer = ParticleRenderer::new(device, target.format);
     let mut fluid = HostParticles::new(device);
@@ -201,6 +207,47 @@ fn particle_centres_have_the_colour_map_colour_of_their_pressure() {
     let s = view.world_to_screen(Vec2::new(-0.05, 0.5), size);
     let px = &rgba[4 * (s.y.floor() as usize * WIDTH as usize + s.x.floor() as usize)..][..3];
     assert!(px.iter().all(|c| (*c as i32 - px[0] as i32).abs() <= 12) && px[0] > 100, "wall pixel {px:?}");
+}
+
+/// With a pressure floor (F1, `eos.pressure_floor`) the picture is the pressure the
+/// solver uses, max(P, P_min): here a floor at P(1.010 rho0) draws the particles below
+/// that density in the floor's colour, and every centre in the Turbo colour of the
+/// floored pressure (the colour range kept, so the change is visible).
+#[test]
+fn the_colours_show_the_floored_pressure() {
+    let (pos, vel, rho, _, eos) = fixed_state();
+    let floor = eos.pressure(1010.0);
+    let Some(rgba) = render_fixed_state_with_floor(floor) else { return };
+    let floored = Eos { floor, ..eos };
+    let (view, range, size) = (fixed_view(), fixed_range(&eos), [WIDTH as f32, HEIGHT as f32]);
+    let centre = |k: usize| -> [i32; 3] {
+        let s = view.world_to_screen(pos[k], size);
+        let px = &rgba[4 * (s.y.floor() as usize * WIDTH as usize + s.x.floor() as usize)..][..3];
+        [px[0] as i32, px[1] as i32, px[2] as i32]
+    };
+    for k in [0usize, 3, 7, 10, 15, 19, 105, 199] {
+        let want = turbo(range.normalise(ColorField::Pressure.value(&floored, vel[k], rho[k]))).map(|c| (c * 255.0).round() as i32);
+        let got = centre(k);
+        assert!(
+            got.iter().zip(want).all(|(g, w)| (g - w).abs() <= 3),
+            "particle {k} (rho {}): drawn {got:?}, Turbo of max(P, P_min) {want:?}",
+            rho[k]
+        );
+    }
+    // Particles 0 and 7 (rho0 and 1.007 rho0) sit at the floor with particle 10.
+    let at_floor = centre(10);
+    for k in [0usize, 7] {
+        assert!(
+            centre(k).iter().zip(at_floor).all(|(g, w)| (g - w).abs() <= 3),
+            "particle {k}: {:?} vs the floor's {at_floor:?}",
+            centre(k)
+        );
+    }
+    // And without the floor particle 0 is drawn differently (the test can fail).
+    let free = render_fixed_state().expect("adapter");
+    let s = view.world_to_screen(pos[0], size);
+    let i = 4 * (s.y.floor() as usize * WIDTH as usize + s.x.floor() as usize);
+    assert!(free[i..i + 3].iter().zip(at_floor).any(|(g, w)| (*g as i32 - w).abs() > 3), "a floor that changes nothing");
 }
 
 /// A context on the tests' adapter (as [`gpu_for_tests`] picks it) whose device was

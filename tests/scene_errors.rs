@@ -40,6 +40,11 @@ fn negative_zero_and_nan_lengths_name_the_field() {
     assert_names(&err(&["riemann.limitr=3"]), &["limitr", "limiter", "hydrostatic_correction"]);
     assert_names(&err(&["time.courant=0"]), &["time.courant"]);
     assert_names(&err(&["eos.c0=-3"]), &["eos.c0"]);
+    // A floor on tension only: a positive floor would be a background pressure.
+    assert_names(&err(&["eos.pressure_floor=100"]), &["eos.pressure_floor", "[-1e9, 0]"]);
+    assert_names(&err(&["eos.pressure_floor=nan"]), &["eos.pressure_floor", "NaN"]);
+    assert_names(&err(&["eos.pressure_flor=0"]), &["pressure_flor", "pressure_floor"]);
+    assert!(scene::load("dam-break", &["eos.pressure_floor=0".into()]).is_ok());
 }
 
 #[test]

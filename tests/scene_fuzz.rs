@@ -304,6 +304,7 @@ const SCHEMA_KEYS: &[&str] = &[
     "gamma",
     "c0",
     "b",
+    "pressure_floor",
     "alpha",
     "beta",
     "eps",
@@ -832,6 +833,12 @@ fn check_valid(s: &Scene) -> Result<(), String> {
     }
     if let Some(b) = s.eos.b {
         positive("eos.b", b as f64)?;
+    }
+    if let Some(f) = s.eos.pressure_floor {
+        finite("eos.pressure_floor", f as f64)?;
+        if f > 0.0 {
+            return Err(format!("eos.pressure_floor = {f} > 0"));
+        }
     }
     positive("time.courant", s.time.courant as f64)?;
     positive("time.end", s.time.end)?;
@@ -1491,6 +1498,7 @@ fn set_key(rng: &mut Rng, doc: &Value) -> (String, bool) {
                 "time.dt",
                 "eos.b",
                 "eos.c0",
+                "eos.pressure_floor",
                 "boundary.strength",
                 "domain.min",
                 "tank.min",

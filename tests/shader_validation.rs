@@ -271,7 +271,11 @@ fn sim_params_layout_matches_naga() {
         tensile_inv_w_dx,
         riemann_on,
         riemann_limiter,
+        pressure_floor,
+        guard_floor_density,
         _pad0,
+        _pad1,
+        _pad2,
     });
     assert_same_layout(&module, "SimParams", size_of::<GpuSimParams>(), &rust);
     // A uniform struct's size is a multiple of 16 (WGSL alignment of uniform structs).

@@ -29,7 +29,9 @@ struct ParticleUniforms {
     gamma: f32,
     // 1 when the target stores sRGB (the hardware encodes): the shader then outputs linear
     srgb_target: u32,
-    _pad0: u32,
+    // The pressure floor P_min, Pa (F1, docs/pressure.md; -3.4e38 without one): the
+    // colour is the pressure the solver's momentum equation reads.
+    pressure_floor: f32,
     // Wall colour, sRGB-encoded with alpha
     wall_color: vec4<f32>,
 };
@@ -82,10 +84,11 @@ fn field_value(vel: vec2<f32>, rho: f32) -> f32 {
             return length(vel);
         }
         default: {
+            var p = u.eos_b * (pow(max(rho / u.rest_density, 0.0), u.gamma) - 1.0);
             if u.eos_kind == EOS_LINEAR {
-                return u.eos_b * (rho - u.rest_density);
+                p = u.eos_b * (rho - u.rest_density);
             }
-            return u.eos_b * (pow(max(rho / u.rest_density, 0.0), u.gamma) - 1.0);
+            return max(p, u.pressure_floor);
         }
     }
 }

@@ -120,10 +120,17 @@ pub struct GpuSimParams {
     /// pipelines' WITH_RIEMANN. And its limiter eta.
     pub riemann_on: u32,
     pub riemann_limiter: f32,
+    /// The pressure floor P_min of (F1), Pa (`Eos::floor`: f32::MIN without one), and
+    /// the density below which the guard reads a particle at the floor's density
+    /// (`SimParams::guard_floor_density`: rho0 in summation mode, compression only).
+    pub pressure_floor: f32,
+    pub guard_floor_density: f32,
     pub _pad0: f32,
+    pub _pad1: f32,
+    pub _pad2: f32,
 }
 
-const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 224);
+const _: () = assert!(std::mem::size_of::<GpuSimParams>() == 240);
 
 /// Kernel constants, computed with the expressions of src/sim/kernel.rs (whose fields
 /// are private), so the GPU kernels use the CPU's very numbers.
@@ -253,7 +260,11 @@ impl GpuSimParams {
             tensile_inv_w_dx: params.tensile.map_or(0.0, |t| t.inv_w_dx),
             riemann_on: params.riemann.map_or(0, |r| if r.hydro != glam::Vec2::ZERO { 2 } else { 1 }),
             riemann_limiter: params.riemann.map_or(0.0, |r| r.limiter),
+            pressure_floor: eos.floor,
+            guard_floor_density: params.guard_floor_density(),
             _pad0: 0.0,
+            _pad1: 0.0,
+            _pad2: 0.0,
         }
     }
 }

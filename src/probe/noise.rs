@@ -98,7 +98,7 @@ mod tests {
     use crate::sim::eos::EosKind;
 
     fn column(dx: f32, noise: f32) -> (Vec<Vec2>, Vec<Vec2>, Vec<f32>, Vec<f32>, Eos) {
-        let eos = Eos { kind: EosKind::Linear, rest_density: 1000.0, c0: 30.0, gamma: 7.0 };
+        let eos = Eos { kind: EosKind::Linear, rest_density: 1000.0, c0: 30.0, gamma: 7.0, floor: Eos::NO_FLOOR };
         let (mut pos, mut rho) = (Vec::new(), Vec::new());
         for j in 0..50 {
             for i in 0..40 {

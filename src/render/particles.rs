@@ -53,7 +53,8 @@ pub struct ParticleUniforms {
     pub gamma: f32,
     /// 1 when the target stores sRGB
     pub srgb_target: u32,
-    pub _pad0: u32,
+    /// The pressure floor P_min, Pa (`Eos::floor`; f32::MIN without one).
+    pub pressure_floor: f32,
     /// sRGB-encoded RGBA
     pub wall_color: [f32; 4],
 }
@@ -95,7 +96,7 @@ impl ParticleUniforms {
             eos_b,
             gamma: style.eos.gamma,
             srgb_target: format.is_srgb() as u32,
-            _pad0: 0,
+            pressure_floor: style.eos.floor,
             wall_color: WALL_COLOR_SRGB,
         }
     }

@@ -190,6 +190,12 @@ pub struct EosSection {
     /// Tait stiffness B, Pa (eq 48); an alternative to c0.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub b: Option<f32>,
+    /// A floor on the pressure, Pa, <= 0 (F1, docs/pressure.md "Pressure floor"):
+    /// P = max(P_EOS, floor). 0 is the free-surface flow's "no tension" (what
+    /// SPHinXsys' free-surface density reinitialisation, rho = max(rho_sum, rho0),
+    /// amounts to); none (the default) lets the EOS pull.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pressure_floor: Option<f32>,
 }
 
 fn default_gamma() -> f32 {
@@ -198,7 +204,7 @@ fn default_gamma() -> f32 {
 
 impl Default for EosSection {
     fn default() -> Self {
-        Self { kind: EosKind::Tait, gamma: 7.0, c0: None, b: None }
+        Self { kind: EosKind::Tait, gamma: 7.0, c0: None, b: None, pressure_floor: None }
     }
 }
 

@@ -48,6 +48,9 @@ pub const MAX_RIEMANN_LIMITER: f64 = 10.0;
 /// f = W(r) / W(dx) grows without bound as W(dx) goes to 0 (h / dx down to half the
 /// support in units of h).
 pub const MIN_TENSILE_W_RATIO: f64 = 1e-2;
+/// The deepest pressure floor a scene may set (`eos.pressure_floor`), Pa: below -1 GPa
+/// (ten thousand atmospheres of tension) a floor is no longer a model of anything.
+pub const MIN_PRESSURE_FLOOR: f64 = -1e9;
 /// The most `[[probes.point]]` a scene may have (each is a reduction over the fluid).
 pub const MAX_POINT_PROBES: usize = 16;
 /// probes.csv columns the built-in probes write (`probe::Probes::names`, pinned by a
@@ -368,6 +371,10 @@ impl Scene {
         }
         if let (Some(_), Some(b)) = (self.eos.c0, self.eos.b) {
             return Err(invalid("eos.b", b, "give eos.c0 or eos.b, not both (they are linked by B = rho0 c0^2 / gamma)"));
+        }
+        if let Some(floor) = self.eos.pressure_floor {
+            // A floor on tension: above 0 it would be a background pressure, another model.
+            check_range("eos.pressure_floor", floor, MIN_PRESSURE_FLOOR, 0.0)?;
         }
         check_range("viscosity.alpha", self.viscosity.alpha, 0.0, 100.0)?;
         check_range("viscosity.beta", self.viscosity.beta, 0.0, 100.0)?;

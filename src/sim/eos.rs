@@ -22,9 +22,33 @@ pub struct Eos {
     pub c0: f32,
     /// Tait exponent gamma (7 for water).
     pub gamma: f32,
+    /// The pressure floor P_min of (F1), Pa (`eos.pressure_floor`); [`Eos::NO_FLOOR`]
+    /// when the scene sets none.
+    pub floor: f32,
 }
 
 impl Eos {
+    /// No pressure floor: max(P, f32::MIN) is P for every finite P, bit for bit (the
+    /// GPU's `eos_pressure` takes the same number, so both stay identical without one).
+    pub const NO_FLOOR: f32 = f32::MIN;
+
+    /// Has a pressure floor.
+    pub fn has_floor(&self) -> bool {
+        self.floor > Self::NO_FLOOR
+    }
+
+    /// The density at which the pressure reaches the floor (the inverse EOS at P_min),
+    /// kg/m^2; 0 without a floor (no density is below it). Below it a particle feels no
+    /// force from its own pressure, so the blow-up guard reads its density error at
+    /// this density (`time_step::guard_density_error`).
+    pub fn floor_density(&self) -> f32 {
+        if self.has_floor() {
+            self.density_for_pressure(self.floor)
+        } else {
+            0.0
+        }
+    }
+
     /// Tait stiffness B = rho0 c0^2 / gamma, Pa (eq 48). For the linear EOS this is
     /// the equivalent bulk modulus rho0 c0^2.
     pub fn stiffness_b(&self) -> f32 {
@@ -42,16 +66,19 @@ impl Eos {
         }
     }
 
-    /// Pressure P(rho), Pa.
+    /// Pressure P(rho), Pa: eq 35/36, raised to the floor P_min where the scene sets
+    /// one (F1, docs/pressure.md "Pressure floor").
     #[inline(always)]
     pub fn pressure(&self, rho: f32) -> f32 {
-        match self.kind {
+        let p = match self.kind {
             EosKind::Tait => {
                 let b = self.rest_density * self.c0 * self.c0 / self.gamma;
                 b * (pow_exponent(rho / self.rest_density, self.gamma) - 1.0)
             }
             EosKind::Linear => self.c0 * self.c0 * (rho - self.rest_density),
-        }
+        };
+        // (F1): P = max(P_EOS, P_min); f32::max keeps P where P_min is NO_FLOOR.
+        p.max(self.floor)
     }
 
     /// Local sound speed c = sqrt(dP/drho), m/s. Tait: c0 (rho/rho0)^((gamma-1)/2).
@@ -63,8 +90,9 @@ impl Eos {
         }
     }
 
-    /// Density that gives pressure `p` (the inverse EOS), kg/m^2; used to start a
-    /// scene pre-pressurised (hydrostatic start, the drop's initial pressure).
+    /// Density that gives pressure `p` (the inverse EOS without the floor), kg/m^2;
+    /// used to start a scene pre-pressurised (hydrostatic start, the drop's initial
+    /// pressure).
     pub fn density_for_pressure(&self, p: f32) -> f32 {
         match self.kind {
             EosKind::Tait => {
@@ -99,11 +127,30 @@ mod tests {
     #[test]
     fn inverse_eos_round_trips() {
         for kind in [EosKind::Tait, EosKind::Linear] {
-            let eos = Eos { kind, rest_density: 1000.0, c0: 88.6, gamma: 7.0 };
+            let eos = Eos { kind, rest_density: 1000.0, c0: 88.6, gamma: 7.0, floor: Eos::NO_FLOOR };
             for p in [0.0f32, 1.0e3, 3.9e4, -5.0e3] {
                 let rho = eos.density_for_pressure(p);
                 let back = eos.pressure(rho);
                 assert!((back - p).abs() < 1e-3 * eos.stiffness_b() * 1e-3 + 1.0, "{kind:?} p={p} back={back}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_floor_raises_tension_to_it_and_leaves_the_rest() {
+        for kind in [EosKind::Tait, EosKind::Linear] {
+            let free = Eos { kind, rest_density: 1000.0, c0: 20.0, gamma: 7.0, floor: Eos::NO_FLOOR };
+            assert!(!free.has_floor() && free.floor_density() == 0.0);
+            for floor in [0.0f32, -5.0e3] {
+                let eos = Eos { floor, ..free };
+                for rho in [500.0f32, 900.0, 990.0, 1000.0, 1010.0, 1200.0] {
+                    let (p, p_free) = (eos.pressure(rho), free.pressure(rho));
+                    assert_eq!(p, p_free.max(floor), "{kind:?} floor {floor} rho {rho}");
+                }
+                // The floor's density is where the EOS meets it: rho0 for P_min = 0.
+                let rho_f = eos.floor_density();
+                assert!((free.pressure(rho_f) - floor).abs() < 1.0, "{kind:?}: P({rho_f}) = {}", free.pressure(rho_f));
+                assert!(floor != 0.0 || rho_f == 1000.0);
             }
         }
     }
@@ -120,7 +167,7 @@ mod tests {
 
     #[test]
     fn b_and_c0_are_linked_by_eq_48() {
-        let eos = Eos { kind: EosKind::Tait, rest_density: 1000.0, c0: 280.0, gamma: 7.0 };
+        let eos = Eos { kind: EosKind::Tait, rest_density: 1000.0, c0: 280.0, gamma: 7.0, floor: Eos::NO_FLOOR };
         let b = eos.stiffness_b();
         assert!((b - 1000.0 * 280.0 * 280.0 / 7.0).abs() < 1.0);
         let c0 = Eos::c0_from_b(EosKind::Tait, b, 1000.0, 7.0);

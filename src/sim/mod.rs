@@ -590,7 +590,7 @@ impl Solver {
         }
         let bounds = GuardBounds {
             rest_density: p.eos.rest_density,
-            compression_only: p.density_mode == DensityMode::Summation,
+            floor_density: p.guard_floor_density(),
             bound: p.max_density_error,
             region: (p.region_min, p.region_max),
         };
@@ -692,11 +692,9 @@ impl Solver {
     fn guard(&self, scan: &GuardScan) -> Result<(), SimError> {
         let p = &self.params;
         let f = &self.fluid;
-        let compression_only = p.density_mode == DensityMode::Summation;
         if let Some(i) = scan.over_bound {
-            let e = scan.over_bound_rho / p.eos.rest_density - 1.0;
             return Err(SimError::DensityOutOfBounds {
-                error: if compression_only { e } else { e.abs() },
+                error: time_step::density_error(scan.over_bound_rho, p.eos.rest_density, p.guard_floor_density()),
                 bound: p.max_density_error,
                 particle: f.id[i],
                 step: self.steps,

@@ -93,7 +93,13 @@ impl SimParams {
                 })
             }
         };
-        let eos = Eos { kind: scene.eos.kind, rest_density: scene.rest_density, c0, gamma };
+        let eos = Eos {
+            kind: scene.eos.kind,
+            rest_density: scene.rest_density,
+            c0,
+            gamma,
+            floor: scene.eos.pressure_floor.unwrap_or(Eos::NO_FLOOR),
+        };
         let g = Vec2::from(scene.gravity);
         let r0 = scene.boundary.r0_over_dx * dx;
         let dynamic_walls = scene.tank.is_some() && scene.boundary.model.is_dynamic();
@@ -186,6 +192,20 @@ impl SimParams {
     /// the force pass writes it per particle and the integrator adds it.
     pub fn drift_corrected(&self) -> bool {
         self.xsph_eps > 0.0 || self.shifting.is_some()
+    }
+
+    /// The density below which the blow-up guard reads a particle's density as this
+    /// one (`time_step::density_error`), kg/m^2: rho0 in summation mode (a free
+    /// surface's kernel deficit is no compression), the pressure floor's density with a
+    /// floor (`Eos::floor_density`: below it the particle's own pressure pushes nothing,
+    /// a splash or a separating jet, not a blow-up), else 0.
+    pub fn guard_floor_density(&self) -> f32 {
+        let floor = self.eos.floor_density();
+        if self.density_mode == DensityMode::Summation {
+            floor.max(self.eos.rest_density)
+        } else {
+            floor
+        }
     }
 
     /// Kernel support kappa h, m: the neighbour radius and the grid cell size.

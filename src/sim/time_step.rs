@@ -103,8 +103,7 @@ pub fn cfl_limit(acc: &[Vec2], drho: &[f32], mu_max: &[f32], h: f32, c0: f32, co
 /// range).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GuardScan {
-    /// max |rho / rho0 - 1| (summation mode: max (rho / rho0 - 1, 0)) and the first
-    /// (sorted) particle where it passes the bound.
+    /// max [`density_error`] and the first (sorted) particle where it passes the bound.
     pub max_density_error: f32,
     pub over_bound: Option<usize>,
     /// The density of that particle, kg/m^2 (0 where none is over the bound).
@@ -119,8 +118,8 @@ pub struct GuardScan {
 pub struct GuardBounds {
     /// rho0, kg/m^2.
     pub rest_density: f32,
-    /// Summation density: only compression counts (rho / rho0 - 1 > 0).
-    pub compression_only: bool,
+    /// A density below this reads as this ([`SimParams::guard_floor_density`], kg/m^2).
+    pub floor_density: f32,
     /// The largest density error allowed (time.max_density_error).
     pub bound: f32,
     /// The region's corners, m.
@@ -134,8 +133,7 @@ impl GuardScan {
     /// increasing i within one accumulator.
     #[inline(always)]
     pub fn add(&mut self, i: usize, p: Vec2, rho: f32, b: &GuardBounds) {
-        let e = rho / b.rest_density - 1.0;
-        let e = if b.compression_only { e.max(0.0) } else { e.abs() };
+        let e = density_error(rho, b.rest_density, b.floor_density);
         self.max_density_error = self.max_density_error.max(e);
         if !(e <= b.bound) && self.over_bound.is_none() {
             self.over_bound = Some(i);
@@ -166,9 +164,20 @@ impl GuardScan {
     }
 }
 
+/// The density error the blow-up guard bounds (`time.max_density_error`), both
+/// solvers' rule: |rho' / rho0 - 1| with rho' = max(rho, `floor_density`), where
+/// `floor_density` is [`SimParams::guard_floor_density`] (rho0 in summation mode: a
+/// free surface's deficit is not compression; the floor's density under a pressure
+/// floor: below it a particle's own pressure pushes nothing; else 0). A NaN stays NaN.
+#[inline(always)]
+pub fn density_error(rho: f32, rest_density: f32, floor_density: f32) -> f32 {
+    let r = if rho < floor_density { floor_density } else { rho };
+    (r / rest_density - 1.0).abs()
+}
+
 /// Scans densities (kg/m^2) and positions (m) against the guard's bounds.
-pub fn guard_scan(pos: &[Vec2], rho: &[f32], rest_density: f32, compression_only: bool, bound: f32, region: (Vec2, Vec2)) -> GuardScan {
-    let bounds = GuardBounds { rest_density, compression_only, bound, region };
+pub fn guard_scan(pos: &[Vec2], rho: &[f32], rest_density: f32, floor_density: f32, bound: f32, region: (Vec2, Vec2)) -> GuardScan {
+    let bounds = GuardBounds { rest_density, floor_density, bound, region };
     pos.par_iter()
         .zip(rho.par_iter())
         .enumerate()
@@ -181,4 +190,30 @@ pub fn guard_scan(pos: &[Vec2], rho: &[f32], rest_density: f32, compression_only
             },
         )
         .reduce(|| GuardScan::EMPTY, GuardScan::merge)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_guards_density_error_reads_below_the_floor_density_as_it() {
+        let rho0 = 1000.0;
+        // No floor (continuity): both ways count.
+        assert!((density_error(1300.0, rho0, 0.0) - 0.3).abs() < 1e-6);
+        assert!((density_error(300.0, rho0, 0.0) - 0.7).abs() < 1e-6);
+        // Floor at rho0 (summation mode, or a pressure floor at 0): compression only.
+        assert_eq!(density_error(300.0, rho0, rho0), 0.0);
+        assert!((density_error(1300.0, rho0, rho0) - 0.3).abs() < 1e-6);
+        // A deeper floor: the error stops growing at the floor's density.
+        assert!((density_error(300.0, rho0, 900.0) - 0.1).abs() < 1e-6);
+        assert!((density_error(950.0, rho0, 900.0) - 0.05).abs() < 1e-6);
+        // A NaN density stays NaN, so the guard still stops on it.
+        assert!(density_error(f32::NAN, rho0, rho0).is_nan());
+        // The scan stops a splash at 0.3 rho0 without a floor, not with one.
+        let (pos, rho) = ([Vec2::ZERO, Vec2::ZERO], [1000.0, 300.0]);
+        let region = (Vec2::splat(-1.0), Vec2::splat(1.0));
+        assert_eq!(guard_scan(&pos, &rho, rho0, 0.0, 0.5, region).over_bound, Some(1));
+        assert_eq!(guard_scan(&pos, &rho, rho0, rho0, 0.5, region).over_bound, None);
+    }
 }

@@ -61,6 +61,10 @@ pub struct LiveSettings {
     pub riemann: bool,
     /// Its limiter on approaching pairs, the paper's form (`riemann.dissipation`).
     pub riemann_approaching: bool,
+    /// The pressure floor (`eos.pressure_floor`, F1) on or off ...
+    pub pressure_floor_on: bool,
+    /// ... and its value when on, Pa (the scene's, else 0: no tension).
+    pub pressure_floor: f32,
     /// delta-SPH density diffusion (Molteni & Colagrossi 2009) on or off ...
     pub delta_sph: bool,
     /// ... and its delta when on.
@@ -87,6 +91,8 @@ impl LiveSettings {
             tensile: scene.tensile.epsilon,
             riemann: scene.riemann.enabled,
             riemann_approaching: scene.riemann.dissipation == crate::scene::RiemannDissipation::Approaching,
+            pressure_floor_on: scene.eos.pressure_floor.is_some(),
+            pressure_floor: scene.eos.pressure_floor.unwrap_or(0.0),
             delta_sph: scene.density.diffusion > 0.0,
             delta: if scene.density.diffusion > 0.0 { scene.density.diffusion } else { DEFAULT_DELTA },
         }
@@ -112,6 +118,7 @@ impl LiveSettings {
         } else {
             crate::scene::RiemannDissipation::Separating
         };
+        scene.eos.pressure_floor = self.pressure_floor_on.then_some(self.pressure_floor);
         scene.density.diffusion = if self.delta_sph { self.delta } else { 0.0 };
     }
 }
@@ -627,6 +634,15 @@ impl Panel {
                 .on_hover_text("The paper's form: the limited dissipation raises the pressure of pairs closing in. Off: sphlab's default, on separating pairs, which lowers theirs (README, Pressure)")
                 .changed();
         }
+        let floor_label = if self.live.pressure_floor == 0.0 {
+            "no tension (pressure floor 0)".to_string()
+        } else {
+            format!("pressure floor {:.3e} Pa", self.live.pressure_floor)
+        };
+        changed |= ui
+            .checkbox(&mut self.live.pressure_floor_on, floor_label)
+            .on_hover_text("P = max(P_EOS, floor) (docs/pressure.md, Pressure floor): a splash or a stretched jet no longer pulls itself into clumps, as in SPHinXsys' free-surface density (rho >= rho0); the colours show the floored pressure")
+            .changed();
         ui.horizontal(|ui| {
             changed |= ui.checkbox(&mut self.live.delta_sph, "delta-SPH").on_hover_text("Molteni & Colagrossi 2009").changed();
             if self.live.delta_sph {
