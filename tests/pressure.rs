@@ -91,6 +91,27 @@ fn lobovsky_wall_pressure_at_the_fast_preset() {
 }
 
 #[test]
+fn lobovsky_meets_every_wall_pressure_target_at_the_accurate_preset() {
+    // Issue 10's targets at one resolution (README "Pressure"; `run dam-break-lobovsky
+    // --preset accurate`, dx = 2.5 mm, alpha 0.01 with the walls' full share, the Riemann
+    // limiter on approaching pairs): plateaus within 10 % at P1, P3 and P4 and P1's onset
+    // within 3 %. Measured: P1 +7.8 %, P3 -6.1 %, P4 -9.4 %, onset +1.2 %. To t = 0.9 s,
+    // past the plateau window's end (t sqrt(g/H) = 5, t = 0.874 s).
+    let r = run_scene("dam-break-lobovsky", Some("accurate"), &["time.end=0.9"]);
+    let e = &r.summary.errors;
+    for (name, measured, target) in [
+        ("P1_plateau_rel_err", 0.078, 0.10),
+        ("P3_plateau_rel_err", 0.061, 0.10),
+        ("P4_plateau_rel_err", 0.094, 0.10),
+        ("P1_onset_rel_err", 0.012, 0.03),
+    ] {
+        let v = e[name];
+        println!("{name}: {v:.4} (measured {measured}, target {target})");
+        assert!(v.is_finite() && v < target, "{name} = {v}, outside the target {target} (measured {measured})");
+    }
+}
+
+#[test]
 fn dam_break_pressure_noise_and_suction_stay_low_against_the_seed() {
     // Measured (`run dam-break --preset fast`, the Riemann solver with limiter 10, no
     // XSPH): noise 0.018 rho g H, lowest interior pressure -0.11 rho g H (issue 10's

@@ -182,6 +182,15 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
                 error: "wall-pressure plateaus P1 +6 %, P3 -5 %, P4 -32 %; P1 onset +7 % (Lobovsky 2014)",
             },
             Preset {
+                name: "accurate",
+                // README "Pressure": half the scene's dx, a tenth of its
+                // artificial viscosity with the walls' full share, and the
+                // Riemann solver's limiter the paper's way round (on approaching pairs).
+                sets: &["dx=0.0025", "viscosity.alpha=0.01", "boundary.viscosity_factor=1", "riemann.dissipation=approaching"],
+                cost: "28800 particles, 133 s to t sqrt(g/H) = 7 (two threads)",
+                error: "wall-pressure plateaus P1 +7.8 %, P3 -6.1 %, P4 -9.4 %; P1 onset +1.2 % (Lobovsky 2014): every plateau within 10 % and the onset within 3 %",
+            },
+            Preset {
                 name: "seed",
                 sets: SEED,
                 cost: "7200 particles, 19 s to t sqrt(g/H) = 7 (two threads)",
