@@ -103,7 +103,8 @@ struct SimParams {
     riemann_limiter: f32,
     // The pressure floor P_min of F1 (docs/pressure.md), Pa: -3.4e38 (f32::MIN) without
     // one. The guard reads a density below guard_floor_density as that density (rho0
-    // in summation mode: compression only; the floor's density with a floor; else 0).
+    // in summation mode: compression only; the floor's density with a floor; else
+    // f32::MIN, every density as it is).
     pressure_floor: f32,
     guard_floor_density: f32,
     _pad0: f32,
@@ -131,7 +132,7 @@ struct Step {
     max_mu: f32,        // m/s
     non_finite: u32,    // first particle with a non-finite derivative, or NO_INDEX
     limit: u32,         // 0: force (dt_f), 1: acoustic (dt_cv)
-    max_density_error: f32,  // max |rho / rho0 - 1| of the density the forces saw (summation: max(rho / rho0 - 1, 0))
+    max_density_error: f32,  // max |max(rho, guard_floor_density) / rho0 - 1| of the density the forces saw
     over_bound: u32,    // first particle whose density error passes params.max_density_error, or NO_INDEX
     over_bound_error: f32,  // that particle's density error
     escaped: u32,       // fluid particles outside [region_min, region_max]
@@ -345,7 +346,8 @@ fn eos_pressure(rho: f32, params: SimParams) -> f32 {
     if params.eos_kind == EOS_TAIT {
         p = params.eos_b * (pow_exponent(rho / params.rest_density, params.gamma) - 1.0);
     }
-    return max(p, params.pressure_floor);
+    // select, not max: a NaN stays NaN (max(NaN, x) is undefined in SPIR-V).
+    return select(p, params.pressure_floor, p < params.pressure_floor);
 }
 
 // Local sound speed c = sqrt(dP/drho), m/s. Tait: c0 (rho/rho0)^((gamma-1)/2).
@@ -489,7 +491,7 @@ fn step_check_partial(lid: u32, i: u32, valid: bool, c: StepCheck, p: SimParams)
         a2 = c.acc.x * c.acc.x + c.acc.y * c.acc.y;
         mu = c.mu_max;
         // e = rho / rho0 - 1 (dimensionless) of rho raised to the guard's floor density.
-        let r = select(c.rho, p.guard_floor_density, c.rho < p.guard_floor_density);
+        let r = select(c.rho, p.guard_floor_density, c.rho < p.guard_floor_density && !is_nan(c.rho));
         rho_err = abs(r / p.rest_density - 1.0);
         if !(is_finite(a2) && is_finite(c.drho) && is_finite(mu) && is_finite(rho_err)) {
             bad = i;

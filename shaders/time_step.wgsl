@@ -11,8 +11,10 @@
 //   (`end_step` below, once its own single-thread pass "sph.end_step").
 // The same reduction is the blow-up guard of `Solver::guard` (src/sim/mod.rs,
 // `guard_scan` in src/sim/time_step.rs), every step on the device:
-// - the density error e = rho / rho0 - 1 of the density the forces saw, |e| (in
-//   summation mode compression only, max(e, 0), as the CPU's rule); its max (the
+// - the density error |e|, e = max(rho, guard_floor_density) / rho0 - 1, of the
+//   density the forces saw (summation mode: compression only; under a pressure
+//   floor, none below the floor's density; `time_step::density_error`, the CPU's
+//   rule); its max (the
 //   compressibility readout) and the first particle with !(e <= max_density_error)
 //   (the bound in `params`; a NaN fails it) with its e;
 // - the escape check on pos_vel's positions (the state this step starts from, as the

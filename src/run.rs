@@ -91,6 +91,10 @@ pub struct Settings {
     pub tensile_epsilon: f32,
     /// The Riemann solver's limiter eta (null: the solver is off).
     pub riemann_limiter: Option<f32>,
+    /// The pairs its limiter acts on ("separating" or "approaching"; null: the solver is off).
+    pub riemann_dissipation: Option<&'static str>,
+    /// The pressure floor, Pa (`eos.pressure_floor`; null: none).
+    pub pressure_floor: Option<f32>,
     pub time_step: crate::scene::TimeStepMode,
     pub fixed_dt: Option<f64>,
     pub courant: f32,
@@ -380,6 +384,8 @@ impl Settings {
             shifting_coefficient: p.shifting.map_or(0.0, |s| s.coefficient),
             tensile_epsilon: p.tensile.map_or(0.0, |t| t.negative),
             riemann_limiter: p.riemann.map(|r| r.limiter),
+            riemann_dissipation: p.riemann.map(|r| if r.approaching { "approaching" } else { "separating" }),
+            pressure_floor: p.eos.has_floor().then_some(p.eos.floor),
             time_step: p.time_step,
             fixed_dt: p.fixed_dt,
             courant: p.courant,

@@ -763,8 +763,9 @@ fn drop_riemann_solver_summation_and_leapfrog_predictor_match_the_cpu() {
 }
 
 /// The pressure floor (F1, `eos.pressure_floor`) in every pass that reads a pressure:
-/// the fluid's and the walls' (DBC, mDBC) EOS, the Riemann solver's pair pressure and
-/// its density term, on states with particles under tension, so the floor acts.
+/// the fluid's EOS beside DBC and mDBC walls (whose own pressure is max(P, 0) anyway),
+/// the Riemann solver's pair pressure and its density term, on states with particles
+/// under the floor, so it acts.
 #[test]
 fn the_pressure_floor_matches_the_cpu() {
     let tension = |s: &Solver| {

@@ -703,7 +703,7 @@ fn the_pressure_floor_matches_the_cpu_over_a_run_and_changes_live() {
     let Some(ctx) = gpu_for_tests() else { return };
     let solver = Solver::new(&load("dam-break", &["dx=1.0"])).unwrap();
     let mut gpu = GpuSolver::new(&ctx, &solver).unwrap();
-    assert_eq!(gpu.params().guard_floor_density, 0.0);
+    assert_eq!(gpu.params().guard_floor_density, f32::MIN);
     let mut p = solver.params.clone();
     p.eos.floor = 0.0;
     gpu.set_params(&ctx, &p).expect("the pressure floor is a live change");

@@ -79,7 +79,7 @@ fn c0_and_b_are_linked_by_eq_48() {
 fn the_pressure_floor_reaches_the_eos_and_the_guard() {
     let params = |s: &[&str]| Solver::new(&scene::load("dam-break", &sets(s)).unwrap()).unwrap().params;
     let free = params(&[]);
-    assert!(!free.eos.has_floor() && free.guard_floor_density() == 0.0);
+    assert!(!free.eos.has_floor() && free.guard_floor_density() == f32::MIN);
     let rho0 = free.eos.rest_density;
     let zero = params(&["eos.pressure_floor=0"]);
     assert_eq!((zero.eos.floor, zero.guard_floor_density()), (0.0, rho0));

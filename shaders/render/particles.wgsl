@@ -88,7 +88,7 @@ fn field_value(vel: vec2<f32>, rho: f32) -> f32 {
             if u.eos_kind == EOS_LINEAR {
                 p = u.eos_b * (rho - u.rest_density);
             }
-            return max(p, u.pressure_floor);
+            return select(p, u.pressure_floor, p < u.pressure_floor);
         }
     }
 }

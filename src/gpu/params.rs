@@ -94,8 +94,8 @@ pub struct GpuSimParams {
     /// `FLAG_*`
     pub flags: u32,
     pub courant: f32,
-    /// The blow-up guard's bound on the density error rho / rho0 - 1 (dimensionless):
-    /// |e| (summation mode: max(e, 0)) must stay <= it (`time.max_density_error`)
+    /// The blow-up guard's bound on the density error (dimensionless,
+    /// `time_step::density_error`) (`time.max_density_error`)
     pub max_density_error: f32,
     /// The factor on alpha and beta of fluid-wall pairs (dynamic walls).
     pub wall_viscosity_factor: f32,

@@ -11,7 +11,8 @@
 //! its last pass ([`WITH_END_STEP`]: the failure checks and the batch's clock, once a
 //! single-thread pass of their own, "sph.end_step").
 //! The same reduction is the CPU's per-step blow-up guard (`guard_scan`): the density
-//! error e = rho / rho0 - 1 (|e|; summation mode max(e, 0)) against
+//! error (`time_step::density_error`: |rho' / rho0 - 1|, rho raised to
+//! `GpuSimParams::guard_floor_density`) against
 //! `GpuSimParams::max_density_error`, and the positions of `pos_vel` against
 //! [region_min, region_max], reporting the first (smallest sorted index) offender.
 
@@ -55,8 +56,8 @@ pub struct GpuStep {
     pub non_finite: u32,
     /// [`LIMIT_FORCE`] or [`LIMIT_ACOUSTIC`]
     pub limit: u32,
-    /// max |rho / rho0 - 1| of the density the forces saw (summation mode:
-    /// max(rho / rho0 - 1, 0), compression only, as the CPU's guard)
+    /// max `time_step::density_error` of the density the forces saw (the CPU's guard:
+    /// |rho' / rho0 - 1| of rho raised to `GpuSimParams::guard_floor_density`)
     pub max_density_error: f32,
     /// The first (sorted) particle whose density error is not <= the bound, or [`NO_INDEX`].
     pub over_bound: u32,

@@ -38,14 +38,14 @@ impl Eos {
     }
 
     /// The density at which the pressure reaches the floor (the inverse EOS at P_min),
-    /// kg/m^2; 0 without a floor (no density is below it). Below it a particle feels no
-    /// force from its own pressure, so the blow-up guard reads its density error at
-    /// this density (`time_step::guard_density_error`).
+    /// kg/m^2; f32::MIN without a floor (no density, a negative one included, is below
+    /// it). Below it a particle feels no force from its own pressure, so the blow-up
+    /// guard reads its density error at this density (`time_step::density_error`).
     pub fn floor_density(&self) -> f32 {
         if self.has_floor() {
             self.density_for_pressure(self.floor)
         } else {
-            0.0
+            f32::MIN
         }
     }
 
@@ -77,8 +77,13 @@ impl Eos {
             }
             EosKind::Linear => self.c0 * self.c0 * (rho - self.rest_density),
         };
-        // (F1): P = max(P_EOS, P_min); f32::max keeps P where P_min is NO_FLOOR.
-        p.max(self.floor)
+        // (F1): P = max(P_EOS, P_min), written so that a NaN stays NaN (f32::max would
+        // return the floor) and P is P bit for bit where P_min is NO_FLOOR.
+        if p < self.floor {
+            self.floor
+        } else {
+            p
+        }
     }
 
     /// Local sound speed c = sqrt(dP/drho), m/s. Tait: c0 (rho/rho0)^((gamma-1)/2).
@@ -140,7 +145,8 @@ mod tests {
     fn the_floor_raises_tension_to_it_and_leaves_the_rest() {
         for kind in [EosKind::Tait, EosKind::Linear] {
             let free = Eos { kind, rest_density: 1000.0, c0: 20.0, gamma: 7.0, floor: Eos::NO_FLOOR };
-            assert!(!free.has_floor() && free.floor_density() == 0.0);
+            assert!(!free.has_floor() && free.floor_density() == f32::MIN);
+            assert!(free.pressure(f32::NAN).is_nan() && Eos { floor: 0.0, ..free }.pressure(f32::NAN).is_nan(), "a NaN stays NaN");
             for floor in [0.0f32, -5.0e3] {
                 let eos = Eos { floor, ..free };
                 for rho in [500.0f32, 900.0, 990.0, 1000.0, 1010.0, 1200.0] {

@@ -198,7 +198,7 @@ impl SimParams {
     /// one (`time_step::density_error`), kg/m^2: rho0 in summation mode (a free
     /// surface's kernel deficit is no compression), the pressure floor's density with a
     /// floor (`Eos::floor_density`: below it the particle's own pressure pushes nothing,
-    /// a splash or a separating jet, not a blow-up), else 0.
+    /// a splash or a separating jet, not a blow-up), else f32::MIN (every density counts).
     pub fn guard_floor_density(&self) -> f32 {
         let floor = self.eos.floor_density();
         if self.density_mode == DensityMode::Summation {

@@ -168,7 +168,8 @@ impl GuardScan {
 /// solvers' rule: |rho' / rho0 - 1| with rho' = max(rho, `floor_density`), where
 /// `floor_density` is [`SimParams::guard_floor_density`] (rho0 in summation mode: a
 /// free surface's deficit is not compression; the floor's density under a pressure
-/// floor: below it a particle's own pressure pushes nothing; else 0). A NaN stays NaN.
+/// floor: below it a particle's own pressure pushes nothing; else f32::MIN, which takes
+/// every density as it is, a negative one too). A NaN stays NaN.
 #[inline(always)]
 pub fn density_error(rho: f32, rest_density: f32, floor_density: f32) -> f32 {
     let r = if rho < floor_density { floor_density } else { rho };
@@ -199,9 +200,10 @@ mod tests {
     #[test]
     fn the_guards_density_error_reads_below_the_floor_density_as_it() {
         let rho0 = 1000.0;
-        // No floor (continuity): both ways count.
-        assert!((density_error(1300.0, rho0, 0.0) - 0.3).abs() < 1e-6);
-        assert!((density_error(300.0, rho0, 0.0) - 0.7).abs() < 1e-6);
+        // No floor (continuity): both ways count, a negative density past 1.
+        assert!((density_error(1300.0, rho0, f32::MIN) - 0.3).abs() < 1e-6);
+        assert!((density_error(300.0, rho0, f32::MIN) - 0.7).abs() < 1e-6);
+        assert!((density_error(-500.0, rho0, f32::MIN) - 1.5).abs() < 1e-6);
         // Floor at rho0 (summation mode, or a pressure floor at 0): compression only.
         assert_eq!(density_error(300.0, rho0, rho0), 0.0);
         assert!((density_error(1300.0, rho0, rho0) - 0.3).abs() < 1e-6);
@@ -213,7 +215,7 @@ mod tests {
         // The scan stops a splash at 0.3 rho0 without a floor, not with one.
         let (pos, rho) = ([Vec2::ZERO, Vec2::ZERO], [1000.0, 300.0]);
         let region = (Vec2::splat(-1.0), Vec2::splat(1.0));
-        assert_eq!(guard_scan(&pos, &rho, rho0, 0.0, 0.5, region).over_bound, Some(1));
+        assert_eq!(guard_scan(&pos, &rho, rho0, f32::MIN, 0.5, region).over_bound, Some(1));
         assert_eq!(guard_scan(&pos, &rho, rho0, rho0, 0.5, region).over_bound, None);
     }
 }
