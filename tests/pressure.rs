@@ -25,6 +25,16 @@ fn run_scene(name: &str, preset: Option<&str>, sets: &[&str]) -> RunResult {
     r
 }
 
+/// Each of `r`'s errors in `limits` (name, measured value, limit) is finite and under its
+/// limit; `limit_is` names what the limit is ("bound", "target") in the messages.
+fn errors_under(r: &RunResult, limits: &[(&str, f64, f64)], limit_is: &str) {
+    for &(name, measured, limit) in limits {
+        let v = r.summary.errors[name];
+        println!("{name}: {v:.4} (measured {measured}, {limit_is} {limit})");
+        assert!(v.is_finite() && v < limit, "{name} = {v}, not under the {limit_is} {limit} (measured {measured})");
+    }
+}
+
 /// The probes of the pre-pressurised column (P = rho0 g depth, depth 4 m at the floor)
 /// before any step, with the walls' densities set by one evaluation.
 fn probe_column(model: &str) -> (f64, f64) {
@@ -69,19 +79,15 @@ fn lobovsky_wall_pressure_at_the_fast_preset() {
     // solver), so a treatment that stops working fails them (the seed's method reads P3's
     // plateau 80 % low and P4's 100 %).
     let r = run_scene("dam-break-lobovsky", Some("fast"), &[]);
-    let e = &r.summary.errors;
-    for (name, measured, bound) in [
+    let limits = [
         ("P1_plateau_rel_err", 0.100, 0.15),
         ("P3_plateau_rel_err", 0.001, 0.05),
         ("P4_plateau_rel_err", 0.385, 0.55),
         ("P1_onset_rel_err", 0.104, 0.15),
         ("P3_onset_rel_err", 0.059, 0.09),
         ("pressure_noise_rel", 0.018, 0.027),
-    ] {
-        let v = e[name];
-        println!("{name}: {v:.4} (measured {measured}, bound {bound})");
-        assert!(v.is_finite() && v < bound, "{name} = {v}, above {bound} (measured {measured})");
-    }
+    ];
+    errors_under(&r, &limits, "bound");
     // The probe on the wall reads nothing before the water arrives (t sqrt(g/H) = 1.68 at
     // the earliest, Ritter's limit) and a real pressure after.
     let scale = (0.3f64 / 9.81).sqrt();
@@ -98,17 +104,13 @@ fn lobovsky_meets_every_wall_pressure_target_at_the_accurate_preset() {
     // within 3 %. Measured: P1 +7.8 %, P3 -6.1 %, P4 -9.4 %, onset +1.2 %. To t = 0.9 s,
     // past the plateau window's end (t sqrt(g/H) = 5, t = 0.874 s).
     let r = run_scene("dam-break-lobovsky", Some("accurate"), &["time.end=0.9"]);
-    let e = &r.summary.errors;
-    for (name, measured, target) in [
+    let targets = [
         ("P1_plateau_rel_err", 0.078, 0.10),
         ("P3_plateau_rel_err", 0.061, 0.10),
         ("P4_plateau_rel_err", 0.094, 0.10),
         ("P1_onset_rel_err", 0.012, 0.03),
-    ] {
-        let v = e[name];
-        println!("{name}: {v:.4} (measured {measured}, target {target})");
-        assert!(v.is_finite() && v < target, "{name} = {v}, outside the target {target} (measured {measured})");
-    }
+    ];
+    errors_under(&r, &targets, "target");
 }
 
 #[test]
