@@ -3,7 +3,10 @@
 # the GPU solver benchmarked at 10 k to 4 M particles with per-pass timings and the
 # counted dispatches (the CPU solver beside it), and a headless frame. Everything it
 # measures lands in ${OUT:-gpu-bench-out}/: device.txt, tests.txt, bench.json,
-# bench.txt, render.png and log.txt (the whole output).
+# bench.txt, lobovsky-gpu.json and lobovsky-cpu.json (the Lobovsky dam break's
+# summary on each solver: does a real GPU's arithmetic move the wall-pressure
+# errors?), render.png and log.txt (the whole output); eight files, the most a
+# device call brings back.
 #
 # With .gpu-bundle/ (scripts/gpu-bundle.sh, made on a machine with Rust) it runs the
 # programs built there and needs no toolchain: the device machines have none and no
@@ -98,6 +101,17 @@ done
 echo "== bench ($backends at $particles)"
 timeout "$(left 60)" "$sphlab" bench dam-break --backend "$backends" --particles "$particles" \
     --seconds 3 --json "$out/bench.json" 2>&1 | tee "$out/bench.txt" || status=1
+
+echo "== accuracy: the Lobovsky dam break on each solver (summary.json: the probes' errors)"
+for b in gpu cpu; do
+    dir="$(mktemp -d)/lobovsky-$b"
+    timeout "$(left 40)" "$sphlab" run dam-break-lobovsky --backend "$b" --out "$dir" --force > "$out/run-$b.txt" 2>&1
+    code=$?
+    echo "$b solver:"
+    grep -E "P[134]_plateau_rel_err|stopped|error" "$out/run-$b.txt"
+    if [ "$code" -eq 0 ] && [ -f "$dir/summary.json" ]; then cp "$dir/summary.json" "$out/lobovsky-$b.json"; else status=1; fi
+    rm "$out/run-$b.txt"
+done
 
 echo "== render"
 timeout "$(left 0)" "$sphlab" render dam-break --end 1.5 --out "$out/render.png" --size 1280x720 2>&1 || status=1
