@@ -525,12 +525,17 @@ impl WindowState {
         let raw_input = self.egui_state.take_egui_input(&self.window);
         let mut central_rect = egui::Rect::NOTHING;
         let range = readouts.color_range;
+        // The side panels' fill is the frame's clear colour instead of an egui shape:
+        // on a software adapter (lavapipe) egui's textured, blended fill of the panels
+        // cost more than everything else drawn (README, "The desktop app").
+        let panel_fill = self.egui_ctx.global_style().visuals.panel_fill;
+        let side_frame = egui::Frame::side_top_panel(&self.egui_ctx.global_style()).fill(egui::Color32::TRANSPARENT);
         let full_output = {
             let (panel, lab, view) = (&mut self.panel, &self.lab, &mut self.view);
             let viewport_px = self.viewport_px;
             self.egui_ctx.run_ui(raw_input, |ui| {
-                egui::Panel::left("controls").resizable(true).default_size(340.0).show(ui, |ui| panel.ui(ui, &readouts));
-                egui::Panel::right("plots").resizable(true).default_size(400.0).show(ui, |ui| {
+                egui::Panel::left("controls").frame(side_frame).resizable(true).default_size(340.0).show(ui, |ui| panel.ui(ui, &readouts));
+                egui::Panel::right("plots").frame(side_frame).resizable(true).default_size(400.0).show(ui, |ui| {
                     egui::ScrollArea::vertical().show(ui, |ui| {
                         if !lab.pinned.is_empty() {
                             pinned_probes_ui(ui, &lab.pinned, panel);
@@ -603,6 +608,9 @@ impl WindowState {
         targets.extend(offscreen.as_ref().map(|o| &o.view));
         let fluid = self.lab.gpu_fluid().or_else(|| self.lab.host_fluid().map(|_| self.host_fluid.fluid()));
         let walls = (!self.host_walls.is_empty()).then(|| self.host_walls.walls());
+        // egui's panel colour (sRGB-encoded, opaque), under the transparent panels.
+        let [r, g, b, _] = panel_fill.to_srgba_unmultiplied();
+        let clear = render::color_for_target([r, g, b].map(|c| c as f32 / 255.0), self.config.format);
         for target in targets {
             let mut pass = encoder
                 .begin_render_pass(&wgpu::RenderPassDescriptor {
@@ -611,10 +619,7 @@ impl WindowState {
                         view: target,
                         depth_slice: None,
                         resolve_target: None,
-                        ops: wgpu::Operations {
-                            load: wgpu::LoadOp::Clear(render::clear_color(self.config.format)),
-                            store: wgpu::StoreOp::Store,
-                        },
+                        ops: wgpu::Operations { load: wgpu::LoadOp::Clear(clear), store: wgpu::StoreOp::Store },
                     })],
                     depth_stencil_attachment: None,
                     timestamp_writes: None,
@@ -624,6 +629,7 @@ impl WindowState {
                 .forget_lifetime();
             if vw >= 1.0 && vh >= 1.0 {
                 pass.set_viewport(vx, vy, vw, vh, 0.0, 1.0);
+                self.particles.draw_background(&mut pass);
                 self.particles.draw(&mut pass, fluid, walls);
             }
             self.egui_renderer.render(&mut pass, &primitives, &screen);

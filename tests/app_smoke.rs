@@ -85,6 +85,13 @@ fn the_app_draws_ten_frames_of_water_and_exits_cleanly() {
     let bg = sphlab::render::BACKGROUND_SRGB.map(|c| (c * 255.0).round() as i32);
     let left_edge = (0..img.height()).map(|y| &img.as_raw()[4 * (y * img.width() + 10) as usize..][..3]);
     assert!(left_edge.clone().any(|px| px.iter().zip(bg).any(|(c, b)| (*c as i32 - b).abs() > 4)), "no panel at the left edge");
+    // The scene area has its background: the frame is cleared to the panels' colour
+    // and `ParticleRenderer::draw_background` fills the viewport, so without it the
+    // middle row would be panel grey from edge to edge.
+    let y = img.height() / 2;
+    let middle_row = (0..img.width()).map(|x| &img.as_raw()[4 * (y * img.width() + x) as usize..][..3]);
+    let background = middle_row.filter(|px| px.iter().zip(bg).all(|(c, b)| (*c as i32 - b).abs() <= 2)).count();
+    assert!(background > 100, "only {background} pixels of the middle row are the scene's background");
     println!("{:.2} % of the screenshot is water", 100.0 * fraction);
 }
 

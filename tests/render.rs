@@ -12,7 +12,7 @@ use naga::proc::Layouter;
 use naga::valid::{Capabilities, ValidationFlags, Validator};
 use sphlab::app::{render_scene_on, RenderOptions};
 use sphlab::gpu::{gpu_for_tests, GpuContext};
-use sphlab::render::particles::{ParticleStyle, FS_DISC, PARTICLES_WGSL, VS_FLUID, VS_WALL};
+use sphlab::render::particles::{ParticleStyle, FS_BACKGROUND, FS_DISC, PARTICLES_WGSL, VS_BACKGROUND, VS_FLUID, VS_WALL};
 use sphlab::render::{turbo, ColorField, ColorRange, HostParticles, OffscreenTarget, ParticleRenderer, ParticleUniforms, View};
 use sphlab::sim::eos::{Eos, EosKind};
 use std::mem::offset_of;
@@ -30,13 +30,18 @@ fn parse_and_validate() -> naga::Module {
 #[test]
 fn the_shader_validates_and_has_the_entry_points_the_pipelines_use() {
     let module = parse_and_validate();
-    for (name, stage) in
-        [(VS_FLUID, naga::ShaderStage::Vertex), (VS_WALL, naga::ShaderStage::Vertex), (FS_DISC, naga::ShaderStage::Fragment)]
-    {
+    let expected = [
+        (VS_FLUID, naga::ShaderStage::Vertex),
+        (VS_WALL, naga::ShaderStage::Vertex),
+        (FS_DISC, naga::ShaderStage::Fragment),
+        (VS_BACKGROUND, naga::ShaderStage::Vertex),
+        (FS_BACKGROUND, naga::ShaderStage::Fragment),
+    ];
+    for (name, stage) in expected {
         let ep = module.entry_points.iter().find(|e| e.name == name).unwrap_or_else(|| panic!("no entry point {name}"));
         assert_eq!(ep.stage, stage, "{name}");
     }
-    assert_eq!(module.entry_points.len(), 3, "entry points the Rust side does not know");
+    assert_eq!(module.entry_points.len(), expected.len(), "entry points the Rust side does not know");
     let file = Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders/render/particles.wgsl");
     assert_eq!(std::fs::read_to_string(file).expect("read shader"), PARTICLES_WGSL, "the compiled-in source differs from the file");
 }
@@ -66,6 +71,7 @@ fn particle_uniforms_layout_matches_naga() {
         ("srgb_target", offset_of!(ParticleUniforms, srgb_target), 4),
         ("pressure_floor", offset_of!(ParticleUniforms, pressure_floor), 4),
         ("wall_color", offset_of!(ParticleUniforms, wall_color), 16),
+        ("background", offset_of!(ParticleUniforms, background), 16),
     ];
     assert_eq!(members.len(), rust.len());
     for (m, r) in members.iter().zip(rust) {

@@ -34,6 +34,9 @@ struct ParticleUniforms {
     pressure_floor: f32,
     // Wall colour, sRGB-encoded with alpha
     wall_color: vec4<f32>,
+    // The scene area's background as the target stores it (linear for an sRGB
+    // target), opaque: `fs_background` writes it as is, no per-pixel conversion.
+    background: vec4<f32>,
 };
 
 const FIELD_PRESSURE: u32 = 0u;
@@ -141,4 +144,18 @@ fn fs_disc(in: VertexOut) -> @location(0) vec4<f32> {
         rgb = srgb_to_linear(rgb);
     }
     return vec4<f32>(rgb, in.color.a * coverage);
+}
+
+// The scene area's background: one triangle covering the viewport (clip -1..1 on both
+// axes, the rest clipped), flat and opaque. The app's panels around it are the
+// frame's clear colour, so egui draws no large fill of its own.
+@vertex
+fn vs_background(@builtin(vertex_index) vertex: u32) -> @builtin(position) vec4<f32> {
+    let corner = vec2<f32>(f32((vertex << 1u) & 2u), f32(vertex & 2u));
+    return vec4<f32>(corner * 2.0 - 1.0, 0.0, 1.0);
+}
+
+@fragment
+fn fs_background() -> @location(0) vec4<f32> {
+    return u.background;
 }

@@ -384,7 +384,13 @@ pub fn save_png(path: &Path, width: u32, height: u32, rgba: &[u8]) -> Result<(),
 /// The clear colour for a target: linear values for an sRGB-storing target (the
 /// hardware encodes them), the sRGB-encoded values otherwise.
 pub fn clear_color(format: wgpu::TextureFormat) -> wgpu::Color {
-    let c = BACKGROUND_SRGB.map(|v| if format.is_srgb() { srgb_to_linear(v) } else { v } as f64);
+    color_for_target(BACKGROUND_SRGB, format)
+}
+
+/// An sRGB-encoded colour as a target of `format` is written: linear values for an
+/// sRGB-storing target (the hardware encodes them), the encoded values otherwise; opaque.
+pub fn color_for_target(srgb: [f32; 3], format: wgpu::TextureFormat) -> wgpu::Color {
+    let c = srgb.map(|v| if format.is_srgb() { srgb_to_linear(v) } else { v } as f64);
     wgpu::Color { r: c[0], g: c[1], b: c[2], a: 1.0 }
 }
 

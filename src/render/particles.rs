@@ -20,6 +20,8 @@ pub const PARTICLES_WGSL_FILE: &str = "render/particles.wgsl";
 pub const VS_FLUID: &str = "vs_fluid";
 pub const VS_WALL: &str = "vs_wall";
 pub const FS_DISC: &str = "fs_disc";
+pub const VS_BACKGROUND: &str = "vs_background";
+pub const FS_BACKGROUND: &str = "fs_background";
 
 /// The wall particles' colour, sRGB-encoded, opaque: a neutral grey that no value of
 /// the Turbo map takes (Turbo is saturated everywhere).
@@ -57,9 +59,12 @@ pub struct ParticleUniforms {
     pub pressure_floor: f32,
     /// sRGB-encoded RGBA
     pub wall_color: [f32; 4],
+    /// The scene area's background ([`super::BACKGROUND_SRGB`]) as the target stores it
+    /// (linear for an sRGB target), opaque: written as is by `fs_background`.
+    pub background: [f32; 4],
 }
 
-const _: () = assert!(std::mem::size_of::<ParticleUniforms>() == 80);
+const _: () = assert!(std::mem::size_of::<ParticleUniforms>() == 96);
 
 /// Everything that decides how one frame's particles look.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -98,6 +103,10 @@ impl ParticleUniforms {
             srgb_target: format.is_srgb() as u32,
             pressure_floor: style.eos.floor,
             wall_color: WALL_COLOR_SRGB,
+            background: {
+                let c = super::color_for_target(super::BACKGROUND_SRGB, format);
+                [c.r as f32, c.g as f32, c.b as f32, 1.0]
+            },
         }
     }
 }
@@ -125,6 +134,7 @@ pub struct WallInstances<'a> {
 pub struct ParticleRenderer {
     fluid_pipeline: wgpu::RenderPipeline,
     wall_pipeline: wgpu::RenderPipeline,
+    background_pipeline: wgpu::RenderPipeline,
     uniforms: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     format: wgpu::TextureFormat,
@@ -175,35 +185,34 @@ impl ParticleRenderer {
             layout: &bind_group_layout,
             entries: &[wgpu::BindGroupEntry { binding: 0, resource: uniforms.as_entire_binding() }],
         });
-        let pipeline = |label: &str, entry: &str, buffers: &[Option<wgpu::VertexBufferLayout<'_>>]| {
+        let pipeline = |label: &str, (vs, fs): (&str, &str), buffers: &[Option<wgpu::VertexBufferLayout<'_>>], blend| {
             device.create_render_pipeline(&wgpu::RenderPipelineDescriptor {
                 label: Some(label),
                 layout: Some(&layout),
-                vertex: wgpu::VertexState { module: &module, entry_point: Some(entry), compilation_options: Default::default(), buffers },
+                vertex: wgpu::VertexState { module: &module, entry_point: Some(vs), compilation_options: Default::default(), buffers },
                 primitive: wgpu::PrimitiveState { topology: wgpu::PrimitiveTopology::TriangleList, ..Default::default() },
                 depth_stencil: None,
                 multisample: wgpu::MultisampleState::default(),
                 fragment: Some(wgpu::FragmentState {
                     module: &module,
-                    entry_point: Some(FS_DISC),
+                    entry_point: Some(fs),
                     compilation_options: Default::default(),
-                    targets: &[Some(wgpu::ColorTargetState {
-                        format,
-                        blend: Some(wgpu::BlendState::ALPHA_BLENDING),
-                        write_mask: wgpu::ColorWrites::ALL,
-                    })],
+                    targets: &[Some(wgpu::ColorTargetState { format, blend, write_mask: wgpu::ColorWrites::ALL })],
                 }),
                 multiview_mask: None,
                 cache: None,
             })
         };
+        let blend = Some(wgpu::BlendState::ALPHA_BLENDING);
         let fluid_pipeline = pipeline(
             "render.particles.fluid",
-            VS_FLUID,
+            (VS_FLUID, FS_DISC),
             &[instance_layout(&POS_ATTR, 8), instance_layout(&VEL_ATTR, 8), instance_layout(&RHO_ATTR, 4)],
+            blend,
         );
-        let wall_pipeline = pipeline("render.particles.walls", VS_WALL, &[instance_layout(&POS_ATTR, 8)]);
-        Self { fluid_pipeline, wall_pipeline, uniforms, bind_group, format }
+        let wall_pipeline = pipeline("render.particles.walls", (VS_WALL, FS_DISC), &[instance_layout(&POS_ATTR, 8)], blend);
+        let background_pipeline = pipeline("render.particles.background", (VS_BACKGROUND, FS_BACKGROUND), &[], None);
+        Self { fluid_pipeline, wall_pipeline, background_pipeline, uniforms, bind_group, format }
     }
 
     /// The target format the pipelines draw into.
@@ -214,6 +223,17 @@ impl ParticleRenderer {
     /// Queues this frame's uniforms (they land before the next submission).
     pub fn prepare(&self, queue: &wgpu::Queue, uniforms: &ParticleUniforms) {
         queue.write_buffer(&self.uniforms, 0, bytemuck::bytes_of(uniforms));
+    }
+
+    /// Fills the pass's viewport with the scene's background ([`super::BACKGROUND_SRGB`]),
+    /// one opaque triangle. The app clears its frame to egui's panel colour and draws
+    /// the panels without a fill, so the only large fill is this flat one: on a
+    /// software adapter egui's textured, blended panel fill was most of a frame's time
+    /// (README, "The desktop app").
+    pub fn draw_background(&self, pass: &mut wgpu::RenderPass<'_>) {
+        pass.set_bind_group(0, &self.bind_group, &[]);
+        pass.set_pipeline(&self.background_pipeline);
+        pass.draw(0..3, 0..1);
     }
 
     /// Records the walls, then the fluid on top, into `pass` (whose viewport the
