@@ -39,6 +39,11 @@ left() { local l=$((budget - SECONDS - ${1:-0})); echo $((l > 5 ? l : 5)); }
 bundle=.gpu-bundle
 if [ -d "$bundle/bin" ]; then
     echo "== unpack $bundle ($(head -1 "$bundle/manifest.txt" 2>/dev/null))"
+    built=$(sed -n 's/^commit \([0-9a-f]*\).*/\1/p' "$bundle/manifest.txt")
+    head_rev=$(git rev-parse HEAD 2>/dev/null || echo unknown)
+    if [ "$head_rev" != unknown ] && [ "$built" != "$head_rev" ]; then
+        echo "warning: the bundle was built from $built, the tree is at $head_rev: run scripts/gpu-bundle.sh again"
+    fi
     bin=$(mktemp -d)
     for f in "$bundle"/bin/*.xz; do
         name=$(basename "$f" .xz)
