@@ -10,7 +10,7 @@
 #
 # With .gpu-bundle/ (scripts/gpu-bundle.sh, made on a machine with Rust) it runs the
 # programs built there and needs no toolchain: the device machines have none and no
-# network. Without it, it builds with cargo first.
+# network. Without it, it makes the bundle first (scripts/gpu-bundle.sh, with cargo).
 #
 #   scripts/gpu-bundle.sh                                    # here
 #   device run: command "scripts/gpu-bench.sh", carry [".gpu-bundle"], timeout_s 600
@@ -33,37 +33,32 @@ exec > >(tee "$out/log.txt") 2>&1
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
 export SPHLAB_REQUIRE_GPU=1 SPHLAB_TEST_ADAPTER=gpu
 
-# Seconds left for a phase that must leave `reserve` seconds to the phases after it.
+# Seconds left for a phase that must leave $1 seconds to the phases after it (at least 5).
 left() { local l=$((budget - SECONDS - ${1:-0})); echo $((l > 5 ? l : 5)); }
 
 bundle=.gpu-bundle
-if [ -d "$bundle/bin" ]; then
-    echo "== unpack $bundle ($(head -1 "$bundle/manifest.txt" 2>/dev/null))"
-    built=$(sed -n 's/^commit \([0-9a-f]*\).*/\1/p' "$bundle/manifest.txt")
-    head_rev=$(git rev-parse HEAD 2>/dev/null || echo unknown)
-    if [ "$head_rev" != unknown ] && [ "$built" != "$head_rev" ]; then
-        echo "warning: the bundle was built from $built, the tree is at $head_rev: run scripts/gpu-bundle.sh again"
-    fi
-    bin=$(mktemp -d)
-    for f in "$bundle"/bin/*.xz; do
-        name=$(basename "$f" .xz)
-        if command -v xz >/dev/null; then
-            xz -dc "$f" > "$bin/$name"
-        else
-            python3 -c 'import lzma, shutil, sys; shutil.copyfileobj(lzma.open(sys.argv[1]), open(sys.argv[2], "wb"))' "$f" "$bin/$name"
-        fi
-        chmod +x "$bin/$name"
-    done
-    sphlab="$bin/sphlab"
-    test_cmd() { echo "$bin/$1 --show-output"; }
-    tests=$(sed -n 's/^tests //p' "$bundle/manifest.txt")
-else
-    echo "== build (no $bundle: cargo)"
-    timeout "$(left 300)" cargo build --release --bins --tests 2>&1 | tail -3 || { echo "build failed"; exit 1; }
-    sphlab=./target/release/sphlab
-    test_cmd() { echo "cargo test --release --test $1 -- --show-output"; }
-    tests="gpu_bin gpu_passes gpu_step gpu_solver gpu_run stepper flows"
+if [ ! -d "$bundle/bin" ]; then
+    echo "== no $bundle: making it (scripts/gpu-bundle.sh, needs cargo)"
+    timeout "$(left 300)" scripts/gpu-bundle.sh || { echo "making the bundle failed"; exit 1; }
 fi
+echo "== unpack $bundle ($(head -1 "$bundle/manifest.txt" 2>/dev/null))"
+built=$(sed -n 's/^commit \([0-9a-f]*\).*/\1/p' "$bundle/manifest.txt")
+head_rev=$(git rev-parse HEAD 2>/dev/null || echo unknown)
+if [ "$head_rev" != unknown ] && [ "$built" != "$head_rev" ]; then
+    echo "warning: the bundle was built from $built, the tree is at $head_rev: run scripts/gpu-bundle.sh again"
+fi
+bin=$(mktemp -d)
+for f in "$bundle"/bin/*.xz; do
+    name=$(basename "$f" .xz)
+    if command -v xz >/dev/null; then
+        xz -dc "$f" > "$bin/$name"
+    else
+        python3 -c 'import lzma, shutil, sys; shutil.copyfileobj(lzma.open(sys.argv[1]), open(sys.argv[2], "wb"))' "$f" "$bin/$name"
+    fi
+    chmod +x "$bin/$name"
+done
+sphlab="$bin/sphlab"
+tests=$(sed -n 's/^tests //p' "$bundle/manifest.txt")
 
 # The Vulkan loader, where the image has none (the device's recipe: dpkg -x, ldconfig),
 # and the NVIDIA driver's manifest where the loader does not find it on its own.
@@ -90,8 +85,7 @@ echo "== GPU tests: $tests"
 : > "$out/tests.txt"
 for t in $tests; do
     # What is left, less the bench's and the render's share.
-    # shellcheck disable=SC2046 # test_cmd's words are the command
-    timeout "$(left 200)" $(test_cmd "$t") > "$out/test-$t.log" 2>&1
+    timeout "$(left 200)" "$bin/$t" --show-output > "$out/test-$t.log" 2>&1
     code=$?
     grep -E "^test |test result|panicked|GPU test on" "$out/test-$t.log" >> "$out/tests.txt"
     grep -E "test result|GPU test on" "$out/test-$t.log" | sort -u
