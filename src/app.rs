@@ -528,8 +528,9 @@ impl WindowState {
         // The side panels' fill is the frame's clear colour instead of an egui shape:
         // on a software adapter (lavapipe) egui's textured, blended fill of the panels
         // cost more than everything else drawn (README, "The desktop app").
-        let panel_fill = self.egui_ctx.global_style().visuals.panel_fill;
-        let side_frame = egui::Frame::side_top_panel(&self.egui_ctx.global_style()).fill(egui::Color32::TRANSPARENT);
+        let style = self.egui_ctx.global_style();
+        let panel_fill = style.visuals.panel_fill;
+        let side_frame = egui::Frame::side_top_panel(&style).fill(egui::Color32::TRANSPARENT);
         let full_output = {
             let (panel, lab, view) = (&mut self.panel, &self.lab, &mut self.view);
             let viewport_px = self.viewport_px;

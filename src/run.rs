@@ -91,8 +91,9 @@ pub struct Settings {
     pub tensile_epsilon: f32,
     /// The Riemann solver's limiter eta (null: the solver is off).
     pub riemann_limiter: Option<f32>,
-    /// The pairs its limiter acts on ("separating" or "approaching"; null: the solver is off).
-    pub riemann_dissipation: Option<&'static str>,
+    /// The pairs its limiter acts on ("separating" or "approaching", the scene key's
+    /// values; null: the solver is off).
+    pub riemann_dissipation: Option<crate::scene::RiemannDissipation>,
     /// The pressure floor, Pa (`eos.pressure_floor`; null: none).
     pub pressure_floor: Option<f32>,
     pub time_step: crate::scene::TimeStepMode,
@@ -384,7 +385,7 @@ impl Settings {
             shifting_coefficient: p.shifting.map_or(0.0, |s| s.coefficient),
             tensile_epsilon: p.tensile.map_or(0.0, |t| t.negative),
             riemann_limiter: p.riemann.map(|r| r.limiter),
-            riemann_dissipation: p.riemann.map(|r| if r.approaching { "approaching" } else { "separating" }),
+            riemann_dissipation: p.riemann.map(|r| crate::scene::RiemannDissipation::from_approaching(r.approaching)),
             pressure_floor: p.eos.has_floor().then_some(p.eos.floor),
             time_step: p.time_step,
             fixed_dt: p.fixed_dt,

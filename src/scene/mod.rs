@@ -329,6 +329,18 @@ pub enum RiemannDissipation {
     Separating,
 }
 
+impl RiemannDissipation {
+    /// The setting whose limiter acts on approaching pairs when `approaching`
+    /// (`Riemann::approaching`, the panel's checkbox), else on separating ones.
+    pub fn from_approaching(approaching: bool) -> Self {
+        if approaching {
+            Self::Approaching
+        } else {
+            Self::Separating
+        }
+    }
+}
+
 fn default_hydrostatic_correction() -> bool {
     true
 }

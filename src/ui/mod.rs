@@ -113,11 +113,7 @@ impl LiveSettings {
         scene.density.transport_velocity = self.transport_velocity;
         scene.tensile.epsilon = self.tensile;
         scene.riemann.enabled = self.riemann;
-        scene.riemann.dissipation = if self.riemann_approaching {
-            crate::scene::RiemannDissipation::Approaching
-        } else {
-            crate::scene::RiemannDissipation::Separating
-        };
+        scene.riemann.dissipation = crate::scene::RiemannDissipation::from_approaching(self.riemann_approaching);
         scene.eos.pressure_floor = self.pressure_floor_on.then_some(self.pressure_floor);
         scene.density.diffusion = if self.delta_sph { self.delta } else { 0.0 };
     }
