@@ -1,4 +1,4 @@
-// Counting sort, pass 1 of 3 (PHYSICS.md "Particles and neighbours"; CPU twin:
+// Counting sort, pass 1 of 3 (docs/physics.md "Particles and neighbours"; CPU twin:
 // `CellGrid::sort` in src/sim/bin.rs; Rust twin: src/gpu/bin.rs). Each particle's
 // cell, and its rank among the particles of that cell: the value atomicAdd returns.
 // The rank lets the scatter place particles without a second atomic pass; its

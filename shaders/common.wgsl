@@ -221,7 +221,7 @@ fn scan_box(cell: u32, params: SimParams) -> vec4<u32> {
     );
 }
 
-// Kernels (PHYSICS.md "Kernels"). `kernel_w(r)` is W in 1/m^2; `kernel_grad_factor(r)`
+// Kernels (docs/physics.md "Kernels"). `kernel_w(r)` is W in 1/m^2; `kernel_grad_factor(r)`
 // is (dW/dr) / r in 1/m^4, finite at r = 0, so grad_a W_ab = factor * r_ab.
 
 // Seed Gaussian (eq 17, eq 46), support 3h.

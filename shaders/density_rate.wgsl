@@ -1,4 +1,4 @@
-// Density pass (PHYSICS.md "Density"; CPU twin: `density_pass` in
+// Density pass (docs/physics.md "Density"; CPU twin: `density_pass` in
 // src/sim/density_rate.rs, with `WallGeometry::fluid_term` in
 // src/sim/dynamic_boundary.rs for the walls' part; Rust twin: src/gpu/density_rate.rs).
 // One thread per particle a, on data sorted by cell; the neighbours b are the particles

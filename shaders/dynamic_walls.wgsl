@@ -1,4 +1,4 @@
-// Dynamic boundary particles (Crespo, Gomez-Gesteira & Dalrymple 2007; PHYSICS.md
+// Dynamic boundary particles (Crespo, Gomez-Gesteira & Dalrymple 2007; docs/physics.md
 // "Boundaries"; CPU twin: `DynamicWalls` in src/sim/dynamic_boundary.rs; Rust twin:
 // src/gpu/dynamic_walls.rs): wall layers at fixed positions whose density evolves like
 // the fluid's, so their EOS pressure pushes the fluid back through eq 32. The wall

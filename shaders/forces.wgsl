@@ -1,4 +1,4 @@
-// Force pass (PHYSICS.md "Momentum"; CPU twin: `forces` in src/sim/forces.rs and
+// Force pass (docs/physics.md "Momentum"; CPU twin: `forces` in src/sim/forces.rs and
 // `WallSet::lennard_jones` in src/sim/boundary.rs; Rust twin: src/gpu/forces.rs).
 // The neighbour loops read props = (rho, P/rho^2, m, c) per particle, the EOS of
 // common.wgsl (eq 35/36), the CPU's force pack, written by the density pass
@@ -17,7 +17,7 @@
 // "sph.xsph" of its own that re-scanned the same neighbours; CPU twin: `xsph::pair_term`
 // and `shifting::Concentration` summed in `forces` of src/sim/forces.rs, with
 // `WallGeometry::concentration_term` for the walls, `shifting::velocity`), written as
-// one velocity the drift adds to v (XSPH eq 40, PHYSICS.md "XSPH"; particle shifting
+// one velocity the drift adds to v (XSPH eq 40, docs/physics.md "XSPH"; particle shifting
 // S1-S4, docs/pressure.md "Particle shifting", Lind et al. 2012, Skillen et al. 2013,
 // DualSPHysics' free-surface ramp):
 //   xsph_a = eps sum_b (m_b / rhobar_ab) (v_b - v_a) W_ab,  rhobar_ab = (rho_a + rho_b) / 2

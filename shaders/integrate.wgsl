@@ -1,4 +1,4 @@
-// Time integration on the GPU (PHYSICS.md "Time stepping"; CPU twin: `kick` and
+// Time integration on the GPU (docs/physics.md "Time stepping"; CPU twin: `kick` and
 // `drift` in src/sim/integrate.rs as `Solver::step` calls them; Rust twin:
 // src/gpu/integrate.rs), one thread per particle, with the dt that "sph.begin_step"
 // left in `step` (the CFL step of "sph.time_step", clamped to the target):

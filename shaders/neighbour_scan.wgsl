@@ -1,4 +1,4 @@
-// The neighbour scan (PHYSICS.md "Particles and neighbours"; CPU twin:
+// The neighbour scan (docs/physics.md "Particles and neighbours"; CPU twin:
 // `CellGrid::neighbour_ranges`), composed after common.wgsl into every pass that scans
 // neighbours (`ShaderFile::includes`: density_rate, forces, dynamic_walls); such a
 // pass declares the `params`, `cell_start` and `wall_cell_start` it reads. Sorted by

@@ -1,4 +1,4 @@
-// Time step on the GPU (PHYSICS.md "Time stepping"; CPU twin: `cfl_limit` in
+// Time step on the GPU (docs/physics.md "Time stepping"; CPU twin: `cfl_limit` in
 // src/sim/time_step.rs; Rust twin: src/gpu/time_step.rs), so a step needs no round
 // trip to the host:
 // - the partials: one thread per particle, a workgroup tree reduction to one partial

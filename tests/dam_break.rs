@@ -1,4 +1,4 @@
-//! The dam break against Martin & Moyce (1952), height/width = 2 (PHYSICS.md
+//! The dam break against Martin & Moyce (1952), height/width = 2 (docs/physics.md
 //! "Validation"; data: `scene::reference::MARTIN_MOYCE_N2_2`, their Figure 3 for
 //! a = 2.25 in as digitised by PySPH). Reproduce: `cargo run --release -- run dam-break`.
 

@@ -1,4 +1,4 @@
-//! The elliptical drop (Monaghan 1994) against its exact ODE (PHYSICS.md "Validation").
+//! The elliptical drop (Monaghan 1994) against its exact ODE (docs/physics.md "Validation").
 //! Reproduce: `cargo run --release -- run drop` (errors in out/drop/summary.json).
 
 use sphlab::run::{run, RunOptions, RunResult};

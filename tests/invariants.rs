@@ -1,4 +1,4 @@
-//! Physics invariants (STYLE.md "Tests"): a lattice at rest stays at rest without
+//! Physics invariants: a lattice at rest stays at rest without
 //! gravity; total momentum is conserved without walls; each particle keeps its mass
 //! through the re-sorts.
 

@@ -1,4 +1,4 @@
-//! Kernel property tests, stamped on every kernel (PHYSICS.md "Kernels"): zero outside
+//! Kernel property tests, stamped on every kernel (docs/physics.md "Kernels"): zero outside
 //! the support, non-negative, integrates to 1 in 2D, gradient matches finite differences.
 
 use sphlab::sim::kernel::{CubicSpline, Gaussian, Kernel, KernelKind, WendlandC2};

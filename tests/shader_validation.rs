@@ -1,7 +1,7 @@
 //! Every shader parses and validates with naga, as the runtime composes it (common
 //! part and the shared includes prepended), without a GPU; the entry points and
 //! workgroup sizes the Rust side creates pipelines for exist; and the structs shared with Rust have the same layout
-//! on both sides (STYLE.md "Shaders", "Host and GPU data").
+//! on both sides, so host and GPU read the same bytes.
 #![cfg(feature = "gpu")]
 
 use naga::proc::Layouter;
@@ -102,7 +102,7 @@ fn entry_points_and_workgroup_sizes_match_the_rust_side() {
 }
 
 /// The variants of an entry point are WGSL `override` constants the Rust side sets per
-/// pipeline (STYLE.md "Specialise, don't copy"): every constant a pass's Rust twin
+/// pipeline (one specialised shader, not copies of it): every constant a pass's Rust twin
 /// names exists in its WGSL as a `bool` or `u32` override with a default (the plain
 /// variant), and every override of the WGSL is one the Rust side knows.
 #[test]

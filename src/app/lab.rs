@@ -39,8 +39,8 @@ pub struct BatchReport {
     pub max_density_error: Option<f32>,
 }
 
-/// Decides how many steps the next frame runs (STYLE.md: "simulation time is not
-/// frame time"): a fixed count, or as many as fit a time budget, adapted from the
+/// Decides how many steps the next frame runs (simulation time is not
+/// frame time): a fixed count, or as many as fit a time budget, adapted from the
 /// measured cost of the last batch.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepController {

@@ -1,6 +1,6 @@
 //! Cell binning on the GPU: the Rust twin of `shaders/bin_count.wgsl` and
 //! `shaders/scatter.wgsl` (with [`super::prefix_sum`] between them), and of the CPU's
-//! `CellGrid::sort` + `reorder` (src/sim/bin.rs). A counting sort (PHYSICS.md
+//! `CellGrid::sort` + `reorder` (src/sim/bin.rs). A counting sort (docs/physics.md
 //! "Particles and neighbours"):
 //!
 //! 1. `sph.bin_count`: each particle's cell (as `CellGrid::cell_index`, same f32

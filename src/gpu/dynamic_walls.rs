@@ -1,6 +1,6 @@
 //! Dynamic boundary particles on the GPU: the Rust twin of `shaders/dynamic_walls.wgsl`,
 //! and of the CPU's `DynamicWalls` (src/sim/dynamic_boundary.rs; Crespo et al. 2007,
-//! PHYSICS.md "Boundaries"): wall layers at fixed positions whose density evolves by
+//! docs/physics.md "Boundaries"): wall layers at fixed positions whose density evolves by
 //! eq 25 from the fluid near them (or eq 8 in summation mode), advanced like the fluid's.
 //! Their part of the fluid's density sum is `density_rate` specialised with
 //! [`super::density_rate::WITH_DYNAMIC_WALLS`], and of its forces `forces_dynamic`

@@ -349,7 +349,7 @@ impl Probes {
     /// Semi-axes from the mass-weighted central second moments Sxx = <(x - cx)^2>,
     /// Syy = <(y - cy)^2>, referred to those of the initial lattice:
     ///   a(t) = R sqrt(Sxx(t) / Sxx(0)),  b(t) = R sqrt(Syy(t) / Syy(0))  (R: the radius).
-    /// The exact flow (PHYSICS.md, "Validation cases": da/dt = -A a, db/dt = A b) is
+    /// The exact flow (docs/physics.md, "Validation cases": da/dt = -A a, db/dt = A b) is
     /// linear, x(t) = x(0) a/R, y(t) = y(0) b/R, so it scales the moments of any set
     /// of particles by exactly (a/R)^2 and (b/R)^2: this reads R at t = 0 and the exact
     /// a, b for as long as the particles follow the exact flow, whatever the lattice.

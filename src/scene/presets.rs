@@ -22,7 +22,7 @@ pub struct Preset {
 /// `seed`, the seed thesis's method).
 pub const PRESET_NAMES: [&str; 3] = ["fast", "balanced", "accurate"];
 
-/// The seed thesis's method for a tank scene (PHYSICS.md): Monaghan's repulsive walls,
+/// The seed thesis's method for a tank scene (docs/physics.md): Monaghan's repulsive walls,
 /// no density diffusion, alpha = 0.1, eq 25 at the particles' own velocity v; what the
 /// scenes were before the pressure treatments (docs/pressure.md) became their defaults;
 /// then any `extra` settings.

@@ -2,7 +2,7 @@
 //! Martin & Moyce's (1952) measured surge fronts and residual column height, and
 //! Lobovsky et al.'s (2014) wall pressures.
 
-/// Exact solution of Monaghan's (1994) elliptical drop (PHYSICS.md, "Validation cases"):
+/// Exact solution of Monaghan's (1994) elliptical drop (docs/physics.md, "Validation cases"):
 /// da/dt = -A a, db/dt = A b, dA/dt = A^2 (a^2 - b^2) / (a^2 + b^2), a along x, b along y,
 /// a(0) = b(0) = R, A(0) = A0; centre pressure p_c = 0.5 rho0 a^2 (A^2 - dA/dt).
 #[derive(Debug, Clone, Copy)]
@@ -182,7 +182,7 @@ pub fn martin_moyce(n2: f64) -> Option<MartinMoyce> {
 /// 407-434: water H = 300 mm high and 600 mm wide against the left wall of a 1610 mm
 /// tank, pressure sensors on the downstream wall. Pairs (t sqrt(g/H), p / (rho g H)),
 /// as digitised by PySPH (pypr/pysph, `pysph/examples/db_exp_data.py`,
-/// `lobovsky_exp_data_p1`, `_p3`, `_p4`; `shared/data/lobovsky2014.md` says why the time
+/// `lobovsky_exp_data_p1`, `_p3`, `_p4`; Lobovsky et al. 2014 say why the time
 /// scale is sqrt(g/H), not the docstring's sqrt(2g/H)). Sensor heights 3, 30, 80 mm. P2
 /// (15 mm) is not in this data set.
 pub const LOBOVSKY_2014_P1: [(f64, f64); 61] = [
@@ -508,7 +508,7 @@ mod tests {
 
     #[test]
     fn lobovsky_features_match_the_data_file() {
-        // shared/data/lobovsky2014.md: plateaus 0.61 / 0.59 / 0.54; onsets read at ONSET_LEVEL 2.41 / 2.52 / 2.76.
+        // Lobovsky et al. 2014: plateaus 0.61 / 0.59 / 0.54; onsets read at ONSET_LEVEL 2.41 / 2.52 / 2.76.
         for (curve, onset, plateau) in
             [(&LOBOVSKY_2014_P1[..], 2.41, 0.61), (&LOBOVSKY_2014_P3[..], 2.52, 0.59), (&LOBOVSKY_2014_P4[..], 2.76, 0.54)]
         {

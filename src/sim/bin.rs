@@ -1,6 +1,6 @@
 //! Cell binning: a uniform grid of square cells of side kappa h / reach and a counting
 //! sort (count, exclusive prefix sum, scatter) so the particles of a cell are contiguous
-//! (PHYSICS.md, "Particles and neighbours"). A particle's neighbours then lie in
+//! (docs/physics.md, "Particles and neighbours"). A particle's neighbours then lie in
 //! 2 reach + 1 contiguous index ranges: the rows cy-reach..=cy+reach, each spanning
 //! cells cx-reach..=cx+reach. The solver uses reach 2 (cells of h, a 5x5 scan): the
 //! scanned area is 25 h^2 instead of 36 h^2 with cells of 2h, so about 30 % fewer

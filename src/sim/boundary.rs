@@ -1,5 +1,5 @@
 //! Walls. The seed's model: Monaghan's (1994) repulsive boundary particles, a line of
-//! fixed particles exerting eq 41 on fluid particles closer than r0 (PHYSICS.md,
+//! fixed particles exerting eq 41 on fluid particles closer than r0 (docs/physics.md,
 //! "Boundaries"). Wall particles here take no part in the SPH sums; another model
 //! (dynamic boundary particles, which do) would be a second variant of `WallModel`
 //! with its own arrays, binned with the fluid.

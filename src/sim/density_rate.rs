@@ -1,5 +1,5 @@
 //! Density: the continuity equation (eq 25) with optional delta-SPH diffusion
-//! (Molteni & Colagrossi 2009), or summation (eq 8). PHYSICS.md, "Density".
+//! (Molteni & Colagrossi 2009), or summation (eq 8). docs/physics.md, "Density".
 //!
 //! The density pass is the first neighbour loop of an evaluation, so it also builds
 //! the neighbour lists the force pass reuses, and it finishes each particle's

@@ -1,6 +1,6 @@
 //! Dynamic boundary particles (Crespo, Gomez-Gesteira & Dalrymple 2007; the
 //! DualSPHysics default), the second wall model beside Monaghan's repulsive particles
-//! (PHYSICS.md "Boundaries"). Wall particles fill layers as thick as the kernel
+//! (docs/physics.md "Boundaries"). Wall particles fill layers as thick as the kernel
 //! support, stay fixed, and evolve their density by the continuity equation (eq 25)
 //! from the fluid moving near them; their EOS pressure then pushes the fluid back
 //! through the ordinary momentum equation (eq 32). Unlike the repulsive line, they

@@ -1,4 +1,4 @@
-//! Equations of state (PHYSICS.md, "Equation of state"; seed eq 35-37 and 48).
+//! Equations of state (docs/physics.md, "Equation of state"; seed eq 35-37 and 48).
 
 use serde::{Deserialize, Serialize};
 

@@ -1,5 +1,5 @@
 //! Momentum equation with Monaghan artificial viscosity, gravity and the walls
-//! (eq 32-34 and 41, PHYSICS.md "Momentum"):
+//! (eq 32-34 and 41, docs/physics.md "Momentum"):
 //! dv_a/dt = - sum_b m_b (P_a/rho_a^2 + P_b/rho_b^2 + Pi_ab) grad_a W_ab + g + f_wall.
 //!
 //! The XSPH sum (eq 40, `xsph.rs`) and particle shifting's sums (S2-S3,

@@ -1,4 +1,4 @@
-//! Smoothing kernels W(r, h) in 2D (PHYSICS.md, "Kernels").
+//! Smoothing kernels W(r, h) in 2D (docs/physics.md, "Kernels").
 //!
 //! Each kernel is a small `Copy` struct holding its h-dependent constants, so the
 //! neighbour loops are monomorphised per kernel (no branch per pair). Every kernel
@@ -79,7 +79,7 @@ pub trait Kernel: Copy + Send + Sync {
     }
 }
 
-/// Seed Gaussian (eq 17, PHYSICS.md): W = (exp(-q^2) - exp(-9)) / (pi h^2 (1 - 10 exp(-9))), q < 3.
+/// Seed Gaussian (eq 17, docs/physics.md): W = (exp(-q^2) - exp(-9)) / (pi h^2 (1 - 10 exp(-9))), q < 3.
 #[derive(Debug, Clone, Copy)]
 pub struct Gaussian {
     inv_h2: f32,

@@ -9,7 +9,7 @@
 //! the rate at which S moves fluid across R, 1/s) makes the fluid follow the pointer
 //! instead of oscillating through it. It adds to the force pass's acceleration like
 //! gravity (eq 32's body term), so the CFL force limit bounds dt under it (dt_f =
-//! sqrt(h / |f|), PHYSICS.md "Time stepping", Monaghan 1992).
+//! sqrt(h / |f|), docs/physics.md "Time stepping", Monaghan 1992).
 
 use glam::Vec2;
 

@@ -1,7 +1,7 @@
 //! A Riemann-solver pressure (docs/pressure.md "Riemann solver"): Zhang, Hu & Adams
 //! (2017), "A weakly compressible SPH method based on a low-dissipation Riemann
 //! solver", J. Comput. Phys. 335, 605-620, in the form of its authors' code
-//! (SPHinXsys' `AcousticRiemannSolver`, src/shared/materials/riemann_solver.cpp, with
+//! (SPHinXsys' `AcousticRiemannSolver`, its materials/riemann_solver.cpp, with
 //! the reference impedance rho0 c0 of both sides). Each pair of particles is a
 //! one-dimensional Riemann problem along the line between them; its linearised
 //! (acoustic) solution replaces the pair's pressure P_a + P_b by 2 P* and adds a

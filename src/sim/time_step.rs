@@ -1,4 +1,4 @@
-//! The stable time step (Monaghan 1992/1994; PHYSICS.md "Time stepping"):
+//! The stable time step (Monaghan 1992/1994; docs/physics.md "Time stepping"):
 //!   dt_f  = min_a sqrt(h / |f_a|)
 //!   dt_cv = min_a h / (c0 + max_b |mu_ab|)
 //!   dt    = C_cfl min(dt_f, dt_cv).
@@ -98,7 +98,7 @@ pub fn cfl_limit(acc: &[Vec2], drho: &[f32], mu_max: &[f32], h: f32, c0: f32, co
         .finish(h, c0, courant)
 }
 
-/// What the blow-up guard found in a state (PHYSICS.md "Time stepping": WCSPH keeps
+/// What the blow-up guard found in a state (docs/physics.md "Time stepping": WCSPH keeps
 /// |rho / rho0 - 1| near M^2, about 1 %; far past it the flow has left the method's
 /// range).
 #[derive(Debug, Clone, Copy, PartialEq)]

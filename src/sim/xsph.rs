@@ -1,4 +1,4 @@
-//! XSPH velocity smoothing (eq 40, Monaghan 1989; PHYSICS.md "XSPH"):
+//! XSPH velocity smoothing (eq 40, Monaghan 1989; docs/physics.md "XSPH"):
 //! dr_a/dt = v_a + eps sum_b (m_b / rhobar_ab) (v_b - v_a) W_ab.
 //! Only positions move with the smoothed velocity; the momentum equation keeps v.
 //!

@@ -1,6 +1,6 @@
 //! The app's egui panel (issue 4). The panel edits settings and sends [`UiCommand`]s;
-//! the app applies them between frames (STYLE.md: "the UI sends commands, the app
-//! applies them"), so everything here can be driven and tested without a window.
+//! the app applies them between frames (the UI sends commands, the app
+//! applies them), so everything here can be driven and tested without a window.
 //!
 //! - [`Panel`]: the controls (scene, parameters, run control, colours) and readouts.
 //! - [`plots`]: the live probe plots against each scene's reference.
