@@ -1,7 +1,7 @@
 //! One full CPU step of the dam break (bin, density rate, forces with walls and
 //! gravity, XSPH, integrate) at about 10 k and 100 k fluid particles, Wendland C2 at
 //! h = 1.3 dx, with the seed's method (`--preset seed`: Lennard-Jones walls, no
-//! diffusion), the configuration every speed figure of the README was measured on.
+//! diffusion), the configuration of docs/performance.md, "The CPU solver".
 //! Criterion's throughput line ("thrpt") is particle-steps per second.
 //!
 //!   cargo bench --bench step

@@ -1,4 +1,4 @@
-//! The desktop app (issue 4): a winit 0.30 window, a wgpu 30 surface, egui for the
+//! The desktop app: a winit 0.30 window, a wgpu 30 surface, egui for the
 //! panel, and the particle render pass drawing the solver's buffers.
 //!
 //! One frame: the [`lab::Lab`] runs the steps the controller allows; egui builds the
@@ -530,7 +530,7 @@ impl WindowState {
         let range = readouts.color_range;
         // The side panels' fill is the frame's clear colour instead of an egui shape:
         // on a software adapter (lavapipe) egui's textured, blended fill of the panels
-        // cost more than everything else drawn (README, "The desktop app").
+        // costs more than everything else drawn (docs/app.md, "The desktop app").
         let style = self.egui_ctx.global_style();
         let panel_fill = style.visuals.panel_fill;
         let side_frame = egui::Frame::side_top_panel(&style).fill(egui::Color32::TRANSPARENT);

@@ -1,6 +1,7 @@
 //! `sphlab bench`: a scene on a chosen backend at several particle counts, printing
 //! particle-steps per second for the whole step (and, where the GPU solver can time
-//! its passes, per pass). The figures the README quotes come from here.
+//! its passes, per pass). The figures of docs/performance.md ("Overhead per step", "The
+//! GPU solver") come from here; its output: docs/performance.md, "What `sphlab bench` prints".
 //!
 //! A particle count is reached by scaling dx: the fluid's area is fixed, so
 //! n ~ 1 / dx^2, and dx = dx_scene sqrt(n_scene / n). Each measurement warms up

@@ -1,7 +1,7 @@
 //! Headless runs: step a scene to an end time (or a step count), write a probe row at
 //! every output time, and summarise the run's errors against its reference.
 //!
-//! Outputs (the command-line contract, see README): `DIR/probes.csv` (header
+//! Outputs (the command-line contract, docs/cli.md, "Outputs"): `DIR/probes.csv` (header
 //! `t,<probe>,...`, one row per output time, flushed row by row), `DIR/summary.json`
 //! (written to a temporary file and renamed, so it is never half written) and, with
 //! snapshots on, `DIR/snapshots.pvd` + `DIR/snapshots/*.vtu`.
@@ -135,7 +135,7 @@ pub struct Summary {
     /// Smallest and largest step taken, s.
     pub dt_min: f64,
     pub dt_max: f64,
-    /// Errors against the scene's reference, by name (see README).
+    /// Errors against the scene's reference, by name (docs/cli.md, "Outputs").
     pub errors: BTreeMap<String, f64>,
     /// The last probe row, by name.
     pub final_probes: BTreeMap<String, f64>,

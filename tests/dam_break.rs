@@ -35,8 +35,8 @@ fn surge_front_tracks_martin_and_moyce_and_no_particle_leaves_the_tank() {
     assert!(compared >= 3, "only {compared} experimental points inside the run");
     let rms = result.summary.errors["front_rms_err"];
     println!("front rms error (x/a) = {rms:.3}");
-    // Issue 10's target: no suction below -0.2 rho g H away from the free surface and the
-    // walls (measured -0.063 with the scene's Riemann solver; -0.26 before it).
+    // The target: no suction below -0.2 rho g H away from the free surface and the
+    // walls (measured -0.063 with the scene's Riemann solver; -0.26 without it).
     let suction = result.summary.errors["min_interior_pressure_rel"];
     assert!(suction > -0.2, "interior suction {suction} rho g H");
     // The column's height at the wall falls as it collapses.
@@ -45,8 +45,9 @@ fn surge_front_tracks_martin_and_moyce_and_no_particle_leaves_the_tank() {
 }
 
 /// Martin & Moyce's square column (n^2 = 1): the residual column at the left wall
-/// within issue 10's 5 % of their measurement on average over tau = t sqrt(g/a) =
-/// 0.56-3.06 (measured 2.5 %, README "Dam break"), and the front within 20 % as above.
+/// within 5 % of their measurement on average over tau = t sqrt(g/a) = 0.56-3.06
+/// (measured 2.5 %; docs/accuracy.md, "Square dam break (Martin & Moyce 1952,
+/// height/width = 1): the residual column"), and the front within 20 % as above.
 /// Reproduce: `cargo run --release -- run dam-break-square`.
 #[test]
 fn square_column_drains_as_martin_and_moyce_measured() {

@@ -41,7 +41,8 @@ fn drop_semi_major_axis_follows_the_exact_ode() {
     // The picture is pressure colour: particle-to-particle noise and interior suction
     // (the exact pressure is >= 0 everywhere inside) in % of p_c(0) = 5 MPa. The scene's
     // Riemann-solver pressure reads 0.5 % and none; the seed's method (alpha = 0.1, no
-    // Riemann solver) 18 % and -97 % (README, "Drop").
+    // Riemann solver) 18 % and -97 % (docs/accuracy.md, "Drop (exact answer: the
+    // ellipse ODE)").
     let p0 = 0.5 * 1000.0 * 100.0f64.powi(2);
     let noise = result.summary.errors["pressure_noise_mean"] / p0;
     let suction = result.summary.errors["min_interior_pressure"] / p0;
@@ -73,9 +74,9 @@ fn drop_runs_no_wall_or_gravity_pass() {
 
 #[test]
 fn the_axis_probe_reads_the_exact_semi_axes_at_t0_and_under_the_exact_linear_flow() {
-    // Issue 13, item 6: the semi-axes are the lattice's second moments referred to
+    // The semi-axes are the lattice's second moments referred to
     // those at t = 0 (`Probes::drop_ellipse`), so the probe reads R at t = 0 on the ring
-    // lattice at any dx (the uniform-ellipse formula a = 2 sqrt(<x^2>) read
+    // lattice at any dx (the uniform-ellipse formula a = 2 sqrt(<x^2>) reads
     // R (1 - dr^2 / 4R^2): 0.25 % short at dx = 0.1), and it reads the exact a, b of
     // the lattice carried by the exact flow x -> x a/R, y -> y b/R.
     use sphlab::probe::{ParticleView, Probes};

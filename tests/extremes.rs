@@ -1,10 +1,10 @@
-//! Stability at the extremes (issue 6): each scene at extreme settings, on the CPU and,
+//! Stability at the extremes: each scene at extreme settings, on the CPU and,
 //! where an adapter exists, on the GPU. Every outcome is defined: the run stays
 //! bounded (finite, no particle out of the domain, kinetic energy within what the
 //! scene can supply), or it stops with a typed error naming the cause, the step and
 //! the time, and the rows written before it are finite. Cases where the physics must
 //! stay bounded (dt at 0.1x the CFL limit, the defaults) assert that; dt at 10x the
-//! CFL limit must be caught. The printed table is the README's.
+//! CFL limit must be caught. The printed table is docs/stability.md's.
 //!
 //! Coarse resolutions and short runs keep this a test, not a benchmark.
 
@@ -205,9 +205,10 @@ fn adaptive_dt_is_stable_wherever_fixed_dt_at_the_cfl_limit_is() {
     }
 }
 
-/// README: "two particles at one position stay finite (eta^2 = 0.01 h^2 regularises the
-/// pair)". Particle 1 of the drop is put on particle 0; after 200 steps (and as many
-/// re-sorts) every value is finite and the pair, found by id, has been pushed apart.
+/// docs/stability.md: two particles at one position stay finite (eta^2 = 0.01 h^2 keeps
+/// their mu_ab of eq 34 finite at r = 0). Particle 1 of the drop is put on particle 0;
+/// after 200 steps (and as many re-sorts) every value is finite and the pair, found by
+/// id, has been pushed apart.
 #[test]
 fn two_particles_at_one_position_stay_finite() {
     let scene = load("drop", &["dx=0.1".to_string()]).unwrap();

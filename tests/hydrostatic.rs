@@ -65,7 +65,8 @@ fn seed_lennard_jones_walls_hold_the_water_with_a_known_pressure_bias() {
     // The seed's repulsive walls take no part in the kernel sums, so fluid next to the
     // floor has a truncated kernel; its pressure reads high. Measured, not hidden:
     // the band reads 8-15 % above rho0 g depth, more at coarse dx, where the few
-    // layers by the wall are a larger share of the 0.3 m band (README, "Hydrostatic").
+    // layers by the wall are a larger share of the 0.3 m band (docs/accuracy.md,
+    // "Hydrostatic column (reference: rho0 g depth)").
     let r = run_column(
         &["dx=0.1", "boundary.model=lennard-jones", "h_over_dx=1.3", "fluid.0.initial.kind=hydrostatic", "viscosity.alpha=0.5"],
         2.0,

@@ -98,9 +98,10 @@ fn lobovsky_wall_pressure_at_the_fast_preset() {
 
 #[test]
 fn lobovsky_meets_every_wall_pressure_target_at_the_accurate_preset() {
-    // Issue 10's targets at one resolution (README "Pressure"; `run dam-break-lobovsky
-    // --preset accurate`, dx = 2.5 mm, alpha 0.01 with the walls' full share, the Riemann
-    // limiter on approaching pairs): plateaus within 10 % at P1, P3 and P4 and P1's onset
+    // The wall-pressure targets at one resolution (docs/pressure.md, "Every target at one
+    // resolution: `--preset accurate`"; `run dam-break-lobovsky --preset accurate`,
+    // dx = 2.5 mm, alpha 0.01 with the walls' full share, the Riemann limiter on
+    // approaching pairs): plateaus within 10 % at P1, P3 and P4 and P1's onset
     // within 3 %. Measured: P1 +7.8 %, P3 -6.1 %, P4 -9.4 %, onset +1.2 %. To t = 0.9 s,
     // past the plateau window's end (t sqrt(g/H) = 5, t = 0.874 s).
     let r = run_scene("dam-break-lobovsky", Some("accurate"), &["time.end=0.9"]);
@@ -116,7 +117,7 @@ fn lobovsky_meets_every_wall_pressure_target_at_the_accurate_preset() {
 #[test]
 fn dam_break_pressure_noise_and_suction_stay_low_against_the_seed() {
     // Measured (`run dam-break --preset fast`, the Riemann solver with limiter 10, no
-    // XSPH): noise 0.018 rho g H, lowest interior pressure -0.11 rho g H (issue 10's
+    // XSPH): noise 0.018 rho g H, lowest interior pressure -0.11 rho g H (the
     // target: above -0.2), front rms 0.177; the seed's method at the same dx: noise 0.34,
     // suction -2.8 rho g H.
     let r = run_scene("dam-break", Some("fast"), &[]);

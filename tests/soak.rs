@@ -1,4 +1,4 @@
-//! Soak (issue 6): a headless dam break for 100 000 steps on the CPU. No non-finite
+//! Soak: a headless dam break for 100 000 steps on the CPU. No non-finite
 //! value, no fluid particle outside the tank, each particle's mass (by id) unchanged,
 //! the energy (kinetic + potential) never above its start, and no fluid particle closer
 //! to a wall particle than half a spacing at any check; as the scene ships, and with XSPH
@@ -18,9 +18,9 @@ fn dam_break_100k_steps_stays_bounded() {
 }
 
 /// With XSPH the particles move at the smoothed velocity v + dv, and so the continuity
-/// equation reads it (`density.transport_velocity`, README "Pressure"); with v alone
-/// the water settles into the floor and the bottom layer crosses dx/2 from the wall
-/// particles (at t = 36.6 s, step 32 000 or so).
+/// equation reads it (`density.transport_velocity`; docs/pressure.md, "The continuity at
+/// the transport velocity"); with v alone the water settles into the floor and the
+/// bottom layer crosses dx/2 from the wall particles (at t = 36.6 s, step 32 000 or so).
 #[test]
 fn dam_break_with_xsph_100k_steps_stays_bounded() {
     soak(&["dx=1.0", "xsph.eps=0.5"], 100_000);
@@ -78,7 +78,7 @@ fn soak(sets: &[&str], steps: u64) {
                     close_ever.insert(*id);
                 }
             }
-            // The README's claim: the walls keep every fluid particle at least dx/2 away.
+            // docs/stability.md's claim (Soak): the walls keep every fluid particle at least dx/2 away.
             assert!(
                 close_ever.is_empty(),
                 "{} fluid particle(s) within dx/2 of a wall particle by step {step} (t = {:.2} s), ids {:?}",

@@ -1,4 +1,4 @@
-//! `sphlab --script FILE.toml` (issue 12): timed panel and pointer actions, replayed
+//! `sphlab --script FILE.toml`: timed panel and pointer actions, replayed
 //! through the same [`UiCommand`]s the panel and the pointer send.
 //!
 //! ```toml
@@ -17,7 +17,7 @@
 //! ```
 //!
 //! Each `[[action]]` has `at` (s, finite, >= 0, not before the action above it) and
-//! exactly one action key (see [`ACTION_KEYS`] and the README's app section). An action
+//! exactly one action key (see [`ACTION_KEYS`] and docs/app.md, Scripts). An action
 //! fires at the first frame boundary (before that frame's steps) whose simulated time
 //! is at least `at`; actions due together fire in the file's order. A script is checked whole
 //! before the window opens: an error names the action (`action[2]`, counted from 0) and

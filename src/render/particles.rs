@@ -228,8 +228,8 @@ impl ParticleRenderer {
     /// Fills the pass's viewport with the scene's background ([`super::BACKGROUND_SRGB`]),
     /// one opaque triangle. The app clears its frame to egui's panel colour and draws
     /// the panels without a fill, so the only large fill is this flat one: on a
-    /// software adapter egui's textured, blended panel fill was most of a frame's time
-    /// (README, "The desktop app").
+    /// software adapter egui's textured, blended panel fill is most of a frame's time
+    /// (docs/app.md, "The desktop app").
     pub fn draw_background(&self, pass: &mut wgpu::RenderPass<'_>) {
         pass.set_bind_group(0, &self.bind_group, &[]);
         pass.set_pipeline(&self.background_pipeline);

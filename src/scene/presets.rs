@@ -23,9 +23,9 @@ pub struct Preset {
 pub const PRESET_NAMES: [&str; 3] = ["fast", "balanced", "accurate"];
 
 /// The seed thesis's method for a tank scene (docs/physics.md): Monaghan's repulsive walls,
-/// no density diffusion, alpha = 0.1, eq 25 at the particles' own velocity v; what the
-/// scenes were before the pressure treatments (docs/pressure.md) became their defaults;
-/// then any `extra` settings.
+/// no density diffusion, alpha = 0.1, eq 25 at the particles' own velocity v: the scenes
+/// without the pressure treatments that are their defaults (docs/pressure.md); then any
+/// `extra` settings.
 macro_rules! seed_method {
     ($($extra:literal),*) => {
         &[
@@ -48,8 +48,8 @@ const SEED: &[&str] = seed_method!();
 const SEED_XSPH: &[&str] = seed_method!("xsph.eps=0.5");
 
 /// The built-in scenes' presets (docs/sweeps.md: the drop to 3.8 ms, the hydrostatic
-/// column pre-pressurised for 1 s, the dam break to 3 s; README "Pressure": the
-/// Lobovsky dam break to t sqrt(g/H) = 7).
+/// column pre-pressurised for 1 s, the dam break to 3 s; docs/pressure.md, "The Lobovsky
+/// dam break": the Lobovsky dam break to t sqrt(g/H) = 7).
 pub const PRESETS: &[(&str, &[Preset])] = &[
     (
         "drop",
@@ -191,9 +191,10 @@ pub const PRESETS: &[(&str, &[Preset])] = &[
             },
             Preset {
                 name: "accurate",
-                // README "Pressure": half the scene's dx, a tenth of its
-                // artificial viscosity with the walls' full share, and the
-                // Riemann solver's limiter the paper's way round (on approaching pairs).
+                // docs/pressure.md, "Every target at one resolution: `--preset accurate`":
+                // half the scene's dx, a tenth of its artificial viscosity with the walls'
+                // full share, and the Riemann solver's limiter the paper's way round (on
+                // approaching pairs).
                 sets: &["dx=0.0025", "viscosity.alpha=0.01", "boundary.viscosity_factor=1", "riemann.dissipation=approaching"],
                 cost: "28800 particles, 133 s to t sqrt(g/H) = 7 (two threads)",
                 error: "wall-pressure plateaus P1 +7.8 %, P3 -6.1 %, P4 -9.4 %; P1 onset +1.2 % (Lobovsky 2014): every plateau within 10 % and the onset within 3 %",

@@ -20,12 +20,13 @@
 //! eta. In the paper it acts on approaching pairs only (s = -1: its U_L > U_R;
 //! SPHinXsys' `SMAX((ul - ur) / c, 0)` with ul - ur = -u_ab), raising their pressure (a
 //! repulsion) and leaving expanding flow undamped, which is what makes it
-//! low-dissipation: `riemann.dissipation = "approaching"`. sphlab first read it the
+//! low-dissipation: `riemann.dissipation = "approaching"`. sphlab's default reads it the
 //! other way round, on separating pairs (s = +1, lowering their pressure: an attraction
-//! that resists the separation), and every figure here was measured with that form,
+//! that resists the separation), and every figure here is measured with that form,
 //! which stays the default (`"separating"`) until the scenes are measured again with
 //! the paper's: on the Lobovsky dam break at 2.5 mm the paper's form lets the run-up
-//! jet clump and stops at t = 0.68 s where this one runs through (README "Pressure").
+//! jet clump and stops at t = 0.68 s where this one runs through (docs/pressure.md,
+//! "Riemann solver").
 //! The paper uses it in place of the artificial
 //! viscosity (eq 33); here both can run (the Lobovsky dam break keeps its alpha = 0.1:
 //! without any viscosity its floor is frictionless and P1 reads 54 % high). (R3) is the
@@ -44,8 +45,8 @@
 //! takes the wall particle's own pressure (DBC or mDBC) in (R3) without the
 //! dissipation dP (the limiter set to 0). SPHinXsys dissipates the wall-normal
 //! velocity only, 2 (v_a - v_w) . n_w; taken along the pair instead (the walls here
-//! carry no normals), the dissipation pulled every particle sliding along the floor
-//! back towards the wall particles behind it and slowed the Lobovsky surge (P1's onset
+//! carry no normals), the dissipation pulls every particle sliding along the floor
+//! back towards the wall particles behind it and slows the Lobovsky surge (P1's onset
 //! 49 % late at dx = 10 mm, 12 % without it). The walls take no part in (R4), as in
 //! delta-SPH.
 
@@ -169,7 +170,7 @@ mod tests {
         assert!((R.pressure_jump(u) + 1000.0 * 3.0 * u * u).abs() < 1e-2);
         // From |u| = c0 / eta on: the acoustic rho0 c0 u.
         assert!((R.pressure_jump(-20.0) + 1000.0 * 30.0 * 20.0).abs() < 1.0);
-        // The form before 2026-12-24 (`riemann.dissipation = "separating"`): the mirror.
+        // sphlab's default form (`riemann.dissipation = "separating"`): the mirror.
         let sep = Riemann { approaching: false, ..R };
         assert_eq!(sep.pressure_jump(-5.0), 0.0);
         assert!((sep.pressure_jump(0.5) - 1000.0 * 3.0 * 0.25).abs() < 1e-2);

@@ -1,4 +1,4 @@
-//! The app's egui panel (issue 4). The panel edits settings and sends [`UiCommand`]s;
+//! The app's egui panel. The panel edits settings and sends [`UiCommand`]s;
 //! the app applies them between frames (the UI sends commands, the app
 //! applies them), so everything here can be driven and tested without a window.
 //!
@@ -618,7 +618,7 @@ impl Panel {
         let drifting = self.live.xsph_eps > 0.0 || self.live.shifting > 0.0;
         changed |= ui
             .add_enabled(drifting, egui::Checkbox::new(&mut self.live.transport_velocity, "continuity at v + dv"))
-            .on_hover_text("With XSPH or shifting the particles move with v + dv; eq 25 then reads that velocity too, so the density follows the particles as they move (README, Pressure). Off: v, the seed's method, with which the water settles into particle walls")
+            .on_hover_text("With XSPH or shifting the particles move with v + dv; eq 25 then reads that velocity too, so the density follows the particles as they move (docs/pressure.md, The continuity at the transport velocity). Off: v, the seed's method, with which the water settles into particle walls")
             .on_disabled_hover_text("Only with XSPH or particle shifting on")
             .changed();
         changed |= ui
@@ -632,7 +632,7 @@ impl Panel {
         if self.live.riemann {
             changed |= ui
                 .checkbox(&mut self.live.riemann_approaching, "limiter on approaching pairs")
-                .on_hover_text("The paper's form: the limited dissipation raises the pressure of pairs closing in. Off: sphlab's default, on separating pairs, which lowers theirs (README, Pressure)")
+                .on_hover_text("The paper's form: the limited dissipation raises the pressure of pairs closing in. Off: sphlab's default, on separating pairs, which lowers theirs (docs/pressure.md, Riemann solver)")
                 .changed();
         }
         let floor_label = if self.live.pressure_floor == 0.0 {
