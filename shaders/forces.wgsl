@@ -33,7 +33,7 @@
 //   (CPU twin: `WallGeometry::force_term` in src/sim/dynamic_boundary.rs): the same
 //   pair term against particles at rest (v_aw = v_a), with the walls' (rho, P/rho^2,
 //   m, c) from dynamic_walls.wgsl; their max |mu_aw| joins mu_max. Summed apart and
-//   added after gravity, as the CPU does. It binds eleven storage buffers (`gpu::STORAGE_BUFFERS_NEEDED`, the solver's most): the walls'
+//   added after gravity, as the CPU does. It binds twelve storage buffers (`gpu::STORAGE_BUFFERS_NEEDED`, the solver's most): the walls'
 //   positions come with their densities and masses in one `WallParticle` array, and
 //   their EOS terms in one vec4 array. (It stays an entry point of its own, not a
 //   third override of `forces`: the layout wgpu derives holds every binding an entry
@@ -75,6 +75,9 @@ override WITH_SHIFTING: bool = false;
 // The drift correction, m/s (written WITH_XSPH or WITH_SHIFTING; else a one-element
 // placeholder).
 @group(0) @binding(15) var<storage, read_write> xsph: array<vec2<f32>>;
+// The walls' part of acc, m/s^2 (`Solver::wall_push`): their push on each particle,
+// which the wall-face gauges read (probe.wgsl). Written with LJ or dynamic walls.
+@group(0) @binding(16) var<storage, read_write> wall_push: array<vec2<f32>>;
 
 // The drift correction's sums of one particle: XSPH's sum_b (m_b / rhobar) (v_b - v_a)
 // W_ab, and the shifting's (grad C, div r) with (walls) the count of wall particles
@@ -266,7 +269,9 @@ fn forces(
         let d = fluid_forces(a, cell, &drift);
         var acc_a = d.xy;
         if WITH_LJ_WALLS {
-            acc_a += wall_force(pa, cell);
+            let lj = wall_force(pa, cell);
+            acc_a += lj;
+            wall_push[a] = lj;
         }
         check = store_particle(a, acc_a, d.z, drift);
     }
@@ -356,6 +361,7 @@ fn forces_dynamic(
         var drift = DriftSums(vec2<f32>(0.0), vec3<f32>(0.0), 0.0);
         let d = fluid_forces(a, cell, &drift);
         let w = dynamic_wall_forces(a, cell, &drift);
+        wall_push[a] = w.xy;
         check = store_particle(a, d.xy + w.xy, max(d.z, w.z), drift);
     }
     write_step_partial(wid, nwg, lid, a, valid, check);

@@ -9,12 +9,13 @@
 //   hydrostatic band's pressure, depth and count;
 // - `centre`: for the drop, sum P / (1 - s) and the count over particles with
 //   s = ((x - cx)/a)^2 + ((y - cy)/b)^2 < 0.04, once the host knows the ellipse;
-// - `points`: for each point probe k (in `point_probes`), the moments of its linear moving-least-squares
-//   fit (`PointSums` in src/probe/point.rs): with w = V_b W(|x_b - x0|) and
-//   d = (x_b - x0) / h, sums of w, w d, w d d^T, w f, w f d and the fluid and wall
-//   counts, over the fluid and the dynamic wall particles (thread i adds fluid
-//   particle i and wall particle i), one partial per workgroup and probe
-//   (`point_partials[group * n_points + k]`).
+// - `points`: for each point probe k (in `point_probes`; `PointProbes::sums` in
+//   src/probe/point.rs), one partial per workgroup and probe
+//   (`point_partials[group * n_points + k]`) over the fluid particles: for a gauge on
+//   a wall face, the sum of G1, m_a (a_wall,a . n) W1(t_a), in slot 6 and its count in
+//   slot 9; else the moments of the linear moving-least-squares fit, with
+//   w = V_b W(|x_b - x0|) and d = (x_b - x0) / h, sums of w, w d, w d d^T, w f, w f d
+//   and the count.
 // 128 threads: sixteen f32 arrays of 256 would fill the 16 KiB of workgroup memory
 // WebGPU guarantees.
 
@@ -25,7 +26,7 @@ struct ProbeParams {
     n: u32,
     has_band: u32,
     n_points: u32,          // point probes in `point_probes`
-    n_walls: u32,           // dynamic wall particles in `walls` (0: none)
+    _pad1: u32,
     reference: vec2<f32>,   // m
     region_min: vec2<f32>,  // m
     region_max: vec2<f32>,  // m
@@ -51,15 +52,18 @@ struct ProbeParams {
 // `points` only: the point probes and their partials.
 @group(0) @binding(7) var<storage, read_write> point_partials: array<array<f32, 16>>;
 @group(0) @binding(8) var<storage, read> point_probes: array<PointProbe>;
-// The dynamic wall particles (pos, rho, mass), which the fit reads with the fluid; a
-// one-element dummy without them.
-@group(0) @binding(9) var<storage, read> walls: array<WallParticle>;
+// The walls' push on each fluid particle (m/s^2, `wall_push` of forces.wgsl): what a
+// gauge on a wall face sums.
+@group(0) @binding(9) var<storage, read> wall_push: array<vec2<f32>>;
 
 // Kept in sync with `GpuPointProbe` in src/gpu/probe.rs.
 struct PointProbe {
     at: vec2<f32>,      // m
+    normal: vec2<f32>,  // a gauge's face normal into the water (unit)
     quantity: u32,      // POINT_* below
-    _pad: u32,
+    gauge: u32,         // 1: a pressure gauge on a wall face (G1); 0: the fluid fit
+    _pad0: u32,
+    _pad1: u32,
 }
 
 const POINT_PRESSURE: u32 = 0u;
@@ -180,14 +184,19 @@ fn point_value(quantity: u32, i: u32) -> f32 {
     }
 }
 
-// `wall_value` in src/probe/point.rs: the pressure the wall pushes with (floored at 0),
-// its density, no velocity.
-fn wall_value(quantity: u32, r: f32) -> f32 {
-    switch quantity {
-        case POINT_PRESSURE: { return max(eos_pressure(r, params), 0.0); }
-        case POINT_DENSITY: { return r; }
-        default: { return 0.0; }
+// The gauge window's smoothing length over the kernel's h (`GAUGE_H_OVER_H` in
+// src/probe/point.rs; tests/shader_validation.rs pins them equal).
+const GAUGE_H_OVER_H: f32 = 1.5;
+
+// The one-dimensional Wendland C2 kernel of support 2 h (`gauge_w1` in
+// src/probe/point.rs), 1/m.
+fn gauge_w1(t: f32, h: f32) -> f32 {
+    let q = abs(t) / h;
+    if q >= 2.0 {
+        return 0.0;
     }
+    let s = 1.0 - 0.5 * q;
+    return 5.0 / (8.0 * h) * s * s * s * (1.5 * q + 1.0);
 }
 
 @compute @workgroup_size(PROBE_WG)
@@ -207,21 +216,23 @@ fn points(
         let pt = point_probes[k];
         if i < probe.n {
             let d = pos[i] - pt.at;
-            let r2 = dot(d, d);
-            if r2 < support2 {
-                let w = mass[i] / rho[i] * kernel_w(sqrt(r2), params);
-                mls_add(&v, d / params.h, w, point_value(pt.quantity, i));
-                v[9] += 1.0;
-            }
-        }
-        if i < probe.n_walls {
-            let wp = walls[i];
-            let d = wp.pos - pt.at;
-            let r2 = dot(d, d);
-            if r2 < support2 {
-                let w = wp.mass / wp.rho * kernel_w(sqrt(r2), params);
-                mls_add(&v, d / params.h, w, wall_value(pt.quantity, wp.rho));
-                v[10] += 1.0;
+            if pt.gauge != 0u {
+                // `PointProbes::in_gauge_band`: two supports into the water, the
+                // window along the face.
+                let gauge_h = GAUGE_H_OVER_H * params.h;
+                let dn = dot(d, pt.normal);
+                let tn = d.x * pt.normal.y - d.y * pt.normal.x;
+                if dn > -params.support && dn < 2.0 * params.support && abs(tn) < 2.0 * gauge_h {
+                    v[6] += mass[i] * dot(wall_push[i], pt.normal) * gauge_w1(tn, gauge_h);
+                    v[9] += 1.0;
+                }
+            } else {
+                let r2 = dot(d, d);
+                if r2 < support2 {
+                    let w = mass[i] / rho[i] * kernel_w(sqrt(r2), params);
+                    mls_add(&v, d / params.h, w, point_value(pt.quantity, i));
+                    v[9] += 1.0;
+                }
             }
         }
         workgroupBarrier();

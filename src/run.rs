@@ -6,7 +6,7 @@
 //! (written to a temporary file and renamed, so it is never half written) and, with
 //! snapshots on, `DIR/snapshots.pvd` + `DIR/snapshots/*.vtu`.
 
-use crate::probe::{ParticleView, Probes, WallView};
+use crate::probe::{ParticleView, Probes};
 use crate::scene::Scene;
 use crate::sim::flow::FlowSchedule;
 use crate::sim::{SimError, Solver};
@@ -300,7 +300,7 @@ impl Engine {
         }
         let ledger = self.stepper.ledger().copied();
         let s = self.stepper.state()?;
-        Ok(probes.measure_with(t, view(s), WallView::of(s), ledger.as_ref()))
+        Ok(probes.measure_with(t, view(s), crate::probe::wall_push(s), ledger.as_ref()))
     }
 }
 

@@ -650,6 +650,9 @@ impl Stepper {
                 if let (Some((rho, drho)), Some(w)) = (g.solver.read_walls(&g.ctx)?, self.host.dynamic_walls.as_mut()) {
                     (w.rho, w.drho) = (rho, drho);
                 }
+                if let Some(push) = g.solver.read_wall_push(&g.ctx)? {
+                    self.host.wall_push = push;
+                }
                 g.host_current = true;
             }
         }
@@ -739,6 +742,10 @@ pub struct SavedState {
     /// The dynamic walls' densities and their rates, where the scene has such walls, in
     /// their generation order (`DynamicWalls::densities`: moving obstacles re-sort them).
     pub wall_densities: Option<(Vec<f32>, Vec<f32>)>,
+    /// The walls' push on each particle at the last force evaluation, m/s^2, in the
+    /// order of `pos` (`Solver::wall_push`; empty without walls): what the wall-face
+    /// gauges read. A restore leaves the solver's own.
+    pub wall_push: Vec<glam::Vec2>,
     pub time_secs: f64,
     pub steps: u64,
     /// The inflow and outflow's schedule and ledger then (None: none had begun, or a
@@ -756,6 +763,7 @@ impl SavedState {
             rho: f.rho.clone(),
             mass: f.mass.clone(),
             wall_densities: solver.dynamic_walls.as_ref().map(|w| w.densities()),
+            wall_push: solver.wall_push.clone(),
             time_secs: solver.time_secs(),
             steps: solver.steps(),
             flows: None,

@@ -35,7 +35,7 @@ fn headless_point_probe(lab: &Lab, at: Vec2) -> [f64; 3] {
     let probes = Probes::new(&scene, lab.params());
     let s = lab.measured_state();
     let view = ParticleView { pos: &s.pos, vel: &s.vel, rho: &s.rho, mass: &s.mass };
-    let row = probes.measure(s.time_secs, view, lab.measured_walls());
+    let row = probes.measure(s.time_secs, view, lab.measured_push());
     let names = probes.names();
     quantities.map(|q| row[names.iter().position(|n| *n == format!("at_{}", q.name())).expect("column")])
 }
@@ -50,7 +50,7 @@ fn pinned_probes_read_what_the_headless_probe_reads(lab: &mut Lab) {
     }
     assert_eq!(lab.pinned.len(), 3, "{:?}", lab.message);
     assert_eq!(lab.measured_state().time_secs, lab.time_secs(), "pinning reads the state now");
-    assert!(lab.measured_walls().is_some(), "the dam break has dynamic walls");
+    assert!(lab.measured_push().is_some(), "the dam break has walls, whose push the floor's gauge reads");
     for (probe, at) in lab.pinned.probes.iter().zip(points) {
         let r = probe.last().expect("read when pinned");
         let headless = headless_point_probe(lab, at);

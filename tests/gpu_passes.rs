@@ -113,6 +113,8 @@ struct GpuOut {
     /// "sph.time_step" of the force pass's partials, and of the arrays reduced apart.
     steps: [GpuStep; 2],
     acc: Vec<[f32; 2]>,
+    /// The walls' part of acc (zeros without walls).
+    wall_push: Vec<[f32; 2]>,
     mu_max: Vec<f32>,
     /// The drift correction the force pass wrote (its placeholder values where eps = 0 and shifting is off).
     xsph: Vec<[f32; 2]>,
@@ -188,6 +190,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
     let rho_out = GpuVec::<f32>::zeroed(ctx, "rho_out", n).unwrap();
     let props = GpuVec::<[f32; 4]>::zeroed(ctx, "props", n).unwrap();
     let acc = GpuVec::<[f32; 2]>::zeroed(ctx, "acc", n).unwrap();
+    let wall_push = GpuVec::<[f32; 2]>::zeroed(ctx, "wall_push", n).unwrap();
     let mu_max = GpuVec::<f32>::zeroed(ctx, "mu_max", n).unwrap();
     // A value no correction has: without XSPH and shifting the force pass must leave it.
     let xsph = GpuVec::from_slice(ctx, "xsph", &vec![[7.0f32, 7.0]; n]).unwrap();
@@ -280,6 +283,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
                 drho: &drho,
                 partials: tgroups[0].partials(),
                 xsph: &xsph,
+                wall_push: &wall_push,
                 walls: lj.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
                 dynamic_walls: dynamic.as_ref().map(|(w, _, _, wprops, wcells)| DynamicWallForceBindings {
                     walls: w,
@@ -358,6 +362,7 @@ fn run_gpu(ctx: &GpuContext, solver: &Solver, input: &Input, eval: Eval) -> GpuO
         props: props.read_to_vec(ctx).unwrap(),
         steps: step_outs.each_ref().map(|s| s.read_to_vec(ctx).unwrap()[0]),
         acc: acc.read_to_vec(ctx).unwrap(),
+        wall_push: wall_push.read_to_vec(ctx).unwrap(),
         mu_max: mu_max.read_to_vec(ctx).unwrap(),
         xsph: xsph.read_to_vec(ctx).unwrap(),
         walls: dynamic.as_ref().map(|(w, wdrho, _, wprops, _)| {
@@ -503,9 +508,20 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
         let cpu = both(&split(&f.acc, 0), &split(&f.acc, 1));
         let gpu_acc = both(&split_gpu(&gpu.acc, 0), &split_gpu(&gpu.acc, 1));
         compare(what, "sph.forces", "acc (x then y)", &cpu, &gpu_acc, MDBC_FORCE_TOL);
+        if !solver.wall_push.is_empty() {
+            let cpu = both(&split(&solver.wall_push, 0), &split(&solver.wall_push, 1));
+            let gpu_push = both(&split_gpu(&gpu.wall_push, 0), &split_gpu(&gpu.wall_push, 1));
+            compare(what, "sph.forces", "wall_push (x then y)", &cpu, &gpu_push, MDBC_FORCE_TOL);
+        }
     } else {
         compare(what, "sph.forces", "acc.x", &split(&f.acc, 0), &split_gpu(&gpu.acc, 0), REL_TOL);
         compare(what, "sph.forces", "acc.y", &split(&f.acc, 1), &split_gpu(&gpu.acc, 1), REL_TOL);
+        if !solver.wall_push.is_empty() {
+            // The walls' part of acc: their push, which the wall-face gauges read.
+            compare(what, "sph.forces", "wall_push.x", &split(&solver.wall_push, 0), &split_gpu(&gpu.wall_push, 0), REL_TOL);
+            compare(what, "sph.forces", "wall_push.y", &split(&solver.wall_push, 1), &split_gpu(&gpu.wall_push, 1), REL_TOL);
+            assert!(solver.wall_push.iter().any(|p| p.length() > 0.0), "{what}: no particle feels the walls: a trivial state");
+        }
     }
     assert!(f.mu_max.iter().any(|&m| m > 0.0), "{what}: the CPU mu_max is all zero: a trivial state");
     compare(what, "sph.forces", "mu_max", &f.mu_max, &gpu.mu_max, REL_TOL);

@@ -407,12 +407,9 @@ fn the_gpu_probe_reduction_matches_the_cpu_probes_on_the_same_state() {
         let noise = probes.noise(view);
         let mut gp = sphlab::gpu::probe::GpuProbes::new(&ctx, &gpu, &probes).unwrap();
         let row_gpu = gp.measure(&ctx, gpu.time_secs(), noise, None).unwrap();
-        let wall_rho = gpu.read_walls(&ctx).unwrap().map(|(rho, _)| rho);
-        let walls = match (&solver.dynamic_walls, &wall_rho) {
-            (Some(w), Some(rho)) => Some(sphlab::probe::WallView { pos: &w.pos, rho, mass: &w.mass }),
-            _ => None,
-        };
-        let row_cpu = probes.measure(gpu.time_secs(), view, walls);
+        // The wall-face gauges read the walls' push the GPU's force pass recorded.
+        let push = gpu.read_wall_push(&ctx).unwrap();
+        let row_cpu = probes.measure(gpu.time_secs(), view, push.as_deref());
         if name == "dam-break-lobovsky" {
             // Probes at the floor under the flow and inside it read real pressures.
             let names = probes.names();

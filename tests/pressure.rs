@@ -6,7 +6,7 @@
 //! Reproduce: `cargo run --release -- run dam-break-lobovsky --preset fast`,
 //! `cargo run --release -- run dam-break --preset fast [--preset seed]`.
 
-use sphlab::probe::{ParticleView, Probes, WallView};
+use sphlab::probe::{ParticleView, Probes};
 use sphlab::run::{run, RunOptions, RunResult};
 use sphlab::scene;
 use sphlab::sim::{Eval, Solver};
@@ -36,7 +36,8 @@ fn errors_under(r: &RunResult, limits: &[(&str, f64, f64)], limit_is: &str) {
 }
 
 /// The probes of the pre-pressurised column (P = rho0 g depth, depth 4 m at the floor)
-/// before any step, with the walls' densities set by one evaluation.
+/// before any step, with the walls' densities set by one evaluation: the floor's gauge
+/// and a point inside the water.
 fn probe_column(model: &str) -> (f64, f64) {
     let scene = load(
         "hydrostatic",
@@ -51,22 +52,79 @@ fn probe_column(model: &str) -> (f64, f64) {
     solver.eval(Eval::Plain);
     let probes = Probes::new(&scene, &solver.params);
     let f = &solver.fluid;
-    let row = probes.measure(0.0, ParticleView { pos: &f.pos, vel: &f.vel, rho: &f.rho, mass: &f.mass }, WallView::of(&solver));
+    let row = probes.measure(0.0, ParticleView { pos: &f.pos, vel: &f.vel, rho: &f.rho, mass: &f.mass }, sphlab::probe::wall_push(&solver));
     let names = probes.names();
     let at = |n: &str| row[names.iter().position(|m| m == n).unwrap()];
     (at("Floor"), at("Middle"))
 }
 
 #[test]
-fn point_probes_read_a_hydrostatic_field_inside_and_on_the_floor() {
+fn point_probes_read_a_hydrostatic_field_inside_the_water() {
     let rho_g = 1000.0 * 9.81;
-    // mDBC walls take part in the fit (their densities extrapolated from the fluid);
-    // Lennard-Jones walls do not (the fit extrapolates the fluid to the face).
-    for model in ["mdbc", "lennard-jones"] {
-        let (floor, middle) = probe_column(model);
-        println!("{model}: floor {floor:.1} Pa (exact {:.1}), middle {middle:.1} Pa (exact {:.1})", rho_g * 4.0, rho_g * 2.0);
-        assert!((floor - rho_g * 4.0).abs() < 2.5e-4 * rho_g * 4.0, "{model}: floor reads {floor} Pa");
+    // The linear fit of the fluid reads the pre-pressurised field exactly at a point
+    // inside the water, on each wall model.
+    for model in ["mdbc", "lennard-jones", "dynamic"] {
+        let (_, middle) = probe_column(model);
+        println!("{model}: middle {middle:.1} Pa (exact {:.1})", rho_g * 2.0);
         assert!((middle - rho_g * 2.0).abs() < 2.5e-4 * rho_g * 4.0, "{model}: middle reads {middle} Pa");
+    }
+}
+
+/// Still water 1 m deep in a tank 1 m wide (hydrostatic start), gauges on the left
+/// wall's face at 0.7 m depth and on the floor's middle: their means over t = 1-1.5 s
+/// over rho0 g depth.
+fn still_water_gauges(model: &str) -> (f64, f64) {
+    let text = format!(
+        r#"
+name = "still"
+case = "custom"
+dx = 0.04
+gravity = [0.0, -9.81]
+[time]
+end = 1.5
+output_every = 0.01
+[tank]
+min = [0.0, 0.0]
+max = [1.0, 1.5]
+walls = ["left", "right", "bottom"]
+[boundary]
+model = "{model}"
+[[fluid]]
+shape = "box"
+min = [0.0, 0.0]
+max = [1.0, 1.0]
+initial = {{ kind = "hydrostatic" }}
+[[probes.point]]
+name = "face"
+at = [0.0, 0.3]
+[[probes.point]]
+name = "floor"
+at = [0.5, 0.0]
+"#
+    );
+    let scene = scene::from_toml("still", &text, &[]).expect("scene");
+    let r = run(&scene, &RunOptions::default()).expect("run");
+    assert!(r.error.is_none(), "{model}: {:?}", r.error);
+    let mean = |c: &str| {
+        let (t, v) = (r.column("t"), r.column(c));
+        let w: Vec<f64> = t.iter().zip(&v).filter(|(t, _)| **t >= 1.0).map(|(_, v)| *v).collect();
+        w.iter().sum::<f64>() / w.len() as f64
+    };
+    let rho_g = 1000.0 * 9.81;
+    (mean("face") / (rho_g * 0.7), mean("floor") / rho_g)
+}
+
+#[test]
+fn wall_face_gauges_read_still_water_on_every_wall_model() {
+    // The gauges read the walls' push on the water (docs/accuracy.md, "Wall-face
+    // gauges"). A fit of the particles there read the face of Monaghan's walls 41 %
+    // high (the layer they squeeze) and, of dynamic walls after an impact, the wall
+    // particles' own pressure; the gauge reads within 3 % of rho0 g depth on each.
+    for model in ["dynamic", "mdbc", "lennard-jones"] {
+        let (face, floor) = still_water_gauges(model);
+        println!("{model}: face {:+.2} %, floor {:+.2} %", 100.0 * (face - 1.0), 100.0 * (floor - 1.0));
+        assert!((face - 1.0).abs() < 0.03, "{model}: the wall face reads {face} rho0 g depth");
+        assert!((floor - 1.0).abs() < 0.03, "{model}: the floor reads {floor} rho0 g depth");
     }
 }
 

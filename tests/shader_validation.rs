@@ -368,14 +368,15 @@ fn the_passes_reading_the_dynamic_walls_fit_the_limit() {
     // density pass (which also advances the density, packs the EOS terms and reads the
     // last drift correction for the continuity) at 11 (positions and masses
     // apart would be 13); the force pass (which also writes the step check's partials
-    // and the drift correction) reads the walls' positions from it and their EOS terms
-    // (mass among them) from one vec4 array, at 11. The solver's 12 is the bin's gather
-    // with the drift (`bin::GATHER_DRIFT`). The walls' rate binds the walls' cell
+    // and the drift correction, and the walls' push the wall-face gauges read) reads
+    // the walls' positions from it and their EOS terms (mass among them) from one vec4
+    // array, at 12, the solver's most with the bin's gather with the drift
+    // (`bin::GATHER_DRIFT`). The walls' rate binds the walls' cell
     // starts beside the fluid's, unread: the one `scan_row` reads either.
     use sphlab::gpu::{bin::SCATTER_WGSL, density_rate::DENSITY_RATE_WGSL, dynamic_walls::DYNAMIC_WALLS_WGSL, forces::FORCES_WGSL};
     for (shader, entry, expected) in [
         (&DENSITY_RATE_WGSL, "density_rate", 11),
-        (&FORCES_WGSL, "forces_dynamic", 11),
+        (&FORCES_WGSL, "forces_dynamic", 12),
         (&DYNAMIC_WALLS_WGSL, "wall_summation", 8),
         (&DYNAMIC_WALLS_WGSL, "wall_density_rate", 9),
         (&SCATTER_WGSL, "sort_cells_gather", 12),
@@ -395,7 +396,7 @@ fn probe_params_layout_matches_naga() {
         n,
         has_band,
         n_points,
-        n_walls,
+        _pad1,
         reference,
         region_min,
         region_max,
@@ -415,7 +416,7 @@ fn probe_params_layout_matches_naga() {
 fn point_probe_layout_matches_naga() {
     use sphlab::gpu::probe::{GpuPointProbe, PROBE_WGSL};
     let module = parse_and_validate("probe.wgsl", &PROBE_WGSL.composed());
-    let rust = rust_layout!(GpuPointProbe { at, quantity, _pad });
+    let rust = rust_layout!(GpuPointProbe { at, normal, quantity, gauge, _pad0, _pad1 });
     assert_same_layout(&module, "PointProbe", size_of::<GpuPointProbe>(), &rust);
 }
 
@@ -425,6 +426,15 @@ fn the_mls_conditioning_threshold_is_the_cpus() {
     let line = COMMON_WGSL.lines().find(|l| l.starts_with("const MLS_SINGULAR_FIT: f32 =")).expect("MLS_SINGULAR_FIT in common.wgsl");
     let value: f64 = line.split('=').nth(1).unwrap().split(';').next().unwrap().trim().parse().unwrap();
     assert_eq!(value, sphlab::sim::mls::SINGULAR_FIT, "{line}");
+}
+
+#[test]
+fn the_gauge_window_is_the_cpus() {
+    // probe.wgsl's GAUGE_H_OVER_H (the wall-face gauges' window) mirrors probe::point's.
+    use sphlab::gpu::probe::PROBE_WGSL;
+    let line = PROBE_WGSL.source.lines().find(|l| l.starts_with("const GAUGE_H_OVER_H: f32 =")).expect("GAUGE_H_OVER_H in probe.wgsl");
+    let value: f32 = line.split('=').nth(1).unwrap().split(';').next().unwrap().trim().parse().unwrap();
+    assert_eq!(value, sphlab::probe::point::GAUGE_H_OVER_H, "{line}");
 }
 
 #[test]

@@ -5,7 +5,7 @@
 
 use super::pinned::{self, PinnedProbes, MAX_PINNED};
 use crate::gpu::GpuContext;
-use crate::probe::{ParticleView, Probes, WallView};
+use crate::probe::{ParticleView, Probes};
 use crate::render::{ColorField, ColorRange, FluidInstances};
 use crate::scene::flow::Emitter;
 use crate::scene::{self, BoundaryModel, Scene, TimeStepMode};
@@ -359,12 +359,11 @@ impl Lab {
         &self.good.state
     }
 
-    /// The dynamic wall particles as measured with [`Lab::measured_state`] (None with
-    /// Lennard-Jones walls or none): what the point probes read with the fluid.
-    pub fn measured_walls(&self) -> Option<WallView<'_>> {
-        let walls = self.stepper.host().dynamic_walls.as_ref()?;
-        let (rho, _) = self.good.state.wall_densities.as_ref()?;
-        Some(WallView { pos: &walls.pos, rho, mass: &walls.mass })
+    /// The walls' push on each particle of [`Lab::measured_state`] (None without
+    /// walls): what the wall-face gauges read.
+    pub fn measured_push(&self) -> Option<&[glam::Vec2]> {
+        let push = &self.good.state.wall_push;
+        (!push.is_empty()).then_some(&push[..])
     }
 
     /// The density error bound of the blow-up guard.
@@ -831,10 +830,10 @@ impl Lab {
         let state = self.stepper.save()?;
         let finite = state.pos.iter().chain(&state.vel).all(|v| v.is_finite()) && state.rho.iter().all(|r| r.is_finite());
         let t = state.time_secs;
-        // The point probes read the particle walls too, as the headless runs' do
-        // (`save` read the walls' densities into the host).
-        let walls = WallView::of(self.stepper.host());
-        let row = self.probes.measure(t, ParticleView { pos: &state.pos, vel: &state.vel, rho: &state.rho, mass: &state.mass }, walls);
+        // The wall-face gauges read the walls' push, as the headless runs' do (`save`
+        // read it with the state).
+        let push = (!state.wall_push.is_empty()).then_some(&state.wall_push[..]);
+        let row = self.probes.measure(t, ParticleView { pos: &state.pos, vel: &state.vel, rho: &state.rho, mass: &state.mass }, push);
         let names = self.probes.names();
         let value = |name: &str| names.iter().position(|n| *n == name).map_or(0.0, |i| row[i]);
         let escaped = value("escaped") as usize;
@@ -863,7 +862,7 @@ impl Lab {
         self.max_density_error = Some(density_error);
         self.history.push(t, &row);
         let view = ParticleView { pos: &state.pos, vel: &state.vel, rho: &state.rho, mass: &state.mass };
-        self.pinned.measure(t, &self.params, view, walls);
+        self.pinned.measure(t, &self.params, &self.probes.points.solids, view, push);
         self.measured_vel = state.vel.clone();
         self.measured_rho = state.rho.clone();
         self.measurement += 1;

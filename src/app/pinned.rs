@@ -9,7 +9,8 @@
 //! what a `[[probes.point]]` of `sphlab run` reads there.
 
 use crate::probe::point::PointProbes;
-use crate::probe::{ParticleView, WallView};
+use crate::probe::point::Solids;
+use crate::probe::ParticleView;
 use crate::scene::{PointProbe, PointQuantity};
 use crate::sim::SimParams;
 use glam::Vec2;
@@ -106,7 +107,7 @@ impl PinnedProbes {
     /// The headless point probes that read these: three per pinned probe, in the
     /// order of [`QUANTITIES`], with the running solver's EOS, kernel and h (as
     /// `probe::Probes::new` makes them for a scene's `[[probes.point]]`).
-    pub fn point_probes(&self, params: &SimParams) -> PointProbes {
+    pub fn point_probes(&self, params: &SimParams, solids: &Solids) -> PointProbes {
         let probes = self
             .probes
             .iter()
@@ -119,16 +120,16 @@ impl PinnedProbes {
                 })
             })
             .collect();
-        PointProbes { probes, eos: params.eos, kernel: params.kernel, h: params.h }
+        PointProbes::new(probes, params, solids.clone())
     }
 
     /// Reads every probe on a state at `t_secs` and appends the readings. A reading at
     /// or before a probe's last one (after a restore) replaces the rows it follows.
-    pub fn measure(&mut self, t_secs: f64, params: &SimParams, view: ParticleView, walls: Option<WallView>) {
+    pub fn measure(&mut self, t_secs: f64, params: &SimParams, solids: &Solids, view: ParticleView, push: Option<&[glam::Vec2]>) {
         if self.probes.is_empty() {
             return;
         }
-        let values = self.point_probes(params).measure(view, walls);
+        let values = self.point_probes(params, solids).measure(t_secs, view, push);
         for (probe, v) in self.probes.iter_mut().zip(values.chunks_exact(QUANTITIES.len())) {
             while probe.rows.last().is_some_and(|r| r.t_secs >= t_secs) {
                 probe.rows.pop();

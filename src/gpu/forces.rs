@@ -92,6 +92,9 @@ pub struct ForcesBindings<'a> {
     /// m/s: the drift correction (XSPH plus shifting) the integrator adds to v in the
     /// drift, written where the params have eps > 0 or shifting on.
     pub xsph: &'a GpuVec<[f32; 2]>,
+    /// m/s^2: the walls' part of `acc`, their push on each particle (written with LJ or
+    /// dynamic walls; the wall-face gauges read it).
+    pub wall_push: &'a GpuVec<[f32; 2]>,
     /// The LJ walls, when the scene has them.
     pub walls: Option<WallBindings<'a>>,
     /// The dynamic wall particles, when the scene has them (not with `walls`).
@@ -158,7 +161,7 @@ impl GpuForces {
         b: ForcesBindings<'_>,
     ) -> Result<ForcesGroup, GpuError> {
         let n = b.pos_vel.len();
-        assert_per_particle("force pass", n, &[b.props, b.acc, b.mu_max, b.drho, b.xsph]);
+        assert_per_particle("force pass", n, &[b.props, b.acc, b.mu_max, b.drho, b.xsph, b.wall_push]);
         assert!(
             b.partials.len() >= (n as u32).div_ceil(WORKGROUP_SIZE) as usize,
             "force pass: `{}` holds {} partials for {n} particles",
@@ -175,6 +178,7 @@ impl GpuForces {
             (13, b.drho.binding()),
             (14, b.partials.binding()),
             (15, b.xsph.binding()),
+            (16, b.wall_push.binding()),
         ];
         let walls = match (b.walls, b.dynamic_walls) {
             (Some(w), None) => {

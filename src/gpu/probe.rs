@@ -4,10 +4,10 @@
 //! and finished by `Probes::finish`, the same code the CPU's rows go through.
 
 use super::buffers::{GpuVec, Uniform};
-use super::dynamic_walls::GpuWallParticle;
 use super::profile::BindCounted;
 use super::solver::GpuSolver;
 use super::{dispatch_size, GpuContext, GpuError, ShaderFile};
+use crate::probe::point::{PointProbes, Reading};
 use crate::probe::{ProbeSums, Probes, RowExtras};
 use crate::scene::PointQuantity;
 use crate::sim::mls::MlsSums;
@@ -37,8 +37,7 @@ pub struct GpuProbeParams {
     pub has_band: u32,
     /// Point probes in the `point_probes` buffer.
     pub n_points: u32,
-    /// Dynamic wall particles in the `walls` binding (0: none).
-    pub n_walls: u32,
+    pub _pad1: u32,
     /// m
     pub reference: [f32; 2],
     pub region_min: [f32; 2],
@@ -63,9 +62,24 @@ const _: () = assert!(std::mem::size_of::<GpuProbeParams>() == 80);
 pub struct GpuPointProbe {
     /// m
     pub at: [f32; 2],
+    /// A gauge's face normal into the water (unit; zero for a fit).
+    pub normal: [f32; 2],
     /// `POINT_*` of the shader: pressure 0, density 1, speed 2, velocity_x 3, velocity_y 4.
     pub quantity: u32,
-    pub _pad: u32,
+    /// 1: a pressure gauge on a wall face (`Reading::Gauge`); 0: the fluid fit.
+    pub gauge: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
+}
+
+impl GpuPointProbe {
+    fn of(p: &crate::scene::PointProbe, reading: Reading) -> Self {
+        let (normal, gauge) = match reading {
+            Reading::Gauge(face) => (face.normal.to_array(), 1),
+            Reading::Fit => ([0.0; 2], 0),
+        };
+        GpuPointProbe { at: p.at, normal, quantity: quantity_code(p.quantity), gauge, _pad0: 0, _pad1: 0 }
+    }
 }
 
 fn quantity_code(q: PointQuantity) -> u32 {
@@ -85,9 +99,9 @@ struct PointPass {
     group: wgpu::BindGroup,
     partials: GpuVec<[f32; 16]>,
     dispatch: (u32, u32),
-    _probes: GpuVec<GpuPointProbe>,
-    /// A one-element stand-in for the walls binding when the scene has none.
-    _no_walls: Option<GpuVec<GpuWallParticle>>,
+    probes: GpuVec<GpuPointProbe>,
+    /// What `probes` holds now (a gauge's face moves with its obstacle).
+    specs: Vec<GpuPointProbe>,
 }
 
 /// The probe passes bound to one GPU solver's state.
@@ -119,7 +133,7 @@ impl GpuProbes {
             n,
             has_band: setup.band.is_some() as u32,
             n_points: probes.points.probes.len() as u32,
-            n_walls: solver.wall_buffer().map_or(0, |w| w.len() as u32),
+            _pad1: 0,
             reference: setup.reference.to_array(),
             region_min: setup.region_min.to_array(),
             region_max: setup.region_max.to_array(),
@@ -153,24 +167,17 @@ impl GpuProbes {
         let points = if probes.points.is_empty() {
             None
         } else {
-            let specs: Vec<GpuPointProbe> =
-                probes.points.probes.iter().map(|p| GpuPointProbe { at: p.at, quantity: quantity_code(p.quantity), _pad: 0 }).collect();
+            let readings = probes.points.readings(solver.time_secs());
+            let specs: Vec<GpuPointProbe> = probes.points.probes.iter().zip(&readings).map(|(p, r)| GpuPointProbe::of(p, *r)).collect();
             let point_probes = GpuVec::from_slice(ctx, "sph.probe.points", &specs)?;
-            // Thread i reads fluid particle i and wall particle i.
-            let n_walls = host.n_walls;
-            let threads = capacity.max(n_walls);
+            let threads = capacity;
             let point_groups = threads.div_ceil(PROBE_WORKGROUP_SIZE).max(1) as usize;
             let point_partials = GpuVec::<[f32; 16]>::zeroed(ctx, "sph.probe.point_partials", point_groups * specs.len())?;
-            let no_walls = match solver.wall_buffer() {
-                Some(_) => None,
-                None => Some(GpuVec::<GpuWallParticle>::zeroed(ctx, "sph.probe.no_walls", 1)?),
-            };
-            let walls = solver.wall_buffer().or(no_walls.as_ref()).expect("one of the two exists");
             let pipeline = ctx.compute_pipeline("sph.probe_points", &module, "points")?;
             let mut list: Vec<_> = entries.iter().filter(|(b, _)| [0, 1, 2, 3, 4, 6].contains(b)).cloned().collect();
             list.push((7, point_partials.binding()));
             list.push((8, point_probes.binding()));
-            list.push((9, walls.binding()));
+            list.push((9, solver.wall_push_buffer().binding()));
             let entries: Vec<_> =
                 list.iter().map(|(binding, resource)| wgpu::BindGroupEntry { binding: *binding, resource: resource.clone() }).collect();
             let group = ctx.device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -182,7 +189,7 @@ impl GpuProbes {
             drop(entries);
             drop(list);
             let dispatch = dispatch_size(threads, PROBE_WORKGROUP_SIZE, ctx.limits.max_compute_workgroups_per_dimension);
-            Some(PointPass { pipeline, group, partials: point_partials, dispatch, _probes: point_probes, _no_walls: no_walls })
+            Some(PointPass { pipeline, group, partials: point_partials, dispatch, probes: point_probes, specs })
         };
         let dispatch = dispatch_size(capacity, PROBE_WORKGROUP_SIZE, ctx.limits.max_compute_workgroups_per_dimension);
         Ok(Self {
@@ -233,17 +240,24 @@ impl GpuProbes {
         partials.read_to_vec(ctx)
     }
 
-    /// The point probes' values: their moments reduced on the GPU, summed in f64 and
-    /// solved on the host (`MlsSums::value`, as the CPU's).
-    pub fn measure_points(&self, ctx: &GpuContext) -> Result<Vec<f64>, GpuError> {
-        let Some(pass) = &self.points else { return Ok(Vec::new()) };
+    /// The point probes' values at `t_secs`: their sums reduced on the GPU, added in
+    /// f64 and finished on the host (`PointProbes::value`, as the CPU's).
+    pub fn measure_points(&mut self, ctx: &GpuContext, t_secs: f64) -> Result<Vec<f64>, GpuError> {
+        let readings = self.probes.points.readings(t_secs);
+        let Some(pass) = &mut self.points else { return Ok(Vec::new()) };
+        let specs: Vec<GpuPointProbe> = self.probes.points.probes.iter().zip(&readings).map(|(p, r)| GpuPointProbe::of(p, *r)).collect();
+        if specs != pass.specs {
+            pass.probes.write_at(ctx, 0, &specs);
+            pass.specs = specs;
+        }
         let k = self.probes.points.probes.len();
+        let pass = self.points.as_ref().expect("matched above");
         let parts = self.run_into(ctx, &pass.pipeline, &pass.group, &pass.partials, pass.dispatch)?;
         let mut sums = vec![MlsSums::default(); k];
         for (slot, p) in parts.iter().enumerate() {
             sums[slot % k].merge(&MlsSums::from_slice(p));
         }
-        Ok(sums.iter().map(MlsSums::value).collect())
+        Ok(sums.iter().zip(&readings).map(|(s, r)| PointProbes::value(*r, s)).collect())
     }
 
     /// The probe row at `t_secs` (the time the solver's state is at), in the order of
@@ -288,7 +302,8 @@ impl GpuProbes {
             }
             None => (0.0, 0.0),
         };
-        let extra = RowExtras { field, points: self.measure_points(ctx)?, particles: self.host.n as usize, ledger: ledger.copied() };
+        let extra =
+            RowExtras { field, points: self.measure_points(ctx, t_secs)?, particles: self.host.n as usize, ledger: ledger.copied() };
         Ok(self.probes.finish(t_secs, &s, centre, &extra))
     }
 }

@@ -28,22 +28,10 @@ pub struct ParticleView<'a> {
     pub mass: &'a [f32],
 }
 
-/// A read-only view of the dynamic wall particles (at rest).
-#[derive(Clone, Copy)]
-pub struct WallView<'a> {
-    /// m
-    pub pos: &'a [Vec2],
-    /// kg/m^2
-    pub rho: &'a [f32],
-    /// kg/m
-    pub mass: &'a [f32],
-}
-
-impl<'a> WallView<'a> {
-    /// The dynamic wall particles of a CPU solver (None with Lennard-Jones walls or none).
-    pub fn of(solver: &'a crate::sim::Solver) -> Option<Self> {
-        solver.dynamic_walls.as_ref().map(|w| WallView { pos: &w.pos, rho: &w.rho, mass: &w.mass })
-    }
+/// The walls' push on each fluid particle of a CPU solver, m/s^2 (`Solver::wall_push`,
+/// in the fluid's order): what the wall-face gauges read. None: the scene has no walls.
+pub fn wall_push(solver: &crate::sim::Solver) -> Option<&[glam::Vec2]> {
+    (!solver.wall_push.is_empty()).then_some(&solver.wall_push[..])
 }
 
 /// What a reduction over the fluid needs: the bounds and selections of the probes.
@@ -246,7 +234,7 @@ impl Probes {
             drop_cursor: None,
             hydrostatic: None,
             dam: None,
-            points: PointProbes { probes: scene.probes.point.clone(), eos: params.eos, kernel: params.kernel, h: params.h },
+            points: PointProbes::new(scene.probes.point.clone(), params, point::Solids::of(scene)),
             pressure_scale: 0.0,
             time_scale: 0.0,
             flows: scene.has_flows(),
@@ -406,18 +394,19 @@ impl Probes {
     /// Units: J/m, m/s, 1, count, Pa, Pa, then m, m, Pa (drop); Pa (hydrostatic); m, m, 1,
     /// 1 (dam); then each point probe in its quantity's unit; then count, kg/m (the fluid), and
     /// kg/m, kg/m (emitted, removed) with inflow or outflow.
-    /// `walls`: the dynamic wall particles, which the point probes read with the fluid.
-    pub fn measure(&self, t_secs: f64, view: ParticleView, walls: Option<WallView>) -> Vec<f64> {
-        self.measure_with(t_secs, view, walls, None)
+    /// `push`: the walls' push on each particle of `view` ([`wall_push`]), which the
+    /// wall-face gauges read.
+    pub fn measure(&self, t_secs: f64, view: ParticleView, push: Option<&[glam::Vec2]>) -> Vec<f64> {
+        self.measure_with(t_secs, view, push, None)
     }
 
     /// [`Probes::measure`] with the inflow and outflow's ledger (a run's stepper has it).
-    pub fn measure_with(&self, t_secs: f64, view: ParticleView, walls: Option<WallView>, ledger: Option<&Ledger>) -> Vec<f64> {
+    pub fn measure_with(&self, t_secs: f64, view: ParticleView, push: Option<&[glam::Vec2]>, ledger: Option<&Ledger>) -> Vec<f64> {
         let sums = self.sums(view);
         let centre = self.drop_ellipse(&sums).map_or((0.0, 0.0), |e| self.centre_sums(view, e));
         let extra = RowExtras {
             field: self.noise(view),
-            points: self.points.measure(view, walls),
+            points: self.points.measure(t_secs, view, push),
             particles: view.pos.len(),
             ledger: ledger.copied(),
         };
@@ -628,6 +617,24 @@ impl Probes {
             }
         }
         e
+    }
+
+    /// The references' own values of the measures that have one: each referenced point
+    /// probe's `NAME_plateau` and `NAME_onset`, as [`Probes::errors`] compares them.
+    pub fn reference_values(&self) -> BTreeMap<String, f64> {
+        use crate::scene::reference::{first_crossing, mean_over, ONSET_LEVEL, PLATEAU_WINDOW};
+        let mut out = BTreeMap::new();
+        for probe in &self.points.probes {
+            let Some(reference) = probe.reference else { continue };
+            let curve = point_reference(reference);
+            if let Some(v) = mean_over(curve, PLATEAU_WINDOW.0, PLATEAU_WINDOW.1) {
+                out.insert(format!("{}_plateau", probe.name), v);
+            }
+            if let Some(v) = first_crossing(curve, ONSET_LEVEL) {
+                out.insert(format!("{}_onset", probe.name), v);
+            }
+        }
+        out
     }
 
     /// A point probe's errors against its measured curve (pairs (t sqrt(g/H),

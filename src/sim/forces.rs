@@ -45,6 +45,8 @@ pub struct ForceParams {
 /// What the force pass writes for one particle.
 struct Derivs {
     acc: Vec2,
+    /// The Lennard-Jones walls' part of `acc` (eq 41), m/s^2.
+    lj_walls: Vec2,
     mu_max: f32,
     /// eps sum_b (...) of eq 40 (zero without XSPH), m/s.
     xsph: Vec2,
@@ -88,11 +90,13 @@ fn derivs_at<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: bool
     if let Some(pf) = fp.pointer {
         acc += pf.accel(pa.pos, pa.vel);
     }
+    let mut lj_walls = Vec2::ZERO;
     if let Some(w) = walls {
         let cell = if w.same_cells { grid.cell_of[a] } else { w.set.grid.cell_index(pa.pos) };
-        acc += w.set.lennard_jones_in_cell(pa.pos, cell, w.lj);
+        lj_walls = w.set.lennard_jones_in_cell(pa.pos, cell, w.lj);
+        acc += lj_walls;
     }
-    Derivs { acc, mu_max: mu_abs_max, xsph: xsph::correction(xsph_sum, xsph_eps), concentration }
+    Derivs { acc, lj_walls, mu_max: mu_abs_max, xsph: xsph::correction(xsph_sum, xsph_eps), concentration }
 }
 
 /// The sums over the neighbours b of particle a.
@@ -310,6 +314,9 @@ pub struct ForceOut<'a> {
     pub rho: &'a mut [f32],
     /// The drifted positions of [`Finish::KickDrift`] (m); may be empty otherwise.
     pub pos_next: &'a mut [Vec2],
+    /// The walls' part of `acc` (m/s^2): their push on each particle, which the
+    /// wall-face gauges read (`probe::point`); empty: not recorded.
+    pub wall_push: &'a mut [Vec2],
 }
 
 /// What the CFL reduction and the blow-up guard found over the pass: the stored
@@ -396,20 +403,24 @@ fn force_loop<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: boo
         out.vel.par_iter_mut(),
         out.rho.par_iter_mut(),
         optional(out.pos_next, n),
+        optional(out.wall_push, n),
     )
         .into_par_iter()
         .enumerate()
         .with_min_len(PAR_MIN_LEN)
         .fold(
             || PassChecks::EMPTY,
-            |mut checks, (a, (acc_a, mu_a, xsph_a, vel_a, rho_a, pos_next_a))| {
+            |mut checks, (a, (acc_a, mu_a, xsph_a, vel_a, rho_a, pos_next_a, wall_push_a))| {
                 let d = derivs_at::<K, XSPH, SHIFT, TENSILE, RIEMANN>(k, a, grid, list, pack, pos, fp, walls.lj, drift.xsph_eps);
                 let (mut acc, mut mu) = (d.acc, d.mu_max);
                 let pa = &pack[a];
                 let mut concentration = d.concentration;
+                let mut push = d.lj_walls;
                 if let Some((w, wall_pack, wall_fp)) = &walls.dynamic {
                     let cell = w.cell(grid.cell_of[a], pa.pos);
-                    acc += w.force_term(k, cell, pa, wall_pack, wall_fp, &mut mu);
+                    let wall_acc = w.force_term(k, cell, pa, wall_pack, wall_fp, &mut mu);
+                    acc += wall_acc;
+                    push += wall_acc;
                     if SHIFT {
                         concentration = concentration.merge(w.concentration_term(k, cell, pa, wall_pack));
                     }
@@ -420,6 +431,9 @@ fn force_loop<K: Kernel, const XSPH: bool, const SHIFT: bool, const TENSILE: boo
                 }
                 *acc_a = acc;
                 *mu_a = mu;
+                if let Some(w) = wall_push_a {
+                    *w = push;
+                }
                 if let Some(x) = xsph_a {
                     *x = correction;
                 }

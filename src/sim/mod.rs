@@ -205,6 +205,10 @@ pub struct Solver {
     bin_src: Fluid,
     /// The positions the symplectic Euler step's drift writes (scratch, swapped in).
     pos_next: Vec<Vec2>,
+    /// The walls' push on each fluid particle (m/s^2) at the last force evaluation, in
+    /// the fluid's order since: what the wall-face gauges read (`probe::point`). Empty
+    /// without walls.
+    pub wall_push: Vec<Vec2>,
     time_secs: f64,
     steps: u64,
     /// The stored derivatives belong to the current state (leapfrog reuses them).
@@ -301,6 +305,7 @@ impl Solver {
             neighbours: NeighbourList::default(),
             bin_src: Fluid::default(),
             pos_next: Vec::new(),
+            wall_push: Vec::new(),
             time_secs: 0.0,
             steps: 0,
             derivs_current: false,
@@ -601,6 +606,9 @@ impl Solver {
         if drift {
             self.pos_next.resize(n, Vec2::ZERO);
         }
+        if self.walls.is_some() || self.dynamic_walls.is_some() {
+            self.wall_push.resize(n, Vec2::ZERO);
+        }
         let bounds = GuardBounds {
             rest_density: p.eos.rest_density,
             floor_density: p.guard_floor_density(),
@@ -676,6 +684,7 @@ impl Solver {
                 vel: &mut f.vel,
                 rho: &mut f.rho,
                 pos_next: if drift { &mut self.pos_next } else { &mut [] },
+                wall_push: &mut self.wall_push,
             };
             let drift = forces::DriftCorrection { xsph_eps: p.xsph_eps, shifting: p.shifting };
             forces::forces(k, grid, &self.neighbours, &f.pos, &self.pack_forces, &f.drho, fp, walls, drift, &bounds, finish, out)

@@ -140,6 +140,7 @@ impl Groups {
                 drho: &scratch.drho,
                 partials: time.partials(),
                 xsph: &scratch.xsph,
+                wall_push: &scratch.wall_push,
                 walls: scratch.lj_walls.as_ref().map(|(pos, cell_start)| WallBindings { pos, cell_start }),
                 dynamic_walls: b.walls.map(|w| DynamicWallForceBindings { walls: &w.walls, props: &w.props, cell_start: &w.cell_start }),
             },

@@ -104,6 +104,8 @@ pub(super) struct Scratch {
     pub(super) acc: GpuVec<[f32; 2]>,
     pub(super) mu_max: GpuVec<f32>,
     pub(super) xsph: GpuVec<[f32; 2]>,
+    /// The walls' part of acc, m/s^2: what the wall-face gauges read (`probe::point`).
+    pub(super) wall_push: GpuVec<[f32; 2]>,
     /// The symplectic Euler step's last drift correction in this binning's order, where
     /// the continuity reads it (`sim::transport_continuity`; the leapfrog's
     /// gathered `xsph_sorted` serves it there).
@@ -117,9 +119,9 @@ pub(super) fn v2(v: &[Vec2]) -> Vec<[f32; 2]> {
 
 /// GPU memory per fluid particle with the symplectic Euler step, bytes: the state
 /// (24), its sorted copies (24), pos_vel (16), drho and the summation density (8), the
-/// EOS terms (16), acc, mu_max and XSPH (20), the batch backup (24) and the sort's five
-/// index arrays (20).
-pub const BYTES_PER_PARTICLE: u64 = 152;
+/// EOS terms (16), acc, mu_max, XSPH and the walls' push (28), the batch backup (24) and
+/// the sort's five index arrays (20).
+pub const BYTES_PER_PARTICLE: u64 = 160;
 /// What the leapfrog adds per fluid particle, bytes: the sorted copies of the stored
 /// acc, drho and xsph (20), the predicted density (4) and their backup (20).
 pub const LEAPFROG_BYTES_PER_PARTICLE: u64 = 44;
@@ -198,6 +200,7 @@ impl Scratch {
             acc: GpuVec::zeroed(ctx, "sph.acc", n)?,
             mu_max: GpuVec::zeroed(ctx, "sph.mu_max", n)?,
             xsph: GpuVec::zeroed(ctx, "sph.xsph", n)?,
+            wall_push: GpuVec::zeroed(ctx, "sph.wall_push", n)?,
             drift_seen: if drift_seen { Some(GpuVec::zeroed(ctx, "sph.drift_seen", n)?) } else { None },
             lj_walls,
         })

@@ -855,6 +855,21 @@ impl GpuSolver {
         self.walls.as_ref().map_or(0, |w| w.n)
     }
 
+    /// The walls' push on each fluid particle at the last force evaluation (m/s^2, in
+    /// the order of [`GpuSolver::pos_buffer`]): what the wall-face gauges read; zeros
+    /// without walls.
+    pub fn wall_push_buffer(&self) -> &GpuVec<[f32; 2]> {
+        &self.scratch.wall_push
+    }
+
+    /// [`GpuSolver::wall_push_buffer`] read back (None: the scene has no walls).
+    pub fn read_wall_push(&self, ctx: &GpuContext) -> Result<Option<Vec<Vec2>>, GpuError> {
+        if self.walls.is_none() && self.scratch.lj_walls.is_none() {
+            return Ok(None);
+        }
+        Ok(Some(self.scratch.wall_push.read_first(ctx, self.n as usize)?.into_iter().map(Vec2::from_array).collect()))
+    }
+
     /// The dynamic wall particles' buffer (None without them).
     pub fn wall_buffer(&self) -> Option<&GpuVec<super::dynamic_walls::GpuWallParticle>> {
         self.walls.as_ref().map(|w| &w.walls)
