@@ -78,6 +78,9 @@ pub enum Command {
     /// Run every combination of the varied scene keys; writes DIR/sweep.csv, sweep.png (error
     /// against wall time, the Pareto front marked), pareto.csv and, with dx varied, convergence.csv.
     Sweep(crate::sweep::SweepArgs),
+    /// Run a scene at dx, dx / r, dx / r^2 and report, for every measure, the observed
+    /// order, the Richardson-extrapolated value and the grid convergence index (GCI).
+    Converge(crate::converge::ConvergeArgs),
 }
 
 #[cfg(feature = "app")]
@@ -177,6 +180,7 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
         #[cfg(feature = "app")]
         Command::Render(args) => render_command(args),
         Command::Sweep(args) => crate::sweep::command(args),
+        Command::Converge(args) => crate::converge::command(args),
     }
 }
 

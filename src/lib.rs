@@ -6,6 +6,7 @@
 //! - [`stepper`]: one stepping interface over either solver, and the choice between them.
 //! - [`run`]: headless runs writing `probes.csv`, `summary.json` and VTK snapshots.
 //! - [`sweep`]: speed/accuracy sweeps over scene keys (`sphlab sweep`).
+//! - [`converge`]: grid-convergence studies with Richardson extrapolation (`sphlab converge`).
 //! - [`render`], [`ui`], [`app`]: the desktop app's render pass, panel and window.
 // `!(x <= bound)` is how a check refuses NaN together with an out-of-range value.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
@@ -14,6 +15,7 @@
 pub mod app;
 pub mod bench;
 pub mod cli;
+pub mod converge;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 pub mod probe;
