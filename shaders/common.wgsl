@@ -27,6 +27,7 @@ const FLAG_DYNAMIC_WALLS: u32 = 4u;
 const FLAG_MDBC: u32 = 8u;          // dynamic walls take their density from ghost nodes (mDBC)
 const FLAG_SHIFT_NEAR_WALLS: u32 = 16u;  // particle shifting moves the fluid near walls too
 const FLAG_RIEMANN_SEPARATING: u32 = 32u;  // the Riemann solver's dissipation (R2) acts on separating pairs
+const FLAG_FREE_SURFACE_SUMMATION: u32 = 64u;  // summation mode: rho = max(sum m W, rho0) (eq 8a)
 
 // exp(-9) in f32, the Gaussian's truncation (seed eq 17); the CPU computes
 // (-9.0f32).exp(), which rounds to this value.
@@ -107,7 +108,9 @@ struct SimParams {
     // f32::MIN, every density as it is).
     pressure_floor: f32,
     guard_floor_density: f32,
-    _pad0: f32,
+    // Summation mode's kernel normalisation 1 / (dx^2 sum_lattice W) (eq 8a; 1 for the
+    // plain sum).
+    summation_scale: f32,
     _pad1: f32,
     _pad2: f32,
 }

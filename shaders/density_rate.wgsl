@@ -9,7 +9,8 @@
 //   psi_ab = 2 (rho_a - rho_b - rho_ab^H) r_ab / (|r_ab|^2 + eta^2), rho_ab^H =
 //   ddt_hydro . r_ab the hydrostatic part of Fourtakas et al. (2019), zero for
 //   Molteni & Colagrossi (2009); rho_out is not written;
-// - summation (eq 8): rho_out_a = sum_b m_b W_ab, drho_a = 0.
+// - summation (eq 8): rho_out_a = sum_b m_b W_ab, drho_a = 0; with
+//   FLAG_FREE_SURFACE_SUMMATION max(that, rho0) (eq 8a).
 // With WITH_ADVANCE (continuity, the symplectic Euler step's `Eval::AdvanceDensity`,
 // once the pass "sph.advance_density") it also advances a's own density with the
 // rate just summed and the dt of the step being taken, rho_out_a = rho_a + dt drho_a
@@ -175,6 +176,11 @@ fn store(a: u32, value: f32) {
     var seen = rho[a];
     if params.density_mode == DENSITY_SUMMATION {
         seen = value;
+        // Eq 8a (`density.free_surface`): the sum normalised by the lattice's, and a
+        // support the free surface cuts reads rho0.
+        if (params.flags & FLAG_FREE_SURFACE_SUMMATION) != 0u {
+            seen = max(seen * params.summation_scale, params.rest_density);
+        }
         rho_out[a] = seen;
         drho[a] = 0.0;
     } else {

@@ -85,6 +85,8 @@ pub struct Settings {
     pub c0: f32,
     pub b: f32,
     pub density_mode: crate::scene::DensityMode,
+    /// Summation mode's free-surface floor (`density.free_surface`; eq 8a).
+    pub density_free_surface: bool,
     pub density_diffusion: f32,
     pub alpha: f32,
     pub beta: f32,
@@ -406,6 +408,7 @@ impl Settings {
             c0: p.eos.c0,
             b: p.eos.stiffness_b(),
             density_mode: p.density_mode,
+            density_free_surface: p.free_surface_summation,
             density_diffusion: p.density_diffusion,
             alpha: p.alpha,
             beta: p.beta,

@@ -492,7 +492,11 @@ fn check_eval(what: &str, mut solver: Solver, eval: Eval, expect_walls: &str) {
     compare(what, "sph.density_rate", "props P/rho^2", &p_over_rho2, &split_gpu(&gpu.props, 1), REL_TOL);
     compare(what, "sph.density_rate", "props m", &input.mass, &split_gpu(&gpu.props, 2), 0.0);
     let advanced = matches!(eval, Eval::AdvanceDensity(_));
-    if solver.dynamic_walls.as_ref().is_some_and(|w| w.is_mdbc()) || advanced {
+    // The free-surface summation (eq 8a) holds the fluid at about rho0, where the EOS
+    // is the same near-cancellation: an ulp of a sum summed in another order is 1e-4
+    // of max |acc| (observed 1.2e-4, hydrostatic with dynamic walls).
+    let at_rest_density = solver.params.density_mode == sphlab::scene::DensityMode::Summation && solver.params.free_surface_summation;
+    if solver.dynamic_walls.as_ref().is_some_and(|w| w.is_mdbc()) || advanced || at_rest_density {
         // The same near-cancellation where the forces read a density this evaluation
         // advanced (rho + dt drho, the symplectic Euler step): the GPU's rate sums in
         // another order, so a fluid density can land an ulp of rho (6e-5 kg/m^2) off
@@ -611,7 +615,17 @@ fn hydrostatic_dynamic_walls_density_advance_matches_the_cpu() {
 fn hydrostatic_dynamic_walls_summation_matches_the_cpu() {
     check(
         "hydrostatic dynamic walls summation",
-        solver_after("hydrostatic", &[ALPHA_01, NO_DIFFUSION, "density.mode=summation"], 200),
+        solver_after("hydrostatic", &[ALPHA_01, NO_DIFFUSION, "density.mode=summation", "density.free_surface=false"], 200),
+        "dynamic",
+    );
+}
+
+#[test]
+fn hydrostatic_dynamic_walls_free_surface_summation_matches_the_cpu() {
+    // Eq 8a: the normalised sum, floored at rho0.
+    check(
+        "hydrostatic dynamic walls free-surface summation",
+        solver_after("hydrostatic", &[ALPHA_01, NO_DIFFUSION, "density.mode=summation", "density.free_surface=true"], 200),
         "dynamic",
     );
 }
@@ -636,7 +650,11 @@ fn hydrostatic_leapfrog_predictor_matches_the_cpu() {
 
 #[test]
 fn hydrostatic_leapfrog_predictor_summation_matches_the_cpu() {
-    let solver = solver_after("hydrostatic", &[ALPHA_01, NO_DIFFUSION, "time.integrator=leapfrog", "density.mode=summation"], 200);
+    let solver = solver_after(
+        "hydrostatic",
+        &[ALPHA_01, NO_DIFFUSION, "time.integrator=leapfrog", "density.mode=summation", "density.free_surface=false"],
+        200,
+    );
     let half = half_step(&solver);
     check_eval("hydrostatic leapfrog predictor summation", solver, Eval::Predict(half), "dynamic");
 }

@@ -231,7 +231,15 @@ fn hydrostatic_dynamic_walls_matches_the_cpu() {
 fn hydrostatic_dynamic_walls_summation_matches_the_cpu() {
     let scene = load(
         "hydrostatic",
-        &["dx=0.1", "time.mode=fixed", "time.dt=2e-4", "density.mode=summation", "viscosity.alpha=0.1", "density.diffusion=0"],
+        &[
+            "dx=0.1",
+            "time.mode=fixed",
+            "time.dt=2e-4",
+            "density.mode=summation",
+            "density.free_surface=false",
+            "viscosity.alpha=0.1",
+            "density.diffusion=0",
+        ],
     );
     let Some(r) = run_both(&scene, 150, 50) else { return };
     check_fixed_time("hydrostatic dynamic summation", &r, 150);
@@ -241,6 +249,23 @@ fn hydrostatic_dynamic_walls_summation_matches_the_cpu() {
     check("hydrostatic dynamic summation", &r, "band_pressure", 1e-4);
     check("hydrostatic dynamic summation", &r, "kinetic_energy", 3e-5);
     check_state("hydrostatic dynamic summation", &r, (1e-5, 4e-4, 3e-5), 1e-5);
+}
+
+#[test]
+fn hydrostatic_dynamic_walls_free_surface_summation_matches_the_cpu() {
+    // Eq 8a holds the fluid at about rho0, where the EOS amplifies an ulp of a sum
+    // summed in another order: the state parts further than the plain sum's.
+    let scene = load(
+        "hydrostatic",
+        &["dx=0.1", "time.mode=fixed", "time.dt=2e-4", "density.mode=summation", "viscosity.alpha=0.1", "density.diffusion=0"],
+    );
+    let Some(r) = run_both(&scene, 150, 50) else { return };
+    check_fixed_time("hydrostatic free-surface summation", &r, 150);
+    // Observed (lavapipe): band pressure 3.5e-6, kinetic energy 2.4e-6; state 2.4e-6 m,
+    // 9.0e-4 of max |v| (the plain sum's 3.8e-5), 3.9e-6; walls 1.5e-6. Bounds about 4x.
+    check("hydrostatic free-surface summation", &r, "band_pressure", 3e-5);
+    check("hydrostatic free-surface summation", &r, "kinetic_energy", 3e-5);
+    check_state("hydrostatic free-surface summation", &r, (1e-5, 4e-3, 2e-5), 1e-5);
 }
 
 #[test]

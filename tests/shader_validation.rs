@@ -177,6 +177,10 @@ fn constants_match_the_rust_side() {
         ("FLAG_GRAVITY", gp::FLAG_GRAVITY),
         ("FLAG_LJ_WALLS", gp::FLAG_LJ_WALLS),
         ("FLAG_DYNAMIC_WALLS", gp::FLAG_DYNAMIC_WALLS),
+        ("FLAG_MDBC", gp::FLAG_MDBC),
+        ("FLAG_SHIFT_NEAR_WALLS", gp::FLAG_SHIFT_NEAR_WALLS),
+        ("FLAG_RIEMANN_SEPARATING", gp::FLAG_RIEMANN_SEPARATING),
+        ("FLAG_FREE_SURFACE_SUMMATION", gp::FLAG_FREE_SURFACE_SUMMATION),
     ] {
         assert_eq!(wgsl_u32_const(&common, name), rust, "common.wgsl {name} vs Rust");
     }
@@ -273,7 +277,7 @@ fn sim_params_layout_matches_naga() {
         riemann_limiter,
         pressure_floor,
         guard_floor_density,
-        _pad0,
+        summation_scale,
         _pad1,
         _pad2,
     });

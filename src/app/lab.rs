@@ -873,7 +873,7 @@ impl Lab {
     /// Pauses with `problem` explained (the solver's state is already the last good one).
     fn trip(&mut self, problem: String) {
         self.paused = true;
-        self.blow_up = Some(format!("Paused on the last good state (t = {:.6} s): {problem}. {}", self.time_secs(), ADVICE));
+        self.blow_up = Some(format!("Paused on the last good state (t = {:.6} s): {problem}. {}", self.time_secs(), advice(&self.params)));
     }
 
     /// Loads `source` with `sets` applied, at t = 0; `note` becomes the message.
@@ -960,6 +960,27 @@ fn choose_solver(solver: Solver, requested: Backend, gpu: Option<&GpuContext>) -
 /// What to try after a blow-up.
 pub const ADVICE: &str =
     "Try: a smaller fixed dt, or adaptive dt with a lower Courant number; a larger B (c0); more viscosity (alpha); then Reset or Resume.";
+
+/// What to try after a blow-up in summation mode with the plain sum: a support the free
+/// surface cuts sums low, which the plain sum reads as tension that pulls the surface
+/// into clumps.
+pub const PLAIN_SUMMATION_ADVICE: &str = "Summation density reads a free surface's cut support as a density deficit (tension): \
+    set density.free_surface = true (rho = max(sum m W, rho0)) or use the continuity equation (density.mode = \"continuity\"); \
+    then Reset or Resume.";
+
+/// What to try after a blow-up with the free-surface summation: its density follows
+/// the particles' disorder, which a stiff EOS turns into pressure noise.
+pub const SUMMATION_ADVICE: &str = "Summation density follows the particles' disorder, and a stiff EOS turns that into \
+    pressure noise: use the continuity equation (density.mode = \"continuity\"), or a smaller dt; then Reset or Resume.";
+
+/// The advice for a blow-up under `params`.
+pub fn advice(params: &SimParams) -> &'static str {
+    match (params.density_mode, params.free_surface_summation) {
+        (crate::scene::DensityMode::Summation, false) => PLAIN_SUMMATION_ADVICE,
+        (crate::scene::DensityMode::Summation, true) => SUMMATION_ADVICE,
+        (crate::scene::DensityMode::Continuity, _) => ADVICE,
+    }
+}
 
 #[cfg(test)]
 mod tests {
@@ -1095,10 +1116,11 @@ mod tests {
 
     #[test]
     fn the_guard_in_summation_mode_reads_compression_only_as_the_solvers_do() {
-        // A summation-mode drop's free surface has rho < rho0 (a truncated kernel sum,
+        // A plain summation-mode drop's free surface has rho < rho0 (a truncated kernel sum,
         // 25 % below rest after the first step): no compression, no blow-up, as both
         // solvers' guards see it. Its compression peaks near 11 % early on.
-        let scene = scene::load("drop", &["density.mode=\"summation\"".to_string()]).expect("scene");
+        let scene =
+            scene::load("drop", &["density.mode=\"summation\"".to_string(), "density.free_surface=false".to_string()]).expect("scene");
         let mut lab = Lab::with_scene("drop", scene, None, Backend::Cpu).expect("lab");
         lab.apply(UiCommand::SetGuardBound(0.2));
         // One step, then a guarded measurement.

@@ -26,6 +26,8 @@ pub const FLAG_MDBC: u32 = 8;
 pub const FLAG_SHIFT_NEAR_WALLS: u32 = 16;
 /// The Riemann solver's limited dissipation (R2) acts on separating pairs (else approaching).
 pub const FLAG_RIEMANN_SEPARATING: u32 = 32;
+/// Summation mode floors the sum at rho0 (`density.free_surface`, eq 8a).
+pub const FLAG_FREE_SURFACE_SUMMATION: u32 = 64;
 
 /// Kept in sync with `SimParams` in `shaders/common.wgsl` (a uniform): same fields in
 /// the same order; `tests/shader_validation.rs` checks every offset against naga.
@@ -125,7 +127,8 @@ pub struct GpuSimParams {
     /// (`SimParams::guard_floor_density`: rho0 in summation mode, compression only).
     pub pressure_floor: f32,
     pub guard_floor_density: f32,
-    pub _pad0: f32,
+    /// Summation mode's kernel normalisation (`SimParams::summation_scale`, eq 8a).
+    pub summation_scale: f32,
     pub _pad1: f32,
     pub _pad2: f32,
 }
@@ -205,6 +208,9 @@ impl GpuSimParams {
         if params.riemann.is_some_and(|r| !r.approaching) {
             flags |= FLAG_RIEMANN_SEPARATING;
         }
+        if params.free_surface_summation {
+            flags |= FLAG_FREE_SURFACE_SUMMATION;
+        }
         let walls = params.walls.unwrap_or(crate::sim::params::LennardJones { strength: 0.0, r0: 0.0, p1: 0.0, p2: 0.0 });
         Self {
             n_particles: n,
@@ -262,7 +268,7 @@ impl GpuSimParams {
             riemann_limiter: params.riemann.map_or(0.0, |r| r.limiter),
             pressure_floor: eos.floor,
             guard_floor_density: params.guard_floor_density(),
-            _pad0: 0.0,
+            summation_scale: params.summation_scale,
             _pad1: 0.0,
             _pad2: 0.0,
         }

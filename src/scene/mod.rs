@@ -156,11 +156,23 @@ pub struct DensitySection {
     /// (`sim::transport_continuity`). `false` reads v (the seed's method).
     #[serde(default = "yes")]
     pub transport_velocity: bool,
+    /// With `mode = "summation"`: rho = max(sum_b m_b W_ab, rho0), the free-surface
+    /// summation of SPHinXsys (docs/physics.md, "Density"): a particle whose support the
+    /// free surface cuts reads rho0, not the deficit that pulls a surface into clumps.
+    /// `false` is the plain sum, for a flow with no free surface.
+    #[serde(default = "yes")]
+    pub free_surface: bool,
 }
 
 impl Default for DensitySection {
     fn default() -> Self {
-        Self { mode: DensityMode::Continuity, diffusion: 0.0, diffusion_kind: DiffusionKind::Molteni, transport_velocity: true }
+        Self {
+            mode: DensityMode::Continuity,
+            diffusion: 0.0,
+            diffusion_kind: DiffusionKind::Molteni,
+            transport_velocity: true,
+            free_surface: true,
+        }
     }
 }
 

@@ -23,6 +23,12 @@ use rayon::prelude::*;
 pub struct DensityParams {
     /// Summation (eq 8) instead of the continuity equation (eq 25).
     pub summation: bool,
+    /// With `summation`: rho = max(scale sum m W, rho0) (eq 8a, the free-surface
+    /// summation), `scale` = `summation_scale`.
+    pub free_surface: bool,
+    /// 1 / (dx^2 sum_lattice W): the kernel sum over the initial square lattice, which
+    /// eq 8 reads as rho0 (`kernel::lattice_sum`).
+    pub summation_scale: f32,
     /// delta h c0 (m^2/s), 0 to switch the delta-SPH term off.
     pub diffusion: f32,
     /// Fourtakas et al. (2019): rho0 g / c0^2, so the diffused difference is
@@ -230,7 +236,9 @@ pub fn density_pass<K: Kernel>(
             let va = moving[a].vel;
             let wall_term = walls.map_or(0.0, |w| w.fluid_term(k, w.cell(grid.cell_of[a], pa.pos), pa.pos, va, dp.summation));
             let rho_seen = if dp.summation {
-                let s = summation_density(k, pa, pack, neighbours) + wall_term;
+                let sum = summation_density(k, pa, pack, neighbours) + wall_term;
+                // Eq 8a: a support the free surface cuts reads rho0, not its deficit.
+                let s = if dp.free_surface { (sum * dp.summation_scale).max(dp.eos.rest_density) } else { sum };
                 *rho_a = s;
                 *drho_a = 0.0;
                 s

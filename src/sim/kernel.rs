@@ -243,6 +243,26 @@ impl Kernel for WendlandC2 {
     }
 }
 
+/// dx^2 sum_ij W(|(i, j)| dx) over a square lattice of spacing dx (self included):
+/// what the summation density (eq 8) reads on the lattice a scene starts from, over
+/// rho0. 1 up to the kernel's quadrature error (Wendland C2: 1.0105 at h = 1.3 dx,
+/// 1.0051 at 1.5 dx; the Gaussian: 1 to 4e-5).
+pub fn lattice_sum(kind: KernelKind, h: f32, dx: f32) -> f64 {
+    crate::with_kernel!(kind, h, |k| {
+        let reach = (k.support() / dx).ceil() as i32;
+        let mut sum = 0.0f64;
+        for i in -reach..=reach {
+            for j in -reach..=reach {
+                let r = dx * ((i * i + j * j) as f32).sqrt();
+                if r < k.support() {
+                    sum += k.w(r) as f64;
+                }
+            }
+        }
+        sum * (dx as f64) * (dx as f64)
+    })
+}
+
 /// Calls `$body` with `$k` bound to the concrete kernel for `$kind` and `$h`,
 /// so a pass is written once and compiled once per kernel.
 #[macro_export]

@@ -576,6 +576,8 @@ impl Solver {
         let grid = &self.grid;
         let dp = density_rate::DensityParams {
             summation: !continuity,
+            free_surface: !continuity && p.free_surface_summation,
+            summation_scale: p.summation_scale,
             // delta h c0 (Molteni & Colagrossi 2009)
             diffusion: p.density_diffusion * p.h * p.eos.c0,
             hydro: p.ddt_hydro(),

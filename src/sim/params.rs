@@ -61,6 +61,13 @@ pub struct SimParams {
     /// `density.transport_velocity`: may the continuity equation read v + dv
     /// (`sim::transport_continuity` decides whether it does).
     pub transport_velocity: bool,
+    /// `density.free_surface`: summation mode floors the sum at rho0 (SPHinXsys's
+    /// free-surface summation, eq 8a of docs/physics.md).
+    pub free_surface_summation: bool,
+    /// 1 / (dx^2 sum_lattice W) with the free-surface summation (eq 8a), else 1: the
+    /// sum over the initial square lattice reads rho0 exactly (Wendland C2 at h = 1.5 dx
+    /// sums 0.5 % high, 5 MPa at the drop's c0 = 1000 m/s).
+    pub summation_scale: f32,
     /// Which density diffusion term `density_diffusion` scales.
     pub diffusion_kind: crate::scene::DiffusionKind,
     /// The blow-up guard's bound on max |rho / rho0 - 1| (compression only in
@@ -168,6 +175,12 @@ impl SimParams {
             diffusion_kind: scene.density.diffusion_kind,
             wall_viscosity_factor: scene.boundary.viscosity_factor,
             transport_velocity: scene.density.transport_velocity,
+            free_surface_summation: scene.density.free_surface,
+            summation_scale: if scene.density.free_surface {
+                (1.0 / crate::sim::kernel::lattice_sum(scene.kernel, scene.h_over_dx * scene.dx, scene.dx)) as f32
+            } else {
+                1.0
+            },
             max_density_error: scene.time.max_density_error,
             region_min,
             region_max,
