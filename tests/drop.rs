@@ -102,3 +102,41 @@ fn the_axis_probe_reads_the_exact_semi_axes_at_t0_and_under_the_exact_linear_flo
         assert!((a / ea - 1.0).abs() < 1e-6 && (b / eb - 1.0).abs() < 1e-6, "dx = {dx}: stretched a = {a} ({ea}), b = {b} ({eb})");
     }
 }
+
+/// The mean pressure (Pa) of the drop's particles in bands of |y - y_c| a quarter of its
+/// semi-major axis / 40 wide, over the middle half of its width, at `t_secs`.
+fn axis_bands(t_secs: f64) -> Vec<f64> {
+    let scene = scene::load("drop", &[]).unwrap();
+    let mut s = sphlab::sim::Solver::new(&scene).unwrap();
+    while s.time_secs() < t_secs {
+        s.step(Some(t_secs - s.time_secs())).unwrap();
+    }
+    let f = &s.fluid;
+    let n = f.len() as f32;
+    let c = f.pos.iter().fold(glam::Vec2::ZERO, |a, p| a + *p) / n;
+    let (xmax, ymax) = f.pos.iter().fold((0f32, 0f32), |(a, b), p| (a.max((p.x - c.x).abs()), b.max((p.y - c.y).abs())));
+    let band = 0.25 * ymax / 40.0;
+    let mut sums = vec![(0.0f64, 0usize); 12];
+    for (p, r) in f.pos.iter().zip(&f.rho) {
+        let k = ((p.y - c.y).abs() / band) as usize;
+        if (p.x - c.x).abs() < 0.5 * xmax && k < sums.len() {
+            sums[k].0 += s.params.eos.pressure(*r) as f64;
+            sums[k].1 += 1;
+        }
+    }
+    sums.iter().map(|(p, k)| p / (*k).max(1) as f64).collect()
+}
+
+#[test]
+fn the_drops_axis_row_is_the_ring_lattices_aligned_row() {
+    // docs/accuracy.md, "The drop's axis row": the disc's rings put a particle at
+    // theta = 0 and pi on every other ring, a radial row on the x axis that the flow's
+    // symmetry keeps there; stretched 13-fold by t = 20 ms it reads 171 kPa where the
+    // bands beside it average 125 (a throwaway build with each ring's phase at k times
+    // the golden ratio read 117 against 113-129). When the lattice is changed, this
+    // fails: then the docs' explanation and the drop's figures go with it.
+    let p = axis_bands(0.02);
+    let beside = p[1..7].iter().sum::<f64>() / 6.0;
+    println!("bands' mean pressure, kPa: {:?}", p.iter().map(|v| (v / 100.0).round() / 10.0).collect::<Vec<_>>());
+    assert!(p[0] > 1.2 * beside, "the axis band reads {} Pa against {beside} beside it", p[0]);
+}

@@ -131,18 +131,17 @@ fn wall_face_gauges_read_still_water_on_every_wall_model() {
 #[test]
 fn lobovsky_wall_pressure_at_the_fast_preset() {
     // Measured (`run dam-break-lobovsky --preset fast`, dx = 0.01 m, with the scene's
-    // Riemann solver): plateau errors P1 0.100, P3 0.001, P4 0.385; onsets P1 0.104, P3
-    // 0.059; pressure noise 0.018 rho g H (0.052 without the Riemann solver). The bounds
-    // sit about 1.5x above (P3's plateau, near 0, at the 0.048 measured without the
-    // solver), so a treatment that stops working fails them (the seed's method reads P3's
-    // plateau 80 % low and P4's 100 %).
+    // Riemann solver; the probes are wall-face gauges): plateau errors P1 0.016, P3 0.030,
+    // P4 0.319; onsets P1 0.108, P3 0.064; pressure noise 0.018 rho g H (0.052 without
+    // the Riemann solver). The bounds sit 1.4-3x above, so a treatment that stops
+    // working fails them (the seed's method reads P3's plateau 80 % low and P4's 100 %).
     let r = run_scene("dam-break-lobovsky", Some("fast"), &[]);
     let limits = [
-        ("P1_plateau_rel_err", 0.100, 0.15),
-        ("P3_plateau_rel_err", 0.001, 0.05),
-        ("P4_plateau_rel_err", 0.385, 0.55),
-        ("P1_onset_rel_err", 0.104, 0.15),
-        ("P3_onset_rel_err", 0.059, 0.09),
+        ("P1_plateau_rel_err", 0.016, 0.15),
+        ("P3_plateau_rel_err", 0.030, 0.05),
+        ("P4_plateau_rel_err", 0.319, 0.55),
+        ("P1_onset_rel_err", 0.108, 0.15),
+        ("P3_onset_rel_err", 0.064, 0.09),
         ("pressure_noise_rel", 0.018, 0.027),
     ];
     errors_under(&r, &limits, "bound");
@@ -160,14 +159,15 @@ fn lobovsky_meets_every_wall_pressure_target_at_the_accurate_preset() {
     // resolution: `--preset accurate`"; `run dam-break-lobovsky --preset accurate`,
     // dx = 2.5 mm, alpha 0.01 with the walls' full share, the Riemann limiter on
     // approaching pairs): plateaus within 10 % at P1, P3 and P4 and P1's onset
-    // within 3 %. Measured: P1 +7.8 %, P3 -6.1 %, P4 -9.4 %, onset +1.2 %. To t = 0.9 s,
+    // within 3 %. Measured with the wall-face gauges: P1 0.2 %, P3 6.2 %, P4 7.4 %, onset
+    // 2.2 % off. To t = 0.9 s,
     // past the plateau window's end (t sqrt(g/H) = 5, t = 0.874 s).
     let r = run_scene("dam-break-lobovsky", Some("accurate"), &["time.end=0.9"]);
     let targets = [
-        ("P1_plateau_rel_err", 0.078, 0.10),
-        ("P3_plateau_rel_err", 0.061, 0.10),
-        ("P4_plateau_rel_err", 0.094, 0.10),
-        ("P1_onset_rel_err", 0.012, 0.03),
+        ("P1_plateau_rel_err", 0.002, 0.10),
+        ("P3_plateau_rel_err", 0.062, 0.10),
+        ("P4_plateau_rel_err", 0.074, 0.10),
+        ("P1_onset_rel_err", 0.022, 0.03),
     ];
     errors_under(&r, &targets, "target");
 }
