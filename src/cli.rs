@@ -304,6 +304,36 @@ pub(crate) fn start_thread_pool(threads: Option<usize>) -> anyhow::Result<()> {
     rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("starting the thread pool")
 }
 
+/// The pressure noise (rms, in rho0 g H) past which `run` warns: about three times the
+/// noisiest built-in scene at its defaults (the dam break's fast preset, 0.018).
+pub const NOISE_WARNING: f64 = 0.05;
+/// The interior suction (lowest interior pressure, in rho0 g H) past which `run` warns:
+/// twice the deepest a built-in scene reaches at its defaults (the Lobovsky dam break's
+/// splash, -0.7).
+pub const SUCTION_WARNING: f64 = -1.5;
+
+/// A warning for a run whose pressure noise or interior suction is far past what the
+/// built-in scenes reach, naming the settings that bring them down (docs/pressure.md).
+pub fn pressure_warning(errors: &std::collections::BTreeMap<String, f64>) -> Option<String> {
+    let noise = errors.get("pressure_noise_rel").copied().filter(|v| *v > NOISE_WARNING);
+    let suction = errors.get("min_interior_pressure_rel").copied().filter(|v| *v < SUCTION_WARNING);
+    if noise.is_none() && suction.is_none() {
+        return None;
+    }
+    let mut what = Vec::new();
+    if let Some(n) = noise {
+        what.push(format!("pressure noise {n:.3} rho0 g H (the built-in scenes reach {NOISE_WARNING} at most)"));
+    }
+    if let Some(p) = suction {
+        what.push(format!("interior suction down to {p:.2} rho0 g H (the built-in scenes {SUCTION_WARNING})"));
+    }
+    Some(format!(
+        "{}: try --set riemann.enabled=true (the Riemann-solver pressure), --set boundary.model=mdbc with walls, \
+         --set density.diffusion=0.1, or a smaller dx; docs/pressure.md measures each",
+        what.join(" and ")
+    ))
+}
+
 fn run_command(args: RunArgs) -> anyhow::Result<()> {
     start_thread_pool(args.threads)?;
     let sets = scene::presets::with_preset(&args.scene, args.preset.as_deref(), &args.set)?;
@@ -339,6 +369,9 @@ fn run_command(args: RunArgs) -> anyhow::Result<()> {
         println!("  {name:<28} {value:.6}");
     }
     println!("wrote {}/probes.csv and {}/summary.json", out.display(), out.display());
+    if let Some(warning) = pressure_warning(&s.errors) {
+        eprintln!("warning: {warning}");
+    }
     if let Some(e) = result.error {
         bail!("the run stopped early: {e}");
     }
