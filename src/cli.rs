@@ -304,13 +304,14 @@ pub(crate) fn start_thread_pool(threads: Option<usize>) -> anyhow::Result<()> {
     rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("starting the thread pool")
 }
 
-/// The pressure noise (rms, in rho0 g H) past which `run` warns: about three times the
-/// noisiest built-in scene at its defaults (the dam break's fast preset, 0.018).
-pub const NOISE_WARNING: f64 = 0.05;
+/// The pressure noise (rms, in rho0 g H) past which `run` warns: about twice the noisiest
+/// built-in scene at its defaults (the square dam break, which keeps the seed's
+/// pressure: 0.066; the others 0.018 at most).
+pub const NOISE_WARNING: f64 = 0.15;
 /// The interior suction (lowest interior pressure, in rho0 g H) past which `run` warns:
-/// twice the deepest a built-in scene reaches at its defaults (the Lobovsky dam break's
-/// splash, -0.7).
-pub const SUCTION_WARNING: f64 = -1.5;
+/// 1.5 times the deepest a built-in scene reaches at its defaults (the square dam
+/// break, -3.4; the others -0.7 at most).
+pub const SUCTION_WARNING: f64 = -5.0;
 
 /// A warning for a run whose pressure noise or interior suction is far past what the
 /// built-in scenes reach, naming the settings that bring them down (docs/pressure.md).

@@ -268,12 +268,12 @@ fn run_warns_on_pressure_far_past_the_built_in_scenes() {
     let errors = |noise: f64, suction: f64| {
         [("pressure_noise_rel".to_string(), noise), ("min_interior_pressure_rel".to_string(), suction)].into_iter().collect()
     };
-    // The built-in scenes' worst at their defaults: no warning.
-    assert_eq!(pressure_warning(&errors(0.018, -0.7)), None);
+    // The built-in scenes' worst at their defaults (the square dam break): no warning.
+    assert_eq!(pressure_warning(&errors(0.066, -3.4)), None);
     // A user's tank with the schema's defaults (noise 0.39, suction -7.5 rho g H).
     let w = pressure_warning(&errors(0.39, -7.5)).expect("a warning");
     assert!(w.contains("0.390") && w.contains("-7.50") && w.contains("riemann.enabled") && w.contains("mdbc"), "{w}");
-    assert!(pressure_warning(&errors(0.01, -3.0)).expect("suction alone").contains("suction"));
+    assert!(pressure_warning(&errors(0.01, -6.0)).expect("suction alone").contains("suction"));
     // A scene without a pressure scale reports neither: nothing to compare.
     assert_eq!(pressure_warning(&std::collections::BTreeMap::new()), None);
 }
