@@ -459,7 +459,7 @@ pub fn command(args: ConvergeArgs) -> anyhow::Result<()> {
     crate::cli::start_thread_pool(args.threads)?;
     crate::progress::interrupt::install().context("catching Ctrl-C")?;
     let study = study(&args)?;
-    println!("{}: grid convergence, r = {}", study.scene, study.ratio);
+    println!("{}: grid convergence, r = {}", study.scene, short(study.ratio));
     for (k, l) in study.levels.iter().enumerate() {
         println!("  level {k}: dx = {} m, {} particles, {:.1} s", short(l.dx), l.particles, l.wall_secs);
     }

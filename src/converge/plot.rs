@@ -32,7 +32,7 @@ pub fn converge_png(study: &Study) -> Vec<u8> {
     let title = format!(
         "{}: each measure against dx (m), r = {}, dx = {}; ring: Richardson's limit, bar: GCI",
         study.scene,
-        study.ratio,
+        short(study.ratio),
         dxs.iter().map(|d| short(*d)).collect::<Vec<_>>().join(", ")
     );
     c.text(12.0, 12.0, &title, INK);
