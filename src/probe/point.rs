@@ -431,6 +431,25 @@ mod tests {
     }
 
     #[test]
+    fn a_gauge_on_a_moving_paddle_follows_its_face() {
+        // The wave tank's paddle oscillates 2.5 cm in x with a 1 s period: a point on its
+        // right face at rest is on the face at t = 0 and 0.5 s, not a quarter period on.
+        let scene = crate::scene::load("wave-tank", &[]).unwrap();
+        let solids = Solids::of(&scene);
+        let paddle = scene.obstacle.iter().find(|o| !o.motion().is_fixed()).expect("the paddle");
+        let (lo, hi) = paddle.bounds();
+        let on_face = Vec2::new(hi.x, lo.y + 0.1);
+        let h = 1.3 * scene.dx;
+        assert_eq!(solids.face_at(on_face, 0.0, h).map(|f| f.normal), Some(Vec2::X));
+        assert_eq!(solids.face_at(on_face, 0.5, h).map(|f| f.normal), Some(Vec2::X));
+        // At t = 0.25 s the face is 2.5 cm downstream, past the point: the point is
+        // inside the paddle, within its support, and still reads that face.
+        assert_eq!(solids.face_at(on_face, 0.25, h).map(|f| f.normal), Some(Vec2::X));
+        // At t = 0.75 s the face is 2.5 cm upstream: the point is in the water.
+        assert_eq!(solids.face_at(on_face, 0.75, h), None);
+    }
+
+    #[test]
     fn a_gauge_reads_the_walls_push_per_length() {
         // A row of fluid particles at spacing dx along the floor, each pushed up with
         // acceleration a: the floor holds m a per particle over dx, p = m a / dx.
