@@ -14,6 +14,7 @@
 use crate::probe::ErrorKind;
 use crate::run::{run, Backend, RunOptions};
 use crate::scene::{self, Scene};
+use crate::sweep::{short, table as text_table};
 use anyhow::{bail, Context};
 use serde::Serialize;
 use std::collections::BTreeMap;
@@ -181,19 +182,15 @@ impl Measure {
             Behaviour::Oscillatory => {
                 m.behaviour = "oscillatory";
                 m.reason = Some(format!(
-                    "oscillatory convergence: the change flips sign between levels ({} -> {} -> {}); refine further or use more levels",
-                    short(f3),
-                    short(f2),
-                    short(f1)
+                    "oscillatory convergence: the change flips sign between levels ({}); refine further or use more levels",
+                    trail(f3, f2, f1)
                 ));
             }
             Behaviour::Divergent => {
                 m.behaviour = "divergent";
                 m.reason = Some(format!(
-                    "not converging: the change does not shrink with dx ({} -> {} -> {}); the coarse levels are outside the asymptotic range",
-                    short(f3),
-                    short(f2),
-                    short(f1)
+                    "not converging: the change does not shrink with dx ({}); the coarse levels are outside the asymptotic range",
+                    trail(f3, f2, f1)
                 ));
             }
         }
@@ -204,6 +201,11 @@ impl Measure {
         };
         m
     }
+}
+
+/// Three values, coarse to fine, as a reason quotes them.
+fn trail(coarse: f64, mid: f64, fine: f64) -> String {
+    format!("{} -> {} -> {}", short(coarse), short(mid), short(fine))
 }
 
 /// What a measure's extrapolated value is compared with.
@@ -223,20 +225,6 @@ pub struct Study {
     pub ratio: f64,
     pub levels: Vec<Level>,
     pub measures: BTreeMap<String, Measure>,
-}
-
-/// A number in a few significant figures, for messages and tables.
-fn short(v: f64) -> String {
-    if v == 0.0 {
-        return "0".into();
-    }
-    let a = v.abs();
-    if (1e-3..1e5).contains(&a) {
-        let digits = (3 - a.log10().floor() as i32).clamp(0, 6) as usize;
-        format!("{v:.digits$}")
-    } else {
-        format!("{v:.3e}")
-    }
 }
 
 /// The scene at each level's dx (m), coarse to fine, with h / dx as the scene has it.
@@ -434,24 +422,7 @@ pub fn table(study: &Study) -> String {
             r
         })
         .collect();
-    let widths: Vec<usize> = (0..header.len())
-        .map(|c| rows.iter().map(|r| r[c].chars().count()).chain([header[c].chars().count()]).max().unwrap_or(0))
-        .collect();
-    let line = |cells: &[String]| {
-        let mut s = String::new();
-        for (c, (cell, w)) in cells.iter().zip(&widths).enumerate() {
-            match c {
-                0 => s += &format!("{cell:<w$}"),
-                _ => s += &format!("  {cell:>w$}"),
-            }
-        }
-        s.trim_end().to_string() + "\n"
-    };
-    let mut s = line(&header);
-    for r in &rows {
-        s += &line(r);
-    }
-    s
+    text_table(&header, &rows)
 }
 
 /// `sphlab converge`.

@@ -900,7 +900,8 @@ fn wrap_words(text: &str, max: usize) -> Vec<String> {
     lines
 }
 
-fn short(v: f64) -> String {
+/// A number in four significant figures (plain from 1e-3 to 1e5), for tables and messages.
+pub(crate) fn short(v: f64) -> String {
     if v == 0.0 {
         "0".into()
     } else if v.abs() >= 1e-3 && v.abs() < 1e5 {
@@ -912,7 +913,7 @@ fn short(v: f64) -> String {
 }
 
 /// A plain text table, columns padded.
-fn table(header: &[String], rows: &[Vec<String>]) -> String {
+pub(crate) fn table(header: &[String], rows: &[Vec<String>]) -> String {
     let mut widths: Vec<usize> = header.iter().map(|h| h.len()).collect();
     for r in rows {
         for (w, c) in widths.iter_mut().zip(r) {
