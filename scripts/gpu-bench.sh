@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# One call on a machine with a real GPU (issue 11 item 8): the GPU tests on that GPU,
+# One call on a machine with a real GPU: the GPU tests on that GPU,
 # the GPU solver benchmarked at 10 k to 4 M particles with per-pass timings and the
 # counted dispatches (the CPU solver beside it), and a headless frame. Everything it
 # measures lands in ${OUT:-gpu-bench-out}/: device.txt, tests.txt, bench.json,

@@ -1,4 +1,4 @@
-// Inflow and outflow between steps (issue 12; CPU twin: `Solver::remove_fluid` in
+// Inflow and outflow between steps (CPU twin: `Solver::remove_fluid` in
 // src/sim/mod.rs; Rust twin: src/gpu/flow.rs). Removing the fluid inside a set of
 // regions (the sinks' boxes, the erase tool's disc) is a stream compaction, stable
 // like the CPU's `retain`:

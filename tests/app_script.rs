@@ -1,4 +1,4 @@
-//! Issue 12, items 3 and 4 in the app: probes pinned with the pointer read what the
+//! The app's probes and scripts: probes pinned with the pointer read what the
 //! headless point probe reads, export to CSV, and `--script` replays timed panel and
 //! pointer actions. The lab (`app::lab::Lab`) is driven without a window; the last test
 //! runs the app itself under a display.

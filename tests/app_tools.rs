@@ -1,4 +1,4 @@
-//! The app's held pointer tools driven by `--script` (issue 12, items 3 and 4): push
+//! The app's held pointer tools driven by `--script`: push
 //! moves the fluid's centroid the pushed way, pull the other; pour adds width x speed
 //! / dx^2 particles a second while held; erase removes only inside its radius; pouring
 //! fast into a full tank never puts NaN on screen (the guard pauses, or the run holds);

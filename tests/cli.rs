@@ -161,7 +161,7 @@ fn show_takes_a_preset_before_set() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(text.contains("model = \"lennard-jones\""), "{text}");
-    // The derived values follow as comments (issue 13 item 11): c0 = 10 sqrt(2 g 40 m).
+    // The derived values follow as comments: c0 = 10 sqrt(2 g 40 m).
     for needle in ["# c0 = 280.14", "10 v_max, eq 37", "# h = 0.65 m", "D = 1962", "3200 fluid, 967 wall", "# memory: CPU about"] {
         assert!(text.contains(needle), "`{needle}` not in\n{text}");
     }

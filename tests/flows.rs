@@ -1,4 +1,4 @@
-//! Inflow and outflow (`[[emitter]]`, `[[sink]]`, issue 12 item 1): validated by
+//! Inflow and outflow (`[[emitter]]`, `[[sink]]`): validated by
 //! name, the emitted count as width x speed / dx^2 per second, a sink removing only
 //! what is inside it, and the mass bookkeeping (initial + emitted - removed) holding
 //! at every probe row of `pour-and-drain`, on the CPU and (where an adapter exists)

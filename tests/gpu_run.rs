@@ -5,7 +5,7 @@
 //! a printed reason where no adapter exists, failing under `SPHLAB_REQUIRE_GPU=1`.
 //!
 //! The two backends take the same steps with f32 sums in different orders, and a run
-//! amplifies those roundings. The whole-scene comparisons' bounds (issue 11 item 7)
+//! amplifies those roundings. The whole-scene comparisons' bounds
 //! are about 10x the differences observed (printed), measured on lavapipe at main
 //! 51637c2 (2026-12-15), where every run gives the same differences to the bit: 10x
 //! rounded up to one significant figure, never below one f32 rounding of the value

@@ -10,7 +10,7 @@
 //! (the two are sorted by cell of slightly different positions, so their orders may
 //! differ), and the dynamic walls' densities wall by wall (walls never reorder).
 //!
-//! Bounds (issue 11 item 7): about 10x the difference observed (printed), measured on
+//! Bounds: about 10x the difference observed (printed), measured on
 //! lavapipe at main 51637c2 (2026-12-15), where every run gives the same differences
 //! to the bit; 10x the observed value rounded up to one significant figure, or the
 //! bound before where that was already 5x-20x the observed. Never below one f32

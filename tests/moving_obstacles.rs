@@ -1,4 +1,4 @@
-//! Moving obstacles (`obstacle.N.motion`, issue 12 item 1): a rigid translation of the
+//! Moving obstacles (`obstacle.N.motion`): a rigid translation of the
 //! obstacle's wall particles, linear or oscillating, validated by name; the walls stand
 //! where the motion puts them at every step, sorted, with the body's velocity; a failed
 //! step and a saved state put them back; the paddle of `wave-tank` makes waves, as high

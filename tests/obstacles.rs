@@ -1,4 +1,4 @@
-//! Solid obstacles inside the tank (`[[obstacle]]`, issue 12 item 1, fixed ones so
+//! Solid obstacles inside the tank (`[[obstacle]]`, fixed ones so
 //! far): validated by name, walls of the scene's particle model on both solvers, no
 //! fluid inside them, at rest in still water, and nothing goes through them.
 

@@ -1,4 +1,4 @@
-//! The app's pointer tools at the stepper (issue 12 item 3; the app drives them
+//! The app's pointer tools at the stepper (the app drives them
 //! through `Stepper::set_pointer`, `start_pour` / `stop_pour` and `erase`): a push
 //! moves the fluid's centroid away from the pointer, a pull towards it; a pour adds
 //! width x speed / dx^2 particles a second; an erase removes exactly the fluid

@@ -275,7 +275,7 @@ fn context_with_texture_limit(max_side: u32) -> Option<GpuContext> {
     Some(GpuContext::from_device(device, queue, adapter.get_info()))
 }
 
-/// Issue 13 item 4: `sphlab render --size` over the device's `max_texture_dimension_2d`
+/// `sphlab render --size` over the device's `max_texture_dimension_2d`
 /// (an adapter below the 8192 px that `--size` allows) is refused naming `--size` and
 /// the limit, before the scene runs; and a texture the device refuses anyway is an
 /// error from an error scope, not wgpu's default handler's panic. (No render at the

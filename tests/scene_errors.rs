@@ -98,7 +98,7 @@ fn a_scene_with_no_motion_needs_c0() {
     assert_names(&e.to_string(), &["eos.c0", "10 v_max"]);
 }
 
-// Regression cases for what tests/scene_fuzz.rs found (issue 6, "Bad input").
+// Regression cases for what tests/scene_fuzz.rs found ("Bad input").
 
 fn file_err(text: &str) -> String {
     match scene::from_toml("test.toml", text, &[]) {

@@ -1,4 +1,4 @@
-//! Property/fuzz test of scene input (issue 6, "Bad input"): each built-in scene's TOML
+//! Property/fuzz test of scene input ("Bad input"): each built-in scene's TOML
 //! is mutated thousands of times (extreme and non-finite numbers, wrong types, deleted
 //! and unknown keys, fluid outside the tank, enormous particle counts, truncated, empty
 //! and garbage files) and `--set` gets random keys and values, all through the entry

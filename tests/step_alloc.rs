@@ -1,4 +1,4 @@
-//! A CPU step allocates nothing once its buffers are sized (issue 11, item 6): every
+//! A CPU step allocates nothing once its buffers are sized: every
 //! per-particle array, the backup a failed step restores and the passes' scratch are
 //! kept in the `Solver` and reused. A counting global allocator (this test binary's
 //! own) counts the allocations made on any thread while a solver steps, for each

@@ -1,4 +1,4 @@
-//! A failed CPU step leaves the state it started from (issue 13, item 1): `Solver::step`
+//! A failed CPU step leaves the state it started from: `Solver::step`
 //! promises that on error the state is the last good one. Each case forces a step to
 //! fail, for both integrators and each wall model that keeps state of its own, and
 //! compares the solver after it, bit for bit, with a copy taken before it: the fluid

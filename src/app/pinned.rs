@@ -1,4 +1,4 @@
-//! Probes pinned with the pointer (issue 12): points in the world where the app reads
+//! Probes pinned with the pointer: points in the world where the app reads
 //! pressure, density and speed live, plots them and exports them to CSV.
 //!
 //! A pinned probe is read by the headless point probe itself (`probe::point`, the linear

@@ -1,4 +1,4 @@
-//! The GPU solver's foundation (issue 3): a wgpu context, typed buffers, the
+//! The GPU solver's foundation: a wgpu context, typed buffers, the
 //! parameters shared with WGSL, and the counting sort by cell as compute passes.
 //!
 //! One WGSL file per pass in `shaders/`, each with a Rust twin here of the same name

@@ -1,7 +1,7 @@
 //! Where the solver records its work: a command encoder and the compute pass open on
 //! it. Dispatches share the open pass, so a step's dispatches go into as few compute
-//! passes as its buffer operations allow (issue 11: a symplectic Euler step was 12
-//! dispatches in 10 compute passes, one pass per labelled pass). wgpu orders the dispatches of one compute pass: each
+//! passes as its buffer operations allow (one compute pass per labelled pass put a
+//! symplectic Euler step's 12 dispatches in 10 passes). wgpu orders the dispatches of one compute pass: each
 //! is a usage scope of its own, and a storage buffer written by one and read or written
 //! by the next gets a barrier between them (wgpu-core's compute pass
 //! `flush_bindings`), as between two passes. A copy or clear through

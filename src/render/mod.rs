@@ -1,4 +1,4 @@
-//! Drawing the particles (issue 4): one render pass per WGSL file, with a Rust twin of
+//! Drawing the particles: one render pass per WGSL file, with a Rust twin of
 //! the same name (`shaders/render/particles.wgsl`: [`particles`]). The renderer draws
 //! into any `TextureView` of the format it was built for, so the app draws into its
 //! window's surface and `sphlab render` and the tests into an [`OffscreenTarget`].

@@ -1,4 +1,4 @@
-//! Inflow and outflow (`[[emitter]]`, `[[sink]]`, issue 12): fluid entering across a
+//! Inflow and outflow (`[[emitter]]`, `[[sink]]`): fluid entering across a
 //! segment at a set speed, and fluid removed where it enters a box. What they are and
 //! how they are checked; the schedule that applies them to a solver is
 //! `sim::flow`.

@@ -1,4 +1,4 @@
-//! Solid obstacles inside the tank (`[[obstacle]]`, issue 12): their shapes, and the
+//! Solid obstacles inside the tank (`[[obstacle]]`): their shapes, and the
 //! geometry the wall set-up needs (whether a point is inside, the nearest point of the
 //! surface). An obstacle is walls of the scene's boundary model: dynamic or mDBC
 //! boundary particles filling it to the kernel's support below its surface

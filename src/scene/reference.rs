@@ -149,7 +149,7 @@ pub const MARTIN_MOYCE_N2_1: [(f64, f64); 20] = [
 pub const MARTIN_MOYCE_N2_1_COLUMN: [(f64, f64); 9] =
     [(0.0, 1.0), (0.80, 0.89), (1.29, 0.78), (1.74, 0.67), (2.15, 0.56), (2.57, 0.44), (3.08, 0.33), (4.27, 0.22), (6.29, 0.11)];
 
-/// The window of tau = t sqrt(g/a) over which the residual column is scored (issue 10's
+/// The window of tau = t sqrt(g/a) over which the residual column is scored (the
 /// target: within 5 % on average over tau = 0.56-3.06).
 pub const COLUMN_HEIGHT_WINDOW: (f64, f64) = (0.56, 3.06);
 

@@ -44,7 +44,7 @@ pub struct DynamicWalls {
     bodies: Option<Bodies>,
 }
 
-/// The obstacles of a scene as rigid bodies of wall particles (issue 12): each
+/// The obstacles of a scene as rigid bodies of wall particles: each
 /// particle's place at t = 0 in generation order ("rest order"), the body it belongs
 /// to, and each body's motion. [`DynamicWalls::place`] puts every particle at its
 /// body's offset for a time and re-sorts the walls by cell from the rest order, so the

@@ -1,4 +1,4 @@
-//! The schedule of a scene's inflow and outflow (issue 12): when each emitter adds a
+//! The schedule of a scene's inflow and outflow: when each emitter adds a
 //! row of particles and when the sinks are swept, and the mass bookkeeping
 //! (initial + emitted - removed) that every probe row is checked against. Solver-
 //! agnostic: `stepper::Stepper` stops either solver at each event and applies it

@@ -1,4 +1,4 @@
-//! The app's push/pull tool (issue 12 item 3): a body force on the fluid within a
+//! The app's push/pull tool: a body force on the fluid within a
 //! radius of the pointer. Not a physical model but a handle, as in Sebastian Lague's
 //! "Coding Adventure: Simulating Fluids" (2023): inside radius R of the centre c, at
 //! distance r, with w = 1 - r / R,

@@ -1,4 +1,4 @@
-//! Speed/accuracy sweeps (issue 5): `sphlab sweep SCENE --vary KEY=V1,V2,... --out DIR`
+//! Speed/accuracy sweeps: `sphlab sweep SCENE --vary KEY=V1,V2,... --out DIR`
 //! runs every combination of the varied scene keys (and backends) in memory and writes
 //!
 //! - `DIR/sweep.csv`: one row per run, flushed row by row: every varied key, `backend`,

@@ -1,4 +1,4 @@
-//! The pointer tools (issue 12): what a click in the scene does. Every tool pans with a
+//! The pointer tools: what a click in the scene does. Every tool pans with a
 //! drag and zooms with the wheel; the tool decides what a click (and a right-click)
 //! sends. A tool is picked in the panel or by its key; a `--script`'s pointer actions
 //! go through [`PointerTool::click`] too, so they send what a click would.

@@ -927,7 +927,7 @@ impl GpuSolver {
     }
 }
 
-// Inflow and outflow (issue 12, `sim::flow`; the compaction in `flow.rs`).
+// Inflow and outflow (`sim::flow`; the compaction in `flow.rs`).
 impl GpuSolver {
     /// Fluid particles the buffers hold room for.
     pub fn capacity(&self) -> usize {
