@@ -362,8 +362,7 @@ impl Lab {
     /// The walls' push on each particle of [`Lab::measured_state`] (None without
     /// walls): what the wall-face gauges read.
     pub fn measured_push(&self) -> Option<&[glam::Vec2]> {
-        let push = &self.good.state.wall_push;
-        (!push.is_empty()).then_some(&push[..])
+        crate::probe::recorded_push(&self.good.state.wall_push)
     }
 
     /// The density error bound of the blow-up guard.
@@ -832,7 +831,7 @@ impl Lab {
         let t = state.time_secs;
         // The wall-face gauges read the walls' push, as the headless runs' do (`save`
         // read it with the state).
-        let push = (!state.wall_push.is_empty()).then_some(&state.wall_push[..]);
+        let push = crate::probe::recorded_push(&state.wall_push);
         let row = self.probes.measure(t, ParticleView { pos: &state.pos, vel: &state.vel, rho: &state.rho, mass: &state.mass }, push);
         let names = self.probes.names();
         let value = |name: &str| names.iter().position(|n| *n == name).map_or(0.0, |i| row[i]);

@@ -31,7 +31,13 @@ pub struct ParticleView<'a> {
 /// The walls' push on each fluid particle of a CPU solver, m/s^2 (`Solver::wall_push`,
 /// in the fluid's order): what the wall-face gauges read. None: the scene has no walls.
 pub fn wall_push(solver: &crate::sim::Solver) -> Option<&[glam::Vec2]> {
-    (!solver.wall_push.is_empty()).then_some(&solver.wall_push[..])
+    recorded_push(&solver.wall_push)
+}
+
+/// A recorded push (`Solver::wall_push`, `SavedState::wall_push`) as the probes take
+/// it: None where none was recorded (a scene without walls keeps it empty).
+pub fn recorded_push(push: &[glam::Vec2]) -> Option<&[glam::Vec2]> {
+    (!push.is_empty()).then_some(push)
 }
 
 /// What a reduction over the fluid needs: the bounds and selections of the probes.
