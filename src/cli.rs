@@ -72,6 +72,13 @@ pub enum Command {
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
     },
+    /// List every scene setting from the one registry: key, unit, range or choices,
+    /// default, whether the app changes it live, and a line of doc.
+    Settings {
+        /// Print a JSON list of objects (key, unit, range or choices, default, live, doc).
+        #[arg(long)]
+        json: bool,
+    },
     /// Run a scene headless and draw its final state to a PNG with the app's render pass.
     #[cfg(feature = "app")]
     Render(RenderArgs),
@@ -163,9 +170,18 @@ pub fn main_with(cli: Cli) -> anyhow::Result<()> {
     let Some(command) = cli.command else { return open_app(cli.app) };
     match command {
         Command::Scenes => {
+            let width = scene::BUILTIN_SCENES.iter().map(|(name, _)| name.len()).max().unwrap_or(0);
             for (name, text) in scene::BUILTIN_SCENES {
                 let s = scene::from_toml(name, text, &[])?;
-                println!("{name:<12} {}", s.description);
+                println!("{name:<width$}  {}", s.description);
+            }
+            Ok(())
+        }
+        Command::Settings { json } => {
+            if json {
+                println!("{}", serde_json::to_string_pretty(&scene::settings::to_json())?);
+            } else {
+                print!("{}", scene::settings::to_text());
             }
             Ok(())
         }

@@ -272,80 +272,19 @@ fn region_of(doc: &Value) -> Option<([f64; 2], [f64; 2])> {
 // ---------------------------------------------------------------------------------------
 // Values.
 
-/// The keys the schema knows, per table (for "unknown key" mutations that really are unknown).
-const SCHEMA_KEYS: &[&str] = &[
-    "name",
-    "description",
-    "case",
-    "dx",
-    "h_over_dx",
-    "rest_density",
-    "gravity",
-    "kernel",
-    "density",
-    "eos",
-    "viscosity",
-    "xsph",
-    "shifting",
-    "tensile",
-    "riemann",
-    "time",
-    "tank",
-    "domain",
-    "boundary",
-    "probes",
-    "fluid",
-    "obstacle",
-    "emitter",
-    "sink",
-    "mode",
-    "diffusion",
-    "kind",
-    "gamma",
-    "c0",
-    "b",
-    "pressure_floor",
-    "alpha",
-    "beta",
-    "eps",
-    "dt",
-    "courant",
-    "integrator",
-    "end",
-    "output_every",
-    "min",
-    "max",
-    "walls",
-    "model",
-    "spacing_over_dx",
-    "r0_over_dx",
-    "strength",
-    "p1",
-    "p2",
-    "band_depth",
-    "shape",
-    "centre",
-    "radius",
-    "initial",
-    "velocity",
-    "a0",
-    "at",
-    "direction",
-    "width",
-    "speed",
-    "start",
-    "stop",
-    "motion",
-    "points",
-    "coefficient",
-    "free_surface",
-    "near_walls",
-    "epsilon",
-    "epsilon_positive",
-    "enabled",
-    "limiter",
-    "hydrostatic_correction",
+/// The fields of the arrays of tables (`[[fluid]]`, `[[obstacle]]`, ...), which the
+/// settings registry leaves to their own checks, and the scene's identity keys.
+const TABLE_ARRAY_KEYS: &[&str] = &[
+    "name", "description", "fluid", "obstacle", "emitter", "sink", "point", "shape", "centre", "radius", "initial", "velocity",
+    "a0", "min", "max", "points", "motion", "at", "quantity", "reference", "rate", "from", "to", "period", "amplitude", "start",
+    "stop", "axis", "kind", "angle", "direction", "speed", "width",
 ];
+
+/// The key names the schema knows, at any depth (for "unknown key" mutations that really
+/// are unknown): every segment of a registered setting, and the arrays' fields.
+fn schema_key(name: &str) -> bool {
+    TABLE_ARRAY_KEYS.contains(&name) || sphlab::scene::settings::SETTINGS.iter().any(|s| s.key.split('.').any(|seg| seg == name))
+}
 
 const UNKNOWN_KEYS: &[&str] = &[
     "colour",
@@ -537,33 +476,12 @@ fn panic_message(p: &(dyn std::any::Any + Send)) -> String {
         .unwrap_or_else(|| "(non-string panic)".into())
 }
 
-/// Top-level keys a field path may start with.
-const TOP_KEYS: &[&str] = &[
-    "name",
-    "description",
-    "case",
-    "dx",
-    "h_over_dx",
-    "rest_density",
-    "gravity",
-    "kernel",
-    "density",
-    "eos",
-    "viscosity",
-    "xsph",
-    "shifting",
-    "tensile",
-    "riemann",
-    "time",
-    "tank",
-    "domain",
-    "boundary",
-    "probes",
-    "fluid",
-    "obstacle",
-    "emitter",
-    "sink",
-];
+/// Top-level keys a field path may start with: a registered setting's table, or an
+/// array of tables.
+fn top_key(name: &str) -> bool {
+    ["name", "description", "fluid", "obstacle", "emitter", "sink", "probes"].contains(&name)
+        || sphlab::scene::settings::SETTINGS.iter().any(|s| s.key.split('.').next() == Some(name))
+}
 
 fn run_case(case: &Case, tally: &mut Tally, rng: &mut Rng) {
     tally.cases += 1;
@@ -630,7 +548,7 @@ fn check_error(e: &SceneError, case: &Case) -> Result<(), String> {
                 return Err(format!("field `{field}` is not a dotted path"));
             }
             let top = field.split('.').next().unwrap_or_default();
-            if !TOP_KEYS.contains(&top) {
+            if !top_key(top) {
                 return Err(format!("field `{field}` does not start with a scene key"));
             }
             if value.is_empty() || allowed.trim().is_empty() {
@@ -1621,7 +1539,7 @@ fn random_set_overrides_are_refused_by_name_or_genuinely_valid() {
             let base = scene::BUILTIN_SCENES.iter().find(|(b, _)| *b == name).expect("built-in").0;
             let mut case = Case::new("--set", format!("{name} #{i}"), Input::Set { base, sets });
             // A single assignment to a key the scene does not have must be refused by name.
-            if let Some(k) = unknown.filter(|k| !k.trim().is_empty() && !SCHEMA_KEYS.contains(&k.rsplit('.').next().unwrap_or(k).trim())) {
+            if let Some(k) = unknown.filter(|k| !k.trim().is_empty() && !schema_key(k.rsplit('.').next().unwrap_or(k).trim())) {
                 case.must_name = vec![k.trim().to_string()];
             }
             run_case(&case, &mut tally, &mut rng);

@@ -24,7 +24,7 @@
 //! the field.
 
 use super::lab::Lab;
-use crate::scene::{validate, DensityMode, TimeStepMode};
+use crate::scene::{DensityMode, TimeStepMode};
 use crate::sim::eos::Eos;
 use crate::sim::kernel::KernelKind;
 use crate::stepper::Backend;
@@ -394,7 +394,7 @@ fn parse_set(value: toml::Value) -> Result<SetAction, String> {
         Some(v) if !(v.is_finite() && v > 0.0) => Err(format!(".{name} = {v}: must be a finite number > 0")),
         _ => Ok(()),
     };
-    // The scene file's ranges (`scene::validate`), so a script is refused before the
+    // The scene file's ranges (the settings registry, `scene::settings`), so a script is refused before the
     // window opens where the panel would refuse it later; what depends on the scene
     // (B's range, dt's floor) is checked when the action fires.
     let in_range = |name: &str, v: Option<f32>, (lo, hi): (f64, f64)| match v {
@@ -404,16 +404,22 @@ fn parse_set(value: toml::Value) -> Result<SetAction, String> {
     positive("b", s.b.map(f64::from))?;
     positive("dt", s.dt)?;
     positive("c0", s.c0.map(f64::from))?;
-    in_range("c0", s.c0, validate::SOUND_SPEED_RANGE)?;
-    in_range("courant", s.courant, validate::COURANT_RANGE)?;
+    // The scene settings' ranges come from the registry, under their live names.
+    let live_range = |name: &str| crate::scene::settings::live(name).map(|s| crate::scene::settings::range(s.key)).expect("a registered live setting");
+    for (name, v) in [
+        ("c0", s.c0),
+        ("courant", s.courant),
+        ("guard", s.guard),
+        ("alpha", s.alpha),
+        ("xsph_eps", s.xsph_eps),
+        ("shifting", s.shifting),
+        ("tensile", s.tensile),
+        ("delta", s.delta),
+    ] {
+        in_range(name, v, live_range(name))?;
+    }
     let (lo, hi) = crate::ui::FRAME_BUDGET_MS_RANGE;
     in_range("frame_budget_ms", s.frame_budget_ms, (lo.into(), hi.into()))?;
-    in_range("guard", s.guard, validate::MAX_DENSITY_ERROR_RANGE)?;
-    in_range("alpha", s.alpha, validate::VISCOSITY_RANGE)?;
-    in_range("xsph_eps", s.xsph_eps, validate::XSPH_EPS_RANGE)?;
-    in_range("shifting", s.shifting, (0.0, validate::MAX_SHIFTING_COEFFICIENT))?;
-    in_range("tensile", s.tensile, validate::TENSILE_EPSILON_RANGE)?;
-    in_range("delta", s.delta, validate::DIFFUSION_RANGE)?;
     if s.steps_per_frame == Some(0) {
         return Err(".steps_per_frame = 0: must be at least 1".into());
     }

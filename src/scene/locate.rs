@@ -136,28 +136,45 @@ fn message(text: &str, path: Option<&str>, e: &toml::de::Error) -> String {
                 m = format!("expected one of {names}");
             }
         }
+        if let Some(hinted) = with_suggestion(path, &m) {
+            m = hinted;
+        }
     }
     m
 }
 
-/// The names an enum-valued key takes.
-fn enum_names(path: &str) -> Option<&'static str> {
+/// The names an enum-valued key takes: the settings registry's choices, and the tags of
+/// the arrays of tables (not registered settings: `settings.rs`).
+fn enum_names(path: &str) -> Option<String> {
+    let quoted = |c: &[&str]| c.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ");
+    if let Some(setting) = super::settings::get(path) {
+        return match setting.allowed {
+            super::settings::Allowed::Choices(c) | super::settings::Allowed::ListOf(c) => Some(quoted(c)),
+            _ => None,
+        };
+    }
     let segs: Vec<&str> = path.split('.').collect();
     let last = *segs.last()?;
     let parent = if segs.len() >= 2 { segs[segs.len() - 2] } else { "" };
-    Some(match (parent, last) {
-        ("", "kernel") => "`gaussian`, `cubic-spline`, `wendland-c2`",
-        ("", "case") => "`drop`, `hydrostatic`, `dam-break`, `custom`",
-        ("density", "mode") => "`continuity`, `summation`",
-        ("time", "mode") => "`fixed`, `adaptive`",
-        ("time", "integrator") => "`symplectic-euler`, `leapfrog`",
-        ("eos", "kind") => "`tait`, `linear`",
-        ("boundary", "model") => "`lennard-jones`, `dynamic`",
-        ("initial", "kind") => "`rest`, `hydrostatic`, `uniform`, `elliptic-drop`",
-        (_, "shape") => "`box`, `circle`",
-        ("walls", _) => "`left`, `right`, `bottom`, `top`",
-        _ => return None,
-    })
+    match (parent, last) {
+        ("initial", "kind") => Some(quoted(&["rest", "hydrostatic", "uniform", "elliptic-drop"])),
+        (_, "shape") => Some(quoted(&["box", "circle"])),
+        ("walls", _) => super::settings::get("tank.walls").and_then(|s| match s.allowed {
+            super::settings::Allowed::ListOf(c) => Some(quoted(c)),
+            _ => None,
+        }),
+        _ => None,
+    }
+}
+
+/// toml's "unknown field `gravty`, expected one of ..." with "(did you mean `gravity`?)"
+/// after the name, the nearest key in the registry.
+fn with_suggestion(path: &str, message: &str) -> Option<String> {
+    let rest = message.strip_prefix("unknown field `")?;
+    let name = &rest[..rest.find('`')?];
+    let near = super::settings::nearest(path)?;
+    let said = format!("unknown field `{name}`");
+    Some(message.replacen(&said, &format!("{said} (did you mean `{near}`?)"), 1))
 }
 
 /// A parse or type error in a scene file: where (key path, line, column), what, and

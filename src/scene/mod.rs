@@ -7,6 +7,7 @@ mod locate;
 pub mod obstacle;
 pub mod presets;
 pub mod reference;
+pub mod settings;
 pub mod validate;
 
 pub use validate::{

@@ -169,6 +169,13 @@ fn check_range<T: Num>(field: &str, v: T, lo: f64, hi: f64) -> Result<(), SceneE
     Ok(())
 }
 
+/// `key`'s value against its range in the settings registry (`settings.rs`): the one
+/// place a scalar setting's range is declared.
+fn check_setting<T: Num>(key: &str, v: T) -> Result<(), SceneError> {
+    let (lo, hi) = super::settings::range(key);
+    check_range(key, v, lo, hi)
+}
+
 /// Two finite numbers, each within +-`limit` (`what` names them and their unit).
 pub(super) fn check_pair(field: &str, v: [f32; 2], limit: f64, what: &str) -> Result<(), SceneError> {
     if v.iter().any(|c| !c.is_finite() || (*c as f64).abs() > limit) {
@@ -367,16 +374,15 @@ impl Scene {
         if self.dx < MIN_DX as f32 {
             return Err(invalid("dx", self.dx.show(), format!("must be at least {} m", fmt_num(MIN_DX))));
         }
-        check_range("h_over_dx", self.h_over_dx, 0.5, 4.0)?;
+        check_setting("h_over_dx", self.h_over_dx)?;
         check_positive("rest_density", self.rest_density)?;
-        check_range("rest_density", self.rest_density, REST_DENSITY_RANGE.0, REST_DENSITY_RANGE.1)?;
+        check_setting("rest_density", self.rest_density)?;
         check_pair("gravity", self.gravity, MAX_GRAVITY, "[gx, gy] in m/s^2")?;
-        check_range("density.diffusion", self.density.diffusion, DIFFUSION_RANGE.0, DIFFUSION_RANGE.1)?;
-        check_range("eos.gamma", self.eos.gamma, 1.0, 10.0)?;
-        let (c0_lo, c0_hi) = SOUND_SPEED_RANGE;
+        check_setting("density.diffusion", self.density.diffusion)?;
+        check_setting("eos.gamma", self.eos.gamma)?;
         if let Some(c0) = self.eos.c0 {
             check_positive("eos.c0", c0)?;
-            check_range("eos.c0", c0, c0_lo, c0_hi)?;
+            check_setting("eos.c0", c0)?;
         }
         if let Some(b) = self.eos.b {
             check_positive("eos.b", b)?;
@@ -386,17 +392,17 @@ impl Scene {
         }
         if let Some(floor) = self.eos.pressure_floor {
             // A floor on tension: above 0 it would be a background pressure, another model.
-            check_range("eos.pressure_floor", floor, MIN_PRESSURE_FLOOR, 0.0)?;
+            check_setting("eos.pressure_floor", floor)?;
         }
-        check_range("viscosity.alpha", self.viscosity.alpha, VISCOSITY_RANGE.0, VISCOSITY_RANGE.1)?;
-        check_range("viscosity.beta", self.viscosity.beta, VISCOSITY_RANGE.0, VISCOSITY_RANGE.1)?;
-        check_range("xsph.eps", self.xsph.eps, XSPH_EPS_RANGE.0, XSPH_EPS_RANGE.1)?;
-        check_range("shifting.coefficient", self.shifting.coefficient, 0.0, MAX_SHIFTING_COEFFICIENT)?;
+        check_setting("viscosity.alpha", self.viscosity.alpha)?;
+        check_setting("viscosity.beta", self.viscosity.beta)?;
+        check_setting("xsph.eps", self.xsph.eps)?;
+        check_setting("shifting.coefficient", self.shifting.coefficient)?;
         // Below 2, div r inside a 2D fluid: the ramp (S4) divides by 2 - T.
-        check_range("shifting.free_surface", self.shifting.free_surface, 0.0, MAX_FREE_SURFACE)?;
-        check_range("tensile.epsilon", self.tensile.epsilon, TENSILE_EPSILON_RANGE.0, TENSILE_EPSILON_RANGE.1)?;
-        check_range("tensile.epsilon_positive", self.tensile.epsilon_positive, 0.0, 1.0)?;
-        check_range("riemann.limiter", self.riemann.limiter, 0.0, MAX_RIEMANN_LIMITER)?;
+        check_setting("shifting.free_surface", self.shifting.free_surface)?;
+        check_setting("tensile.epsilon", self.tensile.epsilon)?;
+        check_setting("tensile.epsilon_positive", self.tensile.epsilon_positive)?;
+        check_setting("riemann.limiter", self.riemann.limiter)?;
         if self.tensile.epsilon > 0.0 {
             let h = self.h_over_dx * self.dx;
             let ratio = (self.kernel.w_at(h, self.dx) / self.kernel.w_at(h, 0.0)) as f64;
@@ -426,8 +432,8 @@ impl Scene {
 
     /// `[time]`: the step, its guard and the output rows.
     fn check_time(&self) -> Result<(), SceneError> {
-        check_range("time.courant", self.time.courant, COURANT_RANGE.0, COURANT_RANGE.1)?;
-        check_range("time.max_density_error", self.time.max_density_error, MAX_DENSITY_ERROR_RANGE.0, MAX_DENSITY_ERROR_RANGE.1)?;
+        check_setting("time.courant", self.time.courant)?;
+        check_setting("time.max_density_error", self.time.max_density_error)?;
         check_positive("time.end", self.time.end)?;
         check_positive("time.output_every", self.time.output_every)?;
         let rows = self.time.end / self.time.output_every;
@@ -506,16 +512,17 @@ impl Scene {
     /// `[boundary]` and the probes' band.
     fn check_boundary(&self) -> Result<(), SceneError> {
         let b = &self.boundary;
-        check_range("boundary.spacing_over_dx", b.spacing_over_dx, 0.05, 2.0)?;
+        check_setting("boundary.spacing_over_dx", b.spacing_over_dx)?;
         let support_over_dx = self.support_over_dx();
+        check_setting("boundary.r0_over_dx", b.r0_over_dx)?;
         check_range("boundary.r0_over_dx", b.r0_over_dx, 0.1, support_over_dx as f64)?;
         if let Some(d) = b.strength {
             check_positive("boundary.strength", d)?;
-            check_range("boundary.strength", d, 0.0, MAX_STRENGTH)?;
+            check_setting("boundary.strength", d)?;
         }
-        check_range("boundary.p1", b.p1, 1.0, 24.0)?;
-        check_range("boundary.p2", b.p2, 0.0, 24.0)?;
-        check_range("boundary.viscosity_factor", b.viscosity_factor, 0.0, 10.0)?;
+        check_setting("boundary.p1", b.p1)?;
+        check_setting("boundary.p2", b.p2)?;
+        check_setting("boundary.viscosity_factor", b.viscosity_factor)?;
         if b.p2 >= b.p1 {
             return Err(invalid("boundary.p2", b.p2, format!("must be below boundary.p1 = {} (else the force attracts)", b.p1)));
         }
