@@ -722,10 +722,10 @@ mod tests {
         assert_eq!(e["column_height_points_compared"], 5.0);
         assert!((e["column_height_mean_rel_err"] - 0.1).abs() < 1e-9, "{}", e["column_height_mean_rel_err"]);
         assert!((e["column_height_max_rel_err"] - 0.1).abs() < 1e-9);
-        // The n^2 = 2 dam break has no column data: no such error, listed or reported.
+        // The n^2 = 2 dam break is scored on its own table (Table 6: 13 marks in the window).
         let tall = crate::scene::load("dam-break", &[]).unwrap();
         let tall = Probes::new(&tall, &SimParams::from_scene(&tall).unwrap());
-        assert!(!tall.error_names().iter().any(|(n, _)| n.starts_with("column_height")));
+        assert!(tall.error_names().iter().any(|(n, _)| n == "column_height_mean_rel_err"));
         // A column Martin & Moyce did not measure (n^2 = 1.5): no front errors either,
         // listed or reported.
         let odd = crate::scene::load("dam-break", &["fluid.0.max=[20.0, 30.0]".to_string()]).unwrap();

@@ -149,6 +149,31 @@ pub const MARTIN_MOYCE_N2_1: [(f64, f64); 20] = [
 pub const MARTIN_MOYCE_N2_1_COLUMN: [(f64, f64); 9] =
     [(0.0, 1.0), (0.80, 0.89), (1.29, 0.78), (1.74, 0.67), (2.15, 0.56), (2.57, 0.44), (3.08, 0.33), (4.27, 0.22), (6.29, 0.11)];
 
+/// Martin & Moyce (1952), Table 6: the residual column of the n^2 = 2 column (a = 2.25 in,
+/// 4.5 in high) at the wall behind it, pairs (tau, H) with tau = t sqrt(g/a) and
+/// H = eta / (n^2 a), the times at which it fell past quarter-inch marks (H = 1 - k/18).
+/// Values as tabulated in the validation data of the solver Ocellaris, which reads the
+/// simulated eta as the highest free-surface point at that wall.
+pub const MARTIN_MOYCE_N2_2_COLUMN: [(f64, f64); 17] = [
+    (0.56, 0.94),
+    (0.77, 0.89),
+    (0.93, 0.83),
+    (1.08, 0.78),
+    (1.28, 0.72),
+    (1.46, 0.67),
+    (1.66, 0.61),
+    (1.84, 0.56),
+    (2.00, 0.50),
+    (2.21, 0.44),
+    (2.45, 0.39),
+    (2.70, 0.33),
+    (3.06, 0.28),
+    (3.44, 0.22),
+    (4.20, 0.17),
+    (5.25, 0.11),
+    (7.40, 0.06),
+];
+
 /// The window of tau = t sqrt(g/a) over which the residual column is scored (the
 /// target: within 5 % on average over tau = 0.56-3.06).
 pub const COLUMN_HEIGHT_WINDOW: (f64, f64) = (0.56, 3.06);
@@ -169,7 +194,7 @@ pub struct MartinMoyce {
 pub fn martin_moyce(n2: f64) -> Option<MartinMoyce> {
     let near = |x: f64| (n2 / x - 1.0).abs() < 1e-3;
     if near(2.0) {
-        Some(MartinMoyce { n2: 2.0, front: &MARTIN_MOYCE_N2_2, column: None })
+        Some(MartinMoyce { n2: 2.0, front: &MARTIN_MOYCE_N2_2, column: Some(&MARTIN_MOYCE_N2_2_COLUMN) })
     } else if near(1.0) {
         Some(MartinMoyce { n2: 1.0, front: &MARTIN_MOYCE_N2_1, column: Some(&MARTIN_MOYCE_N2_1_COLUMN) })
     } else {
@@ -550,14 +575,18 @@ mod tests {
         for (k, &(_, h)) in MARTIN_MOYCE_N2_1_COLUMN.iter().enumerate() {
             assert!((h - (1.0 - k as f64 / 9.0)).abs() < 0.006, "H = {h} is not 1 - {k}/9");
         }
-        for table in [&MARTIN_MOYCE_N2_1[..], &MARTIN_MOYCE_N2_1_COLUMN[..], &MARTIN_MOYCE_N2_2[..]] {
+        // The tall column is 4.5 in: its marks are eighteenths of its height.
+        for (k, &(_, h)) in MARTIN_MOYCE_N2_2_COLUMN.iter().enumerate() {
+            assert!((h - (1.0 - (k + 1) as f64 / 18.0)).abs() < 0.006, "H = {h} is not 1 - {}/18", k + 1);
+        }
+        for table in [&MARTIN_MOYCE_N2_1[..], &MARTIN_MOYCE_N2_1_COLUMN[..], &MARTIN_MOYCE_N2_2[..], &MARTIN_MOYCE_N2_2_COLUMN[..]] {
             assert!(table.windows(2).all(|w| w[1].0 > w[0].0), "times increase");
         }
         let square = martin_moyce(1.0).expect("n^2 = 1 held");
         assert_eq!(square.front.len(), 20);
         assert!(square.column.is_some());
         let tall = martin_moyce(40.0 / 20.0).expect("n^2 = 2 held");
-        assert_eq!((tall.front.len(), tall.column), (6, None));
+        assert_eq!((tall.front.len(), tall.column.map(|c| c.len())), (6, Some(17)));
         assert!(martin_moyce(0.5).is_none() && martin_moyce(1.01).is_none());
     }
 
