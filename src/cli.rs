@@ -382,8 +382,14 @@ fn run_command(args: RunArgs) -> anyhow::Result<()> {
         s.backend.name(),
         s.backend_reason
     );
+    // Each measure in its unit, with its target where the docs hold it to one.
+    let width = s.errors.keys().map(|n| n.len()).max().unwrap_or(0);
     for (name, value) in &s.errors {
-        println!("  {name:<28} {value:.6}");
+        let shown = crate::probe::measures::format_value(name, *value);
+        match crate::probe::measures::format_target(name, *value) {
+            Some(target) => println!("  {name:<width$}  {shown:<18} ({target})"),
+            None => println!("  {name:<width$}  {shown}"),
+        }
     }
     println!("wrote {}/probes.csv and {}/summary.json", out.display(), out.display());
     if let Some(warning) = pressure_warning(&s.errors) {

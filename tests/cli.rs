@@ -43,6 +43,27 @@ fn run_writes_probes_and_summary() {
 }
 
 #[test]
+fn run_prints_each_measure_in_its_unit_with_its_target() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("dam");
+    let o = sphlab(&["run", "dam-break", "--set", "dx=2.0", "--end", "1.2", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    let line = |name: &str| {
+        stdout.lines().find(|l| l.split_whitespace().next() == Some(name)).unwrap_or_else(|| panic!("no `{name}` line in\n{stdout}"))
+    };
+    // A count is an integer, a pressure carries Pa, a relative error %, and the documented
+    // target stands beside its measure.
+    let count = line("front_points_compared").split_whitespace().nth(1).unwrap().to_string();
+    assert!(count.parse::<u32>().is_ok(), "{count}");
+    assert!(line("min_interior_pressure").ends_with(" Pa"), "{}", line("min_interior_pressure"));
+    assert!(line("front_max_rel_err").ends_with(" %"), "{}", line("front_max_rel_err"));
+    let suction = line("min_interior_pressure_rel");
+    assert!(suction.split('(').next().unwrap().trim_end().ends_with("rho0 g H") && suction.contains("(target >= -0.2 rho0 g H"), "{suction}");
+    assert!(line("column_height_mean_rel_err").contains("(target <= 5 %"), "{}", line("column_height_mean_rel_err"));
+}
+
+#[test]
 fn steps_set_and_snapshots() {
     let dir = tempfile::tempdir().unwrap();
     let out = dir.path().join("db");

@@ -2,6 +2,7 @@
 //! reference. Shared by every backend: probes read plain particle arrays.
 //! `point`: the point probes (`[[probes.point]]`); `noise`: the pressure-noise measure.
 
+pub mod measures;
 pub mod noise;
 pub mod point;
 
