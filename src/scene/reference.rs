@@ -149,11 +149,13 @@ pub const MARTIN_MOYCE_N2_1: [(f64, f64); 20] = [
 pub const MARTIN_MOYCE_N2_1_COLUMN: [(f64, f64); 9] =
     [(0.0, 1.0), (0.80, 0.89), (1.29, 0.78), (1.74, 0.67), (2.15, 0.56), (2.57, 0.44), (3.08, 0.33), (4.27, 0.22), (6.29, 0.11)];
 
-/// Martin & Moyce (1952), Table 6: the residual column of the n^2 = 2 column (a = 2.25 in,
-/// 4.5 in high) at the wall behind it, pairs (tau, H) with tau = t sqrt(g/a) and
-/// H = eta / (n^2 a), the times at which it fell past quarter-inch marks (H = 1 - k/18).
-/// Values as tabulated in the validation data of the solver Ocellaris, which reads the
-/// simulated eta as the highest free-surface point at that wall.
+/// Martin & Moyce (1952): the residual column of the n^2 = 2 column (a = 2.25 in, 4.5 in
+/// high) at the wall behind it, pairs (tau, H) with tau = t sqrt(g/a) and
+/// H = eta / (n^2 a), the times at which it fell past quarter-inch marks (H = 1 - k/18,
+/// so +-0.03 of reading resolution). Values as tabulated in the validation data of the
+/// solver Ocellaris, which cites the paper's Tables 2 and 6 (that these heights are
+/// Table 6 is a reading of that) and reads the simulated eta as the highest
+/// free-surface point at that wall.
 pub const MARTIN_MOYCE_N2_2_COLUMN: [(f64, f64); 17] = [
     (0.56, 0.94),
     (0.77, 0.89),
