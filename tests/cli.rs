@@ -298,3 +298,36 @@ fn run_warns_on_pressure_far_past_the_built_in_scenes() {
     // A scene without a pressure scale reports neither: nothing to compare.
     assert_eq!(pressure_warning(&std::collections::BTreeMap::new()), None);
 }
+
+#[test]
+fn the_command_summary_in_the_docs_names_every_subcommand_and_flag() {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/cli.md")).unwrap();
+    // The summary is the first fenced block of docs/cli.md.
+    let summary = doc.split("```").nth(1).expect("a fenced summary");
+    let flags = |args: &[&str]| -> Vec<String> {
+        let help = String::from_utf8_lossy(&sphlab(args).stdout).to_string();
+        help.lines()
+            .filter_map(|l| l.trim_start().strip_prefix("--").map(|f| format!("--{}", f.split([' ', '<', ',']).next().unwrap())))
+            .filter(|f| f != "--help" && f != "--version")
+            .collect()
+    };
+    let top = String::from_utf8_lossy(&sphlab(&["--help"]).stdout).to_string();
+    let commands: Vec<String> = top
+        .lines()
+        .skip_while(|l| !l.starts_with("Commands:"))
+        .skip(1)
+        .take_while(|l| l.starts_with("  "))
+        .filter_map(|l| l.split_whitespace().next().map(String::from))
+        .filter(|c| c != "help")
+        .collect();
+    assert!(commands.len() >= 8, "{top}");
+    for flag in flags(&["--help"]) {
+        assert!(summary.contains(&flag), "docs/cli.md's summary lacks the app's {flag}");
+    }
+    for command in &commands {
+        assert!(summary.contains(&format!("sphlab {command}")), "docs/cli.md's summary lacks `sphlab {command}`");
+        for flag in flags(&[command, "--help"]) {
+            assert!(summary.contains(&flag), "docs/cli.md's summary lacks {command}'s {flag}");
+        }
+    }
+}
