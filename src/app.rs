@@ -513,6 +513,30 @@ impl WindowState {
         if to_surface && !self.drawable() {
             return Ok(());
         }
+        self.advance_frame();
+
+        // The panel, from this frame's readouts.
+        let (full_output, panel_fill) = self.panels_ui();
+
+        // The panel's commands.
+        for command in self.panel.take_commands() {
+            self.apply(command);
+        }
+
+        self.prepare_particles();
+        let offscreen = self.draw_frame(full_output, panel_fill, to_surface, screenshot.is_some())?;
+        self.frames += 1;
+        if let (Some(path), Some(target)) = (screenshot, offscreen) {
+            let rgba = target.read_rgba(&self.device, &self.queue)?;
+            render::save_png(&path, target.width, target.height, &rgba)?;
+            println!("wrote {}", path.display());
+            self.lab.message = Some(format!("screenshot saved: {}", path.display()));
+        }
+        Ok(())
+    }
+
+    /// The frame's clock and, unless quitting, the lab's steps and the view following them.
+    fn advance_frame(&mut self) {
         let now = Instant::now();
         self.frame_millis = 0.9 * self.frame_millis + 0.1 * (now - self.last_frame).as_secs_f32() * 1e3;
         self.last_frame = now;
@@ -522,8 +546,10 @@ impl WindowState {
             let has_tank = self.lab.scene().tank.is_some();
             self.view.follow(self.lab.params(), self.lab.fluid_positions(), has_tank);
         }
+    }
 
-        // The panel, from this frame's readouts.
+    /// Runs the panels and scene area in egui, keeping the scene area as the viewport; returns the output and panel colour.
+    fn panels_ui(&mut self) -> (egui::FullOutput, egui::Color32) {
         let readouts = self.readouts();
         let raw_input = self.egui_state.take_egui_input(&self.window);
         let mut central_rect = egui::Rect::NOTHING;
@@ -534,23 +560,13 @@ impl WindowState {
         let style = self.egui_ctx.global_style();
         let panel_fill = style.visuals.panel_fill;
         let side_frame = egui::Frame::side_top_panel(&style).fill(egui::Color32::TRANSPARENT);
-        let full_output = {
+        let mut full_output = {
             let (panel, lab, view) = (&mut self.panel, &self.lab, &mut self.view);
             let viewport_px = self.viewport_px;
             self.egui_ctx.run_ui(raw_input, |ui| {
                 egui::Panel::left("controls").frame(side_frame).resizable(true).default_size(340.0).show(ui, |ui| panel.ui(ui, &readouts));
                 egui::Panel::right("plots").frame(side_frame).resizable(true).default_size(400.0).show(ui, |ui| {
-                    egui::ScrollArea::vertical().show(ui, |ui| {
-                        if !lab.pinned.is_empty() {
-                            pinned_probes_ui(ui, &lab.pinned, panel);
-                            ui.separator();
-                        } else if panel.tool == PointerTool::Probe {
-                            ui.label("Click in the scene to pin a probe: its pressure, density and speed are plotted here.");
-                            ui.separator();
-                        }
-                        ui.heading("Against the reference");
-                        probe_plots_ui(ui, &lab.history);
-                    });
+                    egui::ScrollArea::vertical().show(ui, |ui| plots_ui(ui, lab, panel));
                 });
                 egui::CentralPanel::no_frame().show(ui, |ui| {
                     central_rect = ui.max_rect();
@@ -558,19 +574,17 @@ impl WindowState {
                 });
             })
         };
-        self.egui_state.handle_platform_output(&self.window, full_output.platform_output);
+        self.egui_state.handle_platform_output(&self.window, std::mem::take(&mut full_output.platform_output));
         let ppp = full_output.pixels_per_point;
         if central_rect.is_positive() {
             self.viewport_px =
                 [central_rect.min.x * ppp, central_rect.min.y * ppp, central_rect.width() * ppp, central_rect.height() * ppp];
         }
+        (full_output, panel_fill)
+    }
 
-        // The panel's commands.
-        for command in self.panel.take_commands() {
-            self.apply(command);
-        }
-
-        // The particles to draw.
+    /// Uploads the host's particles (walls when changed, the CPU solver's fluid) and the particle pass's uniforms.
+    fn prepare_particles(&mut self) {
         if self.walls_generation != self.lab.walls_key() {
             self.host_walls.upload(&self.device, &self.queue, self.lab.wall_positions(), &[], &[]);
             self.walls_generation = self.lab.walls_key();
@@ -587,10 +601,20 @@ impl WindowState {
             fluid_radius,
             wall_radius,
         };
-        let [vx, vy, vw, vh] = self.viewport_px;
+        let [_, _, vw, vh] = self.viewport_px;
         let uniforms = ParticleUniforms::new(&style, &self.view, [vw.max(1.0), vh.max(1.0)], self.config.format);
         self.particles.prepare(&self.queue, &uniforms);
+    }
 
+    /// Draws particles and panel into the surface (presented) and/or a new offscreen target, returned.
+    fn draw_frame(
+        &mut self,
+        full_output: egui::FullOutput,
+        panel_fill: egui::Color32,
+        to_surface: bool,
+        with_offscreen: bool,
+    ) -> anyhow::Result<Option<OffscreenTarget>> {
+        let ppp = full_output.pixels_per_point;
         let screen = egui_wgpu::ScreenDescriptor { size_in_pixels: [self.config.width, self.config.height], pixels_per_point: ppp };
         let primitives = self.egui_ctx.tessellate(full_output.shapes, ppp);
         for (id, deltas) in &full_output.textures_delta.set {
@@ -602,14 +626,38 @@ impl WindowState {
         let extra = self.egui_renderer.update_buffers(&self.device, &self.queue, &mut encoder, &primitives, &screen);
 
         let surface_texture = if to_surface { self.acquire() } else { None };
-        let offscreen = screenshot
-            .as_ref()
-            .map(|_| OffscreenTarget::new(&self.device, self.config.width, self.config.height, self.config.format))
+        let offscreen = with_offscreen
+            .then(|| OffscreenTarget::new(&self.device, self.config.width, self.config.height, self.config.format))
             .transpose()?;
         let mut targets: Vec<&wgpu::TextureView> = Vec::new();
         let surface_view = surface_texture.as_ref().map(|t| t.texture.create_view(&wgpu::TextureViewDescriptor::default()));
         targets.extend(surface_view.as_ref());
         targets.extend(offscreen.as_ref().map(|o| &o.view));
+        self.encode_passes(&mut encoder, targets, panel_fill, &primitives, &screen);
+        self.queue.submit(extra.into_iter().chain([encoder.finish()]));
+        if let Some(t) = surface_texture {
+            self.window.pre_present_notify();
+            self.queue.present(t);
+        }
+        if std::mem::take(&mut self.reconfigure) {
+            self.surface.configure(&self.device, &self.config);
+        }
+        for id in &full_output.textures_delta.free {
+            self.egui_renderer.free_texture(id);
+        }
+        Ok(offscreen)
+    }
+
+    /// One render pass per target: cleared to the panel colour, the particles in the viewport, egui over them.
+    fn encode_passes(
+        &self,
+        encoder: &mut wgpu::CommandEncoder,
+        targets: Vec<&wgpu::TextureView>,
+        panel_fill: egui::Color32,
+        primitives: &[egui::ClippedPrimitive],
+        screen: &egui_wgpu::ScreenDescriptor,
+    ) {
+        let [vx, vy, vw, vh] = self.viewport_px;
         let fluid = self.lab.gpu_fluid().or_else(|| self.lab.host_fluid().map(|_| self.host_fluid.fluid()));
         let walls = (!self.host_walls.is_empty()).then(|| self.host_walls.walls());
         // egui's panel colour (sRGB-encoded, opaque), under the transparent panels.
@@ -636,27 +684,8 @@ impl WindowState {
                 self.particles.draw_background(&mut pass);
                 self.particles.draw(&mut pass, fluid, walls);
             }
-            self.egui_renderer.render(&mut pass, &primitives, &screen);
+            self.egui_renderer.render(&mut pass, primitives, screen);
         }
-        self.queue.submit(extra.into_iter().chain([encoder.finish()]));
-        if let Some(t) = surface_texture {
-            self.window.pre_present_notify();
-            self.queue.present(t);
-        }
-        if std::mem::take(&mut self.reconfigure) {
-            self.surface.configure(&self.device, &self.config);
-        }
-        for id in &full_output.textures_delta.free {
-            self.egui_renderer.free_texture(id);
-        }
-        self.frames += 1;
-        if let (Some(path), Some(target)) = (screenshot, offscreen) {
-            let rgba = target.read_rgba(&self.device, &self.queue)?;
-            render::save_png(&path, target.width, target.height, &rgba)?;
-            println!("wrote {}", path.display());
-            self.lab.message = Some(format!("screenshot saved: {}", path.display()));
-        }
-        Ok(())
     }
 
     /// Fires the script's actions due now; true when one asks to quit.
@@ -730,6 +759,19 @@ fn scene_view(lab: &Lab) -> View {
     View::for_scene(lab.params(), lab.fluid_positions(), lab.wall_positions(), lab.scene().tank.is_some())
 }
 
+/// The plots panel: the pinned probes (or how to pin one), then the plots against the reference.
+fn plots_ui(ui: &mut egui::Ui, lab: &Lab, panel: &mut Panel) {
+    if !lab.pinned.is_empty() {
+        pinned_probes_ui(ui, &lab.pinned, panel);
+        ui.separator();
+    } else if panel.tool == PointerTool::Probe {
+        ui.label("Click in the scene to pin a probe: its pressure, density and speed are plotted here.");
+        ui.separator();
+    }
+    ui.heading("Against the reference");
+    probe_plots_ui(ui, &lab.history);
+}
+
 /// `sphlab-SCENE-SECONDS.png` in the current folder (F12 and the panel's button).
 fn screenshot_path(scene: &str) -> PathBuf {
     let stem = std::path::Path::new(scene).file_stem().map_or_else(|| scene.to_string(), |s| s.to_string_lossy().into_owned());
@@ -742,10 +784,21 @@ fn screenshot_path(scene: &str) -> PathBuf {
 fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut View, viewport_px: [f32; 4], range: Option<ColorRange>) {
     let rect = ui.max_rect();
     let response = ui.allocate_rect(rect, egui::Sense::click_and_drag());
-    let ppp = ui.ctx().pixels_per_point();
     let size_px = [viewport_px[2].max(1.0), viewport_px[3].max(1.0)];
+    pan_and_zoom_ui(ui, &response, rect, panel.tool, view, size_px);
+    pointer_tool_ui(ui, &response, panel, lab, view, size_px);
+    shortcuts_ui(ui, panel, lab);
+    if panel.display.exact_overlay {
+        exact_ellipse_ui(ui, rect, lab, view, size_px);
+    }
+    scene_overlays_ui(ui, rect, panel, lab, range);
+}
+
+/// The scene area's view controls: drag to pan, scroll or pinch to zoom about the pointer, double-click to refit.
+fn pan_and_zoom_ui(ui: &egui::Ui, response: &egui::Response, rect: egui::Rect, tool: PointerTool, view: &mut View, size_px: [f32; 2]) {
+    let ppp = ui.ctx().pixels_per_point();
     // A held tool acts with the primary button: then the middle button pans.
-    if response.dragged() && (!panel.tool.holds() || response.dragged_by(egui::PointerButton::Middle)) {
+    if response.dragged() && (!tool.holds() || response.dragged_by(egui::PointerButton::Middle)) {
         let d = response.drag_delta() * ppp;
         view.pan_by_pixels(Vec2::new(d.x, d.y), size_px);
     }
@@ -761,7 +814,10 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
     if response.double_clicked() {
         view.reset();
     }
-    pointer_tool_ui(ui, &response, panel, lab, view, size_px);
+}
+
+/// The keyboard shortcuts (pause, step, reset, fit, the tools; not while typing) and F12's screenshot.
+fn shortcuts_ui(ui: &egui::Ui, panel: &mut Panel, lab: &Lab) {
     if !ui.ctx().egui_wants_keyboard_input() {
         let pressed = |key| ui.input(|i| i.key_pressed(key));
         if pressed(egui::Key::Space) {
@@ -788,28 +844,35 @@ fn scene_area_ui(ui: &mut egui::Ui, panel: &mut Panel, lab: &Lab, view: &mut Vie
     if ui.input(|i| i.key_pressed(egui::Key::F12)) {
         panel.send(UiCommand::Screenshot(None));
     }
+}
+
+/// The exact drop's ellipse, outlined and labelled over the particles (when the lab has one).
+fn exact_ellipse_ui(ui: &egui::Ui, rect: egui::Rect, lab: &Lab, view: &View, size_px: [f32; 2]) {
+    let ppp = ui.ctx().pixels_per_point();
     let to_points = |world: Vec2| {
         let s = view.world_to_screen(world, size_px);
         rect.min + egui::vec2(s.x, s.y) / ppp
     };
-    if panel.display.exact_overlay {
-        if let Some((a, b, centre)) = lab.exact_ellipse() {
-            let points: Vec<egui::Pos2> = (0..=96)
-                .map(|i| {
-                    let th = i as f32 / 96.0 * std::f32::consts::TAU;
-                    to_points(centre + Vec2::new(a * th.cos(), b * th.sin()))
-                })
-                .collect();
-            ui.painter_at(rect).add(egui::Shape::line(points, egui::Stroke::new(1.5, egui::Color32::WHITE)));
-            ui.painter_at(rect).text(
-                to_points(centre + Vec2::new(0.0, b)) + egui::vec2(6.0, -6.0),
-                egui::Align2::LEFT_BOTTOM,
-                "exact ellipse",
-                egui::FontId::proportional(12.0),
-                egui::Color32::WHITE,
-            );
-        }
+    if let Some((a, b, centre)) = lab.exact_ellipse() {
+        let points: Vec<egui::Pos2> = (0..=96)
+            .map(|i| {
+                let th = i as f32 / 96.0 * std::f32::consts::TAU;
+                to_points(centre + Vec2::new(a * th.cos(), b * th.sin()))
+            })
+            .collect();
+        ui.painter_at(rect).add(egui::Shape::line(points, egui::Stroke::new(1.5, egui::Color32::WHITE)));
+        ui.painter_at(rect).text(
+            to_points(centre + Vec2::new(0.0, b)) + egui::vec2(6.0, -6.0),
+            egui::Align2::LEFT_BOTTOM,
+            "exact ellipse",
+            egui::FontId::proportional(12.0),
+            egui::Color32::WHITE,
+        );
     }
+}
+
+/// The colour bar, the paused banner and the sim time over the scene area, laid out not to cover each other.
+fn scene_overlays_ui(ui: &egui::Ui, rect: egui::Rect, panel: &Panel, lab: &Lab, range: Option<ColorRange>) {
     let status = match (&lab.blow_up, lab.paused) {
         (Some(_), _) => Some(("paused by the blow-up guard: the panel says why and what to try", ui.visuals().error_fg_color)),
         (None, true) => Some(("paused", ui.visuals().warn_fg_color)),

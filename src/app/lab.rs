@@ -477,34 +477,9 @@ impl Lab {
                 self.set_live(live);
                 false
             }
-            UiCommand::Reset(on_reset) => {
-                let mut scene = self.base_scene.clone();
-                self.live_settings().apply_to(&mut scene);
-                on_reset.apply_to(&mut scene);
-                match scene.validate().map_err(anyhow::Error::from).and_then(|_| self.build(scene)) {
-                    Ok(()) => {
-                        self.blow_up = None;
-                        self.message = None;
-                        true
-                    }
-                    Err(e) => {
-                        self.message = Some(format!("reset refused: {e:#}"));
-                        false
-                    }
-                }
-            }
+            UiCommand::Reset(on_reset) => self.reset(on_reset),
             UiCommand::LoadScene(source) => self.load(source, &[], None),
-            UiCommand::LoadPreset { scene, preset } => match crate::scene::presets::preset(&scene, &preset) {
-                Ok(p) => {
-                    let sets: Vec<String> = p.sets.iter().map(|s| s.to_string()).collect();
-                    let note = format!("preset {}: {}; measured {}", p.name, p.cost, p.error);
-                    self.load(scene, &sets, Some(note))
-                }
-                Err(e) => {
-                    self.message = Some(e.to_string());
-                    false
-                }
-            },
+            UiCommand::LoadPreset { scene, preset } => self.load_preset(scene, &preset),
             UiCommand::SetPaused(paused) => {
                 self.paused = paused;
                 if !paused {
@@ -566,14 +541,52 @@ impl Lab {
                 false
             }
             UiCommand::Erase { centre, radius } => {
-                match self.stepper.erase(&self.running_scene, centre, radius) {
-                    Ok(0) => {}
-                    Ok(_) => self.measured_state_changed(),
-                    Err(e) => self.message = Some(format!("erase: {e}")),
-                }
+                self.erase(centre, radius);
                 false
             }
             UiCommand::Screenshot(_) | UiCommand::FitView => false,
+        }
+    }
+
+    /// Rebuilds the scene from its file with the live settings and `on_reset`; true when built.
+    fn reset(&mut self, on_reset: ResetSettings) -> bool {
+        let mut scene = self.base_scene.clone();
+        self.live_settings().apply_to(&mut scene);
+        on_reset.apply_to(&mut scene);
+        match scene.validate().map_err(anyhow::Error::from).and_then(|_| self.build(scene)) {
+            Ok(()) => {
+                self.blow_up = None;
+                self.message = None;
+                true
+            }
+            Err(e) => {
+                self.message = Some(format!("reset refused: {e:#}"));
+                false
+            }
+        }
+    }
+
+    /// Loads a built-in scene with one of its measured presets, noting what it costs; true when loaded.
+    fn load_preset(&mut self, scene: String, preset: &str) -> bool {
+        match crate::scene::presets::preset(&scene, preset) {
+            Ok(p) => {
+                let sets: Vec<String> = p.sets.iter().map(|s| s.to_string()).collect();
+                let note = format!("preset {}: {}; measured {}", p.name, p.cost, p.error);
+                self.load(scene, &sets, Some(note))
+            }
+            Err(e) => {
+                self.message = Some(e.to_string());
+                false
+            }
+        }
+    }
+
+    /// Removes the fluid within `radius` m of `centre` (the erase tool), saying why when it cannot.
+    fn erase(&mut self, centre: Vec2, radius: f32) {
+        match self.stepper.erase(&self.running_scene, centre, radius) {
+            Ok(0) => {}
+            Ok(_) => self.measured_state_changed(),
+            Err(e) => self.message = Some(format!("erase: {e}")),
         }
     }
 

@@ -118,7 +118,26 @@ pub fn line_plot(ui: &mut egui::Ui, height: f32, x_label: &str, y_label: &str, s
         painter.line_segment([Pos2::new(plot.left(), s.y), Pos2::new(plot.right(), s.y)], grid);
         painter.text(Pos2::new(plot.left() - 3.0, s.y), egui::Align2::RIGHT_CENTER, fmt_tick(*y, y_step), font.clone(), text_color);
     }
-    let clipped = painter.with_clip_rect(plot);
+    let drawn = draw_series(&painter.with_clip_rect(plot), series, to_screen);
+    // Legend, in the inside corner the data cover least.
+    draw_legend(&painter, series, &drawn, plot, &font, text_color);
+    // The plot coordinates under the cursor.
+    if let Some(pos) = response.hover_pos().filter(|p| plot.contains(*p)) {
+        let x = lo[0] + ((pos.x - plot.left()) / plot.width()) as f64 * (hi[0] - lo[0]);
+        let yv = lo[1] + ((plot.bottom() - pos.y) / plot.height()) as f64 * (hi[1] - lo[1]);
+        painter.line_segment([Pos2::new(pos.x, plot.top()), Pos2::new(pos.x, plot.bottom())], Stroke::new(1.0, weak));
+        painter.text(
+            Pos2::new(plot.right() - 4.0, plot.top() + 4.0),
+            egui::Align2::RIGHT_TOP,
+            format!("{}, {}", fmt_tick(x, x_step / 10.0), fmt_tick(yv, y_step / 10.0)),
+            font,
+            text_color,
+        );
+    }
+}
+
+/// Draws each series' finite points in its style; returns them on screen, for the legend's corner.
+fn draw_series(clipped: &egui::Painter, series: &[Series], to_screen: impl Fn([f64; 2]) -> Pos2) -> Vec<Pos2> {
     let mut drawn: Vec<Pos2> = Vec::new();
     for s in series {
         let pts: Vec<Pos2> = s.points.iter().filter(|p| p[0].is_finite() && p[1].is_finite()).map(|p| to_screen(*p)).collect();
@@ -138,11 +157,15 @@ pub fn line_plot(ui: &mut egui::Ui, height: f32, x_label: &str, y_label: &str, s
             _ => {}
         }
     }
-    // Legend, in the inside corner the data cover least.
+    drawn
+}
+
+/// Draws the named series' legend in the inside corner of `plot` the `drawn` points cover least.
+fn draw_legend(painter: &egui::Painter, series: &[Series], drawn: &[Pos2], plot: Rect, font: &egui::FontId, text_color: Color32) {
     let named: Vec<&Series> = series.iter().filter(|s| !s.name.is_empty()).collect();
     let longest = named.iter().map(|s| s.name.chars().count()).max().unwrap_or(0);
     let size = Vec2::new(24.0 + 6.5 * longest as f32, 4.0 + 14.0 * named.len() as f32);
-    let corner = legend_corner(&drawn, plot, size);
+    let corner = legend_corner(drawn, plot, size);
     let mut y = corner.y + 4.0;
     for s in named {
         let x = corner.x + 6.0;
@@ -164,19 +187,6 @@ pub fn line_plot(ui: &mut egui::Ui, height: f32, x_label: &str, y_label: &str, s
         }
         painter.text(Pos2::new(x + 18.0, y), egui::Align2::LEFT_TOP, &s.name, font.clone(), text_color);
         y += 14.0;
-    }
-    // The plot coordinates under the cursor.
-    if let Some(pos) = response.hover_pos().filter(|p| plot.contains(*p)) {
-        let x = lo[0] + ((pos.x - plot.left()) / plot.width()) as f64 * (hi[0] - lo[0]);
-        let yv = lo[1] + ((plot.bottom() - pos.y) / plot.height()) as f64 * (hi[1] - lo[1]);
-        painter.line_segment([Pos2::new(pos.x, plot.top()), Pos2::new(pos.x, plot.bottom())], Stroke::new(1.0, weak));
-        painter.text(
-            Pos2::new(plot.right() - 4.0, plot.top() + 4.0),
-            egui::Align2::RIGHT_TOP,
-            format!("{}, {}", fmt_tick(x, x_step / 10.0), fmt_tick(yv, y_step / 10.0)),
-            font,
-            text_color,
-        );
     }
 }
 

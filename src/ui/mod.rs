@@ -578,6 +578,13 @@ impl Panel {
 
     fn parameters_ui(&mut self, ui: &mut egui::Ui, readouts: &Readouts) {
         ui.heading("Parameters");
+        self.stiffness_ui(ui);
+        self.live_parameters_ui(ui);
+        self.reset_parameters_ui(ui, readouts);
+    }
+
+    /// The linked c0 and B sliders: the equation of state's stiffness, set either way.
+    fn stiffness_ui(&mut self, ui: &mut egui::Ui) {
         // B and c0 are one parameter (eq 48): each slider sets the other.
         let (c0_lo, c0_hi) = (0.1 * self.scene_c0, 10.0 * self.scene_c0);
         let mut c0 = self.live.c0;
@@ -601,7 +608,10 @@ impl Panel {
             self.set_b(b);
         }
         ui.label(egui::RichText::new(format!("B = rho0 c0^2 / gamma = {:.4e} Pa (gamma = {})", self.b(), self.eos.gamma)).small());
+    }
 
+    /// The terms that reach the running solver at once; any change is sent as one live update.
+    fn live_parameters_ui(&mut self, ui: &mut egui::Ui) {
         let mut changed = false;
         changed |= ui
             .add(egui::Slider::new(&mut self.live.alpha, 0.0..=1.0).text("alpha"))
@@ -653,7 +663,10 @@ impl Panel {
         if changed {
             self.send_live();
         }
+    }
 
+    /// The settings that apply on reset (kernel, density, dx), marked where they differ from the running ones.
+    fn reset_parameters_ui(&mut self, ui: &mut egui::Ui, readouts: &Readouts) {
         ui.add_space(4.0);
         let running = readouts.running_reset;
         let mark = |ui: &mut egui::Ui, differs: bool| {
