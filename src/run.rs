@@ -428,6 +428,217 @@ impl Settings {
     }
 }
 
+/// Where a run stops: at `--end`, else never (a `--steps` run stops on its count), else
+/// at the scene's time.end.
+fn run_end(scene: &Scene, opts: &RunOptions) -> f64 {
+    match (opts.end_secs, opts.steps) {
+        (Some(e), _) => e,
+        (None, Some(_)) => f64::INFINITY,
+        (None, None) => scene.time.end,
+    }
+}
+
+/// When a run's loop stops and what it lands on, fixed before the loop starts.
+#[derive(Clone, Copy)]
+struct Schedule {
+    end: f64,
+    max_steps: u64,
+    /// Interval between probe rows, s.
+    every: f64,
+    /// Interval between snapshots, s (None: no snapshots).
+    snap_every: Option<f64>,
+    /// Two times closer than this are the same output time.
+    tol: f64,
+}
+
+/// What the stepping loop measured (for the summary) and why it stopped early, if it did.
+struct StepReport {
+    /// Seconds spent stepping (outputs excluded).
+    step_secs: f64,
+    /// Particles x steps, counted piece by piece (inflow and outflow change the count).
+    particle_steps: f64,
+    /// Smallest and largest dt taken.
+    dt_range: (f64, f64),
+    error: Option<SimError>,
+    interrupted: Option<String>,
+}
+
+/// A run in progress: its solver, the probes it measures, where its rows go and the
+/// rows so far (every row is kept: the errors need the series).
+struct Recording<'a> {
+    engine: Engine,
+    probes: &'a Probes,
+    outputs: Option<Outputs>,
+    rows: Vec<Vec<f64>>,
+}
+
+impl Recording<'_> {
+    /// Measures the probe row of the state now, writes it to probes.csv and keeps it.
+    fn record(&mut self) -> Result<(), RunError> {
+        let t = self.engine.stepper.time_secs();
+        let mut row = vec![t];
+        row.extend(self.engine.probe_row(self.probes)?);
+        if let Some(o) = self.outputs.as_mut() {
+            o.row(&row)?;
+        }
+        self.rows.push(row);
+        Ok(())
+    }
+
+    /// Writes the snapshot of the start when snapshots are on; returns the first
+    /// snapshot time after it (infinite: none).
+    fn first_snapshot(&mut self, snap_every: Option<f64>) -> Result<f64, RunError> {
+        let mut next_snap = f64::INFINITY;
+        if let (Some(every), Some(o)) = (snap_every, self.outputs.as_mut()) {
+            if let Some(series) = o.snapshots.as_mut() {
+                let t = self.engine.stepper.time_secs();
+                snapshot(series, self.engine.stepper.state()?, t, &o.dir)?;
+            }
+            next_snap = every;
+        }
+        Ok(next_snap)
+    }
+
+    /// Steps to the schedule's end or step count, writing the rows and snapshots due on
+    /// the way; a failed step or Ctrl-C stops it early (the report says which).
+    fn step_to_end(
+        &mut self,
+        schedule: Schedule,
+        mut next_snap: f64,
+        n_fluid: usize,
+        bar: &crate::progress::RunBar,
+    ) -> Result<StepReport, RunError> {
+        let Schedule { end, max_steps, every, snap_every, tol } = schedule;
+        let mut next_row = every;
+        let mut report = StepReport { step_secs: 0.0, particle_steps: 0.0, dt_range: (f64::INFINITY, 0.0), error: None, interrupted: None };
+        while self.engine.stepper.steps() < max_steps && self.engine.stepper.time_secs() < end - tol {
+            // Up to the next output time, in pieces of about a second, so the bar moves and
+            // Ctrl-C is heard between them (and never past an output time: dt is clamped
+            // to land on it).
+            if crate::progress::interrupt::requested() {
+                report.interrupted =
+                    Some(format!("interrupted at t = {:.6} s (step {})", self.engine.stepper.time_secs(), self.engine.stepper.steps()));
+                break;
+            }
+            let target = next_row.min(next_snap).min(end);
+            let piece_steps = max_steps.min(self.engine.stepper.steps().saturating_add(progress_steps(n_fluid)));
+            if let Err(e) = self.advance_piece(target, tol, piece_steps, &mut report, bar)? {
+                report.error = Some(e);
+                break;
+            }
+            let t = self.engine.stepper.time_secs();
+            if t >= next_row - tol {
+                self.record_due_row(t, every)?;
+                while next_row <= t + tol {
+                    next_row += every;
+                }
+            }
+            if t >= next_snap - tol {
+                if let (true, Some(every)) = (self.outputs.is_some(), snap_every) {
+                    self.write_due_snapshot(t, every)?;
+                    while next_snap <= t + tol {
+                        next_snap += every;
+                    }
+                }
+            }
+        }
+        Ok(report)
+    }
+
+    /// Steps one piece towards `target`, adds its time and particle steps to `report`
+    /// and moves the bar; a failed step is the `Ok(Err)`.
+    fn advance_piece(
+        &mut self,
+        target: f64,
+        tol: f64,
+        piece_steps: u64,
+        report: &mut StepReport,
+        bar: &crate::progress::RunBar,
+    ) -> Result<Result<(), SimError>, RunError> {
+        let step_started = Instant::now();
+        let (steps_before, n_before) = (self.engine.stepper.steps(), self.engine.stepper.num_fluid());
+        let result = self.engine.advance(target, tol, piece_steps, &mut report.dt_range)?;
+        let stepper = &self.engine.stepper;
+        report.step_secs += step_started.elapsed().as_secs_f64();
+        report.particle_steps += n_before as f64 * (stepper.steps() - steps_before) as f64;
+        let rate = report.particle_steps / report.step_secs.max(1e-9);
+        bar.update(stepper.time_secs(), stepper.steps(), stepper.steps() as f64 / report.step_secs.max(1e-9), rate);
+        Ok(result)
+    }
+
+    /// The row due at output time `t`, refused once the run holds the most rows a run
+    /// may write (a --steps run has no end to check the count against up front).
+    fn record_due_row(&mut self, t: f64, every: f64) -> Result<(), RunError> {
+        // (The row at t = 0 and one per interval: MAX_OUTPUT_ROWS intervals, as above.)
+        let limit = crate::scene::validate::MAX_OUTPUT_ROWS;
+        if self.rows.len() as f64 > limit {
+            return Err(RunError::CountPastLimit {
+                what: "probe rows",
+                option: "--every",
+                limit,
+                every,
+                t,
+                steps: self.engine.stepper.steps(),
+            });
+        }
+        self.record()
+    }
+
+    /// The snapshot due at time `t` (when the outputs write snapshots), refused once the
+    /// run has written the most snapshot files a run may.
+    fn write_due_snapshot(&mut self, t: f64, every: f64) -> Result<(), RunError> {
+        let Some(o) = self.outputs.as_mut() else { return Ok(()) };
+        if let Some(series) = o.snapshots.as_mut() {
+            if series.len() as f64 > MAX_SNAPSHOTS {
+                return Err(RunError::CountPastLimit {
+                    what: "snapshot files",
+                    option: "--snapshots",
+                    limit: MAX_SNAPSHOTS,
+                    every,
+                    t,
+                    steps: self.engine.stepper.steps(),
+                });
+            }
+            snapshot(series, self.engine.stepper.state()?, t, &o.dir)?;
+        }
+        Ok(())
+    }
+
+    /// The run's summary: the solver that ran, how far and how fast, and the errors of
+    /// the rows recorded.
+    fn summary(&self, scene: &Scene, columns: &[String], report: &StepReport, n_fluid: usize, started: Instant) -> Summary {
+        let engine = &self.engine;
+        let (dt_min, dt_max) = report.dt_range;
+        let (step_secs, particle_steps) = (report.step_secs, report.particle_steps);
+        let time_secs = engine.stepper.time_secs();
+        let steps = engine.stepper.steps();
+        let solver = engine.stepper.host();
+        let settings = Settings::of(solver);
+        let last = self.rows.last().expect("the initial row is always recorded");
+        let final_probes = columns.iter().skip(1).cloned().zip(last[1..].iter().copied()).collect();
+        Summary {
+            scene: scene.name.clone(),
+            backend: engine.choice.kind,
+            backend_reason: engine.choice.reason.clone(),
+            backend_rates: engine.choice.rates,
+            particles: engine.stepper.ledger().map_or(n_fluid, |l| l.initial_particles),
+            final_particles: engine.stepper.num_fluid(),
+            flows: engine.stepper.ledger().copied(),
+            wall_particles: solver.num_walls(),
+            steps,
+            sim_time: time_secs,
+            wall_secs: started.elapsed().as_secs_f64(),
+            particle_steps_per_sec: if step_secs > 0.0 { particle_steps / step_secs } else { 0.0 },
+            dt_min: if steps > 0 { dt_min } else { 0.0 },
+            dt_max,
+            errors: self.probes.errors(&self.rows),
+            final_probes,
+            stopped_early: report.error.as_ref().map(|e| e.to_string()).or(report.interrupted.clone()),
+            settings,
+        }
+    }
+}
+
 /// Runs `scene` headless. A solver failure (blow-up) is not an `Err`: the run stops,
 /// the rows of every output time before the failure are written (no row of the failed
 /// state), and `RunResult::error` says why.
@@ -437,153 +648,39 @@ pub fn run(scene: &Scene, opts: &RunOptions) -> Result<RunResult, RunError> {
     check_option("--every", opts.every_secs)?;
     check_option("--snapshots", opts.snapshot_every_secs)?;
     let probes = Probes::new(scene, &crate::sim::SimParams::from_scene(scene)?);
-    let mut engine = Engine::new(scene, opts.backend, &probes)?;
+    let engine = Engine::new(scene, opts.backend, &probes)?;
     let columns: Vec<String> = std::iter::once("t".to_string()).chain(probes.names()).collect();
-    let end = match (opts.end_secs, opts.steps) {
-        (Some(e), _) => e,
-        (None, Some(_)) => f64::INFINITY,
-        (None, None) => scene.time.end,
-    };
+    let end = run_end(scene, opts);
     let max_steps = opts.steps.unwrap_or(u64::MAX);
     let every = opts.every_secs.unwrap_or(scene.time.output_every);
     check_output_counts(end, every, opts.snapshot_every_secs)?;
     check_scene_to(scene, end)?;
-    let mut outputs = match &opts.out_dir {
+    let outputs = match &opts.out_dir {
         Some(dir) => Some(Outputs::open(dir, opts.force, &columns, opts.snapshot_every_secs.is_some())?),
         None => None,
     };
 
-    let mut rows = Vec::new();
-    let record = |engine: &mut Engine, outputs: &mut Option<Outputs>, rows: &mut Vec<Vec<f64>>| -> Result<(), RunError> {
-        let t = engine.stepper.time_secs();
-        let mut row = vec![t];
-        row.extend(engine.probe_row(&probes)?);
-        if let Some(o) = outputs.as_mut() {
-            o.row(&row)?;
-        }
-        rows.push(row);
-        Ok(())
-    };
-    record(&mut engine, &mut outputs, &mut rows)?;
+    let mut recording = Recording { engine, probes: &probes, outputs, rows: Vec::new() };
+    recording.record()?;
     let snap_every = opts.snapshot_every_secs;
-    let mut next_snap = f64::INFINITY;
-    if let (Some(every), Some(o)) = (snap_every, outputs.as_mut()) {
-        if let Some(series) = o.snapshots.as_mut() {
-            let t = engine.stepper.time_secs();
-            snapshot(series, engine.stepper.state()?, t, &o.dir)?;
-        }
-        next_snap = every;
-    }
-
-    let mut next_row = every;
-    let mut step_secs = 0.0f64;
-    // Particles x steps, counted piece by piece (inflow and outflow change the count).
-    let mut particle_steps = 0.0f64;
+    let next_snap = recording.first_snapshot(snap_every)?;
     let bar = crate::progress::RunBar::new(opts.progress, end, opts.steps, &scene.name, opts.progress_parent.as_ref());
-    let mut interrupted = None;
-    let mut dt_range = (f64::INFINITY, 0.0f64);
-    let mut error = None;
-    let n_fluid = engine.stepper.num_fluid();
+    let n_fluid = recording.engine.stepper.num_fluid();
     // Two times closer than this are the same output time (dt is clamped to land on them).
     let tol = 1e-9 * every.min(snap_every.unwrap_or(every));
-    while engine.stepper.steps() < max_steps && engine.stepper.time_secs() < end - tol {
-        // Up to the next output time, in pieces of about a second, so the bar moves and
-        // Ctrl-C is heard between them (and never past an output time: dt is clamped
-        // to land on it).
-        if crate::progress::interrupt::requested() {
-            interrupted = Some(format!("interrupted at t = {:.6} s (step {})", engine.stepper.time_secs(), engine.stepper.steps()));
-            break;
-        }
-        let target = next_row.min(next_snap).min(end);
-        let piece_steps = max_steps.min(engine.stepper.steps().saturating_add(progress_steps(n_fluid)));
-        let step_started = Instant::now();
-        let (steps_before, n_before) = (engine.stepper.steps(), engine.stepper.num_fluid());
-        let result = engine.advance(target, tol, piece_steps, &mut dt_range)?;
-        step_secs += step_started.elapsed().as_secs_f64();
-        particle_steps += n_before as f64 * (engine.stepper.steps() - steps_before) as f64;
-        let rate = particle_steps / step_secs.max(1e-9);
-        bar.update(engine.stepper.time_secs(), engine.stepper.steps(), engine.stepper.steps() as f64 / step_secs.max(1e-9), rate);
-        if let Err(e) = result {
-            error = Some(e);
-            break;
-        }
-        let t = engine.stepper.time_secs();
-        if t >= next_row - tol {
-            // A --steps run has no end to check the counts against up front (above).
-            // (The row at t = 0 and one per interval: MAX_OUTPUT_ROWS intervals, as above.)
-            let limit = crate::scene::validate::MAX_OUTPUT_ROWS;
-            if rows.len() as f64 > limit {
-                return Err(RunError::CountPastLimit {
-                    what: "probe rows",
-                    option: "--every",
-                    limit,
-                    every,
-                    t,
-                    steps: engine.stepper.steps(),
-                });
-            }
-            record(&mut engine, &mut outputs, &mut rows)?;
-            while next_row <= t + tol {
-                next_row += every;
-            }
-        }
-        if t >= next_snap - tol {
-            if let (Some(o), Some(every)) = (outputs.as_mut(), snap_every) {
-                if let Some(series) = o.snapshots.as_mut() {
-                    if series.len() as f64 > MAX_SNAPSHOTS {
-                        return Err(RunError::CountPastLimit {
-                            what: "snapshot files",
-                            option: "--snapshots",
-                            limit: MAX_SNAPSHOTS,
-                            every,
-                            t,
-                            steps: engine.stepper.steps(),
-                        });
-                    }
-                    snapshot(series, engine.stepper.state()?, t, &o.dir)?;
-                }
-                while next_snap <= t + tol {
-                    next_snap += every;
-                }
-            }
-        }
-    }
+    let schedule = Schedule { end, max_steps, every, snap_every, tol };
+    let report = recording.step_to_end(schedule, next_snap, n_fluid, &bar)?;
     bar.finish();
     // The final state gets a row (a --steps run rarely ends on an output time), unless
     // the run failed: then the last row written is the last good output.
-    if error.is_none() && rows.last().is_some_and(|r| (r[0] - engine.stepper.time_secs()).abs() > tol) {
-        record(&mut engine, &mut outputs, &mut rows)?;
+    if report.error.is_none() && recording.rows.last().is_some_and(|r| (r[0] - recording.engine.stepper.time_secs()).abs() > tol) {
+        recording.record()?;
     }
-    let (dt_min, dt_max) = dt_range;
-    let time_secs = engine.stepper.time_secs();
-    let steps = engine.stepper.steps();
-    let solver = engine.stepper.host();
-    let settings = Settings::of(solver);
-    let last = rows.last().expect("the initial row is always recorded");
-    let final_probes = columns.iter().skip(1).cloned().zip(last[1..].iter().copied()).collect();
-    let summary = Summary {
-        scene: scene.name.clone(),
-        backend: engine.choice.kind,
-        backend_reason: engine.choice.reason.clone(),
-        backend_rates: engine.choice.rates,
-        particles: engine.stepper.ledger().map_or(n_fluid, |l| l.initial_particles),
-        final_particles: engine.stepper.num_fluid(),
-        flows: engine.stepper.ledger().copied(),
-        wall_particles: solver.num_walls(),
-        steps,
-        sim_time: time_secs,
-        wall_secs: started.elapsed().as_secs_f64(),
-        particle_steps_per_sec: if step_secs > 0.0 { particle_steps / step_secs } else { 0.0 },
-        dt_min: if steps > 0 { dt_min } else { 0.0 },
-        dt_max,
-        errors: probes.errors(&rows),
-        final_probes,
-        stopped_early: error.as_ref().map(|e| e.to_string()).or(interrupted.clone()),
-        settings,
-    };
-    if let Some(o) = &outputs {
+    let summary = recording.summary(scene, &columns, &report, n_fluid, started);
+    if let Some(o) = &recording.outputs {
         let json = serde_json::to_vec_pretty(&summary).expect("summary serialises");
         write_atomic(&o.dir.join("summary.json"), &json)?;
     }
-    Ok(RunResult { summary, columns, rows, error, interrupted })
+    let StepReport { error, interrupted, .. } = report;
+    Ok(RunResult { summary, columns, rows: recording.rows, error, interrupted })
 }

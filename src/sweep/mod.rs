@@ -217,19 +217,9 @@ fn value_error(e: SceneError, key: &str, value: &str, set: &[String], overrides:
     }
 }
 
-/// Loads and validates every combination before anything runs.
-pub fn plan(
-    scene_name: &str,
-    varies: &[String],
-    set: &[String],
-    backends: &[Backend],
-    end_secs: Option<f64>,
-    error: Option<&str>,
-) -> Result<Plan, SweepError> {
-    let varies: Vec<Vary> = varies.iter().map(|v| parse_vary(v)).collect::<Result<_, _>>()?;
-    if varies.is_empty() {
-        return Err(SweepError::BadVary { arg: String::new(), message: "give at least one --vary KEY=V1,V2,...".into() });
-    }
+/// Refuses a key varied twice or also given with --set, and an --end that is not a
+/// finite number > 0 or comes with a varied time.end.
+fn check_varies(varies: &[Vary], set: &[String], end_secs: Option<f64>) -> Result<(), SweepError> {
     for (i, v) in varies.iter().enumerate() {
         if varies[..i].iter().any(|w| w.key == v.key) {
             return Err(SweepError::BadVary {
@@ -256,9 +246,13 @@ pub fn plan(
             });
         }
     }
-    // Each value with the other keys at their first values, so a bad key or value is
-    // named by itself (the scene with --set alone need not be valid: --vary time.dt=...
-    // --set time.mode=fixed).
+    Ok(())
+}
+
+/// Loads the scene with each varied value and the other keys at their first values, so
+/// a bad key or value is named by itself (the scene with --set alone need not be valid:
+/// --vary time.dt=... --set time.mode=fixed).
+fn check_each_value(scene_name: &str, varies: &[Vary], set: &[String]) -> Result<(), SweepError> {
     for (k, v) in varies.iter().enumerate() {
         for value in &v.values {
             let mut overrides = set.to_vec();
@@ -267,7 +261,11 @@ pub fn plan(
             scene::load(scene_name, &overrides).map_err(|e| value_error(e, &v.key, value, set, &overrides))?;
         }
     }
-    let count = varies.iter().map(|v| v.values.len()).try_fold(1usize, |n, m| n.checked_mul(m)).unwrap_or(usize::MAX);
+    Ok(())
+}
+
+/// The backends asked for, each once in the order given (none: the CPU).
+fn unique_backends(backends: &[Backend]) -> Vec<Backend> {
     let mut backends_unique: Vec<Backend> = Vec::new();
     for b in backends {
         if !backends_unique.contains(b) {
@@ -277,18 +275,32 @@ pub fn plan(
     if backends_unique.is_empty() {
         backends_unique.push(Backend::Cpu);
     }
-    if count.saturating_mul(backends_unique.len()) > MAX_RUNS {
-        return Err(SweepError::TooManyRuns { count: count.saturating_mul(backends_unique.len()) });
+    backends_unique
+}
+
+/// The values of combination `index` of `varies`: mixed radix, the last --vary fastest.
+fn combination_values(varies: &[Vary], index: usize) -> Vec<String> {
+    let mut rest = index;
+    let mut values = vec![String::new(); varies.len()];
+    for (k, v) in varies.iter().enumerate().rev() {
+        values[k] = v.values[rest % v.values.len()].clone();
+        rest /= v.values.len();
     }
+    values
+}
+
+/// Loads and validates each of the `count` combinations, refusing one whose runs would
+/// write more probe rows to `end_secs` than a run may.
+fn load_combinations(
+    scene_name: &str,
+    varies: &[Vary],
+    set: &[String],
+    count: usize,
+    end_secs: Option<f64>,
+) -> Result<Vec<(Vec<String>, Scene)>, SweepError> {
     let mut combinations = Vec::with_capacity(count);
     for index in 0..count {
-        // Mixed radix, the last --vary fastest.
-        let mut rest = index;
-        let mut values = vec![String::new(); varies.len()];
-        for (k, v) in varies.iter().enumerate().rev() {
-            values[k] = v.values[rest % v.values.len()].clone();
-            rest /= v.values.len();
-        }
+        let values = combination_values(varies, index);
         let mut overrides = set.to_vec();
         overrides.extend(varies.iter().zip(&values).map(|(v, value)| format!("{}={value}", v.key)));
         let scene = scene::load(scene_name, &overrides).map_err(|e| SweepError::BadCombination {
@@ -307,6 +319,30 @@ pub fn plan(
         }
         combinations.push((values, scene));
     }
+    Ok(combinations)
+}
+
+/// Loads and validates every combination before anything runs.
+pub fn plan(
+    scene_name: &str,
+    varies: &[String],
+    set: &[String],
+    backends: &[Backend],
+    end_secs: Option<f64>,
+    error: Option<&str>,
+) -> Result<Plan, SweepError> {
+    let varies: Vec<Vary> = varies.iter().map(|v| parse_vary(v)).collect::<Result<_, _>>()?;
+    if varies.is_empty() {
+        return Err(SweepError::BadVary { arg: String::new(), message: "give at least one --vary KEY=V1,V2,...".into() });
+    }
+    check_varies(&varies, set, end_secs)?;
+    check_each_value(scene_name, &varies, set)?;
+    let count = varies.iter().map(|v| v.values.len()).try_fold(1usize, |n, m| n.checked_mul(m)).unwrap_or(usize::MAX);
+    let backends_unique = unique_backends(backends);
+    if count.saturating_mul(backends_unique.len()) > MAX_RUNS {
+        return Err(SweepError::TooManyRuns { count: count.saturating_mul(backends_unique.len()) });
+    }
+    let combinations = load_combinations(scene_name, &varies, set, count, end_secs)?;
     let errors = error_columns(&combinations[0].1).map_err(|e| SweepError::BadCombination {
         combination: describe(&varies.iter().map(|v| v.key.clone()).collect::<Vec<_>>(), &combinations[0].0),
         message: e.to_string(),
@@ -556,24 +592,93 @@ pub struct SweepOptions {
     pub quiet: bool,
 }
 
-/// Runs a planned sweep and writes its outputs.
-pub fn sweep(plan: &Plan, opts: &SweepOptions) -> Result<SweepResult, SweepError> {
-    let dir = &opts.out_dir;
+/// Makes `dir` ready for a sweep: refuses an earlier sweep's sweep.csv without --force,
+/// and removes its outputs (no stale plot, front or fit beside the new sweep.csv).
+fn clear_out_dir(dir: &Path, force: bool) -> Result<[PathBuf; 4], SweepError> {
     std::fs::create_dir_all(dir).map_err(io_err(dir))?;
     let paths = output_paths(dir);
-    if paths[0].exists() && !opts.force {
+    if paths[0].exists() && !force {
         return Err(SweepError::OutputExists { path: dir.display().to_string() });
     }
-    // No stale plot, front or fit from an earlier sweep beside the new sweep.csv.
     for p in &paths {
         if p.exists() {
             std::fs::remove_file(p).map_err(io_err(p))?;
         }
     }
-    let errors = &plan.error_names()[..];
-    let file = std::fs::File::create(&paths[0]).map_err(io_err(&paths[0]))?;
+    Ok(paths)
+}
+
+/// Creates `sweep.csv` at `path` with its header written and flushed.
+fn create_sweep_csv(path: &Path, keys: &[String], errors: &[&str]) -> Result<std::io::BufWriter<std::fs::File>, SweepError> {
+    let file = std::fs::File::create(path).map_err(io_err(path))?;
     let mut csv = std::io::BufWriter::new(file);
-    writeln!(csv, "{}", csv_header(&plan.keys, errors)).and_then(|_| csv.flush()).map_err(io_err(&paths[0]))?;
+    writeln!(csv, "{}", csv_header(keys, errors)).and_then(|_| csv.flush()).map_err(io_err(path))?;
+    Ok(csv)
+}
+
+/// Runs `scene` with `run_opts` and gives its row: the run's summary, or why it could not
+/// start. `given_dx` is dx as varied (0.1, not the f32 0.10000000149 the solver holds);
+/// an error without a column in `errors` is noted once (`warned`), and an interrupted
+/// run's reason is put in `interrupted`.
+fn run_row(
+    values: &[String],
+    scene: &Scene,
+    run_opts: &RunOptions,
+    given_dx: Option<f64>,
+    errors: &[&str],
+    warned: &mut Vec<String>,
+    interrupted: &mut Option<String>,
+) -> SweepRow {
+    let run_started = Instant::now();
+    match run(scene, run_opts) {
+        Ok(result) => {
+            if let Some(why) = &result.interrupted {
+                *interrupted = Some(why.clone());
+            }
+            let s = result.summary;
+            for name in s.errors.keys() {
+                if !errors.contains(&name.as_str()) && !warned.contains(name) {
+                    eprintln!("note: the run reports an error `{name}` that sweep.csv has no column for");
+                    warned.push(name.clone());
+                }
+            }
+            let finished = s.stopped_early.is_none();
+            SweepRow {
+                values: values.to_vec(),
+                // The solver that ran (`--backend auto` picks one per run).
+                backend: s.backend.into(),
+                particles: Some(s.particles),
+                wall_particles: Some(s.wall_particles),
+                steps: Some(s.steps),
+                sim_time: Some(s.sim_time),
+                wall_secs: s.wall_secs,
+                particle_steps_per_sec: Some(s.particle_steps_per_sec),
+                dx: given_dx.unwrap_or(s.settings.dx as f64),
+                errors: if finished { s.errors.into_iter().filter(|(_, v)| v.is_finite()).collect() } else { BTreeMap::new() },
+                stopped_early: s.stopped_early,
+            }
+        }
+        Err(e) => SweepRow {
+            values: values.to_vec(),
+            backend: run_opts.backend,
+            particles: None,
+            wall_particles: None,
+            steps: None,
+            sim_time: None,
+            wall_secs: run_started.elapsed().as_secs_f64(),
+            particle_steps_per_sec: None,
+            dx: given_dx.unwrap_or(scene.dx as f64),
+            errors: BTreeMap::new(),
+            stopped_early: Some(e.to_string()),
+        },
+    }
+}
+
+/// Runs a planned sweep and writes its outputs.
+pub fn sweep(plan: &Plan, opts: &SweepOptions) -> Result<SweepResult, SweepError> {
+    let paths = clear_out_dir(&opts.out_dir, opts.force)?;
+    let errors = &plan.error_names()[..];
+    let mut csv = create_sweep_csv(&paths[0], &plan.keys, errors)?;
 
     let total = plan.runs();
     let started = Instant::now();
@@ -598,49 +703,7 @@ pub fn sweep(plan: &Plan, opts: &SweepOptions) -> Result<SweepResult, SweepError
                 progress_parent: Some(bars.clone()),
                 ..RunOptions::default()
             };
-            let run_started = Instant::now();
-            let row = match run(scene, &run_opts) {
-                Ok(result) => {
-                    if let Some(why) = &result.interrupted {
-                        interrupted = Some(why.clone());
-                    }
-                    let s = result.summary;
-                    for name in s.errors.keys() {
-                        if !errors.contains(&name.as_str()) && !warned.contains(name) {
-                            eprintln!("note: the run reports an error `{name}` that sweep.csv has no column for");
-                            warned.push(name.clone());
-                        }
-                    }
-                    let finished = s.stopped_early.is_none();
-                    SweepRow {
-                        values: values.clone(),
-                        // The solver that ran (`--backend auto` picks one per run).
-                        backend: s.backend.into(),
-                        particles: Some(s.particles),
-                        wall_particles: Some(s.wall_particles),
-                        steps: Some(s.steps),
-                        sim_time: Some(s.sim_time),
-                        wall_secs: s.wall_secs,
-                        particle_steps_per_sec: Some(s.particle_steps_per_sec),
-                        dx: dx_of(values).unwrap_or(s.settings.dx as f64),
-                        errors: if finished { s.errors.into_iter().filter(|(_, v)| v.is_finite()).collect() } else { BTreeMap::new() },
-                        stopped_early: s.stopped_early,
-                    }
-                }
-                Err(e) => SweepRow {
-                    values: values.clone(),
-                    backend,
-                    particles: None,
-                    wall_particles: None,
-                    steps: None,
-                    sim_time: None,
-                    wall_secs: run_started.elapsed().as_secs_f64(),
-                    particle_steps_per_sec: None,
-                    dx: dx_of(values).unwrap_or(scene.dx as f64),
-                    errors: BTreeMap::new(),
-                    stopped_early: Some(e.to_string()),
-                },
-            };
+            let row = run_row(values, scene, &run_opts, dx_of(values), errors, &mut warned, &mut interrupted);
             writeln!(csv, "{}", csv_row(&row, errors)).and_then(|_| csv.flush()).map_err(io_err(&paths[0]))?;
             rows.push(row);
             runs_bar.inc(1);

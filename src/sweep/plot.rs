@@ -204,128 +204,194 @@ fn tick_label(v: f64) -> String {
     }
 }
 
+/// The most characters a line of the legend holds.
+fn legend_max_chars() -> usize {
+    ((W as f64 - LEGEND_X - 8.0) / GLYPH_W as f64) as usize
+}
+
+/// `s` cut to the legend's width, ".." marking the cut.
+fn clip(s: String) -> String {
+    let max_chars = legend_max_chars();
+    if s.chars().count() > max_chars {
+        format!("{}..", s.chars().take(max_chars - 2).collect::<String>())
+    } else {
+        s
+    }
+}
+
+/// What `sweep.png` shows: the sweep's runs, those plotted, the axes they are plotted
+/// on and the key their markers are coloured by.
+struct SweepPlot<'a> {
+    plan: &'a Plan,
+    rows: &'a [SweepRow],
+    error: &'a str,
+    front: &'a [usize],
+    /// (row index, wall time, error) of every run that finished with the error.
+    ok: Vec<(usize, f64, f64)>,
+    x: LogAxis,
+    y: LogAxis,
+    /// The varied key the markers are coloured by, and its values in order of first
+    /// appearance.
+    colour_key: usize,
+    colour_values: Vec<&'a str>,
+}
+
+impl<'a> SweepPlot<'a> {
+    /// The points of the runs that finished, their axes and the colour key.
+    fn new(plan: &'a Plan, rows: &'a [SweepRow], error: &'a str, front: &'a [usize]) -> Self {
+        let ok: Vec<(usize, f64, f64)> = rows
+            .iter()
+            .enumerate()
+            .filter(|(_, r)| r.stopped_early.is_none())
+            .filter_map(|(i, r)| r.error(error).map(|e| (i, r.wall_secs, e)))
+            .collect();
+        let x = LogAxis::fit(ok.iter().map(|p| p.1), LEFT, RIGHT);
+        // Zero errors sit on the axis floor: a log axis cannot show them.
+        let y = LogAxis::fit(ok.iter().map(|p| p.2), BOTTOM, TOP);
+
+        // Colour key: the first varied key other than dx (dx shows as the x spread).
+        let colour_key = plan.keys.iter().position(|k| k != "dx").unwrap_or(0);
+        let mut colour_values: Vec<&str> = Vec::new();
+        for r in rows {
+            if !colour_values.contains(&r.values[colour_key].as_str()) {
+                colour_values.push(&r.values[colour_key]);
+            }
+        }
+        Self { plan, rows, error, front, ok, x, y, colour_key, colour_values }
+    }
+
+    /// The marker colour of run `r`: its value of the colour key's.
+    fn colour_of(&self, r: &SweepRow) -> [u8; 3] {
+        PALETTE[self.colour_values.iter().position(|v| *v == r.values[self.colour_key]).unwrap_or(0) % PALETTE.len()]
+    }
+
+    /// Where row `i` is plotted, px.
+    fn at(&self, i: usize) -> (f64, f64) {
+        (self.x.px(self.rows[i].wall_secs), self.y.px(self.rows[i].error(self.error).unwrap_or(0.0)))
+    }
+
+    /// Draws the grid, the axes with their ticks and labels, and the title.
+    fn draw_frame(&self, c: &mut Canvas) {
+        let (x, y) = (&self.x, &self.y);
+        for (v, label) in x.ticks() {
+            let px = x.px(v);
+            if let Some(label) = &label {
+                c.line((px, TOP), (px, BOTTOM), 1.0, GRID);
+                c.text(px - 0.5 * text_width(label), BOTTOM + 8.0, label, INK);
+            }
+            c.line((px, BOTTOM), (px, BOTTOM - if label.is_some() { 7.0 } else { 4.0 }), 1.0, INK);
+        }
+        for (v, label) in y.ticks() {
+            let py = y.px(v);
+            if let Some(label) = &label {
+                c.line((LEFT, py), (RIGHT, py), 1.0, GRID);
+                c.text(LEFT - 8.0 - text_width(label), py - 7.0, label, INK);
+            }
+            c.line((LEFT, py), (LEFT + if label.is_some() { 7.0 } else { 4.0 }, py), 1.0, INK);
+        }
+        c.line((LEFT, TOP), (LEFT, BOTTOM), 1.2, INK);
+        c.line((LEFT, BOTTOM), (RIGHT, BOTTOM), 1.2, INK);
+        c.line((LEFT, TOP), (RIGHT, TOP), 1.0, FAINT);
+        c.line((RIGHT, TOP), (RIGHT, BOTTOM), 1.0, FAINT);
+        let xlabel = "wall time per run, s (log)";
+        c.text(0.5 * (LEFT + RIGHT - text_width(xlabel)), BOTTOM + 30.0, xlabel, INK);
+        c.text(LEFT, TOP - 20.0, &format!("{} (log)", self.error), INK);
+        let title = format!("sweep of {}: {} runs, error against wall time", self.plan.scene_name, self.rows.len());
+        c.text(0.5 * (W as f64 - text_width(&title)), 10.0, &title, INK);
+    }
+
+    /// Draws the front, joined fastest to slowest, under a marker per plotted run (a disc
+    /// for the CPU, a square for the GPU), then rings and numbers the front's points.
+    fn draw_runs(&self, c: &mut Canvas) {
+        for pair in self.front.windows(2) {
+            c.line(self.at(pair[0]), self.at(pair[1]), 2.0, INK);
+        }
+        for &(i, _, _) in &self.ok {
+            let r = &self.rows[i];
+            match r.backend {
+                Backend::Cpu | Backend::Auto => c.disc(self.at(i), 5.0, 0.0, self.colour_of(r)),
+                Backend::Gpu => c.square(self.at(i), 4.5, self.colour_of(r)),
+            }
+        }
+        for (n, &i) in self.front.iter().enumerate() {
+            let p = self.at(i);
+            c.disc(p, 9.0, 2.0, INK);
+            c.text(p.0 + 10.0, p.1 - 16.0, &format!("P{}", n + 1), INK);
+        }
+    }
+
+    /// Draws the legend's key (the colours, the backends' markers when a GPU ran, what
+    /// the front is) from the top; returns the height below it, px.
+    fn draw_legend_key(&self, c: &mut Canvas) -> f64 {
+        let plan = self.plan;
+        let mut ly = TOP;
+        c.text(LEGEND_X, ly, &clip(format!("colour: {}", plan.keys[self.colour_key])), INK);
+        ly += 20.0;
+        for (k, v) in self.colour_values.iter().enumerate() {
+            c.disc((LEGEND_X + 8.0, ly + 7.0), 5.0, 0.0, PALETTE[k % PALETTE.len()]);
+            c.text(LEGEND_X + 22.0, ly, &clip(v.to_string()), INK);
+            ly += 18.0;
+        }
+        if plan.backends.len() > 1 || plan.backends.contains(&Backend::Gpu) {
+            ly += 4.0;
+            c.disc((LEGEND_X + 8.0, ly + 7.0), 5.0, 0.0, FAINT);
+            c.text(LEGEND_X + 22.0, ly, "cpu", INK);
+            c.square((LEGEND_X + 78.0, ly + 7.0), 4.5, FAINT);
+            c.text(LEGEND_X + 92.0, ly, "gpu", INK);
+            ly += 18.0;
+        }
+        ly += 12.0;
+        c.line((LEGEND_X, ly + 7.0), (LEGEND_X + 16.0, ly + 7.0), 2.0, INK);
+        c.disc((LEGEND_X + 8.0, ly + 7.0), 9.0, 2.0, INK);
+        c.text(LEGEND_X + 22.0, ly, "Pareto front: no other run", INK);
+        ly += 16.0;
+        c.text(LEGEND_X + 22.0, ly, "is both faster and more accurate", INK);
+        ly += 22.0;
+        ly
+    }
+
+    /// Draws each front point's settings from height `ly`, wrapped at the legend's width
+    /// (a long key list would lose its last values to a clip), then its cost and error;
+    /// the points that do not fit are counted on a last line.
+    fn draw_front_entries(&self, c: &mut Canvas, mut ly: f64) {
+        let (plan, front) = (self.plan, self.front);
+        let max_chars = legend_max_chars();
+        let bottom = H as f64 - 40.0;
+        for (n, &i) in front.iter().enumerate() {
+            let r = &self.rows[i];
+            let mut what = describe(&plan.keys, &r.values);
+            if plan.backends.len() > 1 {
+                what.push(' ');
+                what.push_str(r.backend.name());
+            }
+            let lines = wrap_words(&format!("P{} {what}", n + 1), max_chars);
+            let height = 15.0 * lines.len() as f64 + 19.0;
+            // Room for this entry and, unless it is the last, the "more" line after it.
+            let needed = if n + 1 == front.len() { height } else { height + 16.0 };
+            if ly + needed > bottom {
+                c.text(LEGEND_X, ly, &format!("... and {} more: see pareto.csv", front.len() - n), INK);
+                break;
+            }
+            for line in &lines {
+                c.text(LEGEND_X, ly, &clip(line.clone()), INK);
+                ly += 15.0;
+            }
+            let cost = format!("   {:.2} s, error {}", r.wall_secs, short(r.error(self.error).unwrap_or(0.0)));
+            c.text(LEGEND_X, ly, &clip(cost), FAINT);
+            ly += 19.0;
+        }
+    }
+}
+
 /// Draws `sweep.png`: `error` of every run that finished against its wall time.
 pub fn sweep_png(plan: &Plan, rows: &[SweepRow], error: &str, front: &[usize]) -> Vec<u8> {
     let mut c = Canvas::new(W, H);
-    let ok: Vec<(usize, f64, f64)> = rows
-        .iter()
-        .enumerate()
-        .filter(|(_, r)| r.stopped_early.is_none())
-        .filter_map(|(i, r)| r.error(error).map(|e| (i, r.wall_secs, e)))
-        .collect();
-    let x = LogAxis::fit(ok.iter().map(|p| p.1), LEFT, RIGHT);
-    // Zero errors sit on the axis floor: a log axis cannot show them.
-    let y = LogAxis::fit(ok.iter().map(|p| p.2), BOTTOM, TOP);
-
-    // Colour key: the first varied key other than dx (dx shows as the x spread).
-    let colour_key = plan.keys.iter().position(|k| k != "dx").unwrap_or(0);
-    let mut colour_values: Vec<&str> = Vec::new();
-    for r in rows {
-        if !colour_values.contains(&r.values[colour_key].as_str()) {
-            colour_values.push(&r.values[colour_key]);
-        }
-    }
-    let colour_of = |r: &SweepRow| PALETTE[colour_values.iter().position(|v| *v == r.values[colour_key]).unwrap_or(0) % PALETTE.len()];
-
-    // Grid, axes, ticks.
-    for (v, label) in x.ticks() {
-        let px = x.px(v);
-        if let Some(label) = &label {
-            c.line((px, TOP), (px, BOTTOM), 1.0, GRID);
-            c.text(px - 0.5 * text_width(label), BOTTOM + 8.0, label, INK);
-        }
-        c.line((px, BOTTOM), (px, BOTTOM - if label.is_some() { 7.0 } else { 4.0 }), 1.0, INK);
-    }
-    for (v, label) in y.ticks() {
-        let py = y.px(v);
-        if let Some(label) = &label {
-            c.line((LEFT, py), (RIGHT, py), 1.0, GRID);
-            c.text(LEFT - 8.0 - text_width(label), py - 7.0, label, INK);
-        }
-        c.line((LEFT, py), (LEFT + if label.is_some() { 7.0 } else { 4.0 }, py), 1.0, INK);
-    }
-    c.line((LEFT, TOP), (LEFT, BOTTOM), 1.2, INK);
-    c.line((LEFT, BOTTOM), (RIGHT, BOTTOM), 1.2, INK);
-    c.line((LEFT, TOP), (RIGHT, TOP), 1.0, FAINT);
-    c.line((RIGHT, TOP), (RIGHT, BOTTOM), 1.0, FAINT);
-    let xlabel = "wall time per run, s (log)";
-    c.text(0.5 * (LEFT + RIGHT - text_width(xlabel)), BOTTOM + 30.0, xlabel, INK);
-    c.text(LEFT, TOP - 20.0, &format!("{error} (log)"), INK);
-    let title = format!("sweep of {}: {} runs, error against wall time", plan.scene_name, rows.len());
-    c.text(0.5 * (W as f64 - text_width(&title)), 10.0, &title, INK);
-
-    // The front, joined fastest to slowest, under the markers.
-    let at = |i: usize| (x.px(rows[i].wall_secs), y.px(rows[i].error(error).unwrap_or(0.0)));
-    for pair in front.windows(2) {
-        c.line(at(pair[0]), at(pair[1]), 2.0, INK);
-    }
-    for &(i, _, _) in &ok {
-        let r = &rows[i];
-        match r.backend {
-            Backend::Cpu | Backend::Auto => c.disc(at(i), 5.0, 0.0, colour_of(r)),
-            Backend::Gpu => c.square(at(i), 4.5, colour_of(r)),
-        }
-    }
-    for (n, &i) in front.iter().enumerate() {
-        let p = at(i);
-        c.disc(p, 9.0, 2.0, INK);
-        c.text(p.0 + 10.0, p.1 - 16.0, &format!("P{}", n + 1), INK);
-    }
-
-    // Legend.
-    let mut ly = TOP;
-    let max_chars = ((W as f64 - LEGEND_X - 8.0) / GLYPH_W as f64) as usize;
-    let clip =
-        |s: String| if s.chars().count() > max_chars { format!("{}..", s.chars().take(max_chars - 2).collect::<String>()) } else { s };
-    c.text(LEGEND_X, ly, &clip(format!("colour: {}", plan.keys[colour_key])), INK);
-    ly += 20.0;
-    for (k, v) in colour_values.iter().enumerate() {
-        c.disc((LEGEND_X + 8.0, ly + 7.0), 5.0, 0.0, PALETTE[k % PALETTE.len()]);
-        c.text(LEGEND_X + 22.0, ly, &clip(v.to_string()), INK);
-        ly += 18.0;
-    }
-    if plan.backends.len() > 1 || plan.backends.contains(&Backend::Gpu) {
-        ly += 4.0;
-        c.disc((LEGEND_X + 8.0, ly + 7.0), 5.0, 0.0, FAINT);
-        c.text(LEGEND_X + 22.0, ly, "cpu", INK);
-        c.square((LEGEND_X + 78.0, ly + 7.0), 4.5, FAINT);
-        c.text(LEGEND_X + 92.0, ly, "gpu", INK);
-        ly += 18.0;
-    }
-    ly += 12.0;
-    c.line((LEGEND_X, ly + 7.0), (LEGEND_X + 16.0, ly + 7.0), 2.0, INK);
-    c.disc((LEGEND_X + 8.0, ly + 7.0), 9.0, 2.0, INK);
-    c.text(LEGEND_X + 22.0, ly, "Pareto front: no other run", INK);
-    ly += 16.0;
-    c.text(LEGEND_X + 22.0, ly, "is both faster and more accurate", INK);
-    ly += 22.0;
-    // Each front point's settings, wrapped at the legend's width (a long key list
-    // would lose its last values to a clip), then its cost and error.
-    let bottom = H as f64 - 40.0;
-    for (n, &i) in front.iter().enumerate() {
-        let r = &rows[i];
-        let mut what = describe(&plan.keys, &r.values);
-        if plan.backends.len() > 1 {
-            what.push(' ');
-            what.push_str(r.backend.name());
-        }
-        let lines = wrap_words(&format!("P{} {what}", n + 1), max_chars);
-        let height = 15.0 * lines.len() as f64 + 19.0;
-        // Room for this entry and, unless it is the last, the "more" line after it.
-        let needed = if n + 1 == front.len() { height } else { height + 16.0 };
-        if ly + needed > bottom {
-            c.text(LEGEND_X, ly, &format!("... and {} more: see pareto.csv", front.len() - n), INK);
-            break;
-        }
-        for line in &lines {
-            c.text(LEGEND_X, ly, &clip(line.clone()), INK);
-            ly += 15.0;
-        }
-        let cost = format!("   {:.2} s, error {}", r.wall_secs, short(r.error(error).unwrap_or(0.0)));
-        c.text(LEGEND_X, ly, &clip(cost), FAINT);
-        ly += 19.0;
-    }
-    let failed = rows.len() - ok.len();
+    let plot = SweepPlot::new(plan, rows, error, front);
+    plot.draw_frame(&mut c);
+    plot.draw_runs(&mut c);
+    let ly = plot.draw_legend_key(&mut c);
+    plot.draw_front_entries(&mut c, ly);
+    let failed = rows.len() - plot.ok.len();
     if failed > 0 {
         c.text(LEGEND_X, H as f64 - 34.0, &clip(format!("{failed} run(s) stopped early: not plotted")), [190, 30, 30]);
     }
