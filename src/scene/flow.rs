@@ -115,7 +115,17 @@ impl Scene {
     /// (an emitter inside one, or inside a sink, cannot work), and the fluid they add
     /// within the particle limit. `resident` is the particles the scene starts with.
     pub(super) fn check_flows(&self, region: ([f32; 2], [f32; 2]), resident: f64) -> Result<(), SceneError> {
-        let inside = |p: Vec2| p.x >= region.0[0] && p.x <= region.1[0] && p.y >= region.0[1] && p.y <= region.1[1];
+        self.check_sinks(region)?;
+        for (i, e) in self.emitter.iter().enumerate() {
+            let field = format!("emitter.{i}");
+            self.check_emitter_fields(&field, e)?;
+            self.check_emitter_segment(&field, e, region)?;
+        }
+        self.check_emitted_total(resident)
+    }
+
+    /// `[[sink]]`: at most [`MAX_SINKS`], each a valid box that overlaps the region.
+    fn check_sinks(&self, region: ([f32; 2], [f32; 2])) -> Result<(), SceneError> {
         if self.sink.len() > MAX_SINKS {
             return Err(invalid("sink", format!("{} sinks", self.sink.len()), format!("at most {MAX_SINKS}")));
         }
@@ -134,88 +144,102 @@ impl Scene {
                 ));
             }
         }
-        for (i, e) in self.emitter.iter().enumerate() {
-            let field = format!("emitter.{i}");
-            check_pair(&format!("{field}.at"), e.at, MAX_COORD, "[x, y] in m")?;
-            check_pair(&format!("{field}.direction"), e.direction, MAX_COORD, "[dx, dy], a direction")?;
-            if Vec2::from(e.direction).length() == 0.0 {
+        Ok(())
+    }
+
+    /// One emitter's own values (`field` names it): finite, in range, and a stop after its start.
+    fn check_emitter_fields(&self, field: &str, e: &Emitter) -> Result<(), SceneError> {
+        check_pair(&format!("{field}.at"), e.at, MAX_COORD, "[x, y] in m")?;
+        check_pair(&format!("{field}.direction"), e.direction, MAX_COORD, "[dx, dy], a direction")?;
+        if Vec2::from(e.direction).length() == 0.0 {
+            return Err(invalid(
+                format!("{field}.direction"),
+                format!("{:?}", e.direction),
+                "must not be [0, 0]: it is the inflow direction",
+            ));
+        }
+        check_positive(&format!("{field}.width"), e.width)?;
+        if e.width < self.dx {
+            return Err(invalid(
+                format!("{field}.width"),
+                fmt_num(e.width as f64),
+                format!("must be at least dx = {} m: a row holds one particle per dx", fmt_num(self.dx as f64)),
+            ));
+        }
+        check_positive(&format!("{field}.speed"), e.speed)?;
+        if e.speed as f64 > MAX_INITIAL_SPEED {
+            return Err(invalid(
+                format!("{field}.speed"),
+                fmt_num(e.speed as f64),
+                format!("must be at most {} m/s", fmt_num(MAX_INITIAL_SPEED)),
+            ));
+        }
+        if !e.start.is_finite() || e.start < 0.0 {
+            return Err(invalid(format!("{field}.start"), fmt_num(e.start), "must be a finite time >= 0 s"));
+        }
+        if let Some(stop) = e.stop {
+            if !stop.is_finite() || stop <= e.start {
                 return Err(invalid(
-                    format!("{field}.direction"),
-                    format!("{:?}", e.direction),
-                    "must not be [0, 0]: it is the inflow direction",
+                    format!("{field}.stop"),
+                    fmt_num(stop),
+                    format!("must be a finite time after start = {} s", fmt_num(e.start)),
                 ));
-            }
-            check_positive(&format!("{field}.width"), e.width)?;
-            if e.width < self.dx {
-                return Err(invalid(
-                    format!("{field}.width"),
-                    fmt_num(e.width as f64),
-                    format!("must be at least dx = {} m: a row holds one particle per dx", fmt_num(self.dx as f64)),
-                ));
-            }
-            check_positive(&format!("{field}.speed"), e.speed)?;
-            if e.speed as f64 > MAX_INITIAL_SPEED {
-                return Err(invalid(
-                    format!("{field}.speed"),
-                    fmt_num(e.speed as f64),
-                    format!("must be at most {} m/s", fmt_num(MAX_INITIAL_SPEED)),
-                ));
-            }
-            if !e.start.is_finite() || e.start < 0.0 {
-                return Err(invalid(format!("{field}.start"), fmt_num(e.start), "must be a finite time >= 0 s"));
-            }
-            if let Some(stop) = e.stop {
-                if !stop.is_finite() || stop <= e.start {
-                    return Err(invalid(
-                        format!("{field}.stop"),
-                        fmt_num(stop),
-                        format!("must be a finite time after start = {} s", fmt_num(e.start)),
-                    ));
-                }
-            }
-            for p in e.row_positions(self.dx) {
-                if !inside(p) {
-                    return Err(invalid(
-                        format!("{field}.at"),
-                        format!("{:?}", e.at),
-                        format!("its segment reaches {:?}, outside the region {:?}..{:?}", p.to_array(), region.0, region.1),
-                    ));
-                }
-                if let Some(k) = self.obstacle.iter().position(|o| o.contains(p)) {
-                    return Err(invalid(
-                        format!("{field}.at"),
-                        format!("{:?}", e.at),
-                        format!("its segment enters obstacle.{k}: fluid cannot be emitted inside a wall"),
-                    ));
-                }
-                // A moving obstacle's path: its bounding box swept up to time.end.
-                if let Some((k, (lo, hi))) = self
-                    .obstacle
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, o)| !o.motion().is_fixed())
-                    .map(|(k, o)| (k, o.swept_bounds(self.time.end)))
-                    .find(|(_, (lo, hi))| p.cmpge(*lo).all() && p.cmple(*hi).all())
-                {
-                    return Err(invalid(
-                        format!("{field}.at"),
-                        format!("{:?}", e.at),
-                        format!(
-                            "its segment lies in the path of obstacle.{k}, which sweeps {:?}..{:?} up to time.end: keep emitters clear of moving walls",
-                            lo.to_array(),
-                            hi.to_array()
-                        ),
-                    ));
-                }
-                if let Some(k) = self.sink.iter().position(|s| s.contains(p)) {
-                    return Err(invalid(
-                        format!("{field}.at"),
-                        format!("{:?}", e.at),
-                        format!("its segment lies in sink.{k}, which would remove the fluid as it enters"),
-                    ));
-                }
             }
         }
+        Ok(())
+    }
+
+    /// One emitter's segment (`field` names it): inside the region, clear of every
+    /// obstacle, a moving obstacle's path and every sink.
+    fn check_emitter_segment(&self, field: &str, e: &Emitter, region: ([f32; 2], [f32; 2])) -> Result<(), SceneError> {
+        let inside = |p: Vec2| p.x >= region.0[0] && p.x <= region.1[0] && p.y >= region.0[1] && p.y <= region.1[1];
+        for p in e.row_positions(self.dx) {
+            if !inside(p) {
+                return Err(invalid(
+                    format!("{field}.at"),
+                    format!("{:?}", e.at),
+                    format!("its segment reaches {:?}, outside the region {:?}..{:?}", p.to_array(), region.0, region.1),
+                ));
+            }
+            if let Some(k) = self.obstacle.iter().position(|o| o.contains(p)) {
+                return Err(invalid(
+                    format!("{field}.at"),
+                    format!("{:?}", e.at),
+                    format!("its segment enters obstacle.{k}: fluid cannot be emitted inside a wall"),
+                ));
+            }
+            // A moving obstacle's path: its bounding box swept up to time.end.
+            if let Some((k, (lo, hi))) = self
+                .obstacle
+                .iter()
+                .enumerate()
+                .filter(|(_, o)| !o.motion().is_fixed())
+                .map(|(k, o)| (k, o.swept_bounds(self.time.end)))
+                .find(|(_, (lo, hi))| p.cmpge(*lo).all() && p.cmple(*hi).all())
+            {
+                return Err(invalid(
+                    format!("{field}.at"),
+                    format!("{:?}", e.at),
+                    format!(
+                        "its segment lies in the path of obstacle.{k}, which sweeps {:?}..{:?} up to time.end: keep emitters clear of moving walls",
+                        lo.to_array(),
+                        hi.to_array()
+                    ),
+                ));
+            }
+            if let Some(k) = self.sink.iter().position(|s| s.contains(p)) {
+                return Err(invalid(
+                    format!("{field}.at"),
+                    format!("{:?}", e.at),
+                    format!("its segment lies in sink.{k}, which would remove the fluid as it enters"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The fluid the emitters add, with the `resident` particles, within [`MAX_PARTICLES`].
+    fn check_emitted_total(&self, resident: f64) -> Result<(), SceneError> {
         let emitted = self.emitted_particles();
         if resident + emitted > MAX_PARTICLES as f64 {
             let worst = self

@@ -569,12 +569,29 @@ impl Solver {
             _ => 0.0,
         };
         self.bin_and_pack(predict_secs);
+        let continuity = self.params.density_mode == DensityMode::Continuity;
+        let dp = self.density_params(mode, continuity);
+        let wall_density = self.wall_density(mode, continuity, predict_secs);
+        let drift = matches!(finish, Finish::KickDrift { .. });
+        self.size_pass_outputs(drift);
+        let bounds = self.guard_bounds();
+        let checks = with_kernel!(self.params.kernel, self.params.h, |k| {
+            self.density_and_walls_pass(k, dp, wall_density);
+            self.force_pass(k, &bounds, finish, drift)
+        });
+        if drift {
+            std::mem::swap(&mut self.fluid.pos, &mut self.pos_next);
+        }
+        self.derivs_current = true;
+        checks
+    }
+
+    /// How this evaluation's density pass runs: summation or continuity, the density
+    /// diffusion term, and whether it commits the symplectic-Euler density.
+    #[inline]
+    fn density_params(&self, mode: Eval, continuity: bool) -> density_rate::DensityParams {
         let p = &self.params;
-        let f = &mut self.fluid;
-        let n = f.len();
-        let continuity = p.density_mode == DensityMode::Continuity;
-        let grid = &self.grid;
-        let dp = density_rate::DensityParams {
+        density_rate::DensityParams {
             summation: !continuity,
             free_surface: !continuity && p.free_surface_summation,
             summation_scale: p.summation_scale,
@@ -588,114 +605,143 @@ impl Solver {
             },
             eos: p.eos,
             riemann: p.riemann,
-        };
+        }
+    }
+
+    /// How the dynamic walls' update sets their density this evaluation.
+    #[inline]
+    fn wall_density(&self, mode: Eval, continuity: bool, predict_secs: f32) -> WallDensity {
         // Dynamic walls: their density (eq 25 from the fluid near them, or eq 8, or
         // mDBC's fit), advanced like the fluid's.
-        let wall_density = match (self.dynamic_walls.as_ref().is_some_and(|w| w.is_mdbc()), continuity, mode) {
+        match (self.dynamic_walls.as_ref().is_some_and(|w| w.is_mdbc()), continuity, mode) {
             (true, _, _) => WallDensity::Mdbc,
             (false, false, _) => WallDensity::Summation,
             (false, true, Eval::AdvanceDensity(dt)) => WallDensity::RateAdvance { dt },
             (false, true, _) => WallDensity::Rate { predict_secs },
-        };
+        }
+    }
+
+    /// Sizes the arrays the two passes write to the fluid's current count (no
+    /// allocation once sized); `drift`: the force pass also writes `pos_next`.
+    #[inline]
+    fn size_pass_outputs(&mut self, drift: bool) {
+        let f = &mut self.fluid;
+        let n = f.len();
         self.pack_forces.resize(n, NeighbourData::default());
         f.mu_max.resize(n, 0.0);
-        if p.drift_corrected() {
+        if self.params.drift_corrected() {
             f.xsph.resize(n, Vec2::ZERO);
         } else {
             f.xsph.clear();
         }
-        let drift = matches!(finish, Finish::KickDrift { .. });
         if drift {
             self.pos_next.resize(n, Vec2::ZERO);
         }
         if self.walls.is_some() || self.dynamic_walls.is_some() {
             self.wall_push.resize(n, Vec2::ZERO);
         }
-        let bounds = GuardBounds {
+    }
+
+    /// What the blow-up guard scans the force pass's results against.
+    #[inline]
+    fn guard_bounds(&self) -> GuardBounds {
+        let p = &self.params;
+        GuardBounds {
             rest_density: p.eos.rest_density,
             floor_density: p.guard_floor_density(),
             bound: p.max_density_error,
             region: (p.region_min, p.region_max),
-        };
-        let checks = with_kernel!(p.kernel, p.h, |k| {
-            let pack = &self.pack;
-            // What the continuity's velocity terms read, fluid and walls: the pack, or
-            // its copy at the transport velocity v + dv.
-            let moving = if self.pack_transport.is_empty() { pack } else { &self.pack_transport[..] };
-            let (geometry, walls_state) = match self.dynamic_walls.as_mut() {
-                Some(w) => {
-                    let (g, s) = w.split(grid);
-                    (Some(g), Some(s))
-                }
-                None => (None, None),
-            };
-            // The walls' update reads only the fluid's pack, the fluid's density pass
-            // only the walls' fixed geometry: one parallel region for both.
-            rayon::join(
-                || {
-                    density_rate::density_pass(
-                        k,
-                        grid,
-                        &f.pos,
-                        pack,
-                        dp,
-                        &mut self.neighbours,
-                        &mut f.rho,
-                        &mut f.drho,
-                        geometry.as_ref(),
-                        moving,
-                        &mut self.pack_forces,
-                    )
-                },
-                || {
-                    if let Some(s) = walls_state {
-                        s.update(k, grid, pack, moving, &p.eos, wall_density);
-                    }
-                },
-            );
-            let fp = forces::ForceParams {
-                alpha: p.alpha,
-                beta: p.beta,
-                h: p.h,
-                eta2: p.eta2,
-                gravity: p.gravity.unwrap_or(Vec2::ZERO),
-                pointer: p.pointer,
-                tensile: p.tensile,
-                riemann: p.riemann,
-            };
-            let walls = forces::ForceWalls {
-                lj: match (&self.walls, &p.walls) {
-                    (Some(w), Some(lj)) => Some(forces::LjWalls::new(w, lj, grid)),
-                    _ => None,
-                },
-                // DualSPHysics' ViscoBoundFactor: the walls' share of the viscosity.
-                dynamic: self.dynamic_walls.as_ref().map(|w| {
-                    let wall_fp = forces::ForceParams {
-                        alpha: fp.alpha * p.wall_viscosity_factor,
-                        beta: fp.beta * p.wall_viscosity_factor,
-                        riemann: fp.riemann.map(riemann::Riemann::for_walls),
-                        ..fp
-                    };
-                    (w.geometry(grid), &w.pack[..], wall_fp)
-                }),
-            };
-            let out = forces::ForceOut {
-                acc: &mut f.acc,
-                mu_max: &mut f.mu_max,
-                xsph: &mut f.xsph,
-                vel: &mut f.vel,
-                rho: &mut f.rho,
-                pos_next: if drift { &mut self.pos_next } else { &mut [] },
-                wall_push: &mut self.wall_push,
-            };
-            let drift = forces::DriftCorrection { xsph_eps: p.xsph_eps, shifting: p.shifting };
-            forces::forces(k, grid, &self.neighbours, &f.pos, &self.pack_forces, &f.drho, fp, walls, drift, &bounds, finish, out)
-        });
-        if drift {
-            std::mem::swap(&mut self.fluid.pos, &mut self.pos_next);
         }
-        self.derivs_current = true;
-        checks
+    }
+
+    /// The density pass (neighbour lists, density, EOS, into `pack_forces`) and,
+    /// beside it in one parallel region, the dynamic walls' update.
+    #[inline]
+    fn density_and_walls_pass<K: kernel::Kernel>(&mut self, k: K, dp: density_rate::DensityParams, wall_density: WallDensity) {
+        let p = &self.params;
+        let f = &mut self.fluid;
+        let grid = &self.grid;
+        let pack = &self.pack;
+        // What the continuity's velocity terms read, fluid and walls: the pack, or
+        // its copy at the transport velocity v + dv.
+        let moving = if self.pack_transport.is_empty() { pack } else { &self.pack_transport[..] };
+        let (geometry, walls_state) = match self.dynamic_walls.as_mut() {
+            Some(w) => {
+                let (g, s) = w.split(grid);
+                (Some(g), Some(s))
+            }
+            None => (None, None),
+        };
+        // The walls' update reads only the fluid's pack, the fluid's density pass
+        // only the walls' fixed geometry: one parallel region for both.
+        rayon::join(
+            || {
+                density_rate::density_pass(
+                    k,
+                    grid,
+                    &f.pos,
+                    pack,
+                    dp,
+                    &mut self.neighbours,
+                    &mut f.rho,
+                    &mut f.drho,
+                    geometry.as_ref(),
+                    moving,
+                    &mut self.pack_forces,
+                )
+            },
+            || {
+                if let Some(s) = walls_state {
+                    s.update(k, grid, pack, moving, &p.eos, wall_density);
+                }
+            },
+        );
+    }
+
+    /// The force pass: momentum equation with walls and gravity, XSPH fused in, the
+    /// CFL and guard reductions, and `finish` (`drift`: it writes `pos_next`).
+    #[inline]
+    fn force_pass<K: kernel::Kernel>(&mut self, k: K, bounds: &GuardBounds, finish: Finish, drift: bool) -> PassChecks {
+        let p = &self.params;
+        let f = &mut self.fluid;
+        let grid = &self.grid;
+        let fp = forces::ForceParams {
+            alpha: p.alpha,
+            beta: p.beta,
+            h: p.h,
+            eta2: p.eta2,
+            gravity: p.gravity.unwrap_or(Vec2::ZERO),
+            pointer: p.pointer,
+            tensile: p.tensile,
+            riemann: p.riemann,
+        };
+        let walls = forces::ForceWalls {
+            lj: match (&self.walls, &p.walls) {
+                (Some(w), Some(lj)) => Some(forces::LjWalls::new(w, lj, grid)),
+                _ => None,
+            },
+            // DualSPHysics' ViscoBoundFactor: the walls' share of the viscosity.
+            dynamic: self.dynamic_walls.as_ref().map(|w| {
+                let wall_fp = forces::ForceParams {
+                    alpha: fp.alpha * p.wall_viscosity_factor,
+                    beta: fp.beta * p.wall_viscosity_factor,
+                    riemann: fp.riemann.map(riemann::Riemann::for_walls),
+                    ..fp
+                };
+                (w.geometry(grid), &w.pack[..], wall_fp)
+            }),
+        };
+        let out = forces::ForceOut {
+            acc: &mut f.acc,
+            mu_max: &mut f.mu_max,
+            xsph: &mut f.xsph,
+            vel: &mut f.vel,
+            rho: &mut f.rho,
+            pos_next: if drift { &mut self.pos_next } else { &mut [] },
+            wall_push: &mut self.wall_push,
+        };
+        let drift = forces::DriftCorrection { xsph_eps: p.xsph_eps, shifting: p.shifting };
+        forces::forces(k, grid, &self.neighbours, &f.pos, &self.pack_forces, &f.drho, fp, walls, drift, bounds, finish, out)
     }
 
     /// The CFL limit of the stored derivatives (and the first non-finite one).

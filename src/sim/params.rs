@@ -87,19 +87,7 @@ impl SimParams {
         let h = scene.h_over_dx * dx;
         let v_max = scene.expected_max_speed();
         let gamma = scene.eos.gamma;
-        let c0 = match (scene.eos.c0, scene.eos.b) {
-            (Some(c0), _) => c0,
-            (None, Some(b)) => Eos::c0_from_b(scene.eos.kind, b, scene.rest_density, gamma),
-            // eq 37: c0 ~ 10 v_max keeps the density variation near 1 % (Mach 0.1).
-            (None, None) if v_max > 0.0 => 10.0 * v_max,
-            (None, None) => {
-                return Err(SceneError::Invalid {
-                    field: "eos.c0".into(),
-                    value: "missing".into(),
-                    allowed: "cannot be derived as 10 v_max: the scene has no gravity and no initial motion; set eos.c0 (m/s, > 0)".into(),
-                })
-            }
-        };
+        let c0 = Self::sound_speed(scene, v_max)?;
         let eos = Eos {
             kind: scene.eos.kind,
             rest_density: scene.rest_density,
@@ -110,24 +98,8 @@ impl SimParams {
         let g = Vec2::from(scene.gravity);
         let r0 = scene.boundary.r0_over_dx * dx;
         let dynamic_walls = scene.tank.is_some() && scene.boundary.model.is_dynamic();
-        let walls = scene.tank.as_ref().filter(|_| !dynamic_walls).map(|_| LennardJones {
-            // 2.5 v_max^2 = 5 g H for a column of depth H, the seed's D (Monaghan 1994).
-            strength: scene.boundary.strength.unwrap_or(2.5 * v_max * v_max).max(f32::MIN_POSITIVE),
-            r0,
-            p1: scene.boundary.p1,
-            p2: scene.boundary.p2,
-        });
-        let (region_min, region_max) = match &scene.tank {
-            Some(t) => {
-                // Dynamic walls continue the fluid lattice: their first layer is dx/2 out.
-                let off = if dynamic_walls { 0.5 * dx } else { wall_offset(dx, r0) };
-                (Vec2::from(t.min) - Vec2::splat(off), Vec2::from(t.max) + Vec2::splat(off))
-            }
-            None => {
-                let d = scene.domain.as_ref().expect("validated: a scene without a tank has a domain");
-                (Vec2::from(d.min), Vec2::from(d.max))
-            }
-        };
+        let walls = scene.tank.as_ref().filter(|_| !dynamic_walls).map(|_| Self::lennard_jones(scene, v_max, r0));
+        let (region_min, region_max) = Self::region(scene, dx, r0, dynamic_walls);
         Ok(Self {
             dx,
             h,
@@ -153,14 +125,7 @@ impl SimParams {
                 // (T2): 1 / W(dx) with the scene's kernel.
                 inv_w_dx: 1.0 / scene.kernel.w_at(h, dx),
             }),
-            riemann: scene.riemann.enabled.then_some(super::riemann::Riemann {
-                limiter: scene.riemann.limiter,
-                rest_density: scene.rest_density,
-                c0,
-                // (R5): rho0 g, as the GPU forms it from its gravity and rho0.
-                hydro: if scene.riemann.hydrostatic_correction { g * scene.rest_density } else { Vec2::ZERO },
-                approaching: scene.riemann.dissipation == crate::scene::RiemannDissipation::Approaching,
-            }),
+            riemann: scene.riemann.enabled.then_some(Self::riemann(scene, c0, g)),
             time_step: scene.time.mode,
             fixed_dt: scene.time.dt,
             courant: scene.time.courant,
@@ -186,6 +151,63 @@ impl SimParams {
             region_max,
             pointer: None,
         })
+    }
+
+    /// c0 (m/s): the scene's, or from its B, or eq 37's 10 v_max; an error where none
+    /// can be had.
+    fn sound_speed(scene: &Scene, v_max: f32) -> Result<f32, SceneError> {
+        Ok(match (scene.eos.c0, scene.eos.b) {
+            (Some(c0), _) => c0,
+            (None, Some(b)) => Eos::c0_from_b(scene.eos.kind, b, scene.rest_density, scene.eos.gamma),
+            // eq 37: c0 ~ 10 v_max keeps the density variation near 1 % (Mach 0.1).
+            (None, None) if v_max > 0.0 => 10.0 * v_max,
+            (None, None) => {
+                return Err(SceneError::Invalid {
+                    field: "eos.c0".into(),
+                    value: "missing".into(),
+                    allowed: "cannot be derived as 10 v_max: the scene has no gravity and no initial motion; set eos.c0 (m/s, > 0)".into(),
+                })
+            }
+        })
+    }
+
+    /// The repulsive walls' force (eq 41) of a tank of Lennard-Jones walls.
+    fn lennard_jones(scene: &Scene, v_max: f32, r0: f32) -> LennardJones {
+        LennardJones {
+            // 2.5 v_max^2 = 5 g H for a column of depth H, the seed's D (Monaghan 1994).
+            strength: scene.boundary.strength.unwrap_or(2.5 * v_max * v_max).max(f32::MIN_POSITIVE),
+            r0,
+            p1: scene.boundary.p1,
+            p2: scene.boundary.p2,
+        }
+    }
+
+    /// The region a fluid particle may not leave (m): the tank out to its walls, or the
+    /// domain of a scene without one.
+    fn region(scene: &Scene, dx: f32, r0: f32, dynamic_walls: bool) -> (Vec2, Vec2) {
+        match &scene.tank {
+            Some(t) => {
+                // Dynamic walls continue the fluid lattice: their first layer is dx/2 out.
+                let off = if dynamic_walls { 0.5 * dx } else { wall_offset(dx, r0) };
+                (Vec2::from(t.min) - Vec2::splat(off), Vec2::from(t.max) + Vec2::splat(off))
+            }
+            None => {
+                let d = scene.domain.as_ref().expect("validated: a scene without a tank has a domain");
+                (Vec2::from(d.min), Vec2::from(d.max))
+            }
+        }
+    }
+
+    /// The Riemann solver's settings (R1-R5) of a scene that enables it.
+    fn riemann(scene: &Scene, c0: f32, g: Vec2) -> super::riemann::Riemann {
+        super::riemann::Riemann {
+            limiter: scene.riemann.limiter,
+            rest_density: scene.rest_density,
+            c0,
+            // (R5): rho0 g, as the GPU forms it from its gravity and rho0.
+            hydro: if scene.riemann.hydrostatic_correction { g * scene.rest_density } else { Vec2::ZERO },
+            approaching: scene.riemann.dissipation == crate::scene::RiemannDissipation::Approaching,
+        }
     }
 
     /// Fourtakas et al. (2019) density diffusion: the hydrostatic density difference of

@@ -182,6 +182,47 @@ pub struct GpuSolver {
     transport: bool,
 }
 
+/// The buffers and pipelines of a [`GpuSolver`] before its passes are bound: what
+/// [`GpuSolver::build_buffers`] creates and [`GpuSolver::bind_passes`] binds.
+struct BuiltBuffers {
+    host: GpuSimParams,
+    params: Uniform<GpuSimParams>,
+    pipelines: Pipelines,
+    /// s: see [`GpuSolver`]'s `dt_floor`.
+    dt_floor: f32,
+    state: State,
+    scratch: Scratch,
+    bin_buffers: BinBuffers,
+    lf_buffers: Option<LeapfrogBuffers>,
+    summation: bool,
+    /// Whether the continuity reads v + dv (`sim::transport_continuity`).
+    transport: bool,
+}
+
+impl BuiltBuffers {
+    /// Binds the binning's gathers: the leapfrog's of the state and stored
+    /// derivatives, or symplectic Euler's packed gather into `pos_vel`.
+    fn bind_gathers(&mut self, ctx: &GpuContext) {
+        let Self { params, pipelines, state, scratch, bin_buffers, lf_buffers, .. } = self;
+        if let Some(lf) = lf_buffers {
+            state.add_gathers(ctx, &pipelines.bin, params, bin_buffers);
+            lf.add_gathers(ctx, &pipelines.bin, params, scratch, bin_buffers);
+        } else {
+            let packed = PackedGather {
+                pos: &state.pos,
+                vel: &state.vel,
+                rho: &state.rho,
+                mass: &state.mass,
+                pos_vel: &scratch.pos_vel,
+                rho_sorted: &state.rho_s,
+                mass_sorted: &state.mass_s,
+                drift: scratch.drift_seen.as_ref().map(|d| (&scratch.xsph, d)),
+            };
+            bin_buffers.gather_packed(ctx, &pipelines.bin, params, packed);
+        }
+    }
+}
+
 /// Kept in sync with `Clock` in `shaders/common.wgsl` (checked by
 /// `tests/shader_validation.rs`): the clock of one batch of steps (see `solver.wgsl`).
 #[repr(C)]
@@ -280,72 +321,9 @@ impl GpuSolver {
         let capacity = capacity.max(n).max(1);
         let grid = solver.grid();
         check_capacity(ctx, capacity, grid)?;
-        let mut host = GpuSimParams::from_params(&solver.params, grid, n as u32);
-        host.dt = match solver.params.time_step {
-            TimeStepMode::Fixed => solver.params.fixed_dt.unwrap_or(0.0) as f32,
-            TimeStepMode::Adaptive => 0.0,
-        };
-        let params = Uniform::new(ctx, "sph.params", &host);
-        let summation = solver.params.density_mode == DensityMode::Summation;
-        let integrator = solver.params.integrator;
-        let xsph_on = host.drift_corrected();
-        let transport = crate::sim::transport_continuity(&solver.params);
-
-        let pipelines = Pipelines::new(ctx)?;
-        let dt_floor = 1e-6 * solver.params.h / solver.params.eos.c0;
-        let state = State::new(ctx, &solver.fluid, capacity, dt_floor)?;
-        let scratch = Scratch::new(ctx, capacity, solver.walls.as_ref(), transport && integrator == Integrator::SymplecticEuler)?;
-        if transport && solver.fluid.xsph.len() == n && n > 0 {
-            // Carried over from the solver (its last correction, in the state's order):
-            // the first evaluation's continuity reads it, as the CPU's does.
-            scratch.xsph.write_at(ctx, 0, &v2(&solver.fluid.xsph));
-        }
-        let mut bin_buffers = BinBuffers::new(ctx, &pipelines.bin, &params, &state.pos, host.num_cells)?;
-        let lf_buffers = match integrator {
-            Integrator::Leapfrog => Some(LeapfrogBuffers::new(ctx, capacity, xsph_on, summation)?),
-            Integrator::SymplecticEuler => None,
-        };
-        if let Some(lf) = &lf_buffers {
-            state.add_gathers(ctx, &pipelines.bin, &params, &mut bin_buffers);
-            lf.add_gathers(ctx, &pipelines.bin, &params, &scratch, &mut bin_buffers);
-        } else {
-            let packed = PackedGather {
-                pos: &state.pos,
-                vel: &state.vel,
-                rho: &state.rho,
-                mass: &state.mass,
-                pos_vel: &scratch.pos_vel,
-                rho_sorted: &state.rho_s,
-                mass_sorted: &state.mass_s,
-                drift: scratch.drift_seen.as_ref().map(|d| (&scratch.xsph, d)),
-            };
-            bin_buffers.gather_packed(ctx, &pipelines.bin, &params, packed);
-        }
-        let cell_start = &bin_buffers.cell_start;
-        let seen = SeenDensity::new(&state, lf_buffers.as_ref(), summation);
-        let drift = match &lf_buffers {
-            Some(lf) => lf.xsph_s.as_ref(),
-            None => scratch.drift_seen.as_ref(),
-        }
-        .filter(|_| transport);
-        let walls = match solver.dynamic_walls.as_ref().filter(|w| !w.is_empty()) {
-            Some(w) => Some(DynamicWalls::new(ctx, w, &params, &state, &scratch, cell_start, seen.rho_seen, drift)?),
-            None => None,
-        };
-        let b = StepBuffers {
-            params: &params,
-            host: &host,
-            state: &state,
-            scratch: &scratch,
-            cell_start,
-            seen,
-            walls: walls.as_ref(),
-            drift,
-            summation,
-            leapfrog: lf_buffers.is_some(),
-        };
-        let groups = Groups::bind(ctx, &pipelines, &b)?;
-        let lf_groups = lf_buffers.as_ref().map(|lf| Leapfrog::bind(ctx, &pipelines, &b, lf));
+        let built = Self::build_buffers(ctx, solver, grid, capacity)?;
+        let (walls, groups, lf_groups) = Self::bind_passes(ctx, solver, &built)?;
+        let BuiltBuffers { host, params, pipelines, dt_floor, state, scratch, bin_buffers, lf_buffers, summation, transport } = built;
         let leapfrog = lf_buffers.zip(lf_groups).map(|(lf, g)| Leapfrog::with_buffers(lf, g));
         let backup = Backup::new(ctx, &state, &scratch, walls.as_ref(), leapfrog.as_ref())?;
 
@@ -353,7 +331,7 @@ impl GpuSolver {
             n: n as u32,
             dispatch: ctx.dispatch_size(capacity as u32),
             summation,
-            integrator,
+            integrator: solver.params.integrator,
             pipelines,
             params,
             host_params: host,
@@ -381,20 +359,98 @@ impl GpuSolver {
             transport,
         };
         s.first_eval(ctx)?;
-        if s.scratch.drift_seen.is_some() && n > 0 {
+        s.drift_to_state_order(ctx, n)?;
+        Ok(s)
+    }
+
+    /// The buffer stage of [`GpuSolver::with_capacity`]: the parameters, pipelines,
+    /// state, scratch, binning and leapfrog buffers, created in that order, with the
+    /// binning's gathers bound.
+    fn build_buffers(ctx: &GpuContext, solver: &Solver, grid: &CellGrid, capacity: usize) -> Result<BuiltBuffers, GpuError> {
+        let n = solver.fluid.len();
+        let mut host = GpuSimParams::from_params(&solver.params, grid, n as u32);
+        host.dt = match solver.params.time_step {
+            TimeStepMode::Fixed => solver.params.fixed_dt.unwrap_or(0.0) as f32,
+            TimeStepMode::Adaptive => 0.0,
+        };
+        let params = Uniform::new(ctx, "sph.params", &host);
+        let summation = solver.params.density_mode == DensityMode::Summation;
+        let integrator = solver.params.integrator;
+        let xsph_on = host.drift_corrected();
+        let transport = crate::sim::transport_continuity(&solver.params);
+
+        let pipelines = Pipelines::new(ctx)?;
+        let dt_floor = 1e-6 * solver.params.h / solver.params.eos.c0;
+        let state = State::new(ctx, &solver.fluid, capacity, dt_floor)?;
+        let scratch = Scratch::new(ctx, capacity, solver.walls.as_ref(), transport && integrator == Integrator::SymplecticEuler)?;
+        if transport && solver.fluid.xsph.len() == n && n > 0 {
+            // Carried over from the solver (its last correction, in the state's order):
+            // the first evaluation's continuity reads it, as the CPU's does.
+            scratch.xsph.write_at(ctx, 0, &v2(&solver.fluid.xsph));
+        }
+        let bin_buffers = BinBuffers::new(ctx, &pipelines.bin, &params, &state.pos, host.num_cells)?;
+        let lf_buffers = match integrator {
+            Integrator::Leapfrog => Some(LeapfrogBuffers::new(ctx, capacity, xsph_on, summation)?),
+            Integrator::SymplecticEuler => None,
+        };
+        let mut built = BuiltBuffers { host, params, pipelines, dt_floor, state, scratch, bin_buffers, lf_buffers, summation, transport };
+        built.bind_gathers(ctx);
+        Ok(built)
+    }
+
+    /// The binding stage of [`GpuSolver::with_capacity`]: the dynamic walls (their
+    /// buffers and passes), then every pass's bind groups, then the leapfrog's.
+    fn bind_passes(
+        ctx: &GpuContext,
+        solver: &Solver,
+        built: &BuiltBuffers,
+    ) -> Result<(Option<DynamicWalls>, Groups, Option<LeapfrogGroups>), GpuError> {
+        let BuiltBuffers { host, params, pipelines, state, scratch, bin_buffers, lf_buffers, summation, transport, .. } = built;
+        let cell_start = &bin_buffers.cell_start;
+        let seen = SeenDensity::new(state, lf_buffers.as_ref(), *summation);
+        let drift = match lf_buffers {
+            Some(lf) => lf.xsph_s.as_ref(),
+            None => scratch.drift_seen.as_ref(),
+        }
+        .filter(|_| *transport);
+        let walls = match solver.dynamic_walls.as_ref().filter(|w| !w.is_empty()) {
+            Some(w) => Some(DynamicWalls::new(ctx, w, params, state, scratch, cell_start, seen.rho_seen, drift)?),
+            None => None,
+        };
+        let b = StepBuffers {
+            params,
+            host,
+            state,
+            scratch,
+            cell_start,
+            seen,
+            walls: walls.as_ref(),
+            drift,
+            summation: *summation,
+            leapfrog: lf_buffers.is_some(),
+        };
+        let groups = Groups::bind(ctx, pipelines, &b)?;
+        let lf_groups = lf_buffers.as_ref().map(|lf| Leapfrog::bind(ctx, pipelines, &b, lf));
+        Ok((walls, groups, lf_groups))
+    }
+
+    /// After the first evaluation, the drift correction it wrote (in its sort's order)
+    /// put into the state's order, which symplectic Euler's first step gathers it from.
+    fn drift_to_state_order(&mut self, ctx: &GpuContext, n: usize) -> Result<(), GpuError> {
+        if self.scratch.drift_seen.is_some() && n > 0 {
             // The first evaluation's force pass wrote its drift correction in its sort's
             // order, but symplectic Euler leaves the state in its own, from which the
             // first step gathers the drift: put it in the state's order (the CPU's first
             // evaluation reorders its state with it). Once, at the build.
-            let sorted = s.scratch.xsph.read_first(ctx, n)?;
-            let perm = s.bin_buffers.perm.read_first(ctx, n)?;
+            let sorted = self.scratch.xsph.read_first(ctx, n)?;
+            let perm = self.bin_buffers.perm.read_first(ctx, n)?;
             let mut drift = vec![[0.0f32; 2]; n];
             for (slot, &i) in perm.iter().enumerate() {
                 drift[i as usize] = sorted[slot];
             }
-            s.scratch.xsph.write_at(ctx, 0, &drift);
+            self.scratch.xsph.write_at(ctx, 0, &drift);
         }
-        Ok(s)
+        Ok(())
     }
 
     /// The first dt: one plain evaluation at the initial state. Symplectic Euler
