@@ -85,7 +85,7 @@ pub const SETTINGS: &[Setting] = &[
     s("density.diffusion_kind", "", Allowed::Choices(&["molteni", "fourtakas"]), None,
         "Which diffusion term delta scales: Molteni & Colagrossi 2009, or Fourtakas et al. 2019 without its hydrostatic part."),
     s("density.transport_velocity", "", BOOL, Some("transport_velocity"),
-        "With XSPH or shifting: eq 25 reads the velocity the particles move with, v + dv, in every pair."),
+        "With XSPH or shifting the particles move with v + dv; eq 25 then reads that velocity in every pair, so the density follows the particles (docs/pressure.md). false: v, the seed's method, with which the water settles into particle walls."),
     s("density.free_surface", "", BOOL, None,
         "With summation: rho = max(sum, rho0), so a particle the free surface cuts reads rho0, not a deficit."),
     s("eos.kind", "", Allowed::Choices(&["tait", "linear"]), None, "Equation of state: Tait (eq 35) or linear (eq 36)."),
@@ -95,7 +95,7 @@ pub const SETTINGS: &[Setting] = &[
     noted("eos.b", "Pa", Allowed::Positive(UNBOUNDED), Some("b"), "from c0 (eq 48)",
         "Tait stiffness B (eq 48), an alternative to c0; the c0 it gives must lie in eos.c0's range."),
     noted("eos.pressure_floor", "Pa", Allowed::Range(MIN_PRESSURE_FLOOR, 0.0), Some("pressure_floor"), "none: the EOS pulls",
-        "A floor under the pressure, P = max(P_EOS, floor); 0 is a free surface without tension (docs/pressure.md)."),
+        "A floor under the pressure, P = max(P_EOS, floor): a splash or a stretched jet no longer pulls itself into clumps; 0 is a free surface without tension, as SPHinXsys' rho >= rho0 (docs/pressure.md). The colours show the floored pressure."),
     s("viscosity.alpha", "1", Allowed::Range(VISCOSITY_RANGE.0, VISCOSITY_RANGE.1), Some("alpha"),
         "alpha of Monaghan's artificial viscosity (eq 33-34; the seed used 0.1)."),
     s("viscosity.beta", "1", Allowed::Range(VISCOSITY_RANGE.0, VISCOSITY_RANGE.1), None,
@@ -103,21 +103,21 @@ pub const SETTINGS: &[Setting] = &[
     s("xsph.eps", "1", Allowed::Range(XSPH_EPS_RANGE.0, XSPH_EPS_RANGE.1), Some("xsph_eps"),
         "XSPH epsilon (eq 40): each particle moves partly with its neighbours' mean velocity; 0 is off."),
     s("shifting.coefficient", "1", Allowed::Range(0.0, MAX_SHIFTING_COEFFICIENT), Some("shifting"),
-        "Particle shifting's A (Lind et al. 2012, Skillen et al. 2013; 1-6 useful); 0 is off. Needs particle walls."),
+        "Particle shifting's A in dr = -A h |v| dt grad C (Lind et al. 2012, Skillen et al. 2013; 1-6 useful); 0 is off. Needs particle walls."),
     s("shifting.free_surface", "1", Allowed::Range(0.0, MAX_FREE_SURFACE), None,
         "The position divergence div r below which a particle is at the free surface and is not shifted (2 inside a 2D fluid)."),
     s("shifting.near_walls", "", BOOL, None, "Shift the fluid within a support of the walls too."),
     s("tensile.epsilon", "1", Allowed::Range(TENSILE_EPSILON_RANGE.0, TENSILE_EPSILON_RANGE.1), Some("tensile"),
-        "eps of the artificial pressure where P < 0 (Monaghan 2000: 0.2); 0 is off."),
+        "eps of Monaghan's (2000) artificial pressure against the tensile instability, where P < 0 (his 0.2); 0 is off."),
     s("tensile.epsilon_positive", "1", Allowed::Range(0.0, 1.0), None,
         "eps+ of the artificial pressure where P > 0 (Gray et al. 2001: 0.01); read only when tensile.epsilon > 0."),
-    s("riemann.enabled", "", BOOL, Some("riemann"), "The Riemann-solver pressure of Zhang, Hu & Adams 2017 (docs/pressure.md)."),
+    s("riemann.enabled", "", BOOL, Some("riemann"), "The Riemann-solver pressure of Zhang, Hu & Adams 2017: each pair's pressure from an acoustic Riemann solver with a low-dissipation limiter, and its density diffusion (docs/pressure.md)."),
     s("riemann.limiter", "1", Allowed::Range(0.0, MAX_RIEMANN_LIMITER), None,
         "eta of the Riemann solver's low-dissipation limiter (the paper's 3); 0 keeps only its density term."),
     s("riemann.hydrostatic_correction", "", BOOL, None,
         "Leave the hydrostatic pressure difference out of the Riemann solver's density term (after Fourtakas et al. 2019)."),
     s("riemann.dissipation", "", Allowed::Choices(&["approaching", "separating"]), Some("riemann_approaching"),
-        "Which pairs the limited dissipation acts on: approaching (the paper's form) or separating."),
+        "Which pairs the Riemann solver's limited dissipation acts on: approaching (the paper's form: it raises the pressure of pairs closing in) or separating (sphlab's default: it lowers that of pairs moving apart)."),
     s("time.mode", "", Allowed::Choices(&["fixed", "adaptive"]), Some("time_step"),
         "A fixed step (time.dt) or the adaptive CFL, force and viscous limits (docs/physics.md)."),
     noted("time.dt", "s", Allowed::Positive(UNBOUNDED), Some("dt"), "required with time.mode = \"fixed\"",
@@ -150,6 +150,29 @@ pub const SETTINGS: &[Setting] = &[
     s("probes.band_depth", "m", Allowed::Pair(MAX_COORD), None,
         "[top, bottom] depths below the initial free surface of the hydrostatic band probe, 0 <= top < bottom."),
 ];
+
+impl Setting {
+    /// What it allows, as `sphlab settings` writes it: `[0, 100]`, `> 0`, `tait | linear`.
+    pub fn allowed_text(&self) -> String {
+        use super::validate::fmt_num;
+        match self.allowed {
+            Allowed::Range(lo, hi) => format!("[{}, {}]", fmt_num(lo), fmt_num(hi)),
+            Allowed::Positive(hi) if hi.is_finite() => format!("(0, {}]", fmt_num(hi)),
+            Allowed::Positive(_) => "> 0".into(),
+            Allowed::Pair(l) => format!("[x, y] within +-{}", fmt_num(l)),
+            Allowed::Choices(c) => c.join(" | "),
+            Allowed::ListOf(c) => format!("list of {}", c.join(", ")),
+            Allowed::Bool => "true | false".into(),
+        }
+    }
+
+    /// The panel's hover text: the doc line, then the scene key, its unit and what a
+    /// scene file may give it.
+    pub fn hover_text(&self) -> String {
+        let unit = if self.unit.is_empty() || self.unit == "1" { String::new() } else { format!(", {}", self.unit) };
+        format!("{}\nScene key `{}`{unit}: {}.", self.doc, self.key, self.allowed_text())
+    }
+}
 
 /// The setting of `key`.
 pub fn get(key: &str) -> Option<&'static Setting> {
@@ -287,15 +310,7 @@ pub fn to_json() -> serde_json::Value {
 pub fn to_text() -> String {
     use std::fmt::Write;
     let defaults = schema_defaults();
-    let allowed = |s: &Setting| match s.allowed {
-        Allowed::Range(lo, hi) => format!("[{}, {}]", super::validate::fmt_num(lo), super::validate::fmt_num(hi)),
-        Allowed::Positive(hi) if hi.is_finite() => format!("(0, {}]", super::validate::fmt_num(hi)),
-        Allowed::Positive(_) => "> 0".into(),
-        Allowed::Pair(l) => format!("[x, y] within +-{}", super::validate::fmt_num(l)),
-        Allowed::Choices(c) => c.join(" | "),
-        Allowed::ListOf(c) => format!("list of {}", c.join(", ")),
-        Allowed::Bool => "true | false".into(),
-    };
+    let allowed = |s: &Setting| s.allowed_text();
     let default = |s: &Setting| match s.default_note {
         Some(note) => note.to_string(),
         None => lookup(&defaults, s.key).map(|v| tidy(v).to_string()).unwrap_or_else(|| "-".into()),
@@ -366,6 +381,15 @@ mod tests {
                 Allowed::ListOf(_) | Allowed::Positive(_) => {}
             }
         }
+    }
+
+    #[test]
+    fn the_panel_hover_names_the_key_its_unit_and_range() {
+        let alpha = get("viscosity.alpha").unwrap().hover_text();
+        assert!(alpha.starts_with("alpha of Monaghan's artificial viscosity"), "{alpha}");
+        assert!(alpha.ends_with("Scene key `viscosity.alpha`: [0, 100]."), "{alpha}");
+        let c0 = get("eos.c0").unwrap().hover_text();
+        assert!(c0.ends_with("Scene key `eos.c0`, m/s: [1e-3, 1e7]."), "{c0}");
     }
 
     #[test]

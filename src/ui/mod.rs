@@ -71,6 +71,11 @@ pub struct LiveSettings {
     pub delta: f32,
 }
 
+/// The hover text of a panel row: the settings registry's doc, key, unit and range.
+fn hover(key: &str) -> String {
+    crate::scene::settings::get(key).map(|s| s.hover_text()).unwrap_or_default()
+}
+
 /// delta-SPH's usual coefficient (Molteni & Colagrossi 2009; DualSPHysics' default).
 pub const DEFAULT_DELTA: f32 = 0.1;
 
@@ -590,7 +595,7 @@ impl Panel {
         let mut c0 = self.live.c0;
         let c0_slider = ui
             .add(egui::Slider::new(&mut c0, c0_lo..=c0_hi).logarithmic(true).text("c0 (m/s)"))
-            .on_hover_text("Reference sound speed; eq 37 suggests 10 v_max");
+            .on_hover_text(hover("eos.c0"));
         if c0_slider.changed() {
             self.set_c0(c0);
         }
@@ -603,7 +608,7 @@ impl Panel {
                     .text("B (Pa)")
                     .custom_formatter(|v, _| format!("{v:.4e}")),
             )
-            .on_hover_text("Tait stiffness B = rho0 c0^2 / gamma (eq 48)");
+            .on_hover_text(hover("eos.b"));
         if b_slider.changed() {
             self.set_b(b);
         }
@@ -615,34 +620,34 @@ impl Panel {
         let mut changed = false;
         changed |= ui
             .add(egui::Slider::new(&mut self.live.alpha, 0.0..=1.0).text("alpha"))
-            .on_hover_text("Monaghan artificial viscosity (eq 33-34)")
+            .on_hover_text(hover("viscosity.alpha"))
             .changed();
         changed |= ui
             .add(egui::Slider::new(&mut self.live.xsph_eps, 0.0..=1.0).text("XSPH eps"))
-            .on_hover_text("XSPH (eq 40): moves each particle with its neighbours' mean velocity")
+            .on_hover_text(hover("xsph.eps"))
             .changed();
         changed |= ui
             .add(egui::Slider::new(&mut self.live.shifting, 0.0..=10.0).text("shifting A"))
-            .on_hover_text("Particle shifting (Lind et al. 2012, D = A h |v| dt after Skillen et al. 2013; docs/pressure.md); 0 = off")
+            .on_hover_text(hover("shifting.coefficient"))
             .changed();
         let drifting = self.live.xsph_eps > 0.0 || self.live.shifting > 0.0;
         changed |= ui
             .add_enabled(drifting, egui::Checkbox::new(&mut self.live.transport_velocity, "continuity at v + dv"))
-            .on_hover_text("With XSPH or shifting the particles move with v + dv; eq 25 then reads that velocity too, so the density follows the particles as they move (docs/pressure.md, The continuity at the transport velocity). Off: v, the seed's method, with which the water settles into particle walls")
+            .on_hover_text(hover("density.transport_velocity"))
             .on_disabled_hover_text("Only with XSPH or particle shifting on")
             .changed();
         changed |= ui
             .add(egui::Slider::new(&mut self.live.tensile, 0.0..=1.0).text("artificial pressure eps"))
-            .on_hover_text("Monaghan (2000) artificial pressure against the tensile instability (docs/pressure.md); 0 = off")
+            .on_hover_text(hover("tensile.epsilon"))
             .changed();
         changed |= ui
             .checkbox(&mut self.live.riemann, "Riemann solver")
-            .on_hover_text("Zhang, Hu & Adams (2017): each pair's pressure from an acoustic Riemann solver with a low-dissipation limiter, and its density diffusion (docs/pressure.md)")
+            .on_hover_text(hover("riemann.enabled"))
             .changed();
         if self.live.riemann {
             changed |= ui
                 .checkbox(&mut self.live.riemann_approaching, "limiter on approaching pairs")
-                .on_hover_text("The paper's form: the limited dissipation raises the pressure of pairs closing in. Off: sphlab's default, on separating pairs, which lowers theirs (docs/pressure.md, Riemann solver)")
+                .on_hover_text(hover("riemann.dissipation"))
                 .changed();
         }
         let floor_label = if self.live.pressure_floor == 0.0 {
@@ -652,10 +657,10 @@ impl Panel {
         };
         changed |= ui
             .checkbox(&mut self.live.pressure_floor_on, floor_label)
-            .on_hover_text("P = max(P_EOS, floor) (docs/pressure.md, Pressure floor): a splash or a stretched jet no longer pulls itself into clumps, as in SPHinXsys' free-surface density (rho >= rho0); the colours show the floored pressure")
+            .on_hover_text(hover("eos.pressure_floor"))
             .changed();
         ui.horizontal(|ui| {
-            changed |= ui.checkbox(&mut self.live.delta_sph, "delta-SPH").on_hover_text("Molteni & Colagrossi 2009").changed();
+            changed |= ui.checkbox(&mut self.live.delta_sph, "delta-SPH").on_hover_text(hover("density.diffusion")).changed();
             if self.live.delta_sph {
                 changed |= ui.add(egui::Slider::new(&mut self.live.delta, 0.0..=1.0).text("delta")).changed();
             }
