@@ -61,19 +61,14 @@ pub enum RunError {
     CountPastLimit { what: &'static str, option: &'static str, limit: f64, every: f64, t: f64, steps: u64 },
     #[error("--out {path} is a file, not a folder: give a folder (it is created if missing)")]
     OutIsFile { path: String },
+    /// The GPU's own failure outside a step: its context, the probes' buffers.
+    #[cfg(feature = "gpu")]
     #[error("the GPU backend: {0}")]
-    Gpu(String),
-}
-
-impl From<StepError> for RunError {
-    /// A failed step is not a `RunError` (the run stops and says why); the callers
-    /// take those apart first, so this is the GPU's own failures.
-    fn from(e: StepError) -> Self {
-        RunError::Gpu(match e {
-            StepError::Gpu(why) => why,
-            StepError::Sim(e) => e.to_string(),
-        })
-    }
+    Gpu(#[source] crate::gpu::GpuError),
+    /// The stepper's: a GPU failure, no adapter, or (where a caller did not take the
+    /// failed step apart first, as the run loop does) a failed step, each as itself.
+    #[error(transparent)]
+    Step(#[from] StepError),
 }
 
 /// The settings a run used, as resolved (derived values included).
@@ -239,7 +234,7 @@ impl Engine {
             use crate::gpu::{AdapterPreference, GpuContext};
             let ctx = match backend {
                 Backend::Cpu => None,
-                Backend::Gpu => Some(GpuContext::new(AdapterPreference::HighPerformance).map_err(|e| RunError::Gpu(e.to_string()))?),
+                Backend::Gpu => Some(GpuContext::new(AdapterPreference::HighPerformance).map_err(RunError::Gpu)?),
                 // No adapter: auto takes the CPU and says so.
                 Backend::Auto => GpuContext::new(AdapterPreference::HighPerformance).ok(),
             };
@@ -297,7 +292,7 @@ impl Engine {
                 let noise = probes.noise(view(self.stepper.state()?));
                 let ledger = self.stepper.ledger().copied();
                 let (ctx, _) = self.stepper.gpu_solver().expect("GPU probes go with the GPU solver");
-                return gpu_probes.measure(ctx, t, noise, ledger.as_ref()).map_err(|e| RunError::Gpu(e.to_string()));
+                return gpu_probes.measure(ctx, t, noise, ledger.as_ref()).map_err(RunError::Gpu);
             }
         }
         let ledger = self.stepper.ledger().copied();
@@ -311,7 +306,7 @@ impl Engine {
 #[cfg(feature = "gpu")]
 fn gpu_probes_for(stepper: &Stepper, probes: &Probes) -> Result<Option<crate::gpu::probe::GpuProbes>, RunError> {
     match stepper.gpu_solver() {
-        Some((ctx, gpu)) => Ok(Some(crate::gpu::probe::GpuProbes::new(ctx, gpu, probes).map_err(|e| RunError::Gpu(e.to_string()))?)),
+        Some((ctx, gpu)) => Ok(Some(crate::gpu::probe::GpuProbes::new(ctx, gpu, probes).map_err(RunError::Gpu)?)),
         None => Ok(None),
     }
 }

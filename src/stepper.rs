@@ -72,8 +72,35 @@ impl From<SolverKind> for Backend {
 pub enum StepError {
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// The GPU solver was asked for and no compute adapter exists.
+    #[error("the GPU backend: {NO_ADAPTER}")]
+    NoAdapter,
+    /// The GPU solver was asked for in a build without it.
+    #[error("the GPU backend: {NOT_BUILT}")]
+    NotBuilt,
+    /// The GPU's own failure (a lost device, a buffer past the device's limits, a
+    /// setting it cannot take in place), typed; shared so that the error stays `Clone`.
+    #[cfg(feature = "gpu")]
     #[error("the GPU backend: {0}")]
-    Gpu(String),
+    Gpu(#[source] std::sync::Arc<GpuError>),
+}
+
+/// "no GPU compute adapter", written once.
+pub const NO_ADAPTER: &str = "no GPU compute adapter";
+const NOT_BUILT: &str = "this build has no GPU solver (built without the `gpu` feature)";
+
+impl StepError {
+    /// Why the GPU solver cannot run, when that is the failure (not a failed step): the
+    /// reason a fallback to the CPU gives.
+    pub fn gpu_failure(&self) -> Option<String> {
+        match self {
+            StepError::Sim(_) => None,
+            StepError::NoAdapter => Some(NO_ADAPTER.into()),
+            StepError::NotBuilt => Some(NOT_BUILT.into()),
+            #[cfg(feature = "gpu")]
+            StepError::Gpu(e) => Some(e.to_string()),
+        }
+    }
 }
 
 #[cfg(feature = "gpu")]
@@ -81,7 +108,7 @@ impl From<GpuError> for StepError {
     fn from(e: GpuError) -> Self {
         match e {
             GpuError::Sim(e) => StepError::Sim(e),
-            e => StepError::Gpu(e.to_string()),
+            e => StepError::Gpu(std::sync::Arc::new(e)),
         }
     }
 }
@@ -208,7 +235,7 @@ impl Stepper {
         match (kind, ctx) {
             (SolverKind::Cpu, _) => Ok(Self::cpu(solver)),
             (SolverKind::Gpu, Some(ctx)) => Self::gpu(ctx, solver),
-            (SolverKind::Gpu, None) => Err(StepError::Gpu("no GPU compute adapter".into())),
+            (SolverKind::Gpu, None) => Err(StepError::NoAdapter),
         }
     }
 
@@ -216,7 +243,7 @@ impl Stepper {
     pub fn new(solver: Solver, kind: SolverKind, _ctx: Option<&()>) -> Result<Self, StepError> {
         match kind {
             SolverKind::Cpu => Ok(Self::cpu(solver)),
-            SolverKind::Gpu => Err(StepError::Gpu("this build has no GPU solver (built without the `gpu` feature)".into())),
+            SolverKind::Gpu => Err(StepError::NotBuilt),
         }
     }
 
@@ -697,7 +724,7 @@ impl Stepper {
             }
             SolverKind::Gpu => match ctx {
                 Some(ctx) => self.start_gpu(ctx),
-                None => Err(StepError::Gpu("no GPU compute adapter".into())),
+                None => Err(StepError::NoAdapter),
             },
         }
     }
@@ -884,14 +911,14 @@ pub fn choose(solver: Solver, requested: Backend, ctx: Option<&GpuContext>) -> R
             Ok((Stepper::cpu(solver), choice))
         }
         Backend::Gpu => {
-            let Some(ctx) = ctx else { return Err(StepError::Gpu("no GPU compute adapter".into())) };
+            let Some(ctx) = ctx else { return Err(StepError::NoAdapter) };
             let reason = format!("asked for the GPU solver ({})", ctx.describe());
             let choice = SolverChoice { requested, kind: SolverKind::Gpu, reason, rates: SolverRates::default() };
             Ok((Stepper::gpu(ctx, solver)?, choice))
         }
         Backend::Auto => {
             let Some(ctx) = ctx else {
-                let reason = "no GPU compute adapter: the CPU solver runs the steps".to_string();
+                let reason = format!("{NO_ADAPTER}: the CPU solver runs the steps");
                 return Ok((
                     Stepper::cpu(solver),
                     SolverChoice { requested, kind: SolverKind::Cpu, reason, rates: SolverRates::default() },
@@ -944,7 +971,7 @@ pub fn choose(solver: Solver, requested: Backend, ctx: Option<&GpuContext>) -> R
 #[cfg(not(feature = "gpu"))]
 pub fn choose(solver: Solver, requested: Backend, _ctx: Option<&()>) -> Result<(Stepper, SolverChoice), StepError> {
     match requested {
-        Backend::Gpu => Err(StepError::Gpu("this build has no GPU solver (built without the `gpu` feature)".into())),
+        Backend::Gpu => Err(StepError::NotBuilt),
         _ => {
             let reason = "this build has no GPU solver: the CPU solver runs the steps".to_string();
             Ok((Stepper::cpu(solver), SolverChoice { requested, kind: SolverKind::Cpu, reason, rates: SolverRates::default() }))

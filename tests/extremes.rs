@@ -146,7 +146,7 @@ fn run_matrix(backend: Backend) {
             let r = match run(&scene, &opts) {
                 Ok(r) => r,
                 // A GPU solver that does not support the scene yet says so by name.
-                Err(sphlab::run::RunError::Gpu(msg)) if backend == Backend::Gpu && msg.contains("not on the GPU yet") => {
+                Err(e @ sphlab::run::RunError::Step(_)) if backend == Backend::Gpu && e.to_string().contains("not on the GPU yet") => {
                     println!("| {} | {label} | not on the GPU yet |", case.scene);
                     continue;
                 }

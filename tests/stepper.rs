@@ -40,6 +40,12 @@ fn a_failed_step_is_the_solvers_error_not_the_gpus() {
     let mut s = Stepper::cpu(Solver::new(&scene).expect("solver"));
     let err = s.advance(None, 1000, None).expect_err("dt = 0.5 s blows the dam break up");
     assert!(matches!(err, StepError::Sim(_)), "{err}");
+    // Passed on as a run's error, a failed CPU step is itself, never labelled a GPU one.
+    let run_error = sphlab::run::RunError::from(err.clone());
+    assert_eq!(run_error.to_string(), err.to_string());
+    assert!(!run_error.to_string().contains("GPU"), "{run_error}");
+    assert_eq!(err.gpu_failure(), None);
+    assert_eq!(StepError::NoAdapter.gpu_failure().as_deref(), Some(sphlab::stepper::NO_ADAPTER));
 }
 
 #[test]
@@ -50,7 +56,7 @@ fn an_explicit_cpu_choice_measures_nothing_and_says_so() {
     let (s, choice) = choose(dam_break(), Backend::Auto, None).expect("choose");
     assert_eq!(s.kind(), SolverKind::Cpu);
     assert!(choice.reason.contains("no GPU"), "{}", choice.reason);
-    assert!(matches!(choose(dam_break(), Backend::Gpu, None), Err(StepError::Gpu(_))));
+    assert!(matches!(choose(dam_break(), Backend::Gpu, None), Err(StepError::NoAdapter)));
 }
 
 #[test]

@@ -12,7 +12,7 @@ use crate::scene::{self, BoundaryModel, Scene, TimeStepMode};
 use crate::sim::dynamic_boundary::Drive;
 use crate::sim::flow::FlowSchedule;
 use crate::sim::{SimParams, Solver};
-use crate::stepper::{self, Backend, SavedState, SolverChoice, SolverKind, SolverRates, StepError, Stepper};
+use crate::stepper::{self, Backend, SavedState, SolverChoice, SolverKind, SolverRates, Stepper};
 use crate::ui::plots::ProbeHistory;
 use crate::ui::{LiveSettings, ResetSettings, StepsPerFrame, TimeStepReadout, UiCommand, DEFAULT_GUARD_BOUND};
 use glam::Vec2;
@@ -958,11 +958,13 @@ fn choose_solver(solver: Solver, requested: Backend, gpu: Option<&GpuContext>) -
             let fallback = solver.clone();
             match stepper::choose(solver, requested, gpu) {
                 Ok(c) => Ok(c),
-                Err(StepError::Gpu(why)) => {
-                    let reason = format!("the GPU solver cannot run this scene ({why}): the CPU solver runs it");
-                    Ok((Stepper::cpu(fallback), SolverChoice { requested, kind: SolverKind::Cpu, reason, rates: SolverRates::default() }))
-                }
-                Err(e) => Err(e.into()),
+                Err(e) => match e.gpu_failure() {
+                    Some(why) => {
+                        let reason = format!("the GPU solver cannot run this scene ({why}): the CPU solver runs it");
+                        Ok((Stepper::cpu(fallback), SolverChoice { requested, kind: SolverKind::Cpu, reason, rates: SolverRates::default() }))
+                    }
+                    None => Err(e.into()),
+                },
             }
         }
         _ => Ok(stepper::choose(solver, requested, gpu)?),
