@@ -147,7 +147,9 @@ fn message(text: &str, path: Option<&str>, e: &toml::de::Error) -> String {
 /// the arrays of tables (not registered settings: `settings.rs`).
 fn enum_names(path: &str) -> Option<String> {
     let quoted = |c: &[&str]| c.iter().map(|n| format!("`{n}`")).collect::<Vec<_>>().join(", ");
-    if let Some(setting) = super::settings::get(path) {
+    // An element of a list setting (`tank.walls.0`) takes the list's words.
+    let key = path.rsplit_once('.').filter(|(_, index)| index.parse::<usize>().is_ok()).map_or(path, |(list, _)| list);
+    if let Some(setting) = super::settings::get(key) {
         return match setting.allowed {
             super::settings::Allowed::Choices(c) | super::settings::Allowed::ListOf(c) => Some(quoted(c)),
             _ => None,
@@ -159,10 +161,6 @@ fn enum_names(path: &str) -> Option<String> {
     match (parent, last) {
         ("initial", "kind") => Some(quoted(&["rest", "hydrostatic", "uniform", "elliptic-drop"])),
         (_, "shape") => Some(quoted(&["box", "circle"])),
-        ("walls", _) => super::settings::get("tank.walls").and_then(|s| match s.allowed {
-            super::settings::Allowed::ListOf(c) => Some(quoted(c)),
-            _ => None,
-        }),
         _ => None,
     }
 }

@@ -62,7 +62,14 @@ const fn s(key: &'static str, unit: &'static str, allowed: Allowed, live: Option
     Setting { key, unit, allowed, live, default_note: None, doc }
 }
 
-const fn noted(key: &'static str, unit: &'static str, allowed: Allowed, live: Option<&'static str>, note: &'static str, doc: &'static str) -> Setting {
+const fn noted(
+    key: &'static str,
+    unit: &'static str,
+    allowed: Allowed,
+    live: Option<&'static str>,
+    note: &'static str,
+    doc: &'static str,
+) -> Setting {
     Setting { key, unit, allowed, live, default_note: Some(note), doc }
 }
 
@@ -199,12 +206,12 @@ pub fn live(live: &str) -> Option<&'static Setting> {
 /// distance of at most a third of the key, counted on the whole path, or on the leaf
 /// for a key typed without its table (`courant` for `time.courant`).
 pub fn nearest(key: &str) -> Option<&'static str> {
-    let leaf = |k: &str| k.rsplit('.').next().unwrap_or(k).to_string();
+    let leaf = |k: &'static str| k.rsplit('.').next().unwrap_or(k);
     let best = SETTINGS
         .iter()
         .map(|s| {
             // Compare the whole path, and the leaf alone for a leaf typed without its table.
-            let d = edit_distance(key, s.key).min(if key.contains('.') { usize::MAX } else { edit_distance(key, &leaf(s.key)) });
+            let d = edit_distance(key, s.key).min(if key.contains('.') { usize::MAX } else { edit_distance(key, leaf(s.key)) });
             (d, s.key)
         })
         .min_by_key(|(d, _)| *d)?;
@@ -234,13 +241,19 @@ fn schema_defaults() -> toml::Table {
     toml::Table::try_from(&scene).expect("a scene serialises to a table")
 }
 
-/// The schema's default of `key` (from its serde defaults), or `None` where there is no
-/// plain default ([`Setting::default_note`] says what happens then).
+/// The schema's default of the registered `key` (from its serde defaults), or `None`
+/// where there is no plain default ([`Setting::default_note`] says what happens then).
 pub fn default_of(key: &str) -> Option<toml::Value> {
-    if get(key).is_some_and(|s| s.default_note.is_some()) {
+    schema_default(get(key)?, &schema_defaults())
+}
+
+/// `s`'s plain default in `defaults` ([`schema_defaults`]), as written; `None` for a
+/// setting with a note instead.
+fn schema_default(s: &Setting, defaults: &toml::Table) -> Option<toml::Value> {
+    if s.default_note.is_some() {
         return None;
     }
-    lookup(&schema_defaults(), key).map(tidy)
+    lookup(defaults, s.key).map(tidy)
 }
 
 /// One entry as `sphlab settings --json` writes it: key, unit, range or choices,
@@ -261,7 +274,7 @@ fn entry_json(s: &Setting, defaults: &toml::Table) -> serde_json::Value {
     };
     let default = match s.default_note {
         Some(note) => json!(note),
-        None => lookup(defaults, s.key).map(toml_to_json).unwrap_or(json!(null)),
+        None => schema_default(s, defaults).and_then(|v| serde_json::to_value(v).ok()).unwrap_or(json!(null)),
     };
     entry.insert("default".into(), default);
     entry.insert("live".into(), json!(s.live.is_some()));
@@ -276,10 +289,6 @@ fn lookup<'a>(table: &'a toml::Table, key: &str) -> Option<&'a toml::Value> {
         value = value.as_table()?.get(part)?;
     }
     Some(value)
-}
-
-fn toml_to_json(v: &toml::Value) -> serde_json::Value {
-    serde_json::to_value(tidy(v)).unwrap_or(serde_json::Value::Null)
 }
 
 /// A default as written: the schema's numbers are f32, so 0.1 serialises as
@@ -310,16 +319,22 @@ pub fn to_json() -> serde_json::Value {
 pub fn to_text() -> String {
     use std::fmt::Write;
     let defaults = schema_defaults();
-    let allowed = |s: &Setting| s.allowed_text();
     let default = |s: &Setting| match s.default_note {
         Some(note) => note.to_string(),
-        None => lookup(&defaults, s.key).map(|v| tidy(v).to_string()).unwrap_or_else(|| "-".into()),
+        None => schema_default(s, &defaults).map(|v| v.to_string()).unwrap_or_else(|| "-".into()),
     };
     let rows: Vec<[String; 6]> = SETTINGS
         .iter()
         .map(|s| {
             let live = if s.live.is_some() { "live" } else { "reset" };
-            [s.key.into(), if s.unit.is_empty() { "-".into() } else { s.unit.into() }, allowed(s), default(s), live.into(), allowed_doc(s)]
+            [
+                s.key.into(),
+                if s.unit.is_empty() { "-".into() } else { s.unit.into() },
+                s.allowed_text(),
+                default(s),
+                live.into(),
+                allowed_doc(s),
+            ]
         })
         .collect();
     let header = ["key", "unit", "allowed", "default", "changes", "doc"].map(String::from);

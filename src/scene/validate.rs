@@ -514,8 +514,9 @@ impl Scene {
         let b = &self.boundary;
         check_setting("boundary.spacing_over_dx", b.spacing_over_dx)?;
         let support_over_dx = self.support_over_dx();
-        check_setting("boundary.r0_over_dx", b.r0_over_dx)?;
-        check_range("boundary.r0_over_dx", b.r0_over_dx, 0.1, support_over_dx as f64)?;
+        // The registry's floor; the ceiling is this scene's kernel support.
+        let (r0_lo, _) = super::settings::range("boundary.r0_over_dx");
+        check_range("boundary.r0_over_dx", b.r0_over_dx, r0_lo, support_over_dx as f64)?;
         if let Some(d) = b.strength {
             check_positive("boundary.strength", d)?;
             check_setting("boundary.strength", d)?;
