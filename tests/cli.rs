@@ -59,7 +59,10 @@ fn run_prints_each_measure_in_its_unit_with_its_target() {
     assert!(line("min_interior_pressure").ends_with(" Pa"), "{}", line("min_interior_pressure"));
     assert!(line("front_max_rel_err").ends_with(" %"), "{}", line("front_max_rel_err"));
     let suction = line("min_interior_pressure_rel");
-    assert!(suction.split('(').next().unwrap().trim_end().ends_with("rho0 g H") && suction.contains("(target >= -0.2 rho0 g H"), "{suction}");
+    assert!(
+        suction.split('(').next().unwrap().trim_end().ends_with("rho0 g H") && suction.contains("(target >= -0.2 rho0 g H"),
+        "{suction}"
+    );
     assert!(line("column_height_mean_rel_err").contains("(target <= 5 %"), "{}", line("column_height_mean_rel_err"));
 }
 

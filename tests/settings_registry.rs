@@ -40,7 +40,10 @@ fn every_key_a_built_in_scene_shows_is_registered() {
     let optional = ["eos.c0=300.0", "time.mode=fixed", "time.dt=1e-4", "eos.pressure_floor=0.0"];
     let sets: Vec<String> = optional.iter().map(|s| s.to_string()).collect();
     scenes.push(("dam-break with the optional keys".into(), scene::load("dam-break", &sets).unwrap()));
-    scenes.push(("seed walls".into(), scene::load("hydrostatic", &["boundary.model=lennard-jones".into(), "boundary.strength=5.0".into()]).unwrap()));
+    scenes.push((
+        "seed walls".into(),
+        scene::load("hydrostatic", &["boundary.model=lennard-jones".into(), "boundary.strength=5.0".into()]).unwrap(),
+    ));
     for (what, s) in &scenes {
         for key in shown_keys(s) {
             assert!(settings::get(&key).is_some(), "`{key}` of {what} is not in the settings registry");
@@ -174,7 +177,9 @@ fn the_scene_file_doc_lists_every_registered_setting() {
     let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/docs/scene-files.md")).unwrap();
     for s in SETTINGS {
         let leaf = s.key.rsplit('.').next().unwrap();
-        let listed = doc.lines().any(|l| l.trim_start().trim_start_matches("# ").strip_prefix(leaf).is_some_and(|rest| rest.trim_start().starts_with('=')));
+        let listed = doc
+            .lines()
+            .any(|l| l.trim_start().trim_start_matches("# ").strip_prefix(leaf).is_some_and(|rest| rest.trim_start().starts_with('=')));
         assert!(listed, "docs/scene-files.md does not list `{}`", s.key);
     }
 }

@@ -961,7 +961,10 @@ fn choose_solver(solver: Solver, requested: Backend, gpu: Option<&GpuContext>) -
                 Err(e) => match e.gpu_failure() {
                     Some(why) => {
                         let reason = format!("the GPU solver cannot run this scene ({why}): the CPU solver runs it");
-                        Ok((Stepper::cpu(fallback), SolverChoice { requested, kind: SolverKind::Cpu, reason, rates: SolverRates::default() }))
+                        Ok((
+                            Stepper::cpu(fallback),
+                            SolverChoice { requested, kind: SolverKind::Cpu, reason, rates: SolverRates::default() },
+                        ))
                     }
                     None => Err(e.into()),
                 },

@@ -405,7 +405,8 @@ fn parse_set(value: toml::Value) -> Result<SetAction, String> {
     positive("dt", s.dt)?;
     positive("c0", s.c0.map(f64::from))?;
     // The scene settings' ranges come from the registry, under their live names.
-    let live_range = |name: &str| crate::scene::settings::live(name).map(|s| crate::scene::settings::range(s.key)).expect("a registered live setting");
+    let live_range =
+        |name: &str| crate::scene::settings::live(name).map(|s| crate::scene::settings::range(s.key)).expect("a registered live setting");
     for (name, v) in [
         ("c0", s.c0),
         ("courant", s.courant),

@@ -593,9 +593,7 @@ impl Panel {
         // B and c0 are one parameter (eq 48): each slider sets the other.
         let (c0_lo, c0_hi) = (0.1 * self.scene_c0, 10.0 * self.scene_c0);
         let mut c0 = self.live.c0;
-        let c0_slider = ui
-            .add(egui::Slider::new(&mut c0, c0_lo..=c0_hi).logarithmic(true).text("c0 (m/s)"))
-            .on_hover_text(hover("eos.c0"));
+        let c0_slider = ui.add(egui::Slider::new(&mut c0, c0_lo..=c0_hi).logarithmic(true).text("c0 (m/s)")).on_hover_text(hover("eos.c0"));
         if c0_slider.changed() {
             self.set_c0(c0);
         }
@@ -618,14 +616,10 @@ impl Panel {
     /// The terms that reach the running solver at once; any change is sent as one live update.
     fn live_parameters_ui(&mut self, ui: &mut egui::Ui) {
         let mut changed = false;
-        changed |= ui
-            .add(egui::Slider::new(&mut self.live.alpha, 0.0..=1.0).text("alpha"))
-            .on_hover_text(hover("viscosity.alpha"))
-            .changed();
-        changed |= ui
-            .add(egui::Slider::new(&mut self.live.xsph_eps, 0.0..=1.0).text("XSPH eps"))
-            .on_hover_text(hover("xsph.eps"))
-            .changed();
+        changed |=
+            ui.add(egui::Slider::new(&mut self.live.alpha, 0.0..=1.0).text("alpha")).on_hover_text(hover("viscosity.alpha")).changed();
+        changed |=
+            ui.add(egui::Slider::new(&mut self.live.xsph_eps, 0.0..=1.0).text("XSPH eps")).on_hover_text(hover("xsph.eps")).changed();
         changed |= ui
             .add(egui::Slider::new(&mut self.live.shifting, 0.0..=10.0).text("shifting A"))
             .on_hover_text(hover("shifting.coefficient"))
@@ -640,10 +634,7 @@ impl Panel {
             .add(egui::Slider::new(&mut self.live.tensile, 0.0..=1.0).text("artificial pressure eps"))
             .on_hover_text(hover("tensile.epsilon"))
             .changed();
-        changed |= ui
-            .checkbox(&mut self.live.riemann, "Riemann solver")
-            .on_hover_text(hover("riemann.enabled"))
-            .changed();
+        changed |= ui.checkbox(&mut self.live.riemann, "Riemann solver").on_hover_text(hover("riemann.enabled")).changed();
         if self.live.riemann {
             changed |= ui
                 .checkbox(&mut self.live.riemann_approaching, "limiter on approaching pairs")
@@ -655,10 +646,7 @@ impl Panel {
         } else {
             format!("pressure floor {:.3e} Pa", self.live.pressure_floor)
         };
-        changed |= ui
-            .checkbox(&mut self.live.pressure_floor_on, floor_label)
-            .on_hover_text(hover("eos.pressure_floor"))
-            .changed();
+        changed |= ui.checkbox(&mut self.live.pressure_floor_on, floor_label).on_hover_text(hover("eos.pressure_floor")).changed();
         ui.horizontal(|ui| {
             changed |= ui.checkbox(&mut self.live.delta_sph, "delta-SPH").on_hover_text(hover("density.diffusion")).changed();
             if self.live.delta_sph {
